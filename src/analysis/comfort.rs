@@ -1,0 +1,585 @@
+//! ISO 2631-1 whole-body vibration: frequency weightings Wk and Wd, weighted
+//! RMS, running RMS (MTVV), vibration dose value (VDV), crest factor and the
+//! comfort scale of Annex C (MODELS.md §8).
+//!
+//! # Weighting
+//!
+//! `W(s) = H_h(s) · H_l(s) · H_t(s) · H_s(s)` (ISO 2631-1:1997 Annex A, the
+//! same definition as ISO 8041):
+//!
+//! - band limit, high pass `H_h = s² / (s² + ω1 s/Q1 + ω1²)`, f1 = 0.4 Hz;
+//! - band limit, low pass `H_l = ω2² / (s² + ω2 s/Q2 + ω2²)`, f2 = 100 Hz,
+//!   Q1 = Q2 = 1/√2;
+//! - a–v transition `H_t = (1 + s/ω3) / (1 + s/(Q4 ω4) + s²/ω4²)`;
+//! - upward step `H_s = (1 + s/(Q5 ω5) + s²/ω5²) / (1 + s/(Q6 ω6) + s²/ω6²) · (ω5/ω6)²`.
+//!
+//! Wk (vertical): f3 = f4 = 12.5 Hz, Q4 = 0.63, f5 = 2.37 Hz, Q5 = 0.91,
+//! f6 = 3.35 Hz, Q6 = 0.91. Wd (horizontal): f3 = f4 = 2.0 Hz, Q4 = 0.63, no
+//! step. `ω = 2π f`.
+//!
+//! # Time-domain filter
+//!
+//! [`weight_signal`] applies the weighting as four cascaded biquads, one per
+//! section, each discretised by the bilinear transform with frequency
+//! pre-warping and run in direct form II transposed, from rest (zero initial
+//! state: the 0.4 Hz high pass needs a few seconds, ~1.8 s per e-fold, to
+//! forget the start). Pre-warp frequencies: the high pass at f1, the low pass
+//! at f2, the upward step at √(f5 f6), and the a–v transition — whose −1
+//! slope above f4 makes it the section most sensitive to the bilinear
+//! frequency warping — at `min(0.045 fs, 45 Hz)` (but not below f4). That
+//! choice minimises the worst magnitude error over 0.5–80 Hz at fs = 1 kHz
+//! (computed: 0.73 % for Wk, 0.72 % for Wd; pre-warping every section at its
+//! own corner gives 1.35 %).
+//!
+//! Below fs = 250 Hz ([`MIN_IIR_SAMPLE_RATE_HZ`]) the 100 Hz band limit is at
+//! or above 0.4 fs, where a bilinear biquad is badly distorted, so
+//! [`weight_signal`] switches to [`weight_signal_fft`]: the exact analog
+//! response `W(j2πf)` (magnitude and phase) applied to the zero-padded FFT of
+//! the signal, which is a linear (not circular) convolution with the causal
+//! impulse response up to the padding length (8 s, against the 0.56 s time
+//! constant of the slowest pole).
+//!
+//! # Metrics
+//!
+//! - weighted RMS `a_w = sqrt(mean(a_w(t)²))` (m/s²);
+//! - MTVV: maximum of the running RMS with linear integration over τ = 1 s,
+//!   `a_w(t0) = sqrt(1/τ ∫_{t0-τ}^{t0} a_w² dt)` (ISO 2631-1 6.3.1), the
+//!   signal taken as zero before its start (so a record shorter than τ reads
+//!   below its RMS, as the definition implies);
+//! - VDV `= (∫ a_w⁴ dt)^(1/4)` (m/s^1.75), rectangle rule;
+//! - crest factor = max |a_w| / a_w (ISO 2631-1 6.2.1); the basic method is
+//!   considered sufficient up to 9.
+//!
+//! Empty input gives zeros; non-positive sample rates give zeros.
+
+use std::f64::consts::{PI, SQRT_2};
+use std::fmt;
+
+use rustfft::FftPlanner;
+use rustfft::num_complex::Complex64;
+
+use super::stats;
+
+/// Frequency weightings of ISO 2631-1 implemented here.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Weighting {
+    /// Vertical (z) whole-body vibration, seated/standing/recumbent.
+    Wk,
+    /// Horizontal (x, y) whole-body vibration.
+    Wd,
+}
+
+/// Corner frequencies and quality factors of one weighting (Hz, -).
+/// `f5`/`f6` are `None` when the weighting has no upward step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WeightingParams {
+    pub f1_hz: f64,
+    pub f2_hz: f64,
+    pub q1: f64,
+    pub q2: f64,
+    pub f3_hz: f64,
+    pub f4_hz: f64,
+    pub q4: f64,
+    /// Upward step `(f5, Q5, f6, Q6)`.
+    pub step: Option<(f64, f64, f64, f64)>,
+}
+
+impl Weighting {
+    /// The parameters of ISO 2631-1 Table A.1 (MODELS §8).
+    pub fn params(self) -> WeightingParams {
+        let q = 1.0 / SQRT_2;
+        match self {
+            Weighting::Wk => WeightingParams {
+                f1_hz: 0.4,
+                f2_hz: 100.0,
+                q1: q,
+                q2: q,
+                f3_hz: 12.5,
+                f4_hz: 12.5,
+                q4: 0.63,
+                step: Some((2.37, 0.91, 3.35, 0.91)),
+            },
+            Weighting::Wd => WeightingParams {
+                f1_hz: 0.4,
+                f2_hz: 100.0,
+                q1: q,
+                q2: q,
+                f3_hz: 2.0,
+                f4_hz: 2.0,
+                q4: 0.63,
+                step: None,
+            },
+        }
+    }
+}
+
+/// A second-order analog section `(b2 s² + b1 s + b0) / (a2 s² + a1 s + a0)`
+/// with the frequency (rad/s) at which the bilinear transform is pre-warped.
+#[derive(Debug, Clone, Copy)]
+struct AnalogSection {
+    b: [f64; 3],
+    a: [f64; 3],
+    prewarp_rad_s: f64,
+}
+
+impl AnalogSection {
+    fn response(&self, s: Complex64) -> Complex64 {
+        let [b2, b1, b0] = self.b;
+        let [a2, a1, a0] = self.a;
+        (s * s * b2 + s * b1 + b0) / (s * s * a2 + s * a1 + a0)
+    }
+}
+
+/// The analog sections of a weighting. `fs_hz` only sets the pre-warp
+/// frequency of the a–v transition (see the module docs).
+fn analog_sections(w: Weighting, fs_hz: f64) -> Vec<AnalogSection> {
+    let p = w.params();
+    let tau = 2.0 * PI;
+    let w1 = tau * p.f1_hz;
+    let w2 = tau * p.f2_hz;
+    let w3 = tau * p.f3_hz;
+    let w4 = tau * p.f4_hz;
+    let transition_prewarp_hz = (0.045 * fs_hz).min(45.0).max(p.f4_hz);
+    let mut out = vec![
+        AnalogSection {
+            b: [1.0, 0.0, 0.0],
+            a: [1.0, w1 / p.q1, w1 * w1],
+            prewarp_rad_s: w1,
+        },
+        AnalogSection {
+            b: [0.0, 0.0, w2 * w2],
+            a: [1.0, w2 / p.q2, w2 * w2],
+            prewarp_rad_s: w2,
+        },
+        AnalogSection {
+            b: [0.0, 1.0 / w3, 1.0],
+            a: [1.0 / (w4 * w4), 1.0 / (p.q4 * w4), 1.0],
+            prewarp_rad_s: tau * transition_prewarp_hz,
+        },
+    ];
+    if let Some((f5, q5, f6, q6)) = p.step {
+        let w5 = tau * f5;
+        let w6 = tau * f6;
+        let g = (w5 / w6) * (w5 / w6);
+        out.push(AnalogSection {
+            b: [g / (w5 * w5), g / (q5 * w5), g],
+            a: [1.0 / (w6 * w6), 1.0 / (q6 * w6), 1.0],
+            prewarp_rad_s: (w5 * w6).sqrt(),
+        });
+    }
+    out
+}
+
+/// Complex analog response `W(j 2π f)` of a weighting.
+pub fn weighting_response(w: Weighting, f_hz: f64) -> Complex64 {
+    let s = Complex64::new(0.0, 2.0 * PI * f_hz);
+    analog_sections(w, 1.0)
+        .iter()
+        .fold(Complex64::new(1.0, 0.0), |h, sec| h * sec.response(s))
+}
+
+/// Weighting factor `|W(j 2π f)|` (-) at frequency `f_hz`.
+pub fn weighting_gain(w: Weighting, f_hz: f64) -> f64 {
+    weighting_response(w, f_hz).norm()
+}
+
+/// A digital biquad `(b0 + b1 z⁻¹ + b2 z⁻²) / (1 + a1 z⁻¹ + a2 z⁻²)`, run in
+/// direct form II transposed.
+#[derive(Debug, Clone, Copy)]
+struct Biquad {
+    b0: f64,
+    b1: f64,
+    b2: f64,
+    a1: f64,
+    a2: f64,
+}
+
+impl Biquad {
+    /// Bilinear transform `s = K (1 - z⁻¹)/(1 + z⁻¹)` with
+    /// `K = ω_p / tan(ω_p T / 2)` (pre-warped at `ω_p`).
+    fn bilinear(sec: &AnalogSection, fs_hz: f64) -> Self {
+        let t = 1.0 / fs_hz;
+        let k = sec.prewarp_rad_s / (sec.prewarp_rad_s * t / 2.0).tan();
+        let k2 = k * k;
+        let [b2, b1, b0] = sec.b;
+        let [a2, a1, a0] = sec.a;
+        let n0 = b2 * k2 + b1 * k + b0;
+        let n1 = 2.0 * (b0 - b2 * k2);
+        let n2 = b2 * k2 - b1 * k + b0;
+        let d0 = a2 * k2 + a1 * k + a0;
+        let d1 = 2.0 * (a0 - a2 * k2);
+        let d2 = a2 * k2 - a1 * k + a0;
+        Biquad {
+            b0: n0 / d0,
+            b1: n1 / d0,
+            b2: n2 / d0,
+            a1: d1 / d0,
+            a2: d2 / d0,
+        }
+    }
+
+    fn filter_in_place(&self, x: &mut [f64]) {
+        let (mut z1, mut z2) = (0.0, 0.0);
+        for v in x.iter_mut() {
+            let input = *v;
+            let y = self.b0 * input + z1;
+            z1 = self.b1 * input - self.a1 * y + z2;
+            z2 = self.b2 * input - self.a2 * y;
+            *v = y;
+        }
+    }
+}
+
+/// Below this sample rate [`weight_signal`] uses [`weight_signal_fft`].
+pub const MIN_IIR_SAMPLE_RATE_HZ: f64 = 250.0;
+
+/// Frequency-weighted acceleration (m/s²) of `accel` (m/s²) sampled at
+/// `fs_hz`: the IIR cascade [`weight_signal_iir`] for `fs_hz >= 250 Hz`,
+/// otherwise [`weight_signal_fft`]. Empty output for empty input or a
+/// non-positive sample rate.
+pub fn weight_signal(w: Weighting, accel: &[f64], fs_hz: f64) -> Vec<f64> {
+    if fs_hz >= MIN_IIR_SAMPLE_RATE_HZ {
+        weight_signal_iir(w, accel, fs_hz)
+    } else {
+        weight_signal_fft(w, accel, fs_hz)
+    }
+}
+
+/// Time-domain weighting: cascaded pre-warped bilinear biquads (DF2T), zero
+/// initial state. Meant for `fs_hz >= 250 Hz`; accuracy at fs = 1 kHz is
+/// better than 1 % in magnitude over 0.5–80 Hz (module docs). Empty output
+/// for empty input or a non-positive / non-finite sample rate; the low pass
+/// is skipped if `f2 >= 0.49 fs` (it cannot be represented).
+pub fn weight_signal_iir(w: Weighting, accel: &[f64], fs_hz: f64) -> Vec<f64> {
+    if accel.is_empty() || !positive(fs_hz) || !fs_hz.is_finite() {
+        return Vec::new();
+    }
+    let mut y = accel.to_vec();
+    for sec in analog_sections(w, fs_hz) {
+        if sec.prewarp_rad_s / (2.0 * PI) >= 0.49 * fs_hz {
+            continue;
+        }
+        Biquad::bilinear(&sec, fs_hz).filter_in_place(&mut y);
+    }
+    y
+}
+
+/// Zero padding of [`weight_signal_fft`] (s).
+const FFT_PADDING_S: f64 = 8.0;
+
+/// Frequency-domain weighting: multiplies the FFT of the zero-padded signal
+/// by the exact analog response `W(j2πf)` (conjugate-symmetric, so the
+/// output is real) and returns the first `accel.len()` samples. Equivalent
+/// to causal filtering from rest up to the 8 s padding. Works at any sample
+/// rate; cost O(N log N) and memory for the padded length. Empty output for
+/// empty input or a non-positive sample rate.
+pub fn weight_signal_fft(w: Weighting, accel: &[f64], fs_hz: f64) -> Vec<f64> {
+    if accel.is_empty() || !positive(fs_hz) || !fs_hz.is_finite() {
+        return Vec::new();
+    }
+    let n = accel.len();
+    let padded = n + (FFT_PADDING_S * fs_hz).ceil() as usize;
+    let mut buf: Vec<Complex64> = accel
+        .iter()
+        .map(|&v| Complex64::new(v, 0.0))
+        .chain(std::iter::repeat(Complex64::new(0.0, 0.0)))
+        .take(padded)
+        .collect();
+    let mut planner = FftPlanner::<f64>::new();
+    planner.plan_fft_forward(padded).process(&mut buf);
+    let df = fs_hz / padded as f64;
+    buf[0] *= weighting_response(w, 0.0).re; // 0 (high pass)
+    for k in 1..=padded / 2 {
+        let h = weighting_response(w, k as f64 * df);
+        if 2 * k == padded {
+            // Nyquist bin of an even length: keep it real.
+            buf[k] *= h.norm() * h.re.signum();
+        } else {
+            buf[k] *= h;
+            buf[padded - k] *= h.conj();
+        }
+    }
+    planner.plan_fft_inverse(padded).process(&mut buf);
+    let scale = 1.0 / padded as f64;
+    buf[..n].iter().map(|c| c.re * scale).collect()
+}
+
+/// Running RMS with linear integration over `tau_s`, sample by sample:
+/// `sqrt(Σ_{window} x² / (τ fs))` over the last `round(τ fs)` samples
+/// (at least one), the signal taken as zero before its start.
+pub fn running_rms(x: &[f64], fs_hz: f64, tau_s: f64) -> Vec<f64> {
+    if x.is_empty() || !positive(fs_hz) || !positive(tau_s) {
+        return Vec::new();
+    }
+    let window = ((tau_s * fs_hz).round() as usize).max(1);
+    let mut out = Vec::with_capacity(x.len());
+    let mut sum = 0.0;
+    for i in 0..x.len() {
+        sum += x[i] * x[i];
+        if i >= window {
+            sum -= x[i - window] * x[i - window];
+        }
+        // Guard against tiny negative sums from cancellation.
+        out.push((sum.max(0.0) / window as f64).sqrt());
+    }
+    out
+}
+
+/// Vibration dose value `(Σ x⁴ / fs)^(1/4)` (m/s^1.75 for x in m/s²).
+pub fn vdv(x: &[f64], fs_hz: f64) -> f64 {
+    if x.is_empty() || !positive(fs_hz) {
+        return 0.0;
+    }
+    (x.iter().map(|v| (v * v) * (v * v)).sum::<f64>() / fs_hz).powf(0.25)
+}
+
+/// Comfort reactions of ISO 2631-1 Annex C (C.2.3) to the overall weighted
+/// RMS acceleration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum ComfortLabel {
+    /// < 0.315 m/s².
+    NotUncomfortable,
+    /// 0.315–0.63 m/s².
+    ALittleUncomfortable,
+    /// 0.5–1 m/s².
+    FairlyUncomfortable,
+    /// 0.8–1.6 m/s².
+    Uncomfortable,
+    /// 1.25–2.5 m/s².
+    VeryUncomfortable,
+    /// > 2 m/s².
+    ExtremelyUncomfortable,
+}
+
+impl ComfortLabel {
+    /// Lower bounds of the Annex C ranges (m/s²), in the order of the variants.
+    pub const LOWER_BOUNDS_MPS2: [f64; 6] = [0.0, 0.315, 0.5, 0.8, 1.25, 2.0];
+
+    /// The label for a weighted RMS acceleration `a_w` (m/s²).
+    ///
+    /// The Annex C ranges overlap (e.g. 0.5–0.63 m/s² is both "a little" and
+    /// "fairly uncomfortable"). Rule used here: the label of the highest
+    /// range whose lower bound is reached (`a_w >= bound`); so 0.55 m/s²
+    /// reads "fairly uncomfortable". [`ComfortLabel::ranges_containing`] lists
+    /// every range that contains a value.
+    pub fn from_weighted_rms(a_w_mps2: f64) -> Self {
+        use ComfortLabel::*;
+        const ORDER: [ComfortLabel; 6] = [
+            NotUncomfortable,
+            ALittleUncomfortable,
+            FairlyUncomfortable,
+            Uncomfortable,
+            VeryUncomfortable,
+            ExtremelyUncomfortable,
+        ];
+        let mut label = NotUncomfortable;
+        for (bound, l) in Self::LOWER_BOUNDS_MPS2.iter().zip(ORDER) {
+            if a_w_mps2 >= *bound {
+                label = l;
+            }
+        }
+        label
+    }
+
+    /// Every Annex C range containing `a_w` (one or two labels), lowest first.
+    pub fn ranges_containing(a_w_mps2: f64) -> Vec<ComfortLabel> {
+        use ComfortLabel::*;
+        let ranges = [
+            (NotUncomfortable, f64::NEG_INFINITY, 0.315),
+            (ALittleUncomfortable, 0.315, 0.63),
+            (FairlyUncomfortable, 0.5, 1.0),
+            (Uncomfortable, 0.8, 1.6),
+            (VeryUncomfortable, 1.25, 2.5),
+            (ExtremelyUncomfortable, 2.0, f64::INFINITY),
+        ];
+        ranges
+            .iter()
+            .filter(|(_, lo, hi)| a_w_mps2 >= *lo && a_w_mps2 < *hi)
+            .map(|r| r.0)
+            .collect()
+    }
+
+    /// The wording of the standard.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ComfortLabel::NotUncomfortable => "not uncomfortable",
+            ComfortLabel::ALittleUncomfortable => "a little uncomfortable",
+            ComfortLabel::FairlyUncomfortable => "fairly uncomfortable",
+            ComfortLabel::Uncomfortable => "uncomfortable",
+            ComfortLabel::VeryUncomfortable => "very uncomfortable",
+            ComfortLabel::ExtremelyUncomfortable => "extremely uncomfortable",
+        }
+    }
+}
+
+impl fmt::Display for ComfortLabel {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// ISO 2631-1 comfort summary of one acceleration signal.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ComfortStats {
+    /// Length of the record (s).
+    pub duration_s: f64,
+    /// RMS of the unweighted acceleration (m/s²).
+    pub rms_mps2: f64,
+    /// Weighted RMS a_w (m/s²).
+    pub weighted_rms_mps2: f64,
+    /// Largest |a_w(t)| (m/s²).
+    pub weighted_peak_mps2: f64,
+    /// Vibration dose value of the weighted signal (m/s^1.75).
+    pub vdv_mps175: f64,
+    /// Peak / RMS of the weighted signal (-); 0 when the RMS is 0.
+    pub crest_factor: f64,
+    /// Maximum transient vibration value, running RMS over 1 s (m/s²).
+    pub mtvv_mps2: f64,
+    /// MTVV / a_w (-); ISO 2631-1 6.3.3 suggests the additional methods
+    /// when it exceeds 1.5. 0 when a_w is 0.
+    pub mtvv_ratio: f64,
+    /// VDV / (a_w T^(1/4)) (-); the threshold of 6.3.3 is 1.75. 0 when a_w
+    /// or T is 0.
+    pub vdv_ratio: f64,
+    /// Annex C label of a_w (rule: [`ComfortLabel::from_weighted_rms`]).
+    pub label: ComfortLabel,
+}
+
+/// Integration time of the running RMS for the MTVV (s).
+pub const MTVV_INTEGRATION_S: f64 = 1.0;
+
+/// Weighted RMS, VDV, crest factor, MTVV and comfort label of an
+/// acceleration record `accel_mps2` sampled at `fs_hz`, weighted with `w`
+/// (via [`weight_signal`], from rest — include any lead-in you want to count).
+/// Empty input or a non-positive sample rate gives zeros and
+/// "not uncomfortable".
+pub fn comfort_stats(accel_mps2: &[f64], fs_hz: f64, w: Weighting) -> ComfortStats {
+    let aw = weight_signal(w, accel_mps2, fs_hz);
+    let duration_s = if fs_hz > 0.0 {
+        aw.len() as f64 / fs_hz
+    } else {
+        0.0
+    };
+    let weighted_rms_mps2 = stats::rms(&aw);
+    let weighted_peak_mps2 = stats::max_abs(&aw);
+    let vdv_mps175 = vdv(&aw, fs_hz);
+    let mtvv_mps2 = stats::max(&running_rms(&aw, fs_hz, MTVV_INTEGRATION_S));
+    ComfortStats {
+        duration_s,
+        rms_mps2: if aw.is_empty() {
+            0.0
+        } else {
+            stats::rms(accel_mps2)
+        },
+        weighted_rms_mps2,
+        weighted_peak_mps2,
+        vdv_mps175,
+        crest_factor: if positive(weighted_rms_mps2) {
+            weighted_peak_mps2 / weighted_rms_mps2
+        } else {
+            0.0
+        },
+        mtvv_mps2,
+        mtvv_ratio: if positive(weighted_rms_mps2) {
+            mtvv_mps2 / weighted_rms_mps2
+        } else {
+            0.0
+        },
+        vdv_ratio: if positive(weighted_rms_mps2) && positive(duration_s) {
+            vdv_mps175 / (weighted_rms_mps2 * duration_s.powf(0.25))
+        } else {
+            0.0
+        },
+        label: ComfortLabel::from_weighted_rms(weighted_rms_mps2),
+    }
+}
+
+/// Vertical acceleration of a point on a rigid body (m/s²):
+/// `a = z̈ + x θ̈ + y φ̈` (small angles), with `heave` = z̈ of the CG (m/s²),
+/// `pitch` = θ̈ (rad/s², nose-up positive), `roll` = φ̈ (rad/s², left side up
+/// positive), `x_m` forward of the CG and `y_m` to the left of it.
+/// A missing pitch or roll counts as zero; the output has the length of the
+/// shortest series given.
+pub fn point_acceleration(
+    heave: &[f64],
+    pitch: Option<&[f64]>,
+    roll: Option<&[f64]>,
+    x_m: f64,
+    y_m: f64,
+) -> Vec<f64> {
+    let mut n = heave.len();
+    if let Some(p) = pitch {
+        n = n.min(p.len());
+    }
+    if let Some(r) = roll {
+        n = n.min(r.len());
+    }
+    (0..n)
+        .map(|i| heave[i] + pitch.map_or(0.0, |p| x_m * p[i]) + roll.map_or(0.0, |r| y_m * r[i]))
+        .collect()
+}
+
+/// `x > 0`, false for NaN (so `!positive(x)` also rejects NaN).
+fn positive(x: f64) -> bool {
+    x > 0.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn label_rule_uses_highest_reached_lower_bound() {
+        use ComfortLabel::*;
+        assert_eq!(ComfortLabel::from_weighted_rms(0.0), NotUncomfortable);
+        assert_eq!(ComfortLabel::from_weighted_rms(0.3), NotUncomfortable);
+        assert_eq!(ComfortLabel::from_weighted_rms(0.315), ALittleUncomfortable);
+        assert_eq!(ComfortLabel::from_weighted_rms(0.55), FairlyUncomfortable);
+        assert_eq!(ComfortLabel::from_weighted_rms(0.9), Uncomfortable);
+        assert_eq!(ComfortLabel::from_weighted_rms(1.3), VeryUncomfortable);
+        assert_eq!(ComfortLabel::from_weighted_rms(2.0), ExtremelyUncomfortable);
+        assert_eq!(
+            ComfortLabel::ranges_containing(0.55),
+            vec![ALittleUncomfortable, FairlyUncomfortable]
+        );
+        assert_eq!(ComfortLabel::ranges_containing(0.1), vec![NotUncomfortable]);
+    }
+
+    #[test]
+    fn biquad_bilinear_is_exact_at_dc_and_prewarp_frequency() {
+        let fs = 1000.0;
+        for sec in analog_sections(Weighting::Wk, fs) {
+            let bq = Biquad::bilinear(&sec, fs);
+            let eval = |w: f64| {
+                let z1 = Complex64::from_polar(1.0, -w / fs);
+                (z1 * z1 * bq.b2 + z1 * bq.b1 + bq.b0) / (z1 * z1 * bq.a2 + z1 * bq.a1 + 1.0)
+            };
+            let wp = sec.prewarp_rad_s;
+            let d = eval(wp);
+            let a = sec.response(Complex64::new(0.0, wp));
+            assert!((d - a).norm() < 1e-9 * a.norm().max(1.0), "{d} vs {a}");
+            let d0 = eval(0.0);
+            let a0 = sec.response(Complex64::new(0.0, 0.0));
+            assert!((d0 - a0).norm() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn empty_input_gives_zeros() {
+        let s = comfort_stats(&[], 1000.0, Weighting::Wk);
+        assert_eq!(s.weighted_rms_mps2, 0.0);
+        assert_eq!(s.crest_factor, 0.0);
+        assert_eq!(s.label, ComfortLabel::NotUncomfortable);
+        assert!(weight_signal(Weighting::Wd, &[1.0], 0.0).is_empty());
+        assert!(point_acceleration(&[], None, None, 1.0, 1.0).is_empty());
+    }
+
+    #[test]
+    fn running_rms_of_constant() {
+        let x = vec![2.0; 3000];
+        let r = running_rms(&x, 1000.0, 1.0);
+        assert!((r[999] - 2.0).abs() < 1e-12);
+        assert!((r[499] - 2.0 * 0.5_f64.sqrt()).abs() < 1e-12);
+        assert!((r[2999] - 2.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,493 @@
+//! Tyre-force and road-damage metrics (MODELS.md §4 and §8).
+//!
+//! Inputs are force histories sampled at a uniform time step, in newtons, of
+//! the road on the tyre (positive up, never negative in a run; see MODELS §1).
+//! Conventions used throughout:
+//!
+//! - **Dynamic part** of a force: `F - F_static`, with `F_static` the static
+//!   load passed in (not the sample mean; a run that starts at static
+//!   equilibrium on a level road has mean ≈ static).
+//! - **DLC** (dynamic load coefficient) = RMS(`F - F_static`) / `F_static`.
+//! - **Fourth-power law**: with the standard axle `P_s` = 80 kN
+//!   ([`STANDARD_AXLE_LOAD_N`]), one passage of an axle load history `P(t)`
+//!   does `mean_t[(P/P_s)⁴]` equivalent standard axle loads (ESAL). Taking the
+//!   time average is the same as averaging over the road length travelled at
+//!   constant speed, so the number is the road-damage index per passage,
+//!   averaged along the road. Its ratio to the static-load damage
+//!   `(P_static/P_s)⁴` is the *dynamic damage ratio* `E[(F/F_static)⁴]`,
+//!   which for a Gaussian dynamic load equals `1 + 6 DLC² + 3 DLC⁴`
+//!   (MODELS §8).
+//! - **Contact loss**: a sample is out of contact when its force is `<= 0`
+//!   (or when the caller's contact flag says so).
+//!
+//! Empty inputs give zeros (never `NaN`); a non-positive static load gives
+//! zero for every ratio to it (DLC, damage ratio, normalised levels).
+
+use super::stats;
+
+/// Load of one standard axle for the fourth-power law, 80 kN.
+pub const STANDARD_AXLE_LOAD_N: f64 = 80_000.0;
+
+/// Summary of one tyre (or axle) force history. See the module docs for the
+/// conventions.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TyreForceStats {
+    /// Number of samples.
+    pub samples: usize,
+    /// Length of the history, `samples * dt` (s).
+    pub duration_s: f64,
+    /// Static load passed in (N).
+    pub static_n: f64,
+    /// Mean force (N).
+    pub mean_n: f64,
+    /// RMS of the total force (N).
+    pub rms_n: f64,
+    /// RMS of the dynamic part `F - F_static` (N).
+    pub rms_dynamic_n: f64,
+    /// Standard deviation of the force about its own mean (N).
+    pub std_dev_n: f64,
+    /// Smallest force (N).
+    pub min_n: f64,
+    /// Largest force (N).
+    pub max_n: f64,
+    /// Peak-to-peak force `max - min` (N).
+    pub p2p_n: f64,
+    /// Dynamic load coefficient `rms_dynamic_n / static_n` (-).
+    pub dlc: f64,
+    /// Share of samples out of contact (0–1).
+    pub contact_loss_fraction: f64,
+    /// Number of separate out-of-contact events (runs of consecutive samples).
+    pub contact_loss_count: usize,
+    /// Total time out of contact, out-of-contact samples × dt (s).
+    pub contact_loss_time_s: f64,
+    /// Longest single out-of-contact event (s).
+    pub longest_contact_loss_s: f64,
+    /// Fourth-power road-damage index `mean[(F/P_s)⁴]`, `P_s` = 80 kN:
+    /// equivalent standard axle loads per passage when `F` is an axle load
+    /// (use [`axle_force`] to sum the tyres of an axle first).
+    pub damage_fourth_power: f64,
+    /// Static-load damage `(F_static/P_s)⁴` (ESAL per passage of the same
+    /// load without dynamics).
+    pub damage_static: f64,
+    /// Dynamic damage ratio `damage_fourth_power / damage_static =
+    /// mean[(F/F_static)⁴]` (-); 1 for a constant load.
+    pub damage_ratio: f64,
+}
+
+/// Statistics of a tyre force history `force_n` (N) sampled every `dt_s`
+/// seconds, with static load `static_n` (N).
+///
+/// `in_contact`, when given, overrides the force test for contact loss:
+/// sample `i` is out of contact when `in_contact[i]` is `false`. Samples past
+/// the end of a shorter flag slice fall back to the force test (`F <= 0`).
+/// Each run of consecutive out-of-contact samples is one event; its duration
+/// is its number of samples × `dt_s` (a sampled-data estimate, at most one
+/// step off per event edge).
+pub fn tyre_force_stats(
+    force_n: &[f64],
+    static_n: f64,
+    dt_s: f64,
+    in_contact: Option<&[bool]>,
+) -> TyreForceStats {
+    let n = force_n.len();
+    if n == 0 {
+        return TyreForceStats {
+            static_n,
+            damage_static: fourth(static_n / STANDARD_AXLE_LOAD_N),
+            ..TyreForceStats::default()
+        };
+    }
+    let dt_s = if dt_s.is_finite() && dt_s > 0.0 {
+        dt_s
+    } else {
+        0.0
+    };
+    let rms_dynamic_n = stats::rms_about(force_n, static_n);
+    let dlc = ratio(rms_dynamic_n, static_n);
+
+    // Contact loss events.
+    let lost = |i: usize| -> bool {
+        match in_contact {
+            Some(flags) if i < flags.len() => !flags[i],
+            _ => force_n[i] <= 0.0,
+        }
+    };
+    let mut lost_samples = 0usize;
+    let mut events = 0usize;
+    let mut run = 0usize;
+    let mut longest = 0usize;
+    for i in 0..n {
+        if lost(i) {
+            lost_samples += 1;
+            if run == 0 {
+                events += 1;
+            }
+            run += 1;
+            longest = longest.max(run);
+        } else {
+            run = 0;
+        }
+    }
+
+    let damage_fourth_power = esal(force_n);
+    let damage_static = fourth(static_n / STANDARD_AXLE_LOAD_N);
+    TyreForceStats {
+        samples: n,
+        duration_s: n as f64 * dt_s,
+        static_n,
+        mean_n: stats::mean(force_n),
+        rms_n: stats::rms(force_n),
+        rms_dynamic_n,
+        std_dev_n: stats::std_dev(force_n),
+        min_n: stats::min(force_n),
+        max_n: stats::max(force_n),
+        p2p_n: stats::p2p(force_n),
+        dlc,
+        contact_loss_fraction: lost_samples as f64 / n as f64,
+        contact_loss_count: events,
+        contact_loss_time_s: lost_samples as f64 * dt_s,
+        longest_contact_loss_s: longest as f64 * dt_s,
+        damage_fourth_power,
+        damage_static,
+        damage_ratio: fourth_power_damage_ratio(force_n, static_n),
+    }
+}
+
+/// Equivalent standard axle loads per passage of an axle load history,
+/// `mean[(P/P_s)⁴]` with `P_s` = 80 kN; `0.0` for an empty slice.
+pub fn esal(axle_load_n: &[f64]) -> f64 {
+    if axle_load_n.is_empty() {
+        return 0.0;
+    }
+    axle_load_n
+        .iter()
+        .map(|p| fourth(p / STANDARD_AXLE_LOAD_N))
+        .sum::<f64>()
+        / axle_load_n.len() as f64
+}
+
+/// Dynamic damage ratio `mean[(F/F_static)⁴]`; `0.0` for an empty slice or a
+/// non-positive static load.
+pub fn fourth_power_damage_ratio(force_n: &[f64], static_n: f64) -> f64 {
+    if force_n.is_empty() || !positive(static_n) {
+        return 0.0;
+    }
+    force_n.iter().map(|f| fourth(f / static_n)).sum::<f64>() / force_n.len() as f64
+}
+
+/// Closed form of the dynamic damage ratio for a Gaussian dynamic load,
+/// `E[(F/F0)⁴] = 1 + 6 DLC² + 3 DLC⁴` (MODELS §8).
+pub fn gaussian_damage_ratio(dlc: f64) -> f64 {
+    let d2 = dlc * dlc;
+    1.0 + 6.0 * d2 + 3.0 * d2 * d2
+}
+
+/// Axle load history: the sample-by-sample sum of the tyre force histories of
+/// one axle (N). The result has the length of the shortest history (empty if
+/// `histories` is empty).
+pub fn axle_force(histories: &[&[f64]]) -> Vec<f64> {
+    let Some(n) = histories.iter().map(|h| h.len()).min() else {
+        return Vec::new();
+    };
+    (0..n)
+        .map(|i| histories.iter().map(|h| h[i]).sum())
+        .collect()
+}
+
+/// Sun's peak-load criterion at one load level.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PeakExceedance {
+    /// Level as a multiple of the static load, `k` in `F > k F_static` (-).
+    pub level_ratio: f64,
+    /// The level `k F_static` (N).
+    pub level_n: f64,
+    /// Share of the local maxima of the sampled force above the level (0–1).
+    pub empirical: f64,
+    /// Rayleigh-peak prediction from the DLC (0–1), see [`rayleigh_peak_exceedance`].
+    pub rayleigh: f64,
+    /// Gaussian prediction for the share of *time* above the level,
+    /// `P(F > k F0) = ½ erfc((k-1) / (√2 DLC))` (0–1), for comparison.
+    pub gaussian_time_fraction: f64,
+}
+
+/// Rayleigh prediction of the probability that a peak of the wheel load
+/// exceeds `level_ratio × F_static`.
+///
+/// For a narrow-band Gaussian dynamic load of standard deviation
+/// `σ = DLC F0` about the static load `F0`, the peaks `F0 + A` have a
+/// Rayleigh-distributed amplitude `A`, so
+/// `P(peak > F0 (1 + r)) = exp(-r² / (2 DLC²))`, `r = level_ratio - 1`.
+/// Levels at or below the static load (`r <= 0`) give 1 (every narrow-band
+/// peak is above the mean); `DLC = 0` gives 0 above static.
+///
+/// The criterion — the probability that the peak wheel load exceeds a given
+/// share of the static load, used as a road-friendliness measure of a
+/// suspension — is from L. Sun, "Optimum design of road-friendly vehicle
+/// suspension systems subjected to rough pavement surfaces", *Applied
+/// Mathematical Modelling* 26 (2002), cited by [J] (MODELS §4). The Rayleigh
+/// peak law is the standard narrow-band result (Rice).
+pub fn rayleigh_peak_exceedance(dlc: f64, level_ratio: f64) -> f64 {
+    let r = level_ratio - 1.0;
+    if r <= 0.0 {
+        return 1.0;
+    }
+    if !positive(dlc) {
+        return 0.0;
+    }
+    (-r * r / (2.0 * dlc * dlc)).exp()
+}
+
+/// Gaussian probability that the load exceeds `level_ratio × F_static` at a
+/// random instant: `½ erfc((k - 1) / (√2 DLC))`. With `DLC = 0` it is 1 below
+/// the static load, ½ at it and 0 above.
+pub fn gaussian_load_exceedance(dlc: f64, level_ratio: f64) -> f64 {
+    let r = level_ratio - 1.0;
+    if !positive(dlc) {
+        return if r < 0.0 {
+            1.0
+        } else if r == 0.0 {
+            0.5
+        } else {
+            0.0
+        };
+    }
+    0.5 * statrs::function::erf::erfc(r / (std::f64::consts::SQRT_2 * dlc))
+}
+
+/// Empirical peak exceedance: the share of the local maxima of `force_n`
+/// (see [`stats::local_maxima`]) that are above `level_ratio × static_n`.
+/// `0.0` when the history has no local maxima.
+pub fn empirical_peak_exceedance(force_n: &[f64], static_n: f64, level_ratio: f64) -> f64 {
+    let peaks = stats::local_maxima(force_n);
+    if peaks.is_empty() {
+        return 0.0;
+    }
+    let level = level_ratio * static_n;
+    let above = peaks.iter().filter(|&&i| force_n[i] > level).count();
+    above as f64 / peaks.len() as f64
+}
+
+/// Sun's criterion at several levels (multiples of the static load, e.g.
+/// `[1.2, 1.5, 2.0]`): empirical peak exceedance from the local maxima of the
+/// sampled force next to the Rayleigh prediction from its DLC (and the
+/// Gaussian time fraction). The Rayleigh prediction assumes a narrow-band
+/// Gaussian dynamic load; a broad-band load has more, smaller maxima, and its
+/// empirical share lies below the prediction.
+pub fn sun_peak_exceedance(
+    force_n: &[f64],
+    static_n: f64,
+    level_ratios: &[f64],
+) -> Vec<PeakExceedance> {
+    let dlc = ratio(stats::rms_about(force_n, static_n), static_n);
+    let peaks = stats::local_maxima(force_n);
+    level_ratios
+        .iter()
+        .map(|&k| {
+            let level_n = k * static_n;
+            let empirical = if peaks.is_empty() {
+                0.0
+            } else {
+                peaks.iter().filter(|&&i| force_n[i] > level_n).count() as f64 / peaks.len() as f64
+            };
+            PeakExceedance {
+                level_ratio: k,
+                level_n,
+                empirical,
+                rayleigh: rayleigh_peak_exceedance(dlc, k),
+                gaussian_time_fraction: gaussian_load_exceedance(dlc, k),
+            }
+        })
+        .collect()
+}
+
+/// Cebon's aggregate-force criterion on a common road grid.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct AggregateForce {
+    /// Road positions of the grid (m), in the frame of `distance_m`.
+    pub positions_m: Vec<f64>,
+    /// Aggregate force at each grid point: `Σ_axles P_j(x)^n` (N^n), with
+    /// `n` = 4 for [`aggregate_force`].
+    pub weighted_sum: Vec<f64>,
+    /// Exponent `n` used.
+    pub exponent: f64,
+    /// Static aggregate force `Σ_axles P_j,static^n` (N^n); the static load of
+    /// an axle is the mean of its history unless given
+    /// (see [`aggregate_force_n`]).
+    pub static_value: f64,
+    /// Largest aggregate force (N^n).
+    pub max: f64,
+    /// Mean aggregate force over the grid (N^n).
+    pub mean: f64,
+    /// 95th percentile of the aggregate force over the grid (N^n).
+    pub percentile_95: f64,
+    /// `max / static_value` (-).
+    pub max_ratio: f64,
+    /// `mean / static_value` (-).
+    pub mean_ratio: f64,
+    /// `percentile_95 / static_value` (-): Cebon's 95th-percentile aggregate
+    /// force, normalised by its static value.
+    pub percentile_95_ratio: f64,
+}
+
+/// Cebon's aggregate fourth-power force ("weighted stress criterion") of a
+/// group of axles: at each point of the road, the sum over all axles of the
+/// fourth power of the force each applies there, normalised by the static
+/// value computed from the mean of each history. See [`aggregate_force_n`]
+/// for the conventions and for explicit static loads.
+///
+/// Source: D. Cebon, *Handbook of Vehicle–Road Interaction*, Swets &
+/// Zeitlinger, 1999 (aggregate force criterion; the 95th-percentile aggregate
+/// force, normalised by its static value, as a measure of road damage).
+pub fn aggregate_force(axles: &[(f64, &[f64])], distance_m: &[f64], dx_m: f64) -> AggregateForce {
+    aggregate_force_n(axles, distance_m, dx_m, 4.0, None)
+}
+
+/// Aggregate force with exponent `n`: `A(x) = Σ_j P_j(x)^n`.
+///
+/// - `axles`: `(lag_m, force_n)` per axle, `lag_m` the distance of that axle
+///   *behind* the first axle (the first axle has lag 0), `force_n` its load
+///   history at the same samples as `distance_m`.
+/// - `distance_m`: road position of the first axle at each sample,
+///   non-decreasing (a vehicle driving forward).
+/// - `dx_m`: spacing of the common road grid.
+///
+/// Axle `j` is at road position `distance_m[i] - lag_j` at sample `i`; its
+/// force at a grid point `x` is interpolated linearly in distance. The grid
+/// covers only the stretch every axle has crossed, from
+/// `distance_m[0] - min lag` to `distance_m[last] - max lag`, starting at its
+/// left end. Histories are cut to the common length with `distance_m`.
+/// - `static_n`: static load per axle for the normalisation, in the order
+///   of `axles`; `None` (or a slice of another length) takes the mean of
+///   each history, which is the static load for a run on a level road.
+///
+/// Empty result (zeros) when there are no axles, no overlap or `dx_m <= 0`.
+pub fn aggregate_force_n(
+    axles: &[(f64, &[f64])],
+    distance_m: &[f64],
+    dx_m: f64,
+    exponent: f64,
+    static_n: Option<&[f64]>,
+) -> AggregateForce {
+    let empty = AggregateForce {
+        exponent,
+        ..AggregateForce::default()
+    };
+    let n = axles
+        .iter()
+        .map(|(_, f)| f.len())
+        .min()
+        .unwrap_or(0)
+        .min(distance_m.len());
+    if n == 0 || !positive(dx_m) || !dx_m.is_finite() {
+        return empty;
+    }
+    let d = &distance_m[..n];
+    let lag_min = axles.iter().map(|a| a.0).fold(f64::INFINITY, f64::min);
+    let lag_max = axles.iter().map(|a| a.0).fold(f64::NEG_INFINITY, f64::max);
+    let start = d[0] - lag_min;
+    let end = d[n - 1] - lag_max;
+    // Also rejects NaN positions.
+    if end.partial_cmp(&start).is_none_or(|o| o.is_lt()) {
+        return empty;
+    }
+    // Tolerate rounding at the far end of the grid.
+    let points = ((end - start) / dx_m + 1e-9).floor() as usize + 1;
+    let positions_m: Vec<f64> = (0..points).map(|k| start + k as f64 * dx_m).collect();
+    let pow = |p: f64| {
+        if exponent == 4.0 {
+            fourth(p)
+        } else {
+            p.abs().powf(exponent)
+        }
+    };
+    let weighted_sum: Vec<f64> = positions_m
+        .iter()
+        .map(|&x| {
+            axles
+                .iter()
+                .map(|(lag, f)| pow(stats::interp_linear(d, &f[..n], x + lag)))
+                .sum()
+        })
+        .collect();
+    let static_value: f64 = match static_n {
+        Some(s) if s.len() == axles.len() => s.iter().map(|&p| pow(p)).sum(),
+        _ => axles.iter().map(|(_, f)| pow(stats::mean(&f[..n]))).sum(),
+    };
+    let max = stats::max(&weighted_sum);
+    let mean = stats::mean(&weighted_sum);
+    let percentile_95 = stats::percentile(&weighted_sum, 95.0);
+    AggregateForce {
+        max_ratio: ratio(max, static_value),
+        mean_ratio: ratio(mean, static_value),
+        percentile_95_ratio: ratio(percentile_95, static_value),
+        positions_m,
+        weighted_sum,
+        exponent,
+        static_value,
+        max,
+        mean,
+        percentile_95,
+    }
+}
+
+fn fourth(x: f64) -> f64 {
+    let x2 = x * x;
+    x2 * x2
+}
+
+/// `a / b`, or 0 when `b` is not positive.
+fn ratio(a: f64, b: f64) -> f64 {
+    if b > 0.0 { a / b } else { 0.0 }
+}
+
+/// `x > 0`, false for NaN (so `!positive(x)` also rejects NaN).
+fn positive(x: f64) -> bool {
+    x > 0.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn constant_load_has_no_dynamics() {
+        let f = vec![40_000.0; 100];
+        let s = tyre_force_stats(&f, 40_000.0, 0.01, None);
+        assert_eq!(s.dlc, 0.0);
+        assert_eq!(s.p2p_n, 0.0);
+        assert_eq!(s.contact_loss_count, 0);
+        assert!((s.damage_ratio - 1.0).abs() < 1e-15);
+        assert!((s.damage_fourth_power - 0.5_f64.powi(4)).abs() < 1e-15);
+        assert!((s.duration_s - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn empty_and_degenerate_inputs_are_finite() {
+        let s = tyre_force_stats(&[], 40_000.0, 0.01, None);
+        assert_eq!(s.samples, 0);
+        assert_eq!(s.dlc, 0.0);
+        let s = tyre_force_stats(&[1.0, 2.0], 0.0, 0.0, None);
+        assert_eq!(s.dlc, 0.0);
+        assert_eq!(s.damage_ratio, 0.0);
+        assert!(axle_force(&[]).is_empty());
+        let a = aggregate_force(&[], &[], 0.1);
+        assert!(a.positions_m.is_empty());
+        assert_eq!(a.percentile_95_ratio, 0.0);
+        assert!(sun_peak_exceedance(&[], 1.0, &[1.2])[0].empirical == 0.0);
+    }
+
+    #[test]
+    fn axle_sum_uses_shortest() {
+        let a = [1.0, 2.0, 3.0];
+        let b = [10.0, 20.0];
+        assert_eq!(axle_force(&[&a, &b]), vec![11.0, 22.0]);
+    }
+
+    #[test]
+    fn rayleigh_limits() {
+        assert_eq!(rayleigh_peak_exceedance(0.1, 1.0), 1.0);
+        assert!((rayleigh_peak_exceedance(0.1, 1.2) - (-2.0_f64).exp()).abs() < 1e-15);
+        assert_eq!(rayleigh_peak_exceedance(0.0, 1.2), 0.0);
+        assert!((gaussian_load_exceedance(0.1, 1.0) - 0.5).abs() < 1e-15);
+    }
+}

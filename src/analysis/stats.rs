@@ -1,0 +1,196 @@
+//! Small statistics helpers shared by the signal metrics.
+//!
+//! All functions are total: an empty slice gives `0.0` (never `NaN`), so a
+//! metric computed on an empty run reads as "nothing happened". Inputs are
+//! assumed finite; a `NaN` sample propagates into sums as usual.
+
+/// Arithmetic mean; `0.0` for an empty slice.
+pub fn mean(x: &[f64]) -> f64 {
+    if x.is_empty() {
+        return 0.0;
+    }
+    x.iter().sum::<f64>() / x.len() as f64
+}
+
+/// Root mean square `sqrt(mean(x²))`; `0.0` for an empty slice.
+pub fn rms(x: &[f64]) -> f64 {
+    rms_about(x, 0.0)
+}
+
+/// Root mean square of `x - centre`; `0.0` for an empty slice.
+///
+/// With `centre` = the static load this is the RMS of the dynamic part of a
+/// tyre force; with `centre` = the mean it is the (population) standard
+/// deviation.
+pub fn rms_about(x: &[f64], centre: f64) -> f64 {
+    if x.is_empty() {
+        return 0.0;
+    }
+    let sum_sq: f64 = x.iter().map(|v| (v - centre) * (v - centre)).sum();
+    (sum_sq / x.len() as f64).sqrt()
+}
+
+/// Population standard deviation (divides by `n`); `0.0` for an empty slice.
+pub fn std_dev(x: &[f64]) -> f64 {
+    rms_about(x, mean(x))
+}
+
+/// Smallest sample; `0.0` for an empty slice.
+pub fn min(x: &[f64]) -> f64 {
+    x.iter().copied().reduce(f64::min).unwrap_or(0.0)
+}
+
+/// Largest sample; `0.0` for an empty slice.
+pub fn max(x: &[f64]) -> f64 {
+    x.iter().copied().reduce(f64::max).unwrap_or(0.0)
+}
+
+/// Largest absolute value; `0.0` for an empty slice.
+pub fn max_abs(x: &[f64]) -> f64 {
+    x.iter().fold(0.0, |m, v| m.max(v.abs()))
+}
+
+/// Peak-to-peak range `max - min`; `0.0` for an empty slice.
+pub fn p2p(x: &[f64]) -> f64 {
+    max(x) - min(x)
+}
+
+/// Percentile `p` (in percent, clamped to 0–100) with linear interpolation
+/// between order statistics (the "type 7" rule of R and NumPy's default:
+/// rank `h = (n-1) p/100`). `0.0` for an empty slice. Sorts a copy.
+pub fn percentile(x: &[f64], p: f64) -> f64 {
+    if x.is_empty() {
+        return 0.0;
+    }
+    let mut sorted = x.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    percentile_sorted(&sorted, p)
+}
+
+/// [`percentile`] of data already sorted ascending.
+pub fn percentile_sorted(sorted: &[f64], p: f64) -> f64 {
+    let n = sorted.len();
+    if n == 0 {
+        return 0.0;
+    }
+    let p = if p.is_nan() {
+        50.0
+    } else {
+        p.clamp(0.0, 100.0)
+    };
+    let h = (n - 1) as f64 * p / 100.0;
+    let lo = h.floor() as usize;
+    let hi = (lo + 1).min(n - 1);
+    let frac = h - lo as f64;
+    sorted[lo] + frac * (sorted[hi] - sorted[lo])
+}
+
+/// Indices of the local maxima of `x`: samples strictly greater than the
+/// previous one and not smaller than the next (`x[i-1] < x[i] >= x[i+1]`),
+/// so a flat-topped peak counts once, at its first sample. The end samples
+/// are never maxima (their neighbourhood is unknown).
+pub fn local_maxima(x: &[f64]) -> Vec<usize> {
+    if x.len() < 3 {
+        return Vec::new();
+    }
+    let mut out = Vec::new();
+    let mut i = 1;
+    while i + 1 < x.len() {
+        if x[i] > x[i - 1] {
+            // Walk over a plateau to see whether it falls afterwards.
+            let mut j = i;
+            while j + 1 < x.len() && x[j + 1] == x[i] {
+                j += 1;
+            }
+            if j + 1 < x.len() && x[j + 1] < x[i] {
+                out.push(i);
+            }
+            i = j + 1;
+        } else {
+            i += 1;
+        }
+    }
+    out
+}
+
+/// Linear interpolation of `y(x)` at `xq` for `x` sorted ascending (ties
+/// allowed). Values outside `[x[0], x[n-1]]` are clamped to the end values;
+/// `0.0` if the slices are empty. Uses the common length of `x` and `y`.
+pub fn interp_linear(x: &[f64], y: &[f64], xq: f64) -> f64 {
+    let n = x.len().min(y.len());
+    if n == 0 {
+        return 0.0;
+    }
+    if xq <= x[0] {
+        return y[0];
+    }
+    if xq >= x[n - 1] {
+        return y[n - 1];
+    }
+    // First index with x[i] > xq; 1 <= i <= n-1 here.
+    let i = x[..n].partition_point(|&v| v <= xq);
+    let (x0, x1, y0, y1) = (x[i - 1], x[i], y[i - 1], y[i]);
+    if x1 == x0 {
+        return y1;
+    }
+    y0 + (y1 - y0) * (xq - x0) / (x1 - x0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn empty_inputs_give_zero() {
+        let e: [f64; 0] = [];
+        for v in [
+            mean(&e),
+            rms(&e),
+            std_dev(&e),
+            min(&e),
+            max(&e),
+            p2p(&e),
+            percentile(&e, 95.0),
+        ] {
+            assert_eq!(v, 0.0);
+        }
+        assert!(local_maxima(&e).is_empty());
+        assert_eq!(interp_linear(&e, &e, 1.0), 0.0);
+    }
+
+    #[test]
+    fn basic_moments() {
+        let x = [1.0, -1.0, 3.0, -3.0];
+        assert_eq!(mean(&x), 0.0);
+        assert!((rms(&x) - 5.0_f64.sqrt()).abs() < 1e-15);
+        assert_eq!(p2p(&x), 6.0);
+        assert_eq!(max_abs(&x), 3.0);
+        assert!((rms_about(&[2.0, 4.0], 3.0) - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn percentile_type7() {
+        let x: Vec<f64> = (1..=5).map(f64::from).collect();
+        assert_eq!(percentile(&x, 0.0), 1.0);
+        assert_eq!(percentile(&x, 100.0), 5.0);
+        assert_eq!(percentile(&x, 50.0), 3.0);
+        // h = 4 * 0.95 = 3.8 -> 4 + 0.8 * 1
+        assert!((percentile(&x, 95.0) - 4.8).abs() < 1e-12);
+    }
+
+    #[test]
+    fn maxima_and_plateaus() {
+        let x = [0.0, 1.0, 0.0, 2.0, 2.0, 1.0, 3.0, 3.0, 4.0, 5.0];
+        assert_eq!(local_maxima(&x), vec![1, 3]);
+    }
+
+    #[test]
+    fn interpolation() {
+        let x = [0.0, 1.0, 2.0];
+        let y = [0.0, 10.0, 0.0];
+        assert_eq!(interp_linear(&x, &y, 0.5), 5.0);
+        assert_eq!(interp_linear(&x, &y, 1.5), 5.0);
+        assert_eq!(interp_linear(&x, &y, -1.0), 0.0);
+        assert_eq!(interp_linear(&x, &y, 1.0), 10.0);
+    }
+}

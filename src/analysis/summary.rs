@@ -1,0 +1,152 @@
+//! The summary of one run: the numbers `roadrig run` prints and writes as
+//! JSON (field names are a contract: scripts and studies read them).
+
+use serde::Serialize;
+
+use crate::model::Model;
+use crate::solve::RunOutput;
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct TyreSummary {
+    pub name: String,
+    pub axle: String,
+    pub static_n: f64,
+    pub mean_n: f64,
+    pub rms_dynamic_n: f64,
+    pub min_n: f64,
+    pub max_n: f64,
+    pub p2p_n: f64,
+    pub dlc: f64,
+    pub contact_loss_fraction: f64,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct DamperSummary {
+    pub name: String,
+    pub role: String,
+    /// Energy dissipated within the window, J.
+    pub energy_j: f64,
+    pub mean_power_w: f64,
+    pub rms_power_w: f64,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct BodySummary {
+    pub name: String,
+    pub role: String,
+    /// RMS of the heave acceleration, m/s².
+    pub rms_accel_mps2: f64,
+    pub max_abs_accel_mps2: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rms_pitch_accel_radps2: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rms_roll_accel_radps2: Option<f64>,
+}
+
+/// The ledger at the end of the run (relative to the start), J.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct EnergySummary {
+    pub kinetic_j: f64,
+    pub potential_j: f64,
+    pub dissipated_j: f64,
+    pub work_j: f64,
+    pub residual_j: f64,
+    /// max |residual| over the run / max(|work|, dissipated).
+    pub residual_relative: f64,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct RunSummary {
+    pub tyres: Vec<TyreSummary>,
+    pub dampers: Vec<DamperSummary>,
+    pub bodies: Vec<BodySummary>,
+    pub energy: EnergySummary,
+    pub window_s: [f64; 2],
+}
+
+fn mean(v: &[f64]) -> f64 {
+    if v.is_empty() { 0.0 } else { v.iter().sum::<f64>() / v.len() as f64 }
+}
+
+fn rms(v: impl Iterator<Item = f64>) -> f64 {
+    let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x * x, n + 1));
+    if n == 0 { 0.0 } else { (s / n as f64).sqrt() }
+}
+
+pub fn summarize(model: &Model, out: &RunOutput, window_s: Option<(f64, f64)>) -> RunSummary {
+    let t_end = out.time_s.last().copied().unwrap_or(0.0);
+    let (from, to) = window_s.unwrap_or((0.0, t_end));
+    let w = out.window(from, to);
+    let span = if w.is_empty() { 0.0 } else { out.time_s[w.end - 1] - out.time_s[w.start] };
+    let tyres = out
+        .tyres
+        .iter()
+        .map(|t| {
+            let f = &t.force_n[w.clone()];
+            let min = f.iter().copied().fold(f64::INFINITY, f64::min);
+            let max = f.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let rms_dyn = rms(f.iter().map(|x| x - t.static_n));
+            let lost = t.in_contact[w.clone()].iter().filter(|c| !**c).count();
+            TyreSummary {
+                name: t.name.clone(),
+                axle: t.axle.clone(),
+                static_n: t.static_n,
+                mean_n: mean(f),
+                rms_dynamic_n: rms_dyn,
+                min_n: if f.is_empty() { 0.0 } else { min },
+                max_n: if f.is_empty() { 0.0 } else { max },
+                p2p_n: if f.is_empty() { 0.0 } else { max - min },
+                dlc: rms_dyn / t.static_n,
+                contact_loss_fraction: if f.is_empty() { 0.0 } else { lost as f64 / f.len() as f64 },
+            }
+        })
+        .collect();
+    let dampers = out
+        .dampers
+        .iter()
+        .map(|dm| {
+            let e = if w.is_empty() { 0.0 } else { dm.energy_j[w.end - 1] - dm.energy_j[w.start] };
+            DamperSummary {
+                name: dm.name.clone(),
+                role: dm.role.to_string(),
+                energy_j: e,
+                mean_power_w: if span > 0.0 { e / span } else { 0.0 },
+                rms_power_w: rms(dm.power_w[w.clone()].iter().copied()),
+            }
+        })
+        .collect();
+    let bodies = model
+        .bodies
+        .iter()
+        .map(|b| {
+            let acc = |i: usize| &out.dofs[i].acceleration[w.clone()];
+            let heave = acc(b.heave);
+            BodySummary {
+                name: b.name.clone(),
+                role: b.role.label().to_string(),
+                rms_accel_mps2: rms(heave.iter().copied()),
+                max_abs_accel_mps2: heave.iter().fold(0.0, |m, a| m.max(a.abs())),
+                rms_pitch_accel_radps2: b.pitch.map(|p| rms(acc(p).iter().copied())),
+                rms_roll_accel_radps2: b.roll.map(|r| rms(acc(r).iter().copied())),
+            }
+        })
+        .collect();
+    let en = &out.energy;
+    let last = |v: &Vec<f64>| v.last().copied().unwrap_or(0.0);
+    let scale = en.work_j.iter().chain(&en.dissipated_j).fold(0.0_f64, |m, v| m.max(v.abs()));
+    let max_res = en.residual_j.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    RunSummary {
+        tyres,
+        dampers,
+        bodies,
+        energy: EnergySummary {
+            kinetic_j: last(&en.kinetic_j),
+            potential_j: last(&en.potential_j),
+            dissipated_j: last(&en.dissipated_j),
+            work_j: last(&en.work_j),
+            residual_j: last(&en.residual_j),
+            residual_relative: if scale > 0.0 { max_res / scale } else { 0.0 },
+        },
+        window_s: [from, to],
+    }
+}

@@ -1,0 +1,110 @@
+//! The Rerun side of `run` (and the TUI): open the sink before simulating,
+//! log the run, close the file. Without the `rerun` feature every request
+//! for a recording is a clear error.
+
+use std::path::Path;
+
+use crate::preset::Preset;
+use crate::road::Road;
+use crate::run::RunResult;
+use crate::solve::{RunOutput, Simulation};
+
+pub struct Recording {
+    #[cfg(feature = "rerun")]
+    inner: crate::record::rerun::Recorder,
+    #[cfg(feature = "rerun")]
+    options: crate::record::rerun::RerunOptions,
+    serve: bool,
+}
+
+/// Open the requested sink (at most one of file, connect, serve), or None.
+pub fn open(rrd: Option<&Path>, connect: Option<&str>, serve: bool, web_port: u16, grpc_port: u16, preset: &Preset) -> anyhow::Result<Option<Recording>> {
+    let n = usize::from(rrd.is_some()) + usize::from(connect.is_some()) + usize::from(serve);
+    if n == 0 {
+        return Ok(None);
+    }
+    if n > 1 {
+        anyhow::bail!("choose one of --rrd, --connect and --serve");
+    }
+    #[cfg(feature = "rerun")]
+    {
+        use crate::record::rerun::{RerunOptions, RerunTarget, Recorder};
+        let target = if let Some(p) = rrd {
+            RerunTarget::File(p.to_path_buf())
+        } else if let Some(a) = connect {
+            RerunTarget::Connect(if a.is_empty() { None } else { Some(a.to_string()) })
+        } else {
+            RerunTarget::Serve { web_port, grpc_port }
+        };
+        let name = format!("{} on {} at {:.1} km/h", preset.name, preset.road_label(), preset.settings.speed_mps * 3.6);
+        let inner = Recorder::open(&target, &name)?;
+        if let Some(url) = inner.url() {
+            eprintln!("Rerun web viewer: {url}");
+        }
+        Ok(Some(Recording { inner, options: RerunOptions::default(), serve }))
+    }
+    #[cfg(not(feature = "rerun"))]
+    {
+        let _ = (web_port, grpc_port, preset);
+        anyhow::bail!("this roadrig was built without Rerun support (cargo feature `rerun`)")
+    }
+}
+
+impl Recording {
+    #[cfg(feature = "rerun")]
+    pub fn set_options(&mut self, scene_fps: f64, decimate: usize) {
+        self.options = crate::record::rerun::RerunOptions { scene_fps, decimate: decimate.max(1) };
+    }
+
+    #[cfg(feature = "rerun")]
+    fn info(preset: &Preset, sim: &Simulation, road: &Road, metrics: serde_json::Value, text: String) -> crate::record::rerun::RecordingInfo {
+        crate::record::rerun::RecordingInfo {
+            preset: preset.name.clone(),
+            road: road.label.clone(),
+            speed_mps: sim.settings.speed_mps,
+            dt_s: sim.settings.dt_s,
+            integrator: sim.settings.integrator.name().to_string(),
+            metrics_text: text,
+            metrics,
+            parameters_toml: preset.effective_toml.clone(),
+        }
+    }
+
+    pub fn log_result(&mut self, preset: &Preset, res: &RunResult) -> anyhow::Result<()> {
+        #[cfg(feature = "rerun")]
+        {
+            let info = Self::info(preset, &res.sim, &res.road, res.to_json(preset), format!("```\n{}\n```", res.to_text(preset)));
+            self.inner.log_run(&res.sim.model, &res.road, &res.output, &info, &self.options)?;
+        }
+        #[cfg(not(feature = "rerun"))]
+        let _ = (preset, res);
+        Ok(())
+    }
+
+    pub fn log_partial(&mut self, preset: &Preset, sim: &Simulation, road: &Road, out: &RunOutput) -> anyhow::Result<()> {
+        #[cfg(feature = "rerun")]
+        {
+            let info = Self::info(preset, sim, road, serde_json::json!({"failed": true}), "The run failed part-way; this is what was simulated.".into());
+            self.inner.log_run(&sim.model, road, out, &info, &self.options)?;
+        }
+        #[cfg(not(feature = "rerun"))]
+        let _ = (preset, sim, road, out);
+        Ok(())
+    }
+
+    /// Close the sink: the file is complete when this returns. With --serve,
+    /// keep serving until the process is stopped.
+    pub fn finish(self) -> anyhow::Result<()> {
+        #[cfg(feature = "rerun")]
+        {
+            if self.serve {
+                eprintln!("serving the recording; press Ctrl-C to stop");
+                self.inner.serve_forever();
+            }
+            self.inner.finish()?;
+        }
+        #[cfg(not(feature = "rerun"))]
+        let _ = self.serve;
+        Ok(())
+    }
+}

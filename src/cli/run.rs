@@ -1,0 +1,215 @@
+//! `roadrig run PRESET`: simulate a preset and report.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context};
+
+use crate::preset::{self, Overrides, Preset};
+use crate::run::{execute, RunResult};
+
+/// Options that change a preset before it is validated; shared by `run`,
+/// `modes`, `frf` and `tui`.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct PresetArgs {
+    /// Preset file (TOML), e.g. presets/truck-quarter-cabin.toml.
+    pub preset: PathBuf,
+    /// Override any preset value: `--set vehicle.dampers.suspension.coefficient_nspm=3000`
+    /// (repeatable; values are TOML, bare words are strings).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Replace the road: KIND[:key=value,...], e.g. `iso:class=C,seed=7`,
+    /// `sine:amplitude_m=0.01,frequency_hz=1`, `step:height_m=0.05`, `file:path=p.csv`.
+    #[arg(long, value_name = "SPEC")]
+    pub road: Option<String>,
+    /// Choose a load case defined in the preset (e.g. `laden`, `unladen`).
+    #[arg(long, value_name = "NAME")]
+    pub load_case: Option<String>,
+    /// Simulated time, s.
+    #[arg(long, value_name = "S")]
+    pub duration: Option<f64>,
+    /// Distance to drive, m (instead of --duration).
+    #[arg(long, value_name = "M")]
+    pub distance: Option<f64>,
+    /// Speed in m/s, or with a unit: 40km/h, 11m/s, 25mph.
+    #[arg(long, value_name = "V")]
+    pub speed: Option<String>,
+    /// Fixed step, s.
+    #[arg(long, value_name = "S")]
+    pub dt: Option<f64>,
+    /// rk4, bs3 (Bogacki–Shampine, "ode3") or heun2.
+    #[arg(long)]
+    pub integrator: Option<String>,
+    /// Metric window FROM:TO in seconds (default: the whole run).
+    #[arg(long, value_name = "FROM:TO")]
+    pub window: Option<String>,
+}
+
+impl PresetArgs {
+    /// All command-line changes as `--set` overrides, so that they are
+    /// validated and reported like values in the file.
+    pub fn overrides(&self) -> anyhow::Result<Overrides> {
+        let mut set = self.set.clone();
+        if let Some(v) = &self.speed {
+            let mps = preset::parse_speed(v).map_err(anyhow::Error::msg).context("--speed")?;
+            set.push(format!("run.speed_mps={mps}"));
+            set.push("run.speed_kmh=__remove__".into());
+        }
+        if self.duration.is_some() && self.distance.is_some() {
+            bail!("give either --duration or --distance, not both");
+        }
+        if let Some(t) = self.duration {
+            set.push(format!("run.duration_s={t}"));
+            set.push("run.distance_m=__remove__".into());
+        }
+        if let Some(x) = self.distance {
+            set.push(format!("run.distance_m={x}"));
+            set.push("run.duration_s=__remove__".into());
+        }
+        if let Some(dt) = self.dt {
+            set.push(format!("run.dt_s={dt}"));
+        }
+        if let Some(i) = &self.integrator {
+            set.push(format!("run.integrator=\"{i}\""));
+        }
+        if let Some(w) = &self.window {
+            let (a, b) = w.split_once(':').with_context(|| format!("--window {w}: expected FROM:TO in seconds, e.g. 5:20"))?;
+            let a: f64 = a.trim().parse().with_context(|| format!("--window {w}: `{a}` is not a number"))?;
+            let b: f64 = b.trim().parse().with_context(|| format!("--window {w}: `{b}` is not a number"))?;
+            set.push(format!("run.window_s=[{a}, {b}]"));
+        }
+        Ok(Overrides { set, road: self.road.clone(), load_case: self.load_case.clone() })
+    }
+
+    pub fn load(&self) -> anyhow::Result<Preset> {
+        let ov = self.overrides()?;
+        Ok(preset::load(&self.preset, &ov)?)
+    }
+}
+
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub preset: PresetArgs,
+    /// Write the machine-readable result as JSON to FILE, or `-` for stdout.
+    #[arg(long, value_name = "FILE|-")]
+    pub json: Option<String>,
+    /// Write the time histories as CSV.
+    #[arg(long, value_name = "FILE")]
+    pub csv: Option<PathBuf>,
+    /// Write a Rerun recording (.rrd).
+    #[arg(long, value_name = "FILE")]
+    pub rrd: Option<PathBuf>,
+    /// Stream to a running Rerun viewer (default address if none given).
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "")]
+    pub connect: Option<String>,
+    /// Host Rerun's web viewer and stream the run to it; keeps serving until Ctrl-C.
+    #[arg(long)]
+    pub serve: bool,
+    /// Web viewer port for --serve.
+    #[arg(long, default_value_t = 9090)]
+    pub web_port: u16,
+    /// gRPC port for --serve.
+    #[arg(long, default_value_t = 9876)]
+    pub grpc_port: u16,
+    /// 3D scene frames per simulated second in recordings.
+    #[arg(long, default_value_t = 60.0)]
+    pub scene_fps: f64,
+    /// Record every n-th solver sample of the time series.
+    #[arg(long, default_value_t = 1)]
+    pub decimate: usize,
+    /// Print nothing but errors.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+pub fn run(args: RunArgs) -> anyhow::Result<()> {
+    let preset = args.preset.load()?;
+    for w in &preset.warnings {
+        eprintln!("{w}");
+    }
+    let json_target = args.json.clone().or_else(|| preset.outputs.json.as_ref().map(|p| p.display().to_string()));
+    let csv_target = args.csv.clone().or_else(|| preset.outputs.csv.clone());
+    let rrd_target = args.rrd.clone().or_else(|| preset.outputs.rrd.clone());
+    // Fail on unwritable outputs before simulating.
+    for p in [json_target.as_deref().filter(|j| *j != "-").map(Path::new), csv_target.as_deref()].into_iter().flatten() {
+        check_writable(p)?;
+    }
+    let mut recorder = crate::cli::record::open(rrd_target.as_deref(), args.connect.as_deref(), args.serve, args.web_port, args.grpc_port, &preset)?;
+
+    let result = execute(&preset);
+    let (res, failure) = match result {
+        Ok(r) => (Some(r), None),
+        Err(p) => (None, Some(p)),
+    };
+    if let Some(failure) = failure {
+        // Keep what was simulated: CSV and recording of the partial run.
+        let mut notes = Vec::new();
+        if let (Some(out), Some(sim), Some(road)) = (&failure.output, &failure.sim, &failure.road) {
+            if let Some(p) = &csv_target {
+                write_csv(out, p)?;
+                notes.push(format!("the partial time histories are in {}", p.display()));
+            }
+            if let Some(rec) = recorder.as_mut() {
+                rec.log_partial(&preset, sim, road, out)?;
+                notes.push("the partial run is in the recording".into());
+            }
+        }
+        if let Some(rec) = recorder.take() {
+            rec.finish()?;
+        }
+        let mut msg = format!("{:#}", failure.error);
+        for n in notes {
+            msg.push_str(&format!("\n  {n}"));
+        }
+        bail!(msg);
+    }
+    let res = res.expect("either a result or a failure");
+    report(&args, &preset, &res, json_target.as_deref(), csv_target.as_deref())?;
+    if let Some(mut rec) = recorder.take() {
+        rec.log_result(&preset, &res)?;
+        rec.finish()?;
+    }
+    Ok(())
+}
+
+fn report(args: &RunArgs, preset: &Preset, res: &RunResult, json: Option<&str>, csv: Option<&Path>) -> anyhow::Result<()> {
+    if let Some(target) = json {
+        let text = serde_json::to_string_pretty(&res.to_json(preset))?;
+        if target == "-" {
+            println!("{text}");
+        } else {
+            std::fs::write(target, text + "\n").with_context(|| format!("writing {target}"))?;
+        }
+    }
+    if let Some(p) = csv {
+        write_csv(&res.output, p)?;
+    }
+    if !args.quiet && json != Some("-") {
+        print!("{}", res.to_text(preset));
+        if let Some(p) = csv {
+            println!("time histories: {}", p.display());
+        }
+        if let Some(j) = json {
+            println!("result: {j}");
+        }
+    }
+    Ok(())
+}
+
+fn write_csv(out: &crate::solve::RunOutput, p: &Path) -> anyhow::Result<()> {
+    let mut f = std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?;
+    crate::record::csv::write(out, &mut f).with_context(|| format!("writing {}", p.display()))?;
+    f.flush()?;
+    Ok(())
+}
+
+/// Fail early if `p` can't be created.
+pub fn check_writable(p: &Path) -> anyhow::Result<()> {
+    let existed = p.exists();
+    std::fs::OpenOptions::new().append(true).create(true).open(p).with_context(|| format!("cannot write {}", p.display()))?;
+    if !existed {
+        let _ = std::fs::remove_file(p);
+    }
+    Ok(())
+}

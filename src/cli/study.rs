@@ -1,0 +1,558 @@
+//! `roadrig study FILE` and `roadrig study merge PARTS...`: parameter studies.
+//!
+//! ```text
+//! roadrig study presets/graduation-doe.toml                 # tables on stdout
+//! roadrig study doe.toml --json result.json --csv points.csv --jobs 4
+//! roadrig study doe.toml --shard 0/3 --json part0.json      # points i % 3 == 0
+//! roadrig study merge part0.json part1.json part2.json --json result.json
+//! ```
+//!
+//! `--shard I/N` runs only the design points whose index `i` (standard order,
+//! 0-based, as listed in the points table) satisfies `i % N == I`, and writes a
+//! partial result (it embeds the study file and its SHA-256) to `--json`.
+//! `merge` refuses parts of different studies, checks every point is present
+//! exactly once, then analyses: the result equals an unsharded run's.
+//! Results never depend on `--jobs`.
+
+use std::fmt::Write as _;
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+
+use crate::study::Evaluate;
+use crate::study::design::DesignKind;
+use crate::study::file::Study;
+use crate::study::runner::{self, PointResult, RunOptions, StudyReport};
+use crate::study::shard::{self, Shard};
+
+/// Arguments of `roadrig study`.
+#[derive(clap::Args, Debug, Clone, PartialEq)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+pub struct StudyArgs {
+    #[command(subcommand)]
+    pub command: Option<StudyCommand>,
+    /// Study file (TOML): base preset, factors, responses, design.
+    #[arg(required = true, value_name = "FILE")]
+    pub file: Option<PathBuf>,
+    /// Run only the design points with index % N == I and write a partial
+    /// result to --json, for `roadrig study merge`.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<Shard>,
+    #[command(flatten)]
+    pub output: OutputArgs,
+}
+
+/// Output and execution options shared by a run and a merge.
+#[derive(clap::Args, Debug, Clone, PartialEq, Default)]
+pub struct OutputArgs {
+    /// Write the full result as JSON to FILE (`-` = stdout, then no tables).
+    #[arg(long, value_name = "FILE|-")]
+    pub json: Option<PathBuf>,
+    /// Write one CSV row per design point (factors, then responses).
+    #[arg(long, value_name = "FILE")]
+    pub csv: Option<PathBuf>,
+    /// Worker threads (default: one per core). Results do not depend on it.
+    #[arg(long, short = 'j', value_name = "N")]
+    pub jobs: Option<usize>,
+    /// Print no tables on stdout.
+    #[arg(long, short = 'q')]
+    pub quiet: bool,
+}
+
+/// Subcommands of `roadrig study`.
+#[derive(clap::Subcommand, Debug, Clone, PartialEq)]
+pub enum StudyCommand {
+    /// Merge the partial results of `--shard` runs and analyse them.
+    Merge {
+        /// Partial result files written by `roadrig study FILE --shard I/N --json PART`.
+        #[arg(required = true, value_name = "PARTS")]
+        parts: Vec<PathBuf>,
+        #[command(flatten)]
+        output: OutputArgs,
+    },
+}
+
+/// Runs `roadrig study` with `eval` simulating one design point.
+pub fn run(args: StudyArgs, eval: &Evaluate) -> anyhow::Result<()> {
+    let progress = std::io::stderr().is_terminal();
+    match args.command {
+        Some(StudyCommand::Merge { parts, output }) => {
+            let options = RunOptions { jobs: output.jobs, progress };
+            let mut read = Vec::new();
+            for p in &parts {
+                read.push((p.clone(), shard::read_partial(p)?));
+            }
+            let report = merge(&read, eval, options)?;
+            write_outputs(&report, &output)
+        }
+        None => {
+            let file = args.file.context("no study file given")?;
+            let study = Study::load(&file)?;
+            let options = RunOptions { jobs: args.output.jobs, progress };
+            match args.shard {
+                Some(s) => {
+                    let Some(json) = &args.output.json else {
+                        anyhow::bail!("--shard {}/{} needs --json FILE for the partial result", s.index, s.count);
+                    };
+                    let part = shard::run_shard(&study, eval, s, options)?;
+                    let text = serde_json::to_string_pretty(&part)?;
+                    write_text(json, &text)?;
+                    if let Some(csv) = &args.output.csv {
+                        let factor_names: Vec<String> = study.factors.iter().map(|f| f.name.clone()).collect();
+                        let response_names: Vec<String> = study.responses.iter().map(|r| r.name.clone()).collect();
+                        write_text(csv, &points_csv(&factor_names, &response_names, study.seeds.len(), &part.points))?;
+                    }
+                    let failed = part.points.iter().filter(|p| p.error.is_some()).count();
+                    let msg = format!(
+                        "shard {}/{}: {} of {} design points run, {failed} failed; partial result in {}",
+                        s.index,
+                        s.count,
+                        part.points.len(),
+                        part.total_points,
+                        json.display()
+                    );
+                    if json.as_os_str() == "-" {
+                        eprintln!("{msg}");
+                    } else if !args.output.quiet {
+                        println!("{msg}");
+                    }
+                    for p in part.points.iter().filter(|p| p.error.is_some()) {
+                        eprintln!("failed: {}", p.error.as_deref().unwrap_or(""));
+                    }
+                    Ok(())
+                }
+                None => {
+                    let report = runner::run_study(&study, eval, options)?;
+                    write_outputs(&report, &args.output)
+                }
+            }
+        }
+    }
+}
+
+/// Merges partial results and analyses them (the same report as an unsharded run).
+pub fn merge(parts: &[(PathBuf, shard::PartialResult)], eval: &Evaluate, options: RunOptions) -> anyhow::Result<StudyReport> {
+    let (study, points) = shard::merge_partials(parts)?;
+    let design = runner::study_design(&study).map_err(anyhow::Error::msg)?;
+    runner::finish(&study, design, points, eval, options)
+}
+
+fn write_text(path: &Path, text: &str) -> anyhow::Result<()> {
+    if path.as_os_str() == "-" {
+        let mut out = std::io::stdout().lock();
+        out.write_all(text.as_bytes())?;
+        out.write_all(b"\n")?;
+        Ok(())
+    } else {
+        std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
+    }
+}
+
+fn write_outputs(report: &StudyReport, output: &OutputArgs) -> anyhow::Result<()> {
+    let json_to_stdout = output.json.as_ref().is_some_and(|p| p.as_os_str() == "-");
+    if !output.quiet && !json_to_stdout {
+        print!("{}", render_report(report));
+    }
+    if let Some(json) = &output.json {
+        write_text(json, &serde_json::to_string_pretty(report)?)?;
+    }
+    if let Some(csv) = &output.csv {
+        let factor_names: Vec<String> = report.factors.iter().map(|f| f.name.clone()).collect();
+        let response_names: Vec<String> = report.responses.iter().map(|r| r.name.clone()).collect();
+        write_text(csv, &points_csv(&factor_names, &response_names, report.seeds.len(), &report.points))?;
+    }
+    for p in report.points.iter().filter(|p| p.error.is_some()) {
+        eprintln!("failed: {}", p.error.as_deref().unwrap_or(""));
+    }
+    Ok(())
+}
+
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n', '\r']) { format!("\"{}\"", s.replace('"', "\"\"")) } else { s.to_string() }
+}
+
+/// CSV with one row per design point: index, label, factors, responses
+/// (means; with several seeds also `<name>_sd`), error.
+pub fn points_csv(factors: &[String], responses: &[String], seeds: usize, points: &[PointResult]) -> String {
+    let mut header: Vec<String> = vec!["index".into(), "label".into()];
+    header.extend(factors.iter().cloned());
+    for r in responses {
+        header.push(r.clone());
+        if seeds > 1 {
+            header.push(format!("{r}_sd"));
+        }
+    }
+    header.push("error".into());
+    let mut out = header.iter().map(|h| csv_field(h)).collect::<Vec<_>>().join(",");
+    out.push('\n');
+    for p in points {
+        let mut row = vec![p.index.to_string(), csv_field(p.label.as_deref().unwrap_or(""))];
+        row.extend(p.factors.iter().map(|v| v.to_string()));
+        for k in 0..responses.len() {
+            row.push(p.mean.get(k).copied().flatten().map(|v| v.to_string()).unwrap_or_default());
+            if seeds > 1 {
+                row.push(p.std_dev.get(k).copied().flatten().map(|v| v.to_string()).unwrap_or_default());
+            }
+        }
+        row.push(csv_field(p.error.as_deref().unwrap_or("")));
+        out.push_str(&row.join(","));
+        out.push('\n');
+    }
+    out
+}
+
+/// A number with about five significant digits.
+pub fn fmt_num(x: f64) -> String {
+    if !x.is_finite() {
+        return format!("{x}");
+    }
+    if x == 0.0 {
+        return "0".into();
+    }
+    let a = x.abs();
+    if !(1e-3..1e7).contains(&a) {
+        return format!("{x:.4e}");
+    }
+    let digits = (4 - a.log10().floor() as i32).max(0) as usize;
+    format!("{x:.digits$}")
+}
+
+fn fmt_opt(x: Option<f64>) -> String {
+    x.map(fmt_num).unwrap_or_else(|| "-".into())
+}
+
+fn fmt_p(p: Option<f64>) -> String {
+    match p {
+        Some(p) if p < 0.0001 => "<0.0001".into(),
+        Some(p) => format!("{p:.4}"),
+        None => "-".into(),
+    }
+}
+
+/// A plain text table: first column left-aligned, the others right-aligned.
+fn table(header: &[String], rows: &[Vec<String>]) -> String {
+    let n = header.len();
+    let mut width: Vec<usize> = header.iter().map(|h| h.chars().count()).collect();
+    for r in rows {
+        for (j, c) in r.iter().enumerate().take(n) {
+            width[j] = width[j].max(c.chars().count());
+        }
+    }
+    let line = |cells: &[String]| -> String {
+        let mut s = String::new();
+        for (j, c) in cells.iter().enumerate().take(n) {
+            if j > 0 {
+                s.push_str("  ");
+            }
+            let pad = width[j] - c.chars().count();
+            if j == 0 {
+                s.push_str(c);
+                s.push_str(&" ".repeat(pad));
+            } else {
+                s.push_str(&" ".repeat(pad));
+                s.push_str(c);
+            }
+        }
+        s.trim_end().to_string() + "\n"
+    };
+    let mut out = line(header);
+    out.push_str(&width.iter().map(|w| "-".repeat(*w)).collect::<Vec<_>>().join("  "));
+    out.push('\n');
+    for r in rows {
+        out.push_str(&line(r));
+    }
+    out
+}
+
+/// Readable tables of a report.
+pub fn render_report(r: &StudyReport) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "Study {}  (preset {})", r.study_file, r.preset);
+    let seeds = if r.seeds == [None] {
+        "preset's road".to_string()
+    } else {
+        format!("{} seeds per point", r.seeds.len())
+    };
+    if let Some(d) = &r.design {
+        let _ = writeln!(s, "Design: {}, {} points, {seeds}", d.kind.label(), d.points.len());
+    }
+    let _ = writeln!(s);
+    let ftable: Vec<Vec<String>> = r
+        .factors
+        .iter()
+        .map(|f| {
+            vec![f.letter.to_string(), f.name.clone(), f.key.clone(), fmt_opt(f.low), fmt_opt(f.high), fmt_opt(f.base)]
+        })
+        .collect();
+    s.push_str(&table(
+        &["".into(), "factor".into(), "key".into(), "low".into(), "high".into(), "base".into()],
+        &ftable,
+    ));
+    let _ = writeln!(s);
+    if let Some(f) = r.design.as_ref().and_then(|d| d.fraction.as_ref()) {
+        let _ = writeln!(
+            s,
+            "Fractional factorial 2^({}-{}), resolution {}; generators: {}",
+            f.k,
+            f.p,
+            f.resolution_roman(),
+            f.generators.join(", ")
+        );
+        let _ = writeln!(s, "Defining relation: {}", f.defining_relation_text());
+        let _ = writeln!(s, "Alias structure:");
+        for c in &f.alias_chains {
+            let _ = writeln!(s, "  {}", c.text());
+        }
+        let _ = writeln!(s);
+    }
+    // Points.
+    if !r.points.is_empty() {
+        let multi = r.seeds.len() > 1;
+        let has_labels = r.points.iter().any(|p| p.label.is_some());
+        let mut header = vec!["#".to_string()];
+        if has_labels {
+            header.push("point".into());
+        }
+        header.extend(r.factors.iter().map(|f| f.name.clone()));
+        for resp in &r.responses {
+            header.push(resp.name.clone());
+            if multi {
+                header.push("sd".into());
+            }
+        }
+        header.push("error".into());
+        let rows: Vec<Vec<String>> = r
+            .points
+            .iter()
+            .map(|p| {
+                let mut row = vec![p.index.to_string()];
+                if has_labels {
+                    row.push(p.label.clone().unwrap_or_default());
+                }
+                row.extend(p.factors.iter().map(|v| fmt_num(*v)));
+                for k in 0..r.responses.len() {
+                    row.push(fmt_opt(p.mean[k]));
+                    if multi {
+                        row.push(fmt_opt(p.std_dev[k]));
+                    }
+                }
+                row.push(p.error.clone().unwrap_or_default());
+                row
+            })
+            .collect();
+        let _ = writeln!(s, "Design points{}:", if multi { " (mean and standard deviation over the seeds)" } else { "" });
+        s.push_str(&table(&header, &rows));
+        let _ = writeln!(s);
+        let resp_text: Vec<String> = r
+            .responses
+            .iter()
+            .map(|x| match x.window_s {
+                Some([a, b]) => format!("{} = {} over [{a}, {b}] s", x.name, x.source),
+                None => format!("{} = {}", x.name, x.source),
+            })
+            .collect();
+        let _ = writeln!(s, "Responses: {}", resp_text.join("; "));
+        let _ = writeln!(s);
+    }
+    // One-at-a-time: change relative to the base point.
+    if r.design.as_ref().is_some_and(|d| d.kind == DesignKind::OneAtATime) {
+        if let Some(base) = r.points.first().filter(|p| p.error.is_none()) {
+            let mut header = vec!["point".to_string()];
+            header.extend(r.responses.iter().map(|x| format!("{} %", x.name)));
+            let rows: Vec<Vec<String>> = r.points[1..]
+                .iter()
+                .map(|p| {
+                    let mut row = vec![p.label.clone().unwrap_or_default()];
+                    for k in 0..r.responses.len() {
+                        row.push(match (p.mean[k], base.mean[k]) {
+                            (Some(v), Some(b)) if b != 0.0 => format!("{:+.2}", 100.0 * (v - b) / b),
+                            _ => "-".into(),
+                        });
+                    }
+                    row
+                })
+                .collect();
+            let _ = writeln!(s, "Change relative to the base point:");
+            s.push_str(&table(&header, &rows));
+            let _ = writeln!(s);
+        }
+    }
+    for a in &r.analyses {
+        let _ = writeln!(s, "== Response {} ==", a.response);
+        if !a.skipped_points.is_empty() {
+            let _ = writeln!(s, "(failed points left out: {:?})", a.skipped_points);
+        }
+        let Some(an) = &a.analysis else {
+            let _ = writeln!(s, "no analysis: {}\n", a.error.as_deref().unwrap_or("?"));
+            continue;
+        };
+        let _ = writeln!(s, "Pareto of standardised effects ({}):", an.pareto_method);
+        let rows: Vec<Vec<String>> = an
+            .pareto
+            .iter()
+            .map(|p| vec![p.term.clone(), p.name.clone(), fmt_num(p.effect), format!("{:.3}", p.standardized), fmt_p(p.p)])
+            .collect();
+        s.push_str(&table(
+            &["term".into(), "factors".into(), "effect".into(), "standardised".into(), "p".into()],
+            &rows,
+        ));
+        if let Some(reference) = an.pareto_reference {
+            let _ = writeln!(s, "reference line: |standardised effect| = {reference:.3}");
+        }
+        if let Some(l) = &an.lenth {
+            let _ = writeln!(
+                s,
+                "Lenth: PSE = {}, margin of error = {}, simultaneous margin of error = {}",
+                fmt_num(l.pse),
+                fmt_num(l.margin_of_error),
+                fmt_num(l.simultaneous_margin_of_error)
+            );
+        }
+        let _ = writeln!(s);
+        if an.full.fit.df_error > 0 {
+            let _ = writeln!(s, "Analysis of variance (full model):");
+            s.push_str(&anova_table(&an.full));
+            let _ = writeln!(s);
+        }
+        if !an.removed.is_empty() {
+            let _ = writeln!(s, "Backward elimination (alpha, hierarchical):");
+            for step in &an.removed {
+                let _ = writeln!(s, "  removed {} ({}): {}", step.term, step.name, step.reason);
+            }
+            let _ = writeln!(s);
+            let _ = writeln!(s, "Analysis of variance (reduced model):");
+            s.push_str(&anova_table(&an.reduced));
+            let _ = writeln!(s);
+        }
+        let _ = writeln!(s, "Coded coefficients ({} model):", if an.removed.is_empty() { "full" } else { "reduced" });
+        let rows: Vec<Vec<String>> = an
+            .reduced
+            .coefficients
+            .iter()
+            .map(|c| {
+                vec![
+                    c.name.clone(),
+                    fmt_opt(c.effect),
+                    fmt_num(c.coefficient),
+                    fmt_opt(c.std_error),
+                    c.t.map(|t| format!("{t:.3}")).unwrap_or_else(|| "-".into()),
+                    fmt_p(c.p),
+                ]
+            })
+            .collect();
+        s.push_str(&table(
+            &["term".into(), "effect".into(), "coef".into(), "SE coef".into(), "t".into(), "p".into()],
+            &rows,
+        ));
+        let _ = writeln!(
+            s,
+            "S = {}   R-sq = {:.2}%   R-sq(adj) = {}\n",
+            fmt_opt(an.reduced.s),
+            100.0 * an.reduced.r2,
+            an.reduced.r2_adj.map(|v| format!("{:.2}%", 100.0 * v)).unwrap_or_else(|| "-".into())
+        );
+    }
+    if let Some(d) = &r.desirability {
+        let _ = writeln!(s, "== Response optimiser (desirability, {} grid points + Nelder-Mead) ==", d.grid_points);
+        let opt: Vec<String> = r.factors.iter().zip(&d.optimum).map(|(f, v)| format!("{} = {}", f.name, fmt_num(*v))).collect();
+        let _ = writeln!(s, "optimum: {}", opt.join(", "));
+        let mut rows = Vec::new();
+        for (i, name) in d.responses.iter().enumerate() {
+            let f = &d.functions[i];
+            rows.push(vec![
+                name.clone(),
+                format!("{:?}", f.kind).to_lowercase(),
+                fmt_num(f.lower),
+                fmt_num(f.target),
+                fmt_num(f.upper),
+                fmt_num(d.predicted[i]),
+                format!("{:.4}", d.predicted_desirability[i]),
+                d.simulated.as_ref().map(|v| fmt_num(v[i])).unwrap_or_else(|| "-".into()),
+                d.simulated_desirability.as_ref().map(|v| format!("{:.4}", v[i])).unwrap_or_else(|| "-".into()),
+            ]);
+        }
+        s.push_str(&table(
+            &[
+                "response".into(),
+                "goal".into(),
+                "lower".into(),
+                "target".into(),
+                "upper".into(),
+                "predicted".into(),
+                "d".into(),
+                "simulated".into(),
+                "d(sim)".into(),
+            ],
+            &rows,
+        ));
+        let _ = writeln!(
+            s,
+            "composite desirability: predicted {:.4}, simulated {}",
+            d.predicted_composite,
+            d.simulated_composite.map(|v| format!("{v:.4}")).unwrap_or_else(|| "-".into())
+        );
+        if let Some(e) = &d.simulation_error {
+            let _ = writeln!(s, "verification failed: {e}");
+        }
+        let _ = writeln!(s);
+    }
+    if let Some(o) = &r.optimize {
+        let _ = writeln!(s, "== Direct optimiser (bounded Nelder-Mead on the simulation): {} {} ==", format!("{:?}", o.goal).to_lowercase(), o.objective);
+        let mut header = vec!["eval".to_string()];
+        header.extend(o.variables.iter().cloned());
+        header.push(o.objective.clone());
+        let rows: Vec<Vec<String>> = o
+            .path
+            .iter()
+            .enumerate()
+            .map(|(i, e)| {
+                let mut row = vec![(i + 1).to_string()];
+                row.extend(e.x.iter().map(|v| fmt_num(*v)));
+                row.push(match (&e.f, &e.error) {
+                    (Some(f), _) => fmt_num(*f),
+                    (None, Some(err)) => format!("failed: {err}"),
+                    _ => "-".into(),
+                });
+                row
+            })
+            .collect();
+        s.push_str(&table(&header, &rows));
+        let opt: Vec<String> = o.variables.iter().zip(&o.optimum).map(|(n, v)| format!("{n} = {}", fmt_num(*v))).collect();
+        let _ = writeln!(
+            s,
+            "optimum: {} -> {} = {} ({} evaluations, {})",
+            opt.join(", "),
+            o.objective,
+            fmt_num(o.value),
+            o.evaluations,
+            if o.converged { "converged" } else { "stopped at max_evaluations" }
+        );
+        let _ = writeln!(s);
+    }
+    for n in &r.notes {
+        let _ = writeln!(s, "note: {n}");
+    }
+    s
+}
+
+fn anova_table(m: &crate::study::anova::ModelSummary) -> String {
+    let rows: Vec<Vec<String>> = m
+        .anova
+        .iter()
+        .map(|a| {
+            vec![
+                a.source.clone(),
+                a.df.to_string(),
+                fmt_num(a.adj_ss),
+                fmt_opt(a.adj_ms),
+                a.f.map(|f| format!("{f:.2}")).unwrap_or_else(|| "-".into()),
+                fmt_p(a.p),
+            ]
+        })
+        .collect();
+    table(
+        &["source".into(), "DF".into(), "Adj SS".into(), "Adj MS".into(), "F".into(), "p".into()],
+        &rows,
+    )
+}

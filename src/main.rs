@@ -1,0 +1,52 @@
+//! roadrig: parse arguments, call a command, one error exit.
+
+use std::io::IsTerminal;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+use roadrig::cli;
+
+#[derive(Parser)]
+#[command(name = "roadrig", version, about = "A virtual test rig for vehicle–road interaction: tyre forces, wheel hop, road damage, comfort and energy", long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Drive a vehicle preset over its road and report tyre forces, motions and energy.
+    Run(cli::run::RunArgs),
+    // ROAD-CLI /// Generate, analyse and rate road profiles (ISO 8608, PSD, IRI).
+    // ROAD-CLI #[command(subcommand)]
+    // ROAD-CLI Road(cli::road::RoadCommand),
+    /// Run a parameter study (sweeps, DOE, optimisation) from a study file.
+    Study(cli::study::StudyArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Some(Command::Run(a)) => cli::run::run(a),
+        // ROAD-CLI Some(Command::Road(c)) => cli::road::run(c),
+        Some(Command::Study(a)) => cli::study::run(a, &roadrig::run::evaluate),
+        None => no_command(),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn no_command() -> anyhow::Result<()> {
+    if std::io::stdout().is_terminal() {
+        anyhow::bail!("the terminal UI is not part of this build yet; try `roadrig run presets/truck-quarter-cabin.toml`");
+    }
+    eprintln!("roadrig: stdout is not a terminal, so the terminal UI does not start.");
+    eprintln!("Headless commands: `roadrig run PRESET [--json -]`, `roadrig road ...`, `roadrig study FILE`; see `roadrig --help`.");
+    Ok(())
+}

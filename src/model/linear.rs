@@ -1,0 +1,112 @@
+//! Linearisation at static equilibrium: `M q̈ + C q̇ + K q = Σ_i (k_i u_i + c_i u̇_i) e_i`,
+//! the road heights `u_i` under each tyre as inputs. Modal analysis and
+//! frequency response work on this.
+
+use nalgebra::{DMatrix, DVector, SymmetricEigen};
+
+use super::statics::Equilibrium;
+use super::{Attach, Model};
+
+#[derive(Debug, Clone)]
+pub struct LinearModel {
+    pub dof_names: Vec<String>,
+    pub m: DMatrix<f64>,
+    pub c: DMatrix<f64>,
+    pub k: DMatrix<f64>,
+    /// Column i: generalised force per metre of road height under tyre i (k_t e).
+    pub input_k: DMatrix<f64>,
+    /// Column i: generalised force per m/s of road rate under tyre i (c_t e).
+    pub input_c: DMatrix<f64>,
+}
+
+/// Add the stiffness `s` of an element between `a` and `b` (b may be ground) to `mat`.
+fn add_element(mat: &mut DMatrix<f64>, a: &Attach, b: Option<&Attach>, s: f64) {
+    let mut terms: Vec<(usize, f64)> = a.terms().to_vec();
+    if let Some(b) = b {
+        terms.extend(b.terms().iter().map(|&(i, c)| (i, -c)));
+    }
+    for &(i, ci) in &terms {
+        for &(j, cj) in &terms {
+            mat[(i, j)] += ci * cj * s;
+        }
+    }
+}
+
+/// Linearise at `eq`. Dampers use [`crate::model::DamperLaw::linearised`] at
+/// `damper_speed_mps`. Tyres are taken as in contact.
+pub fn linearise(model: &Model, eq: &Equilibrium, damper_speed_mps: f64) -> LinearModel {
+    let n = model.n_dofs();
+    let nt = model.tyres.len();
+    let mut m = DMatrix::zeros(n, n);
+    for (i, d) in model.dofs.iter().enumerate() {
+        m[(i, i)] = d.inertia;
+    }
+    let mut k = DMatrix::zeros(n, n);
+    let mut c = DMatrix::zeros(n, n);
+    for s in &model.springs {
+        let d = s.upper.value(&eq.q) - s.lower.value(&eq.q);
+        add_element(&mut k, &s.upper, Some(&s.lower), s.law.tangent(d));
+    }
+    for dmp in &model.dampers {
+        add_element(&mut c, &dmp.upper, Some(&dmp.lower), dmp.law.linearised(damper_speed_mps));
+    }
+    let mut input_k = DMatrix::zeros(n, nt);
+    let mut input_c = DMatrix::zeros(n, nt);
+    for (i, t) in model.tyres.iter().enumerate() {
+        add_element(&mut k, &t.wheel, t.pavement.as_ref(), t.stiffness_npm);
+        add_element(&mut c, &t.wheel, t.pavement.as_ref(), t.damping_nspm);
+        // Road height pushes the wheel up and the pavement down.
+        for &(j, cj) in t.wheel.terms() {
+            input_k[(j, i)] += cj * t.stiffness_npm;
+            input_c[(j, i)] += cj * t.damping_nspm;
+        }
+        if let Some(p) = &t.pavement {
+            for &(j, cj) in p.terms() {
+                input_k[(j, i)] -= cj * t.stiffness_npm;
+                input_c[(j, i)] -= cj * t.damping_nspm;
+            }
+        }
+    }
+    LinearModel { dof_names: model.dofs.iter().map(|d| d.name.clone()).collect(), m, c, k, input_k, input_c }
+}
+
+impl LinearModel {
+    /// Undamped natural angular frequencies (rad/s), ascending, and the mode
+    /// shapes (columns, mass-normalised) from `K φ = ω² M φ`.
+    pub fn undamped_modes(&self) -> (Vec<f64>, DMatrix<f64>) {
+        let n = self.m.nrows();
+        let inv_sqrt: DVector<f64> = DVector::from_iterator(n, (0..n).map(|i| 1.0 / self.m[(i, i)].sqrt()));
+        let mut a = self.k.clone();
+        for i in 0..n {
+            for j in 0..n {
+                a[(i, j)] *= inv_sqrt[i] * inv_sqrt[j];
+            }
+        }
+        let eig = SymmetricEigen::new(a);
+        let mut idx: Vec<usize> = (0..n).collect();
+        idx.sort_by(|&x, &y| eig.eigenvalues[x].total_cmp(&eig.eigenvalues[y]));
+        let omegas = idx.iter().map(|&i| eig.eigenvalues[i].max(0.0).sqrt()).collect();
+        let mut shapes = DMatrix::zeros(n, n);
+        for (col, &i) in idx.iter().enumerate() {
+            for r in 0..n {
+                shapes[(r, col)] = eig.eigenvectors[(r, i)] * inv_sqrt[r];
+            }
+        }
+        (omegas, shapes)
+    }
+
+    /// The largest eigenvalue magnitude |λ| (rad/s) of the first-order
+    /// system, which bounds the stable step of an explicit integrator.
+    pub fn stiffest_rate(&self) -> f64 {
+        let n = self.m.nrows();
+        if n == 0 {
+            return 0.0;
+        }
+        let minv = DMatrix::from_diagonal(&DVector::from_iterator(n, (0..n).map(|i| 1.0 / self.m[(i, i)])));
+        let mut a = DMatrix::zeros(2 * n, 2 * n);
+        a.view_mut((0, n), (n, n)).copy_from(&DMatrix::identity(n, n));
+        a.view_mut((n, 0), (n, n)).copy_from(&(-&minv * &self.k));
+        a.view_mut((n, n), (n, n)).copy_from(&(-&minv * &self.c));
+        a.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max)
+    }
+}

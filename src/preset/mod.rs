@@ -1,0 +1,405 @@
+//! Presets: TOML files → validated models and run settings.
+//!
+//! Two stages: the file is parsed into a `toml_edit` document (syntax errors
+//! with line and column), command-line overrides and the chosen load case are
+//! applied to it, and then [`vehicle`] and [`road`] read it into SI domain
+//! types through [`reader::TableReader`], which reports every problem in one
+//! pass as `file:line:column: message` and rejects unknown keys.
+
+pub mod diag;
+pub mod reader;
+pub mod road;
+pub mod vehicle;
+
+use std::path::{Path, PathBuf};
+
+use toml_edit::{DocumentMut, Item, Table, Value};
+
+use crate::road::spec::RoadSpec;
+use crate::solve::{Integrator, RunSettings};
+use crate::model::Model;
+use diag::{Diagnostic, Diagnostics, PresetError, Severity, SourceMap};
+use reader::{Rule, TableReader};
+
+/// Where results go, as the preset's `[outputs]` table says.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Outputs {
+    pub csv: Option<PathBuf>,
+    pub json: Option<PathBuf>,
+    pub rrd: Option<PathBuf>,
+}
+
+/// A loaded preset: everything a run needs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Preset {
+    pub path: PathBuf,
+    /// `[preset] name`, or the file stem.
+    pub name: String,
+    pub description: String,
+    /// The study or standard the numbers come from.
+    pub source: String,
+    /// Values that are assumed rather than taken from the source.
+    pub assumed: Vec<String>,
+    pub load_case: Option<String>,
+    pub load_cases: Vec<String>,
+    pub model: Model,
+    pub road: RoadSpec,
+    pub settings: RunSettings,
+    /// Metric window `[from, to]`, s (None = whole run).
+    pub window_s: Option<(f64, f64)>,
+    /// Speed for linearising tabulated dampers, m/s.
+    pub linearisation_speed_mps: f64,
+    pub outputs: Outputs,
+    /// Warnings found while loading (e.g. unsprung heavier than sprung).
+    pub warnings: Vec<Diagnostic>,
+    /// The TOML text actually used (overrides applied), for recordings.
+    pub effective_toml: String,
+}
+
+/// What to change before validating.
+#[derive(Debug, Clone, Default)]
+pub struct Overrides {
+    /// `path.to.key=value` strings (`--set`).
+    pub set: Vec<String>,
+    /// `--road SPEC`.
+    pub road: Option<String>,
+    /// `--load-case NAME`.
+    pub load_case: Option<String>,
+}
+
+impl Preset {
+    /// A short road description before the road is built (for names).
+    pub fn road_label(&self) -> String {
+        self.road.label()
+    }
+}
+
+/// Load and validate a preset file with overrides.
+pub fn load(path: &Path, overrides: &Overrides) -> Result<Preset, PresetError> {
+    let shown = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        PresetError(vec![Diagnostic { severity: Severity::Error, location: shown.clone(), message: format!("cannot read preset: {e}") }])
+    })?;
+    load_str(&text, path, overrides)
+}
+
+/// Load a preset from text (`path` names it and anchors relative paths).
+pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset, PresetError> {
+    let shown = path.display().to_string();
+    let syntax = |e: toml_edit::TomlError, map: &SourceMap| {
+        let loc = e.span().map(|s| map.locate(s.start)).unwrap_or_else(|| shown.clone());
+        let msg = e.message().trim().to_string();
+        PresetError(vec![Diagnostic { severity: Severity::Error, location: loc, message: format!("TOML syntax: {msg}") }])
+    };
+    let plain = SourceMap::new(&shown, text);
+    let mut doc: DocumentMut = text.parse().map_err(|e| syntax(e, &plain))?;
+
+    // Apply the load case, the road spec and the --set overrides, in that order.
+    let mut applied: Vec<String> = Vec::new();
+    let mut errors: Vec<Diagnostic> = Vec::new();
+    let ov_err = |msg: String| Diagnostic { severity: Severity::Error, location: format!("{shown} (overrides)"), message: msg };
+    let default_case = doc.get("preset").and_then(|p| p.get("load_case")).and_then(|v| v.as_str()).map(str::to_string);
+    let case = overrides.load_case.clone().or(default_case);
+    let case_names: Vec<String> = doc.get("load_cases").and_then(|t| t.as_table_like()).map(|t| t.iter().map(|(k, _)| k.to_string()).collect()).unwrap_or_default();
+    if let Some(case) = &case {
+        match doc.get("load_cases").and_then(|t| t.get(case)).and_then(|t| t.as_table_like()) {
+            Some(t) => {
+                let entries: Vec<(String, Value)> = t.iter().filter_map(|(k, v)| v.as_value().map(|v| (k.to_string(), v.clone()))).collect();
+                for (k, v) in entries {
+                    let shown_ov = format!("{k}={} (load case `{case}`)", v.to_string().trim());
+                    if let Err(e) = set_path(&mut doc, &k, Item::Value(v.decorated("", ""))) {
+                        errors.push(ov_err(format!("load case `{case}`: {e}")));
+                    }
+                    applied.push(shown_ov);
+                }
+            }
+            None => errors.push(ov_err(format!(
+                "load case `{case}` is not defined; this preset has: {}",
+                if case_names.is_empty() { "none".to_string() } else { case_names.join(", ") }
+            ))),
+        }
+        if let Some(p) = doc.get_mut("preset").and_then(|p| p.as_table_like_mut()) {
+            p.insert("load_case", toml_edit::value(case.as_str()));
+        }
+    }
+    if let Some(spec) = &overrides.road {
+        match road::road_spec_to_table(spec) {
+            Ok(t) => {
+                doc.insert("road", Item::Table(t));
+                applied.push(format!("road={spec}"));
+            }
+            Err(e) => errors.push(ov_err(format!("--road {spec}: {e}"))),
+        }
+    }
+    for s in &overrides.set {
+        let Some((k, v)) = s.split_once('=') else {
+            errors.push(ov_err(format!("--set {s}: expected key=value, e.g. run.dt_s=0.0005")));
+            continue;
+        };
+        if v.trim() == "__remove__" {
+            remove_path(&mut doc, k.trim());
+            continue;
+        }
+        let value = parse_value(v.trim());
+        if let Err(e) = set_path(&mut doc, k.trim(), Item::Value(value)) {
+            errors.push(ov_err(format!("--set {s}: {e}")));
+        }
+        applied.push(s.clone());
+    }
+    if !errors.is_empty() {
+        return Err(PresetError(errors));
+    }
+    let edited = doc.to_string();
+    let map = if applied.is_empty() { plain } else { SourceMap::with_overrides(&shown, text, edited.clone(), &applied) };
+    let im = toml_edit::Document::parse(edited.clone()).map_err(|e| syntax(e, &map))?;
+    let mut d = Diagnostics::new(map);
+    let base_dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
+    let root = im.as_table();
+    let mut top = TableReader::new(root, "", None);
+    let preset = read_preset(&mut top, &mut d, path, &base_dir, case, case_names, edited.clone());
+    top.finish(&mut d, &["preset", "vehicle", "run", "road", "outputs", "load_cases"]);
+    if d.has_errors() {
+        return Err(PresetError(d.items));
+    }
+    let mut p = preset.expect("no errors means a preset");
+    p.warnings = d.warnings().cloned().collect();
+    Ok(p)
+}
+
+/// A `--set` value: TOML when it parses (`1500`, `"rk4"`, `[0, 5]`, `true`), else a string.
+pub fn parse_value(v: &str) -> Value {
+    let doc = format!("x = {v}");
+    match doc.parse::<DocumentMut>() {
+        Ok(d) => d.get("x").and_then(|i| i.as_value()).cloned().map(|v| v.decorated(" ", "")).unwrap_or_else(|| Value::from(v)),
+        Err(_) => Value::from(v).decorated(" ", ""),
+    }
+}
+
+/// Remove `a.b.c` from the document if present (command-line flags that
+/// replace a preset key, e.g. --duration replacing run.distance_m).
+fn remove_path(doc: &mut DocumentMut, key: &str) {
+    let parts: Vec<&str> = key.split('.').collect();
+    let mut table: &mut dyn toml_edit::TableLike = doc.as_table_mut();
+    for part in &parts[..parts.len() - 1] {
+        match table.get_mut(part).and_then(|i| i.as_table_like_mut()) {
+            Some(t) => table = t,
+            None => return,
+        }
+    }
+    table.remove(parts[parts.len() - 1]);
+}
+
+/// Set `a.b.c` in the document, creating tables as needed.
+pub fn set_path(doc: &mut DocumentMut, key: &str, item: Item) -> Result<(), String> {
+    let parts: Vec<&str> = key.split('.').map(str::trim).collect();
+    if parts.iter().any(|p| p.is_empty()) {
+        return Err(format!("`{key}` is not a dotted key path"));
+    }
+    let mut table: &mut dyn toml_edit::TableLike = doc.as_table_mut();
+    for (i, part) in parts.iter().enumerate() {
+        if i + 1 == parts.len() {
+            match table.get_mut(part) {
+                Some(existing) if existing.is_table_like() => return Err(format!("`{key}` is a table, not a value")),
+                Some(existing) => {
+                    // Keep the file's decoration (comments) around the value.
+                    if let (Some(old), Item::Value(mut new)) = (existing.as_value(), item.clone()) {
+                        let decor = old.decor().clone();
+                        *new.decor_mut() = decor;
+                        *existing = Item::Value(new);
+                    } else {
+                        *existing = item;
+                    }
+                }
+                None => {
+                    table.insert(part, item);
+                }
+            }
+            return Ok(());
+        }
+        if table.get(part).is_none() {
+            let mut t = Table::new();
+            t.set_implicit(true);
+            table.insert(part, Item::Table(t));
+        }
+        table = match table.get_mut(part).and_then(|i| i.as_table_like_mut()) {
+            Some(t) => t,
+            None => return Err(format!("`{}` is a value, not a table", parts[..=i].join("."))),
+        };
+    }
+    Ok(())
+}
+
+fn read_preset(
+    top: &mut TableReader<'_>,
+    d: &mut Diagnostics,
+    path: &Path,
+    base_dir: &Path,
+    load_case: Option<String>,
+    load_cases: Vec<String>,
+    effective_toml: String,
+) -> Option<Preset> {
+    let stem = path.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_else(|| "preset".into());
+    let (mut name, mut description, mut source, mut assumed) = (stem, String::new(), String::new(), Vec::new());
+    if let Some(mut p) = top.opt_table(d, "preset") {
+        name = p.opt_str(d, "name").unwrap_or(name);
+        description = p.opt_str(d, "description").unwrap_or_default();
+        source = p.opt_str(d, "source").unwrap_or_default();
+        p.mark_used("load_case");
+        if p.has("assumed") {
+            let span = p.value_span("assumed");
+            match p.opt_table(d, "assumed") {
+                Some(mut t) => {
+                    for k in t.keys() {
+                        if let Some(s) = t.opt_str(d, &k) {
+                            assumed.push(format!("{k}: {s}"));
+                        }
+                    }
+                }
+                None => d.error(span, "`preset.assumed`: expected a table of `key = \"why\"`"),
+            }
+        }
+        p.finish(d, &["name", "description", "source", "assumed", "load_case"]);
+    }
+    if top.has("load_cases") {
+        top.mark_used("load_cases");
+    }
+
+    let model = match top.opt_table(d, "vehicle") {
+        Some(mut v) => {
+            let m = vehicle::read_vehicle(&mut v, d, &name);
+            m
+        }
+        None => {
+            d.error(None, "the preset has no [vehicle] table");
+            None
+        }
+    };
+
+    let mut settings = RunSettings::default();
+    let mut window_s = None;
+    let mut linearisation_speed_mps = 0.1;
+    let mut distance = None;
+    let mut duration = None;
+    if let Some(mut r) = top.opt_table(d, "run") {
+        let mps = r.opt_f64(d, "speed_mps", "m/s", Rule::Positive);
+        let kmh = r.opt_f64(d, "speed_kmh", "km/h", Rule::Positive);
+        match (mps, kmh) {
+            (Some(_), Some(_)) => d.error(r.key_span("speed_kmh"), "give either `run.speed_mps` or `run.speed_kmh`, not both"),
+            (Some(v), None) => settings.speed_mps = v,
+            (None, Some(v)) => settings.speed_mps = v / 3.6,
+            _ => {}
+        }
+        duration = r.opt_f64(d, "duration_s", "s", Rule::Positive);
+        distance = r.opt_f64(d, "distance_m", "m", Rule::Positive);
+        if duration.is_some() && distance.is_some() {
+            d.error(r.key_span("distance_m"), "give either `run.duration_s` or `run.distance_m`, not both");
+        }
+        if let Some(dt) = r.opt_f64(d, "dt_s", "s", Rule::Positive) {
+            settings.dt_s = dt;
+        }
+        let span = r.value_span("integrator");
+        if let Some(s) = r.opt_str(d, "integrator") {
+            match s.parse::<Integrator>() {
+                Ok(i) => settings.integrator = i,
+                Err(e) => d.error(span, format!("`run.integrator` = \"{s}\": {e}")),
+            }
+        }
+        if let Some(n) = r.opt_u64(d, "output_every", Rule::Positive) {
+            settings.output_every = n.max(1) as usize;
+        }
+        let wspan = r.value_span("window_s");
+        if let Some(w) = r.opt_f64_array(d, "window_s", "s") {
+            if w.len() == 2 && w[0] >= 0.0 && w[1] > w[0] {
+                window_s = Some((w[0], w[1]));
+            } else {
+                d.error(wspan, format!("`run.window_s` = {w:?}: expected [from, to] in s with 0 <= from < to"));
+            }
+        }
+        if let Some(v) = r.opt_f64(d, "linearisation_speed_mps", "m/s", Rule::Positive) {
+            linearisation_speed_mps = v;
+        }
+        r.finish(d, &["speed_mps", "speed_kmh", "duration_s", "distance_m", "dt_s", "integrator", "output_every", "window_s", "linearisation_speed_mps"]);
+    }
+    settings.duration_s = match (duration, distance) {
+        (Some(t), _) => t,
+        (None, Some(x)) => x / settings.speed_mps,
+        _ => 10.0,
+    };
+    if settings.dt_s >= settings.duration_s {
+        d.error(None, format!("run.dt_s = {} s is not shorter than the duration {} s", settings.dt_s, settings.duration_s));
+    }
+
+    let road = match top.opt_table(d, "road") {
+        Some(mut r) => road::read_road(&mut r, d, base_dir),
+        None => Some(RoadSpec::Flat),
+    };
+
+    let mut outputs = Outputs::default();
+    if let Some(mut o) = top.opt_table(d, "outputs") {
+        outputs.csv = o.opt_str(d, "csv").map(PathBuf::from);
+        outputs.json = o.opt_str(d, "json").map(PathBuf::from);
+        outputs.rrd = o.opt_str(d, "rrd").map(PathBuf::from);
+        o.finish(d, &["csv", "json", "rrd"]);
+    }
+
+    Some(Preset {
+        path: path.to_path_buf(),
+        name,
+        description,
+        source,
+        assumed,
+        load_case,
+        load_cases,
+        model: model?,
+        road: road?,
+        settings,
+        window_s,
+        linearisation_speed_mps,
+        outputs,
+        warnings: Vec::new(),
+        effective_toml,
+    })
+}
+
+/// Parse a speed: m/s, or with a unit (`40km/h`, `40 kmh`, `11 m/s`, `50mph`).
+pub fn parse_speed(s: &str) -> Result<f64, String> {
+    let t = s.trim().to_ascii_lowercase().replace(' ', "");
+    let (num, factor) = if let Some(n) = t.strip_suffix("km/h").or_else(|| t.strip_suffix("kmh")).or_else(|| t.strip_suffix("kph")) {
+        (n, 1.0 / 3.6)
+    } else if let Some(n) = t.strip_suffix("m/s").or_else(|| t.strip_suffix("mps")) {
+        (n, 1.0)
+    } else if let Some(n) = t.strip_suffix("mph") {
+        (n, 0.44704)
+    } else {
+        (t.as_str(), 1.0)
+    };
+    match num.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v * factor),
+        _ => Err(format!("`{s}` is not a positive speed (m/s, or with a unit: 40km/h, 11m/s, 25mph)")),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn speeds_parse_with_units() {
+        assert!((parse_speed("40km/h").unwrap() - 11.1111111).abs() < 1e-6);
+        assert_eq!(parse_speed("20").unwrap(), 20.0);
+        assert_eq!(parse_speed("20 m/s").unwrap(), 20.0);
+        assert!(parse_speed("-3").is_err());
+        assert!(parse_speed("fast").is_err());
+    }
+
+    #[test]
+    fn set_path_creates_and_replaces() {
+        let mut doc: DocumentMut = "[run]\ndt_s = 0.001 # step\n".parse().unwrap();
+        set_path(&mut doc, "run.dt_s", Item::Value(parse_value("0.002"))).unwrap();
+        set_path(&mut doc, "run.integrator", Item::Value(parse_value("bs3"))).unwrap();
+        let s = doc.to_string();
+        assert!(s.contains("dt_s = 0.002 # step"), "{s}");
+        assert!(s.contains("integrator = \"bs3\""), "{s}");
+        assert!(set_path(&mut doc, "run", Item::Value(parse_value("1"))).is_err());
+    }
+}

@@ -1,0 +1,4 @@
+//! Writing results: CSV, JSON and Rerun recordings.
+#[cfg(feature = "rerun")]
+pub mod rerun;
+pub mod csv;

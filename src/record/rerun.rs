@@ -1,0 +1,924 @@
+//! Rerun recordings of a run: time series, a 3D rig, metrics, parameters and
+//! a default layout, written to an `.rrd` file, streamed to a running viewer
+//! or served with Rerun's bundled web viewer.
+//!
+//! All time series are sent column-wise (`send_columns`), in blocks of
+//! [`BLOCK_ROWS`] rows, with series that share a time axis grouped into one
+//! entity with one instance per series (names and colours in a static
+//! `SeriesLines`). The entity tree is documented in `docs/recording.md`.
+//!
+//! Timelines: `sim_time` (duration, s) and `distance` (sequence, integer
+//! millimetres travelled by the leading axle: Rerun timelines are integers).
+
+use std::borrow::Cow;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Duration;
+
+use anyhow::{Context as _, Result, anyhow, bail};
+use re_sdk::blueprint::{
+    Blueprint, ContainerLike, DataframeView, Horizontal, Spatial3DView, Tabs, TextDocumentView, TimePanel,
+    TimeSeriesView, Vertical,
+};
+use re_sdk::log::{LogMsg, TimeColumn};
+use re_sdk::sink::{LogSink, SinkFlushError};
+use re_sdk::{EntityPath, EntityPathPart, RecordingStream, RecordingStreamBuilder};
+use re_sdk_types::archetypes::{
+    Arrows3D, Boxes3D, LineStrips3D, Scalars, SeriesLines, TextDocument, Transform3D, ViewCoordinates,
+};
+use re_sdk_types::components::{Color, FillMode, InterpolationMode, RotationQuat};
+use re_sdk_types::datatypes::Quaternion;
+
+use crate::model::{Attach, DofKind, Model};
+use crate::road::{Road, Side};
+use crate::solve::output::RunOutput;
+
+/// Application id of every recording (blueprints are per application id).
+pub const APPLICATION_ID: &str = "roadrig";
+/// Simulated-time timeline (duration, seconds).
+pub const TIMELINE_TIME: &str = "sim_time";
+/// Distance timeline (sequence, millimetres travelled by the leading axle).
+pub const TIMELINE_DISTANCE: &str = "distance";
+/// Rows per `send_columns` call (one chunk).
+pub const BLOCK_ROWS: usize = 16_384;
+/// `flush_blocking` after this many blocks, to bound memory.
+const FLUSH_EVERY_BLOCKS: usize = 4;
+
+/// Where the recording goes.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum RerunTarget {
+    /// An `.rrd` file (every run of this recorder goes into the same file).
+    File(PathBuf),
+    /// A running viewer's gRPC proxy, e.g. `rerun+http://127.0.0.1:9876/proxy`
+    /// (`None`: Rerun's default, [`re_sdk::DEFAULT_CONNECT_URL`]).
+    Connect(Option<String>),
+    /// Host a gRPC server and the bundled web viewer on 127.0.0.1 (port 0: any free port).
+    Serve { web_port: u16, grpc_port: u16 },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RerunOptions {
+    /// 3D scene frames per simulated second.
+    pub scene_fps: f64,
+    /// Log the scalars of every n-th sample (1 = all).
+    pub decimate: usize,
+}
+
+impl Default for RerunOptions {
+    fn default() -> Self {
+        RerunOptions { scene_fps: 60.0, decimate: 1 }
+    }
+}
+
+/// What describes the run, besides the model and the output.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RecordingInfo {
+    pub preset: String,
+    pub road: String,
+    pub speed_mps: f64,
+    pub dt_s: f64,
+    pub integrator: String,
+    /// Markdown.
+    pub metrics_text: String,
+    /// The `run --json` object; its numeric leaves are logged as static scalars.
+    pub metrics: serde_json::Value,
+    pub parameters_toml: String,
+}
+
+impl RecordingInfo {
+    /// `preset, road, speed km/h`.
+    pub fn recording_name(&self) -> String {
+        format!("{}, {}, {:.0} km/h", self.preset, self.road, self.speed_mps * 3.6)
+    }
+}
+
+/// A sink shared by several recordings (one file or one server for all runs).
+struct SharedSink(Arc<dyn LogSink>);
+
+impl LogSink for SharedSink {
+    fn send(&self, msg: LogMsg) {
+        self.0.send(msg)
+    }
+    fn send_all(&self, messages: Vec<LogMsg>) {
+        self.0.send_all(messages)
+    }
+    fn flush_blocking(&self, timeout: Duration) -> Result<(), SinkFlushError> {
+        self.0.flush_blocking(timeout)
+    }
+    fn default_batcher_config(&self) -> re_sdk::log::ChunkBatcherConfig {
+        self.0.default_batcher_config()
+    }
+    fn defers_finalization_to_shutdown(&self) -> bool {
+        self.0.defers_finalization_to_shutdown()
+    }
+}
+
+enum Sink {
+    Shared(Arc<dyn LogSink>),
+    Connect(String),
+}
+
+/// Writes runs to Rerun. See the module docs.
+pub struct Recorder {
+    sink: Sink,
+    name: String,
+    url: Option<String>,
+    path: Option<PathBuf>,
+    runs: usize,
+    /// Keeps the web viewer's HTTP server alive (Serve).
+    #[allow(dead_code)]
+    keep_alive: Option<Box<dyn std::any::Any + Send>>,
+}
+
+impl std::fmt::Debug for Recorder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Recorder").field("name", &self.name).field("url", &self.url).field("path", &self.path).finish()
+    }
+}
+
+fn free_port() -> Result<u16> {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").context("looking for a free port")?;
+    Ok(l.local_addr()?.port())
+}
+
+impl Recorder {
+    /// Opens the sink. `File`: creates (truncates) the file now, failing if it
+    /// can't be written. `Serve`: starts the gRPC server and the web viewer on
+    /// 127.0.0.1; [`Recorder::url`] is the page to open. `Connect`: recordings
+    /// connect when logged (the viewer may start later; data is buffered).
+    /// `recording_name` names runs whose [`RecordingInfo::preset`] is empty.
+    pub fn open(target: &RerunTarget, recording_name: &str) -> Result<Self> {
+        let mut rec = Recorder { sink: Sink::Connect(String::new()), name: recording_name.to_string(), url: None, path: None, runs: 0, keep_alive: None };
+        match target {
+            RerunTarget::File(path) => {
+                if path.is_dir() {
+                    bail!("cannot write the Rerun recording {}: it is a directory", path.display());
+                }
+                let sink = re_sdk::sink::FileSink::new(path.clone())
+                    .with_context(|| format!("cannot write the Rerun recording {}", path.display()))?;
+                rec.sink = Sink::Shared(Arc::new(sink));
+                rec.path = Some(path.clone());
+            }
+            RerunTarget::Connect(addr) => {
+                let url = addr.clone().unwrap_or_else(|| re_sdk::DEFAULT_CONNECT_URL.to_string());
+                let url = if url.contains("://") { url } else { format!("rerun+http://{url}/proxy") };
+                let _: re_sdk::external::re_uri::RedapUri =
+                    url.parse().map_err(|e| anyhow!("bad Rerun address {url:?}: {e}"))?;
+                rec.url = Some(url.clone());
+                rec.sink = Sink::Connect(url);
+            }
+            RerunTarget::Serve { web_port, grpc_port } => rec.start_server(*web_port, *grpc_port)?,
+        }
+        Ok(rec)
+    }
+
+    #[cfg(feature = "web")]
+    fn start_server(&mut self, web_port: u16, grpc_port: u16) -> Result<()> {
+        let grpc_port = if grpc_port == 0 { free_port()? } else { grpc_port };
+        let web_port = if web_port == 0 { free_port()? } else { web_port };
+        // The gRPC server binds in a background thread and only logs a failure:
+        // check that the port is free first.
+        drop(
+            std::net::TcpListener::bind(("127.0.0.1", grpc_port))
+                .with_context(|| format!("cannot serve Rerun gRPC on 127.0.0.1:{grpc_port}"))?,
+        );
+        let options = re_sdk::ServerOptions {
+            memory_limit: re_sdk::MemoryLimit::from_fraction_of_total(0.25),
+            ..Default::default()
+        };
+        let grpc = re_sdk::grpc_server::GrpcServerSink::new("127.0.0.1", grpc_port, options)
+            .map_err(|e| anyhow!("cannot serve Rerun gRPC: {e}"))?;
+        let grpc_url = format!("rerun+http://127.0.0.1:{grpc_port}/proxy");
+        let web = re_sdk::web_viewer::WebViewerConfig {
+            bind_ip: "127.0.0.1".to_string(),
+            web_port: web_port.into(),
+            connect_to: vec![grpc_url.clone()],
+            open_browser: false,
+            ..Default::default()
+        }
+        .host_web_viewer()
+        .with_context(|| format!("cannot serve the Rerun web viewer on 127.0.0.1:{web_port}"))?;
+        let enc: String = grpc_url
+            .bytes()
+            .map(|b| if b.is_ascii_alphanumeric() || b == b'.' || b == b'-' || b == b'_' { (b as char).to_string() } else { format!("%{b:02X}") })
+            .collect();
+        self.url = Some(format!("http://127.0.0.1:{web_port}/?url={enc}"));
+        self.sink = Sink::Shared(Arc::new(grpc));
+        self.keep_alive = Some(Box::new(web));
+        Ok(())
+    }
+
+    #[cfg(not(feature = "web"))]
+    fn start_server(&mut self, _web_port: u16, _grpc_port: u16) -> Result<()> {
+        bail!("this roadrig was built without the `web` feature: --serve is not available")
+    }
+
+    /// The URL to open: the web viewer page (`Serve`) or the gRPC address (`Connect`).
+    pub fn url(&self) -> Option<String> {
+        self.url.clone()
+    }
+
+    /// The `.rrd` path (`File`).
+    pub fn path(&self) -> Option<&std::path::Path> {
+        self.path.as_deref()
+    }
+
+    /// Number of runs logged so far.
+    pub fn runs(&self) -> usize {
+        self.runs
+    }
+
+    /// Blocks until the process is stopped (Ctrl-C), keeping the servers up.
+    pub fn serve_forever(&self) -> ! {
+        loop {
+            std::thread::park();
+        }
+    }
+
+    /// Logs one run as a new recording (name: preset, road, speed; application id `roadrig`),
+    /// with the default layout. Partial outputs (a failed run) are logged up to their shortest series.
+    pub fn log_run(&mut self, model: &Model, road: &Road, out: &RunOutput, info: &RecordingInfo, opts: &RerunOptions) -> Result<()> {
+        let name = if info.preset.is_empty() { self.name.clone() } else { info.recording_name() };
+        let builder = RecordingStreamBuilder::new(APPLICATION_ID)
+            .recording_name(name)
+            .with_blueprint(blueprint(model, out))
+            .send_properties(true);
+        let rec = match &self.sink {
+            Sink::Shared(s) => builder.set_sinks(vec![Box::new(SharedSink(s.clone())) as Box<dyn LogSink>])?,
+            Sink::Connect(url) => builder.connect_grpc_opts(url.clone())?,
+        };
+        rec.set_log_time_enabled(false);
+        rec.set_log_tick_enabled(false);
+        let res = log_all(&rec, model, road, out, info, opts);
+        let flushed = rec.flush_blocking();
+        drop(rec);
+        self.runs += 1;
+        res?;
+        flushed.map_err(|e| anyhow!("writing the Rerun recording: {e}"))?;
+        Ok(())
+    }
+
+    /// Flushes and closes: when this returns the file is complete (footer written).
+    /// For `Serve` this stops the servers; call [`Recorder::serve_forever`] first to keep them.
+    pub fn finish(self) -> Result<()> {
+        if let Sink::Shared(s) = &self.sink {
+            s.flush_blocking(Duration::from_secs(120)).map_err(|e| anyhow!("writing the Rerun recording: {e}"))?;
+        }
+        let Recorder { sink, keep_alive, .. } = self;
+        drop(sink); // FileSink: joins the writer thread, which writes the footer.
+        drop(keep_alive);
+        Ok(())
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Entities
+
+/// One time-series entity: several series on the same rows.
+struct Group<'a> {
+    path: &'static str,
+    names: Vec<String>,
+    series: Vec<Cow<'a, [f64]>>,
+}
+
+fn part(s: &str) -> EntityPathPart {
+    EntityPathPart::new(s)
+}
+
+fn path(parts: &[&str]) -> EntityPath {
+    EntityPath::new(parts.iter().map(|p| part(p)).collect())
+}
+
+fn ent(p: &str) -> EntityPath {
+    path(&p.trim_start_matches('/').split('/').collect::<Vec<_>>())
+}
+
+const PALETTE: [[u8; 3]; 10] = [
+    [31, 119, 180],
+    [255, 127, 14],
+    [44, 160, 44],
+    [214, 39, 40],
+    [148, 103, 189],
+    [140, 86, 75],
+    [227, 119, 194],
+    [127, 127, 127],
+    [188, 189, 34],
+    [23, 190, 207],
+];
+
+fn color(i: usize) -> Color {
+    let [r, g, b] = PALETTE[i % PALETTE.len()];
+    Color::from_rgb(r, g, b)
+}
+
+/// The length every series is cut to: the shortest one (a failed run may be ragged).
+fn common_len(out: &RunOutput) -> usize {
+    let mut n = out.time_s.len();
+    let mut m = |len: usize| n = n.min(len);
+    m(out.distance_m.len());
+    for d in &out.dofs {
+        m(d.displacement.len());
+        m(d.velocity.len());
+        m(d.acceleration.len());
+    }
+    for t in &out.tyres {
+        for s in [&t.force_n, &t.deflection_m, &t.road_m, &t.road_effective_m, &t.damping_power_w, &t.damping_energy_j, &t.road_work_j] {
+            m(s.len());
+        }
+        m(t.in_contact.len());
+    }
+    for d in &out.dampers {
+        for s in [&d.force_n, &d.velocity_mps, &d.power_w, &d.energy_j] {
+            m(s.len());
+        }
+    }
+    for s in &out.springs {
+        m(s.force_n.len());
+        m(s.travel_m.len());
+    }
+    let e = &out.energy;
+    for s in [&e.kinetic_j, &e.potential_j, &e.dissipated_j, &e.work_j, &e.residual_j] {
+        m(s.len());
+    }
+    n
+}
+
+/// All time-series groups of a run, in logging order.
+fn groups<'a>(out: &'a RunOutput) -> Vec<Group<'a>> {
+    let mut g = Vec::new();
+    for kind in [DofKind::Heave, DofKind::Pitch, DofKind::Roll] {
+        let dofs: Vec<_> = out.dofs.iter().filter(|d| d.name.ends_with(&format!(".{}", kind.label()))).collect();
+        if dofs.is_empty() {
+            continue;
+        }
+        let names: Vec<String> = dofs.iter().map(|d| d.name.clone()).collect();
+        let (pd, pv, pa) = match kind {
+            DofKind::Heave => ("bodies/heave/displacement", "bodies/heave/velocity", "bodies/heave/acceleration"),
+            DofKind::Pitch => ("bodies/pitch/displacement", "bodies/pitch/velocity", "bodies/pitch/acceleration"),
+            DofKind::Roll => ("bodies/roll/displacement", "bodies/roll/velocity", "bodies/roll/acceleration"),
+        };
+        g.push(Group { path: pd, names: names.clone(), series: dofs.iter().map(|d| Cow::from(&d.displacement[..])).collect() });
+        g.push(Group { path: pv, names: names.clone(), series: dofs.iter().map(|d| Cow::from(&d.velocity[..])).collect() });
+        g.push(Group { path: pa, names, series: dofs.iter().map(|d| Cow::from(&d.acceleration[..])).collect() });
+    }
+    if !out.tyres.is_empty() {
+        let names: Vec<String> = out.tyres.iter().map(|t| t.name.clone()).collect();
+        let each = |f: fn(&'a crate::solve::output::TyreSeries) -> &'a [f64]| -> Vec<Cow<'a, [f64]>> {
+            out.tyres.iter().map(|t| Cow::from(f(t))).collect()
+        };
+        g.push(Group { path: "tyres/force_total", names: names.clone(), series: each(|t| &t.force_n) });
+        g.push(Group {
+            path: "tyres/force_dynamic",
+            names: names.clone(),
+            series: out.tyres.iter().map(|t| Cow::from(t.dynamic_n().collect::<Vec<f64>>())).collect(),
+        });
+        g.push(Group { path: "tyres/deflection", names: names.clone(), series: each(|t| &t.deflection_m) });
+        g.push(Group { path: "tyres/damping_power", names: names.clone(), series: each(|t| &t.damping_power_w) });
+        g.push(Group {
+            path: "tyres/energy",
+            names: out.tyres.iter().flat_map(|t| [format!("{} damping", t.name), format!("{} road work", t.name)]).collect(),
+            series: out.tyres.iter().flat_map(|t| [Cow::from(&t.damping_energy_j[..]), Cow::from(&t.road_work_j[..])]).collect(),
+        });
+        g.push(Group {
+            path: "road/height",
+            names: out.tyres.iter().flat_map(|t| [format!("{} road", t.name), format!("{} effective", t.name)]).collect(),
+            series: out.tyres.iter().flat_map(|t| [Cow::from(&t.road_m[..]), Cow::from(&t.road_effective_m[..])]).collect(),
+        });
+    }
+    if !out.springs.is_empty() {
+        let names: Vec<String> = out.springs.iter().map(|s| s.name.clone()).collect();
+        g.push(Group { path: "suspension/travel", names: names.clone(), series: out.springs.iter().map(|s| Cow::from(&s.travel_m[..])).collect() });
+        g.push(Group { path: "suspension/spring_force", names, series: out.springs.iter().map(|s| Cow::from(&s.force_n[..])).collect() });
+    }
+    if !out.dampers.is_empty() {
+        let names: Vec<String> = out.dampers.iter().map(|d| d.name.clone()).collect();
+        let each = |f: fn(&'a crate::solve::output::DamperSeries) -> &'a [f64]| -> Vec<Cow<'a, [f64]>> {
+            out.dampers.iter().map(|d| Cow::from(f(d))).collect()
+        };
+        g.push(Group { path: "dampers/force", names: names.clone(), series: each(|d| &d.force_n) });
+        g.push(Group { path: "dampers/velocity", names: names.clone(), series: each(|d| &d.velocity_mps) });
+        g.push(Group { path: "dampers/power", names: names.clone(), series: each(|d| &d.power_w) });
+        g.push(Group { path: "dampers/energy", names, series: each(|d| &d.energy_j) });
+    }
+    let e = &out.energy;
+    g.push(Group {
+        path: "energy/ledger",
+        names: ["kinetic", "potential", "dissipated", "work", "residual"].map(String::from).to_vec(),
+        series: [&e.kinetic_j, &e.potential_j, &e.dissipated_j, &e.work_j, &e.residual_j].map(|s| Cow::from(&s[..])).to_vec(),
+    });
+    g
+}
+
+fn time_columns(out: &RunOutput, idx: &[usize]) -> [TimeColumn; 2] {
+    [
+        TimeColumn::new_duration_secs(TIMELINE_TIME, idx.iter().map(|&i| out.time_s[i])),
+        TimeColumn::new_sequence(TIMELINE_DISTANCE, idx.iter().map(|&i| distance_mm(out, i))),
+    ]
+}
+
+fn distance_mm(out: &RunOutput, i: usize) -> i64 {
+    let d = out.distance_m[i];
+    if d.is_finite() { (d * 1000.0).round() as i64 } else { 0 }
+}
+
+fn log_all(rec: &RecordingStream, model: &Model, road: &Road, out: &RunOutput, info: &RecordingInfo, opts: &RerunOptions) -> Result<()> {
+    log_documents(rec, model, out, info)?;
+    let n = common_len(out);
+    let groups = groups(out);
+    for g in &groups {
+        let k = g.names.len();
+        rec.log_static(
+            ent(g.path),
+            &SeriesLines::new().with_names(g.names.iter().map(|s| s.as_str())).with_colors((0..k).map(color)),
+        )?;
+    }
+    if n == 0 {
+        return Ok(());
+    }
+    let idx: Vec<usize> = (0..n).step_by(opts.decimate.max(1)).collect();
+    for (b, block) in idx.chunks(BLOCK_ROWS).enumerate() {
+        let times = time_columns(out, block);
+        for g in &groups {
+            let k = g.series.len();
+            let mut flat = Vec::with_capacity(k * block.len());
+            for &i in block {
+                for s in &g.series {
+                    flat.push(s[i]);
+                }
+            }
+            rec.send_columns(ent(g.path), times.clone(), Scalars::new(flat).columns(std::iter::repeat_n(k, block.len()))?)?;
+        }
+        if b % FLUSH_EVERY_BLOCKS == FLUSH_EVERY_BLOCKS - 1 {
+            rec.flush_blocking().map_err(|e| anyhow!("writing the Rerun recording: {e}"))?;
+        }
+    }
+    log_contact(rec, out, n)?;
+    log_scene(rec, model, road, out, n, opts)?;
+    Ok(())
+}
+
+/// Contact flags (1 = in contact) at the first and last sample and at every change.
+fn log_contact(rec: &RecordingStream, out: &RunOutput, n: usize) -> Result<()> {
+    if out.tyres.is_empty() {
+        return Ok(());
+    }
+    let k = out.tyres.len();
+    rec.log_static(
+        ent("tyres/contact"),
+        &SeriesLines::new()
+            .with_names(out.tyres.iter().map(|t| t.name.as_str()))
+            .with_colors((0..k).map(color))
+            .with_many_interpolation_mode(std::iter::repeat_n(InterpolationMode::StepAfter, k)),
+    )?;
+    let idx: Vec<usize> = (0..n)
+        .filter(|&i| i == 0 || i + 1 == n || out.tyres.iter().any(|t| t.in_contact[i] != t.in_contact[i - 1]))
+        .collect();
+    for block in idx.chunks(BLOCK_ROWS) {
+        let flat: Vec<f64> = block.iter().flat_map(|&i| out.tyres.iter().map(move |t| if t.in_contact[i] { 1.0 } else { 0.0 })).collect();
+        rec.send_columns(ent("tyres/contact"), time_columns(out, block), Scalars::new(flat).columns(std::iter::repeat_n(k, block.len()))?)?;
+    }
+    Ok(())
+}
+
+/// Text documents and static metric scalars.
+fn log_documents(rec: &RecordingStream, model: &Model, out: &RunOutput, info: &RecordingInfo) -> Result<()> {
+    let n = common_len(out);
+    let t_end = if n > 0 { out.time_s[n - 1] } else { 0.0 };
+    let d_end = if n > 0 { out.distance_m[n - 1] } else { 0.0 };
+    let mut md = format!(
+        "# {}\n\n| | |\n|---|---|\n| preset | {} |\n| model | {} ({} DOF) |\n| road | {} |\n| speed | {:.2} m/s ({:.1} km/h) |\n| time step | {} s |\n| integrator | {} |\n| samples | {} |\n| simulated | {:.3} s, {:.1} m |\n",
+        info.recording_name(),
+        info.preset,
+        model.name,
+        model.n_dofs(),
+        if info.road.is_empty() { "-" } else { &info.road },
+        info.speed_mps,
+        info.speed_mps * 3.6,
+        info.dt_s,
+        info.integrator,
+        n,
+        t_end,
+        d_end,
+    );
+    md.push_str("\n## Static loads\n\n| tyre | axle | static load (N) |\n|---|---|---|\n");
+    for t in &out.tyres {
+        md.push_str(&format!("| {} | {} | {:.1} |\n", t.name, t.axle, t.static_n));
+    }
+    rec.log_static(ent("run/info"), &TextDocument::from_markdown(md))?;
+    let metrics = if info.metrics_text.is_empty() { "*(no metrics)*".to_string() } else { info.metrics_text.clone() };
+    rec.log_static(ent("run/metrics"), &TextDocument::from_markdown(metrics))?;
+    rec.log_static(
+        ent("run/parameters"),
+        &TextDocument::from_markdown(format!("```toml\n{}\n```\n", info.parameters_toml.trim_end())),
+    )?;
+    let mut leaves = Vec::new();
+    numeric_leaves(&info.metrics, &mut vec![], &mut leaves);
+    for (parts, v) in leaves {
+        let mut p = vec![part("metrics")];
+        p.extend(parts.iter().map(|s| part(s)));
+        rec.log_static(EntityPath::new(p), &Scalars::new([v]))?;
+    }
+    for (i, t) in out.tyres.iter().enumerate() {
+        rec.log_static(path(&["tyres", "static_load", &t.name]), &Scalars::new([t.static_n]))?;
+        let _ = i;
+    }
+    Ok(())
+}
+
+/// Numeric leaves of a JSON value with their key paths (array elements by index).
+pub fn numeric_leaves(v: &serde_json::Value, prefix: &mut Vec<String>, out: &mut Vec<(Vec<String>, f64)>) {
+    match v {
+        serde_json::Value::Number(x) => {
+            if let Some(f) = x.as_f64() {
+                out.push((prefix.clone(), f));
+            }
+        }
+        serde_json::Value::Object(m) => {
+            for (k, x) in m {
+                prefix.push(k.clone());
+                numeric_leaves(x, prefix, out);
+                prefix.pop();
+            }
+        }
+        serde_json::Value::Array(a) => {
+            for (k, x) in a.iter().enumerate() {
+                prefix.push(k.to_string());
+                numeric_leaves(x, prefix, out);
+                prefix.pop();
+            }
+        }
+        _ => {}
+    }
+}
+
+// ---------------------------------------------------------------------------
+// 3D scene
+
+/// Quaternion (x, y, z, w) for pitch θ (nose up) then roll φ (left side up), small angles allowed any size.
+fn body_quat(pitch: f64, roll: f64) -> [f32; 4] {
+    // Nose up = rotation about +y by -θ; left side up = rotation about +x by +φ.
+    let (sy, cy) = (-pitch / 2.0).sin_cos();
+    let (sx, cx) = (roll / 2.0).sin_cos();
+    // q = qy ⊗ qx, qy = (0, sy, 0, cy), qx = (sx, 0, 0, cx)
+    let w = cy * cx;
+    let x = cy * sx;
+    let y = sy * cx;
+    let z = -sy * sx;
+    [x as f32, y as f32, z as f32, w as f32]
+}
+
+fn quat_y(angle: f64) -> [f32; 4] {
+    let (s, c) = (angle / 2.0).sin_cos();
+    [0.0, s as f32, 0.0, c as f32]
+}
+
+/// Sample indices of the scene frames: about `fps` per simulated second.
+fn frame_indices(out: &RunOutput, n: usize, fps: f64) -> Vec<usize> {
+    let fps = if fps.is_finite() && fps > 0.0 { fps } else { 60.0 };
+    let mut idx = Vec::new();
+    let mut next = f64::NEG_INFINITY;
+    for i in 0..n {
+        let t = out.time_s[i];
+        if t >= next - 1e-9 {
+            idx.push(i);
+            next = t + 1.0 / fps;
+        }
+    }
+    if let Some(&last) = idx.last()
+        && last + 1 != n
+    {
+        idx.push(n - 1);
+    }
+    idx
+}
+
+/// Nominal height of an attachment point and whether it lies on a body.
+fn attach_z(model: &Model, a: &Attach, other: &Attach) -> f64 {
+    let center = |a: &Attach| a.body.map(|b| model.bodies[b].position_m[2]);
+    match (center(a), center(other)) {
+        (Some(z), Some(zo)) => {
+            let h = model.bodies[a.body.unwrap_or_default()].size_m[2] / 2.0;
+            if z >= zo { z - h } else { z + h }
+        }
+        (Some(z), None) => z, // the ground end decides
+        (None, Some(zo)) => {
+            let b = &model.bodies[other.body.unwrap_or_default()];
+            zo - b.size_m[2] / 2.0 - 0.25
+        }
+        (None, None) => 0.0,
+    }
+}
+
+fn element_strip(model: &Model, upper: &Attach, lower: &Attach, q: &[f64], dx: f64) -> Vec<[f32; 3]> {
+    let end = |a: &Attach, o: &Attach| {
+        let mut z = attach_z(model, a, o);
+        if a.body.is_some() && o.body.is_none() {
+            let b = &model.bodies[a.body.unwrap_or_default()];
+            z -= b.size_m[2] / 2.0;
+        }
+        [(a.x_m + dx) as f32, a.y_m as f32, (z + a.value(q)) as f32]
+    };
+    vec![end(upper, lower), end(lower, upper)]
+}
+
+fn wheel_geometry(radius: f64) -> Vec<Vec<[f32; 3]>> {
+    let r = radius as f32;
+    let circle: Vec<[f32; 3]> = (0..=32)
+        .map(|k| {
+            let a = k as f32 / 32.0 * std::f32::consts::TAU;
+            [r * a.cos(), 0.0, r * a.sin()]
+        })
+        .collect();
+    vec![circle, vec![[-r, 0.0, 0.0], [r, 0.0, 0.0]], vec![[0.0, 0.0, -r], [0.0, 0.0, r]]]
+}
+
+fn log_scene(rec: &RecordingStream, model: &Model, road: &Road, out: &RunOutput, n: usize, opts: &RerunOptions) -> Result<()> {
+    rec.log_static(ent("scene"), &ViewCoordinates::FLU())?;
+    let frames = frame_indices(out, n, opts.scene_fps);
+    if frames.is_empty() || out.dofs.len() != model.dofs.len() {
+        return Ok(());
+    }
+    let times = time_columns(out, &frames);
+    let nd = model.dofs.len();
+    let q_at = |i: usize| -> Vec<f64> { out.dofs.iter().map(|d| d.displacement[i]).collect() };
+    let qs: Vec<Vec<f64>> = frames.iter().map(|&i| q_at(i)).collect();
+    let _ = nd;
+
+    // Leading axle position in the vehicle frame: wheel x + lag.
+    let x_lead = model.tyres.iter().map(|t| t.wheel.x_m + t.lag_m).fold(f64::NEG_INFINITY, f64::max);
+    let x_lead = if x_lead.is_finite() { x_lead } else { 0.0 };
+
+    // Vehicle frame moves along the road.
+    rec.send_columns(
+        ent("scene/vehicle"),
+        times.clone(),
+        Transform3D::new()
+            .with_many_translation(frames.iter().map(|&i| [(out.distance_m[i] - x_lead) as f32, 0.0, 0.0]))
+            .with_many_quaternion(frames.iter().map(|_| RotationQuat(Quaternion::IDENTITY)))
+            .columns_of_unit_batches()?,
+    )?;
+
+    // Bodies.
+    for (bi, b) in model.bodies.iter().enumerate() {
+        let p = path(&["scene", "vehicle", "bodies", &b.name]);
+        let [l, w, h] = b.size_m;
+        let c = match b.role {
+            crate::model::BodyRole::Cabin => [120, 160, 220],
+            crate::model::BodyRole::Sprung => [70, 110, 190],
+            crate::model::BodyRole::Unsprung => [90, 90, 90],
+            crate::model::BodyRole::Pavement => [150, 120, 80],
+        };
+        rec.log_static(
+            p.clone(),
+            &Boxes3D::from_half_sizes([[(l / 2.0) as f32, (w / 2.0) as f32, (h / 2.0) as f32]])
+                .with_colors([Color::from_unmultiplied_rgba(c[0], c[1], c[2], 200)])
+                .with_fill_mode(FillMode::Solid)
+                .with_labels([b.name.as_str()]),
+        )?;
+        let [x, y, z] = b.position_m;
+        let _ = bi;
+        rec.send_columns(
+            p,
+            times.clone(),
+            Transform3D::new()
+                .with_many_translation(qs.iter().map(|q| [x as f32, y as f32, (z + q[b.heave]) as f32]))
+                .with_many_quaternion(qs.iter().map(|q| {
+                    let th = b.pitch.map_or(0.0, |k| q[k]);
+                    let ph = b.roll.map_or(0.0, |k| q[k]);
+                    RotationQuat(Quaternion::from_xyzw(body_quat(th, ph)))
+                }))
+                .columns_of_unit_batches()?,
+        )?;
+    }
+
+    // Springs and dampers as segments.
+    if !model.springs.is_empty() {
+        let strips: Vec<Vec<[f32; 3]>> =
+            qs.iter().flat_map(|q| model.springs.iter().map(move |s| element_strip(model, &s.upper, &s.lower, q, 0.0))).collect();
+        rec.log_static(
+            ent("scene/vehicle/springs"),
+            &LineStrips3D::update_fields()
+                .with_colors([Color::from_rgb(40, 170, 60)])
+                .with_radii([0.02f32])
+                .with_labels(model.springs.iter().map(|s| s.name.as_str())),
+        )?;
+        rec.send_columns(
+            ent("scene/vehicle/springs"),
+            times.clone(),
+            LineStrips3D::new(strips).columns(std::iter::repeat_n(model.springs.len(), frames.len()))?,
+        )?;
+    }
+    if !model.dampers.is_empty() {
+        let strips: Vec<Vec<[f32; 3]>> =
+            qs.iter().flat_map(|q| model.dampers.iter().map(move |d| element_strip(model, &d.upper, &d.lower, q, 0.08))).collect();
+        rec.log_static(
+            ent("scene/vehicle/dampers"),
+            &LineStrips3D::update_fields().with_colors([Color::from_rgb(220, 120, 30)]).with_radii([0.03f32]),
+        )?;
+        rec.send_columns(
+            ent("scene/vehicle/dampers"),
+            times.clone(),
+            LineStrips3D::new(strips).columns(std::iter::repeat_n(model.dampers.len(), frames.len()))?,
+        )?;
+    }
+
+    // Wheels (rolling) and tyre-force arrows (force on the road, 0.5 m per static load).
+    let tyre_index: Vec<Option<usize>> = model.tyres.iter().map(|t| out.tyres.iter().position(|s| s.name == t.name)).collect();
+    for (k, t) in model.tyres.iter().enumerate() {
+        let p = path(&["scene", "vehicle", "wheels", &t.name]);
+        rec.log_static(
+            p.clone(),
+            &LineStrips3D::new(wheel_geometry(t.radius_m)).with_colors([Color::from_rgb(30, 30, 30)]).with_radii([0.015f32]),
+        )?;
+        let z0 = t.wheel.body.map_or(t.radius_m, |b| model.bodies[b].position_m[2]);
+        rec.send_columns(
+            p,
+            times.clone(),
+            Transform3D::new()
+                .with_many_translation(qs.iter().map(|q| [t.wheel.x_m as f32, t.wheel.y_m as f32, (z0 + t.wheel.value(q)) as f32]))
+                .with_many_quaternion(
+                    frames.iter().map(|&i| RotationQuat(Quaternion::from_xyzw(quat_y((out.distance_m[i] - t.lag_m) / t.radius_m.max(0.05))))),
+                )
+                .columns_of_unit_batches()?,
+        )?;
+        let _ = k;
+    }
+    if !model.tyres.is_empty() {
+        let mut origins = Vec::with_capacity(frames.len() * model.tyres.len());
+        let mut vectors = Vec::with_capacity(frames.len() * model.tyres.len());
+        for &i in &frames {
+            for (k, t) in model.tyres.iter().enumerate() {
+                let (f, st, zr) = match tyre_index[k] {
+                    Some(j) => (out.tyres[j].force_n[i], out.tyres[j].static_n, out.tyres[j].road_m[i]),
+                    None => (0.0, 1.0, 0.0),
+                };
+                let scale = if st > 1.0 { 0.5 / st } else { 0.5 / 10_000.0 };
+                origins.push([t.wheel.x_m as f32, t.wheel.y_m as f32, zr as f32]);
+                vectors.push([0.0f32, 0.0, (-f * scale) as f32]);
+            }
+        }
+        rec.log_static(
+            ent("scene/vehicle/tyre_forces"),
+            &Arrows3D::update_fields().with_colors([Color::from_rgb(214, 39, 40)]).with_radii([0.025f32]),
+        )?;
+        rec.send_columns(
+            ent("scene/vehicle/tyre_forces"),
+            times.clone(),
+            Arrows3D::from_vectors(vectors).with_origins(origins).columns(std::iter::repeat_n(model.tyres.len(), frames.len()))?,
+        )?;
+    }
+
+    log_road(rec, model, road, out, &frames, x_lead)?;
+    Ok(())
+}
+
+/// Road line strips in world coordinates, a window around the vehicle
+/// refreshed every [`ROAD_REFRESH_M`] of travel (latest-at shows the current one).
+const ROAD_REFRESH_M: f64 = 15.0;
+const ROAD_AHEAD_M: f64 = 30.0;
+const ROAD_DX_M: f64 = 0.1;
+
+fn log_road(rec: &RecordingStream, model: &Model, road: &Road, out: &RunOutput, frames: &[usize], x_lead: f64) -> Result<()> {
+    let x_min = model
+        .tyres
+        .iter()
+        .map(|t| t.wheel.x_m)
+        .chain(model.bodies.iter().map(|b| b.position_m[0] - b.size_m[0] / 2.0))
+        .fold(f64::INFINITY, f64::min);
+    let behind = if x_min.is_finite() { x_lead - x_min + 5.0 } else { 10.0 };
+    let mut tracks: Vec<(&str, Side, f64)> = Vec::new();
+    let y_of = |side: Side| {
+        let ys: Vec<f64> = model.tyres.iter().filter(|t| t.side == side).map(|t| t.wheel.y_m).collect();
+        (!ys.is_empty()).then(|| ys.iter().sum::<f64>() / ys.len() as f64)
+    };
+    if let Some(y) = y_of(Side::Left).or(if model.tyres.is_empty() { Some(0.0) } else { None }) {
+        tracks.push(("left", Side::Left, y));
+    }
+    if let Some(y) = y_of(Side::Right) {
+        tracks.push(("right", Side::Right, y));
+    }
+    // Refresh points: frames where the distance passed the next boundary.
+    let mut refresh = Vec::new();
+    let mut next = f64::NEG_INFINITY;
+    for &i in frames {
+        let d = out.distance_m[i];
+        if d >= next || !d.is_finite() && refresh.is_empty() {
+            refresh.push(i);
+            next = if d.is_finite() { d + ROAD_REFRESH_M } else { f64::INFINITY };
+        }
+    }
+    let times = time_columns(out, &refresh);
+    for (name, side, y) in tracks {
+        let track = road.track(side);
+        let strips: Vec<Vec<[f32; 3]>> = refresh
+            .iter()
+            .map(|&i| {
+                let d = if out.distance_m[i].is_finite() { out.distance_m[i] } else { 0.0 };
+                let x0 = d - behind;
+                let m = ((behind + ROAD_AHEAD_M + ROAD_REFRESH_M) / ROAD_DX_M).round() as usize;
+                (0..=m)
+                    .map(|k| {
+                        let x = x0 + k as f64 * ROAD_DX_M;
+                        [x as f32, y as f32, track.eval(x).0 as f32]
+                    })
+                    .collect()
+            })
+            .collect();
+        let p = path(&["scene", "road", name]);
+        rec.log_static(p.clone(), &LineStrips3D::update_fields().with_colors([Color::from_rgb(60, 60, 60)]).with_radii([0.01f32]))?;
+        rec.send_columns(p, times.clone(), LineStrips3D::new(strips).columns_of_unit_batches()?)?;
+    }
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------
+// Layout
+
+fn ts(name: &str, contents: &[&str]) -> ContainerLike {
+    TimeSeriesView::new(name).with_origin("/").with_contents(contents.iter().map(|c| format!("+ /{c}"))).into()
+}
+
+/// The default layout: the 3D rig and documents on the left, time series
+/// grouped by meaning on the right, time panel on `sim_time`.
+fn blueprint(model: &Model, out: &RunOutput) -> Blueprint {
+    let has = |k: DofKind| model.dofs.iter().any(|d| d.kind == k) || out.dofs.iter().any(|d| d.name.ends_with(k.label()));
+    let mut motions = vec![
+        ts("Body heave", &["bodies/heave/displacement"]),
+        ts("Body heave velocity", &["bodies/heave/velocity"]),
+        ts("Body heave acceleration", &["bodies/heave/acceleration"]),
+    ];
+    if has(DofKind::Pitch) {
+        motions.push(ts("Pitch", &["bodies/pitch/displacement"]));
+        motions.push(ts("Pitch rate / acceleration", &["bodies/pitch/velocity", "bodies/pitch/acceleration"]));
+    }
+    if has(DofKind::Roll) {
+        motions.push(ts("Roll", &["bodies/roll/displacement"]));
+        motions.push(ts("Roll rate / acceleration", &["bodies/roll/velocity", "bodies/roll/acceleration"]));
+    }
+    let left = Vertical::new([
+        Spatial3DView::new("Rig").with_origin("/scene/vehicle").with_contents(["+ /scene/**"]).into(),
+        Tabs::new([
+            TextDocumentView::new("Metrics").with_origin("/run/metrics").into(),
+            TextDocumentView::new("Run").with_origin("/run/info").into(),
+            TextDocumentView::new("Parameters").with_origin("/run/parameters").into(),
+            DataframeView::new("Metric values").with_origin("/metrics").into(),
+        ])
+        .into(),
+    ])
+    .with_row_shares([3.0, 2.0]);
+    let right = Vertical::new([
+        Tabs::new([
+            ts("Tyre forces", &["tyres/force_total"]),
+            ts("Dynamic tyre forces", &["tyres/force_dynamic"]),
+            ts("Tyre contact", &["tyres/contact"]),
+            ts("Tyre deflection", &["tyres/deflection"]),
+            ts("Road at wheels", &["road/height"]),
+        ])
+        .into(),
+        Tabs::new(motions).into(),
+        Tabs::new([
+            ts("Suspension travel", &["suspension/travel"]),
+            ts("Spring forces", &["suspension/spring_force"]),
+            ts("Damper forces", &["dampers/force"]),
+            ts("Damper velocities", &["dampers/velocity"]),
+        ])
+        .into(),
+        Tabs::new([
+            ts("Dissipated power", &["dampers/power", "tyres/damping_power"]),
+            ts("Energy ledger", &["energy/ledger"]),
+            ts("Damper energy", &["dampers/energy"]),
+            ts("Tyre energy", &["tyres/energy"]),
+        ])
+        .into(),
+    ]);
+    Blueprint::new(Horizontal::new([left.into(), right.into()]).with_column_shares([2.0, 3.0]))
+        .with_time_panel(TimePanel::new().with_timeline(TIMELINE_TIME))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quaternions_follow_sign_conventions() {
+        // Pitch nose up: the +x axis tilts up.
+        let [x, y, z, w] = body_quat(0.1, 0.0);
+        let (x, y, z, w) = (x as f64, y as f64, z as f64, w as f64);
+        // rotate (1,0,0): z component = 2(xz - wy)
+        let zc = 2.0 * (x * z - w * y);
+        assert!((zc - 0.1f64.sin()).abs() < 1e-6, "{zc}");
+        // Roll left side up: +y axis tilts up: z component of rotated (0,1,0) = 2(yz + wx)
+        let [x, y, z, w] = body_quat(0.0, 0.2);
+        let zc = 2.0 * (y as f64 * z as f64 + w as f64 * x as f64);
+        assert!((zc - 0.2f64.sin()).abs() < 1e-6, "{zc}");
+    }
+
+    #[test]
+    fn numeric_leaves_walks_objects_and_arrays() {
+        let v = serde_json::json!({"a": 1, "b": {"c": [2.5, "x", {"d": 3}]}, "e": true});
+        let mut out = vec![];
+        numeric_leaves(&v, &mut vec![], &mut out);
+        let paths: Vec<String> = out.iter().map(|(p, _)| p.join("/")).collect();
+        assert_eq!(paths, ["a", "b/c/0", "b/c/2/d"]);
+    }
+}

@@ -1,0 +1,374 @@
+//! Measured profiles from delimited text files.
+//!
+//! Format:
+//! - one row per point: distance, height, and optionally the right track's
+//!   height; fields separated by commas, tabs, semicolons or runs of
+//!   whitespace (the separator is detected from the first non-comment line and
+//!   then used for the whole file);
+//! - blank lines and lines starting with `#` are ignored; a UTF-8 BOM is
+//!   ignored;
+//! - an optional header: the first non-comment line is a header when none of
+//!   its fields is a number. Named columns map by name (`distance_m`,
+//!   `distance`, `x`, `x_m`, `s_m`; `height_m`, `height`, `height_left_m`,
+//!   `left`, `z`, `z_m`, …; `height_right_m`, `right`, `z_right`, …, also with
+//!   `_mm`); unknown names fall back to the order distance, height, right;
+//! - distance in m, strictly increasing; heights in m or mm
+//!   ([`HeightUnit`], declared in the preset; a header whose height column
+//!   ends in `_mm`/`_m` declares it too, and a contradiction is an error);
+//! - irregular spacing is resampled linearly at the smallest spacing in the
+//!   file; a regular file (spacings equal within 1e-6 relative) is kept as is;
+//! - distances are kept as in the file (`Profile::x0_m` = first distance).
+//!
+//! Every problem is a [`RoadError::File`] with the 1-based line and column
+//! (in characters) of the offending field.
+
+use std::path::Path;
+
+use super::Profile;
+use super::spec::RoadError;
+
+/// Unit of the height columns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HeightUnit {
+    M,
+    Mm,
+}
+
+impl HeightUnit {
+    pub fn from_name(s: &str) -> Option<HeightUnit> {
+        match s.trim() {
+            "m" => Some(HeightUnit::M),
+            "mm" => Some(HeightUnit::Mm),
+            _ => None,
+        }
+    }
+
+    pub fn to_m(self) -> f64 {
+        match self {
+            HeightUnit::M => 1.0,
+            HeightUnit::Mm => 1e-3,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            HeightUnit::M => "m",
+            HeightUnit::Mm => "mm",
+        }
+    }
+}
+
+/// A measured road: left track and, when the file has a third column, right.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Measured {
+    pub left: Profile,
+    pub right: Option<Profile>,
+}
+
+/// Read a `distance_m,height_m` file with heights in m (header optional).
+pub fn read_profile(path: &Path) -> Result<Profile, RoadError> {
+    Ok(read_tracks(path, Some(HeightUnit::M))?.left)
+}
+
+/// Read a file; `height_unit` None = from the header's column names, else m.
+pub fn read_tracks(path: &Path, height_unit: Option<HeightUnit>) -> Result<Measured, RoadError> {
+    let shown = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|e| RoadError::Io { path: shown.clone(), source: e })?;
+    let text = match String::from_utf8(bytes) {
+        Ok(t) => t,
+        Err(e) => {
+            let upto = &e.as_bytes()[..e.utf8_error().valid_up_to()];
+            let line = upto.iter().filter(|&&b| b == b'\n').count() + 1;
+            let col = String::from_utf8_lossy(upto).rsplit('\n').next().map(|l| l.chars().count()).unwrap_or(0) + 1;
+            return Err(RoadError::File { path: shown, line, column: col, message: "file is not valid UTF-8 text".into() });
+        }
+    };
+    parse_tracks(&text, &shown, height_unit)
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Sep {
+    Char(char),
+    Whitespace,
+}
+
+/// Fields of a line with their 1-based character columns.
+fn split(line: &str, sep: Sep) -> Vec<(&str, usize)> {
+    let col_of = |byte: usize| line[..byte].chars().count() + 1;
+    let mut out = Vec::new();
+    match sep {
+        Sep::Whitespace => {
+            let mut start: Option<usize> = None;
+            for (i, c) in line.char_indices() {
+                if c.is_whitespace() {
+                    if let Some(s) = start.take() {
+                        out.push((&line[s..i], col_of(s)));
+                    }
+                } else if start.is_none() {
+                    start = Some(i);
+                }
+            }
+            if let Some(s) = start {
+                out.push((&line[s..], col_of(s)));
+            }
+        }
+        Sep::Char(ch) => {
+            let mut s = 0;
+            for piece in line.split(ch) {
+                let lead = piece.len() - piece.trim_start().len();
+                let trimmed = piece.trim();
+                out.push((trimmed, col_of(s + lead)));
+                s += piece.len() + ch.len_utf8();
+            }
+            // a trailing separator gives no field
+            if out.len() > 1 && out.last().is_some_and(|f| f.0.is_empty()) {
+                out.pop();
+            }
+        }
+    }
+    out
+}
+
+fn detect_sep(line: &str) -> Sep {
+    if line.contains('\t') {
+        Sep::Char('\t')
+    } else if line.contains(',') {
+        Sep::Char(',')
+    } else if line.contains(';') {
+        Sep::Char(';')
+    } else {
+        Sep::Whitespace
+    }
+}
+
+const DIST_NAMES: &[&str] = &["distance_m", "distance", "dist", "dist_m", "x", "x_m", "s", "s_m", "station", "station_m", "chainage", "chainage_m"];
+const LEFT_NAMES: &[&str] = &[
+    "height_m", "height", "height_mm", "height_left_m", "height_left_mm", "height_left", "left", "left_m", "left_mm", "z", "z_m",
+    "z_mm", "z_left", "z_left_m", "z_left_mm", "h", "h_m", "h_mm", "elevation", "elevation_m", "elevation_mm",
+];
+const RIGHT_NAMES: &[&str] =
+    &["height_right_m", "height_right_mm", "height_right", "right", "right_m", "right_mm", "z_right", "z_right_m", "z_right_mm", "h_right", "h_right_m", "h_right_mm"];
+
+fn unit_suffix(name: &str) -> Option<HeightUnit> {
+    if name.ends_with("_mm") {
+        Some(HeightUnit::Mm)
+    } else if name.ends_with("_m") {
+        Some(HeightUnit::M)
+    } else {
+        None
+    }
+}
+
+/// Parse the text of a profile file (`shown_path` is used in messages).
+pub fn parse_tracks(text: &str, shown_path: &str, height_unit: Option<HeightUnit>) -> Result<Measured, RoadError> {
+    let err = |line: usize, column: usize, message: String| RoadError::File { path: shown_path.to_string(), line, column, message };
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+
+    let mut sep: Option<Sep> = None;
+    // column indices (0-based) of distance, left height, right height
+    let mut cols: Option<(usize, usize, Option<usize>)> = None;
+    let mut unit = height_unit;
+    let mut xs: Vec<f64> = Vec::new();
+    let mut hl: Vec<f64> = Vec::new();
+    let mut hr: Vec<f64> = Vec::new();
+    let mut last_line = 0;
+    let mut seen_first = false;
+
+    for (i, raw) in text.lines().enumerate() {
+        let line_no = i + 1;
+        last_line = line_no;
+        let line = raw.strip_suffix('\r').unwrap_or(raw);
+        let t = line.trim();
+        if t.is_empty() || t.starts_with('#') {
+            continue;
+        }
+        let sp = *sep.get_or_insert_with(|| detect_sep(line));
+        let fields = split(line, sp);
+        if !seen_first {
+            seen_first = true;
+            let is_header = fields.iter().all(|(f, _)| f.parse::<f64>().is_err());
+            if is_header {
+                let names: Vec<String> = fields.iter().map(|(f, _)| f.trim_matches('"').to_ascii_lowercase()).collect();
+                let find = |list: &[&str]| names.iter().position(|n| list.contains(&n.as_str()));
+                let d = find(DIST_NAMES);
+                let l = find(LEFT_NAMES);
+                let r = find(RIGHT_NAMES);
+                let (d, l, r) = match (d, l) {
+                    (Some(d), Some(l)) => (d, l, r),
+                    _ => (0, 1, if names.len() >= 3 { r.or(Some(2)) } else { r }),
+                };
+                if names.len() < 2 {
+                    return Err(err(
+                        line_no,
+                        line.chars().count() + 1,
+                        "header has fewer than two columns (expected distance_m, height_m[, height_right_m])".into(),
+                    ));
+                }
+                // unit declared by the header's height column
+                for idx in [Some(l), r].into_iter().flatten() {
+                    if let Some(name) = names.get(idx) {
+                        if let Some(u) = unit_suffix(name) {
+                            match unit {
+                                None => unit = Some(u),
+                                Some(have) if have != u => {
+                                    return Err(err(
+                                        line_no,
+                                        fields[idx].1,
+                                        format!("column `{name}` is in {} but the height unit is declared as {}", u.name(), have.name()),
+                                    ));
+                                }
+                                _ => {}
+                            }
+                        }
+                    }
+                }
+                cols = Some((d, l, r));
+                continue;
+            }
+        }
+        let (cd, cl, cr) = *cols.get_or_insert_with(|| (0, 1, if fields.len() >= 3 { Some(2) } else { None }));
+        let need = 1 + cd.max(cl).max(cr.unwrap_or(0));
+        if fields.len() < need {
+            let what = if cr.is_some() { "distance, height and right height" } else { "distance and height" };
+            return Err(err(
+                line_no,
+                line.trim_end().chars().count() + 1,
+                format!("too few columns: found {}, expected {need} ({what})", fields.len()),
+            ));
+        }
+        let num = |k: usize| -> Result<f64, RoadError> {
+            let (f, c) = fields[k];
+            match f.parse::<f64>() {
+                Ok(v) if v.is_finite() => Ok(v),
+                Ok(v) => Err(err(line_no, c, format!("`{f}` is not a finite number ({v})"))),
+                Err(_) if f.is_empty() => Err(err(line_no, c, "empty field where a number was expected".into())),
+                Err(_) => Err(err(line_no, c, format!("`{f}` is not a number"))),
+            }
+        };
+        let x = num(cd)?;
+        let h = num(cl)?;
+        let r = match cr {
+            Some(k) => Some(num(k)?),
+            None => None,
+        };
+        if let Some(&prev) = xs.last() {
+            if x <= prev {
+                return Err(err(line_no, fields[cd].1, format!("distance {x} m does not increase (previous row: {prev} m)")));
+            }
+        }
+        xs.push(x);
+        hl.push(h);
+        if let Some(r) = r {
+            hr.push(r);
+        }
+    }
+    if xs.is_empty() {
+        return Err(err(last_line.max(1), 1, "no data rows (expected distance, height per line)".into()));
+    }
+    if xs.len() < 2 {
+        return Err(err(last_line.max(1), 1, "only one data row: a profile needs at least two".into()));
+    }
+    let scale = unit.unwrap_or(HeightUnit::M).to_m();
+    let mk = |h: &[f64]| -> Result<Profile, RoadError> {
+        let h: Vec<f64> = h.iter().map(|v| v * scale).collect();
+        resample_to_grid(&xs, &h).map_err(|m| err(1, 1, m))
+    };
+    let left = mk(&hl)?;
+    let right = if hr.len() == xs.len() { Some(mk(&hr)?) } else { None };
+    Ok(Measured { left, right })
+}
+
+/// Evenly spaced profile from increasing `xs`: as is when the spacing is
+/// regular, else linear interpolation at the smallest spacing.
+pub fn resample_to_grid(xs: &[f64], hs: &[f64]) -> Result<Profile, String> {
+    let n_in = xs.len();
+    let span = xs[n_in - 1] - xs[0];
+    let mean = span / (n_in - 1) as f64;
+    let (dmin, dmax) = xs.windows(2).map(|w| w[1] - w[0]).fold((f64::INFINITY, 0.0f64), |(a, b), d| (a.min(d), b.max(d)));
+    if dmax - dmin <= 1e-6 * mean {
+        return Ok(Profile::new(xs[0], mean, hs.to_vec()));
+    }
+    let n_f = (span / dmin).floor() + 1.0;
+    if n_f > super::iso8608::MAX_SAMPLES as f64 {
+        return Err(format!(
+            "irregular spacing: resampling {span} m at the smallest spacing {dmin} m would need {n_f:.0} samples"
+        ));
+    }
+    let n = n_f as usize;
+    let mut out = Vec::with_capacity(n);
+    let mut j = 0;
+    for i in 0..n {
+        let x = xs[0] + i as f64 * dmin;
+        while j + 2 < n_in && xs[j + 1] < x {
+            j += 1;
+        }
+        let t = ((x - xs[j]) / (xs[j + 1] - xs[j])).clamp(0.0, 1.0);
+        out.push(hs[j] + t * (hs[j + 1] - hs[j]));
+    }
+    Ok(Profile::new(xs[0], dmin, out))
+}
+
+/// Write `distance_m,height_m[,height_right_m]` CSV (heights in m).
+pub fn write_csv(w: &mut dyn std::io::Write, left: &Profile, right: Option<&Profile>) -> std::io::Result<()> {
+    use std::io::Write;
+    let mut out = std::io::BufWriter::new(w);
+    match right {
+        Some(_) => writeln!(out, "distance_m,height_m,height_right_m")?,
+        None => writeln!(out, "distance_m,height_m")?,
+    }
+    for (i, h) in left.heights_m.iter().enumerate() {
+        let x = left.x_at(i);
+        match right {
+            Some(r) => writeln!(out, "{x},{h:e},{:e}", r.heights_m.get(i).copied().unwrap_or(0.0))?,
+            None => writeln!(out, "{x},{h:e}")?,
+        }
+    }
+    out.flush()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pos(r: Result<Measured, RoadError>) -> (usize, usize, String) {
+        match r {
+            Err(RoadError::File { line, column, message, .. }) => (line, column, message),
+            other => panic!("expected a file error, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn separators_header_units() {
+        let m = parse_tracks("distance_m;height_mm\n0;1\n0.5;2\n1.0;3\n", "t", None).unwrap();
+        assert_eq!(m.left.dx_m, 0.5);
+        assert!((m.left.heights_m[2] - 0.003).abs() < 1e-15);
+        let m = parse_tracks("# comment\n0 0.0 0.1\n  1   0.5   0.2\n2 1.0 0.3\n", "t", None).unwrap();
+        assert_eq!(m.right.as_ref().unwrap().heights_m, vec![0.1, 0.2, 0.3]);
+        let m = parse_tracks("height_right_m,distance_m,height_m\n9,0,1\n8,1,2\n", "t", None).unwrap();
+        assert_eq!(m.left.heights_m, vec![1.0, 2.0]);
+        assert_eq!(m.right.unwrap().heights_m, vec![9.0, 8.0]);
+        assert!(parse_tracks("x\theight_mm\n0\t1\n1\t2\n", "t", Some(HeightUnit::M)).is_err());
+    }
+
+    #[test]
+    fn irregular_is_resampled() {
+        let m = parse_tracks("0,0\n0.5,1\n1.5,3\n", "t", None).unwrap();
+        assert_eq!(m.left.dx_m, 0.5);
+        assert_eq!(m.left.heights_m, vec![0.0, 1.0, 2.0, 3.0]);
+    }
+
+    #[test]
+    fn error_positions() {
+        let (l, c, _) = pos(parse_tracks("0,0\n1, abc\n", "t", None));
+        assert_eq!((l, c), (2, 4));
+        let (l, c, _) = pos(parse_tracks("0\t0\n1\tNaN\n", "t", None));
+        assert_eq!((l, c), (2, 3));
+        let (l, c, _) = pos(parse_tracks("0 0\n2 1\n1 2\n", "t", None));
+        assert_eq!((l, c), (3, 1));
+        let (l, c, _) = pos(parse_tracks("0,0\n1\n", "t", None));
+        assert_eq!((l, c), (2, 2));
+        let (l, _, m) = pos(parse_tracks("", "t", None));
+        assert_eq!(l, 1);
+        assert!(m.contains("no data"));
+    }
+}

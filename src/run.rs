@@ -1,0 +1,167 @@
+//! One run from a preset: build the road, simulate, summarise. Shared by the
+//! CLI, the TUI and studies so that they all compute the same numbers.
+
+use anyhow::Context;
+use serde_json::{json, Value};
+
+use crate::analysis::metrics::{self, Metrics};
+use crate::analysis::summary::{summarize, RunSummary};
+use crate::preset::Preset;
+use crate::road::Road;
+use crate::solve::{RunOutput, Simulation, SolveError};
+
+/// A finished run and everything derived from it.
+pub struct RunResult {
+    pub sim: Simulation,
+    pub road: Road,
+    pub output: RunOutput,
+    pub summary: RunSummary,
+    pub metrics: Metrics,
+}
+
+/// A run that failed part-way: the error and what was simulated before it.
+pub struct PartialRun {
+    pub error: anyhow::Error,
+    pub road: Option<Road>,
+    pub sim: Option<Simulation>,
+    pub output: Option<RunOutput>,
+}
+
+/// Distance the road must cover, m: the run plus the wheelbase and a margin.
+pub fn road_length_m(preset: &Preset) -> f64 {
+    let lag = preset.model.tyres.iter().map(|t| t.lag_m).fold(0.0, f64::max);
+    preset.settings.speed_mps * preset.settings.duration_s + lag + 20.0
+}
+
+pub fn build_road(preset: &Preset) -> anyhow::Result<Road> {
+    preset
+        .road
+        .build(preset.settings.speed_mps, road_length_m(preset))
+        .with_context(|| format!("building the road of {}", preset.path.display()))
+}
+
+/// Simulate a preset. On failure the partial output (if any) is returned
+/// with the error so that callers can still write what was simulated.
+pub fn execute(preset: &Preset) -> Result<RunResult, Box<PartialRun>> {
+    let road = build_road(preset).map_err(|e| Box::new(PartialRun { error: e, road: None, sim: None, output: None }))?;
+    let sim = match Simulation::new(&preset.model, &road, &preset.settings) {
+        Ok(s) => s,
+        Err(e) => return Err(Box::new(PartialRun { error: anyhow::Error::new(e), road: Some(road), sim: None, output: None })),
+    };
+    match sim.run() {
+        Ok(output) => {
+            let summary = summarize(&sim.model, &output, preset.window_s);
+            let metrics = metrics::compute(&sim, &output, preset.window_s);
+            Ok(RunResult { sim, road, output, summary, metrics })
+        }
+        Err(SolveError::Unstable { t_s, reason, state, likely, kept, partial }) => {
+            let err = SolveError::Unstable { t_s, reason, state, likely, kept, partial: Box::default() };
+            Err(Box::new(PartialRun { error: anyhow::Error::new(err), road: Some(road), sim: Some(sim), output: Some(*partial) }))
+        }
+        Err(e) => Err(Box::new(PartialRun { error: anyhow::Error::new(e), road: Some(road), sim: Some(sim), output: None })),
+    }
+}
+
+impl RunResult {
+    /// The machine-readable result (`roadrig run --json`). The top-level
+    /// names are a contract; more fields may be added.
+    pub fn to_json(&self, preset: &Preset) -> Value {
+        let s = &self.summary;
+        json!({
+            "preset": preset.name,
+            "preset_file": preset.path.display().to_string(),
+            "load_case": preset.load_case,
+            "road": self.road.label,
+            "duration_s": preset.settings.duration_s,
+            "distance_m": preset.settings.duration_s * preset.settings.speed_mps,
+            "speed_mps": preset.settings.speed_mps,
+            "dt_s": preset.settings.dt_s,
+            "integrator": preset.settings.integrator.name(),
+            "samples": self.output.len(),
+            "window_s": s.window_s,
+            "static_equilibrium": {
+                "tyre_loads_n": self.sim.equilibrium.tyre_loads_n,
+                "dofs": self.sim.model.dofs.iter().zip(&self.sim.equilibrium.q).map(|(d, q)| json!({"name": d.name, "value": q, "unit": d.kind.unit()})).collect::<Vec<_>>(),
+            },
+            "tyres": s.tyres,
+            "dampers": s.dampers,
+            "bodies": s.bodies,
+            "energy": s.energy,
+            "metrics": self.metrics,
+            "warnings": preset.warnings.iter().map(|w| w.to_string()).collect::<Vec<_>>(),
+        })
+    }
+
+    /// The human summary `roadrig run` prints.
+    pub fn to_text(&self, preset: &Preset) -> String {
+        use std::fmt::Write;
+        let s = &self.summary;
+        let set = &preset.settings;
+        let mut o = String::new();
+        let _ = writeln!(o, "roadrig run: {} ({})", preset.name, preset.path.display());
+        if let Some(lc) = &preset.load_case {
+            let _ = writeln!(o, "  load case     {lc}");
+        }
+        let _ = writeln!(o, "  road          {}", self.road.label);
+        let _ = writeln!(
+            o,
+            "  drive         {:.2} m/s ({:.1} km/h) for {:.2} s = {:.1} m; {} at dt = {} s ({} samples)",
+            set.speed_mps,
+            set.speed_mps * 3.6,
+            set.duration_s,
+            set.speed_mps * set.duration_s,
+            set.integrator.name(),
+            set.dt_s,
+            self.output.len()
+        );
+        let _ = writeln!(o, "  window        {:.2} – {:.2} s", s.window_s[0], s.window_s[1]);
+        let _ = writeln!(o, "\ntyres              static kN   RMS dyn kN     DLC    min kN    max kN    p2p kN   airborne");
+        for t in &s.tyres {
+            let _ = writeln!(
+                o,
+                "  {:<16} {:>9.2} {:>12.3} {:>7.4} {:>9.2} {:>9.2} {:>9.2} {:>9.2} %",
+                t.name,
+                t.static_n / 1e3,
+                t.rms_dynamic_n / 1e3,
+                t.dlc,
+                t.min_n / 1e3,
+                t.max_n / 1e3,
+                t.p2p_n / 1e3,
+                100.0 * t.contact_loss_fraction
+            );
+        }
+        let _ = writeln!(o, "\nbodies             RMS accel m/s²   max |accel| m/s²");
+        for b in &s.bodies {
+            let _ = writeln!(o, "  {:<16} {:>15.4} {:>18.4}", b.name, b.rms_accel_mps2, b.max_abs_accel_mps2);
+        }
+        let _ = writeln!(o, "\ndampers            energy J   mean power W   RMS power W");
+        for d in &s.dampers {
+            let _ = writeln!(o, "  {:<16} {:>9.1} {:>14.2} {:>13.2}", d.name, d.energy_j, d.mean_power_w, d.rms_power_w);
+        }
+        let e = &s.energy;
+        let _ = writeln!(
+            o,
+            "\nenergy (whole run) kinetic {:.2} J, potential {:.2} J, dissipated {:.2} J, road work {:.2} J, residual {:.3e} J ({:.1e} of the larger of work and dissipation)",
+            e.kinetic_j, e.potential_j, e.dissipated_j, e.work_j, e.residual_j, e.residual_relative
+        );
+        o.push_str(&self.metrics.to_text());
+        for w in &preset.warnings {
+            let _ = writeln!(o, "{w}");
+        }
+        o
+    }
+}
+
+/// Run one design point of a study: `preset` with `overrides` (dotted keys)
+/// and an optional road seed; returns the `run --json` object.
+pub fn evaluate(preset: &std::path::Path, overrides: &[(String, toml_edit::Value)], seed: Option<u64>) -> anyhow::Result<Value> {
+    let mut set: Vec<String> = overrides.iter().map(|(k, v)| format!("{k}={}", v.to_string().trim())).collect();
+    if let Some(s) = seed {
+        set.push(format!("road.seed={s}"));
+    }
+    let p = crate::preset::load(preset, &crate::preset::Overrides { set, ..Default::default() })?;
+    match execute(&p) {
+        Ok(r) => Ok(r.to_json(&p)),
+        Err(f) => Err(f.error),
+    }
+}

@@ -1,0 +1,150 @@
+//! What a run produces: time histories of every DOF, tyre, damper and
+//! spring, and the energy ledger, sampled on the output grid.
+//!
+//! Displacements are relative to the static equilibrium; tyre forces are
+//! totals (static load included) with the static load kept alongside.
+
+use crate::model::Model;
+
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct DofSeries {
+    /// `body.heave`, `body.pitch`, `body.roll`.
+    pub name: String,
+    /// `m` or `rad`.
+    pub unit: &'static str,
+    /// Displacement from static equilibrium (m or rad).
+    pub displacement: Vec<f64>,
+    /// m/s or rad/s.
+    pub velocity: Vec<f64>,
+    /// m/s² or rad/s².
+    pub acceleration: Vec<f64>,
+}
+
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TyreSeries {
+    pub name: String,
+    pub axle: String,
+    /// Static load, N.
+    pub static_n: f64,
+    /// Total contact force, N (≥ 0).
+    pub force_n: Vec<f64>,
+    /// Compression Δ, m (negative while in the air).
+    pub deflection_m: Vec<f64>,
+    pub in_contact: Vec<bool>,
+    /// Road height under the tyre, m.
+    pub road_m: Vec<f64>,
+    /// Effective road height fed to the tyre (enveloped), m.
+    pub road_effective_m: Vec<f64>,
+    /// Power dissipated in tyre damping, W.
+    pub damping_power_w: Vec<f64>,
+    /// Cumulative energy dissipated in tyre damping, J.
+    pub damping_energy_j: Vec<f64>,
+    /// Cumulative work done by the road on this tyre, J.
+    pub road_work_j: Vec<f64>,
+}
+
+impl TyreSeries {
+    /// Dynamic part of the force, N.
+    pub fn dynamic_n(&self) -> impl Iterator<Item = f64> + '_ {
+        self.force_n.iter().map(move |f| f - self.static_n)
+    }
+}
+
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct DamperSeries {
+    pub name: String,
+    /// `suspension`, `cabin`, `pavement`, `other`.
+    pub role: &'static str,
+    /// Tension (resisting extension), N.
+    pub force_n: Vec<f64>,
+    /// Extension rate, m/s.
+    pub velocity_mps: Vec<f64>,
+    /// Dissipated power, W.
+    pub power_w: Vec<f64>,
+    /// Cumulative dissipated energy, J.
+    pub energy_j: Vec<f64>,
+}
+
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SpringSeries {
+    pub name: String,
+    /// Tension, N.
+    pub force_n: Vec<f64>,
+    /// Change of extension from static (positive = extension), m: the
+    /// suspension travel.
+    pub travel_m: Vec<f64>,
+}
+
+/// The energy ledger, relative to the start (J).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct EnergySeries {
+    pub kinetic_j: Vec<f64>,
+    pub potential_j: Vec<f64>,
+    pub dissipated_j: Vec<f64>,
+    pub work_j: Vec<f64>,
+    /// kinetic + potential + dissipated − work: zero up to integration error.
+    pub residual_j: Vec<f64>,
+}
+
+/// A finished (or partly finished) run.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RunOutput {
+    pub time_s: Vec<f64>,
+    /// Distance travelled by the leading axle, m.
+    pub distance_m: Vec<f64>,
+    pub dofs: Vec<DofSeries>,
+    pub tyres: Vec<TyreSeries>,
+    pub dampers: Vec<DamperSeries>,
+    pub springs: Vec<SpringSeries>,
+    pub energy: EnergySeries,
+    /// Static displacement of each DOF, m or rad (to draw absolute positions).
+    pub static_q: Vec<f64>,
+}
+
+impl RunOutput {
+    pub fn with_names(model: &Model) -> Self {
+        RunOutput {
+            dofs: model
+                .dofs
+                .iter()
+                .map(|d| DofSeries { name: d.name.clone(), unit: d.kind.unit(), ..Default::default() })
+                .collect(),
+            tyres: model.tyres.iter().map(|t| TyreSeries { name: t.name.clone(), axle: t.axle.clone(), ..Default::default() }).collect(),
+            dampers: model
+                .dampers
+                .iter()
+                .map(|d| DamperSeries {
+                    name: d.name.clone(),
+                    role: match d.role {
+                        crate::model::DamperRole::Suspension => "suspension",
+                        crate::model::DamperRole::Cabin => "cabin",
+                        crate::model::DamperRole::Pavement => "pavement",
+                        crate::model::DamperRole::Other => "other",
+                    },
+                    ..Default::default()
+                })
+                .collect(),
+            springs: model.springs.iter().map(|s| SpringSeries { name: s.name.clone(), ..Default::default() }).collect(),
+            ..Default::default()
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.time_s.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.time_s.is_empty()
+    }
+
+    /// Indices of samples with `from <= t <= to`.
+    pub fn window(&self, from_s: f64, to_s: f64) -> std::ops::Range<usize> {
+        let a = self.time_s.partition_point(|&t| t < from_s - 1e-12);
+        let b = self.time_s.partition_point(|&t| t <= to_s + 1e-12);
+        a..b.max(a)
+    }
+
+    pub fn dof(&self, name: &str) -> Option<&DofSeries> {
+        self.dofs.iter().find(|d| d.name == name)
+    }
+}

@@ -1,0 +1,884 @@
+//! The study file: TOML parsed into raw serde types (unknown keys are errors),
+//! then validated into a [`Study`] in one pass that reports every problem at
+//! `file:line:column`.
+//!
+//! ```toml
+//! preset = "car-quarter.toml"        # base preset, relative to this file
+//! seeds = [1, 2, 3]                  # optional: Monte Carlo repeats per point
+//!
+//! [design]
+//! kind = "full-factorial"            # one-at-a-time | full-factorial |
+//!                                    # fractional-factorial | latin-hypercube
+//! levels = 2                         # full factorial: levels between low and high
+//! # generators = ["D = ABC"]         # fractional factorial
+//! # points = 20, seed = 7            # latin hypercube
+//!
+//! [[factors]]
+//! name = "k_s"
+//! key = "vehicle.springs.suspension.stiffness_npm"
+//! low = 16000.0                      # or levels = [...]
+//! high = 22000.0                     # scale = [0.5, 1, 2] with base = ... (or read from preset)
+//!
+//! [[responses]]
+//! name = "rms_tyre"
+//! path = "tyres.0.rms_dynamic_n"     # or expr = "p2p / rms_tyre"
+//! window = [9.0, 10.0]               # optional
+//! aggregate = "max"                  # with `*` in the path
+//! goal = "minimize"                  # minimize | maximize | target
+//! lower = 0.0  target = 10.0  upper = 100.0  weight = 1.0  importance = 1.0
+//!
+//! [analysis]                         # optional
+//! alpha = 0.05  stepwise = true  max_order = 2
+//!
+//! [desirability]                     # optional
+//! grid = 11  verify = true
+//!
+//! [optimize]                         # optional: Nelder–Mead on the simulation
+//! objective = "rms_tyre"  goal = "minimize"  variables = ["c_s"]
+//! max_evaluations = 60  tolerance = 1e-4
+//! ```
+
+use std::collections::BTreeSet;
+use std::fmt;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use toml::Spanned;
+
+use super::design::{DesignKind, Generator};
+use super::expr::Expr;
+use super::response::{Aggregate, ResponsePath, ResponseSource};
+
+// ---------------------------------------------------------------- raw types
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawStudy {
+    /// Base preset path, relative to the study file.
+    preset: Spanned<String>,
+    /// Seeds of the random road, one run per seed and point.
+    seeds: Option<Spanned<Vec<u64>>>,
+    /// Alternative to `seeds`: this many seeds `first_seed, first_seed + 1, ...`.
+    repeats: Option<Spanned<u64>>,
+    /// First seed for `repeats` (default 1).
+    first_seed: Option<u64>,
+    design: Option<Spanned<RawDesign>>,
+    #[serde(default)]
+    factors: Vec<Spanned<RawFactor>>,
+    #[serde(default)]
+    responses: Vec<Spanned<RawResponse>>,
+    analysis: Option<Spanned<RawAnalysis>>,
+    desirability: Option<Spanned<RawDesirability>>,
+    optimize: Option<Spanned<RawOptimize>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawDesign {
+    kind: DesignKind,
+    levels: Option<usize>,
+    generators: Option<Vec<String>>,
+    points: Option<usize>,
+    seed: Option<u64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFactor {
+    name: String,
+    key: String,
+    low: Option<f64>,
+    high: Option<f64>,
+    levels: Option<Vec<f64>>,
+    scale: Option<Vec<f64>>,
+    base: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawResponse {
+    name: String,
+    path: Option<String>,
+    expr: Option<String>,
+    window: Option<Vec<f64>>,
+    aggregate: Option<Aggregate>,
+    goal: Option<GoalKind>,
+    lower: Option<f64>,
+    upper: Option<f64>,
+    target: Option<f64>,
+    weight: Option<f64>,
+    importance: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawAnalysis {
+    alpha: Option<f64>,
+    stepwise: Option<bool>,
+    max_order: Option<usize>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawDesirability {
+    grid: Option<usize>,
+    verify: Option<bool>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawOptimize {
+    objective: String,
+    goal: Option<GoalKind>,
+    variables: Option<Vec<String>>,
+    start: Option<Vec<f64>>,
+    max_evaluations: Option<usize>,
+    tolerance: Option<f64>,
+}
+
+// ------------------------------------------------------------ domain types
+
+/// Optimisation goal of a response.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GoalKind {
+    #[serde(alias = "minimise", alias = "min")]
+    Minimize,
+    #[serde(alias = "maximise", alias = "max")]
+    Maximize,
+    Target,
+}
+
+/// A response's desirability goal; bounds left `None` default to the observed
+/// range (Minitab's convention).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Goal {
+    pub kind: GoalKind,
+    pub lower: Option<f64>,
+    pub target: Option<f64>,
+    pub upper: Option<f64>,
+    /// Shape exponent of the desirability function (1 = linear).
+    pub weight: f64,
+    /// Importance in the combined desirability.
+    pub importance: f64,
+}
+
+/// One factor: a preset key and its values.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Factor {
+    pub name: String,
+    /// Preset key in dotted form.
+    pub key: String,
+    /// Explicit levels (`levels = [...]`), or `low`/`high`.
+    pub levels: Option<Vec<f64>>,
+    pub low: Option<f64>,
+    pub high: Option<f64>,
+    /// One-at-a-time multipliers of the base value.
+    pub scale: Option<Vec<f64>>,
+    /// Base value (given, or read from the base preset).
+    pub base: Option<f64>,
+}
+
+impl Factor {
+    /// Lowest and highest value the factor takes (the box of the optimisers).
+    pub fn bounds(&self) -> Option<(f64, f64)> {
+        if let (Some(l), Some(h)) = (self.low, self.high) {
+            return Some((l, h));
+        }
+        if let Some(levels) = &self.levels {
+            let lo = levels.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = levels.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            return Some((lo, hi));
+        }
+        if let (Some(scale), Some(base)) = (&self.scale, self.base) {
+            let v: Vec<f64> = scale.iter().map(|s| s * base).collect();
+            let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            return Some((lo, hi));
+        }
+        None
+    }
+}
+
+/// One response.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Response {
+    pub name: String,
+    pub source: ResponseSource,
+    pub goal: Option<Goal>,
+}
+
+/// The design section.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DesignSpec {
+    pub kind: DesignKind,
+    /// Full factorial: number of levels between low and high (default 2).
+    pub levels: usize,
+    /// Fractional factorial generators.
+    pub generators: Vec<Generator>,
+    /// Latin hypercube: number of points.
+    pub points: usize,
+    /// Latin hypercube: seed of the ChaCha8 generator.
+    pub seed: u64,
+}
+
+/// Analysis settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AnalysisSettings {
+    /// Significance level of the stepwise removal (default 0.05).
+    pub alpha: f64,
+    /// Whether to remove insignificant terms (default true).
+    pub stepwise: bool,
+    /// Highest interaction order in the model (default: all the design can estimate).
+    pub max_order: Option<usize>,
+}
+
+/// Desirability optimiser settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DesirabilitySettings {
+    /// Grid points per factor (default: 21 for up to 3 factors, fewer for more).
+    pub grid: Option<usize>,
+    /// Simulate the optimum (default true).
+    pub verify: bool,
+}
+
+/// The direct optimiser on the simulation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DirectSpec {
+    /// Index of the objective response.
+    pub objective: usize,
+    pub goal: GoalKind,
+    /// Indices of the factors varied; the others keep the preset's value.
+    pub variables: Vec<usize>,
+    /// Start point in natural units (default: centre of the box).
+    pub start: Option<Vec<f64>>,
+    pub max_evaluations: usize,
+    pub tolerance: f64,
+}
+
+/// A validated study.
+#[derive(Debug, Clone)]
+pub struct Study {
+    /// The study file's text, as read.
+    pub source: String,
+    /// Hex SHA-256 of `source`.
+    pub hash: String,
+    /// Where the study was read from (for messages).
+    pub origin: PathBuf,
+    /// Base preset, resolved against the study file's folder.
+    pub preset: PathBuf,
+    pub factors: Vec<Factor>,
+    pub responses: Vec<Response>,
+    /// Order in which responses are computed (expressions after their inputs).
+    pub eval_order: Vec<usize>,
+    pub design: Option<DesignSpec>,
+    /// One run per seed and point; `[None]` = the preset's own road.
+    pub seeds: Vec<Option<u64>>,
+    pub analysis: AnalysisSettings,
+    pub desirability: DesirabilitySettings,
+    pub optimize: Option<DirectSpec>,
+}
+
+/// One problem in a study file.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Diagnostic {
+    pub line: usize,
+    pub column: usize,
+    pub message: String,
+}
+
+/// Everything wrong with a study file.
+#[derive(Debug, Clone, thiserror::Error)]
+pub struct StudyFileError {
+    pub file: PathBuf,
+    pub diagnostics: Vec<Diagnostic>,
+}
+
+impl fmt::Display for StudyFileError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        for (i, d) in self.diagnostics.iter().enumerate() {
+            if i > 0 {
+                writeln!(f)?;
+            }
+            write!(f, "{}:{}:{}: {}", self.file.display(), d.line, d.column, d.message)?;
+        }
+        Ok(())
+    }
+}
+
+/// 1-based line and column of byte `offset` in `text`.
+pub fn line_column(text: &str, offset: usize) -> (usize, usize) {
+    let offset = offset.min(text.len());
+    let before = &text[..offset];
+    let line = before.matches('\n').count() + 1;
+    let col = before.rsplit('\n').next().map(|s| s.chars().count()).unwrap_or(0) + 1;
+    (line, col)
+}
+
+struct Diags<'a> {
+    text: &'a str,
+    list: Vec<Diagnostic>,
+}
+
+impl Diags<'_> {
+    fn at(&mut self, span: Range<usize>, message: impl Into<String>) {
+        let (line, column) = line_column(self.text, span.start);
+        self.list.push(Diagnostic { line, column, message: message.into() });
+    }
+}
+
+/// SHA-256 of a text, in hex.
+pub fn hash_text(text: &str) -> String {
+    let digest = Sha256::digest(text.as_bytes());
+    digest.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+impl Study {
+    /// Reads and validates a study file.
+    pub fn load(path: &Path) -> anyhow::Result<Study> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| anyhow::anyhow!("cannot read study file {}: {e}", path.display()))?;
+        Ok(Study::parse(&text, path)?)
+    }
+
+    /// Validates study text; `origin` names the file (relative paths in the
+    /// study resolve against its folder).
+    pub fn parse(text: &str, origin: &Path) -> Result<Study, StudyFileError> {
+        let fail = |diagnostics: Vec<Diagnostic>| StudyFileError { file: origin.to_path_buf(), diagnostics };
+        let raw: RawStudy = match toml::from_str(text) {
+            Ok(r) => r,
+            Err(e) => {
+                let (line, column) = e.span().map(|s| line_column(text, s.start)).unwrap_or((1, 1));
+                return Err(fail(vec![Diagnostic { line, column, message: e.message().trim().to_string() }]));
+            }
+        };
+        let mut d = Diags { text, list: Vec::new() };
+        let dir = origin.parent().unwrap_or(Path::new("."));
+        let preset = dir.join(raw.preset.get_ref());
+
+        // Seeds.
+        let seeds: Vec<Option<u64>> = match (&raw.seeds, &raw.repeats) {
+            (Some(s), Some(r)) => {
+                d.at(r.span(), "give either `seeds` or `repeats`, not both");
+                s.get_ref().iter().map(|x| Some(*x)).collect()
+            }
+            (Some(s), None) => {
+                if s.get_ref().is_empty() {
+                    d.at(s.span(), "`seeds` is empty: leave it out to use the preset's road");
+                }
+                let unique: BTreeSet<u64> = s.get_ref().iter().copied().collect();
+                if unique.len() != s.get_ref().len() {
+                    d.at(s.span(), "`seeds` has duplicates");
+                }
+                s.get_ref().iter().map(|x| Some(*x)).collect()
+            }
+            (None, Some(r)) => {
+                if *r.get_ref() == 0 || *r.get_ref() > 100_000 {
+                    d.at(r.span(), format!("`repeats = {}` must be between 1 and 100000", r.get_ref()));
+                }
+                let first = raw.first_seed.unwrap_or(1);
+                (0..*r.get_ref()).map(|i| Some(first.wrapping_add(i))).collect()
+            }
+            (None, None) => vec![None],
+        };
+        let seeds = if seeds.is_empty() { vec![None] } else { seeds };
+
+        // Factors.
+        let mut factors = Vec::new();
+        let mut preset_doc: Option<Result<toml_edit::DocumentMut, String>> = None;
+        for sf in &raw.factors {
+            let span = sf.span();
+            let f = sf.get_ref();
+            if !valid_name(&f.name) {
+                d.at(span.clone(), format!("factor name `{}` must be letters, digits and `_`", f.name));
+            }
+            if factors.iter().any(|g: &Factor| g.name == f.name) {
+                d.at(span.clone(), format!("factor `{}` appears twice", f.name));
+            }
+            if f.key.trim().is_empty() || f.key.split('.').any(|p| p.is_empty()) {
+                d.at(span.clone(), format!("factor `{}`: `key = \"{}\"` is not a dotted preset key", f.name, f.key));
+            }
+            let all_finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+            match (f.low, f.high) {
+                (Some(l), Some(h)) => {
+                    if !(l.is_finite() && h.is_finite() && l < h) {
+                        d.at(span.clone(), format!("factor `{}`: need low < high (low = {l}, high = {h})", f.name));
+                    }
+                }
+                (Some(_), None) | (None, Some(_)) => {
+                    d.at(span.clone(), format!("factor `{}`: give both `low` and `high`", f.name));
+                }
+                _ => {}
+            }
+            if let Some(levels) = &f.levels {
+                if f.low.is_some() {
+                    d.at(span.clone(), format!("factor `{}`: give `levels` or `low`/`high`, not both", f.name));
+                }
+                let unique: BTreeSet<u64> = levels.iter().map(|x| x.to_bits()).collect();
+                if levels.len() < 2 || !all_finite(levels) || unique.len() != levels.len() {
+                    d.at(span.clone(), format!("factor `{}`: `levels` needs at least two distinct finite values", f.name));
+                }
+            }
+            let mut base = f.base;
+            if let Some(scale) = &f.scale {
+                if scale.is_empty() || !all_finite(scale) {
+                    d.at(span.clone(), format!("factor `{}`: `scale` needs finite multipliers, e.g. [0.5, 1, 2]", f.name));
+                }
+                if base.is_none() {
+                    let doc = preset_doc.get_or_insert_with(|| read_preset(&preset));
+                    match doc {
+                        Ok(doc) => match read_dotted(doc, &f.key) {
+                            Some(v) => base = Some(v),
+                            None => d.at(
+                                span.clone(),
+                                format!(
+                                    "factor `{}`: `{}` is not a number in {}: give `base = ...`",
+                                    f.name,
+                                    f.key,
+                                    preset.display()
+                                ),
+                            ),
+                        },
+                        Err(e) => d.at(
+                            span.clone(),
+                            format!("factor `{}`: `scale` needs the base value: give `base = ...` ({e})", f.name),
+                        ),
+                    }
+                }
+            }
+            if f.levels.is_none() && f.low.is_none() && f.scale.is_none() {
+                d.at(span.clone(), format!("factor `{}`: give `low`/`high`, `levels` or `scale`", f.name));
+            }
+            factors.push(Factor {
+                name: f.name.clone(),
+                key: f.key.clone(),
+                levels: f.levels.clone(),
+                low: f.low,
+                high: f.high,
+                scale: f.scale.clone(),
+                base,
+            });
+        }
+
+        // Responses.
+        let mut responses: Vec<Response> = Vec::new();
+        let mut spans = Vec::new();
+        if raw.responses.is_empty() {
+            d.at(0..0, "no `[[responses]]`: a study needs at least one response");
+        }
+        for sr in &raw.responses {
+            let span = sr.span();
+            let r = sr.get_ref();
+            if !valid_name(&r.name) {
+                d.at(span.clone(), format!("response name `{}` must be letters, digits and `_` (it is used in expressions)", r.name));
+            }
+            if responses.iter().any(|g| g.name == r.name) || factors.iter().any(|f| f.name == r.name) {
+                d.at(span.clone(), format!("name `{}` is used twice", r.name));
+            }
+            let source = match (&r.path, &r.expr) {
+                (Some(p), None) => {
+                    let path = match ResponsePath::parse(p) {
+                        Ok(p) => p,
+                        Err(e) => {
+                            d.at(span.clone(), format!("response `{}`: {e}", r.name));
+                            ResponsePath { text: p.clone(), segments: vec![] }
+                        }
+                    };
+                    if path.has_wildcard() && r.aggregate.is_none() {
+                        d.at(span.clone(), format!("response `{}`: `*` in the path needs `aggregate = \"max\"|\"min\"|\"mean\"|\"sum\"`", r.name));
+                    }
+                    let window = match &r.window {
+                        None => None,
+                        Some(w) if w.len() == 2 && w[0].is_finite() && w[1].is_finite() && w[0] >= 0.0 && w[0] < w[1] => {
+                            Some([w[0], w[1]])
+                        }
+                        Some(w) => {
+                            d.at(span.clone(), format!("response `{}`: `window = {w:?}` must be [from_s, to_s] with 0 <= from_s < to_s", r.name));
+                            None
+                        }
+                    };
+                    ResponseSource::Path { path, aggregate: r.aggregate, window }
+                }
+                (None, Some(e)) => {
+                    if r.window.is_some() || r.aggregate.is_some() {
+                        d.at(span.clone(), format!("response `{}`: `window` and `aggregate` belong to the responses the expression uses", r.name));
+                    }
+                    match Expr::parse(e) {
+                        Ok(x) => ResponseSource::Expr(x),
+                        Err(err) => {
+                            d.at(span.clone(), format!("response `{}`: {err}", r.name));
+                            ResponseSource::Expr(Expr::Number(f64::NAN))
+                        }
+                    }
+                }
+                _ => {
+                    d.at(span.clone(), format!("response `{}`: give exactly one of `path` and `expr`", r.name));
+                    ResponseSource::Expr(Expr::Number(f64::NAN))
+                }
+            };
+            let goal = match r.goal {
+                None => {
+                    if r.lower.is_some() || r.upper.is_some() || r.target.is_some() || r.weight.is_some() || r.importance.is_some() {
+                        d.at(span.clone(), format!("response `{}`: bounds and weights need a `goal`", r.name));
+                    }
+                    None
+                }
+                Some(kind) => {
+                    let weight = r.weight.unwrap_or(1.0);
+                    let importance = r.importance.unwrap_or(1.0);
+                    if !(weight.is_finite() && weight > 0.0) || !(importance.is_finite() && importance > 0.0) {
+                        d.at(span.clone(), format!("response `{}`: `weight` and `importance` must be positive", r.name));
+                    }
+                    if kind == GoalKind::Target && r.target.is_none() {
+                        d.at(span.clone(), format!("response `{}`: `goal = \"target\"` needs `target = ...`", r.name));
+                    }
+                    let ordered = |a: Option<f64>, b: Option<f64>| match (a, b) {
+                        (Some(a), Some(b)) => a < b,
+                        _ => true,
+                    };
+                    if !ordered(r.lower, r.target) || !ordered(r.target, r.upper) || !ordered(r.lower, r.upper) {
+                        d.at(span.clone(), format!("response `{}`: need lower < target < upper", r.name));
+                    }
+                    Some(Goal { kind, lower: r.lower, target: r.target, upper: r.upper, weight, importance })
+                }
+            };
+            responses.push(Response { name: r.name.clone(), source, goal });
+            spans.push(span);
+        }
+        // Expression names and evaluation order (no cycles).
+        for (i, r) in responses.iter().enumerate() {
+            if let ResponseSource::Expr(e) = &r.source {
+                for n in e.names() {
+                    if !responses.iter().any(|g| g.name == n) {
+                        d.at(spans[i].clone(), format!("response `{}`: expression uses `{n}`, which is not a response", r.name));
+                    }
+                }
+            }
+        }
+        let eval_order = match evaluation_order(&responses) {
+            Ok(o) => o,
+            Err(name) => {
+                d.at(0..0, format!("responses form a cycle through `{name}`"));
+                (0..responses.len()).collect()
+            }
+        };
+
+        // Design.
+        let design = raw.design.as_ref().map(|sd| {
+            let span = sd.span();
+            let rd = sd.get_ref();
+            let levels = rd.levels.unwrap_or(2);
+            let mut generators = Vec::new();
+            let fname = |x: &str| x.to_string();
+            let _ = fname;
+            match rd.kind {
+                DesignKind::FullFactorial => {
+                    if levels < 2 || levels > 100 {
+                        d.at(span.clone(), format!("`levels = {levels}` must be between 2 and 100"));
+                    }
+                    let mut count: f64 = 1.0;
+                    for f in &factors {
+                        count *= f.levels.as_ref().map(|l| l.len()).unwrap_or(levels) as f64;
+                        if f.levels.is_none() && f.low.is_none() {
+                            d.at(span.clone(), format!("factor `{}` needs `low`/`high` or `levels` in a full factorial", f.name));
+                        }
+                    }
+                    if count > 1e6 {
+                        d.at(span.clone(), format!("the full factorial has {count} points (at most 1000000)"));
+                    }
+                }
+                DesignKind::FractionalFactorial => {
+                    match &rd.generators {
+                        None => d.at(span.clone(), "a fractional factorial needs `generators = [\"D = ABC\", ...]`"),
+                        Some(g) => {
+                            for text in g {
+                                match Generator::parse(text, factors.len()) {
+                                    Ok(g) => generators.push(g),
+                                    Err(e) => d.at(span.clone(), e),
+                                }
+                            }
+                        }
+                    }
+                    for f in &factors {
+                        if f.bounds().is_none() || f.levels.as_ref().is_some_and(|l| l.len() != 2) {
+                            d.at(span.clone(), format!("factor `{}` needs `low`/`high` (or two levels) in a fractional factorial", f.name));
+                        }
+                    }
+                    if let Err(e) = super::design::check_generators(&generators, factors.len()) {
+                        d.at(span.clone(), e);
+                    }
+                }
+                DesignKind::LatinHypercube => {
+                    let n = rd.points.unwrap_or(0);
+                    if n < 2 || n > 1_000_000 {
+                        d.at(span.clone(), "a Latin hypercube needs `points = N` with 2 <= N <= 1000000");
+                    }
+                    for f in &factors {
+                        if f.bounds().is_none() {
+                            d.at(span.clone(), format!("factor `{}` needs `low`/`high` in a Latin hypercube", f.name));
+                        }
+                    }
+                }
+                DesignKind::OneAtATime => {
+                    for f in &factors {
+                        if f.base.is_none() {
+                            d.at(span.clone(), format!("factor `{}` needs a base value (`base = ...`, or `scale` read from the preset) in a one-at-a-time design", f.name));
+                        }
+                    }
+                }
+            }
+            if rd.kind != DesignKind::FractionalFactorial && rd.generators.is_some() {
+                d.at(span.clone(), "`generators` belongs to `kind = \"fractional-factorial\"`");
+            }
+            if rd.kind != DesignKind::LatinHypercube && (rd.points.is_some() || rd.seed.is_some()) {
+                d.at(span.clone(), "`points` and `seed` belong to `kind = \"latin-hypercube\"`");
+            }
+            DesignSpec {
+                kind: rd.kind,
+                levels,
+                generators,
+                points: rd.points.unwrap_or(0),
+                seed: rd.seed.unwrap_or(0),
+            }
+        });
+        if factors.is_empty() {
+            d.at(0..0, "no `[[factors]]`: a study needs at least one factor");
+        }
+        if factors.len() > 20 {
+            d.at(0..0, format!("{} factors (at most 20)", factors.len()));
+        }
+        if design.is_none() && raw.optimize.is_none() {
+            d.at(0..0, "give a `[design]`, an `[optimize]` section, or both");
+        }
+
+        let analysis = match &raw.analysis {
+            None => AnalysisSettings { alpha: 0.05, stepwise: true, max_order: None },
+            Some(sa) => {
+                let a = sa.get_ref();
+                let alpha = a.alpha.unwrap_or(0.05);
+                if !(alpha > 0.0 && alpha < 1.0) {
+                    d.at(sa.span(), format!("`alpha = {alpha}` must be between 0 and 1"));
+                }
+                if a.max_order == Some(0) {
+                    d.at(sa.span(), "`max_order` must be at least 1");
+                }
+                AnalysisSettings { alpha, stepwise: a.stepwise.unwrap_or(true), max_order: a.max_order }
+            }
+        };
+        let desirability = match &raw.desirability {
+            None => DesirabilitySettings { grid: None, verify: true },
+            Some(s) => {
+                let r = s.get_ref();
+                if let Some(g) = r.grid {
+                    if !(2..=1001).contains(&g) {
+                        d.at(s.span(), format!("`grid = {g}` must be between 2 and 1001"));
+                    }
+                }
+                DesirabilitySettings { grid: r.grid, verify: r.verify.unwrap_or(true) }
+            }
+        };
+        let optimize = raw.optimize.as_ref().map(|so| {
+            let span = so.span();
+            let o = so.get_ref();
+            let objective = match responses.iter().position(|r| r.name == o.objective) {
+                Some(i) => i,
+                None => {
+                    d.at(span.clone(), format!("`objective = \"{}\"` is not a response", o.objective));
+                    0
+                }
+            };
+            let goal = o.goal.unwrap_or(GoalKind::Minimize);
+            if goal == GoalKind::Target {
+                d.at(span.clone(), "the direct optimiser minimises or maximises: use `goal = \"minimize\"` or `\"maximize\"`");
+            }
+            let variables: Vec<usize> = match &o.variables {
+                None => (0..factors.len()).collect(),
+                Some(v) => v
+                    .iter()
+                    .filter_map(|n| {
+                        let i = factors.iter().position(|f| &f.name == n);
+                        if i.is_none() {
+                            d.at(span.clone(), format!("`variables`: `{n}` is not a factor"));
+                        }
+                        i
+                    })
+                    .collect(),
+            };
+            if variables.is_empty() {
+                d.at(span.clone(), "`variables` is empty");
+            }
+            for &v in &variables {
+                if factors[v].bounds().is_none() {
+                    d.at(span.clone(), format!("factor `{}` needs bounds (`low`/`high`) to be optimised", factors[v].name));
+                }
+            }
+            if let Some(s) = &o.start {
+                if s.len() != variables.len() {
+                    d.at(span.clone(), format!("`start` has {} values for {} variables", s.len(), variables.len()));
+                }
+            }
+            let max_evaluations = o.max_evaluations.unwrap_or(100);
+            if max_evaluations == 0 || max_evaluations > 1_000_000 {
+                d.at(span.clone(), "`max_evaluations` must be between 1 and 1000000");
+            }
+            let tolerance = o.tolerance.unwrap_or(1e-4);
+            if !(tolerance.is_finite() && tolerance > 0.0) {
+                d.at(span.clone(), "`tolerance` must be positive");
+            }
+            DirectSpec { objective, goal, variables, start: o.start.clone(), max_evaluations, tolerance }
+        });
+
+        if !d.list.is_empty() {
+            return Err(fail(d.list));
+        }
+        Ok(Study {
+            source: text.to_string(),
+            hash: hash_text(text),
+            origin: origin.to_path_buf(),
+            preset,
+            factors,
+            responses,
+            eval_order,
+            design,
+            seeds,
+            analysis,
+            desirability,
+            optimize,
+        })
+    }
+
+    /// Index of a response by name.
+    pub fn response_index(&self, name: &str) -> Option<usize> {
+        self.responses.iter().position(|r| r.name == name)
+    }
+}
+
+fn valid_name(name: &str) -> bool {
+    !name.is_empty()
+        && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+        && !name.chars().next().is_some_and(|c| c.is_ascii_digit())
+}
+
+fn read_preset(path: &Path) -> Result<toml_edit::DocumentMut, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    text.parse::<toml_edit::DocumentMut>()
+        .map_err(|e| format!("cannot parse {}: {e}", path.display()))
+}
+
+/// Reads a number at a dotted key (`a.b.c`) of a TOML document.
+pub fn read_dotted(doc: &toml_edit::DocumentMut, key: &str) -> Option<f64> {
+    let mut item: &toml_edit::Item = doc.as_item();
+    for part in key.split('.') {
+        item = item.get(part)?;
+    }
+    let value = item.as_value()?;
+    value.as_float().or_else(|| value.as_integer().map(|i| i as f64))
+}
+
+/// Topological order of responses (expressions after what they use); on a
+/// cycle, the name of a response on it.
+fn evaluation_order(responses: &[Response]) -> Result<Vec<usize>, String> {
+    let n = responses.len();
+    let deps: Vec<Vec<usize>> = responses
+        .iter()
+        .map(|r| match &r.source {
+            ResponseSource::Expr(e) => e
+                .names()
+                .iter()
+                .filter_map(|name| responses.iter().position(|g| &g.name == name))
+                .collect(),
+            ResponseSource::Path { .. } => vec![],
+        })
+        .collect();
+    // 0 = unvisited, 1 = in progress, 2 = done.
+    let mut state = vec![0u8; n];
+    let mut order = Vec::with_capacity(n);
+    fn visit(i: usize, deps: &[Vec<usize>], state: &mut [u8], order: &mut Vec<usize>) -> Result<(), usize> {
+        match state[i] {
+            2 => return Ok(()),
+            1 => return Err(i),
+            _ => {}
+        }
+        state[i] = 1;
+        for &j in &deps[i] {
+            visit(j, deps, state, order)?;
+        }
+        state[i] = 2;
+        order.push(i);
+        Ok(())
+    }
+    for i in 0..n {
+        visit(i, &deps, &mut state, &mut order).map_err(|j| responses[j].name.clone())?;
+    }
+    Ok(order)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"
+preset = "base.toml"
+seeds = [1, 2]
+
+[design]
+kind = "full-factorial"
+
+[[factors]]
+name = "a"
+key = "x.a"
+low = 1.0
+high = 2.0
+
+[[responses]]
+name = "y"
+path = "tyres.0.p2p_n"
+
+[[responses]]
+name = "j"
+expr = "y / 2"
+goal = "minimize"
+"#;
+
+    #[test]
+    fn parses_a_good_file() {
+        let s = Study::parse(GOOD, Path::new("/tmp/s/study.toml")).unwrap();
+        assert_eq!(s.preset, Path::new("/tmp/s/base.toml"));
+        assert_eq!(s.seeds, vec![Some(1), Some(2)]);
+        assert_eq!(s.eval_order, vec![0, 1]);
+        assert_eq!(s.hash.len(), 64);
+    }
+
+    #[test]
+    fn unknown_key_has_line_and_column() {
+        let bad = GOOD.replace("low = 1.0", "lowe = 1.0");
+        let e = Study::parse(&bad, Path::new("study.toml")).unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.starts_with("study.toml:11:1: unknown field `lowe`"), "{msg}");
+    }
+
+    #[test]
+    fn reports_every_problem() {
+        let bad = GOOD.replace("high = 2.0", "high = 0.5").replace("y / 2", "z / 2");
+        let e = Study::parse(&bad, Path::new("study.toml")).unwrap_err();
+        assert_eq!(e.diagnostics.len(), 2, "{e}");
+        assert!(e.to_string().contains("need low < high"));
+        assert!(e.to_string().contains("`z`, which is not a response"));
+    }
+
+    #[test]
+    fn cycle_is_an_error() {
+        let bad = GOOD.replace("path = \"tyres.0.p2p_n\"", "expr = \"j * 2\"");
+        let e = Study::parse(&bad, Path::new("study.toml")).unwrap_err();
+        assert!(e.to_string().contains("cycle"), "{e}");
+    }
+
+    #[test]
+    fn dotted_key_reads_preset_value() {
+        let doc: toml_edit::DocumentMut = "[vehicle.springs.suspension]\nstiffness_npm = 19000\n".parse().unwrap();
+        assert_eq!(read_dotted(&doc, "vehicle.springs.suspension.stiffness_npm"), Some(19000.0));
+        assert_eq!(read_dotted(&doc, "vehicle.springs.x"), None);
+    }
+}

@@ -1,0 +1,46 @@
+//! Parameter studies: designs, analysis, optimisation.
+//!
+//! A study file ([`file`]) names a base preset, factors (preset keys in dotted
+//! form), responses (paths into the JSON object of `roadrig run --json`) and a
+//! design ([`design`]). The runner ([`runner`]) evaluates every design point
+//! through an [`Evaluate`] function — the one seam with the simulation core —
+//! in parallel and in a deterministic order, optionally only one shard of the
+//! points ([`shard`]). Two-level designs (and Latin hypercubes) are analysed
+//! in coded units ([`anova`]): effects, Pareto of standardised effects, ANOVA,
+//! stepwise removal, coefficients and R². The desirability optimiser
+//! ([`desirability`]) searches the fitted models; the direct optimiser
+//! ([`optimize`]) runs a bounded Nelder–Mead on the simulation itself.
+//!
+//! This module knows nothing of the terminal or of the vehicle core: the CLI
+//! front end is `cli::study`, and the core enters only through [`Evaluate`].
+
+pub mod anova;
+pub mod design;
+pub mod desirability;
+pub mod expr;
+pub mod file;
+pub mod optimize;
+pub mod response;
+pub mod runner;
+pub mod shard;
+
+use std::path::Path;
+
+/// Runs one design point: the base preset with `overrides` applied (preset keys
+/// in dotted form, e.g. ("vehicle.dampers.suspension.coefficient_nspm", 1500.0)),
+/// `seed` for random roads (None = preset's own), and returns the JSON object that
+/// `roadrig run --json` prints for that run.
+///
+/// A response with a time window adds the override key [`WINDOW_KEY`] with an
+/// array value `[from_s, to_s]`.
+pub type Evaluate<'a> = dyn Fn(&Path, &[(String, toml_edit::Value)], Option<u64>) -> anyhow::Result<serde_json::Value>
+    + Sync
+    + 'a;
+
+/// Override key through which a response's time window reaches the core.
+pub const WINDOW_KEY: &str = "run.window_s";
+
+pub use design::{Design, DesignKind};
+pub use file::{Study, StudyFileError};
+pub use runner::{RunOptions, StudyReport, run_study};
+pub use shard::{PartialResult, Shard, merge_partials};

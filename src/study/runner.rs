@@ -1,0 +1,654 @@
+//! Running a study: every design point × seed through the [`Evaluate`]
+//! function on a local rayon pool, collected by index (results never depend on
+//! the number of threads), then the analysis, the desirability optimiser and
+//! the direct optimiser.
+
+use std::panic::AssertUnwindSafe;
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::anova::{self, ResponseAnalysis};
+use super::design::{self, Design, letter};
+use super::desirability::{Desirability, composite};
+use super::file::{Goal, GoalKind, Study};
+use super::optimize::{Evaluation, NelderMeadOptions, nelder_mead};
+use super::response::{ResponseSource, extract};
+use super::{Evaluate, WINDOW_KEY};
+
+/// How to run.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RunOptions {
+    /// Worker threads (None = rayon's default, one per core).
+    pub jobs: Option<usize>,
+    /// Draw a progress bar on stderr.
+    pub progress: bool,
+}
+
+/// One run: one seed at one design point.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunRecord {
+    pub seed: Option<u64>,
+    /// One value per response (None if the run failed).
+    pub values: Vec<Option<f64>>,
+    pub error: Option<String>,
+}
+
+/// Result of one design point over all seeds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PointResult {
+    /// Index of the point in the design (standard order).
+    pub index: usize,
+    pub label: Option<String>,
+    /// Factor values in natural units.
+    pub factors: Vec<f64>,
+    pub runs: Vec<RunRecord>,
+    /// Mean of each response over the seeds (None if the point failed).
+    pub mean: Vec<Option<f64>>,
+    /// Sample standard deviation over the seeds (None with one seed).
+    pub std_dev: Vec<Option<f64>>,
+    /// Why the point failed, with its factor values.
+    pub error: Option<String>,
+}
+
+/// Factor as reported.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FactorInfo {
+    pub letter: char,
+    pub name: String,
+    pub key: String,
+    pub low: Option<f64>,
+    pub high: Option<f64>,
+    pub base: Option<f64>,
+}
+
+/// Response as reported.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ResponseInfo {
+    pub name: String,
+    /// The path or the expression.
+    pub source: String,
+    pub window_s: Option<[f64; 2]>,
+    pub goal: Option<Goal>,
+}
+
+/// Analysis of one response, or why there is none.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AnalysisOutcome {
+    pub response: String,
+    pub analysis: Option<ResponseAnalysis>,
+    pub error: Option<String>,
+    /// Design points left out because they failed.
+    pub skipped_points: Vec<usize>,
+}
+
+/// The desirability optimiser's result.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DesirabilityOutcome {
+    pub responses: Vec<String>,
+    pub functions: Vec<Desirability>,
+    /// Optimum in coded units and natural units.
+    pub optimum_coded: Vec<f64>,
+    pub optimum: Vec<f64>,
+    /// Model predictions at the optimum and their desirabilities.
+    pub predicted: Vec<f64>,
+    pub predicted_desirability: Vec<f64>,
+    pub predicted_composite: f64,
+    /// Simulated values at the optimum (mean over the seeds).
+    pub simulated: Option<Vec<f64>>,
+    pub simulated_desirability: Option<Vec<f64>>,
+    pub simulated_composite: Option<f64>,
+    pub simulation_error: Option<String>,
+    pub grid_points: usize,
+}
+
+/// The direct optimiser's result.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DirectOutcome {
+    pub objective: String,
+    pub goal: GoalKind,
+    pub variables: Vec<String>,
+    pub bounds: Vec<(f64, f64)>,
+    pub start: Vec<f64>,
+    pub optimum: Vec<f64>,
+    /// Objective at the optimum (mean over the seeds).
+    pub value: f64,
+    /// Every response at the optimum.
+    pub responses_at_optimum: Vec<Option<f64>>,
+    pub evaluations: usize,
+    pub iterations: usize,
+    pub converged: bool,
+    /// Every evaluation: variables and objective.
+    pub path: Vec<Evaluation>,
+}
+
+/// Everything a study produced.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StudyReport {
+    pub study_file: String,
+    pub study_hash: String,
+    pub preset: String,
+    pub factors: Vec<FactorInfo>,
+    pub responses: Vec<ResponseInfo>,
+    pub seeds: Vec<Option<u64>>,
+    pub design: Option<Design>,
+    pub points: Vec<PointResult>,
+    /// Indices of failed points.
+    pub failed_points: Vec<usize>,
+    pub analyses: Vec<AnalysisOutcome>,
+    pub desirability: Option<DesirabilityOutcome>,
+    pub optimize: Option<DirectOutcome>,
+    pub notes: Vec<String>,
+}
+
+/// The design of a study (None without `[design]`).
+pub fn study_design(study: &Study) -> Result<Option<Design>, String> {
+    match &study.design {
+        None => Ok(None),
+        Some(spec) => design::generate(spec, &study.factors, study.analysis.max_order).map(Some),
+    }
+}
+
+/// Runs a whole study (all points, analysis, optimisers).
+pub fn run_study(study: &Study, eval: &Evaluate, options: RunOptions) -> anyhow::Result<StudyReport> {
+    let design = study_design(study).map_err(anyhow::Error::msg)?;
+    let indices: Vec<usize> = (0..design.as_ref().map(|d| d.points.len()).unwrap_or(0)).collect();
+    let points = match &design {
+        Some(d) => run_points(study, d, &indices, eval, options)?,
+        None => vec![],
+    };
+    finish(study, design, points, eval, options)
+}
+
+fn pool(options: RunOptions) -> anyhow::Result<rayon::ThreadPool> {
+    let mut b = rayon::ThreadPoolBuilder::new();
+    if let Some(j) = options.jobs {
+        b = b.num_threads(j.max(1));
+    }
+    b.build().map_err(|e| anyhow::anyhow!("cannot start {} worker threads: {e}", options.jobs.unwrap_or(0)))
+}
+
+/// `k_s = 16000, c_s = 1000`.
+pub fn describe_point(study: &Study, values: &[f64]) -> String {
+    study
+        .factors
+        .iter()
+        .zip(values)
+        .map(|(f, v)| format!("{} = {}", f.name, v))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Runs the design points `indices` (each with every seed) in parallel.
+pub fn run_points(
+    study: &Study,
+    design: &Design,
+    indices: &[usize],
+    eval: &Evaluate,
+    options: RunOptions,
+) -> anyhow::Result<Vec<PointResult>> {
+    let pool = pool(options)?;
+    let nseeds = study.seeds.len();
+    let tasks: Vec<(usize, usize)> =
+        indices.iter().flat_map(|&i| (0..nseeds).map(move |s| (i, s))).collect();
+    let bar = if options.progress {
+        let b = ProgressBar::with_draw_target(Some(tasks.len() as u64), ProgressDrawTarget::stderr());
+        if let Ok(style) = ProgressStyle::with_template("{bar:40} {pos}/{len} runs  {elapsed} (eta {eta})") {
+            b.set_style(style);
+        }
+        b
+    } else {
+        ProgressBar::hidden()
+    };
+    let runs: Vec<RunRecord> = pool.install(|| {
+        tasks
+            .par_iter()
+            .map(|&(i, s)| {
+                let seed = study.seeds[s];
+                let overrides = factor_overrides(study, &design.points[i], None);
+                let r = match evaluate_responses(study, eval, &overrides, seed) {
+                    Ok(values) => RunRecord { seed, values: values.into_iter().map(Some).collect(), error: None },
+                    Err(e) => RunRecord { seed, values: vec![None; study.responses.len()], error: Some(e) },
+                };
+                bar.inc(1);
+                r
+            })
+            .collect()
+    });
+    bar.finish_and_clear();
+    let mut out = Vec::with_capacity(indices.len());
+    for (j, &i) in indices.iter().enumerate() {
+        let runs = runs[j * nseeds..(j + 1) * nseeds].to_vec();
+        out.push(point_result(study, design, i, runs));
+    }
+    Ok(out)
+}
+
+fn point_result(study: &Study, design: &Design, index: usize, runs: Vec<RunRecord>) -> PointResult {
+    let values = design.points[index].clone();
+    let failed: Vec<String> = runs
+        .iter()
+        .filter_map(|r| {
+            r.error.as_ref().map(|e| match r.seed {
+                Some(s) => format!("seed {s}: {e}"),
+                None => e.clone(),
+            })
+        })
+        .collect();
+    let error = (!failed.is_empty())
+        .then(|| format!("point {index} ({}): {}", describe_point(study, &values), failed.join("; ")));
+    let nr = study.responses.len();
+    let (mean, std_dev) = if error.is_some() {
+        (vec![None; nr], vec![None; nr])
+    } else {
+        let mut mean = Vec::with_capacity(nr);
+        let mut sd = Vec::with_capacity(nr);
+        for k in 0..nr {
+            let v: Vec<f64> = runs.iter().filter_map(|r| r.values[k]).collect();
+            let (m, s) = mean_sd(&v);
+            mean.push(m);
+            sd.push(s);
+        }
+        (mean, sd)
+    };
+    PointResult { index, label: design.labels.get(index).cloned(), factors: values, runs, mean, std_dev, error }
+}
+
+fn mean_sd(v: &[f64]) -> (Option<f64>, Option<f64>) {
+    if v.is_empty() {
+        return (None, None);
+    }
+    let m = v.iter().sum::<f64>() / v.len() as f64;
+    let s = (v.len() > 1)
+        .then(|| (v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (v.len() - 1) as f64).sqrt());
+    (Some(m), s)
+}
+
+/// Overrides setting the factors (all of them, or only `only`) to `values`.
+pub fn factor_overrides(study: &Study, values: &[f64], only: Option<&[usize]>) -> Vec<(String, toml_edit::Value)> {
+    match only {
+        None => study.factors.iter().zip(values).map(|(f, v)| (f.key.clone(), toml_edit::Value::from(*v))).collect(),
+        Some(idx) => idx
+            .iter()
+            .zip(values)
+            .map(|(&i, v)| (study.factors[i].key.clone(), toml_edit::Value::from(*v)))
+            .collect(),
+    }
+}
+
+fn call(eval: &Evaluate, study: &Study, overrides: &[(String, toml_edit::Value)], seed: Option<u64>) -> Result<serde_json::Value, String> {
+    match std::panic::catch_unwind(AssertUnwindSafe(|| eval(&study.preset, overrides, seed))) {
+        Ok(Ok(v)) => Ok(v),
+        Ok(Err(e)) => Err(format!("{e:#}")),
+        Err(payload) => {
+            let msg = payload
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".into());
+            Err(format!("the simulation panicked: {msg}"))
+        }
+    }
+}
+
+/// Evaluates every response for one set of overrides and one seed: one
+/// simulation per distinct time window, then the expressions.
+pub fn evaluate_responses(
+    study: &Study,
+    eval: &Evaluate,
+    overrides: &[(String, toml_edit::Value)],
+    seed: Option<u64>,
+) -> Result<Vec<f64>, String> {
+    let n = study.responses.len();
+    let mut values: Vec<Option<f64>> = vec![None; n];
+    // Distinct windows in order of first appearance.
+    let mut windows: Vec<Option<[f64; 2]>> = Vec::new();
+    for r in &study.responses {
+        if let ResponseSource::Path { window, .. } = &r.source {
+            if !windows.iter().any(|w| w.map(|a| a.map(f64::to_bits)) == window.map(|a| a.map(f64::to_bits))) {
+                windows.push(*window);
+            }
+        }
+    }
+    for w in &windows {
+        let mut ov = overrides.to_vec();
+        if let Some([a, b]) = w {
+            ov.push((WINDOW_KEY.to_string(), toml_edit::Value::Array(toml_edit::Array::from_iter([*a, *b]))));
+        }
+        let json = call(eval, study, &ov, seed).map_err(|e| match w {
+            Some([a, b]) => format!("run with window [{a}, {b}] s: {e}"),
+            None => e,
+        })?;
+        for (k, r) in study.responses.iter().enumerate() {
+            if let ResponseSource::Path { path, aggregate, window } = &r.source {
+                if window.map(|a| a.map(f64::to_bits)) == w.map(|a| a.map(f64::to_bits)) {
+                    values[k] = Some(extract(path, *aggregate, &json).map_err(|e| format!("response `{}`: {e}", r.name))?);
+                }
+            }
+        }
+    }
+    for &k in &study.eval_order {
+        if let ResponseSource::Expr(e) = &study.responses[k].source {
+            let lookup = |name: &str| study.response_index(name).and_then(|j| values[j]);
+            let v = e.eval(&lookup).map_err(|err| format!("response `{}`: {err}", study.responses[k].name))?;
+            if !v.is_finite() {
+                return Err(format!("response `{}` = {e} is not finite ({v})", study.responses[k].name));
+            }
+            values[k] = Some(v);
+        }
+    }
+    values
+        .into_iter()
+        .enumerate()
+        .map(|(k, v)| v.ok_or_else(|| format!("response `{}` was not computed", study.responses[k].name)))
+        .collect()
+}
+
+/// Mean of every response over the study's seeds at one set of overrides.
+fn evaluate_mean(
+    study: &Study,
+    eval: &Evaluate,
+    overrides: &[(String, toml_edit::Value)],
+    pool: &rayon::ThreadPool,
+) -> Result<Vec<f64>, String> {
+    let runs: Vec<Result<Vec<f64>, String>> =
+        pool.install(|| study.seeds.par_iter().map(|&s| evaluate_responses(study, eval, overrides, s)).collect());
+    let mut sums = vec![0.0; study.responses.len()];
+    for (r, seed) in runs.into_iter().zip(&study.seeds) {
+        let v = r.map_err(|e| match seed {
+            Some(s) => format!("seed {s}: {e}"),
+            None => e,
+        })?;
+        sums.iter_mut().zip(v).for_each(|(s, x)| *s += x);
+    }
+    let n = study.seeds.len() as f64;
+    Ok(sums.into_iter().map(|s| s / n).collect())
+}
+
+/// Analysis and optimisers over computed points (shared by a whole run and a merge).
+pub fn finish(
+    study: &Study,
+    design: Option<Design>,
+    points: Vec<PointResult>,
+    eval: &Evaluate,
+    options: RunOptions,
+) -> anyhow::Result<StudyReport> {
+    let factor_names: Vec<String> = study.factors.iter().map(|f| f.name.clone()).collect();
+    let failed_points: Vec<usize> = points.iter().filter(|p| p.error.is_some()).map(|p| p.index).collect();
+    let mut notes = design.as_ref().map(|d| d.notes.clone()).unwrap_or_default();
+    if !failed_points.is_empty() {
+        notes.push(format!(
+            "{} of {} design points failed and are left out of the analysis: {:?}",
+            failed_points.len(),
+            points.len(),
+            failed_points
+        ));
+    }
+    let mut analyses = Vec::new();
+    if let Some(d) = &design {
+        if let (Some(coded), false) = (&d.coded, d.model_terms.is_empty()) {
+            for (k, r) in study.responses.iter().enumerate() {
+                let mut xs = Vec::new();
+                let mut ys = Vec::new();
+                for p in points.iter().filter(|p| p.error.is_none()) {
+                    for run in &p.runs {
+                        if let Some(y) = run.values[k] {
+                            xs.push(coded[p.index].clone());
+                            ys.push(y);
+                        }
+                    }
+                }
+                let result = anova::analyse(&r.name, &d.model_terms, &factor_names, &xs, &ys, &study.analysis);
+                let (analysis, error) = match result {
+                    Ok(a) => (Some(a), None),
+                    Err(e) => (None, Some(e)),
+                };
+                analyses.push(AnalysisOutcome {
+                    response: r.name.clone(),
+                    analysis,
+                    error,
+                    skipped_points: failed_points.clone(),
+                });
+            }
+        }
+    }
+    let pool = pool(options)?;
+    let desirability = desirability_optimum(study, design.as_ref(), &points, &analyses, eval, &pool, &mut notes);
+    let optimize = match &study.optimize {
+        Some(_) => Some(direct_optimum(study, eval, &pool).map_err(anyhow::Error::msg)?),
+        None => None,
+    };
+    Ok(StudyReport {
+        study_file: study.origin.display().to_string(),
+        study_hash: study.hash.clone(),
+        preset: study.preset.display().to_string(),
+        factors: study
+            .factors
+            .iter()
+            .enumerate()
+            .map(|(i, f)| {
+                let b = f.bounds();
+                FactorInfo {
+                    letter: letter(i),
+                    name: f.name.clone(),
+                    key: f.key.clone(),
+                    low: b.map(|b| b.0),
+                    high: b.map(|b| b.1),
+                    base: f.base,
+                }
+            })
+            .collect(),
+        responses: study
+            .responses
+            .iter()
+            .map(|r| {
+                let (source, window) = match &r.source {
+                    ResponseSource::Path { path, aggregate, window } => (
+                        match aggregate {
+                            Some(a) => format!("{:?}({})", a, path.text).to_lowercase(),
+                            None => path.text.clone(),
+                        },
+                        *window,
+                    ),
+                    ResponseSource::Expr(e) => (e.to_string(), None),
+                };
+                ResponseInfo { name: r.name.clone(), source, window_s: window, goal: r.goal.clone() }
+            })
+            .collect(),
+        seeds: study.seeds.clone(),
+        design,
+        points,
+        failed_points,
+        analyses,
+        desirability,
+        optimize,
+        notes,
+    })
+}
+
+fn desirability_optimum(
+    study: &Study,
+    design: Option<&Design>,
+    points: &[PointResult],
+    analyses: &[AnalysisOutcome],
+    eval: &Evaluate,
+    pool: &rayon::ThreadPool,
+    notes: &mut Vec<String>,
+) -> Option<DesirabilityOutcome> {
+    let design = design?;
+    let with_goal: Vec<usize> = (0..study.responses.len()).filter(|&k| study.responses[k].goal.is_some()).collect();
+    if with_goal.is_empty() {
+        return None;
+    }
+    if analyses.is_empty() {
+        notes.push("desirability optimiser: needs a fitted model (two-level design or Latin hypercube)".into());
+        return None;
+    }
+    let mut names = Vec::new();
+    let mut functions = Vec::new();
+    let mut models = Vec::new();
+    for &k in &with_goal {
+        let r = &study.responses[k];
+        let Some(a) = analyses[k].analysis.as_ref() else {
+            notes.push(format!("desirability optimiser: response `{}` has no model, left out", r.name));
+            continue;
+        };
+        let observed: Vec<f64> = points.iter().filter_map(|p| p.mean[k]).collect();
+        let lo = observed.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = observed.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        match Desirability::resolve(r.goal.as_ref()?, lo, hi) {
+            Ok(d) => {
+                names.push(r.name.clone());
+                functions.push(d);
+                models.push((k, a.reduced.fit.clone()));
+            }
+            Err(e) => notes.push(format!("desirability optimiser: response `{}`: {e}", r.name)),
+        }
+    }
+    if models.is_empty() {
+        return None;
+    }
+    let k = study.factors.len();
+    let importances: Vec<f64> = functions.iter().map(|f| f.importance).collect();
+    let total_d = |c: &[f64]| -> f64 {
+        let ds: Vec<f64> = models.iter().zip(&functions).map(|((_, m), f)| f.value(m.predict(c))).collect();
+        composite(&ds, &importances)
+    };
+    // Dense grid over the coded box.
+    let g = study.desirability.grid.unwrap_or_else(|| {
+        let mut g = 21usize;
+        while g > 3 && (g as f64).powi(k as i32) > 200_000.0 {
+            g -= 1;
+        }
+        g
+    });
+    let total = (g as f64).powi(k as i32).min(5e6) as usize;
+    let mut best: Vec<(f64, usize)> = Vec::new();
+    let grid_point = |mut j: usize| -> Vec<f64> {
+        (0..k)
+            .map(|_| {
+                let v = -1.0 + 2.0 * (j % g) as f64 / (g - 1) as f64;
+                j /= g;
+                v
+            })
+            .collect()
+    };
+    let scores: Vec<f64> = pool.install(|| (0..total).into_par_iter().map(|j| total_d(&grid_point(j))).collect());
+    for (j, &s) in scores.iter().enumerate() {
+        best.push((s, j));
+    }
+    best.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    best.truncate(5);
+    // Local refinement from the best grid points.
+    let bounds = vec![(-1.0, 1.0); k];
+    let mut optimum = grid_point(best[0].1);
+    let mut optimum_d = best[0].0;
+    for &(_, j) in &best {
+        let start = grid_point(j);
+        let options = NelderMeadOptions {
+            max_evaluations: 400 * k.max(1),
+            f_tolerance: 1e-12,
+            x_tolerance: 1e-9,
+            initial_step: 1.0 / (g - 1) as f64,
+        };
+        if let Ok(m) = nelder_mead(&mut |c: &[f64]| Ok(-total_d(c)), &start, &bounds, options) {
+            if -m.f > optimum_d + 1e-15 {
+                optimum_d = -m.f;
+                optimum = m.x;
+            }
+        }
+    }
+    if optimum_d <= 0.0 {
+        notes.push("desirability optimiser: composite desirability is 0 everywhere in the factor box (bounds too strict?)".into());
+    }
+    let natural: Vec<f64> = study
+        .factors
+        .iter()
+        .zip(&optimum)
+        .map(|(f, c)| {
+            let (lo, hi) = f.bounds().unwrap_or((0.0, 0.0));
+            0.5 * (lo + hi) + 0.5 * c * (hi - lo)
+        })
+        .collect();
+    let predicted: Vec<f64> = models.iter().map(|(_, m)| m.predict(&optimum)).collect();
+    let predicted_desirability: Vec<f64> = predicted.iter().zip(&functions).map(|(y, f)| f.value(*y)).collect();
+    let predicted_composite = composite(&predicted_desirability, &importances);
+    let (mut simulated, mut simulated_desirability, mut simulated_composite, mut simulation_error) = (None, None, None, None);
+    if study.desirability.verify {
+        match evaluate_mean(study, eval, &factor_overrides(study, &natural, None), pool) {
+            Ok(v) => {
+                let sim: Vec<f64> = models.iter().map(|(k, _)| v[*k]).collect();
+                let ds: Vec<f64> = sim.iter().zip(&functions).map(|(y, f)| f.value(*y)).collect();
+                simulated_composite = Some(composite(&ds, &importances));
+                simulated_desirability = Some(ds);
+                simulated = Some(sim);
+            }
+            Err(e) => {
+                simulation_error = Some(format!("verification at {}: {e}", describe_point(study, &natural)));
+            }
+        }
+    }
+    let _ = design;
+    Some(DesirabilityOutcome {
+        responses: names,
+        functions,
+        optimum_coded: optimum,
+        optimum: natural,
+        predicted,
+        predicted_desirability,
+        predicted_composite,
+        simulated,
+        simulated_desirability,
+        simulated_composite,
+        simulation_error,
+        grid_points: total,
+    })
+}
+
+fn direct_optimum(study: &Study, eval: &Evaluate, pool: &rayon::ThreadPool) -> Result<DirectOutcome, String> {
+    let spec = study.optimize.as_ref().ok_or("no [optimize] section")?;
+    let bounds: Vec<(f64, f64)> = spec
+        .variables
+        .iter()
+        .map(|&i| study.factors[i].bounds().ok_or_else(|| format!("factor `{}` has no bounds", study.factors[i].name)))
+        .collect::<Result<_, _>>()?;
+    let start: Vec<f64> = spec.start.clone().unwrap_or_else(|| bounds.iter().map(|(lo, hi)| 0.5 * (lo + hi)).collect());
+    let sign = if spec.goal == GoalKind::Maximize { -1.0 } else { 1.0 };
+    let mut seen: Vec<(Vec<f64>, Vec<f64>)> = Vec::new();
+    let mut objective = |x: &[f64]| -> Result<f64, String> {
+        let ov = factor_overrides(study, x, Some(&spec.variables));
+        let v = evaluate_mean(study, eval, &ov, pool)?;
+        let f = sign * v[spec.objective];
+        seen.push((x.to_vec(), v));
+        Ok(f)
+    };
+    let options = NelderMeadOptions {
+        max_evaluations: spec.max_evaluations,
+        f_tolerance: spec.tolerance,
+        x_tolerance: spec.tolerance,
+        initial_step: 0.25,
+    };
+    let m = nelder_mead(&mut objective, &start, &bounds, options)?;
+    let at = seen.iter().find(|(x, _)| *x == m.x).map(|(_, v)| v.iter().map(|x| Some(*x)).collect());
+    let mut path = m.path;
+    for e in &mut path {
+        if let Some(f) = e.f.as_mut() {
+            *f *= sign;
+        }
+    }
+    Ok(DirectOutcome {
+        objective: study.responses[spec.objective].name.clone(),
+        goal: spec.goal,
+        variables: spec.variables.iter().map(|&i| study.factors[i].name.clone()).collect(),
+        bounds,
+        start,
+        optimum: m.x,
+        value: sign * m.f,
+        responses_at_optimum: at.unwrap_or_else(|| vec![None; study.responses.len()]),
+        evaluations: m.evaluations,
+        iterations: m.iterations,
+        converged: m.converged,
+        path,
+    })
+}

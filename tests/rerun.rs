@@ -1,0 +1,433 @@
+//! Rerun recordings: write, decode with Rerun's own decoder, compare with the
+//! run output; serve the web viewer and the gRPC proxy on loopback.
+#![cfg(feature = "rerun")]
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::io::{Read as _, Write as _};
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use re_chunk::Chunk;
+use re_log_encoding::DecoderApp;
+use re_sdk::log::LogMsg;
+use re_sdk::StoreKind;
+use re_sdk_types::archetypes::{Scalars, TextDocument, Transform3D};
+use roadrig::model::Model;
+use roadrig::model::test_models::quarter_car;
+use roadrig::record::rerun::{Recorder, RecordingInfo, RerunOptions, RerunTarget};
+use roadrig::road::{Road, Track};
+use roadrig::solve::output::RunOutput;
+
+/// A plausible run: sines with incommensurate frequencies, a wheel hop in the middle.
+fn synthetic(model: &Model, n: usize, dt: f64, speed: f64) -> RunOutput {
+    let mut out = RunOutput::with_names(model);
+    let w = |k: f64, i: usize| (k * i as f64 * dt).sin();
+    out.time_s = (0..n).map(|i| i as f64 * dt).collect();
+    out.distance_m = out.time_s.iter().map(|t| t * speed).collect();
+    out.static_q = vec![-0.05, -0.01];
+    for (j, d) in out.dofs.iter_mut().enumerate() {
+        let a = 0.01 * (j + 1) as f64;
+        d.displacement = (0..n).map(|i| a * w(7.3 + j as f64, i)).collect();
+        d.velocity = (0..n).map(|i| a * 7.3 * w(7.3 + j as f64 + 0.5, i)).collect();
+        d.acceleration = (0..n).map(|i| a * 53.0 * w(7.3 + j as f64 + 1.0, i)).collect();
+    }
+    for t in &mut out.tyres {
+        t.static_n = 4905.0;
+        t.force_n = (0..n).map(|i| (4905.0 + 3000.0 * w(11.1, i) + 2500.0 * w(71.9, i)).max(0.0)).collect();
+        t.in_contact = t.force_n.iter().map(|&f| f > 0.0).collect();
+        t.deflection_m = t.force_n.iter().map(|f| f / 2.0e5).collect();
+        t.road_m = out.distance_m.iter().map(|x| 0.01 * (x / 3.0).sin()).collect();
+        t.road_effective_m = t.road_m.iter().map(|h| h * 0.9).collect();
+        t.damping_power_w = (0..n).map(|i| 10.0 * w(13.0, i).powi(2)).collect();
+        t.damping_energy_j = (0..n).map(|i| i as f64 * 1e-3).collect();
+        t.road_work_j = (0..n).map(|i| i as f64 * 2e-3).collect();
+    }
+    for d in &mut out.dampers {
+        d.velocity_mps = (0..n).map(|i| 0.2 * w(9.0, i)).collect();
+        d.force_n = d.velocity_mps.iter().map(|v| 1500.0 * v).collect();
+        d.power_w = d.velocity_mps.iter().map(|v| 1500.0 * v * v).collect();
+        d.energy_j = (0..n).map(|i| i as f64 * 0.01).collect();
+    }
+    for s in &mut out.springs {
+        s.travel_m = (0..n).map(|i| 0.03 * w(5.0, i)).collect();
+        s.force_n = s.travel_m.iter().map(|x| 2e4 * x).collect();
+    }
+    let e = &mut out.energy;
+    e.kinetic_j = (0..n).map(|i| 5.0 + 5.0 * w(3.0, i)).collect();
+    e.potential_j = (0..n).map(|i| 5.0 - 5.0 * w(3.0, i)).collect();
+    e.dissipated_j = (0..n).map(|i| i as f64 * 0.011).collect();
+    e.work_j = (0..n).map(|i| i as f64 * 0.011 + 10.0).collect();
+    e.residual_j = (0..n).map(|i| 1e-9 * w(1.0, i)).collect();
+    out
+}
+
+fn model() -> Model {
+    quarter_car(500.0, 50.0, 2e4, 1500.0, 2e5, 0.0)
+}
+
+fn info() -> RecordingInfo {
+    RecordingInfo {
+        preset: "test-quarter".into(),
+        road: "sine 10 mm".into(),
+        speed_mps: 10.0,
+        dt_s: 1e-3,
+        integrator: "rk4".into(),
+        metrics_text: "# Metrics\n\nDLC 0.61".into(),
+        metrics: serde_json::json!({"tyres": [{"name": "tyre", "dlc": 0.61, "max_n": 10405.0}], "comfort": {"awv_mps2": 1.25}, "note": "x"}),
+        parameters_toml: "[vehicle]\nms = 500.0\n".into(),
+    }
+}
+
+fn road() -> Road {
+    Road { left: Track::Sine { amplitude_m: 0.01, wavelength_m: 6.0 * std::f64::consts::PI, phase_rad: 0.0 }, right: Track::Flat, label: "sine".into() }
+}
+
+#[derive(Default, Debug)]
+struct Decoded {
+    /// entity path -> chunks (recording stores only)
+    chunks: BTreeMap<String, Vec<Chunk>>,
+    recordings: BTreeSet<String>,
+    blueprints: usize,
+    app_ids: BTreeSet<String>,
+    names: Vec<String>,
+    manifests: usize,
+}
+
+impl Decoded {
+    fn rows(&self, path: &str) -> usize {
+        self.chunks.get(path).map_or(0, |c| c.iter().filter(|c| !c.is_static()).map(|c| c.num_rows()).sum())
+    }
+
+    /// (sim_time ns, row values) sorted by time, for a Scalars entity.
+    fn scalars(&self, path: &str) -> Vec<(i64, Vec<f64>)> {
+        let mut rows = vec![];
+        for c in self.chunks.get(path).unwrap_or_else(|| panic!("no entity {path}")) {
+            let comp = Scalars::descriptor_scalars().component;
+            if c.components().get_array(comp).is_none() {
+                continue;
+            }
+            let times: Vec<i64> = if c.is_static() {
+                vec![i64::MIN; c.num_rows()]
+            } else {
+                c.timelines().get(&"sim_time".into()).expect("sim_time").times_raw().to_vec()
+            };
+            for (t, v) in times.into_iter().zip(c.iter_slices::<f64>(comp)) {
+                rows.push((t, v.to_vec()));
+            }
+        }
+        rows.sort_by_key(|r| r.0);
+        rows
+    }
+
+    fn distance(&self, path: &str) -> Vec<i64> {
+        let mut d: Vec<i64> = self.chunks[path]
+            .iter()
+            .filter(|c| !c.is_static())
+            .flat_map(|c| c.timelines().get(&"distance".into()).expect("distance").times_raw().to_vec())
+            .collect();
+        d.sort();
+        d
+    }
+
+    fn text(&self, path: &str) -> String {
+        let comp = TextDocument::descriptor_text().component;
+        self.chunks[path].iter().flat_map(|c| c.iter_slices::<String>(comp).flatten().map(|s| s.to_string()).collect::<Vec<_>>()).collect()
+    }
+}
+
+fn decode(path: &Path) -> Decoded {
+    let f = std::io::BufReader::new(std::fs::File::open(path).unwrap());
+    let mut it = DecoderApp::decode_lazy(f);
+    let mut d = Decoded::default();
+    for msg in &mut it {
+        match msg.expect("decodes") {
+            LogMsg::SetStoreInfo(info) => {
+                let id = &info.info.store_id;
+                d.app_ids.insert(id.application_id().to_string());
+                match id.kind() {
+                    StoreKind::Recording => {
+                        d.recordings.insert(id.recording_id().to_string());
+                    }
+                    StoreKind::Blueprint => d.blueprints += 1,
+                }
+            }
+            LogMsg::ArrowMsg(id, arrow) => {
+                let chunk = Chunk::from_arrow_msg(&arrow).expect("chunk");
+                if id.kind() == StoreKind::Recording {
+                    let comp = re_sdk::RecordingInfo::descriptor_name().component;
+                    for n in chunk.iter_slices::<String>(comp).flatten() {
+                        d.names.push(n.to_string());
+                    }
+                    d.chunks.entry(chunk.entity_path().to_string()).or_default().push(chunk);
+                }
+            }
+            LogMsg::BlueprintActivationCommand(_) => {}
+        }
+    }
+    d.manifests = it.rrd_manifests().expect("footer").len();
+    d
+}
+
+fn write(path: &Path, out: &RunOutput, opts: &RerunOptions) -> Duration {
+    let t0 = Instant::now();
+    let mut rec = Recorder::open(&RerunTarget::File(path.to_path_buf()), "fallback").unwrap();
+    rec.log_run(&model(), &road(), out, &info(), opts).unwrap();
+    rec.finish().unwrap();
+    t0.elapsed()
+}
+
+#[test]
+fn file_roundtrip_matches_run_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.rrd");
+    let n = 5_001; // 5 s at 1 ms
+    let out = synthetic(&model(), n, 1e-3, 10.0);
+    write(&path, &out, &RerunOptions::default());
+    let d = decode(&path);
+
+    assert_eq!(d.app_ids, BTreeSet::from(["roadrig".to_string()]));
+    assert_eq!(d.recordings.len(), 1);
+    assert!(d.blueprints >= 1, "default blueprint stored in the file");
+    assert!(d.manifests >= 1, "footer written");
+    assert!(d.names.iter().any(|n| n == "test-quarter, sine 10 mm, 36 km/h"), "{:?}", d.names);
+
+    let expected = [
+        "/bodies/heave/displacement",
+        "/bodies/heave/velocity",
+        "/bodies/heave/acceleration",
+        "/tyres/force_total",
+        "/tyres/force_dynamic",
+        "/tyres/deflection",
+        "/tyres/contact",
+        "/tyres/damping_power",
+        "/tyres/energy",
+        "/tyres/static_load/tyre",
+        "/road/height",
+        "/suspension/travel",
+        "/suspension/spring_force",
+        "/dampers/force",
+        "/dampers/velocity",
+        "/dampers/power",
+        "/dampers/energy",
+        "/energy/ledger",
+        "/run/info",
+        "/run/metrics",
+        "/run/parameters",
+        "/metrics/tyres/0/dlc",
+        "/metrics/tyres/0/max_n",
+        "/metrics/comfort/awv_mps2",
+        "/scene",
+        "/scene/vehicle",
+        "/scene/vehicle/bodies/sprung",
+        "/scene/vehicle/bodies/unsprung",
+        "/scene/vehicle/springs",
+        "/scene/vehicle/dampers",
+        "/scene/vehicle/wheels/tyre",
+        "/scene/vehicle/tyre_forces",
+        "/scene/road/left",
+    ];
+    let have: BTreeSet<&str> = d.chunks.keys().map(|s| s.as_str()).collect();
+    for e in expected {
+        assert!(have.contains(e), "missing {e}; have {have:?}");
+    }
+    assert!(!have.contains("/scene/road/right"), "no right track for a single-track vehicle");
+
+    // Full-rate series: one row per sample, values exact, instance order = names.
+    for p in ["/bodies/heave/displacement", "/tyres/force_total", "/energy/ledger", "/dampers/energy"] {
+        assert_eq!(d.rows(p), n, "{p}");
+    }
+    let f = d.scalars("/tyres/force_total");
+    assert_eq!(f.len(), n);
+    for &i in &[0, 1, 1234, n - 1] {
+        assert_eq!(f[i].0, (out.time_s[i] * 1e9).round() as i64);
+        assert_eq!(f[i].1, vec![out.tyres[0].force_n[i]]);
+    }
+    let dy = d.scalars("/tyres/force_dynamic");
+    assert_eq!(dy[777].1, vec![out.tyres[0].force_n[777] - 4905.0]);
+    let disp = d.scalars("/bodies/heave/displacement");
+    assert_eq!(disp[42].1, vec![out.dofs[0].displacement[42], out.dofs[1].displacement[42]]);
+    let road = d.scalars("/road/height");
+    assert_eq!(road[4000].1, vec![out.tyres[0].road_m[4000], out.tyres[0].road_effective_m[4000]]);
+    let ledger = d.scalars("/energy/ledger");
+    let e = &out.energy;
+    assert_eq!(ledger[n - 1].1, vec![e.kinetic_j[n - 1], e.potential_j[n - 1], e.dissipated_j[n - 1], e.work_j[n - 1], e.residual_j[n - 1]]);
+    let te = d.scalars("/tyres/energy");
+    assert_eq!(te[10].1, vec![out.tyres[0].damping_energy_j[10], out.tyres[0].road_work_j[10]]);
+    let dist = d.distance("/tyres/force_total");
+    assert_eq!(dist[2500], (out.distance_m[2500] * 1000.0).round() as i64);
+
+    // Contact: first, last and every change.
+    let c = &out.tyres[0].in_contact;
+    let changes = (1..n).filter(|&i| c[i] != c[i - 1]).count();
+    assert!(changes >= 2, "the synthetic run hops");
+    let contact = d.scalars("/tyres/contact");
+    assert_eq!(contact.len(), changes + 2);
+    for (t, v) in &contact {
+        let i = (*t as f64 / 1e6).round() as usize;
+        assert_eq!(v[0], if c[i] { 1.0 } else { 0.0 });
+    }
+
+    // Static metric scalars and documents.
+    assert_eq!(d.scalars("/metrics/tyres/0/dlc"), vec![(i64::MIN, vec![0.61])]);
+    assert_eq!(d.scalars("/tyres/static_load/tyre")[0].1, vec![4905.0]);
+    assert!(!have.contains("/metrics/note"), "only numeric leaves");
+    assert_eq!(d.text("/run/metrics"), "# Metrics\n\nDLC 0.61");
+    assert!(d.text("/run/parameters").contains("ms = 500.0"));
+    assert!(d.text("/run/info").contains("rk4"));
+
+    // 3D scene at ~60 frames per simulated second (5 s -> 301 frames).
+    let frames = d.rows("/scene/vehicle/bodies/sprung");
+    assert!((300..=302).contains(&frames), "{frames}");
+    let tr = Transform3D::descriptor_translation().component;
+    let sprung_z: Vec<[f32; 3]> = d.chunks["/scene/vehicle/bodies/sprung"]
+        .iter()
+        .filter(|c| !c.is_static())
+        .flat_map(|c| c.iter_slices::<[f32; 3]>(tr).flat_map(|s| s.to_vec()).collect::<Vec<_>>())
+        .collect();
+    assert_eq!(sprung_z.len(), frames);
+    assert!((sprung_z[0][2] as f64 - 1.0 - out.dofs[0].displacement[0]).abs() < 1e-6);
+    assert!(d.rows("/scene/road/left") >= 2, "road window refreshed every 15 m over 50 m");
+}
+
+#[test]
+fn decimation_and_scene_rate() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("dec.rrd");
+    let n = 10_000;
+    let out = synthetic(&model(), n, 1e-3, 10.0);
+    write(&path, &out, &RerunOptions { scene_fps: 25.0, decimate: 3 });
+    let d = decode(&path);
+    assert_eq!(d.rows("/tyres/force_total"), n.div_ceil(3));
+    let f = d.scalars("/tyres/force_total");
+    assert_eq!(f[5].1, vec![out.tyres[0].force_n[15]]);
+    let frames = d.rows("/scene/vehicle") ;
+    assert!((250..=252).contains(&frames), "{frames}");
+}
+
+#[test]
+fn partial_run_is_complete_and_readable() {
+    // A run that failed part-way: the solver stopped mid-sample, one series is longer.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("partial.rrd");
+    let mut out = synthetic(&model(), 3_000, 1e-3, 10.0);
+    out.tyres[0].force_n.push(f64::NAN);
+    out.dofs[1].acceleration.truncate(2_999);
+    out.dofs[1].acceleration[2_998] = f64::NAN;
+    write(&path, &out, &RerunOptions::default());
+    let d = decode(&path);
+    assert!(d.manifests >= 1);
+    assert_eq!(d.rows("/tyres/force_total"), 2_999);
+    assert!(d.scalars("/bodies/heave/acceleration")[2_998].1[1].is_nan());
+
+    // Empty output (failed before the first sample): documents only, still a valid file.
+    let path = dir.path().join("empty.rrd");
+    write(&path, &RunOutput::with_names(&model()), &RerunOptions::default());
+    let d = decode(&path);
+    assert!(d.manifests >= 1);
+    assert!(d.chunks.contains_key("/run/metrics"));
+    assert_eq!(d.rows("/tyres/force_total"), 0);
+}
+
+#[test]
+fn several_runs_in_one_file_are_separate_recordings() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("two.rrd");
+    let out = synthetic(&model(), 1_000, 1e-3, 10.0);
+    let mut rec = Recorder::open(&RerunTarget::File(path.clone()), "x").unwrap();
+    rec.log_run(&model(), &road(), &out, &info(), &RerunOptions::default()).unwrap();
+    let mut i2 = info();
+    i2.speed_mps = 20.0;
+    rec.log_run(&model(), &road(), &out, &i2, &RerunOptions::default()).unwrap();
+    assert_eq!(rec.runs(), 2);
+    rec.finish().unwrap();
+    let d = decode(&path);
+    assert_eq!(d.recordings.len(), 2);
+    assert_eq!(d.rows("/tyres/force_total"), 2_000);
+    assert!(d.names.iter().any(|n| n.ends_with("72 km/h")), "{:?}", d.names);
+}
+
+#[test]
+fn unwritable_path_fails_in_open() {
+    let dir = tempfile::tempdir().unwrap();
+    let e = Recorder::open(&RerunTarget::File(dir.path().join("no/such/dir/run.rrd")), "x").unwrap_err();
+    assert!(format!("{e:#}").contains("run.rrd"), "{e:#}");
+    assert!(Recorder::open(&RerunTarget::File(dir.path().to_path_buf()), "x").is_err());
+    assert!(Recorder::open(&RerunTarget::Connect(Some("not a url ::".into())), "x").is_err());
+}
+
+/// Minimal HTTP/1.1 request on loopback; returns (status line, headers, body bytes read within the deadline).
+fn http(addr: &str, request: &[u8], want_body: usize, deadline: Duration) -> (String, String, Vec<u8>) {
+    let mut s = std::net::TcpStream::connect(addr).unwrap();
+    s.set_read_timeout(Some(Duration::from_millis(500))).unwrap();
+    s.write_all(request).unwrap();
+    let t0 = Instant::now();
+    let mut buf = Vec::new();
+    let mut tmp = [0u8; 65536];
+    while t0.elapsed() < deadline {
+        match s.read(&mut tmp) {
+            Ok(0) => break,
+            Ok(k) => buf.extend_from_slice(&tmp[..k]),
+            Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {}
+            Err(e) => panic!("{e}"),
+        }
+        if let Some(h) = buf.windows(4).position(|w| w == b"\r\n\r\n")
+            && buf.len() >= h + 4 + want_body
+        {
+            break;
+        }
+    }
+    let h = buf.windows(4).position(|w| w == b"\r\n\r\n").expect("HTTP response headers");
+    let head = String::from_utf8_lossy(&buf[..h]).to_string();
+    let (status, headers) = head.split_once("\r\n").unwrap_or((&head, ""));
+    (status.to_string(), headers.to_lowercase(), buf[h + 4..].to_vec())
+}
+
+#[cfg(feature = "web")]
+#[test]
+fn serve_hosts_web_viewer_and_grpc_proxy() {
+    let rec_target = RerunTarget::Serve { web_port: 0, grpc_port: 0 };
+    let mut rec = Recorder::open(&rec_target, "served").unwrap();
+    let url = rec.url().expect("viewer url");
+    assert!(url.starts_with("http://127.0.0.1:"), "{url}");
+    let (web_addr, query) = url.trim_start_matches("http://").split_once('/').unwrap();
+    assert!(query.starts_with("?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A"), "{url}");
+    assert!(query.ends_with("%2Fproxy"), "{url}");
+    let grpc_port: u16 = query.trim_start_matches("?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A").trim_end_matches("%2Fproxy").parse().unwrap();
+
+    let out = synthetic(&model(), 2_000, 1e-3, 10.0);
+    rec.log_run(&model(), &road(), &out, &info(), &RerunOptions::default()).unwrap();
+
+    // The viewer page and its wasm.
+    let (status, _, body) = http(web_addr, format!("GET /{query} HTTP/1.1\r\nHost: {web_addr}\r\nConnection: close\r\n\r\n").as_bytes(), usize::MAX, Duration::from_secs(10));
+    assert!(status.contains(" 200"), "{status}");
+    let html = String::from_utf8_lossy(&body);
+    assert!(html.contains("<html") || html.contains("<!DOCTYPE html"), "{html}");
+    let wasm_name = "re_viewer_bg.wasm";
+    let (status, headers, body) =
+        http(web_addr, format!("GET /{wasm_name} HTTP/1.1\r\nHost: {web_addr}\r\nConnection: close\r\n\r\n").as_bytes(), 4, Duration::from_secs(10));
+    assert!(status.contains(" 200"), "{status}");
+    assert!(headers.contains("application/wasm"), "{headers}");
+    // Chunked transfer encoding: "<hex size>\r\n<data>".
+    let body = if headers.contains("transfer-encoding: chunked") {
+        let k = body.windows(2).position(|w| w == b"\r\n").unwrap();
+        body[k + 2..].to_vec()
+    } else {
+        body
+    };
+    assert_eq!(&body[..4], b"\0asm");
+
+    // gRPC-web over HTTP/1.1: ReadMessages streams back what was logged.
+    let grpc_addr = format!("127.0.0.1:{grpc_port}");
+    let frame = [0u8, 0, 0, 0, 0]; // uncompressed, empty ReadMessagesRequest
+    let req = format!(
+        "POST /rerun.sdk_comms.v1alpha1.MessageProxyService/ReadMessages HTTP/1.1\r\nHost: {grpc_addr}\r\nContent-Type: application/grpc-web+proto\r\nX-Grpc-Web: 1\r\nAccept: application/grpc-web+proto\r\nContent-Length: {}\r\n\r\n",
+        frame.len()
+    );
+    let mut bytes = req.into_bytes();
+    bytes.extend_from_slice(&frame);
+    let (status, headers, body) = http(&grpc_addr, &bytes, 1024, Duration::from_secs(10));
+    assert!(status.contains(" 200"), "{status} {headers}");
+    assert!(headers.contains("application/grpc-web"), "{headers}");
+    assert!(body.len() >= 1024, "streamed {} bytes of messages", body.len());
+    rec.finish().unwrap();
+}

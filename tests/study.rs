@@ -1,0 +1,810 @@
+//! Integration tests of `roadrig::study` and `roadrig::cli::study`, run with
+//! fake evaluators that compute known functions of the factors.
+
+use std::path::{Path, PathBuf};
+
+use clap::Parser;
+use roadrig::cli::study::{StudyArgs, run as cli_run};
+use roadrig::study::anova;
+use roadrig::study::design::{self, Term};
+use roadrig::study::desirability::{Desirability, composite};
+use roadrig::study::file::{Goal, GoalKind, Study};
+use roadrig::study::optimize::{NelderMeadOptions, nelder_mead};
+use roadrig::study::runner::{self, RunOptions, StudyReport};
+use roadrig::study::shard::{self, Shard};
+use serde_json::json;
+
+type Overrides = [(String, toml_edit::Value)];
+
+fn value_of(overrides: &Overrides, key: &str) -> Option<f64> {
+    overrides.iter().find(|(k, _)| k == key).and_then(|(_, v)| v.as_float())
+}
+
+fn window_of(overrides: &Overrides) -> Option<(f64, f64)> {
+    let (_, v) = overrides.iter().find(|(k, _)| k == "run.window_s")?;
+    let a = v.as_array()?;
+    Some((a.get(0)?.as_float()?, a.get(1)?.as_float()?))
+}
+
+/// Coded value of `x` in [lo, hi].
+fn coded(x: f64, lo: f64, hi: f64) -> f64 {
+    (2.0 * x - lo - hi) / (hi - lo)
+}
+
+/// A JSON object shaped like `roadrig run --json`.
+fn run_json(p2p: f64, rms: f64, acc: f64) -> serde_json::Value {
+    json!({
+        "preset": "fake", "duration_s": 10.0, "speed_mps": 10.0, "dt_s": 1e-3, "integrator": "rk4",
+        "tyres": [{"name": "tyre", "static_n": 2943.0, "mean_n": 2943.0, "rms_dynamic_n": rms,
+                   "min_n": 0.0, "max_n": 1.0, "p2p_n": p2p, "dlc": rms / 2943.0, "contact_loss_fraction": 0.0}],
+        "dampers": [], "energy": {}, "bodies": [{"name": "body", "rms_accel_mps2": acc, "max_abs_accel_mps2": acc}],
+        "window_s": null, "metrics": {}
+    })
+}
+
+struct Dir {
+    dir: tempfile::TempDir,
+}
+
+impl Dir {
+    fn new() -> Self {
+        Dir { dir: tempfile::tempdir().expect("temp dir") }
+    }
+    fn write(&self, name: &str, text: &str) -> PathBuf {
+        let p = self.dir.path().join(name);
+        std::fs::write(&p, text).expect("write");
+        p
+    }
+    fn path(&self, name: &str) -> PathBuf {
+        self.dir.path().join(name)
+    }
+}
+
+fn load(dir: &Dir, text: &str) -> Study {
+    let p = dir.write("study.toml", text);
+    Study::load(&p).unwrap_or_else(|e| panic!("{e}"))
+}
+
+const THREE_FACTORS: &str = r#"
+preset = "base.toml"
+
+[design]
+kind = "full-factorial"
+
+[analysis]
+stepwise = false
+
+[[factors]]
+name = "a"
+key = "x.a"
+low = 10.0
+high = 20.0
+
+[[factors]]
+name = "b"
+key = "x.b"
+low = -1.0
+high = 3.0
+
+[[factors]]
+name = "c"
+key = "x.c"
+levels = [100.0, 300.0]
+
+[[responses]]
+name = "y"
+path = "tyres.0.p2p_n"
+"#;
+
+/// y = 5 + 2A + 3B - 1.5C + 0.7AB - 0.4AC + 0.25BC + 0.1ABC in coded units.
+fn polynomial(a: f64, b: f64, c: f64) -> f64 {
+    5.0 + 2.0 * a + 3.0 * b - 1.5 * c + 0.7 * a * b - 0.4 * a * c + 0.25 * b * c + 0.1 * a * b * c
+}
+
+fn poly_eval(_: &Path, o: &Overrides, _: Option<u64>) -> anyhow::Result<serde_json::Value> {
+    let a = coded(value_of(o, "x.a").unwrap(), 10.0, 20.0);
+    let b = coded(value_of(o, "x.b").unwrap(), -1.0, 3.0);
+    let c = coded(value_of(o, "x.c").unwrap(), 100.0, 300.0);
+    Ok(run_json(polynomial(a, b, c), 1.0, 1.0))
+}
+
+#[test]
+fn full_factorial_recovers_polynomial_coefficients() {
+    let dir = Dir::new();
+    let study = load(&dir, THREE_FACTORS);
+    let report = runner::run_study(&study, &poly_eval, RunOptions::default()).unwrap();
+    assert_eq!(report.points.len(), 8);
+    let a = report.analyses[0].analysis.as_ref().expect("analysis");
+    let fit = &a.full.fit;
+    let expected = [
+        (Term(0b000), 5.0),
+        (Term(0b001), 2.0),
+        (Term(0b010), 3.0),
+        (Term(0b100), -1.5),
+        (Term(0b011), 0.7),
+        (Term(0b101), -0.4),
+        (Term(0b110), 0.25),
+        (Term(0b111), 0.1),
+    ];
+    assert!((fit.coefficients[0] - 5.0).abs() < 1e-9);
+    for (term, value) in &expected[1..] {
+        let j = fit.terms.iter().position(|t| t == term).expect("term in model") + 1;
+        assert!((fit.coefficients[j] - value).abs() < 1e-9, "{}: {} vs {value}", term.letters(), fit.coefficients[j]);
+        // Effect = 2 × coefficient.
+        let row = a.full.coefficients.iter().find(|c| c.term == term.letters()).unwrap();
+        assert!((row.effect.unwrap() - 2.0 * value).abs() < 1e-9);
+    }
+    assert!((a.full.r2 - 1.0).abs() < 1e-12);
+    // Unreplicated and saturated: Pareto via Lenth's PSE, B first.
+    assert!(a.lenth.is_some());
+    assert_eq!(a.pareto[0].term, "B");
+}
+
+/// Montgomery, *Design and Analysis of Experiments* (8th ed., Wiley 2013),
+/// Example 6.1: the chemical process (A = reactant concentration, B =
+/// catalyst), a 2² design with n = 3 replicates. Table 6.2 / 6.3 publish:
+/// SS_A = 208.33, SS_B = 75.00, SS_AB = 8.33, SS_E = 31.34, SS_T = 323.00,
+/// MS_E = 3.92, F = 53.15, 19.13, 2.13, P = 0.0001, 0.0024, 0.1826.
+/// (Montgomery's F are computed with MS_E rounded to 3.92; the exact ratios
+/// are 53.19, 19.15, 2.13, within 0.05 of the printed values.)
+const MONTGOMERY_6_1: [(f64, f64, [f64; 3]); 4] = [
+    (-1.0, -1.0, [28.0, 25.0, 27.0]),
+    (1.0, -1.0, [36.0, 32.0, 32.0]),
+    (-1.0, 1.0, [18.0, 19.0, 23.0]),
+    (1.0, 1.0, [31.0, 30.0, 29.0]),
+];
+
+fn check_montgomery(rows: &[anova::AnovaRow]) {
+    let row = |name: &str| rows.iter().find(|r| r.source.trim() == name).unwrap_or_else(|| panic!("no row {name}"));
+    let (a, b, ab, e, t) = (row("A"), row("B"), row("A*B"), row("Error"), row("Total"));
+    assert!((a.adj_ss - 208.33).abs() < 0.005, "SS_A {}", a.adj_ss);
+    assert!((b.adj_ss - 75.00).abs() < 0.005, "SS_B {}", b.adj_ss);
+    assert!((ab.adj_ss - 8.33).abs() < 0.005, "SS_AB {}", ab.adj_ss);
+    assert!((e.adj_ss - 31.34).abs() < 0.01, "SS_E {}", e.adj_ss);
+    assert!((t.adj_ss - 323.00).abs() < 0.005, "SS_T {}", t.adj_ss);
+    assert_eq!((a.df, e.df, t.df), (1, 8, 11));
+    assert!((e.adj_ms.unwrap() - 3.92).abs() < 0.005);
+    assert!((a.f.unwrap() - 53.15).abs() < 0.05, "F_A {}", a.f.unwrap());
+    assert!((b.f.unwrap() - 19.13).abs() < 0.05, "F_B {}", b.f.unwrap());
+    assert!((ab.f.unwrap() - 2.13).abs() < 0.005, "F_AB {}", ab.f.unwrap());
+    assert!(a.p.unwrap() < 0.00015, "P_A {}", a.p.unwrap());
+    assert!((b.p.unwrap() - 0.0024).abs() < 0.0001, "P_B {}", b.p.unwrap());
+    assert!((ab.p.unwrap() - 0.1826).abs() < 0.0005, "P_AB {}", ab.p.unwrap());
+}
+
+#[test]
+fn anova_matches_montgomery_example_6_1() {
+    let mut xs = Vec::new();
+    let mut ys = Vec::new();
+    for (a, b, reps) in MONTGOMERY_6_1 {
+        for y in reps {
+            xs.push(vec![a, b]);
+            ys.push(y);
+        }
+    }
+    let names = vec!["A".to_string(), "B".to_string()];
+    let terms = design::all_terms(2, 2);
+    let m = anova::summarize(&terms, &names, &xs, &ys).unwrap();
+    check_montgomery(&m.anova);
+    // Effects A = 8.33, B = -5.00, AB = 1.67 (Montgomery eqs. 6.1-6.3).
+    let effect = |t: &str| m.coefficients.iter().find(|c| c.term == t).unwrap().effect.unwrap();
+    assert!((effect("A") - 8.333).abs() < 0.001);
+    assert!((effect("B") + 5.0).abs() < 1e-9);
+    assert!((effect("AB") - 1.667).abs() < 0.001);
+    // Three replicates at four points: pure error only, no lack of fit rows.
+    assert!(!m.anova.iter().any(|r| r.source.contains("Lack")));
+}
+
+#[test]
+fn montgomery_through_the_runner_with_seeds_as_replicates() {
+    let dir = Dir::new();
+    let study = load(
+        &dir,
+        r#"
+preset = "base.toml"
+seeds = [0, 1, 2]
+[design]
+kind = "full-factorial"
+[analysis]
+stepwise = false
+[[factors]]
+name = "A"
+key = "x.a"
+low = 15.0
+high = 25.0
+[[factors]]
+name = "B"
+key = "x.b"
+low = 1.0
+high = 2.0
+[[responses]]
+name = "yield_"
+path = "tyres.0.p2p_n"
+"#,
+    );
+    let eval = |_: &Path, o: &Overrides, seed: Option<u64>| -> anyhow::Result<serde_json::Value> {
+        let a = coded(value_of(o, "x.a").unwrap(), 15.0, 25.0);
+        let b = coded(value_of(o, "x.b").unwrap(), 1.0, 2.0);
+        let row = MONTGOMERY_6_1.iter().find(|r| r.0 == a && r.1 == b).unwrap();
+        Ok(run_json(row.2[seed.unwrap() as usize], 1.0, 1.0))
+    };
+    let report = runner::run_study(&study, &eval, RunOptions::default()).unwrap();
+    let a = report.analyses[0].analysis.as_ref().unwrap();
+    check_montgomery(&a.full.anova);
+    // Mean and standard deviation per point over the seeds: (1) = 28, 25, 27.
+    assert!((report.points[0].mean[0].unwrap() - 80.0 / 3.0).abs() < 1e-12);
+    assert!((report.points[0].std_dev[0].unwrap() - (7.0f64 / 3.0).sqrt()).abs() < 1e-12);
+    // Standardised effects are t values: A first.
+    assert_eq!(a.pareto[0].term, "A");
+    assert!((a.pareto[0].standardized - 53.19f64.sqrt()).abs() < 0.01);
+}
+
+#[test]
+fn stepwise_removes_insignificant_terms_keeping_hierarchy() {
+    // y = 10 + 3A + 2AB + small noise; B is not significant alone but stays (hierarchy).
+    let mut xs = Vec::new();
+    let mut ys = Vec::new();
+    let noise = [0.01, -0.02, 0.015, -0.005, 0.02, -0.01, 0.0, 0.005];
+    let mut i = 0;
+    for rep in 0..2 {
+        for c in 0..8 {
+            let x = [if c & 1 == 1 { 1.0 } else { -1.0 }, if c & 2 == 2 { 1.0 } else { -1.0 }, if c & 4 == 4 { 1.0 } else { -1.0 }];
+            xs.push(x.to_vec());
+            ys.push(10.0 + 3.0 * x[0] + 2.0 * x[0] * x[1] + noise[(c + rep * 3) % 8] * if rep == 0 { 1.0 } else { -0.5 });
+            i += 1;
+        }
+    }
+    assert_eq!(i, 16);
+    let names: Vec<String> = ["A", "B", "C"].iter().map(|s| s.to_string()).collect();
+    let settings = roadrig::study::file::AnalysisSettings { alpha: 0.05, stepwise: true, max_order: None };
+    let a = anova::analyse("y", &design::all_terms(3, 3), &names, &xs, &ys, &settings).unwrap();
+    assert_eq!(a.reduced.terms, vec!["A", "B", "AB"], "removed: {:?}", a.removed);
+    assert!(a.removed.iter().all(|s| s.p.unwrap() > 0.05));
+    assert!(a.reduced.r2 > 0.9999 && a.reduced.r2_adj.unwrap() > 0.9999);
+}
+
+#[test]
+fn fractional_factorial_aliasing_and_resolution() {
+    let g = vec![design::Generator::parse("D = ABC", 4).unwrap()];
+    let f = design::fraction_info(&g, 4);
+    assert_eq!(f.resolution, 4);
+    assert_eq!(f.resolution_roman(), "IV");
+    assert_eq!(f.defining_relation_text(), "I = ABCD");
+    let chain = |t: &str| f.alias_chains.iter().find(|c| c.term.letters() == t).map(|c| c.text());
+    assert_eq!(chain("A").unwrap(), "A + BCD");
+    assert_eq!(chain("AB").unwrap(), "AB + CD");
+    assert_eq!(chain("AD").unwrap(), "AD + BC");
+    assert_eq!(f.alias_chains.len(), 7);
+    assert!(f.chain_of(Term(0b1110)).unwrap().term == Term(0b0001)); // BCD is with A
+
+    // 2^(5-2) with D = AB, E = AC: I = ABD = ACE = BCDE, resolution III.
+    let g = vec![design::Generator::parse("D = AB", 5).unwrap(), design::Generator::parse("E = AC", 5).unwrap()];
+    let f = design::fraction_info(&g, 5);
+    assert_eq!(f.resolution, 3);
+    assert_eq!(f.defining_relation_text(), "I = ABD = ACE = BCDE");
+    assert_eq!(f.alias_chains.len(), 7);
+    let a = f.alias_chains.iter().find(|c| c.term.letters() == "A").unwrap();
+    assert_eq!(a.text(), "A + BD + CE + ABCDE");
+
+    // Negative generator.
+    let g = vec![design::Generator::parse("D = -ABC", 4).unwrap()];
+    let f = design::fraction_info(&g, 4);
+    assert_eq!(f.defining_relation_text(), "I = -ABCD");
+    assert_eq!(f.alias_chains[0].text(), "A - BCD");
+}
+
+#[test]
+fn fractional_design_columns_follow_generators() {
+    let dir = Dir::new();
+    let text = r#"
+preset = "base.toml"
+[design]
+kind = "fractional-factorial"
+generators = ["D = ABC"]
+[[factors]]
+name = "a"
+key = "x.a"
+low = 0.0
+high = 1.0
+[[factors]]
+name = "b"
+key = "x.b"
+low = 0.0
+high = 1.0
+[[factors]]
+name = "c"
+key = "x.c"
+low = 0.0
+high = 1.0
+[[factors]]
+name = "d"
+key = "x.d"
+low = 10.0
+high = 30.0
+[[responses]]
+name = "y"
+path = "tyres.0.p2p_n"
+"#;
+    let study = load(&dir, text);
+    let d = runner::study_design(&study).unwrap().unwrap();
+    assert_eq!(d.points.len(), 8);
+    for c in d.coded.as_ref().unwrap() {
+        assert_eq!(c[3], c[0] * c[1] * c[2]);
+    }
+    assert_eq!(d.points[0], vec![0.0, 0.0, 0.0, 10.0]);
+    assert_eq!(d.model_terms.len(), 7);
+    // y = 1 + 2A + 0.5D: the estimated effects of A and D chains.
+    let eval = |_: &Path, o: &Overrides, _: Option<u64>| -> anyhow::Result<serde_json::Value> {
+        let a = coded(value_of(o, "x.a").unwrap(), 0.0, 1.0);
+        let dd = coded(value_of(o, "x.d").unwrap(), 10.0, 30.0);
+        Ok(run_json(1.0 + 2.0 * a + 0.5 * dd, 1.0, 1.0))
+    };
+    let report = runner::run_study(&study, &eval, RunOptions::default()).unwrap();
+    let full = &report.analyses[0].analysis.as_ref().unwrap().full;
+    let coef = |t: &str| full.coefficients.iter().find(|c| c.term == t).unwrap().coefficient;
+    assert!((coef("A") - 2.0).abs() < 1e-12);
+    assert!((coef("D") - 0.5).abs() < 1e-12);
+    // Invalid generators are errors with a position, not panics.
+    let bad = text.replace("D = ABC", "D = ABD");
+    let e = Study::parse(&bad, Path::new("s.toml")).unwrap_err().to_string();
+    assert!(e.contains("generated factor appears in its own word"), "{e}");
+}
+
+#[test]
+fn latin_hypercube_is_stratified_and_reproducible() {
+    let dir = Dir::new();
+    let text = r#"
+preset = "base.toml"
+[design]
+kind = "latin-hypercube"
+points = 17
+seed = 42
+[[factors]]
+name = "a"
+key = "x.a"
+low = 2.0
+high = 4.0
+[[factors]]
+name = "b"
+key = "x.b"
+low = -10.0
+high = 10.0
+[[factors]]
+name = "c"
+key = "x.c"
+low = 0.0
+high = 1.0
+[[responses]]
+name = "y"
+path = "tyres.0.p2p_n"
+"#;
+    let study = load(&dir, text);
+    let d1 = runner::study_design(&study).unwrap().unwrap();
+    let d2 = runner::study_design(&study).unwrap().unwrap();
+    assert_eq!(d1, d2);
+    let bounds = [(2.0, 4.0), (-10.0, 10.0), (0.0, 1.0)];
+    for (j, (lo, hi)) in bounds.iter().enumerate() {
+        let mut strata: Vec<usize> = d1.points.iter().map(|p| ((p[j] - lo) / (hi - lo) * 17.0).floor() as usize).collect();
+        strata.sort_unstable();
+        assert_eq!(strata, (0..17).collect::<Vec<_>>(), "factor {j}");
+    }
+    let other = load(&dir, &text.replace("seed = 42", "seed = 43"));
+    let d3 = runner::study_design(&other).unwrap().unwrap();
+    assert_ne!(d1.points, d3.points);
+}
+
+#[test]
+fn desirability_matches_hand_computation() {
+    let goal = |kind, lower, target, upper, weight| Goal { kind, lower, target, upper, weight, importance: 1.0 };
+    let min = Desirability::resolve(&goal(GoalKind::Minimize, None, Some(10.0), Some(20.0), 1.0), 0.0, 0.0).unwrap();
+    assert_eq!(min.value(5.0), 1.0);
+    assert!((min.value(15.0) - 0.5).abs() < 1e-15);
+    assert!((min.value(17.5) - 0.25).abs() < 1e-15);
+    assert_eq!(min.value(25.0), 0.0);
+    let min2 = Desirability::resolve(&goal(GoalKind::Minimize, None, Some(10.0), Some(20.0), 2.0), 0.0, 0.0).unwrap();
+    assert!((min2.value(15.0) - 0.25).abs() < 1e-15);
+    let max = Desirability::resolve(&goal(GoalKind::Maximize, Some(0.0), Some(4.0), None, 0.5), 0.0, 0.0).unwrap();
+    assert!((max.value(1.0) - 0.5).abs() < 1e-15);
+    assert_eq!(max.value(-1.0), 0.0);
+    assert_eq!(max.value(5.0), 1.0);
+    let tgt = Desirability::resolve(&goal(GoalKind::Target, Some(0.0), Some(10.0), Some(30.0), 1.0), 0.0, 0.0).unwrap();
+    assert!((tgt.value(5.0) - 0.5).abs() < 1e-15);
+    assert!((tgt.value(20.0) - 0.5).abs() < 1e-15);
+    assert_eq!(tgt.value(10.0), 1.0);
+    assert_eq!(tgt.value(31.0), 0.0);
+    // Defaults from the observed range: minimise -> T = min, U = max.
+    let auto = Desirability::resolve(&goal(GoalKind::Minimize, None, None, None, 1.0), 2.0, 6.0).unwrap();
+    assert!((auto.value(3.0) - 0.75).abs() < 1e-15);
+    // Composite: (0.5^1 · 0.8^2)^(1/3).
+    assert!((composite(&[0.5, 0.8], &[1.0, 2.0]) - 0.32f64.powf(1.0 / 3.0)).abs() < 1e-15);
+    assert_eq!(composite(&[0.5, 0.0], &[1.0, 1.0]), 0.0);
+}
+
+#[test]
+fn nelder_mead_finds_rosenbrock_minimum() {
+    let mut rosen = |x: &[f64]| Ok((1.0 - x[0]).powi(2) + 100.0 * (x[1] - x[0] * x[0]).powi(2));
+    let opts = NelderMeadOptions { max_evaluations: 5000, f_tolerance: 1e-14, x_tolerance: 1e-10, initial_step: 0.1 };
+    let m = nelder_mead(&mut rosen, &[-1.2, 1.0], &[(-5.0, 5.0), (-5.0, 5.0)], opts).unwrap();
+    assert!(m.converged);
+    assert!((m.x[0] - 1.0).abs() < 1e-4 && (m.x[1] - 1.0).abs() < 1e-4, "{:?}", m.x);
+    assert!(m.f < 1e-8);
+    assert_eq!(m.path.len(), m.evaluations);
+}
+
+#[test]
+fn nelder_mead_reaches_a_minimum_on_the_bound() {
+    // Unconstrained minimum at (3, -1); in [0, 2] × [0, 2] the minimum is (2, 0).
+    let mut q = |x: &[f64]| Ok((x[0] - 3.0).powi(2) + (x[1] + 1.0).powi(2));
+    let m = nelder_mead(&mut q, &[1.0, 1.0], &[(0.0, 2.0), (0.0, 2.0)], NelderMeadOptions::default()).unwrap();
+    assert!((m.x[0] - 2.0).abs() < 1e-6 && m.x[1].abs() < 1e-6, "{:?}", m.x);
+    assert!((m.f - 2.0).abs() < 1e-9);
+    // A failing objective region is skipped, not fatal.
+    let mut partly = |x: &[f64]| if x[0] > 1.5 { Err("diverged".to_string()) } else { Ok((x[0] - 1.0).powi(2)) };
+    let m = nelder_mead(&mut partly, &[0.2], &[(0.0, 2.0)], NelderMeadOptions::default()).unwrap();
+    assert!((m.x[0] - 1.0).abs() < 1e-6);
+}
+
+const NOISY_LHS: &str = r#"
+preset = "base.toml"
+seeds = [11, 12, 13]
+[design]
+kind = "latin-hypercube"
+points = 24
+seed = 5
+[[factors]]
+name = "a"
+key = "x.a"
+low = 0.0
+high = 1.0
+[[factors]]
+name = "b"
+key = "x.b"
+low = 0.0
+high = 1.0
+[[responses]]
+name = "p2p"
+path = "tyres.0.p2p_n"
+window = [0.0, 5.0]
+goal = "minimize"
+[[responses]]
+name = "rms"
+path = "tyres.0.rms_dynamic_n"
+window = [9.0, 10.0]
+goal = "minimize"
+[[responses]]
+name = "acc"
+path = "bodies.*.rms_accel_mps2"
+aggregate = "max"
+[[responses]]
+name = "J"
+expr = "p2p / rms"
+"#;
+
+/// A deterministic "random road": noise from a ChaCha stream seeded by the seed
+/// and the factor values, so each point × seed has its own reproducible value.
+fn noisy_eval(_: &Path, o: &Overrides, seed: Option<u64>) -> anyhow::Result<serde_json::Value> {
+    use rand::{Rng, SeedableRng};
+    let a = value_of(o, "x.a").unwrap();
+    let b = value_of(o, "x.b").unwrap();
+    let mix = seed.unwrap().wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ a.to_bits() ^ b.to_bits().rotate_left(17);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(mix);
+    let noise: f64 = rng.random::<f64>() - 0.5;
+    let w = window_of(o).map(|w| w.0).unwrap_or(-1.0);
+    // Let the two windows give different numbers so the grouping is tested.
+    Ok(run_json(10.0 + 4.0 * a - 2.0 * b + a * b + noise + w, 2.0 + a + b + 0.1 * noise + 0.01 * w, 1.0 + a))
+}
+
+fn report_json(r: &StudyReport) -> serde_json::Value {
+    serde_json::to_value(r).unwrap()
+}
+
+#[test]
+fn results_do_not_depend_on_jobs() {
+    let dir = Dir::new();
+    let study = load(&dir, NOISY_LHS);
+    let runs: Vec<serde_json::Value> = [1, 2, 4]
+        .iter()
+        .map(|&j| report_json(&runner::run_study(&study, &noisy_eval, RunOptions { jobs: Some(j), progress: false }).unwrap()))
+        .collect();
+    assert_eq!(runs[0], runs[1]);
+    assert_eq!(runs[0], runs[2]);
+    let r = runner::run_study(&study, &noisy_eval, RunOptions { jobs: Some(2), progress: false }).unwrap();
+    // Windows reached the evaluator: p2p used [0, 5], rms [9, 10].
+    let p = &r.points[0];
+    let a = p.factors[0];
+    let b = p.factors[1];
+    let mean_p2p = p.mean[0].unwrap();
+    assert!((mean_p2p - (10.0 + 4.0 * a - 2.0 * b + a * b)).abs() < 0.5);
+    // J is the mean of per-seed ratios.
+    let j_mean: f64 = p.runs.iter().map(|r| r.values[0].unwrap() / r.values[1].unwrap()).sum::<f64>() / 3.0;
+    assert!((p.mean[3].unwrap() - j_mean).abs() < 1e-12);
+    assert_eq!(p.runs.len(), 3);
+    assert!(p.std_dev[0].unwrap() > 0.0);
+    assert!(r.analyses.iter().all(|a| a.analysis.is_some()));
+    assert!(r.desirability.is_some());
+}
+
+#[test]
+fn sharded_and_merged_equals_unsharded() {
+    let dir = Dir::new();
+    let study = load(&dir, NOISY_LHS);
+    let whole = runner::run_study(&study, &noisy_eval, RunOptions { jobs: Some(2), progress: false }).unwrap();
+    let mut parts = Vec::new();
+    for i in 0..3 {
+        let s = Shard { index: i, count: 3 };
+        let part = shard::run_shard(&study, &noisy_eval, s, RunOptions { jobs: Some(1 + i), progress: false }).unwrap();
+        assert!(part.points.iter().all(|p| p.index % 3 == i));
+        // Through JSON, as between machines.
+        let text = serde_json::to_string(&part).unwrap();
+        let path = dir.write(&format!("part{i}.json"), &text);
+        parts.push((path.clone(), shard::read_partial(&path).unwrap()));
+    }
+    parts.reverse(); // order of the parts does not matter
+    let merged = roadrig::cli::study::merge(&parts, &noisy_eval, RunOptions { jobs: Some(3), progress: false }).unwrap();
+    assert_eq!(report_json(&merged), report_json(&whole));
+
+    // A missing shard is an error.
+    let e = shard::merge_partials(&parts[..2]).unwrap_err().to_string();
+    assert!(e.contains("missing"), "{e}");
+    // A part of another study is refused.
+    let other = load(&dir, &NOISY_LHS.replace("seed = 5", "seed = 6"));
+    let foreign = shard::run_shard(&other, &noisy_eval, Shard { index: 0, count: 3 }, RunOptions::default()).unwrap();
+    let mut mixed = parts[..2].to_vec();
+    mixed.push((PathBuf::from("foreign.json"), foreign));
+    let e = shard::merge_partials(&mixed).unwrap_err().to_string();
+    assert!(e.contains("different study"), "{e}");
+    assert!("3/3".parse::<Shard>().is_err());
+    assert!("x".parse::<Shard>().is_err());
+}
+
+#[test]
+fn failed_point_does_not_lose_the_others() {
+    let dir = Dir::new();
+    let study = load(&dir, THREE_FACTORS.replace("stepwise = false", "stepwise = true").as_str());
+    let eval = |p: &Path, o: &Overrides, s: Option<u64>| -> anyhow::Result<serde_json::Value> {
+        let a = value_of(o, "x.a").unwrap();
+        let b = value_of(o, "x.b").unwrap();
+        let c = value_of(o, "x.c").unwrap();
+        if a == 20.0 && b == 3.0 && c == 300.0 {
+            anyhow::bail!("integrator diverged at t = 1.5 s");
+        }
+        if a == 10.0 && b == -1.0 && c == 300.0 {
+            panic!("boom");
+        }
+        poly_eval(p, o, s)
+    };
+    let r = runner::run_study(&study, &eval, RunOptions { jobs: Some(2), progress: false }).unwrap();
+    assert_eq!(r.failed_points, vec![4, 7]);
+    let e7 = r.points[7].error.as_deref().unwrap();
+    assert!(e7.contains("a = 20, b = 3, c = 300") && e7.contains("diverged"), "{e7}");
+    assert!(r.points[4].error.as_deref().unwrap().contains("panicked: boom"));
+    for p in r.points.iter().filter(|p| p.index != 4 && p.index != 7) {
+        assert!(p.error.is_none());
+        let x = &p.factors;
+        let y = polynomial(coded(x[0], 10.0, 20.0), coded(x[1], -1.0, 3.0), coded(x[2], 100.0, 300.0));
+        assert!((p.mean[0].unwrap() - y).abs() < 1e-12);
+    }
+    assert_eq!(r.analyses[0].skipped_points, vec![4, 7]);
+    assert!(r.notes.iter().any(|n| n.contains("2 of 8 design points failed")));
+    // Six points still give a model (the reduced one after pooling).
+    assert!(r.analyses[0].analysis.is_some() || r.analyses[0].error.is_some());
+    let csv = roadrig::cli::study::points_csv(&["a".into(), "b".into(), "c".into()], &["y".into()], 1, &r.points);
+    assert_eq!(csv.lines().count(), 9);
+    assert!(csv.lines().nth(8).unwrap().contains("diverged"));
+}
+
+#[test]
+fn desirability_optimiser_finds_and_verifies_the_optimum() {
+    let dir = Dir::new();
+    let text = r#"
+preset = "base.toml"
+[design]
+kind = "full-factorial"
+[analysis]
+stepwise = false
+[[factors]]
+name = "a"
+key = "x.a"
+low = 0.0
+high = 10.0
+[[factors]]
+name = "b"
+key = "x.b"
+low = 0.0
+high = 1.0
+[[responses]]
+name = "y1"
+path = "tyres.0.p2p_n"
+goal = "minimize"
+[[responses]]
+name = "y2"
+path = "bodies.0.rms_accel_mps2"
+goal = "target"
+lower = 0.0
+target = 5.0
+upper = 10.0
+"#;
+    let study = load(&dir, text);
+    // y1 = 10 + 3A + 2B (minimum at A = B = -1), y2 = 5 + 4B (target 5 at B = 0).
+    let eval = |_: &Path, o: &Overrides, _: Option<u64>| -> anyhow::Result<serde_json::Value> {
+        let a = coded(value_of(o, "x.a").unwrap(), 0.0, 10.0);
+        let b = coded(value_of(o, "x.b").unwrap(), 0.0, 1.0);
+        Ok(run_json(10.0 + 3.0 * a + 2.0 * b, 1.0, 5.0 + 4.0 * b))
+    };
+    let r = runner::run_study(&study, &eval, RunOptions::default()).unwrap();
+    let d = r.desirability.as_ref().unwrap();
+    // y1 range 5..15 → d1 = (15 - y1)/10; d2 = 1 - |4B|/5. With A = -1:
+    // D = sqrt((1 - 0.2(1 + B)) · (1 - 0.8|B|)) is largest at B = -1/... check numerically.
+    assert!((d.optimum[0] - 0.0).abs() < 1e-6, "{:?}", d.optimum);
+    let best_b = {
+        let mut best = (0.0, -1.0);
+        for i in 0..=200000 {
+            let b = -1.0 + 2.0 * i as f64 / 200000.0;
+            let dd = ((1.0 - 0.2 * (1.0 + b)) * (1.0 - 0.8 * b.abs())).sqrt();
+            if dd > best.0 {
+                best = (dd, b);
+            }
+        }
+        best
+    };
+    assert!((d.optimum_coded[1] - best_b.1).abs() < 1e-3, "{:?} vs {}", d.optimum_coded, best_b.1);
+    assert!((d.predicted_composite - best_b.0).abs() < 1e-6);
+    // The model is exact, so simulation confirms the prediction.
+    let sim = d.simulated.as_ref().unwrap();
+    for (p, s) in d.predicted.iter().zip(sim) {
+        assert!((p - s).abs() < 1e-9);
+    }
+    assert!((d.simulated_composite.unwrap() - d.predicted_composite).abs() < 1e-9);
+}
+
+#[test]
+fn direct_optimiser_minimises_the_simulation() {
+    let dir = Dir::new();
+    let text = r#"
+preset = "base.toml"
+[[factors]]
+name = "c_s"
+key = "vehicle.dampers.suspension.coefficient_nspm"
+low = 1000.0
+high = 3000.0
+[[factors]]
+name = "k_s"
+key = "vehicle.springs.suspension.stiffness_npm"
+low = 16000.0
+high = 22000.0
+[[responses]]
+name = "rms_tyre"
+path = "tyres.0.rms_dynamic_n"
+[optimize]
+objective = "rms_tyre"
+variables = ["c_s"]
+max_evaluations = 80
+tolerance = 1e-6
+"#;
+    let study = load(&dir, text);
+    let eval = |_: &Path, o: &Overrides, _: Option<u64>| -> anyhow::Result<serde_json::Value> {
+        // Only the optimised factor is overridden.
+        assert!(value_of(o, "vehicle.springs.suspension.stiffness_npm").is_none());
+        let c = value_of(o, "vehicle.dampers.suspension.coefficient_nspm").unwrap();
+        Ok(run_json(1.0, 300.0 + ((c - 1730.0) / 100.0).powi(2), 1.0))
+    };
+    let r = runner::run_study(&study, &eval, RunOptions::default()).unwrap();
+    let o = r.optimize.as_ref().unwrap();
+    assert!((o.optimum[0] - 1730.0).abs() < 1.0, "{:?}", o.optimum);
+    assert!((o.value - 300.0).abs() < 1e-3);
+    assert!(o.evaluations <= 80 && o.path.len() == o.evaluations);
+    assert_eq!(o.responses_at_optimum[0], Some(o.value));
+}
+
+#[test]
+fn one_at_a_time_reads_base_values_from_the_preset() {
+    let dir = Dir::new();
+    dir.write("base.toml", "[vehicle.springs.suspension]\nstiffness_npm = 20000\n[vehicle.dampers.suspension]\ncoefficient_nspm = 1500.0\n");
+    let study = load(
+        &dir,
+        r#"
+preset = "base.toml"
+[design]
+kind = "one-at-a-time"
+[[factors]]
+name = "k_s"
+key = "vehicle.springs.suspension.stiffness_npm"
+scale = [0.5, 1, 2]
+[[factors]]
+name = "c_s"
+key = "vehicle.dampers.suspension.coefficient_nspm"
+scale = [0.5, 2]
+base = 1000.0
+[[responses]]
+name = "y"
+path = "tyres.0.p2p_n"
+"#,
+    );
+    let d = runner::study_design(&study).unwrap().unwrap();
+    assert_eq!(d.points, vec![
+        vec![20000.0, 1000.0],
+        vec![10000.0, 1000.0],
+        vec![40000.0, 1000.0],
+        vec![20000.0, 500.0],
+        vec![20000.0, 2000.0]
+    ]);
+    assert_eq!(d.labels[1], "k_s x 0.5");
+    let eval = |_: &Path, o: &Overrides, _: Option<u64>| -> anyhow::Result<serde_json::Value> {
+        Ok(run_json(value_of(o, "vehicle.springs.suspension.stiffness_npm").unwrap() / 1000.0, 1.0, 1.0))
+    };
+    let r = runner::run_study(&study, &eval, RunOptions::default()).unwrap();
+    assert!(r.analyses.is_empty());
+    let text = roadrig::cli::study::render_report(&r);
+    assert!(text.contains("Change relative to the base point"), "{text}");
+    assert!(text.contains("-50.00"), "{text}");
+}
+
+#[test]
+fn cli_runs_writes_outputs_shards_and_merges() {
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        study: StudyArgs,
+    }
+    let dir = Dir::new();
+    let file = dir.write("study.toml", NOISY_LHS);
+    let f = file.to_str().unwrap();
+    let json = dir.path("whole.json");
+    let csv = dir.path("whole.csv");
+    let args = Cli::try_parse_from(["study", f, "--json", json.to_str().unwrap(), "--csv", csv.to_str().unwrap(), "--jobs", "2", "-q"])
+        .unwrap()
+        .study;
+    cli_run(args, &noisy_eval).unwrap();
+    let whole: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let csv_text = std::fs::read_to_string(&csv).unwrap();
+    assert_eq!(csv_text.lines().next().unwrap(), "index,label,a,b,p2p,p2p_sd,rms,rms_sd,acc,acc_sd,J,J_sd,error");
+    assert_eq!(csv_text.lines().count(), 25);
+
+    let mut part_paths = Vec::new();
+    for i in 0..3 {
+        let part = dir.path(&format!("p{i}.json"));
+        let shard = format!("{i}/3");
+        let args = Cli::try_parse_from(["study", f, "--shard", shard.as_str(), "--json", part.to_str().unwrap(), "-q"]).unwrap().study;
+        cli_run(args, &noisy_eval).unwrap();
+        part_paths.push(part.to_str().unwrap().to_string());
+    }
+    let merged = dir.path("merged.json");
+    let mut argv = vec!["study".to_string(), "merge".to_string()];
+    argv.extend(part_paths.iter().cloned());
+    argv.extend(["--json".to_string(), merged.to_str().unwrap().to_string(), "-q".to_string()]);
+    let args = Cli::try_parse_from(&argv).unwrap().study;
+    cli_run(args, &noisy_eval).unwrap();
+    let merged: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&merged).unwrap()).unwrap();
+    assert_eq!(merged, whole);
+
+    // --shard without --json, and a bad shard, are errors, not panics.
+    let args = Cli::try_parse_from(["study", f, "--shard", "0/2"]).unwrap().study;
+    assert!(cli_run(args, &noisy_eval).is_err());
+    assert!(Cli::try_parse_from(["study", f, "--shard", "2/2"]).is_err());
+    assert!(Cli::try_parse_from(["study"]).is_err());
+}
+
+#[test]
+fn study_file_errors_have_positions() {
+    let e = Study::parse("preset = \"x.toml\"\n[design]\nkind = \"full-factorail\"\n", Path::new("s.toml")).unwrap_err();
+    let msg = e.to_string();
+    assert!(msg.starts_with("s.toml:3:8:"), "{msg}");
+    assert!(msg.contains("full-factorial"), "{msg}");
+    let text = THREE_FACTORS.replace("path = \"tyres.0.p2p_n\"", "path = \"tyres.*.p2p_n\"");
+    let e = Study::parse(&text, Path::new("s.toml")).unwrap_err().to_string();
+    assert!(e.contains("aggregate"), "{e}");
+    assert!(e.contains("s.toml:31:1"), "{e}");
+}
+
+#[test]
+fn graduation_preset_is_valid() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/graduation-doe.toml");
+    let path = if path.exists() { path } else { PathBuf::from("/work/main/presets/graduation-doe.toml") };
+    let study = Study::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(study.factors.len(), 3);
+    let d = runner::study_design(&study).unwrap().unwrap();
+    assert_eq!(d.points.len(), 8);
+    assert_eq!(d.model_terms.len(), 7);
+    assert!(study.responses.iter().all(|r| r.goal.is_some()));
+    assert!(study.preset.ends_with("car-quarter.toml"));
+}

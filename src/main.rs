@@ -23,6 +23,12 @@ enum Command {
     // ROAD-CLI Road(cli::road::RoadCommand),
     /// Run a parameter study (sweeps, DOE, optimisation) from a study file.
     Study(cli::study::StudyArgs),
+    /// Damped modes of the linearised vehicle and the road-friendliness check (EU 96/53/EC).
+    Modes(cli::modes::ModesArgs),
+    /// Frequency response from road to an output; --oat parameter table, --psd predicted vs simulated PSD.
+    Frf(cli::frf::FrfArgs),
+    /// Tune a preset live in the terminal: edit parameters, watch the curves.
+    Tui(cli::tui::TuiArgs),
 }
 
 fn main() -> ExitCode {
@@ -31,6 +37,9 @@ fn main() -> ExitCode {
         Some(Command::Run(a)) => cli::run::run(a),
         // ROAD-CLI Some(Command::Road(c)) => cli::road::run(c),
         Some(Command::Study(a)) => cli::study::run(a, &roadrig::run::evaluate),
+        Some(Command::Modes(a)) => cli::modes::run(a),
+        Some(Command::Frf(a)) => cli::frf::run(a),
+        Some(Command::Tui(a)) => cli::tui::run(a),
         None => no_command(),
     };
     match result {
@@ -44,7 +53,7 @@ fn main() -> ExitCode {
 
 fn no_command() -> anyhow::Result<()> {
     if std::io::stdout().is_terminal() {
-        anyhow::bail!("the terminal UI is not part of this build yet; try `roadrig run presets/truck-quarter-cabin.toml`");
+        return cli::tui::run(cli::tui::TuiArgs::for_preset(cli::tui::DEFAULT_PRESET.into()));
     }
     eprintln!("roadrig: stdout is not a terminal, so the terminal UI does not start.");
     eprintln!("Headless commands: `roadrig run PRESET [--json -]`, `roadrig road ...`, `roadrig study FILE`; see `roadrig --help`.");

@@ -62,6 +62,12 @@ pub fn execute(preset: &Preset) -> Result<RunResult, Box<PartialRun>> {
     }
 }
 
+impl std::fmt::Debug for PartialRun {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:#}", self.error)
+    }
+}
+
 impl RunResult {
     /// The machine-readable result (`roadrig run --json`). The top-level
     /// names are a contract; more fields may be added.

@@ -195,20 +195,14 @@ fn file_roundtrip_matches_run_output() {
         "/bodies/heave/displacement",
         "/bodies/heave/velocity",
         "/bodies/heave/acceleration",
-        "/tyres/force_total",
-        "/tyres/force_dynamic",
-        "/tyres/deflection",
+        "/tyres/force",
+        "/tyres/vertical",
         "/tyres/contact",
-        "/tyres/damping_power",
-        "/tyres/energy",
         "/tyres/static_load/tyre",
-        "/road/height",
         "/suspension/travel",
-        "/suspension/spring_force",
-        "/dampers/force",
-        "/dampers/velocity",
-        "/dampers/power",
-        "/dampers/energy",
+        "/suspension/force",
+        "/suspension/damper_velocity",
+        "/energy/power",
         "/energy/ledger",
         "/run/info",
         "/run/metrics",
@@ -233,27 +227,35 @@ fn file_roundtrip_matches_run_output() {
     assert!(!have.contains("/scene/road/right"), "no right track for a single-track vehicle");
 
     // Full-rate series: one row per sample, values exact, instance order = names.
-    for p in ["/bodies/heave/displacement", "/tyres/force_total", "/energy/ledger", "/dampers/energy"] {
+    for p in ["/bodies/heave/displacement", "/tyres/force", "/energy/ledger", "/energy/power", "/suspension/force"] {
         assert_eq!(d.rows(p), n, "{p}");
     }
-    let f = d.scalars("/tyres/force_total");
+    let t = &out.tyres[0];
+    let f = d.scalars("/tyres/force");
     assert_eq!(f.len(), n);
     for &i in &[0, 1, 1234, n - 1] {
         assert_eq!(f[i].0, (out.time_s[i] * 1e9).round() as i64);
-        assert_eq!(f[i].1, vec![out.tyres[0].force_n[i]]);
+        assert_eq!(f[i].1, vec![t.force_n[i], t.force_n[i] - 4905.0]);
     }
-    let dy = d.scalars("/tyres/force_dynamic");
-    assert_eq!(dy[777].1, vec![out.tyres[0].force_n[777] - 4905.0]);
     let disp = d.scalars("/bodies/heave/displacement");
     assert_eq!(disp[42].1, vec![out.dofs[0].displacement[42], out.dofs[1].displacement[42]]);
-    let road = d.scalars("/road/height");
-    assert_eq!(road[4000].1, vec![out.tyres[0].road_m[4000], out.tyres[0].road_effective_m[4000]]);
+    let acc = d.scalars("/bodies/heave/acceleration");
+    assert_eq!(acc[43].1, vec![out.dofs[0].acceleration[43], out.dofs[1].acceleration[43]]);
+    let v = d.scalars("/tyres/vertical");
+    assert_eq!(v[4000].1, vec![t.deflection_m[4000], t.road_m[4000], t.road_effective_m[4000]]);
+    let sf = d.scalars("/suspension/force");
+    assert_eq!(sf[99].1, vec![out.springs[0].force_n[99], out.dampers[0].force_n[99]]);
+    assert_eq!(d.scalars("/suspension/travel")[98].1, vec![out.springs[0].travel_m[98]]);
+    assert_eq!(d.scalars("/suspension/damper_velocity")[97].1, vec![out.dampers[0].velocity_mps[97]]);
+    assert_eq!(d.scalars("/energy/power")[96].1, vec![out.dampers[0].power_w[96], t.damping_power_w[96]]);
     let ledger = d.scalars("/energy/ledger");
     let e = &out.energy;
-    assert_eq!(ledger[n - 1].1, vec![e.kinetic_j[n - 1], e.potential_j[n - 1], e.dissipated_j[n - 1], e.work_j[n - 1], e.residual_j[n - 1]]);
-    let te = d.scalars("/tyres/energy");
-    assert_eq!(te[10].1, vec![out.tyres[0].damping_energy_j[10], out.tyres[0].road_work_j[10]]);
-    let dist = d.distance("/tyres/force_total");
+    let k = n - 1;
+    assert_eq!(
+        ledger[k].1,
+        vec![e.kinetic_j[k], e.potential_j[k], e.dissipated_j[k], e.work_j[k], e.residual_j[k], out.dampers[0].energy_j[k], t.damping_energy_j[k], t.road_work_j[k]]
+    );
+    let dist = d.distance("/tyres/force");
     assert_eq!(dist[2500], (out.distance_m[2500] * 1000.0).round() as i64);
 
     // Contact: first, last and every change.
@@ -297,9 +299,9 @@ fn decimation_and_scene_rate() {
     let out = synthetic(&model(), n, 1e-3, 10.0);
     write(&path, &out, &RerunOptions { scene_fps: 25.0, decimate: 3 });
     let d = decode(&path);
-    assert_eq!(d.rows("/tyres/force_total"), n.div_ceil(3));
-    let f = d.scalars("/tyres/force_total");
-    assert_eq!(f[5].1, vec![out.tyres[0].force_n[15]]);
+    assert_eq!(d.rows("/tyres/force"), n.div_ceil(3));
+    let f = d.scalars("/tyres/force");
+    assert_eq!(f[5].1[0], out.tyres[0].force_n[15]);
     let frames = d.rows("/scene/vehicle") ;
     assert!((250..=252).contains(&frames), "{frames}");
 }
@@ -316,7 +318,7 @@ fn partial_run_is_complete_and_readable() {
     write(&path, &out, &RerunOptions::default());
     let d = decode(&path);
     assert!(d.manifests >= 1);
-    assert_eq!(d.rows("/tyres/force_total"), 2_999);
+    assert_eq!(d.rows("/tyres/force"), 2_999);
     assert!(d.scalars("/bodies/heave/acceleration")[2_998].1[1].is_nan());
 
     // Empty output (failed before the first sample): documents only, still a valid file.
@@ -325,7 +327,7 @@ fn partial_run_is_complete_and_readable() {
     let d = decode(&path);
     assert!(d.manifests >= 1);
     assert!(d.chunks.contains_key("/run/metrics"));
-    assert_eq!(d.rows("/tyres/force_total"), 0);
+    assert_eq!(d.rows("/tyres/force"), 0);
 }
 
 #[test]
@@ -342,7 +344,7 @@ fn several_runs_in_one_file_are_separate_recordings() {
     rec.finish().unwrap();
     let d = decode(&path);
     assert_eq!(d.recordings.len(), 2);
-    assert_eq!(d.rows("/tyres/force_total"), 2_000);
+    assert_eq!(d.rows("/tyres/force"), 2_000);
     assert!(d.names.iter().any(|n| n.ends_with("72 km/h")), "{:?}", d.names);
 }
 
@@ -371,7 +373,7 @@ fn http(addr: &str, request: &[u8], want_body: usize, deadline: Duration) -> (St
             Err(e) => panic!("{e}"),
         }
         if let Some(h) = buf.windows(4).position(|w| w == b"\r\n\r\n")
-            && buf.len() >= h + 4 + want_body
+            && buf.len() >= (h + 4).saturating_add(want_body)
         {
             break;
         }
@@ -430,4 +432,55 @@ fn serve_hosts_web_viewer_and_grpc_proxy() {
     assert!(headers.contains("application/grpc-web"), "{headers}");
     assert!(body.len() >= 1024, "streamed {} bytes of messages", body.len());
     rec.finish().unwrap();
+}
+
+/// `roadrig run --rrd --csv`: the recording holds the same numbers as the CSV.
+#[test]
+fn cli_rrd_matches_csv() {
+    let dir = tempfile::tempdir().unwrap();
+    let (rrd, csv) = (dir.path().join("bus.rrd"), dir.path().join("bus.csv"));
+    let preset = concat!(env!("CARGO_MANIFEST_DIR"), "/presets/bus-electric-rear.toml");
+    let st = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+        .args(["run", preset, "--duration", "2", "--dt", "0.001", "--speed", "40km/h", "-q", "--rrd"])
+        .arg(&rrd)
+        .arg("--csv")
+        .arg(&csv)
+        .env("HOME", dir.path())
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|x| x.parse::<f64>().unwrap_or(f64::NAN)).collect()).collect();
+    let col = |name: &str| -> Vec<f64> {
+        let k = header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no CSV column {name}: {header:?}"));
+        rows.iter().map(|r| r[k]).collect()
+    };
+    let d = decode(&rrd);
+    assert!(d.manifests >= 1);
+    let n = rows.len();
+    assert_eq!(d.rows("/tyres/force"), n);
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1e-12);
+    let check = |entity: &str, instance: usize, column: &str| {
+        let got = d.scalars(entity);
+        let want = col(column);
+        for i in [0, 1, n / 3, n / 2, n - 1] {
+            assert!(close(got[i].1[instance], want[i]), "{entity}[{instance}] vs {column} at {i}: {} vs {}", got[i].1[instance], want[i]);
+        }
+    };
+    let time = col("time_s");
+    let f = d.scalars("/tyres/force");
+    for i in [0, n / 2, n - 1] {
+        assert_eq!(f[i].0, (time[i] * 1e9).round() as i64);
+    }
+    check("/tyres/force", 0, "tyre.tyre.force_n");
+    check("/tyres/force", 1, "tyre.tyre.dynamic_n");
+    check("/tyres/vertical", 0, "tyre.tyre.deflection_m");
+    check("/tyres/vertical", 1, "tyre.tyre.road_m");
+    check("/bodies/heave/displacement", 0, "sprung.heave.displacement_m");
+    check("/bodies/heave/acceleration", 1, "wheel.heave.acceleration_mps2");
+    check("/suspension/damper_velocity", 0, "damper.suspension.velocity_mps");
+    check("/energy/ledger", 4, "energy.residual_j");
+    check("/energy/ledger", 3, "energy.work_j");
 }

@@ -498,6 +498,36 @@ fn report_json(r: &StudyReport) -> serde_json::Value {
     serde_json::to_value(r).unwrap()
 }
 
+/// Path of the first difference between two JSON values.
+fn first_difference(a: &serde_json::Value, b: &serde_json::Value, at: &str) -> Option<String> {
+    use serde_json::Value::*;
+    match (a, b) {
+        (Object(x), Object(y)) => {
+            for (k, v) in x {
+                match y.get(k) {
+                    Some(w) => {
+                        if let Some(d) = first_difference(v, w, &format!("{at}.{k}")) {
+                            return Some(d);
+                        }
+                    }
+                    None => return Some(format!("{at}.{k}: missing on the right")),
+                }
+            }
+            y.keys().find(|k| !x.contains_key(*k)).map(|k| format!("{at}.{k}: missing on the left"))
+        }
+        (Array(x), Array(y)) if x.len() == y.len() => {
+            x.iter().zip(y).enumerate().find_map(|(i, (v, w))| first_difference(v, w, &format!("{at}.{i}")))
+        }
+        _ => (a != b).then(|| format!("{at}: {a} != {b}")),
+    }
+}
+
+fn assert_json_eq(a: &serde_json::Value, b: &serde_json::Value) {
+    if let Some(d) = first_difference(a, b, "") {
+        panic!("JSON differs at {d}");
+    }
+}
+
 #[test]
 fn results_do_not_depend_on_jobs() {
     let dir = Dir::new();
@@ -506,8 +536,8 @@ fn results_do_not_depend_on_jobs() {
         .iter()
         .map(|&j| report_json(&runner::run_study(&study, &noisy_eval, RunOptions { jobs: Some(j), progress: false }).unwrap()))
         .collect();
-    assert_eq!(runs[0], runs[1]);
-    assert_eq!(runs[0], runs[2]);
+    assert_json_eq(&runs[0], &runs[1]);
+    assert_json_eq(&runs[0], &runs[2]);
     let r = runner::run_study(&study, &noisy_eval, RunOptions { jobs: Some(2), progress: false }).unwrap();
     // Windows reached the evaluator: p2p used [0, 5], rms [9, 10].
     let p = &r.points[0];
@@ -541,7 +571,7 @@ fn sharded_and_merged_equals_unsharded() {
     }
     parts.reverse(); // order of the parts does not matter
     let merged = roadrig::cli::study::merge(&parts, &noisy_eval, RunOptions { jobs: Some(3), progress: false }).unwrap();
-    assert_eq!(report_json(&merged), report_json(&whole));
+    assert_json_eq(&report_json(&merged), &report_json(&whole));
 
     // A missing shard is an error.
     let e = shard::merge_partials(&parts[..2]).unwrap_err().to_string();
@@ -675,6 +705,8 @@ high = 22000.0
 [[responses]]
 name = "rms_tyre"
 path = "tyres.0.rms_dynamic_n"
+[fixed]
+"road.class" = "C"
 [optimize]
 objective = "rms_tyre"
 variables = ["c_s"]
@@ -683,8 +715,10 @@ tolerance = 1e-6
 "#;
     let study = load(&dir, text);
     let eval = |_: &Path, o: &Overrides, _: Option<u64>| -> anyhow::Result<serde_json::Value> {
-        // Only the optimised factor is overridden.
+        // Only the optimised factor is overridden, after the fixed overrides.
         assert!(value_of(o, "vehicle.springs.suspension.stiffness_npm").is_none());
+        assert_eq!(o[0].0, "road.class");
+        assert_eq!(o[0].1.as_str(), Some("C"));
         let c = value_of(o, "vehicle.dampers.suspension.coefficient_nspm").unwrap();
         Ok(run_json(1.0, 300.0 + ((c - 1730.0) / 100.0).powi(2), 1.0))
     };
@@ -775,7 +809,7 @@ fn cli_runs_writes_outputs_shards_and_merges() {
     let args = Cli::try_parse_from(&argv).unwrap().study;
     cli_run(args, &noisy_eval).unwrap();
     let merged: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&merged).unwrap()).unwrap();
-    assert_eq!(merged, whole);
+    assert_json_eq(&merged, &whole);
 
     // --shard without --json, and a bad shard, are errors, not panics.
     let args = Cli::try_parse_from(["study", f, "--shard", "0/2"]).unwrap().study;
@@ -793,7 +827,8 @@ fn study_file_errors_have_positions() {
     let text = THREE_FACTORS.replace("path = \"tyres.0.p2p_n\"", "path = \"tyres.*.p2p_n\"");
     let e = Study::parse(&text, Path::new("s.toml")).unwrap_err().to_string();
     assert!(e.contains("aggregate"), "{e}");
-    assert!(e.contains("s.toml:31:1"), "{e}");
+    let line = text.lines().position(|l| l == "[[responses]]").unwrap() + 1;
+    assert!(e.contains(&format!("s.toml:{line}:1")), "{e}");
 }
 
 #[test]
@@ -807,4 +842,41 @@ fn graduation_preset_is_valid() {
     assert_eq!(d.model_terms.len(), 7);
     assert!(study.responses.iter().all(|r| r.goal.is_some()));
     assert!(study.preset.ends_with("car-quarter.toml"));
+}
+
+// ------------------------------------------------------------ with the core
+
+#[test]
+fn graduation_doe_runs_on_the_core() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/graduation-doe.toml");
+    let study = Study::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    let r = runner::run_study(&study, &roadrig::run::evaluate, RunOptions { jobs: Some(2), progress: false }).unwrap();
+    assert!(r.failed_points.is_empty(), "{:?}", r.points.iter().find_map(|p| p.error.clone()));
+    for p in &r.points {
+        let (p2p, rms, j) = (p.mean[1].unwrap(), p.mean[2].unwrap(), p.mean[3].unwrap());
+        assert!(p2p > 0.0 && rms > 0.0);
+        assert!((j - p2p / rms).abs() < 1e-9 * j);
+        // p2p over the whole run of a sine is at least 2·sqrt(2) × the RMS of its last period, roughly.
+        assert!(j > 2.0, "J = {j}");
+    }
+    assert_eq!(r.analyses.len(), 4);
+    assert!(r.analyses.iter().all(|a| a.analysis.is_some()), "{:?}", r.analyses.iter().find_map(|a| a.error.clone()));
+    let d = r.desirability.as_ref().unwrap();
+    assert!(d.simulated.is_some(), "{:?}", d.simulation_error);
+    let text = roadrig::cli::study::render_report(&r);
+    assert!(text.contains("Response optimiser"));
+}
+
+#[test]
+fn direct_damping_optimisation_on_the_core() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/study/car-damping-nm.toml");
+    let study = Study::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    let r = runner::run_study(&study, &roadrig::run::evaluate, RunOptions { jobs: Some(2), progress: false }).unwrap();
+    let o = r.optimize.as_ref().unwrap();
+    assert!(o.evaluations <= 40);
+    assert!(o.path.iter().all(|e| e.f.is_some()), "{:?}", o.path.iter().find_map(|e| e.error.clone()));
+    // The optimum is no worse than any point tried, and not worse than both bounds' neighbourhood.
+    let best = o.path.iter().filter_map(|e| e.f).fold(f64::INFINITY, f64::min);
+    assert_eq!(o.value, best);
+    assert!(o.optimum[0] >= 200.0 && o.optimum[0] <= 6000.0);
 }

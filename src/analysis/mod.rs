@@ -5,3 +5,7 @@ pub mod stats;
 pub mod welch;
 pub mod summary;
 pub mod metrics;
+pub mod modes;
+pub mod frf;
+pub mod psd_predict;
+pub mod oat;

@@ -53,18 +53,15 @@ impl PresetArgs {
         if let Some(v) = &self.speed {
             let mps = preset::parse_speed(v).map_err(anyhow::Error::msg).context("--speed")?;
             set.push(format!("run.speed_mps={mps}"));
-            set.push("run.speed_kmh=__remove__".into());
         }
         if self.duration.is_some() && self.distance.is_some() {
             bail!("give either --duration or --distance, not both");
         }
         if let Some(t) = self.duration {
             set.push(format!("run.duration_s={t}"));
-            set.push("run.distance_m=__remove__".into());
         }
         if let Some(x) = self.distance {
             set.push(format!("run.distance_m={x}"));
-            set.push("run.duration_s=__remove__".into());
         }
         if let Some(dt) = self.dt {
             set.push(format!("run.dt_s={dt}"));

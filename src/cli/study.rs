@@ -204,8 +204,11 @@ pub fn points_csv(factors: &[String], responses: &[String], seeds: usize, points
 
 /// A number with about five significant digits.
 pub fn fmt_num(x: f64) -> String {
-    if !x.is_finite() {
-        return format!("{x}");
+    if x.is_nan() {
+        return "-".into();
+    }
+    if x.is_infinite() {
+        return if x > 0.0 { "inf".into() } else { "-inf".into() };
     }
     if x == 0.0 {
         return "0".into();
@@ -356,8 +359,8 @@ pub fn render_report(r: &StudyReport) -> String {
         let _ = writeln!(s);
     }
     // One-at-a-time: change relative to the base point.
-    if r.design.as_ref().is_some_and(|d| d.kind == DesignKind::OneAtATime) {
-        if let Some(base) = r.points.first().filter(|p| p.error.is_none()) {
+    if r.design.as_ref().is_some_and(|d| d.kind == DesignKind::OneAtATime)
+        && let Some(base) = r.points.first().filter(|p| p.error.is_none()) {
             let mut header = vec!["point".to_string()];
             header.extend(r.responses.iter().map(|x| format!("{} %", x.name)));
             let rows: Vec<Vec<String>> = r.points[1..]
@@ -377,7 +380,6 @@ pub fn render_report(r: &StudyReport) -> String {
             s.push_str(&table(&header, &rows));
             let _ = writeln!(s);
         }
-    }
     for a in &r.analyses {
         let _ = writeln!(s, "== Response {} ==", a.response);
         if !a.skipped_points.is_empty() {
@@ -391,7 +393,7 @@ pub fn render_report(r: &StudyReport) -> String {
         let rows: Vec<Vec<String>> = an
             .pareto
             .iter()
-            .map(|p| vec![p.term.clone(), p.name.clone(), fmt_num(p.effect), format!("{:.3}", p.standardized), fmt_p(p.p)])
+            .map(|p| vec![p.term.clone(), p.name.clone(), fmt_num(p.effect), fmt_num(p.standardized), fmt_p(p.p)])
             .collect();
         s.push_str(&table(
             &["term".into(), "factors".into(), "effect".into(), "standardised".into(), "p".into()],
@@ -436,7 +438,7 @@ pub fn render_report(r: &StudyReport) -> String {
                     fmt_opt(c.effect),
                     fmt_num(c.coefficient),
                     fmt_opt(c.std_error),
-                    c.t.map(|t| format!("{t:.3}")).unwrap_or_else(|| "-".into()),
+                    fmt_opt(c.t),
                     fmt_p(c.p),
                 ]
             })
@@ -463,9 +465,9 @@ pub fn render_report(r: &StudyReport) -> String {
             rows.push(vec![
                 name.clone(),
                 format!("{:?}", f.kind).to_lowercase(),
-                fmt_num(f.lower),
+                if f.lower.is_finite() { fmt_num(f.lower) } else { "-".into() },
                 fmt_num(f.target),
-                fmt_num(f.upper),
+                if f.upper.is_finite() { fmt_num(f.upper) } else { "-".into() },
                 fmt_num(d.predicted[i]),
                 format!("{:.4}", d.predicted_desirability[i]),
                 d.simulated.as_ref().map(|v| fmt_num(v[i])).unwrap_or_else(|| "-".into()),
@@ -546,7 +548,7 @@ fn anova_table(m: &crate::study::anova::ModelSummary) -> String {
                 a.df.to_string(),
                 fmt_num(a.adj_ss),
                 fmt_opt(a.adj_ms),
-                a.f.map(|f| format!("{f:.2}")).unwrap_or_else(|| "-".into()),
+                fmt_opt(a.f),
                 fmt_p(a.p),
             ]
         })

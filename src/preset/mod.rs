@@ -136,6 +136,15 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset
             errors.push(ov_err(format!("--set {s}: expected key=value, e.g. run.dt_s=0.0005")));
             continue;
         };
+        // Setting one of a pair of alternatives replaces the other.
+        const EXCLUSIVE: [(&str, &str); 2] = [("run.duration_s", "run.distance_m"), ("run.speed_mps", "run.speed_kmh")];
+        for (a, b) in EXCLUSIVE {
+            if k.trim() == a {
+                remove_path(&mut doc, b);
+            } else if k.trim() == b {
+                remove_path(&mut doc, a);
+            }
+        }
         if v.trim() == "__remove__" {
             remove_path(&mut doc, k.trim());
             continue;

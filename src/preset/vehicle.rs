@@ -104,10 +104,10 @@ pub fn read_vehicle(v: &mut TableReader<'_>, d: &mut Diagnostics, name: &str) ->
             None => default_size(role, kind == "rigid"),
         };
         t.finish(d, BODY_KEYS);
-        if let Some(m) = mass {
-            let index = b.body(&bname, role, m, pitch, roll, [x, y, z], size);
-            refs.push(BodyRef { name: bname, index, rigid: kind == "rigid" });
-        }
+        // A body with a bad mass is still registered (the error is already
+        // reported), so that elements naming it don't add false errors.
+        let index = b.body(&bname, role, mass.unwrap_or(1.0), pitch, roll, [x, y, z], size);
+        refs.push(BodyRef { name: bname, index, rigid: kind == "rigid" });
     }
     if refs.is_empty() && !d.has_errors() {
         d.error(bodies_span.clone(), "the vehicle has no bodies: add [vehicle.bodies.NAME] tables");
@@ -159,6 +159,8 @@ pub fn read_vehicle(v: &mut TableReader<'_>, d: &mut Diagnostics, name: &str) ->
     let mut springs = Vec::new();
     for (sname, mut t) in v.named_tables(d, "springs") {
         let Some((upper, lower)) = read_between(d, &mut t, &find) else {
+            // The element is unusable; don't report its other keys as unknown.
+            SPRING_KEYS.iter().for_each(|k| t.mark_used(k));
             t.finish(d, SPRING_KEYS);
             continue;
         };
@@ -215,6 +217,8 @@ pub fn read_vehicle(v: &mut TableReader<'_>, d: &mut Diagnostics, name: &str) ->
     let mut dampers = Vec::new();
     for (dname, mut t) in v.named_tables(d, "dampers") {
         let Some((upper, lower)) = read_between(d, &mut t, &find) else {
+            // The element is unusable; don't report its other keys as unknown.
+            DAMPER_KEYS.iter().for_each(|k| t.mark_used(k));
             t.finish(d, DAMPER_KEYS);
             continue;
         };

@@ -343,7 +343,9 @@ fn common_len(out: &RunOutput) -> usize {
     n
 }
 
-/// All time-series groups of a run, in logging order.
+/// All time-series groups of a run, in logging order. One entity per
+/// quantity and unit (few entities: every entity row costs ≈ 15 bytes of row
+/// id and time stamps on top of 8 bytes per value).
 fn groups<'a>(out: &'a RunOutput) -> Vec<Group<'a>> {
     let mut g = Vec::new();
     for kind in [DofKind::Heave, DofKind::Pitch, DofKind::Roll] {
@@ -362,50 +364,92 @@ fn groups<'a>(out: &'a RunOutput) -> Vec<Group<'a>> {
         g.push(Group { path: pa, names, series: dofs.iter().map(|d| Cow::from(&d.acceleration[..])).collect() });
     }
     if !out.tyres.is_empty() {
-        let names: Vec<String> = out.tyres.iter().map(|t| t.name.clone()).collect();
-        let each = |f: fn(&'a crate::solve::output::TyreSeries) -> &'a [f64]| -> Vec<Cow<'a, [f64]>> {
-            out.tyres.iter().map(|t| Cow::from(f(t))).collect()
-        };
-        g.push(Group { path: "tyres/force_total", names: names.clone(), series: each(|t| &t.force_n) });
         g.push(Group {
-            path: "tyres/force_dynamic",
-            names: names.clone(),
-            series: out.tyres.iter().map(|t| Cow::from(t.dynamic_n().collect::<Vec<f64>>())).collect(),
-        });
-        g.push(Group { path: "tyres/deflection", names: names.clone(), series: each(|t| &t.deflection_m) });
-        g.push(Group { path: "tyres/damping_power", names: names.clone(), series: each(|t| &t.damping_power_w) });
-        g.push(Group {
-            path: "tyres/energy",
-            names: out.tyres.iter().flat_map(|t| [format!("{} damping", t.name), format!("{} road work", t.name)]).collect(),
-            series: out.tyres.iter().flat_map(|t| [Cow::from(&t.damping_energy_j[..]), Cow::from(&t.road_work_j[..])]).collect(),
+            path: "tyres/force",
+            names: out.tyres.iter().flat_map(|t| [format!("{} total", t.name), format!("{} dynamic", t.name)]).collect(),
+            series: out
+                .tyres
+                .iter()
+                .flat_map(|t| [Cow::from(&t.force_n[..]), Cow::from(t.dynamic_n().collect::<Vec<f64>>())])
+                .collect(),
         });
         g.push(Group {
-            path: "road/height",
-            names: out.tyres.iter().flat_map(|t| [format!("{} road", t.name), format!("{} effective", t.name)]).collect(),
-            series: out.tyres.iter().flat_map(|t| [Cow::from(&t.road_m[..]), Cow::from(&t.road_effective_m[..])]).collect(),
+            path: "tyres/vertical",
+            names: out
+                .tyres
+                .iter()
+                .flat_map(|t| [format!("{} deflection", t.name), format!("{} road", t.name), format!("{} effective road", t.name)])
+                .collect(),
+            series: out
+                .tyres
+                .iter()
+                .flat_map(|t| [Cow::from(&t.deflection_m[..]), Cow::from(&t.road_m[..]), Cow::from(&t.road_effective_m[..])])
+                .collect(),
         });
     }
     if !out.springs.is_empty() {
-        let names: Vec<String> = out.springs.iter().map(|s| s.name.clone()).collect();
-        g.push(Group { path: "suspension/travel", names: names.clone(), series: out.springs.iter().map(|s| Cow::from(&s.travel_m[..])).collect() });
-        g.push(Group { path: "suspension/spring_force", names, series: out.springs.iter().map(|s| Cow::from(&s.force_n[..])).collect() });
+        g.push(Group {
+            path: "suspension/travel",
+            names: out.springs.iter().map(|s| s.name.clone()).collect(),
+            series: out.springs.iter().map(|s| Cow::from(&s.travel_m[..])).collect(),
+        });
+    }
+    if !out.springs.is_empty() || !out.dampers.is_empty() {
+        g.push(Group {
+            path: "suspension/force",
+            names: out
+                .springs
+                .iter()
+                .map(|s| format!("{} spring", s.name))
+                .chain(out.dampers.iter().map(|d| format!("{} damper", d.name)))
+                .collect(),
+            series: out
+                .springs
+                .iter()
+                .map(|s| Cow::from(&s.force_n[..]))
+                .chain(out.dampers.iter().map(|d| Cow::from(&d.force_n[..])))
+                .collect(),
+        });
     }
     if !out.dampers.is_empty() {
-        let names: Vec<String> = out.dampers.iter().map(|d| d.name.clone()).collect();
-        let each = |f: fn(&'a crate::solve::output::DamperSeries) -> &'a [f64]| -> Vec<Cow<'a, [f64]>> {
-            out.dampers.iter().map(|d| Cow::from(f(d))).collect()
-        };
-        g.push(Group { path: "dampers/force", names: names.clone(), series: each(|d| &d.force_n) });
-        g.push(Group { path: "dampers/velocity", names: names.clone(), series: each(|d| &d.velocity_mps) });
-        g.push(Group { path: "dampers/power", names: names.clone(), series: each(|d| &d.power_w) });
-        g.push(Group { path: "dampers/energy", names, series: each(|d| &d.energy_j) });
+        g.push(Group {
+            path: "suspension/damper_velocity",
+            names: out.dampers.iter().map(|d| d.name.clone()).collect(),
+            series: out.dampers.iter().map(|d| Cow::from(&d.velocity_mps[..])).collect(),
+        });
+    }
+    if !out.dampers.is_empty() || !out.tyres.is_empty() {
+        g.push(Group {
+            path: "energy/power",
+            names: out
+                .dampers
+                .iter()
+                .map(|d| format!("{} damper", d.name))
+                .chain(out.tyres.iter().map(|t| format!("{} tyre damping", t.name)))
+                .collect(),
+            series: out
+                .dampers
+                .iter()
+                .map(|d| Cow::from(&d.power_w[..]))
+                .chain(out.tyres.iter().map(|t| Cow::from(&t.damping_power_w[..])))
+                .collect(),
+        });
     }
     let e = &out.energy;
-    g.push(Group {
-        path: "energy/ledger",
-        names: ["kinetic", "potential", "dissipated", "work", "residual"].map(String::from).to_vec(),
-        series: [&e.kinetic_j, &e.potential_j, &e.dissipated_j, &e.work_j, &e.residual_j].map(|s| Cow::from(&s[..])).to_vec(),
-    });
+    let mut names: Vec<String> = ["kinetic", "potential", "dissipated", "work", "residual"].map(String::from).to_vec();
+    let mut series: Vec<Cow<'a, [f64]>> =
+        [&e.kinetic_j, &e.potential_j, &e.dissipated_j, &e.work_j, &e.residual_j].map(|s| Cow::from(&s[..])).to_vec();
+    for d in &out.dampers {
+        names.push(format!("{} damper", d.name));
+        series.push(Cow::from(&d.energy_j[..]));
+    }
+    for t in &out.tyres {
+        names.push(format!("{} tyre damping", t.name));
+        series.push(Cow::from(&t.damping_energy_j[..]));
+        names.push(format!("{} road work", t.name));
+        series.push(Cow::from(&t.road_work_j[..]));
+    }
+    g.push(Group { path: "energy/ledger", names, series });
     g
 }
 
@@ -575,13 +619,16 @@ fn quat_y(angle: f64) -> [f32; 4] {
 /// Sample indices of the scene frames: about `fps` per simulated second.
 fn frame_indices(out: &RunOutput, n: usize, fps: f64) -> Vec<usize> {
     let fps = if fps.is_finite() && fps > 0.0 { fps } else { 60.0 };
+    // Frame k is the first sample at or after t0 + k / fps.
     let mut idx = Vec::new();
+    let t0 = out.time_s.first().copied().unwrap_or(0.0);
     let mut next = f64::NEG_INFINITY;
     for i in 0..n {
         let t = out.time_s[i];
         if t >= next - 1e-9 {
             idx.push(i);
-            next = t + 1.0 / fps;
+            let k = ((t - t0) * fps + 1e-6).floor() + 1.0;
+            next = if k.is_finite() { t0 + k / fps } else { f64::INFINITY };
         }
     }
     if let Some(&last) = idx.last()
@@ -868,28 +915,19 @@ fn blueprint(model: &Model, out: &RunOutput) -> Blueprint {
     .with_row_shares([3.0, 2.0]);
     let right = Vertical::new([
         Tabs::new([
-            ts("Tyre forces", &["tyres/force_total"]),
-            ts("Dynamic tyre forces", &["tyres/force_dynamic"]),
+            ts("Tyre forces", &["tyres/force"]),
             ts("Tyre contact", &["tyres/contact"]),
-            ts("Tyre deflection", &["tyres/deflection"]),
-            ts("Road at wheels", &["road/height"]),
+            ts("Tyre deflection, road at wheels", &["tyres/vertical"]),
         ])
         .into(),
         Tabs::new(motions).into(),
         Tabs::new([
             ts("Suspension travel", &["suspension/travel"]),
-            ts("Spring forces", &["suspension/spring_force"]),
-            ts("Damper forces", &["dampers/force"]),
-            ts("Damper velocities", &["dampers/velocity"]),
+            ts("Spring and damper forces", &["suspension/force"]),
+            ts("Damper velocities", &["suspension/damper_velocity"]),
         ])
         .into(),
-        Tabs::new([
-            ts("Dissipated power", &["dampers/power", "tyres/damping_power"]),
-            ts("Energy ledger", &["energy/ledger"]),
-            ts("Damper energy", &["dampers/energy"]),
-            ts("Tyre energy", &["tyres/energy"]),
-        ])
-        .into(),
+        Tabs::new([ts("Energy ledger", &["energy/ledger"]), ts("Dissipated power", &["energy/power"])]).into(),
     ]);
     Blueprint::new(Horizontal::new([left.into(), right.into()]).with_column_shares([2.0, 3.0]))
         .with_time_panel(TimePanel::new().with_timeline(TIMELINE_TIME))

@@ -14,12 +14,16 @@
 //! MODELS 3.1 evaluated in O(N log N). `N` is a power of two at least as long as
 //! the road and long enough (≥ 8 / (n_min dx)) that the lowest band holds
 //! several harmonics even on short roads. Phases are drawn in increasing `k`
-//! from `ChaCha8Rng::seed_from_u64(seed)` (stream 0 for the left track), which
-//! is portable: the same seed gives the same road bit for bit on any machine.
+//! from `ChaCha8Rng::seed_from_u64(seed)` (stream 0 for the left track) as
+//! unit phasors without trigonometric functions, and the inverse FFT uses
+//! rustfft's scalar planner, so the same seed gives the same road on every
+//! machine: bit for bit for the same build; across platforms the only
+//! possible difference is rustfft's twiddle factors (computed with the
+//! platform's `sin`/`cos`) and, for `w != 2`, `powf`, i.e. at rounding level.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rustfft::FftPlanner;
+use rustfft::FftPlannerScalar;
 use rustfft::num_complex::Complex;
 
 use super::Profile;
@@ -127,7 +131,13 @@ impl IsoRoughness {
 
     /// `Gd(n)`, m³ (no band limits applied).
     pub fn gd(&self, n_cpm: f64) -> f64 {
-        self.gd_n0_m3 * (n_cpm / N0_CPM).powf(-self.waviness)
+        let r = n_cpm / N0_CPM;
+        if self.waviness == 2.0 {
+            // exact IEEE arithmetic (portable bit for bit), the usual case
+            self.gd_n0_m3 / (r * r)
+        } else {
+            self.gd_n0_m3 * r.powf(-self.waviness)
+        }
     }
 
     /// Check the parameters.
@@ -216,10 +226,24 @@ pub(crate) fn spectrum(r: &IsoRoughness, g: &Grid, rng: &mut ChaCha8Rng) -> Vec<
         .map(|k| {
             let n = k as f64 * g.dn_cpm;
             let amp = (2.0 * r.gd(n) * g.dn_cpm).sqrt();
-            let phi = rng.random::<f64>() * std::f64::consts::TAU;
-            Complex::from_polar(amp, phi)
+            unit_phasor(rng) * amp
         })
         .collect()
+}
+
+/// `e^{iφ}` with φ uniform on [0, 2π): a point drawn uniformly in the unit
+/// disc (rejection) and normalised. Uses only IEEE-exact operations (no
+/// platform `sin`/`cos`), so the phases are bit-identical everywhere.
+fn unit_phasor(rng: &mut ChaCha8Rng) -> Complex<f64> {
+    loop {
+        let u = 2.0 * rng.random::<f64>() - 1.0;
+        let v = 2.0 * rng.random::<f64>() - 1.0;
+        let r2 = u * u + v * v;
+        if r2 > 1e-12 && r2 <= 1.0 {
+            let r = r2.sqrt();
+            return Complex::new(u / r, v / r);
+        }
+    }
 }
 
 /// Inverse FFT of a half spectrum laid on bins `k_lo..`; returns the first
@@ -227,7 +251,9 @@ pub(crate) fn spectrum(r: &IsoRoughness, g: &Grid, rng: &mut ChaCha8Rng) -> Vec<
 pub(crate) fn heights(g: &Grid, half: &[Complex<f64>]) -> Vec<f64> {
     let mut buf = vec![Complex::new(0.0, 0.0); g.n_fft];
     buf[g.k_lo..g.k_lo + half.len()].copy_from_slice(half);
-    let mut planner = FftPlanner::<f64>::new();
+    // The scalar planner: the same algorithm and rounding on every CPU
+    // (the SIMD planners pick code paths by CPU features).
+    let mut planner = FftPlannerScalar::<f64>::new();
     let fft = planner.plan_fft_inverse(g.n_fft);
     fft.process(&mut buf); // unnormalised: Σ X_k e^{+2πi k j / N}
     buf.truncate(g.n_samples);

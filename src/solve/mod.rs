@@ -57,7 +57,7 @@ pub struct Simulation {
     pub equilibrium: Equilibrium,
     pub settings: RunSettings,
     /// What each tyre rolls over (enveloped where the tyre asks for it).
-    tyre_tracks: Vec<Track>,
+    tyre_tracks: Vec<InputTrack>,
     /// The raw road under each tyre (for output).
     raw_tracks: Vec<Track>,
     /// |λ|max of the linearised model, rad/s, and the name of the DOF that dominates it.
@@ -85,6 +85,20 @@ impl Simulation {
                     Track::sampled(crate::road::envelope::envelope(&p, cam).height)
                 }
                 (None, tr) => tr.clone(),
+            })
+            .collect();
+        // Roads are re-read on a grid aligned with the solver steps (heights
+        // and slopes of the road at the tyre's position at each step time), so
+        // that every step sees one cubic per tyre: the kinks of sampled
+        // profiles and the ends of ramps fall between steps, never inside
+        // one, and the integrator keeps its order.
+        let tyre_tracks: Vec<InputTrack> = model
+            .tyres
+            .iter()
+            .zip(tyre_tracks)
+            .map(|(t, tr)| match tr {
+                Track::Flat => InputTrack::Analytic(Track::Flat),
+                other => InputTrack::Aligned(AlignedTrack::new(&other, t.lag_m, settings)),
             })
             .collect();
         let inputs0: Vec<TyreInput> = model
@@ -115,6 +129,70 @@ impl Simulation {
     /// Run to the end. On instability the error carries what was simulated.
     pub fn run(&self) -> Result<RunOutput, SolveError> {
         Stepper::new(self).run()
+    }
+}
+
+/// What one tyre rolls over, as the stepper reads it.
+enum InputTrack {
+    Analytic(Track),
+    Aligned(AlignedTrack),
+}
+
+impl InputTrack {
+    #[inline]
+    fn eval(&self, x: f64) -> (f64, f64) {
+        match self {
+            InputTrack::Analytic(t) => t.eval(x),
+            InputTrack::Aligned(a) => a.eval(x),
+        }
+    }
+}
+
+/// A track sampled at the positions a tyre has at the solver's step times
+/// (`x_k = k v dt − lag`), with the track's own heights and slopes, read
+/// back by cubic Hermite interpolation: within one step the input is one
+/// cubic polynomial, whatever the road's own sample spacing.
+struct AlignedTrack {
+    x0: f64,
+    dx: f64,
+    heights: Vec<f64>,
+    slopes: Vec<f64>,
+}
+
+impl AlignedTrack {
+    fn new(track: &Track, lag_m: f64, set: &RunSettings) -> Self {
+        let dx = set.speed_mps * set.dt_s;
+        let x0 = -lag_m - 2.0 * dx;
+        let n = (set.duration_s / set.dt_s).ceil() as usize + 6;
+        let (heights, slopes) = (0..n).map(|k| track.eval(x0 + k as f64 * dx)).unzip();
+        AlignedTrack { x0, dx, heights, slopes }
+    }
+
+    #[inline]
+    fn eval(&self, x: f64) -> (f64, f64) {
+        let s = (x - self.x0) / self.dx;
+        let last = self.heights.len() - 1;
+        if s <= 0.0 {
+            return (self.heights[0], self.slopes[0]);
+        }
+        // Round to the nearest grid point when within rounding of it, so
+        // that a step boundary never falls into the previous segment.
+        let mut i = s.floor() as usize;
+        let mut t = s - i as f64;
+        if t > 1.0 - 1e-9 {
+            i += 1;
+            t = 0.0;
+        }
+        if i >= last {
+            return (self.heights[last], self.slopes[last]);
+        }
+        let (p0, p1) = (self.heights[i], self.heights[i + 1]);
+        let (m0, m1) = (self.slopes[i] * self.dx, self.slopes[i + 1] * self.dx);
+        let t2 = t * t;
+        let t3 = t2 * t;
+        let h = (2.0 * t3 - 3.0 * t2 + 1.0) * p0 + (t3 - 2.0 * t2 + t) * m0 + (-2.0 * t3 + 3.0 * t2) * p1 + (t3 - t2) * m1;
+        let d = (6.0 * t2 - 6.0 * t) * p0 + (3.0 * t2 - 4.0 * t + 1.0) * m0 + (-6.0 * t2 + 6.0 * t) * p1 + (3.0 * t2 - 2.0 * t) * m1;
+        (h, d / self.dx)
     }
 }
 
@@ -217,6 +295,7 @@ impl<'s> Stepper<'s> {
         let mut y = vec![0.0; lay.len()];
         y[..n].copy_from_slice(&sim.equilibrium.q);
         let mut y_new = y.clone();
+        let mut yc = y.clone();
         let mut probe = Probe::for_model(&sim.model);
         self.set_inputs(0.0);
         let e0 = self.eval.energies(&y, &self.inputs);
@@ -246,7 +325,7 @@ impl<'s> Stepper<'s> {
             let mut remaining = h;
             let mut k1_ready = true;
             for _event in 0..16 {
-                let yc = y.clone();
+                yc.copy_from_slice(&y);
                 self.rk_step(t_local, &yc, remaining, &mut y_new, k1_ready);
                 let Some((tyre, _)) = self.inconsistent(t_local + remaining, &y_new) else {
                     std::mem::swap(&mut y, &mut y_new);
@@ -299,12 +378,13 @@ impl<'s> Stepper<'s> {
                     remaining = 0.0;
                     break;
                 }
-                self.recompute_k1(t_local, &y.clone());
+                yc.copy_from_slice(&y);
+                self.recompute_k1(t_local, &yc);
                 k1_ready = true;
             }
             if remaining > 0.0 {
                 // Too many switches in one step (chattering): finish plainly.
-                let yc = y.clone();
+                yc.copy_from_slice(&y);
                 self.recompute_k1(t_local, &yc);
                 self.rk_step(t_local, &yc, remaining, &mut y_new, true);
                 std::mem::swap(&mut y, &mut y_new);

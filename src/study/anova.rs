@@ -76,7 +76,10 @@ pub fn fit(terms: &[Term], coded: &[Vec<f64>], ys: &[f64]) -> Result<Fit, String
     }
     let beta = svd.solve(&y, eps).map_err(|e| format!("least squares failed: {e}"))?;
     let residual = &y - &x * &beta;
-    let sse = residual.norm_squared();
+    // An exact fit leaves only rounding noise (~1e-32 y²): call it zero, so
+    // F is infinite rather than a meaningless 1e30.
+    let raw_sse = residual.norm_squared();
+    let sse = if raw_sse <= 1e-24 * y.norm_squared() { 0.0 } else { raw_sse };
     let mean = y.mean();
     let sst = y.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>();
     // (XᵀX)⁻¹ = V Σ⁻² Vᵀ.
@@ -322,6 +325,7 @@ pub fn summarize(
     }
     anova.push(AnovaRow { source: "Total".into(), df: fit.n - 1, adj_ss: fit.sst, adj_ms: None, f: None, p: None });
 
+    let coef_scale = fit.coefficients.iter().fold(0.0f64, |m, b| m.max(b.abs()));
     let mut coefficients = Vec::new();
     for j in 0..=terms.len() {
         let (term, name, effect) = if j == 0 {
@@ -331,8 +335,18 @@ pub fn summarize(
             (t.letters(), t.names(factor_names), Some(2.0 * fit.coefficients[j]))
         };
         let se = fit.std_errors[j];
-        let t = se.and_then(|se| (se > 0.0).then(|| fit.coefficients[j] / se));
-        let p = t.and_then(|t| t_two_sided_p(t, df_e));
+        let b = fit.coefficients[j];
+        // An exact fit (SE = 0): a coefficient at rounding level is zero (p = 1),
+        // any other is infinitely significant (p = 0).
+        let (t, p) = match se {
+            Some(se) if se > 0.0 => {
+                let t = b / se;
+                (Some(t), t_two_sided_p(t, df_e))
+            }
+            Some(_) if b.abs() <= 1e-10 * coef_scale => (Some(0.0), Some(1.0)),
+            Some(_) => (Some(f64::INFINITY * b.signum()), Some(0.0)),
+            None => (None, None),
+        };
         coefficients.push(CoefficientRow { term, name, effect, coefficient: fit.coefficients[j], std_error: se, t, p });
     }
     Ok(ModelSummary {

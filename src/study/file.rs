@@ -6,6 +6,9 @@
 //! preset = "car-quarter.toml"        # base preset, relative to this file
 //! seeds = [1, 2, 3]                  # optional: Monte Carlo repeats per point
 //!
+//! [fixed]                            # optional: constant overrides of every run
+//! "road.class" = "C"
+//!
 //! [design]
 //! kind = "full-factorial"            # one-at-a-time | full-factorial |
 //!                                    # fractional-factorial | latin-hypercube
@@ -64,6 +67,8 @@ struct RawStudy {
     repeats: Option<Spanned<u64>>,
     /// First seed for `repeats` (default 1).
     first_seed: Option<u64>,
+    /// Constant overrides applied to every run, e.g. `"road.class" = "C"`.
+    fixed: Option<Spanned<std::collections::BTreeMap<String, toml::Value>>>,
     design: Option<Spanned<RawDesign>>,
     #[serde(default)]
     factors: Vec<Spanned<RawFactor>>,
@@ -270,6 +275,8 @@ pub struct Study {
     /// Base preset, resolved against the study file's folder.
     pub preset: PathBuf,
     pub factors: Vec<Factor>,
+    /// Constant overrides applied before the factors in every run (`[fixed]`).
+    pub fixed: Vec<(String, toml_edit::Value)>,
     pub responses: Vec<Response>,
     /// Order in which responses are computed (expressions after their inputs).
     pub eval_order: Vec<usize>,
@@ -340,7 +347,14 @@ impl Study {
     pub fn load(path: &Path) -> anyhow::Result<Study> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| anyhow::anyhow!("cannot read study file {}: {e}", path.display()))?;
-        Ok(Study::parse(&text, path)?)
+        // Resolve against the absolute path, so a shard's partial result names
+        // the study (and its base preset) independently of the working folder;
+        // diagnostics name the file as given.
+        let absolute = path.canonicalize().unwrap_or_else(|_| path.to_path_buf());
+        Study::parse(&text, &absolute).map_err(|mut e| {
+            e.file = path.to_path_buf();
+            e.into()
+        })
     }
 
     /// Validates study text; `origin` names the file (relative paths in the
@@ -402,11 +416,10 @@ impl Study {
             }
             let all_finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
             match (f.low, f.high) {
-                (Some(l), Some(h)) => {
-                    if !(l.is_finite() && h.is_finite() && l < h) {
+                (Some(l), Some(h))
+                    if !(l.is_finite() && h.is_finite() && l < h) => {
                         d.at(span.clone(), format!("factor `{}`: need low < high (low = {l}, high = {h})", f.name));
                     }
-                }
                 (Some(_), None) | (None, Some(_)) => {
                     d.at(span.clone(), format!("factor `{}`: give both `low` and `high`", f.name));
                 }
@@ -460,6 +473,23 @@ impl Study {
                 scale: f.scale.clone(),
                 base,
             });
+        }
+
+        // Constant overrides.
+        let mut fixed = Vec::new();
+        if let Some(sf) = &raw.fixed {
+            for (key, value) in sf.get_ref() {
+                if key.trim().is_empty() || key.split('.').any(|p| p.is_empty()) {
+                    d.at(sf.span(), format!("[fixed]: `{key}` is not a dotted preset key (quote it: \"road.class\" = \"C\")"));
+                }
+                if factors.iter().any(|f: &Factor| &f.key == key) {
+                    d.at(sf.span(), format!("[fixed]: `{key}` is also a factor"));
+                }
+                match value.to_string().parse::<toml_edit::Value>() {
+                    Ok(v) => fixed.push((key.clone(), v)),
+                    Err(e) => d.at(sf.span(), format!("[fixed]: `{key}`: {e}")),
+                }
+            }
         }
 
         // Responses.
@@ -528,7 +558,8 @@ impl Study {
                 Some(kind) => {
                     let weight = r.weight.unwrap_or(1.0);
                     let importance = r.importance.unwrap_or(1.0);
-                    if !(weight.is_finite() && weight > 0.0) || !(importance.is_finite() && importance > 0.0) {
+                    let positive = |x: f64| x.is_finite() && x > 0.0;
+                    if !positive(weight) || !positive(importance) {
                         d.at(span.clone(), format!("response `{}`: `weight` and `importance` must be positive", r.name));
                     }
                     if kind == GoalKind::Target && r.target.is_none() {
@@ -575,7 +606,7 @@ impl Study {
             let _ = fname;
             match rd.kind {
                 DesignKind::FullFactorial => {
-                    if levels < 2 || levels > 100 {
+                    if !(2..=100).contains(&levels) {
                         d.at(span.clone(), format!("`levels = {levels}` must be between 2 and 100"));
                     }
                     let mut count: f64 = 1.0;
@@ -612,7 +643,7 @@ impl Study {
                 }
                 DesignKind::LatinHypercube => {
                     let n = rd.points.unwrap_or(0);
-                    if n < 2 || n > 1_000_000 {
+                    if !(2..=1_000_000).contains(&n) {
                         d.at(span.clone(), "a Latin hypercube needs `points = N` with 2 <= N <= 1000000");
                     }
                     for f in &factors {
@@ -671,11 +702,10 @@ impl Study {
             None => DesirabilitySettings { grid: None, verify: true },
             Some(s) => {
                 let r = s.get_ref();
-                if let Some(g) = r.grid {
-                    if !(2..=1001).contains(&g) {
+                if let Some(g) = r.grid
+                    && !(2..=1001).contains(&g) {
                         d.at(s.span(), format!("`grid = {g}` must be between 2 and 1001"));
                     }
-                }
                 DesirabilitySettings { grid: r.grid, verify: r.verify.unwrap_or(true) }
             }
         };
@@ -714,11 +744,10 @@ impl Study {
                     d.at(span.clone(), format!("factor `{}` needs bounds (`low`/`high`) to be optimised", factors[v].name));
                 }
             }
-            if let Some(s) = &o.start {
-                if s.len() != variables.len() {
+            if let Some(s) = &o.start
+                && s.len() != variables.len() {
                     d.at(span.clone(), format!("`start` has {} values for {} variables", s.len(), variables.len()));
                 }
-            }
             let max_evaluations = o.max_evaluations.unwrap_or(100);
             if max_evaluations == 0 || max_evaluations > 1_000_000 {
                 d.at(span.clone(), "`max_evaluations` must be between 1 and 1000000");
@@ -739,6 +768,7 @@ impl Study {
             origin: origin.to_path_buf(),
             preset,
             factors,
+            fixed,
             responses,
             eval_order,
             design,

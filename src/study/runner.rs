@@ -265,16 +265,19 @@ fn mean_sd(v: &[f64]) -> (Option<f64>, Option<f64>) {
     (Some(m), s)
 }
 
-/// Overrides setting the factors (all of them, or only `only`) to `values`.
+/// The study's `[fixed]` overrides, then the factors (all of them, or only
+/// `only`) set to `values`.
 pub fn factor_overrides(study: &Study, values: &[f64], only: Option<&[usize]>) -> Vec<(String, toml_edit::Value)> {
-    match only {
-        None => study.factors.iter().zip(values).map(|(f, v)| (f.key.clone(), toml_edit::Value::from(*v))).collect(),
+    let mut out = study.fixed.clone();
+    out.extend(match only {
+        None => study.factors.iter().zip(values).map(|(f, v)| (f.key.clone(), toml_edit::Value::from(*v))).collect::<Vec<_>>(),
         Some(idx) => idx
             .iter()
             .zip(values)
             .map(|(&i, v)| (study.factors[i].key.clone(), toml_edit::Value::from(*v)))
-            .collect(),
-    }
+            .collect::<Vec<_>>(),
+    });
+    out
 }
 
 fn call(eval: &Evaluate, study: &Study, overrides: &[(String, toml_edit::Value)], seed: Option<u64>) -> Result<serde_json::Value, String> {
@@ -305,11 +308,10 @@ pub fn evaluate_responses(
     // Distinct windows in order of first appearance.
     let mut windows: Vec<Option<[f64; 2]>> = Vec::new();
     for r in &study.responses {
-        if let ResponseSource::Path { window, .. } = &r.source {
-            if !windows.iter().any(|w| w.map(|a| a.map(f64::to_bits)) == window.map(|a| a.map(f64::to_bits))) {
+        if let ResponseSource::Path { window, .. } = &r.source
+            && !windows.iter().any(|w| w.map(|a| a.map(f64::to_bits)) == window.map(|a| a.map(f64::to_bits))) {
                 windows.push(*window);
             }
-        }
     }
     for w in &windows {
         let mut ov = overrides.to_vec();
@@ -321,11 +323,10 @@ pub fn evaluate_responses(
             None => e,
         })?;
         for (k, r) in study.responses.iter().enumerate() {
-            if let ResponseSource::Path { path, aggregate, window } = &r.source {
-                if window.map(|a| a.map(f64::to_bits)) == w.map(|a| a.map(f64::to_bits)) {
+            if let ResponseSource::Path { path, aggregate, window } = &r.source
+                && window.map(|a| a.map(f64::to_bits)) == w.map(|a| a.map(f64::to_bits)) {
                     values[k] = Some(extract(path, *aggregate, &json).map_err(|e| format!("response `{}`: {e}", r.name))?);
                 }
-            }
         }
     }
     for &k in &study.eval_order {
@@ -386,8 +387,8 @@ pub fn finish(
         ));
     }
     let mut analyses = Vec::new();
-    if let Some(d) = &design {
-        if let (Some(coded), false) = (&d.coded, d.model_terms.is_empty()) {
+    if let Some(d) = &design
+        && let (Some(coded), false) = (&d.coded, d.model_terms.is_empty()) {
             for (k, r) in study.responses.iter().enumerate() {
                 let mut xs = Vec::new();
                 let mut ys = Vec::new();
@@ -412,7 +413,6 @@ pub fn finish(
                 });
             }
         }
-    }
     let pool = pool(options)?;
     let desirability = desirability_optimum(study, design.as_ref(), &points, &analyses, eval, &pool, &mut notes);
     let optimize = match &study.optimize {
@@ -552,12 +552,11 @@ fn desirability_optimum(
             x_tolerance: 1e-9,
             initial_step: 1.0 / (g - 1) as f64,
         };
-        if let Ok(m) = nelder_mead(&mut |c: &[f64]| Ok(-total_d(c)), &start, &bounds, options) {
-            if -m.f > optimum_d + 1e-15 {
+        if let Ok(m) = nelder_mead(&mut |c: &[f64]| Ok(-total_d(c)), &start, &bounds, options)
+            && -m.f > optimum_d + 1e-15 {
                 optimum_d = -m.f;
                 optimum = m.x;
             }
-        }
     }
     if optimum_d <= 0.0 {
         notes.push("desirability optimiser: composite desirability is 0 everywhere in the factor box (bounds too strict?)".into());

@@ -1,1 +1,195 @@
-//! The terminal UI.
+//! The terminal UI: tune a preset live.
+//!
+//! One event channel feeds [`app::App::update`]: key presses and resizes
+//! (input thread), finished runs (worker thread, newest request wins), file
+//! changes (notify watcher, debounced) and ticks. The update returns an
+//! [`app::Action`] that the [`Runtime`] carries out; drawing only reads the
+//! app. Tests drive the same `Runtime` headless (see [`Runtime::wait_until`]).
+//!
+//! Hot reload keeps the user's edits where the key is still a number in the
+//! reloaded file and drops the rest (the status line says how many).
+
+pub mod app;
+pub mod event;
+pub mod keys;
+pub mod params;
+pub mod spectra;
+pub mod ui;
+pub mod watcher;
+pub mod worker;
+
+use std::path::Path;
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
+use std::time::{Duration, Instant};
+
+use ratatui::backend::TestBackend;
+use ratatui::crossterm::event as ct;
+use ratatui::Terminal;
+
+use app::{Action, App};
+use event::Event;
+use watcher::FileWatcher;
+use worker::{RunRequest, Worker};
+
+const TICK: Duration = Duration::from_millis(250);
+
+/// The app plus the threads around it.
+pub struct Runtime {
+    pub app: App,
+    events_tx: Sender<Event>,
+    events_rx: Receiver<Event>,
+    watcher: Option<FileWatcher>,
+    watch: bool,
+    // Declared last: dropped after the app, joins the worker thread.
+    worker: Worker,
+}
+
+impl Runtime {
+    /// Start on `path` with initial edits; `watch` turns the file watcher on.
+    pub fn new(path: &Path, initial_set: &[String], watch: bool) -> Runtime {
+        let (events_tx, events_rx) = mpsc::channel();
+        let worker = Worker::spawn(events_tx.clone());
+        let (app, first) = App::new(path, initial_set);
+        let mut rt = Runtime { app, events_tx, events_rx, watcher: None, watch, worker };
+        rt.rewatch(path);
+        rt.worker.submit(first);
+        rt
+    }
+
+    pub fn sender(&self) -> Sender<Event> {
+        self.events_tx.clone()
+    }
+
+    fn rewatch(&mut self, path: &Path) {
+        if !self.watch {
+            return;
+        }
+        self.watcher = None;
+        match FileWatcher::watch(path, self.events_tx.clone()) {
+            Ok(w) => self.watcher = Some(w),
+            Err(e) => self.app.status = format!("not watching {}: {e}", path.display()),
+        }
+    }
+
+    /// Update the app with one event and carry out what it asks for.
+    pub fn handle(&mut self, event: Event) {
+        match self.app.update(event) {
+            Action::None | Action::Quit => {}
+            Action::Run(req) => self.worker.submit(req),
+            Action::SwitchTo(req) => {
+                let path = req.path.clone();
+                self.rewatch(&path);
+                self.worker.submit(req);
+            }
+        }
+    }
+
+    /// Handle the next event, waiting up to `timeout`; false on timeout.
+    pub fn pump(&mut self, timeout: Duration) -> bool {
+        match self.events_rx.recv_timeout(timeout) {
+            Ok(ev) => {
+                self.handle(ev);
+                true
+            }
+            Err(RecvTimeoutError::Timeout) => false,
+            Err(RecvTimeoutError::Disconnected) => false,
+        }
+    }
+
+    /// Handle events until `done(app)` or the timeout; returns whether it became true.
+    pub fn wait_until(&mut self, timeout: Duration, done: impl Fn(&App) -> bool) -> bool {
+        let end = Instant::now() + timeout;
+        while !done(&self.app) {
+            let now = Instant::now();
+            if now >= end {
+                return false;
+            }
+            self.pump(end - now);
+        }
+        true
+    }
+
+    /// Wait until no run is outstanding.
+    pub fn settle(&mut self, timeout: Duration) -> bool {
+        self.wait_until(timeout, |a| !a.is_running())
+    }
+
+    /// Draw into a test backend and return the screen as text.
+    pub fn render(&mut self, width: u16, height: u16) -> String {
+        let mut terminal = Terminal::new(TestBackend::new(width, height)).expect("test backend");
+        terminal.draw(|f| ui::draw(&self.app, f)).expect("drawing into a test buffer");
+        self.app.mark_drawn();
+        buffer_text(terminal.backend().buffer())
+    }
+
+    /// Send a request straight to the worker (benchmarks).
+    pub fn submit(&self, req: RunRequest) {
+        self.worker.submit(req);
+    }
+}
+
+/// A buffer as lines of text (styles dropped), for snapshots.
+pub fn buffer_text(buf: &ratatui::buffer::Buffer) -> String {
+    let area = buf.area;
+    let mut out = String::new();
+    for y in 0..area.height {
+        let mut line = String::new();
+        for x in 0..area.width {
+            line.push_str(buf[(x, y)].symbol());
+        }
+        out.push_str(line.trim_end());
+        out.push('\n');
+    }
+    out
+}
+
+/// Run the TUI in the terminal until the user quits. The terminal is
+/// restored on every exit: `ratatui::init` installs a panic hook that
+/// restores it, and `restore` runs after the loop whatever it returned.
+pub fn run_terminal(path: &Path, initial_set: &[String], stream: Option<crate::cli::record::Recording>) -> anyhow::Result<Option<crate::cli::record::Recording>> {
+    if !path.is_file() {
+        anyhow::bail!("cannot open preset {}: no such file", path.display());
+    }
+    let mut rt = Runtime::new(path, initial_set, true);
+    rt.app.stream = stream;
+    let mut terminal = ratatui::init();
+    let result = event_loop(&mut terminal, &mut rt);
+    ratatui::restore();
+    result?;
+    Ok(rt.app.stream.take())
+}
+
+fn event_loop(terminal: &mut ratatui::DefaultTerminal, rt: &mut Runtime) -> anyhow::Result<()> {
+    let input = rt.sender();
+    // Input thread: blocking reads; ends when the app's channel is gone.
+    std::thread::Builder::new().name("roadrig-tui-input".into()).spawn(move || {
+        loop {
+            let ev = match ct::read() {
+                Ok(ct::Event::Key(k)) => Event::Key(k),
+                Ok(ct::Event::Resize(w, h)) => Event::Resize(w, h),
+                Ok(_) => continue,
+                Err(e) => Event::WatchError(format!("terminal input: {e}")),
+            };
+            if input.send(ev).is_err() {
+                return;
+            }
+        }
+    })?;
+    while !rt.app.quit {
+        terminal.draw(|f| ui::draw(&rt.app, f))?;
+        rt.app.mark_drawn();
+        match rt.events_rx.recv_timeout(TICK) {
+            Ok(ev) => rt.handle(ev),
+            Err(RecvTimeoutError::Timeout) => rt.handle(Event::Tick),
+            Err(RecvTimeoutError::Disconnected) => break,
+        }
+        // Handle whatever else queued up before drawing again (key repeat).
+        while let Ok(ev) = rt.events_rx.try_recv() {
+            rt.handle(ev);
+            if rt.app.quit {
+                break;
+            }
+        }
+    }
+    Ok(())
+}

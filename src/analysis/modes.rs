@@ -1,0 +1,592 @@
+//! Modal analysis of the linearised model and the road-friendliness check.
+//!
+//! Conventions:
+//! - The linear model is `M q̈ + C q̇ + K q = F u` ([`crate::model::linear`]),
+//!   linearised at the static equilibrium on a flat road.
+//! - Damped modes are the eigenvalues `λ` of the first-order system
+//!   `A = [[0, I], [−M⁻¹K, −M⁻¹C]]`; one [`Mode`] per complex-conjugate pair
+//!   (the member with `Im λ > 0`) and one per real (overdamped) eigenvalue.
+//!   Natural (undamped) frequency `|λ| / 2π` Hz, damped frequency
+//!   `Im λ / 2π` Hz, damping ratio `ζ = −Re λ / |λ|`.
+//! - Mode shapes are the displacement part `φ` of the eigenvector, scaled so
+//!   that the largest entry has magnitude 1 and phase 0°; the other phases
+//!   are relative to it (deg).
+//! - Modes are named after the DOF with the largest kinetic-energy share
+//!   `m_i |φ_i|²`: cabin → `cabin bounce`/`cabin pitch`/`cabin roll`; sprung
+//!   body → `body bounce`/`pitch`/`roll` (with several sprung bodies:
+//!   `<body> bounce`); unsprung → `<axle> wheel hop` (`<axle> <side> wheel hop`
+//!   when the axle has tyres on both sides; plain `wheel hop` for an axle named
+//!   `axle` or empty); pavement → `pavement`. Repeated names get ` 2`, ` 3`, …
+//!   in order of frequency.
+//! - Asymmetric dampers are linearised with the mean of their two
+//!   coefficients by default ([`Linearisation`]).
+
+use std::fmt;
+use std::str::FromStr;
+
+use anyhow::{bail, Context};
+use nalgebra::{Complex, DMatrix, DVector};
+use serde::Serialize;
+
+use crate::model::eval::TyreInput;
+use crate::model::linear::{linearise, LinearModel};
+use crate::model::statics::{equilibrium, Equilibrium};
+use crate::model::{Attach, BodyRole, DamperLaw, DamperRole, DofKind, Model};
+use crate::road::Side;
+
+/// Which coefficient of a non-linear damper goes into the damping matrix.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Linearisation {
+    /// Mean of compression and extension coefficients (tables: mean of the
+    /// secant slopes at ± the linearisation speed). [J]'s modal results use this.
+    #[default]
+    Mean,
+    /// Compression coefficient (tables: secant slope at − speed).
+    Compression,
+    /// Extension (rebound) coefficient (tables: secant slope at + speed).
+    Extension,
+}
+
+impl Linearisation {
+    pub fn name(self) -> &'static str {
+        match self {
+            Linearisation::Mean => "mean",
+            Linearisation::Compression => "compression",
+            Linearisation::Extension => "extension",
+        }
+    }
+}
+
+impl fmt::Display for Linearisation {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Linearisation {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "mean" => Ok(Linearisation::Mean),
+            "compression" | "bump" => Ok(Linearisation::Compression),
+            "extension" | "rebound" => Ok(Linearisation::Extension),
+            other => Err(format!("unknown linearisation `{other}`: expected mean, compression or extension")),
+        }
+    }
+}
+
+/// How to linearise a model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinearOptions {
+    pub linearisation: Linearisation,
+    /// Speed for the secant slopes of tabulated dampers, m/s (> 0).
+    pub damper_speed_mps: f64,
+}
+
+impl Default for LinearOptions {
+    fn default() -> Self {
+        LinearOptions { linearisation: Linearisation::Mean, damper_speed_mps: 0.1 }
+    }
+}
+
+/// A model resolved at static equilibrium (flat road) and its linearisation.
+#[derive(Debug, Clone)]
+pub struct Linearised {
+    /// The model with stops and air springs resolved at equilibrium.
+    pub model: Model,
+    pub equilibrium: Equilibrium,
+    pub lin: LinearModel,
+}
+
+/// The model with every damper replaced by the linear damper of the chosen
+/// coefficient (for `Mean` the model is returned unchanged: the linear model
+/// already uses [`DamperLaw::linearised`]).
+pub fn with_linear_dampers(model: &Model, opts: &LinearOptions) -> Model {
+    let mut m = model.clone();
+    if opts.linearisation == Linearisation::Mean {
+        return m;
+    }
+    let v = opts.damper_speed_mps;
+    for d in &mut m.dampers {
+        let c = match (&d.law, opts.linearisation) {
+            (DamperLaw::Linear { coefficient_nspm }, _) => *coefficient_nspm,
+            (DamperLaw::Asymmetric { compression_nspm, .. }, Linearisation::Compression) => *compression_nspm,
+            (DamperLaw::Asymmetric { extension_nspm, .. }, _) => *extension_nspm,
+            (law @ DamperLaw::Table { .. }, Linearisation::Compression) => law.force(-v) / -v,
+            (law @ DamperLaw::Table { .. }, _) => law.force(v) / v,
+        };
+        d.law = DamperLaw::Linear { coefficient_nspm: c };
+    }
+    m
+}
+
+/// Static equilibrium on a flat road and linearisation there.
+pub fn linearise_model(model: &Model, opts: &LinearOptions) -> anyhow::Result<Linearised> {
+    if !(opts.damper_speed_mps.is_finite() && opts.damper_speed_mps > 0.0) {
+        bail!("linearisation speed {} m/s must be positive", opts.damper_speed_mps);
+    }
+    let mut m = with_linear_dampers(model, opts);
+    let inputs = vec![TyreInput::default(); m.tyres.len()];
+    let eq = equilibrium(&mut m, &inputs).context("static equilibrium for the linear analysis")?;
+    let lin = linearise(&m, &eq, opts.damper_speed_mps);
+    Ok(Linearised { model: m, equilibrium: eq, lin })
+}
+
+/// One entry of a mode shape.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ShapeEntry {
+    /// DOF name, `body.heave|pitch|roll`.
+    pub dof: String,
+    /// |φ_i| / max |φ| (m or rad per unit of the largest entry).
+    pub magnitude: f64,
+    /// Phase relative to the largest entry, deg.
+    pub phase_deg: f64,
+}
+
+/// One damped mode.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Mode {
+    pub name: String,
+    /// Re λ, 1/s.
+    pub eigenvalue_re: f64,
+    /// Im λ, rad/s (≥ 0).
+    pub eigenvalue_im: f64,
+    /// Undamped natural frequency |λ| / 2π, Hz.
+    pub frequency_hz: f64,
+    /// Damped frequency Im λ / 2π, Hz (0 for an overdamped mode).
+    pub damped_frequency_hz: f64,
+    /// −Re λ / |λ| (1 for an overdamped mode).
+    pub damping_ratio: f64,
+    pub shape: Vec<ShapeEntry>,
+    /// Index of the DOF with the largest kinetic-energy share.
+    #[serde(skip)]
+    pub dominant_dof: usize,
+    /// The displacement part of the eigenvector (same scaling as `shape`).
+    #[serde(skip)]
+    pub vector: Vec<Complex<f64>>,
+}
+
+impl Mode {
+    pub fn eigenvalue(&self) -> Complex<f64> {
+        Complex::new(self.eigenvalue_re, self.eigenvalue_im)
+    }
+}
+
+/// An undamped mode `K φ = ω² M φ`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UndampedMode {
+    /// ω, rad/s.
+    pub omega_rad_s: f64,
+    pub frequency_hz: f64,
+    /// Mass-normalised shape (φᵀ M φ = 1).
+    pub shape: DVector<f64>,
+}
+
+/// Undamped modes, ascending in frequency.
+pub fn undamped_modes(lin: &LinearModel) -> Vec<UndampedMode> {
+    let (omegas, shapes) = lin.undamped_modes();
+    omegas
+        .iter()
+        .enumerate()
+        .map(|(i, &w)| UndampedMode { omega_rad_s: w, frequency_hz: w / std::f64::consts::TAU, shape: shapes.column(i).into_owned() })
+        .collect()
+}
+
+/// The first-order system matrix `A = [[0, I], [−M⁻¹K, −M⁻¹C]]`.
+pub fn state_matrix(lin: &LinearModel) -> anyhow::Result<DMatrix<f64>> {
+    let n = lin.m.nrows();
+    let minv = lin.m.clone().try_inverse().context("the mass matrix is singular (a DOF without mass or inertia)")?;
+    let mut a = DMatrix::zeros(2 * n, 2 * n);
+    a.view_mut((0, n), (n, n)).copy_from(&DMatrix::identity(n, n));
+    a.view_mut((n, 0), (n, n)).copy_from(&(-&minv * &lin.k));
+    a.view_mut((n, n), (n, n)).copy_from(&(-&minv * &lin.c));
+    Ok(a)
+}
+
+/// Eigenvector of the complex matrix `a` for the eigenvalue estimate `lam`
+/// by inverse iteration with a complex LU; returns the refined eigenvalue
+/// (Rayleigh quotient) and the unit eigenvector.
+fn inverse_iteration(a: &DMatrix<Complex<f64>>, lam: Complex<f64>, scale: f64) -> (Complex<f64>, DVector<Complex<f64>>) {
+    let n = a.nrows();
+    let mut x = DVector::from_iterator(n, (0..n).map(|i| Complex::new(1.0 + 0.37 * i as f64, 0.11 * i as f64)));
+    x /= Complex::new(x.norm(), 0.0);
+    let mut mu = lam;
+    for _ in 0..4 {
+        // a tiny shift off the eigenvalue keeps the LU regular
+        let shift = mu + Complex::new(1e-11 * scale, 1e-11 * scale);
+        let mut s = a.clone();
+        for i in 0..n {
+            s[(i, i)] -= shift;
+        }
+        let lu = s.lu();
+        let Some(y) = lu.solve(&x) else { break };
+        let nrm = y.norm();
+        if !(nrm.is_finite() && nrm > 0.0) {
+            break;
+        }
+        x = y / Complex::new(nrm, 0.0);
+        let ax = a * &x;
+        mu = x.dotc(&ax) / x.dotc(&x);
+    }
+    (mu, x)
+}
+
+/// Damped modes of a linearised model, ascending in natural frequency, named
+/// after `model` (which must be the model `lin` was built from).
+pub fn damped_modes(model: &Model, lin: &LinearModel) -> anyhow::Result<Vec<Mode>> {
+    let n = lin.m.nrows();
+    if n == 0 {
+        return Ok(Vec::new());
+    }
+    let a = state_matrix(lin)?;
+    let eig = a.complex_eigenvalues();
+    let scale = eig.iter().map(|z| z.norm()).fold(0.0, f64::max).max(1e-300);
+    let tol = 1e-9 * scale;
+    let ac: DMatrix<Complex<f64>> = a.map(|v| Complex::new(v, 0.0));
+    let mut modes = Vec::new();
+    for &l in eig.iter() {
+        if l.im < -tol {
+            continue; // the conjugate partner is kept
+        }
+        let l = if l.im.abs() <= tol { Complex::new(l.re, 0.0) } else { l };
+        let (mut lam, x) = inverse_iteration(&ac, l, scale);
+        if l.im == 0.0 {
+            lam.im = 0.0;
+        }
+        if lam.im < 0.0 {
+            lam = lam.conj();
+        }
+        let mut phi: Vec<Complex<f64>> = (0..n).map(|i| x[i]).collect();
+        if l.im == 0.0 {
+            // real eigenvector: remove the arbitrary complex factor
+            let (imax, _) = phi.iter().enumerate().fold((0, 0.0), |b, (i, z)| if z.norm() > b.1 { (i, z.norm()) } else { b });
+            let p = phi[imax] / phi[imax].norm();
+            phi.iter_mut().for_each(|z| *z /= p);
+        }
+        let (imax, _) = phi.iter().enumerate().fold((0, 0.0), |b, (i, z)| if z.norm() > b.1 { (i, z.norm()) } else { b });
+        let pivot = phi[imax];
+        if pivot.norm() == 0.0 {
+            continue;
+        }
+        phi.iter_mut().for_each(|z| *z /= pivot);
+        let dominant = (0..n).fold(0, |b, i| if lin.m[(i, i)] * phi[i].norm_sqr() > lin.m[(b, b)] * phi[b].norm_sqr() { i } else { b });
+        let r = lam.norm();
+        let shape = (0..n)
+            .map(|i| ShapeEntry { dof: lin.dof_names[i].clone(), magnitude: phi[i].norm(), phase_deg: phi[i].arg().to_degrees() })
+            .collect();
+        modes.push(Mode {
+            name: String::new(),
+            eigenvalue_re: lam.re,
+            eigenvalue_im: lam.im,
+            frequency_hz: r / std::f64::consts::TAU,
+            damped_frequency_hz: lam.im / std::f64::consts::TAU,
+            damping_ratio: if r > 0.0 { -lam.re / r } else { 0.0 },
+            shape,
+            dominant_dof: dominant,
+            vector: phi,
+        });
+    }
+    modes.sort_by(|a, b| a.frequency_hz.total_cmp(&b.frequency_hz).then(a.damping_ratio.total_cmp(&b.damping_ratio)));
+    name_modes(model, &mut modes);
+    Ok(modes)
+}
+
+/// Damped modes of a model: statics, linearisation and eigen-analysis.
+pub fn modes_of(model: &Model, opts: &LinearOptions) -> anyhow::Result<(Linearised, Vec<Mode>)> {
+    let l = linearise_model(model, opts)?;
+    let modes = damped_modes(&l.model, &l.lin)?;
+    Ok((l, modes))
+}
+
+fn side_label(s: Side) -> &'static str {
+    match s {
+        Side::Left => "left",
+        Side::Right => "right",
+    }
+}
+
+/// The base name of a mode dominated by `dof` (see the module docs).
+pub fn dof_mode_name(model: &Model, dof: usize) -> String {
+    let d = &model.dofs[dof];
+    let body = &model.bodies[d.body];
+    match body.role {
+        BodyRole::Cabin => match d.kind {
+            DofKind::Heave => "cabin bounce".into(),
+            DofKind::Pitch => "cabin pitch".into(),
+            DofKind::Roll => "cabin roll".into(),
+        },
+        BodyRole::Sprung => {
+            let several = model.bodies.iter().filter(|b| b.role == BodyRole::Sprung).count() > 1;
+            match (d.kind, several) {
+                (DofKind::Heave, false) => "body bounce".into(),
+                (DofKind::Pitch, false) => "pitch".into(),
+                (DofKind::Roll, false) => "roll".into(),
+                (DofKind::Heave, true) => format!("{} bounce", body.name),
+                (k, true) => format!("{} {}", body.name, k.label()),
+            }
+        }
+        BodyRole::Unsprung => {
+            let mine: Vec<_> = model.tyres.iter().filter(|t| t.wheel.body == Some(d.body)).collect();
+            let Some(t) = mine.first() else {
+                return format!("{} {}", body.name, if d.kind == DofKind::Heave { "hop" } else { d.kind.label() });
+            };
+            let axle = if t.axle.is_empty() || t.axle == "axle" { String::new() } else { format!("{} ", t.axle) };
+            let axle_sides: Vec<Side> = model.tyres.iter().filter(|o| o.axle == t.axle).map(|o| o.side).collect();
+            let two_sided = axle_sides.contains(&Side::Left) && axle_sides.contains(&Side::Right);
+            let my_sides: Vec<Side> = mine.iter().map(|o| o.side).collect();
+            let one_side = my_sides.iter().all(|s| *s == my_sides[0]);
+            let side = if two_sided && one_side { format!("{} ", side_label(my_sides[0])) } else { String::new() };
+            match d.kind {
+                DofKind::Heave => format!("{axle}{side}wheel hop"),
+                k => format!("{axle}{side}axle {}", k.label()),
+            }
+        }
+        BodyRole::Pavement => {
+            let several = model.bodies.iter().filter(|b| b.role == BodyRole::Pavement).count() > 1;
+            if several { format!("pavement {}", body.name) } else { "pavement".into() }
+        }
+    }
+}
+
+fn name_modes(model: &Model, modes: &mut [Mode]) {
+    let mut seen: Vec<(String, usize)> = Vec::new();
+    for m in modes.iter_mut() {
+        let base = dof_mode_name(model, m.dominant_dof);
+        let count = match seen.iter_mut().find(|(n, _)| *n == base) {
+            Some((_, c)) => {
+                *c += 1;
+                *c
+            }
+            None => {
+                seen.push((base.clone(), 1));
+                1
+            }
+        };
+        m.name = if count == 1 { base } else { format!("{base} {count}") };
+    }
+}
+
+/// Residual of the quadratic eigenproblem, `‖(λ²M + λC + K) φ‖ / ((|λ|²‖M‖ + |λ|‖C‖ + ‖K‖) ‖φ‖)`.
+pub fn quadratic_residual(lin: &LinearModel, mode: &Mode) -> f64 {
+    let lam = mode.eigenvalue();
+    let n = lin.m.nrows();
+    let c = |m: &DMatrix<f64>| m.map(|v| Complex::new(v, 0.0));
+    let p = c(&lin.m) * (lam * lam) + c(&lin.c) * lam + c(&lin.k);
+    let phi = DVector::from_vec(mode.vector.clone());
+    let r = (&p * &phi).norm();
+    let denom = (lam.norm_sqr() * lin.m.norm() + lam.norm() * lin.c.norm() + lin.k.norm()) * phi.norm();
+    let _ = n;
+    if denom > 0.0 { r / denom } else { r }
+}
+
+/// Road-friendliness result for one axle (EU Directive 96/53/EC, Annex II).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AxleFriendliness {
+    pub axle: String,
+    /// The sprung-body mode assigned to this axle.
+    pub mode: String,
+    /// Damped bounce frequency (what the Annex III drop test measures), Hz.
+    pub frequency_hz: f64,
+    /// Undamped natural frequency of the same mode, Hz.
+    pub natural_frequency_hz: f64,
+    /// Damping ratio with the dampers in place.
+    pub damping_ratio: f64,
+    /// Damping ratio of the same mode with the suspension dampers removed
+    /// (None when that mode cannot be found).
+    pub damping_ratio_without_dampers: Option<f64>,
+    pub pass: bool,
+    /// Why it fails (empty when it passes).
+    pub reasons: Vec<String>,
+}
+
+/// Limit on the bounce frequency, Hz.
+pub const RF_MAX_FREQUENCY_HZ: f64 = 2.0;
+/// Lower limit on the mean damping ratio.
+pub const RF_MIN_DAMPING_RATIO: f64 = 0.20;
+/// Largest share of that damping left with the dampers removed.
+pub const RF_MAX_UNDAMPED_SHARE: f64 = 0.5;
+
+/// Points on sprung bodies where the suspension of `axle` attaches: the
+/// sprung end of every spring or damper between a sprung body and an
+/// unsprung body that carries a tyre of that axle (the body's CG if none).
+fn axle_points(model: &Model, axle: &str) -> Vec<Attach> {
+    let wheels: Vec<usize> = model.tyres.iter().filter(|t| t.axle == axle).filter_map(|t| t.wheel.body).collect();
+    let is_sprung = |a: &Attach| a.body.is_some_and(|b| model.bodies[b].role == BodyRole::Sprung);
+    let is_wheel = |a: &Attach| a.body.is_some_and(|b| wheels.contains(&b));
+    let mut pts = Vec::new();
+    let pairs = model.springs.iter().map(|s| (s.upper, s.lower)).chain(model.dampers.iter().map(|d| (d.upper, d.lower)));
+    for (u, l) in pairs {
+        if is_sprung(&u) && is_wheel(&l) {
+            pts.push(u);
+        } else if is_sprung(&l) && is_wheel(&u) {
+            pts.push(l);
+        }
+    }
+    if pts.is_empty() {
+        if let Some(b) = model.bodies.iter().position(|b| b.role == BodyRole::Sprung) {
+            let p = model.bodies[b].position_m;
+            pts.push(Attach::on(&model.bodies, b, p[0], p[1]));
+        }
+    }
+    pts
+}
+
+fn attach_value(a: &Attach, phi: &[Complex<f64>]) -> Complex<f64> {
+    a.terms().iter().map(|&(i, c)| phi[i] * c).sum()
+}
+
+/// The sprung-body mode that belongs to `axle`: among the modes dominated
+/// by a sprung-body DOF (`body bounce`, `pitch`, `roll`), the one with the
+/// largest participation at that axle's suspension, measured as
+/// `Σ |z_point|² / Σ m_i |φ_i|²` over the axle's suspension points (the
+/// displacement above the axle per unit of modal kinetic energy). If no
+/// mode is sprung-dominated, cabin-dominated modes are considered too.
+pub fn axle_bounce_mode<'a>(model: &Model, lin: &LinearModel, modes: &'a [Mode], axle: &str) -> Option<&'a Mode> {
+    let pts = axle_points(model, axle);
+    let role = |m: &Mode| model.bodies[model.dofs[m.dominant_dof].body].role;
+    let score = |m: &Mode| {
+        let e: f64 = (0..m.vector.len()).map(|i| lin.m[(i, i)] * m.vector[i].norm_sqr()).sum();
+        let z: f64 = pts.iter().map(|p| attach_value(p, &m.vector).norm_sqr()).sum();
+        if e > 0.0 { z / e } else { 0.0 }
+    };
+    let pick = |roles: &[BodyRole]| {
+        modes.iter().filter(|m| roles.contains(&role(m))).max_by(|a, b| score(a).total_cmp(&score(b)))
+    };
+    pick(&[BodyRole::Sprung]).or_else(|| pick(&[BodyRole::Sprung, BodyRole::Cabin]))
+}
+
+/// The road-friendliness check of EU Directive 96/53/EC Annex II, per axle
+/// (axles in tyre order): bounce frequency ≤ 2.0 Hz (the damped frequency of
+/// the axle's sprung-body mode, see [`axle_bounce_mode`]), damping ratio
+/// ≥ 20 % of critical, and with the suspension dampers removed
+/// (`DamperRole::Suspension`) the damping ratio of the same mode at most 50 %
+/// of that.
+pub fn road_friendliness(model: &Model, opts: &LinearOptions) -> anyhow::Result<Vec<AxleFriendliness>> {
+    let (l, modes) = modes_of(model, opts)?;
+    let mut bare = model.clone();
+    bare.dampers.retain(|d| d.role != DamperRole::Suspension);
+    let (lb, modes_b) = modes_of(&bare, opts).context("model with the suspension dampers removed")?;
+    let mut axles: Vec<String> = Vec::new();
+    for t in &l.model.tyres {
+        if !axles.contains(&t.axle) {
+            axles.push(t.axle.clone());
+        }
+    }
+    let mut out = Vec::new();
+    for axle in axles {
+        let Some(m) = axle_bounce_mode(&l.model, &l.lin, &modes, &axle) else {
+            out.push(AxleFriendliness {
+                axle,
+                mode: String::new(),
+                frequency_hz: f64::NAN,
+                natural_frequency_hz: f64::NAN,
+                damping_ratio: f64::NAN,
+                damping_ratio_without_dampers: None,
+                pass: false,
+                reasons: vec!["no sprung-body bounce mode found".into()],
+            });
+            continue;
+        };
+        let mb = axle_bounce_mode(&lb.model, &lb.lin, &modes_b, &axle);
+        let zeta0 = mb.map(|x| x.damping_ratio);
+        let mut reasons = Vec::new();
+        if m.damped_frequency_hz > RF_MAX_FREQUENCY_HZ {
+            reasons.push(format!("bounce frequency {:.2} Hz is above {:.1} Hz", m.damped_frequency_hz, RF_MAX_FREQUENCY_HZ));
+        }
+        if m.damping_ratio < RF_MIN_DAMPING_RATIO {
+            reasons.push(format!(
+                "damping ratio {:.1} % is below {:.0} % of critical",
+                100.0 * m.damping_ratio,
+                100.0 * RF_MIN_DAMPING_RATIO
+            ));
+        }
+        match zeta0 {
+            Some(z0) if z0 > RF_MAX_UNDAMPED_SHARE * m.damping_ratio => reasons.push(format!(
+                "with the dampers removed the damping ratio is {:.1} %, more than {:.0} % of {:.1} %",
+                100.0 * z0,
+                100.0 * RF_MAX_UNDAMPED_SHARE,
+                100.0 * m.damping_ratio
+            )),
+            Some(_) => {}
+            None => reasons.push("no bounce mode found with the dampers removed".into()),
+        }
+        out.push(AxleFriendliness {
+            axle,
+            mode: m.name.clone(),
+            frequency_hz: m.damped_frequency_hz,
+            natural_frequency_hz: m.frequency_hz,
+            damping_ratio: m.damping_ratio,
+            damping_ratio_without_dampers: zeta0,
+            pass: reasons.is_empty(),
+            reasons,
+        });
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::test_models::quarter_car;
+
+    #[test]
+    fn quarter_car_undamped_matches_closed_form() {
+        let (ms, mu, ks, kt) = (400.0, 50.0, 20_000.0, 200_000.0);
+        let l = linearise_model(&quarter_car(ms, mu, ks, 0.0, kt, 0.0), &LinearOptions::default()).unwrap();
+        // ms mu ω⁴ − (ms (ks + kt) + mu ks) ω² + ks kt = 0
+        let (a, b, c) = (ms * mu, -(ms * (ks + kt) + mu * ks), ks * kt);
+        let disc = (b * b - 4.0 * a * c).sqrt();
+        let w2 = [(-b - disc) / (2.0 * a), (-b + disc) / (2.0 * a)];
+        let u = undamped_modes(&l.lin);
+        for i in 0..2 {
+            let w = w2[i].sqrt();
+            assert!((u[i].omega_rad_s - w).abs() < 1e-9 * w, "{} vs {w}", u[i].omega_rad_s);
+        }
+        let modes = damped_modes(&l.model, &l.lin).unwrap();
+        assert_eq!(modes.len(), 2);
+        for i in 0..2 {
+            let w = w2[i].sqrt();
+            assert!((modes[i].frequency_hz * std::f64::consts::TAU - w).abs() < 1e-9 * w);
+            assert!(modes[i].damping_ratio.abs() < 1e-9);
+        }
+        assert_eq!(modes[0].name, "body bounce");
+        assert_eq!(modes[1].name, "wheel hop");
+    }
+
+    #[test]
+    fn damped_modes_satisfy_quadratic_eigenproblem() {
+        let l = linearise_model(&quarter_car(400.0, 50.0, 20_000.0, 1500.0, 200_000.0, 200.0), &LinearOptions::default()).unwrap();
+        let modes = damped_modes(&l.model, &l.lin).unwrap();
+        assert_eq!(modes.len(), 2);
+        for m in &modes {
+            let r = quadratic_residual(&l.lin, m);
+            assert!(r < 1e-12, "{}: residual {r}", m.name);
+            assert!(m.damping_ratio > 0.0 && m.damping_ratio < 1.0);
+        }
+    }
+
+    #[test]
+    fn overdamped_modes_are_real() {
+        // a heavily damped SDOF-like body: c > 2 sqrt(k m) on the suspension
+        let l = linearise_model(&quarter_car(400.0, 50.0, 20_000.0, 40_000.0, 200_000.0, 0.0), &LinearOptions::default()).unwrap();
+        let modes = damped_modes(&l.model, &l.lin).unwrap();
+        assert!(modes.iter().any(|m| m.eigenvalue_im == 0.0 && (m.damping_ratio - 1.0).abs() < 1e-12));
+        for m in &modes {
+            assert!(quadratic_residual(&l.lin, m) < 1e-10, "{}", m.name);
+        }
+    }
+
+    #[test]
+    fn linearisation_choice_changes_damping() {
+        let mut m = quarter_car(400.0, 50.0, 20_000.0, 0.0, 200_000.0, 0.0);
+        m.dampers[0].law = DamperLaw::Asymmetric { compression_nspm: 500.0, extension_nspm: 2500.0 };
+        let z = |lz: Linearisation| {
+            let (_, modes) = modes_of(&m, &LinearOptions { linearisation: lz, damper_speed_mps: 0.1 }).unwrap();
+            modes[0].damping_ratio
+        };
+        let (zc, zm, ze) = (z(Linearisation::Compression), z(Linearisation::Mean), z(Linearisation::Extension));
+        assert!(zc < zm && zm < ze, "{zc} {zm} {ze}");
+        assert_eq!("rebound".parse::<Linearisation>(), Ok(Linearisation::Extension));
+        assert!("soft".parse::<Linearisation>().is_err());
+    }
+}

@@ -1,0 +1,101 @@
+//! `roadrig modes PRESET`: damped modes of the linearised vehicle and the
+//! road-friendliness check (EU Directive 96/53/EC Annex II).
+
+use std::fmt::Write as _;
+
+use anyhow::Context;
+use serde_json::json;
+
+use crate::analysis::modes::{modes_of, road_friendliness, AxleFriendliness, LinearOptions, Linearisation, Mode};
+use crate::cli::run::PresetArgs;
+
+#[derive(Debug, clap::Args)]
+pub struct ModesArgs {
+    #[command(flatten)]
+    pub preset: PresetArgs,
+    /// Write the modes as JSON to FILE, or `-` for stdout (instead of the table).
+    #[arg(long, value_name = "FILE|-")]
+    pub json: Option<String>,
+    /// Damper coefficient for the damping matrix: mean (of compression and
+    /// extension), compression or extension.
+    #[arg(long, value_name = "mean|compression|extension", default_value = "mean")]
+    pub linearisation: Linearisation,
+}
+
+/// Write `text` to FILE or stdout (`-`).
+pub fn write_target(target: &str, text: &str) -> anyhow::Result<()> {
+    if target == "-" {
+        println!("{text}");
+        Ok(())
+    } else {
+        std::fs::write(target, format!("{text}\n")).with_context(|| format!("writing {target}"))
+    }
+}
+
+/// The human table of modes.
+pub fn modes_text(title: &str, modes: &[Mode], rf: &[AxleFriendliness], lin: Linearisation) -> String {
+    let mut o = String::new();
+    let _ = writeln!(o, "{title}: {} modes (dampers linearised with the {lin} coefficient)", modes.len());
+    let _ = writeln!(o, "  {:<24} {:>9} {:>9} {:>7} {:>11} {:>12}  shape |φ|∠phase (entries ≥ 0.01)", "mode", "f_n (Hz)", "f_d (Hz)", "ζ (%)", "Re λ (1/s)", "Im λ (rad/s)");
+    for m in modes {
+        let shape: Vec<String> = m
+            .shape
+            .iter()
+            .filter(|s| s.magnitude >= 0.01)
+            .map(|s| format!("{} {:.3}∠{:.0}°", s.dof, s.magnitude, s.phase_deg))
+            .collect();
+        let _ = writeln!(
+            o,
+            "  {:<24} {:>9.3} {:>9.3} {:>7.1} {:>11.3} {:>12.3}  {}",
+            m.name,
+            m.frequency_hz,
+            m.damped_frequency_hz,
+            100.0 * m.damping_ratio,
+            m.eigenvalue_re,
+            m.eigenvalue_im,
+            shape.join(", ")
+        );
+    }
+    let _ = writeln!(o, "\nRoad-friendly suspension (EU Directive 96/53/EC Annex II: bounce ≤ 2.0 Hz, damping ≥ 20 %, ≤ 50 % of it without dampers):");
+    for a in rf {
+        let z0 = a.damping_ratio_without_dampers.map(|z| format!("{:.1} %", 100.0 * z)).unwrap_or_else(|| "–".into());
+        let _ = writeln!(
+            o,
+            "  axle {:<10} {:<14} f_d {:.2} Hz (f_n {:.2} Hz), ζ {:.1} %, without dampers {}: {}",
+            a.axle,
+            a.mode,
+            a.frequency_hz,
+            a.natural_frequency_hz,
+            100.0 * a.damping_ratio,
+            z0,
+            if a.pass { "PASS".to_string() } else { format!("FAIL ({})", a.reasons.join("; ")) }
+        );
+    }
+    o
+}
+
+pub fn run(args: ModesArgs) -> anyhow::Result<()> {
+    let preset = args.preset.load()?;
+    for w in &preset.warnings {
+        eprintln!("{w}");
+    }
+    let opts = LinearOptions { linearisation: args.linearisation, damper_speed_mps: preset.linearisation_speed_mps };
+    let (_, modes) = modes_of(&preset.model, &opts)?;
+    let rf = road_friendliness(&preset.model, &opts)?;
+    match &args.json {
+        Some(target) => {
+            let v = json!({
+                "preset": preset.name,
+                "preset_file": preset.path.display().to_string(),
+                "linearisation": args.linearisation.name(),
+                "modes": modes,
+                "road_friendliness": rf,
+            });
+            write_target(target, &serde_json::to_string_pretty(&v)?)
+        }
+        None => {
+            print!("{}", modes_text(&preset.name, &modes, &rf, args.linearisation));
+            Ok(())
+        }
+    }
+}

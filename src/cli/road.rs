@@ -1,0 +1,375 @@
+//! `roadrig road ...`: generate ISO 8608 roads, analyse profiles.
+//!
+//! ```text
+//! roadrig road gen --class C --length 3000 --spacing 0.05 --seed 7 --csv road.csv
+//! roadrig road gen --gd-n0 3e-4 --waviness 2.2 --two-track coherent --csv two.csv
+//! roadrig road psd road.csv [--csv psd.csv] [--json]
+//! roadrig road iri road.csv [--segment 100] [--json]
+//! ```
+//!
+//! Conventions: distance in m, height in m (files: `--height-unit`), spatial
+//! frequency n in cycles/m, displacement PSD one-sided in m³ (m² per cycle/m),
+//! IRI in m/km.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+
+use crate::analysis::welch::{self, Psd};
+use crate::road::Profile;
+use crate::road::file::{self, HeightUnit, Measured};
+use crate::road::iri;
+use crate::road::iso8608::{self, IsoClass, IsoRoughness, N0_CPM};
+use crate::road::tracks::{self, RightTrack};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum TwoTrackArg {
+    /// Right track uses an independent random stream.
+    Independent,
+    /// Right track coherent with the left (Chrono/Ammon model, see `road::tracks`).
+    Coherent,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum HeightUnitArg {
+    M,
+    Mm,
+}
+
+impl From<HeightUnitArg> for HeightUnit {
+    fn from(u: HeightUnitArg) -> Self {
+        match u {
+            HeightUnitArg::M => HeightUnit::M,
+            HeightUnitArg::Mm => HeightUnit::Mm,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, clap::Subcommand)]
+pub enum RoadCommand {
+    /// Generate an ISO 8608 random road profile as CSV (distance_m,height_m[,height_right_m]).
+    Gen {
+        /// ISO 8608 class A…H (class mean Gd(n0)); or give --gd-n0.
+        #[arg(long, conflicts_with = "gd_n0")]
+        class: Option<String>,
+        /// Gd(n0) in m³ at n0 = 0.1 cycles/m (one-sided displacement PSD).
+        #[arg(long = "gd-n0", value_name = "M3")]
+        gd_n0: Option<f64>,
+        /// Waviness w: Gd(n) = Gd(n0) (n/n0)^-w.
+        #[arg(long, default_value_t = iso8608::DEFAULT_WAVINESS)]
+        waviness: f64,
+        /// Road length, m.
+        #[arg(long, default_value_t = 1000.0, value_name = "M")]
+        length: f64,
+        /// Sample spacing, m.
+        #[arg(long, default_value_t = iso8608::DEFAULT_SPACING_M, value_name = "M")]
+        spacing: f64,
+        /// Random seed (same seed = same road on every machine).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Lower band limit, cycles/m.
+        #[arg(long = "n-min", default_value_t = iso8608::DEFAULT_N_MIN_CPM, value_name = "CPM")]
+        n_min: f64,
+        /// Upper band limit, cycles/m (clipped below Nyquist).
+        #[arg(long = "n-max", default_value_t = iso8608::DEFAULT_N_MAX_CPM, value_name = "CPM")]
+        n_max: f64,
+        /// Also write a right track.
+        #[arg(long = "two-track", value_enum)]
+        two_track: Option<TwoTrackArg>,
+        /// Track width for the coherence model, m.
+        #[arg(long = "track-width", default_value_t = tracks::DEFAULT_TRACK_WIDTH_M, value_name = "M")]
+        track_width: f64,
+        /// Output CSV file (default: standard output).
+        #[arg(long, value_name = "FILE")]
+        csv: Option<PathBuf>,
+    },
+    /// Welch PSD of a profile file against the ISO 8608 class lines, in octave bands.
+    Psd {
+        /// Profile file (distance, height[, right height]).
+        file: PathBuf,
+        /// Write the full Welch estimate as CSV (n_cpm,psd_m3).
+        #[arg(long, value_name = "OUT")]
+        csv: Option<PathBuf>,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+        /// Welch segment length, m (default: about a quarter of the profile, power-of-two samples).
+        #[arg(long, value_name = "M")]
+        segment: Option<f64>,
+        /// Height unit of the file (default: from the header, else m).
+        #[arg(long = "height-unit", value_enum)]
+        height_unit: Option<HeightUnitArg>,
+    },
+    /// International Roughness Index (ASTM E1926) of a profile file.
+    Iri {
+        /// Profile file (distance, height[, right height]).
+        file: PathBuf,
+        /// Reporting segment length, m.
+        #[arg(long, default_value_t = iri::DEFAULT_SEGMENT_M, value_name = "M")]
+        segment: f64,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+        /// Height unit of the file (default: from the header, else m).
+        #[arg(long = "height-unit", value_enum)]
+        height_unit: Option<HeightUnitArg>,
+    },
+}
+
+pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
+    match cmd {
+        RoadCommand::Gen { class, gd_n0, waviness, length, spacing, seed, n_min, n_max, two_track, track_width, csv } => {
+            let (gd, class) = match (class, gd_n0) {
+                (Some(c), _) => {
+                    let k = IsoClass::from_name(&c).with_context(|| format!("--class {c}: expected an ISO 8608 class A…H"))?;
+                    (k.gd_n0_m3(), Some(k))
+                }
+                (None, Some(g)) => (g, None),
+                (None, None) => bail!("give --class A…H or --gd-n0 M3"),
+            };
+            let r = IsoRoughness { gd_n0_m3: gd, waviness, n_min_cpm: n_min, n_max_cpm: n_max };
+            let right = match two_track {
+                None => RightTrack::Same,
+                Some(TwoTrackArg::Independent) => RightTrack::Independent,
+                Some(TwoTrackArg::Coherent) => RightTrack::Coherent { track_width_m: track_width },
+            };
+            let (left, right_p) = tracks::iso_pair(&r, spacing, length, seed, &right)?;
+            let mut left = left;
+            let n = crate::road::shapes::sample_count(length, spacing);
+            left.heights_m.truncate(n);
+            let right_p = right_p.map(|mut p| {
+                p.heights_m.truncate(n);
+                p
+            });
+            let rms = (left.heights_m.iter().map(|h| h * h).sum::<f64>() / left.heights_m.len() as f64).sqrt();
+            let what = match class {
+                Some(k) => format!("ISO 8608 class {k}"),
+                None => format!("ISO 8608 Gd(n0) = {gd:e} m³ (class {})", IsoClass::containing(gd)),
+            };
+            match &csv {
+                Some(path) => {
+                    let mut f = std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+                    file::write_csv(&mut f, &left, right_p.as_ref()).with_context(|| format!("writing {}", path.display()))?;
+                    eprintln!(
+                        "{what} (seed {seed}), w = {waviness}: {} samples, {length} m at {spacing} m, rms {:.2} mm{} -> {}",
+                        left.heights_m.len(),
+                        rms * 1e3,
+                        if right_p.is_some() { ", two tracks" } else { "" },
+                        path.display()
+                    );
+                }
+                None => {
+                    let stdout = std::io::stdout();
+                    let mut lock = stdout.lock();
+                    file::write_csv(&mut lock, &left, right_p.as_ref()).context("writing to standard output")?;
+                }
+            }
+            Ok(())
+        }
+        RoadCommand::Psd { file, csv, json, segment, height_unit } => {
+            let m = read(&file, height_unit)?;
+            let a = psd_analysis(&m.left, segment)?;
+            if let Some(out) = &csv {
+                let mut f = std::io::BufWriter::new(std::fs::File::create(out).with_context(|| format!("cannot create {}", out.display()))?);
+                writeln!(f, "n_cpm,psd_m3")?;
+                for (n, p) in a.psd.freq.iter().zip(&a.psd.psd) {
+                    writeln!(f, "{n},{p:e}")?;
+                }
+                f.flush()?;
+            }
+            if json {
+                println!("{}", serde_json::to_string_pretty(&a.to_json(&file))?);
+            } else {
+                print!("{}", a.table(&file));
+            }
+            Ok(())
+        }
+        RoadCommand::Iri { file, segment, json, height_unit } => {
+            if !(segment.is_finite() && segment > 0.0) {
+                bail!("--segment {segment}: must be a positive length in m");
+            }
+            let m = read(&file, height_unit)?;
+            let check = |p: &Profile| -> anyhow::Result<()> {
+                if p.length_m() < 1.0 {
+                    bail!("{}: profile is only {} m long; the IRI needs at least a few metres (11 m lead-in recommended)", file.display(), p.length_m());
+                }
+                Ok(())
+            };
+            check(&m.left)?;
+            let left = iri::iri(&m.left, Some(segment));
+            let right = m.right.as_ref().map(|p| iri::iri(p, Some(segment)));
+            if json {
+                let mut v = serde_json::to_value(&left)?;
+                if let Some(r) = &right {
+                    v["right"] = serde_json::to_value(r)?;
+                }
+                println!("{}", serde_json::to_string_pretty(&v)?);
+            } else {
+                let mut s = format!(
+                    "IRI of {} (ASTM E1926 golden car, 80 km/h, 250 mm moving average, 11 m lead-in), m/km\n\n",
+                    file.display()
+                );
+                s.push_str(&format!("whole profile ({:.1} m): {:.3} m/km", m.left.length_m(), left.iri_m_per_km));
+                if let Some(r) = &right {
+                    s.push_str(&format!("   right track: {:.3} m/km", r.iri_m_per_km));
+                }
+                s.push_str("\n\n");
+                s.push_str(&format!("{:>10} {:>10} {:>14}{}\n", "from_m", "to_m", "iri_m_per_km", if right.is_some() { "  right_m_per_km" } else { "" }));
+                for (i, g) in left.segments.iter().enumerate() {
+                    s.push_str(&format!("{:>10.1} {:>10.1} {:>14.3}", g.from_m, g.to_m, g.iri_m_per_km));
+                    if let Some(r) = right.as_ref().and_then(|r| r.segments.get(i)) {
+                        s.push_str(&format!("  {:>14.3}", r.iri_m_per_km));
+                    }
+                    s.push('\n');
+                }
+                print!("{s}");
+            }
+            Ok(())
+        }
+    }
+}
+
+fn read(path: &Path, unit: Option<HeightUnitArg>) -> anyhow::Result<Measured> {
+    Ok(file::read_tracks(path, unit.map(HeightUnit::from))?)
+}
+
+/// One octave band of a road PSD.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Band {
+    pub n_lo_cpm: f64,
+    pub n_centre_cpm: f64,
+    pub n_hi_cpm: f64,
+    /// Mean of the Welch estimate over the band's bins, m³.
+    pub gd_m3: f64,
+    /// Gd(n0) that a w = 2 line through this band would have, m³.
+    pub gd_n0_m3: f64,
+    pub bins: usize,
+}
+
+/// Welch PSD of a profile and its comparison with the ISO 8608 classes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PsdAnalysis {
+    pub psd: Psd,
+    pub spacing_m: f64,
+    pub segment_m: f64,
+    pub bands: Vec<Band>,
+    /// Geometric mean over the bands of the equivalent Gd(n0) (w = 2), m³.
+    pub gd_n0_m3: f64,
+    pub class: IsoClass,
+}
+
+/// Bands need at least this many Welch bins to be used.
+const MIN_BINS: usize = 2;
+
+/// Welch PSD (Hann, 50 % overlap, fs = 1/dx cycles/m) of a road profile and
+/// its ISO 8608 classification over the octave bands the estimate resolves.
+pub fn psd_analysis(p: &Profile, segment_m: Option<f64>) -> anyhow::Result<PsdAnalysis> {
+    let n = p.heights_m.len();
+    if n < 64 {
+        bail!("profile has {n} samples; a PSD needs at least 64");
+    }
+    let dx = p.dx_m;
+    let seg = match segment_m {
+        Some(s) => {
+            if !(s.is_finite() && s > 0.0) {
+                bail!("--segment {s}: must be a positive length in m");
+            }
+            ((s / dx).round() as usize).clamp(16, n)
+        }
+        None => {
+            let quarter = (n / 4).max(64);
+            let mut s = 1usize << (usize::BITS - 1 - quarter.leading_zeros());
+            if s > n {
+                s = n;
+            }
+            s
+        }
+    };
+    let psd = welch::welch(&p.heights_m, 1.0 / dx, seg, 0.5);
+    let mut bands = Vec::new();
+    for (lo, c, hi) in iso8608::octave_bands() {
+        let idx: Vec<usize> = (1..psd.freq.len()).filter(|&k| psd.freq[k] >= lo && psd.freq[k] < hi).collect();
+        if idx.len() < MIN_BINS {
+            continue;
+        }
+        let gd = idx.iter().map(|&k| psd.psd[k]).sum::<f64>() / idx.len() as f64;
+        let unit = idx.iter().map(|&k| (psd.freq[k] / N0_CPM).powi(-2)).sum::<f64>() / idx.len() as f64;
+        bands.push(Band { n_lo_cpm: lo, n_centre_cpm: c, n_hi_cpm: hi, gd_m3: gd, gd_n0_m3: gd / unit, bins: idx.len() });
+    }
+    if bands.is_empty() {
+        bail!("the profile ({:.1} m at {dx} m) resolves none of the ISO 8608 octave bands 0.011–2.83 cycles/m", p.length_m());
+    }
+    let usable: Vec<f64> = bands.iter().map(|b| b.gd_n0_m3).filter(|g| *g > 0.0).collect();
+    let gd_n0 = if usable.is_empty() { 0.0 } else { (usable.iter().map(|g| g.ln()).sum::<f64>() / usable.len() as f64).exp() };
+    Ok(PsdAnalysis { psd, spacing_m: dx, segment_m: seg as f64 * dx, bands, gd_n0_m3: gd_n0, class: IsoClass::containing(gd_n0) })
+}
+
+impl PsdAnalysis {
+    fn conventions(&self) -> String {
+        format!(
+            "one-sided displacement PSD Gd(n) in m³ (m² per cycle/m), spatial frequency n in cycles/m; Welch, Hann window, {:.1} m segments, 50 % overlap, mean removed; ISO 8608 class lines Gd(n0) (n/n0)^-2, n0 = 0.1 cycles/m",
+            self.segment_m
+        )
+    }
+
+    pub fn table(&self, file: &Path) -> String {
+        let mut s = format!("PSD of {} (left track)\n{}\n\n", file.display(), self.conventions());
+        s.push_str(&format!("{:>9} {:>15} {:>11}", "n_cpm", "band_cpm", "measured"));
+        for k in IsoClass::ALL {
+            s.push_str(&format!(" {:>9}", format!("class {k}")));
+        }
+        s.push_str("  falls in\n");
+        for b in &self.bands {
+            s.push_str(&format!("{:>9.4} {:>15} {:>11.3e}", b.n_centre_cpm, format!("{:.4}-{:.4}", b.n_lo_cpm, b.n_hi_cpm), b.gd_m3));
+            for k in IsoClass::ALL {
+                let line = k.gd_n0_m3() * (b.n_centre_cpm / N0_CPM).powi(-2);
+                s.push_str(&format!(" {:>9.2e}", line));
+            }
+            s.push_str(&format!("  {}\n", IsoClass::containing(b.gd_n0_m3)));
+        }
+        let (lo, hi) = self.class.limits_m3();
+        s.push_str(&format!(
+            "\nequivalent Gd(n0) = {:.3e} m³ (geometric mean over the bands, w = 2): class {} ({} <= Gd(n0) < {} m³)\n",
+            self.gd_n0_m3,
+            self.class,
+            fmt_lim(lo),
+            fmt_lim(hi)
+        ));
+        s
+    }
+
+    pub fn to_json(&self, file: &Path) -> serde_json::Value {
+        let bands: Vec<serde_json::Value> = self
+            .bands
+            .iter()
+            .map(|b| {
+                let lines: serde_json::Map<String, serde_json::Value> = IsoClass::ALL
+                    .iter()
+                    .map(|k| (k.to_string(), serde_json::json!(k.gd_n0_m3() * (b.n_centre_cpm / N0_CPM).powi(-2))))
+                    .collect();
+                serde_json::json!({
+                    "n_lo_cpm": b.n_lo_cpm, "n_centre_cpm": b.n_centre_cpm, "n_hi_cpm": b.n_hi_cpm,
+                    "gd_m3": b.gd_m3, "gd_n0_m3": b.gd_n0_m3, "bins": b.bins,
+                    "class": IsoClass::containing(b.gd_n0_m3).to_string(),
+                    "class_lines_m3": lines,
+                })
+            })
+            .collect();
+        serde_json::json!({
+            "file": file.display().to_string(),
+            "conventions": self.conventions(),
+            "spacing_m": self.spacing_m,
+            "segment_m": self.segment_m,
+            "gd_n0_m3": self.gd_n0_m3,
+            "class": self.class.to_string(),
+            "bands": bands,
+            "freq_cpm": self.psd.freq,
+            "psd_m3": self.psd.psd,
+        })
+    }
+}
+
+fn fmt_lim(v: f64) -> String {
+    if v.is_infinite() { "inf".into() } else if v == 0.0 { "0".into() } else { format!("{v:.3e}") }
+}

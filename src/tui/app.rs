@@ -1,0 +1,483 @@
+//! The TUI state and its one update function. Rendering (ui.rs) only reads
+//! this; every change goes through [`App::update`].
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use ratatui::crossterm::event::{KeyCode, KeyEvent, KeyEventKind, KeyModifiers};
+use toml_edit::{DocumentMut, Item};
+
+use crate::cli::record::Recording;
+use crate::preset;
+
+use super::event::Event;
+use super::keys::{command_for, Command};
+use super::params::{self, Param};
+use super::worker::{Finished, Outcome, RunOutcome, RunReason, RunRequest};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum View {
+    Time,
+    Frequency,
+    Modes,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum Mode {
+    Normal,
+    /// Typing a value for the selected parameter.
+    Editing(String),
+    /// Choosing another preset.
+    Presets { items: Vec<PathBuf>, selected: usize },
+    /// `S`: overwrite the preset file? (y/n)
+    ConfirmOverwrite,
+    Help,
+}
+
+/// What the runtime has to do after an update.
+#[derive(Debug)]
+pub enum Action {
+    None,
+    Quit,
+    /// Send to the worker.
+    Run(RunRequest),
+    /// Watch the request's file instead of the old one, then run it.
+    SwitchTo(RunRequest),
+}
+
+/// Where the errors on screen came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Problem {
+    /// The file (or the edits on top of it) does not validate.
+    Invalid,
+    /// The run itself failed.
+    RunFailed,
+}
+
+pub struct App {
+    pub path: PathBuf,
+    pub presets_dir: PathBuf,
+    pub params: Vec<Param>,
+    /// The user's edits, key → value; applied as `--set` overrides.
+    pub edits: BTreeMap<String, f64>,
+    pub selected: usize,
+    pub view: View,
+    pub mode: Mode,
+    /// The newest successful run (the last good model) and the one before it.
+    pub current: Option<Box<Finished>>,
+    pub previous: Option<Box<Finished>>,
+    /// `file:line:column: error: …` lines (paths shown relative to the preset's folder).
+    pub problems: Vec<String>,
+    pub problem_kind: Option<Problem>,
+    pub status: String,
+    /// Draw measured times; tests turn this off so snapshots do not depend on the machine.
+    pub show_timings: bool,
+    /// Key press → result received, of the last shown run.
+    pub latency: Option<Duration>,
+    /// Key press → frame drawn, of the last shown run (set by the runtime).
+    pub frame_latency: Option<Duration>,
+    /// Set when a new result is in and not drawn yet: when its request was made.
+    pub awaiting_draw: Option<Instant>,
+    /// Live Rerun stream (`--serve`, `--connect`): every run is logged.
+    pub stream: Option<Recording>,
+    next_id: u64,
+    /// Id of the newest request sent, and of the newest outcome seen.
+    submitted_id: u64,
+    finished_id: u64,
+    pub quit: bool,
+}
+
+impl App {
+    /// A new app for `path` with initial edits (`key=value`), and the first run to do.
+    pub fn new(path: &Path, initial_set: &[String]) -> (App, RunRequest) {
+        let presets_dir = if Path::new("presets").is_dir() { PathBuf::from("presets") } else { parent_dir(path) };
+        let mut app = App {
+            path: path.to_path_buf(),
+            presets_dir,
+            params: Vec::new(),
+            edits: BTreeMap::new(),
+            selected: 0,
+            view: View::Time,
+            mode: Mode::Normal,
+            current: None,
+            previous: None,
+            problems: Vec::new(),
+            problem_kind: None,
+            status: String::new(),
+            show_timings: true,
+            latency: None,
+            frame_latency: None,
+            awaiting_draw: None,
+            stream: None,
+            next_id: 0,
+            submitted_id: 0,
+            finished_id: 0,
+            quit: false,
+        };
+        app.reload_params();
+        for s in initial_set {
+            if let Some((k, v)) = s.split_once('=')
+                && let Ok(x) = v.trim().parse::<f64>()
+            {
+                app.edits.insert(k.trim().to_string(), x);
+            }
+        }
+        let req = app.request(RunReason::Start);
+        (app, req)
+    }
+
+    /// True while a run is asked for and its result has not arrived.
+    pub fn is_running(&self) -> bool {
+        self.finished_id < self.submitted_id
+    }
+
+    pub fn selected_param(&self) -> Option<&Param> {
+        self.params.get(self.selected)
+    }
+
+    /// The value in use for a parameter: the edit, else the file's.
+    pub fn value_of(&self, p: &Param) -> f64 {
+        self.edits.get(&p.key).copied().unwrap_or(p.file_value)
+    }
+
+    /// The edits as `--set` strings, in parameter order (keys not in the file last).
+    pub fn overrides(&self) -> Vec<String> {
+        let is_int = |k: &str| self.params.iter().find(|p| p.key == k).map(|p| p.is_int).unwrap_or(false);
+        self.edits.iter().map(|(k, v)| format!("{k}={}", params::format_value(*v, is_int(k)))).collect()
+    }
+
+    fn request(&mut self, reason: RunReason) -> RunRequest {
+        self.next_id += 1;
+        self.submitted_id = self.next_id;
+        RunRequest { id: self.next_id, path: self.path.clone(), set: self.overrides(), reason, submitted: Instant::now() }
+    }
+
+    /// Re-read the parameter list from the file, keeping the selection on the same key.
+    fn reload_params(&mut self) {
+        let key = self.selected_param().map(|p| p.key.clone());
+        if let Ok(text) = std::fs::read_to_string(&self.path)
+            && let Ok(list) = params::collect(&text)
+        {
+            self.params = list;
+        }
+        self.selected = key.and_then(|k| self.params.iter().position(|p| p.key == k)).unwrap_or(0).min(self.params.len().saturating_sub(1));
+    }
+
+    pub fn update(&mut self, event: Event) -> Action {
+        match event {
+            Event::Key(key) if key.kind != KeyEventKind::Release => self.on_key(key),
+            Event::Key(_) | Event::Resize(..) | Event::Tick => Action::None,
+            Event::RunFinished(outcome) => {
+                self.on_finished(*outcome);
+                Action::None
+            }
+            Event::FileChanged(path) => {
+                if path != self.path {
+                    return Action::None;
+                }
+                self.status = "file changed: reloading".into();
+                Action::Run(self.request(RunReason::Reload))
+            }
+            Event::WatchError(e) => {
+                self.status = format!("file watcher: {e}");
+                Action::None
+            }
+        }
+    }
+
+    fn on_finished(&mut self, out: RunOutcome) {
+        let RunOutcome { request, outcome } = out;
+        if request.id < self.finished_id {
+            return; // an older request finished after a newer one: keep the newest
+        }
+        self.finished_id = request.id;
+        let dir = parent_dir(&self.path);
+        match outcome {
+            Outcome::Done(fin) => {
+                if request.reason == RunReason::Reload || request.reason == RunReason::Switch || request.reason == RunReason::Start {
+                    // The file validated: its parameters become the new reference.
+                    self.reload_params();
+                    // Keep edits only where the key is still a number in the file.
+                    let before = self.edits.len();
+                    let keys: Vec<String> = self.params.iter().map(|p| p.key.clone()).collect();
+                    self.edits.retain(|k, _| keys.contains(k));
+                    if self.edits.len() < before {
+                        self.status = format!("{} edit(s) dropped: no longer in the file", before - self.edits.len());
+                    } else if request.reason == RunReason::Reload {
+                        self.status = "reloaded".into();
+                    }
+                }
+                if let Some(rec) = self.stream.as_mut()
+                    && let Err(e) = rec.log_result(&fin.preset, &fin.result)
+                {
+                    self.status = format!("rerun stream: {e:#}");
+                }
+                self.latency = Some(request.submitted.elapsed());
+                self.awaiting_draw = Some(request.submitted);
+                self.problems.clear();
+                self.problem_kind = None;
+                let old = self.current.replace(fin);
+                // Comparing across presets means nothing: no faint curve after a switch.
+                self.previous = if request.reason == RunReason::Switch { None } else { old };
+            }
+            Outcome::Invalid(lines) => {
+                self.problems = lines.iter().map(|l| relative_to(l, &dir)).collect();
+                self.problem_kind = Some(Problem::Invalid);
+                self.status = match request.reason {
+                    RunReason::Reload => "the file has errors: the last good model is kept".into(),
+                    _ => "the preset does not validate: the last good model is kept".into(),
+                };
+            }
+            Outcome::Failed(msg) => {
+                self.problems = msg.lines().map(|l| relative_to(l, &dir)).collect();
+                self.problem_kind = Some(Problem::RunFailed);
+                self.status = "the run failed: the last good result is kept".into();
+            }
+        }
+    }
+
+    fn on_key(&mut self, key: KeyEvent) -> Action {
+        match std::mem::replace(&mut self.mode, Mode::Normal) {
+            Mode::Help => Action::None, // any key closes the overlay
+            Mode::Editing(buffer) => self.on_edit_key(key, buffer),
+            Mode::Presets { items, selected } => self.on_presets_key(key, items, selected),
+            Mode::ConfirmOverwrite => {
+                match key.code {
+                    KeyCode::Char('y') | KeyCode::Char('Y') => self.save_in_place(),
+                    _ => self.status = "not saved".into(),
+                }
+                Action::None
+            }
+            Mode::Normal => match command_for(&key) {
+                Some(cmd) => self.on_command(cmd),
+                None => Action::None,
+            },
+        }
+    }
+
+    fn on_command(&mut self, cmd: Command) -> Action {
+        let n = self.params.len();
+        match cmd {
+            Command::Up => self.selected = if n == 0 { 0 } else { (self.selected + n - 1) % n },
+            Command::Down => self.selected = if n == 0 { 0 } else { (self.selected + 1) % n },
+            Command::FineDown => return self.step_selected(-0.01),
+            Command::FineUp => return self.step_selected(0.01),
+            Command::CoarseDown => return self.step_selected(-0.1),
+            Command::CoarseUp => return self.step_selected(0.1),
+            Command::Edit => {
+                if let Some(p) = self.selected_param() {
+                    self.mode = Mode::Editing(params::display_value(self.value_of(p)));
+                }
+            }
+            Command::Reset => {
+                if let Some(p) = self.selected_param()
+                    && self.edits.remove(&p.key.clone()).is_some()
+                {
+                    return Action::Run(self.request(RunReason::Edit));
+                }
+            }
+            Command::ResetAll => {
+                if !self.edits.is_empty() {
+                    self.edits.clear();
+                    return Action::Run(self.request(RunReason::Edit));
+                }
+            }
+            Command::ToggleFrequency => self.view = if self.view == View::Time { View::Frequency } else { View::Time },
+            Command::Modes => self.view = if self.view == View::Modes { View::Time } else { View::Modes },
+            Command::Presets => {
+                let items = list_presets(&self.presets_dir);
+                let selected = items.iter().position(|p| same_file(p, &self.path)).unwrap_or(0);
+                if items.is_empty() {
+                    self.status = format!("no .toml files in {}", self.presets_dir.display());
+                } else {
+                    self.mode = Mode::Presets { items, selected };
+                }
+            }
+            Command::SaveNew => self.save_new(),
+            Command::SaveInPlace => {
+                if self.edits.is_empty() {
+                    self.status = "nothing to save: no edits".into();
+                } else {
+                    self.mode = Mode::ConfirmOverwrite;
+                }
+            }
+            Command::Record => self.record(),
+            Command::Help => self.mode = Mode::Help,
+            Command::Quit => {
+                self.quit = true;
+                return Action::Quit;
+            }
+        }
+        Action::None
+    }
+
+    fn step_selected(&mut self, fraction: f64) -> Action {
+        let Some(p) = self.selected_param().cloned() else { return Action::None };
+        let next = params::step(self.value_of(&p), fraction, p.is_int);
+        self.set_value(&p, next)
+    }
+
+    fn set_value(&mut self, p: &Param, value: f64) -> Action {
+        if value == p.file_value {
+            self.edits.remove(&p.key);
+        } else {
+            self.edits.insert(p.key.clone(), value);
+        }
+        Action::Run(self.request(RunReason::Edit))
+    }
+
+    fn on_edit_key(&mut self, key: KeyEvent, mut buffer: String) -> Action {
+        match key.code {
+            KeyCode::Esc => return Action::None,
+            KeyCode::Enter => {
+                let Some(p) = self.selected_param().cloned() else { return Action::None };
+                return match buffer.trim().parse::<f64>() {
+                    Ok(v) if v.is_finite() => self.set_value(&p, if p.is_int { v.round() } else { v }),
+                    _ => {
+                        self.status = format!("`{buffer}` is not a number");
+                        self.mode = Mode::Editing(buffer);
+                        Action::None
+                    }
+                };
+            }
+            KeyCode::Backspace => {
+                buffer.pop();
+            }
+            KeyCode::Char(c) if c.is_ascii_digit() || "+-.eE_".contains(c) => buffer.push(c),
+            _ => {}
+        }
+        self.mode = Mode::Editing(buffer);
+        Action::None
+    }
+
+    fn on_presets_key(&mut self, key: KeyEvent, items: Vec<PathBuf>, mut selected: usize) -> Action {
+        let n = items.len().max(1);
+        match key.code {
+            KeyCode::Esc | KeyCode::Char('p') | KeyCode::Char('q') => return Action::None,
+            KeyCode::Up | KeyCode::Char('k') => selected = (selected + n - 1) % n,
+            KeyCode::Down | KeyCode::Char('j') => selected = (selected + 1) % n,
+            KeyCode::Enter => {
+                if let Some(path) = items.get(selected) {
+                    self.path = path.clone();
+                    self.edits.clear();
+                    self.selected = 0;
+                    self.reload_params();
+                    self.problems.clear();
+                    self.status = format!("switched to {}", file_name(&self.path));
+                    return Action::SwitchTo(self.request(RunReason::Switch));
+                }
+                return Action::None;
+            }
+            _ => {}
+        }
+        self.mode = Mode::Presets { items, selected };
+        Action::None
+    }
+
+    /// The file's text with the edits applied, comments and order kept.
+    pub fn tuned_text(&self) -> Result<String, String> {
+        let text = std::fs::read_to_string(&self.path).map_err(|e| format!("cannot read {}: {e}", self.path.display()))?;
+        let mut doc: DocumentMut = text.parse().map_err(|e: toml_edit::TomlError| e.message().to_string())?;
+        for s in self.overrides() {
+            let (k, v) = s.split_once('=').unwrap_or((&s, ""));
+            preset::set_path(&mut doc, k, Item::Value(preset::parse_value(v)))?;
+        }
+        Ok(doc.to_string())
+    }
+
+    /// Where `s` saves: `NAME-tuned.toml` next to the preset.
+    pub fn tuned_path(&self) -> PathBuf {
+        let stem = self.path.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_else(|| "preset".into());
+        let stem = stem.strip_suffix("-tuned").unwrap_or(&stem).to_string();
+        parent_dir(&self.path).join(format!("{stem}-tuned.toml"))
+    }
+
+    fn save_new(&mut self) {
+        let target = self.tuned_path();
+        self.status = match self.tuned_text().and_then(|t| std::fs::write(&target, t).map_err(|e| e.to_string())) {
+            Ok(()) => format!("saved {} ({} edit(s))", file_name(&target), self.edits.len()),
+            Err(e) => format!("save failed: {e}"),
+        };
+    }
+
+    fn save_in_place(&mut self) {
+        let result = self.tuned_text().and_then(|t| std::fs::write(&self.path, t).map_err(|e| e.to_string()));
+        self.status = match result {
+            Ok(()) => {
+                // The file now holds the edits: they are file values from here on.
+                self.edits.clear();
+                self.reload_params();
+                format!("saved into {}", file_name(&self.path))
+            }
+            Err(e) => format!("save failed: {e}"),
+        };
+    }
+
+    fn record(&mut self) {
+        let Some(fin) = self.current.as_ref() else {
+            self.status = "nothing to record yet".into();
+            return;
+        };
+        let name = fin.preset.name.clone();
+        let path = (1..).map(|n| PathBuf::from(format!("roadrig-{name}-{n}.rrd"))).find(|p| !p.exists()).unwrap_or_default();
+        let result = crate::cli::record::open(Some(&path), None, false, 9090, 9876, &fin.preset).and_then(|rec| {
+            let mut rec = rec.ok_or_else(|| anyhow::anyhow!("no recording opened"))?;
+            rec.log_result(&fin.preset, &fin.result)?;
+            rec.finish()
+        });
+        self.status = match result {
+            Ok(()) => format!("recorded {}", path.display()),
+            Err(e) => format!("record failed: {e:#}"),
+        };
+    }
+
+    /// The runtime calls this after each drawn frame.
+    pub fn mark_drawn(&mut self) {
+        if let Some(t) = self.awaiting_draw.take() {
+            self.frame_latency = Some(t.elapsed());
+        }
+    }
+}
+
+pub fn parent_dir(path: &Path) -> PathBuf {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    }
+}
+
+pub fn file_name(path: &Path) -> String {
+    path.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_else(|| path.display().to_string())
+}
+
+/// Diagnostics name the file as it was given; the folder is in the title
+/// already, so show `file.toml:line:col` (keeps lines short).
+fn relative_to(line: &str, dir: &Path) -> String {
+    let prefix = format!("{}/", dir.display());
+    line.replace(&prefix, "")
+}
+
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => a == b,
+    }
+}
+
+fn list_presets(dir: &Path) -> Vec<PathBuf> {
+    let mut items: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map(|rd| rd.filter_map(|e| e.ok()).map(|e| e.path()).filter(|p| p.extension().is_some_and(|x| x == "toml")).collect())
+        .unwrap_or_default();
+    items.sort();
+    items
+}
+
+/// Shift+letter arrives as the upper-case char with SHIFT on most terminals.
+pub fn key(code: KeyCode) -> Event {
+    let mods = match code {
+        KeyCode::Char(c) if c.is_ascii_uppercase() => KeyModifiers::SHIFT,
+        _ => KeyModifiers::NONE,
+    };
+    Event::Key(KeyEvent::new(code, mods))
+}

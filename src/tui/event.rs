@@ -1,0 +1,20 @@
+//! Everything that can happen to the app, from any thread, as one enum.
+
+use std::path::PathBuf;
+
+use ratatui::crossterm::event::KeyEvent;
+
+use super::worker::RunOutcome;
+
+#[derive(Debug)]
+pub enum Event {
+    Key(KeyEvent),
+    Resize(u16, u16),
+    /// Periodic wake-up (status messages expire, nothing else).
+    Tick,
+    RunFinished(Box<RunOutcome>),
+    /// The watched preset file changed on disk (debounced).
+    FileChanged(PathBuf),
+    /// The file watcher failed; shown in the status line.
+    WatchError(String),
+}

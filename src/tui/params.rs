@@ -1,0 +1,128 @@
+//! The preset's numeric parameters as a flat list grouped by table (the
+//! parameter tree), read from the file's text so keys and order match it.
+
+use toml_edit::{DocumentMut, Item};
+
+/// One numeric leaf of the preset file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Param {
+    /// Dotted key path, as `--set` takes it: `vehicle.dampers.cabin.coefficient_nspm`.
+    pub key: String,
+    /// The table it sits in (`vehicle.dampers.cabin`), shown as a tree node.
+    pub group: String,
+    /// The leaf name (`coefficient_nspm`).
+    pub leaf: String,
+    /// The value in the file.
+    pub file_value: f64,
+    /// TOML integer in the file (seed, counts): edits stay integers.
+    pub is_int: bool,
+    pub unit: &'static str,
+}
+
+/// Tables whose numbers are worth tuning live; `preset` and `load_cases` are not.
+const ROOTS: &[&str] = &["vehicle", "run", "road"];
+
+/// Collect the numeric parameters of a preset text in file order.
+pub fn collect(text: &str) -> Result<Vec<Param>, String> {
+    let doc: DocumentMut = text.parse().map_err(|e: toml_edit::TomlError| e.message().to_string())?;
+    let mut out = Vec::new();
+    for root in ROOTS {
+        if let Some(item) = doc.get(root) {
+            walk(item, root, &mut out);
+        }
+    }
+    Ok(out)
+}
+
+fn walk(item: &Item, path: &str, out: &mut Vec<Param>) {
+    if let Some(table) = item.as_table_like() {
+        // Values of this table first, then sub-tables, so a group's leaves stay together.
+        let mut subs = Vec::new();
+        for (k, v) in table.iter() {
+            let key = format!("{path}.{k}");
+            if v.is_table_like() {
+                subs.push((key, v));
+                continue;
+            }
+            let unit = unit_for(k);
+            // A physical quantity written as `650` is still continuous; only
+            // unit-less integers (seeds, counts) are stepped as integers.
+            let number = v.as_integer().map(|i| (i as f64, unit.is_empty())).or_else(|| v.as_float().map(|f| (f, false)));
+            if let Some((value, is_int)) = number {
+                out.push(Param { key, group: path.to_string(), leaf: k.to_string(), file_value: value, is_int, unit });
+            }
+        }
+        for (key, v) in subs {
+            walk(v, &key, out);
+        }
+    }
+}
+
+/// The unit from the key's suffix (the presets' naming convention).
+pub fn unit_for(key: &str) -> &'static str {
+    const SUFFIXES: &[(&str, &str)] = &[
+        ("_kgm2", "kg m²"),
+        ("_kg", "kg"),
+        ("_nspm", "N s/m"),
+        ("_npm", "N/m"),
+        ("_nm", "N m"),
+        ("_n", "N"),
+        ("_mps2", "m/s²"),
+        ("_mps", "m/s"),
+        ("_kmh", "km/h"),
+        ("_hz", "Hz"),
+        ("_rad", "rad"),
+        ("_deg", "°"),
+        ("_m3", "m³"),
+        ("_m", "m"),
+        ("_s", "s"),
+        ("_w", "W"),
+        ("_j", "J"),
+        ("_pa", "Pa"),
+    ];
+    SUFFIXES.iter().find(|(s, _)| key.ends_with(s)).map(|(_, u)| *u).unwrap_or("")
+}
+
+/// Step a value by `fraction` of itself (1 % fine, 10 % coarse), rounded to
+/// 4 significant digits so repeated steps give readable numbers.
+pub fn step(value: f64, fraction: f64, is_int: bool) -> f64 {
+    if is_int {
+        let delta = (value.abs() * fraction.abs()).round().max(1.0);
+        return value + delta * fraction.signum();
+    }
+    let next = if value == 0.0 { fraction } else { value + value.abs() * fraction };
+    round_sig(next, 4)
+}
+
+pub fn round_sig(v: f64, digits: i32) -> f64 {
+    if v == 0.0 || !v.is_finite() {
+        return v;
+    }
+    let scale = 10f64.powi(digits - 1 - v.abs().log10().floor() as i32);
+    (v * scale).round() / scale
+}
+
+/// A value as TOML text for `--set` and for saving.
+pub fn format_value(v: f64, is_int: bool) -> String {
+    if is_int {
+        format!("{}", v.round() as i64)
+    } else if v.fract() == 0.0 && v.abs() < 1e15 {
+        // Keep floats floats (`7500.0`) so the file's type does not change.
+        format!("{v:.1}")
+    } else {
+        format!("{v}")
+    }
+}
+
+/// A value for display: compact, at most ~8 characters.
+pub fn display_value(v: f64) -> String {
+    let a = v.abs();
+    if a != 0.0 && !(1e-3..1e7).contains(&a) {
+        format!("{v:.3e}")
+    } else if v.fract() == 0.0 {
+        format!("{v:.0}")
+    } else {
+        let s = format!("{:.6}", round_sig(v, 5));
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    }
+}

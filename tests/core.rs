@@ -1,0 +1,280 @@
+//! The core: solver against closed forms, convergence orders, frequency
+//! response, statics, energy balance, wheel hop, and the shipped presets.
+
+use std::path::{Path, PathBuf};
+
+use roadrig::model::linear::linearise;
+use roadrig::model::test_models::{quarter_car, sdof};
+use roadrig::model::Model;
+use roadrig::preset::{self, Overrides};
+use roadrig::road::{Road, Track};
+use roadrig::solve::{Integrator, RunOutput, RunSettings, Simulation};
+
+fn sine_road(amplitude_m: f64, wavelength_m: f64) -> Road {
+    let t = Track::Sine { amplitude_m, wavelength_m, phase_rad: 0.0 };
+    Road { left: t.clone(), right: t, label: "sine".into() }
+}
+
+fn run(model: &Model, road: &Road, set: &RunSettings) -> RunOutput {
+    Simulation::new(model, road, set).unwrap().run().unwrap()
+}
+
+fn settings(speed: f64, duration: f64, dt: f64, integrator: Integrator) -> RunSettings {
+    RunSettings { speed_mps: speed, duration_s: duration, dt_s: dt, integrator, output_every: 1 }
+}
+
+/// Vehicle presets shipped in presets/ (study files excluded).
+fn shipped_presets() -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join("presets"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .filter(|p| std::fs::read_to_string(p).unwrap().contains("[vehicle"))
+        .collect();
+    v.sort();
+    assert!(v.len() >= 11, "expected the 11 vehicle presets, found {v:?}");
+    v
+}
+
+fn load(p: &Path, set: &[&str], road: Option<&str>) -> preset::Preset {
+    let ov = Overrides { set: set.iter().map(|s| s.to_string()).collect(), road: road.map(str::to_string), load_case: None };
+    preset::load(p, &ov).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+#[test]
+fn undamped_sdof_matches_closed_form_over_ten_periods() {
+    // m ẍ = k (u − x), u = A sin ωt, from rest:
+    // x(t) = A/(1 − r²) (sin ωt − r sin ωn t), r = ω/ωn.
+    let (m, k) = (300.0, 1.2e5);
+    let wn = (k / m as f64).sqrt();
+    let (speed, wavelength, amp) = (10.0, 7.0, 0.002);
+    let w = std::f64::consts::TAU * speed / wavelength;
+    let r = w / wn;
+    let periods = 10.0 * std::f64::consts::TAU / wn.min(w);
+    let out = run(&sdof(m, k), &sine_road(amp, wavelength), &settings(speed, periods, 2e-4, Integrator::Rk4));
+    let x = &out.dofs[0].displacement;
+    let peak = amp / (1.0 - r * r).abs() * (1.0 + r);
+    let mut worst = 0.0_f64;
+    for (i, &t) in out.time_s.iter().enumerate() {
+        let exact = amp / (1.0 - r * r) * ((w * t).sin() - r * (wn * t).sin());
+        worst = worst.max((x[i] - exact).abs());
+    }
+    assert!(worst / peak < 1e-6, "max error {worst:e} m of peak {peak:e} m = {:e}", worst / peak);
+}
+
+fn convergence_order(integrator: Integrator) -> f64 {
+    let model = quarter_car(400.0, 50.0, 20000.0, 1500.0, 200000.0, 100.0);
+    let road = sine_road(0.01, 15.0);
+    let final_state = |dt: f64| {
+        let out = run(&model, &road, &settings(15.0, 2.0, dt, integrator));
+        let n = out.len() - 1;
+        (out.dofs[0].displacement[n], out.dofs[1].velocity[n])
+    };
+    let reference = final_state(1e-5);
+    let errs: Vec<f64> = [8e-3, 4e-3, 2e-3]
+        .iter()
+        .map(|&dt| {
+            let s = final_state(dt);
+            ((s.0 - reference.0).powi(2) + (0.01 * (s.1 - reference.1)).powi(2)).sqrt()
+        })
+        .collect();
+    ((errs[0] / errs[1]).log2() + (errs[1] / errs[2]).log2()) / 2.0
+}
+
+#[test]
+fn rk4_converges_with_order_four() {
+    let p = convergence_order(Integrator::Rk4);
+    assert!((p - 4.0).abs() < 0.3, "observed order {p}");
+}
+
+#[test]
+fn bogacki_shampine_converges_with_order_three() {
+    let p = convergence_order(Integrator::BogackiShampine3);
+    assert!((p - 3.0).abs() < 0.3, "observed order {p}");
+}
+
+/// Amplitude of a sinusoid of known angular frequency by least squares over `t`.
+fn sine_amplitude(t: &[f64], y: &[f64], w: f64) -> f64 {
+    let (mut ss, mut sc, mut cc, mut ys, mut yc, mut s1, mut c1, mut y1) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let n = t.len() as f64;
+    for (&ti, &yi) in t.iter().zip(y) {
+        let (s, c) = (w * ti).sin_cos();
+        ss += s * s;
+        sc += s * c;
+        cc += c * c;
+        ys += yi * s;
+        yc += yi * c;
+        s1 += s;
+        c1 += c;
+        y1 += yi;
+    }
+    // [ss sc s1; sc cc c1; s1 c1 n] [a b d] = [ys yc y1]
+    let m = nalgebra::Matrix3::new(ss, sc, s1, sc, cc, c1, s1, c1, n);
+    let x = m.lu().solve(&nalgebra::Vector3::new(ys, yc, y1)).unwrap();
+    (x[0] * x[0] + x[1] * x[1]).sqrt()
+}
+
+#[test]
+fn steady_state_sine_amplitude_matches_the_linear_frequency_response() {
+    let model = quarter_car(400.0, 50.0, 20000.0, 1500.0, 200000.0, 100.0);
+    for &(speed, wavelength) in &[(10.0, 10.0), (20.0, 5.0), (20.0, 2.0)] {
+        let amp = 0.005;
+        let w = std::f64::consts::TAU * speed / wavelength;
+        let sim = Simulation::new(&model, &sine_road(amp, wavelength), &settings(speed, 30.0, 5e-4, Integrator::Rk4)).unwrap();
+        let out = sim.run().unwrap();
+        // H = (K − ω² M + iω C)⁻¹ (k_t + iω c_t) e_u, by hand with nalgebra.
+        let lin = linearise(&sim.model, &sim.equilibrium, 0.1);
+        let c64 = nalgebra::Complex::new;
+        let n = 2;
+        let mut a = nalgebra::DMatrix::from_element(n, n, c64(0.0, 0.0));
+        let mut b = nalgebra::DVector::from_element(n, c64(0.0, 0.0));
+        for i in 0..n {
+            for j in 0..n {
+                a[(i, j)] = c64(lin.k[(i, j)] - w * w * lin.m[(i, j)], w * lin.c[(i, j)]);
+            }
+            b[i] = c64(lin.input_k[(i, 0)], w * lin.input_c[(i, 0)]);
+        }
+        let h = a.lu().solve(&b).unwrap();
+        let start = out.window(20.0, 30.0);
+        let t = &out.time_s[start.clone()];
+        for dof in 0..2 {
+            let sim_amp = sine_amplitude(t, &out.dofs[dof].displacement[start.clone()], w);
+            let lin_amp = h[dof].norm() * amp;
+            assert!((sim_amp / lin_amp - 1.0).abs() < 0.005, "{} at {:.2} Hz: {sim_amp:e} vs {lin_amp:e}", out.dofs[dof].name, w / std::f64::consts::TAU);
+        }
+    }
+}
+
+#[test]
+fn static_equilibrium_of_every_preset_has_zero_net_force() {
+    for p in shipped_presets() {
+        let pr = load(&p, &["run.duration_s=0.5"], Some("flat"));
+        let sim = Simulation::new(&pr.model, &Road::flat(), &pr.settings).unwrap();
+        let out = sim.run().unwrap();
+        let weight = pr.model.vehicle_mass_kg() * pr.model.gravity_mps2;
+        for d in &out.dofs {
+            let max = d.acceleration.iter().fold(0.0_f64, |m, a| m.max(a.abs()));
+            assert!(max < 1e-9 * 9.81 * 1e3, "{}: {} accelerates by {max:e} at rest", p.display(), d.name);
+            let drift = d.displacement.iter().fold(0.0_f64, |m, a| m.max(a.abs()));
+            assert!(drift < 1e-9, "{}: {} drifts by {drift:e}", p.display(), d.name);
+        }
+        let loads: f64 = sim.equilibrium.tyre_loads_n.iter().sum();
+        let pavement: f64 = pr.model.bodies.iter().filter(|b| b.role == roadrig::model::BodyRole::Pavement).map(|b| b.mass_kg).sum();
+        // Tyres carry the vehicle (a pavement mass hangs below the tyres).
+        assert!((loads - weight).abs() < 1e-6 * weight, "{}: tyre loads {loads} N vs weight {weight} N", p.display());
+        let _ = pavement;
+    }
+}
+
+#[test]
+fn energy_balance_holds_on_every_preset_over_a_bump_and_a_rough_road() {
+    for p in shipped_presets() {
+        for road in ["step:height_m=0.03,at_m=5,rise_m=0.3", "iso:class=C,seed=3"] {
+            let pr = load(&p, &["run.duration_s=6"], Some(road));
+            let res = roadrig::run::execute(&pr).unwrap_or_else(|e| panic!("{}: {:#}", p.display(), e.error));
+            let e = &res.output.energy;
+            let scale = e.work_j.iter().chain(&e.dissipated_j).fold(0.0_f64, |m, v| m.max(v.abs()));
+            let worst = e.residual_j.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+            assert!(scale > 0.0);
+            assert!(worst < 1e-4 * scale, "{} on {road}: residual {worst:e} J of {scale:e} J", p.display());
+            // The ledger's dissipation is the sum of the dampers and tyres.
+            let n = e.dissipated_j.len() - 1;
+            let parts: f64 = res.output.dampers.iter().map(|d| d.energy_j[n]).sum::<f64>() + res.output.tyres.iter().map(|t| t.damping_energy_j[n]).sum::<f64>();
+            assert!((parts - e.dissipated_j[n]).abs() <= 1e-12 * scale.max(1.0));
+        }
+    }
+}
+
+#[test]
+fn wheel_hop_on_a_large_step_and_the_tyre_never_pulls() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-quarter-2dof.toml");
+    // A 15 cm drop at 20 m/s throws the wheel into the air.
+    let pr = load(&p, &["run.duration_s=3"], Some("step:height_m=-0.15,at_m=10,rise_m=0.5"));
+    let res = roadrig::run::execute(&pr).unwrap();
+    let t = &res.output.tyres[0];
+    assert!(t.force_n.iter().all(|&f| f >= 0.0), "negative tyre force");
+    let airborne = t.in_contact.iter().filter(|c| !**c).count();
+    assert!(airborne > 10, "expected wheel hop, airborne samples: {airborne}");
+    assert!(res.summary.tyres[0].contact_loss_fraction > 0.0);
+    // Landing and lift-off neither create nor lose energy.
+    let e = &res.output.energy;
+    let scale = e.work_j.iter().chain(&e.dissipated_j).fold(0.0_f64, |m, v| m.max(v.abs()));
+    let worst = e.residual_j.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    assert!(worst < 1e-4 * scale, "residual {worst:e} of {scale:e}");
+}
+
+#[test]
+fn every_shipped_preset_parses_validates_and_runs() {
+    for p in shipped_presets() {
+        let pr = load(&p, &["run.duration_s=2"], None);
+        let res = roadrig::run::execute(&pr).unwrap_or_else(|e| panic!("{}: {:#}", p.display(), e.error));
+        assert!(res.output.len() > 100);
+        let json = res.to_json(&pr);
+        for key in ["preset", "duration_s", "speed_mps", "dt_s", "integrator", "tyres", "dampers", "energy", "bodies", "window_s", "metrics"] {
+            assert!(json.get(key).is_some(), "{}: JSON lacks `{key}`", p.display());
+        }
+        for t in json["tyres"].as_array().unwrap() {
+            for key in ["name", "static_n", "mean_n", "rms_dynamic_n", "min_n", "max_n", "p2p_n", "dlc", "contact_loss_fraction"] {
+                assert!(t.get(key).is_some(), "tyre JSON lacks `{key}`");
+            }
+        }
+    }
+}
+
+#[test]
+fn bus_presets_have_both_load_cases_and_the_air_spring_follows_the_load() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/bus-electric-rear.toml");
+    let mut rates = Vec::new();
+    for case in ["unladen", "laden"] {
+        let ov = Overrides { set: vec!["run.distance_m=50".into()], road: Some("flat".into()), load_case: Some(case.into()) };
+        let pr = preset::load(&p, &ov).unwrap();
+        let sim = Simulation::new(&pr.model, &Road::flat(), &pr.settings).unwrap();
+        match &sim.model.springs[0].law {
+            roadrig::model::SpringLaw::Air { stiffness_npm, .. } => rates.push(*stiffness_npm),
+            other => panic!("expected an air spring, got {other:?}"),
+        }
+    }
+    // [B] Table 2: 175 000 N/m unladen, 236 000 N/m laden.
+    assert!((rates[0] - 175_000.0).abs() < 1.0 && (rates[1] - 236_000.0).abs() < 1.0, "{rates:?}");
+}
+
+#[test]
+fn too_large_a_step_is_reported_with_time_state_and_cause() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-quarter-cabin.toml");
+    let pr = load(&p, &["run.dt_s=0.08", "run.duration_s=20"], None);
+    let err = match roadrig::run::execute(&pr) {
+        Ok(_) => panic!("dt = 80 ms must be unstable for the 8.5 Hz wheel-hop mode with RK4"),
+        Err(e) => e,
+    };
+    let msg = format!("{:#}", err.error);
+    assert!(msg.contains("unstable at t ="), "{msg}");
+    assert!(msg.contains("wheel.heave"), "{msg}");
+    assert!(msg.contains("too large for the stiffest mode"), "{msg}");
+    assert!(err.output.is_some_and(|o| o.len() > 1), "the partial run is kept");
+}
+
+#[test]
+fn invalid_presets_give_their_expected_messages() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/invalid");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_none_or(|e| e != "toml") {
+            continue;
+        }
+        let text = std::fs::read_to_string(&path).unwrap();
+        let expected: Vec<String> = text
+            .lines()
+            .filter_map(|l| l.strip_prefix("# expect: "))
+            .map(|s| s.replace("FILE", &path.display().to_string()))
+            .collect();
+        assert!(!expected.is_empty(), "{} has no `# expect:` lines", path.display());
+        let err = preset::load(&path, &Overrides::default()).expect_err(&format!("{} must not load", path.display()));
+        let msg = err.to_string();
+        for e in &expected {
+            assert!(msg.contains(e.as_str()), "{}:\n  expected: {e}\n  got:\n{msg}", path.display());
+        }
+        n += 1;
+    }
+    assert!(n >= 8, "only {n} invalid presets");
+}

@@ -1,0 +1,427 @@
+//! Integration tests of the roads part: ISO 8608 synthesis against its PSD,
+//! reproducibility, two-track coherence, IRI against the golden car's transfer
+//! function, enveloping, Welch/Parseval and file errors with positions.
+
+use std::path::{Path, PathBuf};
+
+use rand::{Rng, SeedableRng};
+use rustfft::num_complex::Complex;
+
+use roadrig::analysis::welch::{self, band_mean};
+use roadrig::road::envelope::{default_truck_cams, envelope};
+use roadrig::road::file::{self, HeightUnit};
+use roadrig::road::iri::{self, iri};
+use roadrig::road::iso8608::{self, IsoClass, IsoRoughness};
+use roadrig::road::spec::{FileSpec, IsoSpec, RoadError, RoadSpec};
+use roadrig::road::tracks::{Coherence, RightTrack, iso_pair};
+use roadrig::road::{Profile, Track};
+
+fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/roads").join(name)
+}
+
+fn db(x: f64) -> f64 {
+    10.0 * x.log10()
+}
+
+/// Welch PSD of every class A–H, averaged over the ISO octave bands
+/// 0.0156 … 2 cycles/m, lies within ±1.5 dB of the class line averaged over
+/// the same bins (20 km roads at 5 cm, fixed seeds, 819 m Welch segments).
+#[test]
+fn iso_classes_match_their_psd_in_octave_bands() {
+    let dx = 0.05;
+    for (i, class) in IsoClass::ALL.iter().enumerate() {
+        let r = IsoRoughness::class(*class);
+        let p = iso8608::synthesize(&r, dx, 20_000.0, 100 + i as u64).unwrap();
+        let psd = welch::welch(&p.heights_m, 1.0 / dx, 1 << 14, 0.5);
+        let model: Vec<f64> = psd.freq.iter().map(|&n| r.gd(n)).collect();
+        for (lo, c, hi) in iso8608::octave_bands() {
+            let m = band_mean(&psd.freq, &psd.psd, lo, hi).unwrap();
+            let e = band_mean(&psd.freq, &model, lo, hi).unwrap();
+            let err = db(m / e);
+            assert!(err.abs() < 1.5, "class {class}, band {c} cycles/m: {err:+.2} dB");
+        }
+        // and nothing outside the band (below n_min, above n_max) beyond leakage
+        let above = band_mean(&psd.freq, &psd.psd, 4.0, 8.0).unwrap();
+        assert!(above < 1e-3 * r.gd(4.0), "class {class}: power above n_max");
+    }
+}
+
+#[test]
+fn same_seed_same_road_different_seed_different_road() {
+    let r = IsoRoughness::class(IsoClass::C);
+    let a = iso8608::synthesize(&r, 0.05, 3000.0, 7).unwrap();
+    let b = iso8608::synthesize(&r, 0.05, 3000.0, 7).unwrap();
+    assert!(a.heights_m.iter().zip(&b.heights_m).all(|(x, y)| x.to_bits() == y.to_bits()));
+    let c = iso8608::synthesize(&r, 0.05, 3000.0, 8).unwrap();
+    let differ = a.heights_m.iter().zip(&c.heights_m).filter(|(x, y)| x != y).count();
+    assert!(differ > a.heights_m.len() * 99 / 100);
+    // through the road spec as the solver builds it
+    let s = RoadSpec::Iso(IsoSpec::class(IsoClass::C, 7));
+    let r1 = s.build(20.0, 1000.0).unwrap();
+    let r2 = s.build(20.0, 1000.0).unwrap();
+    assert_eq!(r1, r2);
+    assert_eq!(r1.label, "ISO 8608 class C (seed 7)");
+}
+
+/// Golden values: the seed-7 class C road (3 km at 5 cm) must not change
+/// between versions or machines (tolerance: rounding, 1e-12 relative to the rms).
+#[test]
+fn seed_golden_values() {
+    let r = IsoRoughness::class(IsoClass::C);
+    let a = iso8608::synthesize(&r, 0.05, 3000.0, 7).unwrap();
+    let rms = (a.heights_m.iter().map(|h| h * h).sum::<f64>() / a.heights_m.len() as f64).sqrt();
+    let golden = [(0usize, GOLDEN[0]), (1000, GOLDEN[1]), (30000, GOLDEN[2]), (60000, GOLDEN[3])];
+    for (i, g) in golden {
+        assert!((a.heights_m[i] - g).abs() < 1e-12 * rms, "sample {i}: {:e} vs golden {g:e}", a.heights_m[i]);
+    }
+}
+const GOLDEN: [f64; 4] = [-1.0844935295010093e-2, -1.2803055581325686e-3, 7.559702247094817e-3, 1.2924219526713989e-2];
+
+/// Coherence of generated two-track roads matches the model: the Welch
+/// magnitude-squared coherence over each octave band (band sums of the
+/// cross- and auto-spectra) is within 0.06 of the band's model value
+/// (Gd-weighted mean of γ, squared). Independent tracks: below 0.05;
+/// identical: 1.
+#[test]
+fn two_track_coherence_matches_model() {
+    let dx = 0.05;
+    for (class, seed) in [(IsoClass::B, 3u64), (IsoClass::C, 5), (IsoClass::D, 9)] {
+        let r = IsoRoughness::class(class);
+        let width = 2.0;
+        let (l, rt) = iso_pair(&r, dx, 20_000.0, seed, &RightTrack::Coherent { track_width_m: width }).unwrap();
+        let rt = rt.unwrap();
+        let cross = welch::welch_cross(&l.heights_m, &rt.heights_m, 1.0 / dx, 4096, 0.5);
+        let model = Coherence::for_class(class, width, 2.0);
+        for (lo, c, hi) in iso8608::octave_bands() {
+            let est = cross.band_coherence(lo, hi).unwrap();
+            let (mut num, mut den) = (0.0, 0.0);
+            for &n in cross.freq.iter().filter(|&&n| n >= lo && n < hi) {
+                num += model.gamma(n) * r.gd(n);
+                den += r.gd(n);
+            }
+            let expect = (num / den).powi(2);
+            assert!((est - expect).abs() < 0.06, "class {class} band {c}: coherence {est:.3} vs model {expect:.3}");
+        }
+        // the right track keeps the ISO PSD (within 1.5 dB per band)
+        let pr = welch::welch(&rt.heights_m, 1.0 / dx, 1 << 14, 0.5);
+        let gd: Vec<f64> = pr.freq.iter().map(|&n| r.gd(n)).collect();
+        for (lo, c, hi) in iso8608::octave_bands() {
+            let e = db(band_mean(&pr.freq, &pr.psd, lo, hi).unwrap() / band_mean(&pr.freq, &gd, lo, hi).unwrap());
+            assert!(e.abs() < 1.5, "right track class {class} band {c}: {e:+.2} dB");
+        }
+    }
+    let r = IsoRoughness::class(IsoClass::C);
+    let (l, ri) = iso_pair(&r, dx, 20_000.0, 1, &RightTrack::Independent).unwrap();
+    let cross = welch::welch_cross(&l.heights_m, &ri.unwrap().heights_m, 1.0 / dx, 4096, 0.5);
+    for (lo, c, hi) in iso8608::octave_bands() {
+        let est = cross.band_coherence(lo, hi).unwrap();
+        assert!(est < 0.05, "independent band {c}: {est}");
+    }
+    let same = welch::welch_cross(&l.heights_m, &l.heights_m, 1.0 / dx, 4096, 0.5);
+    assert!((same.band_coherence(0.1, 1.0).unwrap() - 1.0).abs() < 1e-12);
+}
+
+/// Steady-state response of the golden car (independent of the state-space
+/// code): suspension stroke over road height, `(Zs - Zu)/Y` at `s = iω`.
+fn golden_car_stroke_gain(omega: f64) -> f64 {
+    let s = Complex::new(0.0, omega);
+    let p = s * iri::C_PER_S + iri::K2_PER_S2;
+    let zu = iri::K1_PER_S2 / (s * s * iri::MU + p + iri::K1_PER_S2 - p * p / (s * s + p));
+    (zu * s * s / (s * s + p)).norm()
+}
+
+/// IRI of a sinusoid equals (2/π) × the stroke-slope amplitude: road slope
+/// amplitude after the 250 mm moving average, `2A |sin(k b/2)| / b`, times the
+/// golden car's gain at `ω = v k`. Within 1 % on 100 m segments after the
+/// first (the lead-in transient decays within a few metres).
+#[test]
+fn iri_of_sinusoid_matches_transfer_function() {
+    let dx = 0.025;
+    let amp = 0.005;
+    for wavelength in [1.25, 2.0, 5.0, 10.0, 25.0, 50.0] {
+        let k = std::f64::consts::TAU / wavelength;
+        let n = (1000.0 / dx) as usize + 1;
+        let p = Profile::new(0.0, dx, (0..n).map(|i| amp * (k * i as f64 * dx).sin()).collect());
+        let res = iri(&p, Some(100.0));
+        let b = iri::BASE_M;
+        let slope_amp = 2.0 * amp * (k * b / 2.0).sin().abs() / b;
+        let expect = 1000.0 * 2.0 / std::f64::consts::PI * slope_amp * golden_car_stroke_gain(iri::SPEED_MPS * k);
+        assert_eq!(res.segments.len(), 10);
+        for s in &res.segments[1..] {
+            let err = s.iri_m_per_km / expect - 1.0;
+            assert!(err.abs() < 0.01, "λ = {wavelength} m, segment {}–{}: {} vs {expect} m/km ({:+.2} %)", s.from_m, s.to_m, s.iri_m_per_km, 100.0 * err);
+        }
+        let whole = res.iri_m_per_km / expect - 1.0;
+        assert!(whole.abs() < 0.02, "λ = {wavelength} m whole: {:+.2} %", 100.0 * whole);
+    }
+}
+
+#[test]
+fn iri_of_flat_and_constant_slope_is_zero() {
+    let flat = Profile::new(0.0, 0.05, vec![0.123; 20001]);
+    assert_eq!(iri(&flat, None).iri_m_per_km, 0.0);
+    for grade in [0.01, -0.05, 0.1] {
+        let p = Profile::new(0.0, 0.05, (0..20001).map(|i| grade * i as f64 * 0.05).collect());
+        let r = iri(&p, None);
+        assert!(r.iri_m_per_km.abs() < 1e-9, "grade {grade}: {}", r.iri_m_per_km);
+        assert!(r.segments.iter().all(|s| s.iri_m_per_km.abs() < 1e-9));
+    }
+}
+
+/// The IRI of ISO class roads is in the usual range (class A smooth highway
+/// ≈ 1–2 m/km, each class doubling it, Chrono's rule of thumb
+/// IRI ≈ 2.21 sqrt(Gd(n0)·1e6) for Gd in the "per rad/m" convention is not
+/// used here; we only check monotonic growth by √4 = 2 per class ±25 %).
+#[test]
+fn iri_grows_by_two_per_class() {
+    let mut prev: Option<f64> = None;
+    for class in [IsoClass::A, IsoClass::B, IsoClass::C, IsoClass::D] {
+        let p = iso8608::synthesize(&IsoRoughness::class(class), 0.05, 5000.0, 21).unwrap();
+        let v = iri(&p, None).iri_m_per_km;
+        if let Some(pv) = prev {
+            let ratio = v / pv;
+            assert!((ratio - 2.0).abs() < 0.5, "class {class}: IRI ratio {ratio}");
+        }
+        prev = Some(v);
+    }
+}
+
+fn truck_cams() -> roadrig::model::CamParams {
+    // 11.00 R20 ([F]): r0 = 0.5425 m; assumed contact half-length 0.10 m
+    default_truck_cams(0.5425, 0.10)
+}
+
+#[test]
+fn enveloping_smooths_a_step_over_about_the_contact_length() {
+    let dx = 0.005;
+    let h = 0.02;
+    let p = Profile::new(0.0, dx, (0..4001).map(|i| if i as f64 * dx >= 10.0 { h } else { 0.0 }).collect());
+    let cam = truck_cams();
+    let e = envelope(&p, &cam);
+    let z = &e.height.heights_m;
+    // monotonic rise from 0 to h
+    assert!(z.windows(2).all(|w| w[1] >= w[0] - 1e-15));
+    assert!(z[0].abs() < 1e-15 && (z[z.len() - 1] - h).abs() < 1e-15);
+    let start = z.iter().position(|v| *v > 1e-6).unwrap() as f64 * dx;
+    let end = z.iter().position(|v| *v > h - 1e-6).unwrap() as f64 * dx;
+    let contact = 2.0 * 0.10;
+    assert!(end - start > 0.5 * contact && end - start < 1.5 * contact, "rise from {start} to {end} m (contact length {contact} m)");
+    assert!(start < 10.0 && end > 10.0);
+    // much gentler than the raw step (h/dx = 4)
+    let max_slope = e.slope.iter().fold(0.0f64, |m, s| m.max(s.abs()));
+    assert!(max_slope < 0.6, "max effective slope {max_slope}");
+    // the effective slope (difference of the cam heights over l_s) is not the
+    // derivative of the mean height, but it integrates to the same rise
+    let area: f64 = e.slope.iter().sum::<f64>() * dx;
+    assert!((area / h - 1.0).abs() < 0.01, "∫ slope dx = {area} vs {h}");
+    let min_slope = e.slope.iter().fold(0.0f64, |m, s| m.min(*s));
+    assert!(min_slope >= -1e-12, "min slope {min_slope}");
+}
+
+#[test]
+fn enveloping_leaves_long_waves_alone() {
+    let dx = 0.05;
+    let a = 0.01;
+    let k = std::f64::consts::TAU / 20.0;
+    let p = Profile::new(0.0, dx, (0..4001).map(|i| a * (k * i as f64 * dx).sin()).collect());
+    let e = envelope(&p, &truck_cams());
+    for i in 100..3900 {
+        let d = (e.height.heights_m[i] - p.heights_m[i]).abs();
+        assert!(d < 0.01 * a, "x = {}: {} vs {}", i as f64 * dx, e.height.heights_m[i], p.heights_m[i]);
+    }
+}
+
+/// The effective profile's spectrum dips near wavelengths of the contact
+/// length: the tandem averages over l_s = 0.08 m, a zero at n = 1/(2 l_s) =
+/// 6.25 cycles/m (λ = 0.16 m, contact length 0.2 m), while long waves pass.
+#[test]
+fn enveloping_spectrum_dips_near_the_contact_length() {
+    let dx = 0.01;
+    let mut r = IsoRoughness::class(IsoClass::C);
+    r.n_max_cpm = 40.0;
+    let p = iso8608::synthesize(&r, dx, 600.0, 5).unwrap();
+    let e = envelope(&p, &truck_cams());
+    let raw = welch::welch(&p.heights_m, 1.0 / dx, 4096, 0.5);
+    let env = welch::welch(&e.height.heights_m, 1.0 / dx, 4096, 0.5);
+    let ratio: Vec<f64> = raw.psd.iter().zip(&env.psd).map(|(a, b)| if *a > 0.0 { b / a } else { 0.0 }).collect();
+    let low = band_mean(&raw.freq, &ratio, 0.05, 0.5).unwrap();
+    assert!((low - 1.0).abs() < 0.02, "long waves changed: ratio {low}");
+    let (mut kmin, mut rmin) = (0, f64::INFINITY);
+    for k in 0..raw.freq.len() {
+        let n = raw.freq[k];
+        // smooth over ±0.25 cycles/m
+        if (2.0..12.0).contains(&n) {
+            let v = band_mean(&raw.freq, &ratio, n - 0.25, n + 0.25).unwrap();
+            if v < rmin {
+                rmin = v;
+                kmin = k;
+            }
+        }
+    }
+    let n_dip = raw.freq[kmin];
+    let l_s = truck_cams().spacing_m;
+    assert!((n_dip * 2.0 * l_s - 1.0).abs() < 0.1, "dip at {n_dip} cycles/m (λ = {} m), expected 1/(2 l_s) = {}", 1.0 / n_dip, 0.5 / l_s);
+    assert!(rmin < 0.05, "dip depth {rmin}");
+    let after = band_mean(&raw.freq, &ratio, 11.0, 13.0).unwrap();
+    assert!(after > 10.0 * rmin && after > 0.3, "no recovery after the dip: {after} vs {rmin}");
+    // below the dip the tandem factor cos²(π n l_s) explains the ratio
+    for n in [1.0, 2.0, 3.0, 4.0, 5.0] {
+        let v = band_mean(&raw.freq, &ratio, n - 0.25, n + 0.25).unwrap();
+        let t = (std::f64::consts::PI * n * l_s).cos().powi(2);
+        assert!((v - t).abs() < 0.05, "n = {n}: ratio {v} vs tandem {t}");
+    }
+}
+
+/// Parseval: ∫ PSD df = variance within 2 % for an AR(1) process and a sine.
+/// (Removing each segment's mean removes the variance of that mean, about
+/// σ² (1+φ)/((1−φ) L) for segments of L samples: 0.5 % at L = 4096, φ = 0.9.)
+#[test]
+fn welch_parseval() {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(42);
+    let mut x = vec![0.0; 1 << 17];
+    for i in 1..x.len() {
+        x[i] = 0.9 * x[i - 1] + (rng.random::<f64>() - 0.5);
+    }
+    let n = x.len() as f64;
+    let mean = x.iter().sum::<f64>() / n;
+    let var = x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    for (fs, seg) in [(200.0, 4096), (1.0 / 0.05, 8192)] {
+        let p = welch::welch(&x, fs, seg, 0.5);
+        let area = p.psd.iter().sum::<f64>() * (p.freq[1] - p.freq[0]);
+        assert!((area / var - 1.0).abs() < 0.02, "fs {fs}: ∫PSD = {area}, variance {var}");
+    }
+    let s: Vec<f64> = (0..50_000).map(|i| 0.3 * (0.37 * i as f64).sin()).collect();
+    let p = welch::welch(&s, 10.0, 2048, 0.5);
+    let area = p.psd.iter().sum::<f64>() * (p.freq[1] - p.freq[0]);
+    assert!((area / 0.045 - 1.0).abs() < 0.02, "{area}");
+}
+
+fn file_err(name: &str) -> (usize, usize, String, String) {
+    match file::read_tracks(&data(name), None) {
+        Err(RoadError::File { path, line, column, message }) => (line, column, message, path),
+        other => panic!("{name}: expected a file error, got {other:?}"),
+    }
+}
+
+#[test]
+fn bad_files_report_line_and_column() {
+    let cases: [(&str, usize, usize, &str); 8] = [
+        ("bad_text.csv", 3, 5, "`abc` is not a number"),
+        ("bad_nan.csv", 3, 5, "not a finite number"),
+        ("bad_inf.txt", 3, 7, "not a finite number"),
+        ("bad_order.csv", 4, 1, "does not increase"),
+        ("empty.csv", 1, 1, "no data rows"),
+        ("header_only.csv", 1, 1, "no data rows"),
+        ("too_few.csv", 2, 4, "too few columns"),
+        ("bad_right.csv", 3, 11, "`x` is not a number"),
+    ];
+    for (name, line, column, msg) in cases {
+        let (l, c, m, path) = file_err(name);
+        assert_eq!((l, c), (line, column), "{name}: {m}");
+        assert!(m.contains(msg), "{name}: message `{m}` lacks `{msg}`");
+        assert!(path.ends_with(name));
+    }
+    // the Display form is file:line:column: message, also through a road spec
+    let spec = RoadSpec::File(FileSpec { path: data("bad_text.csv"), height_unit: None, spacing_m: None });
+    let e = spec.build(10.0, 10.0).unwrap_err().to_string();
+    assert!(e.ends_with("bad_text.csv:3:5: `abc` is not a number"), "{e}");
+    let e = file::read_tracks(&data("missing.csv"), None).unwrap_err();
+    assert!(matches!(e, RoadError::Io { .. }));
+}
+
+#[test]
+fn good_files_read_both_tracks_and_units() {
+    let m = file::read_tracks(&data("good_two_track.csv"), None).unwrap();
+    assert_eq!(m.left.dx_m, 0.5);
+    assert_eq!(m.right.as_ref().unwrap().heights_m[0], 0.001);
+    let m = file::read_tracks(&data("good_mm.tsv"), None).unwrap();
+    assert!((m.left.heights_m[2] - 0.003).abs() < 1e-15);
+    assert!(file::read_tracks(&data("good_mm.tsv"), Some(HeightUnit::M)).is_err());
+    // the road uses the third column as the right track by default
+    let spec = RoadSpec::File(FileSpec { path: data("good_two_track.csv"), height_unit: None, spacing_m: None });
+    let road = spec.build(10.0, 1.0).unwrap();
+    assert!((road.left.eval(0.5).0 - 0.002).abs() < 1e-12);
+    assert!((road.right.eval(0.5).0 - 0.0).abs() < 1e-12);
+    assert!((road.right.eval(1.5).0 - 0.002).abs() < 1e-12);
+    let same = RoadSpec::TwoTrack { spec: Box::new(spec), right: RightTrack::Same }.build(10.0, 1.0).unwrap();
+    assert_eq!(same.left, same.right);
+}
+
+#[test]
+fn generated_csv_round_trips() {
+    let r = IsoRoughness::class(IsoClass::D);
+    let (l, rt) = iso_pair(&r, 0.1, 200.0, 3, &RightTrack::Independent).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("road.csv");
+    let mut f = std::fs::File::create(&path).unwrap();
+    file::write_csv(&mut f, &l, rt.as_ref()).unwrap();
+    drop(f);
+    let m = file::read_tracks(&path, None).unwrap();
+    assert_eq!(m.left.heights_m.len(), l.heights_m.len());
+    for (a, b) in m.left.heights_m.iter().zip(&l.heights_m) {
+        assert_eq!(a, b); // `{:e}` prints the shortest round-tripping form
+    }
+    assert_eq!(m.right.unwrap().heights_m, rt.unwrap().heights_m);
+}
+
+#[test]
+fn time_shifted_right_track() {
+    let spec = RoadSpec::TwoTrack { spec: Box::new(RoadSpec::Iso(IsoSpec::class(IsoClass::C, 2))), right: RightTrack::Shift { shift_s: 0.1 } };
+    let road = spec.build(20.0, 500.0).unwrap();
+    for x in [0.0, 13.7, 250.0, 497.9] {
+        assert_eq!(road.right.eval(x), road.left.eval(x + 2.0));
+    }
+    assert!(road.label.ends_with("right track shifted 0.1 s"), "{}", road.label);
+    let sine = RoadSpec::TwoTrack {
+        spec: Box::new(RoadSpec::Sine { amplitude_m: 0.01, wavelength_m: Some(7.0), frequency_hz: None, phase_rad: 0.0 }),
+        right: RightTrack::Shift { shift_s: 1.0 },
+    };
+    let road = sine.build(5.0, 100.0).unwrap();
+    assert!((road.right.eval(3.0).0 - road.left.eval(8.0).0).abs() < 1e-12);
+    assert!(matches!(road.right, Track::Sine { .. }));
+}
+
+#[derive(clap::Parser)]
+struct RoadCli {
+    #[command(subcommand)]
+    cmd: roadrig::cli::road::RoadCommand,
+}
+
+fn cli(args: &[&str]) -> anyhow::Result<()> {
+    use clap::Parser;
+    let c = RoadCli::try_parse_from(std::iter::once("road").chain(args.iter().copied()))?;
+    roadrig::cli::road::run(c.cmd)
+}
+
+#[test]
+fn cli_gen_psd_iri() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("c.csv");
+    let csv_s = csv.to_str().unwrap();
+    cli(&["gen", "--class", "C", "--length", "3000", "--spacing", "0.05", "--seed", "7", "--csv", csv_s]).unwrap();
+    let m = file::read_tracks(&csv, None).unwrap();
+    assert_eq!(m.left.heights_m.len(), 60001);
+    assert!(m.right.is_none());
+    // the file holds exactly the library's road
+    let lib = iso8608::synthesize(&IsoRoughness::class(IsoClass::C), 0.05, 3000.0, 7).unwrap();
+    assert_eq!(m.left.heights_m, lib.heights_m[..60001].to_vec());
+    let a = roadrig::cli::road::psd_analysis(&m.left, None).unwrap();
+    assert_eq!(a.class, IsoClass::C);
+    assert!((a.gd_n0_m3 / IsoClass::C.gd_n0_m3() - 1.0).abs() < 0.3, "{}", a.gd_n0_m3);
+    let out = dir.path().join("psd.csv");
+    cli(&["psd", csv_s, "--csv", out.to_str().unwrap()]).unwrap();
+    cli(&["psd", csv_s, "--json"]).unwrap();
+    cli(&["iri", csv_s, "--segment", "500"]).unwrap();
+    cli(&["iri", csv_s, "--json"]).unwrap();
+    let two = dir.path().join("two.csv");
+    cli(&["gen", "--gd-n0", "1e-3", "--waviness", "2.5", "--length", "100", "--two-track", "coherent", "--csv", two.to_str().unwrap()]).unwrap();
+    assert!(file::read_tracks(&two, None).unwrap().right.is_some());
+    // errors, never panics
+    assert!(cli(&["gen", "--class", "Q", "--csv", csv_s]).is_err());
+    assert!(cli(&["gen", "--length", "10"]).is_err());
+    assert!(cli(&["gen", "--class", "C", "--spacing", "-1", "--csv", csv_s]).is_err());
+    assert!(cli(&["iri", data("bad_text.csv").to_str().unwrap()]).unwrap_err().to_string().contains("bad_text.csv:3:5"));
+    assert!(cli(&["psd", data("good_two_track.csv").to_str().unwrap()]).is_err()); // too short
+    assert!(cli(&["iri", csv_s, "--segment", "0"]).is_err());
+}

@@ -18,9 +18,9 @@ struct Cli {
 enum Command {
     /// Drive a vehicle preset over its road and report tyre forces, motions and energy.
     Run(cli::run::RunArgs),
-    // ROAD-CLI /// Generate, analyse and rate road profiles (ISO 8608, PSD, IRI).
-    // ROAD-CLI #[command(subcommand)]
-    // ROAD-CLI Road(cli::road::RoadCommand),
+    /// Generate, analyse and rate road profiles (ISO 8608, PSD, IRI).
+    #[command(subcommand)]
+    Road(cli::road::RoadCommand),
     /// Run a parameter study (sweeps, DOE, optimisation) from a study file.
     Study(cli::study::StudyArgs),
     /// Damped modes of the linearised vehicle and the road-friendliness check (EU 96/53/EC).
@@ -35,7 +35,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Some(Command::Run(a)) => cli::run::run(a),
-        // ROAD-CLI Some(Command::Road(c)) => cli::road::run(c),
+        Some(Command::Road(c)) => cli::road::run(c),
         Some(Command::Study(a)) => cli::study::run(a, &roadrig::run::evaluate),
         Some(Command::Modes(a)) => cli::modes::run(a),
         Some(Command::Frf(a)) => cli::frf::run(a),

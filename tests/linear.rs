@@ -96,7 +96,7 @@ fn mode_names_on_shipped_presets() {
     let pv = names("truck-quarter-pavement.toml");
     assert!(pv.contains(&"pavement".to_string()), "truck-quarter-pavement: {pv:?}");
     let f = names("truck-full.toml");
-    for n in ["roll", "pitch", "front left wheel hop", "rear right wheel hop"] {
+    for n in ["roll", "pitch", "body bounce", "front wheel hop (in phase)", "front wheel hop (anti-phase)", "rear wheel hop (in phase)", "rear wheel hop (anti-phase)"] {
         assert!(f.contains(&n.to_string()), "truck-full: {f:?}");
     }
     // names are unique
@@ -131,7 +131,7 @@ fn frf_matches_time_domain_sine_runs() {
     let tyre = FrfOutput::parse(&l.model, "tyre:tyre").unwrap();
     let accel = FrfOutput::parse(&l.model, "accel:sprung").unwrap();
     let amp = 0.002;
-    for &f in &[0.5, 1.0, 1.5, 2.0, 3.0, 5.0, 8.0, 11.0, 15.0, 25.0] {
+    for &f in &[0.5f64, 1.0, 1.5, 2.0, 3.0, 5.0, 8.0, 11.0, 15.0, 25.0] {
         let periods = (4.0f64).max((2.0 * f).ceil());
         let fit_s = periods / f;
         let settle_s = 8.0;
@@ -185,6 +185,11 @@ fn corner(ks: f64, cs: f64) -> Model {
     quarter_car(4000.0, 400.0, ks, cs, 2.0e6, 0.0)
 }
 
+fn stiff_corner(ks: f64, cs: f64) -> Model {
+    // a stiff tyre, so that a stiff suspension can still be damped to > 20 %
+    quarter_car(4000.0, 400.0, ks, cs, 1.0e7, 0.0)
+}
+
 #[test]
 fn road_friendliness_hand_cases() {
     let opts = LinearOptions::default();
@@ -196,7 +201,7 @@ fn road_friendliness_hand_cases() {
     assert_eq!(rf[0].damping_ratio_without_dampers.map(|z| z.abs() < 1e-9), Some(true));
 
     // stiff: fails on frequency only
-    let rf = road_friendliness(&corner(2.0e6, 60_000.0), &opts).unwrap();
+    let rf = road_friendliness(&stiff_corner(1.5e6, 54_000.0), &opts).unwrap();
     assert!(!rf[0].pass);
     assert!(rf[0].frequency_hz > 2.0, "{:?}", rf[0]);
     assert_eq!(rf[0].reasons.len(), 1, "{:?}", rf[0].reasons);

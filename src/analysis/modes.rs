@@ -16,7 +16,9 @@
 //!   body → `body bounce`/`pitch`/`roll` (with several sprung bodies:
 //!   `<body> bounce`); unsprung → `<axle> wheel hop` (`<axle> <side> wheel hop`
 //!   when the axle has tyres on both sides; plain `wheel hop` for an axle named
-//!   `axle` or empty); pavement → `pavement`. Repeated names get ` 2`, ` 3`, …
+//!   `axle` or empty; when both sides of the axle take part — the
+//!   symmetric full car — `<axle> wheel hop (in phase)` / `(anti-phase)`);
+//!   pavement → `pavement`. Repeated names get ` 2`, ` 3`, …
 //!   in order of frequency.
 //! - Asymmetric dampers are linearised with the mean of their two
 //!   coefficients by default ([`Linearisation`]).
@@ -348,10 +350,51 @@ pub fn dof_mode_name(model: &Model, dof: usize) -> String {
     }
 }
 
+/// For a wheel-hop mode of an axle with wheels on both sides: when both
+/// sides move (the smaller kinetic energy at least a quarter of the larger),
+/// the mode is not one wheel's: `(in phase)` or `(anti-phase)` by the relative
+/// phase of the two sides' wheel heave.
+fn axle_phase_suffix(model: &Model, mode: &Mode) -> Option<&'static str> {
+    let d = &model.dofs[mode.dominant_dof];
+    let body = &model.bodies[d.body];
+    if body.role != BodyRole::Unsprung || d.kind != DofKind::Heave {
+        return None;
+    }
+    let axle = &model.tyres.iter().find(|t| t.wheel.body == Some(d.body))?.axle;
+    let side_wheel = |side: Side| -> Option<(f64, Complex<f64>)> {
+        // the most active wheel heave of that side on this axle
+        model
+            .tyres
+            .iter()
+            .filter(|t| &t.axle == axle && t.side == side)
+            .filter_map(|t| t.wheel.body)
+            .map(|b| {
+                let h = model.bodies[b].heave;
+                (model.dofs[h].inertia * mode.vector[h].norm_sqr(), mode.vector[h])
+            })
+            .max_by(|a, b| a.0.total_cmp(&b.0))
+    };
+    let (el, zl) = side_wheel(Side::Left)?;
+    let (er, zr) = side_wheel(Side::Right)?;
+    if el.min(er) < 0.25 * el.max(er) {
+        return None;
+    }
+    let cos = (zl * zr.conj()).re;
+    Some(if cos >= 0.0 { "in phase" } else { "anti-phase" })
+}
+
 fn name_modes(model: &Model, modes: &mut [Mode]) {
     let mut seen: Vec<(String, usize)> = Vec::new();
     for m in modes.iter_mut() {
-        let base = dof_mode_name(model, m.dominant_dof);
+        let base = match axle_phase_suffix(model, m) {
+            Some(sfx) => {
+                let d = &model.dofs[m.dominant_dof];
+                let axle = &model.tyres.iter().find(|t| t.wheel.body == Some(d.body)).map(|t| t.axle.clone()).unwrap_or_default();
+                let axle = if axle.is_empty() || axle == "axle" { String::new() } else { format!("{axle} ") };
+                format!("{axle}wheel hop ({sfx})")
+            }
+            None => dof_mode_name(model, m.dominant_dof),
+        };
         let count = match seen.iter_mut().find(|(n, _)| *n == base) {
             Some((_, c)) => {
                 *c += 1;

@@ -562,9 +562,8 @@ fn log_documents(rec: &RecordingStream, model: &Model, out: &RunOutput, info: &R
         p.extend(parts.iter().map(|s| part(s)));
         rec.log_static(EntityPath::new(p), &Scalars::new([v]))?;
     }
-    for (i, t) in out.tyres.iter().enumerate() {
+    for t in &out.tyres {
         rec.log_static(path(&["tyres", "static_load", &t.name]), &Scalars::new([t.static_n]))?;
-        let _ = i;
     }
     Ok(())
 }
@@ -686,10 +685,8 @@ fn log_scene(rec: &RecordingStream, model: &Model, road: &Road, out: &RunOutput,
         return Ok(());
     }
     let times = time_columns(out, &frames);
-    let nd = model.dofs.len();
     let q_at = |i: usize| -> Vec<f64> { out.dofs.iter().map(|d| d.displacement[i]).collect() };
     let qs: Vec<Vec<f64>> = frames.iter().map(|&i| q_at(i)).collect();
-    let _ = nd;
 
     // Leading axle position in the vehicle frame: wheel x + lag.
     let x_lead = model.tyres.iter().map(|t| t.wheel.x_m + t.lag_m).fold(f64::NEG_INFINITY, f64::max);
@@ -706,7 +703,7 @@ fn log_scene(rec: &RecordingStream, model: &Model, road: &Road, out: &RunOutput,
     )?;
 
     // Bodies.
-    for (bi, b) in model.bodies.iter().enumerate() {
+    for b in &model.bodies {
         let p = path(&["scene", "vehicle", "bodies", &b.name]);
         let [l, w, h] = b.size_m;
         let c = match b.role {
@@ -723,7 +720,6 @@ fn log_scene(rec: &RecordingStream, model: &Model, road: &Road, out: &RunOutput,
                 .with_labels([b.name.as_str()]),
         )?;
         let [x, y, z] = b.position_m;
-        let _ = bi;
         rec.send_columns(
             p,
             times.clone(),
@@ -771,7 +767,7 @@ fn log_scene(rec: &RecordingStream, model: &Model, road: &Road, out: &RunOutput,
 
     // Wheels (rolling) and tyre-force arrows (force on the road, 0.5 m per static load).
     let tyre_index: Vec<Option<usize>> = model.tyres.iter().map(|t| out.tyres.iter().position(|s| s.name == t.name)).collect();
-    for (k, t) in model.tyres.iter().enumerate() {
+    for t in &model.tyres {
         let p = path(&["scene", "vehicle", "wheels", &t.name]);
         rec.log_static(
             p.clone(),
@@ -788,7 +784,6 @@ fn log_scene(rec: &RecordingStream, model: &Model, road: &Road, out: &RunOutput,
                 )
                 .columns_of_unit_batches()?,
         )?;
-        let _ = k;
     }
     if !model.tyres.is_empty() {
         let mut origins = Vec::with_capacity(frames.len() * model.tyres.len());

@@ -217,7 +217,8 @@ fn draw_plot(frame: &mut Frame, area: Rect, plot: Plot) {
         (lo, hi) = (lo - 0.5, hi + 0.5);
     }
     let pad = 0.05 * (hi - lo);
-    let (lo, hi) = (lo - pad, hi + pad);
+    // Gains and PSDs are never negative: do not pad below zero.
+    let (lo, hi) = (if lo >= 0.0 && !plot.y_log { (lo - pad).max(0.0) } else { lo - pad }, hi + pad);
     let label = |v: f64| if plot.y_log { format!("{:.0e}", 10f64.powf(v)) } else { short(v) };
     let y_labels = vec![label(lo), label(0.5 * (lo + hi)), label(hi)];
     let mut datasets = Vec::new();
@@ -355,9 +356,9 @@ fn draw_metrics(app: &App, frame: &mut Frame, area: Rect) {
     let Some(cur) = app.current.as_ref() else { return };
     let m = &cur.result.metrics;
     let s = &cur.result.summary;
-    let [left, right] = Layout::horizontal([Constraint::Percentage(55), Constraint::Percentage(45)]).spacing(1).areas(inner);
+    let [left, right] = Layout::horizontal([Constraint::Percentage(52), Constraint::Percentage(48)]).spacing(2).areas(inner);
     let header = Row::new(["tyre", "DLC", "RMS dyn", "damage", "losses"]).bold();
-    let mut rows: Vec<Row> = m
+    let rows: Vec<Row> = m
         .damage
         .tyres
         .iter()
@@ -366,11 +367,17 @@ fn draw_metrics(app: &App, frame: &mut Frame, area: Rect) {
             Row::new(vec![t.name.clone(), format!("{:.4}", t.dlc), format!("{:.2} kN", rms / 1e3), format!("{:.4}", t.damage_ratio), format!("{}", t.contact_losses)])
         })
         .collect();
-    rows.push(Row::new(vec!["c_r".to_string(), format!("damp {:.2e}", m.energy.c_r_damp), String::new(), format!("tyre {:.1e}", m.energy.c_r_tyre)]).dark_gray());
-    let widths = [Constraint::Fill(1), Constraint::Length(8), Constraint::Length(10), Constraint::Length(9), Constraint::Length(6)];
-    frame.render_widget(Table::new(rows, widths).header(header), left);
-    let header = Row::new(["damper / body", "mean power", "c_r / a_w"]).bold();
-    let mut rows: Vec<Row> = s
+    let table_height = (rows.len() as u16 + 1).min(left.height.saturating_sub(1));
+    let [tyres, totals] = Layout::vertical([Constraint::Length(table_height), Constraint::Fill(1)]).areas(left);
+    let widths = [Constraint::Fill(1), Constraint::Length(7), Constraint::Length(9), Constraint::Length(7), Constraint::Length(6)];
+    frame.render_widget(Table::new(rows, widths).header(header), tyres);
+    let totals_text = vec![
+        Line::from(format!("c_r damping {:.3e} · tyre {:.3e}", m.energy.c_r_damp, m.energy.c_r_tyre)),
+        Line::from(format!("dissipated {:.2} kJ · {:.3} kWh/km", m.energy.dissipated_j / 1e3, m.energy.kwh_per_km)).dark_gray(),
+    ];
+    frame.render_widget(Paragraph::new(totals_text), totals);
+    let header = Row::new(["damper", "mean power", "c_r"]).bold();
+    let rows: Vec<Row> = s
         .dampers
         .iter()
         .map(|d| {
@@ -378,11 +385,12 @@ fn draw_metrics(app: &App, frame: &mut Frame, area: Rect) {
             Row::new(vec![d.name.clone(), format!("{:.1} W", d.mean_power_w), format!("{c_r:.2e}")])
         })
         .collect();
-    for c in &m.comfort {
-        rows.push(Row::new(vec![format!("{} comfort", c.name), c.label.clone(), format!("{:.3} m/s²", c.weighted_rms_mps2)]));
-    }
-    let widths = [Constraint::Fill(1), Constraint::Length(12), Constraint::Length(11)];
-    frame.render_widget(Table::new(rows, widths).header(header), right);
+    let table_height = (rows.len() as u16 + 1).min(right.height.saturating_sub(1));
+    let [dampers, comfort] = Layout::vertical([Constraint::Length(table_height), Constraint::Fill(1)]).areas(right);
+    let widths = [Constraint::Fill(1), Constraint::Length(11), Constraint::Length(9)];
+    frame.render_widget(Table::new(rows, widths).header(header), dampers);
+    let comfort_lines: Vec<Line> = m.comfort.iter().map(|c| Line::from(format!("{} a_w {:.3} m/s², {}", c.name, c.weighted_rms_mps2, c.label))).collect();
+    frame.render_widget(Paragraph::new(comfort_lines), comfort);
 }
 
 fn draw_problems(app: &App, frame: &mut Frame, area: Rect) {
@@ -425,9 +433,11 @@ fn draw_status(app: &App, frame: &mut Frame, area: Rect) {
 
 fn draw_help_bar(frame: &mut Frame, area: Rect) {
     let mut spans = Vec::new();
-    for b in BINDINGS.iter().filter(|b| b.in_bar) {
-        spans.push(Span::from(format!(" {} ", b.label)).black().on_gray());
-        spans.push(Span::from(format!(" {} ", b.help)));
+    for b in BINDINGS {
+        if let Some(text) = b.bar {
+            spans.push(Span::from(format!(" {} ", b.label)).black().on_gray());
+            spans.push(Span::from(format!("{text} ")));
+        }
     }
     frame.render_widget(Line::from(spans), area);
 }

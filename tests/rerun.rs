@@ -495,9 +495,12 @@ fn connect_streams_to_a_proxy() {
     let mut rec = Recorder::open(&RerunTarget::Connect(Some(format!("127.0.0.1:{port}"))), "client").unwrap();
     assert_eq!(rec.url().unwrap(), format!("rerun+http://127.0.0.1:{port}/proxy"));
     let out = synthetic(&model(), 20_000, 1e-3, 10.0);
+    eprintln!("logging to the proxy");
     rec.log_run(&model(), &road(), &out, &info(), &RerunOptions::default()).unwrap();
+    eprintln!("logged");
     rec.finish().unwrap();
     server.finish().unwrap();
+    eprintln!("closed");
 
     let closed = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
     let mut rec = Recorder::open(&RerunTarget::Connect(Some(format!("rerun+http://127.0.0.1:{closed}/proxy"))), "nobody").unwrap();

@@ -169,19 +169,22 @@ fn iri_of_flat_and_constant_slope_is_zero() {
     }
 }
 
-/// The IRI of ISO class roads is in the usual range (class A smooth highway
-/// ≈ 1–2 m/km, each class doubling it, Chrono's rule of thumb
-/// IRI ≈ 2.21 sqrt(Gd(n0)·1e6) for Gd in the "per rad/m" convention is not
-/// used here; we only check monotonic growth by √4 = 2 per class ±25 %).
+/// The IRI of ISO class roads agrees with the rule of thumb of Project
+/// Chrono's RandomSurfaceTerrain, `IRI ≈ 2.21 sqrt(Φ0 · 1e6)` m/km with Φ0 the
+/// PSD per rad/m at 1 rad/m (`Φ0 = Gd(n0) · 2π n0²` for w = 2), within 15 %,
+/// and doubles per class.
 #[test]
-fn iri_grows_by_two_per_class() {
+fn iri_of_iso_classes_matches_rule_of_thumb() {
     let mut prev: Option<f64> = None;
     for class in [IsoClass::A, IsoClass::B, IsoClass::C, IsoClass::D] {
         let p = iso8608::synthesize(&IsoRoughness::class(class), 0.05, 5000.0, 21).unwrap();
         let v = iri(&p, None).iri_m_per_km;
+        let phi0 = class.gd_n0_m3() * std::f64::consts::TAU * 0.1 * 0.1;
+        let thumb = 2.21 * (phi0 * 1e6).sqrt();
+        assert!((v / thumb - 1.0).abs() < 0.15, "class {class}: IRI {v} vs {thumb} m/km");
         if let Some(pv) = prev {
             let ratio = v / pv;
-            assert!((ratio - 2.0).abs() < 0.5, "class {class}: IRI ratio {ratio}");
+            assert!((ratio - 2.0).abs() < 0.3, "class {class}: IRI ratio {ratio}");
         }
         prev = Some(v);
     }

@@ -480,17 +480,21 @@ fn attach_value(a: &Attach, phi: &[Complex<f64>]) -> Complex<f64> {
 
 /// The sprung-body mode that belongs to `axle`: among the modes dominated
 /// by a sprung-body DOF (`body bounce`, `pitch`, `roll`), the one with the
-/// largest participation at that axle's suspension, measured as
-/// `Σ |z_point|² / Σ m_i |φ_i|²` over the axle's suspension points (the
-/// displacement above the axle per unit of modal kinetic energy). If no
-/// mode is sprung-dominated, cabin-dominated modes are considered too.
+/// largest bounce participation at that axle's suspension, measured as
+/// `|mean z_point|² / Σ m_i |φ_i|²` over the axle's suspension points (the
+/// mean vertical displacement of the body above the axle per unit of modal
+/// kinetic energy; a roll mode of a symmetric vehicle has none). If no mode
+/// is sprung-dominated, cabin-dominated modes are considered too.
 pub fn axle_bounce_mode<'a>(model: &Model, lin: &LinearModel, modes: &'a [Mode], axle: &str) -> Option<&'a Mode> {
     let pts = axle_points(model, axle);
     let role = |m: &Mode| model.bodies[model.dofs[m.dominant_dof].body].role;
     let score = |m: &Mode| {
         let e: f64 = (0..m.vector.len()).map(|i| lin.m[(i, i)] * m.vector[i].norm_sqr()).sum();
-        let z: f64 = pts.iter().map(|p| attach_value(p, &m.vector).norm_sqr()).sum();
-        if e > 0.0 { z / e } else { 0.0 }
+        if pts.is_empty() {
+            return 0.0;
+        }
+        let z = pts.iter().map(|p| attach_value(p, &m.vector)).sum::<Complex<f64>>() / pts.len() as f64;
+        if e > 0.0 { z.norm_sqr() / e } else { 0.0 }
     };
     let pick = |roles: &[BodyRole]| {
         modes.iter().filter(|m| roles.contains(&role(m))).max_by(|a, b| score(a).total_cmp(&score(b)))

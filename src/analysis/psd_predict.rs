@@ -146,5 +146,5 @@ pub fn compare_psd(
             bands.push(BandComparison { lo_hz: a, hi_hz: b, simulated: s, predicted: p, difference_db: 10.0 * (s / p).log10() });
         }
     }
-    Ok(PsdComparison { output: output.name.clone(), unit: format!("({})²/Hz", output.unit), freq_hz: w.freq, simulated: w.psd, predicted: pred, bands })
+    Ok(PsdComparison { output: output.name.clone(), unit: if output.unit.contains('/') { format!("({})²/Hz", output.unit) } else { format!("{}²/Hz", output.unit) }, freq_hz: w.freq, simulated: w.psd, predicted: pred, bands })
 }

@@ -19,7 +19,7 @@ use crate::analysis::frf::{log_grid, FrfInput, FrfModel, FrfOutput};
 use crate::analysis::modes::{linearise_model, LinearOptions, Linearisation};
 use crate::analysis::oat::{oat_table, OatSettings, OatTable};
 use crate::analysis::psd_predict::{compare_psd, iso_roughness};
-use crate::cli::modes::write_target;
+use crate::cli::modes::{print_stdout, write_target};
 use crate::cli::run::PresetArgs;
 
 #[derive(Debug, clap::Args)]
@@ -111,8 +111,7 @@ pub fn run(args: FrfArgs) -> anyhow::Result<()> {
         return match &args.json {
             Some(target) => write_target(target, &serde_json::to_string_pretty(&json!({"preset": preset.name, "oat": t}))?),
             None => {
-                print!("{}", oat_text(&t));
-                Ok(())
+                print_stdout(&oat_text(&t))
             }
         };
     }
@@ -135,12 +134,13 @@ pub fn run(args: FrfArgs) -> anyhow::Result<()> {
         return match &args.json {
             Some(target) => write_target(target, &serde_json::to_string_pretty(&json!({"preset": preset.name, "psd": c}))?),
             None => {
-                println!("{}: PSD of {} ({}) on {}, simulated (Welch) vs linear prediction |H|² S_u", preset.name, c.output, c.unit, res.road.label);
-                println!("  {:>14} {:>14} {:>14} {:>9}", "band (Hz)", "simulated", "predicted", "Δ (dB)");
+                let mut o = String::new();
+                let _ = writeln!(o, "{}: PSD of {} ({}) on {}, simulated (Welch) vs linear prediction |H|² S_u; band powers in {}", preset.name, c.output, c.unit, res.road.label, c.unit.trim_end_matches("/Hz"));
+                let _ = writeln!(o, "  {:>14} {:>14} {:>14} {:>9}", "band (Hz)", "simulated", "predicted", "Δ (dB)");
                 for b in &c.bands {
-                    println!("  {:>14} {:>14.4e} {:>14.4e} {:>+9.2}", format!("{}–{}", b.lo_hz, b.hi_hz), b.simulated, b.predicted, b.difference_db);
+                    let _ = writeln!(o, "  {:>14} {:>14.4e} {:>14.4e} {:>+9.2}", format!("{}–{}", b.lo_hz, b.hi_hz), b.simulated, b.predicted, b.difference_db);
                 }
-                Ok(())
+                print_stdout(&o)
             }
         };
     }
@@ -171,12 +171,13 @@ pub fn run(args: FrfArgs) -> anyhow::Result<()> {
             }))?,
         ),
         None => {
-            println!("{}: H from {} to {} ({}; dB re 1 {}), at {} m/s", preset.name, frf.input, frf.output, frf.unit, frf.unit, speed);
-            println!("  {:>10} {:>14} {:>9} {:>9}", "f (Hz)", "|H|", "|H| (dB)", "phase (deg)");
+            let mut o = String::new();
+            let _ = writeln!(o, "{}: H from {} to {} ({}; dB re 1 {}), at {} m/s", preset.name, frf.input, frf.output, frf.unit, frf.unit, speed);
+            let _ = writeln!(o, "  {:>10} {:>14} {:>9} {:>11}", "f (Hz)", "|H|", "|H| (dB)", "phase (deg)");
             for pt in frf.points() {
-                println!("  {:>10.4} {:>14.6e} {:>9.2} {:>9.1}", pt.frequency_hz, pt.magnitude, pt.magnitude_db, pt.phase_deg);
+                let _ = writeln!(o, "  {:>10.4} {:>14.6e} {:>9.2} {:>11.1}", pt.frequency_hz, pt.magnitude, pt.magnitude_db, pt.phase_deg);
             }
-            Ok(())
+            print_stdout(&o)
         }
     }
 }

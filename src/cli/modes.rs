@@ -25,10 +25,19 @@ pub struct ModesArgs {
 /// Write `text` to FILE or stdout (`-`).
 pub fn write_target(target: &str, text: &str) -> anyhow::Result<()> {
     if target == "-" {
-        println!("{text}");
-        Ok(())
+        print_stdout(&format!("{text}\n"))
     } else {
         std::fs::write(target, format!("{text}\n")).with_context(|| format!("writing {target}"))
+    }
+}
+
+/// Print to stdout; a closed pipe (`| head`) is not an error.
+pub fn print_stdout(text: &str) -> anyhow::Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|_| out.flush()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(anyhow::Error::new(e).context("writing to stdout")),
+        _ => Ok(()),
     }
 }
 
@@ -36,7 +45,7 @@ pub fn write_target(target: &str, text: &str) -> anyhow::Result<()> {
 pub fn modes_text(title: &str, modes: &[Mode], rf: &[AxleFriendliness], lin: Linearisation) -> String {
     let mut o = String::new();
     let _ = writeln!(o, "{title}: {} modes (dampers linearised with the {lin} coefficient)", modes.len());
-    let _ = writeln!(o, "  {:<24} {:>9} {:>9} {:>7} {:>11} {:>12}  shape |φ|∠phase (entries ≥ 0.01)", "mode", "f_n (Hz)", "f_d (Hz)", "ζ (%)", "Re λ (1/s)", "Im λ (rad/s)");
+    let _ = writeln!(o, "  {:<30} {:>9} {:>9} {:>7} {:>11} {:>12}  shape |φ|∠phase (entries ≥ 0.01)", "mode", "f_n (Hz)", "f_d (Hz)", "ζ (%)", "Re λ (1/s)", "Im λ (rad/s)");
     for m in modes {
         let shape: Vec<String> = m
             .shape
@@ -46,7 +55,7 @@ pub fn modes_text(title: &str, modes: &[Mode], rf: &[AxleFriendliness], lin: Lin
             .collect();
         let _ = writeln!(
             o,
-            "  {:<24} {:>9.3} {:>9.3} {:>7.1} {:>11.3} {:>12.3}  {}",
+            "  {:<30} {:>9.3} {:>9.3} {:>7.1} {:>11.3} {:>12.3}  {}",
             m.name,
             m.frequency_hz,
             m.damped_frequency_hz,
@@ -94,8 +103,7 @@ pub fn run(args: ModesArgs) -> anyhow::Result<()> {
             write_target(target, &serde_json::to_string_pretty(&v)?)
         }
         None => {
-            print!("{}", modes_text(&preset.name, &modes, &rf, args.linearisation));
-            Ok(())
+            print_stdout(&modes_text(&preset.name, &modes, &rf, args.linearisation))
         }
     }
 }

@@ -144,7 +144,6 @@ fn read_table<'a>(
     if top {
         allowed.extend(["right", "track_width_m"]);
     }
-    let kind_span = t.value_span("kind");
     let kind = if t.has("kind") { t.opt_choice(d, "kind", KINDS) } else {
         d.error(t.span(), format!("[{}] is missing `kind`; one of {}", t.path, KINDS.iter().map(|k| format!("`{k}`")).collect::<Vec<_>>().join(", ")));
         None
@@ -154,7 +153,6 @@ fn read_table<'a>(
         for k in t.keys() {
             t.mark_used(&k);
         }
-        let _ = kind_span;
         return (None, allowed);
     };
     allowed.extend(kind_keys(&kind));

@@ -209,6 +209,8 @@ struct Stepper<'s> {
     k: Vec<Vec<f64>>,
     stage: Vec<f64>,
     inputs: Vec<TyreInput>,
+    /// Time at which `inputs` were read (NaN: never).
+    inputs_time: f64,
     contact: Vec<bool>,
 }
 
@@ -218,11 +220,24 @@ impl<'s> Stepper<'s> {
         let len = eval.layout.len();
         let stages = sim.settings.integrator.tableau().stages();
         let nt = sim.model.tyres.len();
-        Stepper { sim, eval, k: vec![vec![0.0; len]; stages], stage: vec![0.0; len], inputs: vec![TyreInput::default(); nt], contact: vec![true; nt] }
+        Stepper {
+            sim,
+            eval,
+            k: vec![vec![0.0; len]; stages],
+            stage: vec![0.0; len],
+            inputs: vec![TyreInput::default(); nt],
+            inputs_time: f64::NAN,
+            contact: vec![true; nt],
+        }
     }
 
     #[inline]
     fn set_inputs(&mut self, t: f64) {
+        // The end of one step is the start of the next: don't read the road twice.
+        if t == self.inputs_time {
+            return;
+        }
+        self.inputs_time = t;
         let v = self.sim.settings.speed_mps;
         let x = v * t;
         for (i, tyre) in self.sim.model.tyres.iter().enumerate() {
@@ -327,7 +342,9 @@ impl<'s> Stepper<'s> {
             for _event in 0..16 {
                 yc.copy_from_slice(&y);
                 self.rk_step(t_local, &yc, remaining, &mut y_new, k1_ready);
-                let Some((tyre, _)) = self.inconsistent(t_local + remaining, &y_new) else {
+                // Without events so far the step ends exactly on the grid.
+                let t_end = if t_local == t { (step + 1) as f64 * h } else { t_local + remaining };
+                let Some((tyre, _)) = self.inconsistent(t_end, &y_new) else {
                     std::mem::swap(&mut y, &mut y_new);
                     remaining = 0.0;
                     break;

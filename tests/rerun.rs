@@ -485,7 +485,7 @@ fn cli_rrd_matches_csv() {
     check("/energy/ledger", 3, "energy.work_j");
 }
 
-/// `Connect`: streams to a gRPC proxy (here our own `Serve`); no viewer at the address is an error, not a hang.
+/// `Connect`: streams to a gRPC proxy (here our own `Serve`); no viewer at the address fails in `open`, not a hang.
 #[cfg(feature = "web")]
 #[test]
 fn connect_streams_to_a_proxy() {
@@ -495,17 +495,13 @@ fn connect_streams_to_a_proxy() {
     let mut rec = Recorder::open(&RerunTarget::Connect(Some(format!("127.0.0.1:{port}"))), "client").unwrap();
     assert_eq!(rec.url().unwrap(), format!("rerun+http://127.0.0.1:{port}/proxy"));
     let out = synthetic(&model(), 20_000, 1e-3, 10.0);
-    eprintln!("logging to the proxy");
     rec.log_run(&model(), &road(), &out, &info(), &RerunOptions::default()).unwrap();
-    eprintln!("logged");
     rec.finish().unwrap();
     server.finish().unwrap();
-    eprintln!("closed");
 
     let closed = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
-    let mut rec = Recorder::open(&RerunTarget::Connect(Some(format!("rerun+http://127.0.0.1:{closed}/proxy"))), "nobody").unwrap();
     let t0 = Instant::now();
-    let res = rec.log_run(&model(), &road(), &out, &info(), &RerunOptions::default());
-    eprintln!("no viewer: {res:?} after {:?}", t0.elapsed());
+    let e = Recorder::open(&RerunTarget::Connect(Some(format!("rerun+http://127.0.0.1:{closed}/proxy"))), "nobody").unwrap_err();
+    assert!(format!("{e}").contains("no Rerun viewer listening"), "{e}");
     assert!(t0.elapsed() < Duration::from_secs(60));
 }

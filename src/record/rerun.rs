@@ -43,6 +43,8 @@ pub const TIMELINE_DISTANCE: &str = "distance";
 pub const BLOCK_ROWS: usize = 16_384;
 /// `flush_blocking` after this many blocks, to bound memory.
 const FLUSH_EVERY_BLOCKS: usize = 4;
+/// Longest wait for a flush (a viewer that stopped reading).
+const FLUSH_TIMEOUT: Duration = Duration::from_secs(120);
 
 /// Where the recording goes.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -144,8 +146,8 @@ fn free_port() -> Result<u16> {
 impl Recorder {
     /// Opens the sink. `File`: creates (truncates) the file now, failing if it
     /// can't be written. `Serve`: starts the gRPC server and the web viewer on
-    /// 127.0.0.1; [`Recorder::url`] is the page to open. `Connect`: recordings
-    /// connect when logged (the viewer may start later; data is buffered).
+    /// 127.0.0.1; [`Recorder::url`] is the page to open. `Connect`: fails now
+    /// if nothing listens at the address.
     /// `recording_name` names runs whose [`RecordingInfo::preset`] is empty.
     pub fn open(target: &RerunTarget, recording_name: &str) -> Result<Self> {
         let mut rec = Recorder { sink: Sink::Connect(String::new()), name: recording_name.to_string(), url: None, path: None, runs: 0, keep_alive: None };
@@ -164,6 +166,15 @@ impl Recorder {
                 let url = if url.contains("://") { url } else { format!("rerun+http://{url}/proxy") };
                 let _: re_sdk::external::re_uri::RedapUri =
                     url.parse().map_err(|e| anyhow!("bad Rerun address {url:?}: {e}"))?;
+                // Fail now (before simulating) if nothing listens there: the gRPC
+                // sink would otherwise keep retrying and a flush would wait forever.
+                let hostport = url.split("://").nth(1).unwrap_or(&url).split('/').next().unwrap_or_default();
+                let reachable = std::net::ToSocketAddrs::to_socket_addrs(hostport)
+                    .map(|mut a| a.any(|a| std::net::TcpStream::connect_timeout(&a, Duration::from_secs(2)).is_ok()))
+                    .unwrap_or(false);
+                if !reachable {
+                    bail!("no Rerun viewer listening at {url} (start one with `rerun`, or use --serve / --rrd)");
+                }
                 rec.url = Some(url.clone());
                 rec.sink = Sink::Connect(url);
             }
@@ -188,6 +199,15 @@ impl Recorder {
         };
         let grpc = re_sdk::grpc_server::GrpcServerSink::new("127.0.0.1", grpc_port, options)
             .map_err(|e| anyhow!("cannot serve Rerun gRPC: {e}"))?;
+        // Wait until it listens (it binds in its own thread).
+        let addr = std::net::SocketAddr::from(([127, 0, 0, 1], grpc_port));
+        let t0 = std::time::Instant::now();
+        while std::net::TcpStream::connect_timeout(&addr, Duration::from_millis(200)).is_err() {
+            if t0.elapsed() > Duration::from_secs(10) {
+                bail!("the Rerun gRPC server did not start on {addr}");
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
         let grpc_url = format!("rerun+http://127.0.0.1:{grpc_port}/proxy");
         let web = re_sdk::web_viewer::WebViewerConfig {
             bind_ip: "127.0.0.1".to_string(),
@@ -250,7 +270,7 @@ impl Recorder {
         rec.set_log_time_enabled(false);
         rec.set_log_tick_enabled(false);
         let res = log_all(&rec, model, road, out, info, opts);
-        let flushed = rec.flush_blocking();
+        let flushed = rec.flush_with_timeout(FLUSH_TIMEOUT);
         drop(rec);
         self.runs += 1;
         res?;
@@ -262,7 +282,7 @@ impl Recorder {
     /// For `Serve` this stops the servers; call [`Recorder::serve_forever`] first to keep them.
     pub fn finish(self) -> Result<()> {
         if let Sink::Shared(s) = &self.sink {
-            s.flush_blocking(Duration::from_secs(120)).map_err(|e| anyhow!("writing the Rerun recording: {e}"))?;
+            s.flush_blocking(FLUSH_TIMEOUT).map_err(|e| anyhow!("writing the Rerun recording: {e}"))?;
         }
         let Recorder { sink, keep_alive, .. } = self;
         drop(sink); // FileSink: joins the writer thread, which writes the footer.
@@ -493,7 +513,7 @@ fn log_all(rec: &RecordingStream, model: &Model, road: &Road, out: &RunOutput, i
             rec.send_columns(ent(g.path), times.clone(), Scalars::new(flat).columns(std::iter::repeat_n(k, block.len()))?)?;
         }
         if b % FLUSH_EVERY_BLOCKS == FLUSH_EVERY_BLOCKS - 1 {
-            rec.flush_blocking().map_err(|e| anyhow!("writing the Rerun recording: {e}"))?;
+            rec.flush_with_timeout(FLUSH_TIMEOUT).map_err(|e| anyhow!("writing the Rerun recording: {e}"))?;
         }
     }
     log_contact(rec, out, n)?;

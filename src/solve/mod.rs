@@ -473,8 +473,10 @@ impl<'s> Stepper<'s> {
             ts.force_n.push(probe.tyre_force_n[i]);
             ts.deflection_m.push(probe.tyre_compression_m[i]);
             ts.in_contact.push(probe.tyre_force_n[i] > 0.0);
-            let lag = sim.model.tyres[i].lag_m;
-            ts.road_m.push(sim.raw_tracks[i].eval(x - lag).0);
+            let tyre = &sim.model.tyres[i];
+            // Without enveloping the effective road is the road.
+            let raw = if tyre.envelope.is_some() { sim.raw_tracks[i].eval(x - tyre.lag_m).0 } else { self.inputs[i].height_m };
+            ts.road_m.push(raw);
             ts.road_effective_m.push(self.inputs[i].height_m);
             ts.damping_power_w.push(probe.tyre_power_w[i]);
             let e = y[lay.tyre_energy() + i];

@@ -278,3 +278,23 @@ fn invalid_presets_give_their_expected_messages() {
     }
     assert!(n >= 8, "only {n} invalid presets");
 }
+
+#[test]
+fn enveloping_tyre_smooths_a_cleat_in_a_run() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-quarter-2dof.toml");
+    let road = Some("cleat:height_m=0.02,cleat_length_m=0.05,at_m=10");
+    let point = roadrig::run::execute(&load(&p, &["run.duration_s=2"], road)).unwrap();
+    let env = roadrig::run::execute(&load(&p, &["run.duration_s=2", "vehicle.tyres.front.enveloping=true"], road)).unwrap();
+    let (tp, te) = (&point.output.tyres[0], &env.output.tyres[0]);
+    let max = |v: &[f64]| v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    // The raw road is the same; the enveloped one is lower and wider over the cleat.
+    assert!((max(&tp.road_m) - max(&te.road_m)).abs() < 1e-12);
+    assert!(max(&te.road_effective_m) < max(&tp.road_effective_m) - 5e-4, "{} vs {}", max(&te.road_effective_m), max(&tp.road_effective_m));
+    let wide = |v: &[f64]| v.iter().filter(|h| **h > 0.002).count();
+    assert!(wide(&te.road_effective_m) > wide(&tp.road_effective_m));
+    assert!(max(&te.force_n) < max(&tp.force_n), "enveloping lowers the peak tyre force");
+    let e = &env.output.energy;
+    let scale = e.work_j.iter().chain(&e.dissipated_j).fold(0.0_f64, |m, v| m.max(v.abs()));
+    let worst = e.residual_j.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    assert!(worst < 1e-4 * scale, "residual {worst:e} of {scale:e}");
+}

@@ -84,6 +84,50 @@ impl Probe {
     }
 }
 
+/// The relative coordinate of an element, `r = u_a − u_b = Σ c q[idx]`, as
+/// one flat row (up to three DOFs per end).
+#[derive(Debug, Clone, Copy)]
+struct Row {
+    idx: [usize; 6],
+    c: [f64; 6],
+    n: usize,
+}
+
+impl Row {
+    fn between(a: &super::Attach, b: Option<&super::Attach>) -> Row {
+        let mut row = Row { idx: [0; 6], c: [0.0; 6], n: 0 };
+        let b_terms = b.map(|b| b.terms()).unwrap_or(&[]);
+        for (&(i, c), sign) in a.terms().iter().map(|t| (t, 1.0)).chain(b_terms.iter().map(|t| (t, -1.0))) {
+            match row.idx[..row.n].iter().position(|&j| j == i) {
+                Some(k) => row.c[k] += sign * c,
+                None => {
+                    row.idx[row.n] = i;
+                    row.c[row.n] = sign * c;
+                    row.n += 1;
+                }
+            }
+        }
+        row
+    }
+
+    #[inline(always)]
+    fn dot(&self, x: &[f64]) -> f64 {
+        let mut s = 0.0;
+        for k in 0..self.n {
+            s += self.c[k] * x[self.idx[k]];
+        }
+        s
+    }
+
+    /// Add a force `f` acting on end a (and −f on end b).
+    #[inline(always)]
+    fn scatter(&self, f: f64, out: &mut [f64]) {
+        for k in 0..self.n {
+            out[self.idx[k]] += self.c[k] * f;
+        }
+    }
+}
+
 /// Evaluates the model's derivatives without allocating.
 pub struct Evaluator<'m> {
     pub model: &'m Model,
@@ -91,6 +135,10 @@ pub struct Evaluator<'m> {
     inv_inertia: Vec<f64>,
     gravity_force: Vec<f64>,
     forces: Vec<f64>,
+    spring_rows: Vec<Row>,
+    damper_rows: Vec<Row>,
+    /// Wheel minus road surface (pavement mass, or nothing on a rigid road).
+    tyre_rows: Vec<Row>,
 }
 
 impl<'m> Evaluator<'m> {
@@ -101,7 +149,16 @@ impl<'m> Evaluator<'m> {
         for b in &model.bodies {
             gravity_force[b.heave] = -b.mass_kg * model.gravity_mps2;
         }
-        Evaluator { model, layout: Layout::of(model), inv_inertia, gravity_force, forces: vec![0.0; n] }
+        Evaluator {
+            model,
+            layout: Layout::of(model),
+            inv_inertia,
+            gravity_force,
+            forces: vec![0.0; n],
+            spring_rows: model.springs.iter().map(|s| Row::between(&s.upper, Some(&s.lower))).collect(),
+            damper_rows: model.dampers.iter().map(|d| Row::between(&d.upper, Some(&d.lower))).collect(),
+            tyre_rows: model.tyres.iter().map(|t| Row::between(&t.wheel, t.pavement.as_ref())).collect(),
+        }
     }
 
     /// Tyre compression Δ and its rate Δ̇.
@@ -135,22 +192,20 @@ impl<'m> Evaluator<'m> {
         let forces = &mut self.forces;
         let m = self.model;
 
-        for (i, s) in m.springs.iter().enumerate() {
-            let d = s.upper.value(q) - s.lower.value(q);
+        for (i, (s, row)) in m.springs.iter().zip(&self.spring_rows).enumerate() {
+            let d = row.dot(q);
             let t = s.law.tension(d);
-            s.upper.apply(-t, forces);
-            s.lower.apply(t, forces);
+            row.scatter(-t, forces);
             if let Some(p) = probe.as_deref_mut() {
                 p.spring_force_n[i] = t;
                 p.spring_extension_m[i] = d;
             }
         }
         let e0 = lay.damper_energy();
-        for (i, dmp) in m.dampers.iter().enumerate() {
-            let rate = dmp.upper.value(v) - dmp.lower.value(v);
+        for (i, (dmp, row)) in m.dampers.iter().zip(&self.damper_rows).enumerate() {
+            let rate = row.dot(v);
             let t = dmp.law.force(rate);
-            dmp.upper.apply(-t, forces);
-            dmp.lower.apply(t, forces);
+            row.scatter(-t, forces);
             let power = t * rate;
             dy[e0 + i] = power;
             if let Some(p) = probe.as_deref_mut() {
@@ -161,19 +216,11 @@ impl<'m> Evaluator<'m> {
         }
         let te = lay.tyre_energy();
         let tw = lay.road_work();
-        for (i, t) in m.tyres.iter().enumerate() {
-            let (d, dd) = {
-                let (zs, vs) = match &t.pavement {
-                    Some(p) => (p.value(q), p.value(v)),
-                    None => (0.0, 0.0),
-                };
-                (zs + inputs[i].height_m - t.wheel.value(q), vs + inputs[i].rate_mps - t.wheel.value(v))
-            };
+        for (i, (t, row)) in m.tyres.iter().zip(&self.tyre_rows).enumerate() {
+            let d = inputs[i].height_m - row.dot(q);
+            let dd = inputs[i].rate_mps - row.dot(v);
             let f = if contact[i] { t.stiffness_npm * d + t.damping_nspm * dd } else { 0.0 };
-            t.wheel.apply(f, forces);
-            if let Some(p) = &t.pavement {
-                p.apply(-f, forces);
-            }
+            row.scatter(f, forces);
             // Stored energy is ½ k max(Δ,0)²; everything else the tyre absorbs
             // is dissipated: F Δ̇ − k Δ⁺ Δ̇ (≥ 0 in both modes).
             let diss = (f - t.stiffness_npm * d.max(0.0)) * dd;

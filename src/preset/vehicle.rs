@@ -388,27 +388,27 @@ fn read_envelope(t: &mut TableReader<'_>, d: &mut Diagnostics, radius: f64) -> O
         return on.then(|| default_cam(radius));
     }
     let mut e = t.opt_table(d, "enveloping")?;
-    let def = default_cam(radius);
+    let contact = e.opt_f64(d, "contact_half_length_m", "m", Rule::Positive).unwrap_or(DEFAULT_CONTACT_HALF_LENGTH_M);
+    let def = crate::road::envelope::default_truck_cams(radius, contact);
     let cam = CamParams {
         half_length_m: e.opt_f64(d, "half_length_m", "m", Rule::Positive).unwrap_or(def.half_length_m),
         half_height_m: e.opt_f64(d, "half_height_m", "m", Rule::Positive).unwrap_or(def.half_height_m),
         exponent: e.opt_f64(d, "exponent", "", Rule::Range(1.0, 10.0)).unwrap_or(def.exponent),
         spacing_m: e.opt_f64(d, "spacing_m", "m", Rule::Positive).unwrap_or(def.spacing_m),
     };
-    e.finish(d, &["half_length_m", "half_height_m", "exponent", "spacing_m"]);
+    e.finish(d, &["contact_half_length_m", "half_length_m", "half_height_m", "exponent", "spacing_m"]);
     Some(cam)
 }
 
-/// Cam geometry from the unloaded radius with the dimensionless scalings of
-/// commercial tyre property files (MODELS 3.3): assumed values.
-///
-/// Assumed for every tyre size (Schmeitz' tyre-specific values are not
-/// available to roadrig): cam half-length a = 0.45 r0, half-height
-/// b = 0.30 r0, exponent c = 1.8 (ELLIPS_ORDER 1.5–1.8), cam spacing
-/// l_s = 0.8 × the contact length, with the contact half-length taken as
-/// 0.2 r0 (ELLIPS_SHIFT ≈ 0.8).
+/// Contact half-length assumed when a preset gives none, m: the 11.00 R20
+/// truck tyre of [F] at 25 kN (MODELS 6), about 0.10 m.
+const DEFAULT_CONTACT_HALF_LENGTH_M: f64 = 0.10;
+
+/// Cam geometry from the unloaded radius and the contact half-length with the
+/// dimensionless ELLIPS_* scalings of commercial tyre property files
+/// (MODELS 3.3; assumed values, see `road::envelope::DEFAULT_ELLIPS`).
 pub fn default_cam(radius_m: f64) -> CamParams {
-    CamParams { half_length_m: 0.45 * radius_m, half_height_m: 0.30 * radius_m, exponent: 1.8, spacing_m: 0.8 * 2.0 * 0.2 * radius_m }
+    crate::road::envelope::default_truck_cams(radius_m, DEFAULT_CONTACT_HALF_LENGTH_M)
 }
 
 fn guess_role(name: &str) -> BodyRole {

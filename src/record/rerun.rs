@@ -138,6 +138,7 @@ impl std::fmt::Debug for Recorder {
     }
 }
 
+#[cfg(feature = "web")]
 fn free_port() -> Result<u16> {
     let l = std::net::TcpListener::bind("127.0.0.1:0").context("looking for a free port")?;
     Ok(l.local_addr()?.port())

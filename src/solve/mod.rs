@@ -155,6 +155,7 @@ impl InputTrack {
 struct AlignedTrack {
     x0: f64,
     dx: f64,
+    inv_dx: f64,
     heights: Vec<f64>,
     slopes: Vec<f64>,
 }
@@ -165,12 +166,12 @@ impl AlignedTrack {
         let x0 = -lag_m - 2.0 * dx;
         let n = (set.duration_s / set.dt_s).ceil() as usize + 6;
         let (heights, slopes) = (0..n).map(|k| track.eval(x0 + k as f64 * dx)).unzip();
-        AlignedTrack { x0, dx, heights, slopes }
+        AlignedTrack { x0, dx, inv_dx: 1.0 / dx, heights, slopes }
     }
 
     #[inline]
     fn eval(&self, x: f64) -> (f64, f64) {
-        let s = (x - self.x0) / self.dx;
+        let s = (x - self.x0) * self.inv_dx;
         let last = self.heights.len() - 1;
         if s <= 0.0 {
             return (self.heights[0], self.slopes[0]);
@@ -192,7 +193,7 @@ impl AlignedTrack {
         let t3 = t2 * t;
         let h = (2.0 * t3 - 3.0 * t2 + 1.0) * p0 + (t3 - 2.0 * t2 + t) * m0 + (-2.0 * t3 + 3.0 * t2) * p1 + (t3 - t2) * m1;
         let d = (6.0 * t2 - 6.0 * t) * p0 + (3.0 * t2 - 4.0 * t + 1.0) * m0 + (-6.0 * t2 + 6.0 * t) * p1 + (3.0 * t2 - 2.0 * t) * m1;
-        (h, d / self.dx)
+        (h, d * self.inv_dx)
     }
 }
 
@@ -211,6 +212,8 @@ struct Stepper<'s> {
     inputs: Vec<TyreInput>,
     /// Time at which `inputs` were read (NaN: never).
     inputs_time: f64,
+    /// Each tyre's distance behind the leading axle, m.
+    lags: Vec<f64>,
     contact: Vec<bool>,
 }
 
@@ -227,6 +230,7 @@ impl<'s> Stepper<'s> {
             stage: vec![0.0; len],
             inputs: vec![TyreInput::default(); nt],
             inputs_time: f64::NAN,
+            lags: sim.model.tyres.iter().map(|t| t.lag_m).collect(),
             contact: vec![true; nt],
         }
     }
@@ -240,9 +244,9 @@ impl<'s> Stepper<'s> {
         self.inputs_time = t;
         let v = self.sim.settings.speed_mps;
         let x = v * t;
-        for (i, tyre) in self.sim.model.tyres.iter().enumerate() {
-            let (h, s) = self.sim.tyre_tracks[i].eval(x - tyre.lag_m);
-            self.inputs[i] = TyreInput { height_m: h, rate_mps: v * s };
+        for ((input, track), lag) in self.inputs.iter_mut().zip(&self.sim.tyre_tracks).zip(&self.lags) {
+            let (h, s) = track.eval(x - lag);
+            *input = TyreInput { height_m: h, rate_mps: v * s };
         }
     }
 

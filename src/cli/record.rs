@@ -9,6 +9,29 @@ use crate::road::Road;
 use crate::run::RunResult;
 use crate::solve::{RunOutput, Simulation};
 
+/// Options for streaming to Rerun, shared by `run` and `tui`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct StreamArgs {
+    /// Stream to a running Rerun viewer (default address if none given).
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "")]
+    pub connect: Option<String>,
+    /// Host Rerun's web viewer and stream the run to it; keeps serving until Ctrl-C.
+    #[arg(long)]
+    pub serve: bool,
+    /// Web viewer port for --serve.
+    #[arg(long, default_value_t = 9090)]
+    pub web_port: u16,
+    /// gRPC port for --serve.
+    #[arg(long, default_value_t = 9876)]
+    pub grpc_port: u16,
+}
+
+impl Default for StreamArgs {
+    fn default() -> Self {
+        StreamArgs { connect: None, serve: false, web_port: 9090, grpc_port: 9876 }
+    }
+}
+
 pub struct Recording {
     #[cfg(feature = "rerun")]
     inner: crate::record::rerun::Recorder,
@@ -18,7 +41,8 @@ pub struct Recording {
 }
 
 /// Open the requested sink (at most one of file, connect, serve), or None.
-pub fn open(rrd: Option<&Path>, connect: Option<&str>, serve: bool, web_port: u16, grpc_port: u16, preset: &Preset) -> anyhow::Result<Option<Recording>> {
+pub fn open(rrd: Option<&Path>, stream: &StreamArgs, preset: &Preset) -> anyhow::Result<Option<Recording>> {
+    let (connect, serve, web_port, grpc_port) = (stream.connect.as_deref(), stream.serve, stream.web_port, stream.grpc_port);
     let n = usize::from(rrd.is_some()) + usize::from(connect.is_some()) + usize::from(serve);
     if n == 0 {
         return Ok(None);
@@ -51,9 +75,14 @@ pub fn open(rrd: Option<&Path>, connect: Option<&str>, serve: bool, web_port: u1
 }
 
 impl Recording {
-    #[cfg(feature = "rerun")]
+    /// Scene frames per simulated second and decimation of the time series.
     pub fn set_options(&mut self, scene_fps: f64, decimate: usize) {
-        self.options = crate::record::rerun::RerunOptions { scene_fps, decimate: decimate.max(1) };
+        #[cfg(feature = "rerun")]
+        {
+            self.options = crate::record::rerun::RerunOptions { scene_fps, decimate: decimate.max(1) };
+        }
+        #[cfg(not(feature = "rerun"))]
+        let _ = (scene_fps, decimate);
     }
 
     #[cfg(feature = "rerun")]

@@ -97,18 +97,8 @@ pub struct RunArgs {
     /// Write a Rerun recording (.rrd).
     #[arg(long, value_name = "FILE")]
     pub rrd: Option<PathBuf>,
-    /// Stream to a running Rerun viewer (default address if none given).
-    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "")]
-    pub connect: Option<String>,
-    /// Host Rerun's web viewer and stream the run to it; keeps serving until Ctrl-C.
-    #[arg(long)]
-    pub serve: bool,
-    /// Web viewer port for --serve.
-    #[arg(long, default_value_t = 9090)]
-    pub web_port: u16,
-    /// gRPC port for --serve.
-    #[arg(long, default_value_t = 9876)]
-    pub grpc_port: u16,
+    #[command(flatten)]
+    pub stream: crate::cli::record::StreamArgs,
     /// 3D scene frames per simulated second in recordings.
     #[arg(long, default_value_t = 60.0)]
     pub scene_fps: f64,
@@ -132,7 +122,13 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     for p in [json_target.as_deref().filter(|j| *j != "-").map(Path::new), csv_target.as_deref()].into_iter().flatten() {
         check_writable(p)?;
     }
-    let mut recorder = crate::cli::record::open(rrd_target.as_deref(), args.connect.as_deref(), args.serve, args.web_port, args.grpc_port, &preset)?;
+    let mut recorder = crate::cli::record::open(rrd_target.as_deref(), &args.stream, &preset)?;
+    if let Some(rec) = recorder.as_mut() {
+        if !(args.scene_fps > 0.0 && args.scene_fps.is_finite()) || args.decimate == 0 {
+            anyhow::bail!("--scene-fps must be positive and --decimate at least 1");
+        }
+        rec.set_options(args.scene_fps, args.decimate);
+    }
 
     let result = execute(&preset);
     let (res, failure) = match result {

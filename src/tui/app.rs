@@ -421,7 +421,7 @@ impl App {
         };
         let name = fin.preset.name.clone();
         let path = (1..).map(|n| PathBuf::from(format!("roadrig-{name}-{n}.rrd"))).find(|p| !p.exists()).unwrap_or_default();
-        let result = crate::cli::record::open(Some(&path), None, false, 9090, 9876, &fin.preset).and_then(|rec| {
+        let result = crate::cli::record::open(Some(&path), &crate::cli::record::StreamArgs::default(), &fin.preset).and_then(|rec| {
             let mut rec = rec.ok_or_else(|| anyhow::anyhow!("no recording opened"))?;
             rec.log_result(&fin.preset, &fin.result)?;
             rec.finish()

@@ -2,20 +2,21 @@
 //! model, and the PSD of the road under the first tyre. Computed on the
 //! worker thread with each run.
 
-use nalgebra::{DMatrix, DVector};
-use rustfft::num_complex::Complex64;
-
+use crate::analysis::frf::{log_grid, FrfInput, FrfModel, FrfOutput};
+use crate::analysis::modes::damped_modes;
 use crate::analysis::welch::welch;
-use crate::model::linear::{linearise, LinearModel};
+use crate::model::linear::linearise;
 use crate::model::{BodyRole, DofKind};
 use crate::run::RunResult;
 
-/// Damper speed for linearising asymmetric dampers, m/s.
+/// Damper speed for linearising tabulated dampers, m/s (asymmetric dampers
+/// use the mean of their coefficients).
 const LINEARISE_SPEED_MPS: f64 = 0.1;
 
+/// One row of the modes table.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Mode {
-    /// The DOF with the largest share of the mode's kinetic energy.
+    /// `cabin bounce`, `body bounce`, `front wheel hop`, … (see `analysis::modes`).
     pub name: String,
     pub frequency_hz: f64,
     pub damping_ratio: f64,
@@ -25,7 +26,7 @@ pub struct Mode {
 #[derive(Debug, Clone, Default)]
 pub struct Spectra {
     pub freq_hz: Vec<f64>,
-    /// |F_tyre / u|, N/m, of the first tyre with every tyre driven in phase.
+    /// |F_tyre / u|, N/m, of the first tyre, every tyre driven by one road.
     pub tyre_force_gain: Vec<f64>,
     /// |a_body / u|, (m/s²)/m, of the first sprung (or cabin) heave DOF.
     pub body_accel_gain: Vec<f64>,
@@ -35,54 +36,37 @@ pub struct Spectra {
     pub road_psd: Vec<f64>,
 }
 
-pub fn modes(lin: &LinearModel) -> Vec<Mode> {
-    let (omegas, shapes) = lin.undamped_modes();
-    (0..omegas.len())
-        .map(|i| {
-            let phi = shapes.column(i);
-            let w = omegas[i];
-            // Mass-normalised shapes: modal damping c = φᵀCφ = 2ζω.
-            let c = (phi.transpose() * &lin.c * phi)[(0, 0)];
-            let damping_ratio = if w > 0.0 { c / (2.0 * w) } else { 0.0 };
-            let dominant = (0..phi.len())
-                .max_by(|&a, &b| (phi[a] * phi[a] * lin.m[(a, a)]).total_cmp(&(phi[b] * phi[b] * lin.m[(b, b)])))
-                .map(|j| lin.dof_names[j].clone())
-                .unwrap_or_default();
-            Mode { name: dominant, frequency_hz: w / (2.0 * std::f64::consts::PI), damping_ratio }
-        })
-        .collect()
-}
-
 /// Modes and spectra of a finished run.
 pub fn analyse(res: &RunResult) -> (Vec<Mode>, Spectra) {
     let model = &res.sim.model;
     let lin = linearise(model, &res.sim.equilibrium, LINEARISE_SPEED_MPS);
-    let modes = modes(&lin);
+    let modes = damped_modes(model, &lin)
+        .map(|ms| ms.into_iter().map(|m| Mode { name: m.name, frequency_hz: m.frequency_hz, damping_ratio: m.damping_ratio }).collect())
+        .unwrap_or_default();
     let mut sp = Spectra::default();
-    let n = lin.m.nrows();
     let body_dof = model
         .dofs
         .iter()
         .position(|d| d.kind == DofKind::Heave && model.bodies[d.body].role == BodyRole::Sprung)
         .or_else(|| model.dofs.iter().position(|d| d.kind == DofKind::Heave && model.bodies[d.body].role == BodyRole::Cabin));
     sp.body_name = body_dof.map(|i| model.dofs[i].name.clone()).unwrap_or_default();
-    if n > 0 && !model.tyres.is_empty() {
-        let points = 160;
-        let (f_lo, f_hi) = (0.3f64, 40.0f64);
-        let tyre = &model.tyres[0];
-        for p in 0..points {
-            let f = f_lo * (f_hi / f_lo).powf(p as f64 / (points - 1) as f64);
-            let w = 2.0 * std::f64::consts::PI * f;
-            let iw = Complex64::new(0.0, w);
-            let a = DMatrix::from_fn(n, n, |r, c| Complex64::from(lin.k[(r, c)] - w * w * lin.m[(r, c)]) + iw * lin.c[(r, c)]);
-            let rhs = DVector::from_fn(n, |r, _| (0..lin.input_k.ncols()).map(|t| Complex64::from(lin.input_k[(r, t)]) + iw * lin.input_c[(r, t)]).sum());
-            let Some(x) = a.lu().solve(&rhs) else { continue };
-            let wheel: Complex64 = tyre.wheel.terms().iter().map(|&(j, c)| x[j] * c).sum();
-            let pavement: Complex64 = tyre.pavement.as_ref().map(|p| p.terms().iter().map(|&(j, c)| x[j] * c).sum()).unwrap_or_default();
-            let force = (Complex64::from(tyre.stiffness_npm) + iw * tyre.damping_nspm) * (Complex64::from(1.0) - wheel + pavement);
-            sp.freq_hz.push(f);
-            sp.tyre_force_gain.push(force.norm());
-            sp.body_accel_gain.push(body_dof.map(|i| x[i].norm() * w * w).unwrap_or(0.0));
+    // Every tyre driven by one road (rear wheels delayed), as on the road.
+    if let (Some(tyre), Ok(grid)) = (model.tyres.first(), log_grid(0.3, 40.0, 160)) {
+        let frf = FrfModel { model, lin: &lin, speed_mps: res.sim.settings.speed_mps };
+        let input = FrfInput::all(model);
+        let gain = |name: &str| {
+            FrfOutput::parse(model, name).and_then(|o| frf.frf(&input, &o, &grid)).map(|h| h.magnitude()).unwrap_or_default()
+        };
+        sp.tyre_force_gain = gain(&format!("tyre:{}", tyre.name));
+        sp.body_accel_gain = match body_dof {
+            Some(i) => gain(&format!("accel:{}", model.bodies[model.dofs[i].body].name)),
+            None => vec![0.0; grid.len()],
+        };
+        if sp.tyre_force_gain.len() == grid.len() && sp.body_accel_gain.len() == grid.len() {
+            sp.freq_hz = grid;
+        } else {
+            sp.tyre_force_gain.clear();
+            sp.body_accel_gain.clear();
         }
     }
     if let Some(t) = res.output.tyres.first() {

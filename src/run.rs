@@ -44,6 +44,11 @@ pub fn build_road(preset: &Preset) -> anyhow::Result<Road> {
 /// with the error so that callers can still write what was simulated.
 pub fn execute(preset: &Preset) -> Result<RunResult, Box<PartialRun>> {
     let road = build_road(preset).map_err(|e| Box::new(PartialRun { error: e, road: None, sim: None, output: None }))?;
+    execute_on(preset, road)
+}
+
+/// Simulate a preset on a given road (instead of the preset's own).
+pub fn execute_on(preset: &Preset, road: Road) -> Result<RunResult, Box<PartialRun>> {
     let sim = match Simulation::new(&preset.model, &road, &preset.settings) {
         Ok(s) => s,
         Err(e) => return Err(Box::new(PartialRun { error: anyhow::Error::new(e), road: Some(road), sim: None, output: None })),
@@ -51,7 +56,7 @@ pub fn execute(preset: &Preset) -> Result<RunResult, Box<PartialRun>> {
     match sim.run() {
         Ok(output) => {
             let summary = summarize(&sim.model, &output, preset.window_s);
-            let metrics = metrics::compute(&sim, &output, preset.window_s);
+            let metrics = metrics::compute(&sim, &output, preset.window_s, preset.seat.as_ref());
             Ok(RunResult { sim, road, output, summary, metrics })
         }
         Err(SolveError::Unstable { t_s, reason, state, likely, kept, partial }) => {
@@ -170,4 +175,28 @@ pub fn evaluate(preset: &std::path::Path, overrides: &[(String, toml_edit::Value
         Ok(r) => Ok(r.to_json(&p)),
         Err(f) => Err(f.error),
     }
+}
+
+/// The low-pass sweep of [B] 4.2.1: the share of the dissipated energy that
+/// comes from each band of the road's spectrum, by re-running `preset` on its
+/// road low-pass filtered at each of `cutoffs_hz` (temporal frequency at the
+/// run's speed; ascending). Runs in parallel; the result does not depend on
+/// the number of threads.
+pub fn energy_band_sweep(preset: &Preset, base: &RunResult, cutoffs_hz: &[f64]) -> anyhow::Result<Vec<crate::analysis::energy_bands::EnergyBand>> {
+    use crate::analysis::energy_bands::{bands, low_pass_road};
+    use rayon::prelude::*;
+    if cutoffs_hz.is_empty() || cutoffs_hz.windows(2).any(|w| w[1] <= w[0]) || cutoffs_hz.iter().any(|f| !(*f > 0.0 && f.is_finite())) {
+        anyhow::bail!("energy band cut-offs must be positive and ascending (Hz), e.g. 0.5,1,2,4,8,16");
+    }
+    let set = &preset.settings;
+    let dx = (set.speed_mps * set.dt_s).min(0.02);
+    let length = road_length_m(preset);
+    let energies: Vec<f64> = cutoffs_hz
+        .par_iter()
+        .map(|&f| {
+            let road = low_pass_road(&base.road, f, set.speed_mps, length, dx);
+            execute_on(preset, road).map(|r| r.metrics.energy.dissipated_j).map_err(|e| anyhow::anyhow!("road low-passed at {f} Hz: {:#}", e.error))
+        })
+        .collect::<anyhow::Result<_>>()?;
+    Ok(bands(cutoffs_hz, &energies, base.metrics.energy.dissipated_j))
 }

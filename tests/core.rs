@@ -298,3 +298,37 @@ fn enveloping_tyre_smooths_a_cleat_in_a_run() {
     let worst = e.residual_j.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
     assert!(worst < 1e-4 * scale, "residual {worst:e} of {scale:e}");
 }
+
+#[test]
+fn energy_band_sweep_puts_a_sine_in_its_band_and_shares_add_up() {
+    // A 1 Hz sine: all of the dissipated energy is in the band around 1 Hz.
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/car-quarter.toml");
+    let pr = load(&p, &["run.duration_s=10"], None);
+    let base = roadrig::run::execute(&pr).unwrap();
+    let bands = roadrig::run::energy_band_sweep(&pr, &base, &[0.5, 2.0, 8.0]).unwrap();
+    assert_eq!(bands.len(), 4);
+    assert!((bands[1].share - 1.0).abs() < 0.01, "{bands:?}");
+    for b in [&bands[0], &bands[2], &bands[3]] {
+        assert!(b.share.abs() < 0.01, "{bands:?}");
+    }
+    // An ISO road: a cut-off above the road's content changes nothing.
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-quarter-2dof.toml");
+    let pr = load(&p, &["run.duration_s=20"], Some("iso:class=C,seed=2"));
+    let base = roadrig::run::execute(&pr).unwrap();
+    let bands = roadrig::run::energy_band_sweep(&pr, &base, &[1.0, 4.0, 16.0, 200.0]).unwrap();
+    assert!((bands.iter().map(|b| b.share).sum::<f64>() - 1.0).abs() < 1e-12);
+    assert!(bands[4].share.abs() < 0.005, "{bands:?}");
+    assert!(bands.iter().take(4).all(|b| b.share > -0.05), "{bands:?}");
+}
+
+#[test]
+fn seat_comfort_includes_pitch_and_roll_and_equals_the_cg_at_the_cg() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-full.toml");
+    let at_cg = roadrig::run::execute(&load(&p, &["run.duration_s=10", "run.seat.x_m=0", "run.seat.y_m=0"], None)).unwrap();
+    let body = at_cg.metrics.comfort.iter().find(|c| c.name == "body").unwrap();
+    let seat = at_cg.metrics.comfort.iter().find(|c| c.name.starts_with("seat")).unwrap();
+    assert!((seat.weighted_rms_mps2 - body.weighted_rms_mps2).abs() < 1e-12);
+    let driver = roadrig::run::execute(&load(&p, &["run.duration_s=10"], None)).unwrap();
+    let seat = driver.metrics.comfort.iter().find(|c| c.name.starts_with("seat")).unwrap();
+    assert!((seat.weighted_rms_mps2 / body.weighted_rms_mps2 - 1.0).abs() > 0.02, "pitch and roll change the seat's a_w");
+}

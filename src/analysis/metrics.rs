@@ -109,7 +109,16 @@ fn rms(v: &[f64]) -> f64 {
     super::stats::rms(v)
 }
 
-pub fn compute(sim: &Simulation, out: &RunOutput, window_s: Option<(f64, f64)>) -> Metrics {
+/// A seat: a point on a body (x forward, y left, in the vehicle frame, m)
+/// whose vertical acceleration includes the body's pitch and roll.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Seat {
+    pub body: usize,
+    pub x_m: f64,
+    pub y_m: f64,
+}
+
+pub fn compute(sim: &Simulation, out: &RunOutput, window_s: Option<(f64, f64)>, seat: Option<&Seat>) -> Metrics {
     let model = &sim.model;
     let t_end = out.time_s.last().copied().unwrap_or(0.0);
     let (from, to) = window_s.unwrap_or((0.0, t_end));
@@ -211,8 +220,8 @@ pub fn compute(sim: &Simulation, out: &RunOutput, window_s: Option<(f64, f64)>) 
         distance_m: distance,
     };
 
-    // Comfort at each vehicle body's CG (heave).
-    let comfort = model
+    // Comfort at each vehicle body's CG (heave), and at the seat.
+    let mut comfort: Vec<BodyComfort> = model
         .bodies
         .iter()
         .filter(|b| matches!(b.role, BodyRole::Cabin | BodyRole::Sprung))
@@ -230,6 +239,27 @@ pub fn compute(sim: &Simulation, out: &RunOutput, window_s: Option<(f64, f64)>) 
             }
         })
         .collect();
+    if let Some(seat) = seat {
+        let b = &model.bodies[seat.body];
+        let acc = |i: usize| &out.dofs[i].acceleration[w.clone()];
+        let a = super::comfort::point_acceleration(
+            acc(b.heave),
+            b.pitch.map(acc),
+            b.roll.map(acc),
+            seat.x_m - b.position_m[0],
+            seat.y_m - b.position_m[1],
+        );
+        let c = comfort_stats(&a, fs, Weighting::Wk);
+        comfort.push(BodyComfort {
+            name: format!("seat ({} at x = {} m, y = {} m)", b.name, seat.x_m, seat.y_m),
+            rms_mps2: c.rms_mps2,
+            weighted_rms_mps2: c.weighted_rms_mps2,
+            vdv_mps175: c.vdv_mps175,
+            crest_factor: c.crest_factor,
+            mtvv_mps2: c.mtvv_mps2,
+            label: c.label.to_string(),
+        });
+    }
     Metrics { damage: DamageMetrics { tyres, axles, aggregate_force }, energy, comfort }
 }
 

@@ -9,3 +9,4 @@ pub mod modes;
 pub mod frf;
 pub mod psd_predict;
 pub mod oat;
+pub mod energy_bands;

@@ -105,6 +105,10 @@ pub struct RunArgs {
     /// Record every n-th solver sample of the time series.
     #[arg(long, default_value_t = 1)]
     pub decimate: usize,
+    /// Share of the dissipated energy per road-frequency band by the low-pass
+    /// sweep of [B]: cut-offs in Hz, e.g. `0.5,1,2,4,8,16` (one extra run each).
+    #[arg(long, value_name = "HZ,HZ,...", value_delimiter = ',')]
+    pub energy_bands: Vec<f64>,
     /// Print nothing but errors.
     #[arg(long, short)]
     pub quiet: bool,
@@ -167,8 +171,13 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
 }
 
 fn report(args: &RunArgs, preset: &Preset, res: &RunResult, json: Option<&str>, csv: Option<&Path>) -> anyhow::Result<()> {
+    let bands = if args.energy_bands.is_empty() { None } else { Some(crate::run::energy_band_sweep(preset, res, &args.energy_bands)?) };
     if let Some(target) = json {
-        let text = serde_json::to_string_pretty(&res.to_json(preset))?;
+        let mut value = res.to_json(preset);
+        if let Some(b) = &bands {
+            value["metrics"]["energy_bands"] = serde_json::to_value(b)?;
+        }
+        let text = serde_json::to_string_pretty(&value)?;
         if target == "-" {
             println!("{text}");
         } else {
@@ -180,6 +189,13 @@ fn report(args: &RunArgs, preset: &Preset, res: &RunResult, json: Option<&str>, 
     }
     if !args.quiet && json != Some("-") {
         print!("{}", res.to_text(preset));
+        if let Some(b) = &bands {
+            println!("\ndissipated energy by road frequency (low-pass sweep)");
+            for band in b {
+                let to = band.to_hz.map(|f| format!("{f:>7.2} Hz")).unwrap_or_else(|| "    rest  ".into());
+                println!("  {:>7.2} – {to}   {:>10.2} J   {:>6.1} %", band.from_hz, band.energy_j, 100.0 * band.share);
+            }
+        }
         if let Some(p) = csv {
             println!("time histories: {}", p.display());
         }

@@ -49,6 +49,8 @@ pub struct Preset {
     pub window_s: Option<(f64, f64)>,
     /// Speed for linearising tabulated dampers, m/s.
     pub linearisation_speed_mps: f64,
+    /// A seat point for the comfort metrics (`run.seat`).
+    pub seat: Option<crate::analysis::metrics::Seat>,
     pub outputs: Outputs,
     /// Warnings found while loading (e.g. unsprung heavier than sprung).
     pub warnings: Vec<Diagnostic>,
@@ -289,6 +291,7 @@ fn read_preset(
     let mut linearisation_speed_mps = 0.1;
     let mut distance = None;
     let mut duration = None;
+    let mut seat_request: Option<(String, Option<f64>, f64, Option<std::ops::Range<usize>>)> = None;
     if let Some(mut r) = top.opt_table(d, "run") {
         let mps = r.opt_f64(d, "speed_mps", "m/s", Rule::Positive);
         let kmh = r.opt_f64(d, "speed_kmh", "km/h", Rule::Positive);
@@ -327,7 +330,17 @@ fn read_preset(
         if let Some(v) = r.opt_f64(d, "linearisation_speed_mps", "m/s", Rule::Positive) {
             linearisation_speed_mps = v;
         }
-        r.finish(d, &["speed_mps", "speed_kmh", "duration_s", "distance_m", "dt_s", "integrator", "output_every", "window_s", "linearisation_speed_mps"]);
+        if let Some(mut st) = r.opt_table(d, "seat") {
+            let body = st.str(d, "body");
+            let span = st.value_span("body");
+            let x = st.opt_f64(d, "x_m", "m", Rule::Any);
+            let y = st.opt_f64(d, "y_m", "m", Rule::Any).unwrap_or(0.0);
+            st.finish(d, &["body", "x_m", "y_m"]);
+            if let Some(b) = body {
+                seat_request = Some((b, x, y, span));
+            }
+        }
+        r.finish(d, &["speed_mps", "speed_kmh", "duration_s", "distance_m", "dt_s", "integrator", "output_every", "window_s", "linearisation_speed_mps", "seat"]);
     }
     settings.duration_s = match (duration, distance) {
         (Some(t), _) => t,
@@ -351,6 +364,18 @@ fn read_preset(
         o.finish(d, &["csv", "json", "rrd"]);
     }
 
+    let model = model?;
+    let seat = match seat_request {
+        Some((name, x, y, span)) => match model.body_index(&name) {
+            Some(i) => Some(crate::analysis::metrics::Seat { body: i, x_m: x.unwrap_or(model.bodies[i].position_m[0]), y_m: y }),
+            None => {
+                let names: Vec<&str> = model.bodies.iter().map(|b| b.name.as_str()).collect();
+                d.error(span, format!("`run.seat.body`: no body named `{name}`; bodies: {}", names.join(", ")));
+                None
+            }
+        },
+        None => None,
+    };
     Some(Preset {
         path: path.to_path_buf(),
         name,
@@ -359,11 +384,12 @@ fn read_preset(
         assumed,
         load_case,
         load_cases,
-        model: model?,
+        model,
         road: road?,
         settings,
         window_s,
         linearisation_speed_mps,
+        seat,
         outputs,
         warnings: Vec::new(),
         effective_toml,

@@ -36,7 +36,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Some(Command::Run(a)) => cli::run::run(a),
         Some(Command::Road(c)) => cli::road::run(c),
-        Some(Command::Study(a)) => cli::study::run(a, &roadrig::run::evaluate),
+        Some(Command::Study(a)) => cli::study::run_cli(a),
         Some(Command::Modes(a)) => cli::modes::run(a),
         Some(Command::Frf(a)) => cli::frf::run(a),
         Some(Command::Tui(a)) => cli::tui::run(a),

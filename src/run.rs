@@ -166,13 +166,25 @@ impl RunResult {
 /// Run one design point of a study: `preset` with `overrides` (dotted keys)
 /// and an optional road seed; returns the `run --json` object.
 pub fn evaluate(preset: &std::path::Path, overrides: &[(String, toml_edit::Value)], seed: Option<u64>) -> anyhow::Result<Value> {
+    evaluate_with(preset, overrides, seed, &|_, _, _| Ok(()))
+}
+
+/// What a study does with each finished run besides reading its JSON
+/// (e.g. record it): called with the preset, the result and the overrides.
+pub type OnRun<'a> = dyn Fn(&Preset, &RunResult, &[String]) -> anyhow::Result<()> + Sync + 'a;
+
+/// [`evaluate`], handing each finished run to `on_run`.
+pub fn evaluate_with(preset: &std::path::Path, overrides: &[(String, toml_edit::Value)], seed: Option<u64>, on_run: &OnRun) -> anyhow::Result<Value> {
     let mut set: Vec<String> = overrides.iter().map(|(k, v)| format!("{k}={}", v.to_string().trim())).collect();
     if let Some(s) = seed {
         set.push(format!("road.seed={s}"));
     }
-    let p = crate::preset::load(preset, &crate::preset::Overrides { set, ..Default::default() })?;
+    let p = crate::preset::load(preset, &crate::preset::Overrides { set: set.clone(), ..Default::default() })?;
     match execute(&p) {
-        Ok(r) => Ok(r.to_json(&p)),
+        Ok(r) => {
+            on_run(&p, &r, &set)?;
+            Ok(r.to_json(&p))
+        }
         Err(f) => Err(f.error),
     }
 }

@@ -505,3 +505,20 @@ fn connect_streams_to_a_proxy() {
     assert!(format!("{e}").contains("no Rerun viewer listening"), "{e}");
     assert!(t0.elapsed() < Duration::from_secs(60));
 }
+
+#[test]
+fn study_writes_one_recording_per_simulation() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("doe.rrd");
+    let study = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/graduation-doe.toml");
+    let st = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+        .args(["study", study.to_str().unwrap(), "-q", "--rrd", path.to_str().unwrap()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let d = decode(&path);
+    // 8 design points; each response window is its own run (whole run and 9–10 s).
+    assert!(d.recordings.len() >= 16, "{} recordings", d.recordings.len());
+    let one = d.names.iter().find(|n| n.contains("vehicle.springs.suspension.stiffness_npm=16000")).cloned();
+    assert!(one.is_some(), "recordings are named by their factor values: {:?}", d.names);
+}

@@ -74,7 +74,36 @@ pub fn open(rrd: Option<&Path>, stream: &StreamArgs, preset: &Preset) -> anyhow:
     }
 }
 
+/// Open an `.rrd` file for several runs (studies: one recording per design point).
+pub fn open_file(path: &Path) -> anyhow::Result<Recording> {
+    #[cfg(feature = "rerun")]
+    {
+        use crate::record::rerun::{RerunOptions, RerunTarget, Recorder};
+        let inner = Recorder::open(&RerunTarget::File(path.to_path_buf()), "roadrig study")?;
+        Ok(Recording { inner, options: RerunOptions::default(), serve: false })
+    }
+    #[cfg(not(feature = "rerun"))]
+    {
+        let _ = path;
+        anyhow::bail!("this roadrig was built without Rerun support (cargo feature `rerun`)")
+    }
+}
+
 impl Recording {
+    /// Log a run as its own recording, named by the preset and `label`
+    /// (e.g. a study's factor values).
+    pub fn log_result_as(&mut self, preset: &Preset, res: &RunResult, label: &str) -> anyhow::Result<()> {
+        #[cfg(feature = "rerun")]
+        {
+            let mut info = Self::info(preset, &res.sim, &res.road, res.to_json(preset), format!("```\n{}\n```", res.to_text(preset)));
+            info.preset = format!("{} [{label}]", preset.name);
+            self.inner.log_run(&res.sim.model, &res.road, &res.output, &info, &self.options)?;
+        }
+        #[cfg(not(feature = "rerun"))]
+        let _ = (preset, res, label);
+        Ok(())
+    }
+
     /// Scene frames per simulated second and decimation of the time series.
     pub fn set_options(&mut self, scene_fps: f64, decimate: usize) {
         #[cfg(feature = "rerun")]

@@ -39,6 +39,10 @@ pub struct StudyArgs {
     /// result to --json, for `roadrig study merge`.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<Shard>,
+    /// Write every design point's run into one .rrd, one recording per point
+    /// (named by the preset and the point's overrides).
+    #[arg(long, value_name = "FILE")]
+    pub rrd: Option<PathBuf>,
     #[command(flatten)]
     pub output: OutputArgs,
 }
@@ -557,4 +561,26 @@ fn anova_table(m: &crate::study::anova::ModelSummary) -> String {
         &["source".into(), "DF".into(), "Adj SS".into(), "Adj MS".into(), "F".into(), "p".into()],
         &rows,
     )
+}
+
+/// `roadrig study` as the binary runs it: the real simulation, and with
+/// `--rrd` every design point recorded.
+pub fn run_cli(args: StudyArgs) -> anyhow::Result<()> {
+    let Some(path) = args.rrd.clone() else {
+        return run(args, &crate::run::evaluate);
+    };
+    crate::cli::run::check_writable(&path)?;
+    let rec = std::sync::Mutex::new(crate::cli::record::open_file(&path)?);
+    let record = |p: &crate::preset::Preset, r: &crate::run::RunResult, set: &[String]| -> anyhow::Result<()> {
+        let mut guard = rec.lock().map_err(|_| anyhow::anyhow!("the recording failed in another thread"))?;
+        guard.log_result_as(p, r, &set.join(", "))
+    };
+    let eval = |p: &Path, ov: &[(String, toml_edit::Value)], seed: Option<u64>| crate::run::evaluate_with(p, ov, seed, &record);
+    let result = run(args, &eval);
+    let rec = rec.into_inner().map_err(|_| anyhow::anyhow!("the recording failed in another thread"))?;
+    rec.finish()?;
+    if result.is_ok() {
+        eprintln!("recording: {}", path.display());
+    }
+    result
 }

@@ -112,18 +112,14 @@ impl Row {
 
     #[inline(always)]
     fn dot(&self, x: &[f64]) -> f64 {
-        let mut s = 0.0;
-        for k in 0..self.n {
-            s += self.c[k] * x[self.idx[k]];
-        }
-        s
+        self.idx.iter().zip(&self.c).take(self.n).map(|(&i, &c)| c * x[i]).sum()
     }
 
     /// Add a force `f` acting on end a (and −f on end b).
     #[inline(always)]
     fn scatter(&self, f: f64, out: &mut [f64]) {
-        for k in 0..self.n {
-            out[self.idx[k]] += self.c[k] * f;
+        for (&i, &c) in self.idx.iter().zip(&self.c).take(self.n) {
+            out[i] += c * f;
         }
     }
 }

@@ -88,7 +88,7 @@ pub fn read_vehicle(v: &mut TableReader<'_>, d: &mut Diagnostics, name: &str) ->
         let x = t.opt_f64(d, "x_m", "m", Rule::Any).unwrap_or(0.0);
         let y = t.opt_f64(d, "y_m", "m", Rule::Any).unwrap_or(0.0);
         let default_z = match role {
-            BodyRole::Cabin => 2.4,
+            BodyRole::Cabin => 2.7,
             BodyRole::Sprung => 1.3,
             BodyRole::Unsprung => 0.5,
             BodyRole::Pavement => -0.3,

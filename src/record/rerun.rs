@@ -763,8 +763,7 @@ fn log_scene(rec: &RecordingStream, model: &Model, road: &Road, out: &RunOutput,
             ent("scene/vehicle/springs"),
             &LineStrips3D::update_fields()
                 .with_colors([Color::from_rgb(40, 170, 60)])
-                .with_radii([0.02f32])
-                .with_labels(model.springs.iter().map(|s| s.name.as_str())),
+                .with_radii([0.02f32]),
         )?;
         rec.send_columns(
             ent("scene/vehicle/springs"),
@@ -817,7 +816,8 @@ fn log_scene(rec: &RecordingStream, model: &Model, road: &Road, out: &RunOutput,
                 };
                 let scale = if st > 1.0 { 0.5 / st } else { 0.5 / 10_000.0 };
                 origins.push([t.wheel.x_m as f32, t.wheel.y_m as f32, zr as f32]);
-                vectors.push([0.0f32, 0.0, (-f * scale) as f32]);
+                // The road's force on the tyre: up from the contact point, 0.5 m = static load.
+                vectors.push([0.0f32, 0.0, (f * scale) as f32]);
             }
         }
         rec.log_static(
@@ -837,8 +837,9 @@ fn log_scene(rec: &RecordingStream, model: &Model, road: &Road, out: &RunOutput,
 
 /// Road line strips in world coordinates, a window around the vehicle
 /// refreshed every [`ROAD_REFRESH_M`] of travel (latest-at shows the current one).
-const ROAD_REFRESH_M: f64 = 15.0;
-const ROAD_AHEAD_M: f64 = 30.0;
+// A short window keeps the 3D view's default camera close to the rig.
+const ROAD_REFRESH_M: f64 = 4.0;
+const ROAD_AHEAD_M: f64 = 8.0;
 const ROAD_DX_M: f64 = 0.1;
 
 fn log_road(rec: &RecordingStream, model: &Model, road: &Road, out: &RunOutput, frames: &[usize], x_lead: f64) -> Result<()> {

@@ -23,7 +23,15 @@ fn bus() -> Model {
 }
 
 fn road() -> Road {
-    Road { left: Track::Sine { amplitude_m: 0.005, wavelength_m: 4.0, phase_rad: 0.0 }, right: Track::Flat, label: "sine".into() }
+    Road {
+        left: Track::Sine {
+            amplitude_m: 0.005,
+            wavelength_m: 4.0,
+            phase_rad: 0.0,
+        },
+        right: Track::Flat,
+        label: "sine".into(),
+    }
 }
 
 /// Full-entropy doubles like a solver's (sums of incommensurate sines and a little noise).
@@ -43,28 +51,57 @@ fn synthetic(model: &Model) -> RunOutput {
     for (j, d) in out.dofs.iter_mut().enumerate() {
         let k = 7.3 + 11.0 * j as f64;
         d.displacement = (0..N).map(|i| 0.01 * w(k, i) + 1e-5 * noise()).collect();
-        d.velocity = (0..N).map(|i| 0.1 * w(k + 0.5, i) + 1e-4 * noise()).collect();
-        d.acceleration = (0..N).map(|i| 2.0 * w(k + 1.0, i) + 1e-2 * noise()).collect();
+        d.velocity = (0..N)
+            .map(|i| 0.1 * w(k + 0.5, i) + 1e-4 * noise())
+            .collect();
+        d.acceleration = (0..N)
+            .map(|i| 2.0 * w(k + 1.0, i) + 1e-2 * noise())
+            .collect();
     }
     for t in &mut out.tyres {
         t.static_n = 46_100.0;
-        t.force_n = (0..N).map(|i| (46_100.0 + 9_000.0 * w(11.1, i) + 100.0 * noise()).max(0.0)).collect();
+        t.force_n = (0..N)
+            .map(|i| (46_100.0 + 9_000.0 * w(11.1, i) + 100.0 * noise()).max(0.0))
+            .collect();
         t.in_contact = t.force_n.iter().map(|&f| f > 0.0).collect();
         t.deflection_m = t.force_n.iter().map(|f| f / 1.8e6).collect();
-        t.road_m = out.distance_m.iter().map(|x| 0.005 * (x * std::f64::consts::TAU / 4.0).sin()).collect();
+        t.road_m = out
+            .distance_m
+            .iter()
+            .map(|x| 0.005 * (x * std::f64::consts::TAU / 4.0).sin())
+            .collect();
         t.road_effective_m = t.road_m.clone();
         t.damping_power_w = (0..N).map(|i| 10.0 * w(13.0, i).powi(2)).collect();
         let mut e = 0.0;
-        t.damping_energy_j = t.damping_power_w.iter().map(|p| { e += p * DT; e }).collect();
+        t.damping_energy_j = t
+            .damping_power_w
+            .iter()
+            .map(|p| {
+                e += p * DT;
+                e
+            })
+            .collect();
         let mut e = 0.0;
-        t.road_work_j = (0..N).map(|i| { e += w(3.0, i) * DT; e }).collect();
+        t.road_work_j = (0..N)
+            .map(|i| {
+                e += w(3.0, i) * DT;
+                e
+            })
+            .collect();
     }
     for d in &mut out.dampers {
         d.velocity_mps = (0..N).map(|i| 0.2 * w(9.0, i) + 1e-4 * noise()).collect();
         d.force_n = d.velocity_mps.iter().map(|v| 1.8e4 * v).collect();
         d.power_w = d.velocity_mps.iter().map(|v| 1.8e4 * v * v).collect();
         let mut e = 0.0;
-        d.energy_j = d.power_w.iter().map(|p| { e += p * DT; e }).collect();
+        d.energy_j = d
+            .power_w
+            .iter()
+            .map(|p| {
+                e += p * DT;
+                e
+            })
+            .collect();
     }
     for s in &mut out.springs {
         s.travel_m = (0..N).map(|i| 0.03 * w(5.0, i) + 1e-5 * noise()).collect();
@@ -72,8 +109,15 @@ fn synthetic(model: &Model) -> RunOutput {
     }
     let e = &mut out.energy;
     e.kinetic_j = (0..N).map(|i| 500.0 + 500.0 * w(3.0, i)).collect();
-    e.potential_j = (0..N).map(|i| 500.0 - 500.0 * w(3.0, i) + noise()).collect();
-    e.dissipated_j = out.dampers[0].energy_j.iter().zip(&out.tyres[0].damping_energy_j).map(|(a, b)| a + b).collect();
+    e.potential_j = (0..N)
+        .map(|i| 500.0 - 500.0 * w(3.0, i) + noise())
+        .collect();
+    e.dissipated_j = out.dampers[0]
+        .energy_j
+        .iter()
+        .zip(&out.tyres[0].damping_energy_j)
+        .map(|(a, b)| a + b)
+        .collect();
     e.work_j = out.tyres[0].road_work_j.clone();
     e.residual_j = (0..N).map(|_| 1e-7 * noise()).collect();
     out
@@ -104,7 +148,10 @@ fn bench(c: &mut Criterion) {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("bus.rrd");
     for decimate in [1, 2, 5, 10] {
-        let opts = RerunOptions { decimate, ..Default::default() };
+        let opts = RerunOptions {
+            decimate,
+            ..Default::default()
+        };
         let t0 = Instant::now();
         write(&path, &model, &out, &opts);
         let dt = t0.elapsed();
@@ -118,8 +165,22 @@ fn bench(c: &mut Criterion) {
     }
     let mut g = c.benchmark_group("rerun");
     g.sample_size(10);
-    g.bench_function("bus_270k_full_rate", |b| b.iter(|| write(&path, &model, &out, &RerunOptions::default())));
-    g.bench_function("bus_270k_decimate_5", |b| b.iter(|| write(&path, &model, &out, &RerunOptions { decimate: 5, ..Default::default() })));
+    g.bench_function("bus_270k_full_rate", |b| {
+        b.iter(|| write(&path, &model, &out, &RerunOptions::default()))
+    });
+    g.bench_function("bus_270k_decimate_5", |b| {
+        b.iter(|| {
+            write(
+                &path,
+                &model,
+                &out,
+                &RerunOptions {
+                    decimate: 5,
+                    ..Default::default()
+                },
+            )
+        })
+    });
     g.finish();
 }
 

@@ -8,19 +8,39 @@
 
 use std::path::Path;
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{Criterion, criterion_group, criterion_main};
 use roadrig::model::DamperLaw;
 use roadrig::preset::{self, Overrides};
 use roadrig::solve::Simulation;
 
 fn preset_at(name: &str, set: &[&str]) -> preset::Preset {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets").join(name);
-    preset::load(&p, &Overrides { set: set.iter().map(|s| s.to_string()).collect(), ..Default::default() }).unwrap()
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("presets")
+        .join(name);
+    preset::load(
+        &p,
+        &Overrides {
+            set: set.iter().map(|s| s.to_string()).collect(),
+            ..Default::default()
+        },
+    )
+    .unwrap()
 }
 
 /// The bus corner written out by hand: 2 DOF, RK4, tabulated damper, the
 /// same road (sampled, linear interpolation), no outputs but the tyre force.
-fn hand_rk4(ms: f64, mu: f64, ks: f64, kt: f64, ct: f64, damper: &DamperLaw, road: &roadrig::road::Track, v: f64, dt: f64, steps: usize) -> f64 {
+fn hand_rk4(
+    ms: f64,
+    mu: f64,
+    ks: f64,
+    kt: f64,
+    ct: f64,
+    damper: &DamperLaw,
+    road: &roadrig::road::Track,
+    v: f64,
+    dt: f64,
+    steps: usize,
+) -> f64 {
     let g = 9.81;
     let zu0 = -(ms + mu) * g / kt;
     let mut y = [zu0 - ms * g / ks, zu0, 0.0, 0.0]; // zs, zu, vs, vu
@@ -63,22 +83,42 @@ fn bench(c: &mut Criterion) {
     });
     let road = roadrig::run::build_road(&bus_rk4).unwrap();
     g.bench_function("bus rear corner, simulation only (rk4)", |b| {
-        b.iter(|| Simulation::new(&bus_rk4.model, &road, &bus_rk4.settings).unwrap().run().unwrap().len())
-    });
-    g.bench_function("bus rear corner, hand-written RK4 loop incl. road generation", |b| {
-        let m = &bus_rk4.model;
-        let sim = Simulation::new(m, &road, &bus_rk4.settings).unwrap();
-        let ks = match &sim.model.springs[0].law {
-            roadrig::model::SpringLaw::Air { stiffness_npm, .. } => *stiffness_npm,
-            _ => unreachable!(),
-        };
-        let set = &bus_rk4.settings;
-        let steps = (set.duration_s / set.dt_s).round() as usize;
         b.iter(|| {
-            let road = roadrig::run::build_road(&bus_rk4).unwrap();
-            hand_rk4(m.bodies[0].mass_kg, m.bodies[1].mass_kg, ks, m.tyres[0].stiffness_npm, m.tyres[0].damping_nspm, &m.dampers[0].law, &road.left, set.speed_mps, set.dt_s, steps)
+            Simulation::new(&bus_rk4.model, &road, &bus_rk4.settings)
+                .unwrap()
+                .run()
+                .unwrap()
+                .len()
         })
     });
+    g.bench_function(
+        "bus rear corner, hand-written RK4 loop incl. road generation",
+        |b| {
+            let m = &bus_rk4.model;
+            let sim = Simulation::new(m, &road, &bus_rk4.settings).unwrap();
+            let ks = match &sim.model.springs[0].law {
+                roadrig::model::SpringLaw::Air { stiffness_npm, .. } => *stiffness_npm,
+                _ => unreachable!(),
+            };
+            let set = &bus_rk4.settings;
+            let steps = (set.duration_s / set.dt_s).round() as usize;
+            b.iter(|| {
+                let road = roadrig::run::build_road(&bus_rk4).unwrap();
+                hand_rk4(
+                    m.bodies[0].mass_kg,
+                    m.bodies[1].mass_kg,
+                    ks,
+                    m.tyres[0].stiffness_npm,
+                    m.tyres[0].damping_nspm,
+                    &m.dampers[0].law,
+                    &road.left,
+                    set.speed_mps,
+                    set.dt_s,
+                    steps,
+                )
+            })
+        },
+    );
 
     let truck = preset_at("truck-full.toml", &["run.distance_m=10000"]);
     g.bench_function("full truck (7 DOF), 10 km at 20 m/s, whole run", |b| {

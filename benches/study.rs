@@ -9,12 +9,20 @@ use roadrig::study::file::Study;
 use roadrig::study::runner::{RunOptions, run_study};
 
 fn study_128_points(c: &mut Criterion) {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/study/truck-cabin-lhs128.toml");
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/study/truck-cabin-lhs128.toml");
     let study = Study::load(&path).expect("benchmark study file");
-    let options = RunOptions { jobs: Some(2), progress: false };
+    let options = RunOptions {
+        jobs: Some(2),
+        progress: false,
+    };
     // Fail early and loudly if the core rejects the study.
     let report = run_study(&study, &roadrig::run::evaluate, options).expect("study runs");
-    assert!(report.failed_points.is_empty(), "failed points: {:?}", report.points.iter().find_map(|p| p.error.clone()));
+    assert!(
+        report.failed_points.is_empty(),
+        "failed points: {:?}",
+        report.points.iter().find_map(|p| p.error.clone())
+    );
     let mut group = c.benchmark_group("study");
     group.sample_size(10);
     group.bench_function("truck_cabin_lhs128_class_c_60s_2_threads", |b| {

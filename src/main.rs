@@ -53,9 +53,13 @@ fn main() -> ExitCode {
 
 fn no_command() -> anyhow::Result<()> {
     if std::io::stdout().is_terminal() {
-        return cli::tui::run(cli::tui::TuiArgs::for_preset(cli::tui::DEFAULT_PRESET.into()));
+        return cli::tui::run(cli::tui::TuiArgs::for_preset(
+            cli::tui::DEFAULT_PRESET.into(),
+        ));
     }
     eprintln!("roadrig: stdout is not a terminal, so the terminal UI does not start.");
-    eprintln!("Headless commands: `roadrig run PRESET [--json -]`, `roadrig road ...`, `roadrig study FILE`; see `roadrig --help`.");
+    eprintln!(
+        "Headless commands: `roadrig run PRESET [--json -]`, `roadrig road ...`, `roadrig study FILE`; see `roadrig --help`."
+    );
     Ok(())
 }

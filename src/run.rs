@@ -2,10 +2,10 @@
 //! CLI, the TUI and studies so that they all compute the same numbers.
 
 use anyhow::Context;
-use serde_json::{json, Value};
+use serde_json::{Value, json};
 
 use crate::analysis::metrics::{self, Metrics};
-use crate::analysis::summary::{summarize, RunSummary};
+use crate::analysis::summary::{RunSummary, summarize};
 use crate::preset::Preset;
 use crate::road::Road;
 use crate::solve::{RunOutput, Simulation, SolveError};
@@ -29,7 +29,12 @@ pub struct PartialRun {
 
 /// Distance the road must cover, m: the run plus the wheelbase and a margin.
 pub fn road_length_m(preset: &Preset) -> f64 {
-    let lag = preset.model.tyres.iter().map(|t| t.lag_m).fold(0.0, f64::max);
+    let lag = preset
+        .model
+        .tyres
+        .iter()
+        .map(|t| t.lag_m)
+        .fold(0.0, f64::max);
     preset.settings.speed_mps * preset.settings.duration_s + lag + 20.0
 }
 
@@ -43,7 +48,14 @@ pub fn build_road(preset: &Preset) -> anyhow::Result<Road> {
 /// Simulate a preset. On failure the partial output (if any) is returned
 /// with the error so that callers can still write what was simulated.
 pub fn execute(preset: &Preset) -> Result<RunResult, Box<PartialRun>> {
-    let road = build_road(preset).map_err(|e| Box::new(PartialRun { error: e, road: None, sim: None, output: None }))?;
+    let road = build_road(preset).map_err(|e| {
+        Box::new(PartialRun {
+            error: e,
+            road: None,
+            sim: None,
+            output: None,
+        })
+    })?;
     execute_on(preset, road)
 }
 
@@ -51,19 +63,56 @@ pub fn execute(preset: &Preset) -> Result<RunResult, Box<PartialRun>> {
 pub fn execute_on(preset: &Preset, road: Road) -> Result<RunResult, Box<PartialRun>> {
     let sim = match Simulation::new(&preset.model, &road, &preset.settings) {
         Ok(s) => s,
-        Err(e) => return Err(Box::new(PartialRun { error: anyhow::Error::new(e), road: Some(road), sim: None, output: None })),
+        Err(e) => {
+            return Err(Box::new(PartialRun {
+                error: anyhow::Error::new(e),
+                road: Some(road),
+                sim: None,
+                output: None,
+            }));
+        }
     };
     match sim.run() {
         Ok(output) => {
             let summary = summarize(&sim.model, &output, preset.window_s);
             let metrics = metrics::compute(&sim, &output, preset.window_s, preset.seat.as_ref());
-            Ok(RunResult { sim, road, output, summary, metrics })
+            Ok(RunResult {
+                sim,
+                road,
+                output,
+                summary,
+                metrics,
+            })
         }
-        Err(SolveError::Unstable { t_s, reason, state, likely, kept, partial }) => {
-            let err = SolveError::Unstable { t_s, reason, state, likely, kept, partial: Box::default() };
-            Err(Box::new(PartialRun { error: anyhow::Error::new(err), road: Some(road), sim: Some(sim), output: Some(*partial) }))
+        Err(SolveError::Unstable {
+            t_s,
+            reason,
+            state,
+            likely,
+            kept,
+            partial,
+        }) => {
+            let err = SolveError::Unstable {
+                t_s,
+                reason,
+                state,
+                likely,
+                kept,
+                partial: Box::default(),
+            };
+            Err(Box::new(PartialRun {
+                error: anyhow::Error::new(err),
+                road: Some(road),
+                sim: Some(sim),
+                output: Some(*partial),
+            }))
         }
-        Err(e) => Err(Box::new(PartialRun { error: anyhow::Error::new(e), road: Some(road), sim: Some(sim), output: None })),
+        Err(e) => Err(Box::new(PartialRun {
+            error: anyhow::Error::new(e),
+            road: Some(road),
+            sim: Some(sim),
+            output: None,
+        })),
     }
 }
 
@@ -109,7 +158,12 @@ impl RunResult {
         let s = &self.summary;
         let set = &preset.settings;
         let mut o = String::new();
-        let _ = writeln!(o, "roadrig run: {} ({})", preset.name, preset.path.display());
+        let _ = writeln!(
+            o,
+            "roadrig run: {} ({})",
+            preset.name,
+            preset.path.display()
+        );
         if let Some(lc) = &preset.load_case {
             let _ = writeln!(o, "  load case     {lc}");
         }
@@ -125,8 +179,15 @@ impl RunResult {
             set.dt_s,
             self.output.len()
         );
-        let _ = writeln!(o, "  window        {:.2} – {:.2} s", s.window_s[0], s.window_s[1]);
-        let _ = writeln!(o, "\ntyres              static kN   RMS dyn kN     DLC    min kN    max kN    p2p kN   airborne");
+        let _ = writeln!(
+            o,
+            "  window        {:.2} – {:.2} s",
+            s.window_s[0], s.window_s[1]
+        );
+        let _ = writeln!(
+            o,
+            "\ntyres              static kN   RMS dyn kN     DLC    min kN    max kN    p2p kN   airborne"
+        );
         for t in &s.tyres {
             let _ = writeln!(
                 o,
@@ -143,11 +204,22 @@ impl RunResult {
         }
         let _ = writeln!(o, "\nbodies             RMS accel m/s²   max |accel| m/s²");
         for b in &s.bodies {
-            let _ = writeln!(o, "  {:<16} {:>15.4} {:>18.4}", b.name, b.rms_accel_mps2, b.max_abs_accel_mps2);
+            let _ = writeln!(
+                o,
+                "  {:<16} {:>15.4} {:>18.4}",
+                b.name, b.rms_accel_mps2, b.max_abs_accel_mps2
+            );
         }
-        let _ = writeln!(o, "\ndampers            energy J   mean power W   RMS power W");
+        let _ = writeln!(
+            o,
+            "\ndampers            energy J   mean power W   RMS power W"
+        );
         for d in &s.dampers {
-            let _ = writeln!(o, "  {:<16} {:>9.1} {:>14.2} {:>13.2}", d.name, d.energy_j, d.mean_power_w, d.rms_power_w);
+            let _ = writeln!(
+                o,
+                "  {:<16} {:>9.1} {:>14.2} {:>13.2}",
+                d.name, d.energy_j, d.mean_power_w, d.rms_power_w
+            );
         }
         let e = &s.energy;
         let _ = writeln!(
@@ -165,7 +237,11 @@ impl RunResult {
 
 /// Run one design point of a study: `preset` with `overrides` (dotted keys)
 /// and an optional road seed; returns the `run --json` object.
-pub fn evaluate(preset: &std::path::Path, overrides: &[(String, toml_edit::Value)], seed: Option<u64>) -> anyhow::Result<Value> {
+pub fn evaluate(
+    preset: &std::path::Path,
+    overrides: &[(String, toml_edit::Value)],
+    seed: Option<u64>,
+) -> anyhow::Result<Value> {
     evaluate_with(preset, overrides, seed, &|_, _, _| Ok(()))
 }
 
@@ -174,12 +250,26 @@ pub fn evaluate(preset: &std::path::Path, overrides: &[(String, toml_edit::Value
 pub type OnRun<'a> = dyn Fn(&Preset, &RunResult, &[String]) -> anyhow::Result<()> + Sync + 'a;
 
 /// [`evaluate`], handing each finished run to `on_run`.
-pub fn evaluate_with(preset: &std::path::Path, overrides: &[(String, toml_edit::Value)], seed: Option<u64>, on_run: &OnRun) -> anyhow::Result<Value> {
-    let mut set: Vec<String> = overrides.iter().map(|(k, v)| format!("{k}={}", v.to_string().trim())).collect();
+pub fn evaluate_with(
+    preset: &std::path::Path,
+    overrides: &[(String, toml_edit::Value)],
+    seed: Option<u64>,
+    on_run: &OnRun,
+) -> anyhow::Result<Value> {
+    let mut set: Vec<String> = overrides
+        .iter()
+        .map(|(k, v)| format!("{k}={}", v.to_string().trim()))
+        .collect();
     if let Some(s) = seed {
         set.push(format!("road.seed={s}"));
     }
-    let p = crate::preset::load(preset, &crate::preset::Overrides { set: set.clone(), ..Default::default() })?;
+    let p = crate::preset::load(
+        preset,
+        &crate::preset::Overrides {
+            set: set.clone(),
+            ..Default::default()
+        },
+    )?;
     match execute(&p) {
         Ok(r) => {
             on_run(&p, &r, &set)?;
@@ -194,11 +284,20 @@ pub fn evaluate_with(preset: &std::path::Path, overrides: &[(String, toml_edit::
 /// road low-pass filtered at each of `cutoffs_hz` (temporal frequency at the
 /// run's speed; ascending). Runs in parallel; the result does not depend on
 /// the number of threads.
-pub fn energy_band_sweep(preset: &Preset, base: &RunResult, cutoffs_hz: &[f64]) -> anyhow::Result<Vec<crate::analysis::energy_bands::EnergyBand>> {
+pub fn energy_band_sweep(
+    preset: &Preset,
+    base: &RunResult,
+    cutoffs_hz: &[f64],
+) -> anyhow::Result<Vec<crate::analysis::energy_bands::EnergyBand>> {
     use crate::analysis::energy_bands::{bands, low_pass_road};
     use rayon::prelude::*;
-    if cutoffs_hz.is_empty() || cutoffs_hz.windows(2).any(|w| w[1] <= w[0]) || cutoffs_hz.iter().any(|f| !(*f > 0.0 && f.is_finite())) {
-        anyhow::bail!("energy band cut-offs must be positive and ascending (Hz), e.g. 0.5,1,2,4,8,16");
+    if cutoffs_hz.is_empty()
+        || cutoffs_hz.windows(2).any(|w| w[1] <= w[0])
+        || cutoffs_hz.iter().any(|f| !(*f > 0.0 && f.is_finite()))
+    {
+        anyhow::bail!(
+            "energy band cut-offs must be positive and ascending (Hz), e.g. 0.5,1,2,4,8,16"
+        );
     }
     let set = &preset.settings;
     let dx = (set.speed_mps * set.dt_s).min(0.02);
@@ -207,8 +306,14 @@ pub fn energy_band_sweep(preset: &Preset, base: &RunResult, cutoffs_hz: &[f64]) 
         .par_iter()
         .map(|&f| {
             let road = low_pass_road(&base.road, f, set.speed_mps, length, dx);
-            execute_on(preset, road).map(|r| r.metrics.energy.dissipated_j).map_err(|e| anyhow::anyhow!("road low-passed at {f} Hz: {:#}", e.error))
+            execute_on(preset, road)
+                .map(|r| r.metrics.energy.dissipated_j)
+                .map_err(|e| anyhow::anyhow!("road low-passed at {f} Hz: {:#}", e.error))
         })
         .collect::<anyhow::Result<_>>()?;
-    Ok(bands(cutoffs_hz, &energies, base.metrics.energy.dissipated_j))
+    Ok(bands(
+        cutoffs_hz,
+        &energies,
+        base.metrics.energy.dissipated_j,
+    ))
 }

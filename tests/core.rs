@@ -3,16 +3,24 @@
 
 use std::path::{Path, PathBuf};
 
+use roadrig::model::Model;
 use roadrig::model::linear::linearise;
 use roadrig::model::test_models::{quarter_car, sdof};
-use roadrig::model::Model;
 use roadrig::preset::{self, Overrides};
 use roadrig::road::{Road, Track};
 use roadrig::solve::{Integrator, RunOutput, RunSettings, Simulation};
 
 fn sine_road(amplitude_m: f64, wavelength_m: f64) -> Road {
-    let t = Track::Sine { amplitude_m, wavelength_m, phase_rad: 0.0 };
-    Road { left: t.clone(), right: t, label: "sine".into() }
+    let t = Track::Sine {
+        amplitude_m,
+        wavelength_m,
+        phase_rad: 0.0,
+    };
+    Road {
+        left: t.clone(),
+        right: t,
+        label: "sine".into(),
+    }
 }
 
 fn run(model: &Model, road: &Road, set: &RunSettings) -> RunOutput {
@@ -20,24 +28,38 @@ fn run(model: &Model, road: &Road, set: &RunSettings) -> RunOutput {
 }
 
 fn settings(speed: f64, duration: f64, dt: f64, integrator: Integrator) -> RunSettings {
-    RunSettings { speed_mps: speed, duration_s: duration, dt_s: dt, integrator, output_every: 1 }
+    RunSettings {
+        speed_mps: speed,
+        duration_s: duration,
+        dt_s: dt,
+        integrator,
+        output_every: 1,
+    }
 }
 
 /// Vehicle presets shipped in presets/ (study files excluded).
 fn shipped_presets() -> Vec<PathBuf> {
-    let mut v: Vec<PathBuf> = std::fs::read_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join("presets"))
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
-        .filter(|p| std::fs::read_to_string(p).unwrap().contains("[vehicle"))
-        .collect();
+    let mut v: Vec<PathBuf> =
+        std::fs::read_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join("presets"))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+            .filter(|p| std::fs::read_to_string(p).unwrap().contains("[vehicle"))
+            .collect();
     v.sort();
-    assert!(v.len() >= 11, "expected the 11 vehicle presets, found {v:?}");
+    assert!(
+        v.len() >= 11,
+        "expected the 11 vehicle presets, found {v:?}"
+    );
     v
 }
 
 fn load(p: &Path, set: &[&str], road: Option<&str>) -> preset::Preset {
-    let ov = Overrides { set: set.iter().map(|s| s.to_string()).collect(), road: road.map(str::to_string), load_case: None };
+    let ov = Overrides {
+        set: set.iter().map(|s| s.to_string()).collect(),
+        road: road.map(str::to_string),
+        load_case: None,
+    };
     preset::load(p, &ov).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
@@ -51,7 +73,11 @@ fn undamped_sdof_matches_closed_form_over_ten_periods() {
     let w = std::f64::consts::TAU * speed / wavelength;
     let r = w / wn;
     let periods = 10.0 * std::f64::consts::TAU / wn.min(w);
-    let out = run(&sdof(m, k), &sine_road(amp, wavelength), &settings(speed, periods, 2e-4, Integrator::Rk4));
+    let out = run(
+        &sdof(m, k),
+        &sine_road(amp, wavelength),
+        &settings(speed, periods, 2e-4, Integrator::Rk4),
+    );
     let x = &out.dofs[0].displacement;
     let peak = amp / (1.0 - r * r).abs() * (1.0 + r);
     let mut worst = 0.0_f64;
@@ -59,7 +85,11 @@ fn undamped_sdof_matches_closed_form_over_ten_periods() {
         let exact = amp / (1.0 - r * r) * ((w * t).sin() - r * (wn * t).sin());
         worst = worst.max((x[i] - exact).abs());
     }
-    assert!(worst / peak < 1e-6, "max error {worst:e} m of peak {peak:e} m = {:e}", worst / peak);
+    assert!(
+        worst / peak < 1e-6,
+        "max error {worst:e} m of peak {peak:e} m = {:e}",
+        worst / peak
+    );
 }
 
 fn convergence_order(integrator: Integrator) -> f64 {
@@ -95,7 +125,8 @@ fn bogacki_shampine_converges_with_order_three() {
 
 /// Amplitude of a sinusoid of known angular frequency by least squares over `t`.
 fn sine_amplitude(t: &[f64], y: &[f64], w: f64) -> f64 {
-    let (mut ss, mut sc, mut cc, mut ys, mut yc, mut s1, mut c1, mut y1) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let (mut ss, mut sc, mut cc, mut ys, mut yc, mut s1, mut c1, mut y1) =
+        (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
     let n = t.len() as f64;
     for (&ti, &yi) in t.iter().zip(y) {
         let (s, c) = (w * ti).sin_cos();
@@ -120,7 +151,12 @@ fn steady_state_sine_amplitude_matches_the_linear_frequency_response() {
     for &(speed, wavelength) in &[(10.0, 10.0), (20.0, 5.0), (20.0, 2.0)] {
         let amp = 0.005;
         let w = std::f64::consts::TAU * speed / wavelength;
-        let sim = Simulation::new(&model, &sine_road(amp, wavelength), &settings(speed, 30.0, 5e-4, Integrator::Rk4)).unwrap();
+        let sim = Simulation::new(
+            &model,
+            &sine_road(amp, wavelength),
+            &settings(speed, 30.0, 5e-4, Integrator::Rk4),
+        )
+        .unwrap();
         let out = sim.run().unwrap();
         // H = (K − ω² M + iω C)⁻¹ (k_t + iω c_t) e_u, by hand with nalgebra.
         let lin = linearise(&sim.model, &sim.equilibrium, 0.1);
@@ -140,7 +176,12 @@ fn steady_state_sine_amplitude_matches_the_linear_frequency_response() {
         for dof in 0..2 {
             let sim_amp = sine_amplitude(t, &out.dofs[dof].displacement[start.clone()], w);
             let lin_amp = h[dof].norm() * amp;
-            assert!((sim_amp / lin_amp - 1.0).abs() < 0.005, "{} at {:.2} Hz: {sim_amp:e} vs {lin_amp:e}", out.dofs[dof].name, w / std::f64::consts::TAU);
+            assert!(
+                (sim_amp / lin_amp - 1.0).abs() < 0.005,
+                "{} at {:.2} Hz: {sim_amp:e} vs {lin_amp:e}",
+                out.dofs[dof].name,
+                w / std::f64::consts::TAU
+            );
         }
     }
 }
@@ -154,14 +195,34 @@ fn static_equilibrium_of_every_preset_has_zero_net_force() {
         let weight = pr.model.vehicle_mass_kg() * pr.model.gravity_mps2;
         for d in &out.dofs {
             let max = d.acceleration.iter().fold(0.0_f64, |m, a| m.max(a.abs()));
-            assert!(max < 1e-9 * 9.81 * 1e3, "{}: {} accelerates by {max:e} at rest", p.display(), d.name);
+            assert!(
+                max < 1e-9 * 9.81 * 1e3,
+                "{}: {} accelerates by {max:e} at rest",
+                p.display(),
+                d.name
+            );
             let drift = d.displacement.iter().fold(0.0_f64, |m, a| m.max(a.abs()));
-            assert!(drift < 1e-9, "{}: {} drifts by {drift:e}", p.display(), d.name);
+            assert!(
+                drift < 1e-9,
+                "{}: {} drifts by {drift:e}",
+                p.display(),
+                d.name
+            );
         }
         let loads: f64 = sim.equilibrium.tyre_loads_n.iter().sum();
-        let pavement: f64 = pr.model.bodies.iter().filter(|b| b.role == roadrig::model::BodyRole::Pavement).map(|b| b.mass_kg).sum();
+        let pavement: f64 = pr
+            .model
+            .bodies
+            .iter()
+            .filter(|b| b.role == roadrig::model::BodyRole::Pavement)
+            .map(|b| b.mass_kg)
+            .sum();
         // Tyres carry the vehicle (a pavement mass hangs below the tyres).
-        assert!((loads - weight).abs() < 1e-6 * weight, "{}: tyre loads {loads} N vs weight {weight} N", p.display());
+        assert!(
+            (loads - weight).abs() < 1e-6 * weight,
+            "{}: tyre loads {loads} N vs weight {weight} N",
+            p.display()
+        );
         let _ = pavement;
     }
 }
@@ -171,15 +232,35 @@ fn energy_balance_holds_on_every_preset_over_a_bump_and_a_rough_road() {
     for p in shipped_presets() {
         for road in ["step:height_m=0.03,at_m=5,rise_m=0.3", "iso:class=C,seed=3"] {
             let pr = load(&p, &["run.duration_s=6"], Some(road));
-            let res = roadrig::run::execute(&pr).unwrap_or_else(|e| panic!("{}: {:#}", p.display(), e.error));
+            let res = roadrig::run::execute(&pr)
+                .unwrap_or_else(|e| panic!("{}: {:#}", p.display(), e.error));
             let e = &res.output.energy;
-            let scale = e.work_j.iter().chain(&e.dissipated_j).fold(0.0_f64, |m, v| m.max(v.abs()));
+            let scale = e
+                .work_j
+                .iter()
+                .chain(&e.dissipated_j)
+                .fold(0.0_f64, |m, v| m.max(v.abs()));
             let worst = e.residual_j.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
             assert!(scale > 0.0);
-            assert!(worst < 1e-4 * scale, "{} on {road}: residual {worst:e} J of {scale:e} J", p.display());
+            assert!(
+                worst < 1e-4 * scale,
+                "{} on {road}: residual {worst:e} J of {scale:e} J",
+                p.display()
+            );
             // The ledger's dissipation is the sum of the dampers and tyres.
             let n = e.dissipated_j.len() - 1;
-            let parts: f64 = res.output.dampers.iter().map(|d| d.energy_j[n]).sum::<f64>() + res.output.tyres.iter().map(|t| t.damping_energy_j[n]).sum::<f64>();
+            let parts: f64 = res
+                .output
+                .dampers
+                .iter()
+                .map(|d| d.energy_j[n])
+                .sum::<f64>()
+                + res
+                    .output
+                    .tyres
+                    .iter()
+                    .map(|t| t.damping_energy_j[n])
+                    .sum::<f64>();
             assert!((parts - e.dissipated_j[n]).abs() <= 1e-12 * scale.max(1.0));
         }
     }
@@ -189,16 +270,27 @@ fn energy_balance_holds_on_every_preset_over_a_bump_and_a_rough_road() {
 fn wheel_hop_on_a_large_step_and_the_tyre_never_pulls() {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-quarter-2dof.toml");
     // A 15 cm drop at 20 m/s throws the wheel into the air.
-    let pr = load(&p, &["run.duration_s=3"], Some("step:height_m=-0.15,at_m=10,rise_m=0.5"));
+    let pr = load(
+        &p,
+        &["run.duration_s=3"],
+        Some("step:height_m=-0.15,at_m=10,rise_m=0.5"),
+    );
     let res = roadrig::run::execute(&pr).unwrap();
     let t = &res.output.tyres[0];
     assert!(t.force_n.iter().all(|&f| f >= 0.0), "negative tyre force");
     let airborne = t.in_contact.iter().filter(|c| !**c).count();
-    assert!(airborne > 10, "expected wheel hop, airborne samples: {airborne}");
+    assert!(
+        airborne > 10,
+        "expected wheel hop, airborne samples: {airborne}"
+    );
     assert!(res.summary.tyres[0].contact_loss_fraction > 0.0);
     // Landing and lift-off neither create nor lose energy.
     let e = &res.output.energy;
-    let scale = e.work_j.iter().chain(&e.dissipated_j).fold(0.0_f64, |m, v| m.max(v.abs()));
+    let scale = e
+        .work_j
+        .iter()
+        .chain(&e.dissipated_j)
+        .fold(0.0_f64, |m, v| m.max(v.abs()));
     let worst = e.residual_j.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
     assert!(worst < 1e-4 * scale, "residual {worst:e} of {scale:e}");
 }
@@ -207,14 +299,41 @@ fn wheel_hop_on_a_large_step_and_the_tyre_never_pulls() {
 fn every_shipped_preset_parses_validates_and_runs() {
     for p in shipped_presets() {
         let pr = load(&p, &["run.duration_s=2"], None);
-        let res = roadrig::run::execute(&pr).unwrap_or_else(|e| panic!("{}: {:#}", p.display(), e.error));
+        let res =
+            roadrig::run::execute(&pr).unwrap_or_else(|e| panic!("{}: {:#}", p.display(), e.error));
         assert!(res.output.len() > 100);
         let json = res.to_json(&pr);
-        for key in ["preset", "duration_s", "speed_mps", "dt_s", "integrator", "tyres", "dampers", "energy", "bodies", "window_s", "metrics"] {
-            assert!(json.get(key).is_some(), "{}: JSON lacks `{key}`", p.display());
+        for key in [
+            "preset",
+            "duration_s",
+            "speed_mps",
+            "dt_s",
+            "integrator",
+            "tyres",
+            "dampers",
+            "energy",
+            "bodies",
+            "window_s",
+            "metrics",
+        ] {
+            assert!(
+                json.get(key).is_some(),
+                "{}: JSON lacks `{key}`",
+                p.display()
+            );
         }
         for t in json["tyres"].as_array().unwrap() {
-            for key in ["name", "static_n", "mean_n", "rms_dynamic_n", "min_n", "max_n", "p2p_n", "dlc", "contact_loss_fraction"] {
+            for key in [
+                "name",
+                "static_n",
+                "mean_n",
+                "rms_dynamic_n",
+                "min_n",
+                "max_n",
+                "p2p_n",
+                "dlc",
+                "contact_loss_fraction",
+            ] {
                 assert!(t.get(key).is_some(), "tyre JSON lacks `{key}`");
             }
         }
@@ -226,7 +345,11 @@ fn bus_presets_have_both_load_cases_and_the_air_spring_follows_the_load() {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/bus-electric-rear.toml");
     let mut rates = Vec::new();
     for case in ["unladen", "laden"] {
-        let ov = Overrides { set: vec!["run.distance_m=50".into()], road: Some("flat".into()), load_case: Some(case.into()) };
+        let ov = Overrides {
+            set: vec!["run.distance_m=50".into()],
+            road: Some("flat".into()),
+            load_case: Some(case.into()),
+        };
         let pr = preset::load(&p, &ov).unwrap();
         let sim = Simulation::new(&pr.model, &Road::flat(), &pr.settings).unwrap();
         match &sim.model.springs[0].law {
@@ -235,7 +358,10 @@ fn bus_presets_have_both_load_cases_and_the_air_spring_follows_the_load() {
         }
     }
     // [B] Table 2: 175 000 N/m unladen, 236 000 N/m laden.
-    assert!((rates[0] - 175_000.0).abs() < 1.0 && (rates[1] - 236_000.0).abs() < 1.0, "{rates:?}");
+    assert!(
+        (rates[0] - 175_000.0).abs() < 1.0 && (rates[1] - 236_000.0).abs() < 1.0,
+        "{rates:?}"
+    );
 }
 
 #[test]
@@ -250,7 +376,10 @@ fn too_large_a_step_is_reported_with_time_state_and_cause() {
     assert!(msg.contains("unstable at t ="), "{msg}");
     assert!(msg.contains("wheel.heave"), "{msg}");
     assert!(msg.contains("too large for the stiffest mode"), "{msg}");
-    assert!(err.output.is_some_and(|o| o.len() > 1), "the partial run is kept");
+    assert!(
+        err.output.is_some_and(|o| o.len() > 1),
+        "the partial run is kept"
+    );
 }
 
 #[test]
@@ -268,11 +397,20 @@ fn invalid_presets_give_their_expected_messages() {
             .filter_map(|l| l.strip_prefix("# expect: "))
             .map(|s| s.replace("FILE", &path.display().to_string()))
             .collect();
-        assert!(!expected.is_empty(), "{} has no `# expect:` lines", path.display());
-        let err = preset::load(&path, &Overrides::default()).expect_err(&format!("{} must not load", path.display()));
+        assert!(
+            !expected.is_empty(),
+            "{} has no `# expect:` lines",
+            path.display()
+        );
+        let err = preset::load(&path, &Overrides::default())
+            .expect_err(&format!("{} must not load", path.display()));
         let msg = err.to_string();
         for e in &expected {
-            assert!(msg.contains(e.as_str()), "{}:\n  expected: {e}\n  got:\n{msg}", path.display());
+            assert!(
+                msg.contains(e.as_str()),
+                "{}:\n  expected: {e}\n  got:\n{msg}",
+                path.display()
+            );
         }
         n += 1;
     }
@@ -284,17 +422,34 @@ fn enveloping_tyre_smooths_a_cleat_in_a_run() {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-quarter-2dof.toml");
     let road = Some("cleat:height_m=0.02,cleat_length_m=0.05,at_m=10");
     let point = roadrig::run::execute(&load(&p, &["run.duration_s=2"], road)).unwrap();
-    let env = roadrig::run::execute(&load(&p, &["run.duration_s=2", "vehicle.tyres.front.enveloping=true"], road)).unwrap();
+    let env = roadrig::run::execute(&load(
+        &p,
+        &["run.duration_s=2", "vehicle.tyres.front.enveloping=true"],
+        road,
+    ))
+    .unwrap();
     let (tp, te) = (&point.output.tyres[0], &env.output.tyres[0]);
     let max = |v: &[f64]| v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     // The raw road is the same; the enveloped one is lower and wider over the cleat.
     assert!((max(&tp.road_m) - max(&te.road_m)).abs() < 1e-12);
-    assert!(max(&te.road_effective_m) < max(&tp.road_effective_m) - 5e-4, "{} vs {}", max(&te.road_effective_m), max(&tp.road_effective_m));
+    assert!(
+        max(&te.road_effective_m) < max(&tp.road_effective_m) - 5e-4,
+        "{} vs {}",
+        max(&te.road_effective_m),
+        max(&tp.road_effective_m)
+    );
     let wide = |v: &[f64]| v.iter().filter(|h| **h > 0.002).count();
     assert!(wide(&te.road_effective_m) > wide(&tp.road_effective_m));
-    assert!(max(&te.force_n) < max(&tp.force_n), "enveloping lowers the peak tyre force");
+    assert!(
+        max(&te.force_n) < max(&tp.force_n),
+        "enveloping lowers the peak tyre force"
+    );
     let e = &env.output.energy;
-    let scale = e.work_j.iter().chain(&e.dissipated_j).fold(0.0_f64, |m, v| m.max(v.abs()));
+    let scale = e
+        .work_j
+        .iter()
+        .chain(&e.dissipated_j)
+        .fold(0.0_f64, |m, v| m.max(v.abs()));
     let worst = e.residual_j.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
     assert!(worst < 1e-4 * scale, "residual {worst:e} of {scale:e}");
 }
@@ -324,11 +479,34 @@ fn energy_band_sweep_puts_a_sine_in_its_band_and_shares_add_up() {
 #[test]
 fn seat_comfort_includes_pitch_and_roll_and_equals_the_cg_at_the_cg() {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-full.toml");
-    let at_cg = roadrig::run::execute(&load(&p, &["run.duration_s=10", "run.seat.x_m=0", "run.seat.y_m=0"], None)).unwrap();
-    let body = at_cg.metrics.comfort.iter().find(|c| c.name == "body").unwrap();
-    let seat = at_cg.metrics.comfort.iter().find(|c| c.name.starts_with("seat")).unwrap();
+    let at_cg = roadrig::run::execute(&load(
+        &p,
+        &["run.duration_s=10", "run.seat.x_m=0", "run.seat.y_m=0"],
+        None,
+    ))
+    .unwrap();
+    let body = at_cg
+        .metrics
+        .comfort
+        .iter()
+        .find(|c| c.name == "body")
+        .unwrap();
+    let seat = at_cg
+        .metrics
+        .comfort
+        .iter()
+        .find(|c| c.name.starts_with("seat"))
+        .unwrap();
     assert!((seat.weighted_rms_mps2 - body.weighted_rms_mps2).abs() < 1e-12);
     let driver = roadrig::run::execute(&load(&p, &["run.duration_s=10"], None)).unwrap();
-    let seat = driver.metrics.comfort.iter().find(|c| c.name.starts_with("seat")).unwrap();
-    assert!((seat.weighted_rms_mps2 / body.weighted_rms_mps2 - 1.0).abs() > 0.02, "pitch and roll change the seat's a_w");
+    let seat = driver
+        .metrics
+        .comfort
+        .iter()
+        .find(|c| c.name.starts_with("seat"))
+        .unwrap();
+    assert!(
+        (seat.weighted_rms_mps2 / body.weighted_rms_mps2 - 1.0).abs() > 0.02,
+        "pitch and roll change the seat's a_w"
+    );
 }

@@ -6,7 +6,8 @@ use std::path::Path;
 use nalgebra::DVector;
 use roadrig::analysis::frf::{FrfInput, FrfModel, FrfOutput};
 use roadrig::analysis::modes::{
-    damped_modes, linearise_model, modes_of, quadratic_residual, road_friendliness, undamped_modes, LinearOptions,
+    LinearOptions, damped_modes, linearise_model, modes_of, quadratic_residual, road_friendliness,
+    undamped_modes,
 };
 use roadrig::analysis::psd_predict::compare_psd;
 use roadrig::model::test_models::quarter_car;
@@ -18,7 +19,9 @@ use roadrig::road::{Road, Track};
 use roadrig::solve::{Integrator, RunSettings, Simulation};
 
 fn preset_model(name: &str) -> Model {
-    preset::load(Path::new(&format!("presets/{name}")), &Overrides::default()).unwrap_or_else(|e| panic!("{name}: {e}")).model
+    preset::load(Path::new(&format!("presets/{name}")), &Overrides::default())
+        .unwrap_or_else(|e| panic!("{name}: {e}"))
+        .model
 }
 
 /// A linear quarter car with linear suspension and tyre damping.
@@ -29,20 +32,36 @@ fn test_car() -> Model {
 #[test]
 fn undamped_two_dof_matches_closed_form_and_reconstructs() {
     let (ms, mu, ks, kt) = (3400.0, 350.0, 300_000.0, 1.0e6);
-    let l = linearise_model(&quarter_car(ms, mu, ks, 0.0, kt, 0.0), &LinearOptions::default()).unwrap();
+    let l = linearise_model(
+        &quarter_car(ms, mu, ks, 0.0, kt, 0.0),
+        &LinearOptions::default(),
+    )
+    .unwrap();
     // characteristic quadratic in ω²: ms mu ω⁴ − (ms (ks + kt) + mu ks) ω² + ks kt = 0
     let (a, b, c) = (ms * mu, -(ms * (ks + kt) + mu * ks), ks * kt);
     let disc = (b * b - 4.0 * a * c).sqrt();
-    let w = [((-b - disc) / (2.0 * a)).sqrt(), ((-b + disc) / (2.0 * a)).sqrt()];
+    let w = [
+        ((-b - disc) / (2.0 * a)).sqrt(),
+        ((-b + disc) / (2.0 * a)).sqrt(),
+    ];
     let u = undamped_modes(&l.lin);
     assert_eq!(u.len(), 2);
     for i in 0..2 {
-        assert!((u[i].omega_rad_s - w[i]).abs() < 1e-9 * w[i], "mode {i}: {} vs {} rad/s", u[i].omega_rad_s, w[i]);
+        assert!(
+            (u[i].omega_rad_s - w[i]).abs() < 1e-9 * w[i],
+            "mode {i}: {} vs {} rad/s",
+            u[i].omega_rad_s,
+            w[i]
+        );
         // K φ = ω² M φ
         let phi = &u[i].shape;
         let r = &l.lin.k * phi - &l.lin.m * phi * (u[i].omega_rad_s * u[i].omega_rad_s);
         let scale = (&l.lin.k * phi).norm();
-        assert!(r.norm() < 1e-9 * scale, "undamped residual {}", r.norm() / scale);
+        assert!(
+            r.norm() < 1e-9 * scale,
+            "undamped residual {}",
+            r.norm() / scale
+        );
     }
     // the damped solver with zero damping gives the same frequencies
     let d = damped_modes(&l.model, &l.lin).unwrap();
@@ -54,22 +73,47 @@ fn undamped_two_dof_matches_closed_form_and_reconstructs() {
 
 #[test]
 fn undamped_modes_reconstruct_on_presets() {
-    for p in ["truck-quarter-cabin.toml", "truck-half.toml", "truck-half-cabin.toml", "truck-full.toml", "truck-quarter-pavement.toml"] {
+    for p in [
+        "truck-quarter-cabin.toml",
+        "truck-half.toml",
+        "truck-half-cabin.toml",
+        "truck-full.toml",
+        "truck-quarter-pavement.toml",
+    ] {
         let l = linearise_model(&preset_model(p), &LinearOptions::default()).unwrap();
         for m in undamped_modes(&l.lin) {
             let phi: &DVector<f64> = &m.shape;
             let r = &l.lin.k * phi - &l.lin.m * phi * (m.omega_rad_s * m.omega_rad_s);
             let scale = (&l.lin.k * phi).norm();
-            assert!(r.norm() < 1e-9 * scale, "{p}: {} Hz residual {}", m.frequency_hz, r.norm() / scale);
+            assert!(
+                r.norm() < 1e-9 * scale,
+                "{p}: {} Hz residual {}",
+                m.frequency_hz,
+                r.norm() / scale
+            );
         }
     }
 }
 
 #[test]
 fn damped_modes_reconstruct_quadratic_eigenproblem_on_presets() {
-    for p in ["truck-quarter-cabin.toml", "truck-half.toml", "truck-half-cabin.toml", "truck-full.toml", "truck-quarter-pavement.toml", "car-quarter.toml"] {
+    for p in [
+        "truck-quarter-cabin.toml",
+        "truck-half.toml",
+        "truck-half-cabin.toml",
+        "truck-full.toml",
+        "truck-quarter-pavement.toml",
+        "car-quarter.toml",
+    ] {
         let (l, modes) = modes_of(&preset_model(p), &LinearOptions::default()).unwrap();
-        assert_eq!(modes.iter().map(|m| if m.eigenvalue_im > 0.0 { 2 } else { 1 }).sum::<usize>(), 2 * l.lin.m.nrows(), "{p}: every eigenvalue accounted for");
+        assert_eq!(
+            modes
+                .iter()
+                .map(|m| if m.eigenvalue_im > 0.0 { 2 } else { 1 })
+                .sum::<usize>(),
+            2 * l.lin.m.nrows(),
+            "{p}: every eigenvalue accounted for"
+        );
         for m in &modes {
             let r = quadratic_residual(&l.lin, m);
             assert!(r < 1e-9, "{p} {}: (λ²M + λC + K)φ residual {r:e}", m.name);
@@ -94,9 +138,20 @@ fn mode_names_on_shipped_presets() {
         assert!(h.contains(&n.to_string()), "truck-half: {h:?}");
     }
     let pv = names("truck-quarter-pavement.toml");
-    assert!(pv.contains(&"pavement".to_string()), "truck-quarter-pavement: {pv:?}");
+    assert!(
+        pv.contains(&"pavement".to_string()),
+        "truck-quarter-pavement: {pv:?}"
+    );
     let f = names("truck-full.toml");
-    for n in ["roll", "pitch", "body bounce", "front wheel hop (in phase)", "front wheel hop (anti-phase)", "rear wheel hop (in phase)", "rear wheel hop (anti-phase)"] {
+    for n in [
+        "roll",
+        "pitch",
+        "body bounce",
+        "front wheel hop (in phase)",
+        "front wheel hop (anti-phase)",
+        "rear wheel hop (in phase)",
+        "rear wheel hop (anti-phase)",
+    ] {
         assert!(f.contains(&n.to_string()), "truck-full: {f:?}");
     }
     // names are unique
@@ -126,7 +181,11 @@ fn frf_matches_time_domain_sine_runs() {
     let model = test_car();
     let l = linearise_model(&model, &LinearOptions::default()).unwrap();
     let speed = 20.0;
-    let frf = FrfModel { model: &l.model, lin: &l.lin, speed_mps: speed };
+    let frf = FrfModel {
+        model: &l.model,
+        lin: &l.lin,
+        speed_mps: speed,
+    };
     let input = FrfInput::all(&l.model);
     let tyre = FrfOutput::parse(&l.model, "tyre:tyre").unwrap();
     let accel = FrfOutput::parse(&l.model, "accel:sprung").unwrap();
@@ -135,25 +194,56 @@ fn frf_matches_time_domain_sine_runs() {
         let periods = (4.0f64).max((2.0 * f).ceil());
         let fit_s = periods / f;
         let settle_s = 8.0;
-        let settings = RunSettings { speed_mps: speed, duration_s: settle_s + fit_s, dt_s: 1e-3, integrator: Integrator::Rk4, output_every: 1 };
-        let track = Track::Sine { amplitude_m: amp, wavelength_m: speed / f, phase_rad: 0.0 };
-        let road = Road { left: track.clone(), right: track, label: "sine".into() };
+        let settings = RunSettings {
+            speed_mps: speed,
+            duration_s: settle_s + fit_s,
+            dt_s: 1e-3,
+            integrator: Integrator::Rk4,
+            output_every: 1,
+        };
+        let track = Track::Sine {
+            amplitude_m: amp,
+            wavelength_m: speed / f,
+            phase_rad: 0.0,
+        };
+        let road = Road {
+            left: track.clone(),
+            right: track,
+            label: "sine".into(),
+        };
         let sim = Simulation::new(&model, &road, &settings).unwrap();
         let out = sim.run().unwrap();
-        assert!(out.tyres[0].in_contact.iter().all(|&c| c), "{f} Hz: the tyre must stay in contact");
+        assert!(
+            out.tyres[0].in_contact.iter().all(|&c| c),
+            "{f} Hz: the tyre must stay in contact"
+        );
         // whole periods at the end of the run
         let n_fit = (fit_s / settings.dt_s).round() as usize;
         let n = out.len();
         let t = &out.time_s[n - n_fit - 1..n - 1];
         let w = TAU * f;
-        for (o, series) in [(&tyre, out.tyres[0].dynamic_n().collect::<Vec<_>>()), (&accel, out.dofs[0].acceleration.clone())] {
+        for (o, series) in [
+            (&tyre, out.tyres[0].dynamic_n().collect::<Vec<_>>()),
+            (&accel, out.dofs[0].acceleration.clone()),
+        ] {
             let (a_sim, ph_sim) = sine_fit(t, &series[n - n_fit - 1..n - 1], w);
             let h = frf.response(&input, o, f).unwrap();
             let a_lin = h.norm() * amp;
             let rel = (a_sim - a_lin).abs() / a_lin;
-            assert!(rel < 0.005, "{f} Hz {}: simulated amplitude {a_sim:.6e}, FRF {a_lin:.6e} ({:.3} %)", o.name, 100.0 * rel);
-            let dph = ((ph_sim - h.arg() + 3.0 * std::f64::consts::PI).rem_euclid(TAU) - std::f64::consts::PI).to_degrees();
-            assert!(dph.abs() < 1.0, "{f} Hz {}: phase off by {dph:.3} deg", o.name);
+            assert!(
+                rel < 0.005,
+                "{f} Hz {}: simulated amplitude {a_sim:.6e}, FRF {a_lin:.6e} ({:.3} %)",
+                o.name,
+                100.0 * rel
+            );
+            let dph = ((ph_sim - h.arg() + 3.0 * std::f64::consts::PI).rem_euclid(TAU)
+                - std::f64::consts::PI)
+                .to_degrees();
+            assert!(
+                dph.abs() < 1.0,
+                "{f} Hz {}: phase off by {dph:.3} deg",
+                o.name
+            );
         }
     }
 }
@@ -162,21 +252,42 @@ fn frf_matches_time_domain_sine_runs() {
 fn predicted_psd_matches_simulated_on_iso_road() {
     let model = test_car();
     let speed = 20.0;
-    let settings = RunSettings { speed_mps: speed, duration_s: 300.0, dt_s: 1e-3, integrator: Integrator::Rk4, output_every: 2 };
-    let road = RoadSpec::Iso(IsoSpec::class(IsoClass::B, 7)).build(speed, speed * settings.duration_s + 20.0).unwrap();
+    let settings = RunSettings {
+        speed_mps: speed,
+        duration_s: 300.0,
+        dt_s: 1e-3,
+        integrator: Integrator::Rk4,
+        output_every: 2,
+    };
+    let road = RoadSpec::Iso(IsoSpec::class(IsoClass::B, 7))
+        .build(speed, speed * settings.duration_s + 20.0)
+        .unwrap();
     let sim = Simulation::new(&model, &road, &settings).unwrap();
     let out = sim.run().unwrap();
-    assert!(out.tyres[0].in_contact.iter().all(|&c| c), "class B should keep the tyre on the road");
+    assert!(
+        out.tyres[0].in_contact.iter().all(|&c| c),
+        "class B should keep the tyre on the road"
+    );
     let r = IsoRoughness::class(IsoClass::B);
     for name in ["tyre:tyre", "accel:sprung", "travel:suspension"] {
         let o = FrfOutput::parse(&sim.model, name).unwrap();
         let c = compare_psd(&sim, &out, &o, &r, 0.05, 5.0, 8192).unwrap();
         // octave bands inside the road band (0.22–56.6 Hz at 20 m/s), well below
         // the 250 Hz output Nyquist frequency
-        let bands: Vec<_> = c.bands.iter().filter(|b| b.lo_hz >= 0.5 && b.hi_hz <= 32.0).collect();
+        let bands: Vec<_> = c
+            .bands
+            .iter()
+            .filter(|b| b.lo_hz >= 0.5 && b.hi_hz <= 32.0)
+            .collect();
         assert_eq!(bands.len(), 6, "{name}: {:?}", c.bands);
         for b in bands {
-            assert!(b.difference_db.abs() < 1.5, "{name} {}–{} Hz: simulated vs predicted {:+.2} dB", b.lo_hz, b.hi_hz, b.difference_db);
+            assert!(
+                b.difference_db.abs() < 1.5,
+                "{name} {}–{} Hz: simulated vs predicted {:+.2} dB",
+                b.lo_hz,
+                b.hi_hz,
+                b.difference_db
+            );
         }
     }
 }
@@ -198,7 +309,10 @@ fn road_friendliness_hand_cases() {
     assert_eq!(rf.len(), 1);
     assert!(rf[0].pass, "{:?}", rf[0]);
     assert!(rf[0].frequency_hz < 2.0 && rf[0].damping_ratio >= 0.2);
-    assert_eq!(rf[0].damping_ratio_without_dampers.map(|z| z.abs() < 1e-9), Some(true));
+    assert_eq!(
+        rf[0].damping_ratio_without_dampers.map(|z| z.abs() < 1e-9),
+        Some(true)
+    );
 
     // stiff: fails on frequency only
     let rf = road_friendliness(&stiff_corner(1.5e6, 54_000.0), &opts).unwrap();
@@ -211,21 +325,38 @@ fn road_friendliness_hand_cases() {
     let rf = road_friendliness(&corner(2.5e5, 3000.0), &opts).unwrap();
     assert!(!rf[0].pass);
     assert_eq!(rf[0].reasons.len(), 1, "{:?}", rf[0].reasons);
-    assert!(rf[0].reasons[0].contains("damping ratio"), "{:?}", rf[0].reasons);
+    assert!(
+        rf[0].reasons[0].contains("damping ratio"),
+        "{:?}",
+        rf[0].reasons
+    );
 
     // most of the damping from a non-suspension damper: fails the "dampers removed" rule
     let mut m = corner(2.5e5, 10_000.0);
     let d = &m.dampers[0];
-    m.dampers.push(Damper { name: "friction".into(), role: DamperRole::Other, upper: d.upper, lower: d.lower, law: DamperLaw::Linear { coefficient_nspm: 15_000.0 } });
+    m.dampers.push(Damper {
+        name: "friction".into(),
+        role: DamperRole::Other,
+        upper: d.upper,
+        lower: d.lower,
+        law: DamperLaw::Linear {
+            coefficient_nspm: 15_000.0,
+        },
+    });
     let rf = road_friendliness(&m, &opts).unwrap();
     assert!(!rf[0].pass);
     assert_eq!(rf[0].reasons.len(), 1, "{:?}", rf[0].reasons);
-    assert!(rf[0].reasons[0].contains("dampers removed"), "{:?}", rf[0].reasons);
+    assert!(
+        rf[0].reasons[0].contains("dampers removed"),
+        "{:?}",
+        rf[0].reasons
+    );
 }
 
 #[test]
 fn road_friendliness_per_axle_on_half_car() {
-    let rf = road_friendliness(&preset_model("truck-half.toml"), &LinearOptions::default()).unwrap();
+    let rf =
+        road_friendliness(&preset_model("truck-half.toml"), &LinearOptions::default()).unwrap();
     let axles: Vec<&str> = rf.iter().map(|a| a.axle.as_str()).collect();
     assert_eq!(axles, ["front", "rear"]);
     for a in &rf {

@@ -9,8 +9,8 @@ use std::time::{Duration, Instant};
 
 use re_chunk::Chunk;
 use re_log_encoding::DecoderApp;
-use re_sdk::log::LogMsg;
 use re_sdk::StoreKind;
+use re_sdk::log::LogMsg;
 use re_sdk_types::archetypes::{Scalars, TextDocument, Transform3D};
 use roadrig::model::Model;
 use roadrig::model::test_models::quarter_car;
@@ -28,15 +28,25 @@ fn synthetic(model: &Model, n: usize, dt: f64, speed: f64) -> RunOutput {
     for (j, d) in out.dofs.iter_mut().enumerate() {
         let a = 0.01 * (j + 1) as f64;
         d.displacement = (0..n).map(|i| a * w(7.3 + j as f64, i)).collect();
-        d.velocity = (0..n).map(|i| a * 7.3 * w(7.3 + j as f64 + 0.5, i)).collect();
-        d.acceleration = (0..n).map(|i| a * 53.0 * w(7.3 + j as f64 + 1.0, i)).collect();
+        d.velocity = (0..n)
+            .map(|i| a * 7.3 * w(7.3 + j as f64 + 0.5, i))
+            .collect();
+        d.acceleration = (0..n)
+            .map(|i| a * 53.0 * w(7.3 + j as f64 + 1.0, i))
+            .collect();
     }
     for t in &mut out.tyres {
         t.static_n = 4905.0;
-        t.force_n = (0..n).map(|i| (4905.0 + 3000.0 * w(11.1, i) + 2500.0 * w(71.9, i)).max(0.0)).collect();
+        t.force_n = (0..n)
+            .map(|i| (4905.0 + 3000.0 * w(11.1, i) + 2500.0 * w(71.9, i)).max(0.0))
+            .collect();
         t.in_contact = t.force_n.iter().map(|&f| f > 0.0).collect();
         t.deflection_m = t.force_n.iter().map(|f| f / 2.0e5).collect();
-        t.road_m = out.distance_m.iter().map(|x| 0.01 * (x / 3.0).sin()).collect();
+        t.road_m = out
+            .distance_m
+            .iter()
+            .map(|x| 0.01 * (x / 3.0).sin())
+            .collect();
         t.road_effective_m = t.road_m.iter().map(|h| h * 0.9).collect();
         t.damping_power_w = (0..n).map(|i| 10.0 * w(13.0, i).powi(2)).collect();
         t.damping_energy_j = (0..n).map(|i| i as f64 * 1e-3).collect();
@@ -79,7 +89,15 @@ fn info() -> RecordingInfo {
 }
 
 fn road() -> Road {
-    Road { left: Track::Sine { amplitude_m: 0.01, wavelength_m: 6.0 * std::f64::consts::PI, phase_rad: 0.0 }, right: Track::Flat, label: "sine".into() }
+    Road {
+        left: Track::Sine {
+            amplitude_m: 0.01,
+            wavelength_m: 6.0 * std::f64::consts::PI,
+            phase_rad: 0.0,
+        },
+        right: Track::Flat,
+        label: "sine".into(),
+    }
 }
 
 #[derive(Default, Debug)]
@@ -95,13 +113,22 @@ struct Decoded {
 
 impl Decoded {
     fn rows(&self, path: &str) -> usize {
-        self.chunks.get(path).map_or(0, |c| c.iter().filter(|c| !c.is_static()).map(|c| c.num_rows()).sum())
+        self.chunks.get(path).map_or(0, |c| {
+            c.iter()
+                .filter(|c| !c.is_static())
+                .map(|c| c.num_rows())
+                .sum()
+        })
     }
 
     /// (sim_time ns, row values) sorted by time, for a Scalars entity.
     fn scalars(&self, path: &str) -> Vec<(i64, Vec<f64>)> {
         let mut rows = vec![];
-        for c in self.chunks.get(path).unwrap_or_else(|| panic!("no entity {path}")) {
+        for c in self
+            .chunks
+            .get(path)
+            .unwrap_or_else(|| panic!("no entity {path}"))
+        {
             let comp = Scalars::descriptor_scalars().component;
             if c.components().get_array(comp).is_none() {
                 continue;
@@ -109,7 +136,11 @@ impl Decoded {
             let times: Vec<i64> = if c.is_static() {
                 vec![i64::MIN; c.num_rows()]
             } else {
-                c.timelines().get(&"sim_time".into()).expect("sim_time").times_raw().to_vec()
+                c.timelines()
+                    .get(&"sim_time".into())
+                    .expect("sim_time")
+                    .times_raw()
+                    .to_vec()
             };
             for (t, v) in times.into_iter().zip(c.iter_slices::<f64>(comp)) {
                 rows.push((t, v.to_vec()));
@@ -123,7 +154,13 @@ impl Decoded {
         let mut d: Vec<i64> = self.chunks[path]
             .iter()
             .filter(|c| !c.is_static())
-            .flat_map(|c| c.timelines().get(&"distance".into()).expect("distance").times_raw().to_vec())
+            .flat_map(|c| {
+                c.timelines()
+                    .get(&"distance".into())
+                    .expect("distance")
+                    .times_raw()
+                    .to_vec()
+            })
             .collect();
         d.sort();
         d
@@ -131,7 +168,15 @@ impl Decoded {
 
     fn text(&self, path: &str) -> String {
         let comp = TextDocument::descriptor_text().component;
-        self.chunks[path].iter().flat_map(|c| c.iter_slices::<String>(comp).flatten().map(|s| s.to_string()).collect::<Vec<_>>()).collect()
+        self.chunks[path]
+            .iter()
+            .flat_map(|c| {
+                c.iter_slices::<String>(comp)
+                    .flatten()
+                    .map(|s| s.to_string())
+                    .collect::<Vec<_>>()
+            })
+            .collect()
     }
 }
 
@@ -158,7 +203,10 @@ fn decode(path: &Path) -> Decoded {
                     for n in chunk.iter_slices::<String>(comp).flatten() {
                         d.names.push(n.to_string());
                     }
-                    d.chunks.entry(chunk.entity_path().to_string()).or_default().push(chunk);
+                    d.chunks
+                        .entry(chunk.entity_path().to_string())
+                        .or_default()
+                        .push(chunk);
                 }
             }
             LogMsg::BlueprintActivationCommand(_) => {}
@@ -189,7 +237,13 @@ fn file_roundtrip_matches_run_output() {
     assert_eq!(d.recordings.len(), 1);
     assert!(d.blueprints >= 1, "default blueprint stored in the file");
     assert!(d.manifests >= 1, "footer written");
-    assert!(d.names.iter().any(|n| n == "test-quarter, sine 10 mm, 36 km/h"), "{:?}", d.names);
+    assert!(
+        d.names
+            .iter()
+            .any(|n| n == "test-quarter, sine 10 mm, 36 km/h"),
+        "{:?}",
+        d.names
+    );
 
     let expected = [
         "/bodies/heave/displacement",
@@ -224,10 +278,19 @@ fn file_roundtrip_matches_run_output() {
     for e in expected {
         assert!(have.contains(e), "missing {e}; have {have:?}");
     }
-    assert!(!have.contains("/scene/road/right"), "no right track for a single-track vehicle");
+    assert!(
+        !have.contains("/scene/road/right"),
+        "no right track for a single-track vehicle"
+    );
 
     // Full-rate series: one row per sample, values exact, instance order = names.
-    for p in ["/bodies/heave/displacement", "/tyres/force", "/energy/ledger", "/energy/power", "/suspension/force"] {
+    for p in [
+        "/bodies/heave/displacement",
+        "/tyres/force",
+        "/energy/ledger",
+        "/energy/power",
+        "/suspension/force",
+    ] {
         assert_eq!(d.rows(p), n, "{p}");
     }
     let t = &out.tyres[0];
@@ -238,22 +301,56 @@ fn file_roundtrip_matches_run_output() {
         assert_eq!(f[i].1, vec![t.force_n[i], t.force_n[i] - 4905.0]);
     }
     let disp = d.scalars("/bodies/heave/displacement");
-    assert_eq!(disp[42].1, vec![out.dofs[0].displacement[42], out.dofs[1].displacement[42]]);
+    assert_eq!(
+        disp[42].1,
+        vec![out.dofs[0].displacement[42], out.dofs[1].displacement[42]]
+    );
     let acc = d.scalars("/bodies/heave/acceleration");
-    assert_eq!(acc[43].1, vec![out.dofs[0].acceleration[43], out.dofs[1].acceleration[43]]);
+    assert_eq!(
+        acc[43].1,
+        vec![out.dofs[0].acceleration[43], out.dofs[1].acceleration[43]]
+    );
     let v = d.scalars("/tyres/vertical");
-    assert_eq!(v[4000].1, vec![t.deflection_m[4000], t.road_m[4000], t.road_effective_m[4000]]);
+    assert_eq!(
+        v[4000].1,
+        vec![
+            t.deflection_m[4000],
+            t.road_m[4000],
+            t.road_effective_m[4000]
+        ]
+    );
     let sf = d.scalars("/suspension/force");
-    assert_eq!(sf[99].1, vec![out.springs[0].force_n[99], out.dampers[0].force_n[99]]);
-    assert_eq!(d.scalars("/suspension/travel")[98].1, vec![out.springs[0].travel_m[98]]);
-    assert_eq!(d.scalars("/suspension/damper_velocity")[97].1, vec![out.dampers[0].velocity_mps[97]]);
-    assert_eq!(d.scalars("/energy/power")[96].1, vec![out.dampers[0].power_w[96], t.damping_power_w[96]]);
+    assert_eq!(
+        sf[99].1,
+        vec![out.springs[0].force_n[99], out.dampers[0].force_n[99]]
+    );
+    assert_eq!(
+        d.scalars("/suspension/travel")[98].1,
+        vec![out.springs[0].travel_m[98]]
+    );
+    assert_eq!(
+        d.scalars("/suspension/damper_velocity")[97].1,
+        vec![out.dampers[0].velocity_mps[97]]
+    );
+    assert_eq!(
+        d.scalars("/energy/power")[96].1,
+        vec![out.dampers[0].power_w[96], t.damping_power_w[96]]
+    );
     let ledger = d.scalars("/energy/ledger");
     let e = &out.energy;
     let k = n - 1;
     assert_eq!(
         ledger[k].1,
-        vec![e.kinetic_j[k], e.potential_j[k], e.dissipated_j[k], e.work_j[k], e.residual_j[k], out.dampers[0].energy_j[k], t.damping_energy_j[k], t.road_work_j[k]]
+        vec![
+            e.kinetic_j[k],
+            e.potential_j[k],
+            e.dissipated_j[k],
+            e.work_j[k],
+            e.residual_j[k],
+            out.dampers[0].energy_j[k],
+            t.damping_energy_j[k],
+            t.road_work_j[k]
+        ]
     );
     let dist = d.distance("/tyres/force");
     assert_eq!(dist[2500], (out.distance_m[2500] * 1000.0).round() as i64);
@@ -270,7 +367,10 @@ fn file_roundtrip_matches_run_output() {
     }
 
     // Static metric scalars and documents.
-    assert_eq!(d.scalars("/metrics/tyres/0/dlc"), vec![(i64::MIN, vec![0.61])]);
+    assert_eq!(
+        d.scalars("/metrics/tyres/0/dlc"),
+        vec![(i64::MIN, vec![0.61])]
+    );
     assert_eq!(d.scalars("/tyres/static_load/tyre")[0].1, vec![4905.0]);
     assert!(!have.contains("/metrics/note"), "only numeric leaves");
     assert_eq!(d.text("/run/metrics"), "# Metrics\n\nDLC 0.61");
@@ -284,11 +384,18 @@ fn file_roundtrip_matches_run_output() {
     let sprung_z: Vec<[f32; 3]> = d.chunks["/scene/vehicle/bodies/sprung"]
         .iter()
         .filter(|c| !c.is_static())
-        .flat_map(|c| c.iter_slices::<[f32; 3]>(tr).flat_map(|s| s.to_vec()).collect::<Vec<_>>())
+        .flat_map(|c| {
+            c.iter_slices::<[f32; 3]>(tr)
+                .flat_map(|s| s.to_vec())
+                .collect::<Vec<_>>()
+        })
         .collect();
     assert_eq!(sprung_z.len(), frames);
     assert!((sprung_z[0][2] as f64 - 1.0 - out.dofs[0].displacement[0]).abs() < 1e-6);
-    assert!(d.rows("/scene/road/left") >= 2, "road window refreshed every 15 m over 50 m");
+    assert!(
+        d.rows("/scene/road/left") >= 2,
+        "road window refreshed every 15 m over 50 m"
+    );
 }
 
 #[test]
@@ -297,12 +404,19 @@ fn decimation_and_scene_rate() {
     let path = dir.path().join("dec.rrd");
     let n = 10_000;
     let out = synthetic(&model(), n, 1e-3, 10.0);
-    write(&path, &out, &RerunOptions { scene_fps: 25.0, decimate: 3 });
+    write(
+        &path,
+        &out,
+        &RerunOptions {
+            scene_fps: 25.0,
+            decimate: 3,
+        },
+    );
     let d = decode(&path);
     assert_eq!(d.rows("/tyres/force"), n.div_ceil(3));
     let f = d.scalars("/tyres/force");
     assert_eq!(f[5].1[0], out.tyres[0].force_n[15]);
-    let frames = d.rows("/scene/vehicle") ;
+    let frames = d.rows("/scene/vehicle");
     assert!((250..=252).contains(&frames), "{frames}");
 }
 
@@ -323,7 +437,11 @@ fn partial_run_is_complete_and_readable() {
 
     // Empty output (failed before the first sample): documents only, still a valid file.
     let path = dir.path().join("empty.rrd");
-    write(&path, &RunOutput::with_names(&model()), &RerunOptions::default());
+    write(
+        &path,
+        &RunOutput::with_names(&model()),
+        &RerunOptions::default(),
+    );
     let d = decode(&path);
     assert!(d.manifests >= 1);
     assert!(d.chunks.contains_key("/run/metrics"));
@@ -336,31 +454,47 @@ fn several_runs_in_one_file_are_separate_recordings() {
     let path = dir.path().join("two.rrd");
     let out = synthetic(&model(), 1_000, 1e-3, 10.0);
     let mut rec = Recorder::open(&RerunTarget::File(path.clone()), "x").unwrap();
-    rec.log_run(&model(), &road(), &out, &info(), &RerunOptions::default()).unwrap();
+    rec.log_run(&model(), &road(), &out, &info(), &RerunOptions::default())
+        .unwrap();
     let mut i2 = info();
     i2.speed_mps = 20.0;
-    rec.log_run(&model(), &road(), &out, &i2, &RerunOptions::default()).unwrap();
+    rec.log_run(&model(), &road(), &out, &i2, &RerunOptions::default())
+        .unwrap();
     assert_eq!(rec.runs(), 2);
     rec.finish().unwrap();
     let d = decode(&path);
     assert_eq!(d.recordings.len(), 2);
     assert_eq!(d.rows("/tyres/force"), 2_000);
-    assert!(d.names.iter().any(|n| n.ends_with("72 km/h")), "{:?}", d.names);
+    assert!(
+        d.names.iter().any(|n| n.ends_with("72 km/h")),
+        "{:?}",
+        d.names
+    );
 }
 
 #[test]
 fn unwritable_path_fails_in_open() {
     let dir = tempfile::tempdir().unwrap();
-    let e = Recorder::open(&RerunTarget::File(dir.path().join("no/such/dir/run.rrd")), "x").unwrap_err();
+    let e = Recorder::open(
+        &RerunTarget::File(dir.path().join("no/such/dir/run.rrd")),
+        "x",
+    )
+    .unwrap_err();
     assert!(format!("{e:#}").contains("run.rrd"), "{e:#}");
     assert!(Recorder::open(&RerunTarget::File(dir.path().to_path_buf()), "x").is_err());
     assert!(Recorder::open(&RerunTarget::Connect(Some("not a url ::".into())), "x").is_err());
 }
 
 /// Minimal HTTP/1.1 request on loopback; returns (status line, headers, body bytes read within the deadline).
-fn http(addr: &str, request: &[u8], want_body: usize, deadline: Duration) -> (String, String, Vec<u8>) {
+fn http(
+    addr: &str,
+    request: &[u8],
+    want_body: usize,
+    deadline: Duration,
+) -> (String, String, Vec<u8>) {
     let mut s = std::net::TcpStream::connect(addr).unwrap();
-    s.set_read_timeout(Some(Duration::from_millis(500))).unwrap();
+    s.set_read_timeout(Some(Duration::from_millis(500)))
+        .unwrap();
     s.write_all(request).unwrap();
     let t0 = Instant::now();
     let mut buf = Vec::new();
@@ -369,7 +503,11 @@ fn http(addr: &str, request: &[u8], want_body: usize, deadline: Duration) -> (St
         match s.read(&mut tmp) {
             Ok(0) => break,
             Ok(k) => buf.extend_from_slice(&tmp[..k]),
-            Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {}
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                ) => {}
             Err(e) => panic!("{e}"),
         }
         if let Some(h) = buf.windows(4).position(|w| w == b"\r\n\r\n")
@@ -378,35 +516,67 @@ fn http(addr: &str, request: &[u8], want_body: usize, deadline: Duration) -> (St
             break;
         }
     }
-    let h = buf.windows(4).position(|w| w == b"\r\n\r\n").expect("HTTP response headers");
+    let h = buf
+        .windows(4)
+        .position(|w| w == b"\r\n\r\n")
+        .expect("HTTP response headers");
     let head = String::from_utf8_lossy(&buf[..h]).to_string();
     let (status, headers) = head.split_once("\r\n").unwrap_or((&head, ""));
-    (status.to_string(), headers.to_lowercase(), buf[h + 4..].to_vec())
+    (
+        status.to_string(),
+        headers.to_lowercase(),
+        buf[h + 4..].to_vec(),
+    )
 }
 
 #[cfg(feature = "web")]
 #[test]
 fn serve_hosts_web_viewer_and_grpc_proxy() {
-    let rec_target = RerunTarget::Serve { web_port: 0, grpc_port: 0 };
+    let rec_target = RerunTarget::Serve {
+        web_port: 0,
+        grpc_port: 0,
+    };
     let mut rec = Recorder::open(&rec_target, "served").unwrap();
     let url = rec.url().expect("viewer url");
     assert!(url.starts_with("http://127.0.0.1:"), "{url}");
     let (web_addr, query) = url.trim_start_matches("http://").split_once('/').unwrap();
-    assert!(query.starts_with("?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A"), "{url}");
+    assert!(
+        query.starts_with("?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A"),
+        "{url}"
+    );
     assert!(query.ends_with("%2Fproxy"), "{url}");
-    let grpc_port: u16 = query.trim_start_matches("?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A").trim_end_matches("%2Fproxy").parse().unwrap();
+    let grpc_port: u16 = query
+        .trim_start_matches("?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A")
+        .trim_end_matches("%2Fproxy")
+        .parse()
+        .unwrap();
 
     let out = synthetic(&model(), 2_000, 1e-3, 10.0);
-    rec.log_run(&model(), &road(), &out, &info(), &RerunOptions::default()).unwrap();
+    rec.log_run(&model(), &road(), &out, &info(), &RerunOptions::default())
+        .unwrap();
 
     // The viewer page and its wasm.
-    let (status, _, body) = http(web_addr, format!("GET /{query} HTTP/1.1\r\nHost: {web_addr}\r\nConnection: close\r\n\r\n").as_bytes(), usize::MAX, Duration::from_secs(10));
+    let (status, _, body) = http(
+        web_addr,
+        format!("GET /{query} HTTP/1.1\r\nHost: {web_addr}\r\nConnection: close\r\n\r\n")
+            .as_bytes(),
+        usize::MAX,
+        Duration::from_secs(10),
+    );
     assert!(status.contains(" 200"), "{status}");
     let html = String::from_utf8_lossy(&body);
-    assert!(html.contains("<html") || html.contains("<!DOCTYPE html"), "{html}");
+    assert!(
+        html.contains("<html") || html.contains("<!DOCTYPE html"),
+        "{html}"
+    );
     let wasm_name = "re_viewer_bg.wasm";
-    let (status, headers, body) =
-        http(web_addr, format!("GET /{wasm_name} HTTP/1.1\r\nHost: {web_addr}\r\nConnection: close\r\n\r\n").as_bytes(), 4, Duration::from_secs(10));
+    let (status, headers, body) = http(
+        web_addr,
+        format!("GET /{wasm_name} HTTP/1.1\r\nHost: {web_addr}\r\nConnection: close\r\n\r\n")
+            .as_bytes(),
+        4,
+        Duration::from_secs(10),
+    );
     assert!(status.contains(" 200"), "{status}");
     assert!(headers.contains("application/wasm"), "{headers}");
     // Chunked transfer encoding: "<hex size>\r\n<data>".
@@ -430,7 +600,11 @@ fn serve_hosts_web_viewer_and_grpc_proxy() {
     let (status, headers, body) = http(&grpc_addr, &bytes, 1024, Duration::from_secs(10));
     assert!(status.contains(" 200"), "{status} {headers}");
     assert!(headers.contains("application/grpc-web"), "{headers}");
-    assert!(body.len() >= 1024, "streamed {} bytes of messages", body.len());
+    assert!(
+        body.len() >= 1024,
+        "streamed {} bytes of messages",
+        body.len()
+    );
     rec.finish().unwrap();
 }
 
@@ -439,9 +613,23 @@ fn serve_hosts_web_viewer_and_grpc_proxy() {
 fn cli_rrd_matches_csv() {
     let dir = tempfile::tempdir().unwrap();
     let (rrd, csv) = (dir.path().join("bus.rrd"), dir.path().join("bus.csv"));
-    let preset = concat!(env!("CARGO_MANIFEST_DIR"), "/presets/bus-electric-rear.toml");
+    let preset = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/presets/bus-electric-rear.toml"
+    );
     let st = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
-        .args(["run", preset, "--duration", "2", "--dt", "0.001", "--speed", "40km/h", "-q", "--rrd"])
+        .args([
+            "run",
+            preset,
+            "--duration",
+            "2",
+            "--dt",
+            "0.001",
+            "--speed",
+            "40km/h",
+            "-q",
+            "--rrd",
+        ])
         .arg(&rrd)
         .arg("--csv")
         .arg(&csv)
@@ -452,9 +640,18 @@ fn cli_rrd_matches_csv() {
     let text = std::fs::read_to_string(&csv).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|x| x.parse::<f64>().unwrap_or(f64::NAN)).collect()).collect();
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| {
+            l.split(',')
+                .map(|x| x.parse::<f64>().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect();
     let col = |name: &str| -> Vec<f64> {
-        let k = header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no CSV column {name}: {header:?}"));
+        let k = header
+            .iter()
+            .position(|h| *h == name)
+            .unwrap_or_else(|| panic!("no CSV column {name}: {header:?}"));
         rows.iter().map(|r| r[k]).collect()
     };
     let d = decode(&rrd);
@@ -466,7 +663,12 @@ fn cli_rrd_matches_csv() {
         let got = d.scalars(entity);
         let want = col(column);
         for i in [0, 1, n / 3, n / 2, n - 1] {
-            assert!(close(got[i].1[instance], want[i]), "{entity}[{instance}] vs {column} at {i}: {} vs {}", got[i].1[instance], want[i]);
+            assert!(
+                close(got[i].1[instance], want[i]),
+                "{entity}[{instance}] vs {column} at {i}: {} vs {}",
+                got[i].1[instance],
+                want[i]
+            );
         }
     };
     let time = col("time_s");
@@ -478,9 +680,21 @@ fn cli_rrd_matches_csv() {
     check("/tyres/force", 1, "tyre.tyre.dynamic_n");
     check("/tyres/vertical", 0, "tyre.tyre.deflection_m");
     check("/tyres/vertical", 1, "tyre.tyre.road_m");
-    check("/bodies/heave/displacement", 0, "sprung.heave.displacement_m");
-    check("/bodies/heave/acceleration", 1, "wheel.heave.acceleration_mps2");
-    check("/suspension/damper_velocity", 0, "damper.suspension.velocity_mps");
+    check(
+        "/bodies/heave/displacement",
+        0,
+        "sprung.heave.displacement_m",
+    );
+    check(
+        "/bodies/heave/acceleration",
+        1,
+        "wheel.heave.acceleration_mps2",
+    );
+    check(
+        "/suspension/damper_velocity",
+        0,
+        "damper.suspension.velocity_mps",
+    );
     check("/energy/ledger", 4, "energy.residual_j");
     check("/energy/ledger", 3, "energy.work_j");
 }
@@ -489,19 +703,46 @@ fn cli_rrd_matches_csv() {
 #[cfg(feature = "web")]
 #[test]
 fn connect_streams_to_a_proxy() {
-    let server = Recorder::open(&RerunTarget::Serve { web_port: 0, grpc_port: 0 }, "server").unwrap();
+    let server = Recorder::open(
+        &RerunTarget::Serve {
+            web_port: 0,
+            grpc_port: 0,
+        },
+        "server",
+    )
+    .unwrap();
     let url = server.url().unwrap();
-    let port = url.split("%3A").nth(2).unwrap().trim_end_matches("%2Fproxy");
-    let mut rec = Recorder::open(&RerunTarget::Connect(Some(format!("127.0.0.1:{port}"))), "client").unwrap();
-    assert_eq!(rec.url().unwrap(), format!("rerun+http://127.0.0.1:{port}/proxy"));
+    let port = url
+        .split("%3A")
+        .nth(2)
+        .unwrap()
+        .trim_end_matches("%2Fproxy");
+    let mut rec = Recorder::open(
+        &RerunTarget::Connect(Some(format!("127.0.0.1:{port}"))),
+        "client",
+    )
+    .unwrap();
+    assert_eq!(
+        rec.url().unwrap(),
+        format!("rerun+http://127.0.0.1:{port}/proxy")
+    );
     let out = synthetic(&model(), 20_000, 1e-3, 10.0);
-    rec.log_run(&model(), &road(), &out, &info(), &RerunOptions::default()).unwrap();
+    rec.log_run(&model(), &road(), &out, &info(), &RerunOptions::default())
+        .unwrap();
     rec.finish().unwrap();
     server.finish().unwrap();
 
-    let closed = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let closed = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
     let t0 = Instant::now();
-    let e = Recorder::open(&RerunTarget::Connect(Some(format!("rerun+http://127.0.0.1:{closed}/proxy"))), "nobody").unwrap_err();
+    let e = Recorder::open(
+        &RerunTarget::Connect(Some(format!("rerun+http://127.0.0.1:{closed}/proxy"))),
+        "nobody",
+    )
+    .unwrap_err();
     assert!(format!("{e}").contains("no Rerun viewer listening"), "{e}");
     assert!(t0.elapsed() < Duration::from_secs(60));
 }
@@ -512,13 +753,31 @@ fn study_writes_one_recording_per_simulation() {
     let path = dir.path().join("doe.rrd");
     let study = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/graduation-doe.toml");
     let st = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
-        .args(["study", study.to_str().unwrap(), "-q", "--rrd", path.to_str().unwrap()])
+        .args([
+            "study",
+            study.to_str().unwrap(),
+            "-q",
+            "--rrd",
+            path.to_str().unwrap(),
+        ])
         .status()
         .unwrap();
     assert!(st.success());
     let d = decode(&path);
     // 8 design points; each response window is its own run (whole run and 9–10 s).
-    assert!(d.recordings.len() >= 16, "{} recordings", d.recordings.len());
-    let one = d.names.iter().find(|n| n.contains("vehicle.springs.suspension.stiffness_npm=16000")).cloned();
-    assert!(one.is_some(), "recordings are named by their factor values: {:?}", d.names);
+    assert!(
+        d.recordings.len() >= 16,
+        "{} recordings",
+        d.recordings.len()
+    );
+    let one = d
+        .names
+        .iter()
+        .find(|n| n.contains("vehicle.springs.suspension.stiffness_npm=16000"))
+        .cloned();
+    assert!(
+        one.is_some(),
+        "recordings are named by their factor values: {:?}",
+        d.names
+    );
 }

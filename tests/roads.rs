@@ -17,7 +17,9 @@ use roadrig::road::tracks::{Coherence, RightTrack, iso_pair};
 use roadrig::road::{Profile, Track};
 
 fn data(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/roads").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/roads")
+        .join(name)
 }
 
 fn db(x: f64) -> f64 {
@@ -39,7 +41,10 @@ fn iso_classes_match_their_psd_in_octave_bands() {
             let m = band_mean(&psd.freq, &psd.psd, lo, hi).unwrap();
             let e = band_mean(&psd.freq, &model, lo, hi).unwrap();
             let err = db(m / e);
-            assert!(err.abs() < 1.5, "class {class}, band {c} cycles/m: {err:+.2} dB");
+            assert!(
+                err.abs() < 1.5,
+                "class {class}, band {c} cycles/m: {err:+.2} dB"
+            );
         }
         // and nothing outside the band (below n_min, above n_max) beyond leakage
         let above = band_mean(&psd.freq, &psd.psd, 4.0, 8.0).unwrap();
@@ -52,9 +57,19 @@ fn same_seed_same_road_different_seed_different_road() {
     let r = IsoRoughness::class(IsoClass::C);
     let a = iso8608::synthesize(&r, 0.05, 3000.0, 7).unwrap();
     let b = iso8608::synthesize(&r, 0.05, 3000.0, 7).unwrap();
-    assert!(a.heights_m.iter().zip(&b.heights_m).all(|(x, y)| x.to_bits() == y.to_bits()));
+    assert!(
+        a.heights_m
+            .iter()
+            .zip(&b.heights_m)
+            .all(|(x, y)| x.to_bits() == y.to_bits())
+    );
     let c = iso8608::synthesize(&r, 0.05, 3000.0, 8).unwrap();
-    let differ = a.heights_m.iter().zip(&c.heights_m).filter(|(x, y)| x != y).count();
+    let differ = a
+        .heights_m
+        .iter()
+        .zip(&c.heights_m)
+        .filter(|(x, y)| x != y)
+        .count();
     assert!(differ > a.heights_m.len() * 99 / 100);
     // through the road spec as the solver builds it
     let s = RoadSpec::Iso(IsoSpec::class(IsoClass::C, 7));
@@ -71,12 +86,26 @@ fn seed_golden_values() {
     let r = IsoRoughness::class(IsoClass::C);
     let a = iso8608::synthesize(&r, 0.05, 3000.0, 7).unwrap();
     let rms = (a.heights_m.iter().map(|h| h * h).sum::<f64>() / a.heights_m.len() as f64).sqrt();
-    let golden = [(0usize, GOLDEN[0]), (1000, GOLDEN[1]), (30000, GOLDEN[2]), (60000, GOLDEN[3])];
+    let golden = [
+        (0usize, GOLDEN[0]),
+        (1000, GOLDEN[1]),
+        (30000, GOLDEN[2]),
+        (60000, GOLDEN[3]),
+    ];
     for (i, g) in golden {
-        assert!((a.heights_m[i] - g).abs() < 1e-12 * rms, "sample {i}: {:e} vs golden {g:e}", a.heights_m[i]);
+        assert!(
+            (a.heights_m[i] - g).abs() < 1e-12 * rms,
+            "sample {i}: {:e} vs golden {g:e}",
+            a.heights_m[i]
+        );
     }
 }
-const GOLDEN: [f64; 4] = [-1.0844935295010093e-2, -1.2803055581325686e-3, 7.559702247094817e-3, 1.2924219526713989e-2];
+const GOLDEN: [f64; 4] = [
+    -1.0844935295010093e-2,
+    -1.2803055581325686e-3,
+    7.559702247094817e-3,
+    1.2924219526713989e-2,
+];
 
 /// Coherence of generated two-track roads matches the model: the Welch
 /// magnitude-squared coherence over each octave band (band sums of the
@@ -89,7 +118,16 @@ fn two_track_coherence_matches_model() {
     for (class, seed) in [(IsoClass::B, 3u64), (IsoClass::C, 5), (IsoClass::D, 9)] {
         let r = IsoRoughness::class(class);
         let width = 2.0;
-        let (l, rt) = iso_pair(&r, dx, 20_000.0, seed, &RightTrack::Coherent { track_width_m: width }).unwrap();
+        let (l, rt) = iso_pair(
+            &r,
+            dx,
+            20_000.0,
+            seed,
+            &RightTrack::Coherent {
+                track_width_m: width,
+            },
+        )
+        .unwrap();
         let rt = rt.unwrap();
         let cross = welch::welch_cross(&l.heights_m, &rt.heights_m, 1.0 / dx, 4096, 0.5);
         let model = Coherence::for_class(class, width, 2.0);
@@ -101,14 +139,21 @@ fn two_track_coherence_matches_model() {
                 den += r.gd(n);
             }
             let expect = (num / den).powi(2);
-            assert!((est - expect).abs() < 0.06, "class {class} band {c}: coherence {est:.3} vs model {expect:.3}");
+            assert!(
+                (est - expect).abs() < 0.06,
+                "class {class} band {c}: coherence {est:.3} vs model {expect:.3}"
+            );
         }
         // the right track keeps the ISO PSD (within 1.5 dB per band)
         let pr = welch::welch(&rt.heights_m, 1.0 / dx, 1 << 14, 0.5);
         let gd: Vec<f64> = pr.freq.iter().map(|&n| r.gd(n)).collect();
         for (lo, c, hi) in iso8608::octave_bands() {
-            let e = db(band_mean(&pr.freq, &pr.psd, lo, hi).unwrap() / band_mean(&pr.freq, &gd, lo, hi).unwrap());
-            assert!(e.abs() < 1.5, "right track class {class} band {c}: {e:+.2} dB");
+            let e = db(band_mean(&pr.freq, &pr.psd, lo, hi).unwrap()
+                / band_mean(&pr.freq, &gd, lo, hi).unwrap());
+            assert!(
+                e.abs() < 1.5,
+                "right track class {class} band {c}: {e:+.2} dB"
+            );
         }
     }
     let r = IsoRoughness::class(IsoClass::C);
@@ -142,18 +187,35 @@ fn iri_of_sinusoid_matches_transfer_function() {
     for wavelength in [1.25, 2.0, 5.0, 10.0, 25.0, 50.0] {
         let k = std::f64::consts::TAU / wavelength;
         let n = (1000.0 / dx) as usize + 1;
-        let p = Profile::new(0.0, dx, (0..n).map(|i| amp * (k * i as f64 * dx).sin()).collect());
+        let p = Profile::new(
+            0.0,
+            dx,
+            (0..n).map(|i| amp * (k * i as f64 * dx).sin()).collect(),
+        );
         let res = iri(&p, Some(100.0));
         let b = iri::BASE_M;
         let slope_amp = 2.0 * amp * (k * b / 2.0).sin().abs() / b;
-        let expect = 1000.0 * 2.0 / std::f64::consts::PI * slope_amp * golden_car_stroke_gain(iri::SPEED_MPS * k);
+        let expect = 1000.0 * 2.0 / std::f64::consts::PI
+            * slope_amp
+            * golden_car_stroke_gain(iri::SPEED_MPS * k);
         assert_eq!(res.segments.len(), 10);
         for s in &res.segments[1..] {
             let err = s.iri_m_per_km / expect - 1.0;
-            assert!(err.abs() < 0.01, "λ = {wavelength} m, segment {}–{}: {} vs {expect} m/km ({:+.2} %)", s.from_m, s.to_m, s.iri_m_per_km, 100.0 * err);
+            assert!(
+                err.abs() < 0.01,
+                "λ = {wavelength} m, segment {}–{}: {} vs {expect} m/km ({:+.2} %)",
+                s.from_m,
+                s.to_m,
+                s.iri_m_per_km,
+                100.0 * err
+            );
         }
         let whole = res.iri_m_per_km / expect - 1.0;
-        assert!(whole.abs() < 0.02, "λ = {wavelength} m whole: {:+.2} %", 100.0 * whole);
+        assert!(
+            whole.abs() < 0.02,
+            "λ = {wavelength} m whole: {:+.2} %",
+            100.0 * whole
+        );
     }
 }
 
@@ -162,9 +224,17 @@ fn iri_of_flat_and_constant_slope_is_zero() {
     let flat = Profile::new(0.0, 0.05, vec![0.123; 20001]);
     assert_eq!(iri(&flat, None).iri_m_per_km, 0.0);
     for grade in [0.01, -0.05, 0.1] {
-        let p = Profile::new(0.0, 0.05, (0..20001).map(|i| grade * i as f64 * 0.05).collect());
+        let p = Profile::new(
+            0.0,
+            0.05,
+            (0..20001).map(|i| grade * i as f64 * 0.05).collect(),
+        );
         let r = iri(&p, None);
-        assert!(r.iri_m_per_km.abs() < 1e-9, "grade {grade}: {}", r.iri_m_per_km);
+        assert!(
+            r.iri_m_per_km.abs() < 1e-9,
+            "grade {grade}: {}",
+            r.iri_m_per_km
+        );
         assert!(r.segments.iter().all(|s| s.iri_m_per_km.abs() < 1e-9));
     }
 }
@@ -181,10 +251,16 @@ fn iri_of_iso_classes_matches_rule_of_thumb() {
         let v = iri(&p, None).iri_m_per_km;
         let phi0 = class.gd_n0_m3() * std::f64::consts::TAU * 0.1 * 0.1;
         let thumb = 2.21 * (phi0 * 1e6).sqrt();
-        assert!((v / thumb - 1.0).abs() < 0.15, "class {class}: IRI {v} vs {thumb} m/km");
+        assert!(
+            (v / thumb - 1.0).abs() < 0.15,
+            "class {class}: IRI {v} vs {thumb} m/km"
+        );
         if let Some(pv) = prev {
             let ratio = v / pv;
-            assert!((ratio - 2.0).abs() < 0.3, "class {class}: IRI ratio {ratio}");
+            assert!(
+                (ratio - 2.0).abs() < 0.3,
+                "class {class}: IRI ratio {ratio}"
+            );
         }
         prev = Some(v);
     }
@@ -199,7 +275,13 @@ fn truck_cams() -> roadrig::model::CamParams {
 fn enveloping_smooths_a_step_over_about_the_contact_length() {
     let dx = 0.005;
     let h = 0.02;
-    let p = Profile::new(0.0, dx, (0..4001).map(|i| if i as f64 * dx >= 10.0 { h } else { 0.0 }).collect());
+    let p = Profile::new(
+        0.0,
+        dx,
+        (0..4001)
+            .map(|i| if i as f64 * dx >= 10.0 { h } else { 0.0 })
+            .collect(),
+    );
     let cam = truck_cams();
     let e = envelope(&p, &cam);
     let z = &e.height.heights_m;
@@ -209,7 +291,10 @@ fn enveloping_smooths_a_step_over_about_the_contact_length() {
     let start = z.iter().position(|v| *v > 1e-6).unwrap() as f64 * dx;
     let end = z.iter().position(|v| *v > h - 1e-6).unwrap() as f64 * dx;
     let contact = 2.0 * 0.10;
-    assert!(end - start > 0.5 * contact && end - start < 1.5 * contact, "rise from {start} to {end} m (contact length {contact} m)");
+    assert!(
+        end - start > 0.5 * contact && end - start < 1.5 * contact,
+        "rise from {start} to {end} m (contact length {contact} m)"
+    );
     assert!(start < 10.0 && end > 10.0);
     // much gentler than the raw step (h/dx = 4)
     let max_slope = e.slope.iter().fold(0.0f64, |m, s| m.max(s.abs()));
@@ -227,11 +312,21 @@ fn enveloping_leaves_long_waves_alone() {
     let dx = 0.05;
     let a = 0.01;
     let k = std::f64::consts::TAU / 20.0;
-    let p = Profile::new(0.0, dx, (0..4001).map(|i| a * (k * i as f64 * dx).sin()).collect());
+    let p = Profile::new(
+        0.0,
+        dx,
+        (0..4001).map(|i| a * (k * i as f64 * dx).sin()).collect(),
+    );
     let e = envelope(&p, &truck_cams());
     for i in 100..3900 {
         let d = (e.height.heights_m[i] - p.heights_m[i]).abs();
-        assert!(d < 0.01 * a, "x = {}: {} vs {}", i as f64 * dx, e.height.heights_m[i], p.heights_m[i]);
+        assert!(
+            d < 0.01 * a,
+            "x = {}: {} vs {}",
+            i as f64 * dx,
+            e.height.heights_m[i],
+            p.heights_m[i]
+        );
     }
 }
 
@@ -247,7 +342,12 @@ fn enveloping_spectrum_dips_near_the_contact_length() {
     let e = envelope(&p, &truck_cams());
     let raw = welch::welch(&p.heights_m, 1.0 / dx, 4096, 0.5);
     let env = welch::welch(&e.height.heights_m, 1.0 / dx, 4096, 0.5);
-    let ratio: Vec<f64> = raw.psd.iter().zip(&env.psd).map(|(a, b)| if *a > 0.0 { b / a } else { 0.0 }).collect();
+    let ratio: Vec<f64> = raw
+        .psd
+        .iter()
+        .zip(&env.psd)
+        .map(|(a, b)| if *a > 0.0 { b / a } else { 0.0 })
+        .collect();
     let low = band_mean(&raw.freq, &ratio, 0.05, 0.5).unwrap();
     assert!((low - 1.0).abs() < 0.02, "long waves changed: ratio {low}");
     let (mut kmin, mut rmin) = (0, f64::INFINITY);
@@ -264,10 +364,18 @@ fn enveloping_spectrum_dips_near_the_contact_length() {
     }
     let n_dip = raw.freq[kmin];
     let l_s = truck_cams().spacing_m;
-    assert!((n_dip * 2.0 * l_s - 1.0).abs() < 0.1, "dip at {n_dip} cycles/m (λ = {} m), expected 1/(2 l_s) = {}", 1.0 / n_dip, 0.5 / l_s);
+    assert!(
+        (n_dip * 2.0 * l_s - 1.0).abs() < 0.1,
+        "dip at {n_dip} cycles/m (λ = {} m), expected 1/(2 l_s) = {}",
+        1.0 / n_dip,
+        0.5 / l_s
+    );
     assert!(rmin < 0.05, "dip depth {rmin}");
     let after = band_mean(&raw.freq, &ratio, 11.0, 13.0).unwrap();
-    assert!(after > 10.0 * rmin && after > 0.3, "no recovery after the dip: {after} vs {rmin}");
+    assert!(
+        after > 10.0 * rmin && after > 0.3,
+        "no recovery after the dip: {after} vs {rmin}"
+    );
     // below the dip the tandem factor cos²(π n l_s) explains the ratio
     for n in [1.0, 2.0, 3.0, 4.0, 5.0] {
         let v = band_mean(&raw.freq, &ratio, n - 0.25, n + 0.25).unwrap();
@@ -292,7 +400,10 @@ fn welch_parseval() {
     for (fs, seg) in [(200.0, 4096), (1.0 / 0.05, 8192)] {
         let p = welch::welch(&x, fs, seg, 0.5);
         let area = p.psd.iter().sum::<f64>() * (p.freq[1] - p.freq[0]);
-        assert!((area / var - 1.0).abs() < 0.02, "fs {fs}: ∫PSD = {area}, variance {var}");
+        assert!(
+            (area / var - 1.0).abs() < 0.02,
+            "fs {fs}: ∫PSD = {area}, variance {var}"
+        );
     }
     let s: Vec<f64> = (0..50_000).map(|i| 0.3 * (0.37 * i as f64).sin()).collect();
     let p = welch::welch(&s, 10.0, 2048, 0.5);
@@ -302,7 +413,12 @@ fn welch_parseval() {
 
 fn file_err(name: &str) -> (usize, usize, String, String) {
     match file::read_tracks(&data(name), None) {
-        Err(RoadError::File { path, line, column, message }) => (line, column, message, path),
+        Err(RoadError::File {
+            path,
+            line,
+            column,
+            message,
+        }) => (line, column, message, path),
         other => panic!("{name}: expected a file error, got {other:?}"),
     }
 }
@@ -326,9 +442,16 @@ fn bad_files_report_line_and_column() {
         assert!(path.ends_with(name));
     }
     // the Display form is file:line:column: message, also through a road spec
-    let spec = RoadSpec::File(FileSpec { path: data("bad_text.csv"), height_unit: None, spacing_m: None });
+    let spec = RoadSpec::File(FileSpec {
+        path: data("bad_text.csv"),
+        height_unit: None,
+        spacing_m: None,
+    });
     let e = spec.build(10.0, 10.0).unwrap_err().to_string();
-    assert!(e.ends_with("bad_text.csv:3:5: `abc` is not a number"), "{e}");
+    assert!(
+        e.ends_with("bad_text.csv:3:5: `abc` is not a number"),
+        "{e}"
+    );
     let e = file::read_tracks(&data("missing.csv"), None).unwrap_err();
     assert!(matches!(e, RoadError::Io { .. }));
 }
@@ -342,12 +465,21 @@ fn good_files_read_both_tracks_and_units() {
     assert!((m.left.heights_m[2] - 0.003).abs() < 1e-15);
     assert!(file::read_tracks(&data("good_mm.tsv"), Some(HeightUnit::M)).is_err());
     // the road uses the third column as the right track by default
-    let spec = RoadSpec::File(FileSpec { path: data("good_two_track.csv"), height_unit: None, spacing_m: None });
+    let spec = RoadSpec::File(FileSpec {
+        path: data("good_two_track.csv"),
+        height_unit: None,
+        spacing_m: None,
+    });
     let road = spec.build(10.0, 1.0).unwrap();
     assert!((road.left.eval(0.5).0 - 0.002).abs() < 1e-12);
     assert!((road.right.eval(0.5).0 - 0.0).abs() < 1e-12);
     assert!((road.right.eval(1.5).0 - 0.002).abs() < 1e-12);
-    let same = RoadSpec::TwoTrack { spec: Box::new(spec), right: RightTrack::Same }.build(10.0, 1.0).unwrap();
+    let same = RoadSpec::TwoTrack {
+        spec: Box::new(spec),
+        right: RightTrack::Same,
+    }
+    .build(10.0, 1.0)
+    .unwrap();
     assert_eq!(same.left, same.right);
 }
 
@@ -370,14 +502,26 @@ fn generated_csv_round_trips() {
 
 #[test]
 fn time_shifted_right_track() {
-    let spec = RoadSpec::TwoTrack { spec: Box::new(RoadSpec::Iso(IsoSpec::class(IsoClass::C, 2))), right: RightTrack::Shift { shift_s: 0.1 } };
+    let spec = RoadSpec::TwoTrack {
+        spec: Box::new(RoadSpec::Iso(IsoSpec::class(IsoClass::C, 2))),
+        right: RightTrack::Shift { shift_s: 0.1 },
+    };
     let road = spec.build(20.0, 500.0).unwrap();
     for x in [0.0, 13.7, 250.0, 497.9] {
         assert_eq!(road.right.eval(x), road.left.eval(x + 2.0));
     }
-    assert!(road.label.ends_with("right track shifted 0.1 s"), "{}", road.label);
+    assert!(
+        road.label.ends_with("right track shifted 0.1 s"),
+        "{}",
+        road.label
+    );
     let sine = RoadSpec::TwoTrack {
-        spec: Box::new(RoadSpec::Sine { amplitude_m: 0.01, wavelength_m: Some(7.0), frequency_hz: None, phase_rad: 0.0 }),
+        spec: Box::new(RoadSpec::Sine {
+            amplitude_m: 0.01,
+            wavelength_m: Some(7.0),
+            frequency_hz: None,
+            phase_rad: 0.0,
+        }),
         right: RightTrack::Shift { shift_s: 1.0 },
     };
     let road = sine.build(5.0, 100.0).unwrap();
@@ -402,7 +546,20 @@ fn cli_gen_psd_iri() {
     let dir = tempfile::tempdir().unwrap();
     let csv = dir.path().join("c.csv");
     let csv_s = csv.to_str().unwrap();
-    cli(&["gen", "--class", "C", "--length", "3000", "--spacing", "0.05", "--seed", "7", "--csv", csv_s]).unwrap();
+    cli(&[
+        "gen",
+        "--class",
+        "C",
+        "--length",
+        "3000",
+        "--spacing",
+        "0.05",
+        "--seed",
+        "7",
+        "--csv",
+        csv_s,
+    ])
+    .unwrap();
     let m = file::read_tracks(&csv, None).unwrap();
     assert_eq!(m.left.heights_m.len(), 60001);
     assert!(m.right.is_none());
@@ -411,20 +568,42 @@ fn cli_gen_psd_iri() {
     assert_eq!(m.left.heights_m, lib.heights_m[..60001].to_vec());
     let a = roadrig::cli::road::psd_analysis(&m.left, None).unwrap();
     assert_eq!(a.class, IsoClass::C);
-    assert!((a.gd_n0_m3 / IsoClass::C.gd_n0_m3() - 1.0).abs() < 0.3, "{}", a.gd_n0_m3);
+    assert!(
+        (a.gd_n0_m3 / IsoClass::C.gd_n0_m3() - 1.0).abs() < 0.3,
+        "{}",
+        a.gd_n0_m3
+    );
     let out = dir.path().join("psd.csv");
     cli(&["psd", csv_s, "--csv", out.to_str().unwrap()]).unwrap();
     cli(&["psd", csv_s, "--json"]).unwrap();
     cli(&["iri", csv_s, "--segment", "500"]).unwrap();
     cli(&["iri", csv_s, "--json"]).unwrap();
     let two = dir.path().join("two.csv");
-    cli(&["gen", "--gd-n0", "1e-3", "--waviness", "2.5", "--length", "100", "--two-track", "coherent", "--csv", two.to_str().unwrap()]).unwrap();
+    cli(&[
+        "gen",
+        "--gd-n0",
+        "1e-3",
+        "--waviness",
+        "2.5",
+        "--length",
+        "100",
+        "--two-track",
+        "coherent",
+        "--csv",
+        two.to_str().unwrap(),
+    ])
+    .unwrap();
     assert!(file::read_tracks(&two, None).unwrap().right.is_some());
     // errors, never panics
     assert!(cli(&["gen", "--class", "Q", "--csv", csv_s]).is_err());
     assert!(cli(&["gen", "--length", "10"]).is_err());
     assert!(cli(&["gen", "--class", "C", "--spacing", "-1", "--csv", csv_s]).is_err());
-    assert!(cli(&["iri", data("bad_text.csv").to_str().unwrap()]).unwrap_err().to_string().contains("bad_text.csv:3:5"));
+    assert!(
+        cli(&["iri", data("bad_text.csv").to_str().unwrap()])
+            .unwrap_err()
+            .to_string()
+            .contains("bad_text.csv:3:5")
+    );
     assert!(cli(&["psd", data("good_two_track.csv").to_str().unwrap()]).is_err()); // too short
     assert!(cli(&["iri", csv_s, "--segment", "0"]).is_err());
 }

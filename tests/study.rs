@@ -17,7 +17,10 @@ use serde_json::json;
 type Overrides = [(String, toml_edit::Value)];
 
 fn value_of(overrides: &Overrides, key: &str) -> Option<f64> {
-    overrides.iter().find(|(k, _)| k == key).and_then(|(_, v)| v.as_float())
+    overrides
+        .iter()
+        .find(|(k, _)| k == key)
+        .and_then(|(_, v)| v.as_float())
 }
 
 fn window_of(overrides: &Overrides) -> Option<(f64, f64)> {
@@ -48,7 +51,9 @@ struct Dir {
 
 impl Dir {
     fn new() -> Self {
-        Dir { dir: tempfile::tempdir().expect("temp dir") }
+        Dir {
+            dir: tempfile::tempdir().expect("temp dir"),
+        }
     }
     fn write(&self, name: &str, text: &str) -> PathBuf {
         let p = self.dir.path().join(name);
@@ -128,10 +133,25 @@ fn full_factorial_recovers_polynomial_coefficients() {
     ];
     assert!((fit.coefficients[0] - 5.0).abs() < 1e-9);
     for (term, value) in &expected[1..] {
-        let j = fit.terms.iter().position(|t| t == term).expect("term in model") + 1;
-        assert!((fit.coefficients[j] - value).abs() < 1e-9, "{}: {} vs {value}", term.letters(), fit.coefficients[j]);
+        let j = fit
+            .terms
+            .iter()
+            .position(|t| t == term)
+            .expect("term in model")
+            + 1;
+        assert!(
+            (fit.coefficients[j] - value).abs() < 1e-9,
+            "{}: {} vs {value}",
+            term.letters(),
+            fit.coefficients[j]
+        );
         // Effect = 2 × coefficient.
-        let row = a.full.coefficients.iter().find(|c| c.term == term.letters()).unwrap();
+        let row = a
+            .full
+            .coefficients
+            .iter()
+            .find(|c| c.term == term.letters())
+            .unwrap();
         assert!((row.effect.unwrap() - 2.0 * value).abs() < 1e-9);
     }
     assert!((a.full.r2 - 1.0).abs() < 1e-12);
@@ -155,7 +175,11 @@ const MONTGOMERY_6_1: [(f64, f64, [f64; 3]); 4] = [
 ];
 
 fn check_montgomery(rows: &[anova::AnovaRow]) {
-    let row = |name: &str| rows.iter().find(|r| r.source.trim() == name).unwrap_or_else(|| panic!("no row {name}"));
+    let row = |name: &str| {
+        rows.iter()
+            .find(|r| r.source.trim() == name)
+            .unwrap_or_else(|| panic!("no row {name}"))
+    };
     let (a, b, ab, e, t) = (row("A"), row("B"), row("A*B"), row("Error"), row("Total"));
     assert!((a.adj_ss - 208.33).abs() < 0.005, "SS_A {}", a.adj_ss);
     assert!((b.adj_ss - 75.00).abs() < 0.005, "SS_B {}", b.adj_ss);
@@ -166,10 +190,22 @@ fn check_montgomery(rows: &[anova::AnovaRow]) {
     assert!((e.adj_ms.unwrap() - 3.92).abs() < 0.005);
     assert!((a.f.unwrap() - 53.15).abs() < 0.05, "F_A {}", a.f.unwrap());
     assert!((b.f.unwrap() - 19.13).abs() < 0.05, "F_B {}", b.f.unwrap());
-    assert!((ab.f.unwrap() - 2.13).abs() < 0.005, "F_AB {}", ab.f.unwrap());
+    assert!(
+        (ab.f.unwrap() - 2.13).abs() < 0.005,
+        "F_AB {}",
+        ab.f.unwrap()
+    );
     assert!(a.p.unwrap() < 0.00015, "P_A {}", a.p.unwrap());
-    assert!((b.p.unwrap() - 0.0024).abs() < 0.0001, "P_B {}", b.p.unwrap());
-    assert!((ab.p.unwrap() - 0.1826).abs() < 0.0005, "P_AB {}", ab.p.unwrap());
+    assert!(
+        (b.p.unwrap() - 0.0024).abs() < 0.0001,
+        "P_B {}",
+        b.p.unwrap()
+    );
+    assert!(
+        (ab.p.unwrap() - 0.1826).abs() < 0.0005,
+        "P_AB {}",
+        ab.p.unwrap()
+    );
 }
 
 #[test]
@@ -187,7 +223,14 @@ fn anova_matches_montgomery_example_6_1() {
     let m = anova::summarize(&terms, &names, &xs, &ys).unwrap();
     check_montgomery(&m.anova);
     // Effects A = 8.33, B = -5.00, AB = 1.67 (Montgomery eqs. 6.1-6.3).
-    let effect = |t: &str| m.coefficients.iter().find(|c| c.term == t).unwrap().effect.unwrap();
+    let effect = |t: &str| {
+        m.coefficients
+            .iter()
+            .find(|c| c.term == t)
+            .unwrap()
+            .effect
+            .unwrap()
+    };
     assert!((effect("A") - 8.333).abs() < 0.001);
     assert!((effect("B") + 5.0).abs() < 1e-9);
     assert!((effect("AB") - 1.667).abs() < 0.001);
@@ -225,7 +268,10 @@ path = "tyres.0.p2p_n"
     let eval = |_: &Path, o: &Overrides, seed: Option<u64>| -> anyhow::Result<serde_json::Value> {
         let a = coded(value_of(o, "x.a").unwrap(), 15.0, 25.0);
         let b = coded(value_of(o, "x.b").unwrap(), 1.0, 2.0);
-        let row = MONTGOMERY_6_1.iter().find(|r| r.0 == a && r.1 == b).unwrap();
+        let row = MONTGOMERY_6_1
+            .iter()
+            .find(|r| r.0 == a && r.1 == b)
+            .unwrap();
         Ok(run_json(row.2[seed.unwrap() as usize], 1.0, 1.0))
     };
     let report = runner::run_study(&study, &eval, RunOptions::default()).unwrap();
@@ -248,17 +294,34 @@ fn stepwise_removes_insignificant_terms_keeping_hierarchy() {
     let mut i = 0;
     for rep in 0..2 {
         for c in 0..8 {
-            let x = [if c & 1 == 1 { 1.0 } else { -1.0 }, if c & 2 == 2 { 1.0 } else { -1.0 }, if c & 4 == 4 { 1.0 } else { -1.0 }];
+            let x = [
+                if c & 1 == 1 { 1.0 } else { -1.0 },
+                if c & 2 == 2 { 1.0 } else { -1.0 },
+                if c & 4 == 4 { 1.0 } else { -1.0 },
+            ];
             xs.push(x.to_vec());
-            ys.push(10.0 + 3.0 * x[0] + 2.0 * x[0] * x[1] + noise[(c + rep * 3) % 8] * if rep == 0 { 1.0 } else { -0.5 });
+            ys.push(
+                10.0 + 3.0 * x[0]
+                    + 2.0 * x[0] * x[1]
+                    + noise[(c + rep * 3) % 8] * if rep == 0 { 1.0 } else { -0.5 },
+            );
             i += 1;
         }
     }
     assert_eq!(i, 16);
     let names: Vec<String> = ["A", "B", "C"].iter().map(|s| s.to_string()).collect();
-    let settings = roadrig::study::file::AnalysisSettings { alpha: 0.05, stepwise: true, max_order: None };
+    let settings = roadrig::study::file::AnalysisSettings {
+        alpha: 0.05,
+        stepwise: true,
+        max_order: None,
+    };
     let a = anova::analyse("y", &design::all_terms(3, 3), &names, &xs, &ys, &settings).unwrap();
-    assert_eq!(a.reduced.terms, vec!["A", "B", "AB"], "removed: {:?}", a.removed);
+    assert_eq!(
+        a.reduced.terms,
+        vec!["A", "B", "AB"],
+        "removed: {:?}",
+        a.removed
+    );
     assert!(a.removed.iter().all(|s| s.p.unwrap() > 0.05));
     assert!(a.reduced.r2 > 0.9999 && a.reduced.r2_adj.unwrap() > 0.9999);
 }
@@ -270,7 +333,12 @@ fn fractional_factorial_aliasing_and_resolution() {
     assert_eq!(f.resolution, 4);
     assert_eq!(f.resolution_roman(), "IV");
     assert_eq!(f.defining_relation_text(), "I = ABCD");
-    let chain = |t: &str| f.alias_chains.iter().find(|c| c.term.letters() == t).map(|c| c.text());
+    let chain = |t: &str| {
+        f.alias_chains
+            .iter()
+            .find(|c| c.term.letters() == t)
+            .map(|c| c.text())
+    };
     assert_eq!(chain("A").unwrap(), "A + BCD");
     assert_eq!(chain("AB").unwrap(), "AB + CD");
     assert_eq!(chain("AD").unwrap(), "AD + BC");
@@ -278,12 +346,19 @@ fn fractional_factorial_aliasing_and_resolution() {
     assert!(f.chain_of(Term(0b1110)).unwrap().term == Term(0b0001)); // BCD is with A
 
     // 2^(5-2) with D = AB, E = AC: I = ABD = ACE = BCDE, resolution III.
-    let g = vec![design::Generator::parse("D = AB", 5).unwrap(), design::Generator::parse("E = AC", 5).unwrap()];
+    let g = vec![
+        design::Generator::parse("D = AB", 5).unwrap(),
+        design::Generator::parse("E = AC", 5).unwrap(),
+    ];
     let f = design::fraction_info(&g, 5);
     assert_eq!(f.resolution, 3);
     assert_eq!(f.defining_relation_text(), "I = ABD = ACE = BCDE");
     assert_eq!(f.alias_chains.len(), 7);
-    let a = f.alias_chains.iter().find(|c| c.term.letters() == "A").unwrap();
+    let a = f
+        .alias_chains
+        .iter()
+        .find(|c| c.term.letters() == "A")
+        .unwrap();
     assert_eq!(a.text(), "A + BD + CE + ABCDE");
 
     // Negative generator.
@@ -341,13 +416,24 @@ path = "tyres.0.p2p_n"
     };
     let report = runner::run_study(&study, &eval, RunOptions::default()).unwrap();
     let full = &report.analyses[0].analysis.as_ref().unwrap().full;
-    let coef = |t: &str| full.coefficients.iter().find(|c| c.term == t).unwrap().coefficient;
+    let coef = |t: &str| {
+        full.coefficients
+            .iter()
+            .find(|c| c.term == t)
+            .unwrap()
+            .coefficient
+    };
     assert!((coef("A") - 2.0).abs() < 1e-12);
     assert!((coef("D") - 0.5).abs() < 1e-12);
     // Invalid generators are errors with a position, not panics.
     let bad = text.replace("D = ABC", "D = ABD");
-    let e = Study::parse(&bad, Path::new("s.toml")).unwrap_err().to_string();
-    assert!(e.contains("generated factor appears in its own word"), "{e}");
+    let e = Study::parse(&bad, Path::new("s.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("generated factor appears in its own word"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -384,7 +470,11 @@ path = "tyres.0.p2p_n"
     assert_eq!(d1, d2);
     let bounds = [(2.0, 4.0), (-10.0, 10.0), (0.0, 1.0)];
     for (j, (lo, hi)) in bounds.iter().enumerate() {
-        let mut strata: Vec<usize> = d1.points.iter().map(|p| ((p[j] - lo) / (hi - lo) * 17.0).floor() as usize).collect();
+        let mut strata: Vec<usize> = d1
+            .points
+            .iter()
+            .map(|p| ((p[j] - lo) / (hi - lo) * 17.0).floor() as usize)
+            .collect();
         strata.sort_unstable();
         assert_eq!(strata, (0..17).collect::<Vec<_>>(), "factor {j}");
     }
@@ -395,25 +485,53 @@ path = "tyres.0.p2p_n"
 
 #[test]
 fn desirability_matches_hand_computation() {
-    let goal = |kind, lower, target, upper, weight| Goal { kind, lower, target, upper, weight, importance: 1.0 };
-    let min = Desirability::resolve(&goal(GoalKind::Minimize, None, Some(10.0), Some(20.0), 1.0), 0.0, 0.0).unwrap();
+    let goal = |kind, lower, target, upper, weight| Goal {
+        kind,
+        lower,
+        target,
+        upper,
+        weight,
+        importance: 1.0,
+    };
+    let min = Desirability::resolve(
+        &goal(GoalKind::Minimize, None, Some(10.0), Some(20.0), 1.0),
+        0.0,
+        0.0,
+    )
+    .unwrap();
     assert_eq!(min.value(5.0), 1.0);
     assert!((min.value(15.0) - 0.5).abs() < 1e-15);
     assert!((min.value(17.5) - 0.25).abs() < 1e-15);
     assert_eq!(min.value(25.0), 0.0);
-    let min2 = Desirability::resolve(&goal(GoalKind::Minimize, None, Some(10.0), Some(20.0), 2.0), 0.0, 0.0).unwrap();
+    let min2 = Desirability::resolve(
+        &goal(GoalKind::Minimize, None, Some(10.0), Some(20.0), 2.0),
+        0.0,
+        0.0,
+    )
+    .unwrap();
     assert!((min2.value(15.0) - 0.25).abs() < 1e-15);
-    let max = Desirability::resolve(&goal(GoalKind::Maximize, Some(0.0), Some(4.0), None, 0.5), 0.0, 0.0).unwrap();
+    let max = Desirability::resolve(
+        &goal(GoalKind::Maximize, Some(0.0), Some(4.0), None, 0.5),
+        0.0,
+        0.0,
+    )
+    .unwrap();
     assert!((max.value(1.0) - 0.5).abs() < 1e-15);
     assert_eq!(max.value(-1.0), 0.0);
     assert_eq!(max.value(5.0), 1.0);
-    let tgt = Desirability::resolve(&goal(GoalKind::Target, Some(0.0), Some(10.0), Some(30.0), 1.0), 0.0, 0.0).unwrap();
+    let tgt = Desirability::resolve(
+        &goal(GoalKind::Target, Some(0.0), Some(10.0), Some(30.0), 1.0),
+        0.0,
+        0.0,
+    )
+    .unwrap();
     assert!((tgt.value(5.0) - 0.5).abs() < 1e-15);
     assert!((tgt.value(20.0) - 0.5).abs() < 1e-15);
     assert_eq!(tgt.value(10.0), 1.0);
     assert_eq!(tgt.value(31.0), 0.0);
     // Defaults from the observed range: minimise -> T = min, U = max.
-    let auto = Desirability::resolve(&goal(GoalKind::Minimize, None, None, None, 1.0), 2.0, 6.0).unwrap();
+    let auto =
+        Desirability::resolve(&goal(GoalKind::Minimize, None, None, None, 1.0), 2.0, 6.0).unwrap();
     assert!((auto.value(3.0) - 0.75).abs() < 1e-15);
     // Composite: (0.5^1 · 0.8^2)^(1/3).
     assert!((composite(&[0.5, 0.8], &[1.0, 2.0]) - 0.32f64.powf(1.0 / 3.0)).abs() < 1e-15);
@@ -423,10 +541,19 @@ fn desirability_matches_hand_computation() {
 #[test]
 fn nelder_mead_finds_rosenbrock_minimum() {
     let mut rosen = |x: &[f64]| Ok((1.0 - x[0]).powi(2) + 100.0 * (x[1] - x[0] * x[0]).powi(2));
-    let opts = NelderMeadOptions { max_evaluations: 5000, f_tolerance: 1e-14, x_tolerance: 1e-10, initial_step: 0.1 };
+    let opts = NelderMeadOptions {
+        max_evaluations: 5000,
+        f_tolerance: 1e-14,
+        x_tolerance: 1e-10,
+        initial_step: 0.1,
+    };
     let m = nelder_mead(&mut rosen, &[-1.2, 1.0], &[(-5.0, 5.0), (-5.0, 5.0)], opts).unwrap();
     assert!(m.converged);
-    assert!((m.x[0] - 1.0).abs() < 1e-4 && (m.x[1] - 1.0).abs() < 1e-4, "{:?}", m.x);
+    assert!(
+        (m.x[0] - 1.0).abs() < 1e-4 && (m.x[1] - 1.0).abs() < 1e-4,
+        "{:?}",
+        m.x
+    );
     assert!(m.f < 1e-8);
     assert_eq!(m.path.len(), m.evaluations);
 }
@@ -435,12 +562,34 @@ fn nelder_mead_finds_rosenbrock_minimum() {
 fn nelder_mead_reaches_a_minimum_on_the_bound() {
     // Unconstrained minimum at (3, -1); in [0, 2] × [0, 2] the minimum is (2, 0).
     let mut q = |x: &[f64]| Ok((x[0] - 3.0).powi(2) + (x[1] + 1.0).powi(2));
-    let m = nelder_mead(&mut q, &[1.0, 1.0], &[(0.0, 2.0), (0.0, 2.0)], NelderMeadOptions::default()).unwrap();
-    assert!((m.x[0] - 2.0).abs() < 1e-6 && m.x[1].abs() < 1e-6, "{:?}", m.x);
+    let m = nelder_mead(
+        &mut q,
+        &[1.0, 1.0],
+        &[(0.0, 2.0), (0.0, 2.0)],
+        NelderMeadOptions::default(),
+    )
+    .unwrap();
+    assert!(
+        (m.x[0] - 2.0).abs() < 1e-6 && m.x[1].abs() < 1e-6,
+        "{:?}",
+        m.x
+    );
     assert!((m.f - 2.0).abs() < 1e-9);
     // A failing objective region is skipped, not fatal.
-    let mut partly = |x: &[f64]| if x[0] > 1.5 { Err("diverged".to_string()) } else { Ok((x[0] - 1.0).powi(2)) };
-    let m = nelder_mead(&mut partly, &[0.2], &[(0.0, 2.0)], NelderMeadOptions::default()).unwrap();
+    let mut partly = |x: &[f64]| {
+        if x[0] > 1.5 {
+            Err("diverged".to_string())
+        } else {
+            Ok((x[0] - 1.0).powi(2))
+        }
+    };
+    let m = nelder_mead(
+        &mut partly,
+        &[0.2],
+        &[(0.0, 2.0)],
+        NelderMeadOptions::default(),
+    )
+    .unwrap();
     assert!((m.x[0] - 1.0).abs() < 1e-6);
 }
 
@@ -486,12 +635,18 @@ fn noisy_eval(_: &Path, o: &Overrides, seed: Option<u64>) -> anyhow::Result<serd
     use rand::{Rng, SeedableRng};
     let a = value_of(o, "x.a").unwrap();
     let b = value_of(o, "x.b").unwrap();
-    let mix = seed.unwrap().wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ a.to_bits() ^ b.to_bits().rotate_left(17);
+    let mix = seed.unwrap().wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ a.to_bits()
+        ^ b.to_bits().rotate_left(17);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(mix);
     let noise: f64 = rng.random::<f64>() - 0.5;
     let w = window_of(o).map(|w| w.0).unwrap_or(-1.0);
     // Let the two windows give different numbers so the grouping is tested.
-    Ok(run_json(10.0 + 4.0 * a - 2.0 * b + a * b + noise + w, 2.0 + a + b + 0.1 * noise + 0.01 * w, 1.0 + a))
+    Ok(run_json(
+        10.0 + 4.0 * a - 2.0 * b + a * b + noise + w,
+        2.0 + a + b + 0.1 * noise + 0.01 * w,
+        1.0 + a,
+    ))
 }
 
 fn report_json(r: &StudyReport) -> serde_json::Value {
@@ -513,11 +668,15 @@ fn first_difference(a: &serde_json::Value, b: &serde_json::Value, at: &str) -> O
                     None => return Some(format!("{at}.{k}: missing on the right")),
                 }
             }
-            y.keys().find(|k| !x.contains_key(*k)).map(|k| format!("{at}.{k}: missing on the left"))
+            y.keys()
+                .find(|k| !x.contains_key(*k))
+                .map(|k| format!("{at}.{k}: missing on the left"))
         }
-        (Array(x), Array(y)) if x.len() == y.len() => {
-            x.iter().zip(y).enumerate().find_map(|(i, (v, w))| first_difference(v, w, &format!("{at}.{i}")))
-        }
+        (Array(x), Array(y)) if x.len() == y.len() => x
+            .iter()
+            .zip(y)
+            .enumerate()
+            .find_map(|(i, (v, w))| first_difference(v, w, &format!("{at}.{i}"))),
         _ => (a != b).then(|| format!("{at}: {a} != {b}")),
     }
 }
@@ -534,11 +693,31 @@ fn results_do_not_depend_on_jobs() {
     let study = load(&dir, NOISY_LHS);
     let runs: Vec<serde_json::Value> = [1, 2, 4]
         .iter()
-        .map(|&j| report_json(&runner::run_study(&study, &noisy_eval, RunOptions { jobs: Some(j), progress: false }).unwrap()))
+        .map(|&j| {
+            report_json(
+                &runner::run_study(
+                    &study,
+                    &noisy_eval,
+                    RunOptions {
+                        jobs: Some(j),
+                        progress: false,
+                    },
+                )
+                .unwrap(),
+            )
+        })
         .collect();
     assert_json_eq(&runs[0], &runs[1]);
     assert_json_eq(&runs[0], &runs[2]);
-    let r = runner::run_study(&study, &noisy_eval, RunOptions { jobs: Some(2), progress: false }).unwrap();
+    let r = runner::run_study(
+        &study,
+        &noisy_eval,
+        RunOptions {
+            jobs: Some(2),
+            progress: false,
+        },
+    )
+    .unwrap();
     // Windows reached the evaluator: p2p used [0, 5], rms [9, 10].
     let p = &r.points[0];
     let a = p.factors[0];
@@ -546,7 +725,12 @@ fn results_do_not_depend_on_jobs() {
     let mean_p2p = p.mean[0].unwrap();
     assert!((mean_p2p - (10.0 + 4.0 * a - 2.0 * b + a * b)).abs() < 0.5);
     // J is the mean of per-seed ratios.
-    let j_mean: f64 = p.runs.iter().map(|r| r.values[0].unwrap() / r.values[1].unwrap()).sum::<f64>() / 3.0;
+    let j_mean: f64 = p
+        .runs
+        .iter()
+        .map(|r| r.values[0].unwrap() / r.values[1].unwrap())
+        .sum::<f64>()
+        / 3.0;
     assert!((p.mean[3].unwrap() - j_mean).abs() < 1e-12);
     assert_eq!(p.runs.len(), 3);
     assert!(p.std_dev[0].unwrap() > 0.0);
@@ -558,11 +742,28 @@ fn results_do_not_depend_on_jobs() {
 fn sharded_and_merged_equals_unsharded() {
     let dir = Dir::new();
     let study = load(&dir, NOISY_LHS);
-    let whole = runner::run_study(&study, &noisy_eval, RunOptions { jobs: Some(2), progress: false }).unwrap();
+    let whole = runner::run_study(
+        &study,
+        &noisy_eval,
+        RunOptions {
+            jobs: Some(2),
+            progress: false,
+        },
+    )
+    .unwrap();
     let mut parts = Vec::new();
     for i in 0..3 {
         let s = Shard { index: i, count: 3 };
-        let part = shard::run_shard(&study, &noisy_eval, s, RunOptions { jobs: Some(1 + i), progress: false }).unwrap();
+        let part = shard::run_shard(
+            &study,
+            &noisy_eval,
+            s,
+            RunOptions {
+                jobs: Some(1 + i),
+                progress: false,
+            },
+        )
+        .unwrap();
         assert!(part.points.iter().all(|p| p.index % 3 == i));
         // Through JSON, as between machines.
         let text = serde_json::to_string(&part).unwrap();
@@ -570,7 +771,15 @@ fn sharded_and_merged_equals_unsharded() {
         parts.push((path.clone(), shard::read_partial(&path).unwrap()));
     }
     parts.reverse(); // order of the parts does not matter
-    let merged = roadrig::cli::study::merge(&parts, &noisy_eval, RunOptions { jobs: Some(3), progress: false }).unwrap();
+    let merged = roadrig::cli::study::merge(
+        &parts,
+        &noisy_eval,
+        RunOptions {
+            jobs: Some(3),
+            progress: false,
+        },
+    )
+    .unwrap();
     assert_json_eq(&report_json(&merged), &report_json(&whole));
 
     // A missing shard is an error.
@@ -578,7 +787,13 @@ fn sharded_and_merged_equals_unsharded() {
     assert!(e.contains("missing"), "{e}");
     // A part of another study is refused.
     let other = load(&dir, &NOISY_LHS.replace("seed = 5", "seed = 6"));
-    let foreign = shard::run_shard(&other, &noisy_eval, Shard { index: 0, count: 3 }, RunOptions::default()).unwrap();
+    let foreign = shard::run_shard(
+        &other,
+        &noisy_eval,
+        Shard { index: 0, count: 3 },
+        RunOptions::default(),
+    )
+    .unwrap();
     let mut mixed = parts[..2].to_vec();
     mixed.push((PathBuf::from("foreign.json"), foreign));
     let e = shard::merge_partials(&mixed).unwrap_err().to_string();
@@ -590,7 +805,12 @@ fn sharded_and_merged_equals_unsharded() {
 #[test]
 fn failed_point_does_not_lose_the_others() {
     let dir = Dir::new();
-    let study = load(&dir, THREE_FACTORS.replace("stepwise = false", "stepwise = true").as_str());
+    let study = load(
+        &dir,
+        THREE_FACTORS
+            .replace("stepwise = false", "stepwise = true")
+            .as_str(),
+    );
     let eval = |p: &Path, o: &Overrides, s: Option<u64>| -> anyhow::Result<serde_json::Value> {
         let a = value_of(o, "x.a").unwrap();
         let b = value_of(o, "x.b").unwrap();
@@ -603,22 +823,52 @@ fn failed_point_does_not_lose_the_others() {
         }
         poly_eval(p, o, s)
     };
-    let r = runner::run_study(&study, &eval, RunOptions { jobs: Some(2), progress: false }).unwrap();
+    let r = runner::run_study(
+        &study,
+        &eval,
+        RunOptions {
+            jobs: Some(2),
+            progress: false,
+        },
+    )
+    .unwrap();
     assert_eq!(r.failed_points, vec![4, 7]);
     let e7 = r.points[7].error.as_deref().unwrap();
-    assert!(e7.contains("a = 20, b = 3, c = 300") && e7.contains("diverged"), "{e7}");
-    assert!(r.points[4].error.as_deref().unwrap().contains("panicked: boom"));
+    assert!(
+        e7.contains("a = 20, b = 3, c = 300") && e7.contains("diverged"),
+        "{e7}"
+    );
+    assert!(
+        r.points[4]
+            .error
+            .as_deref()
+            .unwrap()
+            .contains("panicked: boom")
+    );
     for p in r.points.iter().filter(|p| p.index != 4 && p.index != 7) {
         assert!(p.error.is_none());
         let x = &p.factors;
-        let y = polynomial(coded(x[0], 10.0, 20.0), coded(x[1], -1.0, 3.0), coded(x[2], 100.0, 300.0));
+        let y = polynomial(
+            coded(x[0], 10.0, 20.0),
+            coded(x[1], -1.0, 3.0),
+            coded(x[2], 100.0, 300.0),
+        );
         assert!((p.mean[0].unwrap() - y).abs() < 1e-12);
     }
     assert_eq!(r.analyses[0].skipped_points, vec![4, 7]);
-    assert!(r.notes.iter().any(|n| n.contains("2 of 8 design points failed")));
+    assert!(
+        r.notes
+            .iter()
+            .any(|n| n.contains("2 of 8 design points failed"))
+    );
     // Six points still give a model (the reduced one after pooling).
     assert!(r.analyses[0].analysis.is_some() || r.analyses[0].error.is_some());
-    let csv = roadrig::cli::study::points_csv(&["a".into(), "b".into(), "c".into()], &["y".into()], 1, &r.points);
+    let csv = roadrig::cli::study::points_csv(
+        &["a".into(), "b".into(), "c".into()],
+        &["y".into()],
+        1,
+        &r.points,
+    );
     assert_eq!(csv.lines().count(), 9);
     assert!(csv.lines().nth(8).unwrap().contains("diverged"));
 }
@@ -677,7 +927,12 @@ upper = 10.0
         }
         best
     };
-    assert!((d.optimum_coded[1] - best_b.1).abs() < 1e-3, "{:?} vs {}", d.optimum_coded, best_b.1);
+    assert!(
+        (d.optimum_coded[1] - best_b.1).abs() < 1e-3,
+        "{:?} vs {}",
+        d.optimum_coded,
+        best_b.1
+    );
     assert!((d.predicted_composite - best_b.0).abs() < 1e-6);
     // The model is exact, so simulation confirms the prediction.
     let sim = d.simulated.as_ref().unwrap();
@@ -755,16 +1010,23 @@ path = "tyres.0.p2p_n"
 "#,
     );
     let d = runner::study_design(&study).unwrap().unwrap();
-    assert_eq!(d.points, vec![
-        vec![20000.0, 1000.0],
-        vec![10000.0, 1000.0],
-        vec![40000.0, 1000.0],
-        vec![20000.0, 500.0],
-        vec![20000.0, 2000.0]
-    ]);
+    assert_eq!(
+        d.points,
+        vec![
+            vec![20000.0, 1000.0],
+            vec![10000.0, 1000.0],
+            vec![40000.0, 1000.0],
+            vec![20000.0, 500.0],
+            vec![20000.0, 2000.0]
+        ]
+    );
     assert_eq!(d.labels[1], "k_s x 0.5");
     let eval = |_: &Path, o: &Overrides, _: Option<u64>| -> anyhow::Result<serde_json::Value> {
-        Ok(run_json(value_of(o, "vehicle.springs.suspension.stiffness_npm").unwrap() / 1000.0, 1.0, 1.0))
+        Ok(run_json(
+            value_of(o, "vehicle.springs.suspension.stiffness_npm").unwrap() / 1000.0,
+            1.0,
+            1.0,
+        ))
     };
     let r = runner::run_study(&study, &eval, RunOptions::default()).unwrap();
     assert!(r.analyses.is_empty());
@@ -785,34 +1047,65 @@ fn cli_runs_writes_outputs_shards_and_merges() {
     let f = file.to_str().unwrap();
     let json = dir.path("whole.json");
     let csv = dir.path("whole.csv");
-    let args = Cli::try_parse_from(["study", f, "--json", json.to_str().unwrap(), "--csv", csv.to_str().unwrap(), "--jobs", "2", "-q"])
-        .unwrap()
-        .study;
+    let args = Cli::try_parse_from([
+        "study",
+        f,
+        "--json",
+        json.to_str().unwrap(),
+        "--csv",
+        csv.to_str().unwrap(),
+        "--jobs",
+        "2",
+        "-q",
+    ])
+    .unwrap()
+    .study;
     cli_run(args, &noisy_eval).unwrap();
-    let whole: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let whole: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let csv_text = std::fs::read_to_string(&csv).unwrap();
-    assert_eq!(csv_text.lines().next().unwrap(), "index,label,a,b,p2p,p2p_sd,rms,rms_sd,acc,acc_sd,J,J_sd,error");
+    assert_eq!(
+        csv_text.lines().next().unwrap(),
+        "index,label,a,b,p2p,p2p_sd,rms,rms_sd,acc,acc_sd,J,J_sd,error"
+    );
     assert_eq!(csv_text.lines().count(), 25);
 
     let mut part_paths = Vec::new();
     for i in 0..3 {
         let part = dir.path(&format!("p{i}.json"));
         let shard = format!("{i}/3");
-        let args = Cli::try_parse_from(["study", f, "--shard", shard.as_str(), "--json", part.to_str().unwrap(), "-q"]).unwrap().study;
+        let args = Cli::try_parse_from([
+            "study",
+            f,
+            "--shard",
+            shard.as_str(),
+            "--json",
+            part.to_str().unwrap(),
+            "-q",
+        ])
+        .unwrap()
+        .study;
         cli_run(args, &noisy_eval).unwrap();
         part_paths.push(part.to_str().unwrap().to_string());
     }
     let merged = dir.path("merged.json");
     let mut argv = vec!["study".to_string(), "merge".to_string()];
     argv.extend(part_paths.iter().cloned());
-    argv.extend(["--json".to_string(), merged.to_str().unwrap().to_string(), "-q".to_string()]);
+    argv.extend([
+        "--json".to_string(),
+        merged.to_str().unwrap().to_string(),
+        "-q".to_string(),
+    ]);
     let args = Cli::try_parse_from(&argv).unwrap().study;
     cli_run(args, &noisy_eval).unwrap();
-    let merged: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&merged).unwrap()).unwrap();
+    let merged: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&merged).unwrap()).unwrap();
     assert_json_eq(&merged, &whole);
 
     // --shard without --json, and a bad shard, are errors, not panics.
-    let args = Cli::try_parse_from(["study", f, "--shard", "0/2"]).unwrap().study;
+    let args = Cli::try_parse_from(["study", f, "--shard", "0/2"])
+        .unwrap()
+        .study;
     assert!(cli_run(args, &noisy_eval).is_err());
     assert!(Cli::try_parse_from(["study", f, "--shard", "2/2"]).is_err());
     assert!(Cli::try_parse_from(["study"]).is_err());
@@ -820,12 +1113,18 @@ fn cli_runs_writes_outputs_shards_and_merges() {
 
 #[test]
 fn study_file_errors_have_positions() {
-    let e = Study::parse("preset = \"x.toml\"\n[design]\nkind = \"full-factorail\"\n", Path::new("s.toml")).unwrap_err();
+    let e = Study::parse(
+        "preset = \"x.toml\"\n[design]\nkind = \"full-factorail\"\n",
+        Path::new("s.toml"),
+    )
+    .unwrap_err();
     let msg = e.to_string();
     assert!(msg.starts_with("s.toml:3:8:"), "{msg}");
     assert!(msg.contains("full-factorial"), "{msg}");
     let text = THREE_FACTORS.replace("path = \"tyres.0.p2p_n\"", "path = \"tyres.*.p2p_n\"");
-    let e = Study::parse(&text, Path::new("s.toml")).unwrap_err().to_string();
+    let e = Study::parse(&text, Path::new("s.toml"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("aggregate"), "{e}");
     let line = text.lines().position(|l| l == "[[responses]]").unwrap() + 1;
     assert!(e.contains(&format!("s.toml:{line}:1")), "{e}");
@@ -834,7 +1133,11 @@ fn study_file_errors_have_positions() {
 #[test]
 fn graduation_preset_is_valid() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/graduation-doe.toml");
-    let path = if path.exists() { path } else { PathBuf::from("/work/main/presets/graduation-doe.toml") };
+    let path = if path.exists() {
+        path
+    } else {
+        PathBuf::from("/work/main/presets/graduation-doe.toml")
+    };
     let study = Study::load(&path).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(study.factors.len(), 3);
     let d = runner::study_design(&study).unwrap().unwrap();
@@ -850,8 +1153,20 @@ fn graduation_preset_is_valid() {
 fn graduation_doe_runs_on_the_core() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/graduation-doe.toml");
     let study = Study::load(&path).unwrap_or_else(|e| panic!("{e}"));
-    let r = runner::run_study(&study, &roadrig::run::evaluate, RunOptions { jobs: Some(2), progress: false }).unwrap();
-    assert!(r.failed_points.is_empty(), "{:?}", r.points.iter().find_map(|p| p.error.clone()));
+    let r = runner::run_study(
+        &study,
+        &roadrig::run::evaluate,
+        RunOptions {
+            jobs: Some(2),
+            progress: false,
+        },
+    )
+    .unwrap();
+    assert!(
+        r.failed_points.is_empty(),
+        "{:?}",
+        r.points.iter().find_map(|p| p.error.clone())
+    );
     for p in &r.points {
         let (p2p, rms, j) = (p.mean[1].unwrap(), p.mean[2].unwrap(), p.mean[3].unwrap());
         assert!(p2p > 0.0 && rms > 0.0);
@@ -860,7 +1175,11 @@ fn graduation_doe_runs_on_the_core() {
         assert!(j > 2.0, "J = {j}");
     }
     assert_eq!(r.analyses.len(), 4);
-    assert!(r.analyses.iter().all(|a| a.analysis.is_some()), "{:?}", r.analyses.iter().find_map(|a| a.error.clone()));
+    assert!(
+        r.analyses.iter().all(|a| a.analysis.is_some()),
+        "{:?}",
+        r.analyses.iter().find_map(|a| a.error.clone())
+    );
     let d = r.desirability.as_ref().unwrap();
     assert!(d.simulated.is_some(), "{:?}", d.simulation_error);
     let text = roadrig::cli::study::render_report(&r);
@@ -871,12 +1190,28 @@ fn graduation_doe_runs_on_the_core() {
 fn direct_damping_optimisation_on_the_core() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/study/car-damping-nm.toml");
     let study = Study::load(&path).unwrap_or_else(|e| panic!("{e}"));
-    let r = runner::run_study(&study, &roadrig::run::evaluate, RunOptions { jobs: Some(2), progress: false }).unwrap();
+    let r = runner::run_study(
+        &study,
+        &roadrig::run::evaluate,
+        RunOptions {
+            jobs: Some(2),
+            progress: false,
+        },
+    )
+    .unwrap();
     let o = r.optimize.as_ref().unwrap();
     assert!(o.evaluations <= 40);
-    assert!(o.path.iter().all(|e| e.f.is_some()), "{:?}", o.path.iter().find_map(|e| e.error.clone()));
+    assert!(
+        o.path.iter().all(|e| e.f.is_some()),
+        "{:?}",
+        o.path.iter().find_map(|e| e.error.clone())
+    );
     // The optimum is no worse than any point tried, and not worse than both bounds' neighbourhood.
-    let best = o.path.iter().filter_map(|e| e.f).fold(f64::INFINITY, f64::min);
+    let best = o
+        .path
+        .iter()
+        .filter_map(|e| e.f)
+        .fold(f64::INFINITY, f64::min);
     assert_eq!(o.value, best);
     assert!(o.optimum[0] >= 200.0 && o.optimum[0] <= 6000.0);
 }

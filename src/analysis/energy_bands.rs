@@ -7,8 +7,8 @@
 //! average out over a long run), so the shares add up to one; nonlinear
 //! dampers and wheel hop make them approximate.
 
-use rustfft::num_complex::Complex;
 use rustfft::FftPlanner;
+use rustfft::num_complex::Complex;
 use serde::Serialize;
 
 use crate::road::{Profile, Road, Track};
@@ -43,7 +43,12 @@ pub fn low_pass(track: &Track, cutoff_cpm: f64, x0_m: f64, length_m: f64, dx_m: 
     // Remove the straight line between the ends so the periodic FFT sees no jump.
     let (a, b) = (p.heights_m[0], p.heights_m[n - 1]);
     let line = |i: usize| a + (b - a) * i as f64 / (n - 1) as f64;
-    let mut buf: Vec<Complex<f64>> = p.heights_m.iter().enumerate().map(|(i, h)| Complex::new(h - line(i), 0.0)).collect();
+    let mut buf: Vec<Complex<f64>> = p
+        .heights_m
+        .iter()
+        .enumerate()
+        .map(|(i, h)| Complex::new(h - line(i), 0.0))
+        .collect();
     let mut planner = FftPlanner::new();
     planner.plan_fft_forward(n).process(&mut buf);
     let df = 1.0 / (n as f64 * p.dx_m);
@@ -54,12 +59,22 @@ pub fn low_pass(track: &Track, cutoff_cpm: f64, x0_m: f64, length_m: f64, dx_m: 
         }
     }
     planner.plan_fft_inverse(n).process(&mut buf);
-    let heights = buf.iter().enumerate().map(|(i, c)| c.re / n as f64 + line(i)).collect();
+    let heights = buf
+        .iter()
+        .enumerate()
+        .map(|(i, c)| c.re / n as f64 + line(i))
+        .collect();
     Track::sampled(Profile::new(p.x0_m, p.dx_m, heights))
 }
 
 /// The road with both tracks low-pass filtered at `cutoff_hz` for `speed_mps`.
-pub fn low_pass_road(road: &Road, cutoff_hz: f64, speed_mps: f64, length_m: f64, dx_m: f64) -> Road {
+pub fn low_pass_road(
+    road: &Road,
+    cutoff_hz: f64,
+    speed_mps: f64,
+    length_m: f64,
+    dx_m: f64,
+) -> Road {
     let n_c = cutoff_hz / speed_mps;
     let x0 = -length_m.min(50.0);
     Road {
@@ -77,11 +92,21 @@ pub fn bands(cutoffs_hz: &[f64], energies_j: &[f64], total_j: f64) -> Vec<Energy
     let mut prev_e = 0.0;
     let share = |e: f64| if total_j > 0.0 { e / total_j } else { 0.0 };
     for (&f, &e) in cutoffs_hz.iter().zip(energies_j) {
-        out.push(EnergyBand { from_hz: prev_f, to_hz: Some(f), energy_j: e - prev_e, share: share(e - prev_e) });
+        out.push(EnergyBand {
+            from_hz: prev_f,
+            to_hz: Some(f),
+            energy_j: e - prev_e,
+            share: share(e - prev_e),
+        });
         prev_f = f;
         prev_e = e;
     }
-    out.push(EnergyBand { from_hz: prev_f, to_hz: None, energy_j: total_j - prev_e, share: share(total_j - prev_e) });
+    out.push(EnergyBand {
+        from_hz: prev_f,
+        to_hz: None,
+        energy_j: total_j - prev_e,
+        share: share(total_j - prev_e),
+    });
     out
 }
 
@@ -92,10 +117,13 @@ mod tests {
     #[test]
     fn low_pass_keeps_slow_waves_and_removes_fast_ones() {
         let dx = 0.05;
-        let h: Vec<f64> = (0..4000).map(|i| {
-            let x = i as f64 * dx;
-            0.01 * (std::f64::consts::TAU * x / 20.0).sin() + 0.002 * (std::f64::consts::TAU * x / 0.5).sin()
-        }).collect();
+        let h: Vec<f64> = (0..4000)
+            .map(|i| {
+                let x = i as f64 * dx;
+                0.01 * (std::f64::consts::TAU * x / 20.0).sin()
+                    + 0.002 * (std::f64::consts::TAU * x / 0.5).sin()
+            })
+            .collect();
         let t = Track::sampled(Profile::new(0.0, dx, h));
         let lp = low_pass(&t, 0.5, 0.0, 200.0, dx);
         for i in (100..3900).step_by(37) {

@@ -27,7 +27,7 @@
 
 use std::f64::consts::TAU;
 
-use anyhow::{bail, Context};
+use anyhow::{Context, bail};
 use nalgebra::{Complex, DMatrix, DVector};
 use serde::Serialize;
 
@@ -47,7 +47,11 @@ pub struct FrfInput {
 impl FrfInput {
     /// All tyres on one track with the wheelbase delay.
     pub fn all(model: &Model) -> Self {
-        FrfInput { tyres: (0..model.tyres.len()).collect(), delayed: true, label: "road under all tyres (one track, wheelbase delay)".into() }
+        FrfInput {
+            tyres: (0..model.tyres.len()).collect(),
+            delayed: true,
+            label: "road under all tyres (one track, wheelbase delay)".into(),
+        }
     }
 
     /// `None`/`all` = [`FrfInput::all`]; else a tyre name or an axle name.
@@ -56,11 +60,21 @@ impl FrfInput {
             return Ok(Self::all(model));
         };
         if let Some(i) = model.tyres.iter().position(|t| t.name == name) {
-            return Ok(FrfInput { tyres: vec![i], delayed: false, label: format!("road under tyre {name}") });
+            return Ok(FrfInput {
+                tyres: vec![i],
+                delayed: false,
+                label: format!("road under tyre {name}"),
+            });
         }
-        let axle: Vec<usize> = (0..model.tyres.len()).filter(|&i| model.tyres[i].axle == name).collect();
+        let axle: Vec<usize> = (0..model.tyres.len())
+            .filter(|&i| model.tyres[i].axle == name)
+            .collect();
         if !axle.is_empty() {
-            return Ok(FrfInput { tyres: axle, delayed: true, label: format!("road under the {name} axle") });
+            return Ok(FrfInput {
+                tyres: axle,
+                delayed: true,
+                label: format!("road under the {name} axle"),
+            });
         }
         let mut names: Vec<String> = model.tyres.iter().map(|t| t.name.clone()).collect();
         for t in &model.tyres {
@@ -68,7 +82,10 @@ impl FrfInput {
                 names.push(t.axle.clone());
             }
         }
-        bail!("unknown input `{name}`: expected `all`, a tyre or an axle name: {}", names.join(", "))
+        bail!(
+            "unknown input `{name}`: expected `all`, a tyre or an axle name: {}",
+            names.join(", ")
+        )
     }
 }
 
@@ -148,15 +165,28 @@ impl FrfOutput {
 
     pub fn parse(model: &Model, spec: &str) -> anyhow::Result<Self> {
         let spec = spec.trim();
-        let unknown = || anyhow::anyhow!("unknown output `{spec}`; this model offers: {}", Self::names(model).join(", "));
+        let unknown = || {
+            anyhow::anyhow!(
+                "unknown output `{spec}`; this model offers: {}",
+                Self::names(model).join(", ")
+            )
+        };
         let (kind, arg) = spec.split_once(':').ok_or_else(unknown)?;
-        let out = |kind: OutputKind, unit: &str| Ok(FrfOutput { kind, name: spec.to_string(), unit: unit.to_string() });
+        let out = |kind: OutputKind, unit: &str| {
+            Ok(FrfOutput {
+                kind,
+                name: spec.to_string(),
+                unit: unit.to_string(),
+            })
+        };
         match kind {
             "tyre" => {
                 if let Some(i) = model.tyres.iter().position(|t| t.name == arg) {
                     return out(OutputKind::TyreForce(vec![i]), "N");
                 }
-                let ax: Vec<usize> = (0..model.tyres.len()).filter(|&i| model.tyres[i].axle == arg).collect();
+                let ax: Vec<usize> = (0..model.tyres.len())
+                    .filter(|&i| model.tyres[i].axle == arg)
+                    .collect();
                 if ax.is_empty() {
                     return Err(unknown());
                 }
@@ -164,25 +194,47 @@ impl FrfOutput {
             }
             "accel" => {
                 let i = dof_by_name(model, arg).ok_or_else(unknown)?;
-                out(OutputKind::Accel(i), if model.dofs[i].kind == DofKind::Heave { "m/s²" } else { "rad/s²" })
+                out(
+                    OutputKind::Accel(i),
+                    if model.dofs[i].kind == DofKind::Heave {
+                        "m/s²"
+                    } else {
+                        "rad/s²"
+                    },
+                )
             }
             "disp" | "pavement" => {
                 let i = dof_by_name(model, arg).ok_or_else(unknown)?;
-                if kind == "pavement" && model.bodies[model.dofs[i].body].role != BodyRole::Pavement {
-                    bail!("`{spec}`: body `{}` is not a pavement body; this model offers: {}", model.bodies[model.dofs[i].body].name, Self::names(model).join(", "));
+                if kind == "pavement" && model.bodies[model.dofs[i].body].role != BodyRole::Pavement
+                {
+                    bail!(
+                        "`{spec}`: body `{}` is not a pavement body; this model offers: {}",
+                        model.bodies[model.dofs[i].body].name,
+                        Self::names(model).join(", ")
+                    );
                 }
                 out(OutputKind::Disp(i), model.dofs[i].kind.unit())
             }
             "travel" => {
-                let i = model.springs.iter().position(|s| s.name == arg).ok_or_else(unknown)?;
+                let i = model
+                    .springs
+                    .iter()
+                    .position(|s| s.name == arg)
+                    .ok_or_else(unknown)?;
                 out(OutputKind::Travel(i), "m")
             }
             "seat" => {
                 let (body, pos) = arg.split_once('@').with_context(|| format!("`{spec}`: expected seat:BODY@X,Y (m, vehicle frame), e.g. seat:body@2.0,0.5"))?;
                 let b = model.body_index(body).ok_or_else(unknown)?;
                 let (xs, ys) = pos.split_once(',').unwrap_or((pos, "0"));
-                let x: f64 = xs.trim().parse().with_context(|| format!("`{spec}`: x `{xs}` is not a number (m)"))?;
-                let y: f64 = ys.trim().parse().with_context(|| format!("`{spec}`: y `{ys}` is not a number (m)"))?;
+                let x: f64 = xs
+                    .trim()
+                    .parse()
+                    .with_context(|| format!("`{spec}`: x `{xs}` is not a number (m)"))?;
+                let y: f64 = ys
+                    .trim()
+                    .parse()
+                    .with_context(|| format!("`{spec}`: y `{ys}` is not a number (m)"))?;
                 if !(x.is_finite() && y.is_finite()) {
                     bail!("`{spec}`: the seat position must be finite");
                 }
@@ -219,7 +271,14 @@ impl FrfOutput {
             OutputKind::Travel(i) => run.springs[*i].travel_m.clone(),
             OutputKind::Seat(a) => {
                 let _ = model;
-                (0..n).map(|k| a.terms().iter().map(|&(i, c)| c * run.dofs[i].acceleration[k]).sum()).collect()
+                (0..n)
+                    .map(|k| {
+                        a.terms()
+                            .iter()
+                            .map(|&(i, c)| c * run.dofs[i].acceleration[k])
+                            .sum()
+                    })
+                    .collect()
             }
         }
     }
@@ -239,27 +298,55 @@ impl FrfModel<'_> {
     fn road(&self, input: &FrfInput, w: f64) -> Vec<Complex<f64>> {
         let mut u = vec![Complex::new(0.0, 0.0); self.model.tyres.len()];
         for &i in &input.tyres {
-            let lag = if input.delayed && self.speed_mps > 0.0 { self.model.tyres[i].lag_m / self.speed_mps } else { 0.0 };
+            let lag = if input.delayed && self.speed_mps > 0.0 {
+                self.model.tyres[i].lag_m / self.speed_mps
+            } else {
+                0.0
+            };
             u[i] = Complex::from_polar(1.0, -w * lag);
         }
         u
     }
 
     /// Complex DOF response Q and road U at `f_hz`.
-    pub fn dof_response(&self, input: &FrfInput, f_hz: f64) -> anyhow::Result<(DVector<Complex<f64>>, Vec<Complex<f64>>)> {
+    pub fn dof_response(
+        &self,
+        input: &FrfInput,
+        f_hz: f64,
+    ) -> anyhow::Result<(DVector<Complex<f64>>, Vec<Complex<f64>>)> {
         let w = TAU * f_hz;
         let n = self.lin.m.nrows();
         let iw = Complex::new(0.0, w);
-        let d = DMatrix::from_fn(n, n, |i, j| Complex::new(self.lin.k[(i, j)] - w * w * self.lin.m[(i, j)], w * self.lin.c[(i, j)]));
+        let d = DMatrix::from_fn(n, n, |i, j| {
+            Complex::new(
+                self.lin.k[(i, j)] - w * w * self.lin.m[(i, j)],
+                w * self.lin.c[(i, j)],
+            )
+        });
         let u = self.road(input, w);
         let nt = u.len();
-        let rhs = DVector::from_fn(n, |i, _| (0..nt).map(|t| (Complex::new(self.lin.input_k[(i, t)], 0.0) + iw * self.lin.input_c[(i, t)]) * u[t]).sum());
-        let q = d.lu().solve(&rhs).with_context(|| format!("the dynamic stiffness is singular at {f_hz} Hz"))?;
+        let rhs = DVector::from_fn(n, |i, _| {
+            (0..nt)
+                .map(|t| {
+                    (Complex::new(self.lin.input_k[(i, t)], 0.0) + iw * self.lin.input_c[(i, t)])
+                        * u[t]
+                })
+                .sum()
+        });
+        let q = d
+            .lu()
+            .solve(&rhs)
+            .with_context(|| format!("the dynamic stiffness is singular at {f_hz} Hz"))?;
         Ok((q, u))
     }
 
     /// H(f) of `output` for `input` at `f_hz`.
-    pub fn response(&self, input: &FrfInput, output: &FrfOutput, f_hz: f64) -> anyhow::Result<Complex<f64>> {
+    pub fn response(
+        &self,
+        input: &FrfInput,
+        output: &FrfOutput,
+        f_hz: f64,
+    ) -> anyhow::Result<Complex<f64>> {
         let (q, u) = self.dof_response(input, f_hz)?;
         let iw = Complex::new(0.0, TAU * f_hz);
         let val = |a: &Attach| -> Complex<f64> { a.terms().iter().map(|&(i, c)| q[i] * c).sum() };
@@ -284,9 +371,23 @@ impl FrfModel<'_> {
     }
 
     /// H on a frequency grid.
-    pub fn frf(&self, input: &FrfInput, output: &FrfOutput, freq_hz: &[f64]) -> anyhow::Result<Frf> {
-        let h = freq_hz.iter().map(|&f| self.response(input, output, f)).collect::<anyhow::Result<Vec<_>>>()?;
-        Ok(Frf { output: output.name.clone(), unit: output.frf_unit(), input: input.label.clone(), freq_hz: freq_hz.to_vec(), h })
+    pub fn frf(
+        &self,
+        input: &FrfInput,
+        output: &FrfOutput,
+        freq_hz: &[f64],
+    ) -> anyhow::Result<Frf> {
+        let h = freq_hz
+            .iter()
+            .map(|&f| self.response(input, output, f))
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        Ok(Frf {
+            output: output.name.clone(),
+            unit: output.frf_unit(),
+            input: input.label.clone(),
+            freq_hz: freq_hz.to_vec(),
+            h,
+        })
     }
 }
 
@@ -326,7 +427,12 @@ impl Frf {
         self.freq_hz
             .iter()
             .zip(&self.h)
-            .map(|(&f, z)| FrfPoint { frequency_hz: f, magnitude: z.norm(), magnitude_db: 20.0 * z.norm().log10(), phase_deg: z.arg().to_degrees() })
+            .map(|(&f, z)| FrfPoint {
+                frequency_hz: f,
+                magnitude: z.norm(),
+                magnitude_db: 20.0 * z.norm().log10(),
+                phase_deg: z.arg().to_degrees(),
+            })
             .collect()
     }
 }
@@ -340,20 +446,26 @@ pub fn log_grid(fmin_hz: f64, fmax_hz: f64, points: usize) -> anyhow::Result<Vec
         bail!("need at least 2 frequency points, got {points}");
     }
     let (a, b) = (fmin_hz.ln(), fmax_hz.ln());
-    Ok((0..points).map(|i| (a + (b - a) * i as f64 / (points - 1) as f64).exp()).collect())
+    Ok((0..points)
+        .map(|i| (a + (b - a) * i as f64 / (points - 1) as f64).exp())
+        .collect())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::analysis::modes::{linearise_model, LinearOptions};
+    use crate::analysis::modes::{LinearOptions, linearise_model};
     use crate::model::test_models::{quarter_car, sdof};
 
     #[test]
     fn sdof_tyre_force_is_closed_form() {
         let (m, k) = (100.0, 1.0e5);
         let l = linearise_model(&sdof(m, k), &LinearOptions::default()).unwrap();
-        let f = FrfModel { model: &l.model, lin: &l.lin, speed_mps: 10.0 };
+        let f = FrfModel {
+            model: &l.model,
+            lin: &l.lin,
+            speed_mps: 10.0,
+        };
         let inp = FrfInput::all(&l.model);
         let out = FrfOutput::parse(&l.model, "tyre:tyre").unwrap();
         for &fr in &[0.5, 3.0, 7.0, 40.0] {
@@ -361,7 +473,10 @@ mod tests {
             // z = k u / (k − m ω²); F = k (u − z) = −m ω² k / (k − m ω²) ... per unit u
             let expect = k * (1.0 - k / (k - m * w * w));
             let h = f.response(&inp, &out, fr).unwrap();
-            assert!((h.re - expect).abs() < 1e-9 * expect.abs() && h.im.abs() < 1e-9 * expect.abs(), "{fr}: {h} vs {expect}");
+            assert!(
+                (h.re - expect).abs() < 1e-9 * expect.abs() && h.im.abs() < 1e-9 * expect.abs(),
+                "{fr}: {h} vs {expect}"
+            );
         }
     }
 
@@ -369,7 +484,12 @@ mod tests {
     fn unknown_output_lists_names() {
         let m = quarter_car(300.0, 40.0, 2e4, 1500.0, 2e5, 100.0);
         let e = FrfOutput::parse(&m, "tyre:nope").unwrap_err().to_string();
-        assert!(e.contains("tyre:tyre") && e.contains("accel:sprung") && e.contains("travel:suspension"), "{e}");
+        assert!(
+            e.contains("tyre:tyre")
+                && e.contains("accel:sprung")
+                && e.contains("travel:suspension"),
+            "{e}"
+        );
         assert!(FrfOutput::parse(&m, "seat:sprung@1,x").is_err());
         assert!(FrfInput::parse(&m, Some("rear")).is_err());
         assert!(log_grid(10.0, 1.0, 5).is_err());

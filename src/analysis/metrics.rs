@@ -4,7 +4,7 @@
 
 use serde::Serialize;
 
-use super::comfort::{comfort_stats, Weighting};
+use super::comfort::{Weighting, comfort_stats};
 use super::damage::{self, aggregate_force, axle_force, sun_peak_exceedance, tyre_force_stats};
 use crate::model::BodyRole;
 use crate::solve::{RunOutput, Simulation};
@@ -118,12 +118,21 @@ pub struct Seat {
     pub y_m: f64,
 }
 
-pub fn compute(sim: &Simulation, out: &RunOutput, window_s: Option<(f64, f64)>, seat: Option<&Seat>) -> Metrics {
+pub fn compute(
+    sim: &Simulation,
+    out: &RunOutput,
+    window_s: Option<(f64, f64)>,
+    seat: Option<&Seat>,
+) -> Metrics {
     let model = &sim.model;
     let t_end = out.time_s.last().copied().unwrap_or(0.0);
     let (from, to) = window_s.unwrap_or((0.0, t_end));
     let w = out.window(from, to);
-    let dt = if out.len() > 1 { out.time_s[1] - out.time_s[0] } else { sim.settings.dt_s };
+    let dt = if out.len() > 1 {
+        out.time_s[1] - out.time_s[0]
+    } else {
+        sim.settings.dt_s
+    };
     let fs = 1.0 / dt;
 
     let tyres: Vec<TyreDamage> = out
@@ -142,7 +151,11 @@ pub fn compute(sim: &Simulation, out: &RunOutput, window_s: Option<(f64, f64)>, 
                 damage_ratio: s.damage_ratio,
                 exceedance: sun_peak_exceedance(f, t.static_n, &EXCEEDANCE_LEVELS)
                     .into_iter()
-                    .map(|e| Exceedance { level_ratio: e.level_ratio, empirical: e.empirical, rayleigh: e.rayleigh })
+                    .map(|e| Exceedance {
+                        level_ratio: e.level_ratio,
+                        empirical: e.empirical,
+                        rayleigh: e.rayleigh,
+                    })
                     .collect(),
             }
         })
@@ -158,8 +171,13 @@ pub fn compute(sim: &Simulation, out: &RunOutput, window_s: Option<(f64, f64)>, 
     let mut axles = Vec::new();
     let mut agg_input: Vec<(f64, Vec<f64>)> = Vec::new();
     for a in &axle_names {
-        let idx: Vec<usize> = (0..model.tyres.len()).filter(|&i| &model.tyres[i].axle == a).collect();
-        let hist: Vec<&[f64]> = idx.iter().map(|&i| &out.tyres[i].force_n[w.clone()]).collect();
+        let idx: Vec<usize> = (0..model.tyres.len())
+            .filter(|&i| &model.tyres[i].axle == a)
+            .collect();
+        let hist: Vec<&[f64]> = idx
+            .iter()
+            .map(|&i| &out.tyres[i].force_n[w.clone()])
+            .collect();
         let p = axle_force(&hist);
         let p0: f64 = idx.iter().map(|&i| out.tyres[i].static_n).sum();
         let esal = damage::esal(&p);
@@ -171,20 +189,29 @@ pub fn compute(sim: &Simulation, out: &RunOutput, window_s: Option<(f64, f64)>, 
             dlc: if p0 > 0.0 { dyn_rms / p0 } else { 0.0 },
             esal,
             esal_static,
-            damage_ratio: if esal_static > 0.0 { esal / esal_static } else { 0.0 },
+            damage_ratio: if esal_static > 0.0 {
+                esal / esal_static
+            } else {
+                0.0
+            },
         });
         agg_input.push((model.tyres[idx[0]].lag_m, p));
     }
     let aggregate_force = if axle_names.len() > 1 {
         let dist = &out.distance_m[w.clone()];
         let dx = (sim.settings.speed_mps * dt).max(0.01);
-        let axles_in: Vec<(f64, &[f64])> = agg_input.iter().map(|(l, p)| (*l, p.as_slice())).collect();
+        let axles_in: Vec<(f64, &[f64])> =
+            agg_input.iter().map(|(l, p)| (*l, p.as_slice())).collect();
         let a = aggregate_force(&axles_in, dist, dx);
         let mut sorted = a.weighted_sum.clone();
         sorted.sort_by(f64::total_cmp);
         let p95 = super::stats::percentile_sorted(&sorted, 95.0);
         Some(Aggregate {
-            p95_ratio: if a.static_value > 0.0 { p95 / a.static_value } else { 0.0 },
+            p95_ratio: if a.static_value > 0.0 {
+                p95 / a.static_value
+            } else {
+                0.0
+            },
             max_ratio: a.max_ratio,
             mean_ratio: a.mean_ratio,
         })
@@ -193,27 +220,62 @@ pub fn compute(sim: &Simulation, out: &RunOutput, window_s: Option<(f64, f64)>, 
     };
 
     // Energy.
-    let span = if w.is_empty() { 0.0 } else { out.time_s[w.end - 1] - out.time_s[w.start] };
+    let span = if w.is_empty() {
+        0.0
+    } else {
+        out.time_s[w.end - 1] - out.time_s[w.start]
+    };
     let distance = span * sim.settings.speed_mps;
     let weight = model.vehicle_mass_kg() * model.gravity_mps2;
     let item = |name: &str, kind: &str, energy: &[f64], power: &[f64]| {
-        let e = if w.is_empty() { 0.0 } else { energy[w.end - 1] - energy[w.start] };
+        let e = if w.is_empty() {
+            0.0
+        } else {
+            energy[w.end - 1] - energy[w.start]
+        };
         EnergyItem {
             name: name.to_string(),
             kind: kind.to_string(),
             energy_j: e,
             mean_power_w: if span > 0.0 { e / span } else { 0.0 },
             rms_power_w: rms(&power[w.clone()]),
-            kwh_per_km: if distance > 0.0 { e / 3.6e6 / (distance / 1e3) } else { 0.0 },
-            c_r: if distance > 0.0 { e / (weight * distance) } else { 0.0 },
+            kwh_per_km: if distance > 0.0 {
+                e / 3.6e6 / (distance / 1e3)
+            } else {
+                0.0
+            },
+            c_r: if distance > 0.0 {
+                e / (weight * distance)
+            } else {
+                0.0
+            },
         }
     };
-    let mut items: Vec<EnergyItem> = out.dampers.iter().map(|d| item(&d.name, d.role, &d.energy_j, &d.power_w)).collect();
-    items.extend(out.tyres.iter().map(|t| item(&format!("{} damping", t.name), "tyre", &t.damping_energy_j, &t.damping_power_w)));
+    let mut items: Vec<EnergyItem> = out
+        .dampers
+        .iter()
+        .map(|d| item(&d.name, d.role, &d.energy_j, &d.power_w))
+        .collect();
+    items.extend(out.tyres.iter().map(|t| {
+        item(
+            &format!("{} damping", t.name),
+            "tyre",
+            &t.damping_energy_j,
+            &t.damping_power_w,
+        )
+    }));
     let dissipated: f64 = items.iter().map(|i| i.energy_j).sum();
     let energy = EnergyMetrics {
-        c_r_damp: items.iter().filter(|i| i.kind == "suspension" || i.kind == "cabin").map(|i| i.c_r).sum(),
-        c_r_tyre: items.iter().filter(|i| i.kind == "tyre").map(|i| i.c_r).sum(),
+        c_r_damp: items
+            .iter()
+            .filter(|i| i.kind == "suspension" || i.kind == "cabin")
+            .map(|i| i.c_r)
+            .sum(),
+        c_r_tyre: items
+            .iter()
+            .filter(|i| i.kind == "tyre")
+            .map(|i| i.c_r)
+            .sum(),
         kwh_per_km: items.iter().map(|i| i.kwh_per_km).sum(),
         items,
         dissipated_j: dissipated,
@@ -251,7 +313,10 @@ pub fn compute(sim: &Simulation, out: &RunOutput, window_s: Option<(f64, f64)>, 
         );
         let c = comfort_stats(&a, fs, Weighting::Wk);
         comfort.push(BodyComfort {
-            name: format!("seat ({} at x = {} m, y = {} m)", b.name, seat.x_m, seat.y_m),
+            name: format!(
+                "seat ({} at x = {} m, y = {} m)",
+                b.name, seat.x_m, seat.y_m
+            ),
             rms_mps2: c.rms_mps2,
             weighted_rms_mps2: c.weighted_rms_mps2,
             vdv_mps175: c.vdv_mps175,
@@ -260,32 +325,81 @@ pub fn compute(sim: &Simulation, out: &RunOutput, window_s: Option<(f64, f64)>, 
             label: c.label.to_string(),
         });
     }
-    Metrics { damage: DamageMetrics { tyres, axles, aggregate_force }, energy, comfort }
+    Metrics {
+        damage: DamageMetrics {
+            tyres,
+            axles,
+            aggregate_force,
+        },
+        energy,
+        comfort,
+    }
 }
 
 impl Metrics {
     pub fn to_text(&self) -> String {
         use std::fmt::Write;
         let mut o = String::new();
-        let _ = writeln!(o, "\nroad damage        DLC     damage ratio E[(F/F0)^4]   contact losses   P(peak > 1.5 F0)");
+        let _ = writeln!(
+            o,
+            "\nroad damage        DLC     damage ratio E[(F/F0)^4]   contact losses   P(peak > 1.5 F0)"
+        );
         for t in &self.damage.tyres {
-            let ex = t.exceedance.iter().find(|e| e.level_ratio == 1.5).map(|e| e.empirical).unwrap_or(0.0);
-            let _ = writeln!(o, "  {:<16} {:>6.4} {:>19.4} {:>16} ({:.3} s) {:>10.4}", t.name, t.dlc, t.damage_ratio, t.contact_losses, t.contact_loss_time_s, ex);
+            let ex = t
+                .exceedance
+                .iter()
+                .find(|e| e.level_ratio == 1.5)
+                .map(|e| e.empirical)
+                .unwrap_or(0.0);
+            let _ = writeln!(
+                o,
+                "  {:<16} {:>6.4} {:>19.4} {:>16} ({:.3} s) {:>10.4}",
+                t.name, t.dlc, t.damage_ratio, t.contact_losses, t.contact_loss_time_s, ex
+            );
         }
         for a in &self.damage.axles {
-            let _ = writeln!(o, "  axle {:<11} static {:.1} kN, ESAL {:.4e} per passage, ratio to static {:.4}", a.axle, a.static_n / 1e3, a.esal, a.damage_ratio);
+            let _ = writeln!(
+                o,
+                "  axle {:<11} static {:.1} kN, ESAL {:.4e} per passage, ratio to static {:.4}",
+                a.axle,
+                a.static_n / 1e3,
+                a.esal,
+                a.damage_ratio
+            );
         }
         if let Some(a) = &self.damage.aggregate_force {
-            let _ = writeln!(o, "  aggregate force (Cebon, Σ P⁴): 95th percentile {:.4} × static, max {:.4} ×", a.p95_ratio, a.max_ratio);
+            let _ = writeln!(
+                o,
+                "  aggregate force (Cebon, Σ P⁴): 95th percentile {:.4} × static, max {:.4} ×",
+                a.p95_ratio, a.max_ratio
+            );
         }
-        let _ = writeln!(o, "\nenergy             J          mean W     kWh/km       c_r");
+        let _ = writeln!(
+            o,
+            "\nenergy             J          mean W     kWh/km       c_r"
+        );
         for i in &self.energy.items {
-            let _ = writeln!(o, "  {:<16} {:>10.2} {:>10.3} {:>10.3e} {:>10.3e}", i.name, i.energy_j, i.mean_power_w, i.kwh_per_km, i.c_r);
+            let _ = writeln!(
+                o,
+                "  {:<16} {:>10.2} {:>10.3} {:>10.3e} {:>10.3e}",
+                i.name, i.energy_j, i.mean_power_w, i.kwh_per_km, i.c_r
+            );
         }
-        let _ = writeln!(o, "  c_r,damp = {:.3e}, c_r,tyre = {:.3e} over {:.0} m", self.energy.c_r_damp, self.energy.c_r_tyre, self.energy.distance_m);
-        let _ = writeln!(o, "\ncomfort (ISO 2631-1 Wk)   a_w m/s²   VDV m/s^1.75   crest   label");
+        let _ = writeln!(
+            o,
+            "  c_r,damp = {:.3e}, c_r,tyre = {:.3e} over {:.0} m",
+            self.energy.c_r_damp, self.energy.c_r_tyre, self.energy.distance_m
+        );
+        let _ = writeln!(
+            o,
+            "\ncomfort (ISO 2631-1 Wk)   a_w m/s²   VDV m/s^1.75   crest   label"
+        );
         for c in &self.comfort {
-            let _ = writeln!(o, "  {:<22} {:>9.4} {:>13.4} {:>7.2}   {}", c.name, c.weighted_rms_mps2, c.vdv_mps175, c.crest_factor, c.label);
+            let _ = writeln!(
+                o,
+                "  {:<22} {:>9.4} {:>13.4} {:>7.2}   {}",
+                c.name, c.weighted_rms_mps2, c.vdv_mps175, c.crest_factor, c.label
+            );
         }
         o
     }

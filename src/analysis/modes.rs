@@ -26,13 +26,13 @@
 use std::fmt;
 use std::str::FromStr;
 
-use anyhow::{bail, Context};
+use anyhow::{Context, bail};
 use nalgebra::{Complex, DMatrix, DVector};
 use serde::Serialize;
 
 use crate::model::eval::TyreInput;
-use crate::model::linear::{linearise, LinearModel};
-use crate::model::statics::{equilibrium, Equilibrium};
+use crate::model::linear::{LinearModel, linearise};
+use crate::model::statics::{Equilibrium, equilibrium};
 use crate::model::{Attach, BodyRole, DamperLaw, DamperRole, DofKind, Model};
 use crate::road::Side;
 
@@ -72,7 +72,9 @@ impl FromStr for Linearisation {
             "mean" => Ok(Linearisation::Mean),
             "compression" | "bump" => Ok(Linearisation::Compression),
             "extension" | "rebound" => Ok(Linearisation::Extension),
-            other => Err(format!("unknown linearisation `{other}`: expected mean, compression or extension")),
+            other => Err(format!(
+                "unknown linearisation `{other}`: expected mean, compression or extension"
+            )),
         }
     }
 }
@@ -87,7 +89,10 @@ pub struct LinearOptions {
 
 impl Default for LinearOptions {
     fn default() -> Self {
-        LinearOptions { linearisation: Linearisation::Mean, damper_speed_mps: 0.1 }
+        LinearOptions {
+            linearisation: Linearisation::Mean,
+            damper_speed_mps: 0.1,
+        }
     }
 }
 
@@ -112,12 +117,19 @@ pub fn with_linear_dampers(model: &Model, opts: &LinearOptions) -> Model {
     for d in &mut m.dampers {
         let c = match (&d.law, opts.linearisation) {
             (DamperLaw::Linear { coefficient_nspm }, _) => *coefficient_nspm,
-            (DamperLaw::Asymmetric { compression_nspm, .. }, Linearisation::Compression) => *compression_nspm,
+            (
+                DamperLaw::Asymmetric {
+                    compression_nspm, ..
+                },
+                Linearisation::Compression,
+            ) => *compression_nspm,
             (DamperLaw::Asymmetric { extension_nspm, .. }, _) => *extension_nspm,
             (law @ DamperLaw::Table { .. }, Linearisation::Compression) => law.force(-v) / -v,
             (law @ DamperLaw::Table { .. }, _) => law.force(v) / v,
         };
-        d.law = DamperLaw::Linear { coefficient_nspm: c };
+        d.law = DamperLaw::Linear {
+            coefficient_nspm: c,
+        };
     }
     m
 }
@@ -125,13 +137,20 @@ pub fn with_linear_dampers(model: &Model, opts: &LinearOptions) -> Model {
 /// Static equilibrium on a flat road and linearisation there.
 pub fn linearise_model(model: &Model, opts: &LinearOptions) -> anyhow::Result<Linearised> {
     if !(opts.damper_speed_mps.is_finite() && opts.damper_speed_mps > 0.0) {
-        bail!("linearisation speed {} m/s must be positive", opts.damper_speed_mps);
+        bail!(
+            "linearisation speed {} m/s must be positive",
+            opts.damper_speed_mps
+        );
     }
     let mut m = with_linear_dampers(model, opts);
     let inputs = vec![TyreInput::default(); m.tyres.len()];
     let eq = equilibrium(&mut m, &inputs).context("static equilibrium for the linear analysis")?;
     let lin = linearise(&m, &eq, opts.damper_speed_mps);
-    Ok(Linearised { model: m, equilibrium: eq, lin })
+    Ok(Linearised {
+        model: m,
+        equilibrium: eq,
+        lin,
+    })
 }
 
 /// One entry of a mode shape.
@@ -190,16 +209,25 @@ pub fn undamped_modes(lin: &LinearModel) -> Vec<UndampedMode> {
     omegas
         .iter()
         .enumerate()
-        .map(|(i, &w)| UndampedMode { omega_rad_s: w, frequency_hz: w / std::f64::consts::TAU, shape: shapes.column(i).into_owned() })
+        .map(|(i, &w)| UndampedMode {
+            omega_rad_s: w,
+            frequency_hz: w / std::f64::consts::TAU,
+            shape: shapes.column(i).into_owned(),
+        })
         .collect()
 }
 
 /// The first-order system matrix `A = [[0, I], [−M⁻¹K, −M⁻¹C]]`.
 pub fn state_matrix(lin: &LinearModel) -> anyhow::Result<DMatrix<f64>> {
     let n = lin.m.nrows();
-    let minv = lin.m.clone().try_inverse().context("the mass matrix is singular (a DOF without mass or inertia)")?;
+    let minv = lin
+        .m
+        .clone()
+        .try_inverse()
+        .context("the mass matrix is singular (a DOF without mass or inertia)")?;
     let mut a = DMatrix::zeros(2 * n, 2 * n);
-    a.view_mut((0, n), (n, n)).copy_from(&DMatrix::identity(n, n));
+    a.view_mut((0, n), (n, n))
+        .copy_from(&DMatrix::identity(n, n));
     a.view_mut((n, 0), (n, n)).copy_from(&(-&minv * &lin.k));
     a.view_mut((n, n), (n, n)).copy_from(&(-&minv * &lin.c));
     Ok(a)
@@ -208,9 +236,16 @@ pub fn state_matrix(lin: &LinearModel) -> anyhow::Result<DMatrix<f64>> {
 /// Eigenvector of the complex matrix `a` for the eigenvalue estimate `lam`
 /// by inverse iteration with a complex LU; returns the refined eigenvalue
 /// (Rayleigh quotient) and the unit eigenvector.
-fn inverse_iteration(a: &DMatrix<Complex<f64>>, lam: Complex<f64>, scale: f64) -> (Complex<f64>, DVector<Complex<f64>>) {
+fn inverse_iteration(
+    a: &DMatrix<Complex<f64>>,
+    lam: Complex<f64>,
+    scale: f64,
+) -> (Complex<f64>, DVector<Complex<f64>>) {
     let n = a.nrows();
-    let mut x = DVector::from_iterator(n, (0..n).map(|i| Complex::new(1.0 + 0.37 * i as f64, 0.11 * i as f64)));
+    let mut x = DVector::from_iterator(
+        n,
+        (0..n).map(|i| Complex::new(1.0 + 0.37 * i as f64, 0.11 * i as f64)),
+    );
     x /= Complex::new(x.norm(), 0.0);
     let mut mu = lam;
     for _ in 0..4 {
@@ -250,7 +285,11 @@ pub fn damped_modes(model: &Model, lin: &LinearModel) -> anyhow::Result<Vec<Mode
         if l.im < -tol {
             continue; // the conjugate partner is kept
         }
-        let l = if l.im.abs() <= tol { Complex::new(l.re, 0.0) } else { l };
+        let l = if l.im.abs() <= tol {
+            Complex::new(l.re, 0.0)
+        } else {
+            l
+        };
         let (mut lam, x) = inverse_iteration(&ac, l, scale);
         if l.im == 0.0 {
             lam.im = 0.0;
@@ -261,20 +300,36 @@ pub fn damped_modes(model: &Model, lin: &LinearModel) -> anyhow::Result<Vec<Mode
         let mut phi: Vec<Complex<f64>> = (0..n).map(|i| x[i]).collect();
         if l.im == 0.0 {
             // real eigenvector: remove the arbitrary complex factor
-            let (imax, _) = phi.iter().enumerate().fold((0, 0.0), |b, (i, z)| if z.norm() > b.1 { (i, z.norm()) } else { b });
+            let (imax, _) = phi.iter().enumerate().fold((0, 0.0), |b, (i, z)| {
+                if z.norm() > b.1 { (i, z.norm()) } else { b }
+            });
             let p = phi[imax] / phi[imax].norm();
             phi.iter_mut().for_each(|z| *z /= p);
         }
-        let (imax, _) = phi.iter().enumerate().fold((0, 0.0), |b, (i, z)| if z.norm() > b.1 { (i, z.norm()) } else { b });
+        let (imax, _) =
+            phi.iter().enumerate().fold(
+                (0, 0.0),
+                |b, (i, z)| if z.norm() > b.1 { (i, z.norm()) } else { b },
+            );
         let pivot = phi[imax];
         if pivot.norm() == 0.0 {
             continue;
         }
         phi.iter_mut().for_each(|z| *z /= pivot);
-        let dominant = (0..n).fold(0, |b, i| if lin.m[(i, i)] * phi[i].norm_sqr() > lin.m[(b, b)] * phi[b].norm_sqr() { i } else { b });
+        let dominant = (0..n).fold(0, |b, i| {
+            if lin.m[(i, i)] * phi[i].norm_sqr() > lin.m[(b, b)] * phi[b].norm_sqr() {
+                i
+            } else {
+                b
+            }
+        });
         let r = lam.norm();
         let shape = (0..n)
-            .map(|i| ShapeEntry { dof: lin.dof_names[i].clone(), magnitude: phi[i].norm(), phase_deg: phi[i].arg().to_degrees() })
+            .map(|i| ShapeEntry {
+                dof: lin.dof_names[i].clone(),
+                magnitude: phi[i].norm(),
+                phase_deg: phi[i].arg().to_degrees(),
+            })
             .collect();
         modes.push(Mode {
             name: String::new(),
@@ -288,7 +343,11 @@ pub fn damped_modes(model: &Model, lin: &LinearModel) -> anyhow::Result<Vec<Mode
             vector: phi,
         });
     }
-    modes.sort_by(|a, b| a.frequency_hz.total_cmp(&b.frequency_hz).then(a.damping_ratio.total_cmp(&b.damping_ratio)));
+    modes.sort_by(|a, b| {
+        a.frequency_hz
+            .total_cmp(&b.frequency_hz)
+            .then(a.damping_ratio.total_cmp(&b.damping_ratio))
+    });
     name_modes(model, &mut modes);
     Ok(modes)
 }
@@ -318,7 +377,12 @@ pub fn dof_mode_name(model: &Model, dof: usize) -> String {
             DofKind::Roll => "cabin roll".into(),
         },
         BodyRole::Sprung => {
-            let several = model.bodies.iter().filter(|b| b.role == BodyRole::Sprung).count() > 1;
+            let several = model
+                .bodies
+                .iter()
+                .filter(|b| b.role == BodyRole::Sprung)
+                .count()
+                > 1;
             match (d.kind, several) {
                 (DofKind::Heave, false) => "body bounce".into(),
                 (DofKind::Pitch, false) => "pitch".into(),
@@ -328,24 +392,58 @@ pub fn dof_mode_name(model: &Model, dof: usize) -> String {
             }
         }
         BodyRole::Unsprung => {
-            let mine: Vec<_> = model.tyres.iter().filter(|t| t.wheel.body == Some(d.body)).collect();
+            let mine: Vec<_> = model
+                .tyres
+                .iter()
+                .filter(|t| t.wheel.body == Some(d.body))
+                .collect();
             let Some(t) = mine.first() else {
-                return format!("{} {}", body.name, if d.kind == DofKind::Heave { "hop" } else { d.kind.label() });
+                return format!(
+                    "{} {}",
+                    body.name,
+                    if d.kind == DofKind::Heave {
+                        "hop"
+                    } else {
+                        d.kind.label()
+                    }
+                );
             };
-            let axle = if t.axle.is_empty() || t.axle == "axle" { String::new() } else { format!("{} ", t.axle) };
-            let axle_sides: Vec<Side> = model.tyres.iter().filter(|o| o.axle == t.axle).map(|o| o.side).collect();
+            let axle = if t.axle.is_empty() || t.axle == "axle" {
+                String::new()
+            } else {
+                format!("{} ", t.axle)
+            };
+            let axle_sides: Vec<Side> = model
+                .tyres
+                .iter()
+                .filter(|o| o.axle == t.axle)
+                .map(|o| o.side)
+                .collect();
             let two_sided = axle_sides.contains(&Side::Left) && axle_sides.contains(&Side::Right);
             let my_sides: Vec<Side> = mine.iter().map(|o| o.side).collect();
             let one_side = my_sides.iter().all(|s| *s == my_sides[0]);
-            let side = if two_sided && one_side { format!("{} ", side_label(my_sides[0])) } else { String::new() };
+            let side = if two_sided && one_side {
+                format!("{} ", side_label(my_sides[0]))
+            } else {
+                String::new()
+            };
             match d.kind {
                 DofKind::Heave => format!("{axle}{side}wheel hop"),
                 k => format!("{axle}{side}axle {}", k.label()),
             }
         }
         BodyRole::Pavement => {
-            let several = model.bodies.iter().filter(|b| b.role == BodyRole::Pavement).count() > 1;
-            if several { format!("pavement {}", body.name) } else { "pavement".into() }
+            let several = model
+                .bodies
+                .iter()
+                .filter(|b| b.role == BodyRole::Pavement)
+                .count()
+                > 1;
+            if several {
+                format!("pavement {}", body.name)
+            } else {
+                "pavement".into()
+            }
         }
     }
 }
@@ -360,7 +458,11 @@ fn axle_phase_suffix(model: &Model, mode: &Mode) -> Option<&'static str> {
     if body.role != BodyRole::Unsprung || d.kind != DofKind::Heave {
         return None;
     }
-    let axle = &model.tyres.iter().find(|t| t.wheel.body == Some(d.body))?.axle;
+    let axle = &model
+        .tyres
+        .iter()
+        .find(|t| t.wheel.body == Some(d.body))?
+        .axle;
     let side_wheel = |side: Side| -> Option<(f64, Complex<f64>)> {
         // the most active wheel heave of that side on this axle
         model
@@ -370,7 +472,10 @@ fn axle_phase_suffix(model: &Model, mode: &Mode) -> Option<&'static str> {
             .filter_map(|t| t.wheel.body)
             .map(|b| {
                 let h = model.bodies[b].heave;
-                (model.dofs[h].inertia * mode.vector[h].norm_sqr(), mode.vector[h])
+                (
+                    model.dofs[h].inertia * mode.vector[h].norm_sqr(),
+                    mode.vector[h],
+                )
             })
             .max_by(|a, b| a.0.total_cmp(&b.0))
     };
@@ -389,8 +494,17 @@ fn name_modes(model: &Model, modes: &mut [Mode]) {
         let base = match axle_phase_suffix(model, m) {
             Some(sfx) => {
                 let d = &model.dofs[m.dominant_dof];
-                let axle = &model.tyres.iter().find(|t| t.wheel.body == Some(d.body)).map(|t| t.axle.clone()).unwrap_or_default();
-                let axle = if axle.is_empty() || axle == "axle" { String::new() } else { format!("{axle} ") };
+                let axle = &model
+                    .tyres
+                    .iter()
+                    .find(|t| t.wheel.body == Some(d.body))
+                    .map(|t| t.axle.clone())
+                    .unwrap_or_default();
+                let axle = if axle.is_empty() || axle == "axle" {
+                    String::new()
+                } else {
+                    format!("{axle} ")
+                };
                 format!("{axle}wheel hop ({sfx})")
             }
             None => dof_mode_name(model, m.dominant_dof),
@@ -405,7 +519,11 @@ fn name_modes(model: &Model, modes: &mut [Mode]) {
                 1
             }
         };
-        m.name = if count == 1 { base } else { format!("{base} {count}") };
+        m.name = if count == 1 {
+            base
+        } else {
+            format!("{base} {count}")
+        };
     }
 }
 
@@ -417,7 +535,8 @@ pub fn quadratic_residual(lin: &LinearModel, mode: &Mode) -> f64 {
     let p = c(&lin.m) * (lam * lam) + c(&lin.c) * lam + c(&lin.k);
     let phi = DVector::from_vec(mode.vector.clone());
     let r = (&p * &phi).norm();
-    let denom = (lam.norm_sqr() * lin.m.norm() + lam.norm() * lin.c.norm() + lin.k.norm()) * phi.norm();
+    let denom =
+        (lam.norm_sqr() * lin.m.norm() + lam.norm() * lin.c.norm() + lin.k.norm()) * phi.norm();
     let _ = n;
     if denom > 0.0 { r / denom } else { r }
 }
@@ -453,11 +572,23 @@ pub const RF_MAX_UNDAMPED_SHARE: f64 = 0.5;
 /// sprung end of every spring or damper between a sprung body and an
 /// unsprung body that carries a tyre of that axle (the body's CG if none).
 fn axle_points(model: &Model, axle: &str) -> Vec<Attach> {
-    let wheels: Vec<usize> = model.tyres.iter().filter(|t| t.axle == axle).filter_map(|t| t.wheel.body).collect();
-    let is_sprung = |a: &Attach| a.body.is_some_and(|b| model.bodies[b].role == BodyRole::Sprung);
+    let wheels: Vec<usize> = model
+        .tyres
+        .iter()
+        .filter(|t| t.axle == axle)
+        .filter_map(|t| t.wheel.body)
+        .collect();
+    let is_sprung = |a: &Attach| {
+        a.body
+            .is_some_and(|b| model.bodies[b].role == BodyRole::Sprung)
+    };
     let is_wheel = |a: &Attach| a.body.is_some_and(|b| wheels.contains(&b));
     let mut pts = Vec::new();
-    let pairs = model.springs.iter().map(|s| (s.upper, s.lower)).chain(model.dampers.iter().map(|d| (d.upper, d.lower)));
+    let pairs = model
+        .springs
+        .iter()
+        .map(|s| (s.upper, s.lower))
+        .chain(model.dampers.iter().map(|d| (d.upper, d.lower)));
     for (u, l) in pairs {
         if is_sprung(&u) && is_wheel(&l) {
             pts.push(u);
@@ -485,19 +616,33 @@ fn attach_value(a: &Attach, phi: &[Complex<f64>]) -> Complex<f64> {
 /// mean vertical displacement of the body above the axle per unit of modal
 /// kinetic energy; a roll mode of a symmetric vehicle has none). If no mode
 /// is sprung-dominated, cabin-dominated modes are considered too.
-pub fn axle_bounce_mode<'a>(model: &Model, lin: &LinearModel, modes: &'a [Mode], axle: &str) -> Option<&'a Mode> {
+pub fn axle_bounce_mode<'a>(
+    model: &Model,
+    lin: &LinearModel,
+    modes: &'a [Mode],
+    axle: &str,
+) -> Option<&'a Mode> {
     let pts = axle_points(model, axle);
     let role = |m: &Mode| model.bodies[model.dofs[m.dominant_dof].body].role;
     let score = |m: &Mode| {
-        let e: f64 = (0..m.vector.len()).map(|i| lin.m[(i, i)] * m.vector[i].norm_sqr()).sum();
+        let e: f64 = (0..m.vector.len())
+            .map(|i| lin.m[(i, i)] * m.vector[i].norm_sqr())
+            .sum();
         if pts.is_empty() {
             return 0.0;
         }
-        let z = pts.iter().map(|p| attach_value(p, &m.vector)).sum::<Complex<f64>>() / pts.len() as f64;
+        let z = pts
+            .iter()
+            .map(|p| attach_value(p, &m.vector))
+            .sum::<Complex<f64>>()
+            / pts.len() as f64;
         if e > 0.0 { z.norm_sqr() / e } else { 0.0 }
     };
     let pick = |roles: &[BodyRole]| {
-        modes.iter().filter(|m| roles.contains(&role(m))).max_by(|a, b| score(a).total_cmp(&score(b)))
+        modes
+            .iter()
+            .filter(|m| roles.contains(&role(m)))
+            .max_by(|a, b| score(a).total_cmp(&score(b)))
     };
     pick(&[BodyRole::Sprung]).or_else(|| pick(&[BodyRole::Sprung, BodyRole::Cabin]))
 }
@@ -508,11 +653,15 @@ pub fn axle_bounce_mode<'a>(model: &Model, lin: &LinearModel, modes: &'a [Mode],
 /// ≥ 20 % of critical, and with the suspension dampers removed
 /// (`DamperRole::Suspension`) the damping ratio of the same mode at most 50 %
 /// of that.
-pub fn road_friendliness(model: &Model, opts: &LinearOptions) -> anyhow::Result<Vec<AxleFriendliness>> {
+pub fn road_friendliness(
+    model: &Model,
+    opts: &LinearOptions,
+) -> anyhow::Result<Vec<AxleFriendliness>> {
     let (l, modes) = modes_of(model, opts)?;
     let mut bare = model.clone();
     bare.dampers.retain(|d| d.role != DamperRole::Suspension);
-    let (lb, modes_b) = modes_of(&bare, opts).context("model with the suspension dampers removed")?;
+    let (lb, modes_b) =
+        modes_of(&bare, opts).context("model with the suspension dampers removed")?;
     let mut axles: Vec<String> = Vec::new();
     for t in &l.model.tyres {
         if !axles.contains(&t.axle) {
@@ -538,7 +687,10 @@ pub fn road_friendliness(model: &Model, opts: &LinearOptions) -> anyhow::Result<
         let zeta0 = mb.map(|x| x.damping_ratio);
         let mut reasons = Vec::new();
         if m.damped_frequency_hz > RF_MAX_FREQUENCY_HZ {
-            reasons.push(format!("bounce frequency {:.2} Hz is above {:.1} Hz", m.damped_frequency_hz, RF_MAX_FREQUENCY_HZ));
+            reasons.push(format!(
+                "bounce frequency {:.2} Hz is above {:.1} Hz",
+                m.damped_frequency_hz, RF_MAX_FREQUENCY_HZ
+            ));
         }
         if m.damping_ratio < RF_MIN_DAMPING_RATIO {
             reasons.push(format!(
@@ -579,7 +731,11 @@ mod tests {
     #[test]
     fn quarter_car_undamped_matches_closed_form() {
         let (ms, mu, ks, kt) = (400.0, 50.0, 20_000.0, 200_000.0);
-        let l = linearise_model(&quarter_car(ms, mu, ks, 0.0, kt, 0.0), &LinearOptions::default()).unwrap();
+        let l = linearise_model(
+            &quarter_car(ms, mu, ks, 0.0, kt, 0.0),
+            &LinearOptions::default(),
+        )
+        .unwrap();
         // ms mu ω⁴ − (ms (ks + kt) + mu ks) ω² + ks kt = 0
         let (a, b, c) = (ms * mu, -(ms * (ks + kt) + mu * ks), ks * kt);
         let disc = (b * b - 4.0 * a * c).sqrt();
@@ -587,7 +743,11 @@ mod tests {
         let u = undamped_modes(&l.lin);
         for i in 0..2 {
             let w = w2[i].sqrt();
-            assert!((u[i].omega_rad_s - w).abs() < 1e-9 * w, "{} vs {w}", u[i].omega_rad_s);
+            assert!(
+                (u[i].omega_rad_s - w).abs() < 1e-9 * w,
+                "{} vs {w}",
+                u[i].omega_rad_s
+            );
         }
         let modes = damped_modes(&l.model, &l.lin).unwrap();
         assert_eq!(modes.len(), 2);
@@ -602,7 +762,11 @@ mod tests {
 
     #[test]
     fn damped_modes_satisfy_quadratic_eigenproblem() {
-        let l = linearise_model(&quarter_car(400.0, 50.0, 20_000.0, 1500.0, 200_000.0, 200.0), &LinearOptions::default()).unwrap();
+        let l = linearise_model(
+            &quarter_car(400.0, 50.0, 20_000.0, 1500.0, 200_000.0, 200.0),
+            &LinearOptions::default(),
+        )
+        .unwrap();
         let modes = damped_modes(&l.model, &l.lin).unwrap();
         assert_eq!(modes.len(), 2);
         for m in &modes {
@@ -615,9 +779,17 @@ mod tests {
     #[test]
     fn overdamped_modes_are_real() {
         // a heavily damped SDOF-like body: c > 2 sqrt(k m) on the suspension
-        let l = linearise_model(&quarter_car(400.0, 50.0, 20_000.0, 40_000.0, 200_000.0, 0.0), &LinearOptions::default()).unwrap();
+        let l = linearise_model(
+            &quarter_car(400.0, 50.0, 20_000.0, 40_000.0, 200_000.0, 0.0),
+            &LinearOptions::default(),
+        )
+        .unwrap();
         let modes = damped_modes(&l.model, &l.lin).unwrap();
-        assert!(modes.iter().any(|m| m.eigenvalue_im == 0.0 && (m.damping_ratio - 1.0).abs() < 1e-12));
+        assert!(
+            modes
+                .iter()
+                .any(|m| m.eigenvalue_im == 0.0 && (m.damping_ratio - 1.0).abs() < 1e-12)
+        );
         for m in &modes {
             assert!(quadratic_residual(&l.lin, m) < 1e-10, "{}", m.name);
         }
@@ -626,14 +798,31 @@ mod tests {
     #[test]
     fn linearisation_choice_changes_damping() {
         let mut m = quarter_car(400.0, 50.0, 20_000.0, 0.0, 200_000.0, 0.0);
-        m.dampers[0].law = DamperLaw::Asymmetric { compression_nspm: 500.0, extension_nspm: 2500.0 };
+        m.dampers[0].law = DamperLaw::Asymmetric {
+            compression_nspm: 500.0,
+            extension_nspm: 2500.0,
+        };
         let z = |lz: Linearisation| {
-            let (_, modes) = modes_of(&m, &LinearOptions { linearisation: lz, damper_speed_mps: 0.1 }).unwrap();
+            let (_, modes) = modes_of(
+                &m,
+                &LinearOptions {
+                    linearisation: lz,
+                    damper_speed_mps: 0.1,
+                },
+            )
+            .unwrap();
             modes[0].damping_ratio
         };
-        let (zc, zm, ze) = (z(Linearisation::Compression), z(Linearisation::Mean), z(Linearisation::Extension));
+        let (zc, zm, ze) = (
+            z(Linearisation::Compression),
+            z(Linearisation::Mean),
+            z(Linearisation::Extension),
+        );
         assert!(zc < zm && zm < ze, "{zc} {zm} {ze}");
-        assert_eq!("rebound".parse::<Linearisation>(), Ok(Linearisation::Extension));
+        assert_eq!(
+            "rebound".parse::<Linearisation>(),
+            Ok(Linearisation::Extension)
+        );
         assert!("soft".parse::<Linearisation>().is_err());
     }
 }

@@ -18,8 +18,8 @@
 
 use serde::Serialize;
 
-use super::frf::{log_grid, FrfInput, FrfModel, FrfOutput};
-use super::modes::{linearise_model, LinearOptions};
+use super::frf::{FrfInput, FrfModel, FrfOutput, log_grid};
+use super::modes::{LinearOptions, linearise_model};
 use super::psd_predict::predicted_rms;
 use crate::model::{DamperLaw, Model, SpringLaw};
 use crate::road::iso8608::IsoRoughness;
@@ -68,18 +68,44 @@ impl Parameter {
     /// Name like `mass sprung`, `stiffness spring suspension`, unit, and the base value.
     pub fn describe(&self, m: &Model) -> (String, &'static str, f64) {
         match *self {
-            Parameter::Mass(i) => (format!("mass {}", m.bodies[i].name), "kg", m.bodies[i].mass_kg),
-            Parameter::PitchInertia(i) => (format!("pitch inertia {}", m.bodies[i].name), "kg m²", m.bodies[i].pitch_inertia_kgm2.unwrap_or(0.0)),
-            Parameter::RollInertia(i) => (format!("roll inertia {}", m.bodies[i].name), "kg m²", m.bodies[i].roll_inertia_kgm2.unwrap_or(0.0)),
+            Parameter::Mass(i) => (
+                format!("mass {}", m.bodies[i].name),
+                "kg",
+                m.bodies[i].mass_kg,
+            ),
+            Parameter::PitchInertia(i) => (
+                format!("pitch inertia {}", m.bodies[i].name),
+                "kg m²",
+                m.bodies[i].pitch_inertia_kgm2.unwrap_or(0.0),
+            ),
+            Parameter::RollInertia(i) => (
+                format!("roll inertia {}", m.bodies[i].name),
+                "kg m²",
+                m.bodies[i].roll_inertia_kgm2.unwrap_or(0.0),
+            ),
             Parameter::SpringStiffness(i) => {
                 let k = match &m.springs[i].law {
-                    SpringLaw::Linear { stiffness_npm } | SpringLaw::Stops { stiffness_npm, .. } | SpringLaw::Air { stiffness_npm, .. } => *stiffness_npm,
+                    SpringLaw::Linear { stiffness_npm }
+                    | SpringLaw::Stops { stiffness_npm, .. }
+                    | SpringLaw::Air { stiffness_npm, .. } => *stiffness_npm,
                 };
                 (format!("stiffness spring {}", m.springs[i].name), "N/m", k)
             }
-            Parameter::DamperCoefficient(i) => (format!("damping damper {}", m.dampers[i].name), "N s/m", m.dampers[i].law.linearised(0.1)),
-            Parameter::TyreStiffness(i) => (format!("stiffness tyre {}", m.tyres[i].name), "N/m", m.tyres[i].stiffness_npm),
-            Parameter::TyreDamping(i) => (format!("damping tyre {}", m.tyres[i].name), "N s/m", m.tyres[i].damping_nspm),
+            Parameter::DamperCoefficient(i) => (
+                format!("damping damper {}", m.dampers[i].name),
+                "N s/m",
+                m.dampers[i].law.linearised(0.1),
+            ),
+            Parameter::TyreStiffness(i) => (
+                format!("stiffness tyre {}", m.tyres[i].name),
+                "N/m",
+                m.tyres[i].stiffness_npm,
+            ),
+            Parameter::TyreDamping(i) => (
+                format!("damping tyre {}", m.tyres[i].name),
+                "N s/m",
+                m.tyres[i].damping_nspm,
+            ),
         }
     }
 
@@ -107,15 +133,23 @@ impl Parameter {
                 }
             }
             Parameter::SpringStiffness(i) => match &mut m.springs[i].law {
-                SpringLaw::Linear { stiffness_npm } | SpringLaw::Stops { stiffness_npm, .. } => *stiffness_npm *= factor,
-                SpringLaw::Air { rate_by_load, stiffness_npm } => {
+                SpringLaw::Linear { stiffness_npm } | SpringLaw::Stops { stiffness_npm, .. } => {
+                    *stiffness_npm *= factor
+                }
+                SpringLaw::Air {
+                    rate_by_load,
+                    stiffness_npm,
+                } => {
                     *stiffness_npm *= factor;
                     rate_by_load.iter_mut().for_each(|p| p.1 *= factor);
                 }
             },
             Parameter::DamperCoefficient(i) => match &mut m.dampers[i].law {
                 DamperLaw::Linear { coefficient_nspm } => *coefficient_nspm *= factor,
-                DamperLaw::Asymmetric { compression_nspm, extension_nspm } => {
+                DamperLaw::Asymmetric {
+                    compression_nspm,
+                    extension_nspm,
+                } => {
                     *compression_nspm *= factor;
                     *extension_nspm *= factor;
                 }
@@ -189,9 +223,18 @@ struct Eval {
     rms: Option<f64>,
 }
 
-fn evaluate(model: &Model, s: &OatSettings, output_name: &str, grids: &[Vec<f64>]) -> anyhow::Result<Eval> {
+fn evaluate(
+    model: &Model,
+    s: &OatSettings,
+    output_name: &str,
+    grids: &[Vec<f64>],
+) -> anyhow::Result<Eval> {
     let l = linearise_model(model, &s.options)?;
-    let frf = FrfModel { model: &l.model, lin: &l.lin, speed_mps: s.speed_mps };
+    let frf = FrfModel {
+        model: &l.model,
+        lin: &l.lin,
+        speed_mps: s.speed_mps,
+    };
     let out = FrfOutput::parse(&l.model, output_name)?;
     let input = FrfInput::all(&l.model);
     let mut band_db = Vec::new();
@@ -211,10 +254,21 @@ fn evaluate(model: &Model, s: &OatSettings, output_name: &str, grids: &[Vec<f64>
 pub fn oat_table(model: &Model, s: &OatSettings) -> anyhow::Result<OatTable> {
     let output_name = match &s.output {
         Some(o) => o.clone(),
-        None => format!("tyre:{}", model.tyres.first().map(|t| t.name.as_str()).ok_or_else(|| anyhow::anyhow!("the model has no tyre"))?),
+        None => format!(
+            "tyre:{}",
+            model
+                .tyres
+                .first()
+                .map(|t| t.name.as_str())
+                .ok_or_else(|| anyhow::anyhow!("the model has no tyre"))?
+        ),
     };
     let out = FrfOutput::parse(model, &output_name)?;
-    let grids = s.bands_hz.iter().map(|&(a, b)| log_grid(a, b, s.points_per_band)).collect::<anyhow::Result<Vec<_>>>()?;
+    let grids = s
+        .bands_hz
+        .iter()
+        .map(|&(a, b)| log_grid(a, b, s.points_per_band))
+        .collect::<anyhow::Result<Vec<_>>>()?;
     let base = evaluate(model, s, &output_name, &grids)?;
     let mut rows = Vec::new();
     for p in Parameter::all(model) {
@@ -223,13 +277,19 @@ pub fn oat_table(model: &Model, s: &OatSettings) -> anyhow::Result<OatTable> {
             continue;
         }
         for &f in &s.factors {
-            let e = evaluate(&p.scaled(model, f), s, &output_name, &grids).map_err(|e| e.context(format!("{name} × {f}")))?;
+            let e = evaluate(&p.scaled(model, f), s, &output_name, &grids)
+                .map_err(|e| e.context(format!("{name} × {f}")))?;
             rows.push(OatRow {
                 parameter: name.clone(),
                 unit: unit.to_string(),
                 base_value: value,
                 factor: f,
-                gain_change_db: e.band_db.iter().zip(&base.band_db).map(|(a, b)| a - b).collect(),
+                gain_change_db: e
+                    .band_db
+                    .iter()
+                    .zip(&base.band_db)
+                    .map(|(a, b)| a - b)
+                    .collect(),
                 rms_change_pct: match (e.rms, base.rms) {
                     (Some(a), Some(b)) if b > 0.0 => Some(100.0 * (a / b - 1.0)),
                     _ => None,
@@ -243,7 +303,9 @@ pub fn oat_table(model: &Model, s: &OatSettings) -> anyhow::Result<OatTable> {
         bands_hz: s.bands_hz.clone(),
         base_gain_db: base.band_db,
         base_rms: base.rms,
-        rms_method: "linear prediction sqrt(∫|H|² S_u df) on the preset's ISO 8608 road (no simulation)".into(),
+        rms_method:
+            "linear prediction sqrt(∫|H|² S_u df) on the preset's ISO 8608 road (no simulation)"
+                .into(),
         rows,
     })
 }
@@ -256,8 +318,20 @@ mod tests {
     #[test]
     fn softer_tyre_lowers_wheel_hop_tyre_force_and_more_damping_lowers_body_peak() {
         let m = quarter_car(3400.0, 350.0, 3e5, 11_000.0, 1e6, 500.0);
-        let t = oat_table(&m, &OatSettings::new(20.0, Some((IsoRoughness::class(crate::road::iso8608::IsoClass::B), 0.05)))).unwrap();
-        let row = |p: &str, f: f64| t.rows.iter().find(|r| r.parameter == p && r.factor == f).unwrap();
+        let t = oat_table(
+            &m,
+            &OatSettings::new(
+                20.0,
+                Some((IsoRoughness::class(crate::road::iso8608::IsoClass::B), 0.05)),
+            ),
+        )
+        .unwrap();
+        let row = |p: &str, f: f64| {
+            t.rows
+                .iter()
+                .find(|r| r.parameter == p && r.factor == f)
+                .unwrap()
+        };
         assert!(row("stiffness tyre tyre", 0.5).gain_change_db[2] < 0.0);
         assert!(row("stiffness tyre tyre", 0.5).rms_change_pct.unwrap() < 0.0);
         assert!(row("damping damper suspension", 2.0).gain_change_db[0] < 0.0);

@@ -41,11 +41,20 @@ pub fn road_psd_temporal(r: &IsoRoughness, spacing_m: f64, speed_mps: f64, f_hz:
 
 /// Temporal band of the road, Hz.
 pub fn road_band_hz(r: &IsoRoughness, spacing_m: f64, speed_mps: f64) -> (f64, f64) {
-    (r.n_min_cpm * speed_mps, r.n_max_cpm.min(0.5 / spacing_m) * speed_mps)
+    (
+        r.n_min_cpm * speed_mps,
+        r.n_max_cpm.min(0.5 / spacing_m) * speed_mps,
+    )
 }
 
 /// `S_y(f) = |H(f)|² S_u(f)` at `freq_hz`, output unit²/Hz.
-pub fn predicted_psd(frf: &FrfModel, output: &FrfOutput, r: &IsoRoughness, spacing_m: f64, freq_hz: &[f64]) -> anyhow::Result<Vec<f64>> {
+pub fn predicted_psd(
+    frf: &FrfModel,
+    output: &FrfOutput,
+    r: &IsoRoughness,
+    spacing_m: f64,
+    freq_hz: &[f64],
+) -> anyhow::Result<Vec<f64>> {
     let input = FrfInput::all(frf.model);
     freq_hz
         .iter()
@@ -61,12 +70,30 @@ pub fn predicted_psd(frf: &FrfModel, output: &FrfOutput, r: &IsoRoughness, spaci
 
 /// Predicted RMS of `output`, `sqrt(∫ |H|² S_u df)` over the road band
 /// (trapezoid on a log grid of `points` frequencies).
-pub fn predicted_rms(frf: &FrfModel, output: &FrfOutput, r: &IsoRoughness, spacing_m: f64, points: usize) -> anyhow::Result<f64> {
+pub fn predicted_rms(
+    frf: &FrfModel,
+    output: &FrfOutput,
+    r: &IsoRoughness,
+    spacing_m: f64,
+    points: usize,
+) -> anyhow::Result<f64> {
     let (lo, hi) = road_band_hz(r, spacing_m, frf.speed_mps);
     let g = super::frf::log_grid(lo, hi, points.max(16))?;
     // interior points only, so that S_u is inside the band everywhere
-    let s = predicted_psd(frf, output, r, spacing_m, &g.iter().map(|f| f.clamp(lo * (1.0 + 1e-12), hi * (1.0 - 1e-12))).collect::<Vec<_>>())?;
-    let var: f64 = g.windows(2).zip(s.windows(2)).map(|(f, y)| 0.5 * (y[0] + y[1]) * (f[1] - f[0])).sum();
+    let s = predicted_psd(
+        frf,
+        output,
+        r,
+        spacing_m,
+        &g.iter()
+            .map(|f| f.clamp(lo * (1.0 + 1e-12), hi * (1.0 - 1e-12)))
+            .collect::<Vec<_>>(),
+    )?;
+    let var: f64 = g
+        .windows(2)
+        .zip(s.windows(2))
+        .map(|(f, y)| 0.5 * (y[0] + y[1]) * (f[1] - f[0]))
+        .sum();
     Ok(var.sqrt())
 }
 
@@ -120,15 +147,26 @@ pub fn compare_psd(
     let y = output.series(&sim.model, run);
     let y = &y[start.min(y.len())..];
     if y.len() < segment_len {
-        bail!("after {skip_s} s the run has {} samples, fewer than one Welch segment ({segment_len})", y.len());
+        bail!(
+            "after {skip_s} s the run has {} samples, fewer than one Welch segment ({segment_len})",
+            y.len()
+        );
     }
     let w = welch(y, fs, segment_len, 0.5);
     let lin = linearise(&sim.model, &sim.equilibrium, 0.1);
-    let frf = FrfModel { model: &sim.model, lin: &lin, speed_mps: sim.settings.speed_mps };
+    let frf = FrfModel {
+        model: &sim.model,
+        lin: &lin,
+        speed_mps: sim.settings.speed_mps,
+    };
     let pred = predicted_psd(&frf, output, r, spacing_m, &w.freq)?;
     let (lo, hi) = road_band_hz(r, spacing_m, sim.settings.speed_mps);
     let hi = hi.min(fs / 4.0);
-    let df = if w.freq.len() > 1 { w.freq[1] - w.freq[0] } else { 0.0 };
+    let df = if w.freq.len() > 1 {
+        w.freq[1] - w.freq[0]
+    } else {
+        0.0
+    };
     let mut bands = Vec::new();
     for k in -10..=12 {
         let (a, b) = (2f64.powi(k), 2f64.powi(k + 1));
@@ -143,8 +181,25 @@ pub fn compare_psd(
             }
         }
         if p > 0.0 && s > 0.0 {
-            bands.push(BandComparison { lo_hz: a, hi_hz: b, simulated: s, predicted: p, difference_db: 10.0 * (s / p).log10() });
+            bands.push(BandComparison {
+                lo_hz: a,
+                hi_hz: b,
+                simulated: s,
+                predicted: p,
+                difference_db: 10.0 * (s / p).log10(),
+            });
         }
     }
-    Ok(PsdComparison { output: output.name.clone(), unit: if output.unit.contains('/') { format!("({})²/Hz", output.unit) } else { format!("{}²/Hz", output.unit) }, freq_hz: w.freq, simulated: w.psd, predicted: pred, bands })
+    Ok(PsdComparison {
+        output: output.name.clone(),
+        unit: if output.unit.contains('/') {
+            format!("({})²/Hz", output.unit)
+        } else {
+            format!("{}²/Hz", output.unit)
+        },
+        freq_hz: w.freq,
+        simulated: w.psd,
+        predicted: pred,
+        bands,
+    })
 }

@@ -65,7 +65,11 @@ pub struct RunSummary {
 }
 
 fn mean(v: &[f64]) -> f64 {
-    if v.is_empty() { 0.0 } else { v.iter().sum::<f64>() / v.len() as f64 }
+    if v.is_empty() {
+        0.0
+    } else {
+        v.iter().sum::<f64>() / v.len() as f64
+    }
 }
 
 fn rms(v: impl Iterator<Item = f64>) -> f64 {
@@ -77,7 +81,11 @@ pub fn summarize(model: &Model, out: &RunOutput, window_s: Option<(f64, f64)>) -
     let t_end = out.time_s.last().copied().unwrap_or(0.0);
     let (from, to) = window_s.unwrap_or((0.0, t_end));
     let w = out.window(from, to);
-    let span = if w.is_empty() { 0.0 } else { out.time_s[w.end - 1] - out.time_s[w.start] };
+    let span = if w.is_empty() {
+        0.0
+    } else {
+        out.time_s[w.end - 1] - out.time_s[w.start]
+    };
     let tyres = out
         .tyres
         .iter()
@@ -97,7 +105,11 @@ pub fn summarize(model: &Model, out: &RunOutput, window_s: Option<(f64, f64)>) -
                 max_n: if f.is_empty() { 0.0 } else { max },
                 p2p_n: if f.is_empty() { 0.0 } else { max - min },
                 dlc: rms_dyn / t.static_n,
-                contact_loss_fraction: if f.is_empty() { 0.0 } else { lost as f64 / f.len() as f64 },
+                contact_loss_fraction: if f.is_empty() {
+                    0.0
+                } else {
+                    lost as f64 / f.len() as f64
+                },
             }
         })
         .collect();
@@ -105,7 +117,11 @@ pub fn summarize(model: &Model, out: &RunOutput, window_s: Option<(f64, f64)>) -
         .dampers
         .iter()
         .map(|dm| {
-            let e = if w.is_empty() { 0.0 } else { dm.energy_j[w.end - 1] - dm.energy_j[w.start] };
+            let e = if w.is_empty() {
+                0.0
+            } else {
+                dm.energy_j[w.end - 1] - dm.energy_j[w.start]
+            };
             DamperSummary {
                 name: dm.name.clone(),
                 role: dm.role.to_string(),
@@ -133,7 +149,11 @@ pub fn summarize(model: &Model, out: &RunOutput, window_s: Option<(f64, f64)>) -
         .collect();
     let en = &out.energy;
     let last = |v: &Vec<f64>| v.last().copied().unwrap_or(0.0);
-    let scale = en.work_j.iter().chain(&en.dissipated_j).fold(0.0_f64, |m, v| m.max(v.abs()));
+    let scale = en
+        .work_j
+        .iter()
+        .chain(&en.dissipated_j)
+        .fold(0.0_f64, |m, v| m.max(v.abs()));
     let max_res = en.residual_j.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
     RunSummary {
         tyres,

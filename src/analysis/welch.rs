@@ -35,7 +35,11 @@ impl CrossPsd {
         (0..self.freq.len())
             .map(|k| {
                 let d = self.pxx[k] * self.pyy[k];
-                if d > 0.0 { self.pxy[k].norm_sqr() / d } else { 0.0 }
+                if d > 0.0 {
+                    self.pxy[k].norm_sqr() / d
+                } else {
+                    0.0
+                }
             })
             .collect()
     }
@@ -52,19 +56,31 @@ impl CrossPsd {
                 cnt += 1;
             }
         }
-        if cnt == 0 || sxx * syy <= 0.0 { None } else { Some(sxy.norm_sqr() / (sxx * syy)) }
+        if cnt == 0 || sxx * syy <= 0.0 {
+            None
+        } else {
+            Some(sxy.norm_sqr() / (sxx * syy))
+        }
     }
 }
 
 /// Mean of `values` over the bins with `lo <= freq < hi` (None if no bin).
 pub fn band_mean(freq: &[f64], values: &[f64], lo: f64, hi: f64) -> Option<f64> {
-    let (s, c) = freq.iter().zip(values).filter(|(f, _)| **f >= lo && **f < hi).fold((0.0, 0usize), |(s, c), (_, v)| (s + v, c + 1));
+    let (s, c) = freq
+        .iter()
+        .zip(values)
+        .filter(|(f, _)| **f >= lo && **f < hi)
+        .fold((0.0, 0usize), |(s, c), (_, v)| (s + v, c + 1));
     if c == 0 { None } else { Some(s / c as f64) }
 }
 
 fn segments(n: usize, segment_len: usize, overlap: f64) -> (usize, Vec<usize>) {
     let seg = segment_len.clamp(2, n.max(2)).min(n);
-    let ov = if overlap.is_finite() { overlap.clamp(0.0, 0.95) } else { 0.5 };
+    let ov = if overlap.is_finite() {
+        overlap.clamp(0.0, 0.95)
+    } else {
+        0.5
+    };
     let step = ((seg as f64 * (1.0 - ov)).round() as usize).max(1);
     let mut starts = Vec::new();
     let mut s = 0;
@@ -76,7 +92,9 @@ fn segments(n: usize, segment_len: usize, overlap: f64) -> (usize, Vec<usize>) {
 }
 
 fn hann(n: usize) -> Vec<f64> {
-    (0..n).map(|i| 0.5 * (1.0 - (std::f64::consts::TAU * i as f64 / n as f64).cos())).collect()
+    (0..n)
+        .map(|i| 0.5 * (1.0 - (std::f64::consts::TAU * i as f64 / n as f64).cos()))
+        .collect()
 }
 
 /// Welch PSD of `x` sampled at `fs` with segments of `segment_len` samples
@@ -84,7 +102,10 @@ fn hann(n: usize) -> Vec<f64> {
 /// usual). Returns an empty estimate for fewer than 2 samples or `fs <= 0`.
 pub fn welch(x: &[f64], fs: f64, segment_len: usize, overlap: f64) -> Psd {
     let c = welch_cross(x, x, fs, segment_len, overlap);
-    Psd { freq: c.freq, psd: c.pxx }
+    Psd {
+        freq: c.freq,
+        psd: c.pxx,
+    }
 }
 
 /// Welch cross-spectrum of `x` and `y` (same length; the shorter length is used).
@@ -134,7 +155,12 @@ pub fn welch_cross(x: &[f64], y: &[f64], fs: f64, segment_len: usize, overlap: f
         pyy[k] *= scale;
         pxy[k] *= scale;
     }
-    CrossPsd { freq, pxx, pyy, pxy }
+    CrossPsd {
+        freq,
+        pxx,
+        pyy,
+        pxy,
+    }
 }
 
 #[cfg(test)]
@@ -146,17 +172,26 @@ mod tests {
     fn parseval_white_and_sine() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
         let x: Vec<f64> = (0..1 << 16).map(|_| rng.random::<f64>() - 0.5).collect();
-        let var = x.iter().map(|v| v * v).sum::<f64>() / x.len() as f64 - (x.iter().sum::<f64>() / x.len() as f64).powi(2);
+        let var = x.iter().map(|v| v * v).sum::<f64>() / x.len() as f64
+            - (x.iter().sum::<f64>() / x.len() as f64).powi(2);
         let p = welch(&x, 100.0, 1024, 0.5);
         let df = p.freq[1] - p.freq[0];
         let area: f64 = p.psd.iter().sum::<f64>() * df;
         assert!((area / var - 1.0).abs() < 0.02, "area {area} var {var}");
         // a sine of amplitude 2 has variance 2
-        let s: Vec<f64> = (0..20000).map(|i| 2.0 * (std::f64::consts::TAU * 3.3 * i as f64 / 100.0).sin()).collect();
+        let s: Vec<f64> = (0..20000)
+            .map(|i| 2.0 * (std::f64::consts::TAU * 3.3 * i as f64 / 100.0).sin())
+            .collect();
         let p = welch(&s, 100.0, 2048, 0.5);
         let area: f64 = p.psd.iter().sum::<f64>() * (p.freq[1] - p.freq[0]);
         assert!((area / 2.0 - 1.0).abs() < 0.02, "{area}");
-        let peak = p.freq[p.psd.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).unwrap().0];
+        let peak = p.freq[p
+            .psd
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(b.1))
+            .unwrap()
+            .0];
         assert!((peak - 3.3).abs() < 0.05);
     }
 

@@ -12,12 +12,12 @@
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
-use anyhow::{bail, Context};
+use anyhow::{Context, bail};
 use serde_json::json;
 
-use crate::analysis::frf::{log_grid, FrfInput, FrfModel, FrfOutput};
-use crate::analysis::modes::{linearise_model, LinearOptions, Linearisation};
-use crate::analysis::oat::{oat_table, OatSettings, OatTable};
+use crate::analysis::frf::{FrfInput, FrfModel, FrfOutput, log_grid};
+use crate::analysis::modes::{LinearOptions, Linearisation, linearise_model};
+use crate::analysis::oat::{OatSettings, OatTable, oat_table};
 use crate::analysis::psd_predict::{compare_psd, iso_roughness};
 use crate::cli::modes::{print_stdout, write_target};
 use crate::cli::run::PresetArgs;
@@ -59,13 +59,21 @@ pub struct FrfArgs {
     #[arg(long)]
     pub psd: bool,
     /// Damper coefficient for the damping matrix: mean, compression or extension.
-    #[arg(long, value_name = "mean|compression|extension", default_value = "mean")]
+    #[arg(
+        long,
+        value_name = "mean|compression|extension",
+        default_value = "mean"
+    )]
     pub linearisation: Linearisation,
 }
 
 fn oat_text(t: &OatTable) -> String {
     let mut o = String::new();
-    let _ = writeln!(o, "One-at-a-time effects on {} ({}); gain change in dB per band, RMS change by {}", t.output, t.frf_unit, t.rms_method);
+    let _ = writeln!(
+        o,
+        "One-at-a-time effects on {} ({}); gain change in dB per band, RMS change by {}",
+        t.output, t.frf_unit, t.rms_method
+    );
     let mut head = format!("  {:<34} {:>7}", "parameter", "factor");
     for (a, b) in &t.bands_hz {
         head.push_str(&format!(" {:>11}", format!("{a}–{b} Hz")));
@@ -100,7 +108,10 @@ pub fn run(args: FrfArgs) -> anyhow::Result<()> {
     for w in &preset.warnings {
         eprintln!("{w}");
     }
-    let opts = LinearOptions { linearisation: args.linearisation, damper_speed_mps: preset.linearisation_speed_mps };
+    let opts = LinearOptions {
+        linearisation: args.linearisation,
+        damper_speed_mps: preset.linearisation_speed_mps,
+    };
     let speed = preset.settings.speed_mps;
 
     if args.oat {
@@ -109,16 +120,20 @@ pub fn run(args: FrfArgs) -> anyhow::Result<()> {
         s.output = args.to.clone();
         let t = oat_table(&preset.model, &s)?;
         return match &args.json {
-            Some(target) => write_target(target, &serde_json::to_string_pretty(&json!({"preset": preset.name, "oat": t}))?),
-            None => {
-                print_stdout(&oat_text(&t))
-            }
+            Some(target) => write_target(
+                target,
+                &serde_json::to_string_pretty(&json!({"preset": preset.name, "oat": t}))?,
+            ),
+            None => print_stdout(&oat_text(&t)),
         };
     }
 
     let Some(to) = &args.to else {
         let l = linearise_model(&preset.model, &opts)?;
-        bail!("give an output with --to; this model offers: {}", FrfOutput::names(&l.model).join(", "));
+        bail!(
+            "give an output with --to; this model offers: {}",
+            FrfOutput::names(&l.model).join(", ")
+        );
     };
 
     if args.psd {
@@ -128,17 +143,47 @@ pub fn run(args: FrfArgs) -> anyhow::Result<()> {
         let res = crate::run::execute(&preset).map_err(|p| p.error)?;
         let out = FrfOutput::parse(&res.sim.model, to)?;
         let skip = (0.1 * preset.settings.duration_s).min(5.0);
-        let dt = res.output.time_s.get(1).map(|t| t - res.output.time_s[0]).unwrap_or(preset.settings.dt_s);
-        let seg = ((8.0 / dt).round() as usize).next_power_of_two().min(res.output.len() / 4).max(16);
+        let dt = res
+            .output
+            .time_s
+            .get(1)
+            .map(|t| t - res.output.time_s[0])
+            .unwrap_or(preset.settings.dt_s);
+        let seg = ((8.0 / dt).round() as usize)
+            .next_power_of_two()
+            .min(res.output.len() / 4)
+            .max(16);
         let c = compare_psd(&res.sim, &res.output, &out, &r, dx, skip, seg)?;
         return match &args.json {
-            Some(target) => write_target(target, &serde_json::to_string_pretty(&json!({"preset": preset.name, "psd": c}))?),
+            Some(target) => write_target(
+                target,
+                &serde_json::to_string_pretty(&json!({"preset": preset.name, "psd": c}))?,
+            ),
             None => {
                 let mut o = String::new();
-                let _ = writeln!(o, "{}: PSD of {} ({}) on {}, simulated (Welch) vs linear prediction |H|² S_u; band powers in {}", preset.name, c.output, c.unit, res.road.label, c.unit.trim_end_matches("/Hz"));
-                let _ = writeln!(o, "  {:>14} {:>14} {:>14} {:>9}", "band (Hz)", "simulated", "predicted", "Δ (dB)");
+                let _ = writeln!(
+                    o,
+                    "{}: PSD of {} ({}) on {}, simulated (Welch) vs linear prediction |H|² S_u; band powers in {}",
+                    preset.name,
+                    c.output,
+                    c.unit,
+                    res.road.label,
+                    c.unit.trim_end_matches("/Hz")
+                );
+                let _ = writeln!(
+                    o,
+                    "  {:>14} {:>14} {:>14} {:>9}",
+                    "band (Hz)", "simulated", "predicted", "Δ (dB)"
+                );
                 for b in &c.bands {
-                    let _ = writeln!(o, "  {:>14} {:>14.4e} {:>14.4e} {:>+9.2}", format!("{}–{}", b.lo_hz, b.hi_hz), b.simulated, b.predicted, b.difference_db);
+                    let _ = writeln!(
+                        o,
+                        "  {:>14} {:>14.4e} {:>14.4e} {:>+9.2}",
+                        format!("{}–{}", b.lo_hz, b.hi_hz),
+                        b.simulated,
+                        b.predicted,
+                        b.difference_db
+                    );
                 }
                 print_stdout(&o)
             }
@@ -149,11 +194,20 @@ pub fn run(args: FrfArgs) -> anyhow::Result<()> {
     let out = FrfOutput::parse(&l.model, to)?;
     let input = FrfInput::parse(&l.model, args.from.as_deref())?;
     let grid = log_grid(args.fmin, args.fmax, args.points)?;
-    let frf = FrfModel { model: &l.model, lin: &l.lin, speed_mps: speed }.frf(&input, &out, &grid)?;
+    let frf = FrfModel {
+        model: &l.model,
+        lin: &l.lin,
+        speed_mps: speed,
+    }
+    .frf(&input, &out, &grid)?;
     if let Some(p) = &args.csv {
         let mut s = String::from("frequency_hz,magnitude,magnitude_db,phase_deg\n");
         for pt in frf.points() {
-            let _ = writeln!(s, "{},{},{},{}", pt.frequency_hz, pt.magnitude, pt.magnitude_db, pt.phase_deg);
+            let _ = writeln!(
+                s,
+                "{},{},{},{}",
+                pt.frequency_hz, pt.magnitude, pt.magnitude_db, pt.phase_deg
+            );
         }
         std::fs::write(p, s).with_context(|| format!("writing {}", p.display()))?;
     }
@@ -172,10 +226,22 @@ pub fn run(args: FrfArgs) -> anyhow::Result<()> {
         ),
         None => {
             let mut o = String::new();
-            let _ = writeln!(o, "{}: H from {} to {} ({}; dB re 1 {}), at {} m/s", preset.name, frf.input, frf.output, frf.unit, frf.unit, speed);
-            let _ = writeln!(o, "  {:>10} {:>14} {:>9} {:>11}", "f (Hz)", "|H|", "|H| (dB)", "phase (deg)");
+            let _ = writeln!(
+                o,
+                "{}: H from {} to {} ({}; dB re 1 {}), at {} m/s",
+                preset.name, frf.input, frf.output, frf.unit, frf.unit, speed
+            );
+            let _ = writeln!(
+                o,
+                "  {:>10} {:>14} {:>9} {:>11}",
+                "f (Hz)", "|H|", "|H| (dB)", "phase (deg)"
+            );
             for pt in frf.points() {
-                let _ = writeln!(o, "  {:>10.4} {:>14.6e} {:>9.2} {:>11.1}", pt.frequency_hz, pt.magnitude, pt.magnitude_db, pt.phase_deg);
+                let _ = writeln!(
+                    o,
+                    "  {:>10.4} {:>14.6e} {:>9.2} {:>11.1}",
+                    pt.frequency_hz, pt.magnitude, pt.magnitude_db, pt.phase_deg
+                );
             }
             print_stdout(&o)
         }

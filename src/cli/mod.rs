@@ -1,8 +1,8 @@
 //! Command-line front end: one module per subcommand.
-pub mod study;
-pub mod record;
-pub mod run;
-pub mod road;
-pub mod tui;
-pub mod modes;
 pub mod frf;
+pub mod modes;
+pub mod record;
+pub mod road;
+pub mod run;
+pub mod study;
+pub mod tui;

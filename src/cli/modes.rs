@@ -6,7 +6,9 @@ use std::fmt::Write as _;
 use anyhow::Context;
 use serde_json::json;
 
-use crate::analysis::modes::{modes_of, road_friendliness, AxleFriendliness, LinearOptions, Linearisation, Mode};
+use crate::analysis::modes::{
+    AxleFriendliness, LinearOptions, Linearisation, Mode, modes_of, road_friendliness,
+};
 use crate::cli::run::PresetArgs;
 
 #[derive(Debug, clap::Args)]
@@ -18,7 +20,11 @@ pub struct ModesArgs {
     pub json: Option<String>,
     /// Damper coefficient for the damping matrix: mean (of compression and
     /// extension), compression or extension.
-    #[arg(long, value_name = "mean|compression|extension", default_value = "mean")]
+    #[arg(
+        long,
+        value_name = "mean|compression|extension",
+        default_value = "mean"
+    )]
     pub linearisation: Linearisation,
 }
 
@@ -36,16 +42,31 @@ pub fn print_stdout(text: &str) -> anyhow::Result<()> {
     use std::io::Write;
     let mut out = std::io::stdout().lock();
     match out.write_all(text.as_bytes()).and_then(|_| out.flush()) {
-        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(anyhow::Error::new(e).context("writing to stdout")),
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            Err(anyhow::Error::new(e).context("writing to stdout"))
+        }
         _ => Ok(()),
     }
 }
 
 /// The human table of modes.
-pub fn modes_text(title: &str, modes: &[Mode], rf: &[AxleFriendliness], lin: Linearisation) -> String {
+pub fn modes_text(
+    title: &str,
+    modes: &[Mode],
+    rf: &[AxleFriendliness],
+    lin: Linearisation,
+) -> String {
     let mut o = String::new();
-    let _ = writeln!(o, "{title}: {} modes (dampers linearised with the {lin} coefficient)", modes.len());
-    let _ = writeln!(o, "  {:<30} {:>9} {:>9} {:>7} {:>11} {:>12}  shape |φ|∠phase (entries ≥ 0.01)", "mode", "f_n (Hz)", "f_d (Hz)", "ζ (%)", "Re λ (1/s)", "Im λ (rad/s)");
+    let _ = writeln!(
+        o,
+        "{title}: {} modes (dampers linearised with the {lin} coefficient)",
+        modes.len()
+    );
+    let _ = writeln!(
+        o,
+        "  {:<30} {:>9} {:>9} {:>7} {:>11} {:>12}  shape |φ|∠phase (entries ≥ 0.01)",
+        "mode", "f_n (Hz)", "f_d (Hz)", "ζ (%)", "Re λ (1/s)", "Im λ (rad/s)"
+    );
     for m in modes {
         let shape: Vec<String> = m
             .shape
@@ -65,9 +86,15 @@ pub fn modes_text(title: &str, modes: &[Mode], rf: &[AxleFriendliness], lin: Lin
             shape.join(", ")
         );
     }
-    let _ = writeln!(o, "\nRoad-friendly suspension (EU Directive 96/53/EC Annex II: bounce ≤ 2.0 Hz, damping ≥ 20 %, ≤ 50 % of it without dampers):");
+    let _ = writeln!(
+        o,
+        "\nRoad-friendly suspension (EU Directive 96/53/EC Annex II: bounce ≤ 2.0 Hz, damping ≥ 20 %, ≤ 50 % of it without dampers):"
+    );
     for a in rf {
-        let z0 = a.damping_ratio_without_dampers.map(|z| format!("{:.1} %", 100.0 * z)).unwrap_or_else(|| "–".into());
+        let z0 = a
+            .damping_ratio_without_dampers
+            .map(|z| format!("{:.1} %", 100.0 * z))
+            .unwrap_or_else(|| "–".into());
         let _ = writeln!(
             o,
             "  axle {:<10} {:<14} f_d {:.2} Hz (f_n {:.2} Hz), ζ {:.1} %, without dampers {}: {}",
@@ -77,7 +104,11 @@ pub fn modes_text(title: &str, modes: &[Mode], rf: &[AxleFriendliness], lin: Lin
             a.natural_frequency_hz,
             100.0 * a.damping_ratio,
             z0,
-            if a.pass { "PASS".to_string() } else { format!("FAIL ({})", a.reasons.join("; ")) }
+            if a.pass {
+                "PASS".to_string()
+            } else {
+                format!("FAIL ({})", a.reasons.join("; "))
+            }
         );
     }
     o
@@ -88,7 +119,10 @@ pub fn run(args: ModesArgs) -> anyhow::Result<()> {
     for w in &preset.warnings {
         eprintln!("{w}");
     }
-    let opts = LinearOptions { linearisation: args.linearisation, damper_speed_mps: preset.linearisation_speed_mps };
+    let opts = LinearOptions {
+        linearisation: args.linearisation,
+        damper_speed_mps: preset.linearisation_speed_mps,
+    };
     let (_, modes) = modes_of(&preset.model, &opts)?;
     let rf = road_friendliness(&preset.model, &opts)?;
     match &args.json {
@@ -102,8 +136,6 @@ pub fn run(args: ModesArgs) -> anyhow::Result<()> {
             });
             write_target(target, &serde_json::to_string_pretty(&v)?)
         }
-        None => {
-            print_stdout(&modes_text(&preset.name, &modes, &rf, args.linearisation))
-        }
+        None => print_stdout(&modes_text(&preset.name, &modes, &rf, args.linearisation)),
     }
 }

@@ -28,7 +28,12 @@ pub struct StreamArgs {
 
 impl Default for StreamArgs {
     fn default() -> Self {
-        StreamArgs { connect: None, serve: false, web_port: 9090, grpc_port: 9876 }
+        StreamArgs {
+            connect: None,
+            serve: false,
+            web_port: 9090,
+            grpc_port: 9876,
+        }
     }
 }
 
@@ -41,8 +46,17 @@ pub struct Recording {
 }
 
 /// Open the requested sink (at most one of file, connect, serve), or None.
-pub fn open(rrd: Option<&Path>, stream: &StreamArgs, preset: &Preset) -> anyhow::Result<Option<Recording>> {
-    let (connect, serve, web_port, grpc_port) = (stream.connect.as_deref(), stream.serve, stream.web_port, stream.grpc_port);
+pub fn open(
+    rrd: Option<&Path>,
+    stream: &StreamArgs,
+    preset: &Preset,
+) -> anyhow::Result<Option<Recording>> {
+    let (connect, serve, web_port, grpc_port) = (
+        stream.connect.as_deref(),
+        stream.serve,
+        stream.web_port,
+        stream.grpc_port,
+    );
     let n = usize::from(rrd.is_some()) + usize::from(connect.is_some()) + usize::from(serve);
     if n == 0 {
         return Ok(None);
@@ -52,20 +66,36 @@ pub fn open(rrd: Option<&Path>, stream: &StreamArgs, preset: &Preset) -> anyhow:
     }
     #[cfg(feature = "rerun")]
     {
-        use crate::record::rerun::{RerunOptions, RerunTarget, Recorder};
+        use crate::record::rerun::{Recorder, RerunOptions, RerunTarget};
         let target = if let Some(p) = rrd {
             RerunTarget::File(p.to_path_buf())
         } else if let Some(a) = connect {
-            RerunTarget::Connect(if a.is_empty() { None } else { Some(a.to_string()) })
+            RerunTarget::Connect(if a.is_empty() {
+                None
+            } else {
+                Some(a.to_string())
+            })
         } else {
-            RerunTarget::Serve { web_port, grpc_port }
+            RerunTarget::Serve {
+                web_port,
+                grpc_port,
+            }
         };
-        let name = format!("{} on {} at {:.1} km/h", preset.name, preset.road_label(), preset.settings.speed_mps * 3.6);
+        let name = format!(
+            "{} on {} at {:.1} km/h",
+            preset.name,
+            preset.road_label(),
+            preset.settings.speed_mps * 3.6
+        );
         let inner = Recorder::open(&target, &name)?;
         if let Some(url) = inner.url() {
             eprintln!("Rerun web viewer: {url}");
         }
-        Ok(Some(Recording { inner, options: RerunOptions::default(), serve }))
+        Ok(Some(Recording {
+            inner,
+            options: RerunOptions::default(),
+            serve,
+        }))
     }
     #[cfg(not(feature = "rerun"))]
     {
@@ -78,9 +108,13 @@ pub fn open(rrd: Option<&Path>, stream: &StreamArgs, preset: &Preset) -> anyhow:
 pub fn open_file(path: &Path) -> anyhow::Result<Recording> {
     #[cfg(feature = "rerun")]
     {
-        use crate::record::rerun::{RerunOptions, RerunTarget, Recorder};
+        use crate::record::rerun::{Recorder, RerunOptions, RerunTarget};
         let inner = Recorder::open(&RerunTarget::File(path.to_path_buf()), "roadrig study")?;
-        Ok(Recording { inner, options: RerunOptions::default(), serve: false })
+        Ok(Recording {
+            inner,
+            options: RerunOptions::default(),
+            serve: false,
+        })
     }
     #[cfg(not(feature = "rerun"))]
     {
@@ -92,12 +126,24 @@ pub fn open_file(path: &Path) -> anyhow::Result<Recording> {
 impl Recording {
     /// Log a run as its own recording, named by the preset and `label`
     /// (e.g. a study's factor values).
-    pub fn log_result_as(&mut self, preset: &Preset, res: &RunResult, label: &str) -> anyhow::Result<()> {
+    pub fn log_result_as(
+        &mut self,
+        preset: &Preset,
+        res: &RunResult,
+        label: &str,
+    ) -> anyhow::Result<()> {
         #[cfg(feature = "rerun")]
         {
-            let mut info = Self::info(preset, &res.sim, &res.road, res.to_json(preset), format!("```\n{}\n```", res.to_text(preset)));
+            let mut info = Self::info(
+                preset,
+                &res.sim,
+                &res.road,
+                res.to_json(preset),
+                format!("```\n{}\n```", res.to_text(preset)),
+            );
             info.preset = format!("{} [{label}]", preset.name);
-            self.inner.log_run(&res.sim.model, &res.road, &res.output, &info, &self.options)?;
+            self.inner
+                .log_run(&res.sim.model, &res.road, &res.output, &info, &self.options)?;
         }
         #[cfg(not(feature = "rerun"))]
         let _ = (preset, res, label);
@@ -108,14 +154,23 @@ impl Recording {
     pub fn set_options(&mut self, scene_fps: f64, decimate: usize) {
         #[cfg(feature = "rerun")]
         {
-            self.options = crate::record::rerun::RerunOptions { scene_fps, decimate: decimate.max(1) };
+            self.options = crate::record::rerun::RerunOptions {
+                scene_fps,
+                decimate: decimate.max(1),
+            };
         }
         #[cfg(not(feature = "rerun"))]
         let _ = (scene_fps, decimate);
     }
 
     #[cfg(feature = "rerun")]
-    fn info(preset: &Preset, sim: &Simulation, road: &Road, metrics: serde_json::Value, text: String) -> crate::record::rerun::RecordingInfo {
+    fn info(
+        preset: &Preset,
+        sim: &Simulation,
+        road: &Road,
+        metrics: serde_json::Value,
+        text: String,
+    ) -> crate::record::rerun::RecordingInfo {
         crate::record::rerun::RecordingInfo {
             preset: preset.name.clone(),
             road: road.label.clone(),
@@ -131,19 +186,39 @@ impl Recording {
     pub fn log_result(&mut self, preset: &Preset, res: &RunResult) -> anyhow::Result<()> {
         #[cfg(feature = "rerun")]
         {
-            let info = Self::info(preset, &res.sim, &res.road, res.to_json(preset), format!("```\n{}\n```", res.to_text(preset)));
-            self.inner.log_run(&res.sim.model, &res.road, &res.output, &info, &self.options)?;
+            let info = Self::info(
+                preset,
+                &res.sim,
+                &res.road,
+                res.to_json(preset),
+                format!("```\n{}\n```", res.to_text(preset)),
+            );
+            self.inner
+                .log_run(&res.sim.model, &res.road, &res.output, &info, &self.options)?;
         }
         #[cfg(not(feature = "rerun"))]
         let _ = (preset, res);
         Ok(())
     }
 
-    pub fn log_partial(&mut self, preset: &Preset, sim: &Simulation, road: &Road, out: &RunOutput) -> anyhow::Result<()> {
+    pub fn log_partial(
+        &mut self,
+        preset: &Preset,
+        sim: &Simulation,
+        road: &Road,
+        out: &RunOutput,
+    ) -> anyhow::Result<()> {
         #[cfg(feature = "rerun")]
         {
-            let info = Self::info(preset, sim, road, serde_json::json!({"failed": true}), "The run failed part-way; this is what was simulated.".into());
-            self.inner.log_run(&sim.model, road, out, &info, &self.options)?;
+            let info = Self::info(
+                preset,
+                sim,
+                road,
+                serde_json::json!({"failed": true}),
+                "The run failed part-way; this is what was simulated.".into(),
+            );
+            self.inner
+                .log_run(&sim.model, road, out, &info, &self.options)?;
         }
         #[cfg(not(feature = "rerun"))]
         let _ = (preset, sim, road, out);

@@ -119,20 +119,40 @@ pub enum RoadCommand {
 
 pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
     match cmd {
-        RoadCommand::Gen { class, gd_n0, waviness, length, spacing, seed, n_min, n_max, two_track, track_width, csv } => {
+        RoadCommand::Gen {
+            class,
+            gd_n0,
+            waviness,
+            length,
+            spacing,
+            seed,
+            n_min,
+            n_max,
+            two_track,
+            track_width,
+            csv,
+        } => {
             let (gd, class) = match (class, gd_n0) {
                 (Some(c), _) => {
-                    let k = IsoClass::from_name(&c).with_context(|| format!("--class {c}: expected an ISO 8608 class A…H"))?;
+                    let k = IsoClass::from_name(&c)
+                        .with_context(|| format!("--class {c}: expected an ISO 8608 class A…H"))?;
                     (k.gd_n0_m3(), Some(k))
                 }
                 (None, Some(g)) => (g, None),
                 (None, None) => bail!("give --class A…H or --gd-n0 M3"),
             };
-            let r = IsoRoughness { gd_n0_m3: gd, waviness, n_min_cpm: n_min, n_max_cpm: n_max };
+            let r = IsoRoughness {
+                gd_n0_m3: gd,
+                waviness,
+                n_min_cpm: n_min,
+                n_max_cpm: n_max,
+            };
             let right = match two_track {
                 None => RightTrack::Same,
                 Some(TwoTrackArg::Independent) => RightTrack::Independent,
-                Some(TwoTrackArg::Coherent) => RightTrack::Coherent { track_width_m: track_width },
+                Some(TwoTrackArg::Coherent) => RightTrack::Coherent {
+                    track_width_m: track_width,
+                },
             };
             let (left, right_p) = tracks::iso_pair(&r, spacing, length, seed, &right)?;
             let mut left = left;
@@ -142,36 +162,57 @@ pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
                 p.heights_m.truncate(n);
                 p
             });
-            let rms = (left.heights_m.iter().map(|h| h * h).sum::<f64>() / left.heights_m.len() as f64).sqrt();
+            let rms = (left.heights_m.iter().map(|h| h * h).sum::<f64>()
+                / left.heights_m.len() as f64)
+                .sqrt();
             let what = match class {
                 Some(k) => format!("ISO 8608 class {k}"),
-                None => format!("ISO 8608 Gd(n0) = {gd:e} m³ (class {})", IsoClass::containing(gd)),
+                None => format!(
+                    "ISO 8608 Gd(n0) = {gd:e} m³ (class {})",
+                    IsoClass::containing(gd)
+                ),
             };
             match &csv {
                 Some(path) => {
-                    let mut f = std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
-                    file::write_csv(&mut f, &left, right_p.as_ref()).with_context(|| format!("writing {}", path.display()))?;
+                    let mut f = std::fs::File::create(path)
+                        .with_context(|| format!("cannot create {}", path.display()))?;
+                    file::write_csv(&mut f, &left, right_p.as_ref())
+                        .with_context(|| format!("writing {}", path.display()))?;
                     eprintln!(
                         "{what} (seed {seed}), w = {waviness}: {} samples, {length} m at {spacing} m, rms {:.2} mm{} -> {}",
                         left.heights_m.len(),
                         rms * 1e3,
-                        if right_p.is_some() { ", two tracks" } else { "" },
+                        if right_p.is_some() {
+                            ", two tracks"
+                        } else {
+                            ""
+                        },
                         path.display()
                     );
                 }
                 None => {
                     let stdout = std::io::stdout();
                     let mut lock = stdout.lock();
-                    file::write_csv(&mut lock, &left, right_p.as_ref()).context("writing to standard output")?;
+                    file::write_csv(&mut lock, &left, right_p.as_ref())
+                        .context("writing to standard output")?;
                 }
             }
             Ok(())
         }
-        RoadCommand::Psd { file, csv, json, segment, height_unit } => {
+        RoadCommand::Psd {
+            file,
+            csv,
+            json,
+            segment,
+            height_unit,
+        } => {
             let m = read(&file, height_unit)?;
             let a = psd_analysis(&m.left, segment)?;
             if let Some(out) = &csv {
-                let mut f = std::io::BufWriter::new(std::fs::File::create(out).with_context(|| format!("cannot create {}", out.display()))?);
+                let mut f = std::io::BufWriter::new(
+                    std::fs::File::create(out)
+                        .with_context(|| format!("cannot create {}", out.display()))?,
+                );
                 writeln!(f, "n_cpm,psd_m3")?;
                 for (n, p) in a.psd.freq.iter().zip(&a.psd.psd) {
                     writeln!(f, "{n},{p:e}")?;
@@ -185,14 +226,23 @@ pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
             }
             Ok(())
         }
-        RoadCommand::Iri { file, segment, json, height_unit } => {
+        RoadCommand::Iri {
+            file,
+            segment,
+            json,
+            height_unit,
+        } => {
             if !(segment.is_finite() && segment > 0.0) {
                 bail!("--segment {segment}: must be a positive length in m");
             }
             let m = read(&file, height_unit)?;
             let check = |p: &Profile| -> anyhow::Result<()> {
                 if p.length_m() < 1.0 {
-                    bail!("{}: profile is only {} m long; the IRI needs at least a few metres (11 m lead-in recommended)", file.display(), p.length_m());
+                    bail!(
+                        "{}: profile is only {} m long; the IRI needs at least a few metres (11 m lead-in recommended)",
+                        file.display(),
+                        p.length_m()
+                    );
                 }
                 Ok(())
             };
@@ -210,14 +260,31 @@ pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
                     "IRI of {} (ASTM E1926 golden car, 80 km/h, 250 mm moving average, 11 m lead-in), m/km\n\n",
                     file.display()
                 );
-                s.push_str(&format!("whole profile ({:.1} m): {:.3} m/km", m.left.length_m(), left.iri_m_per_km));
+                s.push_str(&format!(
+                    "whole profile ({:.1} m): {:.3} m/km",
+                    m.left.length_m(),
+                    left.iri_m_per_km
+                ));
                 if let Some(r) = &right {
                     s.push_str(&format!("   right track: {:.3} m/km", r.iri_m_per_km));
                 }
                 s.push_str("\n\n");
-                s.push_str(&format!("{:>10} {:>10} {:>14}{}\n", "from_m", "to_m", "iri_m_per_km", if right.is_some() { "  right_m_per_km" } else { "" }));
+                s.push_str(&format!(
+                    "{:>10} {:>10} {:>14}{}\n",
+                    "from_m",
+                    "to_m",
+                    "iri_m_per_km",
+                    if right.is_some() {
+                        "  right_m_per_km"
+                    } else {
+                        ""
+                    }
+                ));
                 for (i, g) in left.segments.iter().enumerate() {
-                    s.push_str(&format!("{:>10.1} {:>10.1} {:>14.3}", g.from_m, g.to_m, g.iri_m_per_km));
+                    s.push_str(&format!(
+                        "{:>10.1} {:>10.1} {:>14.3}",
+                        g.from_m, g.to_m, g.iri_m_per_km
+                    ));
                     if let Some(r) = right.as_ref().and_then(|r| r.segments.get(i)) {
                         s.push_str(&format!("  {:>14.3}", r.iri_m_per_km));
                     }
@@ -289,20 +356,51 @@ pub fn psd_analysis(p: &Profile, segment_m: Option<f64>) -> anyhow::Result<PsdAn
     let psd = welch::welch(&p.heights_m, 1.0 / dx, seg, 0.5);
     let mut bands = Vec::new();
     for (lo, c, hi) in iso8608::octave_bands() {
-        let idx: Vec<usize> = (1..psd.freq.len()).filter(|&k| psd.freq[k] >= lo && psd.freq[k] < hi).collect();
+        let idx: Vec<usize> = (1..psd.freq.len())
+            .filter(|&k| psd.freq[k] >= lo && psd.freq[k] < hi)
+            .collect();
         if idx.len() < MIN_BINS {
             continue;
         }
         let gd = idx.iter().map(|&k| psd.psd[k]).sum::<f64>() / idx.len() as f64;
-        let unit = idx.iter().map(|&k| (psd.freq[k] / N0_CPM).powi(-2)).sum::<f64>() / idx.len() as f64;
-        bands.push(Band { n_lo_cpm: lo, n_centre_cpm: c, n_hi_cpm: hi, gd_m3: gd, gd_n0_m3: gd / unit, bins: idx.len() });
+        let unit = idx
+            .iter()
+            .map(|&k| (psd.freq[k] / N0_CPM).powi(-2))
+            .sum::<f64>()
+            / idx.len() as f64;
+        bands.push(Band {
+            n_lo_cpm: lo,
+            n_centre_cpm: c,
+            n_hi_cpm: hi,
+            gd_m3: gd,
+            gd_n0_m3: gd / unit,
+            bins: idx.len(),
+        });
     }
     if bands.is_empty() {
-        bail!("the profile ({:.1} m at {dx} m) resolves none of the ISO 8608 octave bands 0.011–2.83 cycles/m", p.length_m());
+        bail!(
+            "the profile ({:.1} m at {dx} m) resolves none of the ISO 8608 octave bands 0.011–2.83 cycles/m",
+            p.length_m()
+        );
     }
-    let usable: Vec<f64> = bands.iter().map(|b| b.gd_n0_m3).filter(|g| *g > 0.0).collect();
-    let gd_n0 = if usable.is_empty() { 0.0 } else { (usable.iter().map(|g| g.ln()).sum::<f64>() / usable.len() as f64).exp() };
-    Ok(PsdAnalysis { psd, spacing_m: dx, segment_m: seg as f64 * dx, bands, gd_n0_m3: gd_n0, class: IsoClass::containing(gd_n0) })
+    let usable: Vec<f64> = bands
+        .iter()
+        .map(|b| b.gd_n0_m3)
+        .filter(|g| *g > 0.0)
+        .collect();
+    let gd_n0 = if usable.is_empty() {
+        0.0
+    } else {
+        (usable.iter().map(|g| g.ln()).sum::<f64>() / usable.len() as f64).exp()
+    };
+    Ok(PsdAnalysis {
+        psd,
+        spacing_m: dx,
+        segment_m: seg as f64 * dx,
+        bands,
+        gd_n0_m3: gd_n0,
+        class: IsoClass::containing(gd_n0),
+    })
 }
 
 impl PsdAnalysis {
@@ -314,14 +412,26 @@ impl PsdAnalysis {
     }
 
     pub fn table(&self, file: &Path) -> String {
-        let mut s = format!("PSD of {} (left track)\n{}\n\n", file.display(), self.conventions());
-        s.push_str(&format!("{:>9} {:>15} {:>11}", "n_cpm", "band_cpm", "measured"));
+        let mut s = format!(
+            "PSD of {} (left track)\n{}\n\n",
+            file.display(),
+            self.conventions()
+        );
+        s.push_str(&format!(
+            "{:>9} {:>15} {:>11}",
+            "n_cpm", "band_cpm", "measured"
+        ));
         for k in IsoClass::ALL {
             s.push_str(&format!(" {:>9}", format!("class {k}")));
         }
         s.push_str("  falls in\n");
         for b in &self.bands {
-            s.push_str(&format!("{:>9.4} {:>15} {:>11.3e}", b.n_centre_cpm, format!("{:.4}-{:.4}", b.n_lo_cpm, b.n_hi_cpm), b.gd_m3));
+            s.push_str(&format!(
+                "{:>9.4} {:>15} {:>11.3e}",
+                b.n_centre_cpm,
+                format!("{:.4}-{:.4}", b.n_lo_cpm, b.n_hi_cpm),
+                b.gd_m3
+            ));
             for k in IsoClass::ALL {
                 let line = k.gd_n0_m3() * (b.n_centre_cpm / N0_CPM).powi(-2);
                 s.push_str(&format!(" {:>9.2e}", line));
@@ -346,7 +456,12 @@ impl PsdAnalysis {
             .map(|b| {
                 let lines: serde_json::Map<String, serde_json::Value> = IsoClass::ALL
                     .iter()
-                    .map(|k| (k.to_string(), serde_json::json!(k.gd_n0_m3() * (b.n_centre_cpm / N0_CPM).powi(-2))))
+                    .map(|k| {
+                        (
+                            k.to_string(),
+                            serde_json::json!(k.gd_n0_m3() * (b.n_centre_cpm / N0_CPM).powi(-2)),
+                        )
+                    })
                     .collect();
                 serde_json::json!({
                     "n_lo_cpm": b.n_lo_cpm, "n_centre_cpm": b.n_centre_cpm, "n_hi_cpm": b.n_hi_cpm,
@@ -371,5 +486,11 @@ impl PsdAnalysis {
 }
 
 fn fmt_lim(v: f64) -> String {
-    if v.is_infinite() { "inf".into() } else if v == 0.0 { "0".into() } else { format!("{v:.3e}") }
+    if v.is_infinite() {
+        "inf".into()
+    } else if v == 0.0 {
+        "0".into()
+    } else {
+        format!("{v:.3e}")
+    }
 }

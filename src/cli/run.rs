@@ -3,10 +3,10 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context};
+use anyhow::{Context, bail};
 
 use crate::preset::{self, Overrides, Preset};
-use crate::run::{execute, RunResult};
+use crate::run::{RunResult, execute};
 
 /// Options that change a preset before it is validated; shared by `run`,
 /// `modes`, `frf` and `tui`.
@@ -51,7 +51,9 @@ impl PresetArgs {
     pub fn overrides(&self) -> anyhow::Result<Overrides> {
         let mut set = self.set.clone();
         if let Some(v) = &self.speed {
-            let mps = preset::parse_speed(v).map_err(anyhow::Error::msg).context("--speed")?;
+            let mps = preset::parse_speed(v)
+                .map_err(anyhow::Error::msg)
+                .context("--speed")?;
             set.push(format!("run.speed_mps={mps}"));
         }
         if self.duration.is_some() && self.distance.is_some() {
@@ -70,12 +72,24 @@ impl PresetArgs {
             set.push(format!("run.integrator=\"{i}\""));
         }
         if let Some(w) = &self.window {
-            let (a, b) = w.split_once(':').with_context(|| format!("--window {w}: expected FROM:TO in seconds, e.g. 5:20"))?;
-            let a: f64 = a.trim().parse().with_context(|| format!("--window {w}: `{a}` is not a number"))?;
-            let b: f64 = b.trim().parse().with_context(|| format!("--window {w}: `{b}` is not a number"))?;
+            let (a, b) = w
+                .split_once(':')
+                .with_context(|| format!("--window {w}: expected FROM:TO in seconds, e.g. 5:20"))?;
+            let a: f64 = a
+                .trim()
+                .parse()
+                .with_context(|| format!("--window {w}: `{a}` is not a number"))?;
+            let b: f64 = b
+                .trim()
+                .parse()
+                .with_context(|| format!("--window {w}: `{b}` is not a number"))?;
             set.push(format!("run.window_s=[{a}, {b}]"));
         }
-        Ok(Overrides { set, road: self.road.clone(), load_case: self.load_case.clone() })
+        Ok(Overrides {
+            set,
+            road: self.road.clone(),
+            load_case: self.load_case.clone(),
+        })
     }
 
     pub fn load(&self) -> anyhow::Result<Preset> {
@@ -119,11 +133,23 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     for w in &preset.warnings {
         eprintln!("{w}");
     }
-    let json_target = args.json.clone().or_else(|| preset.outputs.json.as_ref().map(|p| p.display().to_string()));
+    let json_target = args.json.clone().or_else(|| {
+        preset
+            .outputs
+            .json
+            .as_ref()
+            .map(|p| p.display().to_string())
+    });
     let csv_target = args.csv.clone().or_else(|| preset.outputs.csv.clone());
     let rrd_target = args.rrd.clone().or_else(|| preset.outputs.rrd.clone());
     // Fail on unwritable outputs before simulating.
-    for p in [json_target.as_deref().filter(|j| *j != "-").map(Path::new), csv_target.as_deref()].into_iter().flatten() {
+    for p in [
+        json_target.as_deref().filter(|j| *j != "-").map(Path::new),
+        csv_target.as_deref(),
+    ]
+    .into_iter()
+    .flatten()
+    {
         check_writable(p)?;
     }
     let mut recorder = crate::cli::record::open(rrd_target.as_deref(), &args.stream, &preset)?;
@@ -162,7 +188,13 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         bail!(msg);
     }
     let res = res.expect("either a result or a failure");
-    report(&args, &preset, &res, json_target.as_deref(), csv_target.as_deref())?;
+    report(
+        &args,
+        &preset,
+        &res,
+        json_target.as_deref(),
+        csv_target.as_deref(),
+    )?;
     if let Some(mut rec) = recorder.take() {
         rec.log_result(&preset, &res)?;
         rec.finish()?;
@@ -170,8 +202,22 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn report(args: &RunArgs, preset: &Preset, res: &RunResult, json: Option<&str>, csv: Option<&Path>) -> anyhow::Result<()> {
-    let bands = if args.energy_bands.is_empty() { None } else { Some(crate::run::energy_band_sweep(preset, res, &args.energy_bands)?) };
+fn report(
+    args: &RunArgs,
+    preset: &Preset,
+    res: &RunResult,
+    json: Option<&str>,
+    csv: Option<&Path>,
+) -> anyhow::Result<()> {
+    let bands = if args.energy_bands.is_empty() {
+        None
+    } else {
+        Some(crate::run::energy_band_sweep(
+            preset,
+            res,
+            &args.energy_bands,
+        )?)
+    };
     if let Some(target) = json {
         let mut value = res.to_json(preset);
         if let Some(b) = &bands {
@@ -192,8 +238,16 @@ fn report(args: &RunArgs, preset: &Preset, res: &RunResult, json: Option<&str>, 
         if let Some(b) = &bands {
             println!("\ndissipated energy by road frequency (low-pass sweep)");
             for band in b {
-                let to = band.to_hz.map(|f| format!("{f:>7.2} Hz")).unwrap_or_else(|| "    rest  ".into());
-                println!("  {:>7.2} – {to}   {:>10.2} J   {:>6.1} %", band.from_hz, band.energy_j, 100.0 * band.share);
+                let to = band
+                    .to_hz
+                    .map(|f| format!("{f:>7.2} Hz"))
+                    .unwrap_or_else(|| "    rest  ".into());
+                println!(
+                    "  {:>7.2} – {to}   {:>10.2} J   {:>6.1} %",
+                    band.from_hz,
+                    band.energy_j,
+                    100.0 * band.share
+                );
             }
         }
         if let Some(p) = csv {
@@ -216,7 +270,11 @@ fn write_csv(out: &crate::solve::RunOutput, p: &Path) -> anyhow::Result<()> {
 /// Fail early if `p` can't be created.
 pub fn check_writable(p: &Path) -> anyhow::Result<()> {
     let existed = p.exists();
-    std::fs::OpenOptions::new().append(true).create(true).open(p).with_context(|| format!("cannot write {}", p.display()))?;
+    std::fs::OpenOptions::new()
+        .append(true)
+        .create(true)
+        .open(p)
+        .with_context(|| format!("cannot write {}", p.display()))?;
     if !existed {
         let _ = std::fs::remove_file(p);
     }

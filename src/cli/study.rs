@@ -82,7 +82,10 @@ pub fn run(args: StudyArgs, eval: &Evaluate) -> anyhow::Result<()> {
     let progress = std::io::stderr().is_terminal();
     match args.command {
         Some(StudyCommand::Merge { parts, output }) => {
-            let options = RunOptions { jobs: output.jobs, progress };
+            let options = RunOptions {
+                jobs: output.jobs,
+                progress,
+            };
             let mut read = Vec::new();
             for p in &parts {
                 read.push((p.clone(), shard::read_partial(p)?));
@@ -93,19 +96,36 @@ pub fn run(args: StudyArgs, eval: &Evaluate) -> anyhow::Result<()> {
         None => {
             let file = args.file.context("no study file given")?;
             let study = Study::load(&file)?;
-            let options = RunOptions { jobs: args.output.jobs, progress };
+            let options = RunOptions {
+                jobs: args.output.jobs,
+                progress,
+            };
             match args.shard {
                 Some(s) => {
                     let Some(json) = &args.output.json else {
-                        anyhow::bail!("--shard {}/{} needs --json FILE for the partial result", s.index, s.count);
+                        anyhow::bail!(
+                            "--shard {}/{} needs --json FILE for the partial result",
+                            s.index,
+                            s.count
+                        );
                     };
                     let part = shard::run_shard(&study, eval, s, options)?;
                     let text = serde_json::to_string_pretty(&part)?;
                     write_text(json, &text)?;
                     if let Some(csv) = &args.output.csv {
-                        let factor_names: Vec<String> = study.factors.iter().map(|f| f.name.clone()).collect();
-                        let response_names: Vec<String> = study.responses.iter().map(|r| r.name.clone()).collect();
-                        write_text(csv, &points_csv(&factor_names, &response_names, study.seeds.len(), &part.points))?;
+                        let factor_names: Vec<String> =
+                            study.factors.iter().map(|f| f.name.clone()).collect();
+                        let response_names: Vec<String> =
+                            study.responses.iter().map(|r| r.name.clone()).collect();
+                        write_text(
+                            csv,
+                            &points_csv(
+                                &factor_names,
+                                &response_names,
+                                study.seeds.len(),
+                                &part.points,
+                            ),
+                        )?;
                     }
                     let failed = part.points.iter().filter(|p| p.error.is_some()).count();
                     let msg = format!(
@@ -136,7 +156,11 @@ pub fn run(args: StudyArgs, eval: &Evaluate) -> anyhow::Result<()> {
 }
 
 /// Merges partial results and analyses them (the same report as an unsharded run).
-pub fn merge(parts: &[(PathBuf, shard::PartialResult)], eval: &Evaluate, options: RunOptions) -> anyhow::Result<StudyReport> {
+pub fn merge(
+    parts: &[(PathBuf, shard::PartialResult)],
+    eval: &Evaluate,
+    options: RunOptions,
+) -> anyhow::Result<StudyReport> {
     let (study, points) = shard::merge_partials(parts)?;
     let design = runner::study_design(&study).map_err(anyhow::Error::msg)?;
     runner::finish(&study, design, points, eval, options)
@@ -164,7 +188,15 @@ fn write_outputs(report: &StudyReport, output: &OutputArgs) -> anyhow::Result<()
     if let Some(csv) = &output.csv {
         let factor_names: Vec<String> = report.factors.iter().map(|f| f.name.clone()).collect();
         let response_names: Vec<String> = report.responses.iter().map(|r| r.name.clone()).collect();
-        write_text(csv, &points_csv(&factor_names, &response_names, report.seeds.len(), &report.points))?;
+        write_text(
+            csv,
+            &points_csv(
+                &factor_names,
+                &response_names,
+                report.seeds.len(),
+                &report.points,
+            ),
+        )?;
     }
     for p in report.points.iter().filter(|p| p.error.is_some()) {
         eprintln!("failed: {}", p.error.as_deref().unwrap_or(""));
@@ -173,12 +205,21 @@ fn write_outputs(report: &StudyReport, output: &OutputArgs) -> anyhow::Result<()
 }
 
 fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n', '\r']) { format!("\"{}\"", s.replace('"', "\"\"")) } else { s.to_string() }
+    if s.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
 }
 
 /// CSV with one row per design point: index, label, factors, responses
 /// (means; with several seeds also `<name>_sd`), error.
-pub fn points_csv(factors: &[String], responses: &[String], seeds: usize, points: &[PointResult]) -> String {
+pub fn points_csv(
+    factors: &[String],
+    responses: &[String],
+    seeds: usize,
+    points: &[PointResult],
+) -> String {
     let mut header: Vec<String> = vec!["index".into(), "label".into()];
     header.extend(factors.iter().cloned());
     for r in responses {
@@ -188,15 +229,36 @@ pub fn points_csv(factors: &[String], responses: &[String], seeds: usize, points
         }
     }
     header.push("error".into());
-    let mut out = header.iter().map(|h| csv_field(h)).collect::<Vec<_>>().join(",");
+    let mut out = header
+        .iter()
+        .map(|h| csv_field(h))
+        .collect::<Vec<_>>()
+        .join(",");
     out.push('\n');
     for p in points {
-        let mut row = vec![p.index.to_string(), csv_field(p.label.as_deref().unwrap_or(""))];
+        let mut row = vec![
+            p.index.to_string(),
+            csv_field(p.label.as_deref().unwrap_or("")),
+        ];
         row.extend(p.factors.iter().map(|v| v.to_string()));
         for k in 0..responses.len() {
-            row.push(p.mean.get(k).copied().flatten().map(|v| v.to_string()).unwrap_or_default());
+            row.push(
+                p.mean
+                    .get(k)
+                    .copied()
+                    .flatten()
+                    .map(|v| v.to_string())
+                    .unwrap_or_default(),
+            );
             if seeds > 1 {
-                row.push(p.std_dev.get(k).copied().flatten().map(|v| v.to_string()).unwrap_or_default());
+                row.push(
+                    p.std_dev
+                        .get(k)
+                        .copied()
+                        .flatten()
+                        .map(|v| v.to_string())
+                        .unwrap_or_default(),
+                );
             }
         }
         row.push(csv_field(p.error.as_deref().unwrap_or("")));
@@ -264,7 +326,13 @@ fn table(header: &[String], rows: &[Vec<String>]) -> String {
         s.trim_end().to_string() + "\n"
     };
     let mut out = line(header);
-    out.push_str(&width.iter().map(|w| "-".repeat(*w)).collect::<Vec<_>>().join("  "));
+    out.push_str(
+        &width
+            .iter()
+            .map(|w| "-".repeat(*w))
+            .collect::<Vec<_>>()
+            .join("  "),
+    );
     out.push('\n');
     for r in rows {
         out.push_str(&line(r));
@@ -282,18 +350,37 @@ pub fn render_report(r: &StudyReport) -> String {
         format!("{} seeds per point", r.seeds.len())
     };
     if let Some(d) = &r.design {
-        let _ = writeln!(s, "Design: {}, {} points, {seeds}", d.kind.label(), d.points.len());
+        let _ = writeln!(
+            s,
+            "Design: {}, {} points, {seeds}",
+            d.kind.label(),
+            d.points.len()
+        );
     }
     let _ = writeln!(s);
     let ftable: Vec<Vec<String>> = r
         .factors
         .iter()
         .map(|f| {
-            vec![f.letter.to_string(), f.name.clone(), f.key.clone(), fmt_opt(f.low), fmt_opt(f.high), fmt_opt(f.base)]
+            vec![
+                f.letter.to_string(),
+                f.name.clone(),
+                f.key.clone(),
+                fmt_opt(f.low),
+                fmt_opt(f.high),
+                fmt_opt(f.base),
+            ]
         })
         .collect();
     s.push_str(&table(
-        &["".into(), "factor".into(), "key".into(), "low".into(), "high".into(), "base".into()],
+        &[
+            "".into(),
+            "factor".into(),
+            "key".into(),
+            "low".into(),
+            "high".into(),
+            "base".into(),
+        ],
         &ftable,
     ));
     let _ = writeln!(s);
@@ -348,7 +435,15 @@ pub fn render_report(r: &StudyReport) -> String {
                 row
             })
             .collect();
-        let _ = writeln!(s, "Design points{}:", if multi { " (mean and standard deviation over the seeds)" } else { "" });
+        let _ = writeln!(
+            s,
+            "Design points{}:",
+            if multi {
+                " (mean and standard deviation over the seeds)"
+            } else {
+                ""
+            }
+        );
         s.push_str(&table(&header, &rows));
         let _ = writeln!(s);
         let resp_text: Vec<String> = r
@@ -363,27 +458,30 @@ pub fn render_report(r: &StudyReport) -> String {
         let _ = writeln!(s);
     }
     // One-at-a-time: change relative to the base point.
-    if r.design.as_ref().is_some_and(|d| d.kind == DesignKind::OneAtATime)
-        && let Some(base) = r.points.first().filter(|p| p.error.is_none()) {
-            let mut header = vec!["point".to_string()];
-            header.extend(r.responses.iter().map(|x| format!("{} %", x.name)));
-            let rows: Vec<Vec<String>> = r.points[1..]
-                .iter()
-                .map(|p| {
-                    let mut row = vec![p.label.clone().unwrap_or_default()];
-                    for k in 0..r.responses.len() {
-                        row.push(match (p.mean[k], base.mean[k]) {
-                            (Some(v), Some(b)) if b != 0.0 => format!("{:+.2}", 100.0 * (v - b) / b),
-                            _ => "-".into(),
-                        });
-                    }
-                    row
-                })
-                .collect();
-            let _ = writeln!(s, "Change relative to the base point:");
-            s.push_str(&table(&header, &rows));
-            let _ = writeln!(s);
-        }
+    if r.design
+        .as_ref()
+        .is_some_and(|d| d.kind == DesignKind::OneAtATime)
+        && let Some(base) = r.points.first().filter(|p| p.error.is_none())
+    {
+        let mut header = vec!["point".to_string()];
+        header.extend(r.responses.iter().map(|x| format!("{} %", x.name)));
+        let rows: Vec<Vec<String>> = r.points[1..]
+            .iter()
+            .map(|p| {
+                let mut row = vec![p.label.clone().unwrap_or_default()];
+                for k in 0..r.responses.len() {
+                    row.push(match (p.mean[k], base.mean[k]) {
+                        (Some(v), Some(b)) if b != 0.0 => format!("{:+.2}", 100.0 * (v - b) / b),
+                        _ => "-".into(),
+                    });
+                }
+                row
+            })
+            .collect();
+        let _ = writeln!(s, "Change relative to the base point:");
+        s.push_str(&table(&header, &rows));
+        let _ = writeln!(s);
+    }
     for a in &r.analyses {
         let _ = writeln!(s, "== Response {} ==", a.response);
         if !a.skipped_points.is_empty() {
@@ -397,10 +495,24 @@ pub fn render_report(r: &StudyReport) -> String {
         let rows: Vec<Vec<String>> = an
             .pareto
             .iter()
-            .map(|p| vec![p.term.clone(), p.name.clone(), fmt_num(p.effect), fmt_num(p.standardized), fmt_p(p.p)])
+            .map(|p| {
+                vec![
+                    p.term.clone(),
+                    p.name.clone(),
+                    fmt_num(p.effect),
+                    fmt_num(p.standardized),
+                    fmt_p(p.p),
+                ]
+            })
             .collect();
         s.push_str(&table(
-            &["term".into(), "factors".into(), "effect".into(), "standardised".into(), "p".into()],
+            &[
+                "term".into(),
+                "factors".into(),
+                "effect".into(),
+                "standardised".into(),
+                "p".into(),
+            ],
             &rows,
         ));
         if let Some(reference) = an.pareto_reference {
@@ -424,14 +536,26 @@ pub fn render_report(r: &StudyReport) -> String {
         if !an.removed.is_empty() {
             let _ = writeln!(s, "Backward elimination (alpha, hierarchical):");
             for step in &an.removed {
-                let _ = writeln!(s, "  removed {} ({}): {}", step.term, step.name, step.reason);
+                let _ = writeln!(
+                    s,
+                    "  removed {} ({}): {}",
+                    step.term, step.name, step.reason
+                );
             }
             let _ = writeln!(s);
             let _ = writeln!(s, "Analysis of variance (reduced model):");
             s.push_str(&anova_table(&an.reduced));
             let _ = writeln!(s);
         }
-        let _ = writeln!(s, "Coded coefficients ({} model):", if an.removed.is_empty() { "full" } else { "reduced" });
+        let _ = writeln!(
+            s,
+            "Coded coefficients ({} model):",
+            if an.removed.is_empty() {
+                "full"
+            } else {
+                "reduced"
+            }
+        );
         let rows: Vec<Vec<String>> = an
             .reduced
             .coefficients
@@ -448,7 +572,14 @@ pub fn render_report(r: &StudyReport) -> String {
             })
             .collect();
         s.push_str(&table(
-            &["term".into(), "effect".into(), "coef".into(), "SE coef".into(), "t".into(), "p".into()],
+            &[
+                "term".into(),
+                "effect".into(),
+                "coef".into(),
+                "SE coef".into(),
+                "t".into(),
+                "p".into(),
+            ],
             &rows,
         ));
         let _ = writeln!(
@@ -456,12 +587,24 @@ pub fn render_report(r: &StudyReport) -> String {
             "S = {}   R-sq = {:.2}%   R-sq(adj) = {}\n",
             fmt_opt(an.reduced.s),
             100.0 * an.reduced.r2,
-            an.reduced.r2_adj.map(|v| format!("{:.2}%", 100.0 * v)).unwrap_or_else(|| "-".into())
+            an.reduced
+                .r2_adj
+                .map(|v| format!("{:.2}%", 100.0 * v))
+                .unwrap_or_else(|| "-".into())
         );
     }
     if let Some(d) = &r.desirability {
-        let _ = writeln!(s, "== Response optimiser (desirability, {} grid points + Nelder-Mead) ==", d.grid_points);
-        let opt: Vec<String> = r.factors.iter().zip(&d.optimum).map(|(f, v)| format!("{} = {}", f.name, fmt_num(*v))).collect();
+        let _ = writeln!(
+            s,
+            "== Response optimiser (desirability, {} grid points + Nelder-Mead) ==",
+            d.grid_points
+        );
+        let opt: Vec<String> = r
+            .factors
+            .iter()
+            .zip(&d.optimum)
+            .map(|(f, v)| format!("{} = {}", f.name, fmt_num(*v)))
+            .collect();
         let _ = writeln!(s, "optimum: {}", opt.join(", "));
         let mut rows = Vec::new();
         for (i, name) in d.responses.iter().enumerate() {
@@ -469,13 +612,27 @@ pub fn render_report(r: &StudyReport) -> String {
             rows.push(vec![
                 name.clone(),
                 format!("{:?}", f.kind).to_lowercase(),
-                if f.lower.is_finite() { fmt_num(f.lower) } else { "-".into() },
+                if f.lower.is_finite() {
+                    fmt_num(f.lower)
+                } else {
+                    "-".into()
+                },
                 fmt_num(f.target),
-                if f.upper.is_finite() { fmt_num(f.upper) } else { "-".into() },
+                if f.upper.is_finite() {
+                    fmt_num(f.upper)
+                } else {
+                    "-".into()
+                },
                 fmt_num(d.predicted[i]),
                 format!("{:.4}", d.predicted_desirability[i]),
-                d.simulated.as_ref().map(|v| fmt_num(v[i])).unwrap_or_else(|| "-".into()),
-                d.simulated_desirability.as_ref().map(|v| format!("{:.4}", v[i])).unwrap_or_else(|| "-".into()),
+                d.simulated
+                    .as_ref()
+                    .map(|v| fmt_num(v[i]))
+                    .unwrap_or_else(|| "-".into()),
+                d.simulated_desirability
+                    .as_ref()
+                    .map(|v| format!("{:.4}", v[i]))
+                    .unwrap_or_else(|| "-".into()),
             ]);
         }
         s.push_str(&table(
@@ -496,7 +653,9 @@ pub fn render_report(r: &StudyReport) -> String {
             s,
             "composite desirability: predicted {:.4}, simulated {}",
             d.predicted_composite,
-            d.simulated_composite.map(|v| format!("{v:.4}")).unwrap_or_else(|| "-".into())
+            d.simulated_composite
+                .map(|v| format!("{v:.4}"))
+                .unwrap_or_else(|| "-".into())
         );
         if let Some(e) = &d.simulation_error {
             let _ = writeln!(s, "verification failed: {e}");
@@ -504,7 +663,12 @@ pub fn render_report(r: &StudyReport) -> String {
         let _ = writeln!(s);
     }
     if let Some(o) = &r.optimize {
-        let _ = writeln!(s, "== Direct optimiser (bounded Nelder-Mead on the simulation): {} {} ==", format!("{:?}", o.goal).to_lowercase(), o.objective);
+        let _ = writeln!(
+            s,
+            "== Direct optimiser (bounded Nelder-Mead on the simulation): {} {} ==",
+            format!("{:?}", o.goal).to_lowercase(),
+            o.objective
+        );
         let mut header = vec!["eval".to_string()];
         header.extend(o.variables.iter().cloned());
         header.push(o.objective.clone());
@@ -524,7 +688,12 @@ pub fn render_report(r: &StudyReport) -> String {
             })
             .collect();
         s.push_str(&table(&header, &rows));
-        let opt: Vec<String> = o.variables.iter().zip(&o.optimum).map(|(n, v)| format!("{n} = {}", fmt_num(*v))).collect();
+        let opt: Vec<String> = o
+            .variables
+            .iter()
+            .zip(&o.optimum)
+            .map(|(n, v)| format!("{n} = {}", fmt_num(*v)))
+            .collect();
         let _ = writeln!(
             s,
             "optimum: {} -> {} = {} ({} evaluations, {})",
@@ -532,7 +701,11 @@ pub fn render_report(r: &StudyReport) -> String {
             o.objective,
             fmt_num(o.value),
             o.evaluations,
-            if o.converged { "converged" } else { "stopped at max_evaluations" }
+            if o.converged {
+                "converged"
+            } else {
+                "stopped at max_evaluations"
+            }
         );
         let _ = writeln!(s);
     }
@@ -558,7 +731,14 @@ fn anova_table(m: &crate::study::anova::ModelSummary) -> String {
         })
         .collect();
     table(
-        &["source".into(), "DF".into(), "Adj SS".into(), "Adj MS".into(), "F".into(), "p".into()],
+        &[
+            "source".into(),
+            "DF".into(),
+            "Adj SS".into(),
+            "Adj MS".into(),
+            "F".into(),
+            "p".into(),
+        ],
         &rows,
     )
 }
@@ -571,13 +751,22 @@ pub fn run_cli(args: StudyArgs) -> anyhow::Result<()> {
     };
     crate::cli::run::check_writable(&path)?;
     let rec = std::sync::Mutex::new(crate::cli::record::open_file(&path)?);
-    let record = |p: &crate::preset::Preset, r: &crate::run::RunResult, set: &[String]| -> anyhow::Result<()> {
-        let mut guard = rec.lock().map_err(|_| anyhow::anyhow!("the recording failed in another thread"))?;
+    let record = |p: &crate::preset::Preset,
+                  r: &crate::run::RunResult,
+                  set: &[String]|
+     -> anyhow::Result<()> {
+        let mut guard = rec
+            .lock()
+            .map_err(|_| anyhow::anyhow!("the recording failed in another thread"))?;
         guard.log_result_as(p, r, &set.join(", "))
     };
-    let eval = |p: &Path, ov: &[(String, toml_edit::Value)], seed: Option<u64>| crate::run::evaluate_with(p, ov, seed, &record);
+    let eval = |p: &Path, ov: &[(String, toml_edit::Value)], seed: Option<u64>| {
+        crate::run::evaluate_with(p, ov, seed, &record)
+    };
     let result = run(args, &eval);
-    let rec = rec.into_inner().map_err(|_| anyhow::anyhow!("the recording failed in another thread"))?;
+    let rec = rec
+        .into_inner()
+        .map_err(|_| anyhow::anyhow!("the recording failed in another thread"))?;
     rec.finish()?;
     if result.is_ok() {
         eprintln!("recording: {}", path.display());

@@ -21,15 +21,25 @@ pub struct TuiArgs {
 
 impl TuiArgs {
     pub fn for_preset(preset: PathBuf) -> Self {
-        TuiArgs { preset, set: Vec::new(), stream: crate::cli::record::StreamArgs::default() }
+        TuiArgs {
+            preset,
+            set: Vec::new(),
+            stream: crate::cli::record::StreamArgs::default(),
+        }
     }
 }
 
 pub fn run(args: TuiArgs) -> anyhow::Result<()> {
     // Open the stream before the terminal switches screens: it may print the viewer URL.
     let stream = if args.stream.serve || args.stream.connect.is_some() {
-        let preset = crate::preset::load(&args.preset, &crate::preset::Overrides { set: args.set.clone(), ..Default::default() })
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        let preset = crate::preset::load(
+            &args.preset,
+            &crate::preset::Overrides {
+                set: args.set.clone(),
+                ..Default::default()
+            },
+        )
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
         crate::cli::record::open(None, &args.stream, &preset)?
     } else {
         None

@@ -26,7 +26,11 @@ pub struct Layout {
 
 impl Layout {
     pub fn of(model: &Model) -> Self {
-        Layout { n: model.n_dofs(), n_dampers: model.dampers.len(), n_tyres: model.tyres.len() }
+        Layout {
+            n: model.n_dofs(),
+            n_dampers: model.dampers.len(),
+            n_tyres: model.tyres.len(),
+        }
     }
     pub fn len(&self) -> usize {
         2 * self.n + self.n_dampers + 2 * self.n_tyres
@@ -95,9 +99,18 @@ struct Row {
 
 impl Row {
     fn between(a: &super::Attach, b: Option<&super::Attach>) -> Row {
-        let mut row = Row { idx: [0; 6], c: [0.0; 6], n: 0 };
+        let mut row = Row {
+            idx: [0; 6],
+            c: [0.0; 6],
+            n: 0,
+        };
         let b_terms = b.map(|b| b.terms()).unwrap_or(&[]);
-        for (&(i, c), sign) in a.terms().iter().map(|t| (t, 1.0)).chain(b_terms.iter().map(|t| (t, -1.0))) {
+        for (&(i, c), sign) in a
+            .terms()
+            .iter()
+            .map(|t| (t, 1.0))
+            .chain(b_terms.iter().map(|t| (t, -1.0)))
+        {
             match row.idx[..row.n].iter().position(|&j| j == i) {
                 Some(k) => row.c[k] += sign * c,
                 None => {
@@ -112,7 +125,12 @@ impl Row {
 
     #[inline(always)]
     fn dot(&self, x: &[f64]) -> f64 {
-        self.idx.iter().zip(&self.c).take(self.n).map(|(&i, &c)| c * x[i]).sum()
+        self.idx
+            .iter()
+            .zip(&self.c)
+            .take(self.n)
+            .map(|(&i, &c)| c * x[i])
+            .sum()
     }
 
     /// Add a force `f` acting on end a (and −f on end b).
@@ -151,9 +169,21 @@ impl<'m> Evaluator<'m> {
             inv_inertia,
             gravity_force,
             forces: vec![0.0; n],
-            spring_rows: model.springs.iter().map(|s| Row::between(&s.upper, Some(&s.lower))).collect(),
-            damper_rows: model.dampers.iter().map(|d| Row::between(&d.upper, Some(&d.lower))).collect(),
-            tyre_rows: model.tyres.iter().map(|t| Row::between(&t.wheel, t.pavement.as_ref())).collect(),
+            spring_rows: model
+                .springs
+                .iter()
+                .map(|s| Row::between(&s.upper, Some(&s.lower)))
+                .collect(),
+            damper_rows: model
+                .dampers
+                .iter()
+                .map(|d| Row::between(&d.upper, Some(&d.lower)))
+                .collect(),
+            tyre_rows: model
+                .tyres
+                .iter()
+                .map(|t| Row::between(&t.wheel, t.pavement.as_ref()))
+                .collect(),
         }
     }
 
@@ -165,7 +195,10 @@ impl<'m> Evaluator<'m> {
             Some(p) => (p.value(q), p.value(v)),
             None => (0.0, 0.0),
         };
-        (zs + input.height_m - t.wheel.value(q), vs + input.rate_mps - t.wheel.value(v))
+        (
+            zs + input.height_m - t.wheel.value(q),
+            vs + input.rate_mps - t.wheel.value(v),
+        )
     }
 
     /// The contact switching function g = k Δ + c Δ̇ of tyre `i`: the force
@@ -179,7 +212,14 @@ impl<'m> Evaluator<'m> {
 
     /// dy/dt. `contact[i]` fixes each tyre's mode for the step (the solver
     /// locates the switches), so the right-hand side is smooth within a step.
-    pub fn rhs(&mut self, y: &[f64], inputs: &[TyreInput], contact: &[bool], dy: &mut [f64], mut probe: Option<&mut Probe>) {
+    pub fn rhs(
+        &mut self,
+        y: &[f64],
+        inputs: &[TyreInput],
+        contact: &[bool],
+        dy: &mut [f64],
+        mut probe: Option<&mut Probe>,
+    ) {
         let lay = self.layout;
         let n = lay.n;
         let (q, rest) = y.split_at(n);
@@ -215,7 +255,11 @@ impl<'m> Evaluator<'m> {
         for (i, (t, row)) in m.tyres.iter().zip(&self.tyre_rows).enumerate() {
             let d = inputs[i].height_m - row.dot(q);
             let dd = inputs[i].rate_mps - row.dot(v);
-            let f = if contact[i] { t.stiffness_npm * d + t.damping_nspm * dd } else { 0.0 };
+            let f = if contact[i] {
+                t.stiffness_npm * d + t.damping_nspm * dd
+            } else {
+                0.0
+            };
             row.scatter(f, forces);
             // Stored energy is ½ k max(Δ,0)²; everything else the tyre absorbs
             // is dissipated: F Δ̇ − k Δ⁺ Δ̇ (≥ 0 in both modes).
@@ -240,8 +284,17 @@ impl<'m> Evaluator<'m> {
         let n = self.layout.n;
         let m = self.model;
         let (q, v) = (&y[..n], &y[n..2 * n]);
-        let kinetic: f64 = m.dofs.iter().zip(v).map(|(d, v)| 0.5 * d.inertia * v * v).sum();
-        let mut potential: f64 = m.bodies.iter().map(|b| b.mass_kg * m.gravity_mps2 * q[b.heave]).sum();
+        let kinetic: f64 = m
+            .dofs
+            .iter()
+            .zip(v)
+            .map(|(d, v)| 0.5 * d.inertia * v * v)
+            .sum();
+        let mut potential: f64 = m
+            .bodies
+            .iter()
+            .map(|b| b.mass_kg * m.gravity_mps2 * q[b.heave])
+            .sum();
         for s in &m.springs {
             potential += s.law.energy(s.upper.value(q) - s.lower.value(q));
         }
@@ -252,4 +305,3 @@ impl<'m> Evaluator<'m> {
         (kinetic, potential)
     }
 }
-

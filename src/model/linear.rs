@@ -48,7 +48,12 @@ pub fn linearise(model: &Model, eq: &Equilibrium, damper_speed_mps: f64) -> Line
         add_element(&mut k, &s.upper, Some(&s.lower), s.law.tangent(d));
     }
     for dmp in &model.dampers {
-        add_element(&mut c, &dmp.upper, Some(&dmp.lower), dmp.law.linearised(damper_speed_mps));
+        add_element(
+            &mut c,
+            &dmp.upper,
+            Some(&dmp.lower),
+            dmp.law.linearised(damper_speed_mps),
+        );
     }
     let mut input_k = DMatrix::zeros(n, nt);
     let mut input_c = DMatrix::zeros(n, nt);
@@ -67,7 +72,14 @@ pub fn linearise(model: &Model, eq: &Equilibrium, damper_speed_mps: f64) -> Line
             }
         }
     }
-    LinearModel { dof_names: model.dofs.iter().map(|d| d.name.clone()).collect(), m, c, k, input_k, input_c }
+    LinearModel {
+        dof_names: model.dofs.iter().map(|d| d.name.clone()).collect(),
+        m,
+        c,
+        k,
+        input_k,
+        input_c,
+    }
 }
 
 impl LinearModel {
@@ -75,7 +87,8 @@ impl LinearModel {
     /// shapes (columns, mass-normalised) from `K φ = ω² M φ`.
     pub fn undamped_modes(&self) -> (Vec<f64>, DMatrix<f64>) {
         let n = self.m.nrows();
-        let inv_sqrt: DVector<f64> = DVector::from_iterator(n, (0..n).map(|i| 1.0 / self.m[(i, i)].sqrt()));
+        let inv_sqrt: DVector<f64> =
+            DVector::from_iterator(n, (0..n).map(|i| 1.0 / self.m[(i, i)].sqrt()));
         let mut a = self.k.clone();
         for i in 0..n {
             for j in 0..n {
@@ -85,7 +98,10 @@ impl LinearModel {
         let eig = SymmetricEigen::new(a);
         let mut idx: Vec<usize> = (0..n).collect();
         idx.sort_by(|&x, &y| eig.eigenvalues[x].total_cmp(&eig.eigenvalues[y]));
-        let omegas = idx.iter().map(|&i| eig.eigenvalues[i].max(0.0).sqrt()).collect();
+        let omegas = idx
+            .iter()
+            .map(|&i| eig.eigenvalues[i].max(0.0).sqrt())
+            .collect();
         let mut shapes = DMatrix::zeros(n, n);
         for (col, &i) in idx.iter().enumerate() {
             for r in 0..n {
@@ -102,11 +118,18 @@ impl LinearModel {
         if n == 0 {
             return 0.0;
         }
-        let minv = DMatrix::from_diagonal(&DVector::from_iterator(n, (0..n).map(|i| 1.0 / self.m[(i, i)])));
+        let minv = DMatrix::from_diagonal(&DVector::from_iterator(
+            n,
+            (0..n).map(|i| 1.0 / self.m[(i, i)]),
+        ));
         let mut a = DMatrix::zeros(2 * n, 2 * n);
-        a.view_mut((0, n), (n, n)).copy_from(&DMatrix::identity(n, n));
+        a.view_mut((0, n), (n, n))
+            .copy_from(&DMatrix::identity(n, n));
         a.view_mut((n, 0), (n, n)).copy_from(&(-&minv * &self.k));
         a.view_mut((n, n), (n, n)).copy_from(&(-&minv * &self.c));
-        a.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max)
+        a.complex_eigenvalues()
+            .iter()
+            .map(|z| z.norm())
+            .fold(0.0, f64::max)
     }
 }

@@ -108,13 +108,25 @@ pub struct Attach {
 
 impl Attach {
     pub fn ground(x_m: f64, y_m: f64) -> Self {
-        Attach { body: None, x_m, y_m, terms: [(0, 0.0); 3], n: 0 }
+        Attach {
+            body: None,
+            x_m,
+            y_m,
+            terms: [(0, 0.0); 3],
+            n: 0,
+        }
     }
 
     /// A point at (x, y) in the vehicle frame on `body`.
     pub fn on(bodies: &[Body], body: usize, x_m: f64, y_m: f64) -> Self {
         let b = &bodies[body];
-        let mut a = Attach { body: Some(body), x_m, y_m, terms: [(0, 0.0); 3], n: 0 };
+        let mut a = Attach {
+            body: Some(body),
+            x_m,
+            y_m,
+            terms: [(0, 0.0); 3],
+            n: 0,
+        };
         a.push(b.heave, 1.0);
         if let Some(p) = b.pitch {
             a.push(p, x_m - b.position_m[0]);
@@ -156,7 +168,9 @@ impl Attach {
 /// from the free length (m).
 #[derive(Debug, Clone, PartialEq)]
 pub enum SpringLaw {
-    Linear { stiffness_npm: f64 },
+    Linear {
+        stiffness_npm: f64,
+    },
     /// Linear spring with bump (compression) and rebound (extension) stops:
     /// extra stiffness beyond a clearance measured from the static position.
     /// `bump_at_m`/`rebound_at_m` are the extensions where the stops engage,
@@ -173,15 +187,27 @@ pub enum SpringLaw {
     /// Air spring whose rate follows the static load it carries (levelled
     /// bellows): linear with a rate interpolated in `rate_by_load` (load in N,
     /// rate in N/m), resolved at static equilibrium into `stiffness_npm`.
-    Air { rate_by_load: Vec<(f64, f64)>, stiffness_npm: f64 },
+    Air {
+        rate_by_load: Vec<(f64, f64)>,
+        stiffness_npm: f64,
+    },
 }
 
 impl SpringLaw {
     #[inline]
     pub fn tension(&self, d: f64) -> f64 {
         match *self {
-            SpringLaw::Linear { stiffness_npm } | SpringLaw::Air { stiffness_npm, .. } => stiffness_npm * d,
-            SpringLaw::Stops { stiffness_npm, bump_stiffness_npm, rebound_stiffness_npm, bump_at_m, rebound_at_m, .. } => {
+            SpringLaw::Linear { stiffness_npm } | SpringLaw::Air { stiffness_npm, .. } => {
+                stiffness_npm * d
+            }
+            SpringLaw::Stops {
+                stiffness_npm,
+                bump_stiffness_npm,
+                rebound_stiffness_npm,
+                bump_at_m,
+                rebound_at_m,
+                ..
+            } => {
                 let mut t = stiffness_npm * d;
                 if d < bump_at_m {
                     t += bump_stiffness_npm * (d - bump_at_m);
@@ -196,8 +222,17 @@ impl SpringLaw {
     /// dT/dδ.
     pub fn tangent(&self, d: f64) -> f64 {
         match *self {
-            SpringLaw::Linear { stiffness_npm } | SpringLaw::Air { stiffness_npm, .. } => stiffness_npm,
-            SpringLaw::Stops { stiffness_npm, bump_stiffness_npm, rebound_stiffness_npm, bump_at_m, rebound_at_m, .. } => {
+            SpringLaw::Linear { stiffness_npm } | SpringLaw::Air { stiffness_npm, .. } => {
+                stiffness_npm
+            }
+            SpringLaw::Stops {
+                stiffness_npm,
+                bump_stiffness_npm,
+                rebound_stiffness_npm,
+                bump_at_m,
+                rebound_at_m,
+                ..
+            } => {
                 if d < bump_at_m {
                     stiffness_npm + bump_stiffness_npm
                 } else if d > rebound_at_m {
@@ -212,8 +247,17 @@ impl SpringLaw {
     /// Stored energy ∫₀^δ T dδ, J.
     pub fn energy(&self, d: f64) -> f64 {
         match *self {
-            SpringLaw::Linear { stiffness_npm } | SpringLaw::Air { stiffness_npm, .. } => 0.5 * stiffness_npm * d * d,
-            SpringLaw::Stops { stiffness_npm, bump_stiffness_npm, rebound_stiffness_npm, bump_at_m, rebound_at_m, .. } => {
+            SpringLaw::Linear { stiffness_npm } | SpringLaw::Air { stiffness_npm, .. } => {
+                0.5 * stiffness_npm * d * d
+            }
+            SpringLaw::Stops {
+                stiffness_npm,
+                bump_stiffness_npm,
+                rebound_stiffness_npm,
+                bump_at_m,
+                rebound_at_m,
+                ..
+            } => {
                 let mut e = 0.5 * stiffness_npm * d * d;
                 if d < bump_at_m {
                     e += 0.5 * bump_stiffness_npm * (d - bump_at_m).powi(2);
@@ -238,11 +282,19 @@ impl SpringLaw {
 /// (m/s, positive = extension / rebound).
 #[derive(Debug, Clone, PartialEq)]
 pub enum DamperLaw {
-    Linear { coefficient_nspm: f64 },
-    Asymmetric { compression_nspm: f64, extension_nspm: f64 },
+    Linear {
+        coefficient_nspm: f64,
+    },
+    Asymmetric {
+        compression_nspm: f64,
+        extension_nspm: f64,
+    },
     /// Piecewise-linear force–velocity points, sorted by velocity, through
     /// the origin; linear extrapolation beyond the ends.
-    Table { velocity_mps: Vec<f64>, force_n: Vec<f64> },
+    Table {
+        velocity_mps: Vec<f64>,
+        force_n: Vec<f64>,
+    },
 }
 
 impl DamperLaw {
@@ -250,14 +302,20 @@ impl DamperLaw {
     pub fn force(&self, v: f64) -> f64 {
         match self {
             DamperLaw::Linear { coefficient_nspm } => coefficient_nspm * v,
-            DamperLaw::Asymmetric { compression_nspm, extension_nspm } => {
+            DamperLaw::Asymmetric {
+                compression_nspm,
+                extension_nspm,
+            } => {
                 if v >= 0.0 {
                     extension_nspm * v
                 } else {
                     compression_nspm * v
                 }
             }
-            DamperLaw::Table { velocity_mps: vs, force_n: fs } => {
+            DamperLaw::Table {
+                velocity_mps: vs,
+                force_n: fs,
+            } => {
                 let n = vs.len();
                 // index of the segment [i, i+1] containing v (ends extrapolate)
                 let i = match vs.partition_point(|&x| x <= v) {
@@ -277,8 +335,13 @@ impl DamperLaw {
     pub fn linearised(&self, speed_mps: f64) -> f64 {
         match self {
             DamperLaw::Linear { coefficient_nspm } => *coefficient_nspm,
-            DamperLaw::Asymmetric { compression_nspm, extension_nspm } => 0.5 * (compression_nspm + extension_nspm),
-            DamperLaw::Table { .. } => 0.5 * (self.force(speed_mps) / speed_mps + self.force(-speed_mps) / -speed_mps),
+            DamperLaw::Asymmetric {
+                compression_nspm,
+                extension_nspm,
+            } => 0.5 * (compression_nspm + extension_nspm),
+            DamperLaw::Table { .. } => {
+                0.5 * (self.force(speed_mps) / speed_mps + self.force(-speed_mps) / -speed_mps)
+            }
         }
     }
 
@@ -374,7 +437,11 @@ impl Model {
 
     /// Total mass (kg) of the vehicle, pavement masses excluded.
     pub fn vehicle_mass_kg(&self) -> f64 {
-        self.bodies.iter().filter(|b| b.role != BodyRole::Pavement).map(|b| b.mass_kg).sum()
+        self.bodies
+            .iter()
+            .filter(|b| b.role != BodyRole::Pavement)
+            .map(|b| b.mass_kg)
+            .sum()
     }
 
     pub fn body_index(&self, name: &str) -> Option<usize> {
@@ -404,7 +471,12 @@ impl ModelBuilder {
     ) -> usize {
         let idx = self.bodies.len();
         let add = |kind: DofKind, inertia: f64, dofs: &mut Vec<Dof>| {
-            dofs.push(Dof { name: format!("{name}.{}", kind.label()), body: idx, kind, inertia });
+            dofs.push(Dof {
+                name: format!("{name}.{}", kind.label()),
+                body: idx,
+                kind,
+                inertia,
+            });
             dofs.len() - 1
         };
         let heave = add(DofKind::Heave, mass_kg, &mut self.dofs);
@@ -435,8 +507,23 @@ impl ModelBuilder {
         Attach::on(&self.bodies, body, x_m, y_m)
     }
 
-    pub fn finish(self, name: &str, gravity_mps2: f64, springs: Vec<Spring>, dampers: Vec<Damper>, tyres: Vec<Tyre>) -> Model {
-        Model { name: name.to_string(), gravity_mps2, bodies: self.bodies, dofs: self.dofs, springs, dampers, tyres }
+    pub fn finish(
+        self,
+        name: &str,
+        gravity_mps2: f64,
+        springs: Vec<Spring>,
+        dampers: Vec<Damper>,
+        tyres: Vec<Tyre>,
+    ) -> Model {
+        Model {
+            name: name.to_string(),
+            gravity_mps2,
+            bodies: self.bodies,
+            dofs: self.dofs,
+            springs,
+            dampers,
+            tyres,
+        }
     }
 }
 
@@ -447,15 +534,38 @@ pub mod test_models {
     /// Linear 2-DOF quarter car (sprung on spring+damper, unsprung on tyre).
     pub fn quarter_car(ms: f64, mu: f64, ks: f64, cs: f64, kt: f64, ct: f64) -> Model {
         let mut b = ModelBuilder::default();
-        let s = b.body("sprung", BodyRole::Sprung, ms, None, None, [0.0, 0.0, 1.0], [1.0, 1.0, 0.4]);
-        let u = b.body("unsprung", BodyRole::Unsprung, mu, None, None, [0.0, 0.0, 0.5], [0.3, 0.3, 0.3]);
-        let springs = vec![Spring { name: "suspension".into(), upper: b.at(s), lower: b.at(u), law: SpringLaw::Linear { stiffness_npm: ks } }];
+        let s = b.body(
+            "sprung",
+            BodyRole::Sprung,
+            ms,
+            None,
+            None,
+            [0.0, 0.0, 1.0],
+            [1.0, 1.0, 0.4],
+        );
+        let u = b.body(
+            "unsprung",
+            BodyRole::Unsprung,
+            mu,
+            None,
+            None,
+            [0.0, 0.0, 0.5],
+            [0.3, 0.3, 0.3],
+        );
+        let springs = vec![Spring {
+            name: "suspension".into(),
+            upper: b.at(s),
+            lower: b.at(u),
+            law: SpringLaw::Linear { stiffness_npm: ks },
+        }];
         let dampers = vec![Damper {
             name: "suspension".into(),
             role: DamperRole::Suspension,
             upper: b.at(s),
             lower: b.at(u),
-            law: DamperLaw::Linear { coefficient_nspm: cs },
+            law: DamperLaw::Linear {
+                coefficient_nspm: cs,
+            },
         }];
         let tyres = vec![Tyre {
             name: "tyre".into(),
@@ -475,7 +585,15 @@ pub mod test_models {
     /// Undamped single mass on a tyre spring.
     pub fn sdof(m: f64, k: f64) -> Model {
         let mut b = ModelBuilder::default();
-        let u = b.body("mass", BodyRole::Unsprung, m, None, None, [0.0, 0.0, 0.5], [0.3, 0.3, 0.3]);
+        let u = b.body(
+            "mass",
+            BodyRole::Unsprung,
+            m,
+            None,
+            None,
+            [0.0, 0.0, 0.5],
+            [0.3, 0.3, 0.3],
+        );
         let tyres = vec![Tyre {
             name: "tyre".into(),
             axle: "axle".into(),
@@ -498,7 +616,10 @@ mod tests {
 
     #[test]
     fn table_damper_interpolates_and_extrapolates() {
-        let d = DamperLaw::Table { velocity_mps: vec![-1.0, 0.0, 0.5, 1.0], force_n: vec![-1000.0, 0.0, 2500.0, 4000.0] };
+        let d = DamperLaw::Table {
+            velocity_mps: vec![-1.0, 0.0, 0.5, 1.0],
+            force_n: vec![-1000.0, 0.0, 2500.0, 4000.0],
+        };
         assert_eq!(d.force(0.25), 1250.0);
         assert_eq!(d.force(2.0), 7000.0);
         assert_eq!(d.force(-2.0), -2000.0);
@@ -519,15 +640,28 @@ mod tests {
         };
         for &d in &[-0.15, -0.05, 0.0, 0.03, 0.08] {
             let n = 20000;
-            let num: f64 = (0..n).map(|i| s.tension(d * (i as f64 + 0.5) / n as f64) * d / n as f64).sum();
-            assert!((num - s.energy(d)).abs() < 1e-6 * s.energy(d).abs().max(1.0), "{d}");
+            let num: f64 = (0..n)
+                .map(|i| s.tension(d * (i as f64 + 0.5) / n as f64) * d / n as f64)
+                .sum();
+            assert!(
+                (num - s.energy(d)).abs() < 1e-6 * s.energy(d).abs().max(1.0),
+                "{d}"
+            );
         }
     }
 
     #[test]
     fn rigid_body_points_follow_pitch_and_roll() {
         let mut b = ModelBuilder::default();
-        let s = b.body("body", BodyRole::Sprung, 1000.0, Some(500.0), Some(200.0), [0.0, 0.0, 1.0], [4.0, 2.0, 1.0]);
+        let s = b.body(
+            "body",
+            BodyRole::Sprung,
+            1000.0,
+            Some(500.0),
+            Some(200.0),
+            [0.0, 0.0, 1.0],
+            [4.0, 2.0, 1.0],
+        );
         let p = b.point(s, 2.0, -0.5);
         // q = [heave, pitch, roll]
         assert!((p.value(&[0.1, 0.01, 0.02]) - (0.1 + 2.0 * 0.01 - 0.5 * 0.02)).abs() < 1e-15);

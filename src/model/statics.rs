@@ -25,23 +25,37 @@ pub struct Equilibrium {
 
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum StaticsError {
-    #[error("no static equilibrium: the stiffness matrix is singular (a body is not held by any spring or tyre: {0})")]
+    #[error(
+        "no static equilibrium: the stiffness matrix is singular (a body is not held by any spring or tyre: {0})"
+    )]
     Singular(String),
-    #[error("no static equilibrium: tyre `{0}` carries no load at rest (the vehicle would lift off)")]
+    #[error(
+        "no static equilibrium: tyre `{0}` carries no load at rest (the vehicle would lift off)"
+    )]
     TyreUnloaded(String),
     #[error("static equilibrium did not converge after {0} iterations (residual {1:.3e} N)")]
     NoConvergence(usize, f64),
 }
 
 /// Static forces and tangent stiffness at `q` (tyres in `contact` only).
-fn forces(model: &Model, q: &[f64], inputs: &[TyreInput], contact: &[bool]) -> (DVector<f64>, DMatrix<f64>) {
+fn forces(
+    model: &Model,
+    q: &[f64],
+    inputs: &[TyreInput],
+    contact: &[bool],
+) -> (DVector<f64>, DMatrix<f64>) {
     let n = model.n_dofs();
     let mut f = DVector::zeros(n);
     let mut k = DMatrix::zeros(n, n);
     for b in &model.bodies {
         f[b.heave] -= b.mass_kg * model.gravity_mps2;
     }
-    let add = |a: &super::Attach, b: Option<&super::Attach>, force_on_a: f64, stiff: f64, f: &mut DVector<f64>, k: &mut DMatrix<f64>| {
+    let add = |a: &super::Attach,
+               b: Option<&super::Attach>,
+               force_on_a: f64,
+               stiff: f64,
+               f: &mut DVector<f64>,
+               k: &mut DMatrix<f64>| {
         // element with relative coordinate r = u_a - u_b and force on a = force_on_a
         let mut terms: Vec<(usize, f64)> = a.terms().to_vec();
         if let Some(b) = b {
@@ -56,7 +70,14 @@ fn forces(model: &Model, q: &[f64], inputs: &[TyreInput], contact: &[bool]) -> (
     };
     for s in &model.springs {
         let d = s.upper.value(q) - s.lower.value(q);
-        add(&s.upper, Some(&s.lower), -s.law.tension(d), s.law.tangent(d), &mut f, &mut k);
+        add(
+            &s.upper,
+            Some(&s.lower),
+            -s.law.tension(d),
+            s.law.tangent(d),
+            &mut f,
+            &mut k,
+        );
     }
     for (i, t) in model.tyres.iter().enumerate() {
         if !contact[i] {
@@ -65,12 +86,23 @@ fn forces(model: &Model, q: &[f64], inputs: &[TyreInput], contact: &[bool]) -> (
         let zs = t.pavement.as_ref().map_or(0.0, |p| p.value(q));
         let comp = zs + inputs[i].height_m - t.wheel.value(q);
         // force on the wheel = k (zs + h - zw): relative coordinate wheel - surface
-        add(&t.wheel, t.pavement.as_ref(), t.stiffness_npm * comp, t.stiffness_npm, &mut f, &mut k);
+        add(
+            &t.wheel,
+            t.pavement.as_ref(),
+            t.stiffness_npm * comp,
+            t.stiffness_npm,
+            &mut f,
+            &mut k,
+        );
     }
     (f, k)
 }
 
-fn newton(model: &Model, q0: &[f64], inputs: &[TyreInput]) -> Result<(Vec<f64>, f64), StaticsError> {
+fn newton(
+    model: &Model,
+    q0: &[f64],
+    inputs: &[TyreInput],
+) -> Result<(Vec<f64>, f64), StaticsError> {
     let n = model.n_dofs();
     let mut q = DVector::from_column_slice(q0);
     let mut contact = vec![true; model.tyres.len()];
@@ -83,8 +115,15 @@ fn newton(model: &Model, q0: &[f64], inputs: &[TyreInput]) -> Result<(Vec<f64>, 
         }
         let lu = k.clone().lu();
         let dq = lu.solve(&f).ok_or_else(|| {
-            let free: Vec<String> = (0..n).filter(|&i| k.row(i).amax() == 0.0).map(|i| model.dofs[i].name.clone()).collect();
-            StaticsError::Singular(if free.is_empty() { "check the attachments".into() } else { free.join(", ") })
+            let free: Vec<String> = (0..n)
+                .filter(|&i| k.row(i).amax() == 0.0)
+                .map(|i| model.dofs[i].name.clone())
+                .collect();
+            StaticsError::Singular(if free.is_empty() {
+                "check the attachments".into()
+            } else {
+                free.join(", ")
+            })
         })?;
         q += dq; // K is dF/d(-q): F(q + dq) ≈ F - K dq = 0
         // Tyres that would pull are out of contact.
@@ -106,11 +145,20 @@ pub fn equilibrium(model: &mut Model, inputs: &[TyreInput]) -> Result<Equilibriu
     let n = model.n_dofs();
     // Stops disengaged while their positions are unknown.
     for s in &mut model.springs {
-        if let SpringLaw::Stops { bump_at_m, rebound_at_m, .. } = &mut s.law {
+        if let SpringLaw::Stops {
+            bump_at_m,
+            rebound_at_m,
+            ..
+        } = &mut s.law
+        {
             *bump_at_m = f64::NEG_INFINITY;
             *rebound_at_m = f64::INFINITY;
         }
-        if let SpringLaw::Air { rate_by_load, stiffness_npm } = &mut s.law {
+        if let SpringLaw::Air {
+            rate_by_load,
+            stiffness_npm,
+        } = &mut s.law
+        {
             *stiffness_npm = interpolate(rate_by_load, rate_by_load[0].0);
         }
     }
@@ -122,7 +170,11 @@ pub fn equilibrium(model: &mut Model, inputs: &[TyreInput]) -> Result<Equilibriu
         let mut change: f64 = 0.0;
         for s in &mut model.springs {
             let d = s.upper.value(&q) - s.lower.value(&q);
-            if let SpringLaw::Air { rate_by_load, stiffness_npm } = &mut s.law {
+            if let SpringLaw::Air {
+                rate_by_load,
+                stiffness_npm,
+            } = &mut s.law
+            {
                 let load = -(*stiffness_npm * d); // compression carries load
                 let k_new = interpolate(rate_by_load, load);
                 change = change.max((k_new - *stiffness_npm).abs() / k_new);
@@ -135,7 +187,14 @@ pub fn equilibrium(model: &mut Model, inputs: &[TyreInput]) -> Result<Equilibriu
     }
     for s in &mut model.springs {
         let d = s.upper.value(&q) - s.lower.value(&q);
-        if let SpringLaw::Stops { bump_clearance_m, rebound_clearance_m, bump_at_m, rebound_at_m, .. } = &mut s.law {
+        if let SpringLaw::Stops {
+            bump_clearance_m,
+            rebound_clearance_m,
+            bump_at_m,
+            rebound_at_m,
+            ..
+        } = &mut s.law
+        {
             *bump_at_m = d - *bump_clearance_m;
             *rebound_at_m = d + *rebound_clearance_m;
         }
@@ -150,8 +209,17 @@ pub fn equilibrium(model: &mut Model, inputs: &[TyreInput]) -> Result<Equilibriu
         }
         tyre_loads_n.push(load);
     }
-    let spring_tensions_n = model.springs.iter().map(|s| s.law.tension(s.upper.value(&q) - s.lower.value(&q))).collect();
-    Ok(Equilibrium { q, tyre_loads_n, spring_tensions_n, residual })
+    let spring_tensions_n = model
+        .springs
+        .iter()
+        .map(|s| s.law.tension(s.upper.value(&q) - s.lower.value(&q)))
+        .collect();
+    Ok(Equilibrium {
+        q,
+        tyre_loads_n,
+        spring_tensions_n,
+        residual,
+    })
 }
 
 /// Piecewise-linear interpolation in (x, y) points sorted by x, held at the ends.
@@ -189,10 +257,15 @@ mod tests {
     fn air_spring_takes_the_rate_of_its_load() {
         let mut m = quarter_car(2000.0, 400.0, 1.0, 1500.0, 1e6, 0.0);
         let table = vec![(1000.0 * 9.81, 100_000.0), (3000.0 * 9.81, 200_000.0)];
-        m.springs[0].law = SpringLaw::Air { rate_by_load: table, stiffness_npm: 0.0 };
+        m.springs[0].law = SpringLaw::Air {
+            rate_by_load: table,
+            stiffness_npm: 0.0,
+        };
         equilibrium(&mut m, &[TyreInput::default()]).unwrap();
         match m.springs[0].law {
-            SpringLaw::Air { stiffness_npm, .. } => assert!((stiffness_npm - 150_000.0).abs() < 1e-6, "{stiffness_npm}"),
+            SpringLaw::Air { stiffness_npm, .. } => {
+                assert!((stiffness_npm - 150_000.0).abs() < 1e-6, "{stiffness_npm}")
+            }
             _ => unreachable!(),
         }
     }

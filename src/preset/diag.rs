@@ -54,12 +54,22 @@ impl SourceMap {
         let text = text.into();
         let line_starts = line_starts(&text);
         let line_origin = (1..=line_starts.len()).map(LineOrigin::File).collect();
-        SourceMap { file: file.into(), text, line_starts, line_origin }
+        SourceMap {
+            file: file.into(),
+            text,
+            line_starts,
+            line_origin,
+        }
     }
 
     /// A map for `edited`, which is `original` with some lines changed or
     /// inserted by the overrides `overrides` (`key=value` strings).
-    pub fn with_overrides(file: impl Into<String>, original: &str, edited: String, overrides: &[String]) -> Self {
+    pub fn with_overrides(
+        file: impl Into<String>,
+        original: &str,
+        edited: String,
+        overrides: &[String],
+    ) -> Self {
         let orig_lines: Vec<&str> = original.lines().collect();
         let line_starts = line_starts(&edited);
         let mut line_origin = Vec::with_capacity(line_starts.len());
@@ -90,7 +100,12 @@ impl SourceMap {
         while line_origin.len() < line_starts.len() {
             line_origin.push(LineOrigin::File(j.max(1)));
         }
-        SourceMap { file: file.into(), text: edited, line_starts, line_origin }
+        SourceMap {
+            file: file.into(),
+            text: edited,
+            line_starts,
+            line_origin,
+        }
     }
 
     pub fn text(&self) -> &str {
@@ -132,7 +147,10 @@ pub struct Diagnostics {
 
 impl Diagnostics {
     pub fn new(map: SourceMap) -> Self {
-        Diagnostics { map, items: Vec::new() }
+        Diagnostics {
+            map,
+            items: Vec::new(),
+        }
     }
 
     pub fn error(&mut self, span: Option<Range<usize>>, message: impl Into<String>) {
@@ -148,7 +166,11 @@ impl Diagnostics {
             Some(s) => self.map.locate(s.start),
             None => self.map.file.clone(),
         };
-        self.items.push(Diagnostic { severity, location, message });
+        self.items.push(Diagnostic {
+            severity,
+            location,
+            message,
+        });
     }
 
     pub fn has_errors(&self) -> bool {
@@ -160,7 +182,9 @@ impl Diagnostics {
     }
 
     pub fn warnings(&self) -> impl Iterator<Item = &Diagnostic> {
-        self.items.iter().filter(|d| d.severity == Severity::Warning)
+        self.items
+            .iter()
+            .filter(|d| d.severity == Severity::Warning)
     }
 }
 
@@ -172,9 +196,19 @@ pub struct PresetError(pub Vec<Diagnostic>);
 fn render(items: &[Diagnostic]) -> String {
     let mut sorted: Vec<&Diagnostic> = items.iter().collect();
     sorted.sort_by_key(|d| d.severity);
-    let n = items.iter().filter(|d| d.severity == Severity::Error).count();
-    let mut s = sorted.iter().map(|d| d.to_string()).collect::<Vec<_>>().join("\n");
-    s.push_str(&format!("\n{n} error{} in preset", if n == 1 { "" } else { "s" }));
+    let n = items
+        .iter()
+        .filter(|d| d.severity == Severity::Error)
+        .count();
+    let mut s = sorted
+        .iter()
+        .map(|d| d.to_string())
+        .collect::<Vec<_>>()
+        .join("\n");
+    s.push_str(&format!(
+        "\n{n} error{} in preset",
+        if n == 1 { "" } else { "s" }
+    ));
     s
 }
 

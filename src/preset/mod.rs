@@ -15,9 +15,9 @@ use std::path::{Path, PathBuf};
 
 use toml_edit::{DocumentMut, Item, Table, Value};
 
+use crate::model::Model;
 use crate::road::spec::RoadSpec;
 use crate::solve::{Integrator, RunSettings};
-use crate::model::Model;
 use diag::{Diagnostic, Diagnostics, PresetError, Severity, SourceMap};
 use reader::{Rule, TableReader};
 
@@ -80,7 +80,11 @@ impl Preset {
 pub fn load(path: &Path, overrides: &Overrides) -> Result<Preset, PresetError> {
     let shown = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|e| {
-        PresetError(vec![Diagnostic { severity: Severity::Error, location: shown.clone(), message: format!("cannot read preset: {e}") }])
+        PresetError(vec![Diagnostic {
+            severity: Severity::Error,
+            location: shown.clone(),
+            message: format!("cannot read preset: {e}"),
+        }])
     })?;
     load_str(&text, path, overrides)
 }
@@ -89,9 +93,16 @@ pub fn load(path: &Path, overrides: &Overrides) -> Result<Preset, PresetError> {
 pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset, PresetError> {
     let shown = path.display().to_string();
     let syntax = |e: toml_edit::TomlError, map: &SourceMap| {
-        let loc = e.span().map(|s| map.locate(s.start)).unwrap_or_else(|| shown.clone());
+        let loc = e
+            .span()
+            .map(|s| map.locate(s.start))
+            .unwrap_or_else(|| shown.clone());
         let msg = e.message().trim().to_string();
-        PresetError(vec![Diagnostic { severity: Severity::Error, location: loc, message: format!("TOML syntax: {msg}") }])
+        PresetError(vec![Diagnostic {
+            severity: Severity::Error,
+            location: loc,
+            message: format!("TOML syntax: {msg}"),
+        }])
     };
     let plain = SourceMap::new(&shown, text);
     let mut doc: DocumentMut = text.parse().map_err(|e| syntax(e, &plain))?;
@@ -99,14 +110,33 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset
     // Apply the load case, the road spec and the --set overrides, in that order.
     let mut applied: Vec<String> = Vec::new();
     let mut errors: Vec<Diagnostic> = Vec::new();
-    let ov_err = |msg: String| Diagnostic { severity: Severity::Error, location: format!("{shown} (overrides)"), message: msg };
-    let default_case = doc.get("preset").and_then(|p| p.get("load_case")).and_then(|v| v.as_str()).map(str::to_string);
+    let ov_err = |msg: String| Diagnostic {
+        severity: Severity::Error,
+        location: format!("{shown} (overrides)"),
+        message: msg,
+    };
+    let default_case = doc
+        .get("preset")
+        .and_then(|p| p.get("load_case"))
+        .and_then(|v| v.as_str())
+        .map(str::to_string);
     let case = overrides.load_case.clone().or(default_case);
-    let case_names: Vec<String> = doc.get("load_cases").and_then(|t| t.as_table_like()).map(|t| t.iter().map(|(k, _)| k.to_string()).collect()).unwrap_or_default();
+    let case_names: Vec<String> = doc
+        .get("load_cases")
+        .and_then(|t| t.as_table_like())
+        .map(|t| t.iter().map(|(k, _)| k.to_string()).collect())
+        .unwrap_or_default();
     if let Some(case) = &case {
-        match doc.get("load_cases").and_then(|t| t.get(case)).and_then(|t| t.as_table_like()) {
+        match doc
+            .get("load_cases")
+            .and_then(|t| t.get(case))
+            .and_then(|t| t.as_table_like())
+        {
             Some(t) => {
-                let entries: Vec<(String, Value)> = t.iter().filter_map(|(k, v)| v.as_value().map(|v| (k.to_string(), v.clone()))).collect();
+                let entries: Vec<(String, Value)> = t
+                    .iter()
+                    .filter_map(|(k, v)| v.as_value().map(|v| (k.to_string(), v.clone())))
+                    .collect();
                 for (k, v) in entries {
                     let shown_ov = format!("{k}={} (load case `{case}`)", v.to_string().trim());
                     if let Err(e) = set_path(&mut doc, &k, Item::Value(v.decorated("", ""))) {
@@ -117,7 +147,11 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset
             }
             None => errors.push(ov_err(format!(
                 "load case `{case}` is not defined; this preset has: {}",
-                if case_names.is_empty() { "none".to_string() } else { case_names.join(", ") }
+                if case_names.is_empty() {
+                    "none".to_string()
+                } else {
+                    case_names.join(", ")
+                }
             ))),
         }
         if let Some(p) = doc.get_mut("preset").and_then(|p| p.as_table_like_mut()) {
@@ -135,11 +169,16 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset
     }
     for s in &overrides.set {
         let Some((k, v)) = s.split_once('=') else {
-            errors.push(ov_err(format!("--set {s}: expected key=value, e.g. run.dt_s=0.0005")));
+            errors.push(ov_err(format!(
+                "--set {s}: expected key=value, e.g. run.dt_s=0.0005"
+            )));
             continue;
         };
         // Setting one of a pair of alternatives replaces the other.
-        const EXCLUSIVE: [(&str, &str); 2] = [("run.duration_s", "run.distance_m"), ("run.speed_mps", "run.speed_kmh")];
+        const EXCLUSIVE: [(&str, &str); 2] = [
+            ("run.duration_s", "run.distance_m"),
+            ("run.speed_mps", "run.speed_kmh"),
+        ];
         for (a, b) in EXCLUSIVE {
             if k.trim() == a {
                 remove_path(&mut doc, b);
@@ -161,14 +200,29 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset
         return Err(PresetError(errors));
     }
     let edited = doc.to_string();
-    let map = if applied.is_empty() { plain } else { SourceMap::with_overrides(&shown, text, edited.clone(), &applied) };
+    let map = if applied.is_empty() {
+        plain
+    } else {
+        SourceMap::with_overrides(&shown, text, edited.clone(), &applied)
+    };
     let im = toml_edit::Document::parse(edited.clone()).map_err(|e| syntax(e, &map))?;
     let mut d = Diagnostics::new(map);
     let base_dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
     let root = im.as_table();
     let mut top = TableReader::new(root, "", None);
-    let preset = read_preset(&mut top, &mut d, path, &base_dir, case, case_names, edited.clone());
-    top.finish(&mut d, &["preset", "vehicle", "run", "road", "outputs", "load_cases"]);
+    let preset = read_preset(
+        &mut top,
+        &mut d,
+        path,
+        &base_dir,
+        case,
+        case_names,
+        edited.clone(),
+    );
+    top.finish(
+        &mut d,
+        &["preset", "vehicle", "run", "road", "outputs", "load_cases"],
+    );
     if d.has_errors() {
         return Err(PresetError(d.items));
     }
@@ -181,7 +235,12 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset
 pub fn parse_value(v: &str) -> Value {
     let doc = format!("x = {v}");
     match doc.parse::<DocumentMut>() {
-        Ok(d) => d.get("x").and_then(|i| i.as_value()).cloned().map(|v| v.decorated(" ", "")).unwrap_or_else(|| Value::from(v)),
+        Ok(d) => d
+            .get("x")
+            .and_then(|i| i.as_value())
+            .cloned()
+            .map(|v| v.decorated(" ", ""))
+            .unwrap_or_else(|| Value::from(v)),
         Err(_) => Value::from(v).decorated(" ", ""),
     }
 }
@@ -210,7 +269,9 @@ pub fn set_path(doc: &mut DocumentMut, key: &str, item: Item) -> Result<(), Stri
     for (i, part) in parts.iter().enumerate() {
         if i + 1 == parts.len() {
             match table.get_mut(part) {
-                Some(existing) if existing.is_table_like() => return Err(format!("`{key}` is a table, not a value")),
+                Some(existing) if existing.is_table_like() => {
+                    return Err(format!("`{key}` is a table, not a value"));
+                }
                 Some(existing) => {
                     // Keep the file's decoration (comments) around the value.
                     if let (Some(old), Item::Value(mut new)) = (existing.as_value(), item.clone()) {
@@ -234,7 +295,12 @@ pub fn set_path(doc: &mut DocumentMut, key: &str, item: Item) -> Result<(), Stri
         }
         table = match table.get_mut(part).and_then(|i| i.as_table_like_mut()) {
             Some(t) => t,
-            None => return Err(format!("`{}` is a value, not a table", parts[..=i].join("."))),
+            None => {
+                return Err(format!(
+                    "`{}` is a value, not a table",
+                    parts[..=i].join(".")
+                ));
+            }
         };
     }
     Ok(())
@@ -249,8 +315,12 @@ fn read_preset(
     load_cases: Vec<String>,
     effective_toml: String,
 ) -> Option<Preset> {
-    let stem = path.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_else(|| "preset".into());
-    let (mut name, mut description, mut source, mut assumed) = (stem, String::new(), String::new(), Vec::new());
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_else(|| "preset".into());
+    let (mut name, mut description, mut source, mut assumed) =
+        (stem, String::new(), String::new(), Vec::new());
     if let Some(mut p) = top.opt_table(d, "preset") {
         name = p.opt_str(d, "name").unwrap_or(name);
         description = p.opt_str(d, "description").unwrap_or_default();
@@ -266,10 +336,16 @@ fn read_preset(
                         }
                     }
                 }
-                None => d.error(span, "`preset.assumed`: expected a table of `key = \"why\"`"),
+                None => d.error(
+                    span,
+                    "`preset.assumed`: expected a table of `key = \"why\"`",
+                ),
             }
         }
-        p.finish(d, &["name", "description", "source", "assumed", "load_case"]);
+        p.finish(
+            d,
+            &["name", "description", "source", "assumed", "load_case"],
+        );
     }
     if top.has("load_cases") {
         top.mark_used("load_cases");
@@ -296,7 +372,10 @@ fn read_preset(
         let mps = r.opt_f64(d, "speed_mps", "m/s", Rule::Positive);
         let kmh = r.opt_f64(d, "speed_kmh", "km/h", Rule::Positive);
         match (mps, kmh) {
-            (Some(_), Some(_)) => d.error(r.key_span("speed_kmh"), "give either `run.speed_mps` or `run.speed_kmh`, not both"),
+            (Some(_), Some(_)) => d.error(
+                r.key_span("speed_kmh"),
+                "give either `run.speed_mps` or `run.speed_kmh`, not both",
+            ),
             (Some(v), None) => settings.speed_mps = v,
             (None, Some(v)) => settings.speed_mps = v / 3.6,
             _ => {}
@@ -304,7 +383,10 @@ fn read_preset(
         duration = r.opt_f64(d, "duration_s", "s", Rule::Positive);
         distance = r.opt_f64(d, "distance_m", "m", Rule::Positive);
         if duration.is_some() && distance.is_some() {
-            d.error(r.key_span("distance_m"), "give either `run.duration_s` or `run.distance_m`, not both");
+            d.error(
+                r.key_span("distance_m"),
+                "give either `run.duration_s` or `run.distance_m`, not both",
+            );
         }
         if let Some(dt) = r.opt_f64(d, "dt_s", "s", Rule::Positive) {
             settings.dt_s = dt;
@@ -324,7 +406,10 @@ fn read_preset(
             if w.len() == 2 && w[0] >= 0.0 && w[1] > w[0] {
                 window_s = Some((w[0], w[1]));
             } else {
-                d.error(wspan, format!("`run.window_s` = {w:?}: expected [from, to] in s with 0 <= from < to"));
+                d.error(
+                    wspan,
+                    format!("`run.window_s` = {w:?}: expected [from, to] in s with 0 <= from < to"),
+                );
             }
         }
         if let Some(v) = r.opt_f64(d, "linearisation_speed_mps", "m/s", Rule::Positive) {
@@ -340,7 +425,21 @@ fn read_preset(
                 seat_request = Some((b, x, y, span));
             }
         }
-        r.finish(d, &["speed_mps", "speed_kmh", "duration_s", "distance_m", "dt_s", "integrator", "output_every", "window_s", "linearisation_speed_mps", "seat"]);
+        r.finish(
+            d,
+            &[
+                "speed_mps",
+                "speed_kmh",
+                "duration_s",
+                "distance_m",
+                "dt_s",
+                "integrator",
+                "output_every",
+                "window_s",
+                "linearisation_speed_mps",
+                "seat",
+            ],
+        );
     }
     settings.duration_s = match (duration, distance) {
         (Some(t), _) => t,
@@ -348,7 +447,13 @@ fn read_preset(
         _ => 10.0,
     };
     if settings.dt_s >= settings.duration_s {
-        d.error(None, format!("run.dt_s = {} s is not shorter than the duration {} s", settings.dt_s, settings.duration_s));
+        d.error(
+            None,
+            format!(
+                "run.dt_s = {} s is not shorter than the duration {} s",
+                settings.dt_s, settings.duration_s
+            ),
+        );
     }
 
     let road = match top.opt_table(d, "road") {
@@ -367,10 +472,20 @@ fn read_preset(
     let model = model?;
     let seat = match seat_request {
         Some((name, x, y, span)) => match model.body_index(&name) {
-            Some(i) => Some(crate::analysis::metrics::Seat { body: i, x_m: x.unwrap_or(model.bodies[i].position_m[0]), y_m: y }),
+            Some(i) => Some(crate::analysis::metrics::Seat {
+                body: i,
+                x_m: x.unwrap_or(model.bodies[i].position_m[0]),
+                y_m: y,
+            }),
             None => {
                 let names: Vec<&str> = model.bodies.iter().map(|b| b.name.as_str()).collect();
-                d.error(span, format!("`run.seat.body`: no body named `{name}`; bodies: {}", names.join(", ")));
+                d.error(
+                    span,
+                    format!(
+                        "`run.seat.body`: no body named `{name}`; bodies: {}",
+                        names.join(", ")
+                    ),
+                );
                 None
             }
         },
@@ -399,7 +514,11 @@ fn read_preset(
 /// Parse a speed: m/s, or with a unit (`40km/h`, `40 kmh`, `11 m/s`, `50mph`).
 pub fn parse_speed(s: &str) -> Result<f64, String> {
     let t = s.trim().to_ascii_lowercase().replace(' ', "");
-    let (num, factor) = if let Some(n) = t.strip_suffix("km/h").or_else(|| t.strip_suffix("kmh")).or_else(|| t.strip_suffix("kph")) {
+    let (num, factor) = if let Some(n) = t
+        .strip_suffix("km/h")
+        .or_else(|| t.strip_suffix("kmh"))
+        .or_else(|| t.strip_suffix("kph"))
+    {
         (n, 1.0 / 3.6)
     } else if let Some(n) = t.strip_suffix("m/s").or_else(|| t.strip_suffix("mps")) {
         (n, 1.0)
@@ -410,7 +529,9 @@ pub fn parse_speed(s: &str) -> Result<f64, String> {
     };
     match num.parse::<f64>() {
         Ok(v) if v.is_finite() && v > 0.0 => Ok(v * factor),
-        _ => Err(format!("`{s}` is not a positive speed (m/s, or with a unit: 40km/h, 11m/s, 25mph)")),
+        _ => Err(format!(
+            "`{s}` is not a positive speed (m/s, or with a unit: 40km/h, 11m/s, 25mph)"
+        )),
     }
 }
 

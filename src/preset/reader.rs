@@ -30,7 +30,9 @@ impl Rule {
             Rule::Any => None,
             Rule::Positive if v <= 0.0 => Some("must be positive (> 0)".into()),
             Rule::NonNegative if v < 0.0 => Some("must not be negative (>= 0)".into()),
-            Rule::Range(lo, hi) if v < lo || v > hi => Some(format!("must be between {lo} and {hi}")),
+            Rule::Range(lo, hi) if v < lo || v > hi => {
+                Some(format!("must be between {lo} and {hi}"))
+            }
             _ => None,
         }
     }
@@ -45,17 +47,32 @@ pub struct TableReader<'a> {
 }
 
 impl<'a> TableReader<'a> {
-    pub fn new(table: &'a dyn TableLike, path: impl Into<String>, span: Option<Range<usize>>) -> Self {
-        TableReader { table, path: path.into(), span, used: Vec::new() }
+    pub fn new(
+        table: &'a dyn TableLike,
+        path: impl Into<String>,
+        span: Option<Range<usize>>,
+    ) -> Self {
+        TableReader {
+            table,
+            path: path.into(),
+            span,
+            used: Vec::new(),
+        }
     }
 
     /// Span of the table header (or the first key), for messages about the table.
     pub fn span(&self) -> Option<Range<usize>> {
-        self.span.clone().or_else(|| self.table.iter().next().and_then(|(k, _)| self.key_span(k)))
+        self.span
+            .clone()
+            .or_else(|| self.table.iter().next().and_then(|(k, _)| self.key_span(k)))
     }
 
     fn full(&self, key: &str) -> String {
-        if self.path.is_empty() { key.to_string() } else { format!("{}.{}", self.path, key) }
+        if self.path.is_empty() {
+            key.to_string()
+        } else {
+            format!("{}.{}", self.path, key)
+        }
     }
 
     pub fn has(&self, key: &str) -> bool {
@@ -74,7 +91,9 @@ impl<'a> TableReader<'a> {
     /// Span of a key's value (falls back to the key).
     pub fn value_span(&self, key: &str) -> Option<Range<usize>> {
         let item = self.table.get(key)?;
-        item.span().or_else(|| item.as_value().and_then(|v| v.span())).or_else(|| self.key_span(key))
+        item.span()
+            .or_else(|| item.as_value().and_then(|v| v.span()))
+            .or_else(|| self.key_span(key))
     }
 
     fn take(&mut self, key: &str) -> Option<&'a Item> {
@@ -88,20 +107,38 @@ impl<'a> TableReader<'a> {
         self.used.push(key.to_string());
     }
 
-    fn number(&mut self, d: &mut Diagnostics, key: &str, unit: &str, rule: Rule) -> Option<Option<f64>> {
+    fn number(
+        &mut self,
+        d: &mut Diagnostics,
+        key: &str,
+        unit: &str,
+        rule: Rule,
+    ) -> Option<Option<f64>> {
         let item = self.take(key)?;
         let span = self.value_span(key);
         let v = match item.as_value() {
             Some(Value::Float(f)) => *f.value(),
             Some(Value::Integer(i)) => *i.value() as f64,
             other => {
-                let found = other.map(|v| v.to_string().trim().to_string()).unwrap_or_else(|| "a table".into());
-                d.error(span, format!("`{}` = {found}: expected a number{}", self.full(key), unit_hint(unit)));
+                let found = other
+                    .map(|v| v.to_string().trim().to_string())
+                    .unwrap_or_else(|| "a table".into());
+                d.error(
+                    span,
+                    format!(
+                        "`{}` = {found}: expected a number{}",
+                        self.full(key),
+                        unit_hint(unit)
+                    ),
+                );
                 return Some(None);
             }
         };
         if let Some(why) = rule.check(v) {
-            d.error(span, format!("`{}` = {v}: {why}{}", self.full(key), unit_hint(unit)));
+            d.error(
+                span,
+                format!("`{}` = {v}: {why}{}", self.full(key), unit_hint(unit)),
+            );
             return Some(None);
         }
         Some(Some(v))
@@ -112,14 +149,23 @@ impl<'a> TableReader<'a> {
         match self.number(d, key, unit, rule) {
             Some(v) => v,
             None => {
-                d.error(self.span(), format!("[{}] is missing `{key}`{}", self.path, unit_hint(unit)));
+                d.error(
+                    self.span(),
+                    format!("[{}] is missing `{key}`{}", self.path, unit_hint(unit)),
+                );
                 None
             }
         }
     }
 
     /// An optional number (None when absent; an invalid value is reported and gives None).
-    pub fn opt_f64(&mut self, d: &mut Diagnostics, key: &str, unit: &str, rule: Rule) -> Option<f64> {
+    pub fn opt_f64(
+        &mut self,
+        d: &mut Diagnostics,
+        key: &str,
+        unit: &str,
+        rule: Rule,
+    ) -> Option<f64> {
         self.number(d, key, unit, rule).flatten()
     }
 
@@ -129,8 +175,17 @@ impl<'a> TableReader<'a> {
         match item.as_integer() {
             Some(i) if i >= 0 && rule.check(i as f64).is_none() => Some(i as u64),
             _ => {
-                let found = item.as_value().map(|v| v.to_string().trim().to_string()).unwrap_or_default();
-                d.error(span, format!("`{}` = {found}: expected a whole number >= 0", self.full(key)));
+                let found = item
+                    .as_value()
+                    .map(|v| v.to_string().trim().to_string())
+                    .unwrap_or_default();
+                d.error(
+                    span,
+                    format!(
+                        "`{}` = {found}: expected a whole number >= 0",
+                        self.full(key)
+                    ),
+                );
                 None
             }
         }
@@ -142,8 +197,14 @@ impl<'a> TableReader<'a> {
         match item.as_bool() {
             Some(b) => Some(b),
             None => {
-                let found = item.as_value().map(|v| v.to_string().trim().to_string()).unwrap_or_default();
-                d.error(span, format!("`{}` = {found}: expected true or false", self.full(key)));
+                let found = item
+                    .as_value()
+                    .map(|v| v.to_string().trim().to_string())
+                    .unwrap_or_default();
+                d.error(
+                    span,
+                    format!("`{}` = {found}: expected true or false", self.full(key)),
+                );
                 None
             }
         }
@@ -155,8 +216,14 @@ impl<'a> TableReader<'a> {
         match item.as_str() {
             Some(s) => Some(s.to_string()),
             None => {
-                let found = item.as_value().map(|v| v.to_string().trim().to_string()).unwrap_or_default();
-                d.error(span, format!("`{}` = {found}: expected a string", self.full(key)));
+                let found = item
+                    .as_value()
+                    .map(|v| v.to_string().trim().to_string())
+                    .unwrap_or_default();
+                d.error(
+                    span,
+                    format!("`{}` = {found}: expected a string", self.full(key)),
+                );
                 None
             }
         }
@@ -171,13 +238,25 @@ impl<'a> TableReader<'a> {
     }
 
     /// A string that must be one of `allowed`.
-    pub fn opt_choice(&mut self, d: &mut Diagnostics, key: &str, allowed: &[&str]) -> Option<String> {
+    pub fn opt_choice(
+        &mut self,
+        d: &mut Diagnostics,
+        key: &str,
+        allowed: &[&str],
+    ) -> Option<String> {
         let span = self.value_span(key);
         let s = self.opt_str(d, key)?;
         if allowed.contains(&s.as_str()) {
             Some(s)
         } else {
-            d.error(span, format!("`{}` = \"{s}\": expected one of {}", self.full(key), quote_list(allowed)));
+            d.error(
+                span,
+                format!(
+                    "`{}` = \"{s}\": expected one of {}",
+                    self.full(key),
+                    quote_list(allowed)
+                ),
+            );
             None
         }
     }
@@ -195,11 +274,23 @@ impl<'a> TableReader<'a> {
     }
 
     /// An array of numbers.
-    pub fn opt_f64_array(&mut self, d: &mut Diagnostics, key: &str, unit: &str) -> Option<Vec<f64>> {
+    pub fn opt_f64_array(
+        &mut self,
+        d: &mut Diagnostics,
+        key: &str,
+        unit: &str,
+    ) -> Option<Vec<f64>> {
         let item = self.take(key)?;
         let span = self.value_span(key);
         let Some(arr) = item.as_array() else {
-            d.error(span, format!("`{}`: expected an array of numbers{}", self.full(key), unit_hint(unit)));
+            d.error(
+                span,
+                format!(
+                    "`{}`: expected an array of numbers{}",
+                    self.full(key),
+                    unit_hint(unit)
+                ),
+            );
             return None;
         };
         let mut out = Vec::new();
@@ -208,7 +299,14 @@ impl<'a> TableReader<'a> {
                 Value::Float(f) if f.value().is_finite() => out.push(*f.value()),
                 Value::Integer(i) => out.push(*i.value() as f64),
                 other => {
-                    d.error(other.span().or(span.clone()), format!("`{}`: {} is not a finite number", self.full(key), other.to_string().trim()));
+                    d.error(
+                        other.span().or(span.clone()),
+                        format!(
+                            "`{}`: {} is not a finite number",
+                            self.full(key),
+                            other.to_string().trim()
+                        ),
+                    );
                     return None;
                 }
             }
@@ -217,11 +315,19 @@ impl<'a> TableReader<'a> {
     }
 
     /// An array of `[a, b]` pairs (e.g. a damper's velocity–force table).
-    pub fn opt_pairs(&mut self, d: &mut Diagnostics, key: &str, what: &str) -> Option<Vec<(f64, f64)>> {
+    pub fn opt_pairs(
+        &mut self,
+        d: &mut Diagnostics,
+        key: &str,
+        what: &str,
+    ) -> Option<Vec<(f64, f64)>> {
         let item = self.take(key)?;
         let span = self.value_span(key);
         let Some(arr) = item.as_array() else {
-            d.error(span, format!("`{}`: expected an array of [{what}] pairs", self.full(key)));
+            d.error(
+                span,
+                format!("`{}`: expected an array of [{what}] pairs", self.full(key)),
+            );
             return None;
         };
         let mut out = Vec::new();
@@ -240,7 +346,14 @@ impl<'a> TableReader<'a> {
             match pair {
                 Some(p) => out.push(p),
                 None => {
-                    d.error(v.span().or(span.clone()), format!("`{}`: {} is not a [{what}] pair of numbers", self.full(key), v.to_string().trim()));
+                    d.error(
+                        v.span().or(span.clone()),
+                        format!(
+                            "`{}`: {} is not a [{what}] pair of numbers",
+                            self.full(key),
+                            v.to_string().trim()
+                        ),
+                    );
                     return None;
                 }
             }
@@ -253,7 +366,11 @@ impl<'a> TableReader<'a> {
         let item = self.take(key)?;
         let path = self.full(key);
         match item.as_table_like() {
-            Some(t) => Some(TableReader::new(t, path, item.span().or_else(|| self.key_span(key)))),
+            Some(t) => Some(TableReader::new(
+                t,
+                path,
+                item.span().or_else(|| self.key_span(key)),
+            )),
             None => {
                 d.error(self.value_span(key), format!("`{path}`: expected a table"));
                 None
@@ -263,8 +380,14 @@ impl<'a> TableReader<'a> {
 
     /// Every entry of a table of tables, in file order: `[bodies.sprung]`,
     /// `[bodies.wheel]` give ("sprung", ..), ("wheel", ..).
-    pub fn named_tables(&mut self, d: &mut Diagnostics, key: &str) -> Vec<(String, TableReader<'a>)> {
-        let Some(mut outer) = self.opt_table(d, key) else { return Vec::new() };
+    pub fn named_tables(
+        &mut self,
+        d: &mut Diagnostics,
+        key: &str,
+    ) -> Vec<(String, TableReader<'a>)> {
+        let Some(mut outer) = self.opt_table(d, key) else {
+            return Vec::new();
+        };
         let mut out = Vec::new();
         for name in outer.keys() {
             if let Some(t) = outer.opt_table(d, &name) {
@@ -284,7 +407,11 @@ impl<'a> TableReader<'a> {
                 };
                 d.error(
                     self.key_span(k),
-                    format!("unknown key `{}`{hint}; allowed here: {}", self.full(k), quote_list(allowed)),
+                    format!(
+                        "unknown key `{}`{hint}; allowed here: {}",
+                        self.full(k),
+                        quote_list(allowed)
+                    ),
                 );
             }
         }
@@ -292,11 +419,19 @@ impl<'a> TableReader<'a> {
 }
 
 fn unit_hint(unit: &str) -> String {
-    if unit.is_empty() { String::new() } else { format!(" (in {unit})") }
+    if unit.is_empty() {
+        String::new()
+    } else {
+        format!(" (in {unit})")
+    }
 }
 
 fn quote_list(items: &[&str]) -> String {
-    items.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", ")
+    items
+        .iter()
+        .map(|s| format!("`{s}`"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// The allowed key closest to a misspelt one (Levenshtein distance ≤ 3).

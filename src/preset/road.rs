@@ -60,14 +60,24 @@ use crate::road::tracks::{DEFAULT_TRACK_WIDTH_M, RightTrack};
 use super::diag::Diagnostics;
 use super::reader::{Rule, TableReader};
 
-const KINDS: &[&str] = &["flat", "sine", "step", "iso", "ramp", "bump", "pothole", "cleat", "file", "concat"];
+const KINDS: &[&str] = &[
+    "flat", "sine", "step", "iso", "ramp", "bump", "pothole", "cleat", "file", "concat",
+];
 
 fn kind_keys(kind: &str) -> &'static [&'static str] {
     match kind {
         "flat" => &[],
         "sine" => &["amplitude_m", "wavelength_m", "frequency_hz", "phase_rad"],
         "step" => &["height_m", "at_m", "rise_m"],
-        "iso" => &["class", "gd_n0_m3", "waviness", "seed", "spacing_m", "n_min_cpm", "n_max_cpm"],
+        "iso" => &[
+            "class",
+            "gd_n0_m3",
+            "waviness",
+            "seed",
+            "spacing_m",
+            "n_min_cpm",
+            "n_max_cpm",
+        ],
         "ramp" => &["height_m", "ramp_length_m", "at_m", "spacing_m"],
         "bump" => &["points", "at_m", "spacing_m"],
         "pothole" => &["depth_m", "pothole_length_m", "at_m", "edge_m", "spacing_m"],
@@ -79,12 +89,19 @@ fn kind_keys(kind: &str) -> &'static [&'static str] {
 }
 
 /// Read the `[road]` table. Problems go to `d` with positions; None if any.
-pub fn read_road(t: &mut TableReader<'_>, d: &mut Diagnostics, base_dir: &Path) -> Option<RoadSpec> {
+pub fn read_road(
+    t: &mut TableReader<'_>,
+    d: &mut Diagnostics,
+    base_dir: &Path,
+) -> Option<RoadSpec> {
     let before = d.errors().count();
     // Re-parse the text the reader's spans refer to, to reach raw items
     // (arrays of segment tables) and to own a reader we can `finish`.
     let doc = toml_edit::Document::parse(d.map.text().to_string()).ok();
-    let raw = doc.as_ref().and_then(|doc| navigate(doc.as_item(), &t.path)).and_then(|i| i.as_table_like());
+    let raw = doc
+        .as_ref()
+        .and_then(|doc| navigate(doc.as_item(), &t.path))
+        .and_then(|i| i.as_table_like());
     let spec = match raw {
         Some(tbl) => {
             for k in t.keys() {
@@ -101,7 +118,11 @@ pub fn read_road(t: &mut TableReader<'_>, d: &mut Diagnostics, base_dir: &Path) 
             spec
         }
     };
-    if d.errors().count() > before { None } else { spec }
+    if d.errors().count() > before {
+        None
+    } else {
+        spec
+    }
 }
 
 fn navigate<'a>(root: &'a Item, path: &str) -> Option<&'a Item> {
@@ -119,9 +140,20 @@ fn navigate<'a>(root: &'a Item, path: &str) -> Option<&'a Item> {
 fn unknown_keys(t: &TableReader<'_>, d: &mut Diagnostics, allowed: &[&str]) {
     for k in t.keys() {
         if !allowed.contains(&k.as_str()) {
-            let full = if t.path.is_empty() { k.clone() } else { format!("{}.{k}", t.path) };
-            let list = allowed.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", ");
-            d.error(t.key_span(&k), format!("unknown key `{full}`; allowed here: {list}"));
+            let full = if t.path.is_empty() {
+                k.clone()
+            } else {
+                format!("{}.{k}", t.path)
+            };
+            let list = allowed
+                .iter()
+                .map(|s| format!("`{s}`"))
+                .collect::<Vec<_>>()
+                .join(", ");
+            d.error(
+                t.key_span(&k),
+                format!("unknown key `{full}`; allowed here: {list}"),
+            );
         }
     }
 }
@@ -144,8 +176,21 @@ fn read_table<'a>(
     if top {
         allowed.extend(["right", "track_width_m"]);
     }
-    let kind = if t.has("kind") { t.opt_choice(d, "kind", KINDS) } else {
-        d.error(t.span(), format!("[{}] is missing `kind`; one of {}", t.path, KINDS.iter().map(|k| format!("`{k}`")).collect::<Vec<_>>().join(", ")));
+    let kind = if t.has("kind") {
+        t.opt_choice(d, "kind", KINDS)
+    } else {
+        d.error(
+            t.span(),
+            format!(
+                "[{}] is missing `kind`; one of {}",
+                t.path,
+                KINDS
+                    .iter()
+                    .map(|k| format!("`{k}`"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        );
         None
     };
     let Some(kind) = kind else {
@@ -160,7 +205,10 @@ fn read_table<'a>(
     let repeat_span = t.value_span("repeat");
     let repeat = t.opt_u64(d, "repeat", Rule::Any);
     if repeat == Some(0) {
-        d.error(repeat_span, format!("`{}.repeat` = 0: must be at least 1", t.path));
+        d.error(
+            repeat_span,
+            format!("`{}.repeat` = 0: must be at least 1", t.path),
+        );
     }
 
     let spec: Option<RoadSpec> = match kind.as_str() {
@@ -171,15 +219,30 @@ fn read_table<'a>(
             let frequency_hz = t.opt_f64(d, "frequency_hz", "Hz", Rule::Positive);
             let phase_rad = t.opt_f64(d, "phase_rad", "rad", Rule::Any).unwrap_or(0.0);
             if t.has("wavelength_m") == t.has("frequency_hz") {
-                d.error(t.span(), format!("[{}]: a sine road needs exactly one of `wavelength_m` and `frequency_hz`", t.path));
+                d.error(
+                    t.span(),
+                    format!(
+                        "[{}]: a sine road needs exactly one of `wavelength_m` and `frequency_hz`",
+                        t.path
+                    ),
+                );
             }
-            amplitude_m.map(|a| RoadSpec::Sine { amplitude_m: a, wavelength_m, frequency_hz, phase_rad })
+            amplitude_m.map(|a| RoadSpec::Sine {
+                amplitude_m: a,
+                wavelength_m,
+                frequency_hz,
+                phase_rad,
+            })
         }
         "step" => {
             let height_m = t.f64(d, "height_m", "m", Rule::Any);
             let at_m = t.opt_f64(d, "at_m", "m", Rule::Any).unwrap_or(5.0);
             let rise_m = t.opt_f64(d, "rise_m", "m", Rule::Positive).unwrap_or(0.05);
-            height_m.map(|h| RoadSpec::Step { at_m, height_m: h, rise_m })
+            height_m.map(|h| RoadSpec::Step {
+                at_m,
+                height_m: h,
+                rise_m,
+            })
         }
         "iso" => read_iso(t, d, length_m),
         "ramp" => {
@@ -188,7 +251,14 @@ fn read_table<'a>(
             let at_m = t.opt_f64(d, "at_m", "m", Rule::Any).unwrap_or(0.0);
             let spacing_m = t.opt_f64(d, "spacing_m", "m", Rule::Positive);
             match (height_m, ramp_length_m) {
-                (Some(h), Some(l)) => Some(RoadSpec::Shape { shape: Shape::Ramp { at_m, ramp_length_m: l, height_m: h }, spacing_m }),
+                (Some(h), Some(l)) => Some(RoadSpec::Shape {
+                    shape: Shape::Ramp {
+                        at_m,
+                        ramp_length_m: l,
+                        height_m: h,
+                    },
+                    spacing_m,
+                }),
                 _ => None,
             }
         }
@@ -197,7 +267,13 @@ fn read_table<'a>(
             let points = if t.has("points") {
                 t.opt_pairs(d, "points", "distance_m, height_m")
             } else {
-                d.error(t.span(), format!("[{}] is missing `points = [[distance_m, height_m], ...]`", t.path));
+                d.error(
+                    t.span(),
+                    format!(
+                        "[{}] is missing `points = [[distance_m, height_m], ...]`",
+                        t.path
+                    ),
+                );
                 None
             };
             let at_m = t.opt_f64(d, "at_m", "m", Rule::Any).unwrap_or(0.0);
@@ -215,23 +291,46 @@ fn read_table<'a>(
         }
         "pothole" | "cleat" => {
             let pothole = kind == "pothole";
-            let (hkey, lkey) = if pothole { ("depth_m", "pothole_length_m") } else { ("height_m", "cleat_length_m") };
+            let (hkey, lkey) = if pothole {
+                ("depth_m", "pothole_length_m")
+            } else {
+                ("height_m", "cleat_length_m")
+            };
             let h = t.f64(d, hkey, "m", Rule::Any);
             let l = t.f64(d, lkey, "m", Rule::Positive);
             let at_m = t.opt_f64(d, "at_m", "m", Rule::Any).unwrap_or(0.0);
             let edge_span = t.value_span("edge_m");
-            let edge_m = t.opt_f64(d, "edge_m", "m", Rule::NonNegative).unwrap_or(0.0);
+            let edge_m = t
+                .opt_f64(d, "edge_m", "m", Rule::NonNegative)
+                .unwrap_or(0.0);
             let spacing_m = t.opt_f64(d, "spacing_m", "m", Rule::Positive);
             match (h, l) {
                 (Some(h), Some(l)) => {
                     if 2.0 * edge_m > l {
-                        d.error(edge_span, format!("`{}.edge_m` = {edge_m}: must be at most half of `{lkey}` ({} m)", t.path, l / 2.0));
+                        d.error(
+                            edge_span,
+                            format!(
+                                "`{}.edge_m` = {edge_m}: must be at most half of `{lkey}` ({} m)",
+                                t.path,
+                                l / 2.0
+                            ),
+                        );
                         None
                     } else {
                         let shape = if pothole {
-                            Shape::Pothole { at_m, pothole_length_m: l, depth_m: h, edge_m }
+                            Shape::Pothole {
+                                at_m,
+                                pothole_length_m: l,
+                                depth_m: h,
+                                edge_m,
+                            }
                         } else {
-                            Shape::Cleat { at_m, cleat_length_m: l, height_m: h, edge_m }
+                            Shape::Cleat {
+                                at_m,
+                                cleat_length_m: l,
+                                height_m: h,
+                                edge_m,
+                            }
                         };
                         Some(RoadSpec::Shape { shape, spacing_m })
                     }
@@ -242,13 +341,19 @@ fn read_table<'a>(
         "file" => {
             let path_span = t.value_span("path");
             let path = t.str(d, "path");
-            let unit = t.opt_choice(d, "height_unit", &["m", "mm"]).and_then(|u| HeightUnit::from_name(&u));
+            let unit = t
+                .opt_choice(d, "height_unit", &["m", "mm"])
+                .and_then(|u| HeightUnit::from_name(&u));
             let spacing_m = t.opt_f64(d, "spacing_m", "m", Rule::Positive);
             path.and_then(|p| {
                 let full = base_dir.join(&p);
                 // Read it now so that a bad file is reported with the preset's other problems.
                 match crate::road::file::read_tracks(&full, unit) {
-                    Ok(_) => Some(RoadSpec::File(FileSpec { path: full, height_unit: unit, spacing_m })),
+                    Ok(_) => Some(RoadSpec::File(FileSpec {
+                        path: full,
+                        height_unit: unit,
+                        spacing_m,
+                    })),
                     Err(e) => {
                         d.error(path_span, format!("`{}.path` = \"{p}\": {e}", t.path));
                         None
@@ -264,18 +369,31 @@ fn read_table<'a>(
     // length_m: ISO keeps its own; other kinds become a one-segment concat at the top.
     if let (Some(s), Some(l)) = (spec.as_ref(), length_m) {
         if !matches!(s, RoadSpec::Iso(_)) && top {
-            spec = Some(RoadSpec::Concat { segments: vec![Segment { spec: s.clone(), length_m: Some(l) }], spacing_m: None });
+            spec = Some(RoadSpec::Concat {
+                segments: vec![Segment {
+                    spec: s.clone(),
+                    length_m: Some(l),
+                }],
+                spacing_m: None,
+            });
         }
     }
     if let (Some(s), Some(n)) = (spec.as_ref(), repeat) {
         if n > 1 {
             let inner = match (top, length_m, s) {
-                (false, Some(l), s) if !matches!(s, RoadSpec::Iso(_)) => {
-                    RoadSpec::Concat { segments: vec![Segment { spec: s.clone(), length_m: Some(l) }], spacing_m: None }
-                }
+                (false, Some(l), s) if !matches!(s, RoadSpec::Iso(_)) => RoadSpec::Concat {
+                    segments: vec![Segment {
+                        spec: s.clone(),
+                        length_m: Some(l),
+                    }],
+                    spacing_m: None,
+                },
                 _ => s.clone(),
             };
-            spec = Some(RoadSpec::Repeat { spec: Box::new(inner), count: n as usize });
+            spec = Some(RoadSpec::Repeat {
+                spec: Box::new(inner),
+                count: n as usize,
+            });
         }
     }
 
@@ -284,9 +402,17 @@ fn read_table<'a>(
         let width_span = t.value_span("track_width_m");
         let width = t.opt_f64(d, "track_width_m", "m", Rule::Positive);
         let right = match (right, width) {
-            (Some(RightTrack::Coherent { .. }), Some(w)) => Some(RightTrack::Coherent { track_width_m: w }),
+            (Some(RightTrack::Coherent { .. }), Some(w)) => {
+                Some(RightTrack::Coherent { track_width_m: w })
+            }
             (r, Some(_)) => {
-                d.error(width_span, format!("`{}.track_width_m` is only used with right = \"coherent\"", t.path));
+                d.error(
+                    width_span,
+                    format!(
+                        "`{}.track_width_m` is only used with right = \"coherent\"",
+                        t.path
+                    ),
+                );
                 r
             }
             (r, None) => r,
@@ -295,7 +421,10 @@ fn read_table<'a>(
             if matches!(r, RightTrack::Independent | RightTrack::Coherent { .. }) && !has_iso(s) {
                 d.error(t.value_span("right"), format!("`{}.right`: independent and coherent right tracks need an ISO road (kind = \"iso\" or ISO segments)", t.path));
             }
-            spec = Some(RoadSpec::TwoTrack { spec: Box::new(s.clone()), right: r });
+            spec = Some(RoadSpec::TwoTrack {
+                spec: Box::new(s.clone()),
+                right: r,
+            });
         }
     }
     (spec, allowed)
@@ -310,54 +439,100 @@ fn has_iso(s: &RoadSpec) -> bool {
     }
 }
 
-fn read_iso(t: &mut TableReader<'_>, d: &mut Diagnostics, length_m: Option<f64>) -> Option<RoadSpec> {
+fn read_iso(
+    t: &mut TableReader<'_>,
+    d: &mut Diagnostics,
+    length_m: Option<f64>,
+) -> Option<RoadSpec> {
     let class_span = t.value_span("class");
     let class = t.opt_str(d, "class");
     let gd = t.opt_f64(d, "gd_n0_m3", "m³", Rule::Positive);
-    let waviness = t.opt_f64(d, "waviness", "", Rule::Range(0.0, 6.0)).unwrap_or(iso8608::DEFAULT_WAVINESS);
+    let waviness = t
+        .opt_f64(d, "waviness", "", Rule::Range(0.0, 6.0))
+        .unwrap_or(iso8608::DEFAULT_WAVINESS);
     let seed = t.opt_u64(d, "seed", Rule::Any).unwrap_or(1);
-    let spacing_m = t.opt_f64(d, "spacing_m", "m", Rule::Positive).unwrap_or(iso8608::DEFAULT_SPACING_M);
-    let n_min = t.opt_f64(d, "n_min_cpm", "cycles/m", Rule::Positive).unwrap_or(iso8608::DEFAULT_N_MIN_CPM);
+    let spacing_m = t
+        .opt_f64(d, "spacing_m", "m", Rule::Positive)
+        .unwrap_or(iso8608::DEFAULT_SPACING_M);
+    let n_min = t
+        .opt_f64(d, "n_min_cpm", "cycles/m", Rule::Positive)
+        .unwrap_or(iso8608::DEFAULT_N_MIN_CPM);
     let nmax_span = t.value_span("n_max_cpm");
-    let n_max = t.opt_f64(d, "n_max_cpm", "cycles/m", Rule::Positive).unwrap_or(iso8608::DEFAULT_N_MAX_CPM);
+    let n_max = t
+        .opt_f64(d, "n_max_cpm", "cycles/m", Rule::Positive)
+        .unwrap_or(iso8608::DEFAULT_N_MAX_CPM);
     if t.has("class") && t.has("gd_n0_m3") {
-        d.error(t.key_span("gd_n0_m3"), format!("[{}]: give either `class` or `gd_n0_m3`, not both", t.path));
+        d.error(
+            t.key_span("gd_n0_m3"),
+            format!("[{}]: give either `class` or `gd_n0_m3`, not both", t.path),
+        );
         return None;
     }
     let (class, gd) = match (class, gd) {
         (Some(c), _) => match IsoClass::from_name(&c) {
             Some(k) => (Some(k), k.gd_n0_m3()),
             None => {
-                d.error(class_span, format!("`{}.class` = \"{c}\": expected an ISO 8608 class \"A\" … \"H\"", t.path));
+                d.error(
+                    class_span,
+                    format!(
+                        "`{}.class` = \"{c}\": expected an ISO 8608 class \"A\" … \"H\"",
+                        t.path
+                    ),
+                );
                 return None;
             }
         },
         (None, Some(g)) => (None, g),
         (None, None) => {
             if !t.has("gd_n0_m3") {
-                d.error(t.span(), format!("[{}]: an ISO road needs `class` (\"A\"…\"H\") or `gd_n0_m3` (m³)", t.path));
+                d.error(
+                    t.span(),
+                    format!(
+                        "[{}]: an ISO road needs `class` (\"A\"…\"H\") or `gd_n0_m3` (m³)",
+                        t.path
+                    ),
+                );
             }
             return None;
         }
     };
     let nyq = 0.5 / spacing_m;
     if n_max <= n_min {
-        d.error(nmax_span, format!("`{}.n_max_cpm` = {n_max}: must be greater than `n_min_cpm` = {n_min} cycles/m", t.path));
+        d.error(
+            nmax_span,
+            format!(
+                "`{}.n_max_cpm` = {n_max}: must be greater than `n_min_cpm` = {n_min} cycles/m",
+                t.path
+            ),
+        );
         return None;
     }
     if n_min >= nyq {
         d.error(t.value_span("n_min_cpm").or(t.span()), format!("`{}.n_min_cpm` = {n_min}: at or above the Nyquist frequency {nyq} cycles/m of `spacing_m` = {spacing_m}", t.path));
         return None;
     }
-    let roughness = IsoRoughness { gd_n0_m3: gd, waviness, n_min_cpm: n_min, n_max_cpm: n_max };
-    Some(RoadSpec::Iso(IsoSpec { roughness, class, seed, spacing_m, length_m }))
+    let roughness = IsoRoughness {
+        gd_n0_m3: gd,
+        waviness,
+        n_min_cpm: n_min,
+        n_max_cpm: n_max,
+    };
+    Some(RoadSpec::Iso(IsoSpec {
+        roughness,
+        class,
+        seed,
+        spacing_m,
+        length_m,
+    }))
 }
 
 fn read_right(t: &mut TableReader<'_>, d: &mut Diagnostics) -> Option<RightTrack> {
     if !t.has("right") {
         return None;
     }
-    let is_table = value_text(t, d, "right").map(|s| s.trim_start().starts_with('{')).unwrap_or(false);
+    let is_table = value_text(t, d, "right")
+        .map(|s| s.trim_start().starts_with('{'))
+        .unwrap_or(false);
     if is_table {
         let mut r = t.opt_table(d, "right")?;
         let shift = r.f64(d, "shift_s", "s", Rule::Any);
@@ -369,7 +544,9 @@ fn read_right(t: &mut TableReader<'_>, d: &mut Diagnostics) -> Option<RightTrack
     match s.as_str() {
         "same" => Some(RightTrack::Same),
         "independent" => Some(RightTrack::Independent),
-        "coherent" => Some(RightTrack::Coherent { track_width_m: DEFAULT_TRACK_WIDTH_M }),
+        "coherent" => Some(RightTrack::Coherent {
+            track_width_m: DEFAULT_TRACK_WIDTH_M,
+        }),
         _ => {
             d.error(span, format!("`{}.right` = \"{s}\": expected \"same\", \"independent\", \"coherent\" or {{shift_s = 0.1}}", t.path));
             None
@@ -377,16 +554,30 @@ fn read_right(t: &mut TableReader<'_>, d: &mut Diagnostics) -> Option<RightTrack
     }
 }
 
-fn read_concat<'a>(t: &mut TableReader<'a>, d: &mut Diagnostics, base_dir: &Path, raw: Option<&'a dyn TableLike>) -> Option<RoadSpec> {
+fn read_concat<'a>(
+    t: &mut TableReader<'a>,
+    d: &mut Diagnostics,
+    base_dir: &Path,
+    raw: Option<&'a dyn TableLike>,
+) -> Option<RoadSpec> {
     let spacing_m = t.opt_f64(d, "spacing_m", "m", Rule::Positive);
     if !t.has("segments") {
-        d.error(t.span(), format!("[{}] is missing `segments = [{{kind = ..., length_m = ...}}, ...]`", t.path));
+        d.error(
+            t.span(),
+            format!(
+                "[{}] is missing `segments = [{{kind = ..., length_m = ...}}, ...]`",
+                t.path
+            ),
+        );
         return None;
     }
     let span = t.value_span("segments");
     t.mark_used("segments");
     let Some(item) = raw.and_then(|r| r.get("segments")) else {
-        d.error(span, format!("`{}.segments` could not be read here", t.path));
+        d.error(
+            span,
+            format!("`{}.segments` could not be read here", t.path),
+        );
         return None;
     };
     let mut tables: Vec<(&'a dyn TableLike, Option<std::ops::Range<usize>>)> = Vec::new();
@@ -408,7 +599,10 @@ fn read_concat<'a>(t: &mut TableReader<'a>, d: &mut Diagnostics, base_dir: &Path
             }
         }
         _ => {
-            d.error(span, format!("`{}.segments`: expected an array of tables", t.path));
+            d.error(
+                span,
+                format!("`{}.segments`: expected an array of tables", t.path),
+            );
             return None;
         }
     }
@@ -426,20 +620,39 @@ fn read_concat<'a>(t: &mut TableReader<'a>, d: &mut Diagnostics, base_dir: &Path
         r.finish(d, &allowed);
         match spec {
             Some(s) => {
-                let needs = matches!(s, RoadSpec::Flat | RoadSpec::Sine { .. } | RoadSpec::Step { .. })
-                    || matches!(&s, RoadSpec::Iso(iso) if iso.length_m.is_none());
+                let needs = matches!(
+                    s,
+                    RoadSpec::Flat | RoadSpec::Sine { .. } | RoadSpec::Step { .. }
+                ) || matches!(&s, RoadSpec::Iso(iso) if iso.length_m.is_none());
                 if needs && seg_len.is_none() {
-                    d.error(seg_span, format!("[{seg_path}]: a {} segment needs `length_m`", label_kind(&s)));
+                    d.error(
+                        seg_span,
+                        format!(
+                            "[{seg_path}]: a {} segment needs `length_m`",
+                            label_kind(&s)
+                        ),
+                    );
                     ok = false;
                 }
                 // Repeat wraps its own length; others carry it on the segment.
-                let length_m = if matches!(s, RoadSpec::Repeat { .. }) { None } else { seg_len };
+                let length_m = if matches!(s, RoadSpec::Repeat { .. }) {
+                    None
+                } else {
+                    seg_len
+                };
                 segments.push(Segment { spec: s, length_m });
             }
             None => ok = false,
         }
     }
-    if ok { Some(RoadSpec::Concat { segments, spacing_m }) } else { None }
+    if ok {
+        Some(RoadSpec::Concat {
+            segments,
+            spacing_m,
+        })
+    } else {
+        None
+    }
 }
 
 fn label_kind(s: &RoadSpec) -> &'static str {
@@ -467,7 +680,10 @@ pub fn road_spec_to_table(spec: &str) -> Result<toml_edit::Table, String> {
         None => (spec, ""),
     };
     if kind.is_empty() {
-        return Err(format!("`{spec}`: expected KIND[:key=value,...], e.g. iso:class=C,seed=7 (kinds: {})", KINDS.join(", ")));
+        return Err(format!(
+            "`{spec}`: expected KIND[:key=value,...], e.g. iso:class=C,seed=7 (kinds: {})",
+            KINDS.join(", ")
+        ));
     }
     let mut t = toml_edit::Table::new();
     t.insert("kind", toml_edit::value(kind));
@@ -476,10 +692,18 @@ pub fn road_spec_to_table(spec: &str) -> Result<toml_edit::Table, String> {
         if part.is_empty() {
             continue;
         }
-        let (k, v) = part.split_once('=').ok_or_else(|| format!("`{part}` is not key=value"))?;
+        let (k, v) = part
+            .split_once('=')
+            .ok_or_else(|| format!("`{part}` is not key=value"))?;
         let k = k.trim();
-        if k.is_empty() || !k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') {
-            return Err(format!("`{k}` is not a valid key (letters, digits, `_`, `-`)"));
+        if k.is_empty()
+            || !k
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+        {
+            return Err(format!(
+                "`{k}` is not a valid key (letters, digits, `_`, `-`)"
+            ));
         }
         if t.contains_key(k) {
             return Err(format!("`{k}` is given twice"));
@@ -551,7 +775,8 @@ mod tests {
 
     #[test]
     fn reads_iso_with_right_track() {
-        let (s, e) = read("[road]\nkind = \"iso\"\nclass = \"C\"\nseed = 7\nright = {shift_s = 0.1}\n");
+        let (s, e) =
+            read("[road]\nkind = \"iso\"\nclass = \"C\"\nseed = 7\nright = {shift_s = 0.1}\n");
         assert!(e.is_empty(), "{e:?}");
         match s.unwrap() {
             RoadSpec::TwoTrack { spec, right } => {
@@ -564,14 +789,22 @@ mod tests {
 
     #[test]
     fn reads_concat_inline_and_array_of_tables() {
-        let (s, e) = read("[road]\nkind = \"concat\"\nsegments = [{kind = \"flat\", length_m = 200}, {kind = \"iso\", class = \"D\", length_m = 300}]\n");
+        let (s, e) = read(
+            "[road]\nkind = \"concat\"\nsegments = [{kind = \"flat\", length_m = 200}, {kind = \"iso\", class = \"D\", length_m = 300}]\n",
+        );
         assert!(e.is_empty(), "{e:?}");
-        let RoadSpec::Concat { segments, .. } = s.unwrap() else { panic!() };
+        let RoadSpec::Concat { segments, .. } = s.unwrap() else {
+            panic!()
+        };
         assert_eq!(segments.len(), 2);
         assert_eq!(segments[1].length_m, Some(300.0));
-        let (s, e) = read("[road]\nkind = \"concat\"\n[[road.segments]]\nkind = \"flat\"\nlength_m = 10\n[[road.segments]]\nkind = \"cleat\"\nheight_m = 0.02\ncleat_length_m = 0.02\n");
+        let (s, e) = read(
+            "[road]\nkind = \"concat\"\n[[road.segments]]\nkind = \"flat\"\nlength_m = 10\n[[road.segments]]\nkind = \"cleat\"\nheight_m = 0.02\ncleat_length_m = 0.02\n",
+        );
         assert!(e.is_empty(), "{e:?}");
-        let RoadSpec::Concat { segments, .. } = s.unwrap() else { panic!() };
+        let RoadSpec::Concat { segments, .. } = s.unwrap() else {
+            panic!()
+        };
         assert_eq!(segments.len(), 2);
     }
 
@@ -579,13 +812,31 @@ mod tests {
     fn errors_have_positions() {
         let (s, e) = read("[road]\nkind = \"iso\"\nclass = \"Q\"\nsede = 3\n");
         assert!(s.is_none());
-        assert!(e.iter().any(|m| m.starts_with("p.toml:3:9") && m.contains("class")), "{e:?}");
-        assert!(e.iter().any(|m| m.starts_with("p.toml:4:1") && m.contains("did you mean `seed`")), "{e:?}");
-        let (_, e) = read("[road]\nkind = \"concat\"\nsegments = [{kind = \"flat\"}, {kind = \"iso\", class = \"C\", length_m = -1}]\n");
+        assert!(
+            e.iter()
+                .any(|m| m.starts_with("p.toml:3:9") && m.contains("class")),
+            "{e:?}"
+        );
+        assert!(
+            e.iter()
+                .any(|m| m.starts_with("p.toml:4:1") && m.contains("did you mean `seed`")),
+            "{e:?}"
+        );
+        let (_, e) = read(
+            "[road]\nkind = \"concat\"\nsegments = [{kind = \"flat\"}, {kind = \"iso\", class = \"C\", length_m = -1}]\n",
+        );
         assert!(e.iter().any(|m| m.contains("needs `length_m`")), "{e:?}");
-        assert!(e.iter().any(|m| m.starts_with("p.toml:3:") && m.contains("length_m")), "{e:?}");
+        assert!(
+            e.iter()
+                .any(|m| m.starts_with("p.toml:3:") && m.contains("length_m")),
+            "{e:?}"
+        );
         let (_, e) = read("[road]\nkind = \"bump\"\npoints = [[0, 0], [0, 0.1]]\n");
-        assert!(e.iter().any(|m| m.starts_with("p.toml:3:10") && m.contains("does not increase")), "{e:?}");
+        assert!(
+            e.iter()
+                .any(|m| m.starts_with("p.toml:3:10") && m.contains("does not increase")),
+            "{e:?}"
+        );
     }
 
     #[test]
@@ -594,7 +845,8 @@ mod tests {
         assert_eq!(t.get("kind").unwrap().as_str(), Some("iso"));
         assert_eq!(t.get("class").unwrap().as_str(), Some("C"));
         assert_eq!(t.get("seed").unwrap().as_integer(), Some(7));
-        let t = road_spec_to_table("bump:points=[[0,0],[0.1,0.05]],at_m=2,right={shift_s=0.1}").unwrap();
+        let t = road_spec_to_table("bump:points=[[0,0],[0.1,0.05]],at_m=2,right={shift_s=0.1}")
+            .unwrap();
         assert_eq!(t.get("points").unwrap().as_array().unwrap().len(), 2);
         assert!(t.get("right").unwrap().as_inline_table().is_some());
         let t = road_spec_to_table("file:path=prof.csv").unwrap();
@@ -604,7 +856,10 @@ mod tests {
         assert!(road_spec_to_table(":x=1").is_err());
         // round trip through a document: same as a [road] table
         let mut doc = toml_edit::DocumentMut::new();
-        doc.insert("road", Item::Table(road_spec_to_table("sine:amplitude_m=0.01,frequency_hz=1").unwrap()));
+        doc.insert(
+            "road",
+            Item::Table(road_spec_to_table("sine:amplitude_m=0.01,frequency_hz=1").unwrap()),
+        );
         let (s, e) = read(&doc.to_string());
         assert!(e.is_empty(), "{e:?}");
         assert!(matches!(s, Some(RoadSpec::Sine { frequency_hz: Some(f), .. }) if f == 1.0));

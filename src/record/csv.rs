@@ -28,12 +28,29 @@ pub fn header(out: &RunOutput) -> Vec<String> {
     }
     for d in &out.dampers {
         let n = &d.name;
-        h.extend([format!("damper.{n}.force_n"), format!("damper.{n}.velocity_mps"), format!("damper.{n}.power_w"), format!("damper.{n}.energy_j")]);
+        h.extend([
+            format!("damper.{n}.force_n"),
+            format!("damper.{n}.velocity_mps"),
+            format!("damper.{n}.power_w"),
+            format!("damper.{n}.energy_j"),
+        ]);
     }
     for s in &out.springs {
-        h.extend([format!("spring.{}.force_n", s.name), format!("spring.{}.travel_m", s.name)]);
+        h.extend([
+            format!("spring.{}.force_n", s.name),
+            format!("spring.{}.travel_m", s.name),
+        ]);
     }
-    h.extend(["energy.kinetic_j", "energy.potential_j", "energy.dissipated_j", "energy.work_j", "energy.residual_j"].map(String::from));
+    h.extend(
+        [
+            "energy.kinetic_j",
+            "energy.potential_j",
+            "energy.dissipated_j",
+            "energy.work_j",
+            "energy.residual_j",
+        ]
+        .map(String::from),
+    );
     h
 }
 
@@ -77,7 +94,13 @@ pub fn write(out: &RunOutput, w: &mut dyn Write) -> io::Result<()> {
             push(&mut line, s.travel_m[i]);
         }
         let e = &out.energy;
-        for v in [e.kinetic_j[i], e.potential_j[i], e.dissipated_j[i], e.work_j[i], e.residual_j[i]] {
+        for v in [
+            e.kinetic_j[i],
+            e.potential_j[i],
+            e.dissipated_j[i],
+            e.work_j[i],
+            e.residual_j[i],
+        ] {
             push(&mut line, v);
         }
         line.push('\n');

@@ -17,14 +17,15 @@ use std::time::Duration;
 
 use anyhow::{Context as _, Result, anyhow, bail};
 use re_sdk::blueprint::{
-    Blueprint, ContainerLike, DataframeView, Horizontal, Spatial3DView, Tabs, TextDocumentView, TimePanel,
-    TimeSeriesView, Vertical,
+    Blueprint, ContainerLike, DataframeView, Horizontal, Spatial3DView, Tabs, TextDocumentView,
+    TimePanel, TimeSeriesView, Vertical,
 };
 use re_sdk::log::{LogMsg, TimeColumn};
 use re_sdk::sink::{LogSink, SinkFlushError};
 use re_sdk::{EntityPath, EntityPathPart, RecordingStream, RecordingStreamBuilder};
 use re_sdk_types::archetypes::{
-    Arrows3D, Boxes3D, LineStrips3D, Scalars, SeriesLines, TextDocument, Transform3D, ViewCoordinates,
+    Arrows3D, Boxes3D, LineStrips3D, Scalars, SeriesLines, TextDocument, Transform3D,
+    ViewCoordinates,
 };
 use re_sdk_types::components::{Color, FillMode, InterpolationMode, RotationQuat};
 use re_sdk_types::datatypes::Quaternion;
@@ -68,7 +69,10 @@ pub struct RerunOptions {
 
 impl Default for RerunOptions {
     fn default() -> Self {
-        RerunOptions { scene_fps: 60.0, decimate: 1 }
+        RerunOptions {
+            scene_fps: 60.0,
+            decimate: 1,
+        }
     }
 }
 
@@ -90,7 +94,12 @@ pub struct RecordingInfo {
 impl RecordingInfo {
     /// `preset, road, speed km/h`.
     pub fn recording_name(&self) -> String {
-        format!("{}, {}, {:.0} km/h", self.preset, self.road, self.speed_mps * 3.6)
+        format!(
+            "{}, {}, {:.0} km/h",
+            self.preset,
+            self.road,
+            self.speed_mps * 3.6
+        )
     }
 }
 
@@ -134,7 +143,11 @@ pub struct Recorder {
 
 impl std::fmt::Debug for Recorder {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Recorder").field("name", &self.name).field("url", &self.url).field("path", &self.path).finish()
+        f.debug_struct("Recorder")
+            .field("name", &self.name)
+            .field("url", &self.url)
+            .field("path", &self.path)
+            .finish()
     }
 }
 
@@ -151,43 +164,84 @@ impl Recorder {
     /// if nothing listens at the address.
     /// `recording_name` names runs whose [`RecordingInfo::preset`] is empty.
     pub fn open(target: &RerunTarget, recording_name: &str) -> Result<Self> {
-        let mut rec = Recorder { sink: Sink::Connect(String::new()), name: recording_name.to_string(), url: None, path: None, runs: 0, keep_alive: None };
+        let mut rec = Recorder {
+            sink: Sink::Connect(String::new()),
+            name: recording_name.to_string(),
+            url: None,
+            path: None,
+            runs: 0,
+            keep_alive: None,
+        };
         match target {
             RerunTarget::File(path) => {
                 if path.is_dir() {
-                    bail!("cannot write the Rerun recording {}: it is a directory", path.display());
+                    bail!(
+                        "cannot write the Rerun recording {}: it is a directory",
+                        path.display()
+                    );
                 }
-                let sink = re_sdk::sink::FileSink::new(path.clone())
-                    .with_context(|| format!("cannot write the Rerun recording {}", path.display()))?;
+                let sink = re_sdk::sink::FileSink::new(path.clone()).with_context(|| {
+                    format!("cannot write the Rerun recording {}", path.display())
+                })?;
                 rec.sink = Sink::Shared(Arc::new(sink));
                 rec.path = Some(path.clone());
             }
             RerunTarget::Connect(addr) => {
-                let url = addr.clone().unwrap_or_else(|| re_sdk::DEFAULT_CONNECT_URL.to_string());
-                let url = if url.contains("://") { url } else { format!("rerun+http://{url}/proxy") };
-                let _: re_sdk::external::re_uri::RedapUri =
-                    url.parse().map_err(|e| anyhow!("bad Rerun address {url:?}: {e}"))?;
+                let url = addr
+                    .clone()
+                    .unwrap_or_else(|| re_sdk::DEFAULT_CONNECT_URL.to_string());
+                let url = if url.contains("://") {
+                    url
+                } else {
+                    format!("rerun+http://{url}/proxy")
+                };
+                let _: re_sdk::external::re_uri::RedapUri = url
+                    .parse()
+                    .map_err(|e| anyhow!("bad Rerun address {url:?}: {e}"))?;
                 // Fail now (before simulating) if nothing listens there: the gRPC
                 // sink would otherwise keep retrying and a flush would wait forever.
-                let hostport = url.split("://").nth(1).unwrap_or(&url).split('/').next().unwrap_or_default();
+                let hostport = url
+                    .split("://")
+                    .nth(1)
+                    .unwrap_or(&url)
+                    .split('/')
+                    .next()
+                    .unwrap_or_default();
                 let reachable = std::net::ToSocketAddrs::to_socket_addrs(hostport)
-                    .map(|mut a| a.any(|a| std::net::TcpStream::connect_timeout(&a, Duration::from_secs(2)).is_ok()))
+                    .map(|mut a| {
+                        a.any(|a| {
+                            std::net::TcpStream::connect_timeout(&a, Duration::from_secs(2)).is_ok()
+                        })
+                    })
                     .unwrap_or(false);
                 if !reachable {
-                    bail!("no Rerun viewer listening at {url} (start one with `rerun`, or use --serve / --rrd)");
+                    bail!(
+                        "no Rerun viewer listening at {url} (start one with `rerun`, or use --serve / --rrd)"
+                    );
                 }
                 rec.url = Some(url.clone());
                 rec.sink = Sink::Connect(url);
             }
-            RerunTarget::Serve { web_port, grpc_port } => rec.start_server(*web_port, *grpc_port)?,
+            RerunTarget::Serve {
+                web_port,
+                grpc_port,
+            } => rec.start_server(*web_port, *grpc_port)?,
         }
         Ok(rec)
     }
 
     #[cfg(feature = "web")]
     fn start_server(&mut self, web_port: u16, grpc_port: u16) -> Result<()> {
-        let grpc_port = if grpc_port == 0 { free_port()? } else { grpc_port };
-        let web_port = if web_port == 0 { free_port()? } else { web_port };
+        let grpc_port = if grpc_port == 0 {
+            free_port()?
+        } else {
+            grpc_port
+        };
+        let web_port = if web_port == 0 {
+            free_port()?
+        } else {
+            web_port
+        };
         // The gRPC server binds in a background thread and only logs a failure:
         // check that the port is free first.
         drop(
@@ -221,7 +275,13 @@ impl Recorder {
         .with_context(|| format!("cannot serve the Rerun web viewer on 127.0.0.1:{web_port}"))?;
         let enc: String = grpc_url
             .bytes()
-            .map(|b| if b.is_ascii_alphanumeric() || b == b'.' || b == b'-' || b == b'_' { (b as char).to_string() } else { format!("%{b:02X}") })
+            .map(|b| {
+                if b.is_ascii_alphanumeric() || b == b'.' || b == b'-' || b == b'_' {
+                    (b as char).to_string()
+                } else {
+                    format!("%{b:02X}")
+                }
+            })
             .collect();
         self.url = Some(format!("http://127.0.0.1:{web_port}/?url={enc}"));
         self.sink = Sink::Shared(Arc::new(grpc));
@@ -258,14 +318,27 @@ impl Recorder {
 
     /// Logs one run as a new recording (name: preset, road, speed; application id `roadrig`),
     /// with the default layout. Partial outputs (a failed run) are logged up to their shortest series.
-    pub fn log_run(&mut self, model: &Model, road: &Road, out: &RunOutput, info: &RecordingInfo, opts: &RerunOptions) -> Result<()> {
-        let name = if info.preset.is_empty() { self.name.clone() } else { info.recording_name() };
+    pub fn log_run(
+        &mut self,
+        model: &Model,
+        road: &Road,
+        out: &RunOutput,
+        info: &RecordingInfo,
+        opts: &RerunOptions,
+    ) -> Result<()> {
+        let name = if info.preset.is_empty() {
+            self.name.clone()
+        } else {
+            info.recording_name()
+        };
         let builder = RecordingStreamBuilder::new(APPLICATION_ID)
             .recording_name(name)
             .with_blueprint(blueprint(model, out))
             .send_properties(true);
         let rec = match &self.sink {
-            Sink::Shared(s) => builder.set_sinks(vec![Box::new(SharedSink(s.clone())) as Box<dyn LogSink>])?,
+            Sink::Shared(s) => {
+                builder.set_sinks(vec![Box::new(SharedSink(s.clone())) as Box<dyn LogSink>])?
+            }
             Sink::Connect(url) => builder.connect_grpc_opts(url.clone())?,
         };
         rec.set_log_time_enabled(false);
@@ -283,9 +356,12 @@ impl Recorder {
     /// For `Serve` this stops the servers; call [`Recorder::serve_forever`] first to keep them.
     pub fn finish(self) -> Result<()> {
         if let Sink::Shared(s) = &self.sink {
-            s.flush_blocking(FLUSH_TIMEOUT).map_err(|e| anyhow!("writing the Rerun recording: {e}"))?;
+            s.flush_blocking(FLUSH_TIMEOUT)
+                .map_err(|e| anyhow!("writing the Rerun recording: {e}"))?;
         }
-        let Recorder { sink, keep_alive, .. } = self;
+        let Recorder {
+            sink, keep_alive, ..
+        } = self;
         drop(sink); // FileSink: joins the writer thread, which writes the footer.
         drop(keep_alive);
         Ok(())
@@ -343,7 +419,15 @@ fn common_len(out: &RunOutput) -> usize {
         m(d.acceleration.len());
     }
     for t in &out.tyres {
-        for s in [&t.force_n, &t.deflection_m, &t.road_m, &t.road_effective_m, &t.damping_power_w, &t.damping_energy_j, &t.road_work_j] {
+        for s in [
+            &t.force_n,
+            &t.deflection_m,
+            &t.road_m,
+            &t.road_effective_m,
+            &t.damping_power_w,
+            &t.damping_energy_j,
+            &t.road_work_j,
+        ] {
             m(s.len());
         }
         m(t.in_contact.len());
@@ -358,7 +442,13 @@ fn common_len(out: &RunOutput) -> usize {
         m(s.travel_m.len());
     }
     let e = &out.energy;
-    for s in [&e.kinetic_j, &e.potential_j, &e.dissipated_j, &e.work_j, &e.residual_j] {
+    for s in [
+        &e.kinetic_j,
+        &e.potential_j,
+        &e.dissipated_j,
+        &e.work_j,
+        &e.residual_j,
+    ] {
         m(s.len());
     }
     n
@@ -370,28 +460,71 @@ fn common_len(out: &RunOutput) -> usize {
 fn groups<'a>(out: &'a RunOutput) -> Vec<Group<'a>> {
     let mut g = Vec::new();
     for kind in [DofKind::Heave, DofKind::Pitch, DofKind::Roll] {
-        let dofs: Vec<_> = out.dofs.iter().filter(|d| d.name.ends_with(&format!(".{}", kind.label()))).collect();
+        let dofs: Vec<_> = out
+            .dofs
+            .iter()
+            .filter(|d| d.name.ends_with(&format!(".{}", kind.label())))
+            .collect();
         if dofs.is_empty() {
             continue;
         }
         let names: Vec<String> = dofs.iter().map(|d| d.name.clone()).collect();
         let (pd, pv, pa) = match kind {
-            DofKind::Heave => ("bodies/heave/displacement", "bodies/heave/velocity", "bodies/heave/acceleration"),
-            DofKind::Pitch => ("bodies/pitch/displacement", "bodies/pitch/velocity", "bodies/pitch/acceleration"),
-            DofKind::Roll => ("bodies/roll/displacement", "bodies/roll/velocity", "bodies/roll/acceleration"),
+            DofKind::Heave => (
+                "bodies/heave/displacement",
+                "bodies/heave/velocity",
+                "bodies/heave/acceleration",
+            ),
+            DofKind::Pitch => (
+                "bodies/pitch/displacement",
+                "bodies/pitch/velocity",
+                "bodies/pitch/acceleration",
+            ),
+            DofKind::Roll => (
+                "bodies/roll/displacement",
+                "bodies/roll/velocity",
+                "bodies/roll/acceleration",
+            ),
         };
-        g.push(Group { path: pd, names: names.clone(), series: dofs.iter().map(|d| Cow::from(&d.displacement[..])).collect() });
-        g.push(Group { path: pv, names: names.clone(), series: dofs.iter().map(|d| Cow::from(&d.velocity[..])).collect() });
-        g.push(Group { path: pa, names, series: dofs.iter().map(|d| Cow::from(&d.acceleration[..])).collect() });
+        g.push(Group {
+            path: pd,
+            names: names.clone(),
+            series: dofs
+                .iter()
+                .map(|d| Cow::from(&d.displacement[..]))
+                .collect(),
+        });
+        g.push(Group {
+            path: pv,
+            names: names.clone(),
+            series: dofs.iter().map(|d| Cow::from(&d.velocity[..])).collect(),
+        });
+        g.push(Group {
+            path: pa,
+            names,
+            series: dofs
+                .iter()
+                .map(|d| Cow::from(&d.acceleration[..]))
+                .collect(),
+        });
     }
     if !out.tyres.is_empty() {
         g.push(Group {
             path: "tyres/force",
-            names: out.tyres.iter().flat_map(|t| [format!("{} total", t.name), format!("{} dynamic", t.name)]).collect(),
+            names: out
+                .tyres
+                .iter()
+                .flat_map(|t| [format!("{} total", t.name), format!("{} dynamic", t.name)])
+                .collect(),
             series: out
                 .tyres
                 .iter()
-                .flat_map(|t| [Cow::from(&t.force_n[..]), Cow::from(t.dynamic_n().collect::<Vec<f64>>())])
+                .flat_map(|t| {
+                    [
+                        Cow::from(&t.force_n[..]),
+                        Cow::from(t.dynamic_n().collect::<Vec<f64>>()),
+                    ]
+                })
                 .collect(),
         });
         g.push(Group {
@@ -399,12 +532,24 @@ fn groups<'a>(out: &'a RunOutput) -> Vec<Group<'a>> {
             names: out
                 .tyres
                 .iter()
-                .flat_map(|t| [format!("{} deflection", t.name), format!("{} road", t.name), format!("{} effective road", t.name)])
+                .flat_map(|t| {
+                    [
+                        format!("{} deflection", t.name),
+                        format!("{} road", t.name),
+                        format!("{} effective road", t.name),
+                    ]
+                })
                 .collect(),
             series: out
                 .tyres
                 .iter()
-                .flat_map(|t| [Cow::from(&t.deflection_m[..]), Cow::from(&t.road_m[..]), Cow::from(&t.road_effective_m[..])])
+                .flat_map(|t| {
+                    [
+                        Cow::from(&t.deflection_m[..]),
+                        Cow::from(&t.road_m[..]),
+                        Cow::from(&t.road_effective_m[..]),
+                    ]
+                })
                 .collect(),
         });
     }
@@ -412,7 +557,11 @@ fn groups<'a>(out: &'a RunOutput) -> Vec<Group<'a>> {
         g.push(Group {
             path: "suspension/travel",
             names: out.springs.iter().map(|s| s.name.clone()).collect(),
-            series: out.springs.iter().map(|s| Cow::from(&s.travel_m[..])).collect(),
+            series: out
+                .springs
+                .iter()
+                .map(|s| Cow::from(&s.travel_m[..]))
+                .collect(),
         });
     }
     if !out.springs.is_empty() || !out.dampers.is_empty() {
@@ -436,7 +585,11 @@ fn groups<'a>(out: &'a RunOutput) -> Vec<Group<'a>> {
         g.push(Group {
             path: "suspension/damper_velocity",
             names: out.dampers.iter().map(|d| d.name.clone()).collect(),
-            series: out.dampers.iter().map(|d| Cow::from(&d.velocity_mps[..])).collect(),
+            series: out
+                .dampers
+                .iter()
+                .map(|d| Cow::from(&d.velocity_mps[..]))
+                .collect(),
         });
     }
     if !out.dampers.is_empty() || !out.tyres.is_empty() {
@@ -457,9 +610,18 @@ fn groups<'a>(out: &'a RunOutput) -> Vec<Group<'a>> {
         });
     }
     let e = &out.energy;
-    let mut names: Vec<String> = ["kinetic", "potential", "dissipated", "work", "residual"].map(String::from).to_vec();
-    let mut series: Vec<Cow<'a, [f64]>> =
-        [&e.kinetic_j, &e.potential_j, &e.dissipated_j, &e.work_j, &e.residual_j].map(|s| Cow::from(&s[..])).to_vec();
+    let mut names: Vec<String> = ["kinetic", "potential", "dissipated", "work", "residual"]
+        .map(String::from)
+        .to_vec();
+    let mut series: Vec<Cow<'a, [f64]>> = [
+        &e.kinetic_j,
+        &e.potential_j,
+        &e.dissipated_j,
+        &e.work_j,
+        &e.residual_j,
+    ]
+    .map(|s| Cow::from(&s[..]))
+    .to_vec();
     for d in &out.dampers {
         names.push(format!("{} damper", d.name));
         series.push(Cow::from(&d.energy_j[..]));
@@ -470,7 +632,11 @@ fn groups<'a>(out: &'a RunOutput) -> Vec<Group<'a>> {
         names.push(format!("{} road work", t.name));
         series.push(Cow::from(&t.road_work_j[..]));
     }
-    g.push(Group { path: "energy/ledger", names, series });
+    g.push(Group {
+        path: "energy/ledger",
+        names,
+        series,
+    });
     g
 }
 
@@ -483,10 +649,21 @@ fn time_columns(out: &RunOutput, idx: &[usize]) -> [TimeColumn; 2] {
 
 fn distance_mm(out: &RunOutput, i: usize) -> i64 {
     let d = out.distance_m[i];
-    if d.is_finite() { (d * 1000.0).round() as i64 } else { 0 }
+    if d.is_finite() {
+        (d * 1000.0).round() as i64
+    } else {
+        0
+    }
 }
 
-fn log_all(rec: &RecordingStream, model: &Model, road: &Road, out: &RunOutput, info: &RecordingInfo, opts: &RerunOptions) -> Result<()> {
+fn log_all(
+    rec: &RecordingStream,
+    model: &Model,
+    road: &Road,
+    out: &RunOutput,
+    info: &RecordingInfo,
+    opts: &RerunOptions,
+) -> Result<()> {
     log_documents(rec, model, out, info)?;
     let n = common_len(out);
     let groups = groups(out);
@@ -494,7 +671,9 @@ fn log_all(rec: &RecordingStream, model: &Model, road: &Road, out: &RunOutput, i
         let k = g.names.len();
         rec.log_static(
             ent(g.path),
-            &SeriesLines::new().with_names(g.names.iter().map(|s| s.as_str())).with_colors((0..k).map(color)),
+            &SeriesLines::new()
+                .with_names(g.names.iter().map(|s| s.as_str()))
+                .with_colors((0..k).map(color)),
         )?;
     }
     if n == 0 {
@@ -511,10 +690,15 @@ fn log_all(rec: &RecordingStream, model: &Model, road: &Road, out: &RunOutput, i
                     flat.push(s[i]);
                 }
             }
-            rec.send_columns(ent(g.path), times.clone(), Scalars::new(flat).columns(std::iter::repeat_n(k, block.len()))?)?;
+            rec.send_columns(
+                ent(g.path),
+                times.clone(),
+                Scalars::new(flat).columns(std::iter::repeat_n(k, block.len()))?,
+            )?;
         }
         if b % FLUSH_EVERY_BLOCKS == FLUSH_EVERY_BLOCKS - 1 {
-            rec.flush_with_timeout(FLUSH_TIMEOUT).map_err(|e| anyhow!("writing the Rerun recording: {e}"))?;
+            rec.flush_with_timeout(FLUSH_TIMEOUT)
+                .map_err(|e| anyhow!("writing the Rerun recording: {e}"))?;
         }
     }
     log_contact(rec, out, n)?;
@@ -536,17 +720,40 @@ fn log_contact(rec: &RecordingStream, out: &RunOutput, n: usize) -> Result<()> {
             .with_many_interpolation_mode(std::iter::repeat_n(InterpolationMode::StepAfter, k)),
     )?;
     let idx: Vec<usize> = (0..n)
-        .filter(|&i| i == 0 || i + 1 == n || out.tyres.iter().any(|t| t.in_contact[i] != t.in_contact[i - 1]))
+        .filter(|&i| {
+            i == 0
+                || i + 1 == n
+                || out
+                    .tyres
+                    .iter()
+                    .any(|t| t.in_contact[i] != t.in_contact[i - 1])
+        })
         .collect();
     for block in idx.chunks(BLOCK_ROWS) {
-        let flat: Vec<f64> = block.iter().flat_map(|&i| out.tyres.iter().map(move |t| if t.in_contact[i] { 1.0 } else { 0.0 })).collect();
-        rec.send_columns(ent("tyres/contact"), time_columns(out, block), Scalars::new(flat).columns(std::iter::repeat_n(k, block.len()))?)?;
+        let flat: Vec<f64> = block
+            .iter()
+            .flat_map(|&i| {
+                out.tyres
+                    .iter()
+                    .map(move |t| if t.in_contact[i] { 1.0 } else { 0.0 })
+            })
+            .collect();
+        rec.send_columns(
+            ent("tyres/contact"),
+            time_columns(out, block),
+            Scalars::new(flat).columns(std::iter::repeat_n(k, block.len()))?,
+        )?;
     }
     Ok(())
 }
 
 /// Text documents and static metric scalars.
-fn log_documents(rec: &RecordingStream, model: &Model, out: &RunOutput, info: &RecordingInfo) -> Result<()> {
+fn log_documents(
+    rec: &RecordingStream,
+    model: &Model,
+    out: &RunOutput,
+    info: &RecordingInfo,
+) -> Result<()> {
     let n = common_len(out);
     let t_end = if n > 0 { out.time_s[n - 1] } else { 0.0 };
     let d_end = if n > 0 { out.distance_m[n - 1] } else { 0.0 };
@@ -556,7 +763,11 @@ fn log_documents(rec: &RecordingStream, model: &Model, out: &RunOutput, info: &R
         info.preset,
         model.name,
         model.n_dofs(),
-        if info.road.is_empty() { "-" } else { &info.road },
+        if info.road.is_empty() {
+            "-"
+        } else {
+            &info.road
+        },
         info.speed_mps,
         info.speed_mps * 3.6,
         info.dt_s,
@@ -567,14 +778,24 @@ fn log_documents(rec: &RecordingStream, model: &Model, out: &RunOutput, info: &R
     );
     md.push_str("\n## Static loads\n\n| tyre | axle | static load (N) |\n|---|---|---|\n");
     for t in &out.tyres {
-        md.push_str(&format!("| {} | {} | {:.1} |\n", t.name, t.axle, t.static_n));
+        md.push_str(&format!(
+            "| {} | {} | {:.1} |\n",
+            t.name, t.axle, t.static_n
+        ));
     }
     rec.log_static(ent("run/info"), &TextDocument::from_markdown(md))?;
-    let metrics = if info.metrics_text.is_empty() { "*(no metrics)*".to_string() } else { info.metrics_text.clone() };
+    let metrics = if info.metrics_text.is_empty() {
+        "*(no metrics)*".to_string()
+    } else {
+        info.metrics_text.clone()
+    };
     rec.log_static(ent("run/metrics"), &TextDocument::from_markdown(metrics))?;
     rec.log_static(
         ent("run/parameters"),
-        &TextDocument::from_markdown(format!("```toml\n{}\n```\n", info.parameters_toml.trim_end())),
+        &TextDocument::from_markdown(format!(
+            "```toml\n{}\n```\n",
+            info.parameters_toml.trim_end()
+        )),
     )?;
     let mut leaves = Vec::new();
     numeric_leaves(&info.metrics, &mut vec![], &mut leaves);
@@ -584,13 +805,20 @@ fn log_documents(rec: &RecordingStream, model: &Model, out: &RunOutput, info: &R
         rec.log_static(EntityPath::new(p), &Scalars::new([v]))?;
     }
     for t in &out.tyres {
-        rec.log_static(path(&["tyres", "static_load", &t.name]), &Scalars::new([t.static_n]))?;
+        rec.log_static(
+            path(&["tyres", "static_load", &t.name]),
+            &Scalars::new([t.static_n]),
+        )?;
     }
     Ok(())
 }
 
 /// Numeric leaves of a JSON value with their key paths (array elements by index).
-pub fn numeric_leaves(v: &serde_json::Value, prefix: &mut Vec<String>, out: &mut Vec<(Vec<String>, f64)>) {
+pub fn numeric_leaves(
+    v: &serde_json::Value,
+    prefix: &mut Vec<String>,
+    out: &mut Vec<(Vec<String>, f64)>,
+) {
     match v {
         serde_json::Value::Number(x) => {
             if let Some(f) = x.as_f64() {
@@ -638,7 +866,11 @@ fn quat_y(angle: f64) -> [f32; 4] {
 
 /// Sample indices of the scene frames: about `fps` per simulated second.
 fn frame_indices(out: &RunOutput, n: usize, fps: f64) -> Vec<usize> {
-    let fps = if fps.is_finite() && fps > 0.0 { fps } else { 60.0 };
+    let fps = if fps.is_finite() && fps > 0.0 {
+        fps
+    } else {
+        60.0
+    };
     // Frame k is the first sample at or after t0 + k / fps.
     let mut idx = Vec::new();
     let t0 = out.time_s.first().copied().unwrap_or(0.0);
@@ -648,7 +880,11 @@ fn frame_indices(out: &RunOutput, n: usize, fps: f64) -> Vec<usize> {
         if t >= next - 1e-9 {
             idx.push(i);
             let k = ((t - t0) * fps + 1e-6).floor() + 1.0;
-            next = if k.is_finite() { t0 + k / fps } else { f64::INFINITY };
+            next = if k.is_finite() {
+                t0 + k / fps
+            } else {
+                f64::INFINITY
+            };
         }
     }
     if let Some(&last) = idx.last()
@@ -676,7 +912,13 @@ fn attach_z(model: &Model, a: &Attach, other: &Attach) -> f64 {
     }
 }
 
-fn element_strip(model: &Model, upper: &Attach, lower: &Attach, q: &[f64], dx: f64) -> Vec<[f32; 3]> {
+fn element_strip(
+    model: &Model,
+    upper: &Attach,
+    lower: &Attach,
+    q: &[f64],
+    dx: f64,
+) -> Vec<[f32; 3]> {
     let end = |a: &Attach, o: &Attach| {
         let mut z = attach_z(model, a, o);
         if a.body.is_some() && o.body.is_none() {
@@ -696,10 +938,21 @@ fn wheel_geometry(radius: f64) -> Vec<Vec<[f32; 3]>> {
             [r * a.cos(), 0.0, r * a.sin()]
         })
         .collect();
-    vec![circle, vec![[-r, 0.0, 0.0], [r, 0.0, 0.0]], vec![[0.0, 0.0, -r], [0.0, 0.0, r]]]
+    vec![
+        circle,
+        vec![[-r, 0.0, 0.0], [r, 0.0, 0.0]],
+        vec![[0.0, 0.0, -r], [0.0, 0.0, r]],
+    ]
 }
 
-fn log_scene(rec: &RecordingStream, model: &Model, road: &Road, out: &RunOutput, n: usize, opts: &RerunOptions) -> Result<()> {
+fn log_scene(
+    rec: &RecordingStream,
+    model: &Model,
+    road: &Road,
+    out: &RunOutput,
+    n: usize,
+    opts: &RerunOptions,
+) -> Result<()> {
     rec.log_static(ent("scene"), &ViewCoordinates::FLU())?;
     let frames = frame_indices(out, n, opts.scene_fps);
     if frames.is_empty() || out.dofs.len() != model.dofs.len() {
@@ -710,7 +963,11 @@ fn log_scene(rec: &RecordingStream, model: &Model, road: &Road, out: &RunOutput,
     let qs: Vec<Vec<f64>> = frames.iter().map(|&i| q_at(i)).collect();
 
     // Leading axle position in the vehicle frame: wheel x + lag.
-    let x_lead = model.tyres.iter().map(|t| t.wheel.x_m + t.lag_m).fold(f64::NEG_INFINITY, f64::max);
+    let x_lead = model
+        .tyres
+        .iter()
+        .map(|t| t.wheel.x_m + t.lag_m)
+        .fold(f64::NEG_INFINITY, f64::max);
     let x_lead = if x_lead.is_finite() { x_lead } else { 0.0 };
 
     // Vehicle frame moves along the road.
@@ -718,7 +975,11 @@ fn log_scene(rec: &RecordingStream, model: &Model, road: &Road, out: &RunOutput,
         ent("scene/vehicle"),
         times.clone(),
         Transform3D::new()
-            .with_many_translation(frames.iter().map(|&i| [(out.distance_m[i] - x_lead) as f32, 0.0, 0.0]))
+            .with_many_translation(
+                frames
+                    .iter()
+                    .map(|&i| [(out.distance_m[i] - x_lead) as f32, 0.0, 0.0]),
+            )
             .with_many_quaternion(frames.iter().map(|_| RotationQuat(Quaternion::IDENTITY)))
             .columns_of_unit_batches()?,
     )?;
@@ -745,7 +1006,10 @@ fn log_scene(rec: &RecordingStream, model: &Model, road: &Road, out: &RunOutput,
             p,
             times.clone(),
             Transform3D::new()
-                .with_many_translation(qs.iter().map(|q| [x as f32, y as f32, (z + q[b.heave]) as f32]))
+                .with_many_translation(
+                    qs.iter()
+                        .map(|q| [x as f32, y as f32, (z + q[b.heave]) as f32]),
+                )
                 .with_many_quaternion(qs.iter().map(|q| {
                     let th = b.pitch.map_or(0.0, |k| q[k]);
                     let ph = b.roll.map_or(0.0, |k| q[k]);
@@ -757,8 +1021,15 @@ fn log_scene(rec: &RecordingStream, model: &Model, road: &Road, out: &RunOutput,
 
     // Springs and dampers as segments.
     if !model.springs.is_empty() {
-        let strips: Vec<Vec<[f32; 3]>> =
-            qs.iter().flat_map(|q| model.springs.iter().map(move |s| element_strip(model, &s.upper, &s.lower, q, 0.0))).collect();
+        let strips: Vec<Vec<[f32; 3]>> = qs
+            .iter()
+            .flat_map(|q| {
+                model
+                    .springs
+                    .iter()
+                    .map(move |s| element_strip(model, &s.upper, &s.lower, q, 0.0))
+            })
+            .collect();
         rec.log_static(
             ent("scene/vehicle/springs"),
             &LineStrips3D::update_fields()
@@ -768,40 +1039,68 @@ fn log_scene(rec: &RecordingStream, model: &Model, road: &Road, out: &RunOutput,
         rec.send_columns(
             ent("scene/vehicle/springs"),
             times.clone(),
-            LineStrips3D::new(strips).columns(std::iter::repeat_n(model.springs.len(), frames.len()))?,
+            LineStrips3D::new(strips)
+                .columns(std::iter::repeat_n(model.springs.len(), frames.len()))?,
         )?;
     }
     if !model.dampers.is_empty() {
-        let strips: Vec<Vec<[f32; 3]>> =
-            qs.iter().flat_map(|q| model.dampers.iter().map(move |d| element_strip(model, &d.upper, &d.lower, q, 0.08))).collect();
+        let strips: Vec<Vec<[f32; 3]>> = qs
+            .iter()
+            .flat_map(|q| {
+                model
+                    .dampers
+                    .iter()
+                    .map(move |d| element_strip(model, &d.upper, &d.lower, q, 0.08))
+            })
+            .collect();
         rec.log_static(
             ent("scene/vehicle/dampers"),
-            &LineStrips3D::update_fields().with_colors([Color::from_rgb(220, 120, 30)]).with_radii([0.03f32]),
+            &LineStrips3D::update_fields()
+                .with_colors([Color::from_rgb(220, 120, 30)])
+                .with_radii([0.03f32]),
         )?;
         rec.send_columns(
             ent("scene/vehicle/dampers"),
             times.clone(),
-            LineStrips3D::new(strips).columns(std::iter::repeat_n(model.dampers.len(), frames.len()))?,
+            LineStrips3D::new(strips)
+                .columns(std::iter::repeat_n(model.dampers.len(), frames.len()))?,
         )?;
     }
 
     // Wheels (rolling) and tyre-force arrows (force on the road, 0.5 m per static load).
-    let tyre_index: Vec<Option<usize>> = model.tyres.iter().map(|t| out.tyres.iter().position(|s| s.name == t.name)).collect();
+    let tyre_index: Vec<Option<usize>> = model
+        .tyres
+        .iter()
+        .map(|t| out.tyres.iter().position(|s| s.name == t.name))
+        .collect();
     for t in &model.tyres {
         let p = path(&["scene", "vehicle", "wheels", &t.name]);
         rec.log_static(
             p.clone(),
-            &LineStrips3D::new(wheel_geometry(t.radius_m)).with_colors([Color::from_rgb(30, 30, 30)]).with_radii([0.015f32]),
+            &LineStrips3D::new(wheel_geometry(t.radius_m))
+                .with_colors([Color::from_rgb(30, 30, 30)])
+                .with_radii([0.015f32]),
         )?;
-        let z0 = t.wheel.body.map_or(t.radius_m, |b| model.bodies[b].position_m[2]);
+        let z0 = t
+            .wheel
+            .body
+            .map_or(t.radius_m, |b| model.bodies[b].position_m[2]);
         rec.send_columns(
             p,
             times.clone(),
             Transform3D::new()
-                .with_many_translation(qs.iter().map(|q| [t.wheel.x_m as f32, t.wheel.y_m as f32, (z0 + t.wheel.value(q)) as f32]))
-                .with_many_quaternion(
-                    frames.iter().map(|&i| RotationQuat(Quaternion::from_xyzw(quat_y((out.distance_m[i] - t.lag_m) / t.radius_m.max(0.05))))),
-                )
+                .with_many_translation(qs.iter().map(|q| {
+                    [
+                        t.wheel.x_m as f32,
+                        t.wheel.y_m as f32,
+                        (z0 + t.wheel.value(q)) as f32,
+                    ]
+                }))
+                .with_many_quaternion(frames.iter().map(|&i| {
+                    RotationQuat(Quaternion::from_xyzw(quat_y(
+                        (out.distance_m[i] - t.lag_m) / t.radius_m.max(0.05),
+                    )))
+                }))
                 .columns_of_unit_batches()?,
         )?;
     }
@@ -811,7 +1110,11 @@ fn log_scene(rec: &RecordingStream, model: &Model, road: &Road, out: &RunOutput,
         for &i in &frames {
             for (k, t) in model.tyres.iter().enumerate() {
                 let (f, st, zr) = match tyre_index[k] {
-                    Some(j) => (out.tyres[j].force_n[i], out.tyres[j].static_n, out.tyres[j].road_m[i]),
+                    Some(j) => (
+                        out.tyres[j].force_n[i],
+                        out.tyres[j].static_n,
+                        out.tyres[j].road_m[i],
+                    ),
                     None => (0.0, 1.0, 0.0),
                 };
                 let scale = if st > 1.0 { 0.5 / st } else { 0.5 / 10_000.0 };
@@ -822,12 +1125,16 @@ fn log_scene(rec: &RecordingStream, model: &Model, road: &Road, out: &RunOutput,
         }
         rec.log_static(
             ent("scene/vehicle/tyre_forces"),
-            &Arrows3D::update_fields().with_colors([Color::from_rgb(214, 39, 40)]).with_radii([0.025f32]),
+            &Arrows3D::update_fields()
+                .with_colors([Color::from_rgb(214, 39, 40)])
+                .with_radii([0.025f32]),
         )?;
         rec.send_columns(
             ent("scene/vehicle/tyre_forces"),
             times.clone(),
-            Arrows3D::from_vectors(vectors).with_origins(origins).columns(std::iter::repeat_n(model.tyres.len(), frames.len()))?,
+            Arrows3D::from_vectors(vectors)
+                .with_origins(origins)
+                .columns(std::iter::repeat_n(model.tyres.len(), frames.len()))?,
         )?;
     }
 
@@ -842,20 +1149,45 @@ const ROAD_REFRESH_M: f64 = 4.0;
 const ROAD_AHEAD_M: f64 = 8.0;
 const ROAD_DX_M: f64 = 0.1;
 
-fn log_road(rec: &RecordingStream, model: &Model, road: &Road, out: &RunOutput, frames: &[usize], x_lead: f64) -> Result<()> {
+fn log_road(
+    rec: &RecordingStream,
+    model: &Model,
+    road: &Road,
+    out: &RunOutput,
+    frames: &[usize],
+    x_lead: f64,
+) -> Result<()> {
     let x_min = model
         .tyres
         .iter()
         .map(|t| t.wheel.x_m)
-        .chain(model.bodies.iter().map(|b| b.position_m[0] - b.size_m[0] / 2.0))
+        .chain(
+            model
+                .bodies
+                .iter()
+                .map(|b| b.position_m[0] - b.size_m[0] / 2.0),
+        )
         .fold(f64::INFINITY, f64::min);
-    let behind = if x_min.is_finite() { x_lead - x_min + 5.0 } else { 10.0 };
+    let behind = if x_min.is_finite() {
+        x_lead - x_min + 5.0
+    } else {
+        10.0
+    };
     let mut tracks: Vec<(&str, Side, f64)> = Vec::new();
     let y_of = |side: Side| {
-        let ys: Vec<f64> = model.tyres.iter().filter(|t| t.side == side).map(|t| t.wheel.y_m).collect();
+        let ys: Vec<f64> = model
+            .tyres
+            .iter()
+            .filter(|t| t.side == side)
+            .map(|t| t.wheel.y_m)
+            .collect();
         (!ys.is_empty()).then(|| ys.iter().sum::<f64>() / ys.len() as f64)
     };
-    if let Some(y) = y_of(Side::Left).or(if model.tyres.is_empty() { Some(0.0) } else { None }) {
+    if let Some(y) = y_of(Side::Left).or(if model.tyres.is_empty() {
+        Some(0.0)
+    } else {
+        None
+    }) {
         tracks.push(("left", Side::Left, y));
     }
     if let Some(y) = y_of(Side::Right) {
@@ -868,7 +1200,11 @@ fn log_road(rec: &RecordingStream, model: &Model, road: &Road, out: &RunOutput, 
         let d = out.distance_m[i];
         if d >= next || !d.is_finite() && refresh.is_empty() {
             refresh.push(i);
-            next = if d.is_finite() { d + ROAD_REFRESH_M } else { f64::INFINITY };
+            next = if d.is_finite() {
+                d + ROAD_REFRESH_M
+            } else {
+                f64::INFINITY
+            };
         }
     }
     let times = time_columns(out, &refresh);
@@ -877,7 +1213,11 @@ fn log_road(rec: &RecordingStream, model: &Model, road: &Road, out: &RunOutput, 
         let strips: Vec<Vec<[f32; 3]>> = refresh
             .iter()
             .map(|&i| {
-                let d = if out.distance_m[i].is_finite() { out.distance_m[i] } else { 0.0 };
+                let d = if out.distance_m[i].is_finite() {
+                    out.distance_m[i]
+                } else {
+                    0.0
+                };
                 let x0 = d - behind;
                 let m = ((behind + ROAD_AHEAD_M + ROAD_REFRESH_M) / ROAD_DX_M).round() as usize;
                 (0..=m)
@@ -889,8 +1229,17 @@ fn log_road(rec: &RecordingStream, model: &Model, road: &Road, out: &RunOutput, 
             })
             .collect();
         let p = path(&["scene", "road", name]);
-        rec.log_static(p.clone(), &LineStrips3D::update_fields().with_colors([Color::from_rgb(60, 60, 60)]).with_radii([0.01f32]))?;
-        rec.send_columns(p, times.clone(), LineStrips3D::new(strips).columns_of_unit_batches()?)?;
+        rec.log_static(
+            p.clone(),
+            &LineStrips3D::update_fields()
+                .with_colors([Color::from_rgb(60, 60, 60)])
+                .with_radii([0.01f32]),
+        )?;
+        rec.send_columns(
+            p,
+            times.clone(),
+            LineStrips3D::new(strips).columns_of_unit_batches()?,
+        )?;
     }
     Ok(())
 }
@@ -899,13 +1248,19 @@ fn log_road(rec: &RecordingStream, model: &Model, road: &Road, out: &RunOutput, 
 // Layout
 
 fn ts(name: &str, contents: &[&str]) -> ContainerLike {
-    TimeSeriesView::new(name).with_origin("/").with_contents(contents.iter().map(|c| format!("+ /{c}"))).into()
+    TimeSeriesView::new(name)
+        .with_origin("/")
+        .with_contents(contents.iter().map(|c| format!("+ /{c}")))
+        .into()
 }
 
 /// The default layout: the 3D rig and documents on the left, time series
 /// grouped by meaning on the right, time panel on `sim_time`.
 fn blueprint(model: &Model, out: &RunOutput) -> Blueprint {
-    let has = |k: DofKind| model.dofs.iter().any(|d| d.kind == k) || out.dofs.iter().any(|d| d.name.ends_with(k.label()));
+    let has = |k: DofKind| {
+        model.dofs.iter().any(|d| d.kind == k)
+            || out.dofs.iter().any(|d| d.name.ends_with(k.label()))
+    };
     let mut motions = vec![
         ts("Body heave", &["bodies/heave/displacement"]),
         ts("Body heave velocity", &["bodies/heave/velocity"]),
@@ -913,19 +1268,34 @@ fn blueprint(model: &Model, out: &RunOutput) -> Blueprint {
     ];
     if has(DofKind::Pitch) {
         motions.push(ts("Pitch", &["bodies/pitch/displacement"]));
-        motions.push(ts("Pitch rate / acceleration", &["bodies/pitch/velocity", "bodies/pitch/acceleration"]));
+        motions.push(ts(
+            "Pitch rate / acceleration",
+            &["bodies/pitch/velocity", "bodies/pitch/acceleration"],
+        ));
     }
     if has(DofKind::Roll) {
         motions.push(ts("Roll", &["bodies/roll/displacement"]));
-        motions.push(ts("Roll rate / acceleration", &["bodies/roll/velocity", "bodies/roll/acceleration"]));
+        motions.push(ts(
+            "Roll rate / acceleration",
+            &["bodies/roll/velocity", "bodies/roll/acceleration"],
+        ));
     }
     let left = Vertical::new([
-        Spatial3DView::new("Rig").with_origin("/scene/vehicle").with_contents(["+ /scene/**"]).into(),
+        Spatial3DView::new("Rig")
+            .with_origin("/scene/vehicle")
+            .with_contents(["+ /scene/**"])
+            .into(),
         Tabs::new([
-            TextDocumentView::new("Metrics").with_origin("/run/metrics").into(),
+            TextDocumentView::new("Metrics")
+                .with_origin("/run/metrics")
+                .into(),
             TextDocumentView::new("Run").with_origin("/run/info").into(),
-            TextDocumentView::new("Parameters").with_origin("/run/parameters").into(),
-            DataframeView::new("Metric values").with_origin("/metrics").into(),
+            TextDocumentView::new("Parameters")
+                .with_origin("/run/parameters")
+                .into(),
+            DataframeView::new("Metric values")
+                .with_origin("/metrics")
+                .into(),
         ])
         .into(),
     ])
@@ -944,7 +1314,11 @@ fn blueprint(model: &Model, out: &RunOutput) -> Blueprint {
             ts("Damper velocities", &["suspension/damper_velocity"]),
         ])
         .into(),
-        Tabs::new([ts("Energy ledger", &["energy/ledger"]), ts("Dissipated power", &["energy/power"])]).into(),
+        Tabs::new([
+            ts("Energy ledger", &["energy/ledger"]),
+            ts("Dissipated power", &["energy/power"]),
+        ])
+        .into(),
     ]);
     Blueprint::new(Horizontal::new([left.into(), right.into()]).with_column_shares([2.0, 3.0]))
         .with_time_panel(TimePanel::new().with_timeline(TIMELINE_TIME))

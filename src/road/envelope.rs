@@ -41,13 +41,22 @@ pub struct EllipsScalings {
 
 /// ELLIPS_SHIFT 0.8, ELLIPS_LENGTH 1.0, ELLIPS_HEIGHT 1.0, ELLIPS_ORDER 1.75
 /// (MODELS 3.3 gives 1.5–1.8 for the order; assumed).
-pub const DEFAULT_ELLIPS: EllipsScalings = EllipsScalings { shift: 0.8, length: 1.0, height: 1.0, order: 1.75 };
+pub const DEFAULT_ELLIPS: EllipsScalings = EllipsScalings {
+    shift: 0.8,
+    length: 1.0,
+    height: 1.0,
+    order: 1.75,
+};
 
 /// Cam parameters from a tyre's unloaded radius `r0` and contact half-length
 /// `a_c` with the given scalings:
 /// `a = ELLIPS_LENGTH · r0`, `b = ELLIPS_HEIGHT · r0`, `c = ELLIPS_ORDER`,
 /// `l_s = ELLIPS_SHIFT · a_c`.
-pub fn cam_params(unloaded_radius_m: f64, contact_half_length_m: f64, s: &EllipsScalings) -> CamParams {
+pub fn cam_params(
+    unloaded_radius_m: f64,
+    contact_half_length_m: f64,
+    s: &EllipsScalings,
+) -> CamParams {
     CamParams {
         half_length_m: s.length * unloaded_radius_m,
         half_height_m: s.height * unloaded_radius_m,
@@ -81,13 +90,25 @@ pub fn single_cam(profile: &Profile, cam: &CamParams) -> Vec<f64> {
     let dx = profile.dx_m;
     let a = cam.half_length_m.max(0.0);
     let b = cam.half_height_m.max(0.0);
-    let c = if cam.exponent.is_finite() && cam.exponent > 0.0 { cam.exponent } else { 2.0 };
-    let m = if a.is_finite() { ((a / dx).floor() as usize).min(n) } else { n };
+    let c = if cam.exponent.is_finite() && cam.exponent > 0.0 {
+        cam.exponent
+    } else {
+        2.0
+    };
+    let m = if a.is_finite() {
+        ((a / dx).floor() as usize).min(n)
+    } else {
+        n
+    };
     // cam drop below its centre height at offset j·dx
     let drop: Vec<f64> = (0..=m)
         .map(|j| {
             let r = ((j as f64 * dx) / a).min(1.0);
-            if a == 0.0 { 0.0 } else { b * (1.0 - (1.0 - r.powf(c)).max(0.0).powf(1.0 / c)) }
+            if a == 0.0 {
+                0.0
+            } else {
+                b * (1.0 - (1.0 - r.powf(c)).max(0.0).powf(1.0 / c))
+            }
         })
         .collect();
     let at = |k: isize| h[k.clamp(0, n as isize - 1) as usize];
@@ -108,7 +129,11 @@ pub fn single_cam(profile: &Profile, cam: &CamParams) -> Vec<f64> {
 
 /// Tandem-cam effective road of `profile` (MODELS 3.3).
 pub fn envelope(profile: &Profile, cam: &CamParams) -> Enveloped {
-    let single = Profile { x0_m: profile.x0_m, dx_m: profile.dx_m, heights_m: single_cam(profile, cam) };
+    let single = Profile {
+        x0_m: profile.x0_m,
+        dx_m: profile.dx_m,
+        heights_m: single_cam(profile, cam),
+    };
     let half = 0.5 * cam.spacing_m.max(0.0);
     let n = profile.heights_m.len();
     let mut height = Vec::with_capacity(n);
@@ -126,7 +151,14 @@ pub fn envelope(profile: &Profile, cam: &CamParams) -> Enveloped {
             slope.push(s);
         }
     }
-    Enveloped { height: Profile { x0_m: profile.x0_m, dx_m: profile.dx_m, heights_m: height }, slope }
+    Enveloped {
+        height: Profile {
+            x0_m: profile.x0_m,
+            dx_m: profile.dx_m,
+            heights_m: height,
+        },
+        slope,
+    }
 }
 
 #[cfg(test)]

@@ -73,14 +73,27 @@ pub fn read_profile(path: &Path) -> Result<Profile, RoadError> {
 /// Read a file; `height_unit` None = from the header's column names, else m.
 pub fn read_tracks(path: &Path, height_unit: Option<HeightUnit>) -> Result<Measured, RoadError> {
     let shown = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|e| RoadError::Io { path: shown.clone(), source: e })?;
+    let bytes = std::fs::read(path).map_err(|e| RoadError::Io {
+        path: shown.clone(),
+        source: e,
+    })?;
     let text = match String::from_utf8(bytes) {
         Ok(t) => t,
         Err(e) => {
             let upto = &e.as_bytes()[..e.utf8_error().valid_up_to()];
             let line = upto.iter().filter(|&&b| b == b'\n').count() + 1;
-            let col = String::from_utf8_lossy(upto).rsplit('\n').next().map(|l| l.chars().count()).unwrap_or(0) + 1;
-            return Err(RoadError::File { path: shown, line, column: col, message: "file is not valid UTF-8 text".into() });
+            let col = String::from_utf8_lossy(upto)
+                .rsplit('\n')
+                .next()
+                .map(|l| l.chars().count())
+                .unwrap_or(0)
+                + 1;
+            return Err(RoadError::File {
+                path: shown,
+                line,
+                column: col,
+                message: "file is not valid UTF-8 text".into(),
+            });
         }
     };
     parse_tracks(&text, &shown, height_unit)
@@ -141,13 +154,57 @@ fn detect_sep(line: &str) -> Sep {
     }
 }
 
-const DIST_NAMES: &[&str] = &["distance_m", "distance", "dist", "dist_m", "x", "x_m", "s", "s_m", "station", "station_m", "chainage", "chainage_m"];
-const LEFT_NAMES: &[&str] = &[
-    "height_m", "height", "height_mm", "height_left_m", "height_left_mm", "height_left", "left", "left_m", "left_mm", "z", "z_m",
-    "z_mm", "z_left", "z_left_m", "z_left_mm", "h", "h_m", "h_mm", "elevation", "elevation_m", "elevation_mm",
+const DIST_NAMES: &[&str] = &[
+    "distance_m",
+    "distance",
+    "dist",
+    "dist_m",
+    "x",
+    "x_m",
+    "s",
+    "s_m",
+    "station",
+    "station_m",
+    "chainage",
+    "chainage_m",
 ];
-const RIGHT_NAMES: &[&str] =
-    &["height_right_m", "height_right_mm", "height_right", "right", "right_m", "right_mm", "z_right", "z_right_m", "z_right_mm", "h_right", "h_right_m", "h_right_mm"];
+const LEFT_NAMES: &[&str] = &[
+    "height_m",
+    "height",
+    "height_mm",
+    "height_left_m",
+    "height_left_mm",
+    "height_left",
+    "left",
+    "left_m",
+    "left_mm",
+    "z",
+    "z_m",
+    "z_mm",
+    "z_left",
+    "z_left_m",
+    "z_left_mm",
+    "h",
+    "h_m",
+    "h_mm",
+    "elevation",
+    "elevation_m",
+    "elevation_mm",
+];
+const RIGHT_NAMES: &[&str] = &[
+    "height_right_m",
+    "height_right_mm",
+    "height_right",
+    "right",
+    "right_m",
+    "right_mm",
+    "z_right",
+    "z_right_m",
+    "z_right_mm",
+    "h_right",
+    "h_right_m",
+    "h_right_mm",
+];
 
 fn unit_suffix(name: &str) -> Option<HeightUnit> {
     if name.ends_with("_mm") {
@@ -160,8 +217,17 @@ fn unit_suffix(name: &str) -> Option<HeightUnit> {
 }
 
 /// Parse the text of a profile file (`shown_path` is used in messages).
-pub fn parse_tracks(text: &str, shown_path: &str, height_unit: Option<HeightUnit>) -> Result<Measured, RoadError> {
-    let err = |line: usize, column: usize, message: String| RoadError::File { path: shown_path.to_string(), line, column, message };
+pub fn parse_tracks(
+    text: &str,
+    shown_path: &str,
+    height_unit: Option<HeightUnit>,
+) -> Result<Measured, RoadError> {
+    let err = |line: usize, column: usize, message: String| RoadError::File {
+        path: shown_path.to_string(),
+        line,
+        column,
+        message,
+    };
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
 
     let mut sep: Option<Sep> = None;
@@ -188,7 +254,10 @@ pub fn parse_tracks(text: &str, shown_path: &str, height_unit: Option<HeightUnit
             seen_first = true;
             let is_header = fields.iter().all(|(f, _)| f.parse::<f64>().is_err());
             if is_header {
-                let names: Vec<String> = fields.iter().map(|(f, _)| f.trim_matches('"').to_ascii_lowercase()).collect();
+                let names: Vec<String> = fields
+                    .iter()
+                    .map(|(f, _)| f.trim_matches('"').to_ascii_lowercase())
+                    .collect();
                 let find = |list: &[&str]| names.iter().position(|n| list.contains(&n.as_str()));
                 let d = find(DIST_NAMES);
                 let l = find(LEFT_NAMES);
@@ -214,7 +283,11 @@ pub fn parse_tracks(text: &str, shown_path: &str, height_unit: Option<HeightUnit
                                     return Err(err(
                                         line_no,
                                         fields[idx].1,
-                                        format!("column `{name}` is in {} but the height unit is declared as {}", u.name(), have.name()),
+                                        format!(
+                                            "column `{name}` is in {} but the height unit is declared as {}",
+                                            u.name(),
+                                            have.name()
+                                        ),
                                     ));
                                 }
                                 _ => {}
@@ -226,22 +299,38 @@ pub fn parse_tracks(text: &str, shown_path: &str, height_unit: Option<HeightUnit
                 continue;
             }
         }
-        let (cd, cl, cr) = *cols.get_or_insert_with(|| (0, 1, if fields.len() >= 3 { Some(2) } else { None }));
+        let (cd, cl, cr) =
+            *cols.get_or_insert_with(|| (0, 1, if fields.len() >= 3 { Some(2) } else { None }));
         let need = 1 + cd.max(cl).max(cr.unwrap_or(0));
         if fields.len() < need {
-            let what = if cr.is_some() { "distance, height and right height" } else { "distance and height" };
+            let what = if cr.is_some() {
+                "distance, height and right height"
+            } else {
+                "distance and height"
+            };
             return Err(err(
                 line_no,
                 line.trim_end().chars().count() + 1,
-                format!("too few columns: found {}, expected {need} ({what})", fields.len()),
+                format!(
+                    "too few columns: found {}, expected {need} ({what})",
+                    fields.len()
+                ),
             ));
         }
         let num = |k: usize| -> Result<f64, RoadError> {
             let (f, c) = fields[k];
             match f.parse::<f64>() {
                 Ok(v) if v.is_finite() => Ok(v),
-                Ok(v) => Err(err(line_no, c, format!("`{f}` is not a finite number ({v})"))),
-                Err(_) if f.is_empty() => Err(err(line_no, c, "empty field where a number was expected".into())),
+                Ok(v) => Err(err(
+                    line_no,
+                    c,
+                    format!("`{f}` is not a finite number ({v})"),
+                )),
+                Err(_) if f.is_empty() => Err(err(
+                    line_no,
+                    c,
+                    "empty field where a number was expected".into(),
+                )),
                 Err(_) => Err(err(line_no, c, format!("`{f}` is not a number"))),
             }
         };
@@ -253,7 +342,11 @@ pub fn parse_tracks(text: &str, shown_path: &str, height_unit: Option<HeightUnit
         };
         if let Some(&prev) = xs.last() {
             if x <= prev {
-                return Err(err(line_no, fields[cd].1, format!("distance {x} m does not increase (previous row: {prev} m)")));
+                return Err(err(
+                    line_no,
+                    fields[cd].1,
+                    format!("distance {x} m does not increase (previous row: {prev} m)"),
+                ));
             }
         }
         xs.push(x);
@@ -263,10 +356,18 @@ pub fn parse_tracks(text: &str, shown_path: &str, height_unit: Option<HeightUnit
         }
     }
     if xs.is_empty() {
-        return Err(err(last_line.max(1), 1, "no data rows (expected distance, height per line)".into()));
+        return Err(err(
+            last_line.max(1),
+            1,
+            "no data rows (expected distance, height per line)".into(),
+        ));
     }
     if xs.len() < 2 {
-        return Err(err(last_line.max(1), 1, "only one data row: a profile needs at least two".into()));
+        return Err(err(
+            last_line.max(1),
+            1,
+            "only one data row: a profile needs at least two".into(),
+        ));
     }
     let scale = unit.unwrap_or(HeightUnit::M).to_m();
     let mk = |h: &[f64]| -> Result<Profile, RoadError> {
@@ -274,7 +375,11 @@ pub fn parse_tracks(text: &str, shown_path: &str, height_unit: Option<HeightUnit
         resample_to_grid(&xs, &h).map_err(|m| err(1, 1, m))
     };
     let left = mk(&hl)?;
-    let right = if hr.len() == xs.len() { Some(mk(&hr)?) } else { None };
+    let right = if hr.len() == xs.len() {
+        Some(mk(&hr)?)
+    } else {
+        None
+    };
     Ok(Measured { left, right })
 }
 
@@ -284,7 +389,10 @@ pub fn resample_to_grid(xs: &[f64], hs: &[f64]) -> Result<Profile, String> {
     let n_in = xs.len();
     let span = xs[n_in - 1] - xs[0];
     let mean = span / (n_in - 1) as f64;
-    let (dmin, dmax) = xs.windows(2).map(|w| w[1] - w[0]).fold((f64::INFINITY, 0.0f64), |(a, b), d| (a.min(d), b.max(d)));
+    let (dmin, dmax) = xs
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .fold((f64::INFINITY, 0.0f64), |(a, b), d| (a.min(d), b.max(d)));
     if dmax - dmin <= 1e-6 * mean {
         return Ok(Profile::new(xs[0], mean, hs.to_vec()));
     }
@@ -309,7 +417,11 @@ pub fn resample_to_grid(xs: &[f64], hs: &[f64]) -> Result<Profile, String> {
 }
 
 /// Write `distance_m,height_m[,height_right_m]` CSV (heights in m).
-pub fn write_csv(w: &mut dyn std::io::Write, left: &Profile, right: Option<&Profile>) -> std::io::Result<()> {
+pub fn write_csv(
+    w: &mut dyn std::io::Write,
+    left: &Profile,
+    right: Option<&Profile>,
+) -> std::io::Result<()> {
     use std::io::Write;
     let mut out = std::io::BufWriter::new(w);
     match right {
@@ -319,7 +431,11 @@ pub fn write_csv(w: &mut dyn std::io::Write, left: &Profile, right: Option<&Prof
     for (i, h) in left.heights_m.iter().enumerate() {
         let x = left.x_at(i);
         match right {
-            Some(r) => writeln!(out, "{x},{h:e},{:e}", r.heights_m.get(i).copied().unwrap_or(0.0))?,
+            Some(r) => writeln!(
+                out,
+                "{x},{h:e},{:e}",
+                r.heights_m.get(i).copied().unwrap_or(0.0)
+            )?,
             None => writeln!(out, "{x},{h:e}")?,
         }
     }
@@ -332,7 +448,12 @@ mod tests {
 
     fn pos(r: Result<Measured, RoadError>) -> (usize, usize, String) {
         match r {
-            Err(RoadError::File { line, column, message, .. }) => (line, column, message),
+            Err(RoadError::File {
+                line,
+                column,
+                message,
+                ..
+            }) => (line, column, message),
             other => panic!("expected a file error, got {other:?}"),
         }
     }
@@ -342,9 +463,19 @@ mod tests {
         let m = parse_tracks("distance_m;height_mm\n0;1\n0.5;2\n1.0;3\n", "t", None).unwrap();
         assert_eq!(m.left.dx_m, 0.5);
         assert!((m.left.heights_m[2] - 0.003).abs() < 1e-15);
-        let m = parse_tracks("# comment\n0 0.0 0.1\n  1   0.5   0.2\n2 1.0 0.3\n", "t", None).unwrap();
+        let m = parse_tracks(
+            "# comment\n0 0.0 0.1\n  1   0.5   0.2\n2 1.0 0.3\n",
+            "t",
+            None,
+        )
+        .unwrap();
         assert_eq!(m.right.as_ref().unwrap().heights_m, vec![0.1, 0.2, 0.3]);
-        let m = parse_tracks("height_right_m,distance_m,height_m\n9,0,1\n8,1,2\n", "t", None).unwrap();
+        let m = parse_tracks(
+            "height_right_m,distance_m,height_m\n9,0,1\n8,1,2\n",
+            "t",
+            None,
+        )
+        .unwrap();
         assert_eq!(m.left.heights_m, vec![1.0, 2.0]);
         assert_eq!(m.right.unwrap().heights_m, vec![9.0, 8.0]);
         assert!(parse_tracks("x\theight_mm\n0\t1\n1\t2\n", "t", Some(HeightUnit::M)).is_err());

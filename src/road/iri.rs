@@ -85,9 +85,14 @@ pub fn iri(profile: &Profile, segment_m: Option<f64>) -> IriResult {
     let n = h.len();
     let k = ((BASE_M / dx).round() as usize).max(1);
     if n <= k || !(dx > 0.0) {
-        return IriResult { iri_m_per_km: 0.0, segments: Vec::new() };
+        return IriResult {
+            iri_m_per_km: 0.0,
+            segments: Vec::new(),
+        };
     }
-    let seg = segment_m.filter(|s| s.is_finite() && *s > 0.0).unwrap_or(DEFAULT_SEGMENT_M);
+    let seg = segment_m
+        .filter(|s| s.is_finite() && *s > 0.0)
+        .unwrap_or(DEFAULT_SEGMENT_M);
     let (st, pr) = transition(dx);
     let i11 = ((LEAD_IN_M / dx).round() as usize).min(n - 1).max(1);
     let s0 = (h[i11] - h[0]) / (i11 as f64 * dx);
@@ -118,7 +123,10 @@ pub fn iri(profile: &Profile, segment_m: Option<f64>) -> IriResult {
             iri_m_per_km: 1000.0 * seg_sum[s] / seg_cnt[s] as f64,
         })
         .collect();
-    IriResult { iri_m_per_km: 1000.0 * sum / n_slopes as f64, segments }
+    IriResult {
+        iri_m_per_km: 1000.0 * sum / n_slopes as f64,
+        segments,
+    }
 }
 
 #[cfg(test)]
@@ -129,7 +137,11 @@ mod tests {
     fn flat_and_constant_slope_give_zero() {
         let flat = Profile::new(0.0, 0.25, vec![0.0; 4001]);
         assert_eq!(iri(&flat, None).iri_m_per_km, 0.0);
-        let slope = Profile::new(0.0, 0.1, (0..10001).map(|i| 0.02 * i as f64 * 0.1).collect());
+        let slope = Profile::new(
+            0.0,
+            0.1,
+            (0..10001).map(|i| 0.02 * i as f64 * 0.1).collect(),
+        );
         let r = iri(&slope, None);
         assert!(r.iri_m_per_km.abs() < 1e-9, "{}", r.iri_m_per_km);
         assert_eq!(r.segments.len(), 10);

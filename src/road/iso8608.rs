@@ -59,8 +59,16 @@ pub enum IsoClass {
 }
 
 impl IsoClass {
-    pub const ALL: [IsoClass; 8] =
-        [IsoClass::A, IsoClass::B, IsoClass::C, IsoClass::D, IsoClass::E, IsoClass::F, IsoClass::G, IsoClass::H];
+    pub const ALL: [IsoClass; 8] = [
+        IsoClass::A,
+        IsoClass::B,
+        IsoClass::C,
+        IsoClass::D,
+        IsoClass::E,
+        IsoClass::F,
+        IsoClass::G,
+        IsoClass::H,
+    ];
 
     /// Class mean `Gd(n0)`, m³.
     pub fn gd_n0_m3(self) -> f64 {
@@ -94,8 +102,16 @@ impl IsoClass {
 
     /// Lower and upper `Gd(n0)` limits of the class, m³ (A starts at 0, H is open).
     pub fn limits_m3(self) -> (f64, f64) {
-        let lo = if self == IsoClass::A { 0.0 } else { 0.5 * self.gd_n0_m3() };
-        let hi = if self == IsoClass::H { f64::INFINITY } else { 2.0 * self.gd_n0_m3() };
+        let lo = if self == IsoClass::A {
+            0.0
+        } else {
+            0.5 * self.gd_n0_m3()
+        };
+        let hi = if self == IsoClass::H {
+            f64::INFINITY
+        } else {
+            2.0 * self.gd_n0_m3()
+        };
         (lo, hi)
     }
 }
@@ -126,7 +142,12 @@ impl IsoRoughness {
     }
 
     pub fn from_gd(gd_n0_m3: f64, waviness: f64) -> Self {
-        IsoRoughness { gd_n0_m3, waviness, n_min_cpm: DEFAULT_N_MIN_CPM, n_max_cpm: DEFAULT_N_MAX_CPM }
+        IsoRoughness {
+            gd_n0_m3,
+            waviness,
+            n_min_cpm: DEFAULT_N_MIN_CPM,
+            n_max_cpm: DEFAULT_N_MAX_CPM,
+        }
     }
 
     /// `Gd(n)`, m³ (no band limits applied).
@@ -144,13 +165,22 @@ impl IsoRoughness {
     pub fn validate(&self) -> Result<(), RoadError> {
         let bad = |m: String| Err(RoadError::Invalid(m));
         if !(self.gd_n0_m3.is_finite() && self.gd_n0_m3 > 0.0) {
-            return bad(format!("ISO 8608: Gd(n0) = {} m³ must be a positive number", self.gd_n0_m3));
+            return bad(format!(
+                "ISO 8608: Gd(n0) = {} m³ must be a positive number",
+                self.gd_n0_m3
+            ));
         }
         if !(self.waviness.is_finite() && (0.0..=6.0).contains(&self.waviness)) {
-            return bad(format!("ISO 8608: waviness {} must be between 0 and 6", self.waviness));
+            return bad(format!(
+                "ISO 8608: waviness {} must be between 0 and 6",
+                self.waviness
+            ));
         }
         if !(self.n_min_cpm.is_finite() && self.n_min_cpm > 0.0) {
-            return bad(format!("ISO 8608: n_min = {} cycles/m must be positive", self.n_min_cpm));
+            return bad(format!(
+                "ISO 8608: n_min = {} cycles/m must be positive",
+                self.n_min_cpm
+            ));
         }
         if !(self.n_max_cpm.is_finite() && self.n_max_cpm > self.n_min_cpm) {
             return bad(format!(
@@ -173,7 +203,8 @@ impl IsoRoughness {
         if (self.waviness - 1.0).abs() < 1e-12 {
             c * (hi / lo).ln()
         } else {
-            c * (hi.powf(1.0 - self.waviness) - lo.powf(1.0 - self.waviness)) / (1.0 - self.waviness)
+            c * (hi.powf(1.0 - self.waviness) - lo.powf(1.0 - self.waviness))
+                / (1.0 - self.waviness)
         }
     }
 }
@@ -191,10 +222,14 @@ pub(crate) struct Grid {
 pub(crate) fn grid(r: &IsoRoughness, spacing_m: f64, length_m: f64) -> Result<Grid, RoadError> {
     r.validate()?;
     if !(spacing_m.is_finite() && spacing_m > 0.0) {
-        return Err(RoadError::Invalid(format!("ISO 8608: spacing {spacing_m} m must be positive")));
+        return Err(RoadError::Invalid(format!(
+            "ISO 8608: spacing {spacing_m} m must be positive"
+        )));
     }
     if !(length_m.is_finite() && length_m > 0.0) {
-        return Err(RoadError::Invalid(format!("ISO 8608: length {length_m} m must be positive")));
+        return Err(RoadError::Invalid(format!(
+            "ISO 8608: length {length_m} m must be positive"
+        )));
     }
     let n_samples_f = (length_m / spacing_m).ceil() + 1.0;
     if n_samples_f > MAX_SAMPLES as f64 {
@@ -203,7 +238,9 @@ pub(crate) fn grid(r: &IsoRoughness, spacing_m: f64, length_m: f64) -> Result<Gr
         )));
     }
     let n_samples = n_samples_f as usize;
-    let min_fft = (8.0 / (r.n_min_cpm * spacing_m)).ceil().min(MAX_SAMPLES as f64) as usize;
+    let min_fft = (8.0 / (r.n_min_cpm * spacing_m))
+        .ceil()
+        .min(MAX_SAMPLES as f64) as usize;
     let n_fft = n_samples.max(min_fft).max(16).next_power_of_two();
     let dn = 1.0 / (n_fft as f64 * spacing_m);
     let nyq = 0.5 / spacing_m;
@@ -217,7 +254,13 @@ pub(crate) fn grid(r: &IsoRoughness, spacing_m: f64, length_m: f64) -> Result<Gr
             r.n_min_cpm, r.n_max_cpm
         )));
     }
-    Ok(Grid { n_samples, n_fft, dn_cpm: dn, k_lo, k_hi })
+    Ok(Grid {
+        n_samples,
+        n_fft,
+        dn_cpm: dn,
+        k_lo,
+        k_hi,
+    })
 }
 
 /// The random-phase half spectrum (bins `k_lo..=k_hi`), phases from `rng`.
@@ -268,7 +311,12 @@ pub(crate) fn rng(seed: u64, stream: u64) -> ChaCha8Rng {
 }
 
 /// Synthesise one ISO 8608 track covering `[0, length_m]` at `spacing_m`.
-pub fn synthesize(r: &IsoRoughness, spacing_m: f64, length_m: f64, seed: u64) -> Result<Profile, RoadError> {
+pub fn synthesize(
+    r: &IsoRoughness,
+    spacing_m: f64,
+    length_m: f64,
+    seed: u64,
+) -> Result<Profile, RoadError> {
     let g = grid(r, spacing_m, length_m)?;
     let half = spectrum(r, &g, &mut rng(seed, 0));
     Ok(Profile::new(0.0, spacing_m, heights(&g, &half)))
@@ -280,7 +328,11 @@ pub fn octave_bands() -> Vec<(f64, f64, f64)> {
     (-6..=1)
         .map(|k| {
             let c = 2f64.powi(k);
-            (c / std::f64::consts::SQRT_2, c, c * std::f64::consts::SQRT_2)
+            (
+                c / std::f64::consts::SQRT_2,
+                c,
+                c * std::f64::consts::SQRT_2,
+            )
         })
         .collect()
 }

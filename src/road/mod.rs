@@ -34,7 +34,11 @@ pub struct Profile {
 impl Profile {
     pub fn new(x0_m: f64, dx_m: f64, heights_m: Vec<f64>) -> Self {
         assert!(dx_m > 0.0, "profile spacing must be positive");
-        Self { x0_m, dx_m, heights_m }
+        Self {
+            x0_m,
+            dx_m,
+            heights_m,
+        }
     }
 
     /// Length covered by the samples, m.
@@ -73,8 +77,16 @@ impl Profile {
         let p0 = h[i];
         let p1 = h[i + 1];
         // End tangents: one-sided at the ends.
-        let m0 = if i == 0 { p1 - p0 } else { 0.5 * (p1 - h[i - 1]) };
-        let m1 = if i + 2 >= n { p1 - p0 } else { 0.5 * (h[i + 2] - p0) };
+        let m0 = if i == 0 {
+            p1 - p0
+        } else {
+            0.5 * (p1 - h[i - 1])
+        };
+        let m1 = if i + 2 >= n {
+            p1 - p0
+        } else {
+            0.5 * (h[i + 2] - p0)
+        };
         let t2 = t * t;
         let t3 = t2 * t;
         let h00 = 2.0 * t3 - 3.0 * t2 + 1.0;
@@ -96,18 +108,32 @@ impl Profile {
 pub enum Track {
     Flat,
     /// `h = amplitude · sin(2π x / wavelength + phase)`.
-    Sine { amplitude_m: f64, wavelength_m: f64, phase_rad: f64 },
+    Sine {
+        amplitude_m: f64,
+        wavelength_m: f64,
+        phase_rad: f64,
+    },
     /// A rise of `height_m` at `at_m`, smoothed by a half cosine over `rise_m`
     /// (a true step would give an infinite tyre-damper force).
-    Step { at_m: f64, height_m: f64, rise_m: f64 },
+    Step {
+        at_m: f64,
+        height_m: f64,
+        rise_m: f64,
+    },
     /// A sampled profile read at `x + offset_m` (offset > 0 reads ahead: this
     /// is how a time-shifted right track is made without copying).
-    Sampled { profile: Arc<Profile>, offset_m: f64 },
+    Sampled {
+        profile: Arc<Profile>,
+        offset_m: f64,
+    },
 }
 
 impl Track {
     pub fn sampled(profile: Profile) -> Self {
-        Track::Sampled { profile: Arc::new(profile), offset_m: 0.0 }
+        Track::Sampled {
+            profile: Arc::new(profile),
+            offset_m: 0.0,
+        }
     }
 
     /// Height (m) and slope (dh/dx) at distance `x_m`.
@@ -115,12 +141,20 @@ impl Track {
     pub fn eval(&self, x_m: f64) -> (f64, f64) {
         match self {
             Track::Flat => (0.0, 0.0),
-            Track::Sine { amplitude_m, wavelength_m, phase_rad } => {
+            Track::Sine {
+                amplitude_m,
+                wavelength_m,
+                phase_rad,
+            } => {
                 let k = std::f64::consts::TAU / wavelength_m;
                 let arg = k * x_m + phase_rad;
                 (amplitude_m * arg.sin(), amplitude_m * k * arg.cos())
             }
-            Track::Step { at_m, height_m, rise_m } => {
+            Track::Step {
+                at_m,
+                height_m,
+                rise_m,
+            } => {
                 if x_m <= *at_m {
                     (0.0, 0.0)
                 } else if x_m >= at_m + rise_m {
@@ -140,7 +174,9 @@ impl Track {
     /// Sample the track on `[x0, x0 + length]` at `dx` (for plots, PSDs, IRI).
     pub fn sample(&self, x0_m: f64, length_m: f64, dx_m: f64) -> Profile {
         let n = (length_m / dx_m).round() as usize + 1;
-        let heights = (0..n).map(|i| self.eval(x0_m + i as f64 * dx_m).0).collect();
+        let heights = (0..n)
+            .map(|i| self.eval(x0_m + i as f64 * dx_m).0)
+            .collect();
         Profile::new(x0_m, dx_m, heights)
     }
 }
@@ -156,7 +192,11 @@ pub struct Road {
 
 impl Road {
     pub fn flat() -> Self {
-        Road { left: Track::Flat, right: Track::Flat, label: "flat".into() }
+        Road {
+            left: Track::Flat,
+            right: Track::Flat,
+            label: "flat".into(),
+        }
     }
 
     pub fn track(&self, side: Side) -> &Track {
@@ -194,13 +234,19 @@ mod tests {
 
     #[test]
     fn step_is_smooth_and_reaches_height() {
-        let t = Track::Step { at_m: 1.0, height_m: 0.05, rise_m: 0.2 };
+        let t = Track::Step {
+            at_m: 1.0,
+            height_m: 0.05,
+            rise_m: 0.2,
+        };
         assert_eq!(t.eval(0.9).0, 0.0);
         assert!((t.eval(1.1).0 - 0.025).abs() < 1e-15);
         assert_eq!(t.eval(1.3).0, 0.05);
         // slope integrates to the height
         let n = 2000;
-        let area: f64 = (0..n).map(|i| t.eval(1.0 + (i as f64 + 0.5) * 0.2 / n as f64).1 * 0.2 / n as f64).sum();
+        let area: f64 = (0..n)
+            .map(|i| t.eval(1.0 + (i as f64 + 0.5) * 0.2 / n as f64).1 * 0.2 / n as f64)
+            .sum();
         assert!((area - 0.05).abs() < 1e-8);
     }
 }

@@ -17,7 +17,11 @@ pub const DEFAULT_SHAPE_SPACING_M: f64 = 0.01;
 pub enum Shape {
     /// Linear rise of `height_m` (negative: a fall) from `at_m` over
     /// `ramp_length_m`, holding `height_m` after.
-    Ramp { at_m: f64, ramp_length_m: f64, height_m: f64 },
+    Ramp {
+        at_m: f64,
+        ramp_length_m: f64,
+        height_m: f64,
+    },
     /// Piecewise-affine table of `(distance, height)` points (m, m), distances
     /// increasing and relative to `at_m`. Before the first point the height is
     /// the first point's, after the last point the last point's: start and end
@@ -25,23 +29,49 @@ pub enum Shape {
     Bump { at_m: f64, points: Vec<(f64, f64)> },
     /// Depression of `depth_m` (> 0 goes down) over `pothole_length_m`
     /// starting at `at_m`, with linear edges of `edge_m` inside that length.
-    Pothole { at_m: f64, pothole_length_m: f64, depth_m: f64, edge_m: f64 },
+    Pothole {
+        at_m: f64,
+        pothole_length_m: f64,
+        depth_m: f64,
+        edge_m: f64,
+    },
     /// Raised cleat of `height_m` over `cleat_length_m` from `at_m`, linear
     /// edges of `edge_m` inside that length.
-    Cleat { at_m: f64, cleat_length_m: f64, height_m: f64, edge_m: f64 },
+    Cleat {
+        at_m: f64,
+        cleat_length_m: f64,
+        height_m: f64,
+        edge_m: f64,
+    },
 }
 
 fn finite(what: &str, v: f64) -> Result<(), RoadError> {
-    if v.is_finite() { Ok(()) } else { Err(RoadError::Invalid(format!("{what} must be a finite number, got {v}"))) }
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(RoadError::Invalid(format!(
+            "{what} must be a finite number, got {v}"
+        )))
+    }
 }
 
 impl Shape {
     pub fn validate(&self) -> Result<(), RoadError> {
         let pos = |what: &str, v: f64| {
-            if v.is_finite() && v > 0.0 { Ok(()) } else { Err(RoadError::Invalid(format!("{what} must be positive, got {v}"))) }
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(RoadError::Invalid(format!(
+                    "{what} must be positive, got {v}"
+                )))
+            }
         };
         match self {
-            Shape::Ramp { at_m, ramp_length_m, height_m } => {
+            Shape::Ramp {
+                at_m,
+                ramp_length_m,
+                height_m,
+            } => {
                 finite("ramp at_m", *at_m)?;
                 pos("ramp ramp_length_m", *ramp_length_m)?;
                 finite("ramp height_m", *height_m)
@@ -49,7 +79,9 @@ impl Shape {
             Shape::Bump { at_m, points } => {
                 finite("bump at_m", *at_m)?;
                 if points.len() < 2 {
-                    return Err(RoadError::Invalid("bump needs at least two [distance, height] points".into()));
+                    return Err(RoadError::Invalid(
+                        "bump needs at least two [distance, height] points".into(),
+                    ));
                 }
                 for (i, w) in points.windows(2).enumerate() {
                     if !(w[1].0 > w[0].0) {
@@ -67,9 +99,23 @@ impl Shape {
                 }
                 Ok(())
             }
-            Shape::Pothole { at_m, pothole_length_m: l, depth_m: h, edge_m }
-            | Shape::Cleat { at_m, cleat_length_m: l, height_m: h, edge_m } => {
-                let name = if matches!(self, Shape::Pothole { .. }) { "pothole" } else { "cleat" };
+            Shape::Pothole {
+                at_m,
+                pothole_length_m: l,
+                depth_m: h,
+                edge_m,
+            }
+            | Shape::Cleat {
+                at_m,
+                cleat_length_m: l,
+                height_m: h,
+                edge_m,
+            } => {
+                let name = if matches!(self, Shape::Pothole { .. }) {
+                    "pothole"
+                } else {
+                    "cleat"
+                };
                 finite(&format!("{name} at_m"), *at_m)?;
                 pos(&format!("{name} length"), *l)?;
                 finite(&format!("{name} height/depth"), *h)?;
@@ -87,36 +133,89 @@ impl Shape {
     /// Distance where the shape ends (constant after), m.
     pub fn extent_m(&self) -> f64 {
         match self {
-            Shape::Ramp { at_m, ramp_length_m, .. } => at_m + ramp_length_m,
+            Shape::Ramp {
+                at_m,
+                ramp_length_m,
+                ..
+            } => at_m + ramp_length_m,
             Shape::Bump { at_m, points } => at_m + points.last().map(|p| p.0).unwrap_or(0.0),
-            Shape::Pothole { at_m, pothole_length_m, .. } => at_m + pothole_length_m,
-            Shape::Cleat { at_m, cleat_length_m, .. } => at_m + cleat_length_m,
+            Shape::Pothole {
+                at_m,
+                pothole_length_m,
+                ..
+            } => at_m + pothole_length_m,
+            Shape::Cleat {
+                at_m,
+                cleat_length_m,
+                ..
+            } => at_m + cleat_length_m,
         }
     }
 
     /// Height at `x_m`, m.
     pub fn height(&self, x_m: f64) -> f64 {
         match self {
-            Shape::Ramp { at_m, ramp_length_m, height_m } => height_m * ((x_m - at_m) / ramp_length_m).clamp(0.0, 1.0),
+            Shape::Ramp {
+                at_m,
+                ramp_length_m,
+                height_m,
+            } => height_m * ((x_m - at_m) / ramp_length_m).clamp(0.0, 1.0),
             Shape::Bump { at_m, points } => piecewise_affine(points, x_m - at_m),
-            Shape::Pothole { at_m, pothole_length_m, depth_m, edge_m } => -depth_m * plateau(x_m - at_m, *pothole_length_m, *edge_m),
-            Shape::Cleat { at_m, cleat_length_m, height_m, edge_m } => height_m * plateau(x_m - at_m, *cleat_length_m, *edge_m),
+            Shape::Pothole {
+                at_m,
+                pothole_length_m,
+                depth_m,
+                edge_m,
+            } => -depth_m * plateau(x_m - at_m, *pothole_length_m, *edge_m),
+            Shape::Cleat {
+                at_m,
+                cleat_length_m,
+                height_m,
+                edge_m,
+            } => height_m * plateau(x_m - at_m, *cleat_length_m, *edge_m),
         }
     }
 
     /// Words for a road label.
     pub fn describe(&self) -> String {
         match self {
-            Shape::Ramp { at_m, ramp_length_m, height_m } => format!("ramp {} mm over {ramp_length_m} m at {at_m} m", height_m * 1e3),
+            Shape::Ramp {
+                at_m,
+                ramp_length_m,
+                height_m,
+            } => format!(
+                "ramp {} mm over {ramp_length_m} m at {at_m} m",
+                height_m * 1e3
+            ),
             Shape::Bump { at_m, points } => {
                 let peak = points.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
-                format!("bump {} mm ({} points) at {at_m} m", peak * 1e3, points.len())
+                format!(
+                    "bump {} mm ({} points) at {at_m} m",
+                    peak * 1e3,
+                    points.len()
+                )
             }
-            Shape::Pothole { at_m, pothole_length_m, depth_m, .. } => {
-                format!("pothole {} mm deep, {pothole_length_m} m long at {at_m} m", depth_m * 1e3)
+            Shape::Pothole {
+                at_m,
+                pothole_length_m,
+                depth_m,
+                ..
+            } => {
+                format!(
+                    "pothole {} mm deep, {pothole_length_m} m long at {at_m} m",
+                    depth_m * 1e3
+                )
             }
-            Shape::Cleat { at_m, cleat_length_m, height_m, .. } => {
-                format!("cleat {} mm high, {cleat_length_m} m long at {at_m} m", height_m * 1e3)
+            Shape::Cleat {
+                at_m,
+                cleat_length_m,
+                height_m,
+                ..
+            } => {
+                format!(
+                    "cleat {} mm high, {cleat_length_m} m long at {at_m} m",
+                    height_m * 1e3
+                )
             }
         }
     }
@@ -169,7 +268,9 @@ pub fn sample_count(length_m: f64, spacing_m: f64) -> usize {
 /// Sample an existing profile on a new grid `x0 + i·dx`, `i < n` (Hermite;
 /// held flat outside the profile).
 pub fn resample(p: &Profile, x0_m: f64, spacing_m: f64, n: usize) -> Vec<f64> {
-    (0..n).map(|i| p.eval(x0_m + i as f64 * spacing_m).0).collect()
+    (0..n)
+        .map(|i| p.eval(x0_m + i as f64 * spacing_m).0)
+        .collect()
 }
 
 /// Join sampled segments (all at the same spacing) end to end. Each segment
@@ -206,22 +307,46 @@ mod tests {
 
     #[test]
     fn shapes_heights() {
-        let r = Shape::Ramp { at_m: 1.0, ramp_length_m: 2.0, height_m: 0.1 };
+        let r = Shape::Ramp {
+            at_m: 1.0,
+            ramp_length_m: 2.0,
+            height_m: 0.1,
+        };
         assert_eq!(r.height(0.5), 0.0);
         assert!((r.height(2.0) - 0.05).abs() < 1e-15);
         assert_eq!(r.height(5.0), 0.1);
-        let b = Shape::Bump { at_m: 10.0, points: vec![(0.0, 0.0), (0.2, 0.08), (1.0, 0.0)] };
+        let b = Shape::Bump {
+            at_m: 10.0,
+            points: vec![(0.0, 0.0), (0.2, 0.08), (1.0, 0.0)],
+        };
         assert!((b.height(10.1) - 0.04).abs() < 1e-12);
         assert!((b.height(10.6) - 0.04).abs() < 1e-12);
         assert_eq!(b.height(12.0), 0.0);
-        let p = Shape::Pothole { at_m: 2.0, pothole_length_m: 0.5, depth_m: 0.05, edge_m: 0.1 };
+        let p = Shape::Pothole {
+            at_m: 2.0,
+            pothole_length_m: 0.5,
+            depth_m: 0.05,
+            edge_m: 0.1,
+        };
         assert_eq!(p.height(2.25), -0.05);
         assert!((p.height(2.05) + 0.025).abs() < 1e-12);
         assert_eq!(p.height(2.6), 0.0);
-        let c = Shape::Cleat { at_m: 0.0, cleat_length_m: 0.02, height_m: 0.02, edge_m: 0.0 };
+        let c = Shape::Cleat {
+            at_m: 0.0,
+            cleat_length_m: 0.02,
+            height_m: 0.02,
+            edge_m: 0.0,
+        };
         assert_eq!(c.height(0.01), 0.02);
         assert!(c.validate().is_ok());
-        assert!(Shape::Bump { at_m: 0.0, points: vec![(0.0, 0.0), (0.0, 1.0)] }.validate().is_err());
+        assert!(
+            Shape::Bump {
+                at_m: 0.0,
+                points: vec![(0.0, 0.0), (0.0, 1.0)]
+            }
+            .validate()
+            .is_err()
+        );
     }
 
     #[test]

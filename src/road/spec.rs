@@ -30,21 +30,42 @@ pub enum RoadSpec {
     Flat,
     /// Sine of `amplitude_m`; give the wavelength (m) or the temporal
     /// frequency (Hz) at the run's speed.
-    Sine { amplitude_m: f64, wavelength_m: Option<f64>, frequency_hz: Option<f64>, phase_rad: f64 },
+    Sine {
+        amplitude_m: f64,
+        wavelength_m: Option<f64>,
+        frequency_hz: Option<f64>,
+        phase_rad: f64,
+    },
     /// Smoothed step of `height_m` at `at_m` rising over `rise_m`.
-    Step { at_m: f64, height_m: f64, rise_m: f64 },
+    Step {
+        at_m: f64,
+        height_m: f64,
+        rise_m: f64,
+    },
     /// ISO 8608 random road.
     Iso(IsoSpec),
     /// A deterministic shape sampled at `spacing_m` (default 0.01 m).
-    Shape { shape: Shape, spacing_m: Option<f64> },
+    Shape {
+        shape: Shape,
+        spacing_m: Option<f64>,
+    },
     /// Measured profile file.
     File(FileSpec),
     /// Segments end to end (continuous heights), optionally resampled at `spacing_m`.
-    Concat { segments: Vec<Segment>, spacing_m: Option<f64> },
+    Concat {
+        segments: Vec<Segment>,
+        spacing_m: Option<f64>,
+    },
     /// `count` copies of a road end to end.
-    Repeat { spec: Box<RoadSpec>, count: usize },
+    Repeat {
+        spec: Box<RoadSpec>,
+        count: usize,
+    },
     /// A road with a non-default right track.
-    TwoTrack { spec: Box<RoadSpec>, right: RightTrack },
+    TwoTrack {
+        spec: Box<RoadSpec>,
+        right: RightTrack,
+    },
 }
 
 /// One part of a concatenation.
@@ -82,7 +103,9 @@ impl IsoSpec {
 
     pub fn label(&self) -> String {
         let mut s = match self.class {
-            Some(c) if (self.roughness.gd_n0_m3 - c.gd_n0_m3()).abs() <= 1e-12 * c.gd_n0_m3() => format!("ISO 8608 class {c}"),
+            Some(c) if (self.roughness.gd_n0_m3 - c.gd_n0_m3()).abs() <= 1e-12 * c.gd_n0_m3() => {
+                format!("ISO 8608 class {c}")
+            }
             _ => format!(
                 "ISO 8608 Gd(n0) = {:.4e} m³ (class {})",
                 self.roughness.gd_n0_m3,
@@ -112,9 +135,17 @@ pub enum RoadError {
     #[error("{0}")]
     Invalid(String),
     #[error("{path}:{line}:{column}: {message}")]
-    File { path: String, line: usize, column: usize, message: String },
+    File {
+        path: String,
+        line: usize,
+        column: usize,
+        message: String,
+    },
     #[error("{path}: {source}")]
-    Io { path: String, source: std::io::Error },
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
 }
 
 fn invalid<T>(m: impl Into<String>) -> Result<T, RoadError> {
@@ -145,7 +176,11 @@ impl RoadSpec {
         if matches!(spec, RoadSpec::TwoTrack { .. }) {
             return invalid("a road can set its right track only once");
         }
-        let need = if length_m.is_finite() { length_m.max(0.0) } else { return invalid(format!("road length {length_m} m is not finite")) };
+        let need = if length_m.is_finite() {
+            length_m.max(0.0)
+        } else {
+            return invalid(format!("road length {length_m} m is not finite"));
+        };
         let shift_m = match right {
             RightTrack::Shift { shift_s } => {
                 if !shift_s.is_finite() {
@@ -164,40 +199,74 @@ impl RoadSpec {
         };
 
         // Analytic roads stay analytic when both tracks are the same (or shifted).
-        if matches!(spec, RoadSpec::Flat | RoadSpec::Sine { .. } | RoadSpec::Step { .. })
-            && matches!(right, RightTrack::Default | RightTrack::Same | RightTrack::Shift { .. })
-        {
+        if matches!(
+            spec,
+            RoadSpec::Flat | RoadSpec::Sine { .. } | RoadSpec::Step { .. }
+        ) && matches!(
+            right,
+            RightTrack::Default | RightTrack::Same | RightTrack::Shift { .. }
+        ) {
             let (left, label) = analytic(spec, speed_mps)?;
             let right_track = shifted_analytic(&left, shift_m);
-            return Ok(Road { left, right: right_track, label: format!("{label}{suffix}") });
+            return Ok(Road {
+                left,
+                right: right_track,
+                label: format!("{label}{suffix}"),
+            });
         }
 
         let mut files = HashMap::new();
         load_files(spec, &mut files)?;
-        let dx = spacing_hint(spec, speed_mps, &files)?.unwrap_or(super::iso8608::DEFAULT_SPACING_M);
+        let dx =
+            spacing_hint(spec, speed_mps, &files)?.unwrap_or(super::iso8608::DEFAULT_SPACING_M);
         if !(dx.is_finite() && dx > 0.0) {
             return invalid(format!("road spacing {dx} m must be positive"));
         }
-        let mut ctx = Ctx { dx, speed: speed_mps, right: right.clone(), files };
+        let mut ctx = Ctx {
+            dx,
+            speed: speed_mps,
+            right: right.clone(),
+            files,
+        };
         let need_total = need + shift_m.abs();
         let len = match spec {
-            RoadSpec::Iso(iso) => iso.length_m.unwrap_or_else(|| ((need_total / 10.0).ceil() * 10.0).max(10.0)),
+            RoadSpec::Iso(iso) => iso
+                .length_m
+                .unwrap_or_else(|| ((need_total / 10.0).ceil() * 10.0).max(10.0)),
             RoadSpec::Shape { shape, .. } => shape.extent_m().max(need_total),
             RoadSpec::Flat | RoadSpec::Sine { .. } | RoadSpec::Step { .. } => need_total.max(10.0),
-            other => natural_length(other, &ctx)?.ok_or_else(|| RoadError::Invalid("road has no length".into()))?,
+            other => natural_length(other, &ctx)?
+                .ok_or_else(|| RoadError::Invalid("road has no length".into()))?,
         };
         check_samples(len, dx)?;
         let pair = render(spec, &mut ctx, len)?;
         let left = Arc::new(Profile::new(0.0, dx, pair.left));
         let right_track = match (&right, pair.right) {
-            (RightTrack::Shift { .. }, _) => Track::Sampled { profile: left.clone(), offset_m: shift_m },
-            (RightTrack::Same, _) | (_, None) => Track::Sampled { profile: left.clone(), offset_m: 0.0 },
+            (RightTrack::Shift { .. }, _) => Track::Sampled {
+                profile: left.clone(),
+                offset_m: shift_m,
+            },
+            (RightTrack::Same, _) | (_, None) => Track::Sampled {
+                profile: left.clone(),
+                offset_m: 0.0,
+            },
             (_, Some(r)) => Track::sampled(Profile::new(0.0, dx, r)),
         };
-        if matches!(right, RightTrack::Independent | RightTrack::Coherent { .. }) && !contains_iso(spec) {
-            return invalid("an independent or coherent right track needs an ISO 8608 road (or a concat with ISO segments)");
+        if matches!(right, RightTrack::Independent | RightTrack::Coherent { .. })
+            && !contains_iso(spec)
+        {
+            return invalid(
+                "an independent or coherent right track needs an ISO 8608 road (or a concat with ISO segments)",
+            );
         }
-        Ok(Road { left: Track::Sampled { profile: left, offset_m: 0.0 }, right: right_track, label: format!("{}{suffix}", label(spec)) })
+        Ok(Road {
+            left: Track::Sampled {
+                profile: left,
+                offset_m: 0.0,
+            },
+            right: right_track,
+            label: format!("{}{suffix}", label(spec)),
+        })
     }
 
     /// Human description, e.g. `ISO 8608 class C (seed 7)`.
@@ -226,7 +295,12 @@ fn check_samples(len: f64, dx: f64) -> Result<(), RoadError> {
 }
 
 fn sine_wavelength(spec: &RoadSpec, speed: f64) -> Result<Option<f64>, RoadError> {
-    if let RoadSpec::Sine { wavelength_m, frequency_hz, .. } = spec {
+    if let RoadSpec::Sine {
+        wavelength_m,
+        frequency_hz,
+        ..
+    } = spec
+    {
         let wl = match (wavelength_m, frequency_hz) {
             (Some(w), _) => *w,
             (None, Some(f)) => {
@@ -248,15 +322,38 @@ fn sine_wavelength(spec: &RoadSpec, speed: f64) -> Result<Option<f64>, RoadError
 fn analytic(spec: &RoadSpec, speed: f64) -> Result<(Track, String), RoadError> {
     Ok(match spec {
         RoadSpec::Flat => (Track::Flat, "flat".to_string()),
-        RoadSpec::Sine { amplitude_m, wavelength_m, frequency_hz, phase_rad } => {
+        RoadSpec::Sine {
+            amplitude_m,
+            wavelength_m,
+            frequency_hz,
+            phase_rad,
+        } => {
             let wl = sine_wavelength(spec, speed)?.unwrap_or(1.0);
-            (Track::Sine { amplitude_m: *amplitude_m, wavelength_m: wl, phase_rad: *phase_rad }, sine_label(*amplitude_m, *wavelength_m, *frequency_hz, wl))
+            (
+                Track::Sine {
+                    amplitude_m: *amplitude_m,
+                    wavelength_m: wl,
+                    phase_rad: *phase_rad,
+                },
+                sine_label(*amplitude_m, *wavelength_m, *frequency_hz, wl),
+            )
         }
-        RoadSpec::Step { at_m, height_m, rise_m } => {
+        RoadSpec::Step {
+            at_m,
+            height_m,
+            rise_m,
+        } => {
             if !(rise_m.is_finite() && *rise_m > 0.0) {
                 return invalid(format!("step rise_m = {rise_m} m must be positive"));
             }
-            (Track::Step { at_m: *at_m, height_m: *height_m, rise_m: *rise_m }, format!("step {} mm at {at_m} m", height_m * 1e3))
+            (
+                Track::Step {
+                    at_m: *at_m,
+                    height_m: *height_m,
+                    rise_m: *rise_m,
+                },
+                format!("step {} mm at {at_m} m", height_m * 1e3),
+            )
         }
         _ => return invalid("not an analytic road"),
     })
@@ -275,18 +372,36 @@ fn shifted_analytic(t: &Track, shift_m: f64) -> Track {
         return t.clone();
     }
     match t {
-        Track::Sine { amplitude_m, wavelength_m, phase_rad } => Track::Sine {
+        Track::Sine {
+            amplitude_m,
+            wavelength_m,
+            phase_rad,
+        } => Track::Sine {
             amplitude_m: *amplitude_m,
             wavelength_m: *wavelength_m,
             phase_rad: phase_rad + std::f64::consts::TAU * shift_m / wavelength_m,
         },
-        Track::Step { at_m, height_m, rise_m } => Track::Step { at_m: at_m - shift_m, height_m: *height_m, rise_m: *rise_m },
-        Track::Sampled { profile, offset_m } => Track::Sampled { profile: profile.clone(), offset_m: offset_m + shift_m },
+        Track::Step {
+            at_m,
+            height_m,
+            rise_m,
+        } => Track::Step {
+            at_m: at_m - shift_m,
+            height_m: *height_m,
+            rise_m: *rise_m,
+        },
+        Track::Sampled { profile, offset_m } => Track::Sampled {
+            profile: profile.clone(),
+            offset_m: offset_m + shift_m,
+        },
         Track::Flat => Track::Flat,
     }
 }
 
-fn load_files(spec: &RoadSpec, files: &mut HashMap<PathBuf, Arc<Measured>>) -> Result<(), RoadError> {
+fn load_files(
+    spec: &RoadSpec,
+    files: &mut HashMap<PathBuf, Arc<Measured>>,
+) -> Result<(), RoadError> {
     match spec {
         RoadSpec::File(f) => {
             if !files.contains_key(&f.path) {
@@ -313,15 +428,26 @@ fn min_opt(a: Option<f64>, b: Option<f64>) -> Option<f64> {
     }
 }
 
-fn spacing_hint(spec: &RoadSpec, speed: f64, files: &HashMap<PathBuf, Arc<Measured>>) -> Result<Option<f64>, RoadError> {
+fn spacing_hint(
+    spec: &RoadSpec,
+    speed: f64,
+    files: &HashMap<PathBuf, Arc<Measured>>,
+) -> Result<Option<f64>, RoadError> {
     Ok(match spec {
         RoadSpec::Flat => None,
         RoadSpec::Sine { .. } => sine_wavelength(spec, speed)?.map(|w| w / 20.0),
         RoadSpec::Step { rise_m, .. } => Some(rise_m / 5.0),
         RoadSpec::Iso(iso) => Some(iso.spacing_m),
-        RoadSpec::Shape { spacing_m, .. } => Some(spacing_m.unwrap_or(shapes::DEFAULT_SHAPE_SPACING_M)),
-        RoadSpec::File(f) => f.spacing_m.or_else(|| files.get(&f.path).map(|m| m.left.dx_m)),
-        RoadSpec::Concat { segments, spacing_m } => match spacing_m {
+        RoadSpec::Shape { spacing_m, .. } => {
+            Some(spacing_m.unwrap_or(shapes::DEFAULT_SHAPE_SPACING_M))
+        }
+        RoadSpec::File(f) => f
+            .spacing_m
+            .or_else(|| files.get(&f.path).map(|m| m.left.dx_m)),
+        RoadSpec::Concat {
+            segments,
+            spacing_m,
+        } => match spacing_m {
             Some(s) => Some(*s),
             None => {
                 let mut best = None;
@@ -331,7 +457,9 @@ fn spacing_hint(spec: &RoadSpec, speed: f64, files: &HashMap<PathBuf, Arc<Measur
                 best
             }
         },
-        RoadSpec::Repeat { spec, .. } | RoadSpec::TwoTrack { spec, .. } => spacing_hint(spec, speed, files)?,
+        RoadSpec::Repeat { spec, .. } | RoadSpec::TwoTrack { spec, .. } => {
+            spacing_hint(spec, speed, files)?
+        }
     })
 }
 
@@ -358,11 +486,19 @@ fn segment_length(s: &Segment, i: usize, ctx: &Ctx) -> Result<f64, RoadError> {
     let l = match s.length_m {
         Some(l) => l,
         None => natural_length(&s.spec, ctx)?.ok_or_else(|| {
-            RoadError::Invalid(format!("segment {} ({}) needs `length_m`", i + 1, label(&s.spec)))
+            RoadError::Invalid(format!(
+                "segment {} ({}) needs `length_m`",
+                i + 1,
+                label(&s.spec)
+            ))
         })?,
     };
     if !(l.is_finite() && l > 0.0) {
-        return invalid(format!("segment {} ({}) has length {l} m; it must be positive", i + 1, label(&s.spec)));
+        return invalid(format!(
+            "segment {} ({}) has length {l} m; it must be positive",
+            i + 1,
+            label(&s.spec)
+        ));
     }
     Ok(l)
 }
@@ -371,12 +507,22 @@ fn segment_length(s: &Segment, i: usize, ctx: &Ctx) -> Result<f64, RoadError> {
 fn render(spec: &RoadSpec, ctx: &mut Ctx, len: f64) -> Result<Pair, RoadError> {
     let dx = ctx.dx;
     let n = shapes::sample_count(len, dx);
-    let sampled = |t: &Track| (0..n).map(|i| t.eval(i as f64 * dx).0).collect::<Vec<f64>>();
+    let sampled = |t: &Track| {
+        (0..n)
+            .map(|i| t.eval(i as f64 * dx).0)
+            .collect::<Vec<f64>>()
+    };
     Ok(match spec {
-        RoadSpec::Flat => Pair { left: vec![0.0; n], right: None },
+        RoadSpec::Flat => Pair {
+            left: vec![0.0; n],
+            right: None,
+        },
         RoadSpec::Sine { .. } | RoadSpec::Step { .. } => {
             let (t, _) = analytic(spec, ctx.speed)?;
-            Pair { left: sampled(&t), right: None }
+            Pair {
+                left: sampled(&t),
+                right: None,
+            }
         }
         RoadSpec::Iso(iso) => {
             let (l, r) = tracks::iso_pair(&iso.roughness, dx, len, iso.seed, &ctx.right)?;
@@ -393,10 +539,16 @@ fn render(spec: &RoadSpec, ctx: &mut Ctx, len: f64) -> Result<Pair, RoadError> {
         }
         RoadSpec::Shape { shape, .. } => {
             shape.validate()?;
-            Pair { left: shape.sample(dx, len), right: None }
+            Pair {
+                left: shape.sample(dx, len),
+                right: None,
+            }
         }
         RoadSpec::File(f) => {
-            let m = ctx.files.get(&f.path).cloned().ok_or_else(|| RoadError::Invalid(format!("{}: not loaded", f.path.display())))?;
+            let m =
+                ctx.files.get(&f.path).cloned().ok_or_else(|| {
+                    RoadError::Invalid(format!("{}: not loaded", f.path.display()))
+                })?;
             let x0 = m.left.x0_m;
             let left = shapes::resample(&m.left, x0, dx, n);
             let right = match (&ctx.right, &m.right) {
@@ -424,10 +576,17 @@ fn render(spec: &RoadSpec, ctx: &mut Ctx, len: f64) -> Result<Pair, RoadError> {
             }
             let one = natural_length(spec, ctx)?.unwrap_or(len / *count as f64);
             let part = render(spec, ctx, one)?;
-            let parts: Vec<Pair> = (0..*count).map(|_| Pair { left: part.left.clone(), right: part.right.clone() }).collect();
+            let parts: Vec<Pair> = (0..*count)
+                .map(|_| Pair {
+                    left: part.left.clone(),
+                    right: part.right.clone(),
+                })
+                .collect();
             fit(join(parts), n)
         }
-        RoadSpec::TwoTrack { .. } => return invalid("a road can set its right track only once (at the top level)"),
+        RoadSpec::TwoTrack { .. } => {
+            return invalid("a road can set its right track only once (at the top level)");
+        }
     })
 }
 
@@ -435,12 +594,18 @@ fn join(parts: Vec<Pair>) -> Pair {
     let any_right = parts.iter().any(|p| p.right.is_some());
     let lefts: Vec<Vec<f64>> = parts.iter().map(|p| p.left.clone()).collect();
     let right = if any_right {
-        let rights: Vec<Vec<f64>> = parts.into_iter().map(|p| p.right.unwrap_or(p.left)).collect();
+        let rights: Vec<Vec<f64>> = parts
+            .into_iter()
+            .map(|p| p.right.unwrap_or(p.left))
+            .collect();
         Some(shapes::concat(&rights))
     } else {
         None
     };
-    Pair { left: shapes::concat(&lefts), right }
+    Pair {
+        left: shapes::concat(&lefts),
+        right,
+    }
 }
 
 /// Make a pair exactly `n` samples (segment lengths are rounded to the spacing).
@@ -460,9 +625,17 @@ fn fit(mut p: Pair, n: usize) -> Pair {
 fn label(spec: &RoadSpec) -> String {
     match spec {
         RoadSpec::Flat => "flat".into(),
-        RoadSpec::Sine { amplitude_m, wavelength_m, frequency_hz, .. } => {
-            sine_label(*amplitude_m, *wavelength_m, *frequency_hz, wavelength_m.unwrap_or(f64::NAN))
-        }
+        RoadSpec::Sine {
+            amplitude_m,
+            wavelength_m,
+            frequency_hz,
+            ..
+        } => sine_label(
+            *amplitude_m,
+            *wavelength_m,
+            *frequency_hz,
+            wavelength_m.unwrap_or(f64::NAN),
+        ),
         RoadSpec::Step { at_m, height_m, .. } => format!("step {} mm at {at_m} m", height_m * 1e3),
         RoadSpec::Iso(iso) => iso.label(),
         RoadSpec::Shape { shape, .. } => shape.describe(),
@@ -478,7 +651,11 @@ fn label(spec: &RoadSpec) -> String {
         RoadSpec::Repeat { spec, count } => format!("{count} × [{}]", label(spec)),
         RoadSpec::TwoTrack { spec, right } => {
             let s = right.describe();
-            if s.is_empty() { label(spec) } else { format!("{}; {s}", label(spec)) }
+            if s.is_empty() {
+                label(spec)
+            } else {
+                format!("{}; {s}", label(spec))
+            }
         }
     }
 }
@@ -489,10 +666,14 @@ mod tests {
 
     #[test]
     fn iso_road_is_long_enough_and_labelled() {
-        let r = RoadSpec::Iso(IsoSpec::class(IsoClass::C, 7)).build(20.0, 1234.0).unwrap();
+        let r = RoadSpec::Iso(IsoSpec::class(IsoClass::C, 7))
+            .build(20.0, 1234.0)
+            .unwrap();
         assert_eq!(r.label, "ISO 8608 class C (seed 7)");
         match &r.left {
-            Track::Sampled { profile, .. } => assert!(profile.length_m() >= 1234.0 && profile.length_m() <= 1250.0),
+            Track::Sampled { profile, .. } => {
+                assert!(profile.length_m() >= 1234.0 && profile.length_m() <= 1250.0)
+            }
             other => panic!("{other:?}"),
         }
         assert_eq!(r.left, r.right);
@@ -502,26 +683,48 @@ mod tests {
     fn concat_flat_then_iso() {
         let spec = RoadSpec::Concat {
             segments: vec![
-                Segment { spec: RoadSpec::Flat, length_m: Some(200.0) },
-                Segment { spec: RoadSpec::Iso(IsoSpec::class(IsoClass::D, 1)), length_m: Some(300.0) },
+                Segment {
+                    spec: RoadSpec::Flat,
+                    length_m: Some(200.0),
+                },
+                Segment {
+                    spec: RoadSpec::Iso(IsoSpec::class(IsoClass::D, 1)),
+                    length_m: Some(300.0),
+                },
             ],
             spacing_m: None,
         };
         let r = spec.build(10.0, 100.0).unwrap();
-        let Track::Sampled { profile, .. } = &r.left else { panic!() };
+        let Track::Sampled { profile, .. } = &r.left else {
+            panic!()
+        };
         assert!((profile.length_m() - 500.0).abs() < 1e-9);
         assert_eq!(profile.dx_m, 0.05);
         assert!(profile.heights_m[..4000].iter().all(|h| *h == 0.0));
         assert!(profile.heights_m[4001..].iter().any(|h| h.abs() > 1e-3));
-        assert!(r.label.contains("flat (200 m) + ISO 8608 class D (seed 1) (300 m)"), "{}", r.label);
+        assert!(
+            r.label
+                .contains("flat (200 m) + ISO 8608 class D (seed 1) (300 m)"),
+            "{}",
+            r.label
+        );
     }
 
     #[test]
     fn shift_uses_offset() {
-        let spec = RoadSpec::TwoTrack { spec: Box::new(RoadSpec::Iso(IsoSpec::class(IsoClass::B, 2))), right: RightTrack::Shift { shift_s: 0.1 } };
+        let spec = RoadSpec::TwoTrack {
+            spec: Box::new(RoadSpec::Iso(IsoSpec::class(IsoClass::B, 2))),
+            right: RightTrack::Shift { shift_s: 0.1 },
+        };
         let r = spec.build(20.0, 100.0).unwrap();
         match (&r.left, &r.right) {
-            (Track::Sampled { profile: a, .. }, Track::Sampled { profile: b, offset_m }) => {
+            (
+                Track::Sampled { profile: a, .. },
+                Track::Sampled {
+                    profile: b,
+                    offset_m,
+                },
+            ) => {
                 assert!(Arc::ptr_eq(a, b));
                 assert!((offset_m - 2.0).abs() < 1e-12);
                 assert!(a.length_m() >= 102.0);
@@ -529,7 +732,10 @@ mod tests {
             other => panic!("{other:?}"),
         }
         assert!((r.right.eval(10.0).0 - r.left.eval(12.0).0).abs() < 1e-15);
-        let bad = RoadSpec::TwoTrack { spec: Box::new(RoadSpec::Flat), right: RightTrack::Independent };
+        let bad = RoadSpec::TwoTrack {
+            spec: Box::new(RoadSpec::Flat),
+            right: RightTrack::Independent,
+        };
         assert!(bad.build(10.0, 10.0).is_err());
     }
 }

@@ -64,7 +64,9 @@ impl RightTrack {
         match self {
             RightTrack::Default | RightTrack::Same => String::new(),
             RightTrack::Independent => "right track independent".into(),
-            RightTrack::Coherent { track_width_m } => format!("right track coherent (track width {track_width_m} m)"),
+            RightTrack::Coherent { track_width_m } => {
+                format!("right track coherent (track width {track_width_m} m)")
+            }
             RightTrack::Shift { shift_s } => format!("right track shifted {shift_s} s"),
         }
     }
@@ -92,7 +94,13 @@ impl Coherence {
             IsoClass::D => (1.6, 0.8),
             _ => (0.8, 0.5),
         };
-        Coherence { omega_p_rad_per_m: omega_p, p, waviness, a: 1.0, track_width_m }
+        Coherence {
+            omega_p_rad_per_m: omega_p,
+            p,
+            waviness,
+            a: 1.0,
+            track_width_m,
+        }
     }
 
     /// The model for a road roughness (class containing its `Gd(n0)`).
@@ -103,7 +111,9 @@ impl Coherence {
     /// Coherence function γ at spatial frequency `n_cpm` (cycles/m), in [0, 1].
     pub fn gamma(&self, n_cpm: f64) -> f64 {
         let omega = std::f64::consts::TAU * n_cpm;
-        (1.0 + (omega * self.track_width_m.powf(self.a) / self.omega_p_rad_per_m).powf(self.waviness)).powf(-self.p)
+        (1.0 + (omega * self.track_width_m.powf(self.a) / self.omega_p_rad_per_m)
+            .powf(self.waviness))
+        .powf(-self.p)
     }
 
     /// Magnitude-squared coherence γ², what a Welch estimate measures.
@@ -129,7 +139,9 @@ pub fn iso_pair(
         RightTrack::Independent => Some(iso8608::spectrum(r, &g, &mut iso8608::rng(seed, 1))),
         RightTrack::Coherent { track_width_m } => {
             if !(track_width_m.is_finite() && *track_width_m > 0.0) {
-                return Err(RoadError::Invalid(format!("coherent right track: track width {track_width_m} m must be positive")));
+                return Err(RoadError::Invalid(format!(
+                    "coherent right track: track width {track_width_m} m must be positive"
+                )));
             }
             let coh = Coherence::for_roughness(r, *track_width_m);
             let indep = iso8608::spectrum(r, &g, &mut iso8608::rng(seed, 1));

@@ -15,7 +15,11 @@ pub enum Integrator {
 }
 
 impl Integrator {
-    pub const ALL: [Integrator; 3] = [Integrator::Rk4, Integrator::BogackiShampine3, Integrator::Heun2];
+    pub const ALL: [Integrator; 3] = [
+        Integrator::Rk4,
+        Integrator::BogackiShampine3,
+        Integrator::Heun2,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -55,7 +59,12 @@ impl Integrator {
                 a: &[&[], &[0.5], &[0.0, 0.75]],
                 b: &[2.0 / 9.0, 1.0 / 3.0, 4.0 / 9.0],
             },
-            Integrator::Heun2 => Tableau { order: 2, c: &[0.0, 1.0], a: &[&[], &[1.0]], b: &[0.5, 0.5] },
+            Integrator::Heun2 => Tableau {
+                order: 2,
+                c: &[0.0, 1.0],
+                a: &[&[], &[1.0]],
+                b: &[0.5, 0.5],
+            },
         }
     }
 }
@@ -73,7 +82,9 @@ impl FromStr for Integrator {
             "rk4" => Ok(Integrator::Rk4),
             "bs3" | "ode3" | "bogacki-shampine" => Ok(Integrator::BogackiShampine3),
             "heun2" | "heun" => Ok(Integrator::Heun2),
-            _ => Err(format!("unknown integrator `{s}`: expected rk4, bs3 (Bogacki–Shampine, ode3) or heun2")),
+            _ => Err(format!(
+                "unknown integrator `{s}`: expected rk4, bs3 (Bogacki–Shampine, ode3) or heun2"
+            )),
         }
     }
 }
@@ -103,7 +114,10 @@ mod tests {
             let t = m.tableau();
             assert!((t.b.iter().sum::<f64>() - 1.0).abs() < 1e-15, "{m}");
             for (i, row) in t.a.iter().enumerate() {
-                assert!((row.iter().sum::<f64>() - t.c[i]).abs() < 1e-15, "{m} row {i}");
+                assert!(
+                    (row.iter().sum::<f64>() - t.c[i]).abs() < 1e-15,
+                    "{m} row {i}"
+                );
             }
             // second-order condition Σ b c = 1/2
             let bc: f64 = t.b.iter().zip(t.c).map(|(b, c)| b * c).sum();

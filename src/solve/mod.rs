@@ -14,10 +14,10 @@ pub mod output;
 pub use integrator::Integrator;
 pub use output::RunOutput;
 
+use crate::model::Model;
 use crate::model::eval::{Evaluator, Probe, TyreInput};
 use crate::model::linear::linearise;
 use crate::model::statics::{self, Equilibrium, StaticsError};
-use crate::model::Model;
 use crate::road::{Road, Track};
 
 /// How to run: speed, duration, step and method.
@@ -36,7 +36,13 @@ pub struct RunSettings {
 
 impl Default for RunSettings {
     fn default() -> Self {
-        RunSettings { speed_mps: 20.0, duration_s: 10.0, dt_s: 1e-3, integrator: Integrator::Rk4, output_every: 1 }
+        RunSettings {
+            speed_mps: 20.0,
+            duration_s: 10.0,
+            dt_s: 1e-3,
+            integrator: Integrator::Rk4,
+            output_every: 1,
+        }
     }
 }
 
@@ -47,7 +53,14 @@ pub enum SolveError {
     #[error(
         "the solution became unstable at t = {t_s:.4} s ({reason}); state: {state}.\n  likely cause: {likely}\n  the {kept} samples simulated before that are kept"
     )]
-    Unstable { t_s: f64, reason: String, state: String, likely: String, kept: usize, partial: Box<RunOutput> },
+    Unstable {
+        t_s: f64,
+        reason: String,
+        state: String,
+        likely: String,
+        kept: usize,
+        partial: Box<RunOutput>,
+    },
 }
 
 /// A model bound to a road and settings, at static equilibrium, ready to step.
@@ -67,7 +80,11 @@ pub struct Simulation {
 impl Simulation {
     pub fn new(model: &Model, road: &Road, settings: &RunSettings) -> Result<Self, SolveError> {
         let mut model = model.clone();
-        let raw_tracks: Vec<Track> = model.tyres.iter().map(|t| road.track(t.side).clone()).collect();
+        let raw_tracks: Vec<Track> = model
+            .tyres
+            .iter()
+            .map(|t| road.track(t.side).clone())
+            .collect();
         let tyre_tracks: Vec<Track> = model
             .tyres
             .iter()
@@ -75,7 +92,10 @@ impl Simulation {
             .map(|(t, tr)| match (&t.envelope, tr) {
                 (Some(cam), Track::Sampled { profile, offset_m }) => {
                     let env = crate::road::envelope::envelope(profile, cam);
-                    Track::Sampled { profile: std::sync::Arc::new(env.height), offset_m: *offset_m }
+                    Track::Sampled {
+                        profile: std::sync::Arc::new(env.height),
+                        offset_m: *offset_m,
+                    }
                 }
                 (Some(cam), other) => {
                     // Analytic shapes are sampled finely enough for the cams first.
@@ -105,7 +125,10 @@ impl Simulation {
             .tyres
             .iter()
             .zip(&tyre_tracks)
-            .map(|(t, tr)| TyreInput { height_m: tr.eval(-t.lag_m).0, rate_mps: 0.0 })
+            .map(|(t, tr)| TyreInput {
+                height_m: tr.eval(-t.lag_m).0,
+                rate_mps: 0.0,
+            })
             .collect();
         let equilibrium = statics::equilibrium(&mut model, &inputs0)?;
         let lin = linearise(&model, &equilibrium, 0.1);
@@ -115,10 +138,23 @@ impl Simulation {
             String::new()
         } else {
             let col = shapes.column(omegas.len() - 1);
-            let (i, _) = col.iter().enumerate().fold((0, 0.0), |acc, (i, v)| if v.abs() > acc.1 { (i, v.abs()) } else { acc });
-            format!("{} at {:.1} Hz", model.dofs[i].name, omegas[omegas.len() - 1] / std::f64::consts::TAU)
+            let (i, _) = col.iter().enumerate().fold((0, 0.0), |acc, (i, v)| {
+                if v.abs() > acc.1 { (i, v.abs()) } else { acc }
+            });
+            format!(
+                "{} at {:.1} Hz",
+                model.dofs[i].name,
+                omegas[omegas.len() - 1] / std::f64::consts::TAU
+            )
         };
-        Ok(Simulation { model, equilibrium, settings: settings.clone(), tyre_tracks, raw_tracks, stiffest: (rate, dominant) })
+        Ok(Simulation {
+            model,
+            equilibrium,
+            settings: settings.clone(),
+            tyre_tracks,
+            raw_tracks,
+            stiffest: (rate, dominant),
+        })
     }
 
     /// Largest stable step (s) for the chosen integrator, from the stiffest mode.
@@ -166,7 +202,13 @@ impl AlignedTrack {
         let x0 = -lag_m - 2.0 * dx;
         let n = (set.duration_s / set.dt_s).ceil() as usize + 6;
         let (heights, slopes) = (0..n).map(|k| track.eval(x0 + k as f64 * dx)).unzip();
-        AlignedTrack { x0, dx, inv_dx: 1.0 / dx, heights, slopes }
+        AlignedTrack {
+            x0,
+            dx,
+            inv_dx: 1.0 / dx,
+            heights,
+            slopes,
+        }
     }
 
     #[inline]
@@ -191,14 +233,24 @@ impl AlignedTrack {
         let (m0, m1) = (self.slopes[i] * self.dx, self.slopes[i + 1] * self.dx);
         let t2 = t * t;
         let t3 = t2 * t;
-        let h = (2.0 * t3 - 3.0 * t2 + 1.0) * p0 + (t3 - 2.0 * t2 + t) * m0 + (-2.0 * t3 + 3.0 * t2) * p1 + (t3 - t2) * m1;
-        let d = (6.0 * t2 - 6.0 * t) * p0 + (3.0 * t2 - 4.0 * t + 1.0) * m0 + (-6.0 * t2 + 6.0 * t) * p1 + (3.0 * t2 - 2.0 * t) * m1;
+        let h = (2.0 * t3 - 3.0 * t2 + 1.0) * p0
+            + (t3 - 2.0 * t2 + t) * m0
+            + (-2.0 * t3 + 3.0 * t2) * p1
+            + (t3 - t2) * m1;
+        let d = (6.0 * t2 - 6.0 * t) * p0
+            + (3.0 * t2 - 4.0 * t + 1.0) * m0
+            + (-6.0 * t2 + 6.0 * t) * p1
+            + (3.0 * t2 - 2.0 * t) * m1;
         (h, d * self.inv_dx)
     }
 }
 
 /// Convenience: prepare and run.
-pub fn simulate(model: &Model, road: &Road, settings: &RunSettings) -> Result<(Simulation, RunOutput), SolveError> {
+pub fn simulate(
+    model: &Model,
+    road: &Road,
+    settings: &RunSettings,
+) -> Result<(Simulation, RunOutput), SolveError> {
     let sim = Simulation::new(model, road, settings)?;
     let out = sim.run()?;
     Ok((sim, out))
@@ -244,9 +296,17 @@ impl<'s> Stepper<'s> {
         self.inputs_time = t;
         let v = self.sim.settings.speed_mps;
         let x = v * t;
-        for ((input, track), lag) in self.inputs.iter_mut().zip(&self.sim.tyre_tracks).zip(&self.lags) {
+        for ((input, track), lag) in self
+            .inputs
+            .iter_mut()
+            .zip(&self.sim.tyre_tracks)
+            .zip(&self.lags)
+        {
             let (h, s) = track.eval(x - lag);
-            *input = TyreInput { height_m: h, rate_mps: v * s };
+            *input = TyreInput {
+                height_m: h,
+                rate_mps: v * s,
+            };
         }
     }
 
@@ -270,7 +330,8 @@ impl<'s> Stepper<'s> {
             self.set_inputs(t + tab.c[s] * h);
             let (ks, rest) = self.k.split_at_mut(s);
             let _ = ks;
-            self.eval.rhs(&self.stage, &self.inputs, &self.contact, &mut rest[0], None);
+            self.eval
+                .rhs(&self.stage, &self.inputs, &self.contact, &mut rest[0], None);
         }
         out.copy_from_slice(y);
         for (s, &b) in tab.b.iter().enumerate() {
@@ -307,7 +368,12 @@ impl<'s> Stepper<'s> {
         for (t, l) in out.tyres.iter_mut().zip(&sim.equilibrium.tyre_loads_n) {
             t.static_n = *l;
         }
-        let spring_static: Vec<f64> = sim.model.springs.iter().map(|s| s.upper.value(&sim.equilibrium.q) - s.lower.value(&sim.equilibrium.q)).collect();
+        let spring_static: Vec<f64> = sim
+            .model
+            .springs
+            .iter()
+            .map(|s| s.upper.value(&sim.equilibrium.q) - s.lower.value(&sim.equilibrium.q))
+            .collect();
         let cap = steps / every + 1;
         reserve(&mut out, cap);
 
@@ -330,7 +396,13 @@ impl<'s> Stepper<'s> {
             let record = step % every == 0;
             {
                 let (k1, _) = self.k.split_at_mut(1);
-                self.eval.rhs(&y, &self.inputs, &self.contact, &mut k1[0], if record { Some(&mut probe) } else { None });
+                self.eval.rhs(
+                    &y,
+                    &self.inputs,
+                    &self.contact,
+                    &mut k1[0],
+                    if record { Some(&mut probe) } else { None },
+                );
             }
             if record {
                 let (ke, pe) = self.eval.energies(&y, &self.inputs);
@@ -347,7 +419,11 @@ impl<'s> Stepper<'s> {
                 yc.copy_from_slice(&y);
                 self.rk_step(t_local, &yc, remaining, &mut y_new, k1_ready);
                 // Without events so far the step ends exactly on the grid.
-                let t_end = if t_local == t { (step + 1) as f64 * h } else { t_local + remaining };
+                let t_end = if t_local == t {
+                    (step + 1) as f64 * h
+                } else {
+                    t_local + remaining
+                };
                 let Some((tyre, _)) = self.inconsistent(t_end, &y_new) else {
                     std::mem::swap(&mut y, &mut y_new);
                     remaining = 0.0;
@@ -367,13 +443,21 @@ impl<'s> Stepper<'s> {
                     if b - a <= 1e-13 * h.max(1e-300) * 1e3 {
                         break;
                     }
-                    let m = if ga != gb { (a * gb - b * ga) / (gb - ga) } else { 0.5 * (a + b) };
+                    let m = if ga != gb {
+                        (a * gb - b * ga) / (gb - ga)
+                    } else {
+                        0.5 * (a + b)
+                    };
                     let m = m.clamp(a + 0.01 * (b - a), b - 0.01 * (b - a));
                     self.recompute_k1(t_local, &yc);
                     self.rk_step(t_local, &yc, m, &mut y_new, true);
                     self.set_inputs(t_local + m);
                     let gm = self.eval.contact_function(tyre, &y_new, self.inputs[tyre]);
-                    let switched = if self.contact[tyre] { gm < 0.0 } else { gm > 0.0 };
+                    let switched = if self.contact[tyre] {
+                        gm < 0.0
+                    } else {
+                        gm > 0.0
+                    };
                     if switched {
                         b = m;
                         gb = gm;
@@ -415,7 +499,14 @@ impl<'s> Stepper<'s> {
             if let Some(reason) = self.check(&y, bound) {
                 let tn = t + h;
                 let state = (0..n)
-                    .map(|i| format!("{} = {:.4e} {}", sim.model.dofs[i].name, y[i] - sim.equilibrium.q[i], sim.model.dofs[i].kind.unit()))
+                    .map(|i| {
+                        format!(
+                            "{} = {:.4e} {}",
+                            sim.model.dofs[i].name,
+                            y[i] - sim.equilibrium.q[i],
+                            sim.model.dofs[i].kind.unit()
+                        )
+                    })
                     .collect::<Vec<_>>()
                     .join(", ");
                 let dt_max = sim.max_stable_dt();
@@ -433,7 +524,14 @@ impl<'s> Stepper<'s> {
                     )
                 };
                 let kept = out.len();
-                return Err(SolveError::Unstable { t_s: tn, reason, state, likely, kept, partial: Box::new(out) });
+                return Err(SolveError::Unstable {
+                    t_s: tn,
+                    reason,
+                    state,
+                    likely,
+                    kept,
+                    partial: Box::new(out),
+                });
             }
         }
         Ok(out)
@@ -442,23 +540,41 @@ impl<'s> Stepper<'s> {
     fn recompute_k1(&mut self, t: f64, y: &[f64]) {
         self.set_inputs(t);
         let (k1, _) = self.k.split_at_mut(1);
-        self.eval.rhs(y, &self.inputs, &self.contact, &mut k1[0], None);
+        self.eval
+            .rhs(y, &self.inputs, &self.contact, &mut k1[0], None);
     }
 
     fn check(&self, y: &[f64], bound: f64) -> Option<String> {
         let n = self.eval.layout.n;
         if let Some(i) = y.iter().position(|v| !v.is_finite()) {
-            let what = if i < n { self.sim.model.dofs[i].name.clone() } else { "an energy accumulator".into() };
+            let what = if i < n {
+                self.sim.model.dofs[i].name.clone()
+            } else {
+                "an energy accumulator".into()
+            };
             return Some(format!("{what} is not finite"));
         }
         if let Some(i) = (0..n).find(|&i| (y[i] - self.sim.equilibrium.q[i]).abs() > bound) {
-            return Some(format!("{} left ±{bound} from static", self.sim.model.dofs[i].name));
+            return Some(format!(
+                "{} left ±{bound} from static",
+                self.sim.model.dofs[i].name
+            ));
         }
         None
     }
 
     #[allow(clippy::too_many_arguments)]
-    fn push_sample(&self, out: &mut RunOutput, t: f64, y: &[f64], probe: &Probe, ke: f64, pe: f64, e0: (f64, f64), spring_static: &[f64]) {
+    fn push_sample(
+        &self,
+        out: &mut RunOutput,
+        t: f64,
+        y: &[f64],
+        probe: &Probe,
+        ke: f64,
+        pe: f64,
+        e0: (f64, f64),
+        spring_static: &[f64],
+    ) {
         let sim = self.sim;
         let lay = self.eval.layout;
         let n = lay.n;
@@ -479,7 +595,11 @@ impl<'s> Stepper<'s> {
             ts.in_contact.push(probe.tyre_force_n[i] > 0.0);
             let tyre = &sim.model.tyres[i];
             // Without enveloping the effective road is the road.
-            let raw = if tyre.envelope.is_some() { sim.raw_tracks[i].eval(x - tyre.lag_m).0 } else { self.inputs[i].height_m };
+            let raw = if tyre.envelope.is_some() {
+                sim.raw_tracks[i].eval(x - tyre.lag_m).0
+            } else {
+                self.inputs[i].height_m
+            };
             ts.road_m.push(raw);
             ts.road_effective_m.push(self.inputs[i].height_m);
             ts.damping_power_w.push(probe.tyre_power_w[i]);
@@ -500,7 +620,8 @@ impl<'s> Stepper<'s> {
         }
         for (i, ss) in out.springs.iter_mut().enumerate() {
             ss.force_n.push(probe.spring_force_n[i]);
-            ss.travel_m.push(probe.spring_extension_m[i] - spring_static[i]);
+            ss.travel_m
+                .push(probe.spring_extension_m[i] - spring_static[i]);
         }
         let en = &mut out.energy;
         let (kinetic, potential) = (ke - e0.0, pe - e0.1);
@@ -521,13 +642,26 @@ fn reserve(out: &mut RunOutput, cap: usize) {
         d.acceleration.reserve(cap);
     }
     for t in &mut out.tyres {
-        for v in [&mut t.force_n, &mut t.deflection_m, &mut t.road_m, &mut t.road_effective_m, &mut t.damping_power_w, &mut t.damping_energy_j, &mut t.road_work_j] {
+        for v in [
+            &mut t.force_n,
+            &mut t.deflection_m,
+            &mut t.road_m,
+            &mut t.road_effective_m,
+            &mut t.damping_power_w,
+            &mut t.damping_energy_j,
+            &mut t.road_work_j,
+        ] {
             v.reserve(cap);
         }
         t.in_contact.reserve(cap);
     }
     for d in &mut out.dampers {
-        for v in [&mut d.force_n, &mut d.velocity_mps, &mut d.power_w, &mut d.energy_j] {
+        for v in [
+            &mut d.force_n,
+            &mut d.velocity_mps,
+            &mut d.power_w,
+            &mut d.energy_j,
+        ] {
             v.reserve(cap);
         }
     }

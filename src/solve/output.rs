@@ -107,9 +107,21 @@ impl RunOutput {
             dofs: model
                 .dofs
                 .iter()
-                .map(|d| DofSeries { name: d.name.clone(), unit: d.kind.unit(), ..Default::default() })
+                .map(|d| DofSeries {
+                    name: d.name.clone(),
+                    unit: d.kind.unit(),
+                    ..Default::default()
+                })
                 .collect(),
-            tyres: model.tyres.iter().map(|t| TyreSeries { name: t.name.clone(), axle: t.axle.clone(), ..Default::default() }).collect(),
+            tyres: model
+                .tyres
+                .iter()
+                .map(|t| TyreSeries {
+                    name: t.name.clone(),
+                    axle: t.axle.clone(),
+                    ..Default::default()
+                })
+                .collect(),
             dampers: model
                 .dampers
                 .iter()
@@ -124,7 +136,14 @@ impl RunOutput {
                     ..Default::default()
                 })
                 .collect(),
-            springs: model.springs.iter().map(|s| SpringSeries { name: s.name.clone(), ..Default::default() }).collect(),
+            springs: model
+                .springs
+                .iter()
+                .map(|s| SpringSeries {
+                    name: s.name.clone(),
+                    ..Default::default()
+                })
+                .collect(),
             ..Default::default()
         }
     }

@@ -38,7 +38,11 @@ impl Fit {
     }
     /// R².
     pub fn r2(&self) -> f64 {
-        if self.sst > 0.0 { 1.0 - self.sse / self.sst } else { 1.0 }
+        if self.sst > 0.0 {
+            1.0 - self.sse / self.sst
+        } else {
+            1.0
+        }
     }
     /// Adjusted R².
     pub fn r2_adj(&self) -> Option<f64> {
@@ -51,7 +55,12 @@ impl Fit {
     /// Prediction at a coded point.
     pub fn predict(&self, coded: &[f64]) -> f64 {
         self.coefficients[0]
-            + self.terms.iter().zip(&self.coefficients[1..]).map(|(t, b)| b * t.column(coded)).sum::<f64>()
+            + self
+                .terms
+                .iter()
+                .zip(&self.coefficients[1..])
+                .map(|(t, b)| b * t.column(coded))
+                .sum::<f64>()
     }
 }
 
@@ -62,7 +71,13 @@ pub fn fit(terms: &[Term], coded: &[Vec<f64>], ys: &[f64]) -> Result<Fit, String
     if n < p {
         return Err(format!("{n} observations for {p} coefficients"));
     }
-    let x = DMatrix::from_fn(n, p, |i, j| if j == 0 { 1.0 } else { terms[j - 1].column(&coded[i]) });
+    let x = DMatrix::from_fn(n, p, |i, j| {
+        if j == 0 {
+            1.0
+        } else {
+            terms[j - 1].column(&coded[i])
+        }
+    });
     let y = DVector::from_column_slice(ys);
     let svd = x.clone().svd(true, true);
     let smax = svd.singular_values.max();
@@ -74,22 +89,37 @@ pub fn fit(terms: &[Term], coded: &[Vec<f64>], ys: &[f64]) -> Result<Fit, String
             svd.rank(eps)
         ));
     }
-    let beta = svd.solve(&y, eps).map_err(|e| format!("least squares failed: {e}"))?;
+    let beta = svd
+        .solve(&y, eps)
+        .map_err(|e| format!("least squares failed: {e}"))?;
     let residual = &y - &x * &beta;
     // An exact fit leaves only rounding noise (~1e-32 y²): call it zero, so
     // F is infinite rather than a meaningless 1e30.
     let raw_sse = residual.norm_squared();
-    let sse = if raw_sse <= 1e-24 * y.norm_squared() { 0.0 } else { raw_sse };
+    let sse = if raw_sse <= 1e-24 * y.norm_squared() {
+        0.0
+    } else {
+        raw_sse
+    };
     let mean = y.mean();
     let sst = y.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>();
     // (XᵀX)⁻¹ = V Σ⁻² Vᵀ.
     let v_t = svd.v_t.as_ref().ok_or("SVD without V")?;
     let inv_diag: Vec<f64> = (0..p)
-        .map(|j| (0..p).map(|r| v_t[(r, j)] * v_t[(r, j)] / (svd.singular_values[r] * svd.singular_values[r])).sum())
+        .map(|j| {
+            (0..p)
+                .map(|r| {
+                    v_t[(r, j)] * v_t[(r, j)] / (svd.singular_values[r] * svd.singular_values[r])
+                })
+                .sum()
+        })
         .collect();
     let df_error = n - p;
     let mse = (df_error > 0).then(|| sse / df_error as f64);
-    let std_errors = inv_diag.iter().map(|c| mse.map(|m| (m * c).sqrt())).collect();
+    let std_errors = inv_diag
+        .iter()
+        .map(|c| mse.map(|m| (m * c).sqrt()))
+        .collect();
     let adj_ss = (1..p).map(|j| beta[j] * beta[j] / inv_diag[j]).collect();
     Ok(Fit {
         terms: terms.to_vec(),
@@ -220,7 +250,11 @@ fn median(v: &mut [f64]) -> f64 {
     if n == 0 {
         return 0.0;
     }
-    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
 }
 
 /// Lenth's pseudo standard error of `effects`.
@@ -231,13 +265,22 @@ pub fn lenth(effects: &[f64]) -> Option<Lenth> {
     }
     let mut abs: Vec<f64> = effects.iter().map(|e| e.abs()).collect();
     let s0 = 1.5 * median(&mut abs);
-    let mut trimmed: Vec<f64> = effects.iter().map(|e| e.abs()).filter(|&a| a < 2.5 * s0).collect();
+    let mut trimmed: Vec<f64> = effects
+        .iter()
+        .map(|e| e.abs())
+        .filter(|&a| a < 2.5 * s0)
+        .collect();
     let pse = 1.5 * median(&mut trimmed);
     let df = m as f64 / 3.0;
     let me = t_quantile(0.975, df)? * pse;
     let gamma = (1.0 + 0.95f64.powf(1.0 / m as f64)) / 2.0;
     let sme = t_quantile(gamma, df)? * pse;
-    Some(Lenth { pse, df, margin_of_error: me, simultaneous_margin_of_error: sme })
+    Some(Lenth {
+        pse,
+        df,
+        margin_of_error: me,
+        simultaneous_margin_of_error: sme,
+    })
 }
 
 /// Sum of squares of pure error: replicated points (identical coded rows).
@@ -276,7 +319,14 @@ pub fn summarize(
             _ => None,
         };
         let p = f.and_then(|f| f_p(f, df as f64, df_e));
-        AnovaRow { source, df, adj_ss: ss, adj_ms: ms, f, p }
+        AnovaRow {
+            source,
+            df,
+            adj_ss: ss,
+            adj_ms: ms,
+            f,
+            p,
+        }
     };
     let mut anova = Vec::new();
     let model_ss = (fit.sst - fit.sse).max(0.0);
@@ -284,11 +334,19 @@ pub fn summarize(
     // Groups by order (Linear, 2-way, ...): extra sum of squares of dropping the group.
     let max_order = terms.iter().map(|t| t.order()).max().unwrap_or(0);
     for order in 1..=max_order {
-        let group: Vec<Term> = terms.iter().copied().filter(|t| t.order() == order).collect();
+        let group: Vec<Term> = terms
+            .iter()
+            .copied()
+            .filter(|t| t.order() == order)
+            .collect();
         if group.is_empty() {
             continue;
         }
-        let rest: Vec<Term> = terms.iter().copied().filter(|t| t.order() != order).collect();
+        let rest: Vec<Term> = terms
+            .iter()
+            .copied()
+            .filter(|t| t.order() != order)
+            .collect();
         let ss = if group.len() == 1 {
             let j = terms.iter().position(|t| *t == group[0]).unwrap_or(0);
             fit.adj_ss[j]
@@ -305,7 +363,11 @@ pub fn summarize(
         anova.push(row(label, group.len(), ss));
         for t in group {
             let j = terms.iter().position(|u| *u == t).unwrap_or(0);
-            anova.push(row(format!("    {}", t.names(factor_names)), 1, fit.adj_ss[j]));
+            anova.push(row(
+                format!("    {}", t.names(factor_names)),
+                1,
+                fit.adj_ss[j],
+            ));
         }
     }
     let mut error = row("Error".into(), fit.df_error, fit.sse);
@@ -318,12 +380,37 @@ pub fn summarize(
         let ss_lof = (fit.sse - ss_pe).max(0.0);
         let ms_lof = ss_lof / df_lof as f64;
         let ms_pe = ss_pe / df_pe as f64;
-        let f = if ms_pe > 0.0 { Some(ms_lof / ms_pe) } else { None };
+        let f = if ms_pe > 0.0 {
+            Some(ms_lof / ms_pe)
+        } else {
+            None
+        };
         let p = f.and_then(|f| f_p(f, df_lof as f64, df_pe as f64));
-        anova.push(AnovaRow { source: "  Lack-of-Fit".into(), df: df_lof, adj_ss: ss_lof, adj_ms: Some(ms_lof), f, p });
-        anova.push(AnovaRow { source: "  Pure Error".into(), df: df_pe, adj_ss: ss_pe, adj_ms: Some(ms_pe), f: None, p: None });
+        anova.push(AnovaRow {
+            source: "  Lack-of-Fit".into(),
+            df: df_lof,
+            adj_ss: ss_lof,
+            adj_ms: Some(ms_lof),
+            f,
+            p,
+        });
+        anova.push(AnovaRow {
+            source: "  Pure Error".into(),
+            df: df_pe,
+            adj_ss: ss_pe,
+            adj_ms: Some(ms_pe),
+            f: None,
+            p: None,
+        });
     }
-    anova.push(AnovaRow { source: "Total".into(), df: fit.n - 1, adj_ss: fit.sst, adj_ms: None, f: None, p: None });
+    anova.push(AnovaRow {
+        source: "Total".into(),
+        df: fit.n - 1,
+        adj_ss: fit.sst,
+        adj_ms: None,
+        f: None,
+        p: None,
+    });
 
     let coef_scale = fit.coefficients.iter().fold(0.0f64, |m, b| m.max(b.abs()));
     let mut coefficients = Vec::new();
@@ -332,7 +419,11 @@ pub fn summarize(
             ("Constant".to_string(), "Constant".to_string(), None)
         } else {
             let t = terms[j - 1];
-            (t.letters(), t.names(factor_names), Some(2.0 * fit.coefficients[j]))
+            (
+                t.letters(),
+                t.names(factor_names),
+                Some(2.0 * fit.coefficients[j]),
+            )
         };
         let se = fit.std_errors[j];
         let b = fit.coefficients[j];
@@ -347,7 +438,15 @@ pub fn summarize(
             Some(_) => (Some(f64::INFINITY * b.signum()), Some(0.0)),
             None => (None, None),
         };
-        coefficients.push(CoefficientRow { term, name, effect, coefficient: fit.coefficients[j], std_error: se, t, p });
+        coefficients.push(CoefficientRow {
+            term,
+            name,
+            effect,
+            coefficient: fit.coefficients[j],
+            std_error: se,
+            t,
+            p,
+        });
     }
     Ok(ModelSummary {
         terms: terms.iter().map(|t| t.letters()).collect(),
@@ -380,12 +479,21 @@ pub fn analyse(
                 term: c.term.clone(),
                 name: c.name.clone(),
                 effect: c.effect.unwrap_or(0.0),
-                standardized: c.t.unwrap_or(if c.coefficient == 0.0 { 0.0 } else { f64::INFINITY * c.coefficient.signum() }),
+                standardized: c.t.unwrap_or(if c.coefficient == 0.0 {
+                    0.0
+                } else {
+                    f64::INFINITY * c.coefficient.signum()
+                }),
                 p: c.p,
             })
             .collect();
         let reference = t_quantile(1.0 - settings.alpha / 2.0, df);
-        (rows, reference, format!("t = effect / SE(effect), {} error DF", full.fit.df_error), None)
+        (
+            rows,
+            reference,
+            format!("t = effect / SE(effect), {} error DF", full.fit.df_error),
+            None,
+        )
     } else {
         let l = lenth(&effects);
         let rows: Vec<ParetoRow> = full.coefficients[1..]
@@ -396,14 +504,32 @@ pub fn analyse(
                     Some(l) if l.pse > 0.0 => (e / l.pse, t_two_sided_p(e / l.pse, l.df)),
                     _ => (0.0, None),
                 };
-                ParetoRow { term: c.term.clone(), name: c.name.clone(), effect: e, standardized: st, p }
+                ParetoRow {
+                    term: c.term.clone(),
+                    name: c.name.clone(),
+                    effect: e,
+                    standardized: st,
+                    p,
+                }
             })
             .collect();
-        let reference = l.as_ref().and_then(|l| (l.pse > 0.0).then(|| l.margin_of_error / l.pse));
-        (rows, reference, "effect / Lenth's PSE (unreplicated, no error DF)".to_string(), l)
+        let reference = l
+            .as_ref()
+            .and_then(|l| (l.pse > 0.0).then(|| l.margin_of_error / l.pse));
+        (
+            rows,
+            reference,
+            "effect / Lenth's PSE (unreplicated, no error DF)".to_string(),
+            l,
+        )
     };
     let mut pareto = pareto_unsorted;
-    pareto.sort_by(|a, b| b.standardized.abs().total_cmp(&a.standardized.abs()).then(a.term.cmp(&b.term)));
+    pareto.sort_by(|a, b| {
+        b.standardized
+            .abs()
+            .total_cmp(&a.standardized.abs())
+            .then(a.term.cmp(&b.term))
+    });
 
     let mut removed = Vec::new();
     let mut model: Vec<Term> = terms.to_vec();
@@ -418,7 +544,8 @@ pub fn analyse(
                 .filter(|(_, t)| removable(&model, **t))
                 .map(|(j, _)| (j, current.fit.coefficients[j + 1].abs()))
                 .min_by(|a, b| {
-                    a.1.total_cmp(&b.1).then(model[b.0].order().cmp(&model[a.0].order()))
+                    a.1.total_cmp(&b.1)
+                        .then(model[b.0].order().cmp(&model[a.0].order()))
                 })
                 .ok_or("no removable term")?;
             let t = model.remove(j);

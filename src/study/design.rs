@@ -6,9 +6,9 @@
 //! denotes the identity in defining relations). Points are in standard
 //! (Yates) order: the first factor changes fastest.
 
+use rand::Rng;
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
-use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
@@ -58,7 +58,11 @@ impl Term {
     }
     /// Factor names joined by `*`, e.g. `k_s*c_s`.
     pub fn names(self, factors: &[String]) -> String {
-        self.factors().iter().map(|&i| factors.get(i).map(String::as_str).unwrap_or("?")).collect::<Vec<_>>().join("*")
+        self.factors()
+            .iter()
+            .map(|&i| factors.get(i).map(String::as_str).unwrap_or("?"))
+            .collect::<Vec<_>>()
+            .join("*")
     }
     /// Whether `self` ⊂ `other` strictly.
     pub fn is_contained_in(self, other: Term) -> bool {
@@ -76,7 +80,9 @@ pub fn letter(i: usize) -> char {
 }
 
 fn letter_index(c: char) -> Option<usize> {
-    LETTERS.iter().position(|&b| b as char == c.to_ascii_uppercase())
+    LETTERS
+        .iter()
+        .position(|&b| b as char == c.to_ascii_uppercase())
 }
 
 /// A generator `D = ABC` (or `D = -ABC`) of a fractional factorial.
@@ -106,14 +112,19 @@ impl Generator {
         }
         let mut chars = lhs.chars();
         let factor = match (chars.next(), chars.next()) {
-            (Some(c), None) => letter_index(c).ok_or_else(|| bad("left side must be one factor letter"))?,
+            (Some(c), None) => {
+                letter_index(c).ok_or_else(|| bad("left side must be one factor letter"))?
+            }
             _ => return Err(bad("left side must be one factor letter")),
         };
         let mut word = 0u32;
         for c in rhs.chars().filter(|c| !c.is_whitespace()) {
             let i = letter_index(c).ok_or_else(|| bad(&format!("`{c}` is not a factor letter")))?;
             if i >= k {
-                return Err(bad(&format!("`{c}` is factor {} but the study has {k} factors", i + 1)));
+                return Err(bad(&format!(
+                    "`{c}` is factor {} but the study has {k} factors",
+                    i + 1
+                )));
             }
             if word >> i & 1 == 1 {
                 return Err(bad(&format!("`{c}` appears twice")));
@@ -121,7 +132,11 @@ impl Generator {
             word |= 1 << i;
         }
         if factor >= k {
-            return Err(bad(&format!("`{}` is factor {} but the study has {k} factors", letter(factor), factor + 1)));
+            return Err(bad(&format!(
+                "`{}` is factor {} but the study has {k} factors",
+                letter(factor),
+                factor + 1
+            )));
         }
         if word.count_ones() < 2 {
             return Err(bad("the word needs at least two factors"));
@@ -129,12 +144,21 @@ impl Generator {
         if word >> factor & 1 == 1 {
             return Err(bad("the generated factor appears in its own word"));
         }
-        Ok(Generator { factor, word: Term(word), sign })
+        Ok(Generator {
+            factor,
+            word: Term(word),
+            sign,
+        })
     }
 
     /// `D = ABC` with sign.
     pub fn text(&self) -> String {
-        format!("{} = {}{}", letter(self.factor), if self.sign < 0 { "-" } else { "" }, self.word.letters())
+        format!(
+            "{} = {}{}",
+            letter(self.factor),
+            if self.sign < 0 { "-" } else { "" },
+            self.word.letters()
+        )
     }
 }
 
@@ -156,7 +180,10 @@ pub fn check_generators(generators: &[Generator], k: usize) -> Result<(), String
         }
     }
     if generators.len() >= k {
-        return Err(format!("{} generators for {k} factors: need fewer generators than factors", generators.len()));
+        return Err(format!(
+            "{} generators for {k} factors: need fewer generators than factors",
+            generators.len()
+        ));
     }
     Ok(())
 }
@@ -231,8 +258,17 @@ impl FractionInfo {
 }
 
 fn roman(n: u32) -> String {
-    const TABLE: [(u32, &str); 9] =
-        [(100, "C"), (90, "XC"), (50, "L"), (40, "XL"), (10, "X"), (9, "IX"), (5, "V"), (4, "IV"), (1, "I")];
+    const TABLE: [(u32, &str); 9] = [
+        (100, "C"),
+        (90, "XC"),
+        (50, "L"),
+        (40, "XL"),
+        (10, "X"),
+        (9, "IX"),
+        (5, "V"),
+        (4, "IV"),
+        (1, "I"),
+    ];
     let mut n = n;
     let mut s = String::new();
     for (v, r) in TABLE {
@@ -249,7 +285,10 @@ fn roman(n: u32) -> String {
 pub fn fraction_info(generators: &[Generator], k: usize) -> FractionInfo {
     let p = generators.len();
     // Each generator D = s·ABC gives the word I = s·ABCD.
-    let gen_words: Vec<(u32, i8)> = generators.iter().map(|g| (g.word.0 | 1 << g.factor, g.sign)).collect();
+    let gen_words: Vec<(u32, i8)> = generators
+        .iter()
+        .map(|g| (g.word.0 | 1 << g.factor, g.sign))
+        .collect();
     let mut words = Vec::new();
     for subset in 1u32..(1 << p) {
         let mut w = 0u32;
@@ -260,10 +299,17 @@ pub fn fraction_info(generators: &[Generator], k: usize) -> FractionInfo {
                 s *= gw.1;
             }
         }
-        words.push(Word { term: Term(w), sign: s });
+        words.push(Word {
+            term: Term(w),
+            sign: s,
+        });
     }
     words.sort_by_key(|w| (w.term.order(), w.term.letters()));
-    let resolution = words.iter().map(|w| w.term.order()).min().unwrap_or(k as u32 + 1);
+    let resolution = words
+        .iter()
+        .map(|w| w.term.order())
+        .min()
+        .unwrap_or(k as u32 + 1);
     // Alias chains: the coset of each effect under the words.
     let mut seen = vec![false; 1 << k];
     seen[0] = true;
@@ -277,13 +323,22 @@ pub fn fraction_info(generators: &[Generator], k: usize) -> FractionInfo {
         if seen[t as usize] {
             continue;
         }
-        let mut aliases: Vec<Word> = words.iter().map(|w| Word { term: Term(t ^ w.term.0), sign: w.sign }).collect();
+        let mut aliases: Vec<Word> = words
+            .iter()
+            .map(|w| Word {
+                term: Term(t ^ w.term.0),
+                sign: w.sign,
+            })
+            .collect();
         aliases.sort_by_key(|w| (w.term.order(), w.term.letters()));
         for a in &aliases {
             seen[a.term.0 as usize] = true;
         }
         seen[t as usize] = true;
-        chains.push(AliasChain { term: Term(t), aliases });
+        chains.push(AliasChain {
+            term: Term(t),
+            aliases,
+        });
     }
     FractionInfo {
         k,
@@ -315,15 +370,27 @@ pub struct Design {
 
 /// Builds the design of `spec` for `factors`; `max_order` limits the model's
 /// interaction order.
-pub fn generate(spec: &DesignSpec, factors: &[Factor], max_order: Option<usize>) -> Result<Design, String> {
+pub fn generate(
+    spec: &DesignSpec,
+    factors: &[Factor],
+    max_order: Option<usize>,
+) -> Result<Design, String> {
     let k = factors.len();
     let max_order = max_order.unwrap_or(k).min(k) as u32;
-    let bounds = |f: &Factor| f.bounds().ok_or_else(|| format!("factor `{}` has no bounds", f.name));
+    let bounds = |f: &Factor| {
+        f.bounds()
+            .ok_or_else(|| format!("factor `{}` has no bounds", f.name))
+    };
     let code = |points: &[Vec<f64>]| -> Result<Vec<Vec<f64>>, String> {
         let b: Vec<(f64, f64)> = factors.iter().map(bounds).collect::<Result<_, _>>()?;
         Ok(points
             .iter()
-            .map(|p| p.iter().zip(&b).map(|(x, (lo, hi))| (2.0 * x - lo - hi) / (hi - lo)).collect())
+            .map(|p| {
+                p.iter()
+                    .zip(&b)
+                    .map(|(x, (lo, hi))| (2.0 * x - lo - hi) / (hi - lo))
+                    .collect()
+            })
             .collect())
     };
     let mut notes = Vec::new();
@@ -331,7 +398,10 @@ pub fn generate(spec: &DesignSpec, factors: &[Factor], max_order: Option<usize>)
         DesignKind::OneAtATime => {
             let base: Vec<f64> = factors
                 .iter()
-                .map(|f| f.base.ok_or_else(|| format!("factor `{}` has no base value", f.name)))
+                .map(|f| {
+                    f.base
+                        .ok_or_else(|| format!("factor `{}` has no base value", f.name))
+                })
                 .collect::<Result<_, _>>()?;
             let mut points = vec![base.clone()];
             let mut labels = vec!["base".to_string()];
@@ -348,7 +418,15 @@ pub fn generate(spec: &DesignSpec, factors: &[Factor], max_order: Option<usize>)
                 }
             }
             notes.push("one-at-a-time design: no ANOVA (effects are the changes relative to the base point)".into());
-            Ok(Design { kind: spec.kind, points, coded: None, labels, fraction: None, model_terms: vec![], notes })
+            Ok(Design {
+                kind: spec.kind,
+                points,
+                coded: None,
+                labels,
+                fraction: None,
+                model_terms: vec![],
+                notes,
+            })
         }
         DesignKind::FullFactorial => {
             let levels: Vec<Vec<f64>> = factors
@@ -357,7 +435,9 @@ pub fn generate(spec: &DesignSpec, factors: &[Factor], max_order: Option<usize>)
                     (Some(l), _, _) => Ok(l.clone()),
                     (None, Some(lo), Some(hi)) => {
                         let n = spec.levels;
-                        Ok((0..n).map(|j| lo + (hi - lo) * j as f64 / (n - 1) as f64).collect())
+                        Ok((0..n)
+                            .map(|j| lo + (hi - lo) * j as f64 / (n - 1) as f64)
+                            .collect())
                     }
                     _ => Err(format!("factor `{}` needs low/high or levels", f.name)),
                 })
@@ -380,7 +460,15 @@ pub fn generate(spec: &DesignSpec, factors: &[Factor], max_order: Option<usize>)
                 notes.push("factors with more than two levels: no two-level analysis".into());
                 (None, vec![])
             };
-            Ok(Design { kind: spec.kind, points, coded, labels: vec![], fraction: None, model_terms, notes })
+            Ok(Design {
+                kind: spec.kind,
+                points,
+                coded,
+                labels: vec![],
+                fraction: None,
+                model_terms,
+                notes,
+            })
         }
         DesignKind::FractionalFactorial => {
             check_generators(&spec.generators, k)?;
@@ -396,16 +484,26 @@ pub fn generate(spec: &DesignSpec, factors: &[Factor], max_order: Option<usize>)
                     c[f] = if j >> bit & 1 == 1 { 1.0 } else { -1.0 };
                 }
                 for g in &spec.generators {
-                    c[g.factor] = g.sign as f64 * g.word.factors().iter().map(|&f| c[f]).product::<f64>();
+                    c[g.factor] =
+                        g.sign as f64 * g.word.factors().iter().map(|&f| c[f]).product::<f64>();
                 }
                 coded.push(c);
             }
             let points = coded
                 .iter()
-                .map(|c| c.iter().zip(&b).map(|(x, (lo, hi))| 0.5 * (lo + hi) + 0.5 * x * (hi - lo)).collect())
+                .map(|c| {
+                    c.iter()
+                        .zip(&b)
+                        .map(|(x, (lo, hi))| 0.5 * (lo + hi) + 0.5 * x * (hi - lo))
+                        .collect()
+                })
                 .collect();
-            let model_terms: Vec<Term> =
-                info.alias_chains.iter().map(|c| c.term).filter(|t| t.order() <= max_order).collect();
+            let model_terms: Vec<Term> = info
+                .alias_chains
+                .iter()
+                .map(|c| c.term)
+                .filter(|t| t.order() <= max_order)
+                .collect();
             Ok(Design {
                 kind: spec.kind,
                 points,
@@ -429,17 +527,30 @@ pub fn generate(spec: &DesignSpec, factors: &[Factor], max_order: Option<usize>)
                 notes.push(format!("{n} points: the model has main effects only"));
                 mains
             } else {
-                notes.push(format!("{n} points are too few for a regression on {k} factors"));
+                notes.push(format!(
+                    "{n} points are too few for a regression on {k} factors"
+                ));
                 vec![]
             };
-            Ok(Design { kind: spec.kind, points, coded: Some(coded), labels: vec![], fraction: None, model_terms, notes })
+            Ok(Design {
+                kind: spec.kind,
+                points,
+                coded: Some(coded),
+                labels: vec![],
+                fraction: None,
+                model_terms,
+                notes,
+            })
         }
     }
 }
 
 /// All terms of order 1..=max_order over k factors, by order then letters.
 pub fn all_terms(k: usize, max_order: u32) -> Vec<Term> {
-    let mut t: Vec<Term> = (1u32..(1 << k)).map(Term).filter(|t| t.order() <= max_order).collect();
+    let mut t: Vec<Term> = (1u32..(1 << k))
+        .map(Term)
+        .filter(|t| t.order() <= max_order)
+        .collect();
     t.sort_by_key(|t| (t.order(), t.letters()));
     t
 }
@@ -451,7 +562,9 @@ pub fn latin_hypercube(factors: &[Factor], n: usize, seed: u64) -> Result<Vec<Ve
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut columns = Vec::with_capacity(factors.len());
     for f in factors {
-        let (lo, hi) = f.bounds().ok_or_else(|| format!("factor `{}` has no bounds", f.name))?;
+        let (lo, hi) = f
+            .bounds()
+            .ok_or_else(|| format!("factor `{}` has no bounds", f.name))?;
         let mut strata: Vec<usize> = (0..n).collect();
         strata.shuffle(&mut rng);
         let col: Vec<f64> = strata
@@ -463,7 +576,9 @@ pub fn latin_hypercube(factors: &[Factor], n: usize, seed: u64) -> Result<Vec<Ve
             .collect();
         columns.push(col);
     }
-    Ok((0..n).map(|i| columns.iter().map(|c| c[i]).collect()).collect())
+    Ok((0..n)
+        .map(|i| columns.iter().map(|c| c[i]).collect())
+        .collect())
 }
 
 #[cfg(test)]

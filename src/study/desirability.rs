@@ -29,7 +29,11 @@ pub struct Desirability {
 
 impl Desirability {
     /// Resolves `goal`'s missing bounds from the observed range `[min, max]`.
-    pub fn resolve(goal: &Goal, observed_min: f64, observed_max: f64) -> Result<Desirability, String> {
+    pub fn resolve(
+        goal: &Goal,
+        observed_min: f64,
+        observed_max: f64,
+    ) -> Result<Desirability, String> {
         let (lower, target, upper) = match goal.kind {
             GoalKind::Minimize => {
                 let t = goal.target.or(goal.lower).unwrap_or(observed_min);
@@ -43,10 +47,21 @@ impl Desirability {
             }
             GoalKind::Target => {
                 let t = goal.target.ok_or("goal = target needs a target")?;
-                (goal.lower.unwrap_or(observed_min), t, goal.upper.unwrap_or(observed_max))
+                (
+                    goal.lower.unwrap_or(observed_min),
+                    t,
+                    goal.upper.unwrap_or(observed_max),
+                )
             }
         };
-        let d = Desirability { kind: goal.kind, lower, target, upper, weight: goal.weight, importance: goal.importance };
+        let d = Desirability {
+            kind: goal.kind,
+            lower,
+            target,
+            upper,
+            weight: goal.weight,
+            importance: goal.importance,
+        };
         let ok = match goal.kind {
             GoalKind::Minimize => target < upper,
             GoalKind::Maximize => lower < target,
@@ -107,6 +122,10 @@ pub fn composite(values: &[f64], importances: &[f64]) -> f64 {
     if values.iter().any(|&d| d <= 0.0) {
         return 0.0;
     }
-    let log: f64 = values.iter().zip(importances).map(|(d, r)| r * d.ln()).sum();
+    let log: f64 = values
+        .iter()
+        .zip(importances)
+        .map(|(d, r)| r * d.ln())
+        .sum();
     (log / total).exp()
 }

@@ -63,7 +63,11 @@ impl Expr {
     /// Parses `text`.
     pub fn parse(text: &str) -> Result<Expr, ExprError> {
         let tokens = tokenize(text)?;
-        let mut parser = Parser { tokens, pos: 0, text };
+        let mut parser = Parser {
+            tokens,
+            pos: 0,
+            text,
+        };
         let expr = parser.expr()?;
         if parser.pos < parser.tokens.len() {
             return Err(parser.error("unexpected token after the end of the expression"));
@@ -116,7 +120,10 @@ impl Expr {
                 }
             }
             Expr::Call(f, args) => {
-                let v: Vec<f64> = args.iter().map(|a| a.eval(lookup)).collect::<Result<_, _>>()?;
+                let v: Vec<f64> = args
+                    .iter()
+                    .map(|a| a.eval(lookup))
+                    .collect::<Result<_, _>>()?;
                 match f {
                     Func::Sqrt => v[0].sqrt(),
                     Func::Abs => v[0].abs(),
@@ -209,7 +216,9 @@ fn tokenize(text: &str) -> Result<Vec<(Token, usize)>, ExprError> {
                 continue;
             }
             c if c.is_ascii_alphabetic() || c == '_' => {
-                while i < bytes.len() && ((bytes[i] as char).is_ascii_alphanumeric() || bytes[i] == b'_') {
+                while i < bytes.len()
+                    && ((bytes[i] as char).is_ascii_alphanumeric() || bytes[i] == b'_')
+                {
                     i += 1;
                 }
                 out.push((Token::Ident(text[start..i].to_string()), start));
@@ -219,7 +228,9 @@ fn tokenize(text: &str) -> Result<Vec<(Token, usize)>, ExprError> {
                 return Err(ExprError {
                     source_text: text.to_string(),
                     offset: start,
-                    message: format!("unexpected character `{other}` (allowed: numbers, names, + - * / ( ) ,)"),
+                    message: format!(
+                        "unexpected character `{other}` (allowed: numbers, names, + - * / ( ) ,)"
+                    ),
                 });
             }
         }
@@ -236,8 +247,16 @@ struct Parser<'t> {
 
 impl Parser<'_> {
     fn error(&self, message: &str) -> ExprError {
-        let offset = self.tokens.get(self.pos).map(|t| t.1).unwrap_or(self.text.len());
-        ExprError { source_text: self.text.to_string(), offset, message: message.to_string() }
+        let offset = self
+            .tokens
+            .get(self.pos)
+            .map(|t| t.1)
+            .unwrap_or(self.text.len());
+        ExprError {
+            source_text: self.text.to_string(),
+            offset,
+            message: message.to_string(),
+        }
     }
 
     fn peek(&self) -> Option<&Token> {
@@ -302,7 +321,9 @@ impl Parser<'_> {
                         "max" => Func::Max,
                         _ => {
                             self.pos -= 1;
-                            return Err(self.error(&format!("unknown function `{name}` (known: sqrt, abs, min, max)")));
+                            return Err(self.error(&format!(
+                                "unknown function `{name}` (known: sqrt, abs, min, max)"
+                            )));
                         }
                     };
                     self.pos += 1;
@@ -355,8 +376,14 @@ mod tests {
         assert_eq!(eval("-2 * -3 - 4 / 2", &[]).unwrap(), 4.0);
         assert_eq!(eval("8 / 4 / 2", &[]).unwrap(), 1.0);
         assert_eq!(eval("1e3 + 2.5E-1", &[]).unwrap(), 1000.25);
-        assert_eq!(eval("p2p / rms", &[("p2p", 6.0), ("rms", 2.0)]).unwrap(), 3.0);
-        assert_eq!(eval("sqrt(a*a) + max(1, b, 3)", &[("a", 4.0), ("b", 7.0)]).unwrap(), 11.0);
+        assert_eq!(
+            eval("p2p / rms", &[("p2p", 6.0), ("rms", 2.0)]).unwrap(),
+            3.0
+        );
+        assert_eq!(
+            eval("sqrt(a*a) + max(1, b, 3)", &[("a", 4.0), ("b", 7.0)]).unwrap(),
+            11.0
+        );
     }
 
     #[test]

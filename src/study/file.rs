@@ -309,7 +309,14 @@ impl fmt::Display for StudyFileError {
             if i > 0 {
                 writeln!(f)?;
             }
-            write!(f, "{}:{}:{}: {}", self.file.display(), d.line, d.column, d.message)?;
+            write!(
+                f,
+                "{}:{}:{}: {}",
+                self.file.display(),
+                d.line,
+                d.column,
+                d.message
+            )?;
         }
         Ok(())
     }
@@ -320,7 +327,12 @@ pub fn line_column(text: &str, offset: usize) -> (usize, usize) {
     let offset = offset.min(text.len());
     let before = &text[..offset];
     let line = before.matches('\n').count() + 1;
-    let col = before.rsplit('\n').next().map(|s| s.chars().count()).unwrap_or(0) + 1;
+    let col = before
+        .rsplit('\n')
+        .next()
+        .map(|s| s.chars().count())
+        .unwrap_or(0)
+        + 1;
     (line, col)
 }
 
@@ -332,7 +344,11 @@ struct Diags<'a> {
 impl Diags<'_> {
     fn at(&mut self, span: Range<usize>, message: impl Into<String>) {
         let (line, column) = line_column(self.text, span.start);
-        self.list.push(Diagnostic { line, column, message: message.into() });
+        self.list.push(Diagnostic {
+            line,
+            column,
+            message: message.into(),
+        });
     }
 }
 
@@ -360,15 +376,28 @@ impl Study {
     /// Validates study text; `origin` names the file (relative paths in the
     /// study resolve against its folder).
     pub fn parse(text: &str, origin: &Path) -> Result<Study, StudyFileError> {
-        let fail = |diagnostics: Vec<Diagnostic>| StudyFileError { file: origin.to_path_buf(), diagnostics };
+        let fail = |diagnostics: Vec<Diagnostic>| StudyFileError {
+            file: origin.to_path_buf(),
+            diagnostics,
+        };
         let raw: RawStudy = match toml::from_str(text) {
             Ok(r) => r,
             Err(e) => {
-                let (line, column) = e.span().map(|s| line_column(text, s.start)).unwrap_or((1, 1));
-                return Err(fail(vec![Diagnostic { line, column, message: e.message().trim().to_string() }]));
+                let (line, column) = e
+                    .span()
+                    .map(|s| line_column(text, s.start))
+                    .unwrap_or((1, 1));
+                return Err(fail(vec![Diagnostic {
+                    line,
+                    column,
+                    message: e.message().trim().to_string(),
+                }]));
             }
         };
-        let mut d = Diags { text, list: Vec::new() };
+        let mut d = Diags {
+            text,
+            list: Vec::new(),
+        };
         let dir = origin.parent().unwrap_or(Path::new("."));
         let preset = dir.join(raw.preset.get_ref());
 
@@ -380,7 +409,10 @@ impl Study {
             }
             (Some(s), None) => {
                 if s.get_ref().is_empty() {
-                    d.at(s.span(), "`seeds` is empty: leave it out to use the preset's road");
+                    d.at(
+                        s.span(),
+                        "`seeds` is empty: leave it out to use the preset's road",
+                    );
                 }
                 let unique: BTreeSet<u64> = s.get_ref().iter().copied().collect();
                 if unique.len() != s.get_ref().len() {
@@ -390,10 +422,15 @@ impl Study {
             }
             (None, Some(r)) => {
                 if *r.get_ref() == 0 || *r.get_ref() > 100_000 {
-                    d.at(r.span(), format!("`repeats = {}` must be between 1 and 100000", r.get_ref()));
+                    d.at(
+                        r.span(),
+                        format!("`repeats = {}` must be between 1 and 100000", r.get_ref()),
+                    );
                 }
                 let first = raw.first_seed.unwrap_or(1);
-                (0..*r.get_ref()).map(|i| Some(first.wrapping_add(i))).collect()
+                (0..*r.get_ref())
+                    .map(|i| Some(first.wrapping_add(i)))
+                    .collect()
             }
             (None, None) => vec![None],
         };
@@ -406,38 +443,73 @@ impl Study {
             let span = sf.span();
             let f = sf.get_ref();
             if !valid_name(&f.name) {
-                d.at(span.clone(), format!("factor name `{}` must be letters, digits and `_`", f.name));
+                d.at(
+                    span.clone(),
+                    format!("factor name `{}` must be letters, digits and `_`", f.name),
+                );
             }
             if factors.iter().any(|g: &Factor| g.name == f.name) {
                 d.at(span.clone(), format!("factor `{}` appears twice", f.name));
             }
             if f.key.trim().is_empty() || f.key.split('.').any(|p| p.is_empty()) {
-                d.at(span.clone(), format!("factor `{}`: `key = \"{}\"` is not a dotted preset key", f.name, f.key));
+                d.at(
+                    span.clone(),
+                    format!(
+                        "factor `{}`: `key = \"{}\"` is not a dotted preset key",
+                        f.name, f.key
+                    ),
+                );
             }
             let all_finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
             match (f.low, f.high) {
-                (Some(l), Some(h))
-                    if !(l.is_finite() && h.is_finite() && l < h) => {
-                        d.at(span.clone(), format!("factor `{}`: need low < high (low = {l}, high = {h})", f.name));
-                    }
+                (Some(l), Some(h)) if !(l.is_finite() && h.is_finite() && l < h) => {
+                    d.at(
+                        span.clone(),
+                        format!(
+                            "factor `{}`: need low < high (low = {l}, high = {h})",
+                            f.name
+                        ),
+                    );
+                }
                 (Some(_), None) | (None, Some(_)) => {
-                    d.at(span.clone(), format!("factor `{}`: give both `low` and `high`", f.name));
+                    d.at(
+                        span.clone(),
+                        format!("factor `{}`: give both `low` and `high`", f.name),
+                    );
                 }
                 _ => {}
             }
             if let Some(levels) = &f.levels {
                 if f.low.is_some() {
-                    d.at(span.clone(), format!("factor `{}`: give `levels` or `low`/`high`, not both", f.name));
+                    d.at(
+                        span.clone(),
+                        format!(
+                            "factor `{}`: give `levels` or `low`/`high`, not both",
+                            f.name
+                        ),
+                    );
                 }
                 let unique: BTreeSet<u64> = levels.iter().map(|x| x.to_bits()).collect();
                 if levels.len() < 2 || !all_finite(levels) || unique.len() != levels.len() {
-                    d.at(span.clone(), format!("factor `{}`: `levels` needs at least two distinct finite values", f.name));
+                    d.at(
+                        span.clone(),
+                        format!(
+                            "factor `{}`: `levels` needs at least two distinct finite values",
+                            f.name
+                        ),
+                    );
                 }
             }
             let mut base = f.base;
             if let Some(scale) = &f.scale {
                 if scale.is_empty() || !all_finite(scale) {
-                    d.at(span.clone(), format!("factor `{}`: `scale` needs finite multipliers, e.g. [0.5, 1, 2]", f.name));
+                    d.at(
+                        span.clone(),
+                        format!(
+                            "factor `{}`: `scale` needs finite multipliers, e.g. [0.5, 1, 2]",
+                            f.name
+                        ),
+                    );
                 }
                 if base.is_none() {
                     let doc = preset_doc.get_or_insert_with(|| read_preset(&preset));
@@ -462,7 +534,13 @@ impl Study {
                 }
             }
             if f.levels.is_none() && f.low.is_none() && f.scale.is_none() {
-                d.at(span.clone(), format!("factor `{}`: give `low`/`high`, `levels` or `scale`", f.name));
+                d.at(
+                    span.clone(),
+                    format!(
+                        "factor `{}`: give `low`/`high`, `levels` or `scale`",
+                        f.name
+                    ),
+                );
             }
             factors.push(Factor {
                 name: f.name.clone(),
@@ -496,7 +574,10 @@ impl Study {
         let mut responses: Vec<Response> = Vec::new();
         let mut spans = Vec::new();
         if raw.responses.is_empty() {
-            d.at(0..0, "no `[[responses]]`: a study needs at least one response");
+            d.at(
+                0..0,
+                "no `[[responses]]`: a study needs at least one response",
+            );
         }
         for sr in &raw.responses {
             let span = sr.span();
@@ -504,7 +585,9 @@ impl Study {
             if !valid_name(&r.name) {
                 d.at(span.clone(), format!("response name `{}` must be letters, digits and `_` (it is used in expressions)", r.name));
             }
-            if responses.iter().any(|g| g.name == r.name) || factors.iter().any(|f| f.name == r.name) {
+            if responses.iter().any(|g| g.name == r.name)
+                || factors.iter().any(|f| f.name == r.name)
+            {
                 d.at(span.clone(), format!("name `{}` is used twice", r.name));
             }
             let source = match (&r.path, &r.expr) {
@@ -513,7 +596,10 @@ impl Study {
                         Ok(p) => p,
                         Err(e) => {
                             d.at(span.clone(), format!("response `{}`: {e}", r.name));
-                            ResponsePath { text: p.clone(), segments: vec![] }
+                            ResponsePath {
+                                text: p.clone(),
+                                segments: vec![],
+                            }
                         }
                     };
                     if path.has_wildcard() && r.aggregate.is_none() {
@@ -521,7 +607,13 @@ impl Study {
                     }
                     let window = match &r.window {
                         None => None,
-                        Some(w) if w.len() == 2 && w[0].is_finite() && w[1].is_finite() && w[0] >= 0.0 && w[0] < w[1] => {
+                        Some(w)
+                            if w.len() == 2
+                                && w[0].is_finite()
+                                && w[1].is_finite()
+                                && w[0] >= 0.0
+                                && w[0] < w[1] =>
+                        {
                             Some([w[0], w[1]])
                         }
                         Some(w) => {
@@ -529,7 +621,11 @@ impl Study {
                             None
                         }
                     };
-                    ResponseSource::Path { path, aggregate: r.aggregate, window }
+                    ResponseSource::Path {
+                        path,
+                        aggregate: r.aggregate,
+                        window,
+                    }
                 }
                 (None, Some(e)) => {
                     if r.window.is_some() || r.aggregate.is_some() {
@@ -544,14 +640,28 @@ impl Study {
                     }
                 }
                 _ => {
-                    d.at(span.clone(), format!("response `{}`: give exactly one of `path` and `expr`", r.name));
+                    d.at(
+                        span.clone(),
+                        format!(
+                            "response `{}`: give exactly one of `path` and `expr`",
+                            r.name
+                        ),
+                    );
                     ResponseSource::Expr(Expr::Number(f64::NAN))
                 }
             };
             let goal = match r.goal {
                 None => {
-                    if r.lower.is_some() || r.upper.is_some() || r.target.is_some() || r.weight.is_some() || r.importance.is_some() {
-                        d.at(span.clone(), format!("response `{}`: bounds and weights need a `goal`", r.name));
+                    if r.lower.is_some()
+                        || r.upper.is_some()
+                        || r.target.is_some()
+                        || r.weight.is_some()
+                        || r.importance.is_some()
+                    {
+                        d.at(
+                            span.clone(),
+                            format!("response `{}`: bounds and weights need a `goal`", r.name),
+                        );
                     }
                     None
                 }
@@ -560,22 +670,51 @@ impl Study {
                     let importance = r.importance.unwrap_or(1.0);
                     let positive = |x: f64| x.is_finite() && x > 0.0;
                     if !positive(weight) || !positive(importance) {
-                        d.at(span.clone(), format!("response `{}`: `weight` and `importance` must be positive", r.name));
+                        d.at(
+                            span.clone(),
+                            format!(
+                                "response `{}`: `weight` and `importance` must be positive",
+                                r.name
+                            ),
+                        );
                     }
                     if kind == GoalKind::Target && r.target.is_none() {
-                        d.at(span.clone(), format!("response `{}`: `goal = \"target\"` needs `target = ...`", r.name));
+                        d.at(
+                            span.clone(),
+                            format!(
+                                "response `{}`: `goal = \"target\"` needs `target = ...`",
+                                r.name
+                            ),
+                        );
                     }
                     let ordered = |a: Option<f64>, b: Option<f64>| match (a, b) {
                         (Some(a), Some(b)) => a < b,
                         _ => true,
                     };
-                    if !ordered(r.lower, r.target) || !ordered(r.target, r.upper) || !ordered(r.lower, r.upper) {
-                        d.at(span.clone(), format!("response `{}`: need lower < target < upper", r.name));
+                    if !ordered(r.lower, r.target)
+                        || !ordered(r.target, r.upper)
+                        || !ordered(r.lower, r.upper)
+                    {
+                        d.at(
+                            span.clone(),
+                            format!("response `{}`: need lower < target < upper", r.name),
+                        );
                     }
-                    Some(Goal { kind, lower: r.lower, target: r.target, upper: r.upper, weight, importance })
+                    Some(Goal {
+                        kind,
+                        lower: r.lower,
+                        target: r.target,
+                        upper: r.upper,
+                        weight,
+                        importance,
+                    })
                 }
             };
-            responses.push(Response { name: r.name.clone(), source, goal });
+            responses.push(Response {
+                name: r.name.clone(),
+                source,
+                goal,
+            });
             spans.push(span);
         }
         // Expression names and evaluation order (no cycles).
@@ -583,7 +722,13 @@ impl Study {
             if let ResponseSource::Expr(e) = &r.source {
                 for n in e.names() {
                     if !responses.iter().any(|g| g.name == n) {
-                        d.at(spans[i].clone(), format!("response `{}`: expression uses `{n}`, which is not a response", r.name));
+                        d.at(
+                            spans[i].clone(),
+                            format!(
+                                "response `{}`: expression uses `{n}`, which is not a response",
+                                r.name
+                            ),
+                        );
                     }
                 }
             }
@@ -685,28 +830,46 @@ impl Study {
         }
 
         let analysis = match &raw.analysis {
-            None => AnalysisSettings { alpha: 0.05, stepwise: true, max_order: None },
+            None => AnalysisSettings {
+                alpha: 0.05,
+                stepwise: true,
+                max_order: None,
+            },
             Some(sa) => {
                 let a = sa.get_ref();
                 let alpha = a.alpha.unwrap_or(0.05);
                 if !(alpha > 0.0 && alpha < 1.0) {
-                    d.at(sa.span(), format!("`alpha = {alpha}` must be between 0 and 1"));
+                    d.at(
+                        sa.span(),
+                        format!("`alpha = {alpha}` must be between 0 and 1"),
+                    );
                 }
                 if a.max_order == Some(0) {
                     d.at(sa.span(), "`max_order` must be at least 1");
                 }
-                AnalysisSettings { alpha, stepwise: a.stepwise.unwrap_or(true), max_order: a.max_order }
+                AnalysisSettings {
+                    alpha,
+                    stepwise: a.stepwise.unwrap_or(true),
+                    max_order: a.max_order,
+                }
             }
         };
         let desirability = match &raw.desirability {
-            None => DesirabilitySettings { grid: None, verify: true },
+            None => DesirabilitySettings {
+                grid: None,
+                verify: true,
+            },
             Some(s) => {
                 let r = s.get_ref();
                 if let Some(g) = r.grid
-                    && !(2..=1001).contains(&g) {
-                        d.at(s.span(), format!("`grid = {g}` must be between 2 and 1001"));
-                    }
-                DesirabilitySettings { grid: r.grid, verify: r.verify.unwrap_or(true) }
+                    && !(2..=1001).contains(&g)
+                {
+                    d.at(s.span(), format!("`grid = {g}` must be between 2 and 1001"));
+                }
+                DesirabilitySettings {
+                    grid: r.grid,
+                    verify: r.verify.unwrap_or(true),
+                }
             }
         };
         let optimize = raw.optimize.as_ref().map(|so| {
@@ -792,7 +955,8 @@ fn valid_name(name: &str) -> bool {
 }
 
 fn read_preset(path: &Path) -> Result<toml_edit::DocumentMut, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     text.parse::<toml_edit::DocumentMut>()
         .map_err(|e| format!("cannot parse {}: {e}", path.display()))
 }
@@ -804,7 +968,9 @@ pub fn read_dotted(doc: &toml_edit::DocumentMut, key: &str) -> Option<f64> {
         item = item.get(part)?;
     }
     let value = item.as_value()?;
-    value.as_float().or_else(|| value.as_integer().map(|i| i as f64))
+    value
+        .as_float()
+        .or_else(|| value.as_integer().map(|i| i as f64))
 }
 
 /// Topological order of responses (expressions after what they use); on a
@@ -825,7 +991,12 @@ fn evaluation_order(responses: &[Response]) -> Result<Vec<usize>, String> {
     // 0 = unvisited, 1 = in progress, 2 = done.
     let mut state = vec![0u8; n];
     let mut order = Vec::with_capacity(n);
-    fn visit(i: usize, deps: &[Vec<usize>], state: &mut [u8], order: &mut Vec<usize>) -> Result<(), usize> {
+    fn visit(
+        i: usize,
+        deps: &[Vec<usize>],
+        state: &mut [u8],
+        order: &mut Vec<usize>,
+    ) -> Result<(), usize> {
         match state[i] {
             2 => return Ok(()),
             1 => return Err(i),
@@ -886,12 +1057,17 @@ goal = "minimize"
         let bad = GOOD.replace("low = 1.0", "lowe = 1.0");
         let e = Study::parse(&bad, Path::new("study.toml")).unwrap_err();
         let msg = e.to_string();
-        assert!(msg.starts_with("study.toml:11:1: unknown field `lowe`"), "{msg}");
+        assert!(
+            msg.starts_with("study.toml:11:1: unknown field `lowe`"),
+            "{msg}"
+        );
     }
 
     #[test]
     fn reports_every_problem() {
-        let bad = GOOD.replace("high = 2.0", "high = 0.5").replace("y / 2", "z / 2");
+        let bad = GOOD
+            .replace("high = 2.0", "high = 0.5")
+            .replace("y / 2", "z / 2");
         let e = Study::parse(&bad, Path::new("study.toml")).unwrap_err();
         assert_eq!(e.diagnostics.len(), 2, "{e}");
         assert!(e.to_string().contains("need low < high"));
@@ -907,8 +1083,13 @@ goal = "minimize"
 
     #[test]
     fn dotted_key_reads_preset_value() {
-        let doc: toml_edit::DocumentMut = "[vehicle.springs.suspension]\nstiffness_npm = 19000\n".parse().unwrap();
-        assert_eq!(read_dotted(&doc, "vehicle.springs.suspension.stiffness_npm"), Some(19000.0));
+        let doc: toml_edit::DocumentMut = "[vehicle.springs.suspension]\nstiffness_npm = 19000\n"
+            .parse()
+            .unwrap();
+        assert_eq!(
+            read_dotted(&doc, "vehicle.springs.suspension.stiffness_npm"),
+            Some(19000.0)
+        );
         assert_eq!(read_dotted(&doc, "vehicle.springs.x"), None);
     }
 }

@@ -23,7 +23,12 @@ pub struct NelderMeadOptions {
 
 impl Default for NelderMeadOptions {
     fn default() -> Self {
-        Self { max_evaluations: 1000, f_tolerance: 1e-10, x_tolerance: 1e-8, initial_step: 0.2 }
+        Self {
+            max_evaluations: 1000,
+            f_tolerance: 1e-10,
+            x_tolerance: 1e-8,
+            initial_step: 0.2,
+        }
     }
 }
 
@@ -62,10 +67,17 @@ pub fn nelder_mead(
     }
     for (i, (lo, hi)) in bounds.iter().enumerate() {
         if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-            return Err(format!("bounds of variable {i} are not a finite interval: [{lo}, {hi}]"));
+            return Err(format!(
+                "bounds of variable {i} are not a finite interval: [{lo}, {hi}]"
+            ));
         }
     }
-    let to_x = |u: &[f64]| -> Vec<f64> { u.iter().zip(bounds).map(|(u, (lo, hi))| lo + u * (hi - lo)).collect() };
+    let to_x = |u: &[f64]| -> Vec<f64> {
+        u.iter()
+            .zip(bounds)
+            .map(|(u, (lo, hi))| lo + u * (hi - lo))
+            .collect()
+    };
     let clamp = |u: &mut Vec<f64>| u.iter_mut().for_each(|v| *v = v.clamp(0.0, 1.0));
     let mut path = Vec::new();
     let mut evals = 0usize;
@@ -74,27 +86,47 @@ pub fn nelder_mead(
         *evals += 1;
         match f(&x) {
             Ok(v) if v.is_finite() => {
-                path.push(Evaluation { x, f: Some(v), error: None });
+                path.push(Evaluation {
+                    x,
+                    f: Some(v),
+                    error: None,
+                });
                 v
             }
             Ok(v) => {
-                path.push(Evaluation { x, f: None, error: Some(format!("objective is {v}")) });
+                path.push(Evaluation {
+                    x,
+                    f: None,
+                    error: Some(format!("objective is {v}")),
+                });
                 f64::INFINITY
             }
             Err(e) => {
-                path.push(Evaluation { x, f: None, error: Some(e) });
+                path.push(Evaluation {
+                    x,
+                    f: None,
+                    error: Some(e),
+                });
                 f64::INFINITY
             }
         }
     };
-    let mut u0: Vec<f64> = start.iter().zip(bounds).map(|(x, (lo, hi))| (x - lo) / (hi - lo)).collect();
+    let mut u0: Vec<f64> = start
+        .iter()
+        .zip(bounds)
+        .map(|(x, (lo, hi))| (x - lo) / (hi - lo))
+        .collect();
     clamp(&mut u0);
     let mut simplex: Vec<(Vec<f64>, f64)> = Vec::with_capacity(n + 1);
     let f0 = eval(&u0, &mut path, &mut evals);
     simplex.push((u0.clone(), f0));
     for i in 0..n {
         let mut u = u0.clone();
-        u[i] = if u0[i] + options.initial_step <= 1.0 { u0[i] + options.initial_step } else { u0[i] - options.initial_step };
+        u[i] = if u0[i] + options.initial_step <= 1.0 {
+            u0[i] + options.initial_step
+        } else {
+            u0[i] - options.initial_step
+        };
         let fu = eval(&u, &mut path, &mut evals);
         simplex.push((u, fu));
     }
@@ -107,17 +139,29 @@ pub fn nelder_mead(
         let worst = simplex[n].1;
         let diameter = simplex[1..]
             .iter()
-            .map(|(u, _)| u.iter().zip(&simplex[0].0).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max))
+            .map(|(u, _)| {
+                u.iter()
+                    .zip(&simplex[0].0)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max)
+            })
             .fold(0.0, f64::max);
-        if (worst - best).abs() <= options.f_tolerance * (1.0 + best.abs()) && diameter <= options.x_tolerance {
+        if (worst - best).abs() <= options.f_tolerance * (1.0 + best.abs())
+            && diameter <= options.x_tolerance
+        {
             converged = true;
             break;
         }
         iterations += 1;
-        let centroid: Vec<f64> =
-            (0..n).map(|j| simplex[..n].iter().map(|(u, _)| u[j]).sum::<f64>() / n as f64).collect();
+        let centroid: Vec<f64> = (0..n)
+            .map(|j| simplex[..n].iter().map(|(u, _)| u[j]).sum::<f64>() / n as f64)
+            .collect();
         let along = |t: f64| -> Vec<f64> {
-            let mut u: Vec<f64> = centroid.iter().zip(&simplex[n].0).map(|(c, w)| c + t * (c - w)).collect();
+            let mut u: Vec<f64> = centroid
+                .iter()
+                .zip(&simplex[n].0)
+                .map(|(c, w)| c + t * (c - w))
+                .collect();
             u.iter_mut().for_each(|v| *v = v.clamp(0.0, 1.0));
             u
         };
@@ -125,7 +169,11 @@ pub fn nelder_mead(
         let fr = eval(&ur, &mut path, &mut evals);
         if fr < simplex[0].1 {
             let ue = along(2.0);
-            let fe = if evals < options.max_evaluations { eval(&ue, &mut path, &mut evals) } else { f64::INFINITY };
+            let fe = if evals < options.max_evaluations {
+                eval(&ue, &mut path, &mut evals)
+            } else {
+                f64::INFINITY
+            };
             simplex[n] = if fe < fr { (ue, fe) } else { (ur, fr) };
         } else if fr < simplex[n - 1].1 {
             simplex[n] = (ur, fr);
@@ -148,7 +196,11 @@ pub fn nelder_mead(
                     if evals >= options.max_evaluations {
                         break;
                     }
-                    let u: Vec<f64> = best_u.iter().zip(&v.0).map(|(b, x)| b + 0.5 * (x - b)).collect();
+                    let u: Vec<f64> = best_u
+                        .iter()
+                        .zip(&v.0)
+                        .map(|(b, x)| b + 0.5 * (x - b))
+                        .collect();
                     let fu = eval(&u, &mut path, &mut evals);
                     *v = (u, fu);
                 }
@@ -158,7 +210,17 @@ pub fn nelder_mead(
     order(&mut simplex);
     let (u, fbest) = simplex[0].clone();
     if !fbest.is_finite() {
-        return Err(format!("every evaluation of the objective failed ({} tried)", evals));
+        return Err(format!(
+            "every evaluation of the objective failed ({} tried)",
+            evals
+        ));
     }
-    Ok(Minimum { x: to_x(&u), f: fbest, evaluations: evals, iterations, converged, path })
+    Ok(Minimum {
+        x: to_x(&u),
+        f: fbest,
+        evaluations: evals,
+        iterations,
+        converged,
+        path,
+    })
 }

@@ -45,7 +45,9 @@ impl ResponsePath {
             trimmed.split('.').collect()
         };
         if trimmed.is_empty() || parts.iter().any(|p| p.is_empty()) {
-            return Err(format!("`{text}` is not a valid path (expected e.g. `tyres.0.rms_dynamic_n`)"));
+            return Err(format!(
+                "`{text}` is not a valid path (expected e.g. `tyres.0.rms_dynamic_n`)"
+            ));
         }
         let segments = parts
             .iter()
@@ -59,7 +61,10 @@ impl ResponsePath {
                 }
             })
             .collect();
-        Ok(Self { text: text.to_string(), segments })
+        Ok(Self {
+            text: text.to_string(),
+            segments,
+        })
     }
 
     /// Whether the path selects several values.
@@ -79,13 +84,17 @@ impl ResponsePath {
                         None => {
                             let known = match v.as_object() {
                                 Some(o) => {
-                                    let mut keys: Vec<&str> = o.keys().map(|s| s.as_str()).collect();
+                                    let mut keys: Vec<&str> =
+                                        o.keys().map(|s| s.as_str()).collect();
                                     keys.sort_unstable();
                                     format!(" (members: {})", keys.join(", "))
                                 }
                                 None => String::new(),
                             };
-                            return Err(format!("`{}`: no member `{k}` at `{at}`{known}", self.text));
+                            return Err(format!(
+                                "`{}`: no member `{k}` at `{at}`{known}",
+                                self.text
+                            ));
                         }
                     },
                     PathSegment::Index(i) => {
@@ -123,15 +132,20 @@ impl ResponsePath {
         current
             .into_iter()
             .map(|(v, at)| {
-                v.as_f64()
-                    .ok_or_else(|| format!("`{}`: value at `{at}` is not a number ({v})", self.text))
+                v.as_f64().ok_or_else(|| {
+                    format!("`{}`: value at `{at}` is not a number ({v})", self.text)
+                })
             })
             .collect()
     }
 }
 
 fn join(at: &str, k: &str) -> String {
-    if at.is_empty() { k.to_string() } else { format!("{at}.{k}") }
+    if at.is_empty() {
+        k.to_string()
+    } else {
+        format!("{at}.{k}")
+    }
 }
 
 impl Aggregate {

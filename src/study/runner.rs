@@ -151,7 +151,11 @@ pub fn study_design(study: &Study) -> Result<Option<Design>, String> {
 }
 
 /// Runs a whole study (all points, analysis, optimisers).
-pub fn run_study(study: &Study, eval: &Evaluate, options: RunOptions) -> anyhow::Result<StudyReport> {
+pub fn run_study(
+    study: &Study,
+    eval: &Evaluate,
+    options: RunOptions,
+) -> anyhow::Result<StudyReport> {
     let design = study_design(study).map_err(anyhow::Error::msg)?;
     let indices: Vec<usize> = (0..design.as_ref().map(|d| d.points.len()).unwrap_or(0)).collect();
     let points = match &design {
@@ -166,7 +170,12 @@ fn pool(options: RunOptions) -> anyhow::Result<rayon::ThreadPool> {
     if let Some(j) = options.jobs {
         b = b.num_threads(j.max(1));
     }
-    b.build().map_err(|e| anyhow::anyhow!("cannot start {} worker threads: {e}", options.jobs.unwrap_or(0)))
+    b.build().map_err(|e| {
+        anyhow::anyhow!(
+            "cannot start {} worker threads: {e}",
+            options.jobs.unwrap_or(0)
+        )
+    })
 }
 
 /// `k_s = 16000, c_s = 1000`.
@@ -190,11 +199,16 @@ pub fn run_points(
 ) -> anyhow::Result<Vec<PointResult>> {
     let pool = pool(options)?;
     let nseeds = study.seeds.len();
-    let tasks: Vec<(usize, usize)> =
-        indices.iter().flat_map(|&i| (0..nseeds).map(move |s| (i, s))).collect();
+    let tasks: Vec<(usize, usize)> = indices
+        .iter()
+        .flat_map(|&i| (0..nseeds).map(move |s| (i, s)))
+        .collect();
     let bar = if options.progress {
-        let b = ProgressBar::with_draw_target(Some(tasks.len() as u64), ProgressDrawTarget::stderr());
-        if let Ok(style) = ProgressStyle::with_template("{bar:40} {pos}/{len} runs  {elapsed} (eta {eta})") {
+        let b =
+            ProgressBar::with_draw_target(Some(tasks.len() as u64), ProgressDrawTarget::stderr());
+        if let Ok(style) =
+            ProgressStyle::with_template("{bar:40} {pos}/{len} runs  {elapsed} (eta {eta})")
+        {
             b.set_style(style);
         }
         b
@@ -208,8 +222,16 @@ pub fn run_points(
                 let seed = study.seeds[s];
                 let overrides = factor_overrides(study, &design.points[i], None);
                 let r = match evaluate_responses(study, eval, &overrides, seed) {
-                    Ok(values) => RunRecord { seed, values: values.into_iter().map(Some).collect(), error: None },
-                    Err(e) => RunRecord { seed, values: vec![None; study.responses.len()], error: Some(e) },
+                    Ok(values) => RunRecord {
+                        seed,
+                        values: values.into_iter().map(Some).collect(),
+                        error: None,
+                    },
+                    Err(e) => RunRecord {
+                        seed,
+                        values: vec![None; study.responses.len()],
+                        error: Some(e),
+                    },
                 };
                 bar.inc(1);
                 r
@@ -236,8 +258,13 @@ fn point_result(study: &Study, design: &Design, index: usize, runs: Vec<RunRecor
             })
         })
         .collect();
-    let error = (!failed.is_empty())
-        .then(|| format!("point {index} ({}): {}", describe_point(study, &values), failed.join("; ")));
+    let error = (!failed.is_empty()).then(|| {
+        format!(
+            "point {index} ({}): {}",
+            describe_point(study, &values),
+            failed.join("; ")
+        )
+    });
     let nr = study.responses.len();
     let (mean, std_dev) = if error.is_some() {
         (vec![None; nr], vec![None; nr])
@@ -252,7 +279,15 @@ fn point_result(study: &Study, design: &Design, index: usize, runs: Vec<RunRecor
         }
         (mean, sd)
     };
-    PointResult { index, label: design.labels.get(index).cloned(), factors: values, runs, mean, std_dev, error }
+    PointResult {
+        index,
+        label: design.labels.get(index).cloned(),
+        factors: values,
+        runs,
+        mean,
+        std_dev,
+        error,
+    }
 }
 
 fn mean_sd(v: &[f64]) -> (Option<f64>, Option<f64>) {
@@ -267,10 +302,19 @@ fn mean_sd(v: &[f64]) -> (Option<f64>, Option<f64>) {
 
 /// The study's `[fixed]` overrides, then the factors (all of them, or only
 /// `only`) set to `values`.
-pub fn factor_overrides(study: &Study, values: &[f64], only: Option<&[usize]>) -> Vec<(String, toml_edit::Value)> {
+pub fn factor_overrides(
+    study: &Study,
+    values: &[f64],
+    only: Option<&[usize]>,
+) -> Vec<(String, toml_edit::Value)> {
     let mut out = study.fixed.clone();
     out.extend(match only {
-        None => study.factors.iter().zip(values).map(|(f, v)| (f.key.clone(), toml_edit::Value::from(*v))).collect::<Vec<_>>(),
+        None => study
+            .factors
+            .iter()
+            .zip(values)
+            .map(|(f, v)| (f.key.clone(), toml_edit::Value::from(*v)))
+            .collect::<Vec<_>>(),
         Some(idx) => idx
             .iter()
             .zip(values)
@@ -280,7 +324,12 @@ pub fn factor_overrides(study: &Study, values: &[f64], only: Option<&[usize]>) -
     out
 }
 
-fn call(eval: &Evaluate, study: &Study, overrides: &[(String, toml_edit::Value)], seed: Option<u64>) -> Result<serde_json::Value, String> {
+fn call(
+    eval: &Evaluate,
+    study: &Study,
+    overrides: &[(String, toml_edit::Value)],
+    seed: Option<u64>,
+) -> Result<serde_json::Value, String> {
     match std::panic::catch_unwind(AssertUnwindSafe(|| eval(&study.preset, overrides, seed))) {
         Ok(Ok(v)) => Ok(v),
         Ok(Err(e)) => Err(format!("{e:#}")),
@@ -309,32 +358,51 @@ pub fn evaluate_responses(
     let mut windows: Vec<Option<[f64; 2]>> = Vec::new();
     for r in &study.responses {
         if let ResponseSource::Path { window, .. } = &r.source
-            && !windows.iter().any(|w| w.map(|a| a.map(f64::to_bits)) == window.map(|a| a.map(f64::to_bits))) {
-                windows.push(*window);
-            }
+            && !windows
+                .iter()
+                .any(|w| w.map(|a| a.map(f64::to_bits)) == window.map(|a| a.map(f64::to_bits)))
+        {
+            windows.push(*window);
+        }
     }
     for w in &windows {
         let mut ov = overrides.to_vec();
         if let Some([a, b]) = w {
-            ov.push((WINDOW_KEY.to_string(), toml_edit::Value::Array(toml_edit::Array::from_iter([*a, *b]))));
+            ov.push((
+                WINDOW_KEY.to_string(),
+                toml_edit::Value::Array(toml_edit::Array::from_iter([*a, *b])),
+            ));
         }
         let json = call(eval, study, &ov, seed).map_err(|e| match w {
             Some([a, b]) => format!("run with window [{a}, {b}] s: {e}"),
             None => e,
         })?;
         for (k, r) in study.responses.iter().enumerate() {
-            if let ResponseSource::Path { path, aggregate, window } = &r.source
-                && window.map(|a| a.map(f64::to_bits)) == w.map(|a| a.map(f64::to_bits)) {
-                    values[k] = Some(extract(path, *aggregate, &json).map_err(|e| format!("response `{}`: {e}", r.name))?);
-                }
+            if let ResponseSource::Path {
+                path,
+                aggregate,
+                window,
+            } = &r.source
+                && window.map(|a| a.map(f64::to_bits)) == w.map(|a| a.map(f64::to_bits))
+            {
+                values[k] = Some(
+                    extract(path, *aggregate, &json)
+                        .map_err(|e| format!("response `{}`: {e}", r.name))?,
+                );
+            }
         }
     }
     for &k in &study.eval_order {
         if let ResponseSource::Expr(e) = &study.responses[k].source {
             let lookup = |name: &str| study.response_index(name).and_then(|j| values[j]);
-            let v = e.eval(&lookup).map_err(|err| format!("response `{}`: {err}", study.responses[k].name))?;
+            let v = e
+                .eval(&lookup)
+                .map_err(|err| format!("response `{}`: {err}", study.responses[k].name))?;
             if !v.is_finite() {
-                return Err(format!("response `{}` = {e} is not finite ({v})", study.responses[k].name));
+                return Err(format!(
+                    "response `{}` = {e} is not finite ({v})",
+                    study.responses[k].name
+                ));
             }
             values[k] = Some(v);
         }
@@ -342,7 +410,9 @@ pub fn evaluate_responses(
     values
         .into_iter()
         .enumerate()
-        .map(|(k, v)| v.ok_or_else(|| format!("response `{}` was not computed", study.responses[k].name)))
+        .map(|(k, v)| {
+            v.ok_or_else(|| format!("response `{}` was not computed", study.responses[k].name))
+        })
         .collect()
 }
 
@@ -353,8 +423,13 @@ fn evaluate_mean(
     overrides: &[(String, toml_edit::Value)],
     pool: &rayon::ThreadPool,
 ) -> Result<Vec<f64>, String> {
-    let runs: Vec<Result<Vec<f64>, String>> =
-        pool.install(|| study.seeds.par_iter().map(|&s| evaluate_responses(study, eval, overrides, s)).collect());
+    let runs: Vec<Result<Vec<f64>, String>> = pool.install(|| {
+        study
+            .seeds
+            .par_iter()
+            .map(|&s| evaluate_responses(study, eval, overrides, s))
+            .collect()
+    });
     let mut sums = vec![0.0; study.responses.len()];
     for (r, seed) in runs.into_iter().zip(&study.seeds) {
         let v = r.map_err(|e| match seed {
@@ -376,7 +451,11 @@ pub fn finish(
     options: RunOptions,
 ) -> anyhow::Result<StudyReport> {
     let factor_names: Vec<String> = study.factors.iter().map(|f| f.name.clone()).collect();
-    let failed_points: Vec<usize> = points.iter().filter(|p| p.error.is_some()).map(|p| p.index).collect();
+    let failed_points: Vec<usize> = points
+        .iter()
+        .filter(|p| p.error.is_some())
+        .map(|p| p.index)
+        .collect();
     let mut notes = design.as_ref().map(|d| d.notes.clone()).unwrap_or_default();
     if !failed_points.is_empty() {
         notes.push(format!(
@@ -388,33 +467,49 @@ pub fn finish(
     }
     let mut analyses = Vec::new();
     if let Some(d) = &design
-        && let (Some(coded), false) = (&d.coded, d.model_terms.is_empty()) {
-            for (k, r) in study.responses.iter().enumerate() {
-                let mut xs = Vec::new();
-                let mut ys = Vec::new();
-                for p in points.iter().filter(|p| p.error.is_none()) {
-                    for run in &p.runs {
-                        if let Some(y) = run.values[k] {
-                            xs.push(coded[p.index].clone());
-                            ys.push(y);
-                        }
+        && let (Some(coded), false) = (&d.coded, d.model_terms.is_empty())
+    {
+        for (k, r) in study.responses.iter().enumerate() {
+            let mut xs = Vec::new();
+            let mut ys = Vec::new();
+            for p in points.iter().filter(|p| p.error.is_none()) {
+                for run in &p.runs {
+                    if let Some(y) = run.values[k] {
+                        xs.push(coded[p.index].clone());
+                        ys.push(y);
                     }
                 }
-                let result = anova::analyse(&r.name, &d.model_terms, &factor_names, &xs, &ys, &study.analysis);
-                let (analysis, error) = match result {
-                    Ok(a) => (Some(a), None),
-                    Err(e) => (None, Some(e)),
-                };
-                analyses.push(AnalysisOutcome {
-                    response: r.name.clone(),
-                    analysis,
-                    error,
-                    skipped_points: failed_points.clone(),
-                });
             }
+            let result = anova::analyse(
+                &r.name,
+                &d.model_terms,
+                &factor_names,
+                &xs,
+                &ys,
+                &study.analysis,
+            );
+            let (analysis, error) = match result {
+                Ok(a) => (Some(a), None),
+                Err(e) => (None, Some(e)),
+            };
+            analyses.push(AnalysisOutcome {
+                response: r.name.clone(),
+                analysis,
+                error,
+                skipped_points: failed_points.clone(),
+            });
         }
+    }
     let pool = pool(options)?;
-    let desirability = desirability_optimum(study, design.as_ref(), &points, &analyses, eval, &pool, &mut notes);
+    let desirability = desirability_optimum(
+        study,
+        design.as_ref(),
+        &points,
+        &analyses,
+        eval,
+        &pool,
+        &mut notes,
+    );
     let optimize = match &study.optimize {
         Some(_) => Some(direct_optimum(study, eval, &pool).map_err(anyhow::Error::msg)?),
         None => None,
@@ -444,7 +539,11 @@ pub fn finish(
             .iter()
             .map(|r| {
                 let (source, window) = match &r.source {
-                    ResponseSource::Path { path, aggregate, window } => (
+                    ResponseSource::Path {
+                        path,
+                        aggregate,
+                        window,
+                    } => (
                         match aggregate {
                             Some(a) => format!("{:?}({})", a, path.text).to_lowercase(),
                             None => path.text.clone(),
@@ -453,7 +552,12 @@ pub fn finish(
                     ),
                     ResponseSource::Expr(e) => (e.to_string(), None),
                 };
-                ResponseInfo { name: r.name.clone(), source, window_s: window, goal: r.goal.clone() }
+                ResponseInfo {
+                    name: r.name.clone(),
+                    source,
+                    window_s: window,
+                    goal: r.goal.clone(),
+                }
             })
             .collect(),
         seeds: study.seeds.clone(),
@@ -477,12 +581,17 @@ fn desirability_optimum(
     notes: &mut Vec<String>,
 ) -> Option<DesirabilityOutcome> {
     let design = design?;
-    let with_goal: Vec<usize> = (0..study.responses.len()).filter(|&k| study.responses[k].goal.is_some()).collect();
+    let with_goal: Vec<usize> = (0..study.responses.len())
+        .filter(|&k| study.responses[k].goal.is_some())
+        .collect();
     if with_goal.is_empty() {
         return None;
     }
     if analyses.is_empty() {
-        notes.push("desirability optimiser: needs a fitted model (two-level design or Latin hypercube)".into());
+        notes.push(
+            "desirability optimiser: needs a fitted model (two-level design or Latin hypercube)"
+                .into(),
+        );
         return None;
     }
     let mut names = Vec::new();
@@ -491,7 +600,10 @@ fn desirability_optimum(
     for &k in &with_goal {
         let r = &study.responses[k];
         let Some(a) = analyses[k].analysis.as_ref() else {
-            notes.push(format!("desirability optimiser: response `{}` has no model, left out", r.name));
+            notes.push(format!(
+                "desirability optimiser: response `{}` has no model, left out",
+                r.name
+            ));
             continue;
         };
         let observed: Vec<f64> = points.iter().filter_map(|p| p.mean[k]).collect();
@@ -503,7 +615,10 @@ fn desirability_optimum(
                 functions.push(d);
                 models.push((k, a.reduced.fit.clone()));
             }
-            Err(e) => notes.push(format!("desirability optimiser: response `{}`: {e}", r.name)),
+            Err(e) => notes.push(format!(
+                "desirability optimiser: response `{}`: {e}",
+                r.name
+            )),
         }
     }
     if models.is_empty() {
@@ -512,7 +627,11 @@ fn desirability_optimum(
     let k = study.factors.len();
     let importances: Vec<f64> = functions.iter().map(|f| f.importance).collect();
     let total_d = |c: &[f64]| -> f64 {
-        let ds: Vec<f64> = models.iter().zip(&functions).map(|((_, m), f)| f.value(m.predict(c))).collect();
+        let ds: Vec<f64> = models
+            .iter()
+            .zip(&functions)
+            .map(|((_, m), f)| f.value(m.predict(c)))
+            .collect();
         composite(&ds, &importances)
     };
     // Dense grid over the coded box.
@@ -534,7 +653,12 @@ fn desirability_optimum(
             })
             .collect()
     };
-    let scores: Vec<f64> = pool.install(|| (0..total).into_par_iter().map(|j| total_d(&grid_point(j))).collect());
+    let scores: Vec<f64> = pool.install(|| {
+        (0..total)
+            .into_par_iter()
+            .map(|j| total_d(&grid_point(j)))
+            .collect()
+    });
     for (j, &s) in scores.iter().enumerate() {
         best.push((s, j));
     }
@@ -553,10 +677,11 @@ fn desirability_optimum(
             initial_step: 1.0 / (g - 1) as f64,
         };
         if let Ok(m) = nelder_mead(&mut |c: &[f64]| Ok(-total_d(c)), &start, &bounds, options)
-            && -m.f > optimum_d + 1e-15 {
-                optimum_d = -m.f;
-                optimum = m.x;
-            }
+            && -m.f > optimum_d + 1e-15
+        {
+            optimum_d = -m.f;
+            optimum = m.x;
+        }
     }
     if optimum_d <= 0.0 {
         notes.push("desirability optimiser: composite desirability is 0 everywhere in the factor box (bounds too strict?)".into());
@@ -571,20 +696,32 @@ fn desirability_optimum(
         })
         .collect();
     let predicted: Vec<f64> = models.iter().map(|(_, m)| m.predict(&optimum)).collect();
-    let predicted_desirability: Vec<f64> = predicted.iter().zip(&functions).map(|(y, f)| f.value(*y)).collect();
+    let predicted_desirability: Vec<f64> = predicted
+        .iter()
+        .zip(&functions)
+        .map(|(y, f)| f.value(*y))
+        .collect();
     let predicted_composite = composite(&predicted_desirability, &importances);
-    let (mut simulated, mut simulated_desirability, mut simulated_composite, mut simulation_error) = (None, None, None, None);
+    let (mut simulated, mut simulated_desirability, mut simulated_composite, mut simulation_error) =
+        (None, None, None, None);
     if study.desirability.verify {
         match evaluate_mean(study, eval, &factor_overrides(study, &natural, None), pool) {
             Ok(v) => {
                 let sim: Vec<f64> = models.iter().map(|(k, _)| v[*k]).collect();
-                let ds: Vec<f64> = sim.iter().zip(&functions).map(|(y, f)| f.value(*y)).collect();
+                let ds: Vec<f64> = sim
+                    .iter()
+                    .zip(&functions)
+                    .map(|(y, f)| f.value(*y))
+                    .collect();
                 simulated_composite = Some(composite(&ds, &importances));
                 simulated_desirability = Some(ds);
                 simulated = Some(sim);
             }
             Err(e) => {
-                simulation_error = Some(format!("verification at {}: {e}", describe_point(study, &natural)));
+                simulation_error = Some(format!(
+                    "verification at {}: {e}",
+                    describe_point(study, &natural)
+                ));
             }
         }
     }
@@ -605,15 +742,30 @@ fn desirability_optimum(
     })
 }
 
-fn direct_optimum(study: &Study, eval: &Evaluate, pool: &rayon::ThreadPool) -> Result<DirectOutcome, String> {
+fn direct_optimum(
+    study: &Study,
+    eval: &Evaluate,
+    pool: &rayon::ThreadPool,
+) -> Result<DirectOutcome, String> {
     let spec = study.optimize.as_ref().ok_or("no [optimize] section")?;
     let bounds: Vec<(f64, f64)> = spec
         .variables
         .iter()
-        .map(|&i| study.factors[i].bounds().ok_or_else(|| format!("factor `{}` has no bounds", study.factors[i].name)))
+        .map(|&i| {
+            study.factors[i]
+                .bounds()
+                .ok_or_else(|| format!("factor `{}` has no bounds", study.factors[i].name))
+        })
         .collect::<Result<_, _>>()?;
-    let start: Vec<f64> = spec.start.clone().unwrap_or_else(|| bounds.iter().map(|(lo, hi)| 0.5 * (lo + hi)).collect());
-    let sign = if spec.goal == GoalKind::Maximize { -1.0 } else { 1.0 };
+    let start: Vec<f64> = spec
+        .start
+        .clone()
+        .unwrap_or_else(|| bounds.iter().map(|(lo, hi)| 0.5 * (lo + hi)).collect());
+    let sign = if spec.goal == GoalKind::Maximize {
+        -1.0
+    } else {
+        1.0
+    };
     let mut seen: Vec<(Vec<f64>, Vec<f64>)> = Vec::new();
     let mut objective = |x: &[f64]| -> Result<f64, String> {
         let ov = factor_overrides(study, x, Some(&spec.variables));
@@ -629,7 +781,10 @@ fn direct_optimum(study: &Study, eval: &Evaluate, pool: &rayon::ThreadPool) -> R
         initial_step: 0.25,
     };
     let m = nelder_mead(&mut objective, &start, &bounds, options)?;
-    let at = seen.iter().find(|(x, _)| *x == m.x).map(|(_, v)| v.iter().map(|x| Some(*x)).collect());
+    let at = seen
+        .iter()
+        .find(|(x, _)| *x == m.x)
+        .map(|(_, v)| v.iter().map(|x| Some(*x)).collect());
     let mut path = m.path;
     for e in &mut path {
         if let Some(f) = e.f.as_mut() {
@@ -639,7 +794,11 @@ fn direct_optimum(study: &Study, eval: &Evaluate, pool: &rayon::ThreadPool) -> R
     Ok(DirectOutcome {
         objective: study.responses[spec.objective].name.clone(),
         goal: spec.goal,
-        variables: spec.variables.iter().map(|&i| study.factors[i].name.clone()).collect(),
+        variables: spec
+            .variables
+            .iter()
+            .map(|&i| study.factors[i].name.clone())
+            .collect(),
         bounds,
         start,
         optimum: m.x,

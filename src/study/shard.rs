@@ -61,11 +61,18 @@ pub struct PartialResult {
 }
 
 /// Runs one shard of a study's design.
-pub fn run_shard(study: &Study, eval: &Evaluate, shard: Shard, options: RunOptions) -> anyhow::Result<PartialResult> {
+pub fn run_shard(
+    study: &Study,
+    eval: &Evaluate,
+    shard: Shard,
+    options: RunOptions,
+) -> anyhow::Result<PartialResult> {
     let design = study_design(study)
         .map_err(anyhow::Error::msg)?
         .ok_or_else(|| anyhow::anyhow!("the study has no [design]: nothing to shard"))?;
-    let indices: Vec<usize> = (0..design.points.len()).filter(|&i| shard.contains(i)).collect();
+    let indices: Vec<usize> = (0..design.points.len())
+        .filter(|&i| shard.contains(i))
+        .collect();
     let points = run_points(study, &design, &indices, eval, options)?;
     Ok(PartialResult {
         format: PARTIAL_FORMAT.into(),
@@ -80,11 +87,16 @@ pub fn run_shard(study: &Study, eval: &Evaluate, shard: Shard, options: RunOptio
 
 /// Reads a partial result file.
 pub fn read_partial(path: &Path) -> anyhow::Result<PartialResult> {
-    let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
     let part: PartialResult = serde_json::from_str(&text)
         .map_err(|e| anyhow::anyhow!("{}: not a partial study result: {e}", path.display()))?;
     if part.format != PARTIAL_FORMAT {
-        anyhow::bail!("{}: format `{}`, expected `{PARTIAL_FORMAT}`", path.display(), part.format);
+        anyhow::bail!(
+            "{}: format `{}`, expected `{PARTIAL_FORMAT}`",
+            path.display(),
+            part.format
+        );
     }
     Ok(part)
 }
@@ -92,8 +104,12 @@ pub fn read_partial(path: &Path) -> anyhow::Result<PartialResult> {
 /// Combines parts: same study, every point exactly once. Returns the study
 /// (parsed from the embedded source, resolved against the recorded study
 /// path) and the points in design order.
-pub fn merge_partials(parts: &[(PathBuf, PartialResult)]) -> anyhow::Result<(Study, Vec<PointResult>)> {
-    let (first_path, first) = parts.first().ok_or_else(|| anyhow::anyhow!("no partial results to merge"))?;
+pub fn merge_partials(
+    parts: &[(PathBuf, PartialResult)],
+) -> anyhow::Result<(Study, Vec<PointResult>)> {
+    let (first_path, first) = parts
+        .first()
+        .ok_or_else(|| anyhow::anyhow!("no partial results to merge"))?;
     for (path, p) in &parts[1..] {
         if p.study_hash != first.study_hash {
             anyhow::bail!(
@@ -105,11 +121,20 @@ pub fn merge_partials(parts: &[(PathBuf, PartialResult)]) -> anyhow::Result<(Stu
             );
         }
         if p.total_points != first.total_points {
-            anyhow::bail!("{} has {} design points, {} has {}", path.display(), p.total_points, first_path.display(), first.total_points);
+            anyhow::bail!(
+                "{} has {} design points, {} has {}",
+                path.display(),
+                p.total_points,
+                first_path.display(),
+                first.total_points
+            );
         }
     }
     if super::file::hash_text(&first.study_source) != first.study_hash {
-        anyhow::bail!("{}: the embedded study does not match its hash (file edited?)", first_path.display());
+        anyhow::bail!(
+            "{}: the embedded study does not match its hash (file edited?)",
+            first_path.display()
+        );
     }
     let study = Study::parse(&first.study_source, Path::new(&first.study_file))?;
     let n = first.total_points;
@@ -117,10 +142,19 @@ pub fn merge_partials(parts: &[(PathBuf, PartialResult)]) -> anyhow::Result<(Stu
     for (path, p) in parts {
         for point in &p.points {
             if point.index >= n {
-                anyhow::bail!("{}: point {} is outside the design of {n} points", path.display(), point.index);
+                anyhow::bail!(
+                    "{}: point {} is outside the design of {n} points",
+                    path.display(),
+                    point.index
+                );
             }
             if let Some((_, other)) = &slots[point.index] {
-                anyhow::bail!("point {} is in both {} and {}", point.index, other.display(), path.display());
+                anyhow::bail!(
+                    "point {} is in both {} and {}",
+                    point.index,
+                    other.display(),
+                    path.display()
+                );
             }
             slots[point.index] = Some((point.clone(), path.as_path()));
         }
@@ -135,6 +169,9 @@ pub fn merge_partials(parts: &[(PathBuf, PartialResult)]) -> anyhow::Result<(Stu
             if missing.len() > 20 { ", ..." } else { "" }
         );
     }
-    let points = slots.into_iter().map(|s| s.map(|(p, _)| p).expect("checked")).collect();
+    let points = slots
+        .into_iter()
+        .map(|s| s.map(|(p, _)| p).expect("checked"))
+        .collect();
     Ok((study, points))
 }

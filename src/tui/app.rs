@@ -12,7 +12,7 @@ use crate::cli::record::Recording;
 use crate::preset;
 
 use super::event::Event;
-use super::keys::{command_for, Command};
+use super::keys::{Command, command_for};
 use super::params::{self, Param};
 use super::worker::{Finished, Outcome, RunOutcome, RunReason, RunRequest};
 
@@ -29,7 +29,10 @@ pub enum Mode {
     /// Typing a value for the selected parameter.
     Editing(String),
     /// Choosing another preset.
-    Presets { items: Vec<PathBuf>, selected: usize },
+    Presets {
+        items: Vec<PathBuf>,
+        selected: usize,
+    },
     /// `S`: overwrite the preset file? (y/n)
     ConfirmOverwrite,
     Help,
@@ -91,7 +94,11 @@ pub struct App {
 impl App {
     /// A new app for `path` with initial edits (`key=value`), and the first run to do.
     pub fn new(path: &Path, initial_set: &[String]) -> (App, RunRequest) {
-        let presets_dir = if Path::new("presets").is_dir() { PathBuf::from("presets") } else { parent_dir(path) };
+        let presets_dir = if Path::new("presets").is_dir() {
+            PathBuf::from("presets")
+        } else {
+            parent_dir(path)
+        };
         let mut app = App {
             path: path.to_path_buf(),
             presets_dir,
@@ -143,14 +150,29 @@ impl App {
 
     /// The edits as `--set` strings, in parameter order (keys not in the file last).
     pub fn overrides(&self) -> Vec<String> {
-        let is_int = |k: &str| self.params.iter().find(|p| p.key == k).map(|p| p.is_int).unwrap_or(false);
-        self.edits.iter().map(|(k, v)| format!("{k}={}", params::format_value(*v, is_int(k)))).collect()
+        let is_int = |k: &str| {
+            self.params
+                .iter()
+                .find(|p| p.key == k)
+                .map(|p| p.is_int)
+                .unwrap_or(false)
+        };
+        self.edits
+            .iter()
+            .map(|(k, v)| format!("{k}={}", params::format_value(*v, is_int(k))))
+            .collect()
     }
 
     fn request(&mut self, reason: RunReason) -> RunRequest {
         self.next_id += 1;
         self.submitted_id = self.next_id;
-        RunRequest { id: self.next_id, path: self.path.clone(), set: self.overrides(), reason, submitted: Instant::now() }
+        RunRequest {
+            id: self.next_id,
+            path: self.path.clone(),
+            set: self.overrides(),
+            reason,
+            submitted: Instant::now(),
+        }
     }
 
     /// Re-read the parameter list from the file, keeping the selection on the same key.
@@ -161,7 +183,10 @@ impl App {
         {
             self.params = list;
         }
-        self.selected = key.and_then(|k| self.params.iter().position(|p| p.key == k)).unwrap_or(0).min(self.params.len().saturating_sub(1));
+        self.selected = key
+            .and_then(|k| self.params.iter().position(|p| p.key == k))
+            .unwrap_or(0)
+            .min(self.params.len().saturating_sub(1));
     }
 
     pub fn update(&mut self, event: Event) -> Action {
@@ -195,7 +220,10 @@ impl App {
         let dir = parent_dir(&self.path);
         match outcome {
             Outcome::Done(fin) => {
-                if request.reason == RunReason::Reload || request.reason == RunReason::Switch || request.reason == RunReason::Start {
+                if request.reason == RunReason::Reload
+                    || request.reason == RunReason::Switch
+                    || request.reason == RunReason::Start
+                {
                     // The file validated: its parameters become the new reference.
                     self.reload_params();
                     // Keep edits only where the key is still a number in the file.
@@ -203,7 +231,10 @@ impl App {
                     let keys: Vec<String> = self.params.iter().map(|p| p.key.clone()).collect();
                     self.edits.retain(|k, _| keys.contains(k));
                     if self.edits.len() < before {
-                        self.status = format!("{} edit(s) dropped: no longer in the file", before - self.edits.len());
+                        self.status = format!(
+                            "{} edit(s) dropped: no longer in the file",
+                            before - self.edits.len()
+                        );
                     } else if request.reason == RunReason::Reload {
                         self.status = "reloaded".into();
                     }
@@ -219,7 +250,11 @@ impl App {
                 self.problem_kind = None;
                 let old = self.current.replace(fin);
                 // Comparing across presets means nothing: no faint curve after a switch.
-                self.previous = if request.reason == RunReason::Switch { None } else { old };
+                self.previous = if request.reason == RunReason::Switch {
+                    None
+                } else {
+                    old
+                };
             }
             Outcome::Invalid(lines) => {
                 self.problems = lines.iter().map(|l| relative_to(l, &dir)).collect();
@@ -259,7 +294,13 @@ impl App {
     fn on_command(&mut self, cmd: Command) -> Action {
         let n = self.params.len();
         match cmd {
-            Command::Up => self.selected = if n == 0 { 0 } else { (self.selected + n - 1) % n },
+            Command::Up => {
+                self.selected = if n == 0 {
+                    0
+                } else {
+                    (self.selected + n - 1) % n
+                }
+            }
             Command::Down => self.selected = if n == 0 { 0 } else { (self.selected + 1) % n },
             Command::FineDown => return self.step_selected(-0.01),
             Command::FineUp => return self.step_selected(0.01),
@@ -283,11 +324,26 @@ impl App {
                     return Action::Run(self.request(RunReason::Edit));
                 }
             }
-            Command::ToggleFrequency => self.view = if self.view == View::Time { View::Frequency } else { View::Time },
-            Command::Modes => self.view = if self.view == View::Modes { View::Time } else { View::Modes },
+            Command::ToggleFrequency => {
+                self.view = if self.view == View::Time {
+                    View::Frequency
+                } else {
+                    View::Time
+                }
+            }
+            Command::Modes => {
+                self.view = if self.view == View::Modes {
+                    View::Time
+                } else {
+                    View::Modes
+                }
+            }
             Command::Presets => {
                 let items = list_presets(&self.presets_dir);
-                let selected = items.iter().position(|p| same_file(p, &self.path)).unwrap_or(0);
+                let selected = items
+                    .iter()
+                    .position(|p| same_file(p, &self.path))
+                    .unwrap_or(0);
                 if items.is_empty() {
                     self.status = format!("no .toml files in {}", self.presets_dir.display());
                 } else {
@@ -313,7 +369,9 @@ impl App {
     }
 
     fn step_selected(&mut self, fraction: f64) -> Action {
-        let Some(p) = self.selected_param().cloned() else { return Action::None };
+        let Some(p) = self.selected_param().cloned() else {
+            return Action::None;
+        };
         let next = params::step(self.value_of(&p), fraction, p.is_int);
         self.set_value(&p, next)
     }
@@ -331,9 +389,13 @@ impl App {
         match key.code {
             KeyCode::Esc => return Action::None,
             KeyCode::Enter => {
-                let Some(p) = self.selected_param().cloned() else { return Action::None };
+                let Some(p) = self.selected_param().cloned() else {
+                    return Action::None;
+                };
                 return match buffer.trim().parse::<f64>() {
-                    Ok(v) if v.is_finite() => self.set_value(&p, if p.is_int { v.round() } else { v }),
+                    Ok(v) if v.is_finite() => {
+                        self.set_value(&p, if p.is_int { v.round() } else { v })
+                    }
                     _ => {
                         self.status = format!("`{buffer}` is not a number");
                         self.mode = Mode::Editing(buffer);
@@ -351,7 +413,12 @@ impl App {
         Action::None
     }
 
-    fn on_presets_key(&mut self, key: KeyEvent, items: Vec<PathBuf>, mut selected: usize) -> Action {
+    fn on_presets_key(
+        &mut self,
+        key: KeyEvent,
+        items: Vec<PathBuf>,
+        mut selected: usize,
+    ) -> Action {
         let n = items.len().max(1);
         match key.code {
             KeyCode::Esc | KeyCode::Char('p') | KeyCode::Char('q') => return Action::None,
@@ -377,8 +444,11 @@ impl App {
 
     /// The file's text with the edits applied, comments and order kept.
     pub fn tuned_text(&self) -> Result<String, String> {
-        let text = std::fs::read_to_string(&self.path).map_err(|e| format!("cannot read {}: {e}", self.path.display()))?;
-        let mut doc: DocumentMut = text.parse().map_err(|e: toml_edit::TomlError| e.message().to_string())?;
+        let text = std::fs::read_to_string(&self.path)
+            .map_err(|e| format!("cannot read {}: {e}", self.path.display()))?;
+        let mut doc: DocumentMut = text
+            .parse()
+            .map_err(|e: toml_edit::TomlError| e.message().to_string())?;
         for s in self.overrides() {
             let (k, v) = s.split_once('=').unwrap_or((&s, ""));
             preset::set_path(&mut doc, k, Item::Value(preset::parse_value(v)))?;
@@ -388,21 +458,34 @@ impl App {
 
     /// Where `s` saves: `NAME-tuned.toml` next to the preset.
     pub fn tuned_path(&self) -> PathBuf {
-        let stem = self.path.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_else(|| "preset".into());
+        let stem = self
+            .path
+            .file_stem()
+            .map(|s| s.to_string_lossy().to_string())
+            .unwrap_or_else(|| "preset".into());
         let stem = stem.strip_suffix("-tuned").unwrap_or(&stem).to_string();
         parent_dir(&self.path).join(format!("{stem}-tuned.toml"))
     }
 
     fn save_new(&mut self) {
         let target = self.tuned_path();
-        self.status = match self.tuned_text().and_then(|t| std::fs::write(&target, t).map_err(|e| e.to_string())) {
-            Ok(()) => format!("saved {} ({} edit(s))", file_name(&target), self.edits.len()),
+        self.status = match self
+            .tuned_text()
+            .and_then(|t| std::fs::write(&target, t).map_err(|e| e.to_string()))
+        {
+            Ok(()) => format!(
+                "saved {} ({} edit(s))",
+                file_name(&target),
+                self.edits.len()
+            ),
             Err(e) => format!("save failed: {e}"),
         };
     }
 
     fn save_in_place(&mut self) {
-        let result = self.tuned_text().and_then(|t| std::fs::write(&self.path, t).map_err(|e| e.to_string()));
+        let result = self
+            .tuned_text()
+            .and_then(|t| std::fs::write(&self.path, t).map_err(|e| e.to_string()));
         self.status = match result {
             Ok(()) => {
                 // The file now holds the edits: they are file values from here on.
@@ -420,8 +503,16 @@ impl App {
             return;
         };
         let name = fin.preset.name.clone();
-        let path = (1..).map(|n| PathBuf::from(format!("roadrig-{name}-{n}.rrd"))).find(|p| !p.exists()).unwrap_or_default();
-        let result = crate::cli::record::open(Some(&path), &crate::cli::record::StreamArgs::default(), &fin.preset).and_then(|rec| {
+        let path = (1..)
+            .map(|n| PathBuf::from(format!("roadrig-{name}-{n}.rrd")))
+            .find(|p| !p.exists())
+            .unwrap_or_default();
+        let result = crate::cli::record::open(
+            Some(&path),
+            &crate::cli::record::StreamArgs::default(),
+            &fin.preset,
+        )
+        .and_then(|rec| {
             let mut rec = rec.ok_or_else(|| anyhow::anyhow!("no recording opened"))?;
             rec.log_result(&fin.preset, &fin.result)?;
             rec.finish()
@@ -448,7 +539,9 @@ pub fn parent_dir(path: &Path) -> PathBuf {
 }
 
 pub fn file_name(path: &Path) -> String {
-    path.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_else(|| path.display().to_string())
+    path.file_name()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_else(|| path.display().to_string())
 }
 
 /// Diagnostics name the file as it was given; the folder is in the title
@@ -467,7 +560,12 @@ fn same_file(a: &Path, b: &Path) -> bool {
 
 fn list_presets(dir: &Path) -> Vec<PathBuf> {
     let mut items: Vec<PathBuf> = std::fs::read_dir(dir)
-        .map(|rd| rd.filter_map(|e| e.ok()).map(|e| e.path()).filter(|p| p.extension().is_some_and(|x| x == "toml")).collect())
+        .map(|rd| {
+            rd.filter_map(|e| e.ok())
+                .map(|e| e.path())
+                .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+                .collect()
+        })
         .unwrap_or_default();
     items.sort();
     items

@@ -22,9 +22,9 @@ use std::path::Path;
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
 use std::time::{Duration, Instant};
 
+use ratatui::Terminal;
 use ratatui::backend::TestBackend;
 use ratatui::crossterm::event as ct;
-use ratatui::Terminal;
 
 use app::{Action, App};
 use event::Event;
@@ -50,7 +50,14 @@ impl Runtime {
         let (events_tx, events_rx) = mpsc::channel();
         let worker = Worker::spawn(events_tx.clone());
         let (app, first) = App::new(path, initial_set);
-        let mut rt = Runtime { app, events_tx, events_rx, watcher: None, watch, worker };
+        let mut rt = Runtime {
+            app,
+            events_tx,
+            events_rx,
+            watcher: None,
+            watch,
+            worker,
+        };
         rt.rewatch(path);
         rt.worker.submit(first);
         rt
@@ -117,7 +124,9 @@ impl Runtime {
     /// Draw into a test backend and return the screen as text.
     pub fn render(&mut self, width: u16, height: u16) -> String {
         let mut terminal = Terminal::new(TestBackend::new(width, height)).expect("test backend");
-        terminal.draw(|f| ui::draw(&self.app, f)).expect("drawing into a test buffer");
+        terminal
+            .draw(|f| ui::draw(&self.app, f))
+            .expect("drawing into a test buffer");
         self.app.mark_drawn();
         buffer_text(terminal.backend().buffer())
     }
@@ -146,7 +155,11 @@ pub fn buffer_text(buf: &ratatui::buffer::Buffer) -> String {
 /// Run the TUI in the terminal until the user quits. The terminal is
 /// restored on every exit: `ratatui::init` installs a panic hook that
 /// restores it, and `restore` runs after the loop whatever it returned.
-pub fn run_terminal(path: &Path, initial_set: &[String], stream: Option<crate::cli::record::Recording>) -> anyhow::Result<Option<crate::cli::record::Recording>> {
+pub fn run_terminal(
+    path: &Path,
+    initial_set: &[String],
+    stream: Option<crate::cli::record::Recording>,
+) -> anyhow::Result<Option<crate::cli::record::Recording>> {
     if !path.is_file() {
         anyhow::bail!("cannot open preset {}: no such file", path.display());
     }
@@ -162,19 +175,21 @@ pub fn run_terminal(path: &Path, initial_set: &[String], stream: Option<crate::c
 fn event_loop(terminal: &mut ratatui::DefaultTerminal, rt: &mut Runtime) -> anyhow::Result<()> {
     let input = rt.sender();
     // Input thread: blocking reads; ends when the app's channel is gone.
-    std::thread::Builder::new().name("roadrig-tui-input".into()).spawn(move || {
-        loop {
-            let ev = match ct::read() {
-                Ok(ct::Event::Key(k)) => Event::Key(k),
-                Ok(ct::Event::Resize(w, h)) => Event::Resize(w, h),
-                Ok(_) => continue,
-                Err(e) => Event::WatchError(format!("terminal input: {e}")),
-            };
-            if input.send(ev).is_err() {
-                return;
+    std::thread::Builder::new()
+        .name("roadrig-tui-input".into())
+        .spawn(move || {
+            loop {
+                let ev = match ct::read() {
+                    Ok(ct::Event::Key(k)) => Event::Key(k),
+                    Ok(ct::Event::Resize(w, h)) => Event::Resize(w, h),
+                    Ok(_) => continue,
+                    Err(e) => Event::WatchError(format!("terminal input: {e}")),
+                };
+                if input.send(ev).is_err() {
+                    return;
+                }
             }
-        }
-    })?;
+        })?;
     while !rt.app.quit {
         terminal.draw(|f| ui::draw(&rt.app, f))?;
         rt.app.mark_drawn();

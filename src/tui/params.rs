@@ -24,7 +24,9 @@ const ROOTS: &[&str] = &["vehicle", "run", "road"];
 
 /// Collect the numeric parameters of a preset text in file order.
 pub fn collect(text: &str) -> Result<Vec<Param>, String> {
-    let doc: DocumentMut = text.parse().map_err(|e: toml_edit::TomlError| e.message().to_string())?;
+    let doc: DocumentMut = text
+        .parse()
+        .map_err(|e: toml_edit::TomlError| e.message().to_string())?;
     let mut out = Vec::new();
     for root in ROOTS {
         if let Some(item) = doc.get(root) {
@@ -47,9 +49,19 @@ fn walk(item: &Item, path: &str, out: &mut Vec<Param>) {
             let unit = unit_for(k);
             // A physical quantity written as `650` is still continuous; only
             // unit-less integers (seeds, counts) are stepped as integers.
-            let number = v.as_integer().map(|i| (i as f64, unit.is_empty())).or_else(|| v.as_float().map(|f| (f, false)));
+            let number = v
+                .as_integer()
+                .map(|i| (i as f64, unit.is_empty()))
+                .or_else(|| v.as_float().map(|f| (f, false)));
             if let Some((value, is_int)) = number {
-                out.push(Param { key, group: path.to_string(), leaf: k.to_string(), file_value: value, is_int, unit });
+                out.push(Param {
+                    key,
+                    group: path.to_string(),
+                    leaf: k.to_string(),
+                    file_value: value,
+                    is_int,
+                    unit,
+                });
             }
         }
         for (key, v) in subs {
@@ -80,7 +92,11 @@ pub fn unit_for(key: &str) -> &'static str {
         ("_j", "J"),
         ("_pa", "Pa"),
     ];
-    SUFFIXES.iter().find(|(s, _)| key.ends_with(s)).map(|(_, u)| *u).unwrap_or("")
+    SUFFIXES
+        .iter()
+        .find(|(s, _)| key.ends_with(s))
+        .map(|(_, u)| *u)
+        .unwrap_or("")
 }
 
 /// Step a value by `fraction` of itself (1 % fine, 10 % coarse), rounded to
@@ -90,7 +106,11 @@ pub fn step(value: f64, fraction: f64, is_int: bool) -> f64 {
         let delta = (value.abs() * fraction.abs()).round().max(1.0);
         return value + delta * fraction.signum();
     }
-    let next = if value == 0.0 { fraction } else { value + value.abs() * fraction };
+    let next = if value == 0.0 {
+        fraction
+    } else {
+        value + value.abs() * fraction
+    };
     round_sig(next, 4)
 }
 

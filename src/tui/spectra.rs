@@ -2,7 +2,7 @@
 //! model, and the PSD of the road under the first tyre. Computed on the
 //! worker thread with each run.
 
-use crate::analysis::frf::{log_grid, FrfInput, FrfModel, FrfOutput};
+use crate::analysis::frf::{FrfInput, FrfModel, FrfOutput, log_grid};
 use crate::analysis::modes::damped_modes;
 use crate::analysis::welch::welch;
 use crate::model::linear::linearise;
@@ -41,21 +41,42 @@ pub fn analyse(res: &RunResult) -> (Vec<Mode>, Spectra) {
     let model = &res.sim.model;
     let lin = linearise(model, &res.sim.equilibrium, LINEARISE_SPEED_MPS);
     let modes = damped_modes(model, &lin)
-        .map(|ms| ms.into_iter().map(|m| Mode { name: m.name, frequency_hz: m.frequency_hz, damping_ratio: m.damping_ratio }).collect())
+        .map(|ms| {
+            ms.into_iter()
+                .map(|m| Mode {
+                    name: m.name,
+                    frequency_hz: m.frequency_hz,
+                    damping_ratio: m.damping_ratio,
+                })
+                .collect()
+        })
         .unwrap_or_default();
     let mut sp = Spectra::default();
     let body_dof = model
         .dofs
         .iter()
         .position(|d| d.kind == DofKind::Heave && model.bodies[d.body].role == BodyRole::Sprung)
-        .or_else(|| model.dofs.iter().position(|d| d.kind == DofKind::Heave && model.bodies[d.body].role == BodyRole::Cabin));
-    sp.body_name = body_dof.map(|i| model.dofs[i].name.clone()).unwrap_or_default();
+        .or_else(|| {
+            model.dofs.iter().position(|d| {
+                d.kind == DofKind::Heave && model.bodies[d.body].role == BodyRole::Cabin
+            })
+        });
+    sp.body_name = body_dof
+        .map(|i| model.dofs[i].name.clone())
+        .unwrap_or_default();
     // Every tyre driven by one road (rear wheels delayed), as on the road.
     if let (Some(tyre), Ok(grid)) = (model.tyres.first(), log_grid(0.3, 40.0, 160)) {
-        let frf = FrfModel { model, lin: &lin, speed_mps: res.sim.settings.speed_mps };
+        let frf = FrfModel {
+            model,
+            lin: &lin,
+            speed_mps: res.sim.settings.speed_mps,
+        };
         let input = FrfInput::all(model);
         let gain = |name: &str| {
-            FrfOutput::parse(model, name).and_then(|o| frf.frf(&input, &o, &grid)).map(|h| h.magnitude()).unwrap_or_default()
+            FrfOutput::parse(model, name)
+                .and_then(|o| frf.frf(&input, &o, &grid))
+                .map(|h| h.magnitude())
+                .unwrap_or_default()
         };
         sp.tyre_force_gain = gain(&format!("tyre:{}", tyre.name));
         sp.body_accel_gain = match body_dof {
@@ -70,7 +91,13 @@ pub fn analyse(res: &RunResult) -> (Vec<Mode>, Spectra) {
         }
     }
     if let Some(t) = res.output.tyres.first() {
-        let dt = res.output.time_s.get(1).zip(res.output.time_s.first()).map(|(b, a)| b - a).unwrap_or(0.0);
+        let dt = res
+            .output
+            .time_s
+            .get(1)
+            .zip(res.output.time_s.first())
+            .map(|(b, a)| b - a)
+            .unwrap_or(0.0);
         if dt > 0.0 && t.road_m.len() >= 256 {
             let seg = 4096.min(t.road_m.len());
             let psd = welch(&t.road_m, 1.0 / dt, seg, 0.5);

@@ -29,17 +29,24 @@ impl FileWatcher {
             Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
             _ => PathBuf::from("."),
         };
-        let name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
+        let name = path
+            .file_name()
+            .map(|n| n.to_os_string())
+            .unwrap_or_default();
         let (raw_tx, raw_rx) = mpsc::channel::<()>();
-        let mut watcher = notify::recommended_watcher(move |res: notify::Result<notify::Event>| {
-            if let Ok(ev) = res {
-                let ours = ev.paths.iter().any(|p| p.file_name() == Some(name.as_os_str()));
-                let content = !matches!(ev.kind, notify::EventKind::Access(_));
-                if ours && content {
-                    let _ = raw_tx.send(());
+        let mut watcher =
+            notify::recommended_watcher(move |res: notify::Result<notify::Event>| {
+                if let Ok(ev) = res {
+                    let ours = ev
+                        .paths
+                        .iter()
+                        .any(|p| p.file_name() == Some(name.as_os_str()));
+                    let content = !matches!(ev.kind, notify::EventKind::Access(_));
+                    if ours && content {
+                        let _ = raw_tx.send(());
+                    }
                 }
-            }
-        })?;
+            })?;
         watcher.watch(&dir, RecursiveMode::NonRecursive)?;
         let changed = path.clone();
         std::thread::Builder::new()
@@ -60,6 +67,9 @@ impl FileWatcher {
                 }
             })
             .map_err(|e| notify::Error::generic(&e.to_string()))?;
-        Ok(FileWatcher { _watcher: watcher, path })
+        Ok(FileWatcher {
+            _watcher: watcher,
+            path,
+        })
     }
 }

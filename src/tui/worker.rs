@@ -45,7 +45,10 @@ pub struct Finished {
 
 impl std::fmt::Debug for Finished {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Finished").field("preset", &self.preset.name).field("run_time", &self.run_time).finish()
+        f.debug_struct("Finished")
+            .field("preset", &self.preset.name)
+            .field("run_time", &self.run_time)
+            .finish()
     }
 }
 
@@ -66,17 +69,33 @@ pub struct RunOutcome {
 
 /// Load, validate and run one request (also used synchronously).
 pub fn perform(req: &RunRequest) -> Outcome {
-    let overrides = Overrides { set: req.set.clone(), ..Overrides::default() };
+    let overrides = Overrides {
+        set: req.set.clone(),
+        ..Overrides::default()
+    };
     let preset = match preset::load(&req.path, &overrides) {
         Ok(p) => p,
-        Err(e) => return Outcome::Invalid(e.0.iter().filter(|d| d.severity == preset::diag::Severity::Error).map(|d| d.to_string()).collect()),
+        Err(e) => {
+            return Outcome::Invalid(
+                e.0.iter()
+                    .filter(|d| d.severity == preset::diag::Severity::Error)
+                    .map(|d| d.to_string())
+                    .collect(),
+            );
+        }
     };
     let start = Instant::now();
     match run::execute(&preset) {
         Ok(result) => {
             let run_time = start.elapsed();
             let (modes, spectra) = spectra::analyse(&result);
-            Outcome::Done(Box::new(Finished { preset, result, modes, spectra, run_time }))
+            Outcome::Done(Box::new(Finished {
+                preset,
+                result,
+                modes,
+                spectra,
+                run_time,
+            }))
         }
         Err(partial) => Outcome::Failed(format!("{:#}", partial.error)),
     }
@@ -94,7 +113,10 @@ impl Worker {
             .name("roadrig-tui-worker".into())
             .spawn(move || worker_loop(rx, events))
             .expect("spawning the worker thread");
-        Worker { requests: Some(tx), handle: Some(handle) }
+        Worker {
+            requests: Some(tx),
+            handle: Some(handle),
+        }
     }
 
     pub fn submit(&self, req: RunRequest) {
@@ -120,7 +142,13 @@ fn worker_loop(rx: Receiver<RunRequest>, events: Sender<Event>) {
             req = newer;
         }
         let outcome = perform(&req);
-        if events.send(Event::RunFinished(Box::new(RunOutcome { request: req, outcome }))).is_err() {
+        if events
+            .send(Event::RunFinished(Box::new(RunOutcome {
+                request: req,
+                outcome,
+            })))
+            .is_err()
+        {
             return;
         }
     }

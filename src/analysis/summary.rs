@@ -3,6 +3,8 @@
 
 use serde::Serialize;
 
+use super::damage::tyre_force_stats;
+use super::stats::rms;
 use crate::model::Model;
 use crate::solve::RunOutput;
 
@@ -64,19 +66,6 @@ pub struct RunSummary {
     pub window_s: [f64; 2],
 }
 
-fn mean(v: &[f64]) -> f64 {
-    if v.is_empty() {
-        0.0
-    } else {
-        v.iter().sum::<f64>() / v.len() as f64
-    }
-}
-
-fn rms(v: impl Iterator<Item = f64>) -> f64 {
-    let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x * x, n + 1));
-    if n == 0 { 0.0 } else { (s / n as f64).sqrt() }
-}
-
 pub fn summarize(model: &Model, out: &RunOutput, window_s: Option<(f64, f64)>) -> RunSummary {
     let t_end = out.time_s.last().copied().unwrap_or(0.0);
     let (from, to) = window_s.unwrap_or((0.0, t_end));
@@ -90,26 +79,28 @@ pub fn summarize(model: &Model, out: &RunOutput, window_s: Option<(f64, f64)>) -
         .tyres
         .iter()
         .map(|t| {
-            let f = &t.force_n[w.clone()];
-            let min = f.iter().copied().fold(f64::INFINITY, f64::min);
-            let max = f.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            let rms_dyn = rms(f.iter().map(|x| x - t.static_n));
-            let lost = t.in_contact[w.clone()].iter().filter(|c| !**c).count();
+            let dt = if out.len() > 1 {
+                out.time_s[1] - out.time_s[0]
+            } else {
+                0.0
+            };
+            let st = tyre_force_stats(
+                &t.force_n[w.clone()],
+                t.static_n,
+                dt,
+                Some(&t.in_contact[w.clone()]),
+            );
             TyreSummary {
                 name: t.name.clone(),
                 axle: t.axle.clone(),
                 static_n: t.static_n,
-                mean_n: mean(f),
-                rms_dynamic_n: rms_dyn,
-                min_n: if f.is_empty() { 0.0 } else { min },
-                max_n: if f.is_empty() { 0.0 } else { max },
-                p2p_n: if f.is_empty() { 0.0 } else { max - min },
-                dlc: rms_dyn / t.static_n,
-                contact_loss_fraction: if f.is_empty() {
-                    0.0
-                } else {
-                    lost as f64 / f.len() as f64
-                },
+                mean_n: st.mean_n,
+                rms_dynamic_n: st.rms_dynamic_n,
+                min_n: st.min_n,
+                max_n: st.max_n,
+                p2p_n: st.p2p_n,
+                dlc: st.dlc,
+                contact_loss_fraction: st.contact_loss_fraction,
             }
         })
         .collect();
@@ -127,7 +118,7 @@ pub fn summarize(model: &Model, out: &RunOutput, window_s: Option<(f64, f64)>) -
                 role: dm.role.to_string(),
                 energy_j: e,
                 mean_power_w: if span > 0.0 { e / span } else { 0.0 },
-                rms_power_w: rms(dm.power_w[w.clone()].iter().copied()),
+                rms_power_w: rms(&dm.power_w[w.clone()]),
             }
         })
         .collect();
@@ -140,10 +131,10 @@ pub fn summarize(model: &Model, out: &RunOutput, window_s: Option<(f64, f64)>) -
             BodySummary {
                 name: b.name.clone(),
                 role: b.role.label().to_string(),
-                rms_accel_mps2: rms(heave.iter().copied()),
-                max_abs_accel_mps2: heave.iter().fold(0.0, |m, a| m.max(a.abs())),
-                rms_pitch_accel_radps2: b.pitch.map(|p| rms(acc(p).iter().copied())),
-                rms_roll_accel_radps2: b.roll.map(|r| rms(acc(r).iter().copied())),
+                rms_accel_mps2: rms(heave),
+                max_abs_accel_mps2: super::stats::max_abs(heave),
+                rms_pitch_accel_radps2: b.pitch.map(|p| rms(acc(p))),
+                rms_roll_accel_radps2: b.roll.map(|r| rms(acc(r))),
             }
         })
         .collect();

@@ -60,6 +60,12 @@ impl<'a> TableReader<'a> {
         }
     }
 
+    /// The underlying table, for structures the typed getters don't cover
+    /// (arrays of tables).
+    pub fn raw(&self) -> &'a dyn TableLike {
+        self.table
+    }
+
     /// Span of the table header (or the first key), for messages about the table.
     pub fn span(&self) -> Option<Range<usize>> {
         self.span

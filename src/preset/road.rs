@@ -95,66 +95,13 @@ pub fn read_road(
     base_dir: &Path,
 ) -> Option<RoadSpec> {
     let before = d.errors().count();
-    // Re-parse the text the reader's spans refer to, to reach raw items
-    // (arrays of segment tables) and to own a reader we can `finish`.
-    let doc = toml_edit::Document::parse(d.map.text().to_string()).ok();
-    let raw = doc
-        .as_ref()
-        .and_then(|doc| navigate(doc.as_item(), &t.path))
-        .and_then(|i| i.as_table_like());
-    let spec = match raw {
-        Some(tbl) => {
-            for k in t.keys() {
-                t.mark_used(&k);
-            }
-            let mut r = TableReader::new(tbl, t.path.clone(), t.span());
-            let (spec, allowed) = read_table(&mut r, d, base_dir, Some(tbl), true);
-            r.finish(d, &allowed);
-            spec
-        }
-        None => {
-            let (spec, allowed) = read_table(t, d, base_dir, None, true);
-            unknown_keys(t, d, &allowed);
-            spec
-        }
-    };
+    let raw = t.raw();
+    let (spec, allowed) = read_table(t, d, base_dir, Some(raw), true);
+    t.finish(d, &allowed);
     if d.errors().count() > before {
         None
     } else {
         spec
-    }
-}
-
-fn navigate<'a>(root: &'a Item, path: &str) -> Option<&'a Item> {
-    let mut item = root;
-    if path.is_empty() {
-        return Some(item);
-    }
-    for part in path.split('.') {
-        item = item.as_table_like()?.get(part)?;
-    }
-    Some(item)
-}
-
-/// Unknown-key check for a reader we cannot `finish` (borrowed).
-fn unknown_keys(t: &TableReader<'_>, d: &mut Diagnostics, allowed: &[&str]) {
-    for k in t.keys() {
-        if !allowed.contains(&k.as_str()) {
-            let full = if t.path.is_empty() {
-                k.clone()
-            } else {
-                format!("{}.{k}", t.path)
-            };
-            let list = allowed
-                .iter()
-                .map(|s| format!("`{s}`"))
-                .collect::<Vec<_>>()
-                .join(", ");
-            d.error(
-                t.key_span(&k),
-                format!("unknown key `{full}`; allowed here: {list}"),
-            );
-        }
     }
 }
 

@@ -73,24 +73,33 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("solver");
     g.sample_size(10);
 
-    let bus = preset_at("bus-electric-rear.toml", &[]);
+    // As `roadrig run` does it without --csv or a recording: only the series
+    // the metrics read are stored.
+    let lean = |mut p: preset::Preset| {
+        p.settings.outputs = roadrig::solve::Outputs::Metrics;
+        p
+    };
+    let bus = lean(preset_at("bus-electric-rear.toml", &[]));
     g.bench_function("bus rear corner, 3 km at 40 km/h, whole run (bs3)", |b| {
         b.iter(|| roadrig::run::execute(&bus).unwrap().summary.tyres[0].dlc)
     });
-    let bus_rk4 = preset_at("bus-electric-rear.toml", &["run.integrator=rk4"]);
+    let bus_rk4 = lean(preset_at("bus-electric-rear.toml", &["run.integrator=rk4"]));
     g.bench_function("bus rear corner, 3 km at 40 km/h, whole run (rk4)", |b| {
         b.iter(|| roadrig::run::execute(&bus_rk4).unwrap().summary.tyres[0].dlc)
     });
     let road = roadrig::run::build_road(&bus_rk4).unwrap();
-    g.bench_function("bus rear corner, simulation only (rk4)", |b| {
-        b.iter(|| {
-            Simulation::new(&bus_rk4.model, &road, &bus_rk4.settings)
-                .unwrap()
-                .run()
-                .unwrap()
-                .len()
-        })
-    });
+    g.bench_function(
+        "bus rear corner, simulation only (rk4, metrics outputs)",
+        |b| {
+            b.iter(|| {
+                Simulation::new(&bus_rk4.model, &road, &bus_rk4.settings)
+                    .unwrap()
+                    .run()
+                    .unwrap()
+                    .len()
+            })
+        },
+    );
     g.bench_function(
         "bus rear corner, hand-written RK4 loop incl. road generation",
         |b| {
@@ -120,7 +129,7 @@ fn bench(c: &mut Criterion) {
         },
     );
 
-    let truck = preset_at("truck-full.toml", &["run.distance_m=10000"]);
+    let truck = lean(preset_at("truck-full.toml", &["run.distance_m=10000"]));
     g.bench_function("full truck (7 DOF), 10 km at 20 m/s, whole run", |b| {
         b.iter(|| roadrig::run::execute(&truck).unwrap().summary.tyres[0].dlc)
     });

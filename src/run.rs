@@ -8,7 +8,7 @@ use crate::analysis::metrics::{self, Metrics};
 use crate::analysis::summary::{RunSummary, summarize};
 use crate::preset::Preset;
 use crate::road::Road;
-use crate::solve::{RunOutput, Simulation, SolveError};
+use crate::solve::{Outputs, RunOutput, Simulation, SolveError};
 
 /// A finished run and everything derived from it.
 pub struct RunResult {
@@ -242,18 +242,29 @@ pub fn evaluate(
     overrides: &[(String, toml_edit::Value)],
     seed: Option<u64>,
 ) -> anyhow::Result<Value> {
-    evaluate_with(preset, overrides, seed, &|_, _, _| Ok(()))
+    evaluate_storing(preset, overrides, seed, Outputs::Metrics, &|_, _, _| Ok(()))
 }
 
 /// What a study does with each finished run besides reading its JSON
 /// (e.g. record it): called with the preset, the result and the overrides.
 pub type OnRun<'a> = dyn Fn(&Preset, &RunResult, &[String]) -> anyhow::Result<()> + Sync + 'a;
 
-/// [`evaluate`], handing each finished run to `on_run`.
+/// [`evaluate`], handing each finished run (with every series stored) to
+/// `on_run`.
 pub fn evaluate_with(
     preset: &std::path::Path,
     overrides: &[(String, toml_edit::Value)],
     seed: Option<u64>,
+    on_run: &OnRun,
+) -> anyhow::Result<Value> {
+    evaluate_storing(preset, overrides, seed, Outputs::Full, on_run)
+}
+
+fn evaluate_storing(
+    preset: &std::path::Path,
+    overrides: &[(String, toml_edit::Value)],
+    seed: Option<u64>,
+    outputs: Outputs,
     on_run: &OnRun,
 ) -> anyhow::Result<Value> {
     let mut set: Vec<String> = overrides
@@ -263,13 +274,14 @@ pub fn evaluate_with(
     if let Some(s) = seed {
         set.push(format!("road.seed={s}"));
     }
-    let p = crate::preset::load(
+    let mut p = crate::preset::load(
         preset,
         &crate::preset::Overrides {
             set: set.clone(),
             ..Default::default()
         },
     )?;
+    p.settings.outputs = outputs;
     match execute(&p) {
         Ok(r) => {
             on_run(&p, &r, &set)?;
@@ -302,11 +314,13 @@ pub fn energy_band_sweep(
     let set = &preset.settings;
     let dx = (set.speed_mps * set.dt_s).min(0.02);
     let length = road_length_m(preset);
+    let mut lean = preset.clone();
+    lean.settings.outputs = Outputs::Metrics;
     let energies: Vec<f64> = cutoffs_hz
         .par_iter()
         .map(|&f| {
             let road = low_pass_road(&base.road, f, set.speed_mps, length, dx);
-            execute_on(preset, road)
+            execute_on(&lean, road)
                 .map(|r| r.metrics.energy.dissipated_j)
                 .map_err(|e| anyhow::anyhow!("road low-passed at {f} Hz: {:#}", e.error))
         })

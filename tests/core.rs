@@ -34,6 +34,7 @@ fn settings(speed: f64, duration: f64, dt: f64, integrator: Integrator) -> RunSe
         dt_s: dt,
         integrator,
         output_every: 1,
+        ..Default::default()
     }
 }
 
@@ -509,4 +510,30 @@ fn seat_comfort_includes_pitch_and_roll_and_equals_the_cg_at_the_cg() {
         (seat.weighted_rms_mps2 / body.weighted_rms_mps2 - 1.0).abs() > 0.02,
         "pitch and roll change the seat's a_w"
     );
+}
+
+#[test]
+fn metrics_outputs_give_the_same_results_as_full_outputs() {
+    // Wheel hop (contact events) on a two-axle vehicle with a cabin, and a
+    // tabulated damper on the bus corner: storing only the series the
+    // metrics read must not change a single number of the JSON.
+    for (file, road) in [
+        (
+            "truck-half-cabin.toml",
+            Some("step:height_m=-0.12,at_m=10,rise_m=0.5"),
+        ),
+        ("bus-electric-rear.toml", None),
+    ] {
+        let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("presets")
+            .join(file);
+        let full = load(&p, &["run.duration_s=4"], road);
+        let mut lean = full.clone();
+        lean.settings.outputs = roadrig::solve::Outputs::Metrics;
+        let a = roadrig::run::execute(&full).unwrap();
+        let b = roadrig::run::execute(&lean).unwrap();
+        assert_eq!(a.to_json(&full), b.to_json(&lean), "{file}");
+        assert!(b.output.dofs[0].displacement.is_empty());
+        assert_eq!(a.output.len(), b.output.len());
+    }
 }

@@ -200,6 +200,7 @@ fn frf_matches_time_domain_sine_runs() {
             dt_s: 1e-3,
             integrator: Integrator::Rk4,
             output_every: 1,
+            ..Default::default()
         };
         let track = Track::Sine {
             amplitude_m: amp,
@@ -258,6 +259,7 @@ fn predicted_psd_matches_simulated_on_iso_road() {
         dt_s: 1e-3,
         integrator: Integrator::Rk4,
         output_every: 2,
+        ..Default::default()
     };
     let road = RoadSpec::Iso(IsoSpec::class(IsoClass::B, 7))
         .build(speed, speed * settings.duration_s + 20.0)

@@ -102,22 +102,34 @@ pub fn tyre_force_stats(
     } else {
         0.0
     };
-    let rms_dynamic_n = stats::rms_about(force_n, static_n);
-    let dlc = ratio(rms_dynamic_n, static_n);
-
-    // Contact loss events.
-    let lost = |i: usize| -> bool {
-        match in_contact {
-            Some(flags) if i < flags.len() => !flags[i],
-            _ => force_n[i] <= 0.0,
-        }
+    // One pass for everything but the standard deviation (same sums, in the
+    // same order, as the `stats` helpers).
+    let per_static = if positive(static_n) {
+        1.0 / static_n
+    } else {
+        0.0
     };
+    let (mut sum, mut sum_sq, mut sum_dyn_sq) = (0.0, 0.0, 0.0);
+    let (mut sum_esal, mut sum_ratio) = (0.0, 0.0);
+    let (mut min_n, mut max_n) = (force_n[0], force_n[0]);
     let mut lost_samples = 0usize;
     let mut events = 0usize;
     let mut run = 0usize;
     let mut longest = 0usize;
-    for i in 0..n {
-        if lost(i) {
+    for (i, &f) in force_n.iter().enumerate() {
+        sum += f;
+        sum_sq += f * f;
+        sum_dyn_sq += (f - static_n) * (f - static_n);
+        sum_esal += fourth(f / STANDARD_AXLE_LOAD_N);
+        sum_ratio += fourth(f * per_static);
+        min_n = min_n.min(f);
+        max_n = max_n.max(f);
+        // Contact loss events.
+        let lost = match in_contact {
+            Some(flags) if i < flags.len() => !flags[i],
+            _ => f <= 0.0,
+        };
+        if lost {
             lost_samples += 1;
             if run == 0 {
                 events += 1;
@@ -128,28 +140,35 @@ pub fn tyre_force_stats(
             run = 0;
         }
     }
-
-    let damage_fourth_power = esal(force_n);
+    let nf = n as f64;
+    let rms_dynamic_n = (sum_dyn_sq / nf).sqrt();
+    let dlc = ratio(rms_dynamic_n, static_n);
+    let mean_n = sum / nf;
+    let damage_fourth_power = sum_esal / nf;
     let damage_static = fourth(static_n / STANDARD_AXLE_LOAD_N);
     TyreForceStats {
         samples: n,
-        duration_s: n as f64 * dt_s,
+        duration_s: nf * dt_s,
         static_n,
-        mean_n: stats::mean(force_n),
-        rms_n: stats::rms(force_n),
+        mean_n,
+        rms_n: (sum_sq / nf).sqrt(),
         rms_dynamic_n,
-        std_dev_n: stats::std_dev(force_n),
-        min_n: stats::min(force_n),
-        max_n: stats::max(force_n),
-        p2p_n: stats::p2p(force_n),
+        std_dev_n: stats::rms_about(force_n, mean_n),
+        min_n,
+        max_n,
+        p2p_n: max_n - min_n,
         dlc,
-        contact_loss_fraction: lost_samples as f64 / n as f64,
+        contact_loss_fraction: lost_samples as f64 / nf,
         contact_loss_count: events,
         contact_loss_time_s: lost_samples as f64 * dt_s,
         longest_contact_loss_s: longest as f64 * dt_s,
         damage_fourth_power,
         damage_static,
-        damage_ratio: fourth_power_damage_ratio(force_n, static_n),
+        damage_ratio: if positive(static_n) {
+            sum_ratio / nf
+        } else {
+            0.0
+        },
     }
 }
 
@@ -400,15 +419,33 @@ pub fn aggregate_force_n(
             p.abs().powf(exponent)
         }
     };
-    let weighted_sum: Vec<f64> = positions_m
-        .iter()
-        .map(|&x| {
-            axles
-                .iter()
-                .map(|(lag, f)| pow(stats::interp_linear(d, &f[..n], x + lag)))
-                .sum()
-        })
-        .collect();
+    // The grid and every axle's position along it ascend: walk each axle's
+    // samples with a cursor instead of searching (same values as
+    // `stats::interp_linear`).
+    let mut weighted_sum = vec![0.0; points];
+    for (lag, f) in axles {
+        let f = &f[..n];
+        let mut i = 0; // first sample with d[i] > xq
+        for (w, &x) in weighted_sum.iter_mut().zip(&positions_m) {
+            let xq = x + lag;
+            let p = if xq <= d[0] {
+                f[0]
+            } else if xq >= d[n - 1] {
+                f[n - 1]
+            } else {
+                while d[i] <= xq {
+                    i += 1;
+                }
+                let (x0, x1, y0, y1) = (d[i - 1], d[i], f[i - 1], f[i]);
+                if x1 == x0 {
+                    y1
+                } else {
+                    y0 + (y1 - y0) * (xq - x0) / (x1 - x0)
+                }
+            };
+            *w += pow(p);
+        }
+    }
     let static_value: f64 = match static_n {
         Some(s) if s.len() == axles.len() => s.iter().map(|&p| pow(p)).sum(),
         _ => axles.iter().map(|(_, f)| pow(stats::mean(&f[..n]))).sum(),

@@ -203,15 +203,8 @@ pub fn compute(
         let axles_in: Vec<(f64, &[f64])> =
             agg_input.iter().map(|(l, p)| (*l, p.as_slice())).collect();
         let a = aggregate_force(&axles_in, dist, dx);
-        let mut sorted = a.weighted_sum.clone();
-        sorted.sort_by(f64::total_cmp);
-        let p95 = super::stats::percentile_sorted(&sorted, 95.0);
         Some(Aggregate {
-            p95_ratio: if a.static_value > 0.0 {
-                p95 / a.static_value
-            } else {
-                0.0
-            },
+            p95_ratio: a.percentile_95_ratio,
             max_ratio: a.max_ratio,
             mean_ratio: a.mean_ratio,
         })

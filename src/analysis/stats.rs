@@ -57,14 +57,28 @@ pub fn p2p(x: &[f64]) -> f64 {
 
 /// Percentile `p` (in percent, clamped to 0–100) with linear interpolation
 /// between order statistics (the "type 7" rule of R and NumPy's default:
-/// rank `h = (n-1) p/100`). `0.0` for an empty slice. Sorts a copy.
+/// rank `h = (n-1) p/100`). `0.0` for an empty slice. Selects in a copy.
 pub fn percentile(x: &[f64], p: f64) -> f64 {
     if x.is_empty() {
         return 0.0;
     }
-    let mut sorted = x.to_vec();
-    sorted.sort_by(f64::total_cmp);
-    percentile_sorted(&sorted, p)
+    // Two order statistics by selection (linear time), not a full sort.
+    let mut v = x.to_vec();
+    let n = v.len();
+    let p = if p.is_nan() {
+        50.0
+    } else {
+        p.clamp(0.0, 100.0)
+    };
+    let h = (n - 1) as f64 * p / 100.0;
+    let lo = h.floor() as usize;
+    let frac = h - lo as f64;
+    let (_, &mut at_lo, above) = v.select_nth_unstable_by(lo, f64::total_cmp);
+    if frac == 0.0 || above.is_empty() {
+        return at_lo;
+    }
+    let at_hi = above.iter().copied().reduce(f64::min).unwrap_or(at_lo);
+    at_lo + frac * (at_hi - at_lo)
 }
 
 /// [`percentile`] of data already sorted ascending.

@@ -129,7 +129,7 @@ pub struct RunArgs {
 }
 
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
-    let preset = args.preset.load()?;
+    let mut preset = args.preset.load()?;
     for w in &preset.warnings {
         eprintln!("{w}");
     }
@@ -160,6 +160,10 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         rec.set_options(args.scene_fps, args.decimate);
     }
 
+    // Without a CSV or a recording only the series the metrics read are stored.
+    if csv_target.is_none() && recorder.is_none() {
+        preset.settings.outputs = crate::solve::Outputs::Metrics;
+    }
     let result = execute(&preset);
     let (res, failure) = match result {
         Ok(r) => (Some(r), None),

@@ -123,21 +123,191 @@ impl Row {
         row
     }
 
+    // Straight-line code for the common lengths (a wheel: 1; a wheel on a
+    // pavement or a spring between two heaves: 2; a corner of a rigid body
+    // and a wheel: 3–4).
     #[inline(always)]
     fn dot(&self, x: &[f64]) -> f64 {
-        self.idx
-            .iter()
-            .zip(&self.c)
-            .take(self.n)
-            .map(|(&i, &c)| c * x[i])
-            .sum()
+        let (i, c) = (&self.idx, &self.c);
+        match self.n {
+            1 => c[0] * x[i[0]],
+            2 => c[0] * x[i[0]] + c[1] * x[i[1]],
+            3 => c[0] * x[i[0]] + c[1] * x[i[1]] + c[2] * x[i[2]],
+            4 => c[0] * x[i[0]] + c[1] * x[i[1]] + (c[2] * x[i[2]] + c[3] * x[i[3]]),
+            n => i.iter().zip(c).take(n).map(|(&i, &c)| c * x[i]).sum(),
+        }
     }
 
     /// Add a force `f` acting on end a (and −f on end b).
     #[inline(always)]
     fn scatter(&self, f: f64, out: &mut [f64]) {
-        for (&i, &c) in self.idx.iter().zip(&self.c).take(self.n) {
-            out[i] += c * f;
+        let (i, c) = (&self.idx, &self.c);
+        match self.n {
+            1 => out[i[0]] += c[0] * f,
+            2 => {
+                out[i[0]] += c[0] * f;
+                out[i[1]] += c[1] * f;
+            }
+            3 => {
+                out[i[0]] += c[0] * f;
+                out[i[1]] += c[1] * f;
+                out[i[2]] += c[2] * f;
+            }
+            n => {
+                for (&i, &c) in i.iter().zip(c).take(n) {
+                    out[i] += c * f;
+                }
+            }
+        }
+    }
+}
+
+/// A spring's law in the form the right-hand side evaluates (air springs
+/// are linear once their rate is resolved at static equilibrium).
+#[derive(Debug, Clone, Copy)]
+enum SpringKernel {
+    Linear {
+        k: f64,
+    },
+    Stops {
+        k: f64,
+        bump_k: f64,
+        bump_at: f64,
+        rebound_k: f64,
+        rebound_at: f64,
+    },
+}
+
+impl SpringKernel {
+    fn of(law: &super::SpringLaw) -> Self {
+        use super::SpringLaw as L;
+        match *law {
+            L::Linear { stiffness_npm } | L::Air { stiffness_npm, .. } => {
+                SpringKernel::Linear { k: stiffness_npm }
+            }
+            L::Stops {
+                stiffness_npm,
+                bump_stiffness_npm,
+                rebound_stiffness_npm,
+                bump_at_m,
+                rebound_at_m,
+                ..
+            } => SpringKernel::Stops {
+                k: stiffness_npm,
+                bump_k: bump_stiffness_npm,
+                bump_at: bump_at_m,
+                rebound_k: rebound_stiffness_npm,
+                rebound_at: rebound_at_m,
+            },
+        }
+    }
+
+    /// Tension at extension `d` (same as [`super::SpringLaw::tension`]).
+    #[inline(always)]
+    fn tension(&self, d: f64) -> f64 {
+        match *self {
+            SpringKernel::Linear { k } => k * d,
+            SpringKernel::Stops {
+                k,
+                bump_k,
+                bump_at,
+                rebound_k,
+                rebound_at,
+            } => {
+                let mut t = k * d;
+                if d < bump_at {
+                    t += bump_k * (d - bump_at);
+                } else if d > rebound_at {
+                    t += rebound_k * (d - rebound_at);
+                }
+                t
+            }
+        }
+    }
+}
+
+/// A damper's law as the right-hand side evaluates it. Tables keep each
+/// segment's slope and remember the last segment used (velocities change
+/// little from one evaluation to the next).
+#[derive(Debug, Clone)]
+enum DamperKernel {
+    Linear {
+        c: f64,
+    },
+    Asymmetric {
+        compression: f64,
+        extension: f64,
+    },
+    Table {
+        v: Vec<f64>,
+        f: Vec<f64>,
+        slope: Vec<f64>,
+        last: usize,
+    },
+}
+
+impl DamperKernel {
+    fn of(law: &super::DamperLaw) -> Self {
+        use super::DamperLaw as L;
+        match law {
+            L::Linear { coefficient_nspm } => DamperKernel::Linear {
+                c: *coefficient_nspm,
+            },
+            L::Asymmetric {
+                compression_nspm,
+                extension_nspm,
+            } => DamperKernel::Asymmetric {
+                compression: *compression_nspm,
+                extension: *extension_nspm,
+            },
+            L::Table {
+                velocity_mps,
+                force_n,
+            } => DamperKernel::Table {
+                slope: velocity_mps
+                    .windows(2)
+                    .zip(force_n.windows(2))
+                    .map(|(v, f)| (f[1] - f[0]) / (v[1] - v[0]))
+                    .collect(),
+                v: velocity_mps.clone(),
+                f: force_n.clone(),
+                last: 0,
+            },
+        }
+    }
+
+    /// Tension at extension rate `rate` (same as [`super::DamperLaw::force`]:
+    /// piecewise linear, the end segments extrapolated).
+    #[inline(always)]
+    fn force(&mut self, rate: f64) -> f64 {
+        match self {
+            DamperKernel::Linear { c } => *c * rate,
+            DamperKernel::Asymmetric {
+                compression,
+                extension,
+            } => {
+                if rate >= 0.0 {
+                    *extension * rate
+                } else {
+                    *compression * rate
+                }
+            }
+            DamperKernel::Table { v, f, slope, last } => {
+                let segs = slope.len();
+                let i = *last;
+                let fits = (i == 0 || v[i] <= rate) && (i + 1 == segs || rate < v[i + 1]);
+                let i = if fits {
+                    i
+                } else {
+                    match v.partition_point(|&x| x <= rate) {
+                        0 => 0,
+                        k if k > segs => segs - 1,
+                        k => (k - 1).min(segs - 1),
+                    }
+                };
+                *last = i;
+                f[i] + (rate - v[i]) * slope[i]
+            }
         }
     }
 }
@@ -150,9 +320,13 @@ pub struct Evaluator<'m> {
     gravity_force: Vec<f64>,
     forces: Vec<f64>,
     spring_rows: Vec<Row>,
+    springs: Vec<SpringKernel>,
     damper_rows: Vec<Row>,
+    dampers: Vec<DamperKernel>,
     /// Wheel minus road surface (pavement mass, or nothing on a rigid road).
     tyre_rows: Vec<Row>,
+    /// (stiffness N/m, damping N s/m) per tyre.
+    tyres: Vec<(f64, f64)>,
 }
 
 impl<'m> Evaluator<'m> {
@@ -174,40 +348,44 @@ impl<'m> Evaluator<'m> {
                 .iter()
                 .map(|s| Row::between(&s.upper, Some(&s.lower)))
                 .collect(),
+            springs: model
+                .springs
+                .iter()
+                .map(|s| SpringKernel::of(&s.law))
+                .collect(),
             damper_rows: model
                 .dampers
                 .iter()
                 .map(|d| Row::between(&d.upper, Some(&d.lower)))
+                .collect(),
+            dampers: model
+                .dampers
+                .iter()
+                .map(|d| DamperKernel::of(&d.law))
                 .collect(),
             tyre_rows: model
                 .tyres
                 .iter()
                 .map(|t| Row::between(&t.wheel, t.pavement.as_ref()))
                 .collect(),
+            tyres: model
+                .tyres
+                .iter()
+                .map(|t| (t.stiffness_npm, t.damping_nspm))
+                .collect(),
         }
-    }
-
-    /// Tyre compression Δ and its rate Δ̇.
-    #[inline]
-    fn tyre_compression(&self, i: usize, q: &[f64], v: &[f64], input: TyreInput) -> (f64, f64) {
-        let t = &self.model.tyres[i];
-        let (zs, vs) = match &t.pavement {
-            Some(p) => (p.value(q), p.value(v)),
-            None => (0.0, 0.0),
-        };
-        (
-            zs + input.height_m - t.wheel.value(q),
-            vs + input.rate_mps - t.wheel.value(v),
-        )
     }
 
     /// The contact switching function g = k Δ + c Δ̇ of tyre `i`: the force
     /// the tyre would carry. Contact holds while g > 0.
+    #[inline]
     pub fn contact_function(&self, i: usize, y: &[f64], input: TyreInput) -> f64 {
         let n = self.layout.n;
-        let (d, dd) = self.tyre_compression(i, &y[..n], &y[n..2 * n], input);
-        let t = &self.model.tyres[i];
-        t.stiffness_npm * d + t.damping_nspm * dd
+        let row = &self.tyre_rows[i];
+        let (k, c) = self.tyres[i];
+        let d = input.height_m - row.dot(&y[..n]);
+        let dd = input.rate_mps - row.dot(&y[n..2 * n]);
+        k * d + c * dd
     }
 
     /// dy/dt. `contact[i]` fixes each tyre's mode for the step (the solver
@@ -224,57 +402,72 @@ impl<'m> Evaluator<'m> {
         let n = lay.n;
         let (q, rest) = y.split_at(n);
         let v = &rest[..n];
-        self.forces.copy_from_slice(&self.gravity_force);
-        let forces = &mut self.forces;
-        let m = self.model;
+        let forces = &mut self.forces[..n];
+        for (f, g) in forces.iter_mut().zip(&self.gravity_force) {
+            *f = *g;
+        }
 
-        for (i, (s, row)) in m.springs.iter().zip(&self.spring_rows).enumerate() {
+        for (i, (law, row)) in self.springs.iter().zip(&self.spring_rows).enumerate() {
             let d = row.dot(q);
-            let t = s.law.tension(d);
+            let t = law.tension(d);
             row.scatter(-t, forces);
             if let Some(p) = probe.as_deref_mut() {
                 p.spring_force_n[i] = t;
                 p.spring_extension_m[i] = d;
             }
         }
-        let e0 = lay.damper_energy();
-        for (i, (dmp, row)) in m.dampers.iter().zip(&self.damper_rows).enumerate() {
+        let power_out = &mut dy[lay.damper_energy()..lay.damper_energy() + lay.n_dampers];
+        for (i, ((law, row), pw)) in self
+            .dampers
+            .iter_mut()
+            .zip(&self.damper_rows)
+            .zip(power_out)
+            .enumerate()
+        {
             let rate = row.dot(v);
-            let t = dmp.law.force(rate);
+            let t = law.force(rate);
             row.scatter(-t, forces);
             let power = t * rate;
-            dy[e0 + i] = power;
+            *pw = power;
             if let Some(p) = probe.as_deref_mut() {
                 p.damper_force_n[i] = t;
                 p.damper_velocity_mps[i] = rate;
                 p.damper_power_w[i] = power;
             }
         }
-        let te = lay.tyre_energy();
-        let tw = lay.road_work();
-        for (i, (t, row)) in m.tyres.iter().zip(&self.tyre_rows).enumerate() {
-            let d = inputs[i].height_m - row.dot(q);
-            let dd = inputs[i].rate_mps - row.dot(v);
-            let f = if contact[i] {
-                t.stiffness_npm * d + t.damping_nspm * dd
-            } else {
-                0.0
-            };
+        let nt = lay.n_tyres;
+        let (diss_out, work_out) =
+            dy[lay.tyre_energy()..lay.tyre_energy() + 2 * nt].split_at_mut(nt);
+        for (i, ((((&(k, c), row), input), &on), (diss_o, work_o))) in self
+            .tyres
+            .iter()
+            .zip(&self.tyre_rows)
+            .zip(inputs)
+            .zip(contact)
+            .zip(diss_out.iter_mut().zip(work_out.iter_mut()))
+            .enumerate()
+        {
+            let d = input.height_m - row.dot(q);
+            let dd = input.rate_mps - row.dot(v);
+            let f = if on { k * d + c * dd } else { 0.0 };
             row.scatter(f, forces);
             // Stored energy is ½ k max(Δ,0)²; everything else the tyre absorbs
             // is dissipated: F Δ̇ − k Δ⁺ Δ̇ (≥ 0 in both modes).
-            let diss = (f - t.stiffness_npm * d.max(0.0)) * dd;
-            dy[te + i] = diss;
-            dy[tw + i] = f * inputs[i].rate_mps;
+            let diss = (f - k * d.max(0.0)) * dd;
+            *diss_o = diss;
+            *work_o = f * input.rate_mps;
             if let Some(p) = probe.as_deref_mut() {
                 p.tyre_force_n[i] = f;
                 p.tyre_compression_m[i] = d;
                 p.tyre_power_w[i] = diss;
             }
         }
-        dy[..n].copy_from_slice(v);
-        for j in 0..n {
-            dy[n + j] = forces[j] * self.inv_inertia[j];
+        let (dq, dv) = dy[..2 * n].split_at_mut(n);
+        for (d, v) in dq.iter_mut().zip(v) {
+            *d = *v;
+        }
+        for ((a, f), inv_m) in dv.iter_mut().zip(forces.iter()).zip(&self.inv_inertia) {
+            *a = f * inv_m;
         }
     }
 
@@ -290,17 +483,18 @@ impl<'m> Evaluator<'m> {
             .zip(v)
             .map(|(d, v)| 0.5 * d.inertia * v * v)
             .sum();
-        let mut potential: f64 = m
-            .bodies
+        let mut potential: f64 = -self
+            .gravity_force
             .iter()
-            .map(|b| b.mass_kg * m.gravity_mps2 * q[b.heave])
-            .sum();
-        for s in &m.springs {
-            potential += s.law.energy(s.upper.value(q) - s.lower.value(q));
+            .zip(q)
+            .map(|(f, q)| f * q)
+            .sum::<f64>();
+        for (s, row) in m.springs.iter().zip(&self.spring_rows) {
+            potential += s.law.energy(row.dot(q));
         }
-        for (i, t) in m.tyres.iter().enumerate() {
-            let (d, _) = self.tyre_compression(i, q, v, inputs[i]);
-            potential += 0.5 * t.stiffness_npm * d.max(0.0).powi(2);
+        for ((t, row), input) in m.tyres.iter().zip(&self.tyre_rows).zip(inputs) {
+            let d = (input.height_m - row.dot(q)).max(0.0);
+            potential += 0.5 * t.stiffness_npm * d * d;
         }
         (kinetic, potential)
     }

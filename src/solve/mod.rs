@@ -32,6 +32,23 @@ pub struct RunSettings {
     pub integrator: Integrator,
     /// Store every n-th step (1 = all).
     pub output_every: usize,
+    /// Which series to store.
+    pub outputs: Outputs,
+}
+
+/// Which series of [`RunOutput`] a run stores.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Outputs {
+    /// Every series (CSV, recordings, the TUI's charts, frequency checks).
+    #[default]
+    Full,
+    /// Only what the summary and the metrics read: time, distance, the
+    /// accelerations, tyre forces, contact and damping, damper power and
+    /// energy, and the energy ledger. Displacements, velocities, tyre
+    /// deflections, road heights, road work, damper forces and velocities
+    /// and springs stay empty. Batch runs (studies, `run` without `--csv`
+    /// or a recording) use it: less memory traffic, the same numbers.
+    Metrics,
 }
 
 impl Default for RunSettings {
@@ -42,6 +59,7 @@ impl Default for RunSettings {
             dt_s: 1e-3,
             integrator: Integrator::Rk4,
             output_every: 1,
+            outputs: Outputs::Full,
         }
     }
 }
@@ -62,6 +80,9 @@ pub enum SolveError {
         partial: Box<RunOutput>,
     },
 }
+
+/// |q − q_static| beyond this (m or rad) is an explosion, not a vehicle.
+const EXPLOSION_BOUND: f64 = 1e3;
 
 /// A model bound to a road and settings, at static equilibrium, ready to step.
 pub struct Simulation {
@@ -175,11 +196,21 @@ enum InputTrack {
 }
 
 impl InputTrack {
+    /// Height (m) and slope (–) at road position `x`.
     #[inline]
     fn eval(&self, x: f64) -> (f64, f64) {
         match self {
             InputTrack::Analytic(t) => t.eval(x),
             InputTrack::Aligned(a) => a.eval(x),
+        }
+    }
+
+    /// The same at a fixed fraction of grid segment `i` (position `x`).
+    #[inline]
+    fn at_grid(&self, i: usize, w: &Hermite, x: f64) -> (f64, f64) {
+        match self {
+            InputTrack::Analytic(t) => t.eval(x),
+            InputTrack::Aligned(a) => a.at(i, w),
         }
     }
 }
@@ -192,31 +223,37 @@ struct AlignedTrack {
     x0: f64,
     dx: f64,
     inv_dx: f64,
-    heights: Vec<f64>,
-    slopes: Vec<f64>,
+    /// (height m, slope –) at `x0 + k dx`.
+    points: Vec<[f64; 2]>,
 }
+
+/// Grid offset of step 0: the aligned grid starts two steps before the run.
+const GRID_LEAD: usize = 2;
 
 impl AlignedTrack {
     fn new(track: &Track, lag_m: f64, set: &RunSettings) -> Self {
         let dx = set.speed_mps * set.dt_s;
-        let x0 = -lag_m - 2.0 * dx;
+        let x0 = -lag_m - GRID_LEAD as f64 * dx;
         let n = (set.duration_s / set.dt_s).ceil() as usize + 6;
-        let (heights, slopes) = (0..n).map(|k| track.eval(x0 + k as f64 * dx)).unzip();
+        let points = (0..n)
+            .map(|k| {
+                let (h, s) = track.eval(x0 + k as f64 * dx);
+                [h, s]
+            })
+            .collect();
         AlignedTrack {
             x0,
             dx,
             inv_dx: 1.0 / dx,
-            heights,
-            slopes,
+            points,
         }
     }
 
     #[inline]
     fn eval(&self, x: f64) -> (f64, f64) {
         let s = (x - self.x0) * self.inv_dx;
-        let last = self.heights.len() - 1;
         if s <= 0.0 {
-            return (self.heights[0], self.slopes[0]);
+            return (self.points[0][0], self.points[0][1]);
         }
         // Round to the nearest grid point when within rounding of it, so
         // that a step boundary never falls into the previous segment.
@@ -226,22 +263,50 @@ impl AlignedTrack {
             i += 1;
             t = 0.0;
         }
+        self.at(i, &Hermite::at(t, self.dx))
+    }
+
+    /// Height and slope at the fraction `w` of segment `i` (clamped at the end).
+    #[inline]
+    fn at(&self, i: usize, w: &Hermite) -> (f64, f64) {
+        let last = self.points.len() - 1;
         if i >= last {
-            return (self.heights[last], self.slopes[last]);
+            return (self.points[last][0], self.points[last][1]);
         }
-        let (p0, p1) = (self.heights[i], self.heights[i + 1]);
-        let (m0, m1) = (self.slopes[i] * self.dx, self.slopes[i + 1] * self.dx);
-        let t2 = t * t;
-        let t3 = t2 * t;
-        let h = (2.0 * t3 - 3.0 * t2 + 1.0) * p0
-            + (t3 - 2.0 * t2 + t) * m0
-            + (-2.0 * t3 + 3.0 * t2) * p1
-            + (t3 - t2) * m1;
-        let d = (6.0 * t2 - 6.0 * t) * p0
-            + (3.0 * t2 - 4.0 * t + 1.0) * m0
-            + (-6.0 * t2 + 6.0 * t) * p1
-            + (3.0 * t2 - 2.0 * t) * m1;
-        (h, d * self.inv_dx)
+        let ([p0, s0], [p1, s1]) = (self.points[i], self.points[i + 1]);
+        (
+            w.h[0] * p0 + w.h[1] * s0 + w.h[2] * p1 + w.h[3] * s1,
+            w.d[0] * p0 + w.d[1] * s0 + w.d[2] * p1 + w.d[3] * s1,
+        )
+    }
+}
+
+/// Weights of the cubic Hermite interpolant at a fraction `t` of a segment
+/// of length `dx`, applied to (p0, slope0, p1, slope1): `h` gives the
+/// height, `d` the slope.
+#[derive(Debug, Clone, Copy)]
+struct Hermite {
+    h: [f64; 4],
+    d: [f64; 4],
+}
+
+impl Hermite {
+    fn at(t: f64, dx: f64) -> Self {
+        let (t2, t3) = (t * t, t * t * t);
+        Hermite {
+            h: [
+                2.0 * t3 - 3.0 * t2 + 1.0,
+                (t3 - 2.0 * t2 + t) * dx,
+                -2.0 * t3 + 3.0 * t2,
+                (t3 - t2) * dx,
+            ],
+            d: [
+                (6.0 * t2 - 6.0 * t) / dx,
+                3.0 * t2 - 4.0 * t + 1.0,
+                (-6.0 * t2 + 6.0 * t) / dx,
+                3.0 * t2 - 2.0 * t,
+            ],
+        }
     }
 }
 
@@ -256,14 +321,37 @@ pub fn simulate(
     Ok((sim, out))
 }
 
+/// Where the road inputs in `Stepper::inputs` were read.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum InputsAt {
+    Nowhere,
+    /// Any time (f64 bits), inside steps cut at contact switches.
+    Time(u64),
+}
+
 struct Stepper<'s> {
     sim: &'s Simulation,
     eval: Evaluator<'s>,
-    k: Vec<Vec<f64>>,
+    /// State length.
+    len: usize,
+    stages: usize,
+    /// Stage derivatives, `stages × len`, stage after stage.
+    k: Vec<f64>,
     stage: Vec<f64>,
+    /// Per stage, then for the step's end: the time fraction c and the
+    /// road weights at c (regular steps).
+    stage_c: Vec<f64>,
+    stage_w: Vec<Hermite>,
+    /// Per stage: the nonzero (j, a_sj) of its row.
+    stage_a: Vec<Vec<(usize, f64)>>,
+    /// Weights b of the update.
+    b: Vec<f64>,
+    /// Road inputs at one time (steps cut at contact switches, output).
     inputs: Vec<TyreInput>,
-    /// Time at which `inputs` were read (NaN: never).
-    inputs_time: f64,
+    inputs_at: InputsAt,
+    /// Road inputs of the current regular step: per stage, then at its
+    /// end, `n_tyres` each.
+    step_inputs: Vec<TyreInput>,
     /// Each tyre's distance behind the leading axle, m.
     lags: Vec<f64>,
     contact: Vec<bool>,
@@ -273,27 +361,53 @@ impl<'s> Stepper<'s> {
     fn new(sim: &'s Simulation) -> Self {
         let eval = Evaluator::new(&sim.model);
         let len = eval.layout.len();
-        let stages = sim.settings.integrator.tableau().stages();
+        let tab = sim.settings.integrator.tableau();
+        let stages = tab.stages();
         let nt = sim.model.tyres.len();
+        let dx = sim.settings.speed_mps * sim.settings.dt_s;
         Stepper {
             sim,
             eval,
-            k: vec![vec![0.0; len]; stages],
+            len,
+            stages,
+            k: vec![0.0; len * stages],
             stage: vec![0.0; len],
+            stage_a: tab
+                .a
+                .iter()
+                .map(|row| {
+                    row.iter()
+                        .enumerate()
+                        .filter(|(_, a)| **a != 0.0)
+                        .map(|(j, a)| (j, *a))
+                        .collect()
+                })
+                .collect(),
+            // The stages' fractions and the step's end (c = 1).
+            stage_w: tab
+                .c
+                .iter()
+                .chain([&1.0])
+                .map(|&c| Hermite::at(c, dx))
+                .collect(),
+            stage_c: tab.c.iter().copied().chain([1.0]).collect(),
+            b: tab.b.to_vec(),
             inputs: vec![TyreInput::default(); nt],
-            inputs_time: f64::NAN,
+            inputs_at: InputsAt::Nowhere,
+            step_inputs: vec![TyreInput::default(); nt * (stages + 1)],
             lags: sim.model.tyres.iter().map(|t| t.lag_m).collect(),
             contact: vec![true; nt],
         }
     }
 
+    /// Road inputs at any time t.
     #[inline]
     fn set_inputs(&mut self, t: f64) {
-        // The end of one step is the start of the next: don't read the road twice.
-        if t == self.inputs_time {
+        let at = InputsAt::Time(t.to_bits());
+        if at == self.inputs_at {
             return;
         }
-        self.inputs_time = t;
+        self.inputs_at = at;
         let v = self.sim.settings.speed_mps;
         let x = v * t;
         for ((input, track), lag) in self
@@ -310,50 +424,125 @@ impl<'s> Stepper<'s> {
         }
     }
 
+    /// Road inputs of regular step `step` at every stage and at its end,
+    /// read straight from the aligned grid (one pass over the tyres).
+    fn fill_step_inputs(&mut self, step: usize) {
+        let nt = self.lags.len();
+        let v = self.sim.settings.speed_mps;
+        let dx = v * self.sim.settings.dt_s;
+        let points = self.stage_w.len();
+        for (i, (track, lag)) in self.sim.tyre_tracks.iter().zip(&self.lags).enumerate() {
+            for (p, (w, c)) in self.stage_w.iter().zip(&self.stage_c).enumerate() {
+                let x = dx * (step as f64 + c) - lag;
+                let (h, s) = track.at_grid(step + GRID_LEAD, w, x);
+                self.step_inputs[p * nt + i] = TyreInput {
+                    height_m: h,
+                    rate_mps: v * s,
+                };
+            }
+            debug_assert_eq!(points, self.stages + 1);
+        }
+    }
+
     /// One RK step of size h from (t, y) into `out`, with the contact modes
-    /// fixed. If `k1_ready`, `self.k[0]` already holds f(t, y).
-    fn rk_step(&mut self, t: f64, y: &[f64], h: f64, out: &mut [f64], k1_ready: bool) {
-        let tab = self.sim.settings.integrator.tableau();
-        for s in 0..tab.stages() {
+    /// fixed. If `k1_ready`, the first stage already holds f(t, y). `grid`:
+    /// the index of a regular (uncut) step, whose road inputs come from the
+    /// aligned grid directly.
+    fn rk_step(
+        &mut self,
+        t: f64,
+        y: &[f64],
+        h: f64,
+        out: &mut [f64],
+        k1_ready: bool,
+        grid: Option<usize>,
+    ) {
+        let len = self.len;
+        let y = &y[..len];
+        for s in 0..self.stages {
             if s == 0 && k1_ready {
                 continue;
             }
-            self.stage.copy_from_slice(y);
-            for (j, &a) in tab.a[s].iter().enumerate() {
-                if a != 0.0 {
-                    let ha = h * a;
-                    for (st, kj) in self.stage.iter_mut().zip(&self.k[j]) {
-                        *st += ha * kj;
+            if grid.is_none() {
+                self.set_inputs(t + self.stage_c[s] * h);
+            }
+            let (done, rest) = self.k.split_at_mut(s * len);
+            let stage = &mut self.stage[..len];
+            match self.stage_a[s].as_slice() {
+                [] => stage.copy_from_slice(y),
+                [(j, a)] => {
+                    let (kj, ha) = (&done[j * len..(j + 1) * len], h * a);
+                    for ((st, y), k) in stage.iter_mut().zip(y).zip(kj) {
+                        *st = y + ha * k;
+                    }
+                }
+                terms => {
+                    for (i, st) in stage.iter_mut().enumerate() {
+                        *st = y[i]
+                            + terms
+                                .iter()
+                                .map(|(j, a)| h * a * done[j * len + i])
+                                .sum::<f64>();
                     }
                 }
             }
-            self.set_inputs(t + tab.c[s] * h);
-            let (ks, rest) = self.k.split_at_mut(s);
-            let _ = ks;
+            let nt = self.lags.len();
+            let inputs = match grid {
+                Some(_) => &self.step_inputs[s * nt..(s + 1) * nt],
+                None => &self.inputs[..],
+            };
             self.eval
-                .rhs(&self.stage, &self.inputs, &self.contact, &mut rest[0], None);
+                .rhs(&self.stage, inputs, &self.contact, &mut rest[..len], None);
         }
-        out.copy_from_slice(y);
-        for (s, &b) in tab.b.iter().enumerate() {
-            let hb = h * b;
-            for (o, ks) in out.iter_mut().zip(&self.k[s]) {
-                *o += hb * ks;
+        let out = &mut out[..len];
+        match (self.stages, self.b.as_slice()) {
+            (4, &[b0, b1, b2, b3]) => {
+                let (k0, r) = self.k.split_at(len);
+                let (k1, r) = r.split_at(len);
+                let (k2, k3) = r.split_at(len);
+                let (b0, b1, b2, b3) = (h * b0, h * b1, h * b2, h * b3);
+                for i in 0..len {
+                    out[i] = y[i] + b0 * k0[i] + b1 * k1[i] + b2 * k2[i] + b3 * k3[i];
+                }
+            }
+            (3, &[b0, b1, b2]) => {
+                let (k0, r) = self.k.split_at(len);
+                let (k1, k2) = r.split_at(len);
+                let (b0, b1, b2) = (h * b0, h * b1, h * b2);
+                for i in 0..len {
+                    out[i] = y[i] + b0 * k0[i] + b1 * k1[i] + b2 * k2[i];
+                }
+            }
+            _ => {
+                for (i, o) in out.iter_mut().enumerate() {
+                    *o = y[i]
+                        + self
+                            .b
+                            .iter()
+                            .enumerate()
+                            .map(|(s, b)| h * b * self.k[s * len + i])
+                            .sum::<f64>();
+                }
             }
         }
     }
 
-    /// The first tyre whose mode disagrees with its force at (t, y).
-    fn inconsistent(&mut self, t: f64, y: &[f64]) -> Option<(usize, f64)> {
+    /// f(t, y) into the first stage.
+    fn recompute_k1(&mut self, t: f64, y: &[f64]) {
         self.set_inputs(t);
-        let mut worst = None;
-        for i in 0..self.contact.len() {
-            let g = self.eval.contact_function(i, y, self.inputs[i]);
-            if (self.contact[i] && g < 0.0) || (!self.contact[i] && g > 0.0) {
-                worst = Some((i, g));
-                break;
-            }
-        }
-        worst
+        let len = self.len;
+        self.eval
+            .rhs(y, &self.inputs, &self.contact, &mut self.k[..len], None);
+    }
+
+    /// The first tyre whose mode disagrees with its force at `y` under the
+    /// current inputs.
+    #[inline]
+    fn inconsistent(&self, y: &[f64], inputs: &[TyreInput]) -> Option<usize> {
+        (0..self.contact.len()).find(|&i| {
+            let g = self.eval.contact_function(i, y, inputs[i]);
+            (self.contact[i] && g < 0.0) || (!self.contact[i] && g > 0.0)
+        })
     }
 
     fn run(mut self) -> Result<RunOutput, SolveError> {
@@ -361,6 +550,7 @@ impl<'s> Stepper<'s> {
         let set = &sim.settings;
         let lay = self.eval.layout;
         let n = lay.n;
+        let len = self.len;
         let steps = (set.duration_s / set.dt_s).round() as usize;
         let every = set.output_every.max(1);
         let mut out = RunOutput::with_names(&sim.model);
@@ -374,178 +564,201 @@ impl<'s> Stepper<'s> {
             .iter()
             .map(|s| s.upper.value(&sim.equilibrium.q) - s.lower.value(&sim.equilibrium.q))
             .collect();
-        let cap = steps / every + 1;
-        reserve(&mut out, cap);
+        reserve(&mut out, steps / every + 1, set.outputs);
 
-        let mut y = vec![0.0; lay.len()];
+        let mut y = vec![0.0; len];
         y[..n].copy_from_slice(&sim.equilibrium.q);
         let mut y_new = y.clone();
-        let mut yc = y.clone();
+        let mut y_b = y.clone();
         let mut probe = Probe::for_model(&sim.model);
+        let nt = self.lags.len();
+        let end = self.stages * nt..(self.stages + 1) * nt;
         self.set_inputs(0.0);
         let e0 = self.eval.energies(&y, &self.inputs);
         for i in 0..self.contact.len() {
             self.contact[i] = self.eval.contact_function(i, &y, self.inputs[i]) > 0.0;
         }
         let h = set.dt_s;
-        let bound = 1e3; // |q| beyond this (m or rad) is an explosion, not a vehicle
         for step in 0..=steps {
             let t = step as f64 * h;
             // k1 = f(t, y), recorded when this is an output sample.
-            self.set_inputs(t);
-            let record = step % every == 0;
-            {
-                let (k1, _) = self.k.split_at_mut(1);
-                self.eval.rhs(
-                    &y,
-                    &self.inputs,
-                    &self.contact,
-                    &mut k1[0],
-                    if record { Some(&mut probe) } else { None },
-                );
+            if step < steps {
+                self.fill_step_inputs(step);
+            } else {
+                self.set_inputs(t);
+                self.step_inputs[..nt].copy_from_slice(&self.inputs);
             }
+            let record = step % every == 0;
+            self.eval.rhs(
+                &y,
+                &self.step_inputs[..nt],
+                &self.contact,
+                &mut self.k[..len],
+                if record { Some(&mut probe) } else { None },
+            );
             if record {
+                // (push_sample reads the road heights from `inputs`.)
+                self.inputs.copy_from_slice(&self.step_inputs[..nt]);
+                self.inputs_at = InputsAt::Nowhere;
                 let (ke, pe) = self.eval.energies(&y, &self.inputs);
                 self.push_sample(&mut out, t, &y, &probe, ke, pe, e0, &spring_static);
             }
             if step == steps {
                 break;
             }
-            // Step to t + h, cutting it at contact switches.
-            let mut t_local = t;
-            let mut remaining = h;
-            let mut k1_ready = true;
-            for _event in 0..16 {
-                yc.copy_from_slice(&y);
-                self.rk_step(t_local, &yc, remaining, &mut y_new, k1_ready);
-                // Without events so far the step ends exactly on the grid.
-                let t_end = if t_local == t {
-                    (step + 1) as f64 * h
-                } else {
-                    t_local + remaining
-                };
-                let Some((tyre, _)) = self.inconsistent(t_end, &y_new) else {
-                    std::mem::swap(&mut y, &mut y_new);
-                    remaining = 0.0;
-                    break;
-                };
-                // Illinois on g(h') for this tyre; keep the bracket end where
-                // the mode has switched.
-                let mut a = 0.0;
-                let mut b = remaining;
-                self.set_inputs(t_local);
-                let mut ga = self.eval.contact_function(tyre, &yc, self.inputs[tyre]);
-                self.set_inputs(t_local + b);
-                let mut gb = self.eval.contact_function(tyre, &y_new, self.inputs[tyre]);
-                let mut side = 0;
-                let mut y_b = y_new.clone();
-                for _ in 0..60 {
-                    if b - a <= 1e-13 * h.max(1e-300) * 1e3 {
-                        break;
-                    }
-                    let m = if ga != gb {
-                        (a * gb - b * ga) / (gb - ga)
-                    } else {
-                        0.5 * (a + b)
-                    };
-                    let m = m.clamp(a + 0.01 * (b - a), b - 0.01 * (b - a));
-                    self.recompute_k1(t_local, &yc);
-                    self.rk_step(t_local, &yc, m, &mut y_new, true);
-                    self.set_inputs(t_local + m);
-                    let gm = self.eval.contact_function(tyre, &y_new, self.inputs[tyre]);
-                    let switched = if self.contact[tyre] {
-                        gm < 0.0
-                    } else {
-                        gm > 0.0
-                    };
-                    if switched {
-                        b = m;
-                        gb = gm;
-                        y_b.copy_from_slice(&y_new);
-                        if side == -1 {
-                            ga *= 0.5;
-                        }
-                        side = -1;
-                    } else {
-                        a = m;
-                        ga = gm;
-                        if side == 1 {
-                            gb *= 0.5;
-                        }
-                        side = 1;
-                    }
-                }
-                y.copy_from_slice(&y_b);
-                self.contact[tyre] = !self.contact[tyre];
-                t_local += b;
-                remaining -= b;
-                if remaining <= 1e-15 * h {
-                    remaining = 0.0;
-                    break;
-                }
-                yc.copy_from_slice(&y);
-                self.recompute_k1(t_local, &yc);
-                k1_ready = true;
-            }
-            if remaining > 0.0 {
-                // Too many switches in one step (chattering): finish plainly.
-                yc.copy_from_slice(&y);
-                self.recompute_k1(t_local, &yc);
-                self.rk_step(t_local, &yc, remaining, &mut y_new, true);
+            self.rk_step(t, &y, h, &mut y_new, true, Some(step));
+            if let Some(tyre) = self.inconsistent(&y_new, &self.step_inputs[end.clone()]) {
+                self.step_with_switches(step, tyre, &mut y, &mut y_new, &mut y_b);
+            } else {
                 std::mem::swap(&mut y, &mut y_new);
             }
-            // Keep modes consistent with the new state (touchdown/lift-off
-            // exactly at the grid point).
-            if let Some(reason) = self.check(&y, bound) {
-                let tn = t + h;
-                let state = (0..n)
-                    .map(|i| {
-                        format!(
-                            "{} = {:.4e} {}",
-                            sim.model.dofs[i].name,
-                            y[i] - sim.equilibrium.q[i],
-                            sim.model.dofs[i].kind.unit()
-                        )
-                    })
-                    .collect::<Vec<_>>()
-                    .join(", ");
-                let dt_max = sim.max_stable_dt();
-                let likely = if h > dt_max {
-                    format!(
-                        "step dt = {h} s too large for the stiffest mode ({}); {} is stable for dt < {:.3e} s",
-                        sim.stiffest.1,
-                        set.integrator.name(),
-                        dt_max
-                    )
-                } else {
-                    format!(
-                        "dt = {h} s is within the linear stability limit ({dt_max:.3e} s for {}); check the road input (steep or discontinuous) and nonlinear elements (very stiff stops)",
-                        set.integrator.name()
-                    )
-                };
-                let kept = out.len();
-                return Err(SolveError::Unstable {
-                    t_s: tn,
-                    reason,
-                    state,
-                    likely,
-                    kept,
-                    partial: Box::new(out),
-                });
+            if let Some(reason) = self.check(&y) {
+                return Err(self.unstable(t + h, reason, &y, out));
             }
         }
         Ok(out)
     }
 
-    fn recompute_k1(&mut self, t: f64, y: &[f64]) {
-        self.set_inputs(t);
-        let (k1, _) = self.k.split_at_mut(1);
-        self.eval
-            .rhs(y, &self.inputs, &self.contact, &mut k1[0], None);
+    /// Step `step` from `y` (into `y`), cut at each contact switch: the
+    /// first switching tyre is `tyre`; `y_new` holds the uncut step's end.
+    fn step_with_switches(
+        &mut self,
+        step: usize,
+        mut tyre: usize,
+        y: &mut Vec<f64>,
+        y_new: &mut Vec<f64>,
+        y_b: &mut Vec<f64>,
+    ) {
+        let h = self.sim.settings.dt_s;
+        let t = step as f64 * h;
+        let mut t_local = t;
+        let mut remaining = h;
+        for _event in 0..16 {
+            // Illinois on g(h') for this tyre; keep the bracket end where
+            // the mode has switched.
+            let mut a = 0.0;
+            let mut b = remaining;
+            self.set_inputs(t_local);
+            let mut ga = self.eval.contact_function(tyre, y, self.inputs[tyre]);
+            self.set_inputs(t_local + b);
+            let mut gb = self.eval.contact_function(tyre, y_new, self.inputs[tyre]);
+            let mut side = 0;
+            y_b.copy_from_slice(y_new);
+            for _ in 0..60 {
+                if b - a <= 1e-10 * h {
+                    break;
+                }
+                let m = if ga != gb {
+                    (a * gb - b * ga) / (gb - ga)
+                } else {
+                    0.5 * (a + b)
+                };
+                let m = m.clamp(a + 0.01 * (b - a), b - 0.01 * (b - a));
+                self.recompute_k1(t_local, y);
+                self.rk_step(t_local, y, m, y_new, true, None);
+                self.set_inputs(t_local + m);
+                let gm = self.eval.contact_function(tyre, y_new, self.inputs[tyre]);
+                let switched = if self.contact[tyre] {
+                    gm < 0.0
+                } else {
+                    gm > 0.0
+                };
+                if switched {
+                    b = m;
+                    gb = gm;
+                    y_b.copy_from_slice(y_new);
+                    if side == -1 {
+                        ga *= 0.5;
+                    }
+                    side = -1;
+                } else {
+                    a = m;
+                    ga = gm;
+                    if side == 1 {
+                        gb *= 0.5;
+                    }
+                    side = 1;
+                }
+            }
+            y.copy_from_slice(y_b);
+            self.contact[tyre] = !self.contact[tyre];
+            t_local += b;
+            remaining -= b;
+            if remaining <= 1e-15 * h {
+                return;
+            }
+            // The rest of the step in the new mode; the step's end lies on
+            // the grid.
+            self.recompute_k1(t_local, y);
+            self.rk_step(t_local, y, remaining, y_new, true, None);
+            self.set_inputs((step + 1) as f64 * h);
+            match self.inconsistent(y_new, &self.inputs) {
+                None => {
+                    std::mem::swap(y, y_new);
+                    return;
+                }
+                Some(next) => tyre = next,
+            }
+        }
+        // Too many switches in one step (chattering): finish plainly.
+        self.recompute_k1(t_local, y);
+        self.rk_step(t_local, y, remaining, y_new, true, None);
+        std::mem::swap(y, y_new);
     }
 
-    fn check(&self, y: &[f64], bound: f64) -> Option<String> {
+    fn unstable(&self, t_s: f64, reason: String, y: &[f64], out: RunOutput) -> SolveError {
+        let sim = self.sim;
+        let set = &sim.settings;
+        let h = set.dt_s;
+        let state = (0..self.eval.layout.n)
+            .map(|i| {
+                format!(
+                    "{} = {:.4e} {}",
+                    sim.model.dofs[i].name,
+                    y[i] - sim.equilibrium.q[i],
+                    sim.model.dofs[i].kind.unit()
+                )
+            })
+            .collect::<Vec<_>>()
+            .join(", ");
+        let dt_max = sim.max_stable_dt();
+        let likely = if h > dt_max {
+            format!(
+                "step dt = {h} s too large for the stiffest mode ({}); {} is stable for dt < {:.3e} s",
+                sim.stiffest.1,
+                set.integrator.name(),
+                dt_max
+            )
+        } else {
+            format!(
+                "dt = {h} s is within the linear stability limit ({dt_max:.3e} s for {}); check the road input (steep or discontinuous) and nonlinear elements (very stiff stops)",
+                set.integrator.name()
+            )
+        };
+        SolveError::Unstable {
+            t_s,
+            reason,
+            state,
+            likely,
+            kept: out.len(),
+            partial: Box::new(out),
+        }
+    }
+
+    /// Why the state is not a vehicle's any more, if it is not: a value that
+    /// is not finite, or a DOF more than [`EXPLOSION_BOUND`] from static.
+    #[inline]
+    fn check(&self, y: &[f64]) -> Option<String> {
         let n = self.eval.layout.n;
+        let q0 = &self.sim.equilibrium.q;
+        let fine = y.iter().all(|v| v.is_finite())
+            && y[..n]
+                .iter()
+                .zip(q0)
+                .all(|(q, q0)| (q - q0).abs() <= EXPLOSION_BOUND);
+        if fine {
+            return None;
+        }
         if let Some(i) = y.iter().position(|v| !v.is_finite()) {
             let what = if i < n {
                 self.sim.model.dofs[i].name.clone()
@@ -554,13 +767,13 @@ impl<'s> Stepper<'s> {
             };
             return Some(format!("{what} is not finite"));
         }
-        if let Some(i) = (0..n).find(|&i| (y[i] - self.sim.equilibrium.q[i]).abs() > bound) {
-            return Some(format!(
-                "{} left ±{bound} from static",
-                self.sim.model.dofs[i].name
-            ));
-        }
-        None
+        let i = (0..n).find(|&i| (y[i] - q0[i]).abs() > EXPLOSION_BOUND)?;
+        let dof = &self.sim.model.dofs[i];
+        Some(format!(
+            "{} moved more than {EXPLOSION_BOUND} {} from static",
+            dof.name,
+            dof.kind.unit()
+        ))
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -578,50 +791,59 @@ impl<'s> Stepper<'s> {
         let sim = self.sim;
         let lay = self.eval.layout;
         let n = lay.n;
-        let dy = &self.k[0];
+        let full = sim.settings.outputs == Outputs::Full;
+        let dy = &self.k[..self.len];
         out.time_s.push(t);
         let x = sim.settings.speed_mps * t;
         out.distance_m.push(x);
         for (i, d) in out.dofs.iter_mut().enumerate() {
-            d.displacement.push(y[i] - sim.equilibrium.q[i]);
-            d.velocity.push(y[n + i]);
+            if full {
+                d.displacement.push(y[i] - sim.equilibrium.q[i]);
+                d.velocity.push(y[n + i]);
+            }
             d.acceleration.push(dy[n + i]);
         }
         let mut dissipated = 0.0;
         let mut work = 0.0;
         for (i, ts) in out.tyres.iter_mut().enumerate() {
             ts.force_n.push(probe.tyre_force_n[i]);
-            ts.deflection_m.push(probe.tyre_compression_m[i]);
             ts.in_contact.push(probe.tyre_force_n[i] > 0.0);
-            let tyre = &sim.model.tyres[i];
-            // Without enveloping the effective road is the road.
-            let raw = if tyre.envelope.is_some() {
-                sim.raw_tracks[i].eval(x - tyre.lag_m).0
-            } else {
-                self.inputs[i].height_m
-            };
-            ts.road_m.push(raw);
-            ts.road_effective_m.push(self.inputs[i].height_m);
             ts.damping_power_w.push(probe.tyre_power_w[i]);
             let e = y[lay.tyre_energy() + i];
             let w = y[lay.road_work() + i];
             ts.damping_energy_j.push(e);
-            ts.road_work_j.push(w);
             dissipated += e;
             work += w;
+            if full {
+                ts.deflection_m.push(probe.tyre_compression_m[i]);
+                let tyre = &sim.model.tyres[i];
+                // Without enveloping the effective road is the road.
+                let raw = if tyre.envelope.is_some() {
+                    sim.raw_tracks[i].eval(x - tyre.lag_m).0
+                } else {
+                    self.inputs[i].height_m
+                };
+                ts.road_m.push(raw);
+                ts.road_effective_m.push(self.inputs[i].height_m);
+                ts.road_work_j.push(w);
+            }
         }
         for (i, ds) in out.dampers.iter_mut().enumerate() {
-            ds.force_n.push(probe.damper_force_n[i]);
-            ds.velocity_mps.push(probe.damper_velocity_mps[i]);
             ds.power_w.push(probe.damper_power_w[i]);
             let e = y[lay.damper_energy() + i];
             ds.energy_j.push(e);
             dissipated += e;
+            if full {
+                ds.force_n.push(probe.damper_force_n[i]);
+                ds.velocity_mps.push(probe.damper_velocity_mps[i]);
+            }
         }
-        for (i, ss) in out.springs.iter_mut().enumerate() {
-            ss.force_n.push(probe.spring_force_n[i]);
-            ss.travel_m
-                .push(probe.spring_extension_m[i] - spring_static[i]);
+        if full {
+            for (i, ss) in out.springs.iter_mut().enumerate() {
+                ss.force_n.push(probe.spring_force_n[i]);
+                ss.travel_m
+                    .push(probe.spring_extension_m[i] - spring_static[i]);
+            }
         }
         let en = &mut out.energy;
         let (kinetic, potential) = (ke - e0.0, pe - e0.1);
@@ -633,36 +855,52 @@ impl<'s> Stepper<'s> {
     }
 }
 
-fn reserve(out: &mut RunOutput, cap: usize) {
+fn reserve(out: &mut RunOutput, cap: usize, outputs: Outputs) {
+    let full = outputs == Outputs::Full;
+    let cap_full = if full { cap } else { 0 };
     out.time_s.reserve(cap);
     out.distance_m.reserve(cap);
     for d in &mut out.dofs {
-        d.displacement.reserve(cap);
-        d.velocity.reserve(cap);
+        d.displacement.reserve(cap_full);
+        d.velocity.reserve(cap_full);
         d.acceleration.reserve(cap);
     }
     for t in &mut out.tyres {
         for v in [
             &mut t.force_n,
+            &mut t.damping_power_w,
+            &mut t.damping_energy_j,
+        ] {
+            v.reserve(cap);
+        }
+        for v in [
             &mut t.deflection_m,
             &mut t.road_m,
             &mut t.road_effective_m,
-            &mut t.damping_power_w,
-            &mut t.damping_energy_j,
             &mut t.road_work_j,
         ] {
-            v.reserve(cap);
+            v.reserve(cap_full);
         }
         t.in_contact.reserve(cap);
     }
     for d in &mut out.dampers {
-        for v in [
-            &mut d.force_n,
-            &mut d.velocity_mps,
-            &mut d.power_w,
-            &mut d.energy_j,
-        ] {
-            v.reserve(cap);
-        }
+        d.power_w.reserve(cap);
+        d.energy_j.reserve(cap);
+        d.force_n.reserve(cap_full);
+        d.velocity_mps.reserve(cap_full);
+    }
+    for s in &mut out.springs {
+        s.force_n.reserve(cap_full);
+        s.travel_m.reserve(cap_full);
+    }
+    let e = &mut out.energy;
+    for v in [
+        &mut e.kinetic_j,
+        &mut e.potential_j,
+        &mut e.dissipated_j,
+        &mut e.work_j,
+        &mut e.residual_j,
+    ] {
+        v.reserve(cap);
     }
 }

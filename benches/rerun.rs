@@ -3,7 +3,9 @@
 //! 270 000 samples, all series, 3D scene at 60 frames per simulated second.
 //!
 //! `cargo bench --bench rerun` prints the file sizes (full rate and decimated)
-//! before the timings.
+//! before the timings. The synthetic output has 25 series, two of them exact
+//! duplicates that are not logged (the effective road equals the road, the
+//! only tyre's road work is the ledger's work): 23 series are written.
 
 use std::time::Instant;
 
@@ -15,6 +17,8 @@ use roadrig::road::{Road, Track};
 use roadrig::solve::output::RunOutput;
 
 const N: usize = 270_000;
+/// Series written (25 in the output, less the two exact duplicates).
+const SERIES: usize = 23;
 const DT: f64 = 1e-3;
 const SPEED: f64 = 40.0 / 3.6;
 
@@ -157,9 +161,9 @@ fn bench(c: &mut Criterion) {
         let dt = t0.elapsed();
         let size = std::fs::metadata(&path).unwrap().len();
         eprintln!(
-            "rerun bus-like: {N} samples, decimate {decimate}: {:.1} MB ({:.2} B/sample/series incl. scene), written in {:.3} s",
+            "rerun bus-like: {N} samples, decimate {decimate}: {:.1} MB ({:.2} B/sample/series incl. scene, {SERIES} series), written in {:.3} s",
             size as f64 / 1e6,
-            size as f64 / (N.div_ceil(decimate) as f64 * 26.0),
+            size as f64 / (N.div_ceil(decimate) as f64 * SERIES as f64),
             dt.as_secs_f64()
         );
     }

@@ -8,10 +8,18 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use re_chunk::Chunk;
+use re_chunk::external::arrow::array::{Array, Float64Array, ListArray, StructArray};
+use re_chunk::external::arrow::datatypes::DataType;
 use re_log_encoding::DecoderApp;
 use re_sdk::StoreKind;
+use re_sdk::lenses::Selector;
 use re_sdk::log::LogMsg;
-use re_sdk_types::archetypes::{Scalars, TextDocument, Transform3D};
+use re_sdk_types::ComponentIdentifier;
+use re_sdk_types::archetypes::{Scalars, SeriesLines, TextDocument, Transform3D};
+use re_sdk_types::blueprint::archetypes::{
+    ActiveVisualizers, ViewBlueprint, VisualizerInstruction,
+};
+use re_sdk_types::blueprint::components::{VisualizerComponentMapping, VisualizerInstructionId};
 use roadrig::model::Model;
 use roadrig::model::test_models::quarter_car;
 use roadrig::record::rerun::{Recorder, RecordingInfo, RerunOptions, RerunTarget};
@@ -100,10 +108,37 @@ fn road() -> Road {
     }
 }
 
+/// The full-rate series: one entity, one struct component.
+const SERIES: &str = "/series";
+const SERIES_COMPONENT: &str = "roadrig:series";
+
+fn series_component() -> ComponentIdentifier {
+    ComponentIdentifier::try_new(SERIES_COMPONENT).unwrap()
+}
+
+/// Field paths (`tyres.force.tyre_total`) of the leaves of a struct type.
+fn leaves(dt: &DataType, prefix: &str, out: &mut Vec<String>) {
+    match dt {
+        DataType::Struct(fields) => {
+            for f in fields {
+                let p = if prefix.is_empty() {
+                    f.name().clone()
+                } else {
+                    format!("{prefix}.{}", f.name())
+                };
+                leaves(f.data_type(), &p, out);
+            }
+        }
+        _ => out.push(prefix.to_string()),
+    }
+}
+
 #[derive(Default, Debug)]
 struct Decoded {
     /// entity path -> chunks (recording stores only)
     chunks: BTreeMap<String, Vec<Chunk>>,
+    /// entity path -> chunks of the blueprint stores
+    blueprint: BTreeMap<String, Vec<Chunk>>,
     recordings: BTreeSet<String>,
     blueprints: usize,
     app_ids: BTreeSet<String>,
@@ -148,6 +183,177 @@ impl Decoded {
         }
         rows.sort_by_key(|r| r.0);
         rows
+    }
+
+    /// The `/series` chunks with data.
+    fn series_chunks(&self) -> Vec<&Chunk> {
+        self.chunks
+            .get(SERIES)
+            .map(|c| {
+                c.iter()
+                    .filter(|c| c.components().get_array(series_component()).is_some())
+                    .collect()
+            })
+            .unwrap_or_default()
+    }
+
+    /// Leaves of the `/series` struct (`tyres.force.tyre_total`), in order.
+    fn series_fields(&self) -> Vec<String> {
+        let mut out = vec![];
+        if let Some(c) = self.series_chunks().first() {
+            let list = c.components().get_array(series_component()).unwrap();
+            leaves(list.values().data_type(), "", &mut out);
+        }
+        out
+    }
+
+    /// (sim_time ns, value) of one leaf of `/series` (`tyres.force.tyre_total`, a leading `.` allowed), by time.
+    fn series(&self, field: &str) -> Vec<(i64, f64)> {
+        let mut rows = vec![];
+        for c in self.series_chunks() {
+            let list = c.components().get_array(series_component()).unwrap();
+            // One struct per row.
+            assert_eq!(list.values().len(), c.num_rows());
+            let mut a = list.values().clone();
+            for part in field.trim_start_matches('.').split('.') {
+                let st = a.as_any().downcast_ref::<StructArray>().expect("struct");
+                a = st
+                    .column_by_name(part)
+                    .unwrap_or_else(|| panic!("no field {field}"))
+                    .clone();
+            }
+            let v = a.as_any().downcast_ref::<Float64Array>().expect("f64 leaf");
+            let times = c.timelines().get(&"sim_time".into()).expect("sim_time");
+            rows.extend(
+                times
+                    .times_raw()
+                    .iter()
+                    .copied()
+                    .zip(v.values().iter().copied()),
+            );
+        }
+        rows.sort_by_key(|r| r.0);
+        rows
+    }
+
+    /// What the viewer plots for a selector: Rerun's own selector engine run on `/series`, by time.
+    fn series_via_selector(&self, selector: &str) -> Vec<(i64, f64)> {
+        let sel = Selector::parse(selector).unwrap_or_else(|e| panic!("{selector}: {e}"));
+        let mut rows = vec![];
+        for c in self.series_chunks() {
+            let list: &ListArray = c.components().get_array(series_component()).unwrap();
+            let got = sel
+                .execute_per_row(list)
+                .unwrap_or_else(|e| panic!("{selector}: {e}"))
+                .expect("selector result");
+            assert_eq!(got.len(), c.num_rows());
+            let times = c.timelines().get(&"sim_time".into()).expect("sim_time");
+            for (k, t) in times.times_raw().iter().enumerate() {
+                let row = got.value(k);
+                let v = row.as_any().downcast_ref::<Float64Array>().expect("f64");
+                assert_eq!(v.len(), 1, "{selector}: one value per row");
+                rows.push((*t, v.value(0)));
+            }
+        }
+        rows.sort_by_key(|r| r.0);
+        rows
+    }
+
+    /// Time-series views of the default layout that plot `/series`:
+    /// view name -> (legend name, selector) per visualizer, in the view's order.
+    fn series_views(&self) -> BTreeMap<String, Vec<(String, String)>> {
+        let mut views = BTreeMap::new();
+        for (path, chunks) in &self.blueprint {
+            let parts: Vec<&str> = path.trim_start_matches('/').split('/').collect();
+            if parts.len() != 2 || parts[0] != "view" {
+                continue;
+            }
+            let base = format!("{path}/ViewContents/overrides{SERIES}/visualizers");
+            let Some(base_chunks) = self.blueprint.get(&base) else {
+                continue;
+            };
+            let name: String = chunks
+                .iter()
+                .flat_map(|c| {
+                    c.iter_slices::<String>(ViewBlueprint::descriptor_display_name().component)
+                        .flatten()
+                        .map(|s| s.to_string())
+                        .collect::<Vec<_>>()
+                })
+                .last()
+                .expect("view name");
+            let ids: Vec<String> = base_chunks
+                .iter()
+                .flat_map(|c| {
+                    c.iter_component::<VisualizerInstructionId>(
+                        ActiveVisualizers::descriptor_instruction_ids().component,
+                    )
+                    .flat_map(|b| b.iter().map(|id| id.to_string()).collect::<Vec<_>>())
+                    .collect::<Vec<_>>()
+                })
+                .collect();
+            let mut list = vec![];
+            for id in ids {
+                let vc = &self.blueprint[&format!("{base}/{id}")];
+                let mut legend = None;
+                let mut selector = None;
+                for c in vc {
+                    for n in c
+                        .iter_slices::<String>(SeriesLines::descriptor_names().component)
+                        .flatten()
+                    {
+                        legend = Some(n.to_string());
+                    }
+                    for maps in c.iter_component::<VisualizerComponentMapping>(
+                        VisualizerInstruction::descriptor_component_map().component,
+                    ) {
+                        for m in maps.iter() {
+                            let m = &m.0;
+                            if m.target.as_str() == Scalars::descriptor_scalars().component.as_str()
+                            {
+                                assert_eq!(
+                                    m.source_component.as_ref().map(|s| s.as_str()),
+                                    Some(SERIES_COMPONENT)
+                                );
+                                selector = m.selector.as_ref().map(|s| s.to_string());
+                            }
+                        }
+                    }
+                }
+                list.push((legend.expect("legend name"), selector.expect("selector")));
+            }
+            views.insert(name, list);
+        }
+        views
+    }
+
+    /// Every series view's selectors give, through Rerun's selector engine,
+    /// the same values as the struct field they name, and every leaf is plotted.
+    fn check_views_plot_every_series(&self) -> BTreeMap<String, Vec<(String, String)>> {
+        let views = self.series_views();
+        assert!(!views.is_empty(), "no series views");
+        let mut plotted = BTreeSet::new();
+        for (view, list) in &views {
+            assert!(!list.is_empty(), "{view}");
+            for (legend, sel) in list {
+                let via = self.series_via_selector(sel);
+                let direct = self.series(sel);
+                assert!(!via.is_empty(), "{view}: {legend} {sel}");
+                assert!(
+                    via.len() == direct.len()
+                        && via
+                            .iter()
+                            .zip(&direct)
+                            .all(|(a, b)| a.0 == b.0 && a.1.to_bits() == b.1.to_bits()),
+                    "{view}: {legend} {sel}"
+                );
+                plotted.insert(sel.trim_start_matches('.').to_string());
+            }
+        }
+        for f in self.series_fields() {
+            assert!(plotted.contains(&f), "{f} is in no view");
+        }
+        views
     }
 
     fn distance(&self, path: &str) -> Vec<i64> {
@@ -198,7 +404,12 @@ fn decode(path: &Path) -> Decoded {
             }
             LogMsg::ArrowMsg(id, arrow) => {
                 let chunk = Chunk::from_arrow_msg(&arrow).expect("chunk");
-                if id.kind() == StoreKind::Recording {
+                if id.kind() == StoreKind::Blueprint {
+                    d.blueprint
+                        .entry(chunk.entity_path().to_string())
+                        .or_default()
+                        .push(chunk);
+                } else if id.kind() == StoreKind::Recording {
                     let comp = re_sdk::RecordingInfo::descriptor_name().component;
                     for n in chunk.iter_slices::<String>(comp).flatten() {
                         d.names.push(n.to_string());
@@ -246,18 +457,9 @@ fn file_roundtrip_matches_run_output() {
     );
 
     let expected = [
-        "/bodies/heave/displacement",
-        "/bodies/heave/velocity",
-        "/bodies/heave/acceleration",
-        "/tyres/force",
-        "/tyres/vertical",
+        "/series",
         "/tyres/contact",
         "/tyres/static_load/tyre",
-        "/suspension/travel",
-        "/suspension/force",
-        "/suspension/damper_velocity",
-        "/energy/power",
-        "/energy/ledger",
         "/run/info",
         "/run/metrics",
         "/run/parameters",
@@ -272,88 +474,150 @@ fn file_roundtrip_matches_run_output() {
         "/scene/vehicle/dampers",
         "/scene/vehicle/wheels/tyre",
         "/scene/vehicle/tyre_forces",
-        "/scene/road/left",
+        "/scene/vehicle/road/left",
     ];
     let have: BTreeSet<&str> = d.chunks.keys().map(|s| s.as_str()).collect();
     for e in expected {
         assert!(have.contains(e), "missing {e}; have {have:?}");
     }
     assert!(
-        !have.contains("/scene/road/right"),
+        !have.contains("/scene/vehicle/road/right"),
         "no right track for a single-track vehicle"
     );
+    assert!(
+        !have.contains("/tyres/force") && !have.contains("/bodies/heave/displacement"),
+        "one entity for all full-rate series: {have:?}"
+    );
 
-    // Full-rate series: one row per sample, values exact, instance order = names.
-    for p in [
-        "/bodies/heave/displacement",
-        "/tyres/force",
-        "/energy/ledger",
-        "/energy/power",
-        "/suspension/force",
-    ] {
-        assert_eq!(d.rows(p), n, "{p}");
-    }
+    // Full-rate series: one row per sample, values exact, in the documented struct.
+    assert_eq!(d.rows(SERIES), n);
+    assert_eq!(
+        d.series_fields(),
+        [
+            "bodies.heave.displacement.sprung",
+            "bodies.heave.displacement.unsprung",
+            "bodies.heave.velocity.sprung",
+            "bodies.heave.velocity.unsprung",
+            "bodies.heave.acceleration.sprung",
+            "bodies.heave.acceleration.unsprung",
+            "tyres.force.tyre_total",
+            "tyres.force.tyre_dynamic",
+            "tyres.vertical.tyre_deflection",
+            "tyres.vertical.tyre_road",
+            "tyres.vertical.tyre_effective_road",
+            "suspension.travel.suspension",
+            "suspension.force.suspension_spring",
+            "suspension.force.suspension_damper",
+            "suspension.damper_velocity.suspension",
+            "energy.power.suspension_damper",
+            "energy.power.tyre_tyre_damping",
+            "energy.ledger.kinetic",
+            "energy.ledger.potential",
+            "energy.ledger.dissipated",
+            "energy.ledger.work",
+            "energy.ledger.residual",
+            "energy.ledger.suspension_damper",
+            "energy.ledger.tyre_tyre_damping",
+            "energy.ledger.tyre_road_work",
+        ]
+    );
     let t = &out.tyres[0];
-    let f = d.scalars("/tyres/force");
-    assert_eq!(f.len(), n);
+    let col = |f: &str| -> Vec<f64> {
+        let s = d.series(f);
+        assert_eq!(s.len(), n, "{f}");
+        s.into_iter().map(|r| r.1).collect()
+    };
+    let f = d.series("tyres.force.tyre_total");
     for &i in &[0, 1, 1234, n - 1] {
         assert_eq!(f[i].0, (out.time_s[i] * 1e9).round() as i64);
-        assert_eq!(f[i].1, vec![t.force_n[i], t.force_n[i] - 4905.0]);
     }
-    let disp = d.scalars("/bodies/heave/displacement");
-    assert_eq!(
-        disp[42].1,
-        vec![out.dofs[0].displacement[42], out.dofs[1].displacement[42]]
-    );
-    let acc = d.scalars("/bodies/heave/acceleration");
-    assert_eq!(
-        acc[43].1,
-        vec![out.dofs[0].acceleration[43], out.dofs[1].acceleration[43]]
-    );
-    let v = d.scalars("/tyres/vertical");
-    assert_eq!(
-        v[4000].1,
-        vec![
-            t.deflection_m[4000],
-            t.road_m[4000],
-            t.road_effective_m[4000]
-        ]
-    );
-    let sf = d.scalars("/suspension/force");
-    assert_eq!(
-        sf[99].1,
-        vec![out.springs[0].force_n[99], out.dampers[0].force_n[99]]
-    );
-    assert_eq!(
-        d.scalars("/suspension/travel")[98].1,
-        vec![out.springs[0].travel_m[98]]
-    );
-    assert_eq!(
-        d.scalars("/suspension/damper_velocity")[97].1,
-        vec![out.dampers[0].velocity_mps[97]]
-    );
-    assert_eq!(
-        d.scalars("/energy/power")[96].1,
-        vec![out.dampers[0].power_w[96], t.damping_power_w[96]]
-    );
-    let ledger = d.scalars("/energy/ledger");
     let e = &out.energy;
-    let k = n - 1;
+    let dmp = &out.dampers[0];
+    let spr = &out.springs[0];
+    let dyn_n: Vec<f64> = t.dynamic_n().collect();
+    for (field, want) in [
+        (
+            "bodies.heave.displacement.sprung",
+            &out.dofs[0].displacement,
+        ),
+        (
+            "bodies.heave.displacement.unsprung",
+            &out.dofs[1].displacement,
+        ),
+        ("bodies.heave.velocity.unsprung", &out.dofs[1].velocity),
+        (
+            "bodies.heave.acceleration.sprung",
+            &out.dofs[0].acceleration,
+        ),
+        (
+            "bodies.heave.acceleration.unsprung",
+            &out.dofs[1].acceleration,
+        ),
+        ("tyres.force.tyre_total", &t.force_n),
+        ("tyres.force.tyre_dynamic", &dyn_n),
+        ("tyres.vertical.tyre_deflection", &t.deflection_m),
+        ("tyres.vertical.tyre_road", &t.road_m),
+        ("tyres.vertical.tyre_effective_road", &t.road_effective_m),
+        ("suspension.travel.suspension", &spr.travel_m),
+        ("suspension.force.suspension_spring", &spr.force_n),
+        ("suspension.force.suspension_damper", &dmp.force_n),
+        ("suspension.damper_velocity.suspension", &dmp.velocity_mps),
+        ("energy.power.suspension_damper", &dmp.power_w),
+        ("energy.power.tyre_tyre_damping", &t.damping_power_w),
+        ("energy.ledger.kinetic", &e.kinetic_j),
+        ("energy.ledger.potential", &e.potential_j),
+        ("energy.ledger.dissipated", &e.dissipated_j),
+        ("energy.ledger.work", &e.work_j),
+        ("energy.ledger.residual", &e.residual_j),
+        ("energy.ledger.suspension_damper", &dmp.energy_j),
+        ("energy.ledger.tyre_tyre_damping", &t.damping_energy_j),
+        ("energy.ledger.tyre_road_work", &t.road_work_j),
+    ] {
+        assert_eq!(col(field), want[..n], "{field}");
+    }
+    assert_eq!(dyn_n[1234], t.force_n[1234] - 4905.0);
+    let dist = d.distance(SERIES);
+    assert_eq!(dist[2500], (out.distance_m[2500] * 1000.0).round() as i64);
+
+    // The default layout: panels grouped by meaning, each series under its legend name,
+    // plotted from its struct field (checked with Rerun's own selector engine).
+    let views = d.check_views_plot_every_series();
+    let legends = |v: &str| -> Vec<&str> {
+        views
+            .get(v)
+            .unwrap_or_else(|| panic!("no view {v}: {:?}", views.keys()))
+            .iter()
+            .map(|(l, _)| l.as_str())
+            .collect()
+    };
+    assert_eq!(legends("Tyre forces"), ["tyre total", "tyre dynamic"]);
     assert_eq!(
-        ledger[k].1,
-        vec![
-            e.kinetic_j[k],
-            e.potential_j[k],
-            e.dissipated_j[k],
-            e.work_j[k],
-            e.residual_j[k],
-            out.dampers[0].energy_j[k],
-            t.damping_energy_j[k],
-            t.road_work_j[k]
+        views["Tyre forces"][0].1, ".tyres.force.tyre_total",
+        "selector"
+    );
+    assert_eq!(
+        legends("Tyre deflection, road at wheels"),
+        ["tyre deflection", "tyre road", "tyre effective road"]
+    );
+    assert_eq!(legends("Body heave"), ["sprung.heave", "unsprung.heave"]);
+    assert_eq!(
+        legends("Spring and damper forces"),
+        ["suspension spring", "suspension damper"]
+    );
+    assert_eq!(
+        legends("Energy ledger"),
+        [
+            "kinetic",
+            "potential",
+            "dissipated",
+            "work",
+            "residual",
+            "suspension damper",
+            "tyre tyre damping",
+            "tyre road work"
         ]
     );
-    let dist = d.distance("/tyres/force");
-    assert_eq!(dist[2500], (out.distance_m[2500] * 1000.0).round() as i64);
+    assert!(!views.contains_key("Pitch"), "no pitch DOF, no pitch panel");
 
     // Contact: first, last and every change.
     let c = &out.tyres[0].in_contact;
@@ -392,10 +656,8 @@ fn file_roundtrip_matches_run_output() {
         .collect();
     assert_eq!(sprung_z.len(), frames);
     assert!((sprung_z[0][2] as f64 - 1.0 - out.dofs[0].displacement[0]).abs() < 1e-6);
-    assert!(
-        d.rows("/scene/road/left") >= 2,
-        "road window refreshed every 15 m over 50 m"
-    );
+    // The road window is drawn in the vehicle frame at every scene frame.
+    assert_eq!(d.rows("/scene/vehicle/road/left"), frames);
 }
 
 #[test]
@@ -413,9 +675,11 @@ fn decimation_and_scene_rate() {
         },
     );
     let d = decode(&path);
-    assert_eq!(d.rows("/tyres/force"), n.div_ceil(3));
-    let f = d.scalars("/tyres/force");
-    assert_eq!(f[5].1[0], out.tyres[0].force_n[15]);
+    assert_eq!(d.rows(SERIES), n.div_ceil(3));
+    let f = d.series("tyres.force.tyre_total");
+    assert_eq!(f.len(), n.div_ceil(3));
+    assert_eq!(f[5].1, out.tyres[0].force_n[15]);
+    assert_eq!(f[5].0, (out.time_s[15] * 1e9).round() as i64);
     let frames = d.rows("/scene/vehicle");
     assert!((250..=252).contains(&frames), "{frames}");
 }
@@ -432,8 +696,12 @@ fn partial_run_is_complete_and_readable() {
     write(&path, &out, &RerunOptions::default());
     let d = decode(&path);
     assert!(d.manifests >= 1);
-    assert_eq!(d.rows("/tyres/force"), 2_999);
-    assert!(d.scalars("/bodies/heave/acceleration")[2_998].1[1].is_nan());
+    assert_eq!(d.rows(SERIES), 2_999);
+    assert!(
+        d.series("bodies.heave.acceleration.unsprung")[2_998]
+            .1
+            .is_nan()
+    );
 
     // Empty output (failed before the first sample): documents only, still a valid file.
     let path = dir.path().join("empty.rrd");
@@ -445,7 +713,7 @@ fn partial_run_is_complete_and_readable() {
     let d = decode(&path);
     assert!(d.manifests >= 1);
     assert!(d.chunks.contains_key("/run/metrics"));
-    assert_eq!(d.rows("/tyres/force"), 0);
+    assert_eq!(d.rows(SERIES), 0);
 }
 
 #[test]
@@ -464,7 +732,7 @@ fn several_runs_in_one_file_are_separate_recordings() {
     rec.finish().unwrap();
     let d = decode(&path);
     assert_eq!(d.recordings.len(), 2);
-    assert_eq!(d.rows("/tyres/force"), 2_000);
+    assert_eq!(d.rows(SERIES), 2_000);
     assert!(
         d.names.iter().any(|n| n.ends_with("72 km/h")),
         "{:?}",
@@ -657,46 +925,124 @@ fn cli_rrd_matches_csv() {
     let d = decode(&rrd);
     assert!(d.manifests >= 1);
     let n = rows.len();
-    assert_eq!(d.rows("/tyres/force"), n);
+    assert_eq!(d.rows(SERIES), n);
     let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1e-12);
-    let check = |entity: &str, instance: usize, column: &str| {
-        let got = d.scalars(entity);
+    let check = |field: &str, column: &str| {
+        let got = d.series(field);
         let want = col(column);
+        assert_eq!(got.len(), n, "{field}");
         for i in [0, 1, n / 3, n / 2, n - 1] {
             assert!(
-                close(got[i].1[instance], want[i]),
-                "{entity}[{instance}] vs {column} at {i}: {} vs {}",
-                got[i].1[instance],
+                close(got[i].1, want[i]),
+                "{field} vs {column} at {i}: {} vs {}",
+                got[i].1,
                 want[i]
             );
         }
     };
     let time = col("time_s");
-    let f = d.scalars("/tyres/force");
+    let f = d.series("tyres.force.tyre_total");
     for i in [0, n / 2, n - 1] {
         assert_eq!(f[i].0, (time[i] * 1e9).round() as i64);
     }
-    check("/tyres/force", 0, "tyre.tyre.force_n");
-    check("/tyres/force", 1, "tyre.tyre.dynamic_n");
-    check("/tyres/vertical", 0, "tyre.tyre.deflection_m");
-    check("/tyres/vertical", 1, "tyre.tyre.road_m");
+    check("tyres.force.tyre_total", "tyre.tyre.force_n");
+    check("tyres.force.tyre_dynamic", "tyre.tyre.dynamic_n");
+    check("tyres.vertical.tyre_deflection", "tyre.tyre.deflection_m");
+    check("tyres.vertical.tyre_road", "tyre.tyre.road_m");
     check(
-        "/bodies/heave/displacement",
-        0,
+        "bodies.heave.displacement.sprung",
         "sprung.heave.displacement_m",
     );
+    check("bodies.heave.velocity.wheel", "wheel.heave.velocity_mps");
     check(
-        "/bodies/heave/acceleration",
-        1,
+        "bodies.heave.acceleration.wheel",
         "wheel.heave.acceleration_mps2",
     );
+    check("suspension.travel.air", "spring.air.travel_m");
+    check("suspension.force.air_spring", "spring.air.force_n");
     check(
-        "/suspension/damper_velocity",
-        0,
+        "suspension.force.suspension_damper",
+        "damper.suspension.force_n",
+    );
+    check(
+        "suspension.damper_velocity.suspension",
         "damper.suspension.velocity_mps",
     );
-    check("/energy/ledger", 4, "energy.residual_j");
-    check("/energy/ledger", 3, "energy.work_j");
+    check(
+        "energy.power.suspension_damper",
+        "damper.suspension.power_w",
+    );
+    check(
+        "energy.power.tyre_tyre_damping",
+        "tyre.tyre.damping_power_w",
+    );
+    check("energy.ledger.kinetic", "energy.kinetic_j");
+    check("energy.ledger.potential", "energy.potential_j");
+    check("energy.ledger.dissipated", "energy.dissipated_j");
+    check("energy.ledger.work", "energy.work_j");
+    check("energy.ledger.residual", "energy.residual_j");
+    check(
+        "energy.ledger.suspension_damper",
+        "damper.suspension.energy_j",
+    );
+    // Exact duplicates are not logged: this tyre does not envelope (the effective road
+    // is the road) and it is the only one (its road work is the ledger's work).
+    assert_eq!(col("tyre.tyre.road_effective_m"), col("tyre.tyre.road_m"));
+    let fields = d.series_fields();
+    assert!(
+        !fields
+            .iter()
+            .any(|f| f.contains("effective_road") || f.contains("road_work")),
+        "{fields:?}"
+    );
+    assert_eq!(fields.len(), 23, "{fields:?}");
+    let views = d.check_views_plot_every_series();
+    assert_eq!(
+        views["Tyre deflection, road at wheels"]
+            .iter()
+            .map(|(l, _)| l.as_str())
+            .collect::<Vec<_>>(),
+        ["tyre deflection", "tyre road"]
+    );
+}
+
+/// Exact duplicates are left out, but not what only looks like one: the
+/// effective road of a tyre with enveloping is logged even where it equals the road.
+#[test]
+fn duplicates_are_not_logged() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("dup.rrd");
+    let mut out = synthetic(&model(), 1_000, 1e-3, 10.0);
+    out.tyres[0].road_effective_m = out.tyres[0].road_m.clone();
+    out.tyres[0].road_work_j = out.energy.work_j.clone();
+    write(&path, &out, &RerunOptions::default());
+    let d = decode(&path);
+    let fields = d.series_fields();
+    assert!(fields.contains(&"tyres.vertical.tyre_road".to_string()));
+    assert!(
+        !fields
+            .iter()
+            .any(|f| f.contains("effective_road") || f.contains("road_work")),
+        "{fields:?}"
+    );
+    d.check_views_plot_every_series();
+
+    let mut m = model();
+    m.tyres[0].envelope = Some(roadrig::model::CamParams {
+        half_length_m: 0.2,
+        half_height_m: 0.1,
+        exponent: 2.0,
+        spacing_m: 0.1,
+    });
+    let mut rec = Recorder::open(&RerunTarget::File(path.clone()), "x").unwrap();
+    rec.log_run(&m, &road(), &out, &info(), &RerunOptions::default())
+        .unwrap();
+    rec.finish().unwrap();
+    let d = decode(&path);
+    assert!(
+        d.series_fields()
+            .contains(&"tyres.vertical.tyre_effective_road".to_string())
+    );
 }
 
 /// `Connect`: streams to a gRPC proxy (here our own `Serve`); no viewer at the address fails in `open`, not a hang.

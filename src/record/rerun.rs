@@ -2,10 +2,16 @@
 //! a default layout, written to an `.rrd` file, streamed to a running viewer
 //! or served with Rerun's bundled web viewer.
 //!
-//! All time series are sent column-wise (`send_columns`), in blocks of
-//! [`BLOCK_ROWS`] rows, with series that share a time axis grouped into one
-//! entity with one instance per series (names and colours in a static
-//! `SeriesLines`). The entity tree is documented in `docs/recording.md`.
+//! All full-rate time series share one time axis, so they are one entity,
+//! `/series`, with one component: a struct per row, nested by quantity
+//! (`.tyres.force.tyre_total`), sent column-wise (`send_columns`) in blocks
+//! of [`BLOCK_ROWS`] rows. Every entity row costs about 19 bytes after LZ4
+//! (row id, both time stamps, list offset) against 8 bytes per value, so one
+//! entity instead of one per quantity makes the file about 40 % smaller. The
+//! default layout plots each series with a `SeriesLines` visualizer whose
+//! `Scalars:scalars` input is mapped to its struct field by a selector
+//! ("plot any scalar", Rerun ≥ 0.30), with its legend name and colour.
+//! The entity tree is documented in `docs/recording.md`.
 //!
 //! Timelines: `sim_time` (duration, s) and `distance` (sequence, integer
 //! millimetres travelled by the leading axle: Rerun timelines are integers).
@@ -20,6 +26,8 @@ use re_sdk::blueprint::{
     Blueprint, ContainerLike, DataframeView, Horizontal, Spatial3DView, Tabs, TextDocumentView,
     TimePanel, TimeSeriesView, Vertical,
 };
+use re_sdk::external::arrow::array::{ArrayRef, Float64Array, StructArray};
+use re_sdk::external::arrow::datatypes::Field;
 use re_sdk::log::{LogMsg, TimeColumn};
 use re_sdk::sink::{LogSink, SinkFlushError};
 use re_sdk::{EntityPath, EntityPathPart, RecordingStream, RecordingStreamBuilder};
@@ -27,8 +35,13 @@ use re_sdk_types::archetypes::{
     Arrows3D, Boxes3D, LineStrips3D, Scalars, SeriesLines, TextDocument, Transform3D,
     ViewCoordinates,
 };
+use re_sdk_types::blueprint::datatypes::VisualizerComponentMapping;
 use re_sdk_types::components::{Color, FillMode, InterpolationMode, RotationQuat};
 use re_sdk_types::datatypes::Quaternion;
+use re_sdk_types::{
+    AsComponents as _, ComponentIdentifier, DynamicArchetype, VisualizableArchetype as _,
+    Visualizer,
+};
 
 use crate::model::{Attach, DofKind, Model};
 use crate::road::{Road, Side};
@@ -331,9 +344,11 @@ impl Recorder {
         } else {
             info.recording_name()
         };
+        let n = common_len(out);
+        let groups = groups(model, out, n);
         let builder = RecordingStreamBuilder::new(APPLICATION_ID)
             .recording_name(name)
-            .with_blueprint(blueprint(model, out))
+            .with_blueprint(blueprint(out, &groups))
             .send_properties(true);
         let rec = match &self.sink {
             Sink::Shared(s) => {
@@ -343,7 +358,7 @@ impl Recorder {
         };
         rec.set_log_time_enabled(false);
         rec.set_log_tick_enabled(false);
-        let res = log_all(&rec, model, road, out, info, opts);
+        let res = log_all(&rec, model, road, out, info, opts, &groups);
         let flushed = rec.flush_with_timeout(FLUSH_TIMEOUT);
         drop(rec);
         self.runs += 1;
@@ -371,11 +386,56 @@ impl Recorder {
 // ---------------------------------------------------------------------------
 // Entities
 
-/// One time-series entity: several series on the same rows.
+/// Entity of all full-rate time series (one struct per row).
+pub const SERIES_ENTITY: &str = "series";
+/// Its component, `roadrig:series`: a struct nested like [`Group::path`], one
+/// `Float64` leaf per series, plotted through component mappings with selectors.
+pub const SERIES_COMPONENT: &str = "roadrig:series";
+const SERIES_ARCHETYPE: &str = "roadrig";
+const SERIES_FIELD: &str = "series";
+
+/// Series of one quantity and unit, shown together (a panel or part of one).
 struct Group<'a> {
+    /// Nesting in the `/series` struct, e.g. `tyres/force`.
     path: &'static str,
+    /// Legend names.
     names: Vec<String>,
+    /// Struct field names (the names made selector-safe).
+    fields: Vec<String>,
     series: Vec<Cow<'a, [f64]>>,
+}
+
+impl<'a> Group<'a> {
+    /// Fields named after the legend names.
+    fn new(path: &'static str, names: Vec<String>, series: Vec<Cow<'a, [f64]>>) -> Self {
+        let bases = names.clone();
+        Self::with_fields(path, names, &bases, series)
+    }
+
+    /// Fields named after `bases` (made selector-safe and unique).
+    fn with_fields(
+        path: &'static str,
+        names: Vec<String>,
+        bases: &[String],
+        series: Vec<Cow<'a, [f64]>>,
+    ) -> Self {
+        let mut fields: Vec<String> = Vec::with_capacity(bases.len());
+        for b in bases {
+            let f = field_name(b, &fields);
+            fields.push(f);
+        }
+        Group {
+            path,
+            names,
+            fields,
+            series,
+        }
+    }
+
+    /// The viewer selector of series `k`, e.g. `.tyres.force.tyre_total`.
+    fn selector(&self, k: usize) -> String {
+        format!(".{}.{}", self.path.replace('/', "."), self.fields[k])
+    }
 }
 
 fn part(s: &str) -> EntityPathPart {
@@ -454,10 +514,15 @@ fn common_len(out: &RunOutput) -> usize {
     n
 }
 
-/// All time-series groups of a run, in logging order. One entity per
-/// quantity and unit (few entities: every entity row costs ≈ 15 bytes of row
-/// id and time stamps on top of 8 bytes per value).
-fn groups<'a>(out: &'a RunOutput) -> Vec<Group<'a>> {
+/// All time-series groups of a run, in logging order: one struct field per
+/// group (its `path`, with `/` as nesting), one leaf per series.
+///
+/// Series that would only repeat another one exactly are left out: the
+/// effective road of a tyre without enveloping where it equals the road
+/// height (always, without enveloping), and the road work of a single tyre
+/// where it equals the ledger's `work` (always, with one tyre).
+fn groups<'a>(model: &Model, out: &'a RunOutput, n: usize) -> Vec<Group<'a>> {
+    let same = |a: &[f64], b: &[f64]| a.len() >= n && b.len() >= n && a[..n] == b[..n];
     let mut g = Vec::new();
     for kind in [DofKind::Heave, DofKind::Pitch, DofKind::Roll] {
         let dofs: Vec<_> = out
@@ -469,6 +534,12 @@ fn groups<'a>(out: &'a RunOutput) -> Vec<Group<'a>> {
             continue;
         }
         let names: Vec<String> = dofs.iter().map(|d| d.name.clone()).collect();
+        // Fields by body: `.bodies.heave.displacement.sprung`.
+        let suffix = format!(".{}", kind.label());
+        let bodies: Vec<String> = names
+            .iter()
+            .map(|n| n.strip_suffix(&suffix).unwrap_or(n).to_string())
+            .collect();
         let (pd, pv, pa) = match kind {
             DofKind::Heave => (
                 "bodies/heave/displacement",
@@ -486,128 +557,113 @@ fn groups<'a>(out: &'a RunOutput) -> Vec<Group<'a>> {
                 "bodies/roll/acceleration",
             ),
         };
-        g.push(Group {
-            path: pd,
-            names: names.clone(),
-            series: dofs
-                .iter()
+        g.push(Group::with_fields(
+            pd,
+            names.clone(),
+            &bodies,
+            dofs.iter()
                 .map(|d| Cow::from(&d.displacement[..]))
                 .collect(),
-        });
-        g.push(Group {
-            path: pv,
-            names: names.clone(),
-            series: dofs.iter().map(|d| Cow::from(&d.velocity[..])).collect(),
-        });
-        g.push(Group {
-            path: pa,
+        ));
+        g.push(Group::with_fields(
+            pv,
+            names.clone(),
+            &bodies,
+            dofs.iter().map(|d| Cow::from(&d.velocity[..])).collect(),
+        ));
+        g.push(Group::with_fields(
+            pa,
             names,
-            series: dofs
-                .iter()
+            &bodies,
+            dofs.iter()
                 .map(|d| Cow::from(&d.acceleration[..]))
                 .collect(),
-        });
+        ));
     }
     if !out.tyres.is_empty() {
-        g.push(Group {
-            path: "tyres/force",
-            names: out
-                .tyres
+        g.push(Group::new(
+            "tyres/force",
+            out.tyres
                 .iter()
                 .flat_map(|t| [format!("{} total", t.name), format!("{} dynamic", t.name)])
                 .collect(),
-            series: out
-                .tyres
+            out.tyres
                 .iter()
                 .flat_map(|t| {
                     [
                         Cow::from(&t.force_n[..]),
-                        Cow::from(t.dynamic_n().collect::<Vec<f64>>()),
+                        Cow::from(t.dynamic_n().take(n).collect::<Vec<f64>>()),
                     ]
                 })
                 .collect(),
-        });
-        g.push(Group {
-            path: "tyres/vertical",
-            names: out
+        ));
+        let mut names = Vec::new();
+        let mut series = Vec::new();
+        for t in &out.tyres {
+            names.push(format!("{} deflection", t.name));
+            series.push(Cow::from(&t.deflection_m[..]));
+            names.push(format!("{} road", t.name));
+            series.push(Cow::from(&t.road_m[..]));
+            let envelopes = model
                 .tyres
                 .iter()
-                .flat_map(|t| {
-                    [
-                        format!("{} deflection", t.name),
-                        format!("{} road", t.name),
-                        format!("{} effective road", t.name),
-                    ]
-                })
-                .collect(),
-            series: out
-                .tyres
-                .iter()
-                .flat_map(|t| {
-                    [
-                        Cow::from(&t.deflection_m[..]),
-                        Cow::from(&t.road_m[..]),
-                        Cow::from(&t.road_effective_m[..]),
-                    ]
-                })
-                .collect(),
-        });
+                .any(|m| m.name == t.name && m.envelope.is_some());
+            if envelopes || !same(&t.road_effective_m, &t.road_m) {
+                names.push(format!("{} effective road", t.name));
+                series.push(Cow::from(&t.road_effective_m[..]));
+            }
+        }
+        g.push(Group::new("tyres/vertical", names, series));
     }
     if !out.springs.is_empty() {
-        g.push(Group {
-            path: "suspension/travel",
-            names: out.springs.iter().map(|s| s.name.clone()).collect(),
-            series: out
-                .springs
+        g.push(Group::new(
+            "suspension/travel",
+            out.springs.iter().map(|s| s.name.clone()).collect(),
+            out.springs
                 .iter()
                 .map(|s| Cow::from(&s.travel_m[..]))
                 .collect(),
-        });
+        ));
     }
     if !out.springs.is_empty() || !out.dampers.is_empty() {
-        g.push(Group {
-            path: "suspension/force",
-            names: out
-                .springs
+        g.push(Group::new(
+            "suspension/force",
+            out.springs
                 .iter()
                 .map(|s| format!("{} spring", s.name))
                 .chain(out.dampers.iter().map(|d| format!("{} damper", d.name)))
                 .collect(),
-            series: out
-                .springs
+            out.springs
                 .iter()
                 .map(|s| Cow::from(&s.force_n[..]))
                 .chain(out.dampers.iter().map(|d| Cow::from(&d.force_n[..])))
                 .collect(),
-        });
+        ));
     }
     if !out.dampers.is_empty() {
-        g.push(Group {
-            path: "suspension/damper_velocity",
-            names: out.dampers.iter().map(|d| d.name.clone()).collect(),
-            series: out
-                .dampers
+        g.push(Group::new(
+            "suspension/damper_velocity",
+            out.dampers.iter().map(|d| d.name.clone()).collect(),
+            out.dampers
                 .iter()
                 .map(|d| Cow::from(&d.velocity_mps[..]))
                 .collect(),
-        });
+        ));
     }
     if !out.dampers.is_empty() || !out.tyres.is_empty() {
-        g.push(Group {
-            path: "energy/power",
-            names: out
-                .dampers
+        g.push(Group::new(
+            "energy/power",
+            out.dampers
                 .iter()
                 .map(|d| format!("{} damper", d.name))
                 .chain(out.tyres.iter().map(|t| format!("{} tyre damping", t.name)))
                 .collect(),
-            series: out
-                .dampers
+            out.dampers
                 .iter()
                 .map(|d| Cow::from(&d.power_w[..]))
                 .chain(out.tyres.iter().map(|t| Cow::from(&t.damping_power_w[..])))
                 .collect(),
-        });
+        ));
     }
     let e = &out.energy;
     let mut names: Vec<String> = ["kinetic", "potential", "dissipated", "work", "residual"]
@@ -629,15 +685,88 @@ fn groups<'a>(out: &'a RunOutput) -> Vec<Group<'a>> {
     for t in &out.tyres {
         names.push(format!("{} tyre damping", t.name));
         series.push(Cow::from(&t.damping_energy_j[..]));
-        names.push(format!("{} road work", t.name));
-        series.push(Cow::from(&t.road_work_j[..]));
+        if out.tyres.len() > 1 || !same(&t.road_work_j, &e.work_j) {
+            names.push(format!("{} road work", t.name));
+            series.push(Cow::from(&t.road_work_j[..]));
+        }
     }
-    g.push(Group {
-        path: "energy/ledger",
-        names,
-        series,
-    });
+    g.push(Group::new("energy/ledger", names, series));
     g
+}
+
+/// A struct field name the viewer's selectors accept (ASCII letters, digits,
+/// `-`, `_`), unique among `taken`.
+fn field_name(name: &str, taken: &[String]) -> String {
+    let mut f: String = name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if f.is_empty() {
+        f.push('_');
+    }
+    let base = f.clone();
+    let mut k = 2;
+    while taken.contains(&f) {
+        f = format!("{base}_{k}");
+        k += 1;
+    }
+    f
+}
+
+/// The `/series` struct of a block of rows: nested by group path, one
+/// `Float64` leaf per series.
+fn series_struct(groups: &[Group], rows: &[usize]) -> ArrayRef {
+    enum Node {
+        Leaf(ArrayRef),
+        Branch(Vec<(String, Node)>),
+    }
+    fn insert(branch: &mut Vec<(String, Node)>, path: &[&str], leaf: ArrayRef) {
+        let (head, rest) = (path[0], &path[1..]);
+        if rest.is_empty() {
+            branch.push((head.to_string(), Node::Leaf(leaf)));
+            return;
+        }
+        let k = match branch.iter().position(|(n, _)| n == head) {
+            Some(k) => k,
+            None => {
+                branch.push((head.to_string(), Node::Branch(Vec::new())));
+                branch.len() - 1
+            }
+        };
+        if let Node::Branch(b) = &mut branch[k].1 {
+            insert(b, rest, leaf);
+        }
+    }
+    fn build(node: Node) -> ArrayRef {
+        match node {
+            Node::Leaf(a) => a,
+            Node::Branch(b) => Arc::new(StructArray::from(
+                b.into_iter()
+                    .map(|(name, n)| {
+                        let a = build(n);
+                        (Arc::new(Field::new(name, a.data_type().clone(), false)), a)
+                    })
+                    .collect::<Vec<_>>(),
+            )),
+        }
+    }
+    let mut root = Vec::new();
+    for g in groups {
+        let parts: Vec<&str> = g.path.split('/').collect();
+        for (field, s) in g.fields.iter().zip(&g.series) {
+            let mut p = parts.clone();
+            p.push(field);
+            let leaf: ArrayRef = Arc::new(rows.iter().map(|&i| s[i]).collect::<Float64Array>());
+            insert(&mut root, &p, leaf);
+        }
+    }
+    build(Node::Branch(root))
 }
 
 fn time_columns(out: &RunOutput, idx: &[usize]) -> [TimeColumn; 2] {
@@ -663,38 +792,25 @@ fn log_all(
     out: &RunOutput,
     info: &RecordingInfo,
     opts: &RerunOptions,
+    groups: &[Group],
 ) -> Result<()> {
     log_documents(rec, model, out, info)?;
     let n = common_len(out);
-    let groups = groups(out);
-    for g in &groups {
-        let k = g.names.len();
-        rec.log_static(
-            ent(g.path),
-            &SeriesLines::new()
-                .with_names(g.names.iter().map(|s| s.as_str()))
-                .with_colors((0..k).map(color)),
-        )?;
-    }
     if n == 0 {
         return Ok(());
     }
+    let field = ComponentIdentifier::try_new(SERIES_FIELD)
+        .map_err(|e| anyhow!("component {SERIES_FIELD}: {e}"))?;
     let idx: Vec<usize> = (0..n).step_by(opts.decimate.max(1)).collect();
     for (b, block) in idx.chunks(BLOCK_ROWS).enumerate() {
-        let times = time_columns(out, block);
-        for g in &groups {
-            let k = g.series.len();
-            let mut flat = Vec::with_capacity(k * block.len());
-            for &i in block {
-                for s in &g.series {
-                    flat.push(s[i]);
-                }
-            }
-            rec.send_columns(
-                ent(g.path),
-                times.clone(),
-                Scalars::new(flat).columns(std::iter::repeat_n(k, block.len()))?,
-            )?;
+        if !groups.is_empty() {
+            let columns = DynamicArchetype::new(SERIES_ARCHETYPE)
+                .with_component_from_data(field, series_struct(groups, block))
+                .as_serialized_batches()
+                .into_iter()
+                .map(|c| c.column_of_unit_batches())
+                .collect::<Result<Vec<_>, _>>()?;
+            rec.send_columns(ent(SERIES_ENTITY), time_columns(out, block), columns)?;
         }
         if b % FLUSH_EVERY_BLOCKS == FLUSH_EVERY_BLOCKS - 1 {
             rec.flush_with_timeout(FLUSH_TIMEOUT)
@@ -953,7 +1069,11 @@ fn log_scene(
     n: usize,
     opts: &RerunOptions,
 ) -> Result<()> {
-    rec.log_static(ent("scene"), &ViewCoordinates::FLU())?;
+    // The data is x forward, y left, z up. Declaring x as "right" and y as
+    // "forward" (RFU, the same right-handed axes) makes the viewer's default
+    // camera look at the vehicle from its right side, wheels face-on, with
+    // the direction of travel to the right.
+    rec.log_static(ent("scene"), &ViewCoordinates::RFU())?;
     let frames = frame_indices(out, n, opts.scene_fps);
     if frames.is_empty() || out.dofs.len() != model.dofs.len() {
         return Ok(());
@@ -980,7 +1100,6 @@ fn log_scene(
                     .iter()
                     .map(|&i| [(out.distance_m[i] - x_lead) as f32, 0.0, 0.0]),
             )
-            .with_many_quaternion(frames.iter().map(|_| RotationQuat(Quaternion::IDENTITY)))
             .columns_of_unit_batches()?,
     )?;
 
@@ -999,24 +1118,30 @@ fn log_scene(
             &Boxes3D::from_half_sizes([[(l / 2.0) as f32, (w / 2.0) as f32, (h / 2.0) as f32]])
                 .with_colors([Color::from_unmultiplied_rgba(c[0], c[1], c[2], 200)])
                 .with_fill_mode(FillMode::Solid)
-                .with_labels([b.name.as_str()]),
+                // Labels on the vehicle's own bodies only: wheel and pavement
+                // labels would overlap them.
+                .with_labels(
+                    matches!(
+                        b.role,
+                        crate::model::BodyRole::Cabin | crate::model::BodyRole::Sprung
+                    )
+                    .then_some(b.name.as_str()),
+                ),
         )?;
         let [x, y, z] = b.position_m;
-        rec.send_columns(
-            p,
-            times.clone(),
-            Transform3D::new()
-                .with_many_translation(
-                    qs.iter()
-                        .map(|q| [x as f32, y as f32, (z + q[b.heave]) as f32]),
-                )
-                .with_many_quaternion(qs.iter().map(|q| {
-                    let th = b.pitch.map_or(0.0, |k| q[k]);
-                    let ph = b.roll.map_or(0.0, |k| q[k]);
-                    RotationQuat(Quaternion::from_xyzw(body_quat(th, ph)))
-                }))
-                .columns_of_unit_batches()?,
-        )?;
+        let mut transform = Transform3D::new().with_many_translation(
+            qs.iter()
+                .map(|q| [x as f32, y as f32, (z + q[b.heave]) as f32]),
+        );
+        // A body that neither pitches nor rolls keeps its orientation: no rotation per frame.
+        if b.pitch.is_some() || b.roll.is_some() {
+            transform = transform.with_many_quaternion(qs.iter().map(|q| {
+                let th = b.pitch.map_or(0.0, |k| q[k]);
+                let ph = b.roll.map_or(0.0, |k| q[k]);
+                RotationQuat(Quaternion::from_xyzw(body_quat(th, ph)))
+            }));
+        }
+        rec.send_columns(p, times.clone(), transform.columns_of_unit_batches()?)?;
     }
 
     // Springs and dampers as segments.
@@ -1078,8 +1203,8 @@ fn log_scene(
         rec.log_static(
             p.clone(),
             &LineStrips3D::new(wheel_geometry(t.radius_m))
-                .with_colors([Color::from_rgb(30, 30, 30)])
-                .with_radii([0.015f32]),
+                .with_colors([Color::from_rgb(215, 215, 215)])
+                .with_radii([0.02f32]),
         )?;
         let z0 = t
             .wheel
@@ -1118,7 +1243,9 @@ fn log_scene(
                     None => (0.0, 1.0, 0.0),
                 };
                 let scale = if st > 1.0 { 0.5 / st } else { 0.5 / 10_000.0 };
-                origins.push([t.wheel.x_m as f32, t.wheel.y_m as f32, zr as f32]);
+                // Beside the wheel on the camera's side, not hidden in its box.
+                let y = t.wheel.y_m - TYRE_ARROW_OFFSET_M;
+                origins.push([t.wheel.x_m as f32, y as f32, zr as f32]);
                 // The road's force on the tyre: up from the contact point, 0.5 m = static load.
                 vectors.push([0.0f32, 0.0, (f * scale) as f32]);
             }
@@ -1142,12 +1269,16 @@ fn log_scene(
     Ok(())
 }
 
-/// Road line strips in world coordinates, a window around the vehicle
-/// refreshed every [`ROAD_REFRESH_M`] of travel (latest-at shows the current one).
-// A short window keeps the 3D view's default camera close to the rig.
-const ROAD_REFRESH_M: f64 = 4.0;
-const ROAD_AHEAD_M: f64 = 8.0;
-const ROAD_DX_M: f64 = 0.1;
+/// Tyre-force arrows are drawn this far to the right of their wheel (towards
+/// the default camera), m.
+const TYRE_ARROW_OFFSET_M: f64 = 0.35;
+
+/// Road line strips in the vehicle frame, one per scene frame: the road from
+/// [`ROAD_MARGIN_M`] behind the rearmost part of the vehicle to as far ahead
+/// of the front. The window stays put in the 3D view (a steady camera) and
+/// the road runs under the vehicle (a sense of travel).
+const ROAD_MARGIN_M: f64 = 1.5;
+const ROAD_DX_M: f64 = 0.2;
 
 fn log_road(
     rec: &RecordingStream,
@@ -1157,22 +1288,25 @@ fn log_road(
     frames: &[usize],
     x_lead: f64,
 ) -> Result<()> {
-    let x_min = model
+    let xs = model
         .tyres
         .iter()
         .map(|t| t.wheel.x_m)
-        .chain(
-            model
-                .bodies
-                .iter()
-                .map(|b| b.position_m[0] - b.size_m[0] / 2.0),
-        )
-        .fold(f64::INFINITY, f64::min);
-    let behind = if x_min.is_finite() {
-        x_lead - x_min + 5.0
+        .chain(model.bodies.iter().flat_map(|b| {
+            [
+                b.position_m[0] - b.size_m[0] / 2.0,
+                b.position_m[0] + b.size_m[0] / 2.0,
+            ]
+        }));
+    let (x_min, x_max) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+        (a.min(x), b.max(x))
+    });
+    let (x_min, x_max) = if x_min.is_finite() {
+        (x_min - ROAD_MARGIN_M, x_max + ROAD_MARGIN_M)
     } else {
-        10.0
+        (-2.0, 2.0)
     };
+    let points = ((x_max - x_min) / ROAD_DX_M).ceil() as usize + 1;
     let mut tracks: Vec<(&str, Side, f64)> = Vec::new();
     let y_of = |side: Side| {
         let ys: Vec<f64> = model
@@ -1193,47 +1327,29 @@ fn log_road(
     if let Some(y) = y_of(Side::Right) {
         tracks.push(("right", Side::Right, y));
     }
-    // Refresh points: frames where the distance passed the next boundary.
-    let mut refresh = Vec::new();
-    let mut next = f64::NEG_INFINITY;
-    for &i in frames {
-        let d = out.distance_m[i];
-        if d >= next || !d.is_finite() && refresh.is_empty() {
-            refresh.push(i);
-            next = if d.is_finite() {
-                d + ROAD_REFRESH_M
-            } else {
-                f64::INFINITY
-            };
-        }
-    }
-    let times = time_columns(out, &refresh);
+    let times = time_columns(out, frames);
     for (name, side, y) in tracks {
         let track = road.track(side);
-        let strips: Vec<Vec<[f32; 3]>> = refresh
+        let strips: Vec<Vec<[f32; 3]>> = frames
             .iter()
             .map(|&i| {
-                let d = if out.distance_m[i].is_finite() {
-                    out.distance_m[i]
-                } else {
-                    0.0
-                };
-                let x0 = d - behind;
-                let m = ((behind + ROAD_AHEAD_M + ROAD_REFRESH_M) / ROAD_DX_M).round() as usize;
-                (0..=m)
+                let d = out.distance_m[i];
+                let d = if d.is_finite() { d } else { 0.0 };
+                // Vehicle-frame x shows road position x + d − x_lead.
+                (0..points)
                     .map(|k| {
-                        let x = x0 + k as f64 * ROAD_DX_M;
-                        [x as f32, y as f32, track.eval(x).0 as f32]
+                        let x = x_min + k as f64 * ROAD_DX_M;
+                        [x as f32, y as f32, track.eval(x + d - x_lead).0 as f32]
                     })
                     .collect()
             })
             .collect();
-        let p = path(&["scene", "road", name]);
+        let p = path(&["scene", "vehicle", "road", name]);
         rec.log_static(
             p.clone(),
             &LineStrips3D::update_fields()
-                .with_colors([Color::from_rgb(60, 60, 60)])
-                .with_radii([0.01f32]),
+                .with_colors([Color::from_rgb(205, 185, 140)])
+                .with_radii([0.025f32]),
         )?;
         rec.send_columns(
             p,
@@ -1247,39 +1363,101 @@ fn log_road(
 // ---------------------------------------------------------------------------
 // Layout
 
-fn ts(name: &str, contents: &[&str]) -> ContainerLike {
-    TimeSeriesView::new(name)
-        .with_origin("/")
-        .with_contents(contents.iter().map(|c| format!("+ /{c}")))
-        .into()
+/// A time-series view of some groups' series, each a `SeriesLines` visualizer
+/// reading its leaf of `/series` (component mapping with a selector), with
+/// its legend name and a colour of its own in the view.
+fn ts(name: &str, groups: &[&Group]) -> Option<ContainerLike> {
+    let visualizers: Vec<Visualizer> = groups
+        .iter()
+        .flat_map(|g| (0..g.names.len()).map(move |k| (*g, k)))
+        .enumerate()
+        .map(|(j, (g, k))| {
+            SeriesLines::new()
+                .with_names([g.names[k].as_str()])
+                .with_colors([color(j)])
+                .visualizer()
+                .with_mappings([
+                    VisualizerComponentMapping::new_source_component_with_selector(
+                        Scalars::descriptor_scalars().component,
+                        SERIES_COMPONENT,
+                        g.selector(k),
+                    )
+                    .into(),
+                ])
+        })
+        .collect();
+    if visualizers.is_empty() {
+        return None;
+    }
+    Some(
+        TimeSeriesView::new(name)
+            .with_origin("/")
+            .with_contents([format!("+ /{SERIES_ENTITY}")])
+            .with_overrides(ent(SERIES_ENTITY), visualizers)
+            .into(),
+    )
 }
 
 /// The default layout: the 3D rig and documents on the left, time series
 /// grouped by meaning on the right, time panel on `sim_time`.
-fn blueprint(model: &Model, out: &RunOutput) -> Blueprint {
-    let has = |k: DofKind| {
-        model.dofs.iter().any(|d| d.kind == k)
-            || out.dofs.iter().any(|d| d.name.ends_with(k.label()))
+fn blueprint(out: &RunOutput, groups: &[Group]) -> Blueprint {
+    let g = |path: &str| groups.iter().filter(|g| g.path == path).collect::<Vec<_>>();
+    let g2 = |a: &str, b: &str| {
+        groups
+            .iter()
+            .filter(|g| g.path == a || g.path == b)
+            .collect::<Vec<_>>()
     };
-    let mut motions = vec![
-        ts("Body heave", &["bodies/heave/displacement"]),
-        ts("Body heave velocity", &["bodies/heave/velocity"]),
-        ts("Body heave acceleration", &["bodies/heave/acceleration"]),
-    ];
-    if has(DofKind::Pitch) {
-        motions.push(ts("Pitch", &["bodies/pitch/displacement"]));
-        motions.push(ts(
+    let motions: Vec<ContainerLike> = [
+        ts("Body heave", &g("bodies/heave/displacement")),
+        ts("Body heave velocity", &g("bodies/heave/velocity")),
+        ts("Body heave acceleration", &g("bodies/heave/acceleration")),
+        ts("Pitch", &g("bodies/pitch/displacement")),
+        ts(
             "Pitch rate / acceleration",
-            &["bodies/pitch/velocity", "bodies/pitch/acceleration"],
-        ));
-    }
-    if has(DofKind::Roll) {
-        motions.push(ts("Roll", &["bodies/roll/displacement"]));
-        motions.push(ts(
+            &g2("bodies/pitch/velocity", "bodies/pitch/acceleration"),
+        ),
+        ts("Roll", &g("bodies/roll/displacement")),
+        ts(
             "Roll rate / acceleration",
-            &["bodies/roll/velocity", "bodies/roll/acceleration"],
-        ));
-    }
+            &g2("bodies/roll/velocity", "bodies/roll/acceleration"),
+        ),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    let contact: Option<ContainerLike> = (!out.tyres.is_empty()).then(|| {
+        TimeSeriesView::new("Tyre contact")
+            .with_origin("/")
+            .with_contents(["+ /tyres/contact"])
+            .into()
+    });
+    let tab_groups: Vec<Vec<ContainerLike>> = vec![
+        [
+            ts("Tyre forces", &g("tyres/force")),
+            contact,
+            ts("Tyre deflection, road at wheels", &g("tyres/vertical")),
+        ]
+        .into_iter()
+        .flatten()
+        .collect(),
+        motions,
+        [
+            ts("Suspension travel", &g("suspension/travel")),
+            ts("Spring and damper forces", &g("suspension/force")),
+            ts("Damper velocities", &g("suspension/damper_velocity")),
+        ]
+        .into_iter()
+        .flatten()
+        .collect(),
+        [
+            ts("Energy ledger", &g("energy/ledger")),
+            ts("Dissipated power", &g("energy/power")),
+        ]
+        .into_iter()
+        .flatten()
+        .collect(),
+    ];
     let left = Vertical::new([
         Spatial3DView::new("Rig")
             .with_origin("/scene/vehicle")
@@ -1300,26 +1478,12 @@ fn blueprint(model: &Model, out: &RunOutput) -> Blueprint {
         .into(),
     ])
     .with_row_shares([3.0, 2.0]);
-    let right = Vertical::new([
-        Tabs::new([
-            ts("Tyre forces", &["tyres/force"]),
-            ts("Tyre contact", &["tyres/contact"]),
-            ts("Tyre deflection, road at wheels", &["tyres/vertical"]),
-        ])
-        .into(),
-        Tabs::new(motions).into(),
-        Tabs::new([
-            ts("Suspension travel", &["suspension/travel"]),
-            ts("Spring and damper forces", &["suspension/force"]),
-            ts("Damper velocities", &["suspension/damper_velocity"]),
-        ])
-        .into(),
-        Tabs::new([
-            ts("Energy ledger", &["energy/ledger"]),
-            ts("Dissipated power", &["energy/power"]),
-        ])
-        .into(),
-    ]);
+    let right = Vertical::new(
+        tab_groups
+            .into_iter()
+            .filter(|t| !t.is_empty())
+            .map(|t| Tabs::new(t).into()),
+    );
     Blueprint::new(Horizontal::new([left.into(), right.into()]).with_column_shares([2.0, 3.0]))
         .with_time_panel(TimePanel::new().with_timeline(TIMELINE_TIME))
 }

@@ -1477,14 +1477,15 @@ fn blueprint(out: &RunOutput, groups: &[Group]) -> Blueprint {
         ])
         .into(),
     ])
-    .with_row_shares([3.0, 2.0]);
+    .with_row_shares([2.0, 1.0]);
     let right = Vertical::new(
         tab_groups
             .into_iter()
             .filter(|t| !t.is_empty())
             .map(|t| Tabs::new(t).into()),
     );
-    Blueprint::new(Horizontal::new([left.into(), right.into()]).with_column_shares([2.0, 3.0]))
+    // Half the width for the rig: the default camera needs room for a long vehicle.
+    Blueprint::new(Horizontal::new([left.into(), right.into()]).with_column_shares([1.0, 1.0]))
         .with_time_panel(TimePanel::new().with_timeline(TIMELINE_TIME))
 }
 

@@ -8,7 +8,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use re_chunk::Chunk;
-use re_chunk::external::arrow::array::{Array, Float64Array, ListArray, StructArray};
+use re_chunk::external::arrow::array::{Array, Float32Array, Float64Array, ListArray, StructArray};
 use re_chunk::external::arrow::datatypes::DataType;
 use re_log_encoding::DecoderApp;
 use re_sdk::StoreKind;
@@ -222,15 +222,20 @@ impl Decoded {
                     .unwrap_or_else(|| panic!("no field {field}"))
                     .clone();
             }
-            let v = a.as_any().downcast_ref::<Float64Array>().expect("f64 leaf");
-            let times = c.timelines().get(&"sim_time".into()).expect("sim_time");
-            rows.extend(
-                times
-                    .times_raw()
+            // 64-bit values, or 32-bit with `--rrd-f32`.
+            let v: Vec<f64> = match a.as_any().downcast_ref::<Float64Array>() {
+                Some(v) => v.values().to_vec(),
+                None => a
+                    .as_any()
+                    .downcast_ref::<Float32Array>()
+                    .expect("f64 or f32 leaf")
+                    .values()
                     .iter()
-                    .copied()
-                    .zip(v.values().iter().copied()),
-            );
+                    .map(|&x| x as f64)
+                    .collect(),
+            };
+            let times = c.timelines().get(&"sim_time".into()).expect("sim_time");
+            rows.extend(times.times_raw().iter().copied().zip(v));
         }
         rows.sort_by_key(|r| r.0);
         rows
@@ -672,6 +677,7 @@ fn decimation_and_scene_rate() {
         &RerunOptions {
             scene_fps: 25.0,
             decimate: 3,
+            ..Default::default()
         },
     );
     let d = decode(&path);
@@ -1125,5 +1131,48 @@ fn study_writes_one_recording_per_simulation() {
         one.is_some(),
         "recordings are named by their factor values: {:?}",
         d.names
+    );
+}
+
+#[test]
+fn f32_recording_holds_the_csv_values_to_seven_digits_and_is_smaller() {
+    let dir = tempfile::tempdir().unwrap();
+    let preset = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/presets/bus-electric-rear.toml"
+    );
+    let write = |name: &str, f32: bool| {
+        let rrd = dir.path().join(name);
+        let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"));
+        cmd.args(["run", preset, "--duration", "5", "-q", "--rrd"])
+            .arg(&rrd)
+            .env("HOME", dir.path());
+        if f32 {
+            cmd.arg("--rrd-f32");
+        }
+        assert!(cmd.status().unwrap().success());
+        rrd
+    };
+    let (full, small) = (write("f64.rrd", false), write("f32.rrd", true));
+    let (a, b) = (decode(&full), decode(&small));
+    assert_eq!(a.series_fields(), b.series_fields());
+    for field in a.series_fields() {
+        let (x, y) = (a.series(&field), b.series(&field));
+        assert_eq!(x.len(), y.len(), "{field}");
+        for ((tx, vx), (ty, vy)) in x.iter().zip(&y) {
+            assert_eq!(tx, ty);
+            // Rounded to the nearest f32: relative error ≤ 2⁻²⁴.
+            assert!(
+                (vx - vy).abs() <= 6.0e-8 * vx.abs() + 1e-38,
+                "{field}: {vx} vs {vy}"
+            );
+        }
+    }
+    let size = |p: &std::path::Path| std::fs::metadata(p).unwrap().len() as f64;
+    assert!(
+        size(&small) < 0.75 * size(&full),
+        "{} vs {} bytes",
+        size(&small),
+        size(&full)
     );
 }

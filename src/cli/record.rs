@@ -150,17 +150,19 @@ impl Recording {
         Ok(())
     }
 
-    /// Scene frames per simulated second and decimation of the time series.
-    pub fn set_options(&mut self, scene_fps: f64, decimate: usize) {
+    /// Scene frames per simulated second, decimation of the time series and
+    /// whether they are stored as 32-bit floats.
+    pub fn set_options(&mut self, scene_fps: f64, decimate: usize, f32: bool) {
         #[cfg(feature = "rerun")]
         {
             self.options = crate::record::rerun::RerunOptions {
                 scene_fps,
                 decimate: decimate.max(1),
+                f32,
             };
         }
         #[cfg(not(feature = "rerun"))]
-        let _ = (scene_fps, decimate);
+        let _ = (scene_fps, decimate, f32);
     }
 
     #[cfg(feature = "rerun")]

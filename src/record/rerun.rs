@@ -26,7 +26,7 @@ use re_sdk::blueprint::{
     Blueprint, ContainerLike, DataframeView, Horizontal, Spatial3DView, Tabs, TextDocumentView,
     TimePanel, TimeSeriesView, Vertical,
 };
-use re_sdk::external::arrow::array::{ArrayRef, Float64Array, StructArray};
+use re_sdk::external::arrow::array::{ArrayRef, Float32Array, Float64Array, StructArray};
 use re_sdk::external::arrow::datatypes::Field;
 use re_sdk::log::{LogMsg, TimeColumn};
 use re_sdk::sink::{LogSink, SinkFlushError};
@@ -78,6 +78,9 @@ pub struct RerunOptions {
     pub scene_fps: f64,
     /// Log the scalars of every n-th sample (1 = all).
     pub decimate: usize,
+    /// Store the time series as 32-bit floats (7 significant digits, a
+    /// smaller file) instead of the solver's 64-bit values.
+    pub f32: bool,
 }
 
 impl Default for RerunOptions {
@@ -85,6 +88,7 @@ impl Default for RerunOptions {
         RerunOptions {
             scene_fps: 60.0,
             decimate: 1,
+            f32: false,
         }
     }
 }
@@ -721,7 +725,7 @@ fn field_name(name: &str, taken: &[String]) -> String {
 
 /// The `/series` struct of a block of rows: nested by group path, one
 /// `Float64` leaf per series.
-fn series_struct(groups: &[Group], rows: &[usize]) -> ArrayRef {
+fn series_struct(groups: &[Group], rows: &[usize], f32: bool) -> ArrayRef {
     enum Node {
         Leaf(ArrayRef),
         Branch(Vec<(String, Node)>),
@@ -762,7 +766,11 @@ fn series_struct(groups: &[Group], rows: &[usize]) -> ArrayRef {
         for (field, s) in g.fields.iter().zip(&g.series) {
             let mut p = parts.clone();
             p.push(field);
-            let leaf: ArrayRef = Arc::new(rows.iter().map(|&i| s[i]).collect::<Float64Array>());
+            let leaf: ArrayRef = if f32 {
+                Arc::new(rows.iter().map(|&i| s[i] as f32).collect::<Float32Array>())
+            } else {
+                Arc::new(rows.iter().map(|&i| s[i]).collect::<Float64Array>())
+            };
             insert(&mut root, &p, leaf);
         }
     }
@@ -805,7 +813,7 @@ fn log_all(
     for (b, block) in idx.chunks(BLOCK_ROWS).enumerate() {
         if !groups.is_empty() {
             let columns = DynamicArchetype::new(SERIES_ARCHETYPE)
-                .with_component_from_data(field, series_struct(groups, block))
+                .with_component_from_data(field, series_struct(groups, block, opts.f32))
                 .as_serialized_batches()
                 .into_iter()
                 .map(|c| c.column_of_unit_batches())

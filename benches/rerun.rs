@@ -151,9 +151,10 @@ fn bench(c: &mut Criterion) {
     let out = synthetic(&model);
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("bus.rrd");
-    for decimate in [1, 2, 5, 10] {
+    for (decimate, f32) in [(1, true), (1, false), (2, true), (5, true), (10, true)] {
         let opts = RerunOptions {
             decimate,
+            f32,
             ..Default::default()
         };
         let t0 = Instant::now();
@@ -161,7 +162,8 @@ fn bench(c: &mut Criterion) {
         let dt = t0.elapsed();
         let size = std::fs::metadata(&path).unwrap().len();
         eprintln!(
-            "rerun bus-like: {N} samples, decimate {decimate}: {:.1} MB ({:.2} B/sample/series incl. scene, {SERIES} series), written in {:.3} s",
+            "rerun bus-like: {N} samples, decimate {decimate}, {}: {:.1} MB ({:.2} B/sample/series incl. scene, {SERIES} series), written in {:.3} s",
+            if f32 { "f32" } else { "f64" },
             size as f64 / 1e6,
             size as f64 / (N.div_ceil(decimate) as f64 * SERIES as f64),
             dt.as_secs_f64()
@@ -171,6 +173,19 @@ fn bench(c: &mut Criterion) {
     g.sample_size(10);
     g.bench_function("bus_270k_full_rate", |b| {
         b.iter(|| write(&path, &model, &out, &RerunOptions::default()))
+    });
+    g.bench_function("bus_270k_full_rate_f64", |b| {
+        b.iter(|| {
+            write(
+                &path,
+                &model,
+                &out,
+                &RerunOptions {
+                    f32: false,
+                    ..Default::default()
+                },
+            )
+        })
     });
     g.bench_function("bus_270k_decimate_5", |b| {
         b.iter(|| {

@@ -255,9 +255,16 @@ impl Decoded {
             let times = c.timelines().get(&"sim_time".into()).expect("sim_time");
             for (k, t) in times.times_raw().iter().enumerate() {
                 let row = got.value(k);
-                let v = row.as_any().downcast_ref::<Float64Array>().expect("f64");
-                assert_eq!(v.len(), 1, "{selector}: one value per row");
-                rows.push((*t, v.value(0)));
+                assert_eq!(row.len(), 1, "{selector}: one value per row");
+                let v = match row.as_any().downcast_ref::<Float64Array>() {
+                    Some(v) => v.value(0),
+                    None => row
+                        .as_any()
+                        .downcast_ref::<Float32Array>()
+                        .expect("f64 or f32")
+                        .value(0) as f64,
+                };
+                rows.push((*t, v));
             }
         }
         rows.sort_by_key(|r| r.0);
@@ -446,7 +453,12 @@ fn file_roundtrip_matches_run_output() {
     let path = dir.path().join("run.rrd");
     let n = 5_001; // 5 s at 1 ms
     let out = synthetic(&model(), n, 1e-3, 10.0);
-    write(&path, &out, &RerunOptions::default());
+    // 64-bit values: every number exactly as the run produced it.
+    let exact = RerunOptions {
+        f32: false,
+        ..Default::default()
+    };
+    write(&path, &out, &exact);
     let d = decode(&path);
 
     assert_eq!(d.app_ids, BTreeSet::from(["roadrig".to_string()]));
@@ -677,7 +689,7 @@ fn decimation_and_scene_rate() {
         &RerunOptions {
             scene_fps: 25.0,
             decimate: 3,
-            ..Default::default()
+            f32: false,
         },
     );
     let d = decode(&path);
@@ -902,6 +914,7 @@ fn cli_rrd_matches_csv() {
             "--speed",
             "40km/h",
             "-q",
+            "--rrd-f64",
             "--rrd",
         ])
         .arg(&rrd)
@@ -1135,25 +1148,25 @@ fn study_writes_one_recording_per_simulation() {
 }
 
 #[test]
-fn f32_recording_holds_the_csv_values_to_seven_digits_and_is_smaller() {
+fn default_f32_recording_holds_the_f64_values_rounded_and_is_smaller() {
     let dir = tempfile::tempdir().unwrap();
     let preset = concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/presets/bus-electric-rear.toml"
     );
-    let write = |name: &str, f32: bool| {
+    let write = |name: &str, f64: bool| {
         let rrd = dir.path().join(name);
         let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"));
         cmd.args(["run", preset, "--duration", "5", "-q", "--rrd"])
             .arg(&rrd)
             .env("HOME", dir.path());
-        if f32 {
-            cmd.arg("--rrd-f32");
+        if f64 {
+            cmd.arg("--rrd-f64");
         }
         assert!(cmd.status().unwrap().success());
         rrd
     };
-    let (full, small) = (write("f64.rrd", false), write("f32.rrd", true));
+    let (full, small) = (write("f64.rrd", true), write("f32.rrd", false));
     let (a, b) = (decode(&full), decode(&small));
     assert_eq!(a.series_fields(), b.series_fields());
     for field in a.series_fields() {
@@ -1161,11 +1174,8 @@ fn f32_recording_holds_the_csv_values_to_seven_digits_and_is_smaller() {
         assert_eq!(x.len(), y.len(), "{field}");
         for ((tx, vx), (ty, vy)) in x.iter().zip(&y) {
             assert_eq!(tx, ty);
-            // Rounded to the nearest f32: relative error ≤ 2⁻²⁴.
-            assert!(
-                (vx - vy).abs() <= 6.0e-8 * vx.abs() + 1e-38,
-                "{field}: {vx} vs {vy}"
-            );
+            // Each value is the 64-bit one rounded to the nearest f32.
+            assert_eq!(*vy, *vx as f32 as f64, "{field}");
         }
     }
     let size = |p: &std::path::Path| std::fs::metadata(p).unwrap().len() as f64;

@@ -119,10 +119,11 @@ pub struct RunArgs {
     /// Record every n-th solver sample of the time series.
     #[arg(long, default_value_t = 1)]
     pub decimate: usize,
-    /// Store the recorded time series as 32-bit floats (7 significant
-    /// digits, a 40 % smaller file; the CSV and JSON keep full precision).
+    /// Record the time series as 64-bit floats, the solver's own values
+    /// (by default they are stored as 32-bit floats: 7 significant digits,
+    /// a 40 % smaller file; the CSV and JSON always keep 64 bits).
     #[arg(long)]
-    pub rrd_f32: bool,
+    pub rrd_f64: bool,
     /// Share of the dissipated energy per road-frequency band by the low-pass
     /// sweep of [B]: cut-offs in Hz, e.g. `0.5,1,2,4,8,16` (one extra run each).
     #[arg(long, value_name = "HZ,HZ,...", value_delimiter = ',')]
@@ -161,7 +162,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         if !(args.scene_fps > 0.0 && args.scene_fps.is_finite()) || args.decimate == 0 {
             anyhow::bail!("--scene-fps must be positive and --decimate at least 1");
         }
-        rec.set_options(args.scene_fps, args.decimate, args.rrd_f32);
+        rec.set_options(args.scene_fps, args.decimate, !args.rrd_f64);
     }
 
     // Without a CSV or a recording only the series the metrics read are stored.

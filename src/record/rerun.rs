@@ -78,8 +78,8 @@ pub struct RerunOptions {
     pub scene_fps: f64,
     /// Log the scalars of every n-th sample (1 = all).
     pub decimate: usize,
-    /// Store the time series as 32-bit floats (7 significant digits, a
-    /// smaller file) instead of the solver's 64-bit values.
+    /// Store the time series as 32-bit floats (7 significant digits, plenty
+    /// to plot; 40 % smaller files) rather than the solver's 64-bit values.
     pub f32: bool,
 }
 
@@ -88,7 +88,7 @@ impl Default for RerunOptions {
         RerunOptions {
             scene_fps: 60.0,
             decimate: 1,
-            f32: false,
+            f32: true,
         }
     }
 }

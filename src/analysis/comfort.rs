@@ -218,15 +218,13 @@ impl Biquad {
         }
     }
 
-    fn filter_in_place(&self, x: &mut [f64]) {
-        let (mut z1, mut z2) = (0.0, 0.0);
-        for v in x.iter_mut() {
-            let input = *v;
-            let y = self.b0 * input + z1;
-            z1 = self.b1 * input - self.a1 * y + z2;
-            z2 = self.b2 * input - self.a2 * y;
-            *v = y;
-        }
+    /// One sample through the section (direct form II transposed, state z1, z2).
+    #[inline(always)]
+    fn step(&self, input: f64, z1: &mut f64, z2: &mut f64) -> f64 {
+        let y = self.b0 * input + *z1;
+        *z1 = self.b1 * input - self.a1 * y + *z2;
+        *z2 = self.b2 * input - self.a2 * y;
+        y
     }
 }
 
@@ -254,14 +252,25 @@ pub fn weight_signal_iir(w: Weighting, accel: &[f64], fs_hz: f64) -> Vec<f64> {
     if accel.is_empty() || !positive(fs_hz) || !fs_hz.is_finite() {
         return Vec::new();
     }
-    let mut y = accel.to_vec();
-    for sec in analog_sections(w, fs_hz) {
-        if sec.prewarp_rad_s / (2.0 * PI) >= 0.49 * fs_hz {
-            continue;
-        }
-        Biquad::bilinear(&sec, fs_hz).filter_in_place(&mut y);
-    }
-    y
+    let sections: Vec<Biquad> = analog_sections(w, fs_hz)
+        .iter()
+        .filter(|sec| sec.prewarp_rad_s / (2.0 * PI) < 0.49 * fs_hz)
+        .map(|sec| Biquad::bilinear(sec, fs_hz))
+        .collect();
+    // The whole cascade sample by sample (the same arithmetic as filtering
+    // section after section): the sections' recursions overlap in the CPU
+    // instead of each waiting on its own previous sample.
+    let mut state = vec![(0.0, 0.0); sections.len()];
+    accel
+        .iter()
+        .map(|&a| {
+            let mut v = a;
+            for (b, (z1, z2)) in sections.iter().zip(state.iter_mut()) {
+                v = b.step(v, z1, z2);
+            }
+            v
+        })
+        .collect()
 }
 
 /// Zero padding of [`weight_signal_fft`] (s).

@@ -42,6 +42,18 @@ fn select(rt: &mut Runtime, key_path: &str) {
     }
 }
 
+/// Enter, clear the field, type `text`, Enter.
+fn type_value(rt: &mut Runtime, text: &str) {
+    press(rt, KeyCode::Enter);
+    for _ in 0..12 {
+        press(rt, KeyCode::Backspace);
+    }
+    for c in text.chars() {
+        press(rt, KeyCode::Char(c));
+    }
+    press(rt, KeyCode::Enter);
+}
+
 fn temp_copy(dir: &Path) -> PathBuf {
     let path = dir.join("truck.toml");
     std::fs::copy(PRESET, &path).unwrap();
@@ -247,6 +259,30 @@ fn save_keeps_comments_and_order() {
         original.replace("coefficient_nspm = 7500", "coefficient_nspm = 8250.0")
     );
     assert!(tuned.contains("# [J]: static load"));
+    assert_eq!(rt.app.status, "saved 1 edit(s) to truck-tuned.toml");
+    // A second save never overwrites the first: the next free name.
+    select(&mut rt, "vehicle.dampers.cabin.coefficient_nspm");
+    press(&mut rt, KeyCode::Char(']'));
+    assert!(rt.settle(WAIT));
+    press(&mut rt, KeyCode::Char('s'));
+    assert_eq!(rt.app.status, "saved 1 edit(s) to truck-tuned-2.toml");
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join("truck-tuned.toml")).unwrap(),
+        tuned,
+        "the first save is untouched"
+    );
+    assert!(
+        std::fs::read_to_string(dir.path().join("truck-tuned-2.toml"))
+            .unwrap()
+            .contains("coefficient_nspm = 9075.0")
+    );
+    // Back to the first save's value, typed, for the in-place save below.
+    type_value(&mut rt, "8250");
+    assert!(rt.settle(WAIT));
+    assert_eq!(
+        rt.app.overrides(),
+        vec!["vehicle.dampers.cabin.coefficient_nspm=8250.0".to_string()]
+    );
     // S asks first; n keeps the file.
     press(&mut rt, KeyCode::Char('S'));
     press(&mut rt, KeyCode::Char('n'));
@@ -255,6 +291,10 @@ fn save_keeps_comments_and_order() {
     press(&mut rt, KeyCode::Char('y'));
     assert_eq!(std::fs::read_to_string(&path).unwrap(), tuned);
     assert!(rt.app.edits.is_empty());
+    // With no edits there is nothing to save, and no file is written.
+    press(&mut rt, KeyCode::Char('s'));
+    assert_eq!(rt.app.status, "nothing to save: no edits");
+    assert!(!dir.path().join("truck-tuned-3.toml").exists());
 }
 
 #[test]
@@ -262,9 +302,29 @@ fn help_overlay_lists_every_binding_and_small_terminal_draws() {
     let mut rt = start(Path::new(PRESET), false);
     press(&mut rt, KeyCode::Char('?'));
     let screen = rt.render(W, H);
-    for b in roadrig::tui::keys::BINDINGS {
-        assert!(screen.contains(b.help), "help overlay misses {}", b.help);
+    let overlay: String = screen
+        .lines()
+        .take(H as usize - 1)
+        .collect::<Vec<_>>()
+        .join("\n");
+    for h in roadrig::tui::keys::help_rows() {
+        assert_eq!(
+            overlay.matches(h.text).count(),
+            1,
+            "help overlay shows `{}` once:\n{screen}",
+            h.text
+        );
     }
+    // ↓ and → are described with ↑ and ←, not on lines of their own.
+    for repeated in ["select next parameter", "+1 %", "+10 %"] {
+        assert!(
+            !screen
+                .lines()
+                .any(|l| l.contains(repeated) && !l.contains("−/+")),
+            "{repeated} repeats:\n{screen}"
+        );
+    }
+    insta::assert_snapshot!("help_overlay_80x24", rt.render(80, 24));
     press(&mut rt, KeyCode::Esc);
     for (w, h) in [(80, 24), (60, 15), (200, 60), (20, 5)] {
         let s = rt.render(w, h);
@@ -328,4 +388,395 @@ fn newest_request_wins_and_latency() {
         times[times.len() / 2],
         times[times.len() - 1]
     );
+}
+
+/// The screen's last lines: the status line(s) and the help bar.
+fn bottom(screen: &str, n: usize) -> String {
+    let lines: Vec<&str> = screen.lines().collect();
+    lines[lines.len().saturating_sub(n)..].join("\n")
+}
+
+fn presets_dir_with(dir: &Path, files: &[(&str, &str)]) -> PathBuf {
+    for (name, text) in files {
+        std::fs::write(dir.join(name), text).unwrap();
+    }
+    dir.to_path_buf()
+}
+
+#[test]
+fn small_terminal_80x24() {
+    let mut rt = start(Path::new(PRESET), false);
+    let screen = rt.render(80, 24);
+    assert!(!screen.contains("30.00.0"), "x labels collide:\n{screen}");
+    assert!(screen.contains("? help") && screen.contains("q quit"));
+    assert!(screen.contains("suspension"), "damper names:\n{screen}");
+    insta::assert_snapshot!("main_screen_80x24", screen);
+    press(&mut rt, KeyCode::Char('m'));
+    let screen = rt.render(80, 24);
+    assert!(screen.contains("front wheel hop"), "mode names:\n{screen}");
+    insta::assert_snapshot!("modes_table_80x24", screen);
+}
+
+#[test]
+fn full_truck_metrics_at_100x30() {
+    let mut rt = start(Path::new("presets/truck-full.toml"), false);
+    let screen = rt.render(100, 30);
+    let fin = rt.app.current.as_ref().unwrap();
+    for t in &fin.result.metrics.damage.tyres {
+        assert!(
+            screen.lines().any(|l| l.contains(&format!("│{} ", t.name))),
+            "tyre row {}:\n{screen}",
+            t.name
+        );
+    }
+    for d in &fin.result.summary.dampers {
+        assert!(
+            screen.contains(&format!(" {} ", d.name)),
+            "damper row {}:\n{screen}",
+            d.name
+        );
+    }
+    insta::assert_snapshot!("full_truck_100x30", screen);
+}
+
+#[test]
+fn status_messages_are_whole_at_80_columns_and_the_newest_wins() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = temp_copy(dir.path());
+    let mut rt = start(&path, false);
+    select(&mut rt, "vehicle.dampers.suspension.extension_nspm");
+    // A typing mistake, then a good edit: the mistake's message goes.
+    press(&mut rt, KeyCode::Enter);
+    for _ in 0..8 {
+        press(&mut rt, KeyCode::Backspace);
+    }
+    press(&mut rt, KeyCode::Enter);
+    assert_eq!(rt.app.status, "`` is not a number");
+    assert!(bottom(&rt.render(80, 24), 3).contains("`` is not a number"));
+    press(&mut rt, KeyCode::Esc);
+    press(&mut rt, KeyCode::Char(']'));
+    assert!(rt.settle(WAIT));
+    assert_eq!(rt.app.status, "extension_nspm = 22000");
+    press(&mut rt, KeyCode::Char('s'));
+    let screen = rt.render(80, 24);
+    assert!(
+        bottom(&screen, 3).contains("saved 1 edit(s) to truck-tuned.toml"),
+        "{screen}"
+    );
+    // A reload's message is replaced by the next edit's.
+    rt.handle(Event::FileChanged(path.clone()));
+    assert!(rt.settle(WAIT));
+    assert_eq!(rt.app.status, "reloaded");
+    press(&mut rt, KeyCode::Char('r'));
+    assert!(rt.settle(WAIT));
+    assert_eq!(rt.app.status, "extension_nspm reset to the file's 20000");
+    // The longest messages still fit at 80 columns, beside the state.
+    rt.app.status = "the preset does not validate: the last good model is kept".into();
+    let screen = rt.render(80, 24);
+    assert!(bottom(&screen, 2).contains(&rt.app.status), "{screen}");
+    // Longer ones wrap instead of being cut.
+    rt.app.status = "Rerun web viewer (open in a browser): http://127.0.0.1:9090/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A9876%2Fproxy".into();
+    let screen = rt.render(80, 24);
+    assert_eq!(screen.lines().count(), 24);
+    assert!(
+        bottom(&screen, 3)
+            .contains("http://127.0.0.1:9090/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A9876%2Fproxy"),
+        "the URL is whole on a line of its own:\n{screen}"
+    );
+    insta::assert_snapshot!("long_status_80x24", bottom(&screen, 3));
+}
+
+#[test]
+fn all_errors_are_listed_and_wrapped() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = temp_copy(dir.path());
+    let mut rt = start(&path, false);
+    let text = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("mass_kg = 650", "mass_kg = -3")
+        .replace("mass_kg = 2750", "mass_kg = -4")
+        .replace("mass_kg = 350", "mass_kg = -5");
+    std::fs::write(&path, text).unwrap();
+    rt.handle(Event::FileChanged(path.clone()));
+    assert!(rt.settle(WAIT));
+    assert_eq!(rt.app.problems.len(), 3, "{:?}", rt.app.problems);
+    let screen = rt.render(W, H);
+    for p in [
+        "truck.toml:18:11",
+        "`vehicle.bodies.sprung.mass_kg` = -4",
+        "`vehicle.bodies.wheel.mass_kg` = -5",
+    ] {
+        assert!(screen.contains(p), "{p}:\n{screen}");
+    }
+    insta::assert_snapshot!("reload_errors_120x40", screen);
+    let screen = rt.render(80, 24);
+    assert!(screen.contains("truck.toml:18:11"), "{screen}");
+    assert!(screen.contains("mass_kg` = -4"), "{screen}");
+    assert!(
+        screen.contains("+1 more"),
+        "what does not fit is counted:\n{screen}"
+    );
+    insta::assert_snapshot!("reload_errors_80x24", screen);
+}
+
+#[test]
+fn latency_is_reported_for_key_presses_only() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = temp_copy(dir.path());
+    let mut rt = start(&path, false);
+    rt.render(W, H);
+    assert_eq!(rt.app.latency, None, "no key pressed at start");
+    assert_eq!(rt.app.frame_latency, None);
+    select(&mut rt, "vehicle.dampers.cabin.coefficient_nspm");
+    press(&mut rt, KeyCode::Right);
+    assert!(rt.settle(WAIT));
+    rt.render(W, H);
+    assert!(rt.app.latency.is_some() && rt.app.frame_latency.is_some());
+    rt.handle(Event::FileChanged(path.clone()));
+    assert!(rt.settle(WAIT));
+    rt.render(W, H);
+    assert_eq!(rt.app.latency, None, "a reload is not a key press");
+    assert_eq!(rt.app.frame_latency, None);
+    rt.app.show_timings = true;
+    let screen = rt.render(W, H);
+    assert!(!screen.contains("key→screen"), "{screen}");
+}
+
+#[test]
+fn switching_presets_lists_vehicles_only_asks_about_edits_and_keeps_the_old_one_on_failure() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = temp_copy(dir.path());
+    let truck = std::fs::read_to_string(&path).unwrap();
+    let car = std::fs::read_to_string("presets/car-quarter.toml").unwrap();
+    presets_dir_with(
+        dir.path(),
+        &[
+            (
+                "broken.toml",
+                &truck.replace("mass_kg = 650", "mass_kg = -3"),
+            ),
+            ("car.toml", &car),
+            (
+                "study.toml",
+                "preset = \"truck.toml\"\n[design]\nkind = \"full\"\n[factors]\n",
+            ),
+        ],
+    );
+    let mut rt = start(&path, true);
+    rt.app.presets_dir = dir.path().to_path_buf();
+    press(&mut rt, KeyCode::Char('p'));
+    let roadrig::tui::app::Mode::Presets { items, selected } = rt.app.mode.clone() else {
+        panic!("no preset list: {}", rt.app.status);
+    };
+    let names: Vec<String> = items
+        .iter()
+        .map(|p| roadrig::tui::app::file_name(p))
+        .collect();
+    assert_eq!(names, ["broken.toml", "car.toml", "truck.toml"]);
+    assert_eq!(selected, 2);
+
+    // A preset that does not validate: the old one stays, whole.
+    let before = rt.render(W, H);
+    let title = before.lines().next().unwrap().to_string();
+    let params = rt.app.params.clone();
+    press(&mut rt, KeyCode::Up);
+    press(&mut rt, KeyCode::Up);
+    press(&mut rt, KeyCode::Enter);
+    assert!(rt.settle(WAIT));
+    assert_eq!(rt.app.path, path);
+    assert_eq!(rt.app.params, params);
+    assert_eq!(
+        rt.app.problem_kind,
+        Some(roadrig::tui::app::Problem::OpenFailed("broken.toml".into()))
+    );
+    assert_eq!(
+        rt.app.status,
+        "cannot open broken.toml: truck.toml stays open"
+    );
+    let screen = rt.render(W, H);
+    assert_eq!(
+        screen.lines().next().unwrap(),
+        title,
+        "the header is the old preset's"
+    );
+    assert!(
+        screen.contains("broken.toml does not open (truck.toml kept)"),
+        "{screen}"
+    );
+    assert!(screen.contains("broken.toml:18:11"), "{screen}");
+    insta::assert_snapshot!("switch_failed", screen);
+
+    // With edits, switching asks first; n keeps them.
+    select(&mut rt, "vehicle.dampers.cabin.coefficient_nspm");
+    press(&mut rt, KeyCode::Right);
+    assert!(rt.settle(WAIT));
+    assert!(rt.app.problems.is_empty());
+    press(&mut rt, KeyCode::Char('p'));
+    press(&mut rt, KeyCode::Up); // car.toml
+    press(&mut rt, KeyCode::Enter);
+    assert!(matches!(
+        rt.app.mode,
+        roadrig::tui::app::Mode::ConfirmSwitch(_)
+    ));
+    let screen = rt.render(W, H);
+    assert!(
+        screen.contains("Drop the 1 unsaved edit(s) and open car.toml?"),
+        "{screen}"
+    );
+    press(&mut rt, KeyCode::Char('n'));
+    assert_eq!(rt.app.path, path);
+    assert_eq!(rt.app.edits.len(), 1);
+    assert!(!rt.app.is_running());
+    // y switches: the new preset's header, tree and charts, no edits.
+    press(&mut rt, KeyCode::Char('p'));
+    press(&mut rt, KeyCode::Up);
+    press(&mut rt, KeyCode::Enter);
+    press(&mut rt, KeyCode::Char('y'));
+    assert!(rt.settle(WAIT));
+    assert_eq!(rt.app.path, dir.path().join("car.toml"));
+    assert!(rt.app.edits.is_empty());
+    assert!(rt.app.previous.is_none());
+    let fin = rt.app.current.as_ref().unwrap();
+    assert_eq!(fin.preset.name, "car-quarter");
+    assert!(rt.app.params.iter().all(|p| !p.key.contains("cabin")));
+    assert_eq!(rt.app.status, "switched to car.toml");
+    let screen = rt.render(W, H);
+    assert!(
+        screen
+            .lines()
+            .next()
+            .unwrap()
+            .contains("car-quarter (car.toml)")
+    );
+}
+
+/// A sink that waits for a go-ahead before each run, so the test controls
+/// how long logging takes, and tells what it logged.
+struct GatedSink {
+    gate: std::sync::mpsc::Receiver<()>,
+    logged: std::sync::mpsc::Sender<f64>,
+    finished: std::sync::Arc<std::sync::atomic::AtomicBool>,
+}
+
+impl roadrig::tui::stream::RunSink for GatedSink {
+    fn log(&mut self, fin: &roadrig::tui::worker::Finished) -> anyhow::Result<()> {
+        self.gate.recv()?;
+        let cabin = fin.preset.model.dampers.iter().find(|d| d.name == "cabin");
+        let c = cabin.map_or(f64::NAN, |d| d.law.linearised(0.1));
+        self.logged.send(c)?;
+        Ok(())
+    }
+    fn finish(self: Box<Self>) -> anyhow::Result<()> {
+        self.finished
+            .store(true, std::sync::atomic::Ordering::SeqCst);
+        Ok(())
+    }
+    fn describe(&self) -> String {
+        "streaming to the test sink".into()
+    }
+}
+
+#[test]
+fn streaming_is_off_the_ui_thread_newest_wins_and_closes_on_quit() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let mut rt = start(Path::new(PRESET), false);
+    let (gate_tx, gate_rx) = std::sync::mpsc::channel();
+    let (logged_tx, logged_rx) = std::sync::mpsc::channel();
+    let finished = std::sync::Arc::new(AtomicBool::new(false));
+    rt.stream_to(Box::new(GatedSink {
+        gate: gate_rx,
+        logged: logged_tx,
+        finished: finished.clone(),
+    }));
+    assert_eq!(rt.app.status, "streaming to the test sink");
+    let screen = rt.render(80, 24);
+    assert!(
+        bottom(&screen, 2).contains("streaming to the test sink"),
+        "{screen}"
+    );
+    press(&mut rt, KeyCode::Char('?'));
+    assert!(rt.render(W, H).contains("streaming to the test sink"));
+    press(&mut rt, KeyCode::Esc);
+    // The sink is stuck on the first run; edits still come back.
+    select(&mut rt, "vehicle.dampers.cabin.coefficient_nspm");
+    for _ in 0..3 {
+        press(&mut rt, KeyCode::Right);
+        assert!(rt.settle(WAIT), "a result waits for the stream");
+    }
+    assert!(logged_rx.try_recv().is_err(), "nothing logged yet");
+    // Let it go: the first run, then only the newest of the three edits.
+    for _ in 0..10 {
+        gate_tx.send(()).unwrap();
+    }
+    let (sink, runs) = rt.finish_stream().expect("the sink comes back");
+    let logged: Vec<f64> = logged_rx.try_iter().collect();
+    let newest = (0..3).fold(7500.0, |v, _| roadrig::tui::params::step(v, 0.01, false));
+    // The first run (taken before the edits) and the newest; results that
+    // came in while the logger was busy or within its quiet time are skipped.
+    assert_eq!(runs, logged.len());
+    assert!((1..=2).contains(&runs), "{logged:?}");
+    assert!(
+        (logged.last().unwrap() - newest).abs() < 1e-6,
+        "{logged:?} vs {newest}"
+    );
+    assert!(!finished.load(Ordering::SeqCst));
+    sink.finish().unwrap();
+    assert!(finished.load(Ordering::SeqCst));
+
+    // Quitting without finish_stream (the runtime dropped) still closes the sink.
+    let mut rt = start(Path::new(PRESET), false);
+    let (gate_tx, gate_rx) = std::sync::mpsc::channel();
+    let (logged_tx, _logged_rx) = std::sync::mpsc::channel();
+    let finished = std::sync::Arc::new(AtomicBool::new(false));
+    rt.stream_to(Box::new(GatedSink {
+        gate: gate_rx,
+        logged: logged_tx,
+        finished: finished.clone(),
+    }));
+    gate_tx.send(()).unwrap();
+    drop(rt);
+    assert!(finished.load(Ordering::SeqCst));
+}
+
+#[cfg(feature = "rerun")]
+#[test]
+fn connect_says_where_it_streamed() {
+    // Something listening is all `--connect` checks before the first run.
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = listener.local_addr().unwrap().port();
+    let sink = roadrig::tui::stream::open_rerun(
+        &roadrig::tui::stream::Target::Connect(Some(format!("127.0.0.1:{port}"))),
+        "test",
+    )
+    .unwrap();
+    let url = format!("rerun+http://127.0.0.1:{port}/proxy");
+    assert_eq!(
+        sink.describe(),
+        format!("streaming to the Rerun viewer at {url}")
+    );
+    let bye = sink.farewell(3);
+    assert_eq!(
+        bye,
+        format!("3 run(s) streamed to the Rerun viewer at {url}")
+    );
+    assert!(!bye.contains("web viewer"));
+    sink.finish().unwrap();
+}
+
+#[test]
+fn without_a_terminal_it_explains_instead_of_panicking() {
+    for args in [&["tui"][..], &["tui", "--connect", PRESET][..]] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+            .args(args)
+            .stdin(std::process::Stdio::null())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert!(err.contains("not a terminal"), "{err}");
+        assert!(err.contains("roadrig run PRESET"), "{err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
 }

@@ -2,13 +2,14 @@
 //! this; every change goes through [`App::update`].
 
 use std::collections::BTreeMap;
+use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use ratatui::crossterm::event::{KeyCode, KeyEvent, KeyEventKind, KeyModifiers};
 use toml_edit::{DocumentMut, Item};
 
-use crate::cli::record::Recording;
 use crate::preset;
 
 use super::event::Event;
@@ -35,6 +36,8 @@ pub enum Mode {
     },
     /// `S`: overwrite the preset file? (y/n)
     ConfirmOverwrite,
+    /// Switch to this preset and drop the unsaved edits? (y/n)
+    ConfirmSwitch(PathBuf),
     Help,
 }
 
@@ -45,17 +48,29 @@ pub enum Action {
     Quit,
     /// Send to the worker.
     Run(RunRequest),
-    /// Watch the request's file instead of the old one, then run it.
-    SwitchTo(RunRequest),
+    /// A new result is shown: stream it to Rerun, if streaming.
+    Shown(Arc<Finished>),
 }
 
 /// Where the errors on screen came from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Problem {
     /// The file (or the edits on top of it) does not validate.
     Invalid,
     /// The run itself failed.
     RunFailed,
+    /// Switching to this preset (file name) failed; the previous one is kept.
+    OpenFailed(String),
+}
+
+/// A preset switch whose first run has not come back yet: nothing of the
+/// app changes until it succeeds, so a preset that fails leaves the old one whole.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PendingSwitch {
+    pub id: u64,
+    pub path: PathBuf,
+    /// The current file changed meanwhile: reload it if the switch fails.
+    pub reload_after: bool,
 }
 
 pub struct App {
@@ -68,22 +83,24 @@ pub struct App {
     pub view: View,
     pub mode: Mode,
     /// The newest successful run (the last good model) and the one before it.
-    pub current: Option<Box<Finished>>,
-    pub previous: Option<Box<Finished>>,
+    pub current: Option<Arc<Finished>>,
+    pub previous: Option<Arc<Finished>>,
     /// `file:line:column: error: …` lines (paths shown relative to the preset's folder).
     pub problems: Vec<String>,
     pub problem_kind: Option<Problem>,
+    /// The newest event worth telling (each one replaces the one before).
     pub status: String,
+    /// Where the runs are streamed (`--serve`, `--connect`): shown at start and in the help.
+    pub stream_info: Option<String>,
     /// Draw measured times; tests turn this off so snapshots do not depend on the machine.
     pub show_timings: bool,
-    /// Key press → result received, of the last shown run.
+    /// Key press → result received, of the last shown run if a key asked for it.
     pub latency: Option<Duration>,
     /// Key press → frame drawn, of the last shown run (set by the runtime).
     pub frame_latency: Option<Duration>,
-    /// Set when a new result is in and not drawn yet: when its request was made.
+    /// Set when a key's result is in and not drawn yet: when its request was made.
     pub awaiting_draw: Option<Instant>,
-    /// Live Rerun stream (`--serve`, `--connect`): every run is logged.
-    pub stream: Option<Recording>,
+    pub pending_switch: Option<PendingSwitch>,
     next_id: u64,
     /// Id of the newest request sent, and of the newest outcome seen.
     submitted_id: u64,
@@ -112,11 +129,12 @@ impl App {
             problems: Vec::new(),
             problem_kind: None,
             status: String::new(),
+            stream_info: None,
             show_timings: true,
             latency: None,
             frame_latency: None,
             awaiting_draw: None,
-            stream: None,
+            pending_switch: None,
             next_id: 0,
             submitted_id: 0,
             finished_id: 0,
@@ -164,12 +182,17 @@ impl App {
     }
 
     fn request(&mut self, reason: RunReason) -> RunRequest {
+        let (path, set) = (self.path.clone(), self.overrides());
+        self.request_for(path, set, reason)
+    }
+
+    fn request_for(&mut self, path: PathBuf, set: Vec<String>, reason: RunReason) -> RunRequest {
         self.next_id += 1;
         self.submitted_id = self.next_id;
         RunRequest {
             id: self.next_id,
-            path: self.path.clone(),
-            set: self.overrides(),
+            path,
+            set,
             reason,
             submitted: Instant::now(),
         }
@@ -193,12 +216,14 @@ impl App {
         match event {
             Event::Key(key) if key.kind != KeyEventKind::Release => self.on_key(key),
             Event::Key(_) | Event::Resize(..) | Event::Tick => Action::None,
-            Event::RunFinished(outcome) => {
-                self.on_finished(*outcome);
-                Action::None
-            }
+            Event::RunFinished(outcome) => self.on_finished(*outcome),
             Event::FileChanged(path) => {
                 if path != self.path {
+                    return Action::None;
+                }
+                if let Some(p) = self.pending_switch.as_mut() {
+                    // Reloaded only if the switch fails; otherwise it is left anyway.
+                    p.reload_after = true;
                     return Action::None;
                 }
                 self.status = "file changed: reloading".into();
@@ -208,22 +233,39 @@ impl App {
                 self.status = format!("file watcher: {e}");
                 Action::None
             }
+            Event::StreamError(e) => {
+                self.status = format!("rerun stream: {e}");
+                Action::None
+            }
         }
     }
 
-    fn on_finished(&mut self, out: RunOutcome) {
+    fn on_finished(&mut self, out: RunOutcome) -> Action {
         let RunOutcome { request, outcome } = out;
         if request.id < self.finished_id {
-            return; // an older request finished after a newer one: keep the newest
+            return Action::None; // an older request finished after a newer one: keep the newest
         }
         self.finished_id = request.id;
-        let dir = parent_dir(&self.path);
+        // The switch's own outcome (nothing newer can be asked for meanwhile).
+        let switch = self
+            .pending_switch
+            .take_if(|p| request.id >= p.id)
+            .filter(|_| request.reason == RunReason::Switch);
+        let dir = parent_dir(&request.path);
         match outcome {
             Outcome::Done(fin) => {
-                if request.reason == RunReason::Reload
-                    || request.reason == RunReason::Switch
-                    || request.reason == RunReason::Start
-                {
+                if let Some(sw) = &switch {
+                    // The new preset runs: only now does it replace the old one.
+                    self.path = sw.path.clone();
+                    self.edits.clear();
+                    self.selected = 0;
+                    self.params.clear();
+                    self.status = format!("switched to {}", file_name(&self.path));
+                }
+                if matches!(
+                    request.reason,
+                    RunReason::Reload | RunReason::Switch | RunReason::Start
+                ) {
                     // The file validated: its parameters become the new reference.
                     self.reload_params();
                     // Keep edits only where the key is still a number in the file.
@@ -239,37 +281,59 @@ impl App {
                         self.status = "reloaded".into();
                     }
                 }
-                if let Some(rec) = self.stream.as_mut()
-                    && let Err(e) = rec.log_result(&fin.preset, &fin.result)
-                {
-                    self.status = format!("rerun stream: {e:#}");
+                if request.reason.from_key() {
+                    self.latency = Some(request.submitted.elapsed());
+                    self.awaiting_draw = Some(request.submitted);
+                } else {
+                    // Start and file reloads: no key was pressed, nothing to time.
+                    self.latency = None;
+                    self.frame_latency = None;
+                    self.awaiting_draw = None;
                 }
-                self.latency = Some(request.submitted.elapsed());
-                self.awaiting_draw = Some(request.submitted);
                 self.problems.clear();
                 self.problem_kind = None;
-                let old = self.current.replace(fin);
+                let old = self.current.replace(fin.clone());
                 // Comparing across presets means nothing: no faint curve after a switch.
                 self.previous = if request.reason == RunReason::Switch {
                     None
                 } else {
                     old
                 };
+                Action::Shown(fin)
             }
             Outcome::Invalid(lines) => {
                 self.problems = lines.iter().map(|l| relative_to(l, &dir)).collect();
+                if let Some(sw) = switch {
+                    return self.switch_failed(sw);
+                }
                 self.problem_kind = Some(Problem::Invalid);
                 self.status = match request.reason {
                     RunReason::Reload => "the file has errors: the last good model is kept".into(),
                     _ => "the preset does not validate: the last good model is kept".into(),
                 };
+                Action::None
             }
             Outcome::Failed(msg) => {
                 self.problems = msg.lines().map(|l| relative_to(l, &dir)).collect();
+                if let Some(sw) = switch {
+                    return self.switch_failed(sw);
+                }
                 self.problem_kind = Some(Problem::RunFailed);
                 self.status = "the run failed: the last good result is kept".into();
+                Action::None
             }
         }
+    }
+
+    /// The new preset did not validate or run: the old one stays, whole.
+    fn switch_failed(&mut self, sw: PendingSwitch) -> Action {
+        let name = file_name(&sw.path);
+        self.problem_kind = Some(Problem::OpenFailed(name.clone()));
+        self.status = format!("cannot open {name}: {} stays open", file_name(&self.path));
+        if sw.reload_after {
+            return Action::Run(self.request(RunReason::Reload));
+        }
+        Action::None
     }
 
     fn on_key(&mut self, key: KeyEvent) -> Action {
@@ -284,6 +348,17 @@ impl App {
                 }
                 Action::None
             }
+            Mode::ConfirmSwitch(path) => match key.code {
+                KeyCode::Char('y') | KeyCode::Char('Y') => self.start_switch(path),
+                _ => {
+                    self.status = format!(
+                        "not switched: {} edit(s) kept on {}",
+                        self.edits.len(),
+                        file_name(&self.path)
+                    );
+                    Action::None
+                }
+            },
             Mode::Normal => match command_for(&key) {
                 Some(cmd) => self.on_command(cmd),
                 None => Action::None,
@@ -291,7 +366,34 @@ impl App {
         }
     }
 
+    /// Commands that change the model wait while a preset is being opened.
+    fn busy_switching(&mut self, cmd: Command) -> bool {
+        let changes = matches!(
+            cmd,
+            Command::FineDown
+                | Command::FineUp
+                | Command::CoarseDown
+                | Command::CoarseUp
+                | Command::Edit
+                | Command::Reset
+                | Command::ResetAll
+                | Command::Presets
+                | Command::SaveNew
+                | Command::SaveInPlace
+        );
+        match &self.pending_switch {
+            Some(p) if changes => {
+                self.status = format!("opening {}: wait for its first run", file_name(&p.path));
+                true
+            }
+            _ => false,
+        }
+    }
+
     fn on_command(&mut self, cmd: Command) -> Action {
+        if self.busy_switching(cmd) {
+            return Action::None;
+        }
         let n = self.params.len();
         match cmd {
             Command::Up => {
@@ -312,14 +414,23 @@ impl App {
                 }
             }
             Command::Reset => {
-                if let Some(p) = self.selected_param()
-                    && self.edits.remove(&p.key.clone()).is_some()
-                {
-                    return Action::Run(self.request(RunReason::Edit));
+                if let Some(p) = self.selected_param().cloned() {
+                    if self.edits.remove(&p.key).is_some() {
+                        self.status = format!(
+                            "{} reset to the file's {}",
+                            p.leaf,
+                            params::display_value(p.file_value)
+                        );
+                        return Action::Run(self.request(RunReason::Edit));
+                    }
+                    self.status = format!("{} is not edited", p.leaf);
                 }
             }
             Command::ResetAll => {
-                if !self.edits.is_empty() {
+                if self.edits.is_empty() {
+                    self.status = "no edits to reset".into();
+                } else {
+                    self.status = format!("{} edit(s) reset", self.edits.len());
                     self.edits.clear();
                     return Action::Run(self.request(RunReason::Edit));
                 }
@@ -345,7 +456,7 @@ impl App {
                     .position(|p| same_file(p, &self.path))
                     .unwrap_or(0);
                 if items.is_empty() {
-                    self.status = format!("no .toml files in {}", self.presets_dir.display());
+                    self.status = format!("no vehicle presets in {}", self.presets_dir.display());
                 } else {
                     self.mode = Mode::Presets { items, selected };
                 }
@@ -379,15 +490,24 @@ impl App {
     fn set_value(&mut self, p: &Param, value: f64) -> Action {
         if value == p.file_value {
             self.edits.remove(&p.key);
+            self.status = format!(
+                "{} = {} (the file's value)",
+                p.leaf,
+                params::display_value(value)
+            );
         } else {
             self.edits.insert(p.key.clone(), value);
+            self.status = format!("{} = {}", p.leaf, params::display_value(value));
         }
         Action::Run(self.request(RunReason::Edit))
     }
 
     fn on_edit_key(&mut self, key: KeyEvent, mut buffer: String) -> Action {
         match key.code {
-            KeyCode::Esc => return Action::None,
+            KeyCode::Esc => {
+                self.status = "edit cancelled".into();
+                return Action::None;
+            }
             KeyCode::Enter => {
                 let Some(p) = self.selected_param().cloned() else {
                     return Action::None;
@@ -425,21 +545,35 @@ impl App {
             KeyCode::Up | KeyCode::Char('k') => selected = (selected + n - 1) % n,
             KeyCode::Down | KeyCode::Char('j') => selected = (selected + 1) % n,
             KeyCode::Enter => {
-                if let Some(path) = items.get(selected) {
-                    self.path = path.clone();
-                    self.edits.clear();
-                    self.selected = 0;
-                    self.reload_params();
-                    self.problems.clear();
-                    self.status = format!("switched to {}", file_name(&self.path));
-                    return Action::SwitchTo(self.request(RunReason::Switch));
+                let Some(path) = items.get(selected).cloned() else {
+                    return Action::None;
+                };
+                if same_file(&path, &self.path) {
+                    self.status = format!("{} is open already", file_name(&path));
+                    return Action::None;
                 }
-                return Action::None;
+                if !self.edits.is_empty() {
+                    self.mode = Mode::ConfirmSwitch(path);
+                    return Action::None;
+                }
+                return self.start_switch(path);
             }
             _ => {}
         }
         self.mode = Mode::Presets { items, selected };
         Action::None
+    }
+
+    /// Run the other preset; the app switches to it when that run comes back good.
+    fn start_switch(&mut self, path: PathBuf) -> Action {
+        self.status = format!("opening {}…", file_name(&path));
+        let req = self.request_for(path.clone(), Vec::new(), RunReason::Switch);
+        self.pending_switch = Some(PendingSwitch {
+            id: req.id,
+            path,
+            reload_after: false,
+        });
+        Action::Run(req)
     }
 
     /// The file's text with the edits applied, comments and order kept.
@@ -456,27 +590,45 @@ impl App {
         Ok(doc.to_string())
     }
 
-    /// Where `s` saves: `NAME-tuned.toml` next to the preset.
+    /// Where `s` saves: the first of `NAME-tuned.toml`, `NAME-tuned-2.toml`, …
+    /// next to the preset that does not exist yet (NAME without a `-tuned[-N]` of its own).
     pub fn tuned_path(&self) -> PathBuf {
         let stem = self
             .path
             .file_stem()
             .map(|s| s.to_string_lossy().to_string())
             .unwrap_or_else(|| "preset".into());
-        let stem = stem.strip_suffix("-tuned").unwrap_or(&stem).to_string();
-        parent_dir(&self.path).join(format!("{stem}-tuned.toml"))
+        let base = strip_tuned(&stem);
+        let dir = parent_dir(&self.path);
+        (1..)
+            .map(|n| match n {
+                1 => dir.join(format!("{base}-tuned.toml")),
+                n => dir.join(format!("{base}-tuned-{n}.toml")),
+            })
+            .find(|p| !p.exists())
+            .unwrap_or_default()
     }
 
     fn save_new(&mut self) {
+        if self.edits.is_empty() {
+            self.status = "nothing to save: no edits".into();
+            return;
+        }
         let target = self.tuned_path();
-        self.status = match self
-            .tuned_text()
-            .and_then(|t| std::fs::write(&target, t).map_err(|e| e.to_string()))
-        {
+        let written = self.tuned_text().and_then(|t| {
+            // create_new: never overwrite, even if the file appeared meanwhile.
+            std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(&target)
+                .and_then(|mut f| f.write_all(t.as_bytes()))
+                .map_err(|e| format!("{}: {e}", target.display()))
+        });
+        self.status = match written {
             Ok(()) => format!(
-                "saved {} ({} edit(s))",
-                file_name(&target),
-                self.edits.len()
+                "saved {} edit(s) to {}",
+                self.edits.len(),
+                file_name(&target)
             ),
             Err(e) => format!("save failed: {e}"),
         };
@@ -531,6 +683,21 @@ impl App {
     }
 }
 
+/// `truck-tuned-3` → `truck`.
+fn strip_tuned(stem: &str) -> &str {
+    if let Some(base) = stem.strip_suffix("-tuned") {
+        return base;
+    }
+    if let Some((head, n)) = stem.rsplit_once('-')
+        && !n.is_empty()
+        && n.chars().all(|c| c.is_ascii_digit())
+        && let Some(base) = head.strip_suffix("-tuned")
+    {
+        return base;
+    }
+    stem
+}
+
 pub fn parent_dir(path: &Path) -> PathBuf {
     match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
@@ -558,12 +725,26 @@ fn same_file(a: &Path, b: &Path) -> bool {
     }
 }
 
-fn list_presets(dir: &Path) -> Vec<PathBuf> {
+/// A vehicle preset has a `[vehicle]` table; study files (`[design]`,
+/// `[factors]`, with a `preset = …` key) and other TOML do not.
+pub fn is_vehicle_preset(text: &str) -> bool {
+    text.parse::<DocumentMut>()
+        .ok()
+        .is_some_and(|doc| doc.get("vehicle").is_some_and(|v| v.is_table_like()))
+}
+
+/// The vehicle presets in `dir`, sorted by name.
+pub fn list_presets(dir: &Path) -> Vec<PathBuf> {
     let mut items: Vec<PathBuf> = std::fs::read_dir(dir)
         .map(|rd| {
             rd.filter_map(|e| e.ok())
                 .map(|e| e.path())
                 .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+                .filter(|p| {
+                    std::fs::read_to_string(p)
+                        .map(|t| is_vehicle_preset(&t))
+                        .unwrap_or(false)
+                })
                 .collect()
         })
         .unwrap_or_default();
@@ -578,4 +759,36 @@ pub fn key(code: KeyCode) -> Event {
         _ => KeyModifiers::NONE,
     };
     Event::Key(KeyEvent::new(code, mods))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tuned_names() {
+        assert_eq!(strip_tuned("truck"), "truck");
+        assert_eq!(strip_tuned("truck-tuned"), "truck");
+        assert_eq!(strip_tuned("truck-tuned-12"), "truck");
+        assert_eq!(strip_tuned("truck-2"), "truck-2");
+        assert_eq!(strip_tuned("truck-tuned-"), "truck-tuned-");
+    }
+
+    #[test]
+    fn only_vehicle_presets_are_listed() {
+        assert!(is_vehicle_preset("[vehicle]\ngravity_mps2 = 9.81\n"));
+        assert!(is_vehicle_preset("vehicle.bodies.a.mass_kg = 1\n"));
+        assert!(!is_vehicle_preset(
+            "preset = \"x.toml\"\n[design]\nkind = \"full\"\n[factors]\n"
+        ));
+        assert!(!is_vehicle_preset("vehicle = 3\n"));
+        assert!(!is_vehicle_preset("not toml ["));
+        let listed = list_presets(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/presets")));
+        let names: Vec<String> = listed.iter().map(|p| file_name(p)).collect();
+        assert!(names.contains(&"truck-quarter-cabin.toml".to_string()));
+        assert!(
+            !names.contains(&"graduation-doe.toml".to_string()),
+            "{names:?}"
+        );
+    }
 }

@@ -10,11 +10,13 @@ use super::worker::RunOutcome;
 pub enum Event {
     Key(KeyEvent),
     Resize(u16, u16),
-    /// Periodic wake-up (status messages expire, nothing else).
+    /// Periodic wake-up (the loop redraws; nothing else changes).
     Tick,
     RunFinished(Box<RunOutcome>),
     /// The watched preset file changed on disk (debounced).
     FileChanged(PathBuf),
     /// The file watcher failed; shown in the status line.
     WatchError(String),
+    /// Logging a run to Rerun failed (streaming thread); shown in the status line.
+    StreamError(String),
 }

@@ -2,9 +2,11 @@
 //!
 //! One event channel feeds [`app::App::update`]: key presses and resizes
 //! (input thread), finished runs (worker thread, newest request wins), file
-//! changes (notify watcher, debounced) and ticks. The update returns an
-//! [`app::Action`] that the [`Runtime`] carries out; drawing only reads the
-//! app. Tests drive the same `Runtime` headless (see [`Runtime::wait_until`]).
+//! changes (notify watcher, debounced), streaming errors and ticks. The
+//! update returns an [`app::Action`] that the [`Runtime`] carries out;
+//! drawing only reads the app. Shown results are streamed to Rerun on a
+//! thread of their own ([`stream`]), never on the UI thread. Tests drive the
+//! same `Runtime` headless (see [`Runtime::wait_until`]).
 //!
 //! Hot reload keeps the user's edits where the key is still a number in the
 //! reloaded file and drops the rest (the status line says how many).
@@ -14,11 +16,13 @@ pub mod event;
 pub mod keys;
 pub mod params;
 pub mod spectra;
+pub mod stream;
 pub mod ui;
 pub mod watcher;
 pub mod worker;
 
-use std::path::Path;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
 use std::time::{Duration, Instant};
 
@@ -28,6 +32,7 @@ use ratatui::crossterm::event as ct;
 
 use app::{Action, App};
 use event::Event;
+use stream::{RunSink, Streamer};
 use watcher::FileWatcher;
 use worker::{RunRequest, Worker};
 
@@ -40,6 +45,10 @@ pub struct Runtime {
     events_rx: Receiver<Event>,
     watcher: Option<FileWatcher>,
     watch: bool,
+    /// The file being watched (follows `app.path` after a preset switch).
+    watched: PathBuf,
+    /// Streams shown results to Rerun (`--serve`, `--connect`).
+    streamer: Option<Streamer>,
     // Declared last: dropped after the app, joins the worker thread.
     worker: Worker,
 }
@@ -56,6 +65,8 @@ impl Runtime {
             events_rx,
             watcher: None,
             watch,
+            watched: path.to_path_buf(),
+            streamer: None,
             worker,
         };
         rt.rewatch(path);
@@ -68,6 +79,7 @@ impl Runtime {
     }
 
     fn rewatch(&mut self, path: &Path) {
+        self.watched = path.to_path_buf();
         if !self.watch {
             return;
         }
@@ -78,16 +90,39 @@ impl Runtime {
         }
     }
 
+    /// Stream every shown result to `sink` from now on (on its own thread).
+    /// Its description goes into the status line and the help overlay.
+    pub fn stream_to(&mut self, sink: Box<dyn RunSink>) {
+        let streamer = Streamer::spawn(sink, self.events_tx.clone());
+        self.app.stream_info = Some(streamer.description.clone());
+        self.app.status = streamer.description.clone();
+        if let Some(fin) = self.app.current.clone() {
+            streamer.send(fin);
+        }
+        self.streamer = Some(streamer);
+    }
+
+    /// Stop streaming: waits for the run being logged (and the newest
+    /// queued one), then returns the sink to close, with the runs logged.
+    pub fn finish_stream(&mut self) -> Option<(Box<dyn RunSink>, usize)> {
+        self.streamer.take().and_then(Streamer::finish)
+    }
+
     /// Update the app with one event and carry out what it asks for.
     pub fn handle(&mut self, event: Event) {
         match self.app.update(event) {
             Action::None | Action::Quit => {}
             Action::Run(req) => self.worker.submit(req),
-            Action::SwitchTo(req) => {
-                let path = req.path.clone();
-                self.rewatch(&path);
-                self.worker.submit(req);
+            Action::Shown(fin) => {
+                if let Some(s) = &self.streamer {
+                    s.send(fin);
+                }
             }
+        }
+        // A preset switch took effect: watch the new file.
+        if self.app.path != self.watched {
+            let path = self.app.path.clone();
+            self.rewatch(&path);
         }
     }
 
@@ -152,24 +187,53 @@ pub fn buffer_text(buf: &ratatui::buffer::Buffer) -> String {
     out
 }
 
-/// Run the TUI in the terminal until the user quits. The terminal is
-/// restored on every exit: `ratatui::init` installs a panic hook that
-/// restores it, and `restore` runs after the loop whatever it returned.
+/// Why the terminal UI cannot start here, and what to run instead.
+pub fn not_a_terminal_message() -> String {
+    "roadrig tui: stdout is not a terminal, so the terminal UI does not start.\n\
+     Run it in a terminal, or use the headless commands: `roadrig run PRESET [--json -]`, \
+     `roadrig modes PRESET`, `roadrig study FILE`; see `roadrig --help`."
+        .to_string()
+}
+
+/// Run the TUI in the terminal until the user quits; with a sink, every
+/// shown run is streamed to it, and it is handed back (not yet closed) with
+/// the number of runs logged. The terminal is restored on every exit:
+/// `ratatui::try_init` installs a panic hook that restores it, and
+/// `restore` runs after the loop whatever it returned.
 pub fn run_terminal(
     path: &Path,
     initial_set: &[String],
-    stream: Option<crate::cli::record::Recording>,
-) -> anyhow::Result<Option<crate::cli::record::Recording>> {
+    sink: Option<Box<dyn RunSink>>,
+) -> anyhow::Result<Option<(Box<dyn RunSink>, usize)>> {
     if !path.is_file() {
         anyhow::bail!("cannot open preset {}: no such file", path.display());
     }
+    if !std::io::stdout().is_terminal() {
+        anyhow::bail!("{}", not_a_terminal_message());
+    }
     let mut rt = Runtime::new(path, initial_set, true);
-    rt.app.stream = stream;
-    let mut terminal = ratatui::init();
+    if let Some(sink) = sink {
+        rt.stream_to(sink);
+    }
+    let mut terminal = match ratatui::try_init() {
+        Ok(t) => t,
+        Err(e) => {
+            ratatui::restore();
+            anyhow::bail!(
+                "cannot start the terminal UI: {e}\n{}",
+                not_a_terminal_message()
+            );
+        }
+    };
     let result = event_loop(&mut terminal, &mut rt);
     ratatui::restore();
+    // The last run may still be on its way to Rerun: wait for it.
+    if rt.streamer.is_some() {
+        eprintln!("finishing the Rerun stream…");
+    }
+    let stream = rt.finish_stream();
     result?;
-    Ok(rt.app.stream.take())
+    Ok(stream)
 }
 
 fn event_loop(terminal: &mut ratatui::DefaultTerminal, rt: &mut Runtime) -> anyhow::Result<()> {

@@ -70,33 +70,45 @@ fn walk(item: &Item, path: &str, out: &mut Vec<Param>) {
     }
 }
 
-/// The unit from the key's suffix (the presets' naming convention).
+/// Key suffixes and the units they stand for (the presets' naming convention).
+const SUFFIXES: &[(&str, &str)] = &[
+    ("_kgm2", "kg m²"),
+    ("_kg", "kg"),
+    ("_nspm", "N s/m"),
+    ("_npm", "N/m"),
+    ("_nm", "N m"),
+    ("_n", "N"),
+    ("_mps2", "m/s²"),
+    ("_mps", "m/s"),
+    ("_kmh", "km/h"),
+    ("_hz", "Hz"),
+    ("_rad", "rad"),
+    ("_deg", "°"),
+    ("_m3", "m³"),
+    ("_m", "m"),
+    ("_s", "s"),
+    ("_w", "W"),
+    ("_j", "J"),
+    ("_pa", "Pa"),
+];
+
+/// The unit from the key's suffix.
 pub fn unit_for(key: &str) -> &'static str {
-    const SUFFIXES: &[(&str, &str)] = &[
-        ("_kgm2", "kg m²"),
-        ("_kg", "kg"),
-        ("_nspm", "N s/m"),
-        ("_npm", "N/m"),
-        ("_nm", "N m"),
-        ("_n", "N"),
-        ("_mps2", "m/s²"),
-        ("_mps", "m/s"),
-        ("_kmh", "km/h"),
-        ("_hz", "Hz"),
-        ("_rad", "rad"),
-        ("_deg", "°"),
-        ("_m3", "m³"),
-        ("_m", "m"),
-        ("_s", "s"),
-        ("_w", "W"),
-        ("_j", "J"),
-        ("_pa", "Pa"),
-    ];
     SUFFIXES
         .iter()
         .find(|(s, _)| key.ends_with(s))
         .map(|(_, u)| *u)
         .unwrap_or("")
+}
+
+/// The key without its unit suffix, for display next to the unit
+/// (`coefficient_nspm` → `coefficient`); unchanged if it has none.
+pub fn strip_unit_suffix(key: &str) -> &str {
+    SUFFIXES
+        .iter()
+        .find_map(|(s, _)| key.strip_suffix(s))
+        .filter(|k| !k.is_empty())
+        .unwrap_or(key)
 }
 
 /// Step a value by `fraction` of itself (1 % fine, 10 % coarse), rounded to

@@ -7,13 +7,13 @@ use ratatui::symbols::Marker;
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{
     Axis, Block, Borders, Cell, Chart, Clear, Dataset, GraphType, LegendPosition, List, ListItem,
-    Paragraph, Row, Table, Wrap,
+    ListState, Paragraph, Row, Table,
 };
 
 use crate::road::spec::RoadSpec;
 
 use super::app::{App, Mode, Problem, View, file_name};
-use super::keys::BINDINGS;
+use super::keys::{bar_entries, help_rows};
 use super::params;
 use super::worker::Finished;
 
@@ -30,10 +30,11 @@ const PREVIOUS: Style = Style::new().fg(Color::DarkGray).add_modifier(Modifier::
 
 pub fn draw(app: &App, frame: &mut Frame) {
     let area = frame.area();
+    let status_lines = status_lines(app, area.width as usize);
     let [title, body, status, help] = Layout::vertical([
         Constraint::Length(1),
         Constraint::Fill(1),
-        Constraint::Length(1),
+        Constraint::Length(status_lines.len() as u16),
         Constraint::Length(1),
     ])
     .areas(area);
@@ -46,10 +47,17 @@ pub fn draw(app: &App, frame: &mut Frame) {
         Layout::vertical([Constraint::Fill(1), Constraint::Length(road_height)]).areas(left);
     draw_params(app, frame, params_area);
     draw_road(app, frame, road_area);
-    let bottom_height = if app.problems.is_empty() {
-        if body.height >= 30 { 9 } else { 7 }
+    let inner_width = right.width.saturating_sub(2) as usize;
+    let (bottom_lines, bottom_height) = if app.problems.is_empty() {
+        // As high as the tables need (all tyres and dampers), within a share of the body.
+        let needed = metrics_height(app, inner_width) + 2;
+        let cap = (body.height * 2 / 5).max(7);
+        (Vec::new(), needed.clamp(7, cap))
     } else {
-        (app.problems.len() as u16 + 2).clamp(4, body.height / 2)
+        let cap = (body.height / 2).max(4);
+        let lines = problem_lines(&app.problems, inner_width, cap.saturating_sub(2) as usize);
+        let h = (lines.len() as u16 + 2).clamp(4, cap);
+        (lines, h)
     };
     let [main, bottom] =
         Layout::vertical([Constraint::Fill(1), Constraint::Length(bottom_height)]).areas(right);
@@ -61,16 +69,113 @@ pub fn draw(app: &App, frame: &mut Frame) {
     if app.problems.is_empty() {
         draw_metrics(app, frame, bottom);
     } else {
-        draw_problems(app, frame, bottom);
+        draw_problems(app, frame, bottom, bottom_lines);
     }
-    draw_status(app, frame, status);
+    frame.render_widget(Paragraph::new(status_lines), status);
     draw_help_bar(frame, help);
     match &app.mode {
-        Mode::Help => draw_help_overlay(frame, area),
+        Mode::Help => draw_help_overlay(app, frame, area),
         Mode::Presets { items, selected } => draw_presets(frame, area, items, *selected),
-        Mode::ConfirmOverwrite => draw_confirm(app, frame, area),
+        Mode::ConfirmOverwrite => draw_confirm(
+            frame,
+            area,
+            " Save ",
+            &format!(
+                "Write {} edit(s) into {}? (y/n)",
+                app.edits.len(),
+                file_name(&app.path)
+            ),
+        ),
+        Mode::ConfirmSwitch(path) => draw_confirm(
+            frame,
+            area,
+            " Switch preset ",
+            &format!(
+                "Drop the {} unsaved edit(s) and open {}? (y/n; to keep them, answer n and save with s)",
+                app.edits.len(),
+                file_name(path)
+            ),
+        ),
         Mode::Normal | Mode::Editing(_) => {}
     }
+}
+
+fn width_of(s: &str) -> usize {
+    Span::raw(s).width()
+}
+
+/// `s` cut to `max` columns with a trailing `…`.
+fn truncate(s: &str, max: usize) -> String {
+    if width_of(s) <= max {
+        return s.to_string();
+    }
+    if max == 0 {
+        return String::new();
+    }
+    let mut out = String::new();
+    for c in s.chars() {
+        if width_of(&out) + width_of(c.encode_utf8(&mut [0; 4])) + 1 > max {
+            break;
+        }
+        out.push(c);
+    }
+    out + "…"
+}
+
+/// `s` cut from the left to `max` columns with a leading `…` (keeps the end of a key path).
+fn truncate_left(s: &str, max: usize) -> String {
+    if width_of(s) <= max {
+        return s.to_string();
+    }
+    if max == 0 {
+        return String::new();
+    }
+    let chars: Vec<char> = s.chars().collect();
+    let mut start = chars.len();
+    let mut w = 1;
+    while start > 0 && w < max {
+        start -= 1;
+        w += 1;
+    }
+    format!("…{}", chars[start..].iter().collect::<String>())
+}
+
+/// Word-wrap `text` to `width` columns; words longer than a line are split.
+/// Continuation lines start with `indent`.
+pub fn wrap(text: &str, width: usize, indent: &str) -> Vec<String> {
+    let width = width.max(1);
+    let mut lines = Vec::new();
+    let mut line = String::new();
+    let mut has_word = false;
+    for word in text.split(' ') {
+        let mut word = word.to_string();
+        loop {
+            let sep = usize::from(has_word);
+            let room = width.saturating_sub(width_of(&line) + sep);
+            if width_of(&word) <= room {
+                if has_word {
+                    line.push(' ');
+                }
+                line.push_str(&word);
+                has_word = true;
+                break;
+            }
+            if has_word {
+                lines.push(std::mem::replace(&mut line, indent.to_string()));
+                has_word = false;
+                continue;
+            }
+            // Alone on its line and still too long: split it.
+            let room = width.saturating_sub(width_of(&line)).max(1);
+            line.extend(word.chars().take(room));
+            word = word.chars().skip(room).collect();
+            lines.push(std::mem::replace(&mut line, indent.to_string()));
+        }
+    }
+    if has_word || lines.is_empty() {
+        lines.push(line);
+    }
+    lines
 }
 
 fn draw_title(app: &App, frame: &mut Frame, area: Rect) {
@@ -86,17 +191,31 @@ fn draw_title(app: &App, frame: &mut Frame, area: Rect) {
             Span::from(format!(" {label} ")).dark_gray()
         }
     };
-    let mut spans = vec![
-        Span::from(" roadrig ").bold().black().on_white(),
-        Span::from(format!(" {name} ")).bold(),
-        Span::from(format!("({})  ", file_name(&app.path))).dark_gray(),
+    let badge = Span::from(" roadrig ").bold().black().on_white();
+    let tabs = [
+        tab("Time", app.view == View::Time),
+        tab("Frequency", app.view == View::Frequency),
+        tab("Modes", app.view == View::Modes),
     ];
-    spans.push(tab("Time", app.view == View::Time));
-    spans.push(tab("Frequency", app.view == View::Frequency));
-    spans.push(tab("Modes", app.view == View::Modes));
-    if !app.edits.is_empty() {
-        spans.push(Span::from(format!("  {} edit(s)", app.edits.len())).yellow());
+    let edits = (!app.edits.is_empty())
+        .then(|| Span::from(format!("  {} edit(s)", app.edits.len())).yellow());
+    let file = Span::from(format!("({})  ", file_name(&app.path))).dark_gray();
+    let fixed: usize = badge.width()
+        + tabs.iter().map(Span::width).sum::<usize>()
+        + edits.as_ref().map_or(0, Span::width);
+    // The tabs and the edit count come first; the file name only if it fits, then the name.
+    let room = (area.width as usize).saturating_sub(fixed);
+    let name_span = format!(" {name} ");
+    let mut spans = vec![badge];
+    if width_of(&name_span) + file.width() <= room {
+        spans.push(Span::from(name_span).bold());
+        spans.push(file);
+    } else {
+        let n = truncate(&name_span, room.saturating_sub(2));
+        spans.push(Span::from(format!("{n}  ")).bold());
     }
+    spans.extend(tabs);
+    spans.extend(edits);
     frame.render_widget(Line::from(spans), area);
 }
 
@@ -128,17 +247,15 @@ fn draw_params(app: &App, frame: &mut Frame, area: Rect) {
             (Mode::Editing(buf), true) => format!("{buf}▏"),
             _ => params::display_value(app.value_of(p)),
         };
-        let unit_w = 6;
-        let value_w = 9;
+        // Narrow panels: units are at most 5 wide, values 8 (display_value).
+        let (value_w, unit_w) = if width < 36 { (8, 5) } else { (9, 6) };
         let leaf_w = width.saturating_sub(3 + value_w + 1 + unit_w);
         let mut leaf = p.leaf.clone();
-        if leaf.chars().count() > leaf_w {
-            leaf = leaf
-                .chars()
-                .take(leaf_w.saturating_sub(1))
-                .collect::<String>()
-                + "…";
+        if width_of(&leaf) > leaf_w {
+            // The unit is shown: drop the key's unit suffix (`coefficient_nspm` → `coefficient`).
+            leaf = params::strip_unit_suffix(&leaf).to_string();
         }
+        let leaf = truncate(&leaf, leaf_w);
         let marker = if edited { "*" } else { " " };
         let text = format!(
             " {marker}{leaf:<leaf_w$}{value:>value_w$} {:<unit_w$}",
@@ -225,6 +342,11 @@ fn draw_road(app: &App, frame: &mut Frame, area: Rect) {
         }
         None => vec![Line::from("running…")],
     };
+    let width = area.width.saturating_sub(2) as usize;
+    let lines: Vec<Line> = lines
+        .into_iter()
+        .map(|l| Line::from(truncate(&l.to_string(), width)))
+        .collect();
     frame.render_widget(Paragraph::new(lines).block(block), area);
 }
 
@@ -346,12 +468,13 @@ fn draw_plot(frame: &mut Frame, area: Rect, plot: Plot) {
     } else {
         format!(" {} [{}] ", plot.title, plot.unit)
     };
+    let x_labels = fit_x_labels(plot.x_labels, &y_labels, area.width);
     let chart = Chart::new(datasets)
         .block(Block::bordered().title(title))
         .x_axis(
             Axis::default()
                 .bounds(plot.x_bounds)
-                .labels(plot.x_labels)
+                .labels(x_labels)
                 .style(Style::new().dark_gray()),
         )
         .y_axis(
@@ -362,6 +485,32 @@ fn draw_plot(frame: &mut Frame, area: Rect, plot: Plot) {
         )
         .legend_position(Some(LegendPosition::TopRight));
     frame.render_widget(chart, area);
+}
+
+/// The chart gives each x label `graph width / number of labels` columns
+/// and cuts what does not fit (`30.00.0 s`): keep only the first and the
+/// last label when the middle ones would not fit.
+fn fit_x_labels(labels: Vec<String>, y_labels: &[String], width: u16) -> Vec<String> {
+    if labels.len() <= 2 {
+        return labels;
+    }
+    let first = labels.first().map_or(0, |l| width_of(l));
+    let y_w = y_labels.iter().map(|l| width_of(l)).max().unwrap_or(0);
+    // Borders, the y labels (or the first x label) and the y axis itself.
+    let left = y_w.max(first.saturating_sub(1)).min(width as usize / 3);
+    let graph = (width as usize).saturating_sub(2 + left + 1);
+    let widest = labels[1..].iter().map(|l| width_of(l)).max().unwrap_or(0);
+    if graph / labels.len() > widest {
+        labels
+    } else {
+        let n = labels.len();
+        labels
+            .into_iter()
+            .enumerate()
+            .filter(|(i, _)| *i == 0 || *i == n - 1)
+            .map(|(_, l)| l)
+            .collect()
+    }
 }
 
 fn short(v: f64) -> String {
@@ -479,6 +628,9 @@ fn draw_time(app: &App, frame: &mut Frame, area: Rect) {
     }
 }
 
+/// Picks a curve's x and y values out of a run.
+type Pick = dyn Fn(&Finished) -> (Vec<f64>, Vec<f64>);
+
 fn draw_frequency(app: &App, frame: &mut Frame, area: Rect) {
     let Some(cur) = app.current.as_ref() else {
         return;
@@ -497,11 +649,7 @@ fn draw_frequency(app: &App, frame: &mut Frame, area: Rect) {
         .map(|p| (p.as_ref(), true))
         .chain(std::iter::once((cur.as_ref(), false)))
         .collect();
-    let curve = |runs: &[(&Finished, bool)],
-                 name: &str,
-                 pick: &dyn Fn(&Finished) -> (Vec<f64>, Vec<f64>),
-                 log_y: bool|
-     -> Vec<Curve> {
+    let curve = |runs: &[(&Finished, bool)], name: &str, pick: &Pick, log_y: bool| -> Vec<Curve> {
         runs.iter()
             .map(|(f, previous)| {
                 let (x, y) = pick(f);
@@ -587,20 +735,30 @@ fn draw_frequency(app: &App, frame: &mut Frame, area: Rect) {
 }
 
 fn draw_modes(app: &App, frame: &mut Frame, area: Rect) {
-    let block = Block::bordered().title(" Modes (linearised at equilibrium, dampers at 0.1 m/s) ");
+    let narrow = area.width < 72;
+    let title = if narrow {
+        " Modes (linearised, dampers at 0.1 m/s) "
+    } else {
+        " Modes (linearised at equilibrium, dampers at 0.1 m/s) "
+    };
+    let block = Block::bordered().title(title);
     let Some(cur) = app.current.as_ref() else {
         frame.render_widget(block, area);
         return;
     };
     let prev = app.previous.as_ref().map(|p| &p.modes);
-    let header = Row::new([
-        "#",
-        "dominant DOF",
-        "f [Hz]",
-        "ζ [-]",
-        "prev f [Hz]",
-        "prev ζ [-]",
-    ])
+    let header = Row::new(if narrow {
+        ["#", "dominant DOF", "f [Hz]", "ζ [-]", "prev f", "prev ζ"]
+    } else {
+        [
+            "#",
+            "dominant DOF",
+            "f [Hz]",
+            "ζ [-]",
+            "prev f [Hz]",
+            "prev ζ [-]",
+        ]
+    })
     .bold();
     let rows = cur.modes.iter().enumerate().map(|(i, m)| {
         let p = prev.and_then(|p| p.get(i));
@@ -621,15 +779,260 @@ fn draw_modes(app: &App, frame: &mut Frame, area: Rect) {
             .dark_gray(),
         ])
     });
-    let widths = [
-        Constraint::Length(3),
-        Constraint::Fill(2),
-        Constraint::Length(9),
-        Constraint::Length(8),
-        Constraint::Length(12),
-        Constraint::Length(11),
-    ];
+    // The mode's name takes what the numbers leave (it used to get nothing at 80 columns).
+    let widths = if narrow {
+        [
+            Constraint::Length(2),
+            Constraint::Min(12),
+            Constraint::Length(6),
+            Constraint::Length(5),
+            Constraint::Length(6),
+            Constraint::Length(6),
+        ]
+    } else {
+        [
+            Constraint::Length(3),
+            Constraint::Fill(2),
+            Constraint::Length(9),
+            Constraint::Length(8),
+            Constraint::Length(12),
+            Constraint::Length(11),
+        ]
+    };
     frame.render_widget(Table::new(rows, widths).header(header).block(block), area);
+}
+
+/// One column of a metrics table: drop_rank 0 is never dropped; when the
+/// tables do not fit, the highest rank goes first.
+struct Col {
+    header: &'static str,
+    cells: Vec<String>,
+    drop_rank: u8,
+}
+
+impl Col {
+    fn width(&self) -> usize {
+        self.cells
+            .iter()
+            .map(|c| width_of(c))
+            .chain(std::iter::once(width_of(self.header)))
+            .max()
+            .unwrap_or(0)
+    }
+}
+
+fn table_width(cols: &[Col], spacing: usize) -> usize {
+    cols.iter().map(Col::width).sum::<usize>() + cols.len().saturating_sub(1) * spacing
+}
+
+/// The tyre and damper tables of the metrics panel, and the lines below them.
+struct MetricsLayout {
+    tyres: Vec<Col>,
+    dampers: Vec<Col>,
+    /// Between columns: 2 when there is room, else 1.
+    spacing: usize,
+    lines: Vec<Line<'static>>,
+}
+
+/// Space between the two tables.
+const TABLE_GAP: usize = 3;
+
+fn metrics_layout(fin: &Finished, width: usize) -> MetricsLayout {
+    let m = &fin.result.metrics;
+    let s = &fin.result.summary;
+    let tyres = &m.damage.tyres;
+    let rms = |name: &str, fallback: f64| {
+        s.tyres
+            .iter()
+            .find(|x| x.name == name)
+            .map(|x| x.rms_dynamic_n)
+            .unwrap_or(fallback)
+    };
+    let airborne = |name: &str| {
+        s.tyres
+            .iter()
+            .find(|x| x.name == name)
+            .map(|x| x.contact_loss_fraction)
+            .unwrap_or(0.0)
+    };
+    let mut tyre_cols = vec![
+        Col {
+            header: "tyre",
+            cells: tyres.iter().map(|t| t.name.clone()).collect(),
+            drop_rank: 0,
+        },
+        Col {
+            header: "DLC",
+            cells: tyres.iter().map(|t| format!("{:.4}", t.dlc)).collect(),
+            drop_rank: 3,
+        },
+        Col {
+            header: "RMS dyn",
+            cells: tyres
+                .iter()
+                .map(|t| format!("{:.2} kN", rms(&t.name, t.rms_dynamic_n) / 1e3))
+                .collect(),
+            drop_rank: 5,
+        },
+        Col {
+            header: "damage",
+            cells: tyres
+                .iter()
+                .map(|t| format!("{:.4}", t.damage_ratio))
+                .collect(),
+            drop_rank: 4,
+        },
+        // Share of the time the tyre is off the road (wheel hop).
+        Col {
+            header: "airborne",
+            cells: tyres
+                .iter()
+                .map(|t| format!("{:.1} %", 100.0 * airborne(&t.name)))
+                .collect(),
+            drop_rank: 7,
+        },
+    ];
+    let c_r = |name: &str| {
+        m.energy
+            .items
+            .iter()
+            .find(|i| i.name == name)
+            .map(|i| i.c_r)
+            .unwrap_or(0.0)
+    };
+    let mut damper_cols = vec![
+        Col {
+            header: "damper",
+            cells: s.dampers.iter().map(|d| d.name.clone()).collect(),
+            drop_rank: 0,
+        },
+        Col {
+            header: "mean power",
+            cells: s
+                .dampers
+                .iter()
+                .map(|d| format!("{:.1} W", d.mean_power_w))
+                .collect(),
+            drop_rank: 2,
+        },
+        Col {
+            header: "c_r",
+            cells: s
+                .dampers
+                .iter()
+                .map(|d| format!("{:.2e}", c_r(&d.name)))
+                .collect(),
+            drop_rank: 6,
+        },
+    ];
+    // Drop the least important columns until both tables fit side by side.
+    let fits = |t: &[Col], d: &[Col], spacing: usize| {
+        table_width(t, spacing) + TABLE_GAP + table_width(d, spacing) <= width
+    };
+    while !fits(&tyre_cols, &damper_cols, 1) {
+        let worst = |cols: &[Col]| {
+            cols.iter()
+                .enumerate()
+                .filter(|(_, c)| c.drop_rank > 0)
+                .max_by_key(|(_, c)| c.drop_rank)
+                .map(|(i, c)| (c.drop_rank, i))
+        };
+        match (worst(&tyre_cols), worst(&damper_cols)) {
+            (Some((a, i)), Some((b, _))) if a >= b => {
+                tyre_cols.remove(i);
+            }
+            (_, Some((_, j))) => {
+                damper_cols.remove(j);
+            }
+            (Some((_, i)), None) => {
+                tyre_cols.remove(i);
+            }
+            (None, None) => break,
+        }
+    }
+    // Totals and comfort under both tables, packed into as few lines as fit.
+    let totals = [
+        format!(
+            "c_r damping {:.3e} · tyre {:.3e}",
+            m.energy.c_r_damp, m.energy.c_r_tyre
+        ),
+        format!(
+            "dissipated {:.2} kJ · {:.3} kWh/km",
+            m.energy.dissipated_j / 1e3,
+            m.energy.kwh_per_km
+        ),
+    ];
+    let mut lines: Vec<Line<'static>> = pack(&totals, width)
+        .into_iter()
+        .map(|l| Line::from(l).dark_gray())
+        .collect();
+    let comfort: Vec<String> = m
+        .comfort
+        .iter()
+        .map(|c| {
+            format!(
+                "{} a_w {:.3} m/s², {}",
+                c.name, c.weighted_rms_mps2, c.label
+            )
+        })
+        .collect();
+    lines.extend(
+        pack(&comfort, width)
+            .into_iter()
+            .map(|l| Line::from(truncate(&l, width))),
+    );
+    let spacing = if fits(&tyre_cols, &damper_cols, 2) {
+        2
+    } else {
+        1
+    };
+    MetricsLayout {
+        tyres: tyre_cols,
+        dampers: damper_cols,
+        spacing,
+        lines,
+    }
+}
+
+/// Join items with ` · ` into lines of at most `width` columns (an item
+/// longer than a line gets a line of its own).
+fn pack(items: &[String], width: usize) -> Vec<String> {
+    let mut lines: Vec<String> = Vec::new();
+    for item in items {
+        match lines.last_mut() {
+            Some(l) if width_of(l) + 3 + width_of(item) <= width => {
+                l.push_str(" · ");
+                l.push_str(item);
+            }
+            _ => lines.push(item.clone()),
+        }
+    }
+    lines
+}
+
+/// Rows the metrics panel needs inside its border at this width.
+fn metrics_height(app: &App, width: usize) -> u16 {
+    let Some(cur) = app.current.as_ref() else {
+        return 5;
+    };
+    let l = metrics_layout(cur, width);
+    let rows = l.tyres[0].cells.len().max(l.dampers[0].cells.len()) + 1;
+    (rows + l.lines.len()) as u16
+}
+
+fn col_table(cols: &[Col], spacing: usize) -> Table<'static> {
+    let rows = cols.first().map_or(0, |c| c.cells.len());
+    let header = Row::new(cols.iter().map(|c| c.header).collect::<Vec<_>>()).bold();
+    let body: Vec<Row> = (0..rows)
+        .map(|r| Row::new(cols.iter().map(|c| c.cells[r].clone()).collect::<Vec<_>>()))
+        .collect();
+    let widths: Vec<Constraint> = cols
+        .iter()
+        .map(|c| Constraint::Length(c.width() as u16))
+        .collect();
+    Table::new(body, widths)
+        .header(header)
+        .column_spacing(spacing as u16)
 }
 
 fn draw_metrics(app: &App, frame: &mut Frame, area: Rect) {
@@ -639,120 +1042,153 @@ fn draw_metrics(app: &App, frame: &mut Frame, area: Rect) {
     let Some(cur) = app.current.as_ref() else {
         return;
     };
-    let m = &cur.result.metrics;
-    let s = &cur.result.summary;
-    let [left, right] =
-        Layout::horizontal([Constraint::Percentage(52), Constraint::Percentage(48)])
-            .spacing(2)
-            .areas(inner);
-    let header = Row::new(["tyre", "DLC", "RMS dyn", "damage", "losses"]).bold();
-    let rows: Vec<Row> = m
-        .damage
-        .tyres
-        .iter()
-        .map(|t| {
-            let rms = s
-                .tyres
-                .iter()
-                .find(|x| x.name == t.name)
-                .map(|x| x.rms_dynamic_n)
-                .unwrap_or(t.rms_dynamic_n);
-            Row::new(vec![
-                t.name.clone(),
-                format!("{:.4}", t.dlc),
-                format!("{:.2} kN", rms / 1e3),
-                format!("{:.4}", t.damage_ratio),
-                format!("{}", t.contact_losses),
-            ])
-        })
-        .collect();
-    let table_height = (rows.len() as u16 + 1).min(left.height.saturating_sub(1));
-    let [tyres, totals] =
-        Layout::vertical([Constraint::Length(table_height), Constraint::Fill(1)]).areas(left);
-    let widths = [
+    let l = metrics_layout(cur, inner.width as usize);
+    let rows = l.tyres[0].cells.len().max(l.dampers[0].cells.len()) as u16 + 1;
+    let [tables, below] =
+        Layout::vertical([Constraint::Length(rows), Constraint::Fill(1)]).areas(inner);
+    let [left, right] = Layout::horizontal([
+        Constraint::Length((table_width(&l.tyres, l.spacing) + TABLE_GAP) as u16),
         Constraint::Fill(1),
-        Constraint::Length(7),
-        Constraint::Length(9),
-        Constraint::Length(7),
-        Constraint::Length(6),
-    ];
-    frame.render_widget(Table::new(rows, widths).header(header), tyres);
-    let totals_text = vec![
-        Line::from(format!(
-            "c_r damping {:.3e} · tyre {:.3e}",
-            m.energy.c_r_damp, m.energy.c_r_tyre
-        )),
-        Line::from(format!(
-            "dissipated {:.2} kJ · {:.3} kWh/km",
-            m.energy.dissipated_j / 1e3,
-            m.energy.kwh_per_km
-        ))
-        .dark_gray(),
-    ];
-    frame.render_widget(Paragraph::new(totals_text), totals);
-    let header = Row::new(["damper", "mean power", "c_r"]).bold();
-    let rows: Vec<Row> = s
-        .dampers
-        .iter()
-        .map(|d| {
-            let c_r = m
-                .energy
-                .items
-                .iter()
-                .find(|i| i.name == d.name)
-                .map(|i| i.c_r)
-                .unwrap_or(0.0);
-            Row::new(vec![
-                d.name.clone(),
-                format!("{:.1} W", d.mean_power_w),
-                format!("{c_r:.2e}"),
-            ])
-        })
-        .collect();
-    let table_height = (rows.len() as u16 + 1).min(right.height.saturating_sub(1));
-    let [dampers, comfort] =
-        Layout::vertical([Constraint::Length(table_height), Constraint::Fill(1)]).areas(right);
-    let widths = [
-        Constraint::Fill(1),
-        Constraint::Length(11),
-        Constraint::Length(9),
-    ];
-    frame.render_widget(Table::new(rows, widths).header(header), dampers);
-    let comfort_lines: Vec<Line> = m
-        .comfort
-        .iter()
-        .map(|c| {
-            Line::from(format!(
-                "{} a_w {:.3} m/s², {}",
-                c.name, c.weighted_rms_mps2, c.label
-            ))
-        })
-        .collect();
-    frame.render_widget(Paragraph::new(comfort_lines), comfort);
+    ])
+    .areas(tables);
+    frame.render_widget(col_table(&l.tyres, l.spacing), left);
+    frame.render_widget(col_table(&l.dampers, l.spacing), right);
+    frame.render_widget(Paragraph::new(l.lines), below);
 }
 
-fn draw_problems(app: &App, frame: &mut Frame, area: Rect) {
-    let title = match app.problem_kind {
-        Some(Problem::RunFailed) => " Run failed (last good result shown) ",
-        _ => " Preset errors (last good model kept) ",
+/// The error panel's lines: each message wrapped to the width, as many
+/// whole messages as fit in `max_lines`, then `+N more`.
+fn problem_lines(problems: &[String], width: usize, max_lines: usize) -> Vec<String> {
+    let wrapped: Vec<Vec<String>> = problems.iter().map(|p| wrap(p, width, "  ")).collect();
+    let total: usize = wrapped.iter().map(Vec::len).sum();
+    if total <= max_lines {
+        return wrapped.into_iter().flatten().collect();
+    }
+    let mut out: Vec<String> = Vec::new();
+    let mut shown = 0;
+    for w in &wrapped {
+        // Keep one line for `+N more`.
+        if out.len() + w.len() + 1 > max_lines {
+            break;
+        }
+        out.extend(w.iter().cloned());
+        shown += 1;
+    }
+    if shown == 0 {
+        // Not even the first one fits whole: as much of it as fits.
+        out.extend(
+            wrapped[0]
+                .iter()
+                .take(max_lines.saturating_sub(1).max(1))
+                .cloned(),
+        );
+        shown = 1;
+    }
+    let more = problems.len() - shown;
+    if more > 0 {
+        out.push(format!("+{more} more"));
+    }
+    out
+}
+
+fn draw_problems(app: &App, frame: &mut Frame, area: Rect, lines: Vec<String>) {
+    let title = match &app.problem_kind {
+        Some(Problem::RunFailed) => " Run failed (last good result shown) ".to_string(),
+        Some(Problem::OpenFailed(name)) => {
+            format!(" {name} does not open ({} kept) ", file_name(&app.path))
+        }
+        _ => " Preset errors (last good model kept) ".to_string(),
     };
     let block = Block::bordered()
         .title(title)
         .border_style(Style::new().red());
-    let lines: Vec<Line> = app
-        .problems
-        .iter()
-        .map(|l| Line::from(l.clone()).red())
+    let lines: Vec<Line> = lines
+        .into_iter()
+        .map(|l| {
+            if l.starts_with('+') {
+                Line::from(l).red().bold()
+            } else {
+                Line::from(l).red()
+            }
+        })
         .collect();
-    frame.render_widget(
-        Paragraph::new(lines)
-            .wrap(Wrap { trim: false })
-            .block(block),
-        area,
-    );
+    frame.render_widget(Paragraph::new(lines).block(block), area);
 }
 
-fn draw_status(app: &App, frame: &mut Frame, area: Rect) {
+/// The status line(s). The newest message comes first after the state and
+/// is never cut: if it does not fit beside the rest it wraps (up to three
+/// lines). Then, while they fit: the typing hint, the selected parameter's
+/// path (cut from the left) and the run time and key→screen latency.
+fn status_lines(app: &App, width: usize) -> Vec<Line<'static>> {
+    let state = if app.is_running() {
+        Span::from(" running… ").black().on_yellow()
+    } else {
+        Span::from(" ready ").black().on_green()
+    };
+    let mut first = vec![state];
+    let mut used = first[0].width();
+    let mut more: Vec<Line<'static>> = Vec::new();
+    if !app.status.is_empty() {
+        let room = width.saturating_sub(used + 1);
+        let wrapped = wrap(&app.status, room.max(10), "");
+        let mut it = wrapped.into_iter();
+        let head = it.next().unwrap_or_default();
+        used += 1 + width_of(&head);
+        first.push(Span::from(format!(" {head}")).cyan());
+        // Further lines start at column 1, as wide as the terminal.
+        let rest: Vec<String> = it.collect();
+        if !rest.is_empty() {
+            let rest = wrap(&rest.join(" "), width.saturating_sub(1).max(10), "");
+            let n = rest.len();
+            for (i, l) in rest.into_iter().enumerate() {
+                // At most three lines in all; the last one says if it is cut.
+                if i == 1 && n > 2 {
+                    more.push(
+                        Line::from(format!(
+                            " {}",
+                            truncate(&format!("{l} …"), width.saturating_sub(1))
+                        ))
+                        .cyan(),
+                    );
+                    break;
+                }
+                more.push(Line::from(format!(" {l}")).cyan());
+            }
+            // The line is full: nothing else goes beside the message.
+            used = width;
+        }
+    }
+    let mut add = |text: String, style: Style, used: &mut usize| {
+        let w = width_of(&text);
+        if *used + w <= width {
+            *used += w;
+            first.push(Span::styled(text, style));
+            true
+        } else {
+            false
+        }
+    };
+    if let Mode::Editing(_) = app.mode {
+        add(
+            " │ type a value, Enter applies, Esc cancels".into(),
+            Style::new().yellow(),
+            &mut used,
+        );
+    }
+    if let Some(p) = app.selected_param() {
+        let mut s = p.key.clone();
+        if app.edits.contains_key(&p.key) {
+            s.push_str(&format!(" (file {})", params::display_value(p.file_value)));
+        }
+        let room = width.saturating_sub(used + 3);
+        if room >= 12 {
+            add(
+                format!(" │ {}", truncate_left(&s, room)),
+                Style::new(),
+                &mut used,
+            );
+        }
+    }
     let timing = if !app.show_timings {
         "run [masked]".to_string()
     } else {
@@ -766,35 +1202,19 @@ fn draw_status(app: &App, frame: &mut Frame, area: Rect) {
             _ => String::new(),
         }
     };
-    let state = if app.is_running() {
-        Span::from(" running… ").black().on_yellow()
-    } else {
-        Span::from(" ready ").black().on_green()
-    };
-    let mut spans = vec![state, Span::from(format!(" {timing} ")).dark_gray()];
-    if let Some(p) = app.selected_param() {
-        let mut s = format!("│ {}", p.key);
-        if app.edits.contains_key(&p.key) {
-            s.push_str(&format!(" (file {})", params::display_value(p.file_value)));
-        }
-        spans.push(Span::from(s));
+    if !timing.is_empty() {
+        add(format!(" │ {timing}"), Style::new().dark_gray(), &mut used);
     }
-    if !app.status.is_empty() {
-        spans.push(Span::from(format!(" │ {}", app.status)).cyan());
-    }
-    if let Mode::Editing(_) = app.mode {
-        spans.push(Span::from(" │ type a value, Enter to apply, Esc to cancel").yellow());
-    }
-    frame.render_widget(Line::from(spans), area);
+    let mut lines = vec![Line::from(first)];
+    lines.extend(more);
+    lines
 }
 
 fn draw_help_bar(frame: &mut Frame, area: Rect) {
     let mut spans = Vec::new();
-    for b in BINDINGS {
-        if let Some(text) = b.bar {
-            spans.push(Span::from(format!(" {} ", b.label)).black().on_gray());
-            spans.push(Span::from(format!("{text} ")));
-        }
+    for b in bar_entries(area.width as usize) {
+        spans.push(Span::from(format!(" {} ", b.keys)).black().on_gray());
+        spans.push(Span::from(format!("{} ", b.text)));
     }
     frame.render_widget(Line::from(spans), area);
 }
@@ -810,61 +1230,123 @@ fn centered(area: Rect, width: u16, height: u16) -> Rect {
     }
 }
 
-fn draw_help_overlay(frame: &mut Frame, area: Rect) {
-    let rows = BINDINGS
-        .iter()
-        .map(|b| Row::new(vec![Cell::from(b.label).bold(), Cell::from(b.help)]));
-    let popup = centered(area, 60, BINDINGS.len() as u16 + 5);
+fn draw_help_overlay(app: &App, frame: &mut Frame, area: Rect) {
+    let rows: Vec<Row> = help_rows()
+        .map(|h| Row::new(vec![Cell::from(h.keys).bold(), Cell::from(h.text)]))
+        .collect();
+    let width = 64.min(area.width);
+    let text_w = width.saturating_sub(2) as usize;
+    let mut notes: Vec<Line> = wrap(
+        "Edits are --set overrides on the file; the file is watched and re-run on save.",
+        text_w,
+        "",
+    )
+    .into_iter()
+    .map(|l| Line::from(l).dark_gray())
+    .collect();
+    if let Some(info) = &app.stream_info {
+        notes.extend(
+            wrap(info, text_w, "")
+                .into_iter()
+                .map(|l| Line::from(l).cyan()),
+        );
+    }
+    let popup = centered(area, width, (rows.len() + notes.len()) as u16 + 3);
     frame.render_widget(Clear, popup);
     let block = Block::bordered()
         .title(" Keys (any key closes) ")
         .borders(Borders::ALL);
     let inner = block.inner(popup);
     frame.render_widget(block, popup);
-    let [table, note] = Layout::vertical([Constraint::Fill(1), Constraint::Length(2)]).areas(inner);
+    let [table, note] = Layout::vertical([
+        Constraint::Fill(1),
+        Constraint::Length(notes.len() as u16 + 1),
+    ])
+    .areas(inner);
     frame.render_widget(
-        Table::new(rows, [Constraint::Length(12), Constraint::Fill(1)]),
+        Table::new(rows, [Constraint::Length(10), Constraint::Fill(1)]),
         table,
     );
-    frame.render_widget(
-        Paragraph::new(
-            "Edits are --set overrides on the file; the file is watched and re-run on save.",
-        )
-        .wrap(Wrap { trim: true })
-        .dark_gray(),
-        note,
-    );
+    let mut text = vec![Line::from("")];
+    text.extend(notes);
+    frame.render_widget(Paragraph::new(text), note);
 }
 
 fn draw_presets(frame: &mut Frame, area: Rect, items: &[std::path::PathBuf], selected: usize) {
     let popup = centered(area, 44, items.len() as u16 + 2);
     frame.render_widget(Clear, popup);
-    let list: Vec<ListItem> = items
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let item = ListItem::new(file_name(p));
-            if i == selected { item.reversed() } else { item }
-        })
-        .collect();
+    let list: Vec<ListItem> = items.iter().map(|p| ListItem::new(file_name(p))).collect();
+    // Stateful, so a list longer than the screen scrolls to the selection.
+    let mut state = ListState::default().with_selected(Some(selected));
+    frame.render_stateful_widget(
+        List::new(list)
+            .highlight_style(Style::new().add_modifier(Modifier::REVERSED))
+            .block(Block::bordered().title(" Presets (Enter opens, Esc closes) ")),
+        popup,
+        &mut state,
+    );
+}
+
+fn draw_confirm(frame: &mut Frame, area: Rect, title: &str, text: &str) {
+    let width = 56.min(area.width);
+    let lines = wrap(text, width.saturating_sub(2) as usize, "");
+    let popup = centered(area, width, lines.len() as u16 + 2);
+    frame.render_widget(Clear, popup);
     frame.render_widget(
-        List::new(list).block(Block::bordered().title(" Presets (Enter opens, Esc closes) ")),
+        Paragraph::new(lines.into_iter().map(Line::from).collect::<Vec<_>>())
+            .block(Block::bordered().title(title.to_string()).yellow()),
         popup,
     );
 }
 
-fn draw_confirm(app: &App, frame: &mut Frame, area: Rect) {
-    let popup = centered(area, 56, 4);
-    frame.render_widget(Clear, popup);
-    let text = format!(
-        "Write {} edit(s) into {}? (y/n)",
-        app.edits.len(),
-        file_name(&app.path)
-    );
-    frame.render_widget(
-        Paragraph::new(text)
-            .wrap(Wrap { trim: true })
-            .block(Block::bordered().title(" Save ").yellow()),
-        popup,
-    );
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wrapping() {
+        assert_eq!(wrap("a bb ccc", 5, "  "), vec!["a bb", "  ccc"]);
+        assert_eq!(wrap("a bb ccc", 4, "  "), vec!["a bb", "  cc", "  c"]);
+        assert_eq!(wrap("short", 80, ""), vec!["short"]);
+        assert_eq!(wrap("", 10, ""), vec![""]);
+        assert_eq!(wrap("abcdefgh", 3, ""), vec!["abc", "def", "gh"]);
+        for l in wrap(
+            "truck.toml:18:11: error: `vehicle.bodies.cabin.mass_kg` = -3: must be positive (> 0) (in kg)",
+            30,
+            "  ",
+        ) {
+            assert!(width_of(&l) <= 30, "{l:?}");
+        }
+    }
+
+    #[test]
+    fn truncation() {
+        assert_eq!(truncate("abcdef", 4), "abc…");
+        assert_eq!(truncate("abc", 4), "abc");
+        assert_eq!(truncate_left("vehicle.dampers.cabin", 8), "…s.cabin");
+        assert_eq!(truncate_left("abc", 8), "abc");
+    }
+
+    #[test]
+    fn problems_show_all_or_say_how_many_more() {
+        let p: Vec<String> = (1..=5)
+            .map(|i| format!("f.toml:{i}:1: error: problem number {i} is here"))
+            .collect();
+        assert_eq!(problem_lines(&p, 80, 10).len(), 5);
+        let few = problem_lines(&p, 80, 3);
+        assert_eq!(few, vec![p[0].clone(), p[1].clone(), "+3 more".to_string()]);
+        // Wrapped messages count by their lines.
+        let narrow = problem_lines(&p, 24, 5);
+        assert_eq!(narrow.len(), 4, "{narrow:?}");
+        assert_eq!(narrow.last().unwrap(), "+4 more");
+        assert!(narrow.iter().all(|l| width_of(l) <= 24));
+    }
+
+    #[test]
+    fn x_labels_drop_the_middle_when_narrow() {
+        let l = || vec!["0".to_string(), "30.0".to_string(), "60.0 s".to_string()];
+        let y = ["48.0".to_string()];
+        assert_eq!(fit_x_labels(l(), &y, 40).len(), 3);
+        assert_eq!(fit_x_labels(l(), &y, 24), vec!["0", "60.0 s"]);
+    }
 }

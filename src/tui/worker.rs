@@ -4,6 +4,7 @@
 //! runs only the last one, so a burst of key presses costs one run, not N.
 
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::sync::mpsc::{self, Receiver, Sender};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -34,6 +35,13 @@ pub enum RunReason {
     Switch,
 }
 
+impl RunReason {
+    /// Asked for by a key press (the key→screen latency is measured for these only).
+    pub fn from_key(self) -> bool {
+        matches!(self, RunReason::Edit | RunReason::Switch)
+    }
+}
+
 /// A finished simulation and everything the screens draw from it.
 pub struct Finished {
     pub preset: Preset,
@@ -54,7 +62,8 @@ impl std::fmt::Debug for Finished {
 
 #[derive(Debug)]
 pub enum Outcome {
-    Done(Box<Finished>),
+    /// Shared with the streaming thread (`--serve`, `--connect`), which logs it.
+    Done(Arc<Finished>),
     /// The preset (file + overrides) does not validate: `file:line:column: error: …` lines.
     Invalid(Vec<String>),
     /// It validated but the run failed (unstable, road error, …).
@@ -89,7 +98,7 @@ pub fn perform(req: &RunRequest) -> Outcome {
         Ok(result) => {
             let run_time = start.elapsed();
             let (modes, spectra) = spectra::analyse(&result);
-            Outcome::Done(Box::new(Finished {
+            Outcome::Done(Arc::new(Finished {
                 preset,
                 result,
                 modes,

@@ -780,3 +780,48 @@ fn without_a_terminal_it_explains_instead_of_panicking() {
         assert!(!err.contains("panicked"), "{err}");
     }
 }
+
+#[test]
+fn shown_runs_keep_the_charts_series_and_recordings_get_all_of_them() {
+    use roadrig::solve::Outputs;
+    use roadrig::tui::worker::{Outcome, RunReason, RunRequest, perform, with_all_series};
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-quarter-cabin.toml");
+    let req = RunRequest {
+        id: 1,
+        path,
+        set: vec![
+            "run.duration_s=5".into(),
+            "vehicle.dampers.cabin.coefficient_nspm=9000".into(),
+        ],
+        reason: RunReason::Start,
+        submitted: Instant::now(),
+        outputs: Outputs::Metrics,
+    };
+    let Outcome::Done(lean) = perform(&req) else {
+        panic!("the run failed")
+    };
+    let out = &lean.result.output;
+    // What the charts draw is there; what only recordings need is not.
+    assert!(!out.tyres[0].force_n.is_empty() && !out.springs[0].travel_m.is_empty());
+    assert!(out.dofs[0].displacement.is_empty() && out.tyres[0].road_m.is_empty());
+    assert!(
+        !lean.spectra.road_psd.is_empty(),
+        "road PSD from the road itself"
+    );
+    let full = with_all_series(&lean).unwrap();
+    let f = &full.result.output;
+    assert_eq!(f.len(), out.len());
+    assert!(!f.dofs[0].displacement.is_empty() && !f.tyres[0].road_m.is_empty());
+    // The same model and edits: the same numbers.
+    assert_eq!(f.tyres[0].force_n, out.tyres[0].force_n);
+    assert_eq!(
+        full.result.to_json(&full.preset),
+        lean.result.to_json(&lean.preset)
+    );
+    // The road PSD is the same whether read from the stored series or the
+    // road (positions computed in another order: rounding only).
+    assert_eq!(full.spectra.road_psd.len(), lean.spectra.road_psd.len());
+    for (a, b) in full.spectra.road_psd.iter().zip(&lean.spectra.road_psd) {
+        assert!((a - b).abs() <= 1e-9 * a.abs(), "{a} vs {b}");
+    }
+}

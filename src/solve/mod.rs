@@ -42,12 +42,13 @@ pub enum Outputs {
     /// Every series (CSV, recordings, the TUI's charts, frequency checks).
     #[default]
     Full,
-    /// Only what the summary and the metrics read: time, distance, the
-    /// accelerations, tyre forces, contact and damping, damper power and
-    /// energy, and the energy ledger. Displacements, velocities, tyre
-    /// deflections, road heights, road work, damper forces and velocities
-    /// and springs stay empty. Batch runs (studies, `run` without `--csv`
-    /// or a recording) use it: less memory traffic, the same numbers.
+    /// Only what the summary, the metrics and the TUI's charts read: time,
+    /// distance, the accelerations, tyre forces, contact and damping, damper
+    /// power and energy, suspension travel and the energy ledger.
+    /// Displacements, velocities, tyre deflections, road heights, road work,
+    /// damper forces and velocities and spring forces stay empty. Batch runs
+    /// (studies, `run` without `--csv` or a recording) and the TUI (unless
+    /// it streams to Rerun) use it: less memory traffic, the same numbers.
     Metrics,
 }
 
@@ -838,12 +839,12 @@ impl<'s> Stepper<'s> {
                 ds.velocity_mps.push(probe.damper_velocity_mps[i]);
             }
         }
-        if full {
-            for (i, ss) in out.springs.iter_mut().enumerate() {
+        for (i, ss) in out.springs.iter_mut().enumerate() {
+            if full {
                 ss.force_n.push(probe.spring_force_n[i]);
-                ss.travel_m
-                    .push(probe.spring_extension_m[i] - spring_static[i]);
             }
+            ss.travel_m
+                .push(probe.spring_extension_m[i] - spring_static[i]);
         }
         let en = &mut out.energy;
         let (kinetic, potential) = (ke - e0.0, pe - e0.1);
@@ -891,7 +892,7 @@ fn reserve(out: &mut RunOutput, cap: usize, outputs: Outputs) {
     }
     for s in &mut out.springs {
         s.force_n.reserve(cap_full);
-        s.travel_m.reserve(cap_full);
+        s.travel_m.reserve(cap);
     }
     let e = &mut out.energy;
     for v in [

@@ -11,6 +11,7 @@ use ratatui::crossterm::event::{KeyCode, KeyEvent, KeyEventKind, KeyModifiers};
 use toml_edit::{DocumentMut, Item};
 
 use crate::preset;
+use crate::solve::Outputs;
 
 use super::event::Event;
 use super::keys::{Command, command_for};
@@ -195,6 +196,12 @@ impl App {
             set,
             reason,
             submitted: Instant::now(),
+            // A stream records every run: it needs every series.
+            outputs: if self.stream_info.is_some() {
+                Outputs::Full
+            } else {
+                Outputs::Metrics
+            },
         }
     }
 
@@ -659,14 +666,23 @@ impl App {
             .map(|n| PathBuf::from(format!("roadrig-{name}-{n}.rrd")))
             .find(|p| !p.exists())
             .unwrap_or_default();
+        // Runs shown on screen keep only the charts' series: record a full
+        // re-run of the same model (the same numbers, every series).
+        let full = match super::worker::with_all_series(fin) {
+            Ok(f) => f,
+            Err(e) => {
+                self.status = format!("record failed: {e}");
+                return;
+            }
+        };
         let result = crate::cli::record::open(
             Some(&path),
             &crate::cli::record::StreamArgs::default(),
-            &fin.preset,
+            &full.preset,
         )
         .and_then(|rec| {
             let mut rec = rec.ok_or_else(|| anyhow::anyhow!("no recording opened"))?;
-            rec.log_result(&fin.preset, &fin.result)?;
+            rec.log_result(&full.preset, &full.result)?;
             rec.finish()
         });
         self.status = match result {

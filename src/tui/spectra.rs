@@ -98,9 +98,23 @@ pub fn analyse(res: &RunResult) -> (Vec<Mode>, Spectra) {
             .zip(res.output.time_s.first())
             .map(|(b, a)| b - a)
             .unwrap_or(0.0);
-        if dt > 0.0 && t.road_m.len() >= 256 {
-            let seg = 4096.min(t.road_m.len());
-            let psd = welch(&t.road_m, 1.0 / dt, seg, 0.5);
+        // The road under the first tyre at each sample: stored with full
+        // outputs, read from the road otherwise.
+        let road_m: std::borrow::Cow<[f64]> = if t.road_m.is_empty() {
+            let tyre = &res.sim.model.tyres[0];
+            let track = res.road.track(tyre.side);
+            res.output
+                .distance_m
+                .iter()
+                .map(|d| track.eval(d - tyre.lag_m).0)
+                .collect::<Vec<f64>>()
+                .into()
+        } else {
+            t.road_m.as_slice().into()
+        };
+        if dt > 0.0 && road_m.len() >= 256 {
+            let seg = 4096.min(road_m.len());
+            let psd = welch(&road_m, 1.0 / dt, seg, 0.5);
             for (f, p) in psd.freq.iter().zip(&psd.psd) {
                 if *f >= 0.3 && *f <= 40.0 && *p > 0.0 {
                     sp.road_psd_freq_hz.push(*f);

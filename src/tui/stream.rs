@@ -64,6 +64,14 @@ impl Streamer {
                             Err(RecvTimeoutError::Disconnected) => break,
                         }
                     }
+                    // A recording needs every series.
+                    let fin = match super::worker::with_all_series(&fin) {
+                        Ok(f) => f,
+                        Err(e) => {
+                            let _ = events.send(Event::StreamError(e));
+                            continue;
+                        }
+                    };
                     match sink.log(&fin) {
                         Ok(()) => runs += 1,
                         Err(e) => {

@@ -11,6 +11,7 @@ use std::time::{Duration, Instant};
 
 use crate::preset::{self, Overrides, Preset};
 use crate::run::{self, RunResult};
+use crate::solve::Outputs;
 
 use super::event::Event;
 use super::spectra::{self, Mode, Spectra};
@@ -25,6 +26,9 @@ pub struct RunRequest {
     /// Why this run was asked for (edit, reload, preset switch).
     pub reason: RunReason,
     pub submitted: Instant,
+    /// Which series to keep: the charts' and metrics' only, unless the run
+    /// is streamed to Rerun (then all).
+    pub outputs: Outputs,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -45,6 +49,8 @@ impl RunReason {
 /// A finished simulation and everything the screens draw from it.
 pub struct Finished {
     pub preset: Preset,
+    /// The edits (`--set`) it ran with.
+    pub set: Vec<String>,
     pub result: RunResult,
     pub modes: Vec<Mode>,
     pub spectra: Spectra,
@@ -82,7 +88,7 @@ pub fn perform(req: &RunRequest) -> Outcome {
         set: req.set.clone(),
         ..Overrides::default()
     };
-    let preset = match preset::load(&req.path, &overrides) {
+    let mut preset = match preset::load(&req.path, &overrides) {
         Ok(p) => p,
         Err(e) => {
             return Outcome::Invalid(
@@ -93,6 +99,7 @@ pub fn perform(req: &RunRequest) -> Outcome {
             );
         }
     };
+    preset.settings.outputs = req.outputs;
     let start = Instant::now();
     match run::execute(&preset) {
         Ok(result) => {
@@ -100,6 +107,7 @@ pub fn perform(req: &RunRequest) -> Outcome {
             let (modes, spectra) = spectra::analyse(&result);
             Outcome::Done(Arc::new(Finished {
                 preset,
+                set: req.set.clone(),
                 result,
                 modes,
                 spectra,
@@ -107,6 +115,26 @@ pub fn perform(req: &RunRequest) -> Outcome {
             }))
         }
         Err(partial) => Outcome::Failed(format!("{:#}", partial.error)),
+    }
+}
+
+/// `fin` with every series stored (for a recording): itself if it has
+/// them, else a re-run of the same preset and edits with full outputs.
+pub fn with_all_series(fin: &Arc<Finished>) -> Result<Arc<Finished>, String> {
+    if fin.preset.settings.outputs == Outputs::Full {
+        return Ok(fin.clone());
+    }
+    match perform(&RunRequest {
+        id: 0,
+        path: fin.preset.path.clone(),
+        set: fin.set.clone(),
+        reason: RunReason::Edit,
+        submitted: Instant::now(),
+        outputs: Outputs::Full,
+    }) {
+        Outcome::Done(f) => Ok(f),
+        Outcome::Invalid(e) => Err(e.join("; ")),
+        Outcome::Failed(e) => Err(e),
     }
 }
 

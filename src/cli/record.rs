@@ -12,10 +12,23 @@ use crate::solve::{RunOutput, Simulation};
 /// Options for streaming to Rerun, shared by `run` and `tui`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct StreamArgs {
-    /// Stream to a running Rerun viewer (default address if none given).
-    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "")]
+    /// Stream to a running Rerun viewer (start one with `rerun`). `--connect`
+    /// alone uses rerun+http://127.0.0.1:9876/proxy; give another address
+    /// with `=`: `--connect=rerun+http://HOST:PORT/proxy` or
+    /// `--connect=HOST:PORT` (so `--connect PRESET` never takes the preset
+    /// for an address).
+    #[arg(
+        long,
+        value_name = "ADDR",
+        num_args = 0..=1,
+        require_equals = true,
+        default_missing_value = "",
+        conflicts_with = "serve"
+    )]
     pub connect: Option<String>,
-    /// Host Rerun's web viewer and stream the run to it; keeps serving until Ctrl-C.
+    /// Host Rerun's web viewer and stream to it (the URL to open is printed;
+    /// in the TUI it is in the status line and the `?` help); keeps serving
+    /// until Ctrl-C.
     #[arg(long)]
     pub serve: bool,
     /// Web viewer port for --serve.

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 
+use crate::cli::record::StreamArgs;
 use crate::tui::stream::Target;
 
 pub const DEFAULT_PRESET: &str = "presets/truck-quarter-cabin.toml";
@@ -19,62 +20,20 @@ pub struct TuiArgs {
     pub set: Vec<String>,
     /// Streaming every re-run to Rerun (`--connect[=ADDR]`, `--serve`).
     #[command(flatten)]
-    pub stream: TuiStreamArgs,
+    pub stream: StreamArgs,
 }
 
-/// Like `run`'s streaming options, but `--connect` takes its address only
-/// with `=`, so `tui --connect PRESET` opens PRESET and streams to the
-/// default viewer address.
-#[derive(Args, Debug, Clone)]
-pub struct TuiStreamArgs {
-    /// Stream every re-run to a running Rerun viewer (start one with `rerun`).
-    /// `--connect` alone uses rerun+http://127.0.0.1:9876/proxy; give another
-    /// address with `=`: `--connect=rerun+http://HOST:PORT/proxy` or `--connect=HOST:PORT`.
-    #[arg(
-        long,
-        value_name = "ADDR",
-        num_args = 0..=1,
-        require_equals = true,
-        default_missing_value = "",
-        conflicts_with = "serve"
-    )]
-    pub connect: Option<String>,
-    /// Host Rerun's web viewer and stream every re-run to it; the URL to open
-    /// is in the status line and the `?` help. After quitting, the viewer keeps
-    /// serving until Ctrl-C.
-    #[arg(long)]
-    pub serve: bool,
-    /// Web viewer port for --serve.
-    #[arg(long, default_value_t = 9090)]
-    pub web_port: u16,
-    /// gRPC port for --serve.
-    #[arg(long, default_value_t = 9876)]
-    pub grpc_port: u16,
-}
-
-impl Default for TuiStreamArgs {
-    fn default() -> Self {
-        TuiStreamArgs {
-            connect: None,
-            serve: false,
-            web_port: 9090,
-            grpc_port: 9876,
-        }
-    }
-}
-
-impl TuiStreamArgs {
-    pub fn target(&self) -> Option<Target> {
-        if self.serve {
-            Some(Target::Serve {
-                web_port: self.web_port,
-                grpc_port: self.grpc_port,
-            })
-        } else {
-            self.connect
-                .as_ref()
-                .map(|a| Target::Connect((!a.is_empty()).then(|| a.clone())))
-        }
+/// Where the TUI streams every re-run (`--serve`, `--connect`), if anywhere.
+pub fn stream_target(args: &StreamArgs) -> Option<Target> {
+    if args.serve {
+        Some(Target::Serve {
+            web_port: args.web_port,
+            grpc_port: args.grpc_port,
+        })
+    } else {
+        args.connect
+            .as_ref()
+            .map(|a| Target::Connect((!a.is_empty()).then(|| a.clone())))
     }
 }
 
@@ -83,7 +42,7 @@ impl TuiArgs {
         TuiArgs {
             preset,
             set: Vec::new(),
-            stream: TuiStreamArgs::default(),
+            stream: StreamArgs::default(),
         }
     }
 }
@@ -98,7 +57,7 @@ pub fn run(args: TuiArgs) -> anyhow::Result<()> {
     }
     // Open the stream before the terminal switches screens: an unreachable
     // viewer or a busy port is a plain error here.
-    let sink = match args.stream.target() {
+    let sink = match stream_target(&args.stream) {
         Some(target) => {
             let preset = crate::preset::load(
                 &args.preset,
@@ -138,23 +97,23 @@ mod tests {
     fn connect_does_not_swallow_the_preset() {
         let a = parse(&["--connect", "presets/car-quarter.toml"]).unwrap();
         assert_eq!(a.preset, PathBuf::from("presets/car-quarter.toml"));
-        assert_eq!(a.stream.target(), Some(Target::Connect(None)));
+        assert_eq!(stream_target(&a.stream), Some(Target::Connect(None)));
         let a = parse(&["presets/car-quarter.toml", "--connect"]).unwrap();
         assert_eq!(a.preset, PathBuf::from("presets/car-quarter.toml"));
-        assert_eq!(a.stream.target(), Some(Target::Connect(None)));
+        assert_eq!(stream_target(&a.stream), Some(Target::Connect(None)));
         let a = parse(&["--connect=127.0.0.1:9877", "presets/car-quarter.toml"]).unwrap();
         assert_eq!(
-            a.stream.target(),
+            stream_target(&a.stream),
             Some(Target::Connect(Some("127.0.0.1:9877".into())))
         );
         assert_eq!(a.preset, PathBuf::from("presets/car-quarter.toml"));
         let a = parse(&[]).unwrap();
         assert_eq!(a.preset, PathBuf::from(DEFAULT_PRESET));
-        assert_eq!(a.stream.target(), None);
+        assert_eq!(stream_target(&a.stream), None);
         assert!(parse(&["--connect", "--serve"]).is_err());
         let a = parse(&["--serve", "--web-port", "0"]).unwrap();
         assert_eq!(
-            a.stream.target(),
+            stream_target(&a.stream),
             Some(Target::Serve {
                 web_port: 0,
                 grpc_port: 9876

@@ -233,7 +233,7 @@ impl Recorder {
                     .unwrap_or(false);
                 if !reachable {
                     bail!(
-                        "no Rerun viewer listening at {url} (start one with `rerun`, or use --serve / --rrd)"
+                        "no Rerun viewer listening at {url} (start one with `rerun`, or use --serve; `roadrig run` can also write a file with --rrd)"
                     );
                 }
                 rec.url = Some(url.clone());

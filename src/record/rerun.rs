@@ -1375,13 +1375,26 @@ fn log_road(
 /// reading its leaf of `/series` (component mapping with a selector), with
 /// its legend name and a colour of its own in the view.
 fn ts(name: &str, groups: &[&Group]) -> Option<ContainerLike> {
+    // Groups that share legend names in one panel (a DOF's rate and
+    // acceleration) get their quantity appended: `body.pitch velocity`.
+    let qualify = groups.len() > 1
+        && groups
+            .iter()
+            .skip(1)
+            .any(|g| g.names.iter().any(|n| groups[0].names.contains(n)));
     let visualizers: Vec<Visualizer> = groups
         .iter()
         .flat_map(|g| (0..g.names.len()).map(move |k| (*g, k)))
         .enumerate()
         .map(|(j, (g, k))| {
+            let legend = if qualify {
+                let quantity = g.path.rsplit('/').next().unwrap_or_default();
+                format!("{} {quantity}", g.names[k])
+            } else {
+                g.names[k].clone()
+            };
             SeriesLines::new()
-                .with_names([g.names[k].as_str()])
+                .with_names([legend.as_str()])
                 .with_colors([color(j)])
                 .visualizer()
                 .with_mappings([

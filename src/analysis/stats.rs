@@ -64,15 +64,7 @@ pub fn percentile(x: &[f64], p: f64) -> f64 {
     }
     // Two order statistics by selection (linear time), not a full sort.
     let mut v = x.to_vec();
-    let n = v.len();
-    let p = if p.is_nan() {
-        50.0
-    } else {
-        p.clamp(0.0, 100.0)
-    };
-    let h = (n - 1) as f64 * p / 100.0;
-    let lo = h.floor() as usize;
-    let frac = h - lo as f64;
+    let (lo, frac) = rank(v.len(), p);
     let (_, &mut at_lo, above) = v.select_nth_unstable_by(lo, f64::total_cmp);
     if frac == 0.0 || above.is_empty() {
         return at_lo;
@@ -87,6 +79,15 @@ pub fn percentile_sorted(sorted: &[f64], p: f64) -> f64 {
     if n == 0 {
         return 0.0;
     }
+    let (lo, frac) = rank(n, p);
+    let hi = (lo + 1).min(n - 1);
+    sorted[lo] + frac * (sorted[hi] - sorted[lo])
+}
+
+/// The type-7 rank of percentile `p` (NaN: the median) among `n > 0`
+/// samples: the lower order statistic's index and the fraction towards the
+/// next.
+fn rank(n: usize, p: f64) -> (usize, f64) {
     let p = if p.is_nan() {
         50.0
     } else {
@@ -94,9 +95,7 @@ pub fn percentile_sorted(sorted: &[f64], p: f64) -> f64 {
     };
     let h = (n - 1) as f64 * p / 100.0;
     let lo = h.floor() as usize;
-    let hi = (lo + 1).min(n - 1);
-    let frac = h - lo as f64;
-    sorted[lo] + frac * (sorted[hi] - sorted[lo])
+    (lo, h - lo as f64)
 }
 
 /// Indices of the local maxima of `x`: samples strictly greater than the

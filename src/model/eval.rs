@@ -165,7 +165,7 @@ impl Row {
 /// A spring's law in the form the right-hand side evaluates (air springs
 /// are linear once their rate is resolved at static equilibrium).
 #[derive(Debug, Clone, Copy)]
-enum SpringKernel {
+pub(crate) enum SpringKernel {
     Linear {
         k: f64,
     },
@@ -179,7 +179,7 @@ enum SpringKernel {
 }
 
 impl SpringKernel {
-    fn of(law: &super::SpringLaw) -> Self {
+    pub(crate) fn of(law: &super::SpringLaw) -> Self {
         use super::SpringLaw as L;
         match *law {
             L::Linear { stiffness_npm } | L::Air { stiffness_npm, .. } => {
@@ -202,9 +202,9 @@ impl SpringKernel {
         }
     }
 
-    /// Tension at extension `d` (same as [`super::SpringLaw::tension`]).
+    /// Tension at extension `d`, N ([`super::SpringLaw::tension`] is this).
     #[inline(always)]
-    fn tension(&self, d: f64) -> f64 {
+    pub(crate) fn tension(&self, d: f64) -> f64 {
         match *self {
             SpringKernel::Linear { k } => k * d,
             SpringKernel::Stops {

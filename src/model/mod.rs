@@ -194,29 +194,10 @@ pub enum SpringLaw {
 }
 
 impl SpringLaw {
+    /// Tension (N) at extension `d` (m): the right-hand side's kernel.
     #[inline]
     pub fn tension(&self, d: f64) -> f64 {
-        match *self {
-            SpringLaw::Linear { stiffness_npm } | SpringLaw::Air { stiffness_npm, .. } => {
-                stiffness_npm * d
-            }
-            SpringLaw::Stops {
-                stiffness_npm,
-                bump_stiffness_npm,
-                rebound_stiffness_npm,
-                bump_at_m,
-                rebound_at_m,
-                ..
-            } => {
-                let mut t = stiffness_npm * d;
-                if d < bump_at_m {
-                    t += bump_stiffness_npm * (d - bump_at_m);
-                } else if d > rebound_at_m {
-                    t += rebound_stiffness_npm * (d - rebound_at_m);
-                }
-                t
-            }
-        }
+        eval::SpringKernel::of(self).tension(d)
     }
 
     /// dT/dδ.

@@ -70,6 +70,8 @@ fn hand_rk4(
 }
 
 fn bench(c: &mut Criterion) {
+    // As the binary does.
+    roadrig::keep_freed_memory();
     let mut g = c.benchmark_group("solver");
     g.sample_size(10);
 

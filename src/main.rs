@@ -31,22 +31,8 @@ enum Command {
     Tui(cli::tui::TuiArgs),
 }
 
-/// Batch runs (studies, the TUI's re-runs) allocate and free tens of MB of
-/// outputs again and again. glibc would hand that memory back to the kernel
-/// after each run and fault it in again for the next (about 400 000 page
-/// faults, a tenth of the CPU time of a 128-point study); keep it instead.
-fn keep_freed_memory() {
-    #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    // SAFETY: mallopt only sets allocator parameters; called once at start,
-    // before any other thread exists.
-    unsafe {
-        libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
-        libc::mallopt(libc::M_TRIM_THRESHOLD, 1 << 30);
-    }
-}
-
 fn main() -> ExitCode {
-    keep_freed_memory();
+    roadrig::keep_freed_memory();
     let cli = Cli::parse();
     let result = match cli.command {
         Some(Command::Run(a)) => cli::run::run(a),

@@ -55,6 +55,16 @@ fn shipped_presets() -> Vec<PathBuf> {
     v
 }
 
+/// The largest |residual| of the energy ledger over the run and the scale it
+/// is judged against, the largest |work| or dissipated energy (J).
+fn ledger_residual(e: &roadrig::solve::output::EnergySeries) -> (f64, f64) {
+    let max_abs = |v: &[f64]| v.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+    (
+        max_abs(&e.residual_j),
+        max_abs(&e.work_j).max(max_abs(&e.dissipated_j)),
+    )
+}
+
 fn load(p: &Path, set: &[&str], road: Option<&str>) -> preset::Preset {
     let ov = Overrides {
         set: set.iter().map(|s| s.to_string()).collect(),
@@ -236,12 +246,7 @@ fn energy_balance_holds_on_every_preset_over_a_bump_and_a_rough_road() {
             let res = roadrig::run::execute(&pr)
                 .unwrap_or_else(|e| panic!("{}: {:#}", p.display(), e.error));
             let e = &res.output.energy;
-            let scale = e
-                .work_j
-                .iter()
-                .chain(&e.dissipated_j)
-                .fold(0.0_f64, |m, v| m.max(v.abs()));
-            let worst = e.residual_j.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+            let (worst, scale) = ledger_residual(e);
             assert!(scale > 0.0);
             assert!(
                 worst < 1e-4 * scale,
@@ -287,12 +292,7 @@ fn wheel_hop_on_a_large_step_and_the_tyre_never_pulls() {
     assert!(res.summary.tyres[0].contact_loss_fraction > 0.0);
     // Landing and lift-off neither create nor lose energy.
     let e = &res.output.energy;
-    let scale = e
-        .work_j
-        .iter()
-        .chain(&e.dissipated_j)
-        .fold(0.0_f64, |m, v| m.max(v.abs()));
-    let worst = e.residual_j.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    let (worst, scale) = ledger_residual(e);
     assert!(worst < 1e-4 * scale, "residual {worst:e} of {scale:e}");
 }
 
@@ -446,12 +446,7 @@ fn enveloping_tyre_smooths_a_cleat_in_a_run() {
         "enveloping lowers the peak tyre force"
     );
     let e = &env.output.energy;
-    let scale = e
-        .work_j
-        .iter()
-        .chain(&e.dissipated_j)
-        .fold(0.0_f64, |m, v| m.max(v.abs()));
-    let worst = e.residual_j.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    let (worst, scale) = ledger_residual(e);
     assert!(worst < 1e-4 * scale, "residual {worst:e} of {scale:e}");
 }
 

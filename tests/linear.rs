@@ -65,10 +65,13 @@ fn undamped_two_dof_matches_closed_form_and_reconstructs() {
     }
     // the damped solver with zero damping gives the same frequencies
     let d = damped_modes(&l.model, &l.lin).unwrap();
+    assert_eq!(d.len(), 2);
     for i in 0..2 {
         assert!((d[i].frequency_hz * TAU - w[i]).abs() < 1e-9 * w[i]);
         assert!(d[i].damping_ratio.abs() < 1e-9);
     }
+    assert_eq!(d[0].name, "body bounce");
+    assert_eq!(d[1].name, "wheel hop");
 }
 
 #[test]

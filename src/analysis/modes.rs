@@ -729,38 +729,6 @@ mod tests {
     use crate::model::test_models::quarter_car;
 
     #[test]
-    fn quarter_car_undamped_matches_closed_form() {
-        let (ms, mu, ks, kt) = (400.0, 50.0, 20_000.0, 200_000.0);
-        let l = linearise_model(
-            &quarter_car(ms, mu, ks, 0.0, kt, 0.0),
-            &LinearOptions::default(),
-        )
-        .unwrap();
-        // ms mu ω⁴ − (ms (ks + kt) + mu ks) ω² + ks kt = 0
-        let (a, b, c) = (ms * mu, -(ms * (ks + kt) + mu * ks), ks * kt);
-        let disc = (b * b - 4.0 * a * c).sqrt();
-        let w2 = [(-b - disc) / (2.0 * a), (-b + disc) / (2.0 * a)];
-        let u = undamped_modes(&l.lin);
-        for i in 0..2 {
-            let w = w2[i].sqrt();
-            assert!(
-                (u[i].omega_rad_s - w).abs() < 1e-9 * w,
-                "{} vs {w}",
-                u[i].omega_rad_s
-            );
-        }
-        let modes = damped_modes(&l.model, &l.lin).unwrap();
-        assert_eq!(modes.len(), 2);
-        for i in 0..2 {
-            let w = w2[i].sqrt();
-            assert!((modes[i].frequency_hz * std::f64::consts::TAU - w).abs() < 1e-9 * w);
-            assert!(modes[i].damping_ratio.abs() < 1e-9);
-        }
-        assert_eq!(modes[0].name, "body bounce");
-        assert_eq!(modes[1].name, "wheel hop");
-    }
-
-    #[test]
     fn damped_modes_satisfy_quadratic_eigenproblem() {
         let l = linearise_model(
             &quarter_car(400.0, 50.0, 20_000.0, 1500.0, 200_000.0, 200.0),

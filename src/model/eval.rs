@@ -163,7 +163,8 @@ impl Row {
 }
 
 /// A spring's law in the form the right-hand side evaluates (air springs
-/// are linear once their rate is resolved at static equilibrium).
+/// are linear once their rate is resolved at static equilibrium): the one
+/// place of the tension, tangent and energy of every spring law.
 #[derive(Debug, Clone, Copy)]
 pub(crate) enum SpringKernel {
     Linear {
@@ -221,6 +222,50 @@ impl SpringKernel {
                     t += rebound_k * (d - rebound_at);
                 }
                 t
+            }
+        }
+    }
+
+    /// dT/dδ, N/m.
+    pub(crate) fn tangent(&self, d: f64) -> f64 {
+        match *self {
+            SpringKernel::Linear { k } => k,
+            SpringKernel::Stops {
+                k,
+                bump_k,
+                bump_at,
+                rebound_k,
+                rebound_at,
+            } => {
+                if d < bump_at {
+                    k + bump_k
+                } else if d > rebound_at {
+                    k + rebound_k
+                } else {
+                    k
+                }
+            }
+        }
+    }
+
+    /// Stored energy ∫₀^δ T dδ, J.
+    pub(crate) fn energy(&self, d: f64) -> f64 {
+        match *self {
+            SpringKernel::Linear { k } => 0.5 * k * d * d,
+            SpringKernel::Stops {
+                k,
+                bump_k,
+                bump_at,
+                rebound_k,
+                rebound_at,
+            } => {
+                let mut e = 0.5 * k * d * d;
+                if d < bump_at {
+                    e += 0.5 * bump_k * (d - bump_at).powi(2);
+                } else if d > rebound_at {
+                    e += 0.5 * rebound_k * (d - rebound_at).powi(2);
+                }
+                e
             }
         }
     }
@@ -489,8 +534,8 @@ impl<'m> Evaluator<'m> {
             .zip(q)
             .map(|(f, q)| f * q)
             .sum::<f64>();
-        for (s, row) in m.springs.iter().zip(&self.spring_rows) {
-            potential += s.law.energy(row.dot(q));
+        for (law, row) in self.springs.iter().zip(&self.spring_rows) {
+            potential += law.energy(row.dot(q));
         }
         for ((t, row), input) in m.tyres.iter().zip(&self.tyre_rows).zip(inputs) {
             let d = (input.height_m - row.dot(q)).max(0.0);

@@ -200,54 +200,14 @@ impl SpringLaw {
         eval::SpringKernel::of(self).tension(d)
     }
 
-    /// dT/dδ.
+    /// dT/dδ, N/m.
     pub fn tangent(&self, d: f64) -> f64 {
-        match *self {
-            SpringLaw::Linear { stiffness_npm } | SpringLaw::Air { stiffness_npm, .. } => {
-                stiffness_npm
-            }
-            SpringLaw::Stops {
-                stiffness_npm,
-                bump_stiffness_npm,
-                rebound_stiffness_npm,
-                bump_at_m,
-                rebound_at_m,
-                ..
-            } => {
-                if d < bump_at_m {
-                    stiffness_npm + bump_stiffness_npm
-                } else if d > rebound_at_m {
-                    stiffness_npm + rebound_stiffness_npm
-                } else {
-                    stiffness_npm
-                }
-            }
-        }
+        eval::SpringKernel::of(self).tangent(d)
     }
 
     /// Stored energy ∫₀^δ T dδ, J.
     pub fn energy(&self, d: f64) -> f64 {
-        match *self {
-            SpringLaw::Linear { stiffness_npm } | SpringLaw::Air { stiffness_npm, .. } => {
-                0.5 * stiffness_npm * d * d
-            }
-            SpringLaw::Stops {
-                stiffness_npm,
-                bump_stiffness_npm,
-                rebound_stiffness_npm,
-                bump_at_m,
-                rebound_at_m,
-                ..
-            } => {
-                let mut e = 0.5 * stiffness_npm * d * d;
-                if d < bump_at_m {
-                    e += 0.5 * bump_stiffness_npm * (d - bump_at_m).powi(2);
-                } else if d > rebound_at_m {
-                    e += 0.5 * rebound_stiffness_npm * (d - rebound_at_m).powi(2);
-                }
-                e
-            }
-        }
+        eval::SpringKernel::of(self).energy(d)
     }
 
     pub fn kind(&self) -> &'static str {

@@ -126,9 +126,7 @@ impl<'a> TableReader<'a> {
             Some(Value::Float(f)) => *f.value(),
             Some(Value::Integer(i)) => *i.value() as f64,
             other => {
-                let found = other
-                    .map(|v| v.to_string().trim().to_string())
-                    .unwrap_or_else(|| "a table".into());
+                let found = other.map_or_else(|| "a table".into(), shown);
                 d.error(
                     span,
                     format!(
@@ -181,10 +179,7 @@ impl<'a> TableReader<'a> {
         match item.as_integer() {
             Some(i) if i >= 0 && rule.check(i as f64).is_none() => Some(i as u64),
             _ => {
-                let found = item
-                    .as_value()
-                    .map(|v| v.to_string().trim().to_string())
-                    .unwrap_or_default();
+                let found = item.as_value().map_or_else(|| "a table".into(), shown);
                 d.error(
                     span,
                     format!(
@@ -203,10 +198,7 @@ impl<'a> TableReader<'a> {
         match item.as_bool() {
             Some(b) => Some(b),
             None => {
-                let found = item
-                    .as_value()
-                    .map(|v| v.to_string().trim().to_string())
-                    .unwrap_or_default();
+                let found = item.as_value().map_or_else(|| "a table".into(), shown);
                 d.error(
                     span,
                     format!("`{}` = {found}: expected true or false", self.full(key)),
@@ -222,10 +214,7 @@ impl<'a> TableReader<'a> {
         match item.as_str() {
             Some(s) => Some(s.to_string()),
             None => {
-                let found = item
-                    .as_value()
-                    .map(|v| v.to_string().trim().to_string())
-                    .unwrap_or_default();
+                let found = item.as_value().map_or_else(|| "a table".into(), shown);
                 d.error(
                     span,
                     format!("`{}` = {found}: expected a string", self.full(key)),
@@ -462,4 +451,9 @@ fn levenshtein(a: &str, b: &str) -> usize {
         prev = cur;
     }
     prev[b.len()]
+}
+
+/// A value as the file spells it, for messages.
+fn shown(v: &Value) -> String {
+    v.to_string().trim().to_string()
 }

@@ -598,11 +598,8 @@ impl<'s> Stepper<'s> {
                 if record { Some(&mut probe) } else { None },
             );
             if record {
-                // (push_sample reads the road heights from `inputs`.)
-                self.inputs.copy_from_slice(&self.step_inputs[..nt]);
-                self.inputs_at = InputsAt::Nowhere;
-                let (ke, pe) = self.eval.energies(&y, &self.inputs);
-                self.push_sample(&mut out, t, &y, &probe, ke, pe, e0, &spring_static);
+                let inputs = &self.step_inputs[..nt];
+                self.push_sample(&mut out, t, &y, inputs, &probe, e0, &spring_static);
             }
             if step == steps {
                 break;
@@ -783,12 +780,12 @@ impl<'s> Stepper<'s> {
         out: &mut RunOutput,
         t: f64,
         y: &[f64],
+        inputs: &[TyreInput],
         probe: &Probe,
-        ke: f64,
-        pe: f64,
         e0: (f64, f64),
         spring_static: &[f64],
     ) {
+        let (ke, pe) = self.eval.energies(y, inputs);
         let sim = self.sim;
         let lay = self.eval.layout;
         let n = lay.n;
@@ -822,10 +819,10 @@ impl<'s> Stepper<'s> {
                 let raw = if tyre.envelope.is_some() {
                     sim.raw_tracks[i].eval(x - tyre.lag_m).0
                 } else {
-                    self.inputs[i].height_m
+                    inputs[i].height_m
                 };
                 ts.road_m.push(raw);
-                ts.road_effective_m.push(self.inputs[i].height_m);
+                ts.road_effective_m.push(inputs[i].height_m);
                 ts.road_work_j.push(w);
             }
         }

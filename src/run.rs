@@ -74,8 +74,8 @@ pub fn execute_on(preset: &Preset, road: Road) -> Result<RunResult, Box<PartialR
     };
     match sim.run() {
         Ok(output) => {
-            let summary = summarize(&sim.model, &output, preset.window_s);
             let metrics = metrics::compute(&sim, &output, preset.window_s, preset.seat.as_ref());
+            let summary = summarize(&sim.model, &output, preset.window_s, &metrics);
             Ok(RunResult {
                 sim,
                 road,

@@ -5,7 +5,9 @@
 use serde::Serialize;
 
 use super::comfort::{Weighting, comfort_stats};
-use super::damage::{self, aggregate_force, axle_force, sun_peak_exceedance, tyre_force_stats};
+use super::damage::{
+    self, TyreForceStats, aggregate_force, axle_force, sun_peak_exceedance, tyre_force_stats,
+};
 use crate::model::BodyRole;
 use crate::solve::{RunOutput, Simulation};
 
@@ -23,6 +25,9 @@ pub struct TyreDamage {
     /// Mean of (F / 40 kN)^4 — a wheel is half a standard 80 kN axle.
     pub damage_ratio: f64,
     pub exceedance: Vec<Exceedance>,
+    /// All statistics of the force in the window (the run summary reads them).
+    #[serde(skip)]
+    pub force: TyreForceStats,
 }
 
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -149,6 +154,7 @@ pub fn compute(
                 contact_losses: s.contact_loss_count,
                 contact_loss_time_s: s.contact_loss_time_s,
                 damage_ratio: s.damage_ratio,
+                force: s,
                 exceedance: sun_peak_exceedance(f, t.static_n, &EXCEEDANCE_LEVELS)
                     .into_iter()
                     .map(|e| Exceedance {

@@ -3,7 +3,7 @@
 
 use serde::Serialize;
 
-use super::damage::tyre_force_stats;
+use super::metrics::Metrics;
 use super::stats::rms;
 use crate::model::Model;
 use crate::solve::RunOutput;
@@ -66,30 +66,23 @@ pub struct RunSummary {
     pub window_s: [f64; 2],
 }
 
-pub fn summarize(model: &Model, out: &RunOutput, window_s: Option<(f64, f64)>) -> RunSummary {
+/// The summary over the window the metrics were computed over, from their
+/// tyre statistics and damper energies (computed once, in `metrics`).
+pub fn summarize(
+    model: &Model,
+    out: &RunOutput,
+    window_s: Option<(f64, f64)>,
+    metrics: &Metrics,
+) -> RunSummary {
     let t_end = out.time_s.last().copied().unwrap_or(0.0);
     let (from, to) = window_s.unwrap_or((0.0, t_end));
     let w = out.window(from, to);
-    let span = if w.is_empty() {
-        0.0
-    } else {
-        out.time_s[w.end - 1] - out.time_s[w.start]
-    };
     let tyres = out
         .tyres
         .iter()
-        .map(|t| {
-            let dt = if out.len() > 1 {
-                out.time_s[1] - out.time_s[0]
-            } else {
-                0.0
-            };
-            let st = tyre_force_stats(
-                &t.force_n[w.clone()],
-                t.static_n,
-                dt,
-                Some(&t.in_contact[w.clone()]),
-            );
+        .zip(&metrics.damage.tyres)
+        .map(|(t, m)| {
+            let st = &m.force;
             TyreSummary {
                 name: t.name.clone(),
                 axle: t.axle.clone(),
@@ -104,22 +97,17 @@ pub fn summarize(model: &Model, out: &RunOutput, window_s: Option<(f64, f64)>) -
             }
         })
         .collect();
+    // The metrics list the dampers first, in model order.
     let dampers = out
         .dampers
         .iter()
-        .map(|dm| {
-            let e = if w.is_empty() {
-                0.0
-            } else {
-                dm.energy_j[w.end - 1] - dm.energy_j[w.start]
-            };
-            DamperSummary {
-                name: dm.name.clone(),
-                role: dm.role.to_string(),
-                energy_j: e,
-                mean_power_w: if span > 0.0 { e / span } else { 0.0 },
-                rms_power_w: rms(&dm.power_w[w.clone()]),
-            }
+        .zip(&metrics.energy.items)
+        .map(|(dm, item)| DamperSummary {
+            name: dm.name.clone(),
+            role: dm.role.to_string(),
+            energy_j: item.energy_j,
+            mean_power_w: item.mean_power_w,
+            rms_power_w: item.rms_power_w,
         })
         .collect();
     let bodies = model

@@ -463,19 +463,32 @@ pub const MTVV_INTEGRATION_S: f64 = 1.0;
 /// Empty input or a non-positive sample rate gives zeros and
 /// "not uncomfortable".
 pub fn comfort_stats(accel_mps2: &[f64], fs_hz: f64, w: Weighting) -> ComfortStats {
-    let aw = weight_signal(w, accel_mps2, fs_hz);
+    let (n_weighted, weighted) = if fs_hz >= MIN_IIR_SAMPLE_RATE_HZ {
+        weighted_summary_iir(w, accel_mps2, fs_hz)
+    } else {
+        let aw = weight_signal(w, accel_mps2, fs_hz);
+        let summary = WeightedSummary {
+            rms: stats::rms(&aw),
+            peak: stats::max_abs(&aw),
+            vdv: vdv(&aw, fs_hz),
+            mtvv: stats::max(&running_rms(&aw, fs_hz, MTVV_INTEGRATION_S)),
+        };
+        (aw.len(), summary)
+    };
     let duration_s = if fs_hz > 0.0 {
-        aw.len() as f64 / fs_hz
+        n_weighted as f64 / fs_hz
     } else {
         0.0
     };
-    let weighted_rms_mps2 = stats::rms(&aw);
-    let weighted_peak_mps2 = stats::max_abs(&aw);
-    let vdv_mps175 = vdv(&aw, fs_hz);
-    let mtvv_mps2 = stats::max(&running_rms(&aw, fs_hz, MTVV_INTEGRATION_S));
+    let WeightedSummary {
+        rms: weighted_rms_mps2,
+        peak: weighted_peak_mps2,
+        vdv: vdv_mps175,
+        mtvv: mtvv_mps2,
+    } = weighted;
     ComfortStats {
         duration_s,
-        rms_mps2: if aw.is_empty() {
+        rms_mps2: if n_weighted == 0 {
             0.0
         } else {
             stats::rms(accel_mps2)
@@ -501,6 +514,67 @@ pub fn comfort_stats(accel_mps2: &[f64], fs_hz: f64, w: Weighting) -> ComfortSta
         },
         label: ComfortLabel::from_weighted_rms(weighted_rms_mps2),
     }
+}
+
+/// RMS, peak, VDV and MTVV of a weighted signal.
+struct WeightedSummary {
+    rms: f64,
+    peak: f64,
+    vdv: f64,
+    mtvv: f64,
+}
+
+/// [`weight_signal_iir`] followed by the RMS, peak, VDV and 1 s running
+/// RMS of its output, in one pass without storing the weighted signal (the
+/// same arithmetic in the same order as the functions one by one: the
+/// results are identical). Returns the number of weighted samples.
+fn weighted_summary_iir(w: Weighting, accel: &[f64], fs_hz: f64) -> (usize, WeightedSummary) {
+    let zero = WeightedSummary {
+        rms: 0.0,
+        peak: 0.0,
+        vdv: 0.0,
+        mtvv: 0.0,
+    };
+    if accel.is_empty() || !positive(fs_hz) || !fs_hz.is_finite() {
+        return (0, zero);
+    }
+    let sections: Vec<Biquad> = analog_sections(w, fs_hz)
+        .iter()
+        .filter(|sec| sec.prewarp_rad_s / (2.0 * PI) < 0.49 * fs_hz)
+        .map(|sec| Biquad::bilinear(sec, fs_hz))
+        .collect();
+    let mut state = vec![(0.0, 0.0); sections.len()];
+    // The running RMS's window of the last `window` weighted samples.
+    let window = ((MTVV_INTEGRATION_S * fs_hz).round() as usize).max(1);
+    let mut recent = vec![0.0; window];
+    let (mut sum_sq, mut peak, mut sum_fourth) = (0.0, 0.0_f64, 0.0);
+    let (mut running_sq, mut mtvv) = (0.0, f64::NEG_INFINITY);
+    for (i, &a) in accel.iter().enumerate() {
+        let mut v = a;
+        for (b, (z1, z2)) in sections.iter().zip(state.iter_mut()) {
+            v = b.step(v, z1, z2);
+        }
+        sum_sq += v * v;
+        peak = peak.max(v.abs());
+        sum_fourth += (v * v) * (v * v);
+        let slot = &mut recent[i % window];
+        running_sq += v * v;
+        if i >= window {
+            running_sq -= *slot * *slot;
+        }
+        *slot = v;
+        mtvv = mtvv.max((running_sq.max(0.0) / window as f64).sqrt());
+    }
+    let n = accel.len();
+    (
+        n,
+        WeightedSummary {
+            rms: (sum_sq / n as f64).sqrt(),
+            peak,
+            vdv: (sum_fourth / fs_hz).powf(0.25),
+            mtvv,
+        },
+    )
 }
 
 /// Vertical acceleration of a point on a rigid body (m/s²):
@@ -581,6 +655,31 @@ mod tests {
         assert_eq!(s.label, ComfortLabel::NotUncomfortable);
         assert!(weight_signal(Weighting::Wd, &[1.0], 0.0).is_empty());
         assert!(point_acceleration(&[], None, None, 1.0, 1.0).is_empty());
+    }
+
+    #[test]
+    fn one_pass_summary_equals_the_functions_one_by_one() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        let fs = 1000.0;
+        // 2.5 s of noise plus a 3 Hz tone: longer than the 1 s MTVV window.
+        let accel: Vec<f64> = (0..2500)
+            .map(|i| {
+                let t = i as f64 / fs;
+                (std::f64::consts::TAU * 3.0 * t).sin() + rng.random_range(-0.5..0.5)
+            })
+            .collect();
+        for w in [Weighting::Wk, Weighting::Wd] {
+            let s = comfort_stats(&accel, fs, w);
+            let aw = weight_signal_iir(w, &accel, fs);
+            assert_eq!(s.weighted_rms_mps2, stats::rms(&aw));
+            assert_eq!(s.weighted_peak_mps2, stats::max_abs(&aw));
+            assert_eq!(s.vdv_mps175, vdv(&aw, fs));
+            let mtvv = stats::max(&running_rms(&aw, fs, MTVV_INTEGRATION_S));
+            assert_eq!(s.mtvv_mps2, mtvv);
+            assert_eq!(s.duration_s, 2.5);
+            assert!(s.mtvv_mps2 > 0.0 && s.weighted_rms_mps2 > 0.0);
+        }
     }
 
     #[test]

@@ -129,7 +129,6 @@ pub fn compute(
     window_s: Option<(f64, f64)>,
     seat: Option<&Seat>,
 ) -> Metrics {
-    let model = &sim.model;
     let t_end = out.time_s.last().copied().unwrap_or(0.0);
     let (from, to) = window_s.unwrap_or((0.0, t_end));
     let w = out.window(from, to);
@@ -139,10 +138,37 @@ pub fn compute(
         sim.settings.dt_s
     };
     let fs = 1.0 / dt;
+    // The three groups read the series independently: the comfort filters
+    // run beside the damage and energy sums (a run's metrics are a
+    // noticeable share of a short batch run).
+    let ((damage, energy), comfort) = rayon::join(
+        || {
+            rayon::join(
+                || damage_metrics(sim, out, w.clone(), dt),
+                || energy_metrics(sim, out, w.clone()),
+            )
+        },
+        || comfort_metrics(sim, out, w.clone(), fs, seat),
+    );
+    Metrics {
+        damage,
+        energy,
+        comfort,
+    }
+}
 
+/// Road damage per tyre and axle over the samples `w`.
+fn damage_metrics(
+    sim: &Simulation,
+    out: &RunOutput,
+    w: std::ops::Range<usize>,
+    dt: f64,
+) -> DamageMetrics {
+    use rayon::prelude::*;
+    let model = &sim.model;
     let tyres: Vec<TyreDamage> = out
         .tyres
-        .iter()
+        .par_iter()
         .map(|t| {
             let f = &t.force_n[w.clone()];
             let s = tyre_force_stats(f, t.static_n, dt, Some(&t.in_contact[w.clone()]));
@@ -175,7 +201,7 @@ pub fn compute(
         }
     }
     let mut axles = Vec::new();
-    let mut agg_input: Vec<(f64, Vec<f64>)> = Vec::new();
+    let mut agg_input: Vec<(f64, std::borrow::Cow<[f64]>)> = Vec::new();
     for a in &axle_names {
         let idx: Vec<usize> = (0..model.tyres.len())
             .filter(|&i| &model.tyres[i].axle == a)
@@ -184,11 +210,15 @@ pub fn compute(
             .iter()
             .map(|&i| &out.tyres[i].force_n[w.clone()])
             .collect();
-        let p = axle_force(&hist);
+        // An axle with one tyre (a quarter car) carries that tyre's force.
+        let p: std::borrow::Cow<[f64]> = match hist.as_slice() {
+            [one] => (*one).into(),
+            _ => axle_force(&hist).into(),
+        };
         let p0: f64 = idx.iter().map(|&i| out.tyres[i].static_n).sum();
         let esal = damage::esal(&p);
         let esal_static = damage::esal(&[p0]);
-        let dyn_rms = rms(&p.iter().map(|x| x - p0).collect::<Vec<_>>());
+        let dyn_rms = super::stats::rms_about(&p, p0);
         axles.push(AxleDamage {
             axle: a.clone(),
             static_n: p0,
@@ -206,8 +236,7 @@ pub fn compute(
     let aggregate_force = if axle_names.len() > 1 {
         let dist = &out.distance_m[w.clone()];
         let dx = (sim.settings.speed_mps * dt).max(0.01);
-        let axles_in: Vec<(f64, &[f64])> =
-            agg_input.iter().map(|(l, p)| (*l, p.as_slice())).collect();
+        let axles_in: Vec<(f64, &[f64])> = agg_input.iter().map(|(l, p)| (*l, &p[..])).collect();
         let a = aggregate_force(&axles_in, dist, dx);
         Some(Aggregate {
             p95_ratio: a.percentile_95_ratio,
@@ -217,8 +246,16 @@ pub fn compute(
     } else {
         None
     };
+    DamageMetrics {
+        tyres,
+        axles,
+        aggregate_force,
+    }
+}
 
-    // Energy.
+/// Energy per damper and tyre over the samples `w`.
+fn energy_metrics(sim: &Simulation, out: &RunOutput, w: std::ops::Range<usize>) -> EnergyMetrics {
+    let model = &sim.model;
     let span = if w.is_empty() {
         0.0
     } else {
@@ -264,7 +301,7 @@ pub fn compute(
         )
     }));
     let dissipated: f64 = items.iter().map(|i| i.energy_j).sum();
-    let energy = EnergyMetrics {
+    EnergyMetrics {
         c_r_damp: items
             .iter()
             .filter(|i| i.kind == "suspension" || i.kind == "cabin")
@@ -279,18 +316,57 @@ pub fn compute(
         items,
         dissipated_j: dissipated,
         distance_m: distance,
-    };
+    }
+}
 
-    // Comfort at each vehicle body's CG (heave), and at the seat.
-    let mut comfort: Vec<BodyComfort> = model
+/// ISO 2631-1 comfort at each vehicle body's CG (heave), and at the seat,
+/// over the samples `w` (sampled at `fs` Hz).
+fn comfort_metrics(
+    sim: &Simulation,
+    out: &RunOutput,
+    w: std::ops::Range<usize>,
+    fs: f64,
+    seat: Option<&Seat>,
+) -> Vec<BodyComfort> {
+    use rayon::prelude::*;
+    let model = &sim.model;
+    let acc = |i: usize| &out.dofs[i].acceleration[w.clone()];
+    // (name, body, the seat's offset from the body's CG in m).
+    let mut points: Vec<(String, &crate::model::Body, Option<(f64, f64)>)> = model
         .bodies
         .iter()
         .filter(|b| matches!(b.role, BodyRole::Cabin | BodyRole::Sprung))
-        .map(|b| {
-            let a = &out.dofs[b.heave].acceleration[w.clone()];
-            let c = comfort_stats(a, fs, Weighting::Wk);
+        .map(|b| (b.name.clone(), b, None))
+        .collect();
+    if let Some(seat) = seat {
+        let b = &model.bodies[seat.body];
+        points.push((
+            format!(
+                "seat ({} at x = {} m, y = {} m)",
+                b.name, seat.x_m, seat.y_m
+            ),
+            b,
+            Some((seat.x_m - b.position_m[0], seat.y_m - b.position_m[1])),
+        ));
+    }
+    points
+        .into_par_iter()
+        .map(|(name, b, offset)| {
+            let c = match offset {
+                None => comfort_stats(acc(b.heave), fs, Weighting::Wk),
+                Some((x, y)) => {
+                    let a = super::comfort::point_acceleration(
+                        acc(b.heave),
+                        b.pitch.map(acc),
+                        b.roll.map(acc),
+                        x,
+                        y,
+                    );
+                    comfort_stats(&a, fs, Weighting::Wk)
+                }
+            };
             BodyComfort {
-                name: b.name.clone(),
+                name,
                 rms_mps2: c.rms_mps2,
                 weighted_rms_mps2: c.weighted_rms_mps2,
                 vdv_mps175: c.vdv_mps175,
@@ -299,40 +375,7 @@ pub fn compute(
                 label: c.label.to_string(),
             }
         })
-        .collect();
-    if let Some(seat) = seat {
-        let b = &model.bodies[seat.body];
-        let acc = |i: usize| &out.dofs[i].acceleration[w.clone()];
-        let a = super::comfort::point_acceleration(
-            acc(b.heave),
-            b.pitch.map(acc),
-            b.roll.map(acc),
-            seat.x_m - b.position_m[0],
-            seat.y_m - b.position_m[1],
-        );
-        let c = comfort_stats(&a, fs, Weighting::Wk);
-        comfort.push(BodyComfort {
-            name: format!(
-                "seat ({} at x = {} m, y = {} m)",
-                b.name, seat.x_m, seat.y_m
-            ),
-            rms_mps2: c.rms_mps2,
-            weighted_rms_mps2: c.weighted_rms_mps2,
-            vdv_mps175: c.vdv_mps175,
-            crest_factor: c.crest_factor,
-            mtvv_mps2: c.mtvv_mps2,
-            label: c.label.to_string(),
-        });
-    }
-    Metrics {
-        damage: DamageMetrics {
-            tyres,
-            axles,
-            aggregate_force,
-        },
-        energy,
-        comfort,
-    }
+        .collect()
 }
 
 impl Metrics {

@@ -228,7 +228,12 @@ impl AlignedTrack {
         let dx = set.speed_mps * set.dt_s;
         let x0 = -lag_m - GRID_LEAD as f64 * dx;
         let n = (set.duration_s / set.dt_s).ceil() as usize + 6;
+        // One road evaluation per step: a noticeable share of a short run's
+        // set-up, split over the cores.
+        use rayon::prelude::*;
         let points = (0..n)
+            .into_par_iter()
+            .with_min_len(1 << 14)
             .map(|k| {
                 let (h, s) = track.eval(x0 + k as f64 * dx);
                 [h, s]
@@ -502,6 +507,9 @@ impl<'s> Stepper<'s> {
     ) {
         let len = self.len;
         let y = &y[..len];
+        // The stages need only q and q̇: the right-hand side never reads
+        // the energy accumulators, which only the update below adds up.
+        let mech = 2 * self.eval.layout.n;
         for s in 0..self.stages {
             if s == 0 && k1_ready {
                 continue;
@@ -510,11 +518,11 @@ impl<'s> Stepper<'s> {
                 self.set_inputs(t + self.stage_c[s] * h);
             }
             let (done, rest) = self.k.split_at_mut(s * len);
-            let stage = &mut self.stage[..len];
+            let (stage, y) = (&mut self.stage[..mech], &y[..mech]);
             match self.stage_a[s].as_slice() {
                 [] => stage.copy_from_slice(y),
                 [(j, a)] => {
-                    let (kj, ha) = (&done[j * len..(j + 1) * len], h * a);
+                    let (kj, ha) = (&done[j * len..j * len + mech], h * a);
                     for ((st, y), k) in stage.iter_mut().zip(y).zip(kj) {
                         *st = y + ha * k;
                     }

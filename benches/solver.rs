@@ -9,9 +9,13 @@
 use std::path::Path;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use roadrig::model::DamperLaw;
+use roadrig::analysis::metrics::MetricsReducer;
 use roadrig::preset::{self, Overrides};
 use roadrig::solve::Simulation;
+
+#[path = "common/hand_rk4.rs"]
+mod hand;
+use hand::hand_rk4;
 
 fn preset_at(name: &str, set: &[&str]) -> preset::Preset {
     let p = Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -27,58 +31,16 @@ fn preset_at(name: &str, set: &[&str]) -> preset::Preset {
     .unwrap()
 }
 
-/// The bus corner written out by hand: 2 DOF, RK4, tabulated damper, the
-/// same road (sampled, linear interpolation), no outputs but the tyre force.
-fn hand_rk4(
-    ms: f64,
-    mu: f64,
-    ks: f64,
-    kt: f64,
-    ct: f64,
-    damper: &DamperLaw,
-    road: &roadrig::road::Track,
-    v: f64,
-    dt: f64,
-    steps: usize,
-) -> f64 {
-    let g = 9.81;
-    let zu0 = -(ms + mu) * g / kt;
-    let mut y = [zu0 - ms * g / ks, zu0, 0.0, 0.0]; // zs, zu, vs, vu
-    let f = |t: f64, y: &[f64; 4]| {
-        let (h, s) = road.eval(v * t);
-        let fd = damper.force(y[2] - y[3]);
-        let fs = ks * (y[0] - y[1]);
-        let ft = (kt * (h - y[1]) + ct * (v * s - y[3])).max(0.0);
-        [y[2], y[3], (-fs - fd) / ms - g, (fs + fd + ft) / mu - g]
-    };
-    let mut acc = 0.0;
-    for i in 0..steps {
-        let t = i as f64 * dt;
-        let k1 = f(t, &y);
-        let y2: [f64; 4] = std::array::from_fn(|j| y[j] + 0.5 * dt * k1[j]);
-        let k2 = f(t + 0.5 * dt, &y2);
-        let y3: [f64; 4] = std::array::from_fn(|j| y[j] + 0.5 * dt * k2[j]);
-        let k3 = f(t + 0.5 * dt, &y3);
-        let y4: [f64; 4] = std::array::from_fn(|j| y[j] + dt * k3[j]);
-        let k4 = f(t + dt, &y4);
-        for j in 0..4 {
-            y[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
-        }
-        acc += y[1];
-    }
-    acc
-}
-
 fn bench(c: &mut Criterion) {
     // As the binary does.
     roadrig::keep_freed_memory();
     let mut g = c.benchmark_group("solver");
     g.sample_size(10);
 
-    // As `roadrig run` does it without --csv or a recording: only the series
-    // the metrics read are stored.
+    // As `roadrig run` does it without --csv or a recording: no series are
+    // stored, the metrics are reduced as the solver goes.
     let lean = |mut p: preset::Preset| {
-        p.settings.outputs = roadrig::solve::Outputs::Metrics;
+        p.settings.outputs = roadrig::solve::Outputs::Summary;
         p
     };
     let bus = lean(preset_at("bus-electric-rear.toml", &[]));
@@ -91,14 +53,13 @@ fn bench(c: &mut Criterion) {
     });
     let road = roadrig::run::build_road(&bus_rk4).unwrap();
     g.bench_function(
-        "bus rear corner, simulation only (rk4, metrics outputs)",
+        "bus rear corner, simulation only (rk4, statics, stepping and the metrics' reductions)",
         |b| {
             b.iter(|| {
-                Simulation::new(&bus_rk4.model, &road, &bus_rk4.settings)
-                    .unwrap()
-                    .run()
-                    .unwrap()
-                    .len()
+                let sim = Simulation::new(&bus_rk4.model, &road, &bus_rk4.settings).unwrap();
+                let mut metrics = MetricsReducer::new(&sim, None, None);
+                sim.run_reduced(&mut metrics).unwrap();
+                metrics.finish().damage.tyres[0].dlc
             })
         },
     );

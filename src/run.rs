@@ -72,9 +72,19 @@ pub fn execute_on(preset: &Preset, road: Road) -> Result<RunResult, Box<PartialR
             }));
         }
     };
-    match sim.run() {
+    // Without stored series the metrics are reduced as the solver goes.
+    let mut reducer = (preset.settings.outputs == Outputs::Summary)
+        .then(|| metrics::MetricsReducer::new(&sim, preset.window_s, preset.seat.as_ref()));
+    let run = match reducer.as_mut() {
+        Some(r) => sim.run_reduced(r),
+        None => sim.run(),
+    };
+    match run {
         Ok(output) => {
-            let metrics = metrics::compute(&sim, &output, preset.window_s, preset.seat.as_ref());
+            let metrics = match reducer {
+                Some(r) => r.finish(),
+                None => metrics::compute(&sim, &output, preset.window_s, preset.seat.as_ref()),
+            };
             let summary = summarize(&sim.model, &output, preset.window_s, &metrics);
             Ok(RunResult {
                 sim,
@@ -242,7 +252,7 @@ pub fn evaluate(
     overrides: &[(String, toml_edit::Value)],
     seed: Option<u64>,
 ) -> anyhow::Result<Value> {
-    evaluate_storing(preset, overrides, seed, Outputs::Metrics, &|_, _, _| Ok(()))
+    evaluate_storing(preset, overrides, seed, Outputs::Summary, &|_, _, _| Ok(()))
 }
 
 /// What a study does with each finished run besides reading its JSON
@@ -342,7 +352,7 @@ pub fn energy_band_sweep(
     let dx = (set.speed_mps * set.dt_s).min(0.02);
     let length = road_length_m(preset);
     let mut lean = preset.clone();
-    lean.settings.outputs = Outputs::Metrics;
+    lean.settings.outputs = Outputs::Summary;
     let energies: Vec<f64> = cutoffs_hz
         .par_iter()
         .map(|&f| {

@@ -509,30 +509,51 @@ fn seat_comfort_includes_pitch_and_roll_and_equals_the_cg_at_the_cg() {
 
 #[test]
 fn metrics_outputs_give_the_same_results_as_full_outputs() {
-    // Wheel hop (contact events) on a two-axle vehicle with a cabin, and a
-    // tabulated damper on the bus corner: storing only the series the
-    // metrics read must not change a single number of the JSON.
-    for (file, road) in [
+    // Wheel hop (contact events) on a two-axle vehicle with a cabin and a
+    // seat, a window, a tabulated damper on the bus corner, and a sample
+    // rate below the comfort filter's 250 Hz (its frequency-domain path):
+    // storing only the series the metrics read, or none (the metrics
+    // reduced as the solver goes), must not change a single number of the
+    // JSON.
+    for (file, road, set) in [
         (
             "truck-half-cabin.toml",
             Some("step:height_m=-0.12,at_m=10,rise_m=0.5"),
+            &["run.duration_s=4"][..],
         ),
-        ("bus-electric-rear.toml", None),
+        (
+            "truck-full.toml",
+            None,
+            &["run.duration_s=6", "run.window_s=[1.5, 5]"][..],
+        ),
+        (
+            "truck-full.toml",
+            None,
+            &["run.duration_s=6", "run.dt_s=0.005"][..],
+        ),
+        ("bus-electric-rear.toml", None, &["run.duration_s=4"][..]),
     ] {
         let p = Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("presets")
             .join(file);
-        let full = load(&p, &["run.duration_s=4"], road);
+        let full = load(&p, set, road);
         let mut lean = full.clone();
         lean.settings.outputs = roadrig::solve::Outputs::Metrics;
+        let mut none = full.clone();
+        none.settings.outputs = roadrig::solve::Outputs::Summary;
         let a = roadrig::run::execute(&full).unwrap();
         let b = roadrig::run::execute(&lean).unwrap();
+        let c = roadrig::run::execute(&none).unwrap();
         assert_eq!(a.to_json(&full), b.to_json(&lean), "{file}");
+        assert_eq!(a.to_json(&full), c.to_json(&none), "{file} {set:?}");
         assert!(b.output.dofs[0].displacement.is_empty());
+        assert!(c.output.dofs[0].acceleration.is_empty() && c.output.tyres[0].force_n.is_empty());
         assert_eq!(a.output.len(), b.output.len());
-        // The ledger's totals are kept in both modes, its series only in full.
+        assert_eq!(a.output.time_s, c.output.time_s);
+        // The ledger's totals are kept in every mode, its series only in full.
         assert!(b.output.energy.residual_j.is_empty());
         assert_eq!(a.output.ledger, b.output.ledger);
+        assert_eq!(a.output.ledger, c.output.ledger);
         let (e, l) = (&a.output.energy, &a.output.ledger);
         assert_eq!(l.residual_j, *e.residual_j.last().unwrap());
         assert_eq!(l.work_j, *e.work_j.last().unwrap());

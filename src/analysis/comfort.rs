@@ -463,24 +463,32 @@ pub const MTVV_INTEGRATION_S: f64 = 1.0;
 /// Empty input or a non-positive sample rate gives zeros and
 /// "not uncomfortable".
 pub fn comfort_stats(accel_mps2: &[f64], fs_hz: f64, w: Weighting) -> ComfortStats {
-    let (n_weighted, weighted) = if fs_hz >= MIN_IIR_SAMPLE_RATE_HZ {
-        weighted_summary_iir(w, accel_mps2, fs_hz)
-    } else {
-        let aw = weight_signal(w, accel_mps2, fs_hz);
-        let summary = WeightedSummary {
-            rms: stats::rms(&aw),
-            peak: stats::max_abs(&aw),
-            vdv: vdv(&aw, fs_hz),
-            mtvv: stats::max(&running_rms(&aw, fs_hz, MTVV_INTEGRATION_S)),
-        };
-        (aw.len(), summary)
+    if let Some(mut acc) = ComfortAccumulator::new(w, fs_hz) {
+        for &a in accel_mps2 {
+            acc.push(a);
+        }
+        return acc.finish();
+    }
+    let aw = weight_signal(w, accel_mps2, fs_hz);
+    let weighted = WeightedSummary {
+        rms: stats::rms(&aw),
+        peak: stats::max_abs(&aw),
+        vdv: vdv(&aw, fs_hz),
+        mtvv: stats::max(&running_rms(&aw, fs_hz, MTVV_INTEGRATION_S)),
     };
-    let duration_s = if fs_hz > 0.0 {
-        n_weighted as f64 / fs_hz
-    } else {
+    let rms = if aw.is_empty() {
         0.0
+    } else {
+        stats::rms(accel_mps2)
     };
-    let WeightedSummary {
+    stats_of(aw.len(), fs_hz, rms, &weighted)
+}
+
+/// The comfort statistics of `n` samples at `fs_hz` with unweighted RMS
+/// `rms_mps2` and the weighted signal's summary.
+fn stats_of(n: usize, fs_hz: f64, rms_mps2: f64, weighted: &WeightedSummary) -> ComfortStats {
+    let duration_s = if fs_hz > 0.0 { n as f64 / fs_hz } else { 0.0 };
+    let &WeightedSummary {
         rms: weighted_rms_mps2,
         peak: weighted_peak_mps2,
         vdv: vdv_mps175,
@@ -488,11 +496,7 @@ pub fn comfort_stats(accel_mps2: &[f64], fs_hz: f64, w: Weighting) -> ComfortSta
     } = weighted;
     ComfortStats {
         duration_s,
-        rms_mps2: if n_weighted == 0 {
-            0.0
-        } else {
-            stats::rms(accel_mps2)
-        },
+        rms_mps2,
         weighted_rms_mps2,
         weighted_peak_mps2,
         vdv_mps175,
@@ -524,57 +528,103 @@ struct WeightedSummary {
     mtvv: f64,
 }
 
-/// [`weight_signal_iir`] followed by the RMS, peak, VDV and 1 s running
-/// RMS of its output, in one pass without storing the weighted signal (the
-/// same arithmetic in the same order as the functions one by one: the
-/// results are identical). Returns the number of weighted samples.
-fn weighted_summary_iir(w: Weighting, accel: &[f64], fs_hz: f64) -> (usize, WeightedSummary) {
-    let zero = WeightedSummary {
-        rms: 0.0,
-        peak: 0.0,
-        vdv: 0.0,
-        mtvv: 0.0,
-    };
-    if accel.is_empty() || !positive(fs_hz) || !fs_hz.is_finite() {
-        return (0, zero);
+/// [`comfort_stats`] sample by sample for sample rates of at least
+/// [`MIN_IIR_SAMPLE_RATE_HZ`]: [`weight_signal_iir`] followed by the RMS,
+/// peak, VDV and 1 s running RMS of its output, without storing the
+/// weighted signal (the same arithmetic in the same order as the functions
+/// one by one: the results are identical). The solver's reductions use it.
+#[derive(Debug, Clone)]
+pub struct ComfortAccumulator {
+    fs_hz: f64,
+    sections: Vec<Biquad>,
+    state: Vec<(f64, f64)>,
+    /// The running RMS's window of the last weighted samples.
+    recent: Vec<f64>,
+    n: usize,
+    sum_raw_sq: f64,
+    sum_sq: f64,
+    peak: f64,
+    sum_fourth: f64,
+    running_sq: f64,
+    mtvv: f64,
+}
+
+impl ComfortAccumulator {
+    /// `None` below [`MIN_IIR_SAMPLE_RATE_HZ`] (or for a rate that is not
+    /// positive and finite): the weighting then needs the whole record.
+    pub fn new(w: Weighting, fs_hz: f64) -> Option<Self> {
+        if !(fs_hz >= MIN_IIR_SAMPLE_RATE_HZ && fs_hz.is_finite()) {
+            return None;
+        }
+        let sections: Vec<Biquad> = analog_sections(w, fs_hz)
+            .iter()
+            .filter(|sec| sec.prewarp_rad_s / (2.0 * PI) < 0.49 * fs_hz)
+            .map(|sec| Biquad::bilinear(sec, fs_hz))
+            .collect();
+        let window = ((MTVV_INTEGRATION_S * fs_hz).round() as usize).max(1);
+        Some(ComfortAccumulator {
+            fs_hz,
+            state: vec![(0.0, 0.0); sections.len()],
+            sections,
+            recent: vec![0.0; window],
+            n: 0,
+            sum_raw_sq: 0.0,
+            sum_sq: 0.0,
+            peak: 0.0,
+            sum_fourth: 0.0,
+            running_sq: 0.0,
+            mtvv: f64::NEG_INFINITY,
+        })
     }
-    let sections: Vec<Biquad> = analog_sections(w, fs_hz)
-        .iter()
-        .filter(|sec| sec.prewarp_rad_s / (2.0 * PI) < 0.49 * fs_hz)
-        .map(|sec| Biquad::bilinear(sec, fs_hz))
-        .collect();
-    let mut state = vec![(0.0, 0.0); sections.len()];
-    // The running RMS's window of the last `window` weighted samples.
-    let window = ((MTVV_INTEGRATION_S * fs_hz).round() as usize).max(1);
-    let mut recent = vec![0.0; window];
-    let (mut sum_sq, mut peak, mut sum_fourth) = (0.0, 0.0_f64, 0.0);
-    let (mut running_sq, mut mtvv) = (0.0, f64::NEG_INFINITY);
-    for (i, &a) in accel.iter().enumerate() {
+
+    /// One acceleration sample (m/s²).
+    #[inline]
+    pub fn push(&mut self, a: f64) {
         let mut v = a;
-        for (b, (z1, z2)) in sections.iter().zip(state.iter_mut()) {
+        for (b, (z1, z2)) in self.sections.iter().zip(self.state.iter_mut()) {
             v = b.step(v, z1, z2);
         }
-        sum_sq += v * v;
-        peak = peak.max(v.abs());
-        sum_fourth += (v * v) * (v * v);
-        let slot = &mut recent[i % window];
-        running_sq += v * v;
-        if i >= window {
-            running_sq -= *slot * *slot;
+        self.sum_raw_sq += a * a;
+        self.sum_sq += v * v;
+        self.peak = self.peak.max(v.abs());
+        self.sum_fourth += (v * v) * (v * v);
+        let window = self.recent.len();
+        let slot = &mut self.recent[self.n % window];
+        self.running_sq += v * v;
+        if self.n >= window {
+            self.running_sq -= *slot * *slot;
         }
         *slot = v;
-        mtvv = mtvv.max((running_sq.max(0.0) / window as f64).sqrt());
+        self.mtvv = self
+            .mtvv
+            .max((self.running_sq.max(0.0) / window as f64).sqrt());
+        self.n += 1;
     }
-    let n = accel.len();
-    (
-        n,
+
+    pub fn finish(&self) -> ComfortStats {
+        if self.n == 0 {
+            return stats_of(0, self.fs_hz, 0.0, &WeightedSummary::zero());
+        }
+        let nf = self.n as f64;
+        let weighted = WeightedSummary {
+            rms: (self.sum_sq / nf).sqrt(),
+            peak: self.peak,
+            vdv: (self.sum_fourth / self.fs_hz).powf(0.25),
+            mtvv: self.mtvv,
+        };
+        stats_of(self.n, self.fs_hz, (self.sum_raw_sq / nf).sqrt(), &weighted)
+    }
+}
+
+impl WeightedSummary {
+    fn zero() -> Self {
         WeightedSummary {
-            rms: (sum_sq / n as f64).sqrt(),
-            peak,
-            vdv: (sum_fourth / fs_hz).powf(0.25),
-            mtvv,
-        },
-    )
+            rms: 0.0,
+            peak: 0.0,
+            vdv: 0.0,
+            mtvv: 0.0,
+        }
+    }
 }
 
 /// Vertical acceleration of a point on a rigid body (m/s²):

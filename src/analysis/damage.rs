@@ -89,86 +89,133 @@ pub fn tyre_force_stats(
     dt_s: f64,
     in_contact: Option<&[bool]>,
 ) -> TyreForceStats {
-    let n = force_n.len();
-    if n == 0 {
-        return TyreForceStats {
-            static_n,
-            damage_static: fourth(static_n / STANDARD_AXLE_LOAD_N),
-            ..TyreForceStats::default()
-        };
-    }
-    let dt_s = if dt_s.is_finite() && dt_s > 0.0 {
-        dt_s
-    } else {
-        0.0
-    };
-    // One pass for everything but the standard deviation (same sums, in the
-    // same order, as the `stats` helpers).
-    let per_static = if positive(static_n) {
-        1.0 / static_n
-    } else {
-        0.0
-    };
-    let (mut sum, mut sum_sq, mut sum_dyn_sq) = (0.0, 0.0, 0.0);
-    let (mut sum_esal, mut sum_ratio) = (0.0, 0.0);
-    let (mut min_n, mut max_n) = (force_n[0], force_n[0]);
-    let mut lost_samples = 0usize;
-    let mut events = 0usize;
-    let mut run = 0usize;
-    let mut longest = 0usize;
+    let mut acc = TyreForceAccumulator::new(static_n, dt_s);
     for (i, &f) in force_n.iter().enumerate() {
-        sum += f;
-        sum_sq += f * f;
-        sum_dyn_sq += (f - static_n) * (f - static_n);
-        sum_esal += fourth(f / STANDARD_AXLE_LOAD_N);
-        sum_ratio += fourth(f * per_static);
-        min_n = min_n.min(f);
-        max_n = max_n.max(f);
-        // Contact loss events.
         let lost = match in_contact {
             Some(flags) if i < flags.len() => !flags[i],
             _ => f <= 0.0,
         };
-        if lost {
-            lost_samples += 1;
-            if run == 0 {
-                events += 1;
-            }
-            run += 1;
-            longest = longest.max(run);
-        } else {
-            run = 0;
+        acc.push(f, lost);
+    }
+    acc.finish()
+}
+
+/// [`tyre_force_stats`] sample by sample (the solver's reductions use it
+/// without storing the history): [`Self::push`] each sample, then
+/// [`Self::finish`].
+#[derive(Debug, Clone)]
+pub struct TyreForceAccumulator {
+    static_n: f64,
+    dt_s: f64,
+    per_static: f64,
+    n: usize,
+    sum: f64,
+    sum_sq: f64,
+    sum_dyn_sq: f64,
+    sum_esal: f64,
+    sum_ratio: f64,
+    min_n: f64,
+    max_n: f64,
+    lost_samples: usize,
+    events: usize,
+    run: usize,
+    longest: usize,
+}
+
+impl TyreForceAccumulator {
+    pub fn new(static_n: f64, dt_s: f64) -> Self {
+        TyreForceAccumulator {
+            static_n,
+            dt_s: if dt_s.is_finite() && dt_s > 0.0 {
+                dt_s
+            } else {
+                0.0
+            },
+            per_static: if positive(static_n) {
+                1.0 / static_n
+            } else {
+                0.0
+            },
+            n: 0,
+            sum: 0.0,
+            sum_sq: 0.0,
+            sum_dyn_sq: 0.0,
+            sum_esal: 0.0,
+            sum_ratio: 0.0,
+            min_n: f64::INFINITY,
+            max_n: f64::NEG_INFINITY,
+            lost_samples: 0,
+            events: 0,
+            run: 0,
+            longest: 0,
         }
     }
-    let nf = n as f64;
-    let rms_dynamic_n = (sum_dyn_sq / nf).sqrt();
-    let dlc = ratio(rms_dynamic_n, static_n);
-    let mean_n = sum / nf;
-    let damage_fourth_power = sum_esal / nf;
-    let damage_static = fourth(static_n / STANDARD_AXLE_LOAD_N);
-    TyreForceStats {
-        samples: n,
-        duration_s: nf * dt_s,
-        static_n,
-        mean_n,
-        rms_n: (sum_sq / nf).sqrt(),
-        rms_dynamic_n,
-        std_dev_n: stats::rms_about(force_n, mean_n),
-        min_n,
-        max_n,
-        p2p_n: max_n - min_n,
-        dlc,
-        contact_loss_fraction: lost_samples as f64 / nf,
-        contact_loss_count: events,
-        contact_loss_time_s: lost_samples as f64 * dt_s,
-        longest_contact_loss_s: longest as f64 * dt_s,
-        damage_fourth_power,
-        damage_static,
-        damage_ratio: if positive(static_n) {
-            sum_ratio / nf
+
+    /// One sample: force `f` (N), `lost` when the tyre is out of contact.
+    #[inline]
+    pub fn push(&mut self, f: f64, lost: bool) {
+        let s = self.static_n;
+        self.n += 1;
+        self.sum += f;
+        self.sum_sq += f * f;
+        self.sum_dyn_sq += (f - s) * (f - s);
+        self.sum_esal += fourth(f / STANDARD_AXLE_LOAD_N);
+        self.sum_ratio += fourth(f * self.per_static);
+        self.min_n = self.min_n.min(f);
+        self.max_n = self.max_n.max(f);
+        if lost {
+            self.lost_samples += 1;
+            if self.run == 0 {
+                self.events += 1;
+            }
+            self.run += 1;
+            self.longest = self.longest.max(self.run);
         } else {
-            0.0
-        },
+            self.run = 0;
+        }
+    }
+
+    pub fn finish(&self) -> TyreForceStats {
+        let (n, static_n, dt_s) = (self.n, self.static_n, self.dt_s);
+        let damage_static = fourth(static_n / STANDARD_AXLE_LOAD_N);
+        if n == 0 {
+            return TyreForceStats {
+                static_n,
+                damage_static,
+                ..TyreForceStats::default()
+            };
+        }
+        let nf = n as f64;
+        let rms_dynamic_n = (self.sum_dyn_sq / nf).sqrt();
+        let mean_n = self.sum / nf;
+        // Variance about the mean from the sum about the static load (close
+        // to the mean, so without the cancellation of Σf² − n·mean²).
+        let offset = mean_n - static_n;
+        let std_dev_n = (self.sum_dyn_sq / nf - offset * offset).max(0.0).sqrt();
+        TyreForceStats {
+            samples: n,
+            duration_s: nf * dt_s,
+            static_n,
+            mean_n,
+            rms_n: (self.sum_sq / nf).sqrt(),
+            rms_dynamic_n,
+            std_dev_n,
+            min_n: self.min_n,
+            max_n: self.max_n,
+            p2p_n: self.max_n - self.min_n,
+            dlc: ratio(rms_dynamic_n, static_n),
+            contact_loss_fraction: self.lost_samples as f64 / nf,
+            contact_loss_count: self.events,
+            contact_loss_time_s: self.lost_samples as f64 * dt_s,
+            longest_contact_loss_s: self.longest as f64 * dt_s,
+            damage_fourth_power: self.sum_esal / nf,
+            damage_static,
+            damage_ratio: if positive(static_n) {
+                self.sum_ratio / nf
+            } else {
+                0.0
+            },
+        }
     }
 }
 
@@ -297,26 +344,67 @@ pub fn sun_peak_exceedance(
     static_n: f64,
     level_ratios: &[f64],
 ) -> Vec<PeakExceedance> {
-    let dlc = ratio(stats::rms_about(force_n, static_n), static_n);
-    let peaks = stats::local_maxima(force_n);
-    level_ratios
-        .iter()
-        .map(|&k| {
-            let level_n = k * static_n;
-            let empirical = if peaks.is_empty() {
-                0.0
-            } else {
-                peaks.iter().filter(|&&i| force_n[i] > level_n).count() as f64 / peaks.len() as f64
-            };
-            PeakExceedance {
+    let mut peaks = PeakCounter::new(static_n, level_ratios);
+    for &f in force_n {
+        peaks.push(f);
+    }
+    peaks.finish(ratio(stats::rms_about(force_n, static_n), static_n))
+}
+
+/// The local maxima of a force history above each of several levels,
+/// counted sample by sample (for [`sun_peak_exceedance`] and the solver's
+/// reductions).
+#[derive(Debug, Clone)]
+pub struct PeakCounter {
+    maxima: stats::LocalMaxima,
+    level_ratios: Vec<f64>,
+    levels_n: Vec<f64>,
+    peaks: usize,
+    above: Vec<usize>,
+}
+
+impl PeakCounter {
+    /// Levels at `level_ratios × static_n`.
+    pub fn new(static_n: f64, level_ratios: &[f64]) -> Self {
+        PeakCounter {
+            maxima: stats::LocalMaxima::default(),
+            level_ratios: level_ratios.to_vec(),
+            levels_n: level_ratios.iter().map(|k| k * static_n).collect(),
+            peaks: 0,
+            above: vec![0; level_ratios.len()],
+        }
+    }
+
+    #[inline]
+    pub fn push(&mut self, f: f64) {
+        if let Some(peak) = self.maxima.push(f) {
+            self.peaks += 1;
+            for (count, level) in self.above.iter_mut().zip(&self.levels_n) {
+                *count += usize::from(peak > *level);
+            }
+        }
+    }
+
+    /// The exceedances, with the Rayleigh and Gaussian predictions for a
+    /// force of dynamic load coefficient `dlc`.
+    pub fn finish(&self, dlc: f64) -> Vec<PeakExceedance> {
+        self.level_ratios
+            .iter()
+            .zip(&self.levels_n)
+            .zip(&self.above)
+            .map(|((&k, &level_n), &above)| PeakExceedance {
                 level_ratio: k,
                 level_n,
-                empirical,
+                empirical: if self.peaks == 0 {
+                    0.0
+                } else {
+                    above as f64 / self.peaks as f64
+                },
                 rayleigh: rayleigh_peak_exceedance(dlc, k),
                 gaussian_time_fraction: gaussian_load_exceedance(dlc, k),
-            }
-        })
-        .collect()
+            })
+            .collect()
+    }
 }
 
 /// Cebon's aggregate-force criterion on a common road grid.
@@ -467,7 +555,7 @@ pub fn aggregate_force_n(
     }
 }
 
-fn fourth(x: f64) -> f64 {
+pub(crate) fn fourth(x: f64) -> f64 {
     let x2 = x * x;
     x2 * x2
 }
@@ -511,6 +599,34 @@ mod tests {
         assert!(a.positions_m.is_empty());
         assert_eq!(a.percentile_95_ratio, 0.0);
         assert!(sun_peak_exceedance(&[], 1.0, &[1.2])[0].empirical == 0.0);
+    }
+
+    #[test]
+    fn one_pass_statistics_match_two_pass_ones() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+        let static_n = 40_000.0;
+        // A mean off the static load, some samples in the air.
+        let f: Vec<f64> = (0..5000)
+            .map(|_| (static_n * 1.02 + rng.random_range(-42_000.0..42_000.0_f64)).max(0.0))
+            .collect();
+        let s = tyre_force_stats(&f, static_n, 0.001, None);
+        let mean = stats::mean(&f);
+        assert!((s.mean_n - mean).abs() <= 1e-12 * mean);
+        let two_pass = stats::rms_about(&f, mean);
+        assert!(
+            (s.std_dev_n - two_pass).abs() <= 1e-10 * two_pass,
+            "{} {two_pass}",
+            s.std_dev_n
+        );
+        assert_eq!(s.rms_dynamic_n, stats::rms_about(&f, static_n));
+        assert_eq!(s.min_n, stats::min(&f));
+        assert_eq!(s.max_n, stats::max(&f));
+        let lost = f.iter().filter(|&&x| x <= 0.0).count();
+        assert!(lost > 0 && s.contact_loss_count > 0);
+        assert_eq!(s.contact_loss_fraction, lost as f64 / f.len() as f64);
+        let e = sun_peak_exceedance(&f, static_n, &[1.2]);
+        assert_eq!(e[0].empirical, empirical_peak_exceedance(&f, static_n, 1.2));
     }
 
     #[test]

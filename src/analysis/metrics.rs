@@ -4,12 +4,10 @@
 
 use serde::Serialize;
 
-use super::comfort::{Weighting, comfort_stats};
-use super::damage::{
-    self, TyreForceStats, aggregate_force, axle_force, sun_peak_exceedance, tyre_force_stats,
-};
+use super::comfort::{ComfortAccumulator, Weighting, comfort_stats};
+use super::damage::{self, PeakCounter, TyreForceAccumulator, TyreForceStats, aggregate_force};
 use crate::model::BodyRole;
-use crate::solve::{RunOutput, Simulation};
+use crate::solve::{RunOutput, Sample, SampleSink, Simulation};
 
 /// Levels (× static load) at which Sun's peak exceedance is reported.
 pub const EXCEEDANCE_LEVELS: [f64; 3] = [1.2, 1.5, 2.0];
@@ -108,10 +106,9 @@ pub struct Metrics {
     pub damage: DamageMetrics,
     pub energy: EnergyMetrics,
     pub comfort: Vec<BodyComfort>,
-}
-
-fn rms(v: &[f64]) -> f64 {
-    super::stats::rms(v)
+    /// Each body's accelerations, in model order (the run summary reads them).
+    #[serde(skip)]
+    pub bodies: Vec<BodyAccel>,
 }
 
 /// A seat: a point on a body (x forward, y left, in the vehicle frame, m)
@@ -123,259 +120,513 @@ pub struct Seat {
     pub y_m: f64,
 }
 
+/// Acceleration statistics of one body over the metric window (the run
+/// summary reads them).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BodyAccel {
+    /// RMS of the heave acceleration, m/s².
+    pub rms_heave_mps2: f64,
+    /// Largest |heave acceleration|, m/s².
+    pub max_abs_heave_mps2: f64,
+    pub rms_pitch_radps2: Option<f64>,
+    pub rms_roll_radps2: Option<f64>,
+}
+
+/// The metrics of a run sample by sample: fed by the solver as it goes
+/// ([`Outputs::Summary`](crate::solve::Outputs::Summary): nothing stored)
+/// or from stored series ([`compute`]); either way the same numbers.
+pub struct MetricsReducer {
+    from_s: f64,
+    to_s: f64,
+    dt_s: f64,
+    speed_mps: f64,
+    weight_n: f64,
+    /// Time of the first and the last sample in the window, s.
+    first_s: Option<f64>,
+    last_s: f64,
+    tyres: Vec<TyreReduction>,
+    axles: Vec<AxleReduction>,
+    /// Distance at each sample in the window, m (vehicles with several
+    /// axles: the aggregate force is taken along the road).
+    distances_m: Option<Vec<f64>>,
+    /// Dampers, then the tyres' damping.
+    energies: Vec<EnergyReduction>,
+    comfort: Vec<ComfortReduction>,
+    bodies: Vec<BodyReduction>,
+}
+
+struct TyreReduction {
+    name: String,
+    static_n: f64,
+    force: TyreForceAccumulator,
+    peaks: PeakCounter,
+}
+
+struct AxleReduction {
+    name: String,
+    tyres: Vec<usize>,
+    static_n: f64,
+    lag_m: f64,
+    samples: usize,
+    sum_esal: f64,
+    sum_dyn_sq: f64,
+    /// The axle load at each sample in the window (several axles only).
+    history_n: Option<Vec<f64>>,
+}
+
+struct EnergyReduction {
+    name: String,
+    kind: String,
+    first_j: f64,
+    last_j: f64,
+    samples: usize,
+    sum_power_sq: f64,
+}
+
+struct ComfortReduction {
+    name: String,
+    heave: usize,
+    pitch: Option<usize>,
+    roll: Option<usize>,
+    /// The seat's offset from the body's CG (m), none at the CG.
+    offset_m: Option<(f64, f64)>,
+    weighting: ComfortInput,
+}
+
+/// Streaming weighting at the usual rates; below 250 Hz the frequency-domain
+/// weighting needs the whole record.
+enum ComfortInput {
+    Streaming(Box<ComfortAccumulator>),
+    Record(Vec<f64>),
+}
+
+struct BodyReduction {
+    heave: usize,
+    pitch: Option<usize>,
+    roll: Option<usize>,
+    samples: usize,
+    sum_heave_sq: f64,
+    max_abs_heave: f64,
+    sum_pitch_sq: f64,
+    sum_roll_sq: f64,
+}
+
+impl MetricsReducer {
+    /// For the run `sim` over the window `window_s` (the whole run when
+    /// `None`), with comfort also at `seat`.
+    pub fn new(sim: &Simulation, window_s: Option<(f64, f64)>, seat: Option<&Seat>) -> Self {
+        let model = &sim.model;
+        let (from_s, to_s) = window_s.unwrap_or((0.0, sim.last_sample_s()));
+        let dt_s = sim.sample_interval_s();
+        let fs = 1.0 / dt_s;
+        let loads = &sim.equilibrium.tyre_loads_n;
+        let tyres = model
+            .tyres
+            .iter()
+            .zip(loads)
+            .map(|(t, &static_n)| TyreReduction {
+                name: t.name.clone(),
+                static_n,
+                force: TyreForceAccumulator::new(static_n, dt_s),
+                peaks: PeakCounter::new(static_n, &EXCEEDANCE_LEVELS),
+            })
+            .collect();
+        // Axles in order of appearance.
+        let mut axles: Vec<AxleReduction> = Vec::new();
+        for (i, t) in model.tyres.iter().enumerate() {
+            match axles.iter_mut().find(|a| a.name == t.axle) {
+                Some(a) => {
+                    a.tyres.push(i);
+                    a.static_n += loads[i];
+                }
+                None => axles.push(AxleReduction {
+                    name: t.axle.clone(),
+                    tyres: vec![i],
+                    static_n: loads[i],
+                    lag_m: t.lag_m,
+                    samples: 0,
+                    sum_esal: 0.0,
+                    sum_dyn_sq: 0.0,
+                    history_n: None,
+                }),
+            }
+        }
+        let several = axles.len() > 1;
+        if several {
+            for a in &mut axles {
+                a.history_n = Some(Vec::new());
+            }
+        }
+        let energy = |name: String, kind: &str| EnergyReduction {
+            name,
+            kind: kind.to_string(),
+            first_j: 0.0,
+            last_j: 0.0,
+            samples: 0,
+            sum_power_sq: 0.0,
+        };
+        let energies = model
+            .dampers
+            .iter()
+            .map(|d| energy(d.name.clone(), d.role.label()))
+            .chain(
+                model
+                    .tyres
+                    .iter()
+                    .map(|t| energy(format!("{} damping", t.name), "tyre")),
+            )
+            .collect();
+        let input = || match ComfortAccumulator::new(Weighting::Wk, fs) {
+            Some(acc) => ComfortInput::Streaming(Box::new(acc)),
+            None => ComfortInput::Record(Vec::new()),
+        };
+        let mut comfort: Vec<ComfortReduction> = model
+            .bodies
+            .iter()
+            .filter(|b| matches!(b.role, BodyRole::Cabin | BodyRole::Sprung))
+            .map(|b| ComfortReduction {
+                name: b.name.clone(),
+                heave: b.heave,
+                pitch: None,
+                roll: None,
+                offset_m: None,
+                weighting: input(),
+            })
+            .collect();
+        if let Some(seat) = seat {
+            let b = &model.bodies[seat.body];
+            comfort.push(ComfortReduction {
+                name: format!(
+                    "seat ({} at x = {} m, y = {} m)",
+                    b.name, seat.x_m, seat.y_m
+                ),
+                heave: b.heave,
+                pitch: b.pitch,
+                roll: b.roll,
+                offset_m: Some((seat.x_m - b.position_m[0], seat.y_m - b.position_m[1])),
+                weighting: input(),
+            });
+        }
+        let bodies = model
+            .bodies
+            .iter()
+            .map(|b| BodyReduction {
+                heave: b.heave,
+                pitch: b.pitch,
+                roll: b.roll,
+                samples: 0,
+                sum_heave_sq: 0.0,
+                max_abs_heave: 0.0,
+                sum_pitch_sq: 0.0,
+                sum_roll_sq: 0.0,
+            })
+            .collect();
+        MetricsReducer {
+            from_s,
+            to_s,
+            dt_s,
+            speed_mps: sim.settings.speed_mps,
+            weight_n: model.vehicle_mass_kg() * model.gravity_mps2,
+            first_s: None,
+            last_s: 0.0,
+            tyres,
+            axles,
+            distances_m: several.then(Vec::new),
+            energies,
+            comfort,
+            bodies,
+        }
+    }
+
+    /// The metrics over the samples pushed.
+    pub fn finish(self) -> Metrics {
+        let span = self.first_s.map_or(0.0, |first| self.last_s - first);
+        let tyres = self
+            .tyres
+            .iter()
+            .map(|t| {
+                let s = t.force.finish();
+                TyreDamage {
+                    name: t.name.clone(),
+                    static_n: t.static_n,
+                    rms_dynamic_n: s.rms_dynamic_n,
+                    dlc: s.dlc,
+                    contact_losses: s.contact_loss_count,
+                    contact_loss_time_s: s.contact_loss_time_s,
+                    damage_ratio: s.damage_ratio,
+                    force: s,
+                    exceedance: t
+                        .peaks
+                        .finish(s.dlc)
+                        .into_iter()
+                        .map(|e| Exceedance {
+                            level_ratio: e.level_ratio,
+                            empirical: e.empirical,
+                            rayleigh: e.rayleigh,
+                        })
+                        .collect(),
+                }
+            })
+            .collect();
+        let axles = self
+            .axles
+            .iter()
+            .map(|a| {
+                let p0 = a.static_n;
+                let mean = |sum: f64| {
+                    if a.samples == 0 {
+                        0.0
+                    } else {
+                        sum / a.samples as f64
+                    }
+                };
+                let esal = mean(a.sum_esal);
+                let esal_static = damage::esal(&[p0]);
+                let dyn_rms = mean(a.sum_dyn_sq).sqrt();
+                AxleDamage {
+                    axle: a.name.clone(),
+                    static_n: p0,
+                    dlc: if p0 > 0.0 { dyn_rms / p0 } else { 0.0 },
+                    esal,
+                    esal_static,
+                    damage_ratio: if esal_static > 0.0 {
+                        esal / esal_static
+                    } else {
+                        0.0
+                    },
+                }
+            })
+            .collect();
+        let aggregate_force = self.distances_m.as_ref().map(|dist| {
+            let dx = (self.speed_mps * self.dt_s).max(0.01);
+            let axles_in: Vec<(f64, &[f64])> = self
+                .axles
+                .iter()
+                .map(|a| (a.lag_m, a.history_n.as_deref().unwrap_or(&[])))
+                .collect();
+            let a = aggregate_force(&axles_in, dist, dx);
+            Aggregate {
+                p95_ratio: a.percentile_95_ratio,
+                max_ratio: a.max_ratio,
+                mean_ratio: a.mean_ratio,
+            }
+        });
+
+        let distance = span * self.speed_mps;
+        let items: Vec<EnergyItem> = self
+            .energies
+            .iter()
+            .map(|r| {
+                let e = if r.samples == 0 {
+                    0.0
+                } else {
+                    r.last_j - r.first_j
+                };
+                EnergyItem {
+                    name: r.name.clone(),
+                    kind: r.kind.clone(),
+                    energy_j: e,
+                    mean_power_w: if span > 0.0 { e / span } else { 0.0 },
+                    rms_power_w: if r.samples == 0 {
+                        0.0
+                    } else {
+                        (r.sum_power_sq / r.samples as f64).sqrt()
+                    },
+                    kwh_per_km: if distance > 0.0 {
+                        e / 3.6e6 / (distance / 1e3)
+                    } else {
+                        0.0
+                    },
+                    c_r: if distance > 0.0 {
+                        e / (self.weight_n * distance)
+                    } else {
+                        0.0
+                    },
+                }
+            })
+            .collect();
+        let energy = EnergyMetrics {
+            c_r_damp: items
+                .iter()
+                .filter(|i| i.kind == "suspension" || i.kind == "cabin")
+                .map(|i| i.c_r)
+                .sum(),
+            c_r_tyre: items
+                .iter()
+                .filter(|i| i.kind == "tyre")
+                .map(|i| i.c_r)
+                .sum(),
+            kwh_per_km: items.iter().map(|i| i.kwh_per_km).sum(),
+            dissipated_j: items.iter().map(|i| i.energy_j).sum(),
+            items,
+            distance_m: distance,
+        };
+
+        let fs = 1.0 / self.dt_s;
+        let comfort = self
+            .comfort
+            .into_iter()
+            .map(|c| {
+                let s = match c.weighting {
+                    ComfortInput::Streaming(acc) => acc.finish(),
+                    ComfortInput::Record(a) => comfort_stats(&a, fs, Weighting::Wk),
+                };
+                BodyComfort {
+                    name: c.name,
+                    rms_mps2: s.rms_mps2,
+                    weighted_rms_mps2: s.weighted_rms_mps2,
+                    vdv_mps175: s.vdv_mps175,
+                    crest_factor: s.crest_factor,
+                    mtvv_mps2: s.mtvv_mps2,
+                    label: s.label.to_string(),
+                }
+            })
+            .collect();
+        let bodies = self
+            .bodies
+            .iter()
+            .map(|b| {
+                let rms = |sum: f64| {
+                    if b.samples == 0 {
+                        0.0
+                    } else {
+                        (sum / b.samples as f64).sqrt()
+                    }
+                };
+                BodyAccel {
+                    rms_heave_mps2: rms(b.sum_heave_sq),
+                    max_abs_heave_mps2: b.max_abs_heave,
+                    rms_pitch_radps2: b.pitch.map(|_| rms(b.sum_pitch_sq)),
+                    rms_roll_radps2: b.roll.map(|_| rms(b.sum_roll_sq)),
+                }
+            })
+            .collect();
+        Metrics {
+            damage: DamageMetrics {
+                tyres,
+                axles,
+                aggregate_force,
+            },
+            energy,
+            comfort,
+            bodies,
+        }
+    }
+}
+
+impl SampleSink for MetricsReducer {
+    #[inline]
+    fn push(&mut self, s: &Sample) {
+        // The window's samples, as `RunOutput::window` picks them.
+        if !(s.t_s >= self.from_s - 1e-12 && s.t_s <= self.to_s + 1e-12) {
+            return;
+        }
+        let first = self.first_s.is_none();
+        if first {
+            self.first_s = Some(s.t_s);
+        }
+        self.last_s = s.t_s;
+        for (t, &f) in self.tyres.iter_mut().zip(s.tyre_force_n) {
+            // In contact while the force is positive (as the series store it).
+            let in_contact = f > 0.0;
+            t.force.push(f, !in_contact);
+            t.peaks.push(f);
+        }
+        for a in &mut self.axles {
+            let p: f64 = a.tyres.iter().map(|&i| s.tyre_force_n[i]).sum();
+            a.samples += 1;
+            a.sum_esal += damage::fourth(p / damage::STANDARD_AXLE_LOAD_N);
+            a.sum_dyn_sq += (p - a.static_n) * (p - a.static_n);
+            if let Some(h) = &mut a.history_n {
+                h.push(p);
+            }
+        }
+        if let Some(d) = &mut self.distances_m {
+            d.push(s.distance_m);
+        }
+        let powers = s.damper_power_w.iter().chain(s.tyre_power_w);
+        let energies = s.damper_energy_j.iter().chain(s.tyre_energy_j);
+        for (r, (&p, &e)) in self.energies.iter_mut().zip(powers.zip(energies)) {
+            if first {
+                r.first_j = e;
+            }
+            r.last_j = e;
+            r.samples += 1;
+            r.sum_power_sq += p * p;
+        }
+        let acc = s.acceleration;
+        for c in &mut self.comfort {
+            let a = match c.offset_m {
+                None => acc[c.heave],
+                // As `comfort::point_acceleration` forms it.
+                Some((x, y)) => {
+                    acc[c.heave]
+                        + c.pitch.map_or(0.0, |p| x * acc[p])
+                        + c.roll.map_or(0.0, |r| y * acc[r])
+                }
+            };
+            match &mut c.weighting {
+                ComfortInput::Streaming(w) => w.push(a),
+                ComfortInput::Record(v) => v.push(a),
+            }
+        }
+        for b in &mut self.bodies {
+            let h = acc[b.heave];
+            b.samples += 1;
+            b.sum_heave_sq += h * h;
+            b.max_abs_heave = b.max_abs_heave.max(h.abs());
+            if let Some(p) = b.pitch {
+                b.sum_pitch_sq += acc[p] * acc[p];
+            }
+            if let Some(r) = b.roll {
+                b.sum_roll_sq += acc[r] * acc[r];
+            }
+        }
+    }
+}
+
+/// The metrics of a stored run over `window_s` (the whole run when `None`),
+/// with comfort also at `seat`: its samples through a [`MetricsReducer`].
 pub fn compute(
     sim: &Simulation,
     out: &RunOutput,
     window_s: Option<(f64, f64)>,
     seat: Option<&Seat>,
 ) -> Metrics {
+    let mut reducer = MetricsReducer::new(sim, window_s, seat);
     let t_end = out.time_s.last().copied().unwrap_or(0.0);
     let (from, to) = window_s.unwrap_or((0.0, t_end));
-    let w = out.window(from, to);
-    let dt = if out.len() > 1 {
-        out.time_s[1] - out.time_s[0]
-    } else {
-        sim.settings.dt_s
-    };
-    let fs = 1.0 / dt;
-    // The three groups read the series independently: the comfort filters
-    // run beside the damage and energy sums (a run's metrics are a
-    // noticeable share of a short batch run).
-    let ((damage, energy), comfort) = rayon::join(
-        || {
-            rayon::join(
-                || damage_metrics(sim, out, w.clone(), dt),
-                || energy_metrics(sim, out, w.clone()),
-            )
-        },
-        || comfort_metrics(sim, out, w.clone(), fs, seat),
-    );
-    Metrics {
-        damage,
-        energy,
-        comfort,
-    }
-}
-
-/// Road damage per tyre and axle over the samples `w`.
-fn damage_metrics(
-    sim: &Simulation,
-    out: &RunOutput,
-    w: std::ops::Range<usize>,
-    dt: f64,
-) -> DamageMetrics {
-    use rayon::prelude::*;
-    let model = &sim.model;
-    let tyres: Vec<TyreDamage> = out
-        .tyres
-        .par_iter()
-        .map(|t| {
-            let f = &t.force_n[w.clone()];
-            let s = tyre_force_stats(f, t.static_n, dt, Some(&t.in_contact[w.clone()]));
-            TyreDamage {
-                name: t.name.clone(),
-                static_n: t.static_n,
-                rms_dynamic_n: s.rms_dynamic_n,
-                dlc: s.dlc,
-                contact_losses: s.contact_loss_count,
-                contact_loss_time_s: s.contact_loss_time_s,
-                damage_ratio: s.damage_ratio,
-                force: s,
-                exceedance: sun_peak_exceedance(f, t.static_n, &EXCEEDANCE_LEVELS)
-                    .into_iter()
-                    .map(|e| Exceedance {
-                        level_ratio: e.level_ratio,
-                        empirical: e.empirical,
-                        rayleigh: e.rayleigh,
-                    })
-                    .collect(),
-            }
-        })
-        .collect();
-
-    // Axles in order of appearance.
-    let mut axle_names: Vec<String> = Vec::new();
-    for t in &model.tyres {
-        if !axle_names.contains(&t.axle) {
-            axle_names.push(t.axle.clone());
+    let mut acceleration = vec![0.0; out.dofs.len()];
+    let nt = out.tyres.len();
+    let mut tyre = vec![0.0; 3 * nt];
+    let nd = out.dampers.len();
+    let mut damper = vec![0.0; 2 * nd];
+    for k in out.window(from, to) {
+        for (a, d) in acceleration.iter_mut().zip(&out.dofs) {
+            *a = d.acceleration[k];
         }
-    }
-    let mut axles = Vec::new();
-    let mut agg_input: Vec<(f64, std::borrow::Cow<[f64]>)> = Vec::new();
-    for a in &axle_names {
-        let idx: Vec<usize> = (0..model.tyres.len())
-            .filter(|&i| &model.tyres[i].axle == a)
-            .collect();
-        let hist: Vec<&[f64]> = idx
-            .iter()
-            .map(|&i| &out.tyres[i].force_n[w.clone()])
-            .collect();
-        // An axle with one tyre (a quarter car) carries that tyre's force.
-        let p: std::borrow::Cow<[f64]> = match hist.as_slice() {
-            [one] => (*one).into(),
-            _ => axle_force(&hist).into(),
-        };
-        let p0: f64 = idx.iter().map(|&i| out.tyres[i].static_n).sum();
-        let esal = damage::esal(&p);
-        let esal_static = damage::esal(&[p0]);
-        let dyn_rms = super::stats::rms_about(&p, p0);
-        axles.push(AxleDamage {
-            axle: a.clone(),
-            static_n: p0,
-            dlc: if p0 > 0.0 { dyn_rms / p0 } else { 0.0 },
-            esal,
-            esal_static,
-            damage_ratio: if esal_static > 0.0 {
-                esal / esal_static
-            } else {
-                0.0
-            },
+        for (i, t) in out.tyres.iter().enumerate() {
+            tyre[i] = t.force_n[k];
+            tyre[nt + i] = t.damping_power_w[k];
+            tyre[2 * nt + i] = t.damping_energy_j[k];
+        }
+        for (i, d) in out.dampers.iter().enumerate() {
+            damper[i] = d.power_w[k];
+            damper[nd + i] = d.energy_j[k];
+        }
+        let t_s = out.time_s[k];
+        reducer.push(&Sample {
+            t_s,
+            distance_m: out.distance_m[k],
+            acceleration: &acceleration,
+            tyre_force_n: &tyre[..nt],
+            tyre_power_w: &tyre[nt..2 * nt],
+            tyre_energy_j: &tyre[2 * nt..],
+            damper_power_w: &damper[..nd],
+            damper_energy_j: &damper[nd..],
         });
-        agg_input.push((model.tyres[idx[0]].lag_m, p));
     }
-    let aggregate_force = if axle_names.len() > 1 {
-        let dist = &out.distance_m[w.clone()];
-        let dx = (sim.settings.speed_mps * dt).max(0.01);
-        let axles_in: Vec<(f64, &[f64])> = agg_input.iter().map(|(l, p)| (*l, &p[..])).collect();
-        let a = aggregate_force(&axles_in, dist, dx);
-        Some(Aggregate {
-            p95_ratio: a.percentile_95_ratio,
-            max_ratio: a.max_ratio,
-            mean_ratio: a.mean_ratio,
-        })
-    } else {
-        None
-    };
-    DamageMetrics {
-        tyres,
-        axles,
-        aggregate_force,
-    }
-}
-
-/// Energy per damper and tyre over the samples `w`.
-fn energy_metrics(sim: &Simulation, out: &RunOutput, w: std::ops::Range<usize>) -> EnergyMetrics {
-    let model = &sim.model;
-    let span = if w.is_empty() {
-        0.0
-    } else {
-        out.time_s[w.end - 1] - out.time_s[w.start]
-    };
-    let distance = span * sim.settings.speed_mps;
-    let weight = model.vehicle_mass_kg() * model.gravity_mps2;
-    let item = |name: &str, kind: &str, energy: &[f64], power: &[f64]| {
-        let e = if w.is_empty() {
-            0.0
-        } else {
-            energy[w.end - 1] - energy[w.start]
-        };
-        EnergyItem {
-            name: name.to_string(),
-            kind: kind.to_string(),
-            energy_j: e,
-            mean_power_w: if span > 0.0 { e / span } else { 0.0 },
-            rms_power_w: rms(&power[w.clone()]),
-            kwh_per_km: if distance > 0.0 {
-                e / 3.6e6 / (distance / 1e3)
-            } else {
-                0.0
-            },
-            c_r: if distance > 0.0 {
-                e / (weight * distance)
-            } else {
-                0.0
-            },
-        }
-    };
-    let mut items: Vec<EnergyItem> = out
-        .dampers
-        .iter()
-        .map(|d| item(&d.name, d.role, &d.energy_j, &d.power_w))
-        .collect();
-    items.extend(out.tyres.iter().map(|t| {
-        item(
-            &format!("{} damping", t.name),
-            "tyre",
-            &t.damping_energy_j,
-            &t.damping_power_w,
-        )
-    }));
-    let dissipated: f64 = items.iter().map(|i| i.energy_j).sum();
-    EnergyMetrics {
-        c_r_damp: items
-            .iter()
-            .filter(|i| i.kind == "suspension" || i.kind == "cabin")
-            .map(|i| i.c_r)
-            .sum(),
-        c_r_tyre: items
-            .iter()
-            .filter(|i| i.kind == "tyre")
-            .map(|i| i.c_r)
-            .sum(),
-        kwh_per_km: items.iter().map(|i| i.kwh_per_km).sum(),
-        items,
-        dissipated_j: dissipated,
-        distance_m: distance,
-    }
-}
-
-/// ISO 2631-1 comfort at each vehicle body's CG (heave), and at the seat,
-/// over the samples `w` (sampled at `fs` Hz).
-fn comfort_metrics(
-    sim: &Simulation,
-    out: &RunOutput,
-    w: std::ops::Range<usize>,
-    fs: f64,
-    seat: Option<&Seat>,
-) -> Vec<BodyComfort> {
-    use rayon::prelude::*;
-    let model = &sim.model;
-    let acc = |i: usize| &out.dofs[i].acceleration[w.clone()];
-    // (name, body, the seat's offset from the body's CG in m).
-    let mut points: Vec<(String, &crate::model::Body, Option<(f64, f64)>)> = model
-        .bodies
-        .iter()
-        .filter(|b| matches!(b.role, BodyRole::Cabin | BodyRole::Sprung))
-        .map(|b| (b.name.clone(), b, None))
-        .collect();
-    if let Some(seat) = seat {
-        let b = &model.bodies[seat.body];
-        points.push((
-            format!(
-                "seat ({} at x = {} m, y = {} m)",
-                b.name, seat.x_m, seat.y_m
-            ),
-            b,
-            Some((seat.x_m - b.position_m[0], seat.y_m - b.position_m[1])),
-        ));
-    }
-    points
-        .into_par_iter()
-        .map(|(name, b, offset)| {
-            let c = match offset {
-                None => comfort_stats(acc(b.heave), fs, Weighting::Wk),
-                Some((x, y)) => {
-                    let a = super::comfort::point_acceleration(
-                        acc(b.heave),
-                        b.pitch.map(acc),
-                        b.roll.map(acc),
-                        x,
-                        y,
-                    );
-                    comfort_stats(&a, fs, Weighting::Wk)
-                }
-            };
-            BodyComfort {
-                name,
-                rms_mps2: c.rms_mps2,
-                weighted_rms_mps2: c.weighted_rms_mps2,
-                vdv_mps175: c.vdv_mps175,
-                crest_factor: c.crest_factor,
-                mtvv_mps2: c.mtvv_mps2,
-                label: c.label.to_string(),
-            }
-        })
-        .collect()
+    reducer.finish()
 }
 
 impl Metrics {

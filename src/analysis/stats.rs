@@ -126,6 +126,34 @@ pub fn local_maxima(x: &[f64]) -> Vec<usize> {
     out
 }
 
+/// [`local_maxima`] sample by sample: [`Self::push`] returns the value of
+/// a local maximum when the sample after it (or after its plateau) is lower.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LocalMaxima {
+    prev: Option<f64>,
+    /// The value of the last rise, while it may still be a maximum.
+    rise: Option<f64>,
+}
+
+impl LocalMaxima {
+    #[inline]
+    pub fn push(&mut self, x: f64) -> Option<f64> {
+        let mut peak = None;
+        match self.rise {
+            // A plateau: what follows it decides.
+            Some(c) if x == c => {}
+            Some(c) if x < c => {
+                peak = Some(c);
+                self.rise = None;
+            }
+            Some(c) => self.rise = (x > c).then_some(x),
+            None => self.rise = self.prev.filter(|&p| x > p).map(|_| x),
+        }
+        self.prev = Some(x);
+        peak
+    }
+}
+
 /// Linear interpolation of `y(x)` at `xq` for `x` sorted ascending (ties
 /// allowed). Values outside `[x[0], x[n-1]]` are clamped to the end values;
 /// `0.0` if the slices are empty. Uses the common length of `x` and `y`.
@@ -195,6 +223,29 @@ mod tests {
     fn maxima_and_plateaus() {
         let x = [0.0, 1.0, 0.0, 2.0, 2.0, 1.0, 3.0, 3.0, 4.0, 5.0];
         assert_eq!(local_maxima(&x), vec![1, 3]);
+    }
+
+    #[test]
+    fn streaming_maxima_are_the_batch_maxima() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+        // Few distinct values: many plateaus, rises onto plateaus and
+        // plateaus at the ends.
+        for len in [0, 1, 2, 3, 10, 400] {
+            for _ in 0..50 {
+                let x: Vec<f64> = (0..len).map(|_| rng.random_range(0..4) as f64).collect();
+                let batch: Vec<f64> = local_maxima(&x).iter().map(|&i| x[i]).collect();
+                let mut m = LocalMaxima::default();
+                let streamed: Vec<f64> = x.iter().filter_map(|&v| m.push(v)).collect();
+                assert_eq!(streamed, batch, "{x:?}");
+            }
+        }
+        let x = [0.0, 1.0, 0.0, 2.0, 2.0, 1.0, 3.0, 3.0, 4.0, 5.0];
+        let mut m = LocalMaxima::default();
+        assert_eq!(
+            x.iter().filter_map(|&v| m.push(v)).collect::<Vec<_>>(),
+            [1.0, 2.0]
+        );
     }
 
     #[test]

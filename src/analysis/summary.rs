@@ -4,7 +4,6 @@
 use serde::Serialize;
 
 use super::metrics::Metrics;
-use super::stats::rms;
 use crate::model::Model;
 use crate::solve::RunOutput;
 
@@ -76,7 +75,6 @@ pub fn summarize(
 ) -> RunSummary {
     let t_end = out.time_s.last().copied().unwrap_or(0.0);
     let (from, to) = window_s.unwrap_or((0.0, t_end));
-    let w = out.window(from, to);
     let tyres = out
         .tyres
         .iter()
@@ -113,17 +111,14 @@ pub fn summarize(
     let bodies = model
         .bodies
         .iter()
-        .map(|b| {
-            let acc = |i: usize| &out.dofs[i].acceleration[w.clone()];
-            let heave = acc(b.heave);
-            BodySummary {
-                name: b.name.clone(),
-                role: b.role.label().to_string(),
-                rms_accel_mps2: rms(heave),
-                max_abs_accel_mps2: super::stats::max_abs(heave),
-                rms_pitch_accel_radps2: b.pitch.map(|p| rms(acc(p))),
-                rms_roll_accel_radps2: b.roll.map(|r| rms(acc(r))),
-            }
+        .zip(&metrics.bodies)
+        .map(|(b, a)| BodySummary {
+            name: b.name.clone(),
+            role: b.role.label().to_string(),
+            rms_accel_mps2: a.rms_heave_mps2,
+            max_abs_accel_mps2: a.max_abs_heave_mps2,
+            rms_pitch_accel_radps2: a.rms_pitch_radps2,
+            rms_roll_accel_radps2: a.rms_roll_radps2,
         })
         .collect();
     let l = &out.ledger;

@@ -165,9 +165,10 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         rec.set_options(args.scene_fps, args.decimate, !args.rrd_f64);
     }
 
-    // Without a CSV or a recording only the series the metrics read are stored.
+    // Without a CSV or a recording no series are stored: the metrics are
+    // reduced as the solver goes.
     if csv_target.is_none() && recorder.is_none() {
-        preset.settings.outputs = crate::solve::Outputs::Metrics;
+        preset.settings.outputs = crate::solve::Outputs::Summary;
     }
     let result = execute(&preset);
     let (res, failure) = match result {

@@ -304,6 +304,17 @@ pub enum DamperRole {
     Other,
 }
 
+impl DamperRole {
+    pub fn label(self) -> &'static str {
+        match self {
+            DamperRole::Suspension => "suspension",
+            DamperRole::Cabin => "cabin",
+            DamperRole::Pavement => "pavement",
+            DamperRole::Other => "other",
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct Spring {
     pub name: String,

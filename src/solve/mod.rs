@@ -12,7 +12,7 @@ pub mod integrator;
 pub mod output;
 
 pub use integrator::Integrator;
-pub use output::RunOutput;
+pub use output::{RunOutput, Sample, SampleSink};
 
 use crate::model::Model;
 use crate::model::eval::{Evaluator, TyreInput};
@@ -47,10 +47,15 @@ pub enum Outputs {
     /// power and energy, suspension travel (and the ledger's totals, kept
     /// in every mode). Displacements, velocities, tyre deflections, road
     /// heights, road work, damper forces and velocities, spring forces and
-    /// the ledger's series stay empty. Batch runs
-    /// (studies, `run` without `--csv` or a recording) and the TUI (unless
-    /// it streams to Rerun) use it: less memory traffic, the same numbers.
+    /// the ledger's series stay empty. The TUI uses it (unless it streams
+    /// to Rerun): less memory traffic, the same numbers.
     Metrics,
+    /// No series but the sample times: each sample goes to a
+    /// [`SampleSink`] (the metrics' reductions, [`Simulation::run_reduced`])
+    /// as the solver makes it. Batch runs (`run` without `--csv` or a
+    /// recording, studies, sweeps) use it: the least memory, the same
+    /// numbers.
+    Summary,
 }
 
 impl Default for RunSettings {
@@ -186,8 +191,36 @@ impl Simulation {
     }
 
     /// Run to the end. On instability the error carries what was simulated.
+    /// With [`Outputs::Summary`] only the sample times are kept (use
+    /// [`Self::run_reduced`]).
     pub fn run(&self) -> Result<RunOutput, SolveError> {
-        Stepper::new(self).run()
+        Stepper::new(self).run(None)
+    }
+
+    /// Run to the end handing each sample to `sink` (and storing the
+    /// series that `settings.outputs` asks for).
+    pub fn run_reduced(&self, sink: &mut dyn SampleSink) -> Result<RunOutput, SolveError> {
+        Stepper::new(self).run(Some(sink))
+    }
+
+    /// Time of the last output sample, s.
+    pub fn last_sample_s(&self) -> f64 {
+        let set = &self.settings;
+        let steps = (set.duration_s / set.dt_s).round() as usize;
+        let every = set.output_every.max(1);
+        (steps - steps % every) as f64 * set.dt_s
+    }
+
+    /// Spacing of the output samples, s.
+    pub fn sample_interval_s(&self) -> f64 {
+        let set = &self.settings;
+        let steps = (set.duration_s / set.dt_s).round() as usize;
+        let every = set.output_every.max(1);
+        if steps >= every {
+            every as f64 * set.dt_s
+        } else {
+            set.dt_s
+        }
     }
 }
 
@@ -601,7 +634,7 @@ impl<'s> Stepper<'s> {
         })
     }
 
-    fn run(mut self) -> Result<RunOutput, SolveError> {
+    fn run(mut self, mut sink: Option<&mut dyn SampleSink>) -> Result<RunOutput, SolveError> {
         let sim = self.sim;
         let set = &sim.settings;
         let lay = self.eval.layout;
@@ -654,6 +687,9 @@ impl<'s> Stepper<'s> {
                 }
                 let inputs = &self.step_inputs[..nt];
                 self.push_sample(&mut out, t, &y, inputs, e0, &spring_static);
+                if let Some(sink) = sink.as_deref_mut() {
+                    self.send_sample(sink, t, &y);
+                }
             } else {
                 self.eval.rhs(&y, inputs, &self.contact, k1);
             }
@@ -840,6 +876,22 @@ impl<'s> Stepper<'s> {
         ))
     }
 
+    /// The sample at time t (state `y`, the probe and `k1` of y) to `sink`.
+    fn send_sample(&self, sink: &mut dyn SampleSink, t: f64, y: &[f64]) {
+        let (lay, probe) = (self.eval.layout, self.eval.probe());
+        let (n, nd, nt) = (lay.n, lay.n_dampers, lay.n_tyres);
+        sink.push(&Sample {
+            t_s: t,
+            distance_m: self.sim.settings.speed_mps * t,
+            acceleration: &self.k[n..2 * n],
+            tyre_force_n: &probe.tyre_force_n,
+            tyre_power_w: &probe.tyre_power_w,
+            tyre_energy_j: &y[lay.tyre_energy()..lay.tyre_energy() + nt],
+            damper_power_w: &probe.damper_power_w,
+            damper_energy_j: &y[lay.damper_energy()..lay.damper_energy() + nd],
+        });
+    }
+
     #[allow(clippy::too_many_arguments)]
     fn push_sample(
         &self,
@@ -858,6 +910,19 @@ impl<'s> Stepper<'s> {
         let full = sim.settings.outputs == Outputs::Full;
         let dy = &self.k[..self.len];
         out.time_s.push(t);
+        if sim.settings.outputs == Outputs::Summary {
+            // The same sums, in the same order, as below.
+            let (mut dissipated, mut work) = (0.0, 0.0);
+            for i in 0..lay.n_tyres {
+                dissipated += y[lay.tyre_energy() + i];
+                work += y[lay.road_work() + i];
+            }
+            for i in 0..lay.n_dampers {
+                dissipated += y[lay.damper_energy() + i];
+            }
+            out.ledger.update(ke - e0.0, pe - e0.1, dissipated, work);
+            return;
+        }
         let x = sim.settings.speed_mps * t;
         out.distance_m.push(x);
         for (i, d) in out.dofs.iter_mut().enumerate() {
@@ -923,6 +988,10 @@ impl<'s> Stepper<'s> {
 }
 
 fn reserve(out: &mut RunOutput, cap: usize, outputs: Outputs) {
+    out.time_s.reserve(cap);
+    if outputs == Outputs::Summary {
+        return;
+    }
     let full = outputs == Outputs::Full;
     let cap_full = if full { cap } else { 0 };
     out.time_s.reserve(cap);

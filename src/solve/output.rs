@@ -165,12 +165,7 @@ impl RunOutput {
                 .iter()
                 .map(|d| DamperSeries {
                     name: d.name.clone(),
-                    role: match d.role {
-                        crate::model::DamperRole::Suspension => "suspension",
-                        crate::model::DamperRole::Cabin => "cabin",
-                        crate::model::DamperRole::Pavement => "pavement",
-                        crate::model::DamperRole::Other => "other",
-                    },
+                    role: d.role.label(),
                     ..Default::default()
                 })
                 .collect(),
@@ -204,4 +199,31 @@ impl RunOutput {
     pub fn dof(&self, name: &str) -> Option<&DofSeries> {
         self.dofs.iter().find(|d| d.name == name)
     }
+}
+
+/// One output sample as the solver records it: what a run that stores no
+/// series ([`super::Outputs::Summary`]) hands to its [`SampleSink`].
+#[derive(Debug, Clone, Copy)]
+pub struct Sample<'a> {
+    pub t_s: f64,
+    /// Distance travelled by the leading axle, m.
+    pub distance_m: f64,
+    /// Each DOF's acceleration, m/s² or rad/s².
+    pub acceleration: &'a [f64],
+    /// Each tyre's contact force (total), N.
+    pub tyre_force_n: &'a [f64],
+    /// Each tyre's damping power, W.
+    pub tyre_power_w: &'a [f64],
+    /// Each tyre's cumulative damping energy, J.
+    pub tyre_energy_j: &'a [f64],
+    /// Each damper's power, W.
+    pub damper_power_w: &'a [f64],
+    /// Each damper's cumulative energy, J.
+    pub damper_energy_j: &'a [f64],
+}
+
+/// Takes the samples of a run as the solver makes them (the metrics'
+/// reductions).
+pub trait SampleSink {
+    fn push(&mut self, sample: &Sample);
 }

@@ -538,15 +538,20 @@ pub struct ComfortAccumulator {
     fs_hz: f64,
     sections: Vec<Biquad>,
     state: Vec<(f64, f64)>,
-    /// The running RMS's window of the last weighted samples.
+    /// The running RMS's window of the last weighted samples, and where
+    /// the next one goes.
     recent: Vec<f64>,
+    slot: usize,
     n: usize,
     sum_raw_sq: f64,
     sum_sq: f64,
     peak: f64,
     sum_fourth: f64,
     running_sq: f64,
-    mtvv: f64,
+    /// The largest windowed sum of squares: the MTVV is its RMS (the root
+    /// and the division are monotonic, so the largest RMS is the RMS of
+    /// the largest sum, bit for bit).
+    max_running_sq: f64,
 }
 
 impl ComfortAccumulator {
@@ -567,13 +572,14 @@ impl ComfortAccumulator {
             state: vec![(0.0, 0.0); sections.len()],
             sections,
             recent: vec![0.0; window],
+            slot: 0,
             n: 0,
             sum_raw_sq: 0.0,
             sum_sq: 0.0,
             peak: 0.0,
             sum_fourth: 0.0,
             running_sq: 0.0,
-            mtvv: f64::NEG_INFINITY,
+            max_running_sq: f64::NEG_INFINITY,
         })
     }
 
@@ -589,15 +595,17 @@ impl ComfortAccumulator {
         self.peak = self.peak.max(v.abs());
         self.sum_fourth += (v * v) * (v * v);
         let window = self.recent.len();
-        let slot = &mut self.recent[self.n % window];
+        let slot = &mut self.recent[self.slot];
         self.running_sq += v * v;
         if self.n >= window {
             self.running_sq -= *slot * *slot;
         }
         *slot = v;
-        self.mtvv = self
-            .mtvv
-            .max((self.running_sq.max(0.0) / window as f64).sqrt());
+        self.max_running_sq = self.max_running_sq.max(self.running_sq.max(0.0));
+        self.slot += 1;
+        if self.slot == window {
+            self.slot = 0;
+        }
         self.n += 1;
     }
 
@@ -610,7 +618,7 @@ impl ComfortAccumulator {
             rms: (self.sum_sq / nf).sqrt(),
             peak: self.peak,
             vdv: (self.sum_fourth / self.fs_hz).powf(0.25),
-            mtvv: self.mtvv,
+            mtvv: (self.max_running_sq.max(0.0) / self.recent.len() as f64).sqrt(),
         };
         stats_of(self.n, self.fs_hz, (self.sum_raw_sq / nf).sqrt(), &weighted)
     }

@@ -341,7 +341,7 @@ impl MetricsReducer {
     /// The metrics over the samples pushed.
     pub fn finish(self) -> Metrics {
         let span = self.first_s.map_or(0.0, |first| self.last_s - first);
-        let tyres = self
+        let tyres: Vec<TyreDamage> = self
             .tyres
             .iter()
             .map(|t| {
@@ -380,9 +380,15 @@ impl MetricsReducer {
                         sum / a.samples as f64
                     }
                 };
-                let esal = mean(a.sum_esal);
+                let (esal, dyn_rms) = match a.tyres[..] {
+                    // The same sums over the same loads as the tyre's.
+                    [i] => {
+                        let s = &tyres[i].force;
+                        (s.damage_fourth_power, s.rms_dynamic_n)
+                    }
+                    _ => (mean(a.sum_esal), mean(a.sum_dyn_sq).sqrt()),
+                };
                 let esal_static = damage::esal(&[p0]);
-                let dyn_rms = mean(a.sum_dyn_sq).sqrt();
                 AxleDamage {
                     axle: a.name.clone(),
                     static_n: p0,
@@ -533,6 +539,13 @@ impl SampleSink for MetricsReducer {
             t.peaks.push(f);
         }
         for a in &mut self.axles {
+            if let [i] = a.tyres[..] {
+                // A one-tyre axle's sums are its tyre's.
+                if let Some(h) = &mut a.history_n {
+                    h.push(s.tyre_force_n[i]);
+                }
+                continue;
+            }
             let p: f64 = a.tyres.iter().map(|&i| s.tyre_force_n[i]).sum();
             a.samples += 1;
             a.sum_esal += damage::fourth(p / damage::STANDARD_AXLE_LOAD_N);

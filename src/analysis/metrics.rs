@@ -167,6 +167,8 @@ struct AxleReduction {
     tyres: Vec<usize>,
     static_n: f64,
     lag_m: f64,
+    /// Sums of the axle load (axles of several tyres: a one-tyre axle's
+    /// are its tyre's).
     samples: usize,
     sum_esal: f64,
     sum_dyn_sq: f64,

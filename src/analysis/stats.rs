@@ -103,36 +103,24 @@ fn rank(n: usize, p: f64) -> (usize, f64) {
 /// so a flat-topped peak counts once, at its first sample. The end samples
 /// are never maxima (their neighbourhood is unknown).
 pub fn local_maxima(x: &[f64]) -> Vec<usize> {
-    if x.len() < 3 {
-        return Vec::new();
-    }
-    let mut out = Vec::new();
-    let mut i = 1;
-    while i + 1 < x.len() {
-        if x[i] > x[i - 1] {
-            // Walk over a plateau to see whether it falls afterwards.
-            let mut j = i;
-            while j + 1 < x.len() && x[j + 1] == x[i] {
-                j += 1;
-            }
-            if j + 1 < x.len() && x[j + 1] < x[i] {
-                out.push(i);
-            }
-            i = j + 1;
-        } else {
-            i += 1;
-        }
-    }
-    out
+    let mut maxima = LocalMaxima::default();
+    x.iter()
+        .filter_map(|&v| maxima.push(v).map(|_| maxima.last_index))
+        .collect()
 }
 
 /// [`local_maxima`] sample by sample: [`Self::push`] returns the value of
-/// a local maximum when the sample after it (or after its plateau) is lower.
+/// a local maximum when the sample after it (or after its plateau) is lower;
+/// [`Self::last_index`] is then its index (its first sample's).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct LocalMaxima {
     prev: Option<f64>,
-    /// The value of the last rise, while it may still be a maximum.
-    rise: Option<f64>,
+    /// The value and index of the last rise, while it may still be a maximum.
+    rise: Option<(f64, usize)>,
+    /// Samples seen.
+    n: usize,
+    /// Index of the last maximum returned.
+    pub last_index: usize,
 }
 
 impl LocalMaxima {
@@ -141,15 +129,17 @@ impl LocalMaxima {
         let mut peak = None;
         match self.rise {
             // A plateau: what follows it decides.
-            Some(c) if x == c => {}
-            Some(c) if x < c => {
+            Some((c, _)) if x == c => {}
+            Some((c, at)) if x < c => {
                 peak = Some(c);
+                self.last_index = at;
                 self.rise = None;
             }
-            Some(c) => self.rise = (x > c).then_some(x),
-            None => self.rise = self.prev.filter(|&p| x > p).map(|_| x),
+            Some((c, _)) => self.rise = (x > c).then_some((x, self.n)),
+            None => self.rise = self.prev.filter(|&p| x > p).map(|_| (x, self.n)),
         }
         self.prev = Some(x);
+        self.n += 1;
         peak
     }
 }
@@ -225,8 +215,24 @@ mod tests {
         assert_eq!(local_maxima(&x), vec![1, 3]);
     }
 
+    /// The docs' definition, checked sample by sample: a rise, then a
+    /// plateau of equal samples, then a fall (not at the ends).
+    fn maxima_by_definition(x: &[f64]) -> Vec<usize> {
+        (1..x.len().saturating_sub(1))
+            .filter(|&i| {
+                x[i] > x[i - 1] && {
+                    let mut j = i;
+                    while j + 1 < x.len() && x[j + 1] == x[i] {
+                        j += 1;
+                    }
+                    j + 1 < x.len() && x[j + 1] < x[i]
+                }
+            })
+            .collect()
+    }
+
     #[test]
-    fn streaming_maxima_are_the_batch_maxima() {
+    fn streaming_maxima_are_the_maxima_by_definition() {
         use rand::{Rng, SeedableRng};
         let mut rng = rand::rngs::StdRng::seed_from_u64(3);
         // Few distinct values: many plateaus, rises onto plateaus and
@@ -234,10 +240,11 @@ mod tests {
         for len in [0, 1, 2, 3, 10, 400] {
             for _ in 0..50 {
                 let x: Vec<f64> = (0..len).map(|_| rng.random_range(0..4) as f64).collect();
-                let batch: Vec<f64> = local_maxima(&x).iter().map(|&i| x[i]).collect();
+                let found = local_maxima(&x);
+                assert_eq!(found, maxima_by_definition(&x), "{x:?}");
                 let mut m = LocalMaxima::default();
-                let streamed: Vec<f64> = x.iter().filter_map(|&v| m.push(v)).collect();
-                assert_eq!(streamed, batch, "{x:?}");
+                let values: Vec<f64> = x.iter().filter_map(|&v| m.push(v)).collect();
+                assert_eq!(values, found.iter().map(|&i| x[i]).collect::<Vec<_>>());
             }
         }
         let x = [0.0, 1.0, 0.0, 2.0, 2.0, 1.0, 3.0, 3.0, 4.0, 5.0];

@@ -367,6 +367,37 @@ pub fn simulate(
     Ok((sim, out))
 }
 
+/// The methods with a fast regular step: three or four stages, each
+/// reading only the one before ([`Stepper::regular_step`]); (a, b).
+#[derive(Debug, Clone, Copy)]
+enum Regular {
+    Three([f64; 3], [f64; 3]),
+    Four([f64; 4], [f64; 4]),
+}
+
+impl Regular {
+    fn of(stage_a: &[Vec<(usize, f64)>], b: &[f64]) -> Option<Self> {
+        // Stage s > 0 must read stage s − 1 alone.
+        let mut a = vec![0.0; stage_a.len()];
+        for (s, row) in stage_a.iter().enumerate().skip(1) {
+            match row.as_slice() {
+                [(j, c)] if *j + 1 == s => a[s] = *c,
+                _ => return None,
+            }
+        }
+        if !stage_a.first().is_some_and(|r| r.is_empty()) {
+            return None;
+        }
+        match (a.as_slice(), b) {
+            (&[a0, a1, a2], &[b0, b1, b2]) => Some(Regular::Three([a0, a1, a2], [b0, b1, b2])),
+            (&[a0, a1, a2, a3], &[b0, b1, b2, b3]) => {
+                Some(Regular::Four([a0, a1, a2, a3], [b0, b1, b2, b3]))
+            }
+            _ => None,
+        }
+    }
+}
+
 /// Where the road inputs in `Stepper::inputs` were read.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum InputsAt {
@@ -525,6 +556,48 @@ impl<'s> Stepper<'s> {
         }
     }
 
+    /// A regular (uncut) step of size h from y into `out` for a method of
+    /// `S` stages whose stage `s` reads only stage `s − 1` (`a[s]` its
+    /// coefficient; RK4 and Bogacki–Shampine are such methods), with k1
+    /// ready and the road inputs from the aligned grid: [`Self::rk_step`]'s
+    /// arithmetic in the same order, without its general bookkeeping.
+    fn regular_step<const S: usize>(
+        &mut self,
+        y: &[f64],
+        h: f64,
+        out: &mut [f64],
+        a: [f64; S],
+        b: [f64; S],
+    ) {
+        let len = self.len;
+        let mech = 2 * self.eval.layout.n;
+        let nt = self.lags.len();
+        let y = &y[..len];
+        let k = &mut self.k[..S * len];
+        for s in 1..S {
+            let (done, rest) = k.split_at_mut(s * len);
+            let prev = &done[(s - 1) * len..(s - 1) * len + mech];
+            let ha = h * a[s];
+            // The stages need only q and q̇ (see `rk_step`).
+            for ((st, y), k) in self.stage[..mech].iter_mut().zip(&y[..mech]).zip(prev) {
+                *st = y + ha * k;
+            }
+            let p = self.stage_point[s];
+            let inputs = &self.step_inputs[p * nt..(p + 1) * nt];
+            self.eval
+                .rhs(&self.stage, inputs, &self.contact, &mut rest[..len]);
+        }
+        let hb: [f64; S] = std::array::from_fn(|s| h * b[s]);
+        let ks: [&[f64]; S] = std::array::from_fn(|s| &k[s * len..(s + 1) * len]);
+        for (i, (o, y)) in out[..len].iter_mut().zip(y).enumerate() {
+            let mut v = *y;
+            for s in 0..S {
+                v += hb[s] * ks[s][i];
+            }
+            *o = v;
+        }
+    }
+
     /// One RK step of size h from (t, y) into `out`, with the contact modes
     /// fixed. If `k1_ready`, the first stage already holds f(t, y). `grid`:
     /// the index of a regular (uncut) step, whose road inputs come from the
@@ -669,6 +742,7 @@ impl<'s> Stepper<'s> {
             self.contact[i] = self.eval.contact_function(i, &y, self.inputs[i]) > 0.0;
         }
         let h = set.dt_s;
+        let regular = Regular::of(&self.stage_a, &self.b);
         for step in 0..=steps {
             let t = step as f64 * h;
             // k1 = f(t, y), recorded when this is an output sample.
@@ -696,7 +770,11 @@ impl<'s> Stepper<'s> {
             if step == steps {
                 break;
             }
-            self.rk_step(t, &y, h, &mut y_new, true, Some(step));
+            match regular {
+                Some(Regular::Three(a, b)) => self.regular_step(&y, h, &mut y_new, a, b),
+                Some(Regular::Four(a, b)) => self.regular_step(&y, h, &mut y_new, a, b),
+                None => self.rk_step(t, &y, h, &mut y_new, true, Some(step)),
+            }
             if let Some(tyre) = self.inconsistent(&y_new, &self.step_inputs[end.clone()]) {
                 self.step_with_switches(step, tyre, &mut y, &mut y_new, &mut y_b);
             } else {

@@ -115,6 +115,8 @@ struct Coordinates {
     pairs: Vec<Chunk<2>>,
     quads: Vec<Chunk<4>>,
     rest: Vec<Chunk<4>>,
+    /// Per quad, its coordinate's other chunks in `rest`.
+    rest_of: Vec<std::ops::Range<usize>>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -173,6 +175,7 @@ impl Coordinates {
             pairs: Vec::new(),
             quads: Vec::new(),
             rest: Vec::new(),
+            rest_of: Vec::new(),
         }
     }
 
@@ -210,8 +213,10 @@ impl Coordinates {
         } else {
             let (head, tail) = row.split_at(4.min(row.len()));
             self.quads.push(Chunk::of(index, head));
+            let from = self.rest.len();
             self.rest
                 .extend(tail.chunks(4).map(|part| Chunk::of(index, part)));
+            self.rest_of.push(from..self.rest.len());
         }
         self.rows.push(row);
         index
@@ -220,45 +225,6 @@ impl Coordinates {
     #[inline]
     fn dot(&self, i: usize, x: &[f64]) -> f64 {
         self.rows[i].iter().map(|&(j, c)| c * x[j]).sum()
-    }
-
-    /// Every coordinate and its rate, `r = R q` and `ṙ = R q̇`, and the
-    /// force along each, `fr`, cleared for the evaluation to add to (in the
-    /// same pass: these are short, and a separate fill is a library call).
-    #[inline(always)]
-    fn relative(&self, q: &[f64], v: &[f64], r: &mut [f64], rd: &mut [f64], fr: &mut [f64]) {
-        let (q, v) = (&q[..self.n], &v[..self.n]);
-        let m = self.rows.len();
-        let (r, rd, fr) = (&mut r[..m], &mut rd[..m], &mut fr[..m]);
-        let mut first = |row: usize, (a, b): (f64, f64)| {
-            r[row] = a;
-            rd[row] = b;
-            fr[row] = 0.0;
-        };
-        for ch in &self.pairs {
-            first(ch.row, ch.apply(q, v));
-        }
-        for ch in &self.quads {
-            first(ch.row, ch.apply(q, v));
-        }
-        for ch in &self.rest {
-            let (a, b) = ch.apply(q, v);
-            r[ch.row] += a;
-            rd[ch.row] += b;
-        }
-    }
-
-    /// `forces += Rᵀ f`: each coordinate's force acts on end a (and its
-    /// reaction on b).
-    #[inline(always)]
-    fn add_forces(&self, f: &[f64], forces: &mut [f64]) {
-        let forces = &mut forces[..self.n];
-        for ch in &self.pairs {
-            ch.scatter(f[ch.row], forces);
-        }
-        for ch in self.quads.iter().chain(&self.rest) {
-            ch.scatter(f[ch.row], forces);
-        }
     }
 }
 
@@ -466,13 +432,10 @@ pub struct Evaluator<'m> {
     /// Generalised forces (scratch; holds `gravity_force` between calls).
     forces: Vec<f64>,
     coords: Coordinates,
-    /// Each coordinate, its rate and the force along it (scratch).
-    r: Vec<f64>,
-    rd: Vec<f64>,
+    /// The force along each coordinate with more than four terms (scratch,
+    /// for scattering its other terms last).
     fr: Vec<f64>,
-    /// (coordinate, law) per spring and per damper.
-    springs: Vec<(usize, SpringKernel)>,
-    dampers: Vec<(usize, DamperKernel)>,
+    elements: Elements,
     /// (coordinate of wheel minus road surface, stiffness N/m, damping
     /// N s/m) per tyre; the surface is the pavement mass or the rigid road.
     tyres: Vec<(usize, f64, f64)>,
@@ -489,7 +452,7 @@ impl<'m> Evaluator<'m> {
             gravity_force[b.heave] = -b.mass_kg * model.gravity_mps2;
         }
         let mut coords = Coordinates::new(n);
-        let springs = model
+        let springs: Vec<(usize, SpringKernel)> = model
             .springs
             .iter()
             .map(|s| {
@@ -499,7 +462,7 @@ impl<'m> Evaluator<'m> {
                 )
             })
             .collect();
-        let dampers = model
+        let dampers: Vec<(usize, DamperKernel)> = model
             .dampers
             .iter()
             .map(|d| {
@@ -509,7 +472,7 @@ impl<'m> Evaluator<'m> {
                 )
             })
             .collect();
-        let tyres = model
+        let tyres: Vec<(usize, f64, f64)> = model
             .tyres
             .iter()
             .map(|t| {
@@ -528,11 +491,8 @@ impl<'m> Evaluator<'m> {
             forces: gravity_force.clone(),
             gravity_force,
             coords,
-            r: vec![0.0; m],
-            rd: vec![0.0; m],
             fr: vec![0.0; m],
-            springs,
-            dampers,
+            elements: Elements::new(m, springs, dampers, tyres.clone()),
             tyres,
             probe: Probe::for_model(model),
         }
@@ -580,71 +540,47 @@ impl<'m> Evaluator<'m> {
         dy: &mut [f64],
     ) {
         let lay = self.layout;
-        let n = lay.n;
+        let (n, nd, nt) = (lay.n, lay.n_dampers, lay.n_tyres);
         let (q, rest) = y.split_at(n);
         let v = &rest[..n];
-        let (r, rd, fr) = (&mut self.r[..], &mut self.rd[..], &mut self.fr[..]);
-        self.coords.relative(q, v, r, rd, fr);
-        let p = &mut self.probe;
-        // Potential energy, J (probed evaluations only).
-        let mut potential = 0.0;
-
-        for (i, (row, law)) in self.springs.iter().enumerate() {
-            let d = r[*row];
-            let t = law.tension(d);
-            fr[*row] -= t;
-            if PROBE {
-                p.spring_force_n[i] = t;
-                p.spring_extension_m[i] = d;
-                potential += law.energy(d);
-            }
-        }
-        let power_out = &mut dy[lay.damper_energy()..lay.damper_energy() + lay.n_dampers];
-        for (i, ((row, law), pw)) in self.dampers.iter_mut().zip(power_out).enumerate() {
-            let rate = rd[*row];
-            let t = law.force(rate);
-            fr[*row] -= t;
-            let power = t * rate;
-            *pw = power;
-            if PROBE {
-                p.damper_force_n[i] = t;
-                p.damper_velocity_mps[i] = rate;
-                p.damper_power_w[i] = power;
-            }
-        }
-        let nt = lay.n_tyres;
-        let (diss_out, work_out) =
-            dy[lay.tyre_energy()..lay.tyre_energy() + 2 * nt].split_at_mut(nt);
-        for (i, ((((&(row, k, c), input), &on), diss_o), work_o)) in self
-            .tyres
-            .iter()
-            .zip(inputs)
-            .zip(contact)
-            .zip(diss_out)
-            .zip(work_out)
-            .enumerate()
-        {
-            let d = input.height_m - r[row];
-            let dd = input.rate_mps - rd[row];
-            let f = if on { k * d + c * dd } else { 0.0 };
-            fr[row] += f;
-            // Stored energy is ½ k max(Δ,0)²; everything else the tyre absorbs
-            // is dissipated: F Δ̇ − k Δ⁺ Δ̇ (≥ 0 in both modes).
-            let diss = (f - k * d.max(0.0)) * dd;
-            *diss_o = diss;
-            *work_o = f * input.rate_mps;
-            if PROBE {
-                p.tyre_force_n[i] = f;
-                p.tyre_compression_m[i] = d;
-                p.tyre_power_w[i] = diss;
-                potential += 0.5 * k * d.max(0.0).powi(2);
-            }
-        }
+        let (dqv, accumulated) = dy.split_at_mut(2 * n);
+        let (power_out, rest) = accumulated.split_at_mut(nd);
+        let (diss_out, rest) = rest.split_at_mut(nt);
+        let mut out = ElementOutputs {
+            inputs: &inputs[..nt],
+            contact: &contact[..nt],
+            damper_power: power_out,
+            tyre_dissipation: diss_out,
+            road_work: &mut rest[..nt],
+        };
+        let (el, p, coords) = (&mut self.elements, &mut self.probe, &self.coords);
         // `forces` holds the gravity forces between evaluations: the last
         // loop resets it (short loops instead of library copies).
         let forces = &mut self.forces[..n];
-        self.coords.add_forces(fr, forces);
-        let (dq, dv) = dy[..2 * n].split_at_mut(n);
+        // Each coordinate, the force along it from its elements, and that
+        // force scattered to the DOFs, in one pass: pairs, then the first
+        // four terms of the longer coordinates, then their other terms
+        // (the order in which the forces add up stays the same).
+        for ch in &coords.pairs {
+            let (r, rd) = ch.apply(q, v);
+            let f = el.force::<PROBE>(ch.row, r, rd, &mut out, p);
+            ch.scatter(f, forces);
+        }
+        for (ch, more) in coords.quads.iter().zip(&coords.rest_of) {
+            let (mut r, mut rd) = ch.apply(q, v);
+            for part in &coords.rest[more.clone()] {
+                let (a, b) = part.apply(q, v);
+                r += a;
+                rd += b;
+            }
+            let f = el.force::<PROBE>(ch.row, r, rd, &mut out, p);
+            ch.scatter(f, forces);
+            self.fr[ch.row] = f;
+        }
+        for ch in &coords.rest {
+            ch.scatter(self.fr[ch.row], forces);
+        }
+        let (dq, dv) = dqv.split_at_mut(n);
         let (gravity, inv_inertia) = (&self.gravity_force[..n], &self.inv_inertia[..n]);
         for j in 0..n {
             dq[j] = v[j];
@@ -652,6 +588,14 @@ impl<'m> Evaluator<'m> {
             forces[j] = gravity[j];
         }
         if PROBE {
+            // Potential energy: the springs', then the tyres' (model order).
+            let mut potential = 0.0;
+            for (i, &at) in el.spring_at.iter().enumerate() {
+                potential += el.springs[at].1.energy(p.spring_extension_m[i]);
+            }
+            for (&(_, k, _), d) in self.tyres.iter().zip(&p.tyre_compression_m) {
+                potential += 0.5 * k * d.max(0.0).powi(2);
+            }
             let gravity: f64 = self.gravity_force.iter().zip(q).map(|(f, q)| f * q).sum();
             p.potential_j = potential - gravity;
             let dofs = &self.model.dofs;
@@ -661,6 +605,173 @@ impl<'m> Evaluator<'m> {
                     .zip(v)
                     .map(|(d, v)| d.inertia * v * v)
                     .sum::<f64>();
+        }
+    }
+}
+
+/// `(coordinate, item)` pairs in model order as `(model index, item)`
+/// grouped by coordinate (model order within a group), with each
+/// coordinate's range of the result.
+fn group<T>(
+    coordinates: usize,
+    items: Vec<(usize, T)>,
+) -> (Vec<(usize, T)>, Vec<std::ops::Range<usize>>) {
+    let mut order: Vec<(usize, usize, T)> = items
+        .into_iter()
+        .enumerate()
+        .map(|(i, (row, item))| (row, i, item))
+        .collect();
+    order.sort_by_key(|&(row, i, _)| (row, i));
+    let mut ranges = vec![0..0; coordinates];
+    for (at, &(row, _, _)) in order.iter().enumerate() {
+        assert!(
+            row < coordinates,
+            "an element along a coordinate the model does not have"
+        );
+        let range = &mut ranges[row];
+        if range.start == range.end {
+            range.start = at;
+        }
+        range.end = at + 1;
+    }
+    let grouped = order.into_iter().map(|(_, i, item)| (i, item)).collect();
+    (grouped, ranges)
+}
+
+/// Where the elements' inputs come from and their powers go (the
+/// accumulators' derivatives), by model index.
+struct ElementOutputs<'a> {
+    inputs: &'a [TyreInput],
+    contact: &'a [bool],
+    damper_power: &'a mut [f64],
+    tyre_dissipation: &'a mut [f64],
+    road_work: &'a mut [f64],
+}
+
+/// The elements grouped by the coordinate they act along: each group's
+/// springs, dampers and tyres are contiguous (in model order within the
+/// group), so one pass over the coordinates evaluates them all.
+#[derive(Debug, Clone)]
+struct Elements {
+    /// Per coordinate, its elements' ranges in the lists below.
+    along: Vec<Along>,
+    /// (model index, law).
+    springs: Vec<(usize, SpringKernel)>,
+    dampers: Vec<(usize, DamperKernel)>,
+    /// (model index, stiffness N/m, damping N s/m).
+    tyres: Vec<(usize, f64, f64)>,
+    /// Where each spring (model order) is in `springs`.
+    spring_at: Vec<usize>,
+}
+
+#[derive(Debug, Clone, Default)]
+struct Along {
+    springs: std::ops::Range<usize>,
+    dampers: std::ops::Range<usize>,
+    tyres: std::ops::Range<usize>,
+}
+
+impl Elements {
+    /// Group `(coordinate, element)` lists (model order) by coordinate.
+    fn new(
+        coordinates: usize,
+        springs: Vec<(usize, SpringKernel)>,
+        dampers: Vec<(usize, DamperKernel)>,
+        tyres: Vec<(usize, f64, f64)>,
+    ) -> Self {
+        let (springs, spring_ranges) = group(coordinates, springs);
+        let (dampers, damper_ranges) = group(coordinates, dampers);
+        let tyres = tyres.into_iter().map(|(row, k, c)| (row, (k, c))).collect();
+        let (tyres, tyre_ranges) = group(coordinates, tyres);
+        let along = spring_ranges
+            .into_iter()
+            .zip(damper_ranges)
+            .zip(tyre_ranges)
+            .map(|((springs, dampers), tyres)| Along {
+                springs,
+                dampers,
+                tyres,
+            })
+            .collect();
+        let mut spring_at = vec![0; springs.len()];
+        for (at, (i, _)) in springs.iter().enumerate() {
+            spring_at[*i] = at;
+        }
+        Elements {
+            along,
+            springs,
+            dampers,
+            tyres: tyres.into_iter().map(|(i, (k, c))| (i, k, c)).collect(),
+            spring_at,
+        }
+    }
+
+    /// The force along coordinate `row` at (r, ṙ): tension of its springs
+    /// and dampers against, tyre contact force with; the dampers' and
+    /// tyres' powers into `out`, their values into the probe.
+    #[inline(always)]
+    fn force<const PROBE: bool>(
+        &mut self,
+        row: usize,
+        r: f64,
+        rd: f64,
+        out: &mut ElementOutputs,
+        p: &mut Probe,
+    ) -> f64 {
+        debug_assert!(row < self.along.len());
+        // SAFETY: `row` is a coordinate of the model (below `along.len()`),
+        // the ranges lie in the lists they index (`Elements::new`), and the
+        // model indices are below the lengths of the model's element lists,
+        // which `out` and `p` have.
+        unsafe {
+            let along = self.along.get_unchecked(row);
+            let mut fr = 0.0;
+            // Most coordinates carry one kind of element: skip the others'
+            // (empty) ranges without setting up their loops.
+            for at in along.springs.clone() {
+                let (i, law) = self.springs.get_unchecked(at);
+                let t = law.tension(r);
+                fr -= t;
+                if PROBE {
+                    *p.spring_force_n.get_unchecked_mut(*i) = t;
+                    *p.spring_extension_m.get_unchecked_mut(*i) = r;
+                }
+            }
+            for at in along.dampers.clone() {
+                let (i, law) = self.dampers.get_unchecked_mut(at);
+                let t = law.force(rd);
+                fr -= t;
+                let power = t * rd;
+                *out.damper_power.get_unchecked_mut(*i) = power;
+                if PROBE {
+                    *p.damper_force_n.get_unchecked_mut(*i) = t;
+                    *p.damper_velocity_mps.get_unchecked_mut(*i) = rd;
+                    *p.damper_power_w.get_unchecked_mut(*i) = power;
+                }
+            }
+            for at in along.tyres.clone() {
+                let (i, k, c) = *self.tyres.get_unchecked(at);
+                let input = *out.inputs.get_unchecked(i);
+                let d = input.height_m - r;
+                let dd = input.rate_mps - rd;
+                let f = if *out.contact.get_unchecked(i) {
+                    k * d + c * dd
+                } else {
+                    0.0
+                };
+                fr += f;
+                // Stored energy is ½ k max(Δ,0)²; everything else the tyre
+                // absorbs is dissipated: F Δ̇ − k Δ⁺ Δ̇ (≥ 0 in both modes).
+                let diss = (f - k * d.max(0.0)) * dd;
+                *out.tyre_dissipation.get_unchecked_mut(i) = diss;
+                *out.road_work.get_unchecked_mut(i) = f * input.rate_mps;
+                if PROBE {
+                    *p.tyre_force_n.get_unchecked_mut(i) = f;
+                    *p.tyre_compression_m.get_unchecked_mut(i) = d;
+                    *p.tyre_power_w.get_unchecked_mut(i) = diss;
+                }
+            }
+            fr
         }
     }
 }

@@ -140,15 +140,8 @@ impl Simulation {
         // that every step sees one cubic per tyre: the kinks of sampled
         // profiles and the ends of ramps fall between steps, never inside
         // one, and the integrator keeps its order.
-        let tyre_tracks: Vec<InputTrack> = model
-            .tyres
-            .iter()
-            .zip(tyre_tracks)
-            .map(|(t, tr)| match tr {
-                Track::Flat => InputTrack::Analytic(Track::Flat),
-                other => InputTrack::Aligned(AlignedTrack::new(&other, t.lag_m, settings)),
-            })
-            .collect();
+        let lags: Vec<f64> = model.tyres.iter().map(|t| t.lag_m).collect();
+        let tyre_tracks = aligned_tracks(tyre_tracks, &lags, settings);
         let inputs0: Vec<TyreInput> = model
             .tyres
             .iter()
@@ -249,8 +242,10 @@ struct AlignedTrack {
     x0: f64,
     dx: f64,
     inv_dx: f64,
-    /// (height m, slope –) at `x0 + k dx`.
-    points: Vec<[f64; 2]>,
+    /// (height m, slope –) at `x0 + (k − start) dx`: tyres that read the
+    /// same road a whole number of steps apart share the points.
+    points: std::sync::Arc<Vec<[f64; 2]>>,
+    start: usize,
 }
 
 /// Grid offset of step 0: the aligned grid starts two steps before the run.
@@ -258,9 +253,16 @@ const GRID_LEAD: usize = 2;
 
 impl AlignedTrack {
     fn new(track: &Track, lag_m: f64, set: &RunSettings) -> Self {
+        Self::sharing(track, lag_m, set, 0)
+    }
+
+    /// The grid of a tyre `lag_m` behind the leading axle, with `ahead`
+    /// more points at its end for tyres that read the same road that many
+    /// steps further on.
+    fn sharing(track: &Track, lag_m: f64, set: &RunSettings, ahead: usize) -> Self {
         let dx = set.speed_mps * set.dt_s;
         let x0 = -lag_m - GRID_LEAD as f64 * dx;
-        let n = (set.duration_s / set.dt_s).ceil() as usize + 6;
+        let n = (set.duration_s / set.dt_s).ceil() as usize + 6 + ahead;
         // One road evaluation per step: a noticeable share of a short run's
         // set-up, split over the cores.
         use rayon::prelude::*;
@@ -276,7 +278,20 @@ impl AlignedTrack {
             x0,
             dx,
             inv_dx: 1.0 / dx,
-            points,
+            points: std::sync::Arc::new(points),
+            start: 0,
+        }
+    }
+
+    /// The same points read by a tyre `steps` steps ahead of this one's
+    /// (its own grid starts at `x0`).
+    fn ahead_by(&self, steps: usize, x0: f64) -> Self {
+        AlignedTrack {
+            x0,
+            dx: self.dx,
+            inv_dx: self.inv_dx,
+            points: self.points.clone(),
+            start: self.start + steps,
         }
     }
 
@@ -284,7 +299,8 @@ impl AlignedTrack {
     fn eval(&self, x: f64) -> (f64, f64) {
         let s = (x - self.x0) * self.inv_dx;
         if s <= 0.0 {
-            return (self.points[0][0], self.points[0][1]);
+            let [h, slope] = self.points[self.start];
+            return (h, slope);
         }
         // Round to the nearest grid point when within rounding of it, so
         // that a step boundary never falls into the previous segment.
@@ -307,6 +323,7 @@ impl AlignedTrack {
     /// The (height, slope) at both ends of segment `i` (clamped at the end).
     #[inline]
     fn segment(&self, i: usize) -> ([f64; 2], [f64; 2]) {
+        let i = self.start + i;
         match self.points.get(i..i + 2) {
             Some(&[a, b]) => (a, b),
             _ => {
@@ -315,6 +332,56 @@ impl AlignedTrack {
             }
         }
     }
+}
+
+/// Each tyre's input on a grid aligned with the steps. Tyres that read the
+/// same sampled profile at positions a whole number of steps apart (the
+/// rear axle behind the front one, a right track shifted in time from the
+/// left) share one grid, built for the one furthest behind.
+fn aligned_tracks(tracks: Vec<Track>, lags: &[f64], set: &RunSettings) -> Vec<InputTrack> {
+    let dx = set.speed_mps * set.dt_s;
+    // How far behind on the profile each sampled track reads, m.
+    let behind = |j: usize| match &tracks[j] {
+        Track::Sampled { profile, offset_m } => Some((profile, lags[j] - offset_m)),
+        _ => None,
+    };
+    let mut out: Vec<Option<InputTrack>> = (0..tracks.len()).map(|_| None).collect();
+    for i in 0..tracks.len() {
+        if out[i].is_some() {
+            continue;
+        }
+        let Some((profile, e_i)) = behind(i) else {
+            out[i] = Some(match &tracks[i] {
+                Track::Flat => InputTrack::Analytic(Track::Flat),
+                other => InputTrack::Aligned(AlignedTrack::new(other, lags[i], set)),
+            });
+            continue;
+        };
+        // The tyres on the same profile a whole number of steps from this one.
+        let group: Vec<(usize, f64)> = (i..tracks.len())
+            .filter(|&j| out[j].is_none())
+            .filter_map(|j| {
+                let (p, e) = behind(j)?;
+                let steps = (e - e_i) / dx;
+                let whole = (steps - steps.round()).abs() <= 1e-9;
+                (std::sync::Arc::ptr_eq(p, profile) && whole).then_some((j, e))
+            })
+            .collect();
+        let &(last, e_last) = group
+            .iter()
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .expect("the group holds tyre i");
+        let ahead = |e: f64| ((e_last - e) / dx).round() as usize;
+        let most = group.iter().map(|&(_, e)| ahead(e)).max().unwrap_or(0);
+        let grid = AlignedTrack::sharing(&tracks[last], lags[last], set, most);
+        for &(j, e) in &group {
+            let x0 = -lags[j] - GRID_LEAD as f64 * dx;
+            out[j] = Some(InputTrack::Aligned(grid.ahead_by(ahead(e), x0)));
+        }
+    }
+    out.into_iter()
+        .map(|t| t.expect("every tyre has a track"))
+        .collect()
 }
 
 /// Weights of the cubic Hermite interpolant at a fraction `t` of a segment
@@ -1116,5 +1183,78 @@ fn reserve(out: &mut RunOutput, cap: usize, outputs: Outputs) {
         &mut e.residual_j,
     ] {
         v.reserve(cap_full);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::road::Profile;
+    use std::sync::Arc;
+
+    #[test]
+    fn tyres_a_whole_number_of_steps_apart_share_one_grid() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+        let heights: Vec<f64> = (0..4000).map(|_| rng.random_range(-0.01..0.01)).collect();
+        let profile = Arc::new(Profile::new(-30.0, 0.05, heights));
+        let track = |offset_m: f64| Track::Sampled {
+            profile: profile.clone(),
+            offset_m,
+        };
+        let set = RunSettings {
+            speed_mps: 20.0,
+            duration_s: 5.0,
+            dt_s: 1e-3,
+            ..Default::default()
+        };
+        // dx = 2 cm: front left, rear left 3.70 m behind, front right read
+        // 2 m behind (a time shift), and a tyre 3.71 m behind (not a whole
+        // number of steps: its own grid), and another profile.
+        let other = Arc::new(Profile::new(-30.0, 0.05, vec![0.001; 4000]));
+        let tracks = vec![
+            track(0.0),
+            track(0.0),
+            track(-2.0),
+            track(0.0),
+            Track::Sampled {
+                profile: other,
+                offset_m: 0.0,
+            },
+        ];
+        let lags = [0.0, 3.7, 0.0, 3.71, 0.0];
+        let aligned = aligned_tracks(tracks.clone(), &lags, &set);
+        let grid = |t: &InputTrack| match t {
+            InputTrack::Aligned(a) => (a.points.clone(), a.start),
+            InputTrack::Analytic(_) => panic!("sampled tracks are aligned"),
+        };
+        let (shared, _) = grid(&aligned[0]);
+        for i in [1, 2] {
+            assert!(Arc::ptr_eq(&grid(&aligned[i]).0, &shared), "tyre {i}");
+        }
+        for i in [3, 4] {
+            assert!(!Arc::ptr_eq(&grid(&aligned[i]).0, &shared), "tyre {i}");
+        }
+        // Every tyre reads what its own grid would hold, at every step and
+        // between steps.
+        for (i, (t, lag)) in tracks.iter().zip(lags).enumerate() {
+            let own = AlignedTrack::new(t, lag, &set);
+            let InputTrack::Aligned(a) = &aligned[i] else {
+                unreachable!()
+            };
+            for step in (0..5000).step_by(7) {
+                let (p, q) = (a.segment(step), own.segment(step));
+                for (x, y) in [p.0, p.1].iter().flatten().zip([q.0, q.1].iter().flatten()) {
+                    assert!(
+                        (x - y).abs() <= 1e-12 * (1.0 + y.abs()),
+                        "tyre {i} step {step}"
+                    );
+                }
+                let x = (step as f64 + 0.3) * 0.02 - lag;
+                let (shared, own) = (a.eval(x), own.eval(x));
+                let close = |x: f64, y: f64| (x - y).abs() <= 1e-12 * (1.0 + y.abs());
+                assert!(close(shared.0, own.0) && close(shared.1, own.1), "tyre {i}");
+            }
+        }
     }
 }

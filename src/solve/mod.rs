@@ -58,6 +58,18 @@ pub enum Outputs {
     Summary,
 }
 
+impl RunSettings {
+    /// Steps of the run: the duration over the step, rounded.
+    pub fn steps(&self) -> usize {
+        (self.duration_s / self.dt_s).round() as usize
+    }
+
+    /// Every how many steps a sample is recorded (at least 1).
+    pub fn every(&self) -> usize {
+        self.output_every.max(1)
+    }
+}
+
 impl Default for RunSettings {
     fn default() -> Self {
         RunSettings {
@@ -199,17 +211,15 @@ impl Simulation {
     /// Time of the last output sample, s.
     pub fn last_sample_s(&self) -> f64 {
         let set = &self.settings;
-        let steps = (set.duration_s / set.dt_s).round() as usize;
-        let every = set.output_every.max(1);
+        let (steps, every) = (set.steps(), set.every());
         (steps - steps % every) as f64 * set.dt_s
     }
 
     /// Spacing of the output samples, s.
     pub fn sample_interval_s(&self) -> f64 {
         let set = &self.settings;
-        let steps = (set.duration_s / set.dt_s).round() as usize;
-        let every = set.output_every.max(1);
-        if steps >= every {
+        let every = set.every();
+        if set.steps() >= every {
             every as f64 * set.dt_s
         } else {
             set.dt_s
@@ -262,7 +272,7 @@ impl AlignedTrack {
     fn sharing(track: &Track, lag_m: f64, set: &RunSettings, ahead: usize) -> Self {
         let dx = set.speed_mps * set.dt_s;
         let x0 = -lag_m - GRID_LEAD as f64 * dx;
-        let n = (set.duration_s / set.dt_s).ceil() as usize + 6 + ahead;
+        let n = set.steps() + 6 + ahead;
         // One road evaluation per step: a noticeable share of a short run's
         // set-up, split over the cores.
         use rayon::prelude::*;
@@ -780,8 +790,7 @@ impl<'s> Stepper<'s> {
         let lay = self.eval.layout;
         let n = lay.n;
         let len = self.len;
-        let steps = (set.duration_s / set.dt_s).round() as usize;
-        let every = set.output_every.max(1);
+        let (steps, every) = (set.steps(), set.every());
         let mut out = RunOutput::with_names(&sim.model);
         out.static_q = sim.equilibrium.q.clone();
         for (t, l) in out.tyres.iter_mut().zip(&sim.equilibrium.tyre_loads_n) {
@@ -1055,17 +1064,19 @@ impl<'s> Stepper<'s> {
         let full = sim.settings.outputs == Outputs::Full;
         let dy = &self.k[..self.len];
         out.time_s.push(t);
+        // The ledger (every mode): the tyres' dissipation and road work,
+        // then the dampers' dissipation.
+        let (mut dissipated, mut work) = (0.0, 0.0);
+        for i in 0..lay.n_tyres {
+            dissipated += y[lay.tyre_energy() + i];
+            work += y[lay.road_work() + i];
+        }
+        for i in 0..lay.n_dampers {
+            dissipated += y[lay.damper_energy() + i];
+        }
+        let (kinetic, potential) = (ke - e0.0, pe - e0.1);
+        out.ledger.update(kinetic, potential, dissipated, work);
         if sim.settings.outputs == Outputs::Summary {
-            // The same sums, in the same order, as below.
-            let (mut dissipated, mut work) = (0.0, 0.0);
-            for i in 0..lay.n_tyres {
-                dissipated += y[lay.tyre_energy() + i];
-                work += y[lay.road_work() + i];
-            }
-            for i in 0..lay.n_dampers {
-                dissipated += y[lay.damper_energy() + i];
-            }
-            out.ledger.update(ke - e0.0, pe - e0.1, dissipated, work);
             return;
         }
         let x = sim.settings.speed_mps * t;
@@ -1077,17 +1088,11 @@ impl<'s> Stepper<'s> {
             }
             d.acceleration.push(dy[n + i]);
         }
-        let mut dissipated = 0.0;
-        let mut work = 0.0;
         for (i, ts) in out.tyres.iter_mut().enumerate() {
             ts.force_n.push(probe.tyre_force_n[i]);
             ts.in_contact.push(probe.tyre_force_n[i] > 0.0);
             ts.damping_power_w.push(probe.tyre_power_w[i]);
-            let e = y[lay.tyre_energy() + i];
-            let w = y[lay.road_work() + i];
-            ts.damping_energy_j.push(e);
-            dissipated += e;
-            work += w;
+            ts.damping_energy_j.push(y[lay.tyre_energy() + i]);
             if full {
                 ts.deflection_m.push(probe.tyre_compression_m[i]);
                 let tyre = &sim.model.tyres[i];
@@ -1099,14 +1104,12 @@ impl<'s> Stepper<'s> {
                 };
                 ts.road_m.push(raw);
                 ts.road_effective_m.push(inputs[i].height_m);
-                ts.road_work_j.push(w);
+                ts.road_work_j.push(y[lay.road_work() + i]);
             }
         }
         for (i, ds) in out.dampers.iter_mut().enumerate() {
             ds.power_w.push(probe.damper_power_w[i]);
-            let e = y[lay.damper_energy() + i];
-            ds.energy_j.push(e);
-            dissipated += e;
+            ds.energy_j.push(y[lay.damper_energy() + i]);
             if full {
                 ds.force_n.push(probe.damper_force_n[i]);
                 ds.velocity_mps.push(probe.damper_velocity_mps[i]);
@@ -1119,8 +1122,6 @@ impl<'s> Stepper<'s> {
             ss.travel_m
                 .push(probe.spring_extension_m[i] - spring_static[i]);
         }
-        let (kinetic, potential) = (ke - e0.0, pe - e0.1);
-        out.ledger.update(kinetic, potential, dissipated, work);
         if full {
             let en = &mut out.energy;
             en.kinetic_j.push(kinetic);

@@ -656,8 +656,14 @@ pub fn point_acceleration(
         n = n.min(r.len());
     }
     (0..n)
-        .map(|i| heave[i] + pitch.map_or(0.0, |p| x_m * p[i]) + roll.map_or(0.0, |r| y_m * r[i]))
+        .map(|i| point_value(heave[i], pitch.map(|p| p[i]), roll.map(|r| r[i]), x_m, y_m))
         .collect()
+}
+
+/// [`point_acceleration`] at one instant.
+#[inline]
+pub fn point_value(heave: f64, pitch: Option<f64>, roll: Option<f64>, x_m: f64, y_m: f64) -> f64 {
+    heave + pitch.map_or(0.0, |p| x_m * p) + roll.map_or(0.0, |r| y_m * r)
 }
 
 /// `x > 0`, false for NaN (so `!positive(x)` also rejects NaN).

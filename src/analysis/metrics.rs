@@ -573,12 +573,13 @@ impl SampleSink for MetricsReducer {
         for c in &mut self.comfort {
             let a = match c.offset_m {
                 None => acc[c.heave],
-                // As `comfort::point_acceleration` forms it.
-                Some((x, y)) => {
-                    acc[c.heave]
-                        + c.pitch.map_or(0.0, |p| x * acc[p])
-                        + c.roll.map_or(0.0, |r| y * acc[r])
-                }
+                Some((x, y)) => super::comfort::point_value(
+                    acc[c.heave],
+                    c.pitch.map(|p| acc[p]),
+                    c.roll.map(|r| acc[r]),
+                    x,
+                    y,
+                ),
             };
             match &mut c.weighting {
                 ComfortInput::Streaming(w) => w.push(a),

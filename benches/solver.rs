@@ -15,7 +15,6 @@ use roadrig::solve::Simulation;
 
 #[path = "common/hand_rk4.rs"]
 mod hand;
-use hand::hand_rk4;
 
 fn preset_at(name: &str, set: &[&str]) -> preset::Preset {
     let p = Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -72,22 +71,9 @@ fn bench(c: &mut Criterion) {
                 roadrig::model::SpringLaw::Air { stiffness_npm, .. } => *stiffness_npm,
                 _ => unreachable!(),
             };
-            let set = &bus_rk4.settings;
-            let steps = (set.duration_s / set.dt_s).round() as usize;
             b.iter(|| {
                 let road = roadrig::run::build_road(&bus_rk4).unwrap();
-                hand_rk4(
-                    m.bodies[0].mass_kg,
-                    m.bodies[1].mass_kg,
-                    ks,
-                    m.tyres[0].stiffness_npm,
-                    m.tyres[0].damping_nspm,
-                    &m.dampers[0].law,
-                    &road.left,
-                    set.speed_mps,
-                    set.dt_s,
-                    steps,
-                )
+                hand::bus_corner(&bus_rk4, ks, &road.left)
             })
         },
     );

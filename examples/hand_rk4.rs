@@ -15,28 +15,21 @@ mod hand;
 fn main() -> anyhow::Result<()> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/bus-electric-rear.toml");
     let p = preset::load(&path, &Overrides::default())?;
+    // The air-spring rate at the load it carries (the sprung body's weight,
+    // one of the preset's table points), as roadrig's statics resolve it.
     let m = &p.model;
-    let set = &p.settings;
-    // The laden air-spring rate, which roadrig's statics resolve from the
-    // preset's rate-by-load table.
+    let load_n = m.bodies[0].mass_kg * m.gravity_mps2;
     let ks = match &m.springs[0].law {
-        roadrig::model::SpringLaw::Air { rate_by_load, .. } => rate_by_load[1].1,
+        roadrig::model::SpringLaw::Air { rate_by_load, .. } => rate_by_load
+            .iter()
+            .find(|(load, _)| (load - load_n).abs() <= 1e-9 * load_n)
+            .map(|&(_, rate)| rate)
+            .ok_or_else(|| anyhow::anyhow!("no rate for the load {load_n} N"))?,
         other => anyhow::bail!("expected the bus's air spring, found {other:?}"),
     };
     let road = roadrig::run::build_road(&p)?;
-    let steps = (set.duration_s / set.dt_s).round() as usize;
-    let sum = hand::hand_rk4(
-        m.bodies[0].mass_kg,
-        m.bodies[1].mass_kg,
-        ks,
-        m.tyres[0].stiffness_npm,
-        m.tyres[0].damping_nspm,
-        &m.dampers[0].law,
-        &road.left,
-        set.speed_mps,
-        set.dt_s,
-        steps,
-    );
+    let steps = p.settings.steps();
+    let sum = hand::bus_corner(&p, ks, &road.left);
     println!("{steps} RK4 steps; sum of the wheel's height {sum:.6} m");
     Ok(())
 }

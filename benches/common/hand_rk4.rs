@@ -3,6 +3,8 @@
 //! (`examples/hand_rk4.rs`) measure roadrig against.
 
 use roadrig::model::DamperLaw;
+use roadrig::preset::Preset;
+use roadrig::road::Track;
 
 /// The bus corner written out by hand: 2 DOF, RK4, tabulated damper, the
 /// same road (sampled, linear interpolation); it returns the sum of the
@@ -15,7 +17,7 @@ pub fn hand_rk4(
     kt: f64,
     ct: f64,
     damper: &DamperLaw,
-    road: &roadrig::road::Track,
+    road: &Track,
     v: f64,
     dt: f64,
     steps: usize,
@@ -46,4 +48,23 @@ pub fn hand_rk4(
         acc += y[1];
     }
     acc
+}
+
+/// [`hand_rk4`] for the bus corner of preset `p` (2 DOF: sprung body, then
+/// wheel; one air spring of rate `ks` N/m, one damper, one tyre) on `road`,
+/// over the preset's whole run.
+pub fn bus_corner(p: &Preset, ks: f64, road: &Track) -> f64 {
+    let (m, set) = (&p.model, &p.settings);
+    hand_rk4(
+        m.bodies[0].mass_kg,
+        m.bodies[1].mass_kg,
+        ks,
+        m.tyres[0].stiffness_npm,
+        m.tyres[0].damping_nspm,
+        &m.dampers[0].law,
+        road,
+        set.speed_mps,
+        set.dt_s,
+        set.steps(),
+    )
 }

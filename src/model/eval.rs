@@ -662,6 +662,43 @@ struct Elements {
     tyres: Vec<(usize, f64, f64)>,
     /// Where each spring (model order) is in `springs`.
     spring_at: Vec<usize>,
+    /// Per coordinate, what it carries: the two common cases take a
+    /// straight-line kernel instead of walking the ranges in `along`.
+    shape: Vec<Shape>,
+}
+
+/// What a coordinate carries, for [`Elements::force`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Shape {
+    /// One linear spring (model index `spring`, rate k) and one damper (at
+    /// `damper` in `Elements::dampers`), nothing else: a suspension corner.
+    SpringDamper {
+        k: f64,
+        spring: usize,
+        damper: usize,
+    },
+    /// One tyre (at `tyre` in `Elements::tyres`), nothing else.
+    Tyre { tyre: usize },
+    /// Anything else: the element lists' ranges in `along`.
+    Lists,
+}
+
+impl Shape {
+    fn of(along: &Along, springs: &[(usize, SpringKernel)]) -> Self {
+        let (s, d, t) = (&along.springs, &along.dampers, &along.tyres);
+        match (s.len(), d.len(), t.len()) {
+            (1, 1, 0) => match springs[s.start] {
+                (spring, SpringKernel::Linear { k }) => Shape::SpringDamper {
+                    k,
+                    spring,
+                    damper: d.start,
+                },
+                _ => Shape::Lists,
+            },
+            (0, 0, 1) => Shape::Tyre { tyre: t.start },
+            _ => Shape::Lists,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Default)]
@@ -683,7 +720,7 @@ impl Elements {
         let (dampers, damper_ranges) = group(coordinates, dampers);
         let tyres = tyres.into_iter().map(|(row, k, c)| (row, (k, c))).collect();
         let (tyres, tyre_ranges) = group(coordinates, tyres);
-        let along = spring_ranges
+        let along: Vec<Along> = spring_ranges
             .into_iter()
             .zip(damper_ranges)
             .zip(tyre_ranges)
@@ -693,6 +730,7 @@ impl Elements {
                 tyres,
             })
             .collect();
+        let shape = along.iter().map(|a| Shape::of(a, &springs)).collect();
         let mut spring_at = vec![0; springs.len()];
         for (at, (i, _)) in springs.iter().enumerate() {
             spring_at[*i] = at;
@@ -703,12 +741,15 @@ impl Elements {
             dampers,
             tyres: tyres.into_iter().map(|(i, (k, c))| (i, k, c)).collect(),
             spring_at,
+            shape,
         }
     }
 
     /// The force along coordinate `row` at (r, ṙ): tension of its springs
     /// and dampers against, tyre contact force with; the dampers' and
-    /// tyres' powers into `out`, their values into the probe.
+    /// tyres' powers into `out`, their values into the probe. The sums run
+    /// in the same order whatever the coordinate's shape: springs, dampers,
+    /// tyres, each in model order.
     #[inline(always)]
     fn force<const PROBE: bool>(
         &mut self,
@@ -718,60 +759,110 @@ impl Elements {
         out: &mut ElementOutputs,
         p: &mut Probe,
     ) -> f64 {
-        debug_assert!(row < self.along.len());
-        // SAFETY: `row` is a coordinate of the model (below `along.len()`),
-        // the ranges lie in the lists they index (`Elements::new`), and the
-        // model indices are below the lengths of the model's element lists,
-        // which `out` and `p` have.
+        debug_assert!(row < self.along.len() && row < self.shape.len());
+        // SAFETY: `row` is a coordinate of the model (below `along.len()`
+        // and `shape.len()`), the ranges and the shapes' positions lie in
+        // the lists they index (`Elements::new`), and the model indices are
+        // below the lengths of the model's element lists, which `out` and
+        // `p` have.
         unsafe {
-            let along = self.along.get_unchecked(row);
-            let mut fr = 0.0;
-            // Most coordinates carry one kind of element: skip the others'
-            // (empty) ranges without setting up their loops.
-            for at in along.springs.clone() {
-                let (i, law) = self.springs.get_unchecked(at);
-                let t = law.tension(r);
-                fr -= t;
-                if PROBE {
-                    *p.spring_force_n.get_unchecked_mut(*i) = t;
-                    *p.spring_extension_m.get_unchecked_mut(*i) = r;
+            match *self.shape.get_unchecked(row) {
+                Shape::SpringDamper { k, spring, damper } => {
+                    let t = k * r;
+                    if PROBE {
+                        *p.spring_force_n.get_unchecked_mut(spring) = t;
+                        *p.spring_extension_m.get_unchecked_mut(spring) = r;
+                    }
+                    (0.0 - t) - self.damper::<PROBE>(damper, rd, out, p)
+                }
+                Shape::Tyre { tyre } => self.tyre::<PROBE>(tyre, r, rd, out, p),
+                Shape::Lists => {
+                    let along = self.along.get_unchecked(row).clone();
+                    let mut fr = 0.0;
+                    for at in along.springs {
+                        let (i, law) = self.springs.get_unchecked(at);
+                        let t = law.tension(r);
+                        fr -= t;
+                        if PROBE {
+                            *p.spring_force_n.get_unchecked_mut(*i) = t;
+                            *p.spring_extension_m.get_unchecked_mut(*i) = r;
+                        }
+                    }
+                    for at in along.dampers {
+                        fr -= self.damper::<PROBE>(at, rd, out, p);
+                    }
+                    for at in along.tyres {
+                        fr += self.tyre::<PROBE>(at, r, rd, out, p);
+                    }
+                    fr
                 }
             }
-            for at in along.dampers.clone() {
-                let (i, law) = self.dampers.get_unchecked_mut(at);
-                let t = law.force(rd);
-                fr -= t;
-                let power = t * rd;
-                *out.damper_power.get_unchecked_mut(*i) = power;
-                if PROBE {
-                    *p.damper_force_n.get_unchecked_mut(*i) = t;
-                    *p.damper_velocity_mps.get_unchecked_mut(*i) = rd;
-                    *p.damper_power_w.get_unchecked_mut(*i) = power;
-                }
+        }
+    }
+
+    /// The tension of the damper at `at` in `dampers` at extension rate
+    /// `rd`; its power into `out`.
+    ///
+    /// # Safety
+    /// `at` is below `dampers.len()`; `out` and `p` have the model's
+    /// element lists' lengths.
+    #[inline(always)]
+    unsafe fn damper<const PROBE: bool>(
+        &mut self,
+        at: usize,
+        rd: f64,
+        out: &mut ElementOutputs,
+        p: &mut Probe,
+    ) -> f64 {
+        unsafe {
+            let (i, law) = self.dampers.get_unchecked_mut(at);
+            let t = law.force(rd);
+            let power = t * rd;
+            *out.damper_power.get_unchecked_mut(*i) = power;
+            if PROBE {
+                *p.damper_force_n.get_unchecked_mut(*i) = t;
+                *p.damper_velocity_mps.get_unchecked_mut(*i) = rd;
+                *p.damper_power_w.get_unchecked_mut(*i) = power;
             }
-            for at in along.tyres.clone() {
-                let (i, k, c) = *self.tyres.get_unchecked(at);
-                let input = *out.inputs.get_unchecked(i);
-                let d = input.height_m - r;
-                let dd = input.rate_mps - rd;
-                let f = if *out.contact.get_unchecked(i) {
-                    k * d + c * dd
-                } else {
-                    0.0
-                };
-                fr += f;
-                // Stored energy is ½ k max(Δ,0)²; everything else the tyre
-                // absorbs is dissipated: F Δ̇ − k Δ⁺ Δ̇ (≥ 0 in both modes).
-                let diss = (f - k * d.max(0.0)) * dd;
-                *out.tyre_dissipation.get_unchecked_mut(i) = diss;
-                *out.road_work.get_unchecked_mut(i) = f * input.rate_mps;
-                if PROBE {
-                    *p.tyre_force_n.get_unchecked_mut(i) = f;
-                    *p.tyre_compression_m.get_unchecked_mut(i) = d;
-                    *p.tyre_power_w.get_unchecked_mut(i) = diss;
-                }
+            t
+        }
+    }
+
+    /// The contact force of the tyre at `at` in `tyres` at wheel-minus-
+    /// surface coordinate (r, ṙ); its dissipation and road work into `out`.
+    ///
+    /// # Safety
+    /// As [`Self::damper`], for `tyres`.
+    #[inline(always)]
+    unsafe fn tyre<const PROBE: bool>(
+        &self,
+        at: usize,
+        r: f64,
+        rd: f64,
+        out: &mut ElementOutputs,
+        p: &mut Probe,
+    ) -> f64 {
+        unsafe {
+            let (i, k, c) = *self.tyres.get_unchecked(at);
+            let input = *out.inputs.get_unchecked(i);
+            let d = input.height_m - r;
+            let dd = input.rate_mps - rd;
+            let f = if *out.contact.get_unchecked(i) {
+                k * d + c * dd
+            } else {
+                0.0
+            };
+            // Stored energy is ½ k max(Δ,0)²; everything else the tyre
+            // absorbs is dissipated: F Δ̇ − k Δ⁺ Δ̇ (≥ 0 in both modes).
+            let diss = (f - k * d.max(0.0)) * dd;
+            *out.tyre_dissipation.get_unchecked_mut(i) = diss;
+            *out.road_work.get_unchecked_mut(i) = f * input.rate_mps;
+            if PROBE {
+                *p.tyre_force_n.get_unchecked_mut(i) = f;
+                *p.tyre_compression_m.get_unchecked_mut(i) = d;
+                *p.tyre_power_w.get_unchecked_mut(i) = diss;
             }
-            fr
+            f
         }
     }
 }
@@ -848,11 +939,35 @@ mod tests {
             });
         }
         for (name, axle, x) in [("front", front, 0.0), ("rear", rear, -4.0)] {
+            // The rear spring has stops and the front a second damper: their
+            // coordinates take the element lists, the others a kernel.
+            let law = if name == "rear" {
+                SpringLaw::Stops {
+                    stiffness_npm: 4e5,
+                    bump_clearance_m: 0.005,
+                    bump_stiffness_npm: 2e6,
+                    rebound_clearance_m: 0.005,
+                    rebound_stiffness_npm: 1e6,
+                    bump_at_m: -0.005,
+                    rebound_at_m: 0.005,
+                }
+            } else {
+                dampers.push(Damper {
+                    name: "front_extra".into(),
+                    role: DamperRole::Suspension,
+                    upper: b.point(chassis, x, 0.0),
+                    lower: b.at(axle),
+                    law: DamperLaw::Linear {
+                        coefficient_nspm: 5e3,
+                    },
+                });
+                SpringLaw::Linear { stiffness_npm: 4e5 }
+            };
             springs.push(Spring {
                 name: name.into(),
                 upper: b.point(chassis, x, 0.0),
                 lower: b.at(axle),
-                law: SpringLaw::Linear { stiffness_npm: 4e5 },
+                law,
             });
             dampers.push(Damper {
                 name: name.into(),
@@ -889,6 +1004,15 @@ mod tests {
         assert!(
             !eval.coords.rest.is_empty() && !eval.coords.pairs.is_empty(),
             "the model exercises all chunk kinds"
+        );
+        let shapes = &eval.elements.shape;
+        assert!(
+            shapes.contains(&Shape::Lists)
+                && shapes.contains(&Shape::Tyre { tyre: 0 })
+                && shapes
+                    .iter()
+                    .any(|s| matches!(s, Shape::SpringDamper { .. })),
+            "the model exercises every shape: {shapes:?}"
         );
         let lay = eval.layout;
         let n = lay.n;

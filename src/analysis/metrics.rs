@@ -254,9 +254,17 @@ impl MetricsReducer {
             }
         }
         let several = axles.len() > 1;
+        // The window's samples, reserved at once: the histories of a long
+        // run are megabytes, and growing them would copy and fault pages in
+        // again and again.
+        let samples = if to_s >= from_s {
+            ((to_s - from_s.max(0.0)) / dt_s).floor() as usize + 2
+        } else {
+            0
+        };
         if several {
             for a in &mut axles {
-                a.history_n = Some(Vec::new());
+                a.history_n = Some(Vec::with_capacity(samples));
             }
         }
         let energy = |name: String, kind: &str| EnergyReduction {
@@ -333,7 +341,7 @@ impl MetricsReducer {
             last_s: 0.0,
             tyres,
             axles,
-            distances_m: several.then(Vec::new),
+            distances_m: several.then(|| Vec::with_capacity(samples)),
             energies,
             comfort,
             bodies,

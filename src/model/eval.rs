@@ -436,6 +436,7 @@ pub struct Evaluator<'m> {
     /// for scattering its other terms last).
     fr: Vec<f64>,
     elements: Elements,
+    kernels: Kernels,
     /// (coordinate of wheel minus road surface, stiffness N/m, damping
     /// N s/m) per tyre; the surface is the pavement mass or the rigid road.
     tyres: Vec<(usize, f64, f64)>,
@@ -484,6 +485,8 @@ impl<'m> Evaluator<'m> {
             })
             .collect();
         let m = coords.len();
+        let elements = Elements::new(m, springs, dampers, tyres.clone());
+        let kernels = Kernels::new(&coords, &elements);
         Evaluator {
             model,
             layout: Layout::of(model),
@@ -492,7 +495,8 @@ impl<'m> Evaluator<'m> {
             gravity_force,
             coords,
             fr: vec![0.0; m],
-            elements: Elements::new(m, springs, dampers, tyres.clone()),
+            elements,
+            kernels,
             tyres,
             probe: Probe::for_model(model),
         }
@@ -554,19 +558,41 @@ impl<'m> Evaluator<'m> {
             road_work: &mut rest[..nt],
         };
         let (el, p, coords) = (&mut self.elements, &mut self.probe, &self.coords);
+        let kernels = &self.kernels;
         // `forces` holds the gravity forces between evaluations: the last
         // loop resets it (short loops instead of library copies).
         let forces = &mut self.forces[..n];
         // Each coordinate, the force along it from its elements, and that
-        // force scattered to the DOFs, in one pass: pairs, then the first
-        // four terms of the longer coordinates, then their other terms
-        // (the order in which the forces add up stays the same).
-        for ch in &coords.pairs {
-            let (r, rd) = ch.apply(q, v);
-            let f = el.force::<PROBE>(ch.row, r, rd, &mut out, p);
-            ch.scatter(f, forces);
+        // force scattered to the DOFs, kind by kind (see `Kernels` for the
+        // order); the longer coordinates' terms past the fourth last.
+        // SAFETY: the kernels' chunks hold DOFs below n (`Coordinates::add`)
+        // and their model indices come from the model's element lists,
+        // whose lengths `out` and `p` have.
+        unsafe {
+            for c in &kernels.corner_pairs {
+                c.add_force::<PROBE>(q, v, forces, el, &mut out, p);
+            }
+            for c in &kernels.tabled_pairs {
+                c.add_force::<PROBE>(q, v, forces, el, &mut out, p);
+            }
+            for ch in &kernels.other_pairs {
+                let (r, rd) = ch.apply(q, v);
+                let f = el.force::<PROBE>(ch.row, r, rd, &mut out, p);
+                ch.scatter(f, forces);
+            }
+            for t in &kernels.tyre_pairs {
+                let (r, rd) = t.at.apply(q, v);
+                let f = tyre_force::<PROBE>(t.tyre, t.k, t.c, r, rd, &mut out, p);
+                t.at.scatter(f, forces);
+            }
+            for c in &kernels.corner_quads {
+                c.add_force::<PROBE>(q, v, forces, el, &mut out, p);
+            }
+            for c in &kernels.tabled_quads {
+                c.add_force::<PROBE>(q, v, forces, el, &mut out, p);
+            }
         }
-        for (ch, more) in coords.quads.iter().zip(&coords.rest_of) {
+        for (ch, more) in &kernels.other_quads {
             let (mut r, mut rd) = ch.apply(q, v);
             for part in &coords.rest[more.clone()] {
                 let (a, b) = part.apply(q, v);
@@ -662,43 +688,6 @@ struct Elements {
     tyres: Vec<(usize, f64, f64)>,
     /// Where each spring (model order) is in `springs`.
     spring_at: Vec<usize>,
-    /// Per coordinate, what it carries: the two common cases take a
-    /// straight-line kernel instead of walking the ranges in `along`.
-    shape: Vec<Shape>,
-}
-
-/// What a coordinate carries, for [`Elements::force`].
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Shape {
-    /// One linear spring (model index `spring`, rate k) and one damper (at
-    /// `damper` in `Elements::dampers`), nothing else: a suspension corner.
-    SpringDamper {
-        k: f64,
-        spring: usize,
-        damper: usize,
-    },
-    /// One tyre (at `tyre` in `Elements::tyres`), nothing else.
-    Tyre { tyre: usize },
-    /// Anything else: the element lists' ranges in `along`.
-    Lists,
-}
-
-impl Shape {
-    fn of(along: &Along, springs: &[(usize, SpringKernel)]) -> Self {
-        let (s, d, t) = (&along.springs, &along.dampers, &along.tyres);
-        match (s.len(), d.len(), t.len()) {
-            (1, 1, 0) => match springs[s.start] {
-                (spring, SpringKernel::Linear { k }) => Shape::SpringDamper {
-                    k,
-                    spring,
-                    damper: d.start,
-                },
-                _ => Shape::Lists,
-            },
-            (0, 0, 1) => Shape::Tyre { tyre: t.start },
-            _ => Shape::Lists,
-        }
-    }
 }
 
 #[derive(Debug, Clone, Default)]
@@ -730,7 +719,6 @@ impl Elements {
                 tyres,
             })
             .collect();
-        let shape = along.iter().map(|a| Shape::of(a, &springs)).collect();
         let mut spring_at = vec![0; springs.len()];
         for (at, (i, _)) in springs.iter().enumerate() {
             spring_at[*i] = at;
@@ -741,15 +729,13 @@ impl Elements {
             dampers,
             tyres: tyres.into_iter().map(|(i, (k, c))| (i, k, c)).collect(),
             spring_at,
-            shape,
         }
     }
 
-    /// The force along coordinate `row` at (r, ṙ): tension of its springs
-    /// and dampers against, tyre contact force with; the dampers' and
-    /// tyres' powers into `out`, their values into the probe. The sums run
-    /// in the same order whatever the coordinate's shape: springs, dampers,
-    /// tyres, each in model order.
+    /// The force along coordinate `row` at (r, ṙ) from the element lists:
+    /// tension of its springs and dampers against, tyre contact force
+    /// with; the dampers' and tyres' powers into `out`, their values into
+    /// the probe.
     #[inline(always)]
     fn force<const PROBE: bool>(
         &mut self,
@@ -759,44 +745,31 @@ impl Elements {
         out: &mut ElementOutputs,
         p: &mut Probe,
     ) -> f64 {
-        debug_assert!(row < self.along.len() && row < self.shape.len());
-        // SAFETY: `row` is a coordinate of the model (below `along.len()`
-        // and `shape.len()`), the ranges and the shapes' positions lie in
-        // the lists they index (`Elements::new`), and the model indices are
-        // below the lengths of the model's element lists, which `out` and
-        // `p` have.
+        debug_assert!(row < self.along.len());
+        // SAFETY: `row` is a coordinate of the model (below `along.len()`),
+        // the ranges lie in the lists they index (`Elements::new`), and the
+        // model indices are below the lengths of the model's element lists,
+        // which `out` and `p` have.
         unsafe {
-            match *self.shape.get_unchecked(row) {
-                Shape::SpringDamper { k, spring, damper } => {
-                    let t = k * r;
-                    if PROBE {
-                        *p.spring_force_n.get_unchecked_mut(spring) = t;
-                        *p.spring_extension_m.get_unchecked_mut(spring) = r;
-                    }
-                    (0.0 - t) - self.damper::<PROBE>(damper, rd, out, p)
-                }
-                Shape::Tyre { tyre } => self.tyre::<PROBE>(tyre, r, rd, out, p),
-                Shape::Lists => {
-                    let along = self.along.get_unchecked(row).clone();
-                    let mut fr = 0.0;
-                    for at in along.springs {
-                        let (i, law) = self.springs.get_unchecked(at);
-                        let t = law.tension(r);
-                        fr -= t;
-                        if PROBE {
-                            *p.spring_force_n.get_unchecked_mut(*i) = t;
-                            *p.spring_extension_m.get_unchecked_mut(*i) = r;
-                        }
-                    }
-                    for at in along.dampers {
-                        fr -= self.damper::<PROBE>(at, rd, out, p);
-                    }
-                    for at in along.tyres {
-                        fr += self.tyre::<PROBE>(at, r, rd, out, p);
-                    }
-                    fr
+            let along = self.along.get_unchecked(row).clone();
+            let mut fr = 0.0;
+            for at in along.springs {
+                let (i, law) = self.springs.get_unchecked(at);
+                let t = law.tension(r);
+                fr -= t;
+                if PROBE {
+                    *p.spring_force_n.get_unchecked_mut(*i) = t;
+                    *p.spring_extension_m.get_unchecked_mut(*i) = r;
                 }
             }
+            for at in along.dampers {
+                fr -= self.damper::<PROBE>(at, rd, out, p);
+            }
+            for at in along.tyres {
+                let (i, k, c) = *self.tyres.get_unchecked(at);
+                fr += tyre_force::<PROBE>(i, k, c, r, rd, out, p);
+            }
+            fr
         }
     }
 
@@ -827,42 +800,285 @@ impl Elements {
             t
         }
     }
+}
 
-    /// The contact force of the tyre at `at` in `tyres` at wheel-minus-
-    /// surface coordinate (r, ṙ); its dissipation and road work into `out`.
+/// The contact force of tyre `i` (model index; stiffness k, damping c) at
+/// wheel-minus-surface coordinate (r, ṙ); its dissipation and road work
+/// into `out`, its values into the probe.
+///
+/// # Safety
+/// `i` is below the model's tyre count, which `out` and `p` have.
+#[inline(always)]
+unsafe fn tyre_force<const PROBE: bool>(
+    i: usize,
+    k: f64,
+    c: f64,
+    r: f64,
+    rd: f64,
+    out: &mut ElementOutputs,
+    p: &mut Probe,
+) -> f64 {
+    unsafe {
+        let input = *out.inputs.get_unchecked(i);
+        let d = input.height_m - r;
+        let dd = input.rate_mps - rd;
+        let f = if *out.contact.get_unchecked(i) {
+            k * d + c * dd
+        } else {
+            0.0
+        };
+        // Stored energy is ½ k max(Δ,0)²; everything else the tyre
+        // absorbs is dissipated: F Δ̇ − k Δ⁺ Δ̇ (≥ 0 in both modes).
+        let diss = (f - k * d.max(0.0)) * dd;
+        *out.tyre_dissipation.get_unchecked_mut(i) = diss;
+        *out.road_work.get_unchecked_mut(i) = f * input.rate_mps;
+        if PROBE {
+            *p.tyre_force_n.get_unchecked_mut(i) = f;
+            *p.tyre_compression_m.get_unchecked_mut(i) = d;
+            *p.tyre_power_w.get_unchecked_mut(i) = diss;
+        }
+        f
+    }
+}
+
+/// The coordinates sorted by what they carry, each kind in a list of its
+/// own that the right-hand side evaluates in a straight loop: the common
+/// shapes (a linear spring with a damper beside it, a tyre alone) without
+/// walking element lists.
+///
+/// The lists run in the order in which coordinates are made (springs',
+/// then dampers', then tyres'): pairs — corners, corners with tabulated
+/// dampers, others, tyres — then the longer coordinates in the same order
+/// without tyres. So the forces add up as they did coordinate by
+/// coordinate, bit for bit, unless a model interleaves kinds (say a spring
+/// with stops among linear ones), where the order of two additions may
+/// change in the last bit.
+#[derive(Debug, Clone, Default)]
+struct Kernels {
+    corner_pairs: Vec<Corner<2, TwoRate>>,
+    tabled_pairs: Vec<Corner<2, Listed>>,
+    other_pairs: Vec<Chunk<2>>,
+    tyre_pairs: Vec<TyreKernel>,
+    corner_quads: Vec<Corner<4, TwoRate>>,
+    tabled_quads: Vec<Corner<4, Listed>>,
+    /// Other coordinates of three or more terms, each with its chunks
+    /// past the fourth term in `Coordinates::rest`.
+    other_quads: Vec<(Chunk<4>, std::ops::Range<usize>)>,
+}
+
+/// One linear spring and one damper along a coordinate of at most `W`
+/// terms (a suspension corner, a cab mount).
+#[derive(Debug, Clone, Copy)]
+struct Corner<const W: usize, D> {
+    at: Chunk<W>,
+    /// Spring rate, N/m.
+    k: f64,
+    damping: D,
+    /// Model indices of the spring and the damper.
+    spring: usize,
+    damper: usize,
+}
+
+/// A damper's tension at extension rate ṙ, N, for [`Corner`].
+trait Damping {
+    /// # Safety
+    /// A [`Listed`] damper's position is below `el.dampers.len()`.
+    unsafe fn tension(&self, rd: f64, el: &mut Elements) -> f64;
+}
+
+/// Linear or two-rate damping, N s/m (equal rates: linear).
+#[derive(Debug, Clone, Copy)]
+struct TwoRate {
+    extension: f64,
+    compression: f64,
+}
+
+impl Damping for TwoRate {
+    #[inline(always)]
+    unsafe fn tension(&self, rd: f64, _: &mut Elements) -> f64 {
+        let c = if rd >= 0.0 {
+            self.extension
+        } else {
+            self.compression
+        };
+        c * rd
+    }
+}
+
+/// Any other damper law: the damper at `at` in `Elements::dampers`
+/// (tables keep their last segment there).
+#[derive(Debug, Clone, Copy)]
+struct Listed {
+    at: usize,
+}
+
+impl Damping for Listed {
+    #[inline(always)]
+    unsafe fn tension(&self, rd: f64, el: &mut Elements) -> f64 {
+        unsafe { el.dampers.get_unchecked_mut(self.at).1.force(rd) }
+    }
+}
+
+/// A tyre alone on a coordinate of at most two terms.
+#[derive(Debug, Clone, Copy)]
+struct TyreKernel {
+    at: Chunk<2>,
+    k: f64,
+    c: f64,
+    /// Model index.
+    tyre: usize,
+}
+
+/// What a coordinate carries, when it is a kernel's.
+enum Carries {
+    Corner {
+        k: f64,
+        damping: Result<TwoRate, Listed>,
+        spring: usize,
+        damper: usize,
+    },
+    Tyre {
+        k: f64,
+        c: f64,
+        tyre: usize,
+    },
+    Other,
+}
+
+impl Kernels {
+    fn new(coords: &Coordinates, el: &Elements) -> Self {
+        let carries = |row: usize| {
+            let a = &el.along[row];
+            match (a.springs.len(), a.dampers.len(), a.tyres.len()) {
+                (1, 1, 0) => {
+                    let (spring, law) = &el.springs[a.springs.start];
+                    let (damper, damping) = &el.dampers[a.dampers.start];
+                    let damping = match *damping {
+                        DamperKernel::Linear { c } => Ok(TwoRate {
+                            extension: c,
+                            compression: c,
+                        }),
+                        DamperKernel::Asymmetric {
+                            compression,
+                            extension,
+                        } => Ok(TwoRate {
+                            extension,
+                            compression,
+                        }),
+                        DamperKernel::Table { .. } => Err(Listed {
+                            at: a.dampers.start,
+                        }),
+                    };
+                    match *law {
+                        SpringKernel::Linear { k } => Carries::Corner {
+                            k,
+                            damping,
+                            spring: *spring,
+                            damper: *damper,
+                        },
+                        SpringKernel::Stops { .. } => Carries::Other,
+                    }
+                }
+                (0, 0, 1) => {
+                    let (tyre, k, c) = el.tyres[a.tyres.start];
+                    Carries::Tyre { k, c, tyre }
+                }
+                _ => Carries::Other,
+            }
+        };
+        let mut kernels = Kernels::default();
+        for &at in &coords.pairs {
+            match carries(at.row) {
+                Carries::Corner {
+                    k,
+                    damping,
+                    spring,
+                    damper,
+                } => match damping {
+                    Ok(damping) => kernels.corner_pairs.push(Corner {
+                        at,
+                        k,
+                        damping,
+                        spring,
+                        damper,
+                    }),
+                    Err(damping) => kernels.tabled_pairs.push(Corner {
+                        at,
+                        k,
+                        damping,
+                        spring,
+                        damper,
+                    }),
+                },
+                Carries::Tyre { k, c, tyre } => {
+                    kernels.tyre_pairs.push(TyreKernel { at, k, c, tyre })
+                }
+                Carries::Other => kernels.other_pairs.push(at),
+            }
+        }
+        for (&at, more) in coords.quads.iter().zip(&coords.rest_of) {
+            match carries(at.row) {
+                Carries::Corner {
+                    k,
+                    damping,
+                    spring,
+                    damper,
+                } if more.is_empty() => match damping {
+                    Ok(damping) => kernels.corner_quads.push(Corner {
+                        at,
+                        k,
+                        damping,
+                        spring,
+                        damper,
+                    }),
+                    Err(damping) => kernels.tabled_quads.push(Corner {
+                        at,
+                        k,
+                        damping,
+                        spring,
+                        damper,
+                    }),
+                },
+                _ => kernels.other_quads.push((at, more.clone())),
+            }
+        }
+        kernels
+    }
+}
+
+impl<const W: usize, D: Damping> Corner<W, D> {
+    /// The force along the corner's coordinate at (q, q̇), scattered to the
+    /// DOFs; the damper's power into `out`, the values into the probe.
     ///
     /// # Safety
-    /// As [`Self::damper`], for `tyres`.
+    /// As [`Chunk::apply`]; the model indices are below the lengths of
+    /// the model's element lists, which `out` and `p` have, and a listed
+    /// damper is in `el`.
     #[inline(always)]
-    unsafe fn tyre<const PROBE: bool>(
+    unsafe fn add_force<const PROBE: bool>(
         &self,
-        at: usize,
-        r: f64,
-        rd: f64,
+        q: &[f64],
+        v: &[f64],
+        forces: &mut [f64],
+        el: &mut Elements,
         out: &mut ElementOutputs,
         p: &mut Probe,
-    ) -> f64 {
+    ) {
+        let (r, rd) = self.at.apply(q, v);
+        let t = self.k * r;
         unsafe {
-            let (i, k, c) = *self.tyres.get_unchecked(at);
-            let input = *out.inputs.get_unchecked(i);
-            let d = input.height_m - r;
-            let dd = input.rate_mps - rd;
-            let f = if *out.contact.get_unchecked(i) {
-                k * d + c * dd
-            } else {
-                0.0
-            };
-            // Stored energy is ½ k max(Δ,0)²; everything else the tyre
-            // absorbs is dissipated: F Δ̇ − k Δ⁺ Δ̇ (≥ 0 in both modes).
-            let diss = (f - k * d.max(0.0)) * dd;
-            *out.tyre_dissipation.get_unchecked_mut(i) = diss;
-            *out.road_work.get_unchecked_mut(i) = f * input.rate_mps;
+            let td = self.damping.tension(rd, el);
+            let power = td * rd;
+            *out.damper_power.get_unchecked_mut(self.damper) = power;
             if PROBE {
-                *p.tyre_force_n.get_unchecked_mut(i) = f;
-                *p.tyre_compression_m.get_unchecked_mut(i) = d;
-                *p.tyre_power_w.get_unchecked_mut(i) = diss;
+                *p.spring_force_n.get_unchecked_mut(self.spring) = t;
+                *p.spring_extension_m.get_unchecked_mut(self.spring) = r;
+                *p.damper_force_n.get_unchecked_mut(self.damper) = td;
+                *p.damper_velocity_mps.get_unchecked_mut(self.damper) = rd;
+                *p.damper_power_w.get_unchecked_mut(self.damper) = power;
             }
-            f
+            // As the element lists add it up: springs, then dampers.
+            self.at.scatter((0.0 - t) - td, forces);
         }
     }
 }
@@ -913,6 +1129,15 @@ mod tests {
             [-4.0, 0.0, 0.5],
             [0.3; 3],
         );
+        let payload = b.body(
+            "payload",
+            BodyRole::Sprung,
+            1200.0,
+            None,
+            None,
+            [-2.5, 0.3, 1.2],
+            [1.0; 3],
+        );
         let mut springs = Vec::new();
         let mut dampers = Vec::new();
         for (i, (x, y)) in [(1.2, 0.9), (1.1, -0.8), (-0.4, 0.85), (-0.5, -0.9)]
@@ -938,47 +1163,87 @@ mod tests {
                 },
             });
         }
-        for (name, axle, x) in [("front", front, 0.0), ("rear", rear, -4.0)] {
-            // The rear spring has stops and the front a second damper: their
-            // coordinates take the element lists, the others a kernel.
-            let law = if name == "rear" {
-                SpringLaw::Stops {
-                    stiffness_npm: 4e5,
-                    bump_clearance_m: 0.005,
-                    bump_stiffness_npm: 2e6,
-                    rebound_clearance_m: 0.005,
-                    rebound_stiffness_npm: 1e6,
-                    bump_at_m: -0.005,
-                    rebound_at_m: 0.005,
-                }
-            } else {
-                dampers.push(Damper {
-                    name: "front_extra".into(),
-                    role: DamperRole::Suspension,
-                    upper: b.point(chassis, x, 0.0),
-                    lower: b.at(axle),
-                    law: DamperLaw::Linear {
-                        coefficient_nspm: 5e3,
-                    },
-                });
-                SpringLaw::Linear { stiffness_npm: 4e5 }
-            };
+        let table = DamperLaw::Table {
+            velocity_mps: vec![-1.0, -0.1, 0.0, 0.1, 1.0],
+            force_n: vec![-3e3, -800.0, 0.0, 2e3, 9e3],
+        };
+        let two_rate = DamperLaw::Asymmetric {
+            compression_nspm: 2e3,
+            extension_nspm: 7e3,
+        };
+        let stops = SpringLaw::Stops {
+            stiffness_npm: 4e5,
+            bump_clearance_m: 0.005,
+            bump_stiffness_npm: 2e6,
+            rebound_clearance_m: 0.005,
+            rebound_stiffness_npm: 1e6,
+            bump_at_m: -0.005,
+            rebound_at_m: 0.005,
+        };
+        let linear = |k| SpringLaw::Linear { stiffness_npm: k };
+        // Spring and damper pairs chosen so that every kind of coordinate
+        // in `Kernels` occurs: (name, upper, lower, spring, damper).
+        let pairs = [
+            // Chassis point to axle (four terms): a tabulated damper, and a
+            // spring with stops (the element lists).
+            (
+                "front",
+                b.point(chassis, 0.0, 0.0),
+                b.at(front),
+                linear(4e5),
+                table.clone(),
+            ),
+            (
+                "rear",
+                b.point(chassis, -4.0, 0.0),
+                b.at(rear),
+                stops,
+                two_rate.clone(),
+            ),
+            // Chassis point to a point mass: a corner of four terms.
+            (
+                "payload",
+                b.point(chassis, -2.5, 0.3),
+                b.at(payload),
+                linear(2e5),
+                two_rate.clone(),
+            ),
+            // Point mass to point mass: corners of two terms.
+            ("axle link", b.at(front), b.at(rear), linear(5e4), two_rate),
+            (
+                "payload link",
+                b.at(payload),
+                b.at(front),
+                linear(3e4),
+                table,
+            ),
+        ];
+        for (name, upper, lower, law, damping) in pairs {
             springs.push(Spring {
                 name: name.into(),
-                upper: b.point(chassis, x, 0.0),
-                lower: b.at(axle),
+                upper: upper,
+                lower: lower,
                 law,
             });
             dampers.push(Damper {
                 name: name.into(),
                 role: DamperRole::Suspension,
-                upper: b.point(chassis, x, 0.0),
-                lower: b.at(axle),
-                law: DamperLaw::Linear {
-                    coefficient_nspm: 2e4,
-                },
+                upper,
+                lower,
+                law: damping,
             });
         }
+        // A damper along the front tyre's coordinate (wheel to ground): a
+        // pair for the element lists.
+        dampers.push(Damper {
+            name: "front hop".into(),
+            role: DamperRole::Suspension,
+            upper: b.at(front),
+            lower: Attach::ground(0.0, 0.0),
+            law: DamperLaw::Linear {
+                coefficient_nspm: 800.0,
+            },
+        });
         let tyres = [("front", front, 0.0), ("rear", rear, 4.0)]
             .into_iter()
             .map(|(name, axle, lag)| Tyre {
@@ -1005,14 +1270,16 @@ mod tests {
             !eval.coords.rest.is_empty() && !eval.coords.pairs.is_empty(),
             "the model exercises all chunk kinds"
         );
-        let shapes = &eval.elements.shape;
+        let k = &eval.kernels;
         assert!(
-            shapes.contains(&Shape::Lists)
-                && shapes.contains(&Shape::Tyre { tyre: 0 })
-                && shapes
-                    .iter()
-                    .any(|s| matches!(s, Shape::SpringDamper { .. })),
-            "the model exercises every shape: {shapes:?}"
+            !k.corner_pairs.is_empty()
+                && !k.tabled_pairs.is_empty()
+                && !k.other_pairs.is_empty()
+                && !k.tyre_pairs.is_empty()
+                && !k.corner_quads.is_empty()
+                && !k.tabled_quads.is_empty()
+                && !k.other_quads.is_empty(),
+            "the model exercises every kind of coordinate: {k:?}"
         );
         let lay = eval.layout;
         let n = lay.n;

@@ -1221,8 +1221,8 @@ mod tests {
         for (name, upper, lower, law, damping) in pairs {
             springs.push(Spring {
                 name: name.into(),
-                upper: upper,
-                lower: lower,
+                upper,
+                lower,
                 law,
             });
             dampers.push(Damper {

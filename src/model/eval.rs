@@ -442,6 +442,8 @@ pub struct Evaluator<'m> {
     tyres: Vec<(usize, f64, f64)>,
     /// Element values of the last evaluation.
     probe: Probe,
+    /// Each tyre's contact switching function g at the last evaluation.
+    switching: Vec<f64>,
 }
 
 impl<'m> Evaluator<'m> {
@@ -499,6 +501,7 @@ impl<'m> Evaluator<'m> {
             kernels,
             tyres,
             probe: Probe::for_model(model),
+            switching: vec![0.0; model.tyres.len()],
         }
     }
 
@@ -516,6 +519,13 @@ impl<'m> Evaluator<'m> {
     /// Element values (forces, powers, deflections) of the last [`Self::rhs_probed`].
     pub fn probe(&self) -> &Probe {
         &self.probe
+    }
+
+    /// Each tyre's [`Self::contact_function`] at the state and inputs of
+    /// the last evaluation ([`Self::rhs`] or [`Self::rhs_probed`]): the
+    /// same sums over the same terms, so the same value.
+    pub fn switching(&self) -> &[f64] {
+        &self.switching
     }
 
     /// dy/dt. `contact[i]` fixes each tyre's mode for the step (the solver
@@ -556,6 +566,7 @@ impl<'m> Evaluator<'m> {
             damper_power: power_out,
             tyre_dissipation: diss_out,
             road_work: &mut rest[..nt],
+            switching: &mut self.switching[..nt],
         };
         let (el, p, coords) = (&mut self.elements, &mut self.probe, &self.coords);
         let kernels = &self.kernels;
@@ -672,6 +683,7 @@ struct ElementOutputs<'a> {
     damper_power: &'a mut [f64],
     tyre_dissipation: &'a mut [f64],
     road_work: &'a mut [f64],
+    switching: &'a mut [f64],
 }
 
 /// The elements grouped by the coordinate they act along: each group's
@@ -822,8 +834,11 @@ unsafe fn tyre_force<const PROBE: bool>(
         let input = *out.inputs.get_unchecked(i);
         let d = input.height_m - r;
         let dd = input.rate_mps - rd;
+        // The force the tyre would carry: its contact switching function.
+        let g = k * d + c * dd;
+        *out.switching.get_unchecked_mut(i) = g;
         let f = if *out.contact.get_unchecked(i) {
-            k * d + c * dd
+            g
         } else {
             0.0
         };
@@ -1355,6 +1370,11 @@ mod tests {
             .map(|(d, v)| 0.5 * d.inertia * v * v)
             .sum();
         assert!((p.kinetic_j - kinetic).abs() <= 1e-12 * kinetic);
+        // The switching functions kept by the evaluation are the contact
+        // functions, in and out of contact.
+        for (i, input) in inputs.iter().enumerate() {
+            assert_eq!(eval.switching()[i], eval.contact_function(i, &y, *input));
+        }
         // A second evaluation gives the same (scratch is reset each time).
         let mut dy2 = vec![0.0; lay.len()];
         eval.rhs(&y, &inputs, &contact, &mut dy2);

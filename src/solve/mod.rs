@@ -498,8 +498,11 @@ struct Stepper<'s> {
     /// 1 are three), with the road weights at each (regular steps), and for
     /// each stage and the end, which of them it reads.
     points_c: Vec<f64>,
-    points_w: Vec<Hermite>,
     stage_point: Vec<usize>,
+    /// The points strictly inside the step, with their road weights, and
+    /// the step's end (c = 1); the start (c = 0) is point 0.
+    inner_points: Vec<(usize, Hermite)>,
+    end_point: usize,
     /// Per stage: the nonzero (j, a_sj) of its row.
     stage_a: Vec<Vec<(usize, f64)>>,
     /// Weights b of the update.
@@ -526,7 +529,7 @@ impl<'s> Stepper<'s> {
         // The stages' fractions and the step's end (c = 1).
         let stage_c: Vec<f64> = tab.c.iter().copied().chain([1.0]).collect();
         let mut points_c: Vec<f64> = Vec::new();
-        let stage_point = stage_c
+        let stage_point: Vec<usize> = stage_c
             .iter()
             .map(|&c| match points_c.iter().position(|&p| p == c) {
                 Some(i) => i,
@@ -558,7 +561,11 @@ impl<'s> Stepper<'s> {
                         .collect()
                 })
                 .collect(),
-            points_w: points_c.iter().map(|&c| Hermite::at(c, dx)).collect(),
+            inner_points: (points_c.iter().enumerate())
+                .filter(|&(_, &c)| c > 0.0 && c < 1.0)
+                .map(|(p, &c)| (p, Hermite::at(c, dx)))
+                .collect(),
+            end_point: stage_point[stages],
             step_inputs: vec![TyreInput::default(); nt * points_c.len()],
             points_c,
             stage_point,
@@ -606,19 +613,16 @@ impl<'s> Stepper<'s> {
             match track {
                 InputTrack::Aligned(a) => {
                     let ([p0, s0], [p1, s1]) = a.segment(step + GRID_LEAD);
-                    for (p, (w, &c)) in self.points_w.iter().zip(&self.points_c).enumerate() {
-                        let (h, s) = if c == 0.0 {
-                            (p0, s0)
-                        } else if c == 1.0 {
-                            (p1, s1)
-                        } else {
-                            w.apply(p0, s0, p1, s1)
-                        };
-                        self.step_inputs[p * nt + i] = TyreInput {
-                            height_m: h,
-                            rate_mps: v * s,
-                        };
+                    let input = |h: f64, s: f64| TyreInput {
+                        height_m: h,
+                        rate_mps: v * s,
+                    };
+                    self.step_inputs[i] = input(p0, s0);
+                    for (p, w) in &self.inner_points {
+                        let (h, s) = w.apply(p0, s0, p1, s1);
+                        self.step_inputs[p * nt + i] = input(h, s);
                     }
+                    self.step_inputs[self.end_point * nt + i] = input(p1, s1);
                 }
                 InputTrack::Analytic(t) => {
                     for (p, &c) in self.points_c.iter().enumerate() {
@@ -809,7 +813,7 @@ impl<'s> Stepper<'s> {
         let mut y_new = y.clone();
         let mut y_b = y.clone();
         let nt = self.lags.len();
-        let end_point = self.stage_point[self.stages];
+        let end_point = self.end_point;
         let end = end_point * nt..(end_point + 1) * nt;
         self.set_inputs(0.0);
         // Energies are reported relative to the first sample's.
@@ -819,19 +823,14 @@ impl<'s> Stepper<'s> {
         }
         let h = set.dt_s;
         let regular = Regular::of(&self.stage_a, &self.b);
+        // k1 = f(t, y) is evaluated at each step's start, recorded when the
+        // step starts an output sample; the evaluation at a step's end (the
+        // next step's k1) also gives each tyre's switching function.
+        self.load_inputs(0, steps);
+        self.evaluate_k1(&y, true);
         for step in 0..=steps {
             let t = step as f64 * h;
-            // k1 = f(t, y), recorded when this is an output sample.
-            if step < steps {
-                self.fill_step_inputs(step);
-            } else {
-                self.set_inputs(t);
-                self.step_inputs[..nt].copy_from_slice(&self.inputs);
-            }
-            let record = step % every == 0;
-            let (inputs, k1) = (&self.step_inputs[..nt], &mut self.k[..len]);
-            if record {
-                self.eval.rhs_probed(&y, inputs, &self.contact, k1);
+            if step % every == 0 {
                 if step == 0 {
                     e0 = (self.eval.probe().kinetic_j, self.eval.probe().potential_j);
                 }
@@ -840,8 +839,6 @@ impl<'s> Stepper<'s> {
                 if let Some(sink) = sink.as_deref_mut() {
                     self.send_sample(sink, t, &y);
                 }
-            } else {
-                self.eval.rhs(&y, inputs, &self.contact, k1);
             }
             if step == steps {
                 break;
@@ -851,16 +848,73 @@ impl<'s> Stepper<'s> {
                 Some(Regular::Four(a, b)) => self.regular_step(&y, h, &mut y_new, a, b),
                 None => self.rk_step(t, &y, h, &mut y_new, true, Some(step)),
             }
-            if let Some(tyre) = self.inconsistent(&y_new, &self.step_inputs[end.clone()]) {
-                self.step_with_switches(step, tyre, &mut y, &mut y_new, &mut y_b);
+            // The last step's end reads the road itself, not the grid: its
+            // modes are checked against the grid's end of the step, as the
+            // step took them.
+            let switch = if step + 1 < steps {
+                self.load_inputs(step + 1, steps);
+                let record = (step + 1) % every == 0;
+                self.evaluate_k1(&y_new, record);
+                self.first_switch()
             } else {
-                std::mem::swap(&mut y, &mut y_new);
+                let switch = self.inconsistent(&y_new, &self.step_inputs[end.clone()]);
+                self.load_inputs(step + 1, steps);
+                switch
+            };
+            match switch {
+                Some(tyre) => {
+                    self.step_with_switches(step, tyre, &mut y, &mut y_new, &mut y_b);
+                    if step + 1 < steps {
+                        // Again, at the step's end in the new modes.
+                        self.evaluate_k1(&y, (step + 1) % every == 0);
+                    }
+                }
+                None => std::mem::swap(&mut y, &mut y_new),
+            }
+            if step + 1 == steps {
+                self.evaluate_k1(&y, steps % every == 0);
             }
             if let Some(reason) = self.check(&y) {
                 return Err(self.unstable(t + h, reason, &y, out));
             }
         }
         Ok(out)
+    }
+
+    /// The road inputs of step `step` into `step_inputs` (the grid's), or
+    /// at the run's end (`step == steps`) the road's own into its first
+    /// `n_tyres`.
+    fn load_inputs(&mut self, step: usize, steps: usize) {
+        if step < steps {
+            self.fill_step_inputs(step);
+        } else {
+            let nt = self.lags.len();
+            self.set_inputs(step as f64 * self.sim.settings.dt_s);
+            self.step_inputs[..nt].copy_from_slice(&self.inputs);
+        }
+    }
+
+    /// k1 = f(t, y) at the start of the step whose inputs are loaded,
+    /// with the element values kept when `record`.
+    fn evaluate_k1(&mut self, y: &[f64], record: bool) {
+        let (nt, len) = (self.lags.len(), self.len);
+        let (inputs, k1) = (&self.step_inputs[..nt], &mut self.k[..len]);
+        if record {
+            self.eval.rhs_probed(y, inputs, &self.contact, k1);
+        } else {
+            self.eval.rhs(y, inputs, &self.contact, k1);
+        }
+    }
+
+    /// The first tyre whose mode disagrees with its force at the last
+    /// evaluation ([`Self::inconsistent`] without evaluating again).
+    #[inline]
+    fn first_switch(&self) -> Option<usize> {
+        let g = self.eval.switching();
+        (0..self.contact.len()).find(|&i| {
+            let on = self.contact[i];
+            (on && g[i] < 0.0) || (!on && g[i] > 0.0)
+        })
     }
 
     /// Step `step` from `y` (into `y`), cut at each contact switch: the

@@ -185,6 +185,19 @@ struct EnergyReduction {
     sum_power_sq: f64,
 }
 
+impl EnergyReduction {
+    /// One sample: power `p` (W) and energy `e` (J) so far.
+    #[inline(always)]
+    fn push(&mut self, p: f64, e: f64, first: bool) {
+        if first {
+            self.first_j = e;
+        }
+        self.last_j = e;
+        self.samples += 1;
+        self.sum_power_sq += p * p;
+    }
+}
+
 struct ComfortReduction {
     name: String,
     heave: usize,
@@ -567,15 +580,17 @@ impl SampleSink for MetricsReducer {
         if let Some(d) = &mut self.distances_m {
             d.push(s.distance_m);
         }
-        let powers = s.damper_power_w.iter().chain(s.tyre_power_w);
-        let energies = s.damper_energy_j.iter().chain(s.tyre_energy_j);
-        for (r, (&p, &e)) in self.energies.iter_mut().zip(powers.zip(energies)) {
-            if first {
-                r.first_j = e;
-            }
-            r.last_j = e;
-            r.samples += 1;
-            r.sum_power_sq += p * p;
+        // The dampers' reductions, then the tyres' (two plain loops: a
+        // chained iterator costs a test per item).
+        let nd = s.damper_power_w.len().min(self.energies.len());
+        let (dampers, tyres) = self.energies.split_at_mut(nd);
+        let of_dampers = s.damper_power_w.iter().zip(s.damper_energy_j);
+        let of_tyres = s.tyre_power_w.iter().zip(s.tyre_energy_j);
+        for (r, (&p, &e)) in dampers.iter_mut().zip(of_dampers) {
+            r.push(p, e, first);
+        }
+        for (r, (&p, &e)) in tyres.iter_mut().zip(of_tyres) {
+            r.push(p, e, first);
         }
         let acc = s.acceleration;
         for c in &mut self.comfort {

@@ -1051,8 +1051,10 @@ impl<'s> Stepper<'s> {
         let q0 = &self.sim.equilibrium.q;
         // Without early exits (this runs every step): the common case
         // reads the whole state anyway. A DOF that is not finite fails the
-        // bound too.
-        let fine = y[n..].iter().fold(true, |ok, v| ok & v.is_finite())
+        // bound too; a velocity or accumulator that is not finite makes
+        // their sum so (a sum of finite values that overflows only sends
+        // this to `why_unfit`, which then finds nothing).
+        let fine = y[n..].iter().sum::<f64>().is_finite()
             & y[..n]
                 .iter()
                 .zip(q0)
@@ -1068,10 +1070,21 @@ impl<'s> Stepper<'s> {
         let n = self.eval.layout.n;
         let q0 = &self.sim.equilibrium.q;
         if let Some(i) = y.iter().position(|v| !v.is_finite()) {
+            let lay = self.eval.layout;
+            let model = &self.sim.model;
             let what = if i < n {
-                self.sim.model.dofs[i].name.clone()
+                format!("the displacement of {}", model.dofs[i].name)
+            } else if i < 2 * n {
+                format!("the velocity of {}", model.dofs[i - n].name)
+            } else if i < lay.tyre_energy() {
+                let d = &model.dampers[i - lay.damper_energy()];
+                format!("the energy dissipated in damper {}", d.name)
+            } else if i < lay.road_work() {
+                let t = &model.tyres[i - lay.tyre_energy()];
+                format!("the energy dissipated in tyre {}", t.name)
             } else {
-                "an energy accumulator".into()
+                let t = &model.tyres[i - lay.road_work()];
+                format!("the road's work on tyre {}", t.name)
             };
             return Some(format!("{what} is not finite"));
         }
@@ -1246,6 +1259,58 @@ mod tests {
     use super::*;
     use crate::road::Profile;
     use std::sync::Arc;
+
+    #[test]
+    fn a_state_that_is_not_a_vehicle_any_more_is_named() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("presets/truck-quarter-pavement.toml");
+        let pr = crate::preset::load(&path, &Default::default()).unwrap();
+        let sim = Simulation::new(&pr.model, &Road::flat(), &pr.settings).unwrap();
+        let stepper = Stepper::new(&sim);
+        let lay = stepper.eval.layout;
+        let mut y = vec![0.0; lay.len()];
+        y[..lay.n].copy_from_slice(&sim.equilibrium.q);
+        assert_eq!(stepper.check(&y), None);
+        // Huge but finite values are fine (their sum overflows).
+        y[lay.n] = 1.5e308;
+        y[lay.n + 1] = 1.5e308;
+        assert_eq!(stepper.check(&y), None);
+        let dof = |i: usize| &pr.model.dofs[i].name;
+        let cases = [
+            (lay.n + 1, format!("the velocity of {}", dof(1))),
+            (0, format!("the displacement of {}", dof(0))),
+            (
+                lay.damper_energy(),
+                format!("damper {}", pr.model.dampers[0].name),
+            ),
+            (
+                lay.tyre_energy(),
+                format!("tyre {}", pr.model.tyres[0].name),
+            ),
+            (
+                lay.road_work(),
+                format!("the road's work on tyre {}", pr.model.tyres[0].name),
+            ),
+        ];
+        for (i, expected) in cases {
+            let mut bad = y.clone();
+            bad[i] = f64::NAN;
+            let why = stepper.check(&bad).expect("a NaN is caught");
+            assert!(
+                why.contains(&expected) && why.contains("not finite"),
+                "{why}"
+            );
+        }
+        let mut far = y.clone();
+        far[1] += 2.0 * EXPLOSION_BOUND;
+        let why = stepper
+            .check(&far)
+            .expect("a DOF far from static is caught");
+        assert!(
+            why.contains(dof(1)) && why.contains("moved more than"),
+            "{why}"
+        );
+    }
 
     #[test]
     fn tyres_a_whole_number_of_steps_apart_share_one_grid() {

@@ -591,10 +591,11 @@ impl<'m> Evaluator<'m> {
                 let f = el.force::<PROBE>(ch.row, r, rd, &mut out, p);
                 ch.scatter(f, forces);
             }
+            for t in &kernels.tyre_singles {
+                t.add_force::<PROBE>(q, v, forces, &mut out, p);
+            }
             for t in &kernels.tyre_pairs {
-                let (r, rd) = t.at.apply(q, v);
-                let f = tyre_force::<PROBE>(t.tyre, t.k, t.c, r, rd, &mut out, p);
-                t.at.scatter(f, forces);
+                t.add_force::<PROBE>(q, v, forces, &mut out, p);
             }
             for c in &kernels.corner_quads {
                 c.add_force::<PROBE>(q, v, forces, el, &mut out, p);
@@ -873,7 +874,10 @@ struct Kernels {
     corner_pairs: Vec<Corner<2, TwoRate>>,
     tabled_pairs: Vec<Corner<2, Listed>>,
     other_pairs: Vec<Chunk<2>>,
-    tyre_pairs: Vec<TyreKernel>,
+    /// Tyres on one DOF (a wheel on the rigid road), then on two (a wheel
+    /// on a pavement mass).
+    tyre_singles: Vec<TyreKernel<1>>,
+    tyre_pairs: Vec<TyreKernel<2>>,
     corner_quads: Vec<Corner<4, TwoRate>>,
     tabled_quads: Vec<Corner<4, Listed>>,
     /// Other coordinates of three or more terms, each with its chunks
@@ -934,10 +938,10 @@ impl Damping for Listed {
     }
 }
 
-/// A tyre alone on a coordinate of at most two terms.
+/// A tyre alone on a coordinate of at most `W` terms.
 #[derive(Debug, Clone, Copy)]
-struct TyreKernel {
-    at: Chunk<2>,
+struct TyreKernel<const W: usize> {
+    at: Chunk<W>,
     k: f64,
     c: f64,
     /// Model index.
@@ -1025,9 +1029,15 @@ impl Kernels {
                         damper,
                     }),
                 },
-                Carries::Tyre { k, c, tyre } => {
-                    kernels.tyre_pairs.push(TyreKernel { at, k, c, tyre })
-                }
+                Carries::Tyre { k, c, tyre } => match coords.rows[at.row].as_slice() {
+                    single @ [_] => kernels.tyre_singles.push(TyreKernel {
+                        at: Chunk::of(at.row, single),
+                        k,
+                        c,
+                        tyre,
+                    }),
+                    _ => kernels.tyre_pairs.push(TyreKernel { at, k, c, tyre }),
+                },
                 Carries::Other => kernels.other_pairs.push(at),
             }
         }
@@ -1058,6 +1068,27 @@ impl Kernels {
             }
         }
         kernels
+    }
+}
+
+impl<const W: usize> TyreKernel<W> {
+    /// The tyre's contact force at (q, q̇), scattered to the DOFs; its
+    /// powers into `out`, its values into the probe.
+    ///
+    /// # Safety
+    /// As [`tyre_force`].
+    #[inline(always)]
+    unsafe fn add_force<const PROBE: bool>(
+        &self,
+        q: &[f64],
+        v: &[f64],
+        forces: &mut [f64],
+        out: &mut ElementOutputs,
+        p: &mut Probe,
+    ) {
+        let (r, rd) = self.at.apply(q, v);
+        let f = unsafe { tyre_force::<PROBE>(self.tyre, self.k, self.c, r, rd, out, p) };
+        self.at.scatter(f, forces);
     }
 }
 
@@ -1151,6 +1182,16 @@ mod tests {
             None,
             None,
             [-2.5, 0.3, 1.2],
+            [1.0; 3],
+        );
+        // The rear tyre stands on a pavement mass (a tyre of two terms).
+        let pavement = b.body(
+            "pavement",
+            BodyRole::Pavement,
+            3000.0,
+            None,
+            None,
+            [-4.0, 0.0, 0.0],
             [1.0; 3],
         );
         let mut springs = Vec::new();
@@ -1248,32 +1289,49 @@ mod tests {
                 law: damping,
             });
         }
-        // A damper along the front tyre's coordinate (wheel to ground): a
-        // pair for the element lists.
+        // A damper alone (payload to ground): a pair for the element lists.
         dampers.push(Damper {
-            name: "front hop".into(),
+            name: "payload to ground".into(),
             role: DamperRole::Suspension,
-            upper: b.at(front),
-            lower: Attach::ground(0.0, 0.0),
+            upper: b.at(payload),
+            lower: Attach::ground(-2.5, 0.3),
             law: DamperLaw::Linear {
                 coefficient_nspm: 800.0,
             },
         });
-        let tyres = [("front", front, 0.0), ("rear", rear, 4.0)]
-            .into_iter()
-            .map(|(name, axle, lag)| Tyre {
-                name: name.into(),
-                axle: name.into(),
-                wheel: b.at(axle),
-                pavement: None,
-                stiffness_npm: 1.5e6,
-                damping_nspm: 500.0,
-                side: Side::Left,
-                lag_m: lag,
-                radius_m: 0.5,
-                envelope: None,
-            })
-            .collect();
+        springs.push(Spring {
+            name: "pavement".into(),
+            upper: b.at(pavement),
+            lower: Attach::ground(-4.0, 0.0),
+            law: linear(5e7),
+        });
+        dampers.push(Damper {
+            name: "pavement".into(),
+            role: DamperRole::Pavement,
+            upper: b.at(pavement),
+            lower: Attach::ground(-4.0, 0.0),
+            law: DamperLaw::Linear {
+                coefficient_nspm: 2e5,
+            },
+        });
+        let tyres = [
+            ("front", front, 0.0, None),
+            ("rear", rear, 4.0, Some(pavement)),
+        ]
+        .into_iter()
+        .map(|(name, axle, lag, under)| Tyre {
+            name: name.into(),
+            axle: name.into(),
+            wheel: b.at(axle),
+            pavement: under.map(|p| b.at(p)),
+            stiffness_npm: 1.5e6,
+            damping_nspm: 500.0,
+            side: Side::Left,
+            lag_m: lag,
+            radius_m: 0.5,
+            envelope: None,
+        })
+        .collect();
         b.finish("two rigid bodies", 9.81, springs, dampers, tyres)
     }
 
@@ -1290,6 +1348,7 @@ mod tests {
             !k.corner_pairs.is_empty()
                 && !k.tabled_pairs.is_empty()
                 && !k.other_pairs.is_empty()
+                && !k.tyre_singles.is_empty()
                 && !k.tyre_pairs.is_empty()
                 && !k.corner_quads.is_empty()
                 && !k.tabled_quads.is_empty()
@@ -1313,7 +1372,7 @@ mod tests {
                 rate_mps: 0.2,
             },
         ];
-        let contact = [true, false];
+        let contact = [false, true];
         let mut dy = vec![0.0; lay.len()];
         eval.rhs_probed(&y, &inputs, &contact, &mut dy);
 
@@ -1339,14 +1398,19 @@ mod tests {
             assert!((dy[lay.damper_energy() + i] - t * rate).abs() <= 1e-12 * (t * rate).abs());
         }
         for ((t, input), on) in m.tyres.iter().zip(&inputs).zip(contact) {
-            let d = input.height_m - t.wheel.value(q);
-            let dd = input.rate_mps - t.wheel.value(v);
+            // The wheel's height over the surface it stands on.
+            let over = |x: &[f64]| t.wheel.value(x) - t.pavement.map_or(0.0, |p| p.value(x));
+            let d = input.height_m - over(q);
+            let dd = input.rate_mps - over(v);
             let force = if on {
                 t.stiffness_npm * d + t.damping_nspm * dd
             } else {
                 0.0
             };
             t.wheel.apply(force, &mut f);
+            if let Some(p) = &t.pavement {
+                p.apply(-force, &mut f);
+            }
             potential += 0.5 * t.stiffness_npm * d.max(0.0).powi(2);
         }
         for b in &m.bodies {

@@ -950,18 +950,56 @@ struct TyreKernel<const W: usize> {
 
 /// What a coordinate carries, when it is a kernel's.
 enum Carries {
-    Corner {
-        k: f64,
-        damping: Result<TwoRate, Listed>,
-        spring: usize,
-        damper: usize,
-    },
-    Tyre {
-        k: f64,
-        c: f64,
-        tyre: usize,
-    },
+    Corner(CornerParts),
+    Tyre { k: f64, c: f64, tyre: usize },
     Other,
+}
+
+/// A corner's spring rate, damping and model indices, to be placed on its
+/// coordinate's chunk.
+struct CornerParts {
+    k: f64,
+    damping: CornerDamping,
+    spring: usize,
+    damper: usize,
+}
+
+enum CornerDamping {
+    TwoRate(TwoRate),
+    Listed(Listed),
+}
+
+impl CornerParts {
+    /// The corner on `at`, into the list of its damping.
+    fn place<const W: usize>(
+        self,
+        at: Chunk<W>,
+        two_rate: &mut Vec<Corner<W, TwoRate>>,
+        listed: &mut Vec<Corner<W, Listed>>,
+    ) {
+        let CornerParts {
+            k,
+            damping,
+            spring,
+            damper,
+        } = self;
+        match damping {
+            CornerDamping::TwoRate(damping) => two_rate.push(Corner {
+                at,
+                k,
+                damping,
+                spring,
+                damper,
+            }),
+            CornerDamping::Listed(damping) => listed.push(Corner {
+                at,
+                k,
+                damping,
+                spring,
+                damper,
+            }),
+        }
+    }
 }
 
 impl Kernels {
@@ -972,31 +1010,31 @@ impl Kernels {
                 (1, 1, 0) => {
                     let (spring, law) = &el.springs[a.springs.start];
                     let (damper, damping) = &el.dampers[a.dampers.start];
+                    let SpringKernel::Linear { k } = *law else {
+                        return Carries::Other;
+                    };
+                    let two_rate = |extension, compression| {
+                        CornerDamping::TwoRate(TwoRate {
+                            extension,
+                            compression,
+                        })
+                    };
                     let damping = match *damping {
-                        DamperKernel::Linear { c } => Ok(TwoRate {
-                            extension: c,
-                            compression: c,
-                        }),
+                        DamperKernel::Linear { c } => two_rate(c, c),
                         DamperKernel::Asymmetric {
                             compression,
                             extension,
-                        } => Ok(TwoRate {
-                            extension,
-                            compression,
-                        }),
-                        DamperKernel::Table { .. } => Err(Listed {
+                        } => two_rate(extension, compression),
+                        DamperKernel::Table { .. } => CornerDamping::Listed(Listed {
                             at: a.dampers.start,
                         }),
                     };
-                    match *law {
-                        SpringKernel::Linear { k } => Carries::Corner {
-                            k,
-                            damping,
-                            spring: *spring,
-                            damper: *damper,
-                        },
-                        SpringKernel::Stops { .. } => Carries::Other,
-                    }
+                    Carries::Corner(CornerParts {
+                        k,
+                        damping,
+                        spring: *spring,
+                        damper: *damper,
+                    })
                 }
                 (0, 0, 1) => {
                     let (tyre, k, c) = el.tyres[a.tyres.start];
@@ -1006,65 +1044,30 @@ impl Kernels {
             }
         };
         let mut kernels = Kernels::default();
+        let ks = &mut kernels;
         for &at in &coords.pairs {
             match carries(at.row) {
-                Carries::Corner {
-                    k,
-                    damping,
-                    spring,
-                    damper,
-                } => match damping {
-                    Ok(damping) => kernels.corner_pairs.push(Corner {
-                        at,
-                        k,
-                        damping,
-                        spring,
-                        damper,
-                    }),
-                    Err(damping) => kernels.tabled_pairs.push(Corner {
-                        at,
-                        k,
-                        damping,
-                        spring,
-                        damper,
-                    }),
-                },
+                Carries::Corner(parts) => {
+                    parts.place(at, &mut ks.corner_pairs, &mut ks.tabled_pairs)
+                }
                 Carries::Tyre { k, c, tyre } => match coords.rows[at.row].as_slice() {
-                    single @ [_] => kernels.tyre_singles.push(TyreKernel {
+                    single @ [_] => ks.tyre_singles.push(TyreKernel {
                         at: Chunk::of(at.row, single),
                         k,
                         c,
                         tyre,
                     }),
-                    _ => kernels.tyre_pairs.push(TyreKernel { at, k, c, tyre }),
+                    _ => ks.tyre_pairs.push(TyreKernel { at, k, c, tyre }),
                 },
-                Carries::Other => kernels.other_pairs.push(at),
+                Carries::Other => ks.other_pairs.push(at),
             }
         }
         for (&at, more) in coords.quads.iter().zip(&coords.rest_of) {
             match carries(at.row) {
-                Carries::Corner {
-                    k,
-                    damping,
-                    spring,
-                    damper,
-                } if more.is_empty() => match damping {
-                    Ok(damping) => kernels.corner_quads.push(Corner {
-                        at,
-                        k,
-                        damping,
-                        spring,
-                        damper,
-                    }),
-                    Err(damping) => kernels.tabled_quads.push(Corner {
-                        at,
-                        k,
-                        damping,
-                        spring,
-                        damper,
-                    }),
-                },
-                _ => kernels.other_quads.push((at, more.clone())),
+                Carries::Corner(parts) if more.is_empty() => {
+                    parts.place(at, &mut ks.corner_quads, &mut ks.tabled_quads)
+                }
+                _ => ks.other_quads.push((at, more.clone())),
             }
         }
         kernels

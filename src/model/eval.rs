@@ -427,6 +427,8 @@ impl DamperKernel {
 pub struct Evaluator<'m> {
     pub model: &'m Model,
     pub layout: Layout,
+    /// Each DOF's mass or moment of inertia, and its inverse.
+    inertia: Vec<f64>,
     inv_inertia: Vec<f64>,
     gravity_force: Vec<f64>,
     /// Generalised forces (scratch; holds `gravity_force` between calls).
@@ -437,6 +439,8 @@ pub struct Evaluator<'m> {
     fr: Vec<f64>,
     elements: Elements,
     kernels: Kernels,
+    /// The springs' laws in model order (for their energies).
+    spring_laws: Vec<SpringKernel>,
     /// (coordinate of wheel minus road surface, stiffness N/m, damping
     /// N s/m) per tyre; the surface is the pavement mass or the rigid road.
     tyres: Vec<(usize, f64, f64)>,
@@ -487,11 +491,13 @@ impl<'m> Evaluator<'m> {
             })
             .collect();
         let m = coords.len();
+        let spring_laws = springs.iter().map(|(_, law)| *law).collect();
         let elements = Elements::new(m, springs, dampers, tyres.clone());
         let kernels = Kernels::new(&coords, &elements);
         Evaluator {
             model,
             layout: Layout::of(model),
+            inertia: model.dofs.iter().map(|d| d.inertia).collect(),
             inv_inertia,
             forces: gravity_force.clone(),
             gravity_force,
@@ -499,6 +505,7 @@ impl<'m> Evaluator<'m> {
             fr: vec![0.0; m],
             elements,
             kernels,
+            spring_laws,
             tyres,
             probe: Probe::for_model(model),
             switching: vec![0.0; model.tyres.len()],
@@ -620,29 +627,30 @@ impl<'m> Evaluator<'m> {
         }
         let (dq, dv) = dqv.split_at_mut(n);
         let (gravity, inv_inertia) = (&self.gravity_force[..n], &self.inv_inertia[..n]);
+        let inertia = &self.inertia[..n];
+        // Σ m g z and Σ m v², in the loop that forms the accelerations
+        // (from −0, as `Iterator::sum` adds).
+        let (mut gravity_work, mut twice_kinetic) = (-0.0, -0.0);
         for j in 0..n {
             dq[j] = v[j];
             dv[j] = forces[j] * inv_inertia[j];
             forces[j] = gravity[j];
+            if PROBE {
+                gravity_work += gravity[j] * q[j];
+                twice_kinetic += inertia[j] * v[j] * v[j];
+            }
         }
         if PROBE {
             // Potential energy: the springs', then the tyres' (model order).
             let mut potential = 0.0;
-            for (i, &at) in el.spring_at.iter().enumerate() {
-                potential += el.springs[at].1.energy(p.spring_extension_m[i]);
+            for (law, &d) in self.spring_laws.iter().zip(&p.spring_extension_m) {
+                potential += law.energy(d);
             }
             for (&(_, k, _), d) in self.tyres.iter().zip(&p.tyre_compression_m) {
                 potential += 0.5 * k * d.max(0.0).powi(2);
             }
-            let gravity: f64 = self.gravity_force.iter().zip(q).map(|(f, q)| f * q).sum();
-            p.potential_j = potential - gravity;
-            let dofs = &self.model.dofs;
-            p.kinetic_j = 0.5
-                * dofs
-                    .iter()
-                    .zip(v)
-                    .map(|(d, v)| d.inertia * v * v)
-                    .sum::<f64>();
+            p.potential_j = potential - gravity_work;
+            p.kinetic_j = 0.5 * twice_kinetic;
         }
     }
 }
@@ -699,8 +707,6 @@ struct Elements {
     dampers: Vec<(usize, DamperKernel)>,
     /// (model index, stiffness N/m, damping N s/m).
     tyres: Vec<(usize, f64, f64)>,
-    /// Where each spring (model order) is in `springs`.
-    spring_at: Vec<usize>,
 }
 
 #[derive(Debug, Clone, Default)]
@@ -732,16 +738,11 @@ impl Elements {
                 tyres,
             })
             .collect();
-        let mut spring_at = vec![0; springs.len()];
-        for (at, (i, _)) in springs.iter().enumerate() {
-            spring_at[*i] = at;
-        }
         Elements {
             along,
             springs,
             dampers,
             tyres: tyres.into_iter().map(|(i, (k, c))| (i, k, c)).collect(),
-            spring_at,
         }
     }
 

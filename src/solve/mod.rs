@@ -199,12 +199,15 @@ impl Simulation {
     /// With [`Outputs::Summary`] only the sample times are kept (use
     /// [`Self::run_reduced`]).
     pub fn run(&self) -> Result<RunOutput, SolveError> {
-        Stepper::new(self).run(None)
+        Stepper::new(self).run(None::<&mut dyn SampleSink>)
     }
 
     /// Run to the end handing each sample to `sink` (and storing the
     /// series that `settings.outputs` asks for).
-    pub fn run_reduced(&self, sink: &mut dyn SampleSink) -> Result<RunOutput, SolveError> {
+    pub fn run_reduced<S: SampleSink + ?Sized>(
+        &self,
+        sink: &mut S,
+    ) -> Result<RunOutput, SolveError> {
         Stepper::new(self).run(Some(sink))
     }
 
@@ -788,7 +791,12 @@ impl<'s> Stepper<'s> {
         })
     }
 
-    fn run(mut self, mut sink: Option<&mut dyn SampleSink>) -> Result<RunOutput, SolveError> {
+    /// Generic over the sink so that a concrete one (the metrics' reducer)
+    /// is called directly, not through a vtable.
+    fn run<S: SampleSink + ?Sized>(
+        mut self,
+        mut sink: Option<&mut S>,
+    ) -> Result<RunOutput, SolveError> {
         let sim = self.sim;
         let set = &sim.settings;
         let lay = self.eval.layout;
@@ -1098,7 +1106,7 @@ impl<'s> Stepper<'s> {
     }
 
     /// The sample at time t (state `y`, the probe and `k1` of y) to `sink`.
-    fn send_sample(&self, sink: &mut dyn SampleSink, t: f64, y: &[f64]) {
+    fn send_sample<S: SampleSink + ?Sized>(&self, sink: &mut S, t: f64, y: &[f64]) {
         let (lay, probe) = (self.eval.layout, self.eval.probe());
         let (n, nd, nt) = (lay.n, lay.n_dampers, lay.n_tyres);
         sink.push(&Sample {

@@ -153,6 +153,15 @@ pub struct MetricsReducer {
     energies: Vec<EnergyReduction>,
     comfort: Vec<ComfortReduction>,
     bodies: Vec<BodyReduction>,
+    /// Per DOF: Σ a² and max |a| of its acceleration over the window's
+    /// samples (the bodies' figures read their DOFs').
+    dofs: DofReduction,
+}
+
+struct DofReduction {
+    samples: usize,
+    sum_sq: Vec<f64>,
+    max_abs: Vec<f64>,
 }
 
 struct TyreReduction {
@@ -219,11 +228,6 @@ struct BodyReduction {
     heave: usize,
     pitch: Option<usize>,
     roll: Option<usize>,
-    samples: usize,
-    sum_heave_sq: f64,
-    max_abs_heave: f64,
-    sum_pitch_sq: f64,
-    sum_roll_sq: f64,
 }
 
 impl MetricsReducer {
@@ -337,13 +341,9 @@ impl MetricsReducer {
                 heave: b.heave,
                 pitch: b.pitch,
                 roll: b.roll,
-                samples: 0,
-                sum_heave_sq: 0.0,
-                max_abs_heave: 0.0,
-                sum_pitch_sq: 0.0,
-                sum_roll_sq: 0.0,
             })
             .collect();
+        let n = model.n_dofs();
         MetricsReducer {
             from_s,
             to_s,
@@ -358,6 +358,11 @@ impl MetricsReducer {
             energies,
             comfort,
             bodies,
+            dofs: DofReduction {
+                samples: 0,
+                sum_sq: vec![0.0; n],
+                max_abs: vec![0.0; n],
+            },
         }
     }
 
@@ -515,18 +520,19 @@ impl MetricsReducer {
             .bodies
             .iter()
             .map(|b| {
-                let rms = |sum: f64| {
-                    if b.samples == 0 {
+                let d = &self.dofs;
+                let rms = |dof: usize| {
+                    if d.samples == 0 {
                         0.0
                     } else {
-                        (sum / b.samples as f64).sqrt()
+                        (d.sum_sq[dof] / d.samples as f64).sqrt()
                     }
                 };
                 BodyAccel {
-                    rms_heave_mps2: rms(b.sum_heave_sq),
-                    max_abs_heave_mps2: b.max_abs_heave,
-                    rms_pitch_radps2: b.pitch.map(|_| rms(b.sum_pitch_sq)),
-                    rms_roll_radps2: b.roll.map(|_| rms(b.sum_roll_sq)),
+                    rms_heave_mps2: rms(b.heave),
+                    max_abs_heave_mps2: d.max_abs[b.heave],
+                    rms_pitch_radps2: b.pitch.map(rms),
+                    rms_roll_radps2: b.roll.map(rms),
                 }
             })
             .collect();
@@ -609,17 +615,11 @@ impl SampleSink for MetricsReducer {
                 ComfortInput::Record(v) => v.push(a),
             }
         }
-        for b in &mut self.bodies {
-            let h = acc[b.heave];
-            b.samples += 1;
-            b.sum_heave_sq += h * h;
-            b.max_abs_heave = b.max_abs_heave.max(h.abs());
-            if let Some(p) = b.pitch {
-                b.sum_pitch_sq += acc[p] * acc[p];
-            }
-            if let Some(r) = b.roll {
-                b.sum_roll_sq += acc[r] * acc[r];
-            }
+        let d = &mut self.dofs;
+        d.samples += 1;
+        for ((sq, max), &a) in d.sum_sq.iter_mut().zip(&mut d.max_abs).zip(acc) {
+            *sq += a * a;
+            *max = max.max(a.abs());
         }
     }
 }

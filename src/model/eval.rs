@@ -604,8 +604,11 @@ impl<'m> Evaluator<'m> {
             for t in &kernels.tyre_pairs {
                 t.add_force::<PROBE>(q, v, forces, &mut out, p);
             }
-            for c in &kernels.corner_quads {
-                c.add_force::<PROBE>(q, v, forces, el, &mut out, p);
+            for corners in &kernels.corner_quads {
+                match corners {
+                    QuadCorners::Run(run) => run.add_forces::<PROBE>(q, v, forces, el, &mut out, p),
+                    QuadCorners::Three(c) => c.add_force::<PROBE>(q, v, forces, el, &mut out, p),
+                }
             }
             for c in &kernels.tabled_quads {
                 c.add_force::<PROBE>(q, v, forces, el, &mut out, p);
@@ -879,11 +882,86 @@ struct Kernels {
     /// on a pavement mass).
     tyre_singles: Vec<TyreKernel<1>>,
     tyre_pairs: Vec<TyreKernel<2>>,
-    corner_quads: Vec<Corner<4, TwoRate>>,
+    /// Two-rate corners of three or four terms: those of four in runs that
+    /// share their first three DOFs (a rigid body's corners).
+    corner_quads: Vec<QuadCorners>,
     tabled_quads: Vec<Corner<4, Listed>>,
     /// Other coordinates of three or more terms, each with its chunks
     /// past the fourth term in `Coordinates::rest`.
     other_quads: Vec<(Chunk<4>, std::ops::Range<usize>)>,
+}
+
+#[derive(Debug, Clone)]
+enum QuadCorners {
+    Run(CornerRun),
+    /// A corner of three terms (its fourth is padding).
+    Three(Corner<4, TwoRate>),
+}
+
+/// Corners of four terms in a row whose first three are on the same DOFs (the
+/// heave, pitch and roll of the body they hang from): those DOFs are read
+/// once and their forces summed in registers, in the same order as one
+/// corner after the other.
+#[derive(Debug, Clone)]
+struct CornerRun {
+    shared: [usize; 3],
+    corners: Vec<Corner<4, TwoRate>>,
+}
+
+impl CornerRun {
+    /// The run's forces scattered to the DOFs; the dampers' powers into
+    /// `out`, the values into the probe.
+    ///
+    /// # Safety
+    /// As [`Corner::add_force`].
+    #[inline(always)]
+    unsafe fn add_forces<const PROBE: bool>(
+        &self,
+        q: &[f64],
+        v: &[f64],
+        forces: &mut [f64],
+        el: &mut Elements,
+        out: &mut ElementOutputs,
+        p: &mut Probe,
+    ) {
+        unsafe {
+            let [d0, d1, d2] = self.shared;
+            let (q0, q1, q2) = (
+                *q.get_unchecked(d0),
+                *q.get_unchecked(d1),
+                *q.get_unchecked(d2),
+            );
+            let (v0, v1, v2) = (
+                *v.get_unchecked(d0),
+                *v.get_unchecked(d1),
+                *v.get_unchecked(d2),
+            );
+            let mut f0 = *forces.get_unchecked(d0);
+            let mut f1 = *forces.get_unchecked(d1);
+            let mut f2 = *forces.get_unchecked(d2);
+            for c in &self.corners {
+                let (w, cc) = (c.at.dof[3], c.at.c);
+                // `Chunk::apply`'s sums, term by term.
+                let (mut r, mut rd) = (0.0, 0.0);
+                r += cc[0] * q0;
+                rd += cc[0] * v0;
+                r += cc[1] * q1;
+                rd += cc[1] * v1;
+                r += cc[2] * q2;
+                rd += cc[2] * v2;
+                r += cc[3] * *q.get_unchecked(w);
+                rd += cc[3] * *v.get_unchecked(w);
+                let f = c.force::<PROBE>(r, rd, el, out, p);
+                f0 += cc[0] * f;
+                f1 += cc[1] * f;
+                f2 += cc[2] * f;
+                *forces.get_unchecked_mut(w) += cc[3] * f;
+            }
+            *forces.get_unchecked_mut(d0) = f0;
+            *forces.get_unchecked_mut(d1) = f1;
+            *forces.get_unchecked_mut(d2) = f2;
+        }
+    }
 }
 
 /// One linear spring and one damper along a coordinate of at most `W`
@@ -1063,12 +1141,29 @@ impl Kernels {
                 Carries::Other => ks.other_pairs.push(at),
             }
         }
+        let mut corner_quads = Vec::new();
         for (&at, more) in coords.quads.iter().zip(&coords.rest_of) {
             match carries(at.row) {
                 Carries::Corner(parts) if more.is_empty() => {
-                    parts.place(at, &mut ks.corner_quads, &mut ks.tabled_quads)
+                    parts.place(at, &mut corner_quads, &mut ks.tabled_quads)
                 }
                 _ => ks.other_quads.push((at, more.clone())),
+            }
+        }
+        for c in corner_quads {
+            // A padding term is on DOF 0, which may be one of the shared:
+            // only corners of four terms form runs.
+            if coords.rows[c.at.row].len() < 4 {
+                ks.corner_quads.push(QuadCorners::Three(c));
+                continue;
+            }
+            let shared = [c.at.dof[0], c.at.dof[1], c.at.dof[2]];
+            match ks.corner_quads.last_mut() {
+                Some(QuadCorners::Run(run)) if run.shared == shared => run.corners.push(c),
+                _ => ks.corner_quads.push(QuadCorners::Run(CornerRun {
+                    shared,
+                    corners: vec![c],
+                })),
             }
         }
         kernels
@@ -1115,6 +1210,24 @@ impl<const W: usize, D: Damping> Corner<W, D> {
         p: &mut Probe,
     ) {
         let (r, rd) = self.at.apply(q, v);
+        let f = unsafe { self.force::<PROBE>(r, rd, el, out, p) };
+        self.at.scatter(f, forces);
+    }
+
+    /// The force along the corner's coordinate at (r, ṙ); the damper's
+    /// power into `out`, the values into the probe.
+    ///
+    /// # Safety
+    /// As [`Self::add_force`].
+    #[inline(always)]
+    unsafe fn force<const PROBE: bool>(
+        &self,
+        r: f64,
+        rd: f64,
+        el: &mut Elements,
+        out: &mut ElementOutputs,
+        p: &mut Probe,
+    ) -> f64 {
         let t = self.k * r;
         unsafe {
             let td = self.damping.tension(rd, el);
@@ -1128,7 +1241,7 @@ impl<const W: usize, D: Damping> Corner<W, D> {
                 *p.damper_power_w.get_unchecked_mut(self.damper) = power;
             }
             // As the element lists add it up: springs, then dampers.
-            self.at.scatter((0.0 - t) - td, forces);
+            (0.0 - t) - td
         }
     }
 }
@@ -1244,23 +1357,31 @@ mod tests {
         // Spring and damper pairs chosen so that every kind of coordinate
         // in `Kernels` occurs: (name, upper, lower, spring, damper).
         let pairs = [
-            // Chassis point to axle (four terms): a tabulated damper, and a
-            // spring with stops (the element lists).
+            // Chassis points to axles: on the centre line three terms (one
+            // corner with a two-rate damper, one with a tabulated one), off
+            // it four, and two corners of four on the chassis in a row (a
+            // run sharing its DOFs).
             (
                 "front",
                 b.point(chassis, 0.0, 0.0),
                 b.at(front),
                 linear(4e5),
+                two_rate.clone(),
+            ),
+            (
+                "front bump",
+                b.point(chassis, 0.5, 0.0),
+                b.at(front),
+                linear(1e5),
                 table.clone(),
             ),
             (
                 "rear",
-                b.point(chassis, -4.0, 0.0),
+                b.point(chassis, -4.0, 0.3),
                 b.at(rear),
-                stops,
+                linear(4e5),
                 two_rate.clone(),
             ),
-            // Chassis point to a point mass: a corner of four terms.
             (
                 "payload",
                 b.point(chassis, -2.5, 0.3),
@@ -1293,7 +1414,14 @@ mod tests {
                 law: damping,
             });
         }
-        // A damper alone (payload to ground): a pair for the element lists.
+        // A spring with stops and a damper (payload to ground): a pair for
+        // the element lists.
+        springs.push(Spring {
+            name: "payload to ground".into(),
+            upper: b.at(payload),
+            lower: Attach::ground(-2.5, 0.3),
+            law: stops,
+        });
         dampers.push(Damper {
             name: "payload to ground".into(),
             role: DamperRole::Suspension,
@@ -1354,7 +1482,12 @@ mod tests {
                 && !k.other_pairs.is_empty()
                 && !k.tyre_singles.is_empty()
                 && !k.tyre_pairs.is_empty()
-                && !k.corner_quads.is_empty()
+                && k.corner_quads
+                    .iter()
+                    .any(|c| matches!(c, QuadCorners::Three(_)))
+                && k.corner_quads
+                    .iter()
+                    .any(|c| matches!(c, QuadCorners::Run(run) if run.corners.len() > 1))
                 && !k.tabled_quads.is_empty()
                 && !k.other_quads.is_empty(),
             "the model exercises every kind of coordinate: {k:?}"

@@ -531,6 +531,13 @@ fn metrics_outputs_give_the_same_results_as_full_outputs() {
             None,
             &["run.duration_s=6", "run.dt_s=0.005"][..],
         ),
+        // A window reaching far beyond the run (only the run's samples
+        // are reserved for the axle histories).
+        (
+            "truck-full.toml",
+            None,
+            &["run.duration_s=1", "run.window_s=[0.5, 1e9]"][..],
+        ),
         ("bus-electric-rear.toml", None, &["run.duration_s=4"][..]),
     ] {
         let p = Path::new(env!("CARGO_MANIFEST_DIR"))

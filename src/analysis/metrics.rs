@@ -149,8 +149,9 @@ pub struct MetricsReducer {
     /// Distance at each sample in the window, m (vehicles with several
     /// axles: the aggregate force is taken along the road).
     distances_m: Option<Vec<f64>>,
-    /// Dampers, then the tyres' damping.
+    /// Dampers (the first `n_dampers`), then the tyres' damping.
     energies: Vec<EnergyReduction>,
+    n_dampers: usize,
     comfort: Vec<ComfortReduction>,
     bodies: Vec<BodyReduction>,
     /// Per DOF: Σ a² and max |a| of its acceleration over the window's
@@ -274,8 +275,11 @@ impl MetricsReducer {
         // The window's samples, reserved at once: the histories of a long
         // run are megabytes, and growing them would copy and fault pages in
         // again and again.
-        let samples = if to_s >= from_s {
-            ((to_s - from_s.max(0.0)) / dt_s).floor() as usize + 2
+        // The window as far as the run goes (a user's window may reach far
+        // beyond it).
+        let (from, to) = (from_s.max(0.0), to_s.min(sim.last_sample_s()));
+        let samples = if to >= from {
+            (((to - from) / dt_s).floor() as usize).saturating_add(2)
         } else {
             0
         };
@@ -356,6 +360,7 @@ impl MetricsReducer {
             axles,
             distances_m: several.then(|| Vec::with_capacity(samples)),
             energies,
+            n_dampers: model.dampers.len(),
             comfort,
             bodies,
             dofs: DofReduction {
@@ -588,8 +593,7 @@ impl SampleSink for MetricsReducer {
         }
         // The dampers' reductions, then the tyres' (two plain loops: a
         // chained iterator costs a test per item).
-        let nd = s.damper_power_w.len().min(self.energies.len());
-        let (dampers, tyres) = self.energies.split_at_mut(nd);
+        let (dampers, tyres) = self.energies.split_at_mut(self.n_dampers);
         let of_dampers = s.damper_power_w.iter().zip(s.damper_energy_j);
         let of_tyres = s.tyre_power_w.iter().zip(s.tyre_energy_j);
         for (r, (&p, &e)) in dampers.iter_mut().zip(of_dampers) {

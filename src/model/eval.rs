@@ -201,7 +201,7 @@ impl Coordinates {
         }
         row.retain(|(_, c)| *c != 0.0);
         assert!(
-            row.iter().all(|&(j, _)| j < self.n),
+            self.n > 0 && row.iter().all(|&(j, _)| j < self.n),
             "an element refers to a DOF the model does not have"
         );
         if let Some(i) = self.rows.iter().position(|r| *r == row) {
@@ -427,8 +427,9 @@ impl DamperKernel {
 pub struct Evaluator<'m> {
     pub model: &'m Model,
     pub layout: Layout,
-    /// Each DOF's mass or moment of inertia, and its inverse.
+    /// Each DOF's mass or moment of inertia.
     inertia: Vec<f64>,
+    /// Their inverses.
     inv_inertia: Vec<f64>,
     gravity_force: Vec<f64>,
     /// Generalised forces (scratch; holds `gravity_force` between calls).
@@ -529,8 +530,11 @@ impl<'m> Evaluator<'m> {
     }
 
     /// Each tyre's [`Self::contact_function`] at the state and inputs of
-    /// the last evaluation ([`Self::rhs`] or [`Self::rhs_probed`]): the
-    /// same sums over the same terms, so the same value.
+    /// the last evaluation ([`Self::rhs`] or [`Self::rhs_probed`]): for a
+    /// tyre coordinate of up to four terms (a wheel on the road or on a
+    /// pavement mass) the same sums over the same terms, so the same
+    /// value; a longer one adds its terms in chunks and may differ in the
+    /// last bit.
     pub fn switching(&self) -> &[f64] {
         &self.switching
     }
@@ -583,9 +587,11 @@ impl<'m> Evaluator<'m> {
         // Each coordinate, the force along it from its elements, and that
         // force scattered to the DOFs, kind by kind (see `Kernels` for the
         // order); the longer coordinates' terms past the fourth last.
-        // SAFETY: the kernels' chunks hold DOFs below n (`Coordinates::add`)
-        // and their model indices come from the model's element lists,
-        // whose lengths `out` and `p` have.
+        // SAFETY: the kernels' chunks hold DOFs below n (`Coordinates::add`;
+        // padding is DOF 0, and n > 0), q, v and `forces` have length n (the
+        // splits above), the model indices come from the model's element
+        // lists, whose lengths `out` and `p` have, and a listed damper's
+        // position is in `el.dampers` (`Kernels::new` takes it from there).
         unsafe {
             for c in &kernels.corner_pairs {
                 c.add_force::<PROBE>(q, v, forces, el, &mut out, p);
@@ -965,7 +971,8 @@ impl CornerRun {
 }
 
 /// One linear spring and one damper along a coordinate of at most `W`
-/// terms (a suspension corner, a cab mount).
+/// terms (a suspension corner; a mount between point masses or planar
+/// bodies: a 3D cab mount has six terms and takes the element lists).
 #[derive(Debug, Clone, Copy)]
 struct Corner<const W: usize, D> {
     at: Chunk<W>,
@@ -1196,7 +1203,8 @@ impl<const W: usize, D: Damping> Corner<W, D> {
     /// DOFs; the damper's power into `out`, the values into the probe.
     ///
     /// # Safety
-    /// As [`Chunk::apply`]; the model indices are below the lengths of
+    /// `q` and `v` have a value for each of the chunk's DOFs (the model's
+    /// n, which `Coordinates::add` bounds them by); the model indices are below the lengths of
     /// the model's element lists, which `out` and `p` have, and a listed
     /// damper is in `el`.
     #[inline(always)]
@@ -1494,11 +1502,6 @@ mod tests {
         );
         let lay = eval.layout;
         let n = lay.n;
-        // An arbitrary state, fixed.
-        let mut y = vec![0.0; lay.len()];
-        for (i, v) in y.iter_mut().enumerate().take(2 * n) {
-            *v = 0.01 * ((i as f64 * 1.7).sin() + 0.3);
-        }
         let inputs = [
             TyreInput {
                 height_m: 0.02,
@@ -1509,32 +1512,64 @@ mod tests {
                 rate_mps: 0.2,
             },
         ];
-        let contact = [false, true];
-        let mut dy = vec![0.0; lay.len()];
-        eval.rhs_probed(&y, &inputs, &contact, &mut dy);
+        // Fixed states, small and large (the tabulated dampers move between
+        // segments, remembering the last), in every pair of contact modes.
+        let modes = [[false, true], [true, false], [true, true], [false, false]];
+        for (scale, contact) in [1.0, 30.0, 3.0]
+            .into_iter()
+            .flat_map(|s| modes.map(|c| (s, c)))
+        {
+            let mut y = vec![0.0; lay.len()];
+            for (i, v) in y.iter_mut().enumerate().take(2 * n) {
+                *v = scale * 0.01 * ((i as f64 * 1.7).sin() + 0.3);
+            }
+            let mut dy = vec![0.0; lay.len()];
+            eval.rhs_probed(&y, &inputs, &contact, &mut dy);
+            element_by_element(&m, &eval, &y, &inputs, &contact, &dy);
+            // A second evaluation gives the same (scratch is reset each time).
+            let mut dy2 = vec![0.0; lay.len()];
+            eval.rhs(&y, &inputs, &contact, &mut dy2);
+            assert_eq!(dy, dy2);
+        }
+    }
 
-        // The same, element by element with the attachment points.
+    /// `dy` and the probe of an evaluation at `y` against the model's
+    /// elements one by one with their attachment points.
+    fn element_by_element(
+        m: &Model,
+        eval: &Evaluator,
+        y: &[f64],
+        inputs: &[TyreInput],
+        contact: &[bool],
+        dy: &[f64],
+    ) {
+        let lay = eval.layout;
+        let n = lay.n;
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs().max(1.0);
+        let p = eval.probe();
         let (q, v) = (&y[..n], &y[n..2 * n]);
         let mut f = vec![0.0; n];
         for b in &m.bodies {
             f[b.heave] -= b.mass_kg * m.gravity_mps2;
         }
         let mut potential = 0.0;
-        for s in &m.springs {
+        for (i, s) in m.springs.iter().enumerate() {
             let d = s.upper.value(q) - s.lower.value(q);
             let t = s.law.tension(d);
             s.upper.apply(-t, &mut f);
             s.lower.apply(t, &mut f);
             potential += s.law.energy(d);
+            assert!(close(p.spring_force_n[i], t) && close(p.spring_extension_m[i], d));
         }
         for (i, d) in m.dampers.iter().enumerate() {
             let rate = d.upper.value(v) - d.lower.value(v);
             let t = d.law.force(rate);
             d.upper.apply(-t, &mut f);
             d.lower.apply(t, &mut f);
-            assert!((dy[lay.damper_energy() + i] - t * rate).abs() <= 1e-12 * (t * rate).abs());
+            assert!(close(dy[lay.damper_energy() + i], t * rate), "damper {i}");
+            assert!(close(p.damper_force_n[i], t) && close(p.damper_velocity_mps[i], rate));
         }
-        for ((t, input), on) in m.tyres.iter().zip(&inputs).zip(contact) {
+        for (i, ((t, input), &on)) in m.tyres.iter().zip(inputs).zip(contact).enumerate() {
             // The wheel's height over the surface it stands on.
             let over = |x: &[f64]| t.wheel.value(x) - t.pavement.map_or(0.0, |p| p.value(x));
             let d = input.height_m - over(q);
@@ -1549,6 +1584,16 @@ mod tests {
                 p.apply(-force, &mut f);
             }
             potential += 0.5 * t.stiffness_npm * d.max(0.0).powi(2);
+            let dissipated = (force - t.stiffness_npm * d.max(0.0)) * dd;
+            assert!(close(p.tyre_force_n[i], force), "tyre {i}");
+            assert!(close(dy[lay.tyre_energy() + i], dissipated), "tyre {i}");
+            assert!(
+                close(dy[lay.road_work() + i], force * input.rate_mps),
+                "tyre {i}"
+            );
+            // The switching function kept by the evaluation is the contact
+            // function, in and out of contact.
+            assert_eq!(eval.switching()[i], eval.contact_function(i, y, *input));
         }
         for b in &m.bodies {
             potential += b.mass_kg * m.gravity_mps2 * q[b.heave];
@@ -1556,13 +1601,8 @@ mod tests {
         for j in 0..n {
             assert_eq!(dy[j], v[j]);
             let a = f[j] / m.dofs[j].inertia;
-            assert!(
-                (dy[n + j] - a).abs() <= 1e-12 * a.abs().max(1.0),
-                "DOF {j}: {} vs {a}",
-                dy[n + j]
-            );
+            assert!(close(dy[n + j], a), "DOF {j}: {} vs {a}", dy[n + j]);
         }
-        let p = eval.probe();
         assert!((p.potential_j - potential).abs() <= 1e-9 * potential.abs().max(1.0));
         let kinetic: f64 = m
             .dofs
@@ -1571,14 +1611,5 @@ mod tests {
             .map(|(d, v)| 0.5 * d.inertia * v * v)
             .sum();
         assert!((p.kinetic_j - kinetic).abs() <= 1e-12 * kinetic);
-        // The switching functions kept by the evaluation are the contact
-        // functions, in and out of contact.
-        for (i, input) in inputs.iter().enumerate() {
-            assert_eq!(eval.switching()[i], eval.contact_function(i, &y, *input));
-        }
-        // A second evaluation gives the same (scratch is reset each time).
-        let mut dy2 = vec![0.0; lay.len()];
-        eval.rhs(&y, &inputs, &contact, &mut dy2);
-        assert_eq!(dy, dy2);
     }
 }

@@ -546,6 +546,10 @@ impl<'s> Stepper<'s> {
             points_c[0], 0.0,
             "explicit methods start at the step's start"
         );
+        debug_assert!(
+            points_c.iter().all(|c| (0.0..=1.0).contains(c)),
+            "the regular step reads its inputs inside the step"
+        );
         Stepper {
             sim,
             eval,
@@ -785,10 +789,8 @@ impl<'s> Stepper<'s> {
     /// current inputs.
     #[inline]
     fn inconsistent(&self, y: &[f64], inputs: &[TyreInput]) -> Option<usize> {
-        (0..self.contact.len()).find(|&i| {
-            let g = self.eval.contact_function(i, y, inputs[i]);
-            (self.contact[i] && g < 0.0) || (!self.contact[i] && g > 0.0)
-        })
+        (0..self.contact.len())
+            .find(|&i| disagrees(self.contact[i], self.eval.contact_function(i, y, inputs[i])))
     }
 
     /// Generic over the sink so that a concrete one (the metrics' reducer)
@@ -919,10 +921,7 @@ impl<'s> Stepper<'s> {
     #[inline]
     fn first_switch(&self) -> Option<usize> {
         let g = self.eval.switching();
-        (0..self.contact.len()).find(|&i| {
-            let on = self.contact[i];
-            (on && g[i] < 0.0) || (!on && g[i] > 0.0)
-        })
+        (0..self.contact.len()).find(|&i| disagrees(self.contact[i], g[i]))
     }
 
     /// Step `step` from `y` (into `y`), cut at each contact switch: the
@@ -1208,6 +1207,13 @@ impl<'s> Stepper<'s> {
     }
 }
 
+/// A tyre in contact (`on`) whose switching function `g` is negative, or
+/// in the air with `g` positive: its mode has to switch.
+#[inline]
+fn disagrees(on: bool, g: f64) -> bool {
+    (on && g < 0.0) || (!on && g > 0.0)
+}
+
 fn reserve(out: &mut RunOutput, cap: usize, outputs: Outputs) {
     out.time_s.reserve(cap);
     if outputs == Outputs::Summary {
@@ -1279,35 +1285,40 @@ mod tests {
         let mut y = vec![0.0; lay.len()];
         y[..lay.n].copy_from_slice(&sim.equilibrium.q);
         assert_eq!(stepper.check(&y), None);
-        // Huge but finite values are fine (their sum overflows).
-        y[lay.n] = 1.5e308;
-        y[lay.n + 1] = 1.5e308;
-        assert_eq!(stepper.check(&y), None);
+        // Huge but finite values are fine (their sum overflows: the slow
+        // path finds nothing).
+        let mut huge = y.clone();
+        huge[lay.n] = 1.5e308;
+        huge[lay.n + 1] = 1.5e308;
+        assert_eq!(stepper.check(&huge), None);
         let dof = |i: usize| &pr.model.dofs[i].name;
+        let (damper, tyre) = (&pr.model.dampers[0].name, &pr.model.tyres[0].name);
         let cases = [
-            (lay.n + 1, format!("the velocity of {}", dof(1))),
-            (0, format!("the displacement of {}", dof(0))),
+            (
+                lay.n + 1,
+                format!("the velocity of {} is not finite", dof(1)),
+            ),
+            (0, format!("the displacement of {} is not finite", dof(0))),
             (
                 lay.damper_energy(),
-                format!("damper {}", pr.model.dampers[0].name),
+                format!("the energy dissipated in damper {damper} is not finite"),
             ),
             (
                 lay.tyre_energy(),
-                format!("tyre {}", pr.model.tyres[0].name),
+                format!("the energy dissipated in tyre {tyre} is not finite"),
             ),
             (
                 lay.road_work(),
-                format!("the road's work on tyre {}", pr.model.tyres[0].name),
+                format!("the road's work on tyre {tyre} is not finite"),
             ),
         ];
+        // Each value alone (the fast check must catch it), NaN and infinite.
         for (i, expected) in cases {
-            let mut bad = y.clone();
-            bad[i] = f64::NAN;
-            let why = stepper.check(&bad).expect("a NaN is caught");
-            assert!(
-                why.contains(&expected) && why.contains("not finite"),
-                "{why}"
-            );
+            for bad_value in [f64::NAN, f64::INFINITY] {
+                let mut bad = y.clone();
+                bad[i] = bad_value;
+                assert_eq!(stepper.check(&bad), Some(expected.clone()));
+            }
         }
         let mut far = y.clone();
         far[1] += 2.0 * EXPLOSION_BOUND;

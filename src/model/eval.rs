@@ -434,6 +434,8 @@ pub struct Evaluator<'m> {
     gravity_force: Vec<f64>,
     /// Generalised forces (scratch; holds `gravity_force` between calls).
     forces: Vec<f64>,
+    /// The coordinates (their chunks are the kernels'; evaluations read
+    /// `rows` for the contact functions and `rest` for long coordinates).
     coords: Coordinates,
     /// The force along each coordinate with more than four terms (scratch,
     /// for scattering its other terms last).
@@ -1282,40 +1284,39 @@ mod tests {
             [-1.5, 0.0, 1.0],
             [6.0, 2.4, 0.6],
         );
-        let front = b.body(
+        let point_mass = |b: &mut ModelBuilder, name, role, mass_kg, at_m, size_m| {
+            b.body(name, role, mass_kg, None, None, at_m, size_m)
+        };
+        let front = point_mass(
+            &mut b,
             "front",
             BodyRole::Unsprung,
             600.0,
-            None,
-            None,
             [0.0; 3],
             [0.3; 3],
         );
-        let rear = b.body(
+        let rear = point_mass(
+            &mut b,
             "rear",
             BodyRole::Unsprung,
             900.0,
-            None,
-            None,
             [-4.0, 0.0, 0.5],
             [0.3; 3],
         );
-        let payload = b.body(
+        let payload = point_mass(
+            &mut b,
             "payload",
             BodyRole::Sprung,
             1200.0,
-            None,
-            None,
             [-2.5, 0.3, 1.2],
             [1.0; 3],
         );
         // The rear tyre stands on a pavement mass (a tyre of two terms).
-        let pavement = b.body(
+        let pavement = point_mass(
+            &mut b,
             "pavement",
             BodyRole::Pavement,
             3000.0,
-            None,
-            None,
             [-4.0, 0.0, 0.0],
             [1.0; 3],
         );

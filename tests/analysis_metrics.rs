@@ -233,6 +233,47 @@ mod damage {
         let expected = (p + dp).powi(4) + p.powi(4);
         assert!((b.max / expected - 1.0).abs() < 1e-9);
     }
+
+    /// Three axles with irregular loads on a grid of many parallel
+    /// stretches: every point is, bit for bit, the sum of the axles'
+    /// fourth powers read by plain linear interpolation in axle order, and
+    /// the summary without the series has the same numbers.
+    #[test]
+    fn aggregate_force_in_stretches_is_the_pointwise_sum() {
+        use roadrig::analysis::stats::{interp_linear, percentile};
+        let n = 150_001; // 3 km at 0.02 m: several stretches of the grid
+        let d: Vec<f64> = (0..n).map(|i| 20.0 * (i as f64 * 0.001)).collect();
+        // Deterministic, irregular loads (no two samples alike).
+        let load = |a: f64, i: usize| 40_000.0 + 9_000.0 * (a * i as f64).sin() + (i % 7) as f64;
+        let (f1, f2, f3): (Vec<f64>, Vec<f64>, Vec<f64>) = (
+            (0..n).map(|i| load(0.013, i)).collect(),
+            (0..n).map(|i| load(0.0071, i)).collect(),
+            (0..n).map(|i| load(0.029, i)).collect(),
+        );
+        // Lags not on the sample grid, and not in ascending order.
+        let axles: [(f64, &[f64]); 3] = [(0.0, &f1), (4.317, &f3), (1.3, &f2)];
+        let dx = 0.02;
+        let a = aggregate_force(&axles, &d, dx);
+        assert!(a.positions_m.len() > 100_000, "{}", a.positions_m.len());
+        for (k, (&x, &w)) in a.positions_m.iter().zip(&a.weighted_sum).enumerate() {
+            let expected: f64 = axles
+                .iter()
+                .map(|(lag, f)| interp_linear(&d, f, x + lag))
+                .fold(0.0, |s, p| s + (p * p) * (p * p));
+            assert_eq!(w, expected, "grid point {k} at {x} m");
+        }
+        assert_eq!(a.percentile_95, percentile(&a.weighted_sum, 95.0));
+        let summary = aggregate_force_summary(&axles, &d, dx);
+        assert_eq!(
+            summary,
+            AggregateForce {
+                positions_m: Vec::new(),
+                weighted_sum: Vec::new(),
+                ..a.clone()
+            }
+        );
+        assert!(a.percentile_95_ratio > 1.0 && a.max_ratio > a.percentile_95_ratio);
+    }
 }
 
 mod comfort {

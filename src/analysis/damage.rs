@@ -475,72 +475,57 @@ pub fn aggregate_force_n(
     exponent: f64,
     static_n: Option<&[f64]>,
 ) -> AggregateForce {
-    let empty = AggregateForce {
-        exponent,
-        ..AggregateForce::default()
+    aggregate(axles, distance_m, dx_m, exponent, static_n, Series::Keep)
+}
+
+/// [`aggregate_force`] without its series (`positions_m` and
+/// `weighted_sum` are left empty): the same numbers for the metrics of a
+/// long run, without keeping a copy of the grid.
+pub fn aggregate_force_summary(
+    axles: &[(f64, &[f64])],
+    distance_m: &[f64],
+    dx_m: f64,
+) -> AggregateForce {
+    aggregate(axles, distance_m, dx_m, 4.0, None, Series::Drop)
+}
+
+/// Whether an aggregate force keeps its grid's series.
+#[derive(Clone, Copy, PartialEq)]
+enum Series {
+    Keep,
+    Drop,
+}
+
+fn aggregate(
+    axles: &[(f64, &[f64])],
+    distance_m: &[f64],
+    dx_m: f64,
+    exponent: f64,
+    static_n: Option<&[f64]>,
+    series: Series,
+) -> AggregateForce {
+    let Some(grid) = AggregateGrid::new(axles, distance_m, dx_m) else {
+        return AggregateForce {
+            exponent,
+            ..AggregateForce::default()
+        };
     };
-    let n = axles
-        .iter()
-        .map(|(_, f)| f.len())
-        .min()
-        .unwrap_or(0)
-        .min(distance_m.len());
-    if n == 0 || !positive(dx_m) || !dx_m.is_finite() {
-        return empty;
-    }
-    let d = &distance_m[..n];
-    let lag_min = axles.iter().map(|a| a.0).fold(f64::INFINITY, f64::min);
-    let lag_max = axles.iter().map(|a| a.0).fold(f64::NEG_INFINITY, f64::max);
-    let start = d[0] - lag_min;
-    let end = d[n - 1] - lag_max;
-    // Also rejects NaN positions.
-    if end.partial_cmp(&start).is_none_or(|o| o.is_lt()) {
-        return empty;
-    }
-    // Tolerate rounding at the far end of the grid.
-    let points = ((end - start) / dx_m + 1e-9).floor() as usize + 1;
-    let positions_m: Vec<f64> = (0..points).map(|k| start + k as f64 * dx_m).collect();
-    let pow = |p: f64| {
-        if exponent == 4.0 {
-            fourth(p)
-        } else {
-            p.abs().powf(exponent)
-        }
-    };
-    // The grid and every axle's position along it ascend: walk each axle's
-    // samples with a cursor instead of searching (same values as
-    // `stats::interp_linear`).
-    let mut weighted_sum = vec![0.0; points];
-    for (lag, f) in axles {
-        let f = &f[..n];
-        let mut i = 0; // first sample with d[i] > xq
-        for (w, &x) in weighted_sum.iter_mut().zip(&positions_m) {
-            let xq = x + lag;
-            let p = if xq <= d[0] {
-                f[0]
-            } else if xq >= d[n - 1] {
-                f[n - 1]
-            } else {
-                while d[i] <= xq {
-                    i += 1;
-                }
-                let (x0, x1, y0, y1) = (d[i - 1], d[i], f[i - 1], f[i]);
-                if x1 == x0 {
-                    y1
-                } else {
-                    y0 + (y1 - y0) * (xq - x0) / (x1 - x0)
-                }
-            };
-            *w += pow(p);
-        }
-    }
-    let static_value: f64 = match static_n {
-        Some(s) if s.len() == axles.len() => s.iter().map(|&p| pow(p)).sum(),
-        _ => axles.iter().map(|(_, f)| pow(stats::mean(&f[..n]))).sum(),
-    };
+    let pow = power(exponent);
+    let mut weighted_sum = grid.weighted_sum(axles, pow);
+    let static_value = grid.static_value(axles, static_n, pow);
     let max = stats::max(&weighted_sum);
     let mean = stats::mean(&weighted_sum);
-    let percentile_95 = stats::percentile(&weighted_sum, 95.0);
+    let (positions_m, weighted_sum, percentile_95) = match series {
+        Series::Keep => {
+            let p95 = stats::percentile(&weighted_sum, 95.0);
+            let positions = (0..grid.points).map(|k| grid.position(k)).collect();
+            (positions, weighted_sum, p95)
+        }
+        Series::Drop => {
+            let p95 = stats::percentile_in_place(&mut weighted_sum, 95.0);
+            (Vec::new(), Vec::new(), p95)
+        }
+    };
     AggregateForce {
         max_ratio: ratio(max, static_value),
         mean_ratio: ratio(mean, static_value),
@@ -552,6 +537,137 @@ pub fn aggregate_force_n(
         max,
         mean,
         percentile_95,
+    }
+}
+
+/// `|p|^exponent` (the fourth power by two squarings).
+fn power(exponent: f64) -> impl Fn(f64) -> f64 + Sync + Copy {
+    move |p: f64| {
+        if exponent == 4.0 {
+            fourth(p)
+        } else {
+            p.abs().powf(exponent)
+        }
+    }
+}
+
+/// The common road grid of an aggregate force: `points` positions
+/// `start + k dx` over the stretch every axle has crossed.
+struct AggregateGrid<'a> {
+    /// The first axle's positions, cut to the common length of the histories.
+    distance_m: &'a [f64],
+    start: f64,
+    dx: f64,
+    points: usize,
+}
+
+/// Grid points per parallel task of [`AggregateGrid::weighted_sum`].
+const AGGREGATE_CHUNK: usize = 1 << 15;
+
+impl<'a> AggregateGrid<'a> {
+    /// `None` without axles, samples or overlap, or for a spacing that is
+    /// not positive.
+    fn new(axles: &[(f64, &[f64])], distance_m: &'a [f64], dx_m: f64) -> Option<Self> {
+        let n = axles
+            .iter()
+            .map(|(_, f)| f.len())
+            .min()
+            .unwrap_or(0)
+            .min(distance_m.len());
+        if n == 0 || !positive(dx_m) || !dx_m.is_finite() {
+            return None;
+        }
+        let d = &distance_m[..n];
+        let lag_min = axles.iter().map(|a| a.0).fold(f64::INFINITY, f64::min);
+        let lag_max = axles.iter().map(|a| a.0).fold(f64::NEG_INFINITY, f64::max);
+        let start = d[0] - lag_min;
+        let end = d[n - 1] - lag_max;
+        // Also rejects NaN positions.
+        if end.partial_cmp(&start).is_none_or(|o| o.is_lt()) {
+            return None;
+        }
+        // Tolerate rounding at the far end of the grid.
+        let points = ((end - start) / dx_m + 1e-9).floor() as usize + 1;
+        Some(AggregateGrid {
+            distance_m: d,
+            start,
+            dx: dx_m,
+            points,
+        })
+    }
+
+    fn position(&self, k: usize) -> f64 {
+        self.start + k as f64 * self.dx
+    }
+
+    /// `Σ_axles pow(P_j(x + lag_j))` at each grid point, the axles' terms
+    /// added in their order; in parallel over stretches of the grid (each
+    /// point's sum is the same whichever task makes it).
+    fn weighted_sum(
+        &self,
+        axles: &[(f64, &[f64])],
+        pow: impl Fn(f64) -> f64 + Sync + Copy,
+    ) -> Vec<f64> {
+        use rayon::prelude::*;
+        let mut weighted_sum = vec![0.0; self.points];
+        weighted_sum
+            .par_chunks_mut(AGGREGATE_CHUNK)
+            .enumerate()
+            .for_each(|(c, w)| self.add_terms(axles, c * AGGREGATE_CHUNK, w, pow));
+        weighted_sum
+    }
+
+    /// The axles' terms of the grid points from `first` on, into `w`.
+    fn add_terms(
+        &self,
+        axles: &[(f64, &[f64])],
+        first: usize,
+        w: &mut [f64],
+        pow: impl Fn(f64) -> f64,
+    ) {
+        let d = self.distance_m;
+        let n = d.len();
+        for (lag, f) in axles {
+            let f = &f[..n];
+            // The grid and every axle's position along it ascend: walk each
+            // axle's samples with a cursor instead of searching (same values
+            // as `stats::interp_linear`); the cursor is the first sample
+            // with d[i] > xq.
+            let mut i = d.partition_point(|&x| x <= self.position(first) + lag);
+            for (k, w) in w.iter_mut().enumerate() {
+                let xq = self.position(first + k) + lag;
+                let p = if xq <= d[0] {
+                    f[0]
+                } else if xq >= d[n - 1] {
+                    f[n - 1]
+                } else {
+                    while d[i] <= xq {
+                        i += 1;
+                    }
+                    let (x0, x1, y0, y1) = (d[i - 1], d[i], f[i - 1], f[i]);
+                    if x1 == x0 {
+                        y1
+                    } else {
+                        y0 + (y1 - y0) * (xq - x0) / (x1 - x0)
+                    }
+                };
+                *w += pow(p);
+            }
+        }
+    }
+
+    /// `Σ_axles pow(static load)`: the given loads, or each history's mean.
+    fn static_value(
+        &self,
+        axles: &[(f64, &[f64])],
+        static_n: Option<&[f64]>,
+        pow: impl Fn(f64) -> f64,
+    ) -> f64 {
+        let n = self.distance_m.len();
+        match static_n {
+            Some(s) if s.len() == axles.len() => s.iter().map(|&p| pow(p)).sum(),
+            _ => axles.iter().map(|(_, f)| pow(stats::mean(&f[..n]))).sum(),
+        }
     }
 }
 

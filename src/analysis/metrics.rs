@@ -5,7 +5,9 @@
 use serde::Serialize;
 
 use super::comfort::{ComfortAccumulator, Weighting, comfort_stats};
-use super::damage::{self, PeakCounter, TyreForceAccumulator, TyreForceStats, aggregate_force};
+use super::damage::{
+    self, PeakCounter, TyreForceAccumulator, TyreForceStats, aggregate_force_summary,
+};
 use crate::model::BodyRole;
 use crate::solve::{RunOutput, Sample, SampleSink, Simulation};
 
@@ -443,7 +445,7 @@ impl MetricsReducer {
                 .iter()
                 .map(|a| (a.lag_m, a.history_n.as_deref().unwrap_or(&[])))
                 .collect();
-            let a = aggregate_force(&axles_in, dist, dx);
+            let a = aggregate_force_summary(&axles_in, dist, dx);
             Aggregate {
                 p95_ratio: a.percentile_95_ratio,
                 max_ratio: a.max_ratio,
@@ -621,9 +623,16 @@ impl SampleSink for MetricsReducer {
         }
         let d = &mut self.dofs;
         d.samples += 1;
-        for ((sq, max), &a) in d.sum_sq.iter_mut().zip(&mut d.max_abs).zip(acc) {
-            *sq += a * a;
-            *max = max.max(a.abs());
+        let n = acc.len().min(d.sum_sq.len()).min(d.max_abs.len());
+        let (sum_sq, max_abs) = (&mut d.sum_sq[..n], &mut d.max_abs[..n]);
+        for i in 0..n {
+            let a = acc[i];
+            sum_sq[i] += a * a;
+            // `max_abs[i].max(|a|)`, as the maxima start at 0 and never
+            // become NaN (a NaN sample leaves them, as `max` would).
+            if a.abs() > max_abs[i] {
+                max_abs[i] = a.abs();
+            }
         }
     }
 }

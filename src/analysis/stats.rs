@@ -59,18 +59,68 @@ pub fn p2p(x: &[f64]) -> f64 {
 /// between order statistics (the "type 7" rule of R and NumPy's default:
 /// rank `h = (n-1) p/100`). `0.0` for an empty slice. Selects in a copy.
 pub fn percentile(x: &[f64], p: f64) -> f64 {
+    percentile_in_place(&mut x.to_vec(), p)
+}
+
+/// [`percentile`], reordering `x` instead of copying it.
+pub fn percentile_in_place(x: &mut [f64], p: f64) -> f64 {
     if x.is_empty() {
         return 0.0;
     }
-    // Two order statistics by selection (linear time), not a full sort.
-    let mut v = x.to_vec();
-    let (lo, frac) = rank(v.len(), p);
-    let (_, &mut at_lo, above) = v.select_nth_unstable_by(lo, f64::total_cmp);
+    let (lo, frac) = rank(x.len(), p);
+    // Two order statistics by selection (linear time), not a full sort;
+    // in a long record, among the values at or above a threshold below
+    // them (found on a sample), which are few for a high percentile.
+    let (x, lo) = match tail_at_or_above_rank(x, lo) {
+        Some(at) => (&mut x[..at.len], lo - at.below),
+        None => (x, lo),
+    };
+    let (_, &mut at_lo, above) = x.select_nth_unstable_by(lo, f64::total_cmp);
     if frac == 0.0 || above.is_empty() {
         return at_lo;
     }
     let at_hi = above.iter().copied().reduce(f64::min).unwrap_or(at_lo);
     at_lo + frac * (at_hi - at_lo)
+}
+
+/// Records from this length on are narrowed before selecting.
+const NARROW_FROM: usize = 1 << 16;
+/// Every this many values make the sample that places the threshold.
+const SAMPLE_STRIDE: usize = 64;
+
+/// Where [`tail_at_or_above_rank`] put the tail.
+struct Tail {
+    /// Values below the threshold (all of rank below the one asked for).
+    below: usize,
+    /// The tail's length: it is `x[..len]`.
+    len: usize,
+}
+
+/// Moves to the front of `x` every value not below a threshold that is
+/// at most the value of rank `rank` (ascending, `f64::total_cmp`), so that
+/// rank `rank` of `x` is rank `rank - below` of the front part, and the
+/// values above it are in that part too. `None` (nothing moved) for short
+/// records, low ranks, or when the sample's threshold is too high.
+fn tail_at_or_above_rank(x: &mut [f64], rank: usize) -> Option<Tail> {
+    let n = x.len();
+    if n < NARROW_FROM || rank < n / 2 {
+        return None;
+    }
+    // The sample's value a little below the rank's place: the threshold
+    // lies under the rank unless the sample is far from the record.
+    let mut sample: Vec<f64> = x.iter().step_by(SAMPLE_STRIDE).copied().collect();
+    let margin = sample.len() / 100 + 8;
+    let at = (rank * sample.len() / n).saturating_sub(margin);
+    let (_, &mut threshold, _) = sample.select_nth_unstable_by(at, f64::total_cmp);
+    let mut len = 0;
+    for i in 0..n {
+        if x[i].total_cmp(&threshold).is_ge() {
+            x.swap(i, len);
+            len += 1;
+        }
+    }
+    let below = n - len;
+    (below <= rank).then_some(Tail { below, len })
 }
 
 /// [`percentile`] of data already sorted ascending.
@@ -207,6 +257,49 @@ mod tests {
         assert_eq!(percentile(&x, 50.0), 3.0);
         // h = 4 * 0.95 = 3.8 -> 4 + 0.8 * 1
         assert!((percentile(&x, 95.0) - 4.8).abs() < 1e-12);
+    }
+
+    /// Long records (narrowed to a tail before selecting) give the sorted
+    /// record's percentiles exactly: random values, many ties, sorted both
+    /// ways, constant, and a record whose sample misplaces the threshold.
+    #[test]
+    fn long_record_percentiles_are_the_sorted_records() {
+        let n = 200_003;
+        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut random = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let records: Vec<(&str, Vec<f64>)> = vec![
+            ("random", (0..n).map(|_| random()).collect()),
+            ("ties", (0..n).map(|_| (random() * 10.0).floor()).collect()),
+            ("ascending", (0..n).map(|i| i as f64).collect()),
+            ("descending", (0..n).map(|i| -(i as f64)).collect()),
+            ("constant", vec![2.5; n]),
+            (
+                "sample on the peaks",
+                (0..n)
+                    .map(|i| {
+                        if i % SAMPLE_STRIDE == 0 {
+                            1e9
+                        } else {
+                            i as f64
+                        }
+                    })
+                    .collect(),
+            ),
+        ];
+        for (name, x) in &records {
+            let mut sorted = x.clone();
+            sorted.sort_by(f64::total_cmp);
+            for p in [0.0, 10.0, 50.0, 90.0, 95.0, 99.0, 99.99, 100.0] {
+                let mut v = x.clone();
+                let got = percentile_in_place(&mut v, p);
+                assert_eq!(got, percentile_sorted(&sorted, p), "{name}, p = {p}");
+            }
+        }
     }
 
     #[test]

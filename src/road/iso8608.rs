@@ -25,6 +25,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rustfft::FftPlannerScalar;
 use rustfft::num_complex::Complex;
+use std::sync::{LazyLock, Mutex};
 
 use super::Profile;
 use super::spec::RoadError;
@@ -294,13 +295,23 @@ fn unit_phasor(rng: &mut ChaCha8Rng) -> Complex<f64> {
 pub(crate) fn heights(g: &Grid, half: &[Complex<f64>]) -> Vec<f64> {
     let mut buf = vec![Complex::new(0.0, 0.0); g.n_fft];
     buf[g.k_lo..g.k_lo + half.len()].copy_from_slice(half);
-    // The scalar planner: the same algorithm and rounding on every CPU
-    // (the SIMD planners pick code paths by CPU features).
-    let mut planner = FftPlannerScalar::<f64>::new();
-    let fft = planner.plan_fft_inverse(g.n_fft);
+    let fft = inverse_plan(g.n_fft);
     fft.process(&mut buf); // unnormalised: Σ X_k e^{+2πi k j / N}
     buf.truncate(g.n_samples);
     buf.into_iter().map(|c| c.re).collect()
+}
+
+/// The inverse FFT of length `n`, planned once per process: re-runs (the
+/// TUI's, a study's points, benchmarks) synthesise roads of the same
+/// lengths, and planning a long FFT (its twiddle factors) costs about as
+/// much as running it. The scalar planner: the same algorithm and rounding
+/// on every CPU (the SIMD planners pick code paths by CPU features).
+fn inverse_plan(n: usize) -> std::sync::Arc<dyn rustfft::Fft<f64>> {
+    static PLANNER: LazyLock<Mutex<FftPlannerScalar<f64>>> =
+        LazyLock::new(|| Mutex::new(FftPlannerScalar::new()));
+    // A panic while planning leaves the planner's cache as it was.
+    let mut planner = PLANNER.lock().unwrap_or_else(|e| e.into_inner());
+    planner.plan_fft_inverse(n)
 }
 
 /// The left-track random number generator for `seed`.

@@ -110,7 +110,8 @@ fn tail_at_or_above_rank(x: &mut [f64], rank: usize) -> Option<Tail> {
     // lies under the rank unless the sample is far from the record.
     let mut sample: Vec<f64> = x.iter().step_by(SAMPLE_STRIDE).copied().collect();
     let margin = sample.len() / 100 + 8;
-    let at = (rank * sample.len() / n).saturating_sub(margin);
+    let place = rank as f64 / n as f64 * sample.len() as f64;
+    let at = (place as usize).saturating_sub(margin);
     let (_, &mut threshold, _) = sample.select_nth_unstable_by(at, f64::total_cmp);
     let mut len = 0;
     for i in 0..n {

@@ -32,7 +32,7 @@ fn preset_at(name: &str, set: &[&str]) -> preset::Preset {
 
 fn bench(c: &mut Criterion) {
     // As the binary does.
-    roadrig::keep_freed_memory();
+    roadrig::tune_memory();
     let mut g = c.benchmark_group("solver");
     g.sample_size(10);
 

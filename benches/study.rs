@@ -10,7 +10,7 @@ use roadrig::study::runner::{RunOptions, run_study};
 
 fn study_128_points(c: &mut Criterion) {
     // As the binary does.
-    roadrig::keep_freed_memory();
+    roadrig::tune_memory();
     let path =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/study/truck-cabin-lhs128.toml");
     let study = Study::load(&path).expect("benchmark study file");

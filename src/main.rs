@@ -32,7 +32,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    roadrig::keep_freed_memory();
+    roadrig::tune_memory();
     let cli = Cli::parse();
     let result = match cli.command {
         Some(Command::Run(a)) => cli::run::run(a),

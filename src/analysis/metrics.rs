@@ -274,11 +274,10 @@ impl MetricsReducer {
             }
         }
         let several = axles.len() > 1;
-        // The window's samples, reserved at once: the histories of a long
-        // run are megabytes, and growing them would copy and fault pages in
-        // again and again.
-        // The window as far as the run goes (a user's window may reach far
-        // beyond it).
+        // The histories hold the window's samples, reserved at once (a long
+        // run's are megabytes, and growing them would copy and fault pages
+        // in again and again), as far as the run goes: a user's window may
+        // reach far beyond it.
         let (from, to) = (from_s.max(0.0), to_s.min(sim.last_sample_s()));
         let samples = if to >= from {
             (((to - from) / dt_s).floor() as usize).saturating_add(2)

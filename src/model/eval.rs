@@ -8,8 +8,18 @@
 
 use super::Model;
 
-/// The road as one tyre sees it at one instant.
+mod lanes;
+
+/// Whether the processor has AVX: the evaluator's lanes and the solver's
+/// loops over the state use it.
+pub(crate) fn has_avx() -> bool {
+    lanes::available()
+}
+
+/// The road as one tyre sees it at one instant (in this field order: the
+/// lanes read four in a row as one block).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[repr(C)]
 pub struct TyreInput {
     /// Effective road height z_e, m.
     pub height_m: f64,
@@ -451,6 +461,8 @@ pub struct Evaluator<'m> {
     probe: Probe,
     /// Each tyre's contact switching function g at the last evaluation.
     switching: Vec<f64>,
+    /// Whether the kernels run four at a time ([`lanes`]).
+    lanes: bool,
 }
 
 impl<'m> Evaluator<'m> {
@@ -497,6 +509,12 @@ impl<'m> Evaluator<'m> {
         let spring_laws = springs.iter().map(|(_, law)| *law).collect();
         let elements = Elements::new(m, springs, dampers, tyres.clone());
         let kernels = Kernels::new(&coords, &elements);
+        // Without four of a kind the lanes would only add a call.
+        let kernels_have_lanes = !kernels.tyre_lanes.is_empty()
+            || kernels
+                .corner_quads
+                .iter()
+                .any(|c| matches!(c, QuadCorners::Run(run) if !run.lanes.is_empty()));
         Evaluator {
             model,
             layout: Layout::of(model),
@@ -512,7 +530,21 @@ impl<'m> Evaluator<'m> {
             tyres,
             probe: Probe::for_model(model),
             switching: vec![0.0; model.tyres.len()],
+            lanes: lanes::available() && kernels_have_lanes,
         }
+    }
+
+    /// Whether the kernels run four at a time: the processor has AVX.
+    pub fn uses_lanes(&self) -> bool {
+        self.lanes
+    }
+
+    /// The same evaluator with the scalar kernels only (to check the lanes
+    /// against them).
+    #[cfg(test)]
+    fn scalar(mut self) -> Self {
+        self.lanes = false;
+        self
     }
 
     /// The contact switching function g = k Δ + c Δ̇ of tyre `i`: the force
@@ -566,6 +598,39 @@ impl<'m> Evaluator<'m> {
         contact: &[bool],
         dy: &mut [f64],
     ) {
+        #[cfg(target_arch = "x86_64")]
+        if self.lanes {
+            // SAFETY: `lanes` is set only where the processor has AVX.
+            return unsafe { self.derivatives_avx::<PROBE>(y, inputs, contact, dy) };
+        }
+        self.derivatives_with::<PROBE, false>(y, inputs, contact, dy)
+    }
+
+    /// [`Self::derivatives_with`] compiled for AVX, with the lanes.
+    ///
+    /// # Safety
+    /// The processor has AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn derivatives_avx<const PROBE: bool>(
+        &mut self,
+        y: &[f64],
+        inputs: &[TyreInput],
+        contact: &[bool],
+        dy: &mut [f64],
+    ) {
+        self.derivatives_with::<PROBE, true>(y, inputs, contact, dy)
+    }
+
+    /// The derivatives, with the kernels four at a time when `LANES`.
+    #[inline(always)]
+    fn derivatives_with<const PROBE: bool, const LANES: bool>(
+        &mut self,
+        y: &[f64],
+        inputs: &[TyreInput],
+        contact: &[bool],
+        dy: &mut [f64],
+    ) {
         let lay = self.layout;
         let (n, nd, nt) = (lay.n, lay.n_dampers, lay.n_tyres);
         let (q, rest) = y.split_at(n);
@@ -606,7 +671,15 @@ impl<'m> Evaluator<'m> {
                 let f = el.force::<PROBE>(ch.row, r, rd, &mut out, p);
                 ch.scatter(f, forces);
             }
-            for t in &kernels.tyre_singles {
+            let mut singles = &kernels.tyre_singles[..];
+            #[cfg(target_arch = "x86_64")]
+            if LANES {
+                for g in &kernels.tyre_lanes {
+                    lanes::tyres::<PROBE>(g, q, v, forces, &mut out, p);
+                }
+                singles = &singles[4 * kernels.tyre_lanes.len()..];
+            }
+            for t in singles {
                 t.add_force::<PROBE>(q, v, forces, &mut out, p);
             }
             for t in &kernels.tyre_pairs {
@@ -614,6 +687,18 @@ impl<'m> Evaluator<'m> {
             }
             for corners in &kernels.corner_quads {
                 match corners {
+                    #[cfg(target_arch = "x86_64")]
+                    QuadCorners::Run(run) if LANES => lanes::corner_run::<PROBE>(
+                        run.shared,
+                        &run.lanes,
+                        &run.corners[4 * run.lanes.len()..],
+                        q,
+                        v,
+                        forces,
+                        el,
+                        &mut out,
+                        p,
+                    ),
                     QuadCorners::Run(run) => run.add_forces::<PROBE>(q, v, forces, el, &mut out, p),
                     QuadCorners::Three(c) => c.add_force::<PROBE>(q, v, forces, el, &mut out, p),
                 }
@@ -889,6 +974,8 @@ struct Kernels {
     /// Tyres on one DOF (a wheel on the rigid road), then on two (a wheel
     /// on a pavement mass).
     tyre_singles: Vec<TyreKernel<1>>,
+    /// `tyre_singles` four at a time, as far as they go.
+    tyre_lanes: Vec<lanes::TyreLanes>,
     tyre_pairs: Vec<TyreKernel<2>>,
     /// Two-rate corners of three or four terms: those of four in runs that
     /// share their first three DOFs (a rigid body's corners).
@@ -914,6 +1001,8 @@ enum QuadCorners {
 struct CornerRun {
     shared: [usize; 3],
     corners: Vec<Corner<4, TwoRate>>,
+    /// `corners` four at a time, as far as they go.
+    lanes: Vec<lanes::CornerLanes>,
 }
 
 impl CornerRun {
@@ -1172,7 +1261,19 @@ impl Kernels {
                 _ => ks.corner_quads.push(QuadCorners::Run(CornerRun {
                     shared,
                     corners: vec![c],
+                    lanes: Vec::new(),
                 })),
+            }
+        }
+        let fours = |n: usize| (0..n / 4).map(|g| 4 * g..4 * g + 4);
+        kernels.tyre_lanes = fours(kernels.tyre_singles.len())
+            .map(|at| lanes::TyreLanes::of(kernels.tyre_singles[at].try_into().expect("four")))
+            .collect();
+        for quads in &mut kernels.corner_quads {
+            if let QuadCorners::Run(run) = quads {
+                run.lanes = fours(run.corners.len())
+                    .map(|at| lanes::CornerLanes::of(run.corners[at].try_into().expect("four")))
+                    .collect();
             }
         }
         kernels
@@ -1612,5 +1713,198 @@ mod tests {
             .map(|(d, v)| 0.5 * d.inertia * v * v)
             .sum();
         assert!((p.kinetic_j - kinetic).abs() <= 1e-12 * kinetic);
+    }
+
+    /// A rigid body on wheels at `corners` (x, y), each wheel hung by a
+    /// linear spring and a two-rate damper and standing on a tyre: the
+    /// corners listed in the order `corner_order`, the tyres in
+    /// `tyre_order`, and with `dual` a second tyre under the first wheel.
+    fn rigid_body_on_wheels(
+        corners: &[(f64, f64)],
+        corner_order: &[usize],
+        tyre_order: &[usize],
+        dual: bool,
+    ) -> Model {
+        let mut b = ModelBuilder::default();
+        let body = b.body(
+            "body",
+            BodyRole::Sprung,
+            12000.0,
+            Some(60000.0),
+            Some(9000.0),
+            [0.0, 0.0, 1.0],
+            [6.0, 2.4, 0.8],
+        );
+        let wheels: Vec<usize> = corners
+            .iter()
+            .enumerate()
+            .map(|(i, &(x, y))| {
+                let name = format!("wheel{i}");
+                b.body(
+                    &name,
+                    BodyRole::Unsprung,
+                    300.0 + 40.0 * i as f64,
+                    None,
+                    None,
+                    [x, y, 0.5],
+                    [0.5; 3],
+                )
+            })
+            .collect();
+        let (mut springs, mut dampers) = (Vec::new(), Vec::new());
+        for &i in corner_order {
+            let (x, y) = corners[i];
+            let (upper, lower) = (b.point(body, x, y), b.at(wheels[i]));
+            springs.push(Spring {
+                name: format!("corner{i}"),
+                upper,
+                lower,
+                law: SpringLaw::Linear {
+                    stiffness_npm: 2e5 + 3e4 * i as f64,
+                },
+            });
+            dampers.push(Damper {
+                name: format!("corner{i}"),
+                role: DamperRole::Suspension,
+                upper,
+                lower,
+                law: DamperLaw::Asymmetric {
+                    compression_nspm: 2e3 + 100.0 * i as f64,
+                    extension_nspm: 1.5e4 + 700.0 * i as f64,
+                },
+            });
+        }
+        let tyre = |name: String, wheel: usize, k: f64| Tyre {
+            name: name.clone(),
+            axle: name,
+            wheel: b.at(wheels[wheel]),
+            pavement: None,
+            stiffness_npm: k,
+            damping_nspm: 400.0 + 50.0 * wheel as f64,
+            side: Side::Left,
+            lag_m: 0.0,
+            radius_m: 0.5,
+            envelope: None,
+        };
+        let mut tyres: Vec<Tyre> = tyre_order
+            .iter()
+            .map(|&i| tyre(format!("tyre{i}"), i, 1e6 + 1e5 * i as f64))
+            .collect();
+        if dual {
+            tyres.push(tyre("dual".into(), 0, 8e5));
+        }
+        b.finish("rigid body on wheels", 9.81, springs, dampers, tyres)
+    }
+
+    /// The four-lane kernels give the scalar kernels' derivatives, probe
+    /// and switching functions bit for bit: four corners and tyres in the
+    /// model's order (read as vectors), six in a shuffled order (read lane
+    /// by lane, with two left for the scalar kernels), with a dual tyre
+    /// beside them, over random states with every tyre in and out of
+    /// contact and velocities of exactly zero (the dampers' rate switch).
+    #[test]
+    fn lanes_give_the_scalar_kernels_results() {
+        if !lanes::available() {
+            eprintln!("this processor has no AVX: the lanes are not used");
+            return;
+        }
+        let four = [(2.4, 1.0), (2.4, -1.0), (-1.3, 1.0), (-1.3, -1.0)];
+        let six = [
+            (2.4, 1.0),
+            (2.4, -1.0),
+            (0.2, 1.1),
+            (0.2, -1.1),
+            (-1.3, 1.0),
+            (-1.3, -1.0),
+        ];
+        let models = [
+            rigid_body_on_wheels(&four, &[0, 1, 2, 3], &[0, 1, 2, 3], false),
+            rigid_body_on_wheels(&six, &[3, 0, 5, 1, 4, 2], &[2, 5, 0, 4, 1, 3], true),
+        ];
+        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+        let mut uniform = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut consecutive = [false, false];
+        for m in &models {
+            let mut lanes = Evaluator::new(m);
+            let mut scalar = Evaluator::new(m).scalar();
+            assert!(lanes.uses_lanes() && !scalar.uses_lanes());
+            let k = &lanes.kernels;
+            for g in &k.tyre_lanes {
+                consecutive[usize::from(g.tyre_reads_a_block())] = true;
+            }
+            assert!(!k.tyre_lanes.is_empty());
+            assert!(
+                k.corner_quads
+                    .iter()
+                    .any(|c| matches!(c, QuadCorners::Run(r) if !r.lanes.is_empty()))
+            );
+            let lay = lanes.layout;
+            let (n, nt) = (lay.n, lay.n_tyres);
+            for case in 0..200 {
+                let mut y = vec![0.0; lay.len()];
+                for (i, x) in y.iter_mut().enumerate().take(2 * n) {
+                    let scale = if i < n { 0.05 } else { 0.6 };
+                    // Every fifth state at rest: rates of exactly zero.
+                    *x = if i >= n && case % 5 == 0 {
+                        0.0
+                    } else {
+                        scale * uniform()
+                    };
+                }
+                let inputs: Vec<TyreInput> = (0..nt)
+                    .map(|_| TyreInput {
+                        height_m: 0.05 * uniform(),
+                        rate_mps: 0.6 * uniform(),
+                    })
+                    .collect();
+                let contact: Vec<bool> = (0..nt)
+                    .map(|i| (case >> (i % 7)) & 1 == 1 || case % 3 == 0)
+                    .collect();
+                let mut dy = [vec![0.0; lay.len()], vec![0.0; lay.len()]];
+                for probed in [false, true] {
+                    for (e, dy) in [&mut lanes, &mut scalar].into_iter().zip(&mut dy) {
+                        if probed {
+                            e.rhs_probed(&y, &inputs, &contact, dy);
+                        } else {
+                            e.rhs(&y, &inputs, &contact, dy);
+                        }
+                    }
+                    let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(&dy[0]), bits(&dy[1]), "case {case}, probed {probed}");
+                    assert_eq!(
+                        bits(lanes.switching()),
+                        bits(scalar.switching()),
+                        "case {case}"
+                    );
+                    if probed {
+                        let (a, b) = (lanes.probe(), scalar.probe());
+                        for (x, y) in [
+                            (&a.tyre_force_n, &b.tyre_force_n),
+                            (&a.tyre_compression_m, &b.tyre_compression_m),
+                            (&a.tyre_power_w, &b.tyre_power_w),
+                            (&a.damper_force_n, &b.damper_force_n),
+                            (&a.damper_velocity_mps, &b.damper_velocity_mps),
+                            (&a.damper_power_w, &b.damper_power_w),
+                            (&a.spring_force_n, &b.spring_force_n),
+                            (&a.spring_extension_m, &b.spring_extension_m),
+                        ] {
+                            assert_eq!(bits(x), bits(y), "case {case}");
+                        }
+                        assert_eq!(a.kinetic_j.to_bits(), b.kinetic_j.to_bits());
+                        assert_eq!(a.potential_j.to_bits(), b.potential_j.to_bits());
+                    }
+                }
+            }
+        }
+        assert_eq!(
+            consecutive,
+            [true, true],
+            "both ways of reading the tyres ran"
+        );
     }
 }

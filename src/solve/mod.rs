@@ -9,6 +9,7 @@
 //! appears or vanishes at the switch.
 
 pub mod integrator;
+mod lanes;
 pub mod output;
 
 pub use integrator::Integrator;
@@ -519,6 +520,12 @@ struct Stepper<'s> {
     /// Each tyre's distance behind the leading axle, m.
     lags: Vec<f64>,
     contact: Vec<bool>,
+    /// Tyres `0..4`, `4..8`, … that read aligned grids, four at a time
+    /// (where the processor has AVX).
+    input_lanes: Vec<lanes::InputLanes<'s>>,
+    /// Whether [`Self::regular_step`] runs four values at a time: the
+    /// processor has AVX and the state fills a few vectors.
+    avx: bool,
 }
 
 impl<'s> Stepper<'s> {
@@ -582,6 +589,23 @@ impl<'s> Stepper<'s> {
             inputs_at: InputsAt::Nowhere,
             lags: sim.model.tyres.iter().map(|t| t.lag_m).collect(),
             contact: vec![true; nt],
+            // A short state (a quarter car's) runs as fast in two lanes.
+            avx: crate::model::eval::has_avx() && len >= 12,
+            input_lanes: if crate::model::eval::has_avx() {
+                let aligned = |i: usize| match &sim.tyre_tracks[i] {
+                    InputTrack::Aligned(a) => Some(a),
+                    InputTrack::Analytic(_) => None,
+                };
+                (0..nt / 4)
+                    .map_while(|g| {
+                        let four: Option<Vec<&AlignedTrack>> =
+                            (4 * g..4 * g + 4).map(aligned).collect();
+                        Some(lanes::InputLanes::of(4 * g, four?.try_into().ok()?))
+                    })
+                    .collect()
+            } else {
+                Vec::new()
+            },
         }
     }
 
@@ -616,7 +640,35 @@ impl<'s> Stepper<'s> {
         let nt = self.lags.len();
         let v = self.sim.settings.speed_mps;
         let dx = v * self.sim.settings.dt_s;
-        for (i, (track, lag)) in self.sim.tyre_tracks.iter().zip(&self.lags).enumerate() {
+        #[allow(unused_mut)]
+        let mut from = 0;
+        #[cfg(target_arch = "x86_64")]
+        if let Some(last) = self.input_lanes.last()
+            && self.input_lanes.iter().all(|g| g.reads(step + GRID_LEAD))
+        {
+            for g in &self.input_lanes {
+                // SAFETY: the lanes exist only where the processor has AVX
+                // (`Stepper::new`), they read this segment, and the inputs
+                // hold every point's tyres.
+                unsafe {
+                    lanes::step_inputs(
+                        g,
+                        step + GRID_LEAD,
+                        v,
+                        &self.inner_points,
+                        self.end_point,
+                        nt,
+                        &mut self.step_inputs,
+                    )
+                };
+            }
+            from = last.first + 4;
+            if from == nt {
+                return;
+            }
+        }
+        let tracks = self.sim.tyre_tracks.iter().zip(&self.lags).enumerate();
+        for (i, (track, lag)) in tracks.skip(from) {
             match track {
                 InputTrack::Aligned(a) => {
                     let ([p0, s0], [p1, s1]) = a.segment(step + GRID_LEAD);
@@ -650,6 +702,41 @@ impl<'s> Stepper<'s> {
     /// ready and the road inputs from the aligned grid: [`Self::rk_step`]'s
     /// arithmetic in the same order, without its general bookkeeping.
     fn regular_step<const S: usize>(
+        &mut self,
+        y: &[f64],
+        h: f64,
+        out: &mut [f64],
+        a: [f64; S],
+        b: [f64; S],
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx {
+            // SAFETY: `avx` is set only where the processor has AVX.
+            return unsafe { self.regular_step_avx(y, h, out, a, b) };
+        }
+        self.regular_step_with(y, h, out, a, b)
+    }
+
+    /// [`Self::regular_step`] compiled for AVX: its loops over the state
+    /// run four values at a time (in the same order: the same results).
+    ///
+    /// # Safety
+    /// The processor has AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn regular_step_avx<const S: usize>(
+        &mut self,
+        y: &[f64],
+        h: f64,
+        out: &mut [f64],
+        a: [f64; S],
+        b: [f64; S],
+    ) {
+        self.regular_step_with(y, h, out, a, b)
+    }
+
+    #[inline(always)]
+    fn regular_step_with<const S: usize>(
         &mut self,
         y: &[f64],
         h: f64,
@@ -1394,6 +1481,64 @@ mod tests {
                 let close = |x: f64, y: f64| (x - y).abs() <= 1e-12 * (1.0 + y.abs());
                 assert!(close(shared.0, own.0) && close(shared.1, own.1), "tyre {i}");
             }
+        }
+    }
+
+    /// Four tyres' road inputs read in lanes are the inputs read tyre by
+    /// tyre, bit for bit: the full truck's four (one shared grid at four
+    /// offsets) and a fifth beside them (read alone), for RK4 (one inner
+    /// point) and Bogacki–Shampine (two), at every step of the run and past
+    /// its end (where the grids clamp and the lanes step aside).
+    #[test]
+    fn road_inputs_in_lanes_are_the_tyre_by_tyre_inputs() {
+        if !crate::model::eval::has_avx() {
+            eprintln!("this processor has no AVX: the lanes are not used");
+            return;
+        }
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-full.toml");
+        for integrator in ["rk4", "bs3"] {
+            let overrides = crate::preset::Overrides {
+                set: vec![
+                    "run.duration_s=2".into(),
+                    format!("run.integrator={integrator}"),
+                ],
+                ..Default::default()
+            };
+            let preset = crate::preset::load(&path, &overrides).unwrap();
+            let road = crate::run::build_road(&preset).unwrap();
+            let mut model = preset.model.clone();
+            let mut fifth = model.tyres[0].clone();
+            fifth.name = "fifth".into();
+            fifth.lag_m = 1.234;
+            model.tyres.push(fifth);
+            let sim = Simulation::new(&model, &road, &preset.settings).unwrap();
+            let mut lanes = Stepper::new(&sim);
+            let mut scalar = Stepper::new(&sim);
+            assert_eq!(
+                lanes.input_lanes.len(),
+                1,
+                "tyres 0..4 in lanes, the fifth alone"
+            );
+            scalar.input_lanes.clear();
+            let bits = |s: &Stepper| {
+                s.step_inputs
+                    .iter()
+                    .flat_map(|i| [i.height_m.to_bits(), i.rate_mps.to_bits()])
+                    .collect::<Vec<_>>()
+            };
+            let steps = preset.settings.steps();
+            let mut read_in_lanes = 0;
+            for step in 0..steps + 12 {
+                lanes.fill_step_inputs(step);
+                scalar.fill_step_inputs(step);
+                assert_eq!(bits(&lanes), bits(&scalar), "{integrator}, step {step}");
+                read_in_lanes += usize::from(lanes.input_lanes[0].reads(step + GRID_LEAD));
+            }
+            assert!(
+                read_in_lanes >= steps,
+                "{integrator}: {read_in_lanes} of {steps} steps in lanes"
+            );
+            assert!(read_in_lanes < steps + 12, "past the end the grids clamp");
         }
     }
 }

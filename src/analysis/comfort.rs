@@ -624,6 +624,158 @@ impl ComfortAccumulator {
     }
 }
 
+/// Two [`ComfortAccumulator`]s side by side, in the two lanes of an SSE2
+/// register (a vehicle's comfort channels share the weighting and the
+/// rate): each lane does the accumulator's arithmetic in the same order,
+/// so the results are the same bit for bit, for about half the
+/// instructions.
+#[derive(Debug, Clone)]
+pub struct ComfortPair {
+    fs_hz: f64,
+    sections: Vec<Biquad>,
+    /// Per section, (z1, z2) of both lanes.
+    state: Vec<[[f64; 2]; 2]>,
+    recent: Vec<[f64; 2]>,
+    slot: usize,
+    n: usize,
+    sum_raw_sq: [f64; 2],
+    sum_sq: [f64; 2],
+    peak: [f64; 2],
+    sum_fourth: [f64; 2],
+    running_sq: [f64; 2],
+    max_running_sq: [f64; 2],
+}
+
+impl ComfortPair {
+    /// As [`ComfortAccumulator::new`], for two channels.
+    pub fn new(w: Weighting, fs_hz: f64) -> Option<Self> {
+        let one = ComfortAccumulator::new(w, fs_hz)?;
+        Some(ComfortPair {
+            fs_hz,
+            state: vec![[[0.0; 2]; 2]; one.sections.len()],
+            sections: one.sections,
+            recent: vec![[0.0; 2]; one.recent.len()],
+            slot: 0,
+            n: 0,
+            sum_raw_sq: [0.0; 2],
+            sum_sq: [0.0; 2],
+            peak: [0.0; 2],
+            sum_fourth: [0.0; 2],
+            running_sq: [0.0; 2],
+            max_running_sq: [f64::NEG_INFINITY; 2],
+        })
+    }
+
+    /// One acceleration sample of each channel (m/s²).
+    #[cfg(target_arch = "x86_64")]
+    #[inline]
+    pub fn push(&mut self, a: [f64; 2]) {
+        use std::arch::x86_64::*;
+        // SAFETY: SSE2 is part of x86_64; the loads and stores are of
+        // [f64; 2] values.
+        unsafe {
+            let load = |x: &[f64; 2]| _mm_loadu_pd(x.as_ptr());
+            let x = load(&a);
+            let mut v = x;
+            for (b, [z1, z2]) in self.sections.iter().zip(self.state.iter_mut()) {
+                // `Biquad::step`.
+                let y = _mm_add_pd(_mm_mul_pd(_mm_set1_pd(b.b0), v), load(z1));
+                let bx = _mm_mul_pd(_mm_set1_pd(b.b1), v);
+                let n1 = _mm_add_pd(_mm_sub_pd(bx, _mm_mul_pd(_mm_set1_pd(b.a1), y)), load(z2));
+                let n2 = _mm_sub_pd(
+                    _mm_mul_pd(_mm_set1_pd(b.b2), v),
+                    _mm_mul_pd(_mm_set1_pd(b.a2), y),
+                );
+                _mm_storeu_pd(z1.as_mut_ptr(), n1);
+                _mm_storeu_pd(z2.as_mut_ptr(), n2);
+                v = y;
+            }
+            let add = |acc: &mut [f64; 2], x: __m128d| {
+                _mm_storeu_pd(acc.as_mut_ptr(), _mm_add_pd(load(acc), x))
+            };
+            let vv = _mm_mul_pd(v, v);
+            add(&mut self.sum_raw_sq, _mm_mul_pd(x, x));
+            add(&mut self.sum_sq, vv);
+            // `peak.max(|v|)`: |v| where it is larger, else the peak (also
+            // for a NaN).
+            let abs = _mm_andnot_pd(_mm_set1_pd(-0.0), v);
+            _mm_storeu_pd(self.peak.as_mut_ptr(), _mm_max_pd(abs, load(&self.peak)));
+            add(&mut self.sum_fourth, _mm_mul_pd(vv, vv));
+            let window = self.recent.len();
+            let slot = &mut self.recent[self.slot];
+            let mut running = _mm_add_pd(load(&self.running_sq), vv);
+            if self.n >= window {
+                let old = load(slot);
+                running = _mm_sub_pd(running, _mm_mul_pd(old, old));
+            }
+            _mm_storeu_pd(self.running_sq.as_mut_ptr(), running);
+            _mm_storeu_pd(slot.as_mut_ptr(), v);
+            let positive = _mm_max_pd(running, _mm_setzero_pd());
+            let most = _mm_max_pd(positive, load(&self.max_running_sq));
+            _mm_storeu_pd(self.max_running_sq.as_mut_ptr(), most);
+        }
+        self.advance();
+    }
+
+    /// One acceleration sample of each channel (m/s²).
+    #[cfg(not(target_arch = "x86_64"))]
+    #[inline]
+    pub fn push(&mut self, a: [f64; 2]) {
+        let mut v = a;
+        for (b, [z1, z2]) in self.sections.iter().zip(self.state.iter_mut()) {
+            for l in 0..2 {
+                v[l] = b.step(v[l], &mut z1[l], &mut z2[l]);
+            }
+        }
+        let window = self.recent.len();
+        let slot = &mut self.recent[self.slot];
+        for l in 0..2 {
+            self.sum_raw_sq[l] += a[l] * a[l];
+            self.sum_sq[l] += v[l] * v[l];
+            self.peak[l] = self.peak[l].max(v[l].abs());
+            self.sum_fourth[l] += (v[l] * v[l]) * (v[l] * v[l]);
+            self.running_sq[l] += v[l] * v[l];
+            if self.n >= window {
+                self.running_sq[l] -= slot[l] * slot[l];
+            }
+            slot[l] = v[l];
+            self.max_running_sq[l] = self.max_running_sq[l].max(self.running_sq[l].max(0.0));
+        }
+        self.advance();
+    }
+
+    #[inline(always)]
+    fn advance(&mut self) {
+        self.slot += 1;
+        if self.slot == self.recent.len() {
+            self.slot = 0;
+        }
+        self.n += 1;
+    }
+
+    /// Each channel's statistics, as [`ComfortAccumulator::finish`].
+    pub fn finish(&self) -> [ComfortStats; 2] {
+        std::array::from_fn(|l| {
+            if self.n == 0 {
+                return stats_of(0, self.fs_hz, 0.0, &WeightedSummary::zero());
+            }
+            let nf = self.n as f64;
+            let weighted = WeightedSummary {
+                rms: (self.sum_sq[l] / nf).sqrt(),
+                peak: self.peak[l],
+                vdv: (self.sum_fourth[l] / self.fs_hz).powf(0.25),
+                mtvv: (self.max_running_sq[l].max(0.0) / self.recent.len() as f64).sqrt(),
+            };
+            stats_of(
+                self.n,
+                self.fs_hz,
+                (self.sum_raw_sq[l] / nf).sqrt(),
+                &weighted,
+            )
+        })
+    }
+}
+
 impl WeightedSummary {
     fn zero() -> Self {
         WeightedSummary {
@@ -753,5 +905,37 @@ mod tests {
         assert!((r[999] - 2.0).abs() < 1e-12);
         assert!((r[499] - 2.0 * 0.5_f64.sqrt()).abs() < 1e-12);
         assert!((r[2999] - 2.0).abs() < 1e-12);
+    }
+
+    /// Two channels side by side give each channel's accumulator, bit for
+    /// bit: random signals of different sizes, one with a stretch of zeros,
+    /// past the running RMS's window, at two rates.
+    #[test]
+    fn pair_gives_the_accumulators_results() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut uniform = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for fs in [1000.0, 400.0] {
+            let mut pair = ComfortPair::new(Weighting::Wk, fs).unwrap();
+            let mut one = [
+                ComfortAccumulator::new(Weighting::Wk, fs).unwrap(),
+                ComfortAccumulator::new(Weighting::Wk, fs).unwrap(),
+            ];
+            for k in 0..3500 {
+                let quiet = (1000..1700).contains(&k);
+                let a = [2.0 * uniform(), if quiet { 0.0 } else { 0.3 * uniform() }];
+                pair.push(a);
+                one[0].push(a[0]);
+                one[1].push(a[1]);
+            }
+            let both = pair.finish();
+            for (p, o) in both.iter().zip(&one) {
+                assert_eq!(format!("{p:?}"), format!("{:?}", o.finish()), "{fs} Hz");
+            }
+        }
     }
 }

@@ -351,6 +351,133 @@ pub fn sun_peak_exceedance(
     peaks.finish(ratio(stats::rms_about(force_n, static_n), static_n))
 }
 
+/// Four [`TyreForceAccumulator`]s side by side in the lanes of 256-bit
+/// registers (AVX): each lane does the accumulator's arithmetic in the
+/// same order (its minimum and maximum as the selects `f < min`, `f > max`,
+/// which is `min` and `max` for every force the tyres make, none of them a
+/// negative zero), so the results are the same bit for bit.
+#[derive(Debug, Clone)]
+pub struct TyreForceLanes {
+    /// The four accumulators' settings and contact-loss counts (their sums
+    /// are the lanes' until [`Self::finish`]).
+    tyres: [TyreForceAccumulator; 4],
+    n: usize,
+    static_n: [f64; 4],
+    per_static: [f64; 4],
+    sum: [f64; 4],
+    sum_sq: [f64; 4],
+    sum_dyn_sq: [f64; 4],
+    sum_esal: [f64; 4],
+    sum_ratio: [f64; 4],
+    min_n: [f64; 4],
+    max_n: [f64; 4],
+    /// Whether a tyre's contact-loss run is open.
+    in_a_run: bool,
+}
+
+impl TyreForceLanes {
+    /// The four accumulators in lanes; `None` where the processor has no
+    /// AVX.
+    pub fn of(tyres: [TyreForceAccumulator; 4]) -> Option<Self> {
+        if !crate::model::eval::has_avx() {
+            return None;
+        }
+        Some(TyreForceLanes {
+            n: 0,
+            static_n: tyres.each_ref().map(|t| t.static_n),
+            per_static: tyres.each_ref().map(|t| t.per_static),
+            sum: [0.0; 4],
+            sum_sq: [0.0; 4],
+            sum_dyn_sq: [0.0; 4],
+            sum_esal: [0.0; 4],
+            sum_ratio: [0.0; 4],
+            min_n: [f64::INFINITY; 4],
+            max_n: [f64::NEG_INFINITY; 4],
+            in_a_run: false,
+            tyres,
+        })
+    }
+
+    /// One sample of the four tyres' forces (N), as
+    /// [`TyreForceAccumulator::push`] with `lost` where the force is not
+    /// positive.
+    #[inline]
+    pub fn push(&mut self, f: &[f64; 4]) {
+        // SAFETY: `of` made lanes only where the processor has AVX.
+        #[cfg(target_arch = "x86_64")]
+        unsafe {
+            self.push_avx(f)
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        unreachable!("lanes are made only where the processor has AVX")
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn push_avx(&mut self, f: &[f64; 4]) {
+        use std::arch::x86_64::*;
+        self.n += 1;
+        // SAFETY: the loads and stores are of [f64; 4] values.
+        let in_contact = unsafe {
+            let load = |x: &[f64; 4]| _mm256_loadu_pd(x.as_ptr());
+            let add = |acc: &mut [f64; 4], x: __m256d| {
+                _mm256_storeu_pd(acc.as_mut_ptr(), _mm256_add_pd(load(acc), x))
+            };
+            let fourth = |x: __m256d| {
+                let x2 = _mm256_mul_pd(x, x);
+                _mm256_mul_pd(x2, x2)
+            };
+            let x = load(f);
+            add(&mut self.sum, x);
+            add(&mut self.sum_sq, _mm256_mul_pd(x, x));
+            let d = _mm256_sub_pd(x, load(&self.static_n));
+            add(&mut self.sum_dyn_sq, _mm256_mul_pd(d, d));
+            let esal = _mm256_div_pd(x, _mm256_set1_pd(STANDARD_AXLE_LOAD_N));
+            add(&mut self.sum_esal, fourth(esal));
+            add(
+                &mut self.sum_ratio,
+                fourth(_mm256_mul_pd(x, load(&self.per_static))),
+            );
+            _mm256_storeu_pd(self.min_n.as_mut_ptr(), _mm256_min_pd(x, load(&self.min_n)));
+            _mm256_storeu_pd(self.max_n.as_mut_ptr(), _mm256_max_pd(x, load(&self.max_n)));
+            _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_GT_OQ>(x, _mm256_setzero_pd()))
+        };
+        if in_contact == 0b1111 && !self.in_a_run {
+            return;
+        }
+        // A tyre in the air, or one that has just landed.
+        for (l, t) in self.tyres.iter_mut().enumerate() {
+            if in_contact & (1 << l) == 0 {
+                t.lost_samples += 1;
+                if t.run == 0 {
+                    t.events += 1;
+                }
+                t.run += 1;
+                t.longest = t.longest.max(t.run);
+            } else {
+                t.run = 0;
+            }
+        }
+        self.in_a_run = self.tyres.iter().any(|t| t.run > 0);
+    }
+
+    /// The four accumulators, with the lanes' sums.
+    pub fn finish(self) -> [TyreForceAccumulator; 4] {
+        let mut tyres = self.tyres;
+        for (l, t) in tyres.iter_mut().enumerate() {
+            t.n = self.n;
+            t.sum = self.sum[l];
+            t.sum_sq = self.sum_sq[l];
+            t.sum_dyn_sq = self.sum_dyn_sq[l];
+            t.sum_esal = self.sum_esal[l];
+            t.sum_ratio = self.sum_ratio[l];
+            t.min_n = self.min_n[l];
+            t.max_n = self.max_n[l];
+        }
+        tyres
+    }
+}
+
 /// The local maxima of a force history above each of several levels,
 /// counted sample by sample (for [`sun_peak_exceedance`] and the solver's
 /// reductions).
@@ -758,5 +885,54 @@ mod tests {
         assert!((rayleigh_peak_exceedance(0.1, 1.2) - (-2.0_f64).exp()).abs() < 1e-15);
         assert_eq!(rayleigh_peak_exceedance(0.0, 1.2), 0.0);
         assert!((gaussian_load_exceedance(0.1, 1.0) - 0.5).abs() < 1e-15);
+    }
+
+    /// Four tyres in lanes give the four accumulators' statistics, bit for
+    /// bit: random loads with stretches in the air (one tyre lifting twice,
+    /// two at once, one landing on the last sample), through
+    /// `MetricsReducer`'s test of contact (a force that is not positive).
+    #[test]
+    fn tyre_force_lanes_give_the_accumulators_results() {
+        let statics = [31_000.0, 29_500.0, 41_000.0, 44_000.0];
+        let make = || statics.map(|s| TyreForceAccumulator::new(s, 1e-3));
+        let Some(mut lanes) = TyreForceLanes::of(make()) else {
+            eprintln!("this processor has no AVX: the lanes are not used");
+            return;
+        };
+        let mut one = make();
+        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+        let mut uniform = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let samples = 5000;
+        for k in 0..samples {
+            let air = [
+                // Lifting again with every tyre down in between.
+                (300..340).contains(&k) || (600..610).contains(&k),
+                (1200..1300).contains(&k),
+                (1250..1400).contains(&k),
+                k >= samples - 7,
+            ];
+            let f: [f64; 4] = std::array::from_fn(|l| {
+                if air[l] {
+                    0.0
+                } else {
+                    statics[l] * (0.2 + 1.6 * uniform())
+                }
+            });
+            lanes.push(&f);
+            for (t, &f) in one.iter_mut().zip(&f) {
+                let in_contact = f > 0.0;
+                t.push(f, !in_contact);
+            }
+        }
+        for (l, (a, b)) in lanes.finish().iter().zip(&one).enumerate() {
+            let (a, b) = (a.finish(), b.finish());
+            assert!(a.contact_loss_count > 0, "tyre {l} lifts");
+            assert_eq!(format!("{a:?}"), format!("{b:?}"), "tyre {l}");
+        }
     }
 }

@@ -4,7 +4,7 @@
 
 use serde::Serialize;
 
-use super::comfort::{ComfortAccumulator, Weighting, comfort_stats};
+use super::comfort::{ComfortAccumulator, ComfortPair, ComfortStats, Weighting, comfort_stats};
 use super::damage::{
     self, PeakCounter, TyreForceAccumulator, TyreForceStats, aggregate_force_summary,
 };
@@ -147,6 +147,9 @@ pub struct MetricsReducer {
     first_s: Option<f64>,
     last_s: f64,
     tyres: Vec<TyreReduction>,
+    /// The first four tyres' force sums side by side (where the processor
+    /// has AVX); their own accumulators take the sums at the finish.
+    tyre_lanes: Option<damage::TyreForceLanes>,
     axles: Vec<AxleReduction>,
     /// Distance at each sample in the window, m (vehicles with several
     /// axles: the aggregate force is taken along the road).
@@ -155,6 +158,9 @@ pub struct MetricsReducer {
     energies: Vec<EnergyReduction>,
     n_dampers: usize,
     comfort: Vec<ComfortReduction>,
+    comfort_weighting: ComfortWeighting,
+    /// The comfort channels' accelerations at one sample (scratch).
+    comfort_values: Vec<f64>,
     bodies: Vec<BodyReduction>,
     /// Per DOF: Σ a² and max |a| of its acceleration over the window's
     /// samples (the bodies' figures read their DOFs').
@@ -217,14 +223,66 @@ struct ComfortReduction {
     roll: Option<usize>,
     /// The seat's offset from the body's CG (m), none at the CG.
     offset_m: Option<(f64, f64)>,
-    weighting: ComfortInput,
 }
 
-/// Streaming weighting at the usual rates; below 250 Hz the frequency-domain
-/// weighting needs the whole record.
-enum ComfortInput {
-    Streaming(Box<ComfortAccumulator>),
-    Record(Vec<f64>),
+/// The comfort channels' weighting: streaming at the usual rates (the
+/// channels two by two, an odd one alone); below 250 Hz the
+/// frequency-domain weighting needs the whole records.
+enum ComfortWeighting {
+    Streaming {
+        pairs: Vec<ComfortPair>,
+        odd: Option<Box<ComfortAccumulator>>,
+    },
+    Record(Vec<Vec<f64>>),
+}
+
+impl ComfortWeighting {
+    fn new(channels: usize, fs_hz: f64) -> Self {
+        match ComfortAccumulator::new(Weighting::Wk, fs_hz) {
+            Some(one) => ComfortWeighting::Streaming {
+                pairs: (0..channels / 2)
+                    .filter_map(|_| ComfortPair::new(Weighting::Wk, fs_hz))
+                    .collect(),
+                odd: (channels % 2 == 1).then(|| Box::new(one)),
+            },
+            None => ComfortWeighting::Record(vec![Vec::new(); channels]),
+        }
+    }
+
+    /// One sample of every channel.
+    #[inline(always)]
+    fn push(&mut self, a: &[f64]) {
+        match self {
+            ComfortWeighting::Streaming { pairs, odd } => {
+                for (pair, a) in pairs.iter_mut().zip(a.chunks_exact(2)) {
+                    pair.push([a[0], a[1]]);
+                }
+                if let (Some(one), Some(&a)) = (odd, a.last()) {
+                    one.push(a);
+                }
+            }
+            ComfortWeighting::Record(records) => {
+                for (r, &a) in records.iter_mut().zip(a) {
+                    r.push(a);
+                }
+            }
+        }
+    }
+
+    /// Each channel's statistics, in order.
+    fn finish(self, fs_hz: f64) -> Vec<ComfortStats> {
+        match self {
+            ComfortWeighting::Streaming { pairs, odd } => pairs
+                .iter()
+                .flat_map(|p| p.finish())
+                .chain(odd.map(|one| one.finish()))
+                .collect(),
+            ComfortWeighting::Record(records) => records
+                .iter()
+                .map(|a| comfort_stats(a, fs_hz, Weighting::Wk))
+                .collect(),
+        }
+    }
 }
 
 struct BodyReduction {
@@ -242,7 +300,7 @@ impl MetricsReducer {
         let dt_s = sim.sample_interval_s();
         let fs = 1.0 / dt_s;
         let loads = &sim.equilibrium.tyre_loads_n;
-        let tyres = model
+        let tyres: Vec<TyreReduction> = model
             .tyres
             .iter()
             .zip(loads)
@@ -308,10 +366,6 @@ impl MetricsReducer {
                     .map(|t| energy(format!("{} damping", t.name), "tyre")),
             )
             .collect();
-        let input = || match ComfortAccumulator::new(Weighting::Wk, fs) {
-            Some(acc) => ComfortInput::Streaming(Box::new(acc)),
-            None => ComfortInput::Record(Vec::new()),
-        };
         let mut comfort: Vec<ComfortReduction> = model
             .bodies
             .iter()
@@ -322,7 +376,6 @@ impl MetricsReducer {
                 pitch: None,
                 roll: None,
                 offset_m: None,
-                weighting: input(),
             })
             .collect();
         if let Some(seat) = seat {
@@ -336,7 +389,6 @@ impl MetricsReducer {
                 pitch: b.pitch,
                 roll: b.roll,
                 offset_m: Some((seat.x_m - b.position_m[0], seat.y_m - b.position_m[1])),
-                weighting: input(),
             });
         }
         let bodies = model
@@ -357,11 +409,19 @@ impl MetricsReducer {
             weight_n: model.vehicle_mass_kg() * model.gravity_mps2,
             first_s: None,
             last_s: 0.0,
+            tyre_lanes: match &tyres[..] {
+                [a, b, c, d, ..] => damage::TyreForceLanes::of(
+                    [a, b, c, d].map(|t: &TyreReduction| t.force.clone()),
+                ),
+                _ => None,
+            },
             tyres,
             axles,
             distances_m: several.then(|| Vec::with_capacity(samples)),
             energies,
             n_dampers: model.dampers.len(),
+            comfort_weighting: ComfortWeighting::new(comfort.len(), fs),
+            comfort_values: vec![0.0; comfort.len()],
             comfort,
             bodies,
             dofs: DofReduction {
@@ -373,7 +433,12 @@ impl MetricsReducer {
     }
 
     /// The metrics over the samples pushed.
-    pub fn finish(self) -> Metrics {
+    pub fn finish(mut self) -> Metrics {
+        if let Some(lanes) = self.tyre_lanes.take() {
+            for (t, force) in self.tyres.iter_mut().zip(lanes.finish()) {
+                t.force = force;
+            }
+        }
         let span = self.first_s.map_or(0.0, |first| self.last_s - first);
         let tyres: Vec<TyreDamage> = self
             .tyres
@@ -506,20 +571,15 @@ impl MetricsReducer {
         let comfort = self
             .comfort
             .into_iter()
-            .map(|c| {
-                let s = match c.weighting {
-                    ComfortInput::Streaming(acc) => acc.finish(),
-                    ComfortInput::Record(a) => comfort_stats(&a, fs, Weighting::Wk),
-                };
-                BodyComfort {
-                    name: c.name,
-                    rms_mps2: s.rms_mps2,
-                    weighted_rms_mps2: s.weighted_rms_mps2,
-                    vdv_mps175: s.vdv_mps175,
-                    crest_factor: s.crest_factor,
-                    mtvv_mps2: s.mtvv_mps2,
-                    label: s.label.to_string(),
-                }
+            .zip(self.comfort_weighting.finish(fs))
+            .map(|(c, s)| BodyComfort {
+                name: c.name,
+                rms_mps2: s.rms_mps2,
+                weighted_rms_mps2: s.weighted_rms_mps2,
+                vdv_mps175: s.vdv_mps175,
+                crest_factor: s.crest_factor,
+                mtvv_mps2: s.mtvv_mps2,
+                label: s.label.to_string(),
             })
             .collect();
         let bodies = self
@@ -567,11 +627,28 @@ impl SampleSink for MetricsReducer {
             self.first_s = Some(s.t_s);
         }
         self.last_s = s.t_s;
-        for (t, &f) in self.tyres.iter_mut().zip(s.tyre_force_n) {
-            // In contact while the force is positive (as the series store it).
+        let forces = s.tyre_force_n;
+        // In contact while the force is positive (as the series store it).
+        let lost = |f: f64| {
             let in_contact = f > 0.0;
-            t.force.push(f, !in_contact);
-            t.peaks.push(f);
+            !in_contact
+        };
+        match (&mut self.tyre_lanes, forces.first_chunk::<4>()) {
+            (Some(lanes), Some(four)) => {
+                lanes.push(four);
+                for (t, &f) in self.tyres.iter_mut().zip(forces) {
+                    t.peaks.push(f);
+                }
+                for (t, &f) in self.tyres[4..].iter_mut().zip(&forces[4..]) {
+                    t.force.push(f, lost(f));
+                }
+            }
+            _ => {
+                for (t, &f) in self.tyres.iter_mut().zip(forces) {
+                    t.force.push(f, lost(f));
+                    t.peaks.push(f);
+                }
+            }
         }
         for a in &mut self.axles {
             if let [i] = a.tyres[..] {
@@ -604,8 +681,8 @@ impl SampleSink for MetricsReducer {
             r.push(p, e, first);
         }
         let acc = s.acceleration;
-        for c in &mut self.comfort {
-            let a = match c.offset_m {
+        for (c, value) in self.comfort.iter().zip(&mut self.comfort_values) {
+            *value = match c.offset_m {
                 None => acc[c.heave],
                 Some((x, y)) => super::comfort::point_value(
                     acc[c.heave],
@@ -615,11 +692,8 @@ impl SampleSink for MetricsReducer {
                     y,
                 ),
             };
-            match &mut c.weighting {
-                ComfortInput::Streaming(w) => w.push(a),
-                ComfortInput::Record(v) => v.push(a),
-            }
         }
+        self.comfort_weighting.push(&self.comfort_values);
         let d = &mut self.dofs;
         d.samples += 1;
         let n = acc.len().min(d.sum_sq.len()).min(d.max_abs.len());
@@ -628,10 +702,10 @@ impl SampleSink for MetricsReducer {
             let a = acc[i];
             sum_sq[i] += a * a;
             // `max_abs[i].max(|a|)`, as the maxima start at 0 and never
-            // become NaN (a NaN sample leaves them, as `max` would).
-            if a.abs() > max_abs[i] {
-                max_abs[i] = a.abs();
-            }
+            // become NaN (a NaN sample leaves them, as `max` would); a
+            // select, not a branch, so that the loop runs in vectors.
+            let m = max_abs[i];
+            max_abs[i] = if a.abs() > m { a.abs() } else { m };
         }
     }
 }

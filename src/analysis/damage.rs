@@ -357,6 +357,7 @@ pub fn sun_peak_exceedance(
 /// which is `min` and `max` for every force the tyres make, none of them a
 /// negative zero), so the results are the same bit for bit.
 #[derive(Debug, Clone)]
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 pub struct TyreForceLanes {
     /// The four accumulators' settings and contact-loss counts (their sums
     /// are the lanes' until [`Self::finish`]).
@@ -409,7 +410,7 @@ impl TyreForceLanes {
             self.push_avx(f)
         }
         #[cfg(not(target_arch = "x86_64"))]
-        unreachable!("lanes are made only where the processor has AVX")
+        unreachable!("lanes are made only where the processor has AVX: {f:?}")
     }
 
     #[cfg(target_arch = "x86_64")]

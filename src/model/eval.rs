@@ -671,6 +671,7 @@ impl<'m> Evaluator<'m> {
                 let f = el.force::<PROBE>(ch.row, r, rd, &mut out, p);
                 ch.scatter(f, forces);
             }
+            #[allow(unused_mut)]
             let mut singles = &kernels.tyre_singles[..];
             #[cfg(target_arch = "x86_64")]
             if LANES {

@@ -4,8 +4,10 @@
 //! inputs are the same bit for bit. A full car's four tyres read their
 //! grids in about a fifth of the instructions.
 
-use super::{AlignedTrack, Hermite};
-use crate::model::eval::TyreInput;
+// Elsewhere the lanes are made but never run.
+#![cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+
+use super::AlignedTrack;
 
 /// Four tyres in a row (model indices `first..first + 4`) that read
 /// aligned grids.
@@ -44,7 +46,9 @@ impl<'s> InputLanes<'s> {
 
 #[cfg(target_arch = "x86_64")]
 mod avx {
+    use super::super::Hermite;
     use super::*;
+    use crate::model::eval::TyreInput;
     use std::arch::x86_64::*;
 
     /// Two registers of (height, rate) pairs, tyre after tyre, from the

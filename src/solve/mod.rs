@@ -522,9 +522,11 @@ struct Stepper<'s> {
     contact: Vec<bool>,
     /// Tyres `0..4`, `4..8`, … that read aligned grids, four at a time
     /// (where the processor has AVX).
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     input_lanes: Vec<lanes::InputLanes<'s>>,
     /// Whether [`Self::regular_step`] runs four values at a time: the
     /// processor has AVX and the state fills a few vectors.
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     avx: bool,
 }
 

@@ -10,7 +10,10 @@
 //! [`Evaluator`](super::Evaluator) is made); elsewhere the scalar kernels
 //! run.
 
-use super::{Corner, ElementOutputs, Elements, Probe, TwoRate, TyreKernel};
+// Elsewhere the lanes are made but never run.
+#![cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+
+use super::{Corner, TwoRate, TyreKernel};
 
 /// Whether this processor runs the lanes.
 pub(super) fn available() -> bool {
@@ -107,6 +110,7 @@ impl TyreLanes {
 
 #[cfg(target_arch = "x86_64")]
 mod avx {
+    use super::super::{ElementOutputs, Elements, Probe};
     use super::*;
     use std::arch::x86_64::*;
 

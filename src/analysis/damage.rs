@@ -163,6 +163,12 @@ impl TyreForceAccumulator {
         self.sum_ratio += fourth(f * self.per_static);
         self.min_n = self.min_n.min(f);
         self.max_n = self.max_n.max(f);
+        self.count_contact(lost);
+    }
+
+    /// A sample's contact: losses, their events and the longest run.
+    #[inline(always)]
+    fn count_contact(&mut self, lost: bool) {
         if lost {
             self.lost_samples += 1;
             if self.run == 0 {
@@ -448,16 +454,7 @@ impl TyreForceLanes {
         }
         // A tyre in the air, or one that has just landed.
         for (l, t) in self.tyres.iter_mut().enumerate() {
-            if in_contact & (1 << l) == 0 {
-                t.lost_samples += 1;
-                if t.run == 0 {
-                    t.events += 1;
-                }
-                t.run += 1;
-                t.longest = t.longest.max(t.run);
-            } else {
-                t.run = 0;
-            }
+            t.count_contact(in_contact & (1 << l) == 0);
         }
         self.in_a_run = self.tyres.iter().any(|t| t.run > 0);
     }

@@ -1023,41 +1023,80 @@ impl CornerRun {
         p: &mut Probe,
     ) {
         unsafe {
-            let [d0, d1, d2] = self.shared;
-            let (q0, q1, q2) = (
-                *q.get_unchecked(d0),
-                *q.get_unchecked(d1),
-                *q.get_unchecked(d2),
-            );
-            let (v0, v1, v2) = (
-                *v.get_unchecked(d0),
-                *v.get_unchecked(d1),
-                *v.get_unchecked(d2),
-            );
-            let mut f0 = *forces.get_unchecked(d0);
-            let mut f1 = *forces.get_unchecked(d1);
-            let mut f2 = *forces.get_unchecked(d2);
+            let (shared, mut sums) = Self::read_shared(self.shared, q, v, forces);
             for c in &self.corners {
-                let (w, cc) = (c.at.dof[3], c.at.c);
-                // `Chunk::apply`'s sums, term by term.
-                let (mut r, mut rd) = (0.0, 0.0);
-                r += cc[0] * q0;
-                rd += cc[0] * v0;
-                r += cc[1] * q1;
-                rd += cc[1] * v1;
-                r += cc[2] * q2;
-                rd += cc[2] * v2;
-                r += cc[3] * *q.get_unchecked(w);
-                rd += cc[3] * *v.get_unchecked(w);
-                let f = c.force::<PROBE>(r, rd, el, out, p);
-                f0 += cc[0] * f;
-                f1 += cc[1] * f;
-                f2 += cc[2] * f;
-                *forces.get_unchecked_mut(w) += cc[3] * f;
+                c.add_in_run::<PROBE>(shared, &mut sums, q, v, forces, el, out, p);
             }
-            *forces.get_unchecked_mut(d0) = f0;
-            *forces.get_unchecked_mut(d1) = f1;
-            *forces.get_unchecked_mut(d2) = f2;
+            Self::write_shared(self.shared, sums, forces);
+        }
+    }
+
+    /// The shared DOFs' positions and velocities, and their forces so far.
+    ///
+    /// # Safety
+    /// The DOFs are below the slices' lengths.
+    #[inline(always)]
+    unsafe fn read_shared(
+        dofs: [usize; 3],
+        q: &[f64],
+        v: &[f64],
+        forces: &[f64],
+    ) -> (([f64; 3], [f64; 3]), [f64; 3]) {
+        unsafe {
+            let at = |x: &[f64]| dofs.map(|d| *x.get_unchecked(d));
+            ((at(q), at(v)), at(forces))
+        }
+    }
+
+    /// The shared DOFs' forces, summed in registers, back.
+    ///
+    /// # Safety
+    /// The DOFs are below `forces.len()`.
+    #[inline(always)]
+    unsafe fn write_shared(dofs: [usize; 3], sums: [f64; 3], forces: &mut [f64]) {
+        for (d, f) in dofs.into_iter().zip(sums) {
+            unsafe { *forces.get_unchecked_mut(d) = f };
+        }
+    }
+}
+
+impl Corner<4, TwoRate> {
+    /// One corner of a run: its force from the shared DOFs' positions and
+    /// velocities `shared` and its wheel's (the fourth term), added to the
+    /// shared DOFs' sums `sums` and to the wheel's force.
+    ///
+    /// # Safety
+    /// As [`Corner::add_force`].
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn add_in_run<const PROBE: bool>(
+        &self,
+        ([q0, q1, q2], [v0, v1, v2]): ([f64; 3], [f64; 3]),
+        sums: &mut [f64; 3],
+        q: &[f64],
+        v: &[f64],
+        forces: &mut [f64],
+        el: &mut Elements,
+        out: &mut ElementOutputs,
+        p: &mut Probe,
+    ) {
+        unsafe {
+            let (w, cc) = (self.at.dof[3], self.at.c);
+            // `Chunk::apply`'s sums, term by term.
+            let (mut r, mut rd) = (0.0, 0.0);
+            r += cc[0] * q0;
+            rd += cc[0] * v0;
+            r += cc[1] * q1;
+            rd += cc[1] * v1;
+            r += cc[2] * q2;
+            rd += cc[2] * v2;
+            r += cc[3] * *q.get_unchecked(w);
+            rd += cc[3] * *v.get_unchecked(w);
+            let f = self.force::<PROBE>(r, rd, el, out, p);
+            sums[0] += cc[0] * f;
+            sums[1] += cc[1] * f;
+            sums[2] += cc[2] * f;
+            *forces.get_unchecked_mut(w) += cc[3] * f;
         }
     }
 }

@@ -110,7 +110,7 @@ impl TyreLanes {
 
 #[cfg(target_arch = "x86_64")]
 mod avx {
-    use super::super::{ElementOutputs, Elements, Probe};
+    use super::super::{CornerRun, ElementOutputs, Elements, Probe};
     use super::*;
     use std::arch::x86_64::*;
 
@@ -216,20 +216,8 @@ mod avx {
         p: &mut Probe,
     ) {
         unsafe {
-            let [d0, d1, d2] = shared;
-            let (q0, q1, q2) = (
-                *q.get_unchecked(d0),
-                *q.get_unchecked(d1),
-                *q.get_unchecked(d2),
-            );
-            let (v0, v1, v2) = (
-                *v.get_unchecked(d0),
-                *v.get_unchecked(d1),
-                *v.get_unchecked(d2),
-            );
-            let mut f0 = *forces.get_unchecked(d0);
-            let mut f1 = *forces.get_unchecked(d1);
-            let mut f2 = *forces.get_unchecked(d2);
+            let (values, mut sums) = CornerRun::read_shared(shared, q, v, forces);
+            let ([q0, q1, q2], [v0, v1, v2]) = values;
             let zero = _mm256_setzero_pd();
             let (q0v, q1v, q2v) = (_mm256_set1_pd(q0), _mm256_set1_pd(q1), _mm256_set1_pd(q2));
             let (v0v, v1v, v2v) = (_mm256_set1_pd(v0), _mm256_set1_pd(v1), _mm256_set1_pd(v2));
@@ -264,34 +252,18 @@ mod avx {
                 let (a0, a1) = (lanes(_mm256_mul_pd(c0, f)), lanes(_mm256_mul_pd(c1, f)));
                 let a2 = lanes(_mm256_mul_pd(c2, f));
                 for l in 0..4 {
-                    f0 += a0[l];
-                    f1 += a1[l];
-                    f2 += a2[l];
+                    sums[0] += a0[l];
+                    sums[1] += a1[l];
+                    sums[2] += a2[l];
                 }
                 // The wheels are not among the shared DOFs (a coordinate
                 // has each DOF once).
                 add_to(forces, &g.wheel, _mm256_mul_pd(c3, f));
             }
             for c in tail {
-                let (w, cc) = (c.at.dof[3], c.at.c);
-                let (mut r, mut rd) = (0.0, 0.0);
-                r += cc[0] * q0;
-                rd += cc[0] * v0;
-                r += cc[1] * q1;
-                rd += cc[1] * v1;
-                r += cc[2] * q2;
-                rd += cc[2] * v2;
-                r += cc[3] * *q.get_unchecked(w);
-                rd += cc[3] * *v.get_unchecked(w);
-                let f = c.force::<PROBE>(r, rd, el, out, p);
-                f0 += cc[0] * f;
-                f1 += cc[1] * f;
-                f2 += cc[2] * f;
-                *forces.get_unchecked_mut(w) += cc[3] * f;
+                c.add_in_run::<PROBE>(values, &mut sums, q, v, forces, el, out, p);
             }
-            *forces.get_unchecked_mut(d0) = f0;
-            *forces.get_unchecked_mut(d1) = f1;
-            *forces.get_unchecked_mut(d2) = f2;
+            CornerRun::write_shared(shared, sums, forces);
         }
     }
 

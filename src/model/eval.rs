@@ -575,11 +575,13 @@ impl<'m> Evaluator<'m> {
 
     /// dy/dt. `contact[i]` fixes each tyre's mode for the step (the solver
     /// locates the switches), so the right-hand side is smooth within a step.
+    #[inline]
     pub fn rhs(&mut self, y: &[f64], inputs: &[TyreInput], contact: &[bool], dy: &mut [f64]) {
         self.derivatives::<false>(y, inputs, contact, dy)
     }
 
     /// [`Self::rhs`], keeping the element values for [`Self::probe`].
+    #[inline]
     pub fn rhs_probed(
         &mut self,
         y: &[f64],
@@ -633,24 +635,45 @@ impl<'m> Evaluator<'m> {
     ) {
         let lay = self.layout;
         let (n, nd, nt) = (lay.n, lay.n_dampers, lay.n_tyres);
-        let (q, rest) = y.split_at(n);
-        let v = &rest[..n];
-        let (dqv, accumulated) = dy.split_at_mut(2 * n);
-        let (power_out, rest) = accumulated.split_at_mut(nd);
-        let (diss_out, rest) = rest.split_at_mut(nt);
+        // One test of the callers' lengths; the evaluator's own lists have
+        // the layout's (`Evaluator::new`), so the slices below are taken
+        // without a test each (this runs four times a step).
+        assert!(
+            y.len() >= 2 * n && dy.len() >= lay.len() && inputs.len() >= nt && contact.len() >= nt,
+            "a state, derivative or input of the wrong length"
+        );
+        debug_assert!(self.switching.len() == nt && self.forces.len() == n);
+        // SAFETY: the lengths tested above and the evaluator's invariants.
+        let (q, v, dqv, power_out, diss_out, road_work, inputs, contact, switching, forces) = unsafe {
+            let (q, rest) = y.split_at_unchecked(n);
+            let (dqv, accumulated) = dy.split_at_mut_unchecked(2 * n);
+            let (power_out, rest_out) = accumulated.split_at_mut_unchecked(nd);
+            let (diss_out, rest_out) = rest_out.split_at_mut_unchecked(nt);
+            (
+                q,
+                rest.get_unchecked(..n),
+                dqv,
+                power_out,
+                diss_out,
+                rest_out.get_unchecked_mut(..nt),
+                inputs.get_unchecked(..nt),
+                contact.get_unchecked(..nt),
+                self.switching.get_unchecked_mut(..nt),
+                // `forces` holds the gravity forces between evaluations: the
+                // last loop resets it (short loops instead of library copies).
+                self.forces.get_unchecked_mut(..n),
+            )
+        };
         let mut out = ElementOutputs {
-            inputs: &inputs[..nt],
-            contact: &contact[..nt],
+            inputs,
+            contact,
             damper_power: power_out,
             tyre_dissipation: diss_out,
-            road_work: &mut rest[..nt],
-            switching: &mut self.switching[..nt],
+            road_work,
+            switching,
         };
         let (el, p, coords) = (&mut self.elements, &mut self.probe, &self.coords);
         let kernels = &self.kernels;
-        // `forces` holds the gravity forces between evaluations: the last
-        // loop resets it (short loops instead of library copies).
-        let forces = &mut self.forces[..n];
         // Each coordinate, the force along it from its elements, and that
         // force scattered to the DOFs, kind by kind (see `Kernels` for the
         // order); the longer coordinates' terms past the fourth last.

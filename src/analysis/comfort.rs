@@ -649,11 +649,15 @@ pub struct ComfortPair {
 impl ComfortPair {
     /// As [`ComfortAccumulator::new`], for two channels.
     pub fn new(w: Weighting, fs_hz: f64) -> Option<Self> {
-        let one = ComfortAccumulator::new(w, fs_hz)?;
-        Some(ComfortPair {
-            fs_hz,
+        ComfortAccumulator::new(w, fs_hz).map(|one| Self::like(&one))
+    }
+
+    /// Two channels weighted as `one` is, from the start.
+    pub fn like(one: &ComfortAccumulator) -> Self {
+        ComfortPair {
+            fs_hz: one.fs_hz,
             state: vec![[[0.0; 2]; 2]; one.sections.len()],
-            sections: one.sections,
+            sections: one.sections.clone(),
             recent: vec![[0.0; 2]; one.recent.len()],
             slot: 0,
             n: 0,
@@ -663,7 +667,7 @@ impl ComfortPair {
             sum_fourth: [0.0; 2],
             running_sq: [0.0; 2],
             max_running_sq: [f64::NEG_INFINITY; 2],
-        })
+        }
     }
 
     /// One acceleration sample of each channel (m/s²).
@@ -912,13 +916,9 @@ mod tests {
     /// past the running RMS's window, at two rates.
     #[test]
     fn pair_gives_the_accumulators_results() {
-        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
-        let mut uniform = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+        let mut uniform = move || rng.random_range(-1.0..1.0);
         for fs in [1000.0, 400.0] {
             let mut pair = ComfortPair::new(Weighting::Wk, fs).unwrap();
             let mut one = [

@@ -369,6 +369,7 @@ pub struct TyreForceLanes {
     /// are the lanes' until [`Self::finish`]).
     tyres: [TyreForceAccumulator; 4],
     n: usize,
+    /// The accumulators' settings again, in the lanes' layout.
     static_n: [f64; 4],
     per_static: [f64; 4],
     sum: [f64; 4],
@@ -898,13 +899,9 @@ mod tests {
             return;
         };
         let mut one = make();
-        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
-        let mut uniform = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+        let mut uniform = move || rng.random_range(0.0..1.0);
         let samples = 5000;
         for k in 0..samples {
             let air = [

@@ -240,9 +240,7 @@ impl ComfortWeighting {
     fn new(channels: usize, fs_hz: f64) -> Self {
         match ComfortAccumulator::new(Weighting::Wk, fs_hz) {
             Some(one) => ComfortWeighting::Streaming {
-                pairs: (0..channels / 2)
-                    .filter_map(|_| ComfortPair::new(Weighting::Wk, fs_hz))
-                    .collect(),
+                pairs: (0..channels / 2).map(|_| ComfortPair::like(&one)).collect(),
                 odd: (channels % 2 == 1).then(|| Box::new(one)),
             },
             None => ComfortWeighting::Record(vec![Vec::new(); channels]),
@@ -703,7 +701,7 @@ impl SampleSink for MetricsReducer {
             sum_sq[i] += a * a;
             // `max_abs[i].max(|a|)`, as the maxima start at 0 and never
             // become NaN (a NaN sample leaves them, as `max` would); a
-            // select, not a branch, so that the loop runs in vectors.
+            // select, not a branch.
             let m = max_abs[i];
             max_abs[i] = if a.abs() > m { a.abs() } else { m };
         }

@@ -266,13 +266,9 @@ mod tests {
     #[test]
     fn long_record_percentiles_are_the_sorted_records() {
         let n = 200_003;
-        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
-        let mut random = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+        let mut random = || rng.random_range(0.0..1.0);
         let records: Vec<(&str, Vec<f64>)> = vec![
             ("random", (0..n).map(|_| random()).collect()),
             ("ties", (0..n).map(|_| (random() * 10.0).floor()).collect()),

@@ -534,11 +534,6 @@ impl<'m> Evaluator<'m> {
         }
     }
 
-    /// Whether the kernels run four at a time: the processor has AVX.
-    pub fn uses_lanes(&self) -> bool {
-        self.lanes
-    }
-
     /// The same evaluator with the scalar kernels only (to check the lanes
     /// against them).
     #[cfg(test)]
@@ -1884,18 +1879,14 @@ mod tests {
             rigid_body_on_wheels(&four, &[0, 1, 2, 3], &[0, 1, 2, 3], false),
             rigid_body_on_wheels(&six, &[3, 0, 5, 1, 4, 2], &[2, 5, 0, 4, 1, 3], true),
         ];
-        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
-        let mut uniform = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        let mut uniform = move || rng.random_range(-1.0..1.0);
         let mut consecutive = [false, false];
         for m in &models {
             let mut lanes = Evaluator::new(m);
             let mut scalar = Evaluator::new(m).scalar();
-            assert!(lanes.uses_lanes() && !scalar.uses_lanes());
+            assert!(lanes.lanes && !scalar.lanes);
             let k = &lanes.kernels;
             for g in &k.tyre_lanes {
                 consecutive[usize::from(g.tyre_reads_a_block())] = true;

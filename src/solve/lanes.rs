@@ -2,7 +2,7 @@
 //! lanes of 256-bit registers (AVX): each lane does the scalar reading's
 //! arithmetic (`Stepper::fill_step_inputs`) in the same order, so the
 //! inputs are the same bit for bit. A full car's four tyres read their
-//! grids in about a fifth of the instructions.
+//! grids in under half the instructions.
 
 // Elsewhere the lanes are made but never run.
 #![cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]

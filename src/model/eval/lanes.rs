@@ -4,7 +4,7 @@
 //! arithmetic in the same order, and the forces are scattered to the DOFs
 //! one lane after the other as the scalar kernels do it, so the results
 //! are the same bit for bit; only the instructions are fewer (a full car's
-//! right-hand side: about half).
+//! corners and tyres: about half of them).
 //!
 //! The lanes are used where the processor has AVX (checked once, when an
 //! [`Evaluator`](super::Evaluator) is made); elsewhere the scalar kernels

@@ -4,7 +4,8 @@
 //!   `roadrig run` does it (road, statics, simulation, metrics), and the
 //!   simulation alone, next to a minimal hand-written fixed-step RK4 loop for
 //!   the same corner and road;
-//! - the full truck (7 DOF) over 10 km at 20 m/s.
+//! - the full truck (7 DOF) over 10 km at 20 m/s, whole run, next to a
+//!   minimal hand-written RK4 loop for the same truck and road.
 
 use std::path::Path;
 
@@ -82,6 +83,18 @@ fn bench(c: &mut Criterion) {
     g.bench_function("full truck (7 DOF), 10 km at 20 m/s, whole run", |b| {
         b.iter(|| roadrig::run::execute(&truck).unwrap().summary.tyres[0].dlc)
     });
+    g.bench_function(
+        "full truck, hand-written RK4 loop incl. road generation",
+        |b| {
+            let road = roadrig::run::build_road(&truck).unwrap();
+            let sim = Simulation::new(&truck.model, &road, &truck.settings).unwrap();
+            let loads = &sim.equilibrium.tyre_loads_n;
+            b.iter(|| {
+                let road = roadrig::run::build_road(&truck).unwrap();
+                hand::full_truck(&truck, &road, loads).0[0]
+            })
+        },
+    );
     g.finish();
 }
 

@@ -1,9 +1,12 @@
-//! The hand-written RK4 loop for the electric-bus rear corner as a process
-//! of its own, to compare with `roadrig run presets/bus-electric-rear.toml`
-//! process against process (BENCHMARKS.md): it reads the same preset,
-//! builds the same road and steps the same corner.
+//! The hand-written RK4 loops as processes of their own, to compare with
+//! `roadrig run` process against process (BENCHMARKS.md): each reads the
+//! same preset, builds the same road and steps the same vehicle.
 //!
-//! `cargo run --release --example hand_rk4`
+//! `cargo run --release --example hand_rk4`: the electric-bus rear corner
+//! (`presets/bus-electric-rear.toml`);
+//! `cargo run --release --example hand_rk4 -- truck`: the full truck over
+//! 10 km (`presets/truck-full.toml`), with its tyres' mean force and rms
+//! dynamic force, to set beside `roadrig run`'s.
 
 use std::path::Path;
 
@@ -13,6 +16,14 @@ use roadrig::preset::{self, Overrides};
 mod hand;
 
 fn main() -> anyhow::Result<()> {
+    match std::env::args().nth(1).as_deref() {
+        None | Some("bus") => bus(),
+        Some("truck") => truck(),
+        Some(other) => anyhow::bail!("unknown case {other:?}: `bus` or `truck`"),
+    }
+}
+
+fn bus() -> anyhow::Result<()> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/bus-electric-rear.toml");
     let p = preset::load(&path, &Overrides::default())?;
     // The air-spring rate at the load it carries (the sprung body's weight,
@@ -31,5 +42,33 @@ fn main() -> anyhow::Result<()> {
     let steps = p.settings.steps();
     let sum = hand::bus_corner(&p, ks, &road.left);
     println!("{steps} RK4 steps; sum of the wheel's height {sum:.6} m");
+    Ok(())
+}
+
+fn truck() -> anyhow::Result<()> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-full.toml");
+    let set = Overrides {
+        set: vec!["run.distance_m=10000".into()],
+        ..Default::default()
+    };
+    let p = preset::load(&path, &set)?;
+    let road = roadrig::run::build_road(&p)?;
+    // The static tyre loads from roadrig's statics (the loop starts there).
+    let sim = roadrig::solve::Simulation::new(&p.model, &road, &p.settings)?;
+    let loads = &sim.equilibrium.tyre_loads_n;
+    let steps = p.settings.steps();
+    let (sum, sum_sq) = hand::full_truck(&p, &road, loads);
+    println!("{steps} RK4 steps");
+    let samples = (steps + 1) as f64;
+    for (i, t) in p.model.tyres.iter().enumerate() {
+        let (mean, p0) = (sum[i] / samples, loads[i]);
+        // Σ(F − P)² from the sums of F and F².
+        let dyn_sq = (sum_sq[i] - 2.0 * p0 * sum[i]) / samples + p0 * p0;
+        println!(
+            "  {:<12} mean {mean:.3} N, rms dynamic {:.3} N",
+            t.name,
+            dyn_sq.max(0.0).sqrt()
+        );
+    }
     Ok(())
 }

@@ -836,6 +836,19 @@ fn serve_hosts_web_viewer_and_grpc_proxy() {
         .trim_end_matches("%2Fproxy")
         .parse()
         .unwrap();
+    // Ports asked as 0 come from below the kernel's ephemeral range, which
+    // no `bind` to port 0 or outgoing connection takes between roadrig's
+    // check of a port and the gRPC server's bind.
+    if let Ok(range) = std::fs::read_to_string("/proc/sys/net/ipv4/ip_local_port_range") {
+        let low: u16 = range.split_whitespace().next().unwrap().parse().unwrap();
+        let web_port: u16 = web_addr.rsplit(':').next().unwrap().parse().unwrap();
+        if low > 11_000 {
+            assert!(
+                grpc_port < low && web_port < low,
+                "{grpc_port}, {web_port}: not below {low}"
+            );
+        }
+    }
 
     let out = synthetic(&model(), 2_000, 1e-3, 10.0);
     rec.log_run(&model(), &road(), &out, &info(), &RerunOptions::default())

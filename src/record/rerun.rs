@@ -170,12 +170,49 @@ impl std::fmt::Debug for Recorder {
 
 /// Two distinct ports that were free a moment ago (both listeners are held
 /// while the second is chosen).
+///
+/// The gRPC server binds its port in a thread of its own, after roadrig has
+/// checked it and let it go; a port the kernel handed out in between (to a
+/// `bind` to port 0 or to an outgoing connection's local end, in this
+/// process or another) would make that bind fail, and roadrig would then
+/// stream to whoever holds the port. So the ports are drawn at random from
+/// below the kernel's ephemeral range, which it never hands out by itself;
+/// from the range itself only where nothing is left below it.
 #[cfg(feature = "web")]
 fn free_ports() -> Result<(u16, u16)> {
-    let bind = || std::net::TcpListener::bind("127.0.0.1:0").context("looking for a free port");
+    use rand::Rng as _;
+    /// Ports below this are left to the system's services.
+    const LOWEST: u16 = 10_000;
+    let below = ephemeral_range().map_or(LOWEST, |(low, _)| low);
+    let mut rng = rand::rng();
+    let mut bind = || {
+        if below > LOWEST {
+            for _ in 0..64 {
+                let port = rng.random_range(LOWEST..below);
+                if let Ok(l) = std::net::TcpListener::bind(("127.0.0.1", port)) {
+                    return Ok(l);
+                }
+            }
+        }
+        std::net::TcpListener::bind("127.0.0.1:0").context("looking for a free port")
+    };
     let (a, b) = (bind()?, bind()?);
     Ok((a.local_addr()?.port(), b.local_addr()?.port()))
 }
+
+/// The kernel's ephemeral port range (Linux), the ports it gives a `bind` to
+/// port 0 or an outgoing connection.
+#[cfg(feature = "web")]
+fn ephemeral_range() -> Option<(u16, u16)> {
+    let text = std::fs::read_to_string("/proc/sys/net/ipv4/ip_local_port_range").ok()?;
+    let mut it = text.split_whitespace().map(|w| w.parse::<u16>().ok());
+    Some((it.next()??, it.next()??))
+}
+
+/// Held while a server starts: no other server of this process chooses or
+/// binds a port between one's check of its port and its bind.
+#[cfg(feature = "web")]
+static SERVER_START: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 impl Recorder {
     /// Opens the sink. `File`: creates (truncates) the file now, failing if it
@@ -252,6 +289,7 @@ impl Recorder {
 
     #[cfg(feature = "web")]
     fn start_server(&mut self, web_port: u16, grpc_port: u16) -> Result<()> {
+        let _starting = SERVER_START.lock().unwrap_or_else(|e| e.into_inner());
         // Ports asked as 0 are chosen here. Another server (in this process
         // or another) can take a chosen port before ours binds it: then
         // choose again.
@@ -370,10 +408,23 @@ impl Recorder {
         rec.set_log_tick_enabled(false);
         let res = log_all(&rec, model, road, out, info, opts, &groups);
         let flushed = rec.flush_with_timeout(FLUSH_TIMEOUT);
-        drop(rec);
+        if flushed.is_ok() {
+            drop(rec);
+        } else {
+            // A peer that stopped reading (or never spoke Rerun's protocol)
+            // also blocks the stream's drop, which waits for its sender
+            // thread: drop it on a thread of its own, so that the error is
+            // reported now and the process can end.
+            std::thread::spawn(move || drop(rec));
+        }
         self.runs += 1;
         res?;
-        flushed.map_err(|e| anyhow!("writing the Rerun recording: {e}"))?;
+        flushed.map_err(|e| match &self.sink {
+            Sink::Connect(url) => anyhow!(
+                "streaming the Rerun recording to {url}: {e} (is a Rerun viewer listening there, and still reading?)"
+            ),
+            Sink::Shared(_) => anyhow!("writing the Rerun recording: {e}"),
+        })?;
         Ok(())
     }
 

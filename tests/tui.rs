@@ -37,9 +37,16 @@ fn select(rt: &mut Runtime, key_path: &str) {
         .iter()
         .position(|p| p.key == key_path)
         .unwrap_or_else(|| panic!("{key_path} not in the parameter list"));
-    while rt.app.selected != i {
+    for _ in 0..=rt.app.params.len() {
+        if rt.app.selected == i {
+            return;
+        }
         press(rt, KeyCode::Down);
     }
+    panic!(
+        "Down never reached {key_path} (selected {}; status {:?})",
+        rt.app.selected, rt.app.status
+    );
 }
 
 /// Enter, clear the field, type `text`, Enter.
@@ -168,6 +175,11 @@ fn hot_reload_with_the_real_watcher() {
     let dir = tempfile::tempdir().unwrap();
     let path = temp_copy(dir.path());
     let mut rt = start(&path, true);
+    assert!(
+        rt.is_watching(),
+        "the watcher did not start: {}",
+        rt.app.status
+    );
     let original = std::fs::read_to_string(&path).unwrap();
     // Give the watcher a moment to be armed on slow machines.
     std::thread::sleep(Duration::from_millis(100));
@@ -824,4 +836,18 @@ fn shown_runs_keep_the_charts_series_and_recordings_get_all_of_them() {
     for (a, b) in full.spectra.road_psd.iter().zip(&lean.spectra.road_psd) {
         assert!((a - b).abs() <= 1e-9 * a.abs(), "{a} vs {b}");
     }
+}
+
+/// A terminal whose input fails ends the TUI, saying why: no key could
+/// reach it any more, not even the one that quits.
+#[test]
+fn failed_terminal_input_quits() {
+    let mut rt = start(Path::new(PRESET), false);
+    rt.handle(Event::InputError("input/output error".into()));
+    assert!(rt.app.quit);
+    assert!(
+        rt.app.status.contains("input/output error"),
+        "{}",
+        rt.app.status
+    );
 }

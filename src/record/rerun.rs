@@ -176,19 +176,25 @@ impl std::fmt::Debug for Recorder {
 /// `bind` to port 0 or to an outgoing connection's local end, in this
 /// process or another) would make that bind fail, and roadrig would then
 /// stream to whoever holds the port. So the ports are drawn at random from
-/// below the kernel's ephemeral range, which it never hands out by itself;
-/// from the range itself only where nothing is left below it.
+/// outside the kernel's ephemeral range, which it never hands out by
+/// itself (below it, else above it); from the range itself only where
+/// nothing is left outside it.
 #[cfg(feature = "web")]
 fn free_ports() -> Result<(u16, u16)> {
     use rand::Rng as _;
     /// Ports below this are left to the system's services.
     const LOWEST: u16 = 10_000;
-    let below = ephemeral_range().map_or(LOWEST, |(low, _)| low);
+    let outside = match ephemeral_range() {
+        None => None,
+        Some((low, _)) if low > LOWEST + 1000 => Some(LOWEST..low),
+        Some((_, high)) if high < u16::MAX - 1000 => Some(high + 1..u16::MAX),
+        Some(_) => None,
+    };
     let mut rng = rand::rng();
     let mut bind = || {
-        if below > LOWEST {
+        if let Some(ports) = &outside {
             for _ in 0..64 {
-                let port = rng.random_range(LOWEST..below);
+                let port = rng.random_range(ports.clone());
                 if let Ok(l) = std::net::TcpListener::bind(("127.0.0.1", port)) {
                     return Ok(l);
                 }
@@ -394,7 +400,10 @@ impl Recorder {
         };
         let n = common_len(out);
         let groups = groups(model, out, n);
+        // Asked for explicitly: the `RERUN` environment variable (`off`)
+        // must not turn it into an empty recording.
         let builder = RecordingStreamBuilder::new(APPLICATION_ID)
+            .enabled(true)
             .recording_name(name)
             .with_blueprint(blueprint(out, &groups))
             .send_properties(true);
@@ -406,9 +415,18 @@ impl Recorder {
         };
         rec.set_log_time_enabled(false);
         rec.set_log_tick_enabled(false);
-        let res = log_all(&rec, model, road, out, info, opts, &groups);
-        let flushed = rec.flush_with_timeout(FLUSH_TIMEOUT);
-        if flushed.is_ok() {
+        // A run that failed to log (its flush part-way timed out, say) is
+        // not flushed again: the error is reported at once.
+        let res = log_all(&rec, model, road, out, info, opts, &groups).and_then(|()| {
+            rec.flush_with_timeout(FLUSH_TIMEOUT)
+                .map_err(|e| match &self.sink {
+                    Sink::Connect(url) => anyhow!(
+                        "streaming the Rerun recording to {url}: {e} (is a Rerun viewer listening there, and still reading?)"
+                    ),
+                    Sink::Shared(_) => anyhow!("writing the Rerun recording: {e}"),
+                })
+        });
+        if res.is_ok() {
             drop(rec);
         } else {
             // A peer that stopped reading (or never spoke Rerun's protocol)
@@ -418,14 +436,7 @@ impl Recorder {
             std::thread::spawn(move || drop(rec));
         }
         self.runs += 1;
-        res?;
-        flushed.map_err(|e| match &self.sink {
-            Sink::Connect(url) => anyhow!(
-                "streaming the Rerun recording to {url}: {e} (is a Rerun viewer listening there, and still reading?)"
-            ),
-            Sink::Shared(_) => anyhow!("writing the Rerun recording: {e}"),
-        })?;
-        Ok(())
+        res
     }
 
     /// Flushes and closes: when this returns the file is complete (footer written).

@@ -244,6 +244,12 @@ impl App {
                 self.status = format!("rerun stream: {e}");
                 Action::None
             }
+            // The event loop ends on it (see `Event::InputError`).
+            Event::InputError(e) => {
+                self.status = format!("terminal input: {e}");
+                self.quit = true;
+                Action::None
+            }
         }
     }
 

@@ -19,4 +19,7 @@ pub enum Event {
     WatchError(String),
     /// Logging a run to Rerun failed (streaming thread); shown in the status line.
     StreamError(String),
+    /// Reading the terminal failed (the input thread has ended): the event
+    /// loop ends with this error, as no key can reach the TUI any more.
+    InputError(String),
 }

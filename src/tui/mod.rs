@@ -74,6 +74,11 @@ impl Runtime {
         rt
     }
 
+    /// Whether the preset file is being watched (the watcher started).
+    pub fn is_watching(&self) -> bool {
+        self.watcher.is_some()
+    }
+
     pub fn sender(&self) -> Sender<Event> {
         self.events_tx.clone()
     }
@@ -247,28 +252,43 @@ fn event_loop(terminal: &mut ratatui::DefaultTerminal, rt: &mut Runtime) -> anyh
                     Ok(ct::Event::Key(k)) => Event::Key(k),
                     Ok(ct::Event::Resize(w, h)) => Event::Resize(w, h),
                     Ok(_) => continue,
-                    Err(e) => Event::WatchError(format!("terminal input: {e}")),
+                    // Once reading fails it keeps failing (the terminal is
+                    // gone): say so once and stop.
+                    Err(e) => {
+                        let _ = input.send(Event::InputError(e.to_string()));
+                        return;
+                    }
                 };
                 if input.send(ev).is_err() {
                     return;
                 }
             }
         })?;
+    let mut input_error = None;
+    let mut handle = |rt: &mut Runtime, ev: Event| {
+        if let Event::InputError(e) = &ev {
+            input_error = Some(e.clone());
+        }
+        rt.handle(ev);
+    };
     while !rt.app.quit {
         terminal.draw(|f| ui::draw(&rt.app, f))?;
         rt.app.mark_drawn();
         match rt.events_rx.recv_timeout(TICK) {
-            Ok(ev) => rt.handle(ev),
-            Err(RecvTimeoutError::Timeout) => rt.handle(Event::Tick),
+            Ok(ev) => handle(rt, ev),
+            Err(RecvTimeoutError::Timeout) => handle(rt, Event::Tick),
             Err(RecvTimeoutError::Disconnected) => break,
         }
         // Handle whatever else queued up before drawing again (key repeat).
         while let Ok(ev) = rt.events_rx.try_recv() {
-            rt.handle(ev);
+            handle(rt, ev);
             if rt.app.quit {
                 break;
             }
         }
     }
-    Ok(())
+    match input_error {
+        Some(e) => anyhow::bail!("cannot read the terminal's input: {e}"),
+        None => Ok(()),
+    }
 }

@@ -28,6 +28,11 @@ pub trait RunSink: Send {
     fn log(&mut self, fin: &Finished) -> anyhow::Result<()>;
     /// Flush and close (`--serve`: keep serving until Ctrl-C). Called after the TUI is gone.
     fn finish(self: Box<Self>) -> anyhow::Result<()>;
+    /// Flush and close at once, servers too: the TUI ended early (an error
+    /// or a panic), so nobody is told to open the viewer.
+    fn close(self: Box<Self>) -> anyhow::Result<()> {
+        self.finish()
+    }
     /// One line for the status bar and the help overlay: where the runs go.
     fn describe(&self) -> String;
     /// What to print when the TUI has quit (the terminal is restored by then).
@@ -107,12 +112,13 @@ impl Streamer {
 impl Drop for Streamer {
     fn drop(&mut self) {
         // Dropped without finish (a panic, an early error): still let the
-        // thread log what it has and close the sink.
+        // thread log what it has and close the sink, without serving on:
+        // the error has to reach the user and the process has to end.
         self.tx.take();
         if let Some(h) = self.handle.take()
             && let Ok((sink, _)) = h.join()
         {
-            let _ = sink.finish();
+            let _ = sink.close();
         }
     }
 }
@@ -195,6 +201,10 @@ impl RunSink for RerunSink {
         self.recorder.finish()
     }
 
+    fn close(self: Box<Self>) -> anyhow::Result<()> {
+        self.recorder.finish()
+    }
+
     fn describe(&self) -> String {
         if self.serve {
             format!("Rerun web viewer (open in a browser): {}", self.url)
@@ -209,5 +219,56 @@ impl RunSink for RerunSink {
         } else {
             format!("{runs} run(s) streamed to the Rerun viewer at {}", self.url)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::atomic::{AtomicBool, Ordering};
+
+    /// A sink whose `finish` would serve for ever, as `--serve`'s does.
+    struct Serving {
+        closed: Arc<AtomicBool>,
+    }
+
+    impl RunSink for Serving {
+        fn log(&mut self, _: &Finished) -> anyhow::Result<()> {
+            Ok(())
+        }
+        fn finish(self: Box<Self>) -> anyhow::Result<()> {
+            loop {
+                std::thread::park();
+            }
+        }
+        fn close(self: Box<Self>) -> anyhow::Result<()> {
+            self.closed.store(true, Ordering::SeqCst);
+            Ok(())
+        }
+        fn describe(&self) -> String {
+            "serving".into()
+        }
+    }
+
+    /// A TUI that ends early (its terminal fails to start, say) drops its
+    /// streamer unfinished: the sink is closed, not left serving, so the
+    /// error reaches the user and the process ends.
+    #[test]
+    fn a_dropped_streamer_closes_its_sink_without_serving() {
+        let closed = Arc::new(AtomicBool::new(false));
+        let (events, _rx) = mpsc::channel();
+        let sink = Serving {
+            closed: closed.clone(),
+        };
+        let (done_tx, done_rx) = mpsc::channel();
+        std::thread::spawn(move || {
+            drop(Streamer::spawn(Box::new(sink), events));
+            let _ = done_tx.send(());
+        });
+        assert!(
+            done_rx.recv_timeout(Duration::from_secs(30)).is_ok(),
+            "the drop served on"
+        );
+        assert!(closed.load(Ordering::SeqCst));
     }
 }

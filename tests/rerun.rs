@@ -1125,6 +1125,32 @@ fn connect_streams_to_a_proxy() {
     assert!(t0.elapsed() < Duration::from_secs(60));
 }
 
+/// Rerun's `RERUN=off` switch would leave an empty recording: a run asked
+/// for one fails before simulating, saying why, and writes nothing.
+#[test]
+fn rerun_switched_off_in_the_environment_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("off.rrd");
+    let preset = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/car-quarter.toml");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+        .env("RERUN", "off")
+        .args([
+            "run",
+            preset.to_str().unwrap(),
+            "--rrd",
+            path.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("RERUN=\"off\" turns Rerun logging off"),
+        "{stderr}"
+    );
+    assert!(!path.exists(), "a file was written");
+}
+
 #[test]
 fn study_writes_one_recording_per_simulation() {
     let dir = tempfile::tempdir().unwrap();

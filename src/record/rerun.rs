@@ -227,6 +227,14 @@ impl Recorder {
     /// if nothing listens at the address.
     /// `recording_name` names runs whose [`RecordingInfo::preset`] is empty.
     pub fn open(target: &RerunTarget, recording_name: &str) -> Result<Self> {
+        // Rerun's own switch would turn every stream into an empty recording
+        // (and its blueprints fail): a recording asked for can't be made.
+        if !re_sdk::decide_logging_enabled(true) {
+            bail!(
+                "the environment variable RERUN={:?} turns Rerun logging off: unset it to write or stream a recording",
+                std::env::var("RERUN").unwrap_or_default()
+            );
+        }
         let mut rec = Recorder {
             sink: Sink::Connect(String::new()),
             name: recording_name.to_string(),
@@ -400,10 +408,7 @@ impl Recorder {
         };
         let n = common_len(out);
         let groups = groups(model, out, n);
-        // Asked for explicitly: the `RERUN` environment variable (`off`)
-        // must not turn it into an empty recording.
         let builder = RecordingStreamBuilder::new(APPLICATION_ID)
-            .enabled(true)
             .recording_name(name)
             .with_blueprint(blueprint(out, &groups))
             .send_properties(true);

@@ -91,7 +91,7 @@ fn bench(c: &mut Criterion) {
             let loads = &sim.equilibrium.tyre_loads_n;
             b.iter(|| {
                 let road = roadrig::run::build_road(&truck).unwrap();
-                hand::full_truck(&truck, &road, loads).0[0]
+                hand::full_truck(&truck, &road, loads)[0].0
             })
         },
     );

@@ -55,19 +55,12 @@ fn truck() -> anyhow::Result<()> {
     let road = roadrig::run::build_road(&p)?;
     // The static tyre loads from roadrig's statics (the loop starts there).
     let sim = roadrig::solve::Simulation::new(&p.model, &road, &p.settings)?;
-    let loads = &sim.equilibrium.tyre_loads_n;
-    let steps = p.settings.steps();
-    let (sum, sum_sq) = hand::full_truck(&p, &road, loads);
-    println!("{steps} RK4 steps");
-    let samples = (steps + 1) as f64;
-    for (i, t) in p.model.tyres.iter().enumerate() {
-        let (mean, p0) = (sum[i] / samples, loads[i]);
-        // Σ(F − P)² from the sums of F and F².
-        let dyn_sq = (sum_sq[i] - 2.0 * p0 * sum[i]) / samples + p0 * p0;
+    let tyres = hand::full_truck(&p, &road, &sim.equilibrium.tyre_loads_n);
+    println!("{} RK4 steps", p.settings.steps());
+    for (t, (mean, rms_dynamic)) in p.model.tyres.iter().zip(tyres) {
         println!(
-            "  {:<12} mean {mean:.3} N, rms dynamic {:.3} N",
-            t.name,
-            dyn_sq.max(0.0).sqrt()
+            "  {:<12} mean {mean:.3} N, rms dynamic {rms_dynamic:.3} N",
+            t.name
         );
     }
     Ok(())

@@ -30,13 +30,10 @@ fn full_truck_matches_the_hand_written_loop() {
         .unwrap()
         .equilibrium
         .tyre_loads_n;
-    let (sum, sum_sq) = hand::full_truck(&p, &road, &loads);
+    let hand = hand::full_truck(&p, &road, &loads);
     let run = roadrig::run::execute(&p).unwrap_or_else(|e| panic!("{}", e.error));
-    let samples = (p.settings.steps() + 1) as f64;
     for (i, t) in run.summary.tyres.iter().enumerate() {
-        let mean = sum[i] / samples;
-        let rms_dynamic =
-            ((sum_sq[i] - 2.0 * loads[i] * sum[i]) / samples + loads[i] * loads[i]).sqrt();
+        let (mean, rms_dynamic) = hand[i];
         // The two differ in how the road between grid points is read (a
         // few parts in 10⁶); a wrong sign, lever arm or damper branch moves
         // these by percents.

@@ -159,8 +159,9 @@ pub fn full_truck_loop(
 /// [`full_truck_loop`] for the full truck of preset `p` (`truck-full.toml`:
 /// the body, then four wheels; spring, damper and tyre `i` at wheel `i`)
 /// on `road`, with the static tyre loads `static_n` (roadrig's statics),
-/// over the preset's whole run.
-pub fn full_truck(p: &Preset, road: &Road, static_n: &[f64]) -> ([f64; 4], [f64; 4]) {
+/// over the preset's whole run: each tyre's mean force and rms dynamic
+/// force (N), as roadrig reports them.
+pub fn full_truck(p: &Preset, road: &Road, static_n: &[f64]) -> [(f64, f64); 4] {
     let (m, set) = (&p.model, &p.settings);
     let body = &m.bodies[0];
     let corner = |i: usize| {
@@ -184,7 +185,7 @@ pub fn full_truck(p: &Preset, road: &Road, static_n: &[f64]) -> ([f64; 4], [f64;
             lag_m: tyre.lag_m,
         }
     };
-    full_truck_loop(
+    let (sum, sum_sq) = full_truck_loop(
         body.mass_kg,
         body.pitch_inertia_kgm2.expect("the truck's body pitches"),
         body.roll_inertia_kgm2.expect("the truck's body rolls"),
@@ -192,5 +193,12 @@ pub fn full_truck(p: &Preset, road: &Road, static_n: &[f64]) -> ([f64; 4], [f64;
         set.speed_mps,
         set.dt_s,
         set.steps(),
-    )
+    );
+    let samples = (set.steps() + 1) as f64;
+    std::array::from_fn(|i| {
+        let p0 = static_n[i];
+        // Σ(F − P)² from the sums of F and F².
+        let dyn_sq = (sum_sq[i] - 2.0 * p0 * sum[i]) / samples + p0 * p0;
+        (sum[i] / samples, dyn_sq.max(0.0).sqrt())
+    })
 }

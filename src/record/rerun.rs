@@ -424,12 +424,7 @@ impl Recorder {
         // not flushed again: the error is reported at once.
         let res = log_all(&rec, model, road, out, info, opts, &groups).and_then(|()| {
             rec.flush_with_timeout(FLUSH_TIMEOUT)
-                .map_err(|e| match &self.sink {
-                    Sink::Connect(url) => anyhow!(
-                        "streaming the Rerun recording to {url}: {e} (is a Rerun viewer listening there, and still reading?)"
-                    ),
-                    Sink::Shared(_) => anyhow!("writing the Rerun recording: {e}"),
-                })
+                .map_err(|e| anyhow!("writing the Rerun recording: {e}"))
         });
         if res.is_ok() {
             drop(rec);
@@ -441,7 +436,14 @@ impl Recorder {
             std::thread::spawn(move || drop(rec));
         }
         self.runs += 1;
-        res
+        match &self.sink {
+            Sink::Connect(url) => res.with_context(|| {
+                format!(
+                    "streaming to {url} (is a Rerun viewer listening there, and still reading?)"
+                )
+            }),
+            Sink::Shared(_) => res,
+        }
     }
 
     /// Flushes and closes: when this returns the file is complete (footer written).

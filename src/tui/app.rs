@@ -107,6 +107,8 @@ pub struct App {
     submitted_id: u64,
     finished_id: u64,
     pub quit: bool,
+    /// Why reading the terminal failed: the TUI quits with this error.
+    pub input_error: Option<String>,
 }
 
 impl App {
@@ -140,6 +142,7 @@ impl App {
             submitted_id: 0,
             finished_id: 0,
             quit: false,
+            input_error: None,
         };
         app.reload_params();
         for s in initial_set {
@@ -244,9 +247,9 @@ impl App {
                 self.status = format!("rerun stream: {e}");
                 Action::None
             }
-            // The event loop ends on it (see `Event::InputError`).
             Event::InputError(e) => {
                 self.status = format!("terminal input: {e}");
+                self.input_error = Some(e);
                 self.quit = true;
                 Action::None
             }

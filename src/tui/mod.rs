@@ -264,30 +264,23 @@ fn event_loop(terminal: &mut ratatui::DefaultTerminal, rt: &mut Runtime) -> anyh
                 }
             }
         })?;
-    let mut input_error = None;
-    let mut handle = |rt: &mut Runtime, ev: Event| {
-        if let Event::InputError(e) = &ev {
-            input_error = Some(e.clone());
-        }
-        rt.handle(ev);
-    };
     while !rt.app.quit {
         terminal.draw(|f| ui::draw(&rt.app, f))?;
         rt.app.mark_drawn();
         match rt.events_rx.recv_timeout(TICK) {
-            Ok(ev) => handle(rt, ev),
-            Err(RecvTimeoutError::Timeout) => handle(rt, Event::Tick),
+            Ok(ev) => rt.handle(ev),
+            Err(RecvTimeoutError::Timeout) => rt.handle(Event::Tick),
             Err(RecvTimeoutError::Disconnected) => break,
         }
         // Handle whatever else queued up before drawing again (key repeat).
         while let Ok(ev) = rt.events_rx.try_recv() {
-            handle(rt, ev);
+            rt.handle(ev);
             if rt.app.quit {
                 break;
             }
         }
     }
-    match input_error {
+    match &rt.app.input_error {
         Some(e) => anyhow::bail!("cannot read the terminal's input: {e}"),
         None => Ok(()),
     }

@@ -198,7 +198,7 @@ impl RunSink for RerunSink {
             eprintln!("serving the recordings; press Ctrl-C to stop");
             self.recorder.serve_forever();
         }
-        self.recorder.finish()
+        self.close()
     }
 
     fn close(self: Box<Self>) -> anyhow::Result<()> {

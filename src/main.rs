@@ -46,7 +46,15 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            // A preset's problems carry their own `file:line:column: error:`.
+            let diagnostics = e.chain().count() == 1
+                && e.downcast_ref::<roadrig::preset::diag::PresetError>()
+                    .is_some();
+            if diagnostics {
+                eprintln!("{e}");
+            } else {
+                eprintln!("error: {e:#}");
+            }
             ExitCode::FAILURE
         }
     }

@@ -418,6 +418,29 @@ fn invalid_presets_give_their_expected_messages() {
     assert!(n >= 8, "only {n} invalid presets");
 }
 
+/// `roadrig run` prints a bad preset's problems one per line, each as
+/// `file:line:column: error: message` (as compilers do, so that editors
+/// jump to them), and exits with failure.
+#[test]
+fn the_binary_prints_preset_problems_at_their_positions() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+        .current_dir(root)
+        .args(["run", "tests/data/invalid/many-problems.toml"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let lines: Vec<&str> = stderr.lines().collect();
+    assert_eq!(lines.len(), 3, "{stderr}");
+    assert!(
+        lines[0].starts_with("tests/data/invalid/many-problems.toml:5:11: error: ")
+            && lines[1].starts_with("tests/data/invalid/many-problems.toml:21:1: error: ")
+            && lines[2] == "2 errors in preset",
+        "{stderr}"
+    );
+}
+
 #[test]
 fn enveloping_tyre_smooths_a_cleat_in_a_run() {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-quarter-2dof.toml");

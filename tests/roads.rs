@@ -607,3 +607,82 @@ fn cli_gen_psd_iri() {
     assert!(cli(&["psd", data("good_two_track.csv").to_str().unwrap()]).is_err()); // too short
     assert!(cli(&["iri", csv_s, "--segment", "0"]).is_err());
 }
+
+/// The road profiles shipped in `assets/roads`: each reads, says what it is,
+/// and drives a vehicle through `--road file:path=…` typed from the
+/// repository's root (paths in `--road` are the shell's, not the preset
+/// folder's). The synthetic road is exactly what the command in its header
+/// makes today (the same seed, the same road on every machine and version).
+#[test]
+fn shipped_road_profiles() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let two = root.join("assets/roads/iso-c-two-track-300m.csv");
+    let text = std::fs::read_to_string(&two).unwrap();
+    let command = text
+        .lines()
+        .find_map(|l| l.strip_prefix("# Made with: roadrig road "))
+        .expect("the header says how the file was made");
+    let dir = tempfile::tempdir().unwrap();
+    let again = dir.path().join("again.csv");
+    let mut args: Vec<&str> = command.split_whitespace().collect();
+    let again_s = again.to_str().unwrap();
+    args.extend(["--csv", again_s]);
+    cli(&args).unwrap();
+    let (shipped, made) = (
+        file::read_tracks(&two, None).unwrap(),
+        file::read_tracks(&again, None).unwrap(),
+    );
+    assert_eq!(shipped.left.heights_m.len(), 3001);
+    assert_eq!(shipped.left.heights_m, made.left.heights_m);
+    assert_eq!(
+        shipped.right.unwrap().heights_m,
+        made.right.unwrap().heights_m
+    );
+    let a = roadrig::cli::road::psd_analysis(&shipped.left, None).unwrap();
+    assert_eq!(a.class, IsoClass::C);
+
+    // The hump: heights in mm by its header, resampled at 5 cm; 75 mm at
+    // the crown (the middle of its 3.7 m), flat before and after.
+    let hump = root.join("assets/roads/round-top-hump-75mm.tsv");
+    let h = file::read_tracks(&hump, None).unwrap().left;
+    assert!((h.dx_m - 0.05).abs() < 1e-12, "{}", h.dx_m);
+    let (i_max, max) = h
+        .heights_m
+        .iter()
+        .copied()
+        .enumerate()
+        .fold((0, f64::MIN), |m, (i, z)| if z > m.1 { (i, z) } else { m });
+    assert!((max - 0.075).abs() < 1e-6, "crown {max} m");
+    let crown_m = h.x0_m + i_max as f64 * h.dx_m;
+    assert!((crown_m - 6.85).abs() <= 0.05, "crown at {crown_m} m");
+    assert_eq!(h.heights_m[(4.9 / 0.05) as usize], 0.0);
+    assert_eq!(h.heights_m[(9.0 / 0.05) as usize], 0.0);
+
+    for (road, preset) in [
+        (
+            "assets/roads/round-top-hump-75mm.tsv",
+            "presets/car-quarter.toml",
+        ),
+        (
+            "assets/roads/iso-c-two-track-300m.csv",
+            "presets/truck-full.toml",
+        ),
+    ] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+            .current_dir(root)
+            .args(["run", preset, "--distance", "20", "--json", "-"])
+            .arg("--road")
+            .arg(format!("file:path={road}"))
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{road}: {stderr}");
+        let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let max_n = json["tyres"][0]["max_n"].as_f64().unwrap();
+        let static_n = json["tyres"][0]["static_n"].as_f64().unwrap();
+        assert!(
+            max_n > 1.05 * static_n,
+            "{road}: the road moves the tyre: {max_n} N"
+        );
+    }
+}

@@ -160,7 +160,11 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset
     }
     if let Some(spec) = &overrides.road {
         match road::road_spec_to_table(spec) {
-            Ok(t) => {
+            Ok(mut t) => {
+                // Typed in a shell: its files are where the shell is.
+                if let Ok(here) = std::env::current_dir() {
+                    road::anchor_paths(&mut t, &here);
+                }
                 doc.insert("road", Item::Table(t));
                 applied.push(format!("road={spec}"));
             }

@@ -17,7 +17,7 @@
 //! | `bump` | `points = [[distance_m, height_m], …]` (piecewise affine, distances from `at_m`), `at_m` (0), `spacing_m` (0.01) |
 //! | `pothole` | `depth_m`, `pothole_length_m`, `at_m` (0), `edge_m` (0), `spacing_m` (0.01) |
 //! | `cleat` | `height_m`, `cleat_length_m`, `at_m` (0), `edge_m` (0), `spacing_m` (0.01) |
-//! | `file` | `path` (relative to the preset's folder), `height_unit` (`"m"`/`"mm"`; default from the header, else m), `spacing_m` (the file's) |
+//! | `file` | `path` (relative to the preset's folder; in `--road SPEC`, to the current directory), `height_unit` (`"m"`/`"mm"`; default from the header, else m), `spacing_m` (the file's) |
 //! | `concat` | `segments = [{kind = …, length_m = …}, …]` (or `[[road.segments]]` tables), `spacing_m` (smallest of the segments') |
 //!
 //! `right = "same" | "independent" | "coherent" | {shift_s = 0.1}` sets the
@@ -620,6 +620,35 @@ fn peek_length(r: &TableReader<'_>, d: &Diagnostics) -> Option<f64> {
     (v.is_finite() && v > 0.0).then_some(v)
 }
 
+/// Makes the relative file paths of a road table (its own `path` and its
+/// segments') relative to `dir` instead of the preset's folder: for
+/// `--road SPEC`, whose paths are the shell's.
+pub fn anchor_paths(t: &mut toml_edit::Table, dir: &Path) {
+    fn anchor(path: &mut toml_edit::Value, dir: &Path) {
+        if let Some(p) = path.as_str().filter(|p| Path::new(p).is_relative()) {
+            *path = toml_edit::Value::from(dir.join(p).display().to_string());
+        }
+    }
+    fn segments(v: &mut toml_edit::Value, dir: &Path) {
+        if let Some(a) = v.as_array_mut() {
+            for seg in a.iter_mut().filter_map(|s| s.as_inline_table_mut()) {
+                if let Some(p) = seg.get_mut("path") {
+                    anchor(p, dir);
+                }
+                if let Some(inner) = seg.get_mut("segments") {
+                    segments(inner, dir);
+                }
+            }
+        }
+    }
+    if let Some(p) = t.get_mut("path").and_then(|p| p.as_value_mut()) {
+        anchor(p, dir);
+    }
+    if let Some(s) = t.get_mut("segments").and_then(|s| s.as_value_mut()) {
+        segments(s, dir);
+    }
+}
+
 /// `--road SPEC` → the `[road]` table it stands for (syntax in the module docs).
 pub fn road_spec_to_table(spec: &str) -> Result<toml_edit::Table, String> {
     let spec = spec.trim();
@@ -797,8 +826,27 @@ mod tests {
             .unwrap();
         assert_eq!(t.get("points").unwrap().as_array().unwrap().len(), 2);
         assert!(t.get("right").unwrap().as_inline_table().is_some());
-        let t = road_spec_to_table("file:path=prof.csv").unwrap();
+        let mut t = road_spec_to_table("file:path=prof.csv").unwrap();
         assert_eq!(t.get("path").unwrap().as_str(), Some("prof.csv"));
+        anchor_paths(&mut t, Path::new("/here"));
+        assert_eq!(t.get("path").unwrap().as_str(), Some("/here/prof.csv"));
+        let mut t = road_spec_to_table(
+            "concat:segments=[{kind=\"file\",path=\"a.csv\"},{kind=\"file\",path=\"/abs/b.csv\"},{kind=\"flat\",length_m=5}]",
+        )
+        .unwrap();
+        anchor_paths(&mut t, Path::new("/here"));
+        let segs = t.get("segments").unwrap().as_array().unwrap();
+        let path = |i: usize| {
+            segs.get(i)
+                .unwrap()
+                .as_inline_table()
+                .unwrap()
+                .get("path")
+                .map(|p| p.as_str().unwrap().to_string())
+        };
+        assert_eq!(path(0).as_deref(), Some("/here/a.csv"));
+        assert_eq!(path(1).as_deref(), Some("/abs/b.csv"));
+        assert_eq!(path(2), None);
         assert!(road_spec_to_table("iso:class").is_err());
         assert!(road_spec_to_table("iso:a=[1,2").is_err());
         assert!(road_spec_to_table(":x=1").is_err());

@@ -34,6 +34,9 @@ enum Command {
 fn main() -> ExitCode {
     roadrig::tune_memory();
     let cli = Cli::parse();
+    if !cli.talks_to_a_network() {
+        end_quietly_on_a_closed_pipe();
+    }
     let result = match cli.command {
         Some(Command::Run(a)) => cli::run::run(a),
         Some(Command::Road(c)) => cli::road::run(c),
@@ -45,6 +48,11 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if closed_pipe(&e) => {
+            // A reader that stopped early (`| head`): end quietly, with the
+            // status a process ended by SIGPIPE has, as other tools do.
+            ExitCode::from(141)
+        }
         Err(e) => {
             // A preset's problems carry their own `file:line:column: error:`.
             let diagnostics = e.chain().count() == 1
@@ -58,6 +66,37 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+impl Cli {
+    /// The TUI and Rerun streams write to sockets, which must see a closed
+    /// peer as an error, not end the process.
+    fn talks_to_a_network(&self) -> bool {
+        match &self.command {
+            Some(Command::Run(a)) => a.stream.connect.is_some() || a.stream.serve,
+            Some(Command::Tui(_)) | None => true,
+            _ => false,
+        }
+    }
+}
+
+/// Standard output's reader going away (`roadrig road gen | head`) ends the
+/// process quietly, as it ends other command-line tools (Rust ignores
+/// SIGPIPE, so every print would fail or panic instead).
+fn end_quietly_on_a_closed_pipe() {
+    #[cfg(unix)]
+    // SAFETY: restoring a signal's default action, before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
+/// Whether the error is standard output's reader having gone.
+fn closed_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
 }
 
 fn no_command() -> anyhow::Result<()> {

@@ -17,6 +17,8 @@ pub struct RunResult {
     pub output: RunOutput,
     pub summary: RunSummary,
     pub metrics: Metrics,
+    /// What makes these results doubtful (besides the preset's own warnings).
+    pub warnings: Vec<String>,
 }
 
 /// A run that failed part-way: the error and what was simulated before it.
@@ -86,12 +88,14 @@ pub fn execute_on(preset: &Preset, road: Road) -> Result<RunResult, Box<PartialR
                 None => metrics::compute(&sim, &output, preset.window_s, preset.seat.as_ref()),
             };
             let summary = summarize(&sim.model, &output, preset.window_s, &metrics);
+            let warnings = doubts(preset, &sim, &road, &summary);
             Ok(RunResult {
                 sim,
                 road,
                 output,
                 summary,
                 metrics,
+                warnings,
             })
         }
         Err(SolveError::Unstable {
@@ -126,6 +130,46 @@ pub fn execute_on(preset: &Preset, road: Road) -> Result<RunResult, Box<PartialR
     }
 }
 
+/// A residual of the energy balance above this share of the work or the
+/// dissipated energy means the step is too coarse for the input (accurate
+/// runs stay below 1e-4).
+pub const DOUBTFUL_RESIDUAL: f64 = 1e-3;
+
+/// What makes a finished run's results doubtful: a step above the
+/// integrator's stability limit (the run may stay bounded where wheels
+/// leave the road, but its numbers are not the vehicle's), an energy
+/// balance that does not close, a road that ends before the run does.
+fn doubts(preset: &Preset, sim: &Simulation, road: &Road, summary: &RunSummary) -> Vec<String> {
+    let set = &preset.settings;
+    let mut w = Vec::new();
+    let dt_max = sim.max_stable_dt();
+    if set.dt_s > dt_max {
+        w.push(format!(
+            "warning: run.dt_s = {} s is above {}'s stability limit {dt_max:.3e} s for the stiffest mode ({}): these results are not the vehicle's; use dt below {dt_max:.3e} s",
+            set.dt_s,
+            set.integrator.name(),
+            sim.stiffest_mode()
+        ));
+    }
+    let e = &summary.energy;
+    if e.residual_relative > DOUBTFUL_RESIDUAL {
+        w.push(format!(
+            "warning: the energy balance is off by {:.1e} of the work or dissipation (accurate runs stay below 1e-4): the step dt = {} s is too coarse for this road at this speed; try a smaller one",
+            e.residual_relative, set.dt_s
+        ));
+    }
+    let driven_m = set.speed_mps * set.duration_s;
+    for (side, track) in [("left", &road.left), ("right", &road.right)] {
+        if let Some(end) = track.end_m().filter(|&end| end < driven_m - 1e-9) {
+            w.push(format!(
+                "warning: the road's {side} track ends at {end:.1} m, but the run drives its leading wheels to {driven_m:.1} m: past the end the road is flat (shorten the run with --distance, or lengthen the road with `repeat` or `concat`)"
+            ));
+            break;
+        }
+    }
+    w
+}
+
 impl std::fmt::Debug for PartialRun {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "{:#}", self.error)
@@ -158,7 +202,7 @@ impl RunResult {
             "bodies": s.bodies,
             "energy": s.energy,
             "metrics": self.metrics,
-            "warnings": preset.warnings.iter().map(|w| w.to_string()).collect::<Vec<_>>(),
+            "warnings": self.all_warnings(preset),
         })
     }
 
@@ -238,10 +282,20 @@ impl RunResult {
             e.kinetic_j, e.potential_j, e.dissipated_j, e.work_j, e.residual_j, e.residual_relative
         );
         o.push_str(&self.metrics.to_text());
-        for w in &preset.warnings {
+        for w in self.all_warnings(preset) {
             let _ = writeln!(o, "{w}");
         }
         o
+    }
+
+    /// The preset's warnings, then the run's.
+    pub fn all_warnings(&self, preset: &Preset) -> Vec<String> {
+        preset
+            .warnings
+            .iter()
+            .map(|w| w.to_string())
+            .chain(self.warnings.iter().cloned())
+            .collect()
     }
 }
 

@@ -303,6 +303,12 @@ fn every_shipped_preset_parses_validates_and_runs() {
         let res =
             roadrig::run::execute(&pr).unwrap_or_else(|e| panic!("{}: {:#}", p.display(), e.error));
         assert!(res.output.len() > 100);
+        assert!(
+            res.warnings.is_empty(),
+            "{}: nothing about a shipped preset's run is doubtful: {:?}",
+            p.display(),
+            res.warnings
+        );
         let json = res.to_json(&pr);
         for key in [
             "preset",
@@ -381,6 +387,122 @@ fn too_large_a_step_is_reported_with_time_state_and_cause() {
         err.output.is_some_and(|o| o.len() > 1),
         "the partial run is kept"
     );
+}
+
+/// A run that ends but whose numbers are not the vehicle's says so in its
+/// warnings (the summary's end and the JSON's `warnings`): a step above
+/// the integrator's stability limit, an energy balance that does not
+/// close, a road that ends before the run.
+#[test]
+fn doubtful_runs_say_why() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let truck = root.join("presets/truck-full.toml");
+    // 50 ms: above RK4's limit for the 11 Hz wheel hop; the wheels leave
+    // the road, so the state stays bounded and the run ends.
+    let pr = load(&truck, &["run.dt_s=0.05", "run.distance_m=400"], None);
+    let res = roadrig::run::execute(&pr).unwrap_or_else(|e| panic!("{:#}", e.error));
+    let all = res.warnings.join("\n");
+    assert!(
+        all.contains("above rk4's stability limit 4.080e-2 s"),
+        "{all}"
+    );
+    assert!(all.contains("the energy balance is off by"), "{all}");
+    let json = res.to_json(&pr);
+    assert_eq!(json["warnings"].as_array().unwrap().len(), 2, "{json:#}");
+    assert!(res.to_text(&pr).contains("stability limit"));
+    // 30 ms is stable but far too coarse: the balance gives it away.
+    let pr = load(&truck, &["run.dt_s=0.03", "run.distance_m=400"], None);
+    let res = roadrig::run::execute(&pr).unwrap_or_else(|e| panic!("{:#}", e.error));
+    assert_eq!(res.warnings.len(), 1, "{:?}", res.warnings);
+    assert!(res.warnings[0].contains("energy balance"));
+    assert!(res.summary.energy.residual_relative > roadrig::run::DOUBTFUL_RESIDUAL);
+
+    // A 300 m road under a 400 m run; and under a 290 m one.
+    let road = format!(
+        "file:path={}",
+        root.join("assets/roads/iso-c-two-track-300m.csv").display()
+    );
+    let long = roadrig::run::execute(&load(&truck, &["run.distance_m=400"], Some(&road))).unwrap();
+    assert_eq!(long.warnings.len(), 1, "{:?}", long.warnings);
+    assert!(
+        long.warnings[0]
+            .contains("ends at 300.0 m, but the run drives its leading wheels to 400.0 m"),
+        "{}",
+        long.warnings[0]
+    );
+    let fits = roadrig::run::execute(&load(&truck, &["run.distance_m=290"], Some(&road))).unwrap();
+    assert!(fits.warnings.is_empty(), "{:?}", fits.warnings);
+}
+
+/// Windows past the run's end, steps too small to count and `--set` keys
+/// naming an element the preset does not have are errors in the preset.
+#[test]
+fn impossible_runs_are_preset_errors() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let p = root.join("presets/truck-quarter-cabin.toml");
+    let err = |set: &[&str]| {
+        let ov = Overrides {
+            set: set.iter().map(|s| s.to_string()).collect(),
+            ..Default::default()
+        };
+        match preset::load(&p, &ov) {
+            Ok(_) => panic!("{set:?} must not load"),
+            Err(e) => e.to_string(),
+        }
+    };
+    let e = err(&["run.duration_s=10", "run.window_s=[20, 30]"]);
+    assert!(
+        e.contains("the run lasts 10 s; the window must lie within it"),
+        "{e}"
+    );
+    let e = err(&["run.duration_s=10", "run.window_s=[5, 10.5]"]);
+    assert!(e.contains("the window must lie within it"), "{e}");
+    let e = err(&["run.dt_s=1e-9"]);
+    assert!(e.contains("steps; at most 50000000 are allowed"), "{e}");
+    let e = err(&["vehicle.bodies.cabn.mass_kg=3"]);
+    assert!(
+        e.contains("the preset has no body `cabn` (did you mean `cabin`?)"),
+        "{e}"
+    );
+    let e = err(&["vehicle.tyres.frnt.stiffness_npm=3"]);
+    assert!(e.contains("no tyre `frnt` (did you mean `front`?)"), "{e}");
+    // The window may end at the run's end, and existing names still work.
+    let ov = Overrides {
+        set: vec![
+            "run.duration_s=10".into(),
+            "run.window_s=[5, 10]".into(),
+            "vehicle.bodies.cabin.mass_kg=700".into(),
+        ],
+        ..Default::default()
+    };
+    preset::load(&p, &ov).unwrap();
+}
+
+/// `roadrig road gen | head -1`: the reader goes, roadrig ends quietly
+/// (by SIGPIPE, as other tools do), not with an error or a panic.
+#[cfg(unix)]
+#[test]
+fn a_closed_pipe_ends_the_binary_quietly() {
+    use std::io::Read;
+    use std::os::unix::process::ExitStatusExt;
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+        .args(["road", "gen", "--class", "C", "--length", "200000"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = [0u8; 64];
+    child
+        .stdout
+        .as_mut()
+        .unwrap()
+        .read_exact(&mut first)
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.is_empty(), "{stderr}");
+    assert_eq!(out.status.signal(), Some(libc::SIGPIPE), "{:?}", out.status);
 }
 
 #[test]
@@ -554,12 +676,11 @@ fn metrics_outputs_give_the_same_results_as_full_outputs() {
             None,
             &["run.duration_s=6", "run.dt_s=0.005"][..],
         ),
-        // A window reaching far beyond the run (only the run's samples
-        // are reserved for the axle histories).
+        // A window to the run's very end.
         (
             "truck-full.toml",
             None,
-            &["run.duration_s=1", "run.window_s=[0.5, 1e9]"][..],
+            &["run.duration_s=1", "run.window_s=[0.5, 1]"][..],
         ),
         ("bus-electric-rear.toml", None, &["run.duration_s=4"][..]),
     ] {

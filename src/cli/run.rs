@@ -135,9 +135,6 @@ pub struct RunArgs {
 
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let mut preset = args.preset.load()?;
-    for w in &preset.warnings {
-        eprintln!("{w}");
-    }
     let json_target = args.json.clone().or_else(|| {
         preset
             .outputs
@@ -146,6 +143,16 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             .map(|p| p.display().to_string())
     });
     let csv_target = args.csv.clone().or_else(|| preset.outputs.csv.clone());
+    if csv_target.as_deref() == Some(Path::new("-")) {
+        bail!("--csv needs a file name (`-` for standard output is for --json only)");
+    }
+    // The summary ends with every warning; without it they go to stderr.
+    let summary_shown = !args.quiet && json_target.as_deref() != Some("-");
+    if !summary_shown && !args.quiet {
+        for w in &preset.warnings {
+            eprintln!("{w}");
+        }
+    }
     let rrd_target = args.rrd.clone().or_else(|| preset.outputs.rrd.clone());
     // Fail on unwritable outputs before simulating.
     for p in [
@@ -190,6 +197,11 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         }
         if let Some(rec) = recorder.take() {
             rec.finish()?;
+        }
+        if summary_shown {
+            for w in &preset.warnings {
+                eprintln!("{w}");
+            }
         }
         let mut msg = format!("{:#}", failure.error);
         for n in notes {
@@ -242,6 +254,11 @@ fn report(
     }
     if let Some(p) = csv {
         write_csv(&res.output, p)?;
+    }
+    if !args.quiet && json == Some("-") {
+        for w in &res.warnings {
+            eprintln!("{w}");
+        }
     }
     if !args.quiet && json != Some("-") {
         print!("{}", res.to_text(preset));

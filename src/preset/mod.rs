@@ -76,6 +76,10 @@ impl Preset {
     }
 }
 
+/// Most steps a run may take (its series would not fit in memory, and
+/// no study needs more).
+pub const MAX_STEPS: u64 = 50_000_000;
+
 /// Load and validate a preset file with overrides.
 pub fn load(path: &Path, overrides: &Overrides) -> Result<Preset, PresetError> {
     let shown = path.display().to_string();
@@ -194,6 +198,10 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset
             remove_path(&mut doc, k.trim());
             continue;
         }
+        if let Err(e) = names_an_element(&doc, k.trim()) {
+            errors.push(ov_err(format!("--set {s}: {e}")));
+            continue;
+        }
         let value = parse_value(v.trim());
         if let Err(e) = set_path(&mut doc, k.trim(), Item::Value(value)) {
             errors.push(ov_err(format!("--set {s}: {e}")));
@@ -264,6 +272,48 @@ fn remove_path(doc: &mut DocumentMut, key: &str) {
 }
 
 /// Set `a.b.c` in the document, creating tables as needed.
+/// A `--set` key into `vehicle.bodies`, `.springs`, `.dampers` or `.tyres`
+/// must name an element the preset has: a misspelt name would otherwise
+/// add a new element with one value (and a puzzling error about it).
+fn names_an_element(doc: &DocumentMut, key: &str) -> Result<(), String> {
+    let parts: Vec<&str> = key.split('.').map(str::trim).collect();
+    let [
+        "vehicle",
+        group @ ("bodies" | "springs" | "dampers" | "tyres"),
+        name,
+        _,
+        ..,
+    ] = parts[..]
+    else {
+        return Ok(());
+    };
+    let names: Vec<&str> = doc
+        .get("vehicle")
+        .and_then(|v| v.get(group))
+        .and_then(|g| g.as_table_like())
+        .map(|g| g.iter().map(|(k, _)| k).collect())
+        .unwrap_or_default();
+    if names.contains(&name) {
+        return Ok(());
+    }
+    let kind = group.trim_end_matches('s').replace("bodie", "body");
+    let hint = reader::closest(name, &names)
+        .map(|c| format!(" (did you mean `{c}`?)"))
+        .unwrap_or_default();
+    Err(format!(
+        "the preset has no {kind} `{name}`{hint}; its {group}: {}",
+        if names.is_empty() {
+            "none".to_string()
+        } else {
+            names
+                .iter()
+                .map(|n| format!("`{n}`"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        }
+    ))
+}
+
 pub fn set_path(doc: &mut DocumentMut, key: &str, item: Item) -> Result<(), String> {
     let parts: Vec<&str> = key.split('.').map(str::trim).collect();
     if parts.iter().any(|p| p.is_empty()) {
@@ -365,6 +415,7 @@ fn read_preset(
 
     let mut settings = RunSettings::default();
     let mut window_s = None;
+    let mut window_span = None;
     let mut linearisation_speed_mps = 0.1;
     let mut distance = None;
     let mut duration = None;
@@ -406,6 +457,7 @@ fn read_preset(
         if let Some(w) = r.opt_f64_array(d, "window_s", "s") {
             if w.len() == 2 && w[0] >= 0.0 && w[1] > w[0] {
                 window_s = Some((w[0], w[1]));
+                window_span = wspan;
             } else {
                 d.error(
                     wspan,
@@ -455,6 +507,28 @@ fn read_preset(
                 settings.dt_s, settings.duration_s
             ),
         );
+    } else if settings.duration_s / settings.dt_s > MAX_STEPS as f64 {
+        d.error(
+            None,
+            format!(
+                "run.dt_s = {} s over {} s is {:.3e} steps; at most {MAX_STEPS} are allowed (a larger step, or a shorter run)",
+                settings.dt_s,
+                settings.duration_s,
+                settings.duration_s / settings.dt_s
+            ),
+        );
+    }
+    if let Some((from, to)) = window_s {
+        // The last sample is at the duration (within a step's rounding).
+        if to > settings.duration_s + 1e-9 * settings.duration_s.max(1.0) {
+            d.error(
+                window_span,
+                format!(
+                    "`run.window_s` = [{from}, {to}]: the run lasts {} s; the window must lie within it",
+                    settings.duration_s
+                ),
+            );
+        }
     }
 
     let road = match top.opt_table(d, "road") {

@@ -430,7 +430,7 @@ fn quote_list(items: &[&str]) -> String {
 }
 
 /// The allowed key closest to a misspelt one (Levenshtein distance ≤ 3).
-fn closest<'b>(key: &str, allowed: &[&'b str]) -> Option<&'b str> {
+pub(crate) fn closest<'b>(key: &str, allowed: &[&'b str]) -> Option<&'b str> {
     allowed
         .iter()
         .map(|a| (levenshtein(key, a), *a))

@@ -75,7 +75,7 @@ pub fn read_tracks(path: &Path, height_unit: Option<HeightUnit>) -> Result<Measu
     let shown = path.display().to_string();
     let bytes = std::fs::read(path).map_err(|e| RoadError::Io {
         path: shown.clone(),
-        source: e,
+        error: e,
     })?;
     let text = match String::from_utf8(bytes) {
         Ok(t) => t,

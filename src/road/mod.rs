@@ -171,6 +171,18 @@ impl Track {
         }
     }
 
+    /// Where a sampled track's profile ends, m (past it the road is flat);
+    /// `None` for a track defined everywhere.
+    pub fn end_m(&self) -> Option<f64> {
+        match self {
+            Track::Sampled { profile, offset_m } => Some(
+                profile.x0_m + profile.heights_m.len().saturating_sub(1) as f64 * profile.dx_m
+                    - offset_m,
+            ),
+            _ => None,
+        }
+    }
+
     /// Sample the track on `[x0, x0 + length]` at `dx` (for plots, PSDs, IRI).
     pub fn sample(&self, x0_m: f64, length_m: f64, dx_m: f64) -> Profile {
         let n = (length_m / dx_m).round() as usize + 1;

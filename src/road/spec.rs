@@ -141,11 +141,10 @@ pub enum RoadError {
         column: usize,
         message: String,
     },
-    #[error("{path}: {source}")]
-    Io {
-        path: String,
-        source: std::io::Error,
-    },
+    // Not `source`: the message already says it, and a source would be
+    // printed a second time after it.
+    #[error("{path}: {error}")]
+    Io { path: String, error: std::io::Error },
 }
 
 fn invalid<T>(m: impl Into<String>) -> Result<T, RoadError> {

@@ -191,6 +191,11 @@ impl Simulation {
         })
     }
 
+    /// The stiffest mode, as its dominant DOFs name it.
+    pub fn stiffest_mode(&self) -> &str {
+        &self.stiffest.1
+    }
+
     /// Largest stable step (s) for the chosen integrator, from the stiffest mode.
     pub fn max_stable_dt(&self) -> f64 {
         self.settings.integrator.stability_limit() / self.stiffest.0.max(1e-12)

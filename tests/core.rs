@@ -535,6 +535,14 @@ fn invalid_presets_give_their_expected_messages() {
                 path.display()
             );
         }
+        // Follow-on errors that must not appear.
+        for absent in text.lines().filter_map(|l| l.strip_prefix("# absent: ")) {
+            assert!(
+                !msg.contains(absent),
+                "{}:\n  not expected: {absent}\n  got:\n{msg}",
+                path.display()
+            );
+        }
         n += 1;
     }
     assert!(n >= 8, "only {n} invalid presets");

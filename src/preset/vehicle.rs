@@ -275,7 +275,11 @@ pub fn read_vehicle(v: &mut TableReader<'_>, d: &mut Diagnostics, name: &str) ->
             t.opt_f64(d, "rebound_clearance_m", "m", Rule::Positive),
             t.opt_f64(d, "rebound_stiffness_npm", "N/m", Rule::NonNegative),
         );
+        // A law key given with a bad value has its own error already.
+        let bad_value =
+            (k.is_none() && t.has("stiffness_npm")) || (air.is_none() && t.has("rate_by_load"));
         let law = match (k, air) {
+            _ if bad_value => None,
             (Some(_), Some(_)) => {
                 d.error(
                     span,
@@ -378,7 +382,13 @@ pub fn read_vehicle(v: &mut TableReader<'_>, d: &mut Diagnostics, name: &str) ->
         let ce = t.opt_f64(d, "extension_nspm", "N s/m", Rule::NonNegative);
         let tspan = t.value_span("table");
         let table = t.opt_pairs(d, "table", "velocity_mps, force_n");
+        // A law key given with a bad value has its own error already.
+        let bad_value = (c.is_none() && t.has("coefficient_nspm"))
+            || (cc.is_none() && t.has("compression_nspm"))
+            || (ce.is_none() && t.has("extension_nspm"))
+            || (table.is_none() && t.has("table"));
         let law = match (c, cc, ce, table) {
+            _ if bad_value => None,
             (Some(c), None, None, None) => Some(DamperLaw::Linear {
                 coefficient_nspm: c * count,
             }),

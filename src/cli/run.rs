@@ -54,19 +54,19 @@ impl PresetArgs {
             let mps = preset::parse_speed(v)
                 .map_err(anyhow::Error::msg)
                 .context("--speed")?;
-            set.push(format!("run.speed_mps={mps}"));
+            set.push(format!("run.speed_mps={mps:?}"));
         }
         if self.duration.is_some() && self.distance.is_some() {
             bail!("give either --duration or --distance, not both");
         }
         if let Some(t) = self.duration {
-            set.push(format!("run.duration_s={t}"));
+            set.push(format!("run.duration_s={t:?}"));
         }
         if let Some(x) = self.distance {
-            set.push(format!("run.distance_m={x}"));
+            set.push(format!("run.distance_m={x:?}"));
         }
         if let Some(dt) = self.dt {
-            set.push(format!("run.dt_s={dt}"));
+            set.push(format!("run.dt_s={dt:?}"));
         }
         if let Some(i) = &self.integrator {
             set.push(format!("run.integrator=\"{i}\""));
@@ -83,7 +83,7 @@ impl PresetArgs {
                 .trim()
                 .parse()
                 .with_context(|| format!("--window {w}: `{b}` is not a number"))?;
-            set.push(format!("run.window_s=[{a}, {b}]"));
+            set.push(format!("run.window_s=[{a:?}, {b:?}]"));
         }
         Ok(Overrides {
             set,

@@ -123,7 +123,7 @@ impl SourceMap {
         let column = self.text[start..end].chars().count() + 1;
         match self.line_origin.get(line) {
             Some(LineOrigin::File(l)) => format!("{}:{}:{}", self.file, l, column),
-            Some(LineOrigin::Override(o)) => format!("{} (--set {})", self.file, o),
+            Some(LineOrigin::Override(o)) => format!("{} (override {})", self.file, o),
             None => format!("{}:{}:{}", self.file, line + 1, column),
         }
     }
@@ -230,8 +230,8 @@ mod tests {
         let edited = "a = 1\nb = 5\nc = 3\nd = 4\n".to_string();
         let m = SourceMap::with_overrides("p.toml", orig, edited, &["b=5".into(), "d=4".into()]);
         assert_eq!(m.locate(0), "p.toml:1:1");
-        assert_eq!(m.locate(6), "p.toml (--set b=5)");
+        assert_eq!(m.locate(6), "p.toml (override b=5)");
         assert_eq!(m.locate(12), "p.toml:3:1");
-        assert_eq!(m.locate(18), "p.toml (--set d=4)");
+        assert_eq!(m.locate(18), "p.toml (override d=4)");
     }
 }

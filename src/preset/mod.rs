@@ -503,7 +503,7 @@ fn read_preset(
         d.error(
             None,
             format!(
-                "run.dt_s = {} s is not shorter than the duration {} s",
+                "run.dt_s = {:?} s is not shorter than the duration {:?} s",
                 settings.dt_s, settings.duration_s
             ),
         );
@@ -511,7 +511,7 @@ fn read_preset(
         d.error(
             None,
             format!(
-                "run.dt_s = {} s over {} s is {:.3e} steps; at most {MAX_STEPS} are allowed (a larger step, or a shorter run)",
+                "run.dt_s = {:?} s over {:?} s is {:.3e} steps; at most {MAX_STEPS} are allowed (a larger step, or a shorter run)",
                 settings.dt_s,
                 settings.duration_s,
                 settings.duration_s / settings.dt_s

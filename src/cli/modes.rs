@@ -115,6 +115,25 @@ pub fn modes_text(
 }
 
 pub fn run(args: ModesArgs) -> anyhow::Result<()> {
+    let a = &args.preset;
+    let ignored: Vec<&str> = [
+        ("--road", a.road.is_some()),
+        ("--speed", a.speed.is_some()),
+        ("--duration", a.duration.is_some()),
+        ("--distance", a.distance.is_some()),
+        ("--dt", a.dt.is_some()),
+        ("--integrator", a.integrator.is_some()),
+        ("--window", a.window.is_some()),
+    ]
+    .into_iter()
+    .filter_map(|(flag, given)| given.then_some(flag))
+    .collect();
+    if !ignored.is_empty() {
+        anyhow::bail!(
+            "{} would have no effect: `roadrig modes` linearises the vehicle at rest on a flat road (no road, speed or time steps); `roadrig run` and `roadrig frf --psd` simulate",
+            ignored.join(", ")
+        );
+    }
     let preset = args.preset.load()?;
     for w in &preset.warnings {
         eprintln!("{w}");

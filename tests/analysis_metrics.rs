@@ -618,3 +618,95 @@ mod comfort {
         );
     }
 }
+
+/// Comfort over a metric window of a simulated run: the weighting runs from
+/// the run's start, only the statistics are of the window.
+mod windowed_comfort {
+    use roadrig::analysis::comfort::{ComfortStats, Weighting, comfort_stats_after};
+    use roadrig::analysis::metrics::BodyComfort;
+    use roadrig::preset::{self, Overrides};
+    use roadrig::solve::Outputs;
+    use std::path::Path;
+
+    /// The car quarter on a steady 2 Hz sine for 60 s (its transients die
+    /// out within a few seconds), at `dt_s`, over `window`, storing
+    /// `outputs`: the sprung mass's comfort, and its comfort computed here
+    /// from the stored acceleration (full outputs only).
+    fn sprung_comfort(
+        dt_s: f64,
+        window: &str,
+        outputs: Outputs,
+    ) -> (BodyComfort, Option<ComfortStats>) {
+        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/car-quarter.toml");
+        let ov = Overrides {
+            set: vec![
+                "run.duration_s=60".into(),
+                format!("run.dt_s={dt_s}"),
+                format!("run.window_s={window}"),
+            ],
+            road: Some("sine:amplitude_m=0.001,frequency_hz=2".into()),
+            load_case: None,
+        };
+        let mut preset = preset::load(&p, &ov).unwrap();
+        preset.settings.outputs = outputs;
+        let (from, to) = preset.window_s.unwrap();
+        let run = roadrig::run::execute(&preset).unwrap_or_else(|e| panic!("{}", e.error));
+        let c = run.metrics.comfort.iter().find(|c| c.name == "sprung");
+        let heave = run.sim.model.bodies.iter().find(|b| b.name == "sprung");
+        let direct = (outputs == Outputs::Full).then(|| {
+            let out = &run.output;
+            let range = out.window(from, to);
+            let a = &out.dofs[heave.unwrap().heave].acceleration[..range.end];
+            comfort_stats_after(a, range.start, 1.0 / dt_s, Weighting::Wk)
+        });
+        (c.unwrap().clone(), direct)
+    }
+
+    /// A steady sine's a_w does not depend on the window (the late 1 s
+    /// window against the last 30 s, within 0.5 %), its crest factor is √2
+    /// and its MTVV its a_w (within 0.5 %: the windows are whole periods of
+    /// the 2 Hz sine up to one sample). With the weighting restarted at the
+    /// window's start its transient made a_w 9 % high over 59–60 s, the
+    /// crest factor 2.1 over 30–60 s and the MTVV 9 % above a_w. At 1 kHz
+    /// (the streaming weighting) and at 200 Hz (the frequency-domain one),
+    /// reduced as the solver goes and from the stored series, the same
+    /// numbers; those of the stored series are the window's of the whole
+    /// record weighted from the start.
+    #[test]
+    fn steady_sine_comfort_does_not_depend_on_the_window() {
+        let tol = 0.005;
+        for dt in [0.001, 0.005] {
+            let mut late = Vec::new();
+            for window in ["[30, 60]", "[59, 60]"] {
+                let (streamed, _) = sprung_comfort(dt, window, Outputs::Summary);
+                let (stored, direct) = sprung_comfort(dt, window, Outputs::Full);
+                assert_eq!(streamed, stored, "{dt} s, {window}");
+                let direct = direct.unwrap();
+                assert_eq!(stored.weighted_rms_mps2, direct.weighted_rms_mps2);
+                assert_eq!(stored.crest_factor, direct.crest_factor);
+                assert_eq!(stored.mtvv_mps2, direct.mtvv_mps2);
+                assert_eq!(stored.vdv_mps175, direct.vdv_mps175);
+                assert_eq!(stored.rms_mps2, direct.rms_mps2);
+                let c = stored;
+                assert!(
+                    (c.crest_factor / 2f64.sqrt() - 1.0).abs() < tol,
+                    "{dt} s, {window}: crest factor {}",
+                    c.crest_factor
+                );
+                assert!(
+                    (c.mtvv_mps2 / c.weighted_rms_mps2 - 1.0).abs() < tol,
+                    "{dt} s, {window}: MTVV {} vs a_w {}",
+                    c.mtvv_mps2,
+                    c.weighted_rms_mps2
+                );
+                late.push(c.weighted_rms_mps2);
+            }
+            assert!(
+                (late[1] / late[0] - 1.0).abs() < tol,
+                "{dt} s: a_w over 59–60 s {} vs over 30–60 s {}",
+                late[1],
+                late[0]
+            );
+        }
+    }
+}

@@ -459,27 +459,51 @@ pub const MTVV_INTEGRATION_S: f64 = 1.0;
 
 /// Weighted RMS, VDV, crest factor, MTVV and comfort label of an
 /// acceleration record `accel_mps2` sampled at `fs_hz`, weighted with `w`
-/// (via [`weight_signal`], from rest — include any lead-in you want to count).
+/// (via [`weight_signal`], from rest; [`comfort_stats_after`] weights a
+/// lead-in without counting it).
 /// Empty input or a non-positive sample rate gives zeros and
 /// "not uncomfortable".
 pub fn comfort_stats(accel_mps2: &[f64], fs_hz: f64, w: Weighting) -> ComfortStats {
+    comfort_stats_after(accel_mps2, 0, fs_hz, w)
+}
+
+/// [`comfort_stats`] of the samples after the first `lead_in` of
+/// `accel_mps2` (all of them when `lead_in` is 0): the weighting runs from
+/// rest at the record's start, through the lead-in, and the statistics —
+/// weighted and unweighted RMS, peak, VDV, running RMS (the weighted signal
+/// taken as zero before the lead-in's end) and duration — are of the rest
+/// alone. A metric window's figures, so the weighting's start-up transient
+/// lies at the start of the run instead of the window's. Zeros when nothing
+/// is left after the lead-in.
+pub fn comfort_stats_after(
+    accel_mps2: &[f64],
+    lead_in: usize,
+    fs_hz: f64,
+    w: Weighting,
+) -> ComfortStats {
+    let lead_in = lead_in.min(accel_mps2.len());
     if let Some(mut acc) = ComfortAccumulator::new(w, fs_hz) {
-        for &a in accel_mps2 {
+        let (before, after) = accel_mps2.split_at(lead_in);
+        for &a in before {
+            acc.warm(a);
+        }
+        for &a in after {
             acc.push(a);
         }
         return acc.finish();
     }
-    let aw = weight_signal(w, accel_mps2, fs_hz);
+    let weighted_all = weight_signal(w, accel_mps2, fs_hz);
+    let aw = weighted_all.get(lead_in..).unwrap_or(&[]);
     let weighted = WeightedSummary {
-        rms: stats::rms(&aw),
-        peak: stats::max_abs(&aw),
-        vdv: vdv(&aw, fs_hz),
-        mtvv: stats::max(&running_rms(&aw, fs_hz, MTVV_INTEGRATION_S)),
+        rms: stats::rms(aw),
+        peak: stats::max_abs(aw),
+        vdv: vdv(aw, fs_hz),
+        mtvv: stats::max(&running_rms(aw, fs_hz, MTVV_INTEGRATION_S)),
     };
     let rms = if aw.is_empty() {
         0.0
     } else {
-        stats::rms(accel_mps2)
+        stats::rms(&accel_mps2[lead_in..])
     };
     stats_of(aw.len(), fs_hz, rms, &weighted)
 }
@@ -586,10 +610,7 @@ impl ComfortAccumulator {
     /// One acceleration sample (m/s²).
     #[inline]
     pub fn push(&mut self, a: f64) {
-        let mut v = a;
-        for (b, (z1, z2)) in self.sections.iter().zip(self.state.iter_mut()) {
-            v = b.step(v, z1, z2);
-        }
+        let v = self.weigh(a);
         self.sum_raw_sq += a * a;
         self.sum_sq += v * v;
         self.peak = self.peak.max(v.abs());
@@ -607,6 +628,25 @@ impl ComfortAccumulator {
             self.slot = 0;
         }
         self.n += 1;
+    }
+
+    /// One acceleration sample (m/s²) through the weighting only, counted
+    /// in no statistic: a sample before the metric window, which the
+    /// weighting has to see from the start of the record (those before the
+    /// first [`push`](Self::push)).
+    #[inline]
+    pub fn warm(&mut self, a: f64) {
+        self.weigh(a);
+    }
+
+    /// The weighted value of `a`, the filter's state advanced.
+    #[inline(always)]
+    fn weigh(&mut self, a: f64) -> f64 {
+        let mut v = a;
+        for (b, (z1, z2)) in self.sections.iter().zip(self.state.iter_mut()) {
+            v = b.step(v, z1, z2);
+        }
+        v
     }
 
     pub fn finish(&self) -> ComfortStats {
@@ -680,20 +720,7 @@ impl ComfortPair {
         unsafe {
             let load = |x: &[f64; 2]| _mm_loadu_pd(x.as_ptr());
             let x = load(&a);
-            let mut v = x;
-            for (b, [z1, z2]) in self.sections.iter().zip(self.state.iter_mut()) {
-                // `Biquad::step`.
-                let y = _mm_add_pd(_mm_mul_pd(_mm_set1_pd(b.b0), v), load(z1));
-                let bx = _mm_mul_pd(_mm_set1_pd(b.b1), v);
-                let n1 = _mm_add_pd(_mm_sub_pd(bx, _mm_mul_pd(_mm_set1_pd(b.a1), y)), load(z2));
-                let n2 = _mm_sub_pd(
-                    _mm_mul_pd(_mm_set1_pd(b.b2), v),
-                    _mm_mul_pd(_mm_set1_pd(b.a2), y),
-                );
-                _mm_storeu_pd(z1.as_mut_ptr(), n1);
-                _mm_storeu_pd(z2.as_mut_ptr(), n2);
-                v = y;
-            }
+            let v = self.weigh(x);
             let add = |acc: &mut [f64; 2], x: __m128d| {
                 _mm_storeu_pd(acc.as_mut_ptr(), _mm_add_pd(load(acc), x))
             };
@@ -721,16 +748,68 @@ impl ComfortPair {
         self.advance();
     }
 
-    /// One acceleration sample of each channel (m/s²).
-    #[cfg(not(target_arch = "x86_64"))]
+    /// Both lanes through the weighting (`ComfortAccumulator::weigh`).
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn weigh(&mut self, x: std::arch::x86_64::__m128d) -> std::arch::x86_64::__m128d {
+        use std::arch::x86_64::*;
+        // SAFETY: SSE2 is part of x86_64; the loads and stores are of
+        // [f64; 2] values.
+        unsafe {
+            let load = |x: &[f64; 2]| _mm_loadu_pd(x.as_ptr());
+            let mut v = x;
+            for (b, [z1, z2]) in self.sections.iter().zip(self.state.iter_mut()) {
+                // `Biquad::step`.
+                let y = _mm_add_pd(_mm_mul_pd(_mm_set1_pd(b.b0), v), load(z1));
+                let bx = _mm_mul_pd(_mm_set1_pd(b.b1), v);
+                let n1 = _mm_add_pd(_mm_sub_pd(bx, _mm_mul_pd(_mm_set1_pd(b.a1), y)), load(z2));
+                let n2 = _mm_sub_pd(
+                    _mm_mul_pd(_mm_set1_pd(b.b2), v),
+                    _mm_mul_pd(_mm_set1_pd(b.a2), y),
+                );
+                _mm_storeu_pd(z1.as_mut_ptr(), n1);
+                _mm_storeu_pd(z2.as_mut_ptr(), n2);
+                v = y;
+            }
+            v
+        }
+    }
+
+    /// One acceleration sample of each channel through the weighting only,
+    /// as [`ComfortAccumulator::warm`].
+    #[cfg(target_arch = "x86_64")]
     #[inline]
-    pub fn push(&mut self, a: [f64; 2]) {
+    pub fn warm(&mut self, a: [f64; 2]) {
+        // SAFETY: SSE2 is part of x86_64; the load is of a [f64; 2].
+        self.weigh(unsafe { std::arch::x86_64::_mm_loadu_pd(a.as_ptr()) });
+    }
+
+    /// Both lanes through the weighting (`ComfortAccumulator::weigh`).
+    #[cfg(not(target_arch = "x86_64"))]
+    #[inline(always)]
+    fn weigh(&mut self, a: [f64; 2]) -> [f64; 2] {
         let mut v = a;
         for (b, [z1, z2]) in self.sections.iter().zip(self.state.iter_mut()) {
             for l in 0..2 {
                 v[l] = b.step(v[l], &mut z1[l], &mut z2[l]);
             }
         }
+        v
+    }
+
+    /// One acceleration sample of each channel through the weighting only,
+    /// as [`ComfortAccumulator::warm`].
+    #[cfg(not(target_arch = "x86_64"))]
+    #[inline]
+    pub fn warm(&mut self, a: [f64; 2]) {
+        self.weigh(a);
+    }
+
+    /// One acceleration sample of each channel (m/s²).
+    #[cfg(not(target_arch = "x86_64"))]
+    #[inline]
+    pub fn push(&mut self, a: [f64; 2]) {
+        let v = self.weigh(a);
         let window = self.recent.len();
         let slot = &mut self.recent[self.slot];
         for l in 0..2 {
@@ -913,29 +992,80 @@ mod tests {
 
     /// Two channels side by side give each channel's accumulator, bit for
     /// bit: random signals of different sizes, one with a stretch of zeros,
-    /// past the running RMS's window, at two rates.
+    /// past the running RMS's window, at two rates, without and with a
+    /// lead-in that is only weighted (`warm`).
     #[test]
     fn pair_gives_the_accumulators_results() {
         use rand::{Rng, SeedableRng};
         let mut rng = rand::rngs::StdRng::seed_from_u64(3);
         let mut uniform = move || rng.random_range(-1.0..1.0);
         for fs in [1000.0, 400.0] {
-            let mut pair = ComfortPair::new(Weighting::Wk, fs).unwrap();
-            let mut one = [
-                ComfortAccumulator::new(Weighting::Wk, fs).unwrap(),
-                ComfortAccumulator::new(Weighting::Wk, fs).unwrap(),
-            ];
-            for k in 0..3500 {
-                let quiet = (1000..1700).contains(&k);
-                let a = [2.0 * uniform(), if quiet { 0.0 } else { 0.3 * uniform() }];
-                pair.push(a);
-                one[0].push(a[0]);
-                one[1].push(a[1]);
+            for lead_in in [0, 1200] {
+                let mut pair = ComfortPair::new(Weighting::Wk, fs).unwrap();
+                let mut one = [
+                    ComfortAccumulator::new(Weighting::Wk, fs).unwrap(),
+                    ComfortAccumulator::new(Weighting::Wk, fs).unwrap(),
+                ];
+                for k in 0..3500 {
+                    let quiet = (1000..1700).contains(&k);
+                    let a = [2.0 * uniform(), if quiet { 0.0 } else { 0.3 * uniform() }];
+                    if k < lead_in {
+                        pair.warm(a);
+                        one[0].warm(a[0]);
+                        one[1].warm(a[1]);
+                    } else {
+                        pair.push(a);
+                        one[0].push(a[0]);
+                        one[1].push(a[1]);
+                    }
+                }
+                let both = pair.finish();
+                for (p, o) in both.iter().zip(&one) {
+                    let o = o.finish();
+                    assert_eq!(format!("{p:?}"), format!("{o:?}"), "{fs} Hz, {lead_in}");
+                    assert_eq!(o.duration_s, (3500 - lead_in) as f64 / fs);
+                }
             }
-            let both = pair.finish();
-            for (p, o) in both.iter().zip(&one) {
-                assert_eq!(format!("{p:?}"), format!("{:?}", o.finish()), "{fs} Hz");
-            }
+        }
+    }
+
+    /// The statistics after a lead-in are those of the rest of the record
+    /// weighted from its start (not from the lead-in's end), on both paths
+    /// of the weighting (the streaming one at 1 kHz, the frequency-domain
+    /// one at 200 Hz); the whole record without a lead-in, nothing after a
+    /// lead-in as long as the record.
+    #[test]
+    fn stats_after_a_lead_in_weight_from_the_start() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+        for fs in [1000.0, 200.0] {
+            let n = (6.0 * fs) as usize;
+            let accel: Vec<f64> = (0..n)
+                .map(|i| {
+                    let t = i as f64 / fs;
+                    (std::f64::consts::TAU * 2.0 * t).sin() + rng.random_range(-0.5..0.5)
+                })
+                .collect();
+            let lead_in = (3.5 * fs) as usize;
+            let s = comfort_stats_after(&accel, lead_in, fs, Weighting::Wk);
+            let weighted = weight_signal(Weighting::Wk, &accel, fs);
+            let aw = &weighted[lead_in..];
+            assert_eq!(s.weighted_rms_mps2, stats::rms(aw), "{fs} Hz");
+            assert_eq!(s.weighted_peak_mps2, stats::max_abs(aw));
+            assert_eq!(s.vdv_mps175, vdv(aw, fs));
+            let mtvv = stats::max(&running_rms(aw, fs, MTVV_INTEGRATION_S));
+            assert_eq!(s.mtvv_mps2, mtvv);
+            assert_eq!(s.rms_mps2, stats::rms(&accel[lead_in..]));
+            assert_eq!(s.duration_s, (n - lead_in) as f64 / fs);
+            // Not the rest weighted from rest at the lead-in's end.
+            let restarted = comfort_stats(&accel[lead_in..], fs, Weighting::Wk);
+            assert_ne!(s.weighted_rms_mps2, restarted.weighted_rms_mps2);
+            assert_eq!(
+                comfort_stats_after(&accel, 0, fs, Weighting::Wk),
+                comfort_stats(&accel, fs, Weighting::Wk)
+            );
+            let none = comfort_stats_after(&accel, n + 5, fs, Weighting::Wk);
+            assert_eq!(none, comfort_stats(&[], fs, Weighting::Wk));
         }
     }
 }

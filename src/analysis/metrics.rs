@@ -1,10 +1,15 @@
 //! The `metrics` of a run (MODELS 4): road damage per tyre and axle, energy
 //! per damper with rolling-resistance contributions, and ISO 2631-1 comfort
-//! per body. Computed over the metric window.
+//! per body. Computed over the metric window; the comfort weighting (Wk)
+//! runs from the run's start, through the samples before the window, and
+//! only its statistics are of the window's samples (the running RMS of the
+//! MTVV taking the weighted signal as zero before the window).
 
 use serde::Serialize;
 
-use super::comfort::{ComfortAccumulator, ComfortPair, ComfortStats, Weighting, comfort_stats};
+use super::comfort::{
+    ComfortAccumulator, ComfortPair, ComfortStats, Weighting, comfort_stats_after,
+};
 use super::damage::{
     self, PeakCounter, TyreForceAccumulator, TyreForceStats, aggregate_force_summary,
 };
@@ -227,13 +232,21 @@ struct ComfortReduction {
 
 /// The comfort channels' weighting: streaming at the usual rates (the
 /// channels two by two, an odd one alone); below 250 Hz the
-/// frequency-domain weighting needs the whole records.
+/// frequency-domain weighting needs the whole records. Either way the
+/// weighting runs from the run's start and the statistics are of the
+/// window's samples: those before it only pass through the weighting
+/// ([`ComfortWeighting::warm`]).
 enum ComfortWeighting {
     Streaming {
         pairs: Vec<ComfortPair>,
         odd: Option<Box<ComfortAccumulator>>,
     },
-    Record(Vec<Vec<f64>>),
+    Record {
+        /// Each channel from the run's start.
+        records: Vec<Vec<f64>>,
+        /// How many samples of each record are before the window.
+        lead_in: usize,
+    },
 }
 
 impl ComfortWeighting {
@@ -243,7 +256,31 @@ impl ComfortWeighting {
                 pairs: (0..channels / 2).map(|_| ComfortPair::like(&one)).collect(),
                 odd: (channels % 2 == 1).then(|| Box::new(one)),
             },
-            None => ComfortWeighting::Record(vec![Vec::new(); channels]),
+            None => ComfortWeighting::Record {
+                records: vec![Vec::new(); channels],
+                lead_in: 0,
+            },
+        }
+    }
+
+    /// One sample of every channel before the window: weighted, not
+    /// counted.
+    fn warm(&mut self, a: &[f64]) {
+        match self {
+            ComfortWeighting::Streaming { pairs, odd } => {
+                for (pair, a) in pairs.iter_mut().zip(a.chunks_exact(2)) {
+                    pair.warm([a[0], a[1]]);
+                }
+                if let (Some(one), Some(&a)) = (odd, a.last()) {
+                    one.warm(a);
+                }
+            }
+            ComfortWeighting::Record { records, lead_in } => {
+                for (r, &a) in records.iter_mut().zip(a) {
+                    r.push(a);
+                }
+                *lead_in += 1;
+            }
         }
     }
 
@@ -259,7 +296,7 @@ impl ComfortWeighting {
                     one.push(a);
                 }
             }
-            ComfortWeighting::Record(records) => {
+            ComfortWeighting::Record { records, .. } => {
                 for (r, &a) in records.iter_mut().zip(a) {
                     r.push(a);
                 }
@@ -275,9 +312,9 @@ impl ComfortWeighting {
                 .flat_map(|p| p.finish())
                 .chain(odd.map(|one| one.finish()))
                 .collect(),
-            ComfortWeighting::Record(records) => records
+            ComfortWeighting::Record { records, lead_in } => records
                 .iter()
-                .map(|a| comfort_stats(a, fs_hz, Weighting::Wk))
+                .map(|a| comfort_stats_after(a, lead_in, fs_hz, Weighting::Wk))
                 .collect(),
         }
     }
@@ -611,13 +648,45 @@ impl MetricsReducer {
             bodies,
         }
     }
+
+    /// The comfort channels' accelerations at a sample whose DOF
+    /// accelerations are `acc`, into `comfort_values`.
+    #[inline(always)]
+    fn set_comfort_values(&mut self, acc: &[f64]) {
+        for (c, value) in self.comfort.iter().zip(&mut self.comfort_values) {
+            *value = match c.offset_m {
+                None => acc[c.heave],
+                Some((x, y)) => super::comfort::point_value(
+                    acc[c.heave],
+                    c.pitch.map(|p| acc[p]),
+                    c.roll.map(|r| acc[r]),
+                    x,
+                    y,
+                ),
+            };
+        }
+    }
+
+    /// A sample before the window (DOF accelerations `acc`): the comfort
+    /// weighting has to run from the run's start (from rest, as the run
+    /// starts), so the window's figures carry no start-up transient of
+    /// its own; nothing is counted.
+    #[cold]
+    fn warm(&mut self, acc: &[f64]) {
+        self.set_comfort_values(acc);
+        self.comfort_weighting.warm(&self.comfort_values);
+    }
 }
 
 impl SampleSink for MetricsReducer {
     #[inline]
     fn push(&mut self, s: &Sample) {
-        // The window's samples, as `RunOutput::window` picks them.
+        // The window's samples, as `RunOutput::window` picks them; those
+        // before it only go through the comfort weighting.
         if !(s.t_s >= self.from_s - 1e-12 && s.t_s <= self.to_s + 1e-12) {
+            if s.t_s < self.from_s - 1e-12 {
+                self.warm(s.acceleration);
+            }
             return;
         }
         let first = self.first_s.is_none();
@@ -679,18 +748,7 @@ impl SampleSink for MetricsReducer {
             r.push(p, e, first);
         }
         let acc = s.acceleration;
-        for (c, value) in self.comfort.iter().zip(&mut self.comfort_values) {
-            *value = match c.offset_m {
-                None => acc[c.heave],
-                Some((x, y)) => super::comfort::point_value(
-                    acc[c.heave],
-                    c.pitch.map(|p| acc[p]),
-                    c.roll.map(|r| acc[r]),
-                    x,
-                    y,
-                ),
-            };
-        }
+        self.set_comfort_values(acc);
         self.comfort_weighting.push(&self.comfort_values);
         let d = &mut self.dofs;
         d.samples += 1;
@@ -709,7 +767,8 @@ impl SampleSink for MetricsReducer {
 }
 
 /// The metrics of a stored run over `window_s` (the whole run when `None`),
-/// with comfort also at `seat`: its samples through a [`MetricsReducer`].
+/// with comfort also at `seat`: its samples through a [`MetricsReducer`]
+/// (those before the window through its comfort weighting alone).
 pub fn compute(
     sim: &Simulation,
     out: &RunOutput,
@@ -724,7 +783,14 @@ pub fn compute(
     let mut tyre = vec![0.0; 3 * nt];
     let nd = out.dampers.len();
     let mut damper = vec![0.0; 2 * nd];
-    for k in out.window(from, to) {
+    let window = out.window(from, to);
+    for k in 0..window.start {
+        for (a, d) in acceleration.iter_mut().zip(&out.dofs) {
+            *a = d.acceleration[k];
+        }
+        reducer.warm(&acceleration);
+    }
+    for k in window {
         for (a, d) in acceleration.iter_mut().zip(&out.dofs) {
             *a = d.acceleration[k];
         }

@@ -710,3 +710,43 @@ mod windowed_comfort {
         }
     }
 }
+
+/// A one-side model (quarter and half cars, bus corners) stands for one
+/// side of each axle: the axle's static load and ESAL are of both sides,
+/// its wheel station doubled (2⁴ × the station's ESAL against the 80 kN
+/// axle); its DLC and damage ratio are the station's. A full car's axles
+/// are their two tyres.
+#[test]
+fn axle_loads_of_one_side_models_are_doubled() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let run = |name: &str| {
+        let p = roadrig::preset::load(
+            &root.join("presets").join(name),
+            &roadrig::preset::Overrides {
+                set: vec!["run.duration_s=5".into()],
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        roadrig::run::execute(&p).unwrap().metrics
+    };
+    let quarter = run("truck-quarter-2dof.toml");
+    let (axle, tyre) = (&quarter.damage.axles[0], &quarter.damage.tyres[0]);
+    assert!(axle.one_side_doubled);
+    assert_eq!(axle.static_n, 2.0 * tyre.static_n);
+    let station_esal = tyre.force.damage_fourth_power;
+    assert!(
+        (axle.esal / (16.0 * station_esal) - 1.0).abs() < 1e-12,
+        "{axle:?}"
+    );
+    assert!((axle.esal_static - (axle.static_n / 80_000.0).powi(4)).abs() < 1e-15);
+    assert!((axle.damage_ratio - tyre.damage_ratio).abs() < 1e-12);
+    assert!((axle.dlc - tyre.dlc).abs() < 1e-15);
+
+    let full = run("truck-full.toml");
+    let front = &full.damage.axles[0];
+    assert!(!front.one_side_doubled);
+    let pair: f64 = full.damage.tyres[..2].iter().map(|t| t.static_n).sum();
+    assert!((front.static_n - pair).abs() < 1e-9 * pair, "{front:?}");
+    assert!((front.esal_static - (pair / 80_000.0).powi(4)).abs() < 1e-15);
+}

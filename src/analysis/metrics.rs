@@ -53,6 +53,11 @@ pub struct AxleDamage {
     pub esal_static: f64,
     /// esal / esal_static = E[(P/P0)^4].
     pub damage_ratio: f64,
+    /// The model is one side of the vehicle (quarter and half cars, bus
+    /// corners: no tyre on a right track), so the axle is its wheel
+    /// station doubled, the other side taken alike: `static_n` and `esal`
+    /// are of both; `dlc` and `damage_ratio` are the station's.
+    pub one_side_doubled: bool,
 }
 
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -152,6 +157,8 @@ pub struct MetricsReducer {
     first_s: Option<f64>,
     last_s: f64,
     tyres: Vec<TyreReduction>,
+    /// No tyre runs on a right track: each axle is one side's ([`AxleDamage::one_side_doubled`]).
+    one_side: bool,
     /// The first four tyres' force sums side by side (where the processor
     /// has AVX); their own accumulators take the sums at the finish.
     tyre_lanes: Option<damage::TyreForceLanes>,
@@ -444,6 +451,10 @@ impl MetricsReducer {
             weight_n: model.vehicle_mass_kg() * model.gravity_mps2,
             first_s: None,
             last_s: 0.0,
+            one_side: model
+                .tyres
+                .iter()
+                .all(|t| t.side == crate::road::Side::Left),
             tyre_lanes: match &tyres[..] {
                 [a, b, c, d, ..] => damage::TyreForceLanes::of(
                     [a, b, c, d].map(|t: &TyreReduction| t.force.clone()),
@@ -522,18 +533,26 @@ impl MetricsReducer {
                     }
                     _ => (mean(a.sum_esal), mean(a.sum_dyn_sq).sqrt()),
                 };
-                let esal_static = damage::esal(&[p0]);
-                AxleDamage {
-                    axle: a.name.clone(),
-                    static_n: p0,
-                    dlc: if p0 > 0.0 { dyn_rms / p0 } else { 0.0 },
-                    esal,
-                    esal_static,
-                    damage_ratio: if esal_static > 0.0 {
+                let dlc = if p0 > 0.0 { dyn_rms / p0 } else { 0.0 };
+                let damage_ratio = {
+                    let esal_static = damage::esal(&[p0]);
+                    if esal_static > 0.0 {
                         esal / esal_static
                     } else {
                         0.0
-                    },
+                    }
+                };
+                // Both sides of a one-side model's axle: twice the load,
+                // 2⁴ times the ESAL (the ratio and the DLC unchanged).
+                let sides = if self.one_side { 2.0 } else { 1.0 };
+                AxleDamage {
+                    axle: a.name.clone(),
+                    static_n: sides * p0,
+                    dlc,
+                    esal: esal * damage::fourth(sides),
+                    esal_static: damage::esal(&[sides * p0]),
+                    damage_ratio,
+                    one_side_doubled: self.one_side,
                 }
             })
             .collect();
@@ -842,9 +861,14 @@ impl Metrics {
         for a in &self.damage.axles {
             let _ = writeln!(
                 o,
-                "  axle {:<11} static {:.1} kN, ESAL {:.4e} per passage, ratio to static {:.4}",
+                "  axle {:<11} static {:.1} kN{}, ESAL {:.4e} per passage, ratio to static {:.4}",
                 a.axle,
                 a.static_n / 1e3,
+                if a.one_side_doubled {
+                    " (this side doubled)"
+                } else {
+                    ""
+                },
                 a.esal,
                 a.damage_ratio
             );

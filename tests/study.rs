@@ -1393,3 +1393,516 @@ fn study_points_reuse_a_road_only_when_it_is_the_same() {
     );
     assert_eq!(faster, fresh(&["road.seed=1", "run.speed_mps=25.0"]));
 }
+
+// ------------------------------------------------- failures made visible
+
+#[test]
+fn preflight_reports_what_every_run_needs_at_its_line() {
+    let dir = Dir::new();
+    // `x.a` is in the preset file, `x.b` is not.
+    dir.write("base.toml", "[x]\na = 15.0\n");
+    let study = load(
+        &dir,
+        &THREE_FACTORS.replace(
+            "path = \"tyres.0.p2p_n\"",
+            "path = \"tyres.0.p2p_n\"\nwindow = [1.0, 2.0]",
+        ),
+    );
+    let line_of = |needle: &str, nth: usize| {
+        THREE_FACTORS
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| *l == needle)
+            .nth(nth)
+            .map(|(i, _)| i + 1)
+            .unwrap()
+    };
+    // Every key and value is accepted.
+    let calls = std::sync::atomic::AtomicUsize::new(0);
+    let ok = |p: &Path, _: &Overrides, _: Option<u64>| -> anyhow::Result<()> {
+        calls.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        assert!(p.ends_with("base.toml"));
+        Ok(())
+    };
+    runner::preflight(&study, &ok).unwrap();
+    // The preset alone, each factor, the window: a few loads, no runs.
+    assert_eq!(calls.into_inner(), 1 + 3 + 1);
+
+    // The preset rejects the factors `a` and `b` (its value) and the window:
+    // `a`'s key is the preset's own, so only the points with the value
+    // would fail; `b` and the window are reported at their lines.
+    let picky = |_: &Path, o: &Overrides, _: Option<u64>| -> anyhow::Result<()> {
+        for (k, _) in o {
+            if k == "x.a" || k == "x.b" || k == "run.window_s" {
+                anyhow::bail!("p.toml: error: unknown key `{k}`\nsecond line");
+            }
+        }
+        Ok(())
+    };
+    let e = runner::preflight(&study, &picky).unwrap_err();
+    let msg = e.to_string();
+    assert_eq!(e.diagnostics.len(), 2, "{msg}");
+    assert_eq!(e.diagnostics[0].line, line_of("[[factors]]", 1), "{msg}");
+    assert!(
+        msg.contains("factor `b`: the preset does not accept `x.b = -1`"),
+        "{msg}"
+    );
+    assert!(
+        msg.contains("    p.toml: error: unknown key `x.b`\n    second line"),
+        "{msg}"
+    );
+    assert_eq!(e.diagnostics[1].line, line_of("[[responses]]", 0), "{msg}");
+    assert!(
+        msg.contains("response `y`: the preset does not accept `window = [1, 2]`"),
+        "{msg}"
+    );
+    assert!(
+        msg.starts_with(&format!("{}:", study.origin.display())),
+        "{msg}"
+    );
+
+    // A preset that does not load is reported at `preset = ...`, alone.
+    let missing = |_: &Path, _: &Overrides, _: Option<u64>| -> anyhow::Result<()> {
+        anyhow::bail!("cannot read preset")
+    };
+    let e = runner::preflight(&study, &missing).unwrap_err();
+    assert_eq!(e.diagnostics.len(), 1);
+    assert_eq!(
+        (e.diagnostics[0].line, e.diagnostics[0].column),
+        (line_of("preset = \"base.toml\"", 0), 10)
+    );
+    assert!(e.to_string().contains("the base preset"), "{e}");
+
+    // Seeds on a preset that takes none.
+    let seeded = load(
+        &dir,
+        &THREE_FACTORS.replace(
+            "preset = \"base.toml\"",
+            "preset = \"base.toml\"\nseeds = [4, 5]",
+        ),
+    );
+    let no_seed = |_: &Path, _: &Overrides, seed: Option<u64>| -> anyhow::Result<()> {
+        match seed {
+            Some(_) => anyhow::bail!("unknown key `road.seed`"),
+            None => Ok(()),
+        }
+    };
+    let e = runner::preflight(&seeded, &no_seed).unwrap_err();
+    assert!(e.to_string().contains("does not take a road seed"), "{e}");
+    assert_eq!(e.diagnostics[0].line, 3);
+}
+
+#[test]
+fn a_response_path_the_runs_lack_stops_the_study() {
+    let dir = Dir::new();
+    let text = THREE_FACTORS.replace("tyres.0.p2p_n", "tyres.0.p2p");
+    let study = load(&dir, &text);
+    let calls = std::sync::atomic::AtomicUsize::new(0);
+    let eval = |p: &Path, o: &Overrides, s: Option<u64>| {
+        calls.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        poly_eval(p, o, s)
+    };
+    let options = RunOptions {
+        jobs: Some(1),
+        progress: false,
+    };
+    let e = runner::run_study(&study, &eval, options)
+        .unwrap_err()
+        .to_string();
+    assert_eq!(calls.load(std::sync::atomic::Ordering::Relaxed), 1, "{e}");
+    let line = text.lines().position(|l| l == "[[responses]]").unwrap() + 1;
+    assert!(
+        e.starts_with(&format!(
+            "{}:{line}:1: response `y`",
+            study.origin.display()
+        )),
+        "{e}"
+    );
+    assert!(
+        e.contains("no member `p2p` at `tyres.0`") && e.contains("point 0"),
+        "{e}"
+    );
+    // On more threads, at most one run per thread is wasted.
+    calls.store(0, std::sync::atomic::Ordering::Relaxed);
+    let options = RunOptions {
+        jobs: Some(2),
+        progress: false,
+    };
+    assert!(runner::run_study(&study, &eval, options).is_err());
+    assert!(calls.load(std::sync::atomic::Ordering::Relaxed) <= 2);
+
+    // The direct optimiser stops too, instead of failing every evaluation.
+    let text = r#"
+preset = "base.toml"
+[[factors]]
+name = "a"
+key = "x.a"
+low = 10.0
+high = 20.0
+[[factors]]
+name = "b"
+key = "x.b"
+low = -1.0
+high = 3.0
+[[factors]]
+name = "c"
+key = "x.c"
+low = 100.0
+high = 300.0
+[[responses]]
+name = "y"
+path = "tyres.0.p2p"
+[optimize]
+objective = "y"
+max_evaluations = 30
+"#;
+    let study = load(&dir, text);
+    calls.store(0, std::sync::atomic::Ordering::Relaxed);
+    let e = runner::run_study(&study, &eval, options)
+        .unwrap_err()
+        .to_string();
+    assert_eq!(calls.load(std::sync::atomic::Ordering::Relaxed), 1, "{e}");
+    assert!(
+        e.contains("no member `p2p`") && e.contains("evaluation 1 of the direct optimiser"),
+        "{e}"
+    );
+
+    // A value the run could not compute fails only its point.
+    let study = load(&dir, THREE_FACTORS);
+    let nan_at_0 = |p: &Path, o: &Overrides, s: Option<u64>| {
+        if value_of(o, "x.a") == Some(10.0)
+            && value_of(o, "x.b") == Some(-1.0)
+            && value_of(o, "x.c") == Some(100.0)
+        {
+            return Ok(run_json(f64::NAN, 1.0, 1.0));
+        }
+        poly_eval(p, o, s)
+    };
+    let r = runner::run_study(&study, &nan_at_0, RunOptions::default()).unwrap();
+    assert_eq!(r.failed_points, vec![0]);
+}
+
+#[test]
+fn the_points_table_prints_a_multi_line_error_on_one_line() {
+    let dir = Dir::new();
+    let study = load(&dir, THREE_FACTORS);
+    let eval = |p: &Path, o: &Overrides, s: Option<u64>| -> anyhow::Result<serde_json::Value> {
+        if value_of(o, "x.a") == Some(20.0) {
+            anyhow::bail!("p.toml: error: `x.a` = 20: too big\n1 error in preset");
+        }
+        poly_eval(p, o, s)
+    };
+    let r = runner::run_study(&study, &eval, RunOptions::default()).unwrap();
+    assert_eq!(r.failed_points, vec![1, 3, 5, 7]);
+    // The report keeps the message as it was.
+    assert!(
+        r.points[1]
+            .error
+            .as_deref()
+            .unwrap()
+            .ends_with("too big\n1 error in preset")
+    );
+    let text = roadrig::cli::study::render_report(&r);
+    let table: Vec<&str> = text
+        .lines()
+        .skip_while(|l| !l.starts_with("Design points"))
+        .skip(3)
+        .take_while(|l| !l.is_empty())
+        .collect();
+    assert_eq!(table.len(), 8, "{text}");
+    for (i, row) in table.iter().enumerate() {
+        assert!(row.starts_with(&i.to_string()), "{text}");
+        assert_eq!(
+            row.ends_with("too big; 1 error in preset"),
+            i % 2 == 1,
+            "{row}"
+        );
+    }
+    assert!(!text.lines().any(|l| l == "1 error in preset"), "{text}");
+}
+
+#[test]
+fn a_vehicle_preset_is_not_a_study_file() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/car-quarter.toml");
+    let e = Study::load(&path).unwrap_err().to_string();
+    assert!(
+        e.starts_with(&format!(
+            "{}:7:1: this looks like a vehicle preset",
+            path.display()
+        )),
+        "{e}"
+    );
+    assert!(
+        e.contains("roadrig run FILE") && e.contains("[[factors]]"),
+        "{e}"
+    );
+    // Other mistakes keep their own message.
+    let e = Study::parse("preset = 3\n", Path::new("s.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("s.toml:1:10:") && !e.contains("vehicle preset"),
+        "{e}"
+    );
+}
+
+#[test]
+fn zero_jobs_is_refused() {
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        study: StudyArgs,
+    }
+    for flag in ["-j", "--jobs"] {
+        let e = Cli::try_parse_from(["study", "s.toml", flag, "0"])
+            .err()
+            .expect("-j 0 refused")
+            .to_string();
+        assert!(e.contains("at least 1"), "{e}");
+    }
+    let args = Cli::try_parse_from(["study", "s.toml", "-j", "3"])
+        .unwrap()
+        .study;
+    assert_eq!(args.output.jobs, Some(3));
+}
+
+// ------------------------------------- exit codes of the binary (the core)
+
+/// A small study on the passenger-car quarter car: two points of 1 s.
+fn core_study(dir: &Dir, edit: impl Fn(&str) -> String) -> PathBuf {
+    let preset = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/car-quarter.toml");
+    let text = format!(
+        r#"preset = "{}"
+
+[fixed]
+"run.duration_s" = 1.0
+
+[design]
+kind = "full-factorial"
+
+[[factors]]
+name = "m_s"
+key = "vehicle.bodies.sprung.mass_kg"
+low = 200.0
+high = 300.0
+
+[[responses]]
+name = "p2p"
+path = "tyres.0.p2p_n"
+"#,
+        preset.display()
+    );
+    dir.write("study.toml", &edit(&text))
+}
+
+fn roadrig(args: &[&str]) -> (Option<i32>, String, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+        .args(args)
+        .env("NO_COLOR", "1")
+        .output()
+        .expect("run roadrig");
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn binary_checks_preset_keys_and_paths_before_the_points() {
+    let dir = Dir::new();
+    let json = dir.path("out.json");
+    let json = json.to_str().unwrap();
+    // A good study runs and exits 0.
+    let f = core_study(&dir, str::to_string);
+    let (code, out, err) = roadrig(&["study", f.to_str().unwrap(), "-q", "--json", json]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(out.is_empty() && !err.contains("failed"), "{out}{err}");
+    std::fs::remove_file(json).unwrap();
+
+    let cases: [(&str, &str, &str, &[&str]); 4] = [
+        (
+            "preset = \"",
+            "preset = \"nothere.toml\" # ",
+            "study.toml:1:10: the base preset",
+            &["cannot read preset"],
+        ),
+        (
+            "mass_kg\"",
+            "mass_kgg\"",
+            "study.toml:9:1: factor `m_s`: the preset does not accept `vehicle.bodies.sprung.mass_kgg = 200`",
+            &["unknown key `vehicle.bodies.sprung.mass_kgg`"],
+        ),
+        (
+            "tyres.0.p2p_n",
+            "tyres.0.p2p",
+            "study.toml:15:1: response `p2p`: `tyres.0.p2p`: no member `p2p`",
+            &["point 0"],
+        ),
+        (
+            "[fixed]",
+            "seeds = [1, 2]\n[fixed]",
+            "study.toml:3:9: the preset does not take a road seed",
+            &["unknown key `road.seed`"],
+        ),
+    ];
+    for (from, to, want, also) in cases {
+        let f = core_study(&dir, |t| t.replacen(from, to, 1));
+        let f = f.to_str().unwrap();
+        for extra in [
+            &["-q"][..],
+            &["--json", "-"],
+            &["--shard", "0/2", "--json", json],
+        ] {
+            let mut args = vec!["study", f];
+            args.extend_from_slice(extra);
+            let (code, out, err) = roadrig(&args);
+            assert_eq!(code, Some(1), "{args:?}: {out}{err}");
+            assert!(err.contains(want), "{args:?}: {err}");
+            for a in also {
+                assert!(err.contains(a), "{args:?}: {err}");
+            }
+            assert!(out.is_empty(), "{args:?}: {out}");
+            assert!(!Path::new(json).exists(), "{args:?}: no partial result");
+        }
+    }
+}
+
+#[test]
+fn binary_exits_non_zero_when_every_point_fails_after_writing_outputs() {
+    let dir = Dir::new();
+    // The preset has the key, so the check up front passes; it rejects
+    // both values, so every point fails.
+    let f = core_study(&dir, |t| {
+        t.replace("200.0", "-2.0").replace("300.0", "-1.0")
+    });
+    let f = f.to_str().unwrap();
+    let json = dir.path("out.json");
+    let csv = dir.path("out.csv");
+    let (code, out, err) = roadrig(&[
+        "study",
+        f,
+        "--json",
+        json.to_str().unwrap(),
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(1), "{out}{err}");
+    assert!(
+        err.contains("error: all 2 design points failed; first error: point 0 (m_s = -2): "),
+        "{err}"
+    );
+    assert!(
+        err.contains("must be positive (> 0) (in kg); 1 error in preset"),
+        "{err}"
+    );
+    // The outputs are there, and the tables with every error on one line.
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(report["failed_points"], json!([0, 1]));
+    assert_eq!(
+        std::fs::read_to_string(&csv)
+            .unwrap()
+            .matches("must be positive")
+            .count(),
+        2
+    );
+    assert!(out.contains("no analysis: 0 observations"), "{out}");
+    assert!(
+        !out.lines()
+            .any(|l| l.ends_with("error in preset") && !l.contains("point")),
+        "{out}"
+    );
+    assert_eq!(
+        err.lines()
+            .filter(|l| l.starts_with("failed: point"))
+            .count(),
+        2,
+        "{err}"
+    );
+    assert!(!err.lines().any(|l| l == "1 error in preset"), "{err}");
+    // With the JSON on stdout.
+    let (code, out, err) = roadrig(&["study", f, "--json", "-"]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        serde_json::from_str::<serde_json::Value>(&out).is_ok(),
+        "{out}"
+    );
+    assert!(err.contains("all 2 design points failed"), "{err}");
+    // A shard writes its partial result, then fails.
+    let part = dir.path("part.json");
+    let (code, _, err) = roadrig(&[
+        "study",
+        f,
+        "--shard",
+        "1/2",
+        "--json",
+        part.to_str().unwrap(),
+        "-q",
+    ]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        err.contains("shard 1/2: its only design point failed; first error: point 1 (m_s = -1)"),
+        "{err}"
+    );
+    assert!(shard::read_partial(&part).is_ok());
+    // Merging parts in which every point failed fails too.
+    let part0 = dir.path("part0.json");
+    let (code, _, _) = roadrig(&[
+        "study",
+        f,
+        "--shard",
+        "0/2",
+        "--json",
+        part0.to_str().unwrap(),
+        "-q",
+    ]);
+    assert_eq!(code, Some(1));
+    let (code, out, err) = roadrig(&[
+        "study",
+        "merge",
+        part0.to_str().unwrap(),
+        part.to_str().unwrap(),
+        "--json",
+        "-",
+    ]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(out.contains("\"failed_points\""), "{out}");
+    assert!(err.contains("all 2 design points failed"), "{err}");
+
+    // Some points failing: exit 0, saying how many.
+    let f = core_study(&dir, |t| {
+        t.replace("low = 200.0\nhigh = 300.0", "levels = [-1.0, 250.0]")
+    });
+    let f = f.to_str().unwrap();
+    let (code, out, err) = roadrig(&["study", f, "--json", "-"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        serde_json::from_str::<serde_json::Value>(&out).is_ok(),
+        "{out}"
+    );
+    assert!(err.contains("1 of 2 design points failed"), "{err}");
+    let (code, out, err) = roadrig(&["study", f]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(out.contains("note: 1 of 2 design points failed"), "{out}");
+}
+
+#[test]
+fn binary_refuses_a_vehicle_preset_and_zero_jobs() {
+    let preset = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/car-quarter.toml");
+    let (code, out, err) = roadrig(&["study", preset.to_str().unwrap()]);
+    assert_eq!(code, Some(1), "{out}{err}");
+    assert!(
+        err.contains("car-quarter.toml:7:1: this looks like a vehicle preset"),
+        "{err}"
+    );
+    assert!(err.contains("roadrig run FILE"), "{err}");
+    assert!(!err.contains("invalid type"), "{err}");
+    let study = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/graduation-doe.toml");
+    for flag in ["-j", "--jobs"] {
+        let (code, out, err) = roadrig(&["study", study.to_str().unwrap(), flag, "0"]);
+        assert_eq!(code, Some(2), "{out}{err}");
+        assert!(err.contains("0 worker threads: give at least 1"), "{err}");
+        assert!(out.is_empty(), "{out}");
+    }
+}

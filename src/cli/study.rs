@@ -13,6 +13,10 @@
 //! `merge` refuses parts of different studies, checks every point is present
 //! exactly once, then analyses: the result equals an unsharded run's.
 //! Results never depend on `--jobs`.
+//!
+//! The binary checks what every run needs once, before the first
+//! ([`crate::study::preflight`]), and a run, shard or merge in which every
+//! design point failed ends with an error after writing its outputs.
 
 use std::fmt::Write as _;
 use std::io::{IsTerminal, Write};
@@ -56,12 +60,24 @@ pub struct OutputArgs {
     /// Write one CSV row per design point (factors, then responses).
     #[arg(long, value_name = "FILE")]
     pub csv: Option<PathBuf>,
-    /// Worker threads (default: one per core). Results do not depend on it.
-    #[arg(long, short = 'j', value_name = "N")]
+    /// Worker threads, at least 1 (default: one per core). Results do not
+    /// depend on it.
+    #[arg(long, short = 'j', value_name = "N", value_parser = parse_jobs)]
     pub jobs: Option<usize>,
     /// Print no tables on stdout.
     #[arg(long, short = 'q')]
     pub quiet: bool,
+}
+
+/// `--jobs N`: a positive number of threads.
+fn parse_jobs(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(0) => {
+            Err("0 worker threads: give at least 1 (leave --jobs out for one per core)".into())
+        }
+        Ok(n) => Ok(n),
+        Err(e) => Err(e.to_string()),
+    }
 }
 
 /// Subcommands of `roadrig study`.
@@ -91,7 +107,8 @@ pub fn run(args: StudyArgs, eval: &Evaluate) -> anyhow::Result<()> {
                 read.push((p.clone(), shard::read_partial(p)?));
             }
             let report = merge(&read, eval, options)?;
-            write_outputs(&report, &output)
+            write_outputs(&report, &output)?;
+            some_point_succeeded(&report.points, None)
         }
         None => {
             let file = args.file.context("no study file given")?;
@@ -142,13 +159,14 @@ pub fn run(args: StudyArgs, eval: &Evaluate) -> anyhow::Result<()> {
                         println!("{msg}");
                     }
                     for p in part.points.iter().filter(|p| p.error.is_some()) {
-                        eprintln!("failed: {}", p.error.as_deref().unwrap_or(""));
+                        eprintln!("failed: {}", one_line(p.error.as_deref().unwrap_or("")));
                     }
-                    Ok(())
+                    some_point_succeeded(&part.points, Some(s))
                 }
                 None => {
                     let report = runner::run_study(&study, eval, options)?;
-                    write_outputs(&report, &args.output)
+                    write_outputs(&report, &args.output)?;
+                    some_point_succeeded(&report.points, None)
                 }
             }
         }
@@ -177,9 +195,45 @@ fn write_text(path: &Path, text: &str) -> anyhow::Result<()> {
     }
 }
 
+/// An error when design points were run and every one failed (called after
+/// the outputs are written, so nothing is lost); `shard` for a shard's points.
+fn some_point_succeeded(points: &[PointResult], shard: Option<Shard>) -> anyhow::Result<()> {
+    let Some(first) = points.iter().find_map(|p| p.error.as_deref()) else {
+        return Ok(());
+    };
+    if points.iter().any(|p| p.error.is_none()) {
+        return Ok(());
+    }
+    let all = match (points.len(), shard) {
+        (1, None) => "the only design point failed".to_string(),
+        (n, None) => format!("all {n} design points failed"),
+        (1, Some(s)) => format!(
+            "shard {}/{}: its only design point failed",
+            s.index, s.count
+        ),
+        (n, Some(s)) => format!(
+            "shard {}/{}: all {n} of its design points failed",
+            s.index, s.count
+        ),
+    };
+    anyhow::bail!("{all}; first error: {}", one_line(first))
+}
+
+/// A message on one line: its lines joined with "; " (a preset's problems
+/// come one a line).
+pub fn one_line(message: &str) -> String {
+    message
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
 fn write_outputs(report: &StudyReport, output: &OutputArgs) -> anyhow::Result<()> {
     let json_to_stdout = output.json.as_ref().is_some_and(|p| p.as_os_str() == "-");
-    if !output.quiet && !json_to_stdout {
+    let tables = !output.quiet && !json_to_stdout;
+    if tables {
         print!("{}", render_report(report));
     }
     if let Some(json) = &output.json {
@@ -199,7 +253,15 @@ fn write_outputs(report: &StudyReport, output: &OutputArgs) -> anyhow::Result<()
         )?;
     }
     for p in report.points.iter().filter(|p| p.error.is_some()) {
-        eprintln!("failed: {}", p.error.as_deref().unwrap_or(""));
+        eprintln!("failed: {}", one_line(p.error.as_deref().unwrap_or("")));
+    }
+    // The tables' notes say how many failed; without them, say it here.
+    let failed = report.failed_points.len();
+    if !tables && failed > 0 && failed < report.points.len() {
+        eprintln!(
+            "{failed} of {} design points failed and are left out of the analysis",
+            report.points.len()
+        );
     }
     Ok(())
 }
@@ -431,7 +493,7 @@ pub fn render_report(r: &StudyReport) -> String {
                         row.push(fmt_opt(p.std_dev[k]));
                     }
                 }
-                row.push(p.error.clone().unwrap_or_default());
+                row.push(p.error.as_deref().map(one_line).unwrap_or_default());
                 row
             })
             .collect();
@@ -681,7 +743,7 @@ pub fn render_report(r: &StudyReport) -> String {
                 row.extend(e.x.iter().map(|v| fmt_num(*v)));
                 row.push(match (&e.f, &e.error) {
                     (Some(f), _) => fmt_num(*f),
-                    (None, Some(err)) => format!("failed: {err}"),
+                    (None, Some(err)) => format!("failed: {}", one_line(err)),
                     _ => "-".into(),
                 });
                 row
@@ -743,9 +805,48 @@ fn anova_table(m: &crate::study::anova::ModelSummary) -> String {
     )
 }
 
+/// [`crate::study::CheckPreset`] on the core: loads the preset with the
+/// overrides and the seed as `run::evaluate` does, without running it.
+fn check_preset(
+    preset: &Path,
+    overrides: &[(String, toml_edit::Value)],
+    seed: Option<u64>,
+) -> anyhow::Result<()> {
+    let mut set: Vec<String> = overrides
+        .iter()
+        .map(|(k, v)| format!("{k}={}", v.to_string().trim()))
+        .collect();
+    if let Some(s) = seed {
+        set.push(format!("road.seed={s}"));
+    }
+    let overrides = crate::preset::Overrides {
+        set,
+        ..Default::default()
+    };
+    match crate::preset::load(preset, &overrides) {
+        Ok(_) => Ok(()),
+        Err(e) => {
+            let errors: Vec<String> =
+                e.0.iter()
+                    .filter(|d| d.severity == crate::preset::diag::Severity::Error)
+                    .map(|d| d.to_string())
+                    .collect();
+            Err(anyhow::anyhow!(errors.join("\n")))
+        }
+    }
+}
+
 /// `roadrig study` as the binary runs it: the real simulation, and with
 /// `--rrd` every design point recorded.
 pub fn run_cli(args: StudyArgs) -> anyhow::Result<()> {
+    // What every run needs is checked once, before any run (and before a
+    // recording is created).
+    if args.command.is_none()
+        && let Some(file) = &args.file
+    {
+        let study = Study::load(file)?;
+        crate::study::preflight(&study, &check_preset)?;
+    }
     let Some(path) = args.rrd.clone() else {
         return run(args, &crate::run::evaluate);
     };

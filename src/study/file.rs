@@ -286,6 +286,25 @@ pub struct Study {
     pub analysis: AnalysisSettings,
     pub desirability: DesirabilitySettings,
     pub optimize: Option<DirectSpec>,
+    /// Where the parts of the study are in its file, for problems found
+    /// after parsing (the preset does not accept a factor's key, ...).
+    pub positions: Positions,
+}
+
+/// 1-based (line, column) in the study file of what a [`Study`] was read
+/// from.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Positions {
+    /// The `preset = ...` value.
+    pub preset: (usize, usize),
+    /// `seeds` or `repeats` (None = the preset's own road).
+    pub seeds: Option<(usize, usize)>,
+    /// The `[fixed]` table.
+    pub fixed: Option<(usize, usize)>,
+    /// Each `[[factors]]` table.
+    pub factors: Vec<(usize, usize)>,
+    /// Each `[[responses]]` table.
+    pub responses: Vec<(usize, usize)>,
 }
 
 /// One problem in a study file.
@@ -383,6 +402,9 @@ impl Study {
         let raw: RawStudy = match toml::from_str(text) {
             Ok(r) => r,
             Err(e) => {
+                if let Some(d) = vehicle_preset(text) {
+                    return Err(fail(vec![d]));
+                }
                 let (line, column) = e
                     .span()
                     .map(|s| line_column(text, s.start))
@@ -925,6 +947,18 @@ impl Study {
         if !d.list.is_empty() {
             return Err(fail(d.list));
         }
+        let at = |span: Range<usize>| line_column(text, span.start);
+        let positions = Positions {
+            preset: at(raw.preset.span()),
+            seeds: raw
+                .seeds
+                .as_ref()
+                .map(|s| at(s.span()))
+                .or_else(|| raw.repeats.as_ref().map(|r| at(r.span()))),
+            fixed: raw.fixed.as_ref().map(|f| at(f.span())),
+            factors: raw.factors.iter().map(|f| at(f.span())).collect(),
+            responses: raw.responses.iter().map(|r| at(r.span())).collect(),
+        };
         Ok(Study {
             source: text.to_string(),
             hash: hash_text(text),
@@ -939,6 +973,7 @@ impl Study {
             analysis,
             desirability,
             optimize,
+            positions,
         })
     }
 
@@ -948,13 +983,41 @@ impl Study {
     }
 }
 
+/// A diagnostic for a vehicle preset given where a study file belongs (its
+/// `[preset]` is a table and it has a `[vehicle]`), or None.
+fn vehicle_preset(text: &str) -> Option<Diagnostic> {
+    let table: toml::Table = toml::from_str(text).ok()?;
+    let preset_table = table.get("preset").is_some_and(toml::Value::is_table);
+    if !preset_table && !table.contains_key("vehicle") {
+        return None;
+    }
+    let line = text
+        .lines()
+        .position(|l| {
+            let l = l.trim_start();
+            l.starts_with("[preset") || l.starts_with("[vehicle")
+        })
+        .map_or(1, |i| i + 1);
+    Some(Diagnostic {
+        line,
+        column: 1,
+        message: "this looks like a vehicle preset (`[preset]` and `[vehicle]` tables), \
+                  not a study file: run a preset with `roadrig run FILE`. A study file names \
+                  its base preset with `preset = \"car-quarter.toml\"` and lists \
+                  `[[factors]]`, `[[responses]]` and a `[design]` or `[optimize]` \
+                  (an example: presets/graduation-doe.toml)"
+            .into(),
+    })
+}
+
 fn valid_name(name: &str) -> bool {
     !name.is_empty()
         && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
         && !name.chars().next().is_some_and(|c| c.is_ascii_digit())
 }
 
-fn read_preset(path: &Path) -> Result<toml_edit::DocumentMut, String> {
+/// The preset file as a TOML document.
+pub fn read_preset(path: &Path) -> Result<toml_edit::DocumentMut, String> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     text.parse::<toml_edit::DocumentMut>()

@@ -37,10 +37,16 @@ pub type Evaluate<'a> = dyn Fn(&Path, &[(String, toml_edit::Value)], Option<u64>
     + Sync
     + 'a;
 
+/// Loads the base preset with `overrides` and `seed` as an [`Evaluate`]
+/// function would, without simulating: the checks a study makes once, before
+/// any run ([`runner::preflight`]).
+pub type CheckPreset<'a> =
+    dyn Fn(&Path, &[(String, toml_edit::Value)], Option<u64>) -> anyhow::Result<()> + Sync + 'a;
+
 /// Override key through which a response's time window reaches the core.
 pub const WINDOW_KEY: &str = "run.window_s";
 
 pub use design::{Design, DesignKind};
 pub use file::{Study, StudyFileError};
-pub use runner::{RunOptions, StudyReport, run_study};
+pub use runner::{RunOptions, StudyReport, preflight, run_study};
 pub use shard::{PartialResult, Shard, merge_partials};

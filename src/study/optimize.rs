@@ -210,9 +210,9 @@ pub fn nelder_mead(
     order(&mut simplex);
     let (u, fbest) = simplex[0].clone();
     if !fbest.is_finite() {
+        let first = path.iter().find_map(|e| e.error.as_deref()).unwrap_or("-");
         return Err(format!(
-            "every evaluation of the objective failed ({} tried)",
-            evals
+            "every evaluation of the objective failed ({evals} tried); first error: {first}"
         ));
     }
     Ok(Minimum {

@@ -17,6 +17,33 @@ pub enum PathSegment {
     All,
 }
 
+/// Why a response path gave no number.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{message}")]
+pub struct PathError {
+    pub message: String,
+    /// The run's JSON has nothing usable at the path (no such member or
+    /// element, or not a number there): the same in every run, a mistake in
+    /// the study file rather than in one run.
+    pub missing: bool,
+}
+
+impl PathError {
+    fn missing(message: String) -> Self {
+        PathError {
+            message,
+            missing: true,
+        }
+    }
+
+    fn value(message: String) -> Self {
+        PathError {
+            message,
+            missing: false,
+        }
+    }
+}
+
 /// How several numbers selected with `*` become one.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -73,7 +100,7 @@ impl ResponsePath {
     }
 
     /// Numbers selected by the path in `value`.
-    pub fn select(&self, value: &serde_json::Value) -> Result<Vec<f64>, String> {
+    pub fn select(&self, value: &serde_json::Value) -> Result<Vec<f64>, PathError> {
         let mut current: Vec<(&serde_json::Value, String)> = vec![(value, String::new())];
         for seg in &self.segments {
             let mut next = Vec::new();
@@ -91,10 +118,10 @@ impl ResponsePath {
                                 }
                                 None => String::new(),
                             };
-                            return Err(format!(
+                            return Err(PathError::missing(format!(
                                 "`{}`: no member `{k}` at `{at}`{known}",
                                 self.text
-                            ));
+                            )));
                         }
                     },
                     PathSegment::Index(i) => {
@@ -104,10 +131,10 @@ impl ResponsePath {
                             next.push((child, join(&at, &i.to_string())));
                         } else {
                             let len = v.as_array().map(|a| a.len()).unwrap_or(0);
-                            return Err(format!(
+                            return Err(PathError::missing(format!(
                                 "`{}`: no element {i} at `{at}` (array of {len})",
                                 self.text
-                            ));
+                            )));
                         }
                     }
                     PathSegment::All => match v {
@@ -123,7 +150,12 @@ impl ResponsePath {
                                 next.push((&o[k], join(&at, k)));
                             }
                         }
-                        _ => return Err(format!("`{}`: `*` at `{at}` is not an array", self.text)),
+                        _ => {
+                            return Err(PathError::missing(format!(
+                                "`{}`: `*` at `{at}` is not an array",
+                                self.text
+                            )));
+                        }
                     },
                 }
             }
@@ -133,7 +165,13 @@ impl ResponsePath {
             .into_iter()
             .map(|(v, at)| {
                 v.as_f64().ok_or_else(|| {
-                    format!("`{}`: value at `{at}` is not a number ({v})", self.text)
+                    let message = format!("`{}`: value at `{at}` is not a number ({v})", self.text);
+                    // A null is a number the run could not compute (NaN).
+                    if v.is_null() {
+                        PathError::value(message)
+                    } else {
+                        PathError::missing(message)
+                    }
                 })
             })
             .collect()
@@ -182,23 +220,26 @@ pub fn extract(
     path: &ResponsePath,
     aggregate: Option<Aggregate>,
     json: &serde_json::Value,
-) -> Result<f64, String> {
+) -> Result<f64, PathError> {
     let values = path.select(json)?;
     let value = match aggregate {
-        Some(a) => a.apply(&values)?,
+        Some(a) => a.apply(&values).map_err(PathError::value)?,
         None => {
             if values.len() != 1 {
-                return Err(format!(
+                return Err(PathError::missing(format!(
                     "`{}` selects {} values: give `aggregate = \"max\"|\"min\"|\"mean\"|\"sum\"`",
                     path.text,
                     values.len()
-                ));
+                )));
             }
             values[0]
         }
     };
     if !value.is_finite() {
-        return Err(format!("`{}` is not finite ({value})", path.text));
+        return Err(PathError::value(format!(
+            "`{}` is not finite ({value})",
+            path.text
+        )));
     }
     Ok(value)
 }
@@ -224,9 +265,17 @@ mod tests {
         let p = ResponsePath::parse("metrics.comfort.sprung.weighted_rms_mps2").unwrap();
         assert_eq!(extract(&p, None, &j).unwrap(), 0.42);
         let p = ResponsePath::parse("tyres.0.name").unwrap();
-        assert!(extract(&p, None, &j).unwrap_err().contains("not a number"));
+        let e = extract(&p, None, &j).unwrap_err();
+        assert!(e.message.contains("not a number") && e.missing, "{e:?}");
         let p = ResponsePath::parse("tyres.5.dlc").unwrap();
-        assert!(extract(&p, None, &j).unwrap_err().contains("no element 5"));
+        let e = extract(&p, None, &j).unwrap_err();
+        assert!(e.message.contains("no element 5") && e.missing, "{e:?}");
+        let p = ResponsePath::parse("tyres.0.p2p").unwrap();
+        assert!(extract(&p, None, &j).unwrap_err().missing);
+        // A value the run could not compute is not a mistake in the path.
+        let nan = serde_json::json!({"tyres": [{"p2p_n": null}]});
+        let p = ResponsePath::parse("tyres.0.p2p_n").unwrap();
+        assert!(!extract(&p, None, &nan).unwrap_err().missing);
         assert!(ResponsePath::parse("a..b").is_err());
     }
 }

@@ -4,6 +4,8 @@
 //! the direct optimiser.
 
 use std::panic::AssertUnwindSafe;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
@@ -12,10 +14,10 @@ use serde::{Deserialize, Serialize};
 use super::anova::{self, ResponseAnalysis};
 use super::design::{self, Design, letter};
 use super::desirability::{Desirability, composite};
-use super::file::{Goal, GoalKind, Study};
+use super::file::{Diagnostic, Goal, GoalKind, Study, StudyFileError};
 use super::optimize::{Evaluation, NelderMeadOptions, nelder_mead};
 use super::response::{ResponseSource, extract};
-use super::{Evaluate, WINDOW_KEY};
+use super::{CheckPreset, Evaluate, WINDOW_KEY};
 
 /// How to run.
 #[derive(Debug, Clone, Copy, Default)]
@@ -165,6 +167,118 @@ pub fn run_study(
     finish(study, design, points, eval, options)
 }
 
+/// Checks once, before any run, what every run needs, through `check` (which
+/// loads the preset, no simulation): that the base preset loads, alone, with
+/// the `[fixed]` overrides and with the first seed; that it accepts every
+/// factor's key (set to the factor's base value or first level); and every
+/// response window. Each problem is reported at its place in the study file.
+///
+/// A factor whose key the preset file already has is accepted: if it
+/// rejects a value, only the points with that value fail.
+pub fn preflight(study: &Study, check: &CheckPreset) -> Result<(), StudyFileError> {
+    let pos = &study.positions;
+    let preset = &study.preset;
+    let seed = study.seeds.first().copied().flatten();
+    let problem = |(line, column): (usize, usize), what: String, e: anyhow::Error| Diagnostic {
+        line,
+        column,
+        message: format!("{what}:\n{}", indent(&format!("{e:#}"))),
+    };
+    let fail = |d: Diagnostic| StudyFileError {
+        file: study.origin.clone(),
+        diagnostics: vec![d],
+    };
+    // What every run needs: nothing else can be checked without it.
+    if let Err(e) = check(preset, &[], None) {
+        let what = format!("the base preset {} does not load", preset.display());
+        return Err(fail(problem(pos.preset, what, e)));
+    }
+    if !study.fixed.is_empty()
+        && let Err(e) = check(preset, &study.fixed, None)
+    {
+        let at = pos.fixed.unwrap_or(pos.preset);
+        let what = "the preset does not accept the `[fixed]` overrides".to_string();
+        return Err(fail(problem(at, what, e)));
+    }
+    if seed.is_some()
+        && let Err(e) = check(preset, &study.fixed, seed)
+    {
+        let at = pos.seeds.unwrap_or(pos.preset);
+        let what =
+            "the preset does not take a road seed (`seeds` and `repeats` need a random road)"
+                .to_string();
+        return Err(fail(problem(at, what, e)));
+    }
+    let mut diagnostics = Vec::new();
+    let mut preset_doc = None;
+    for (i, f) in study.factors.iter().enumerate() {
+        let first = f.levels.as_ref().and_then(|l| l.first().copied());
+        let Some(v) = f.base.or(first).or(f.low) else {
+            continue;
+        };
+        let mut ov = study.fixed.clone();
+        ov.push((f.key.clone(), toml_edit::Value::from(v)));
+        if let Err(e) = check(preset, &ov, seed) {
+            let doc = preset_doc.get_or_insert_with(|| super::file::read_preset(preset).ok());
+            if doc
+                .as_ref()
+                .is_some_and(|d| super::file::read_dotted(d, &f.key).is_some())
+            {
+                continue;
+            }
+            let at = pos.factors.get(i).copied().unwrap_or((1, 1));
+            let what = format!(
+                "factor `{}`: the preset does not accept `{} = {v}`",
+                f.name, f.key
+            );
+            diagnostics.push(problem(at, what, e));
+        }
+    }
+    let mut windows: Vec<[u64; 2]> = Vec::new();
+    for (k, r) in study.responses.iter().enumerate() {
+        let ResponseSource::Path {
+            window: Some([a, b]),
+            ..
+        } = &r.source
+        else {
+            continue;
+        };
+        if windows.contains(&[a.to_bits(), b.to_bits()]) {
+            continue;
+        }
+        windows.push([a.to_bits(), b.to_bits()]);
+        let mut ov = study.fixed.clone();
+        ov.push((
+            WINDOW_KEY.to_string(),
+            toml_edit::Value::Array(toml_edit::Array::from_iter([*a, *b])),
+        ));
+        if let Err(e) = check(preset, &ov, seed) {
+            let at = pos.responses.get(k).copied().unwrap_or((1, 1));
+            let what = format!(
+                "response `{}`: the preset does not accept `window = [{a}, {b}]`",
+                r.name
+            );
+            diagnostics.push(problem(at, what, e));
+        }
+    }
+    if diagnostics.is_empty() {
+        Ok(())
+    } else {
+        Err(StudyFileError {
+            file: study.origin.clone(),
+            diagnostics,
+        })
+    }
+}
+
+/// Every line of `text` indented by four spaces.
+fn indent(text: &str) -> String {
+    text.lines()
+        .map(|l| format!("    {l}"))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
 fn pool(options: RunOptions) -> anyhow::Result<rayon::ThreadPool> {
     let mut b = rayon::ThreadPoolBuilder::new();
     if let Some(j) = options.jobs {
@@ -215,11 +329,23 @@ pub fn run_points(
     } else {
         ProgressBar::hidden()
     };
+    // A response path the run's JSON lacks fails every run: stop at the first.
+    let stop = AtomicBool::new(false);
+    // (task, point, error) of the first task, in order, that showed it.
+    let bad_path: Mutex<Option<(usize, usize, RunError)>> = Mutex::new(None);
     let runs: Vec<RunRecord> = pool.install(|| {
         tasks
             .par_iter()
-            .map(|&(i, s)| {
+            .enumerate()
+            .map(|(t, &(i, s))| {
                 let seed = study.seeds[s];
+                if stop.load(Ordering::Relaxed) {
+                    return RunRecord {
+                        seed,
+                        values: vec![None; study.responses.len()],
+                        error: Some("not run".into()),
+                    };
+                }
                 let overrides = factor_overrides(study, &design.points[i], None);
                 let r = match evaluate_responses(study, eval, &overrides, seed) {
                     Ok(values) => RunRecord {
@@ -227,11 +353,21 @@ pub fn run_points(
                         values: values.into_iter().map(Some).collect(),
                         error: None,
                     },
-                    Err(e) => RunRecord {
-                        seed,
-                        values: vec![None; study.responses.len()],
-                        error: Some(e),
-                    },
+                    Err(e) => {
+                        if e.bad_path.is_some() {
+                            stop.store(true, Ordering::Relaxed);
+                            if let Ok(mut first) = bad_path.lock()
+                                && first.as_ref().is_none_or(|(u, _, _)| t < *u)
+                            {
+                                *first = Some((t, i, e.clone()));
+                            }
+                        }
+                        RunRecord {
+                            seed,
+                            values: vec![None; study.responses.len()],
+                            error: Some(e.message),
+                        }
+                    }
                 };
                 bar.inc(1);
                 r
@@ -239,6 +375,9 @@ pub fn run_points(
             .collect()
     });
     bar.finish_and_clear();
+    if let Some((_, point, e)) = bad_path.into_inner().ok().flatten() {
+        return Err(bad_path_error(study, &e, &format!("point {point}")).into());
+    }
     let mut out = Vec::with_capacity(indices.len());
     for (j, &i) in indices.iter().enumerate() {
         let runs = runs[j * nseeds..(j + 1) * nseeds].to_vec();
@@ -324,6 +463,48 @@ pub fn factor_overrides(
     out
 }
 
+/// Why a run gave no responses.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunError {
+    pub message: String,
+    /// Index of a path response the run's JSON has nothing at (no such
+    /// member or element): the same in every run, so the study stops.
+    pub bad_path: Option<usize>,
+}
+
+impl From<String> for RunError {
+    fn from(message: String) -> Self {
+        RunError {
+            message,
+            bad_path: None,
+        }
+    }
+}
+
+impl std::fmt::Display for RunError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+/// The error of a study stopped by a response path its runs do not have,
+/// at the response's place in the study file; `run` says which run showed it.
+fn bad_path_error(study: &Study, e: &RunError, run: &str) -> StudyFileError {
+    let k = e.bad_path.unwrap_or(0);
+    let (line, column) = study.positions.responses.get(k).copied().unwrap_or((1, 1));
+    StudyFileError {
+        file: study.origin.clone(),
+        diagnostics: vec![Diagnostic {
+            line,
+            column,
+            message: format!(
+                "{} (in the result of {run}: every run would fail the same way, so the study stopped)",
+                e.message
+            ),
+        }],
+    }
+}
+
 fn call(
     eval: &Evaluate,
     study: &Study,
@@ -351,7 +532,7 @@ pub fn evaluate_responses(
     eval: &Evaluate,
     overrides: &[(String, toml_edit::Value)],
     seed: Option<u64>,
-) -> Result<Vec<f64>, String> {
+) -> Result<Vec<f64>, RunError> {
     let n = study.responses.len();
     let mut values: Vec<Option<f64>> = vec![None; n];
     // Distinct windows in order of first appearance.
@@ -385,10 +566,10 @@ pub fn evaluate_responses(
             } = &r.source
                 && window.map(|a| a.map(f64::to_bits)) == w.map(|a| a.map(f64::to_bits))
             {
-                values[k] = Some(
-                    extract(path, *aggregate, &json)
-                        .map_err(|e| format!("response `{}`: {e}", r.name))?,
-                );
+                values[k] = Some(extract(path, *aggregate, &json).map_err(|e| RunError {
+                    message: format!("response `{}`: {e}", r.name),
+                    bad_path: e.missing.then_some(k),
+                })?);
             }
         }
     }
@@ -402,7 +583,8 @@ pub fn evaluate_responses(
                 return Err(format!(
                     "response `{}` = {e} is not finite ({v})",
                     study.responses[k].name
-                ));
+                )
+                .into());
             }
             values[k] = Some(v);
         }
@@ -411,7 +593,9 @@ pub fn evaluate_responses(
         .into_iter()
         .enumerate()
         .map(|(k, v)| {
-            v.ok_or_else(|| format!("response `{}` was not computed", study.responses[k].name))
+            v.ok_or_else(|| {
+                format!("response `{}` was not computed", study.responses[k].name).into()
+            })
         })
         .collect()
 }
@@ -422,8 +606,8 @@ fn evaluate_mean(
     eval: &Evaluate,
     overrides: &[(String, toml_edit::Value)],
     pool: &rayon::ThreadPool,
-) -> Result<Vec<f64>, String> {
-    let runs: Vec<Result<Vec<f64>, String>> = pool.install(|| {
+) -> Result<Vec<f64>, RunError> {
+    let runs: Vec<Result<Vec<f64>, RunError>> = pool.install(|| {
         study
             .seeds
             .par_iter()
@@ -433,7 +617,10 @@ fn evaluate_mean(
     let mut sums = vec![0.0; study.responses.len()];
     for (r, seed) in runs.into_iter().zip(&study.seeds) {
         let v = r.map_err(|e| match seed {
-            Some(s) => format!("seed {s}: {e}"),
+            Some(s) => RunError {
+                message: format!("seed {s}: {}", e.message),
+                bad_path: e.bad_path,
+            },
             None => e,
         })?;
         sums.iter_mut().zip(v).for_each(|(s, x)| *s += x);
@@ -772,9 +959,21 @@ fn direct_optimum(
         1.0
     };
     let mut seen: Vec<(Vec<f64>, Vec<f64>)> = Vec::new();
+    // A response path the runs lack: no further simulations.
+    let mut bad_path: Option<(usize, RunError)> = None;
+    let mut count = 0usize;
     let mut objective = |x: &[f64]| -> Result<f64, String> {
+        if bad_path.is_some() {
+            return Err("not run".into());
+        }
+        count += 1;
         let ov = factor_overrides(study, x, Some(&spec.variables));
-        let v = evaluate_mean(study, eval, &ov, pool)?;
+        let v = evaluate_mean(study, eval, &ov, pool).map_err(|e| {
+            if e.bad_path.is_some() {
+                bad_path = Some((count, e.clone()));
+            }
+            e.message
+        })?;
         let f = sign * v[spec.objective];
         seen.push((x.to_vec(), v));
         Ok(f)
@@ -785,7 +984,14 @@ fn direct_optimum(
         x_tolerance: spec.tolerance,
         initial_step: 0.25,
     };
-    let m = nelder_mead(&mut objective, &start, &bounds, options)?;
+    let m = nelder_mead(&mut objective, &start, &bounds, options);
+    if let Some((n, e)) = &bad_path {
+        return Err(
+            bad_path_error(study, e, &format!("evaluation {n} of the direct optimiser"))
+                .to_string(),
+        );
+    }
+    let m = m?;
     let at = seen
         .iter()
         .find(|(x, _)| *x == m.x)

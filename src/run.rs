@@ -324,13 +324,9 @@ pub fn evaluate_with(
     evaluate_storing(preset, overrides, seed, Outputs::Full, on_run)
 }
 
-fn evaluate_storing(
-    preset: &std::path::Path,
-    overrides: &[(String, toml_edit::Value)],
-    seed: Option<u64>,
-    outputs: Outputs,
-    on_run: &OnRun,
-) -> anyhow::Result<Value> {
+/// A study point's changes to its preset as `--set` strings: the
+/// overrides, then the road's seed.
+pub fn point_settings(overrides: &[(String, toml_edit::Value)], seed: Option<u64>) -> Vec<String> {
     let mut set: Vec<String> = overrides
         .iter()
         .map(|(k, v)| format!("{k}={}", v.to_string().trim()))
@@ -338,6 +334,17 @@ fn evaluate_storing(
     if let Some(s) = seed {
         set.push(format!("road.seed={s}"));
     }
+    set
+}
+
+fn evaluate_storing(
+    preset: &std::path::Path,
+    overrides: &[(String, toml_edit::Value)],
+    seed: Option<u64>,
+    outputs: Outputs,
+    on_run: &OnRun,
+) -> anyhow::Result<Value> {
+    let set = point_settings(overrides, seed);
     let mut p = crate::preset::load(
         preset,
         &crate::preset::Overrides {

@@ -812,15 +812,8 @@ fn check_preset(
     overrides: &[(String, toml_edit::Value)],
     seed: Option<u64>,
 ) -> anyhow::Result<()> {
-    let mut set: Vec<String> = overrides
-        .iter()
-        .map(|(k, v)| format!("{k}={}", v.to_string().trim()))
-        .collect();
-    if let Some(s) = seed {
-        set.push(format!("road.seed={s}"));
-    }
     let overrides = crate::preset::Overrides {
-        set,
+        set: crate::run::point_settings(overrides, seed),
         ..Default::default()
     };
     match crate::preset::load(preset, &overrides) {

@@ -73,23 +73,43 @@ impl SourceMap {
         let orig_lines: Vec<&str> = original.lines().collect();
         let line_starts = line_starts(&edited);
         let mut line_origin = Vec::with_capacity(line_starts.len());
+        // `--road` replaces the whole `[road]` table: its header, though
+        // the same text as the file's, is the override's too.
+        let road = overrides.iter().find(|o| o.starts_with("road="));
+        let is_road_header = |l: &str| {
+            let l = l.trim();
+            l == "[road]" || l.starts_with("[road.") || l.starts_with("[[road.")
+        };
         let mut j = 0;
+        let mut taken: Vec<usize> = Vec::new();
         for line in edited.lines() {
             if j < orig_lines.len() && orig_lines[j] == line {
                 j += 1;
-                line_origin.push(LineOrigin::File(j));
+                line_origin.push(match road {
+                    Some(ov) if is_road_header(line) => LineOrigin::Override(ov.clone()),
+                    _ => LineOrigin::File(j),
+                });
                 continue;
             }
             // A changed or inserted line: name the override whose key it sets.
             let trimmed = line.trim_start();
+            let sets_leaf = |o: &&String| {
+                let key = o.split('=').next().unwrap_or("");
+                let leaf = key.rsplit('.').next().unwrap_or(key).trim();
+                trimmed.starts_with(leaf) || trimmed.starts_with(&format!("\"{leaf}\""))
+            };
+            // Two overrides of keys with the same last part (two springs'
+            // `stiffness_npm`) take the lines in their order.
             let ov = overrides
                 .iter()
-                .find(|o| {
-                    let key = o.split('=').next().unwrap_or("");
-                    let leaf = key.rsplit('.').next().unwrap_or(key).trim();
-                    trimmed.starts_with(leaf) || trimmed.starts_with(&format!("\"{leaf}\""))
+                .enumerate()
+                .filter(|(_, o)| sets_leaf(o))
+                .find(|(i, _)| !taken.contains(i))
+                .or_else(|| overrides.iter().enumerate().find(|(_, o)| sets_leaf(o)))
+                .map(|(i, o)| {
+                    taken.push(i);
+                    o.clone()
                 })
-                .cloned()
                 .unwrap_or_else(|| overrides.join(" "));
             // A changed line replaces the original one.
             if j < orig_lines.len() && edited.lines().filter(|l| *l == orig_lines[j]).count() == 0 {
@@ -233,5 +253,32 @@ mod tests {
         assert_eq!(m.locate(6), "p.toml (override b=5)");
         assert_eq!(m.locate(12), "p.toml:3:1");
         assert_eq!(m.locate(18), "p.toml (override d=4)");
+    }
+
+    #[test]
+    fn overrides_of_the_same_leaf_take_their_own_lines() {
+        let orig = "[s.a]\nk = 1\n[s.b]\nk = 2\n";
+        let edited = "[s.a]\nk = 7\n[s.b]\nk = 8\n".to_string();
+        let m = SourceMap::with_overrides(
+            "p.toml",
+            orig,
+            edited,
+            &["s.a.k=7".into(), "s.b.k=8".into()],
+        );
+        assert_eq!(m.locate(6), "p.toml (override s.a.k=7)");
+        assert_eq!(m.locate(18), "p.toml (override s.b.k=8)");
+    }
+
+    #[test]
+    fn a_replaced_road_table_is_the_override_header_and_all() {
+        let orig = "[run]\nx = 1\n[road]\nkind = \"sine\"\n[outputs]\ncsv = \"a\"\n";
+        let edited = "[run]\nx = 1\n[road]\nkind = \"iso\"\n[outputs]\ncsv = \"a\"\n".to_string();
+        let m = SourceMap::with_overrides("p.toml", orig, edited.clone(), &["road=iso".into()]);
+        let at = |s: &str| edited.find(s).unwrap();
+        assert_eq!(m.locate(at("[road]")), "p.toml (override road=iso)");
+        assert_eq!(m.locate(at("kind")), "p.toml (override road=iso)");
+        assert_eq!(m.locate(at("[outputs]")), "p.toml:5:1");
+        assert_eq!(m.locate(at("csv")), "p.toml:6:1");
+        assert_eq!(m.locate(at("x = 1")), "p.toml:2:1");
     }
 }

@@ -425,7 +425,7 @@ fn file_err(name: &str) -> (usize, usize, String, String) {
 
 #[test]
 fn bad_files_report_line_and_column() {
-    let cases: [(&str, usize, usize, &str); 8] = [
+    let cases: [(&str, usize, usize, &str); 12] = [
         ("bad_text.csv", 3, 5, "`abc` is not a number"),
         ("bad_nan.csv", 3, 5, "not a finite number"),
         ("bad_inf.txt", 3, 7, "not a finite number"),
@@ -434,6 +434,30 @@ fn bad_files_report_line_and_column() {
         ("header_only.csv", 1, 1, "no data rows"),
         ("too_few.csv", 2, 4, "too few columns"),
         ("bad_right.csv", 3, 11, "`x` is not a number"),
+        (
+            "bad_four.csv",
+            3,
+            17,
+            "at most 3 are read (distance, left height, right height)",
+        ),
+        (
+            "bad_four_header.csv",
+            2,
+            13,
+            "too many columns: found 4; at most 3",
+        ),
+        (
+            "bad_extra.csv",
+            3,
+            11,
+            "found 3 fields but the header has 2 columns",
+        ),
+        (
+            "bad_right_only.csv",
+            1,
+            12,
+            "a right track needs a left one",
+        ),
     ];
     for (name, line, column, msg) in cases {
         let (l, c, m, path) = file_err(name);
@@ -606,6 +630,99 @@ fn cli_gen_psd_iri() {
     );
     assert!(cli(&["psd", data("good_two_track.csv").to_str().unwrap()]).is_err()); // too short
     assert!(cli(&["iri", csv_s, "--segment", "0"]).is_err());
+}
+
+#[test]
+fn cli_refuses_what_the_methods_cannot_do() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("c.csv");
+    let csv_s = csv.to_str().unwrap();
+    let make = |len: &str, dx: &str| {
+        cli(&[
+            "gen",
+            "--class",
+            "C",
+            "--length",
+            len,
+            "--spacing",
+            dx,
+            "--csv",
+            csv_s,
+        ])
+        .unwrap()
+    };
+    let err = |args: &[&str]| cli(args).unwrap_err().to_string();
+    // IRI: a profile shorter than the 11 m lead-in, a segment below 0.25 m
+    make("3", "0.05");
+    let e = err(&["iri", csv_s]);
+    assert!(e.contains("3 m long") && e.contains("11 m lead-in"), "{e}");
+    make("3000", "0.05");
+    let e = err(&["iri", csv_s, "--segment", "0.1"]);
+    assert!(
+        e.contains("--segment 0.1 m") && e.contains("at least 0.25 m"),
+        "{e}"
+    );
+    cli(&["iri", csv_s, "--segment", "0.25"]).unwrap();
+    // PSD: a segment too short names the segment and the lowest band's need
+    for s in ["0.1", "1"] {
+        let e = err(&["psd", csv_s, "--segment", s]);
+        assert!(
+            e.contains(&format!("--segment {s} m is too short"))
+                && e.contains(
+                    "the lowest band (0.0110–0.0221 cycles/m) needs a segment of at least"
+                ),
+            "{e}"
+        );
+        assert!(!e.contains("the profile ("), "{e}");
+    }
+    let e = err(&["psd", csv_s, "--segment", "10000"]);
+    assert!(e.contains("longer than the profile (3000.0 m"), "{e}");
+    let a = roadrig::cli::road::psd_analysis(&file::read_tracks(&csv, None).unwrap().left, None)
+        .unwrap();
+    assert!((a.segment_m - 409.6).abs() < 1e-9, "{}", a.segment_m);
+    cli(&["psd", csv_s, "--segment", "3000"]).unwrap();
+}
+
+#[test]
+fn gen_ends_at_the_first_sample_at_or_past_the_length_without_float_noise() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("c.csv");
+    let csv_s = csv.to_str().unwrap();
+    let distances = |len: &str, dx: &str| -> Vec<String> {
+        cli(&[
+            "gen",
+            "--class",
+            "C",
+            "--length",
+            len,
+            "--spacing",
+            dx,
+            "--csv",
+            csv_s,
+        ])
+        .unwrap();
+        std::fs::read_to_string(&csv)
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').next().unwrap().to_string())
+            .collect()
+    };
+    assert_eq!(distances("1", "0.3"), ["0.0", "0.3", "0.6", "0.9", "1.2"]);
+    assert_eq!(distances("1", "2"), ["0", "2"]);
+    assert_eq!(
+        distances("1", "0.25"),
+        ["0.00", "0.25", "0.50", "0.75", "1.00"]
+    );
+    let d = distances("10", "0.05");
+    assert_eq!(d.len(), 201);
+    assert_eq!(d[199], "9.95");
+    assert_eq!(d[200], "10.00");
+    for x in distances("300", "0.1") {
+        assert!(x.len() <= 5, "{x}");
+    }
+    assert_eq!(roadrig::cli::road::gen_sample_count(300.0, 0.1), 3001);
+    assert_eq!(roadrig::cli::road::gen_sample_count(3000.0, 0.05), 60001);
 }
 
 /// The road profiles shipped in `assets/roads`: each reads, says what it is,

@@ -8,7 +8,8 @@
 //!   first tyre's dynamic force) in dB, averaged over a log-spaced grid
 //!   inside each frequency band (0.5–2 Hz body range, 2–6, 6–15 Hz wheel-hop
 //!   range, 15–50 Hz);
-//! - the change (%) of the output's RMS on the preset's ISO 8608 road, from
+//! - the change (%) of the output's RMS on the preset's road when it is an
+//!   ISO 8608 road (the table's `rms_method` names it), from
 //!   the **linear prediction** `sqrt(∫ |H|² S_u df)` (deterministic, no
 //!   simulation; see [`super::psd_predict`]). Absent when the road is not ISO.
 //!
@@ -182,8 +183,10 @@ pub struct OatTable {
     pub bands_hz: Vec<(f64, f64)>,
     /// Baseline mean gain in each band, dB re 1 unit/m.
     pub base_gain_db: Vec<f64>,
-    /// Baseline predicted RMS of the output on the road (output unit).
+    /// Baseline predicted RMS of the output on the road, in `rms_unit`.
     pub base_rms: Option<f64>,
+    /// Unit of `base_rms` (the output's own unit, e.g. `N`).
+    pub rms_unit: String,
     /// How the RMS is obtained.
     pub rms_method: String,
     pub rows: Vec<OatRow>,
@@ -202,6 +205,9 @@ pub struct OatSettings {
     pub points_per_band: usize,
     /// The road for the RMS: roughness and sample spacing, m.
     pub road: Option<(IsoRoughness, f64)>,
+    /// What the road is, for the table's text (e.g. `the preset's road,
+    /// sine 20 mm, 1 Hz`); None = described from `road`.
+    pub road_label: Option<String>,
 }
 
 impl OatSettings {
@@ -214,6 +220,7 @@ impl OatSettings {
             factors: DEFAULT_FACTORS.to_vec(),
             points_per_band: 60,
             road,
+            road_label: None,
         }
     }
 }
@@ -248,6 +255,24 @@ fn evaluate(
         None => None,
     };
     Ok(Eval { band_db, rms })
+}
+
+/// How the RMS column is obtained, naming the road it is computed on.
+fn rms_method(s: &OatSettings) -> String {
+    match (&s.road, &s.road_label) {
+        (Some(_), Some(label)) => format!(
+            "linear prediction sqrt(∫|H|² S_u df) on {label}, at {} m/s (no simulation)",
+            s.speed_mps
+        ),
+        (Some((r, dx)), None) => format!(
+            "linear prediction sqrt(∫|H|² S_u df) on the ISO 8608 road Gd(n0) = {:.4e} m³, w = {}, {}–{} cycles/m, {dx} m spacing, at {} m/s (no simulation)",
+            r.gd_n0_m3, r.waviness, r.n_min_cpm, r.n_max_cpm, s.speed_mps
+        ),
+        (None, label) => format!(
+            "not computed: {} is not an ISO 8608 road (the prediction needs one, e.g. --road iso:class=B,seed=1)",
+            label.as_deref().unwrap_or("the road")
+        ),
+    }
 }
 
 /// The one-at-a-time table for `model`.
@@ -303,9 +328,8 @@ pub fn oat_table(model: &Model, s: &OatSettings) -> anyhow::Result<OatTable> {
         bands_hz: s.bands_hz.clone(),
         base_gain_db: base.band_db,
         base_rms: base.rms,
-        rms_method:
-            "linear prediction sqrt(∫|H|² S_u df) on the preset's ISO 8608 road (no simulation)"
-                .into(),
+        rms_unit: out.unit.clone(),
+        rms_method: rms_method(s),
         rows,
     })
 }

@@ -47,7 +47,8 @@ pub struct FrfArgs {
     /// Write JSON to FILE, or `-` for stdout (instead of the table).
     #[arg(long, value_name = "FILE|-")]
     pub json: Option<String>,
-    /// Write the FRF as CSV (frequency_hz, magnitude, magnitude_db, phase_deg).
+    /// Write the FRF as CSV (frequency_hz, magnitude_UNIT, magnitude_db_re_1_UNIT,
+    /// phase_deg; UNIT the FRF's unit, e.g. n_per_m for N/m).
     #[arg(long, value_name = "FILE")]
     pub csv: Option<PathBuf>,
     /// One-at-a-time table: every mass, stiffness and damping × 0.5 and × 2,
@@ -71,7 +72,7 @@ fn oat_text(t: &OatTable) -> String {
     let mut o = String::new();
     let _ = writeln!(
         o,
-        "One-at-a-time effects on {} ({}); gain change in dB per band, RMS change by {}",
+        "One-at-a-time effects on {} ({}); gain change in dB per band; RMS change: {}",
         t.output, t.frf_unit, t.rms_method
     );
     let mut head = format!("  {:<34} {:>7}", "parameter", "factor");
@@ -80,15 +81,24 @@ fn oat_text(t: &OatTable) -> String {
     }
     head.push_str(&format!(" {:>9}", "RMS (%)"));
     let _ = writeln!(o, "{head}");
-    let mut base = format!("  {:<34} {:>7}", "baseline gain (dB re 1 unit/m)", "1");
+    let mut base = format!(
+        "  {:<34} {:>7}",
+        format!("baseline gain (dB re 1 {})", t.frf_unit),
+        "1"
+    );
     for g in &t.base_gain_db {
         base.push_str(&format!(" {g:>11.2}"));
     }
-    match t.base_rms {
-        Some(r) => base.push_str(&format!(" {r:>9.4e}")),
-        None => base.push_str(&format!(" {:>9}", "–")),
-    }
+    base.push_str(&format!(" {:>9}", "–"));
     let _ = writeln!(o, "{base}");
+    if let Some(r) = t.base_rms {
+        let _ = writeln!(
+            o,
+            "  {:<34} {r:.4e} {} (the RMS (%) column is relative to it)",
+            format!("baseline RMS ({}):", t.rms_unit),
+            t.rms_unit
+        );
+    }
     for r in &t.rows {
         let mut line = format!("  {:<34} {:>7}", r.parameter, format!("×{}", r.factor));
         for g in &r.gain_change_db {
@@ -101,6 +111,35 @@ fn oat_text(t: &OatTable) -> String {
         let _ = writeln!(o, "{line}");
     }
     o
+}
+
+/// A unit made safe for a CSV column name: `N/m` → `n_per_m`,
+/// `(m/s²)/m` → `m_per_s2_per_m`.
+pub fn unit_in_name(unit: &str) -> String {
+    let mut s = String::new();
+    for c in unit.to_lowercase().chars() {
+        match c {
+            '/' => s.push_str("_per_"),
+            '²' => s.push('2'),
+            '³' => s.push('3'),
+            c if c.is_ascii_alphanumeric() => s.push(c),
+            _ => s.push('_'),
+        }
+    }
+    let mut out = String::new();
+    for part in s.split('_').filter(|p| !p.is_empty()) {
+        if !out.is_empty() {
+            out.push('_');
+        }
+        out.push_str(part);
+    }
+    out
+}
+
+/// The `--csv` header line for an FRF in `unit`.
+pub fn csv_header(unit: &str) -> String {
+    let u = unit_in_name(unit);
+    format!("frequency_hz,magnitude_{u},magnitude_db_re_1_{u},phase_deg\n")
 }
 
 pub fn run(args: FrfArgs) -> anyhow::Result<()> {
@@ -118,6 +157,7 @@ pub fn run(args: FrfArgs) -> anyhow::Result<()> {
         let mut s = OatSettings::new(speed, iso_roughness(&preset.road));
         s.options = opts;
         s.output = args.to.clone();
+        s.road_label = Some(format!("the preset's road, {}", preset.road.label()));
         let t = oat_table(&preset.model, &s)?;
         return match &args.json {
             Some(target) => write_target(
@@ -201,7 +241,7 @@ pub fn run(args: FrfArgs) -> anyhow::Result<()> {
     }
     .frf(&input, &out, &grid)?;
     if let Some(p) = &args.csv {
-        let mut s = String::from("frequency_hz,magnitude,magnitude_db,phase_deg\n");
+        let mut s = csv_header(&frf.unit);
         for pt in frf.points() {
             let _ = writeln!(
                 s,
@@ -245,5 +285,55 @@ pub fn run(args: FrfArgs) -> anyhow::Result<()> {
             }
             print_stdout(&o)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::analysis::oat::{OatSettings, oat_table};
+    use crate::model::test_models::quarter_car;
+    use crate::road::iso8608::{IsoClass, IsoRoughness};
+
+    #[test]
+    fn csv_header_names_the_unit() {
+        assert_eq!(
+            csv_header("N/m"),
+            "frequency_hz,magnitude_n_per_m,magnitude_db_re_1_n_per_m,phase_deg\n"
+        );
+        assert_eq!(unit_in_name("(m/s²)/m"), "m_per_s2_per_m");
+        assert_eq!(unit_in_name("(rad/s²)/m"), "rad_per_s2_per_m");
+        assert_eq!(unit_in_name("m/m"), "m_per_m");
+    }
+
+    #[test]
+    fn oat_text_labels_the_baseline_rms_and_names_the_road() {
+        let m = quarter_car(3400.0, 350.0, 3e5, 11_000.0, 1e6, 500.0);
+        let mut s = OatSettings::new(20.0, Some((IsoRoughness::class(IsoClass::B), 0.05)));
+        s.points_per_band = 8;
+        let t = oat_table(&m, &s).unwrap();
+        assert_eq!(t.rms_unit, "N");
+        let text = oat_text(&t);
+        let base = text.lines().find(|l| l.contains("baseline gain")).unwrap();
+        assert!(
+            base.contains("dB re 1 N/m") && base.trim_end().ends_with('–'),
+            "{base}"
+        );
+        let rms = text.lines().find(|l| l.contains("baseline RMS")).unwrap();
+        assert!(rms.contains("(N)") && rms.contains(" N "), "{rms}");
+        assert!(text.contains("Gd(n0) = 6.4000e-5 m³"), "{text}");
+        // a sine road: no RMS, and the text says which road it is
+        let mut s = OatSettings::new(20.0, None);
+        s.points_per_band = 8;
+        s.road_label = Some("the preset's road, sine 20 mm, 1 Hz".into());
+        let text = oat_text(&oat_table(&m, &s).unwrap());
+        assert!(!text.contains("preset's ISO 8608 road"), "{text}");
+        assert!(
+            text.contains(
+                "not computed: the preset's road, sine 20 mm, 1 Hz is not an ISO 8608 road"
+            ),
+            "{text}"
+        );
+        assert!(!text.contains("baseline RMS"), "{text}");
     }
 }

@@ -59,7 +59,9 @@ pub enum RoadCommand {
         /// Waviness w: Gd(n) = Gd(n0) (n/n0)^-w.
         #[arg(long, default_value_t = iso8608::DEFAULT_WAVINESS)]
         waviness: f64,
-        /// Road length, m.
+        /// Road length L, m: the profile runs from 0 m to the first sample at
+        /// or past L (samples at i·spacing; --length 1 --spacing 0.3 ends at
+        /// 1.2 m, --length 1 --spacing 2 at 2 m).
         #[arg(long, default_value_t = 1000.0, value_name = "M")]
         length: f64,
         /// Sample spacing, m.
@@ -94,7 +96,10 @@ pub enum RoadCommand {
         /// Print JSON instead of a table.
         #[arg(long)]
         json: bool,
-        /// Welch segment length, m (default: about a quarter of the profile, power-of-two samples).
+        /// Welch segment length, m, at most the profile's length (default: the
+        /// largest power-of-two number of samples not above a quarter of the
+        /// profile, so 1/8 to 1/4 of it: 51.2 m of 300 m at 0.1 m, 409.6 m of
+        /// 3000 m at 0.05 m).
         #[arg(long, value_name = "M")]
         segment: Option<f64>,
         /// Height unit of the file (default: from the header, else m).
@@ -105,7 +110,9 @@ pub enum RoadCommand {
     Iri {
         /// Profile file (distance, height[, right height]).
         file: PathBuf,
-        /// Reporting segment length, m.
+        /// Reporting segment length, m (at least 0.25 m, the moving-average
+        /// base, and the sample spacing). The profile must be at least the
+        /// 11 m lead-in long.
         #[arg(long, default_value_t = iri::DEFAULT_SEGMENT_M, value_name = "M")]
         segment: f64,
         /// Print JSON instead of a table.
@@ -156,7 +163,7 @@ pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
             };
             let (left, right_p) = tracks::iso_pair(&r, spacing, length, seed, &right)?;
             let mut left = left;
-            let n = crate::road::shapes::sample_count(length, spacing);
+            let n = gen_sample_count(length, spacing).min(left.heights_m.len());
             left.heights_m.truncate(n);
             let right_p = right_p.map(|mut p| {
                 p.heights_m.truncate(n);
@@ -179,8 +186,9 @@ pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
                     file::write_csv(&mut f, &left, right_p.as_ref())
                         .with_context(|| format!("writing {}", path.display()))?;
                     eprintln!(
-                        "{what} (seed {seed}), w = {waviness}: {} samples, {length} m at {spacing} m, rms {:.2} mm{} -> {}",
+                        "{what} (seed {seed}), w = {waviness}: {} samples, 0–{} m at {spacing} m, rms {:.2} mm{} -> {}",
                         left.heights_m.len(),
+                        file::distance_text(&left, left.heights_m.len() - 1),
                         rms * 1e3,
                         if right_p.is_some() {
                             ", two tracks"
@@ -236,17 +244,13 @@ pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
                 bail!("--segment {segment}: must be a positive length in m");
             }
             let m = read(&file, height_unit)?;
-            let check = |p: &Profile| -> anyhow::Result<()> {
-                if p.length_m() < 1.0 {
-                    bail!(
-                        "{}: profile is only {} m long; the IRI needs at least a few metres (11 m lead-in recommended)",
-                        file.display(),
-                        p.length_m()
-                    );
-                }
-                Ok(())
-            };
-            check(&m.left)?;
+            iri::check(m.left.length_m(), m.left.dx_m, segment).map_err(|e| {
+                let e = match e.strip_prefix("segment ") {
+                    Some(rest) => format!("--segment {rest}"),
+                    None => e,
+                };
+                anyhow::anyhow!("{}: {e}", file.display())
+            })?;
             let left = iri::iri(&m.left, Some(segment));
             let right = m.right.as_ref().map(|p| iri::iri(p, Some(segment)));
             if json {
@@ -297,6 +301,20 @@ pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
     }
 }
 
+/// Samples of a generated road `length_m` long at `spacing_m`: from 0 to the
+/// first sample at or past the length (a length within 1e-9 of a whole
+/// number of spacings ends exactly there).
+pub fn gen_sample_count(length_m: f64, spacing_m: f64) -> usize {
+    let r = length_m / spacing_m;
+    let whole = r.round();
+    let k = if (r - whole).abs() <= 1e-9 * whole.max(1.0) {
+        whole
+    } else {
+        r.ceil()
+    };
+    k.max(0.0) as usize + 1
+}
+
 fn read(path: &Path, unit: Option<HeightUnitArg>) -> anyhow::Result<Measured> {
     Ok(file::read_tracks(path, unit.map(HeightUnit::from))?)
 }
@@ -329,6 +347,58 @@ pub struct PsdAnalysis {
 /// Bands need at least this many Welch bins to be used.
 const MIN_BINS: usize = 2;
 
+/// Shortest Welch segment accepted, samples.
+const MIN_SEGMENT_SAMPLES: usize = 16;
+
+/// Welch bins of a `seg`-sample segment at spacing `dx` in `[lo, hi)`
+/// (the frequencies [`welch::welch`] uses, without the mean bin).
+fn band_bins(seg: usize, dx: f64, lo: f64, hi: f64) -> usize {
+    let fs = 1.0 / dx;
+    // only the bins near the band (k ≈ n · seg · dx), tested exactly
+    let span = seg as f64 * dx;
+    let first = ((lo * span).floor() as usize).saturating_sub(1).max(1);
+    let last = ((hi * span).ceil() as usize + 1).min(seg / 2);
+    (first..=last)
+        .map(|k| k as f64 * fs / seg as f64)
+        .filter(|f| *f >= lo && *f < hi)
+        .count()
+}
+
+/// Shortest segment (samples, at most `n`) with which the band `[lo, hi)`
+/// gets [`MIN_BINS`] bins.
+fn min_segment_for(lo: f64, hi: f64, dx: f64, n: usize) -> Option<usize> {
+    (MIN_SEGMENT_SAMPLES..=n).find(|&m| band_bins(m, dx, lo, hi) >= MIN_BINS)
+}
+
+/// Whether a segment as long as the profile resolves some octave band.
+fn resolves_any(n: usize, dx: f64) -> bool {
+    iso8608::octave_bands()
+        .iter()
+        .any(|&(lo, _, hi)| band_bins(n, dx, lo, hi) >= MIN_BINS)
+}
+
+/// What segment the lowest octave band needs (or, when the profile is too
+/// short for it, the lowest band the profile can resolve), in words.
+fn lowest_band_needs(dx: f64, n: usize) -> String {
+    let bands = iso8608::octave_bands();
+    let (lo, _, hi) = bands[0];
+    if let Some(m) = min_segment_for(lo, hi, dx, n) {
+        return format!(
+            "the lowest band ({lo:.4}–{hi:.4} cycles/m) needs a segment of at least {:.1} m",
+            m as f64 * dx
+        );
+    }
+    for &(lo2, _, hi2) in &bands[1..] {
+        if let Some(m) = min_segment_for(lo2, hi2, dx, n) {
+            return format!(
+                "the lowest band ({lo:.4}–{hi:.4} cycles/m) needs a longer profile; the lowest this profile resolves ({lo2:.4}–{hi2:.4} cycles/m) needs a segment of at least {:.1} m",
+                m as f64 * dx
+            );
+        }
+    }
+    "the profile is too short for any band".into()
+}
+
 /// Welch PSD (Hann, 50 % overlap, fs = 1/dx cycles/m) of a road profile and
 /// its ISO 8608 classification over the octave bands the estimate resolves.
 pub fn psd_analysis(p: &Profile, segment_m: Option<f64>) -> anyhow::Result<PsdAnalysis> {
@@ -342,7 +412,22 @@ pub fn psd_analysis(p: &Profile, segment_m: Option<f64>) -> anyhow::Result<PsdAn
             if !(s.is_finite() && s > 0.0) {
                 bail!("--segment {s}: must be a positive length in m");
             }
-            ((s / dx).round() as usize).clamp(16, n)
+            if s > p.length_m() + 0.5 * dx {
+                bail!(
+                    "--segment {s} m is longer than the profile ({:.1} m at {dx} m); give at most {:.1} m",
+                    p.length_m(),
+                    p.length_m()
+                );
+            }
+            let k = (s / dx).round() as usize;
+            if k < MIN_SEGMENT_SAMPLES {
+                bail!(
+                    "--segment {s} m is too short: {k} samples at {dx} m, a Welch segment needs at least {MIN_SEGMENT_SAMPLES} ({} m); {}",
+                    MIN_SEGMENT_SAMPLES as f64 * dx,
+                    lowest_band_needs(dx, n)
+                );
+            }
+            k.min(n)
         }
         None => {
             let quarter = (n / 4).max(64);
@@ -378,6 +463,14 @@ pub fn psd_analysis(p: &Profile, segment_m: Option<f64>) -> anyhow::Result<PsdAn
         });
     }
     if bands.is_empty() {
+        if segment_m.is_some() && seg < n && resolves_any(n, dx) {
+            bail!(
+                "--segment {} m is too short: its {:.1} m Welch segments resolve none of the ISO 8608 octave bands 0.011–2.83 cycles/m (a band needs {MIN_BINS} frequency bins); {}",
+                segment_m.unwrap_or_default(),
+                seg as f64 * dx,
+                lowest_band_needs(dx, n)
+            );
+        }
         bail!(
             "the profile ({:.1} m at {dx} m) resolves none of the ISO 8608 octave bands 0.011–2.83 cycles/m",
             p.length_m()

@@ -12,6 +12,9 @@
 //!   `distance`, `x`, `x_m`, `s_m`; `height_m`, `height`, `height_left_m`,
 //!   `left`, `z`, `z_m`, …; `height_right_m`, `right`, `z_right`, …, also with
 //!   `_mm`); unknown names fall back to the order distance, height, right;
+//! - at most three columns (a fourth field is an error), and a right-track
+//!   column needs a left one (a header naming only `height_right_m` is an
+//!   error, not a left track);
 //! - distance in m, strictly increasing; heights in m or mm
 //!   ([`HeightUnit`], declared in the preset; a header whose height column
 //!   ends in `_mm`/`_m` declares it too, and a contradiction is an error);
@@ -216,6 +219,15 @@ fn unit_suffix(name: &str) -> Option<HeightUnit> {
     }
 }
 
+/// A file has at most this many columns: distance, left height, right height.
+const MAX_COLUMNS: usize = 3;
+
+fn too_many(found: usize) -> String {
+    format!(
+        "too many columns: found {found}; at most {MAX_COLUMNS} are read (distance, left height, right height)"
+    )
+}
+
 /// Parse the text of a profile file (`shown_path` is used in messages).
 pub fn parse_tracks(
     text: &str,
@@ -233,6 +245,8 @@ pub fn parse_tracks(
     let mut sep: Option<Sep> = None;
     // column indices (0-based) of distance, left height, right height
     let mut cols: Option<(usize, usize, Option<usize>)> = None;
+    // number of columns (and what set it: the header or the first data row)
+    let mut width: Option<(usize, &str)> = None;
     let mut unit = height_unit;
     let mut xs: Vec<f64> = Vec::new();
     let mut hl: Vec<f64> = Vec::new();
@@ -273,6 +287,28 @@ pub fn parse_tracks(
                         "header has fewer than two columns (expected distance_m, height_m[, height_right_m])".into(),
                     ));
                 }
+                if let Some((_, c)) = fields.get(MAX_COLUMNS) {
+                    return Err(err(line_no, *c, too_many(fields.len())));
+                }
+                // a right-track column must not stand in for the left track
+                // (or the distance)
+                if let Some(ri) = r
+                    && (ri == l || ri == d)
+                {
+                    let what = if ri == l {
+                        "the left height: a right track needs a left one (give distance_m, height_m, height_right_m)"
+                    } else {
+                        "the distance (expected distance_m, height_m[, height_right_m])"
+                    };
+                    return Err(err(
+                        line_no,
+                        fields[ri].1,
+                        format!(
+                            "column `{}` names a right-track height but would be read as {what}",
+                            names[ri]
+                        ),
+                    ));
+                }
                 // unit declared by the header's height column
                 for idx in [Some(l), r].into_iter().flatten() {
                     if let Some(name) = names.get(idx)
@@ -296,11 +332,26 @@ pub fn parse_tracks(
                     }
                 }
                 cols = Some((d, l, r));
+                width = Some((names.len(), "the header"));
                 continue;
             }
         }
+        if let Some((_, c)) = fields.get(MAX_COLUMNS) {
+            return Err(err(line_no, *c, too_many(fields.len())));
+        }
         let (cd, cl, cr) =
             *cols.get_or_insert((0, 1, if fields.len() >= 3 { Some(2) } else { None }));
+        let (w, by) = *width.get_or_insert((fields.len(), "the first row"));
+        if let Some((_, c)) = fields.get(w) {
+            return Err(err(
+                line_no,
+                *c,
+                format!(
+                    "extra field: found {} fields but {by} has {w} columns",
+                    fields.len()
+                ),
+            ));
+        }
         let need = 1 + cd.max(cl).max(cr.unwrap_or(0));
         if fields.len() < need {
             let what = if cr.is_some() {
@@ -416,7 +467,22 @@ pub fn resample_to_grid(xs: &[f64], hs: &[f64]) -> Result<Profile, String> {
     Ok(Profile::new(xs[0], dmin, out))
 }
 
-/// Write `distance_m,height_m[,height_right_m]` CSV (heights in m).
+/// Decimal places of `x` in its shortest round-tripping form (`0.05` → 2).
+fn decimals(x: f64) -> usize {
+    let s = format!("{x}");
+    s.split_once('.').map(|(_, f)| f.len()).unwrap_or(0)
+}
+
+/// Distance of sample `i` of `p` as written by [`write_csv`]: `x0 + i·dx`
+/// with as many decimals as `x0` and `dx` have (at most 12), so without the
+/// float noise of the product (`0.3`, not `0.30000000000000004`).
+pub fn distance_text(p: &Profile, i: usize) -> String {
+    let d = decimals(p.dx_m).max(decimals(p.x0_m)).min(12);
+    format!("{:.d$}", p.x_at(i))
+}
+
+/// Write `distance_m,height_m[,height_right_m]` CSV (heights in m; distances
+/// by [`distance_text`]).
 pub fn write_csv(
     w: &mut dyn std::io::Write,
     left: &Profile,
@@ -429,7 +495,7 @@ pub fn write_csv(
         None => writeln!(out, "distance_m,height_m")?,
     }
     for (i, h) in left.heights_m.iter().enumerate() {
-        let x = left.x_at(i);
+        let x = distance_text(left, i);
         match right {
             Some(r) => writeln!(
                 out,

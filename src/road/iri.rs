@@ -77,6 +77,39 @@ pub fn transition(dx_m: f64) -> (Matrix4<f64>, Vector4<f64>) {
     (st, pr)
 }
 
+/// What the method needs of a profile `length_m` long sampled at `dx_m`
+/// and of the reporting segment `segment_m`: the profile at least the
+/// [`LEAD_IN_M`] lead-in (the initial slope is taken over it), the segment
+/// at least the [`BASE_M`] moving-average base and one sample spacing.
+/// `Err` says what is missing, in words for the user.
+pub fn check(length_m: f64, dx_m: f64, segment_m: f64) -> Result<(), String> {
+    if !(segment_m.is_finite() && segment_m > 0.0) {
+        return Err(format!(
+            "segment {segment_m} m: must be a positive length in m"
+        ));
+    }
+    // the lead-in is 11 m to the nearest sample
+    if length_m + 0.5 * dx_m < LEAD_IN_M {
+        return Err(format!(
+            "the profile is {} m long, shorter than the {LEAD_IN_M} m lead-in the IRI (ASTM E1926) needs for its initial slope; give a profile of at least {LEAD_IN_M} m",
+            round_um(length_m)
+        ));
+    }
+    let min_seg = BASE_M.max(dx_m);
+    if segment_m < min_seg {
+        return Err(format!(
+            "segment {segment_m} m is shorter than the IRI can report: at least {min_seg} m (the {} mm moving-average base of ASTM E1926 and the profile's {dx_m} m spacing)",
+            BASE_M * 1e3
+        ));
+    }
+    Ok(())
+}
+
+/// `x` rounded to 1 µm, for messages without float noise.
+fn round_um(x: f64) -> f64 {
+    (x * 1e6).round() / 1e6
+}
+
 /// IRI of a profile, and per segment (`None` = [`DEFAULT_SEGMENT_M`]). A
 /// profile shorter than the moving-average base gives 0 and no segments.
 pub fn iri(profile: &Profile, segment_m: Option<f64>) -> IriResult {
@@ -145,5 +178,19 @@ mod tests {
         let r = iri(&slope, None);
         assert!(r.iri_m_per_km.abs() < 1e-9, "{}", r.iri_m_per_km);
         assert_eq!(r.segments.len(), 10);
+    }
+
+    #[test]
+    fn check_refuses_short_profiles_and_segments() {
+        let e = check(3.0, 0.05, 100.0).unwrap_err();
+        assert!(e.contains("3 m long") && e.contains("11 m lead-in"), "{e}");
+        assert!(check(11.0, 0.05, 100.0).is_ok());
+        assert!(check(10.96, 0.1, 100.0).is_ok()); // 11 m to the nearest sample
+        let e = check(300.0, 0.05, 0.1).unwrap_err();
+        assert!(e.contains("at least 0.25 m"), "{e}");
+        let e = check(300.0, 0.5, 0.3).unwrap_err();
+        assert!(e.contains("at least 0.5 m"), "{e}");
+        assert!(check(300.0, 0.05, 0.25).is_ok());
+        assert!(check(300.0, 0.05, 0.0).is_err());
     }
 }

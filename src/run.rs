@@ -4,7 +4,7 @@
 use anyhow::Context;
 use serde_json::{Value, json};
 
-use crate::analysis::metrics::{self, Metrics};
+use crate::analysis::metrics::{self, Metrics, name_column};
 use crate::analysis::summary::{RunSummary, summarize};
 use crate::preset::Preset;
 use crate::road::Road;
@@ -238,14 +238,16 @@ impl RunResult {
             "  window        {:.2} – {:.2} s",
             s.window_s[0], s.window_s[1]
         );
-        let _ = writeln!(
-            o,
-            "\ntyres              static kN   RMS dyn kN     DLC    min kN    max kN    p2p kN   airborne"
+        let (w, header) = name_column(
+            "tyres              static kN   RMS dyn kN     DLC    min kN    max kN    p2p kN   airborne",
+            16,
+            s.tyres.iter().map(|t| t.name.as_str()),
         );
+        let _ = writeln!(o, "\n{header}");
         for t in &s.tyres {
             let _ = writeln!(
                 o,
-                "  {:<16} {:>9.2} {:>12.3} {:>7.4} {:>9.2} {:>9.2} {:>9.2} {:>9.2} %",
+                "  {:<w$} {:>9.2} {:>12.3} {:>7.4} {:>9.2} {:>9.2} {:>9.2} {:>9.2} %",
                 t.name,
                 t.static_n / 1e3,
                 t.rms_dynamic_n / 1e3,
@@ -256,22 +258,29 @@ impl RunResult {
                 100.0 * t.contact_loss_fraction
             );
         }
-        let _ = writeln!(o, "\nbodies             RMS accel m/s²   max |accel| m/s²");
+        let (w, header) = name_column(
+            "bodies             RMS accel m/s²   max |accel| m/s²",
+            16,
+            s.bodies.iter().map(|b| b.name.as_str()),
+        );
+        let _ = writeln!(o, "\n{header}");
         for b in &s.bodies {
             let _ = writeln!(
                 o,
-                "  {:<16} {:>15.4} {:>18.4}",
+                "  {:<w$} {:>15.4} {:>18.4}",
                 b.name, b.rms_accel_mps2, b.max_abs_accel_mps2
             );
         }
-        let _ = writeln!(
-            o,
-            "\ndampers            energy J   mean power W   RMS power W"
+        let (w, header) = name_column(
+            "dampers            energy J   mean power W   RMS power W",
+            16,
+            s.dampers.iter().map(|d| d.name.as_str()),
         );
+        let _ = writeln!(o, "\n{header}");
         for d in &s.dampers {
             let _ = writeln!(
                 o,
-                "  {:<16} {:>9.1} {:>14.2} {:>13.2}",
+                "  {:<w$} {:>9.1} {:>14.2} {:>13.2}",
                 d.name, d.energy_j, d.mean_power_w, d.rms_power_w
             );
         }

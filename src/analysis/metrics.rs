@@ -837,14 +837,42 @@ pub fn compute(
     reducer.finish()
 }
 
+/// The name column's width for a text table of `names` (at least `base`
+/// characters, as wide as the longest name), and the table's header line
+/// `header` (written for a column of `base`) widened to match.
+pub(crate) fn name_column<'a>(
+    header: &str,
+    base: usize,
+    names: impl IntoIterator<Item = &'a str>,
+) -> (usize, String) {
+    let w = names
+        .into_iter()
+        .map(|n| n.chars().count())
+        .max()
+        .unwrap_or(0)
+        .max(base);
+    // The header's columns start after the indent, the name and a space.
+    let split = header
+        .char_indices()
+        .nth(base + 3)
+        .map_or(header.len(), |(i, _)| i);
+    let (title, columns) = header.split_at(split);
+    (
+        w,
+        format!("{:<pad$}{columns}", title.trim_end(), pad = w + 3),
+    )
+}
+
 impl Metrics {
     pub fn to_text(&self) -> String {
         use std::fmt::Write;
         let mut o = String::new();
-        let _ = writeln!(
-            o,
-            "\nroad damage        DLC     damage ratio E[(F/F0)^4]   contact losses   P(peak > 1.5 F0)"
+        let (w, header) = name_column(
+            "road damage        DLC     damage ratio E[(F/F0)^4]   contact losses   P(peak > 1.5 F0)",
+            16,
+            self.damage.tyres.iter().map(|t| t.name.as_str()),
         );
+        let _ = writeln!(o, "\n{header}");
         for t in &self.damage.tyres {
             let ex = t
                 .exceedance
@@ -854,7 +882,7 @@ impl Metrics {
                 .unwrap_or(0.0);
             let _ = writeln!(
                 o,
-                "  {:<16} {:>6.4} {:>19.4} {:>16} ({:.3} s) {:>10.4}",
+                "  {:<w$} {:>6.4} {:>19.4} {:>16} ({:.3} s) {:>10.4}",
                 t.name, t.dlc, t.damage_ratio, t.contact_losses, t.contact_loss_time_s, ex
             );
         }
@@ -880,14 +908,16 @@ impl Metrics {
                 a.p95_ratio, a.max_ratio
             );
         }
-        let _ = writeln!(
-            o,
-            "\nenergy             J          mean W     kWh/km       c_r"
+        let (w, header) = name_column(
+            "energy             J          mean W     kWh/km       c_r",
+            16,
+            self.energy.items.iter().map(|i| i.name.as_str()),
         );
+        let _ = writeln!(o, "\n{header}");
         for i in &self.energy.items {
             let _ = writeln!(
                 o,
-                "  {:<16} {:>10.2} {:>10.3} {:>10.3e} {:>10.3e}",
+                "  {:<w$} {:>10.2} {:>10.3} {:>10.3e} {:>10.3e}",
                 i.name, i.energy_j, i.mean_power_w, i.kwh_per_km, i.c_r
             );
         }
@@ -896,17 +926,48 @@ impl Metrics {
             "  c_r,damp = {:.3e}, c_r,tyre = {:.3e} over {:.0} m",
             self.energy.c_r_damp, self.energy.c_r_tyre, self.energy.distance_m
         );
-        let _ = writeln!(
-            o,
-            "\ncomfort (ISO 2631-1 Wk)   a_w m/s²   VDV m/s^1.75   crest   label"
+        let (w, header) = name_column(
+            "comfort (ISO 2631-1 Wk)   a_w m/s²   VDV m/s^1.75   crest   label",
+            22,
+            self.comfort.iter().map(|c| c.name.as_str()),
         );
+        let _ = writeln!(o, "\n{header}");
         for c in &self.comfort {
             let _ = writeln!(
                 o,
-                "  {:<22} {:>9.4} {:>13.4} {:>7.2}   {}",
+                "  {:<w$} {:>9.4} {:>13.4} {:>7.2}   {}",
                 c.name, c.weighted_rms_mps2, c.vdv_mps175, c.crest_factor, c.label
             );
         }
         o
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::name_column;
+
+    /// A name longer than the column widens it, and the header's labels
+    /// move with the values: each label still ends where its values end.
+    #[test]
+    fn long_names_widen_the_name_column_and_its_header() {
+        let header = "bodies             RMS accel m/s²   max |accel| m/s²";
+        let row = |w: usize, name: &str| format!("  {name:<w$} {:>15.4} {:>18.4}", 1.0, 2.0);
+        let end_of = |s: &str, what: &str| s.find(what).unwrap() + what.len();
+        // Where the first label ends against where its values end.
+        let offset = |names: &[&str]| {
+            let (w, h) = name_column(header, 16, names.iter().copied());
+            assert_eq!(w, names.iter().map(|n| n.len()).max().unwrap().max(16));
+            assert!(h.starts_with("bodies "));
+            let r = row(w, names.last().unwrap());
+            let label_end = h[..end_of(&h, "m/s²")].chars().count() as i64;
+            label_end - r[..end_of(&r, "1.0000")].chars().count() as i64
+        };
+        assert_eq!(
+            offset(&["body"]),
+            offset(&["body", "front_right_wheel_of_the_trailer"])
+        );
+        // The shipped layout is unchanged for short names.
+        assert_eq!(name_column(header, 16, ["body"]).1, header);
     }
 }

@@ -93,7 +93,8 @@ pub fn modes_text(
     for a in rf {
         let z0 = a
             .damping_ratio_without_dampers
-            .map(|z| format!("{:.1} %", 100.0 * z))
+            // Rounded first, so that a rounding error below zero shows as 0.0.
+            .map(|z| format!("{:.1} %", (1000.0 * z).round() / 10.0 + 0.0))
             .unwrap_or_else(|| "–".into());
         let _ = writeln!(
             o,

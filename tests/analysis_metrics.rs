@@ -709,6 +709,22 @@ mod windowed_comfort {
             );
         }
     }
+
+    /// The MTVV's 1 s running RMS integrates the second before a window
+    /// too: over a half-second window of a steady sine (a whole period of
+    /// it) the MTVV is the a_w, not √½ of it (which the running RMS of the
+    /// window's samples alone gives), streamed and stored alike.
+    #[test]
+    fn mtvv_of_a_short_window_counts_the_second_before_it() {
+        for dt in [0.001, 0.005] {
+            let (streamed, _) = sprung_comfort(dt, "[59.5, 60]", Outputs::Summary);
+            let (stored, direct) = sprung_comfort(dt, "[59.5, 60]", Outputs::Full);
+            assert_eq!(streamed, stored, "{dt} s");
+            assert_eq!(stored.mtvv_mps2, direct.unwrap().mtvv_mps2, "{dt} s");
+            let ratio = stored.mtvv_mps2 / stored.weighted_rms_mps2;
+            assert!((ratio - 1.0).abs() < 0.005, "{dt} s: MTVV / a_w = {ratio}");
+        }
+    }
 }
 
 /// A one-side model (quarter and half cars, bus corners) stands for one

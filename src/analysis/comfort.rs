@@ -470,9 +470,9 @@ pub fn comfort_stats(accel_mps2: &[f64], fs_hz: f64, w: Weighting) -> ComfortSta
 /// [`comfort_stats`] of the samples after the first `lead_in` of
 /// `accel_mps2` (all of them when `lead_in` is 0): the weighting runs from
 /// rest at the record's start, through the lead-in, and the statistics —
-/// weighted and unweighted RMS, peak, VDV, running RMS (the weighted signal
-/// taken as zero before the lead-in's end) and duration — are of the rest
-/// alone. A metric window's figures, so the weighting's start-up transient
+/// weighted and unweighted RMS, peak, VDV, the MTVV (the largest running
+/// RMS at the rest's samples, which at its start integrates the lead-in's
+/// last second) and duration — are of the rest alone. A metric window's figures, so the weighting's start-up transient
 /// lies at the start of the run instead of the window's. Zeros when nothing
 /// is left after the lead-in.
 pub fn comfort_stats_after(
@@ -498,7 +498,12 @@ pub fn comfort_stats_after(
         rms: stats::rms(aw),
         peak: stats::max_abs(aw),
         vdv: vdv(aw, fs_hz),
-        mtvv: stats::max(&running_rms(aw, fs_hz, MTVV_INTEGRATION_S)),
+        // The running RMS integrates the second before the window too.
+        mtvv: stats::max(
+            running_rms(&weighted_all, fs_hz, MTVV_INTEGRATION_S)
+                .get(lead_in..)
+                .unwrap_or(&[]),
+        ),
     };
     let rms = if aw.is_empty() {
         0.0
@@ -566,7 +571,9 @@ pub struct ComfortAccumulator {
     /// the next one goes.
     recent: Vec<f64>,
     slot: usize,
+    /// Samples counted, and samples weighted (those warmed with them).
     n: usize,
+    seen: usize,
     sum_raw_sq: f64,
     sum_sq: f64,
     peak: f64,
@@ -598,6 +605,7 @@ impl ComfortAccumulator {
             recent: vec![0.0; window],
             slot: 0,
             n: 0,
+            seen: 0,
             sum_raw_sq: 0.0,
             sum_sq: 0.0,
             peak: 0.0,
@@ -615,28 +623,38 @@ impl ComfortAccumulator {
         self.sum_sq += v * v;
         self.peak = self.peak.max(v.abs());
         self.sum_fourth += (v * v) * (v * v);
+        self.run_window(v);
+        self.max_running_sq = self.max_running_sq.max(self.running_sq.max(0.0));
+        self.n += 1;
+    }
+
+    /// The running RMS's window moved on by the weighted sample `v`.
+    #[inline(always)]
+    fn run_window(&mut self, v: f64) {
         let window = self.recent.len();
         let slot = &mut self.recent[self.slot];
         self.running_sq += v * v;
-        if self.n >= window {
+        if self.seen >= window {
             self.running_sq -= *slot * *slot;
         }
         *slot = v;
-        self.max_running_sq = self.max_running_sq.max(self.running_sq.max(0.0));
         self.slot += 1;
         if self.slot == window {
             self.slot = 0;
         }
-        self.n += 1;
+        self.seen += 1;
     }
 
     /// One acceleration sample (m/s²) through the weighting only, counted
     /// in no statistic: a sample before the metric window, which the
     /// weighting has to see from the start of the record (those before the
-    /// first [`push`](Self::push)).
+    /// first [`push`](Self::push)). It enters the running RMS's window, so
+    /// that the MTVV at the metric window's start integrates the second
+    /// before it, as the weighted signal has it.
     #[inline]
     pub fn warm(&mut self, a: f64) {
-        self.weigh(a);
+        let v = self.weigh(a);
+        self.run_window(v);
     }
 
     /// The weighted value of `a`, the filter's state advanced.
@@ -677,7 +695,9 @@ pub struct ComfortPair {
     state: Vec<[[f64; 2]; 2]>,
     recent: Vec<[f64; 2]>,
     slot: usize,
+    /// Samples counted, and samples weighted (those warmed with them).
     n: usize,
+    seen: usize,
     sum_raw_sq: [f64; 2],
     sum_sq: [f64; 2],
     peak: [f64; 2],
@@ -701,6 +721,7 @@ impl ComfortPair {
             recent: vec![[0.0; 2]; one.recent.len()],
             slot: 0,
             n: 0,
+            seen: 0,
             sum_raw_sq: [0.0; 2],
             sum_sq: [0.0; 2],
             peak: [0.0; 2],
@@ -732,20 +753,40 @@ impl ComfortPair {
             let abs = _mm_andnot_pd(_mm_set1_pd(-0.0), v);
             _mm_storeu_pd(self.peak.as_mut_ptr(), _mm_max_pd(abs, load(&self.peak)));
             add(&mut self.sum_fourth, _mm_mul_pd(vv, vv));
+            let running = self.run_window(v, vv);
+            let positive = _mm_max_pd(running, _mm_setzero_pd());
+            let most = _mm_max_pd(positive, load(&self.max_running_sq));
+            _mm_storeu_pd(self.max_running_sq.as_mut_ptr(), most);
+        }
+        self.n += 1;
+    }
+
+    /// Both running RMS windows moved on by the weighted samples `v`
+    /// (`vv` = v²; `ComfortAccumulator::run_window`); their sums.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn run_window(
+        &mut self,
+        v: std::arch::x86_64::__m128d,
+        vv: std::arch::x86_64::__m128d,
+    ) -> std::arch::x86_64::__m128d {
+        use std::arch::x86_64::*;
+        // SAFETY: SSE2 is part of x86_64; the loads and stores are of
+        // [f64; 2] values.
+        unsafe {
+            let load = |x: &[f64; 2]| _mm_loadu_pd(x.as_ptr());
             let window = self.recent.len();
             let slot = &mut self.recent[self.slot];
             let mut running = _mm_add_pd(load(&self.running_sq), vv);
-            if self.n >= window {
+            if self.seen >= window {
                 let old = load(slot);
                 running = _mm_sub_pd(running, _mm_mul_pd(old, old));
             }
             _mm_storeu_pd(self.running_sq.as_mut_ptr(), running);
             _mm_storeu_pd(slot.as_mut_ptr(), v);
-            let positive = _mm_max_pd(running, _mm_setzero_pd());
-            let most = _mm_max_pd(positive, load(&self.max_running_sq));
-            _mm_storeu_pd(self.max_running_sq.as_mut_ptr(), most);
+            self.advance();
+            running
         }
-        self.advance();
     }
 
     /// Both lanes through the weighting (`ComfortAccumulator::weigh`).
@@ -780,8 +821,10 @@ impl ComfortPair {
     #[cfg(target_arch = "x86_64")]
     #[inline]
     pub fn warm(&mut self, a: [f64; 2]) {
+        use std::arch::x86_64::*;
         // SAFETY: SSE2 is part of x86_64; the load is of a [f64; 2].
-        self.weigh(unsafe { std::arch::x86_64::_mm_loadu_pd(a.as_ptr()) });
+        let v = self.weigh(unsafe { _mm_loadu_pd(a.as_ptr()) });
+        self.run_window(v, unsafe { _mm_mul_pd(v, v) });
     }
 
     /// Both lanes through the weighting (`ComfortAccumulator::weigh`).
@@ -802,7 +845,25 @@ impl ComfortPair {
     #[cfg(not(target_arch = "x86_64"))]
     #[inline]
     pub fn warm(&mut self, a: [f64; 2]) {
-        self.weigh(a);
+        let v = self.weigh(a);
+        self.run_window(v);
+    }
+
+    /// Both running RMS windows moved on by the weighted samples `v`
+    /// (`ComfortAccumulator::run_window`).
+    #[cfg(not(target_arch = "x86_64"))]
+    #[inline(always)]
+    fn run_window(&mut self, v: [f64; 2]) {
+        let window = self.recent.len();
+        let slot = &mut self.recent[self.slot];
+        for l in 0..2 {
+            self.running_sq[l] += v[l] * v[l];
+            if self.seen >= window {
+                self.running_sq[l] -= slot[l] * slot[l];
+            }
+            slot[l] = v[l];
+        }
+        self.advance();
     }
 
     /// One acceleration sample of each channel (m/s²).
@@ -810,21 +871,17 @@ impl ComfortPair {
     #[inline]
     pub fn push(&mut self, a: [f64; 2]) {
         let v = self.weigh(a);
-        let window = self.recent.len();
-        let slot = &mut self.recent[self.slot];
         for l in 0..2 {
             self.sum_raw_sq[l] += a[l] * a[l];
             self.sum_sq[l] += v[l] * v[l];
             self.peak[l] = self.peak[l].max(v[l].abs());
             self.sum_fourth[l] += (v[l] * v[l]) * (v[l] * v[l]);
-            self.running_sq[l] += v[l] * v[l];
-            if self.n >= window {
-                self.running_sq[l] -= slot[l] * slot[l];
-            }
-            slot[l] = v[l];
+        }
+        self.run_window(v);
+        for l in 0..2 {
             self.max_running_sq[l] = self.max_running_sq[l].max(self.running_sq[l].max(0.0));
         }
-        self.advance();
+        self.n += 1;
     }
 
     #[inline(always)]
@@ -833,7 +890,7 @@ impl ComfortPair {
         if self.slot == self.recent.len() {
             self.slot = 0;
         }
-        self.n += 1;
+        self.seen += 1;
     }
 
     /// Each channel's statistics, as [`ComfortAccumulator::finish`].
@@ -1053,8 +1110,13 @@ mod tests {
             assert_eq!(s.weighted_rms_mps2, stats::rms(aw), "{fs} Hz");
             assert_eq!(s.weighted_peak_mps2, stats::max_abs(aw));
             assert_eq!(s.vdv_mps175, vdv(aw, fs));
-            let mtvv = stats::max(&running_rms(aw, fs, MTVV_INTEGRATION_S));
-            assert_eq!(s.mtvv_mps2, mtvv);
+            // The running RMS over the whole weighted record, at the tail.
+            let running = running_rms(&weighted, fs, MTVV_INTEGRATION_S);
+            assert_eq!(s.mtvv_mps2, stats::max(&running[lead_in..]));
+            assert_ne!(
+                s.mtvv_mps2,
+                stats::max(&running_rms(aw, fs, MTVV_INTEGRATION_S))
+            );
             assert_eq!(s.rms_mps2, stats::rms(&accel[lead_in..]));
             assert_eq!(s.duration_s, (n - lead_in) as f64 / fs);
             // Not the rest weighted from rest at the lead-in's end.

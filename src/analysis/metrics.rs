@@ -2,8 +2,8 @@
 //! per damper with rolling-resistance contributions, and ISO 2631-1 comfort
 //! per body. Computed over the metric window; the comfort weighting (Wk)
 //! runs from the run's start, through the samples before the window, and
-//! only its statistics are of the window's samples (the running RMS of the
-//! MTVV taking the weighted signal as zero before the window).
+//! only its statistics are of the window's samples (the MTVV's 1 s running
+//! RMS at the window's start integrates the second before it).
 
 use serde::Serialize;
 

@@ -553,7 +553,7 @@ pub fn analyse(
                 term: t.letters(),
                 name: t.names(factor_names),
                 p: None,
-                reason: "saturated model: smallest effect pooled into error".into(),
+                reason: "saturated model: the smallest effect not inside a remaining interaction pooled into error".into(),
             });
             current = summarize(&model, factor_names, coded, ys)?;
         }

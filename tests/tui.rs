@@ -851,3 +851,25 @@ fn failed_terminal_input_quits() {
         rt.app.status
     );
 }
+
+/// A run that ends but is doubtful says why in the metrics panel: here a
+/// step above RK4's stability limit for the truck's wheel hop.
+#[test]
+fn doubtful_runs_are_flagged_in_the_metrics_panel() {
+    let mut rt = Runtime::new(
+        Path::new("presets/truck-full.toml"),
+        &["run.dt_s=0.05".into()],
+        false,
+    );
+    rt.app.show_timings = false;
+    assert!(rt.settle(WAIT));
+    assert!(rt.app.current.is_some(), "{:?}", rt.app.problems);
+    let screen = rt.render(160, 48);
+    assert!(
+        screen.contains("warning: run.dt_s = 0.05 s is above rk4's stability"),
+        "{screen}"
+    );
+    // A sound run shows none.
+    let mut rt = start(Path::new(PRESET), false);
+    assert!(!rt.render(160, 48).contains("warning:"));
+}

@@ -962,10 +962,20 @@ fn metrics_layout(fin: &Finished, width: usize) -> MetricsLayout {
             m.energy.kwh_per_km
         ),
     ];
-    let mut lines: Vec<Line<'static>> = pack(&totals, width)
-        .into_iter()
-        .map(|l| Line::from(l).dark_gray())
+    // What makes the run doubtful first (a step above the stability
+    // limit, an energy balance that does not close, a road too short).
+    let mut lines: Vec<Line<'static>> = fin
+        .result
+        .all_warnings(&fin.preset)
+        .iter()
+        .flat_map(|w| wrap(w, width, "  "))
+        .map(|l| Line::from(l).yellow())
         .collect();
+    lines.extend(
+        pack(&totals, width)
+            .into_iter()
+            .map(|l| Line::from(l).dark_gray()),
+    );
     let comfort: Vec<String> = m
         .comfort
         .iter()

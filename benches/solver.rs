@@ -88,10 +88,10 @@ fn bench(c: &mut Criterion) {
         |b| {
             let road = roadrig::run::build_road(&truck).unwrap();
             let sim = Simulation::new(&truck.model, &road, &truck.settings).unwrap();
-            let loads = &sim.equilibrium.tyre_loads_n;
+            let eq = &sim.equilibrium;
             b.iter(|| {
                 let road = roadrig::run::build_road(&truck).unwrap();
-                hand::full_truck(&truck, &road, loads)[0].0
+                hand::full_truck(&truck, &road, &eq.start_tyre_loads_n, &eq.tyre_loads_n)[0].0
             })
         },
     );

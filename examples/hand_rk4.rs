@@ -55,7 +55,8 @@ fn truck() -> anyhow::Result<()> {
     let road = roadrig::run::build_road(&p)?;
     // The static tyre loads from roadrig's statics (the loop starts there).
     let sim = roadrig::solve::Simulation::new(&p.model, &road, &p.settings)?;
-    let tyres = hand::full_truck(&p, &road, &sim.equilibrium.tyre_loads_n);
+    let eq = &sim.equilibrium;
+    let tyres = hand::full_truck(&p, &road, &eq.start_tyre_loads_n, &eq.tyre_loads_n);
     println!("{} RK4 steps", p.settings.steps());
     for (t, (mean, rms_dynamic)) in p.model.tyres.iter().zip(tyres) {
         println!(

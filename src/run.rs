@@ -195,6 +195,7 @@ impl RunResult {
             "window_s": s.window_s,
             "static_equilibrium": {
                 "tyre_loads_n": self.sim.equilibrium.tyre_loads_n,
+                "start_tyre_loads_n": self.sim.equilibrium.start_tyre_loads_n,
                 "dofs": self.sim.model.dofs.iter().zip(&self.sim.equilibrium.q).map(|(d, q)| json!({"name": d.name, "value": q, "unit": d.kind.unit()})).collect::<Vec<_>>(),
             },
             "tyres": s.tyres,

@@ -238,6 +238,63 @@ fn static_equilibrium_of_every_preset_has_zero_net_force() {
     }
 }
 
+/// A rigid body on four wheels is statically indeterminate: where its
+/// tracks differ at the start (the truck's right track is the left one
+/// 0.1 s later) the road warps it. The static loads that dynamic forces,
+/// DLC and damage are measured from are still the vehicle's own on a level
+/// road; only the start, at rest on the road, carries the warp. A quarter
+/// car has none: its start only shifts.
+#[test]
+fn static_loads_are_the_level_roads_and_the_start_carries_the_warp() {
+    let truck = Path::new("presets/truck-full.toml");
+    let on_road = load(truck, &["run.duration_s=1"], None);
+    let road = roadrig::run::build_road(&on_road).unwrap();
+    let sim = Simulation::new(&on_road.model, &road, &on_road.settings).unwrap();
+    let level = Simulation::new(&on_road.model, &Road::flat(), &on_road.settings).unwrap();
+    let eq = &sim.equilibrium;
+    let weight = on_road.model.vehicle_mass_kg() * on_road.model.gravity_mps2;
+    let mut warp: f64 = 0.0;
+    for i in 0..eq.tyre_loads_n.len() {
+        let (static_n, flat_n) = (eq.tyre_loads_n[i], level.equilibrium.tyre_loads_n[i]);
+        assert!(
+            (static_n - flat_n).abs() < 1e-9 * flat_n,
+            "tyre {i}: static {static_n} N, on a level road {flat_n} N"
+        );
+        warp = warp.max((eq.start_tyre_loads_n[i] - static_n).abs());
+    }
+    // The class B road's first heights differ by millimetres between the
+    // tracks: a warp of about 200 N (the hand calculation's figure).
+    assert!(warp > 100.0, "start loads warped by {warp} N");
+    let start: f64 = eq.start_tyre_loads_n.iter().sum();
+    assert!(
+        (start - weight).abs() < 1e-9 * weight,
+        "start loads {start} N"
+    );
+    // What a run reports as each tyre's static load.
+    let run = roadrig::run::execute(&on_road).unwrap_or_else(|e| panic!("{}", e.error));
+    for (t, flat_n) in run
+        .summary
+        .tyres
+        .iter()
+        .zip(&level.equilibrium.tyre_loads_n)
+    {
+        assert_eq!(t.static_n, *flat_n, "{}", t.name);
+    }
+
+    let quarter = Path::new("presets/truck-quarter-cabin.toml");
+    let p = load(quarter, &["run.duration_s=1"], None);
+    let road = roadrig::run::build_road(&p).unwrap();
+    let eq = Simulation::new(&p.model, &road, &p.settings)
+        .unwrap()
+        .equilibrium;
+    for (start, static_n) in eq.start_tyre_loads_n.iter().zip(&eq.tyre_loads_n) {
+        assert!(
+            (start - static_n).abs() < 1e-9 * static_n,
+            "{start} N vs {static_n} N"
+        );
+    }
+}
+
 #[test]
 fn energy_balance_holds_on_every_preset_over_a_bump_and_a_rough_road() {
     for p in shipped_presets() {

@@ -26,11 +26,11 @@ fn full_truck_matches_the_hand_written_loop() {
     )
     .unwrap();
     let road = roadrig::run::build_road(&p).unwrap();
-    let loads = Simulation::new(&p.model, &road, &p.settings)
+    let eq = Simulation::new(&p.model, &road, &p.settings)
         .unwrap()
-        .equilibrium
-        .tyre_loads_n;
-    let hand = hand::full_truck(&p, &road, &loads);
+        .equilibrium;
+    let loads = &eq.tyre_loads_n;
+    let hand = hand::full_truck(&p, &road, &eq.start_tyre_loads_n, loads);
     let run = roadrig::run::execute(&p).unwrap_or_else(|e| panic!("{}", e.error));
     for (i, t) in run.summary.tyres.iter().enumerate() {
         let (mean, rms_dynamic) = hand[i];

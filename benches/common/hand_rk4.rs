@@ -80,7 +80,8 @@ pub struct TruckCorner<'a> {
     pub damper: &'a DamperLaw,
     pub tyre_npm: f64,
     pub tyre_nspm: f64,
-    pub static_n: f64,
+    /// The tyre's load at rest at the start, N.
+    pub start_n: f64,
     pub track: &'a Track,
     pub lag_m: f64,
 }
@@ -107,7 +108,7 @@ pub fn full_truck_loop(
     let h0: [f64; 4] = std::array::from_fn(|i| c[i].track.eval(-c[i].lag_m).0);
     let tyre_force = |t: f64, y: &State, i: usize| {
         let (h, s) = c[i].track.eval(v * t - c[i].lag_m);
-        let f = c[i].static_n
+        let f = c[i].start_n
             + c[i].tyre_npm * (h - h0[i] - y[3 + i])
             + c[i].tyre_nspm * (v * s - y[10 + i]);
         f.max(0.0)
@@ -123,7 +124,7 @@ pub fn full_truck_loop(
             heave -= up;
             pitch -= c.x_m * up;
             roll -= c.y_m * up;
-            d[10 + i] = (up + tyre_force(t, y, i) - c.static_n) / c.wheel_kg;
+            d[10 + i] = (up + tyre_force(t, y, i) - c.start_n) / c.wheel_kg;
         }
         d[7] = heave / mass_kg;
         d[8] = pitch / pitch_kgm2;
@@ -158,10 +159,11 @@ pub fn full_truck_loop(
 
 /// [`full_truck_loop`] for the full truck of preset `p` (`truck-full.toml`:
 /// the body, then four wheels; spring, damper and tyre `i` at wheel `i`)
-/// on `road`, with the static tyre loads `static_n` (roadrig's statics),
-/// over the preset's whole run: each tyre's mean force and rms dynamic
-/// force (N), as roadrig reports them.
-pub fn full_truck(p: &Preset, road: &Road, static_n: &[f64]) -> [(f64, f64); 4] {
+/// on `road`, starting at rest with the tyre loads `start_n` (roadrig's
+/// statics) over the preset's whole run: each tyre's mean force and rms
+/// dynamic force about the static load `static_n` (N), as roadrig reports
+/// them.
+pub fn full_truck(p: &Preset, road: &Road, start_n: &[f64], static_n: &[f64]) -> [(f64, f64); 4] {
     let (m, set) = (&p.model, &p.settings);
     let body = &m.bodies[0];
     let corner = |i: usize| {
@@ -177,7 +179,7 @@ pub fn full_truck(p: &Preset, road: &Road, static_n: &[f64]) -> [(f64, f64); 4] 
             damper: &m.dampers[i].law,
             tyre_npm: tyre.stiffness_npm,
             tyre_nspm: tyre.damping_nspm,
-            static_n: static_n[i],
+            start_n: start_n[i],
             track: match tyre.side {
                 Side::Left => &road.left,
                 Side::Right => &road.right,

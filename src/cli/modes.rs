@@ -55,11 +55,25 @@ pub fn modes_text(
     modes: &[Mode],
     rf: &[AxleFriendliness],
     lin: Linearisation,
+    table_speed_mps: Option<f64>,
 ) -> String {
     let mut o = String::new();
+    // A tabulated damper has no coefficient: its secant slopes stand in.
+    let tables = match (table_speed_mps, lin) {
+        (None, _) => String::new(),
+        (Some(v), Linearisation::Mean) => format!(
+            "; tabulated ones with the mean of their secant slopes at ±{v} m/s (run.linearisation_speed_mps)"
+        ),
+        (Some(v), Linearisation::Compression) => format!(
+            "; tabulated ones with their secant slope at −{v} m/s (run.linearisation_speed_mps)"
+        ),
+        (Some(v), Linearisation::Extension) => format!(
+            "; tabulated ones with their secant slope at +{v} m/s (run.linearisation_speed_mps)"
+        ),
+    };
     let _ = writeln!(
         o,
-        "{title}: {} modes (dampers linearised with the {lin} coefficient)",
+        "{title}: {} modes (dampers linearised with the {lin} coefficient{tables})",
         modes.len()
     );
     let _ = writeln!(
@@ -151,11 +165,26 @@ pub fn run(args: ModesArgs) -> anyhow::Result<()> {
                 "preset": preset.name,
                 "preset_file": preset.path.display().to_string(),
                 "linearisation": args.linearisation.name(),
+                "linearisation_speed_mps": opts.damper_speed_mps,
                 "modes": modes,
                 "road_friendliness": rf,
             });
             write_target(target, &serde_json::to_string_pretty(&v)?)
         }
-        None => print_stdout(&modes_text(&preset.name, &modes, &rf, args.linearisation)),
+        None => {
+            let tables = preset
+                .model
+                .dampers
+                .iter()
+                .any(|d| matches!(d.law, crate::model::DamperLaw::Table { .. }));
+            let speed = tables.then_some(opts.damper_speed_mps);
+            print_stdout(&modes_text(
+                &preset.name,
+                &modes,
+                &rf,
+                args.linearisation,
+                speed,
+            ))
+        }
     }
 }

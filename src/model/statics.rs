@@ -1,4 +1,5 @@
-//! Static equilibrium: where a run starts, at rest on the road.
+//! Static equilibrium: the vehicle's own on a level road, and where a run
+//! starts, at rest on the road.
 //!
 //! Newton's method on the static forces (springs, tyres in contact, gravity),
 //! with the nonlinear elements: bump/rebound stops get their engagement
@@ -15,8 +16,14 @@ use super::{Model, SpringLaw};
 pub struct Equilibrium {
     /// Static displacements (m, rad) of every DOF.
     pub q: Vec<f64>,
-    /// Static tyre loads (N), in tyre order.
+    /// Static tyre loads (N), in tyre order: the vehicle's own, on a level
+    /// road (see [`at_rest_on`]).
     pub tyre_loads_n: Vec<f64>,
+    /// Tyre loads (N) at `q` on the road's heights there: the same as
+    /// `tyre_loads_n` unless the vehicle stands on more tyres than its
+    /// bodies can level (a rigid body on four wheels whose tracks differ
+    /// at the start is warped by the road).
+    pub start_tyre_loads_n: Vec<f64>,
     /// Static spring tensions (N), in spring order.
     pub spring_tensions_n: Vec<f64>,
     /// Largest remaining generalised force, N (or N m).
@@ -199,7 +206,32 @@ pub fn equilibrium(model: &mut Model, inputs: &[TyreInput]) -> Result<Equilibriu
             *rebound_at_m = d + *rebound_clearance_m;
         }
     }
-    let (q, residual) = newton(model, &q, inputs)?;
+    settle(model, &q, inputs)
+}
+
+/// The vehicle at rest on the road heights `inputs` under its tyres, with
+/// the stops and air springs as [`equilibrium`] resolved them on a level
+/// road (`level`, whose tyre loads stay the static loads: a run's dynamic
+/// forces, DLC and damage are measured from them). For a vehicle whose
+/// bodies can level themselves on its tyres (a quarter or half car) the
+/// start only shifts, and its loads are the level ones; a rigid body on
+/// four wheels over tracks that differ at the start is warped by the road,
+/// and its start loads differ by the warp.
+pub fn at_rest_on(
+    model: &Model,
+    level: &Equilibrium,
+    inputs: &[TyreInput],
+) -> Result<Equilibrium, StaticsError> {
+    let start = settle(model, &level.q, inputs)?;
+    Ok(Equilibrium {
+        tyre_loads_n: level.tyre_loads_n.clone(),
+        ..start
+    })
+}
+
+/// Newton from `q` to rest on `inputs`, with the model's laws as they are.
+fn settle(model: &Model, q: &[f64], inputs: &[TyreInput]) -> Result<Equilibrium, StaticsError> {
+    let (q, residual) = newton(model, q, inputs)?;
     let mut tyre_loads_n = Vec::new();
     for (i, t) in model.tyres.iter().enumerate() {
         let zs = t.pavement.as_ref().map_or(0.0, |p| p.value(&q));
@@ -216,6 +248,7 @@ pub fn equilibrium(model: &mut Model, inputs: &[TyreInput]) -> Result<Equilibriu
         .collect();
     Ok(Equilibrium {
         q,
+        start_tyre_loads_n: tyre_loads_n.clone(),
         tyre_loads_n,
         spring_tensions_n,
         residual,

@@ -164,7 +164,11 @@ impl Simulation {
                 rate_mps: 0.0,
             })
             .collect();
-        let equilibrium = statics::equilibrium(&mut model, &inputs0)?;
+        // The stops, the air springs and the static tyre loads are the
+        // vehicle's on a level road; the run starts at rest on its road.
+        let level = vec![TyreInput::default(); model.tyres.len()];
+        let level = statics::equilibrium(&mut model, &level)?;
+        let equilibrium = statics::at_rest_on(&model, &level, &inputs0)?;
         let lin = linearise(&model, &equilibrium, 0.1);
         let rate = lin.stiffest_rate();
         let (omegas, shapes) = lin.undamped_modes();

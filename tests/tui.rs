@@ -873,3 +873,102 @@ fn doubtful_runs_are_flagged_in_the_metrics_panel() {
     let mut rt = start(Path::new(PRESET), false);
     assert!(!rt.render(160, 48).contains("warning:"));
 }
+
+/// The edit box starts with the exact value; typing replaces it, an
+/// unchanged Enter changes nothing, `_` groups digits as in TOML, and a
+/// value too large for a TOML integer is still a number to the preset.
+#[test]
+fn typing_replaces_the_value_and_an_unchanged_enter_is_no_edit() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = temp_copy(dir.path());
+    let text = std::fs::read_to_string(&path).unwrap();
+    // A value that the list rounds for display (5 significant digits).
+    let text = text.replacen("mass_kg = 650", "mass_kg = 650.123456", 1);
+    std::fs::write(&path, text).unwrap();
+    let mut rt = start(&path, false);
+    select(&mut rt, "vehicle.bodies.cabin.mass_kg");
+    assert_eq!(mass(&rt, "cabin"), 650.123456);
+    // Enter, Enter: the exact value comes back, no edit, no run.
+    press(&mut rt, KeyCode::Enter);
+    assert_eq!(
+        rt.app.mode,
+        roadrig::tui::app::Mode::Editing("650.123456".into())
+    );
+    press(&mut rt, KeyCode::Enter);
+    assert!(rt.app.edits.is_empty(), "{:?}", rt.app.edits);
+    assert!(rt.app.status.contains("unchanged"), "{}", rt.app.status);
+    // Typing replaces the value shown.
+    press(&mut rt, KeyCode::Enter);
+    for c in "7_00".chars() {
+        press(&mut rt, KeyCode::Char(c));
+    }
+    press(&mut rt, KeyCode::Enter);
+    assert!(rt.settle(WAIT));
+    assert_eq!(mass(&rt, "cabin"), 700.0, "{:?}", rt.app.problems);
+    // Backspace edits the value instead: 700 → 70 → 705.
+    press(&mut rt, KeyCode::Enter);
+    press(&mut rt, KeyCode::Backspace);
+    press(&mut rt, KeyCode::Char('5'));
+    press(&mut rt, KeyCode::Enter);
+    assert!(rt.settle(WAIT));
+    assert_eq!(mass(&rt, "cabin"), 705.0);
+    // 1e30 kg: the preset's own check, not "expected a number".
+    press(&mut rt, KeyCode::Enter);
+    for c in "1e30".chars() {
+        press(&mut rt, KeyCode::Char(c));
+    }
+    press(&mut rt, KeyCode::Enter);
+    assert!(rt.settle(WAIT));
+    let problems = rt.app.problems.join("\n");
+    assert!(!problems.contains("expected a number"), "{problems}");
+    assert_eq!(rt.app.edits["vehicle.bodies.cabin.mass_kg"], 1e30);
+}
+
+/// `tui --set` takes what `run --set` takes: values that are not numbers
+/// of the file's parameters go to every run as they are (and are shown),
+/// bad ones are reported like the preset's own errors.
+#[test]
+fn set_overrides_that_are_not_numbers_apply_as_in_run() {
+    let set = ["road.class=D".to_string()];
+    let mut rt = Runtime::new(Path::new(PRESET), &set, false);
+    rt.app.show_timings = false;
+    assert!(rt.settle(WAIT));
+    let fin = rt.app.current.as_ref().expect("the run with class D");
+    assert!(
+        fin.result.road.label.contains("class D"),
+        "{}",
+        fin.result.road.label
+    );
+    assert!(rt.render(120, 40).contains("--set road.class=D"));
+    assert!(rt.app.overrides().contains(&"road.class=D".to_string()));
+
+    // A misspelt key: an error and no model, said as such.
+    let set = ["vehicle.bodies.cabin.mas_kg=700".to_string()];
+    let mut rt = Runtime::new(Path::new(PRESET), &set, false);
+    rt.app.show_timings = false;
+    assert!(rt.settle(WAIT));
+    assert!(rt.app.current.is_none());
+    assert!(
+        rt.app.problems.join("\n").contains("mas_kg"),
+        "{:?}",
+        rt.app.problems
+    );
+    let screen = rt.render(120, 40);
+    assert!(screen.contains("no model yet"), "{screen}");
+    assert!(!screen.contains("last good model kept"), "{screen}");
+    assert!(!screen.contains("running the first simulation"), "{screen}");
+}
+
+/// Ctrl-C quits from every mode, as the help says.
+#[test]
+fn ctrl_c_quits_while_typing_picking_or_asked() {
+    use ratatui::crossterm::event::{KeyEvent, KeyModifiers};
+    let ctrl_c = || Event::Key(KeyEvent::new(KeyCode::Char('c'), KeyModifiers::CONTROL));
+    for first in [KeyCode::Enter, KeyCode::Char('p'), KeyCode::Char('?')] {
+        let mut rt = start(Path::new(PRESET), false);
+        press(&mut rt, first);
+        assert_ne!(rt.app.mode, roadrig::tui::app::Mode::Normal);
+        rt.handle(ctrl_c());
+        assert!(rt.app.quit, "after {first:?}");
+    }
+}

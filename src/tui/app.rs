@@ -80,6 +80,14 @@ pub struct App {
     pub params: Vec<Param>,
     /// The user's edits, key → value; applied as `--set` overrides.
     pub edits: BTreeMap<String, f64>,
+    /// The command line's `--set` overrides that are not numbers of the
+    /// file's parameters (`road.class=D`, a key the file lacks, …): applied
+    /// to every run before the edits, as `run --set` applies them, and
+    /// saved with them; dropped when another preset is opened.
+    pub fixed_set: Vec<String>,
+    /// The edit box still holds the value it started with: the first
+    /// character typed replaces it (Backspace edits it instead).
+    pub edit_fresh: bool,
     pub selected: usize,
     pub view: View,
     pub mode: Mode,
@@ -124,6 +132,8 @@ impl App {
             presets_dir,
             params: Vec::new(),
             edits: BTreeMap::new(),
+            fixed_set: Vec::new(),
+            edit_fresh: false,
             selected: 0,
             view: View::Time,
             mode: Mode::Normal,
@@ -146,10 +156,20 @@ impl App {
         };
         app.reload_params();
         for s in initial_set {
-            if let Some((k, v)) = s.split_once('=')
-                && let Ok(x) = v.trim().parse::<f64>()
-            {
-                app.edits.insert(k.trim().to_string(), x);
+            // A number for one of the file's parameters is an edit (the
+            // arrows and `r` work on it); anything else goes to every run
+            // as it is, and the preset's checks report what is wrong with
+            // it. (A file that does not parse yet has no parameters.)
+            let edit = s.split_once('=').and_then(|(k, v)| {
+                let k = k.trim();
+                let known = app.params.is_empty() || app.params.iter().any(|p| p.key == k);
+                params::parse_typed(v).filter(|_| known).map(|x| (k, x))
+            });
+            match edit {
+                Some((k, x)) => {
+                    app.edits.insert(k.to_string(), x);
+                }
+                None => app.fixed_set.push(s.clone()),
             }
         }
         let req = app.request(RunReason::Start);
@@ -179,10 +199,11 @@ impl App {
                 .map(|p| p.is_int)
                 .unwrap_or(false)
         };
-        self.edits
+        let edits = self
+            .edits
             .iter()
-            .map(|(k, v)| format!("{k}={}", params::format_value(*v, is_int(k))))
-            .collect()
+            .map(|(k, v)| format!("{k}={}", params::format_value(*v, is_int(k))));
+        self.fixed_set.iter().cloned().chain(edits).collect()
     }
 
     fn request(&mut self, reason: RunReason) -> RunRequest {
@@ -274,6 +295,7 @@ impl App {
                     // The new preset runs: only now does it replace the old one.
                     self.path = sw.path.clone();
                     self.edits.clear();
+                    self.fixed_set.clear();
                     self.selected = 0;
                     self.params.clear();
                     self.status = format!("switched to {}", file_name(&self.path));
@@ -323,8 +345,13 @@ impl App {
                     return self.switch_failed(sw);
                 }
                 self.problem_kind = Some(Problem::Invalid);
-                self.status = match request.reason {
-                    RunReason::Reload => "the file has errors: the last good model is kept".into(),
+                self.status = match (request.reason, self.current.is_some()) {
+                    (_, false) => {
+                        "the preset does not validate: no model yet, fix the errors".into()
+                    }
+                    (RunReason::Reload, true) => {
+                        "the file has errors: the last good model is kept".into()
+                    }
                     _ => "the preset does not validate: the last good model is kept".into(),
                 };
                 Action::None
@@ -335,7 +362,11 @@ impl App {
                     return self.switch_failed(sw);
                 }
                 self.problem_kind = Some(Problem::RunFailed);
-                self.status = "the run failed: the last good result is kept".into();
+                self.status = if self.current.is_some() {
+                    "the run failed: the last good result is kept".into()
+                } else {
+                    "the run failed: no result yet".into()
+                };
                 Action::None
             }
         }
@@ -353,6 +384,11 @@ impl App {
     }
 
     fn on_key(&mut self, key: KeyEvent) -> Action {
+        // Ctrl-C quits from every mode (typing, the picker, a question).
+        if key.code == KeyCode::Char('c') && key.modifiers.contains(KeyModifiers::CONTROL) {
+            self.mode = Mode::Normal;
+            return self.on_command(Command::Quit);
+        }
         match std::mem::replace(&mut self.mode, Mode::Normal) {
             Mode::Help => Action::None, // any key closes the overlay
             Mode::Editing(buffer) => self.on_edit_key(key, buffer),
@@ -426,7 +462,8 @@ impl App {
             Command::CoarseUp => return self.step_selected(0.1),
             Command::Edit => {
                 if let Some(p) = self.selected_param() {
-                    self.mode = Mode::Editing(params::display_value(self.value_of(p)));
+                    self.mode = Mode::Editing(params::edit_text(self.value_of(p)));
+                    self.edit_fresh = true;
                 }
             }
             Command::Reset => {
@@ -452,10 +489,10 @@ impl App {
                 }
             }
             Command::ToggleFrequency => {
-                self.view = if self.view == View::Time {
-                    View::Frequency
-                } else {
+                self.view = if self.view == View::Frequency {
                     View::Time
+                } else {
+                    View::Frequency
                 }
             }
             Command::Modes => {
@@ -479,7 +516,7 @@ impl App {
             }
             Command::SaveNew => self.save_new(),
             Command::SaveInPlace => {
-                if self.edits.is_empty() {
+                if self.overrides().is_empty() {
                     self.status = "nothing to save: no edits".into();
                 } else {
                     self.mode = Mode::ConfirmOverwrite;
@@ -504,6 +541,10 @@ impl App {
     }
 
     fn set_value(&mut self, p: &Param, value: f64) -> Action {
+        if value == self.value_of(p) {
+            self.status = format!("{} = {} (unchanged)", p.leaf, params::display_value(value));
+            return Action::None;
+        }
         if value == p.file_value {
             self.edits.remove(&p.key);
             self.status = format!(
@@ -528,11 +569,9 @@ impl App {
                 let Some(p) = self.selected_param().cloned() else {
                     return Action::None;
                 };
-                return match buffer.trim().parse::<f64>() {
-                    Ok(v) if v.is_finite() => {
-                        self.set_value(&p, if p.is_int { v.round() } else { v })
-                    }
-                    _ => {
+                return match params::parse_typed(&buffer) {
+                    Some(v) => self.set_value(&p, if p.is_int { v.round() } else { v }),
+                    None => {
                         self.status = format!("`{buffer}` is not a number");
                         self.mode = Mode::Editing(buffer);
                         Action::None
@@ -541,8 +580,14 @@ impl App {
             }
             KeyCode::Backspace => {
                 buffer.pop();
+                self.edit_fresh = false;
             }
-            KeyCode::Char(c) if c.is_ascii_digit() || "+-.eE_".contains(c) => buffer.push(c),
+            KeyCode::Char(c) if c.is_ascii_digit() || "+-.eE_".contains(c) => {
+                if std::mem::take(&mut self.edit_fresh) {
+                    buffer.clear();
+                }
+                buffer.push(c);
+            }
             _ => {}
         }
         self.mode = Mode::Editing(buffer);
@@ -626,7 +671,7 @@ impl App {
     }
 
     fn save_new(&mut self) {
-        if self.edits.is_empty() {
+        if self.overrides().is_empty() {
             self.status = "nothing to save: no edits".into();
             return;
         }

@@ -142,8 +142,29 @@ pub fn format_value(v: f64, is_int: bool) -> String {
         // Keep floats floats (`7500.0`) so the file's type does not change.
         format!("{v:.1}")
     } else {
-        format!("{v}")
+        // Shortest round trip; large and small ones with an exponent
+        // (`1e30`, which TOML reads as a float: `{v}` would write 31 digits,
+        // an integer too large for TOML).
+        format!("{v:?}")
     }
+}
+
+/// A value as the edit box starts with it: exact (the shortest text that
+/// reads back as the same number), not rounded for display.
+pub fn edit_text(v: f64) -> String {
+    let a = v.abs();
+    if a == 0.0 || (1e-4..1e15).contains(&a) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
+/// A typed value: a number, with `_` allowed between digits as in TOML
+/// (`3_000`).
+pub fn parse_typed(text: &str) -> Option<f64> {
+    let t = text.trim().replace('_', "");
+    t.parse::<f64>().ok().filter(|v| v.is_finite())
 }
 
 /// A value for display: compact, at most ~8 characters.

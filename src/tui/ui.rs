@@ -197,8 +197,15 @@ fn draw_title(app: &App, frame: &mut Frame, area: Rect) {
         tab("Frequency", app.view == View::Frequency),
         tab("Modes", app.view == View::Modes),
     ];
-    let edits = (!app.edits.is_empty())
-        .then(|| Span::from(format!("  {} edit(s)", app.edits.len())).yellow());
+    let mut counted = Vec::new();
+    if !app.edits.is_empty() {
+        counted.push(format!("{} edit(s)", app.edits.len()));
+    }
+    if !app.fixed_set.is_empty() {
+        counted.push(format!("--set {}", app.fixed_set.join(" ")));
+    }
+    let edits =
+        (!counted.is_empty()).then(|| Span::from(format!("  {}", counted.join(" · "))).yellow());
     let file = Span::from(format!("({})  ", file_name(&app.path))).dark_gray();
     let fixed: usize = badge.width()
         + tabs.iter().map(Span::width).sum::<usize>()
@@ -340,7 +347,8 @@ fn draw_road(app: &App, frame: &mut Frame, area: Rect) {
                 )),
             ]
         }
-        None => vec![Line::from("running…")],
+        None if app.problems.is_empty() => vec![Line::from("running…")],
+        None => vec![Line::from("no model yet")],
     };
     let width = area.width.saturating_sub(2) as usize;
     let lines: Vec<Line> = lines
@@ -483,7 +491,10 @@ fn draw_plot(frame: &mut Frame, area: Rect, plot: Plot) {
                 .labels(y_labels)
                 .style(Style::new().dark_gray()),
         )
-        .legend_position(Some(LegendPosition::TopRight));
+        .legend_position(Some(LegendPosition::TopRight))
+        // Ratatui hides a legend taller than a quarter of the chart: the
+        // full truck's four tyres need more.
+        .hidden_legend_constraints((Constraint::Ratio(1, 2), Constraint::Ratio(3, 4)));
     frame.render_widget(chart, area);
 }
 
@@ -566,10 +577,12 @@ fn time_series(fin: &Finished, which: usize) -> Vec<(String, Vec<f64>)> {
 
 fn draw_time(app: &App, frame: &mut Frame, area: Rect) {
     let Some(cur) = app.current.as_ref() else {
-        frame.render_widget(
-            Paragraph::new("running the first simulation…").block(Block::bordered()),
-            area,
-        );
+        let text = if app.problems.is_empty() {
+            "running the first simulation…"
+        } else {
+            "no model yet: fix the errors below (the file is watched)"
+        };
+        frame.render_widget(Paragraph::new(text).block(Block::bordered()), area);
         return;
     };
     let [top, bottom] = Layout::vertical([Constraint::Fill(1), Constraint::Fill(1)]).areas(area);
@@ -1103,10 +1116,14 @@ fn problem_lines(problems: &[String], width: usize, max_lines: usize) -> Vec<Str
 
 fn draw_problems(app: &App, frame: &mut Frame, area: Rect, lines: Vec<String>) {
     let title = match &app.problem_kind {
+        Some(Problem::RunFailed) if app.current.is_none() => {
+            " Run failed (no result yet) ".to_string()
+        }
         Some(Problem::RunFailed) => " Run failed (last good result shown) ".to_string(),
         Some(Problem::OpenFailed(name)) => {
             format!(" {name} does not open ({} kept) ", file_name(&app.path))
         }
+        _ if app.current.is_none() => " Preset errors (no good model yet) ".to_string(),
         _ => " Preset errors (last good model kept) ".to_string(),
     };
     let block = Block::bordered()

@@ -399,6 +399,19 @@ fn study_road(preset: &Preset) -> anyhow::Result<Road> {
     Ok(road)
 }
 
+/// Cut-offs for [`energy_band_sweep`]: positive, finite, ascending (Hz).
+pub fn check_cutoffs(cutoffs_hz: &[f64]) -> anyhow::Result<()> {
+    if cutoffs_hz.is_empty()
+        || cutoffs_hz.windows(2).any(|w| w[1] <= w[0])
+        || cutoffs_hz.iter().any(|f| !(*f > 0.0 && f.is_finite()))
+    {
+        anyhow::bail!(
+            "energy band cut-offs must be positive and ascending (Hz), e.g. 0.5,1,2,4,8,16"
+        );
+    }
+    Ok(())
+}
+
 /// The low-pass sweep of [B] 4.2.1: the share of the dissipated energy that
 /// comes from each band of the road's spectrum, by re-running `preset` on its
 /// road low-pass filtered at each of `cutoffs_hz` (temporal frequency at the
@@ -411,14 +424,7 @@ pub fn energy_band_sweep(
 ) -> anyhow::Result<Vec<crate::analysis::energy_bands::EnergyBand>> {
     use crate::analysis::energy_bands::{bands, low_pass_road};
     use rayon::prelude::*;
-    if cutoffs_hz.is_empty()
-        || cutoffs_hz.windows(2).any(|w| w[1] <= w[0])
-        || cutoffs_hz.iter().any(|f| !(*f > 0.0 && f.is_finite()))
-    {
-        anyhow::bail!(
-            "energy band cut-offs must be positive and ascending (Hz), e.g. 0.5,1,2,4,8,16"
-        );
-    }
+    check_cutoffs(cutoffs_hz)?;
     let set = &preset.settings;
     let dx = (set.speed_mps * set.dt_s).min(0.02);
     let length = road_length_m(preset);

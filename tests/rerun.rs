@@ -700,6 +700,23 @@ fn decimation_and_scene_rate() {
     assert_eq!(f[5].0, (out.time_s[15] * 1e9).round() as i64);
     let frames = d.rows("/scene/vehicle");
     assert!((250..=252).contains(&frames), "{frames}");
+
+    // Where the last sample is off the decimation's grid it is logged too:
+    // the plots reach the run's end.
+    write(
+        &path,
+        &out,
+        &RerunOptions {
+            scene_fps: 25.0,
+            decimate: 7,
+            f32: false,
+        },
+    );
+    let f = decode(&path).series("tyres.force.tyre_total");
+    assert_eq!(f.len(), n.div_ceil(7) + 1);
+    let last = f.last().unwrap();
+    assert_eq!(last.0, (out.time_s[n - 1] * 1e9).round() as i64);
+    assert_eq!(last.1, out.tyres[0].force_n[n - 1]);
 }
 
 #[test]
@@ -1224,4 +1241,46 @@ fn default_f32_recording_holds_the_f64_values_rounded_and_is_smaller() {
         size(&small),
         size(&full)
     );
+}
+
+/// A command refused for its options leaves an existing recording as it
+/// was (opening one truncates it), and a finished run says where it wrote.
+#[test]
+fn refused_options_leave_an_existing_recording_whole() {
+    let dir = tempfile::tempdir().unwrap();
+    let rrd = dir.path().join("kept.rrd");
+    let preset = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/presets/truck-quarter-cabin.toml"
+    );
+    let run = |extra: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+            .args(["run", preset, "--duration", "1", "--rrd"])
+            .arg(&rrd)
+            .args(extra)
+            .env("HOME", dir.path())
+            .output()
+            .unwrap()
+    };
+    let out = run(&[]);
+    assert!(out.status.success());
+    let said = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        said.contains(&format!("recording: {}", rrd.display())),
+        "{said}"
+    );
+    let before = std::fs::read(&rrd).unwrap();
+    for bad in [
+        &["--decimate", "0"][..],
+        &["--scene-fps", "0"],
+        &["--energy-bands=5,2"],
+    ] {
+        let out = run(bad);
+        assert!(!out.status.success(), "{bad:?} is refused");
+        assert_eq!(
+            std::fs::read(&rrd).unwrap(),
+            before,
+            "{bad:?} left it whole"
+        );
+    }
 }

@@ -164,11 +164,16 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     {
         check_writable(p)?;
     }
+    // Options are checked before a recording is opened: opening truncates
+    // the file, and a refused command must leave an existing one whole.
+    if !(args.scene_fps > 0.0 && args.scene_fps.is_finite()) || args.decimate == 0 {
+        anyhow::bail!("--scene-fps must be positive and --decimate at least 1");
+    }
+    if !args.energy_bands.is_empty() {
+        crate::run::check_cutoffs(&args.energy_bands)?;
+    }
     let mut recorder = crate::cli::record::open(rrd_target.as_deref(), &args.stream, &preset)?;
     if let Some(rec) = recorder.as_mut() {
-        if !(args.scene_fps > 0.0 && args.scene_fps.is_finite()) || args.decimate == 0 {
-            anyhow::bail!("--scene-fps must be positive and --decimate at least 1");
-        }
         rec.set_options(args.scene_fps, args.decimate, !args.rrd_f64);
     }
 
@@ -192,7 +197,10 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             }
             if let Some(rec) = recorder.as_mut() {
                 rec.log_partial(&preset, sim, road, out)?;
-                notes.push("the partial run is in the recording".into());
+                notes.push(match &rrd_target {
+                    Some(p) => format!("the partial run is in the recording {}", p.display()),
+                    None => "the partial run is in the recording".into(),
+                });
             }
         }
         if let Some(rec) = recorder.take() {
@@ -220,6 +228,10 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     if let Some(mut rec) = recorder.take() {
         rec.log_result(&preset, &res)?;
         rec.finish()?;
+        // Said once the file is complete.
+        if let (true, Some(p)) = (summary_shown, &rrd_target) {
+            println!("recording: {}", p.display());
+        }
     }
     Ok(())
 }
@@ -281,6 +293,7 @@ fn report(
         if let Some(p) = csv {
             println!("time histories: {}", p.display());
         }
+
         if let Some(j) = json {
             println!("result: {j}");
         }

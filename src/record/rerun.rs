@@ -884,7 +884,11 @@ fn log_all(
     }
     let field = ComponentIdentifier::try_new(SERIES_FIELD)
         .map_err(|e| anyhow!("component {SERIES_FIELD}: {e}"))?;
-    let idx: Vec<usize> = (0..n).step_by(opts.decimate.max(1)).collect();
+    let mut idx: Vec<usize> = (0..n).step_by(opts.decimate.max(1)).collect();
+    // The last sample too, so that the plots reach the run's end.
+    if idx.last() != Some(&(n - 1)) {
+        idx.push(n - 1);
+    }
     for (b, block) in idx.chunks(BLOCK_ROWS).enumerate() {
         if !groups.is_empty() {
             let columns = DynamicArchetype::new(SERIES_ARCHETYPE)

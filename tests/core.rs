@@ -428,6 +428,35 @@ fn bus_presets_have_both_load_cases_and_the_air_spring_follows_the_load() {
     );
 }
 
+/// `--set preset.load_case=NAME` (how a study varies the load) chooses
+/// the case as `--load-case NAME` does; the two disagreeing is an error.
+#[test]
+fn a_load_case_chosen_by_set_is_applied() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/bus-electric-rear.toml");
+    let mass = |set: &[&str], case: Option<&str>| {
+        let ov = Overrides {
+            set: set.iter().map(|s| s.to_string()).collect(),
+            road: None,
+            load_case: case.map(str::to_string),
+        };
+        preset::load(&p, &ov).map(|pr| (pr.load_case.clone(), pr.model.bodies[0].mass_kg))
+    };
+    let by_flag = mass(&[], Some("unladen")).unwrap();
+    let by_set = mass(&["preset.load_case=unladen"], None).unwrap();
+    let default = mass(&[], None).unwrap();
+    assert_eq!(by_set, by_flag);
+    assert_eq!(by_set.0.as_deref(), Some("unladen"));
+    assert!(
+        default.1 > by_set.1,
+        "laden {default:?} vs unladen {by_set:?}"
+    );
+    let both = mass(&["preset.load_case=unladen"], Some("laden")).unwrap_err();
+    assert!(
+        both.to_string().contains("choose different load cases"),
+        "{both}"
+    );
+}
+
 #[test]
 fn too_large_a_step_is_reported_with_time_state_and_cause() {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-quarter-cabin.toml");

@@ -124,7 +124,25 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset
         .and_then(|p| p.get("load_case"))
         .and_then(|v| v.as_str())
         .map(str::to_string);
-    let case = overrides.load_case.clone().or(default_case);
+    // `--set preset.load_case=NAME` (a study's factor, say) chooses the
+    // case as `--load-case NAME` does: the case's values are applied first,
+    // so that the other overrides can change them.
+    let set_case = overrides.set.iter().rev().find_map(|s| {
+        let (k, v) = s.split_once('=')?;
+        (k.trim() == "preset.load_case").then(|| {
+            parse_value(v.trim())
+                .as_str()
+                .map_or_else(|| v.trim().to_string(), str::to_string)
+        })
+    });
+    if let (Some(a), Some(b)) = (&overrides.load_case, &set_case)
+        && a != b
+    {
+        errors.push(ov_err(format!(
+            "--load-case {a} and --set preset.load_case={b} choose different load cases"
+        )));
+    }
+    let case = overrides.load_case.clone().or(set_case).or(default_case);
     let case_names: Vec<String> = doc
         .get("load_cases")
         .and_then(|t| t.as_table_like())

@@ -447,7 +447,14 @@ fn draw_plot(frame: &mut Frame, area: Rect, plot: Plot) {
             short(v)
         }
     };
-    let y_labels = vec![label(lo), label(0.5 * (lo + hi)), label(hi)];
+    // Ratatui spreads the labels over the graph's rows: with fewer than
+    // five, the middle one would land on the bottom row, over the lowest.
+    let graph_rows = area.height.saturating_sub(4);
+    let y_labels = if graph_rows >= 5 {
+        vec![label(lo), label(0.5 * (lo + hi)), label(hi)]
+    } else {
+        vec![label(lo), label(hi)]
+    };
     let mut datasets = Vec::new();
     // Previous run first so the current curves draw over it.
     let mut color = 0;
@@ -501,26 +508,36 @@ fn draw_plot(frame: &mut Frame, area: Rect, plot: Plot) {
 /// The chart gives each x label `graph width / number of labels` columns
 /// and cuts what does not fit (`30.00.0 s`): keep only the first and the
 /// last label when the middle ones would not fit.
-fn fit_x_labels(labels: Vec<String>, y_labels: &[String], width: u16) -> Vec<String> {
-    if labels.len() <= 2 {
-        return labels;
-    }
+fn fit_x_labels(mut labels: Vec<String>, y_labels: &[String], width: u16) -> Vec<String> {
     let first = labels.first().map_or(0, |l| width_of(l));
     let y_w = y_labels.iter().map(|l| width_of(l)).max().unwrap_or(0);
     // Borders, the y labels (or the first x label) and the y axis itself.
     let left = y_w.max(first.saturating_sub(1)).min(width as usize / 3);
     let graph = (width as usize).saturating_sub(2 + left + 1);
+    if labels.len() <= 2 {
+        // Two labels get half the graph each; the last one is cut from
+        // its left (`60.0 s` → `0 s`): without its unit, or none at all.
+        let fits = |l: &String| graph / 2 >= width_of(l);
+        if let Some(last) = labels.last_mut().filter(|l| !fits(l)) {
+            match last.split_once(' ') {
+                Some((number, _)) if graph / 2 >= width_of(number) => *last = number.to_string(),
+                _ => return Vec::new(),
+            }
+        }
+        return labels;
+    }
     let widest = labels[1..].iter().map(|l| width_of(l)).max().unwrap_or(0);
     if graph / labels.len() > widest {
         labels
     } else {
         let n = labels.len();
-        labels
+        let ends = labels
             .into_iter()
             .enumerate()
             .filter(|(i, _)| *i == 0 || *i == n - 1)
             .map(|(_, l)| l)
-            .collect()
+            .collect();
+        fit_x_labels(ends, y_labels, width)
     }
 }
 
@@ -1329,6 +1346,18 @@ fn draw_confirm(frame: &mut Frame, area: Rect, title: &str, text: &str) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A narrow chart's last x label is cut from its left by the chart
+    /// (`60.0 s` → `0 s`): it loses its unit first, then goes.
+    #[test]
+    fn narrow_x_labels_lose_the_unit_then_go() {
+        let labels = || vec!["0".to_string(), "30.0".to_string(), "60.0 s".to_string()];
+        let y = ["48.0".to_string()];
+        assert_eq!(fit_x_labels(labels(), &y, 60).len(), 3);
+        assert_eq!(fit_x_labels(labels(), &y, 24), vec!["0", "60.0 s"]);
+        assert_eq!(fit_x_labels(labels(), &y, 16), vec!["0", "60.0"]);
+        assert!(fit_x_labels(labels(), &y, 12).is_empty());
+    }
 
     #[test]
     fn wrapping() {

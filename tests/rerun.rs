@@ -607,22 +607,25 @@ fn file_roundtrip_matches_run_output() {
             .map(|(l, _)| l.as_str())
             .collect()
     };
-    assert_eq!(legends("Tyre forces"), ["tyre total", "tyre dynamic"]);
+    assert_eq!(legends("Tyre forces (N)"), ["tyre total", "tyre dynamic"]);
     assert_eq!(
-        views["Tyre forces"][0].1, ".tyres.force.tyre_total",
+        views["Tyre forces (N)"][0].1, ".tyres.force.tyre_total",
         "selector"
     );
     assert_eq!(
-        legends("Tyre deflection, road at wheels"),
+        legends("Tyre deflection, road at wheels (m)"),
         ["tyre deflection", "tyre road", "tyre effective road"]
     );
-    assert_eq!(legends("Body heave"), ["sprung.heave", "unsprung.heave"]);
     assert_eq!(
-        legends("Spring and damper forces"),
+        legends("Body heave (m)"),
+        ["sprung.heave", "unsprung.heave"]
+    );
+    assert_eq!(
+        legends("Spring and damper forces (N)"),
         ["suspension spring", "suspension damper"]
     );
     assert_eq!(
-        legends("Energy ledger"),
+        legends("Energy ledger (J)"),
         [
             "kinetic",
             "potential",
@@ -634,7 +637,10 @@ fn file_roundtrip_matches_run_output() {
             "tyre road work"
         ]
     );
-    assert!(!views.contains_key("Pitch"), "no pitch DOF, no pitch panel");
+    assert!(
+        !views.contains_key("Pitch (rad)"),
+        "no pitch DOF, no pitch panel"
+    );
 
     // Contact: first, last and every change.
     let c = &out.tyres[0].in_contact;
@@ -1047,7 +1053,7 @@ fn cli_rrd_matches_csv() {
     assert_eq!(fields.len(), 23, "{fields:?}");
     let views = d.check_views_plot_every_series();
     assert_eq!(
-        views["Tyre deflection, road at wheels"]
+        views["Tyre deflection, road at wheels (m)"]
             .iter()
             .map(|(l, _)| l.as_str())
             .collect::<Vec<_>>(),

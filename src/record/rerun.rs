@@ -1509,17 +1509,20 @@ fn blueprint(out: &RunOutput, groups: &[Group]) -> Blueprint {
             .collect::<Vec<_>>()
     };
     let motions: Vec<ContainerLike> = [
-        ts("Body heave", &g("bodies/heave/displacement")),
-        ts("Body heave velocity", &g("bodies/heave/velocity")),
-        ts("Body heave acceleration", &g("bodies/heave/acceleration")),
-        ts("Pitch", &g("bodies/pitch/displacement")),
+        ts("Body heave (m)", &g("bodies/heave/displacement")),
+        ts("Body heave velocity (m/s)", &g("bodies/heave/velocity")),
         ts(
-            "Pitch rate / acceleration",
+            "Body heave acceleration (m/s²)",
+            &g("bodies/heave/acceleration"),
+        ),
+        ts("Pitch (rad)", &g("bodies/pitch/displacement")),
+        ts(
+            "Pitch rate (rad/s) / acceleration (rad/s²)",
             &g2("bodies/pitch/velocity", "bodies/pitch/acceleration"),
         ),
-        ts("Roll", &g("bodies/roll/displacement")),
+        ts("Roll (rad)", &g("bodies/roll/displacement")),
         ts(
-            "Roll rate / acceleration",
+            "Roll rate (rad/s) / acceleration (rad/s²)",
             &g2("bodies/roll/velocity", "bodies/roll/acceleration"),
         ),
     ]
@@ -1527,32 +1530,32 @@ fn blueprint(out: &RunOutput, groups: &[Group]) -> Blueprint {
     .flatten()
     .collect();
     let contact: Option<ContainerLike> = (!out.tyres.is_empty()).then(|| {
-        TimeSeriesView::new("Tyre contact")
+        TimeSeriesView::new("Tyre contact (1 = on the road)")
             .with_origin("/")
             .with_contents(["+ /tyres/contact"])
             .into()
     });
     let tab_groups: Vec<Vec<ContainerLike>> = vec![
         [
-            ts("Tyre forces", &g("tyres/force")),
+            ts("Tyre forces (N)", &g("tyres/force")),
             contact,
-            ts("Tyre deflection, road at wheels", &g("tyres/vertical")),
+            ts("Tyre deflection, road at wheels (m)", &g("tyres/vertical")),
         ]
         .into_iter()
         .flatten()
         .collect(),
         motions,
         [
-            ts("Suspension travel", &g("suspension/travel")),
-            ts("Spring and damper forces", &g("suspension/force")),
-            ts("Damper velocities", &g("suspension/damper_velocity")),
+            ts("Suspension travel (m)", &g("suspension/travel")),
+            ts("Spring and damper forces (N)", &g("suspension/force")),
+            ts("Damper velocities (m/s)", &g("suspension/damper_velocity")),
         ]
         .into_iter()
         .flatten()
         .collect(),
         [
-            ts("Energy ledger", &g("energy/ledger")),
-            ts("Dissipated power", &g("energy/power")),
+            ts("Energy ledger (J)", &g("energy/ledger")),
+            ts("Dissipated power (W)", &g("energy/power")),
         ]
         .into_iter()
         .flatten()

@@ -222,21 +222,26 @@ impl Recording {
         sim: &Simulation,
         road: &Road,
         out: &RunOutput,
+        error: &str,
     ) -> anyhow::Result<()> {
         #[cfg(feature = "rerun")]
         {
-            let info = Self::info(
+            let mut info = Self::info(
                 preset,
                 sim,
                 road,
-                serde_json::json!({"failed": true}),
-                "The run failed part-way; this is what was simulated.".into(),
+                serde_json::json!({"failed": true, "error": error}),
+                format!(
+                    "The run failed part-way; this is what was simulated.\n\n```\n{error}\n```"
+                ),
             );
+            // The viewer's list of recordings tells it from a whole run.
+            info.preset = format!("{} (failed)", info.preset);
             self.inner
                 .log_run(&sim.model, road, out, &info, &self.options)?;
         }
         #[cfg(not(feature = "rerun"))]
-        let _ = (preset, sim, road, out);
+        let _ = (preset, sim, road, out, error);
         Ok(())
     }
 

@@ -196,7 +196,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
                 notes.push(format!("the partial time histories are in {}", p.display()));
             }
             if let Some(rec) = recorder.as_mut() {
-                rec.log_partial(&preset, sim, road, out)?;
+                rec.log_partial(&preset, sim, road, out, &format!("{:#}", failure.error))?;
                 notes.push(match &rrd_target {
                     Some(p) => format!("the partial run is in the recording {}", p.display()),
                     None => "the partial run is in the recording".into(),

@@ -266,9 +266,11 @@ fn save_keeps_comments_and_order() {
     press(&mut rt, KeyCode::Char('s'));
     let tuned = std::fs::read_to_string(dir.path().join("truck-tuned.toml")).unwrap();
     let original = std::fs::read_to_string(&path).unwrap();
+    let edited = original.replace("coefficient_nspm = 7500", "coefficient_nspm = 8250.0");
+    // The copy is named after its file: titles and recordings tell it apart.
     assert_eq!(
         tuned,
-        original.replace("coefficient_nspm = 7500", "coefficient_nspm = 8250.0")
+        edited.replace("name = \"truck-quarter-cabin\"", "name = \"truck-tuned\"")
     );
     assert!(tuned.contains("# [J]: static load"));
     assert_eq!(rt.app.status, "saved 1 edit(s) to truck-tuned.toml");
@@ -301,7 +303,7 @@ fn save_keeps_comments_and_order() {
     assert_eq!(std::fs::read_to_string(&path).unwrap(), original);
     press(&mut rt, KeyCode::Char('S'));
     press(&mut rt, KeyCode::Char('y'));
-    assert_eq!(std::fs::read_to_string(&path).unwrap(), tuned);
+    assert_eq!(std::fs::read_to_string(&path).unwrap(), edited);
     assert!(rt.app.edits.is_empty());
     // With no edits there is nothing to save, and no file is written.
     press(&mut rt, KeyCode::Char('s'));

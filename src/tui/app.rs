@@ -639,6 +639,13 @@ impl App {
 
     /// The file's text with the edits applied, comments and order kept.
     pub fn tuned_text(&self) -> Result<String, String> {
+        self.edited_text(None)
+    }
+
+    /// [`Self::tuned_text`], and with `[preset] name` set to `name` when
+    /// given (a tuned copy is told from its original in titles and
+    /// recordings).
+    fn edited_text(&self, name: Option<&str>) -> Result<String, String> {
         let text = std::fs::read_to_string(&self.path)
             .map_err(|e| format!("cannot read {}: {e}", self.path.display()))?;
         let mut doc: DocumentMut = text
@@ -647,6 +654,15 @@ impl App {
         for s in self.overrides() {
             let (k, v) = s.split_once('=').unwrap_or((&s, ""));
             preset::set_path(&mut doc, k, Item::Value(preset::parse_value(v)))?;
+        }
+        if let Some(name) = name
+            && let Some(p) = doc.get_mut("preset").and_then(|p| p.as_table_like_mut())
+            && let Some(old) = p.get_mut("name").and_then(|v| v.as_value_mut())
+        {
+            // The comment after the old name stays.
+            let decor = old.decor().clone();
+            *old = toml_edit::Value::from(name);
+            *old.decor_mut() = decor;
         }
         Ok(doc.to_string())
     }
@@ -676,7 +692,8 @@ impl App {
             return;
         }
         let target = self.tuned_path();
-        let written = self.tuned_text().and_then(|t| {
+        let stem = target.file_stem().map(|s| s.to_string_lossy().to_string());
+        let written = self.edited_text(stem.as_deref()).and_then(|t| {
             // create_new: never overwrite, even if the file appeared meanwhile.
             std::fs::OpenOptions::new()
                 .write(true)
@@ -740,6 +757,11 @@ impl App {
             rec.finish()
         });
         self.status = match result {
+            // What is recorded is what is on screen: the last good run.
+            Ok(()) if !self.problems.is_empty() => format!(
+                "recorded the last good run to {} (the edits since do not run)",
+                path.display()
+            ),
             Ok(()) => format!("recorded {}", path.display()),
             Err(e) => format!("record failed: {e:#}"),
         };

@@ -61,11 +61,27 @@ fn main() -> ExitCode {
             if diagnostics {
                 eprintln!("{e}");
             } else {
-                eprintln!("error: {e:#}");
+                eprintln!("error: {}", chain_text(&e));
             }
             ExitCode::FAILURE
         }
     }
+}
+
+/// The error and its causes, `: `-joined as `{:#}` does, without a cause
+/// that the message before it already says (a library's error that
+/// prints its source, then the source again).
+fn chain_text(e: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in e.chain().map(|c| c.to_string()) {
+        if text.is_empty() {
+            text = cause;
+        } else if !text.contains(&cause) {
+            text.push_str(": ");
+            text.push_str(&cause);
+        }
+    }
+    text
 }
 
 impl Cli {

@@ -781,6 +781,36 @@ fn several_runs_in_one_file_are_separate_recordings() {
     );
 }
 
+/// A recording is written to `FILE.rrd.partial` and renamed when it is
+/// complete: a command that stops before (Ctrl-C, a crash) leaves an
+/// existing `FILE.rrd` as it was and a file that says it is partial.
+#[test]
+fn a_recording_replaces_the_file_only_when_complete() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.rrd");
+    let partial = dir.path().join("run.rrd.partial");
+    let out = synthetic(&model(), 1_000, 1e-3, 10.0);
+    write(&path, &out, &RerunOptions::default());
+    let first = std::fs::read(&path).unwrap();
+    assert!(!partial.exists(), "renamed when complete");
+    // Interrupted: opened, logged, never finished.
+    let mut rec = Recorder::open(&RerunTarget::File(path.clone()), "x").unwrap();
+    rec.log_run(&model(), &road(), &out, &info(), &RerunOptions::default())
+        .unwrap();
+    assert!(partial.exists(), "written beside the file while it runs");
+    drop(rec);
+    assert!(partial.exists(), "an unfinished recording is not renamed");
+    assert_eq!(
+        std::fs::read(&path).unwrap(),
+        first,
+        "the old file is whole"
+    );
+    // The next complete recording replaces both.
+    write(&path, &out, &RerunOptions::default());
+    assert!(!partial.exists());
+    assert_eq!(decode(&path).rows(SERIES), 1_000);
+}
+
 #[test]
 fn unwritable_path_fails_in_open() {
     let dir = tempfile::tempdir().unwrap();

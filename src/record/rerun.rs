@@ -17,7 +17,7 @@
 //! millimetres travelled by the leading axle: Rerun timelines are integers).
 
 use std::borrow::Cow;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -152,6 +152,10 @@ pub struct Recorder {
     name: String,
     url: Option<String>,
     path: Option<PathBuf>,
+    /// Where a file is written until [`Recorder::finish`] renames it to
+    /// `path` (`FILE.rrd.partial`): an interrupted command leaves a file
+    /// that says it is partial, and an existing `FILE.rrd` whole.
+    partial: Option<PathBuf>,
     runs: usize,
     /// Keeps the web viewer's HTTP server alive (Serve).
     #[allow(dead_code)]
@@ -240,6 +244,7 @@ impl Recorder {
             name: recording_name.to_string(),
             url: None,
             path: None,
+            partial: None,
             runs: 0,
             keep_alive: None,
         };
@@ -251,11 +256,13 @@ impl Recorder {
                         path.display()
                     );
                 }
-                let sink = re_sdk::sink::FileSink::new(path.clone()).with_context(|| {
+                let partial = partial_path(path);
+                let sink = re_sdk::sink::FileSink::new(partial.clone()).with_context(|| {
                     format!("cannot write the Rerun recording {}", path.display())
                 })?;
                 rec.sink = Sink::Shared(Arc::new(sink));
                 rec.path = Some(path.clone());
+                rec.partial = Some(partial);
             }
             RerunTarget::Connect(addr) => {
                 let url = addr
@@ -454,12 +461,33 @@ impl Recorder {
                 .map_err(|e| anyhow!("writing the Rerun recording: {e}"))?;
         }
         let Recorder {
-            sink, keep_alive, ..
+            sink,
+            keep_alive,
+            path,
+            partial,
+            ..
         } = self;
         drop(sink); // FileSink: joins the writer thread, which writes the footer.
         drop(keep_alive);
+        if let (Some(path), Some(partial)) = (path, partial) {
+            std::fs::rename(&partial, &path).with_context(|| {
+                format!(
+                    "the recording is complete in {} but cannot be renamed to {}",
+                    partial.display(),
+                    path.display()
+                )
+            })?;
+        }
         Ok(())
     }
+}
+
+/// `FILE.rrd` → `FILE.rrd.partial`, in the same folder (so that the rename
+/// at the end is one step).
+fn partial_path(path: &Path) -> PathBuf {
+    let mut name = path.file_name().unwrap_or_default().to_os_string();
+    name.push(".partial");
+    path.with_file_name(name)
 }
 
 // ---------------------------------------------------------------------------

@@ -541,6 +541,31 @@ fn fit_x_labels(mut labels: Vec<String>, y_labels: &[String], width: u16) -> Vec
     }
 }
 
+/// The unit with the SI prefix (m, none, k, M) that puts `largest` at or
+/// above 1 (below 1000), and the factor that converts values to it.
+fn prefixed(unit: &str, largest: f64) -> (String, f64) {
+    let (prefix, factor) = match largest {
+        l if l >= 1e6 => ("M", 1e-6),
+        l if l >= 1e3 => ("k", 1e-3),
+        l if l >= 1.0 || l == 0.0 => ("", 1.0),
+        _ => ("m", 1e3),
+    };
+    (format!("{prefix}{unit}"), factor)
+}
+
+/// `v` in `unit` with the prefix that suits it, three significant digits:
+/// `3.05 kN`, `17.3 N`, `512 mJ`.
+fn with_prefix(v: f64, unit: &str) -> String {
+    let (unit, factor) = prefixed(unit, v.abs());
+    let x = v * factor;
+    let digits = match x.abs() {
+        a if a >= 100.0 => 0,
+        a if a >= 10.0 => 1,
+        _ => 2,
+    };
+    format!("{x:.digits$} {unit}")
+}
+
 fn short(v: f64) -> String {
     let a = v.abs();
     if a == 0.0 {
@@ -564,7 +589,7 @@ fn time_series(fin: &Finished, which: usize) -> Vec<(String, Vec<f64>)> {
         0 => out
             .tyres
             .iter()
-            .map(|t| (t.name.clone(), t.force_n.iter().map(|f| f / 1e3).collect()))
+            .map(|t| (t.name.clone(), t.force_n.clone()))
             .collect(),
         1 => out
             .dofs
@@ -582,12 +607,12 @@ fn time_series(fin: &Finished, which: usize) -> Vec<(String, Vec<f64>)> {
         2 => out
             .springs
             .iter()
-            .map(|s| (s.name.clone(), s.travel_m.iter().map(|m| m * 1e3).collect()))
+            .map(|s| (s.name.clone(), s.travel_m.clone()))
             .collect(),
         _ => out
             .dampers
             .iter()
-            .map(|d| (d.name.clone(), d.energy_j.iter().map(|e| e / 1e3).collect()))
+            .map(|d| (d.name.clone(), d.energy_j.clone()))
             .collect(),
     }
 }
@@ -605,11 +630,13 @@ fn draw_time(app: &App, frame: &mut Frame, area: Rect) {
     let [top, bottom] = Layout::vertical([Constraint::Fill(1), Constraint::Fill(1)]).areas(area);
     let [a, b] = Layout::horizontal([Constraint::Fill(1), Constraint::Fill(1)]).areas(top);
     let [c, d] = Layout::horizontal([Constraint::Fill(1), Constraint::Fill(1)]).areas(bottom);
+    // SI units, scaled per chart to what the current run's values need
+    // (a truck's tyre forces in kN, the normalised golden car's in N).
     let specs = [
-        ("Tyre force", "kN"),
-        ("Body acceleration", "m/s²"),
-        ("Suspension travel", "mm"),
-        ("Damper energy", "kJ"),
+        ("Tyre force", "N", true),
+        ("Body acceleration", "m/s²", false),
+        ("Suspension travel", "m", true),
+        ("Damper energy", "J", true),
     ];
     let t_end = cur
         .result
@@ -619,22 +646,36 @@ fn draw_time(app: &App, frame: &mut Frame, area: Rect) {
         .copied()
         .unwrap_or(1.0)
         .max(1e-9);
-    for (i, (cell, (title, unit))) in [a, b, c, d].into_iter().zip(specs).enumerate() {
+    for (i, (cell, (title, si_unit, scaled))) in [a, b, c, d].into_iter().zip(specs).enumerate() {
         let buckets = cell.width.saturating_sub(10).max(1) as usize * 2;
+        let current = time_series(cur, i);
+        let largest = current
+            .iter()
+            .flat_map(|(_, y)| y.iter())
+            .fold(
+                0.0_f64,
+                |m, v| if v.is_finite() { m.max(v.abs()) } else { m },
+            );
+        let (unit, factor) = if scaled {
+            prefixed(si_unit, largest)
+        } else {
+            (si_unit.to_string(), 1.0)
+        };
+        let scale = |y: Vec<f64>| -> Vec<f64> { y.into_iter().map(|v| v * factor).collect() };
         let mut curves = Vec::new();
         if let Some(prev) = app.previous.as_ref() {
             for (name, y) in time_series(prev, i) {
                 curves.push(Curve {
                     name,
-                    points: downsample(&prev.result.output.time_s, &y, buckets),
+                    points: downsample(&prev.result.output.time_s, &scale(y), buckets),
                     previous: true,
                 });
             }
         }
-        for (name, y) in time_series(cur, i) {
+        for (name, y) in current {
             curves.push(Curve {
                 name,
-                points: downsample(&cur.result.output.time_s, &y, buckets),
+                points: downsample(&cur.result.output.time_s, &scale(y), buckets),
                 previous: false,
             });
         }
@@ -648,7 +689,7 @@ fn draw_time(app: &App, frame: &mut Frame, area: Rect) {
             cell,
             Plot {
                 title,
-                unit,
+                unit: &unit,
                 curves,
                 x_bounds: [0.0, t_end],
                 x_labels,
@@ -900,7 +941,7 @@ fn metrics_layout(fin: &Finished, width: usize) -> MetricsLayout {
             header: "RMS dyn",
             cells: tyres
                 .iter()
-                .map(|t| format!("{:.2} kN", rms(&t.name, t.rms_dynamic_n) / 1e3))
+                .map(|t| with_prefix(rms(&t.name, t.rms_dynamic_n), "N"))
                 .collect(),
             drop_rank: 5,
         },
@@ -987,9 +1028,9 @@ fn metrics_layout(fin: &Finished, width: usize) -> MetricsLayout {
             m.energy.c_r_damp, m.energy.c_r_tyre
         ),
         format!(
-            "dissipated {:.2} kJ · {:.3} kWh/km",
-            m.energy.dissipated_j / 1e3,
-            m.energy.kwh_per_km
+            "dissipated {} · {}/km",
+            with_prefix(m.energy.dissipated_j, "J"),
+            with_prefix(m.energy.kwh_per_km * 1e3, "Wh"),
         ),
     ];
     // What makes the run doubtful first (a step above the stability
@@ -1357,6 +1398,19 @@ mod tests {
         assert_eq!(fit_x_labels(labels(), &y, 24), vec!["0", "60.0 s"]);
         assert_eq!(fit_x_labels(labels(), &y, 16), vec!["0", "60.0"]);
         assert!(fit_x_labels(labels(), &y, 12).is_empty());
+    }
+
+    /// Forces and energies carry the SI prefix their size needs: a truck's
+    /// tyre forces in kN, the normalised golden car's in N.
+    #[test]
+    fn values_carry_the_prefix_their_size_needs() {
+        assert_eq!(with_prefix(3040.4, "N"), "3.04 kN");
+        assert_eq!(with_prefix(1.397, "N"), "1.40 N");
+        assert_eq!(with_prefix(14876.9, "J"), "14.9 kJ");
+        assert_eq!(with_prefix(0.5123, "J"), "512 mJ");
+        assert_eq!(with_prefix(0.0, "W"), "0.00 W");
+        assert_eq!(prefixed("m", 0.0194), ("mm".to_string(), 1e3));
+        assert_eq!(prefixed("N", 80_700.0), ("kN".to_string(), 1e-3));
     }
 
     #[test]

@@ -509,6 +509,13 @@ fn name_modes(model: &Model, modes: &mut [Mode]) {
             }
             None => dof_mode_name(model, m.dominant_dof),
         };
+        // A real eigenvalue decays without oscillating: not a bounce or a
+        // hop in the usual sense, and named so.
+        let base = if m.eigenvalue_im == 0.0 {
+            format!("{base} (overdamped)")
+        } else {
+            base
+        };
         let count = match seen.iter_mut().find(|(n, _)| *n == base) {
             Some((_, c)) => {
                 *c += 1;
@@ -638,13 +645,22 @@ pub fn axle_bounce_mode<'a>(
             / pts.len() as f64;
         if e > 0.0 { z.norm_sqr() / e } else { 0.0 }
     };
-    let pick = |roles: &[BodyRole]| {
+    // An oscillating mode first: a heavily damped suspension also has
+    // real (overdamped) roots dominated by the body, which are no bounce.
+    let pick = |roles: &[BodyRole], oscillating: bool| {
         modes
             .iter()
-            .filter(|m| roles.contains(&role(m)))
+            .filter(|m| roles.contains(&role(m)) && (m.eigenvalue_im > 0.0) == oscillating)
             .max_by(|a, b| score(a).total_cmp(&score(b)))
     };
-    pick(&[BodyRole::Sprung]).or_else(|| pick(&[BodyRole::Sprung, BodyRole::Cabin]))
+    let (sprung, with_cabin) = (
+        &[BodyRole::Sprung][..],
+        &[BodyRole::Sprung, BodyRole::Cabin][..],
+    );
+    pick(sprung, true)
+        .or_else(|| pick(with_cabin, true))
+        .or_else(|| pick(sprung, false))
+        .or_else(|| pick(with_cabin, false))
 }
 
 /// The road-friendliness check of EU Directive 96/53/EC Annex II, per axle
@@ -686,6 +702,12 @@ pub fn road_friendliness(
         let mb = axle_bounce_mode(&lb.model, &lb.lin, &modes_b, &axle);
         let zeta0 = mb.map(|x| x.damping_ratio);
         let mut reasons = Vec::new();
+        if m.eigenvalue_im == 0.0 {
+            reasons.push(
+                "the body's bounce is overdamped: it does not oscillate, so there is no bounce frequency to check"
+                    .into(),
+            );
+        }
         if m.damped_frequency_hz > RF_MAX_FREQUENCY_HZ {
             reasons.push(format!(
                 "bounce frequency {:.2} Hz is above {:.1} Hz",
@@ -700,7 +722,9 @@ pub fn road_friendliness(
             ));
         }
         match zeta0 {
-            Some(z0) if z0 > RF_MAX_UNDAMPED_SHARE * m.damping_ratio => reasons.push(format!(
+            // (With no damping at all both are round-off: the ratio's own
+            // check above already fails.)
+            Some(z0) if z0 > RF_MAX_UNDAMPED_SHARE * m.damping_ratio + 1e-9 => reasons.push(format!(
                 "with the dampers removed the damping ratio is {:.1} %, more than {:.0} % of {:.1} %",
                 100.0 * z0,
                 100.0 * RF_MAX_UNDAMPED_SHARE,
@@ -761,6 +785,37 @@ mod tests {
         for m in &modes {
             assert!(quadratic_residual(&l.lin, m) < 1e-10, "{}", m.name);
         }
+    }
+
+    /// A heavily damped suspension has real roots dominated by the body
+    /// (named overdamped); the road-friendliness check takes the mode
+    /// that oscillates — here body and wheel together on the tyre, far
+    /// above 2 Hz — and fails it, not the overdamped root.
+    #[test]
+    fn road_friendliness_checks_the_oscillating_bounce() {
+        // c = 12 kN s/m on 400 kg / 20 kN/m: twice critical for the body alone.
+        let m = quarter_car(400.0, 50.0, 20_000.0, 12_000.0, 200_000.0, 0.0);
+        let (_, modes) = modes_of(&m, &LinearOptions::default()).unwrap();
+        assert!(
+            modes.iter().any(|m| m.name == "body bounce (overdamped)"),
+            "{:?}",
+            modes.iter().map(|m| &m.name).collect::<Vec<_>>()
+        );
+        let rf = road_friendliness(&m, &LinearOptions::default()).unwrap();
+        assert_eq!(rf.len(), 1);
+        assert_eq!(rf[0].mode, "body bounce");
+        assert!(rf[0].frequency_hz > 2.0, "{:?}", rf[0]);
+        assert!(!rf[0].pass);
+        // No damping at all: one reason, the damping ratio's.
+        let bare = quarter_car(400.0, 50.0, 20_000.0, 0.0, 200_000.0, 0.0);
+        let rf = road_friendliness(&bare, &LinearOptions::default()).unwrap();
+        assert!(!rf[0].pass);
+        assert_eq!(rf[0].reasons.len(), 1, "{:?}", rf[0].reasons);
+        assert!(
+            rf[0].reasons[0].contains("below 20 %"),
+            "{:?}",
+            rf[0].reasons
+        );
     }
 
     #[test]

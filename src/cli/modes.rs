@@ -49,6 +49,12 @@ pub fn print_stdout(text: &str) -> anyhow::Result<()> {
     }
 }
 
+/// `v` rounded to `decimals`, with a negative zero made positive.
+fn rounded(v: f64, decimals: i32) -> f64 {
+    let scale = 10f64.powi(decimals);
+    (v * scale).round() / scale + 0.0
+}
+
 /// The human table of modes.
 pub fn modes_text(
     title: &str,
@@ -94,8 +100,9 @@ pub fn modes_text(
             m.name,
             m.frequency_hz,
             m.damped_frequency_hz,
-            100.0 * m.damping_ratio,
-            m.eigenvalue_re,
+            // Rounded first: an undamped model's round-off shows as 0, not -0.
+            rounded(100.0 * m.damping_ratio, 1),
+            rounded(m.eigenvalue_re, 3),
             m.eigenvalue_im,
             shape.join(", ")
         );

@@ -240,6 +240,9 @@ pub struct AnalysisSettings {
     pub max_order: Option<usize>,
 }
 
+/// Most points of the desirability grid (`grid` to the number of factors).
+pub const MAX_GRID_POINTS: f64 = 5e6;
+
 /// Desirability optimiser settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DesirabilitySettings {
@@ -472,6 +475,22 @@ impl Study {
             }
             if factors.iter().any(|g: &Factor| g.name == f.name) {
                 d.at(span.clone(), format!("factor `{}` appears twice", f.name));
+            }
+            // Two factors on one key: the later one's value wins, and the
+            // analysis would blame the other for what it did.
+            if let Some(g) = factors
+                .iter()
+                .find(|g: &&Factor| g.key.trim() == f.key.trim())
+            {
+                d.at(
+                    span.clone(),
+                    format!(
+                        "factor `{}`: key `{}` is already factor `{}`'s",
+                        f.name,
+                        f.key.trim(),
+                        g.name
+                    ),
+                );
             }
             if f.key.trim().is_empty() || f.key.split('.').any(|p| p.is_empty()) {
                 d.at(
@@ -888,6 +907,23 @@ impl Study {
                 {
                     d.at(s.span(), format!("`grid = {g}` must be between 2 and 1001"));
                 }
+                // The grid has grid^k points for k factors.
+                let k = factors.len() as i32;
+                if let Some(g) = r.grid
+                    && (g as f64).powi(k) > MAX_GRID_POINTS
+                {
+                    let most = (2..=g)
+                        .rev()
+                        .find(|&n| (n as f64).powi(k) <= MAX_GRID_POINTS)
+                        .unwrap_or(2);
+                    d.at(
+                        s.span(),
+                        format!(
+                            "`grid = {g}` with {k} factors is {:.2e} points; at most {MAX_GRID_POINTS:.0e} (grid = {most} or less)",
+                            (g as f64).powi(k)
+                        ),
+                    );
+                }
                 DesirabilitySettings {
                     grid: r.grid,
                     verify: r.verify.unwrap_or(true),
@@ -1135,6 +1171,40 @@ goal = "minimize"
         assert_eq!(e.diagnostics.len(), 2, "{e}");
         assert!(e.to_string().contains("need low < high"));
         assert!(e.to_string().contains("`z`, which is not a response"));
+    }
+
+    /// Two factors on one key, and a desirability grid past its cap, are
+    /// refused with the factor's or the table's line.
+    #[test]
+    fn shared_factor_keys_and_oversized_grids_are_errors() {
+        let two = GOOD.replace(
+            "[[responses]]\nname = \"y\"",
+            "[[factors]]\nname = \"b\"\nkey = \"x.a\"\nlow = 3.0\nhigh = 4.0\n\n[[responses]]\nname = \"y\"",
+        );
+        let e = Study::parse(&two, Path::new("study.toml")).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("factor `b`: key `x.a` is already factor `a`'s"),
+            "{e}"
+        );
+        let grid = format!("{GOOD}\n[desirability]\ngrid = 1001\n");
+        assert!(
+            Study::parse(&grid, Path::new("study.toml")).is_ok(),
+            "one factor: 1001 points"
+        );
+        let many = (0..3).fold(GOOD.to_string(), |s, i| {
+            s.replace(
+                "[[responses]]\nname = \"y\"",
+                &format!("[[factors]]\nname = \"f{i}\"\nkey = \"x.f{i}\"\nlow = 0.0\nhigh = 1.0\n\n[[responses]]\nname = \"y\""),
+            )
+        });
+        let e = Study::parse(
+            &format!("{many}\n[desirability]\ngrid = 300\n"),
+            Path::new("study.toml"),
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("`grid = 300` with 4 factors"), "{e}");
+        assert!(e.to_string().contains("grid = 47 or less"), "{e}");
     }
 
     #[test]

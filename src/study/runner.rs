@@ -829,7 +829,8 @@ fn desirability_optimum(
         }
         g
     });
-    let total = (g as f64).powi(k as i32).min(5e6) as usize;
+    // The file's check keeps a grid it was given within the cap.
+    let total = (g as f64).powi(k as i32).min(super::file::MAX_GRID_POINTS) as usize;
     let mut best: Vec<(f64, usize)> = Vec::new();
     let grid_point = |mut j: usize| -> Vec<f64> {
         (0..k)

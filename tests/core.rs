@@ -805,3 +805,58 @@ fn metrics_outputs_give_the_same_results_as_full_outputs() {
         assert_eq!((l.max_abs_residual_j, l.max_abs_flow_j), ledger_residual(e));
     }
 }
+
+/// An output never overwrites the preset, the road profile or another
+/// output of the same command (however the paths are spelt); nothing is
+/// written and the command fails.
+#[test]
+fn outputs_that_are_inputs_or_each_other_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let preset = dir.path().join("car.toml");
+    std::fs::copy(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/car-quarter.toml"),
+        &preset,
+    )
+    .unwrap();
+    let profile = dir.path().join("road.csv");
+    std::fs::write(
+        &profile,
+        "distance_m,height_m\n0,0\n50,0.01\n100,0\n300,0\n",
+    )
+    .unwrap();
+    let before = std::fs::read(&preset).unwrap();
+    let run = |args: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+            .current_dir(dir.path())
+            .args(["run", "car.toml", "--duration", "1", "-q"])
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    for (args, says) in [
+        (
+            &["--csv", "car.toml"][..],
+            "--csv car.toml is also the preset",
+        ),
+        (
+            &["--road", "file:path=road.csv", "--csv", "./road.csv"],
+            "is also the road profile",
+        ),
+        (
+            &["--json", "out.json", "--csv", "./out.json"],
+            "is also the --json file",
+        ),
+    ] {
+        let out = run(args);
+        assert!(!out.status.success(), "{args:?}");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains(says), "{args:?}: {stderr}");
+    }
+    assert_eq!(std::fs::read(&preset).unwrap(), before);
+    assert!(
+        std::fs::read_to_string(&profile)
+            .unwrap()
+            .starts_with("distance_m")
+    );
+    assert!(!dir.path().join("out.json").exists());
+}

@@ -154,6 +154,37 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         }
     }
     let rrd_target = args.rrd.clone().or_else(|| preset.outputs.rrd.clone());
+    // An output never overwrites an input or another output.
+    let inputs: Vec<(&str, &Path)> = std::iter::once(("the preset", preset.path.as_path()))
+        .chain(match &preset.road {
+            crate::road::spec::RoadSpec::File(f) => Some(("the road profile", f.path.as_path())),
+            _ => None,
+        })
+        .collect();
+    let outputs: Vec<(&str, &Path)> = [
+        (
+            "the --json file",
+            json_target.as_deref().filter(|j| *j != "-").map(Path::new),
+        ),
+        ("the --csv file", csv_target.as_deref()),
+        ("the --rrd file", rrd_target.as_deref()),
+    ]
+    .into_iter()
+    .filter_map(|(what, p)| p.map(|p| (what, p)))
+    .collect();
+    for (i, (this, out)) in outputs.iter().enumerate() {
+        let flag = this.trim_start_matches("the ").trim_end_matches(" file");
+        let clash = inputs
+            .iter()
+            .chain(&outputs[..i])
+            .find(|(_, other)| same_path(out, other));
+        if let Some((what, _)) = clash {
+            bail!(
+                "{flag} {} is also {what}: choose another file",
+                out.display()
+            );
+        }
+    }
     // Fail on unwritable outputs before simulating.
     for p in [
         json_target.as_deref().filter(|j| *j != "-").map(Path::new),
@@ -309,6 +340,21 @@ fn write_csv(out: &crate::solve::RunOutput, p: &Path) -> anyhow::Result<()> {
 }
 
 /// Fail early if `p` can't be created.
+/// Whether two paths name one file: as written, or resolved (a file that
+/// does not exist yet by its folder).
+fn same_path(a: &Path, b: &Path) -> bool {
+    let resolved = |p: &Path| {
+        std::fs::canonicalize(p).ok().or_else(|| {
+            let dir = match p.parent() {
+                Some(d) if !d.as_os_str().is_empty() => d,
+                _ => Path::new("."),
+            };
+            Some(std::fs::canonicalize(dir).ok()?.join(p.file_name()?))
+        })
+    };
+    a == b || matches!((resolved(a), resolved(b)), (Some(x), Some(y)) if x == y)
+}
+
 pub fn check_writable(p: &Path) -> anyhow::Result<()> {
     let existed = p.exists();
     std::fs::OpenOptions::new()

@@ -152,6 +152,23 @@ fn doubts(preset: &Preset, sim: &Simulation, road: &Road, summary: &RunSummary) 
         ));
     }
     let e = &summary.energy;
+    let ledger = [
+        e.kinetic_j,
+        e.potential_j,
+        e.dissipated_j,
+        e.work_j,
+        e.residual_j,
+    ];
+    let forces = summary
+        .tyres
+        .iter()
+        .flat_map(|t| [t.static_n, t.mean_n, t.rms_dynamic_n, t.min_n, t.max_n]);
+    if ledger.into_iter().chain(forces).any(|v| !v.is_finite()) {
+        w.push(
+            "warning: some of the run's numbers are not finite (NaN or infinite): a value of the model is out of any physical range (a mass, stiffness or road height of 1e300?); these results mean nothing"
+                .into(),
+        );
+    }
     if e.residual_relative > DOUBTFUL_RESIDUAL {
         w.push(format!(
             "warning: the energy balance is off by {:.1e} of the work or dissipation (accurate runs stay below 1e-4): the step dt = {} s is too coarse for this road at this speed; try a smaller one",

@@ -860,3 +860,41 @@ fn outputs_that_are_inputs_or_each_other_are_refused() {
     );
     assert!(!dir.path().join("out.json").exists());
 }
+
+/// A metric window between two output samples would report zero forces:
+/// it is a preset error, as a window past the run is.
+#[test]
+fn a_window_without_samples_is_an_error() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/car-quarter.toml");
+    let err = |window: &str| {
+        let ov = Overrides {
+            set: vec![format!("run.window_s=[{window}]")],
+            ..Default::default()
+        };
+        preset::load(&p, &ov).err().map(|e| e.to_string())
+    };
+    let e = err("5.0001, 5.0002").expect("no samples: an error");
+    assert!(e.contains("holds 0 sample(s), one every 0.001 s"), "{e}");
+    let e = err("9.9995, 10").expect("one sample: an error");
+    assert!(e.contains("holds 1 sample(s)"), "{e}");
+    assert_eq!(err("9.999, 10"), None, "two samples are enough");
+}
+
+/// A model with values far out of range runs to NaN: the run says its
+/// numbers mean nothing, and the JSON's relative residual is not 0.
+#[test]
+fn a_run_whose_numbers_are_not_finite_says_so() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/car-quarter.toml");
+    let pr = load(
+        &p,
+        &["vehicle.bodies.sprung.mass_kg=1e300", "run.duration_s=1"],
+        None,
+    );
+    let res = roadrig::run::execute(&pr).unwrap_or_else(|e| panic!("{:#}", e.error));
+    let warnings = res.all_warnings(&pr).join("\n");
+    assert!(warnings.contains("not finite"), "{warnings}");
+    assert!(!res.summary.energy.residual_relative.is_finite());
+    let sound = load(&p, &["run.duration_s=1"], None);
+    let res = roadrig::run::execute(&sound).unwrap_or_else(|e| panic!("{:#}", e.error));
+    assert!(!res.all_warnings(&sound).join("\n").contains("not finite"));
+}

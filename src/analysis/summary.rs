@@ -133,7 +133,14 @@ pub fn summarize(
             dissipated_j: l.dissipated_j,
             work_j: l.work_j,
             residual_j: l.residual_j,
-            residual_relative: if scale > 0.0 { max_res / scale } else { 0.0 },
+            // NaN when the ledger is not finite (a NaN residual is not 0).
+            residual_relative: if !(l.residual_j.is_finite() && scale.is_finite()) {
+                f64::NAN
+            } else if scale > 0.0 {
+                max_res / scale
+            } else {
+                0.0
+            },
         },
         window_s: [from, to],
     }

@@ -546,6 +546,22 @@ fn read_preset(
                     settings.duration_s
                 ),
             );
+        } else {
+            // The metrics need samples to work on: a window between two
+            // samples would report zero forces.
+            let interval = settings.dt_s * settings.every() as f64;
+            let last_sample = (settings.steps() / settings.every()) as f64;
+            let first = ((from - 1e-12) / interval).ceil().max(0.0);
+            let last = ((to + 1e-12) / interval).floor().min(last_sample);
+            let held = (last - first + 1.0).max(0.0);
+            if held < 2.0 {
+                d.error(
+                    window_span,
+                    format!(
+                        "`run.window_s` = [{from}, {to}]: it holds {held} sample(s), one every {interval:?} s; the metrics need at least two"
+                    ),
+                );
+            }
         }
     }
 

@@ -867,6 +867,7 @@ fn sharded_and_merged_equals_unsharded() {
         },
     )
     .unwrap();
+    let base = dir.write("base.toml", "# the base preset\n");
     let mut parts = Vec::new();
     for i in 0..3 {
         let s = Shard { index: i, count: 3 };
@@ -916,6 +917,25 @@ fn sharded_and_merged_equals_unsharded() {
     assert!(e.contains("different study"), "{e}");
     assert!("3/3".parse::<Shard>().is_err());
     assert!("x".parse::<Shard>().is_err());
+
+    // The preset edited after the shards ran: the merge's own runs would
+    // use another model.
+    std::fs::write(&base, "# edited\n").unwrap();
+    let e = shard::merge_partials(&parts).unwrap_err().to_string();
+    assert!(e.contains("changed since the shards ran"), "{e}");
+    // ... and between two shards: they ran different models.
+    let late = shard::run_shard(
+        &study,
+        &noisy_eval,
+        Shard { index: 0, count: 3 },
+        RunOptions::default(),
+    )
+    .unwrap();
+    let mut mixed = parts[..2].to_vec();
+    mixed.retain(|(_, p)| p.shard.index != 0);
+    mixed.push((PathBuf::from("late.json"), late));
+    let e = shard::merge_partials(&mixed).unwrap_err().to_string();
+    assert!(e.contains("different versions of the preset"), "{e}");
 }
 
 #[test]

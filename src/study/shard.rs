@@ -55,6 +55,10 @@ pub struct PartialResult {
     /// The study file as it was read (so a merge can run anywhere).
     pub study_file: String,
     pub study_source: String,
+    /// SHA-256 of the base preset's text when the shard ran: shards of a
+    /// preset edited in between do not merge.
+    #[serde(default)]
+    pub preset_hash: String,
     pub shard: Shard,
     pub total_points: usize,
     pub points: Vec<PointResult>,
@@ -73,16 +77,26 @@ pub fn run_shard(
     let indices: Vec<usize> = (0..design.points.len())
         .filter(|&i| shard.contains(i))
         .collect();
+    let preset_hash = preset_hash(study);
     let points = run_points(study, &design, &indices, eval, options)?;
     Ok(PartialResult {
         format: PARTIAL_FORMAT.into(),
         study_hash: study.hash.clone(),
         study_file: study.origin.display().to_string(),
         study_source: study.source.clone(),
+        preset_hash,
         shard,
         total_points: design.points.len(),
         points,
     })
+}
+
+/// SHA-256 of the study's base preset as it is on disk now (empty when it
+/// cannot be read: the runs themselves report that).
+pub fn preset_hash(study: &Study) -> String {
+    std::fs::read_to_string(&study.preset)
+        .map(|text| super::file::hash_text(&text))
+        .unwrap_or_default()
 }
 
 /// Reads a partial result file.
@@ -120,6 +134,13 @@ pub fn merge_partials(
                 &first.study_hash[..first.study_hash.len().min(12)]
             );
         }
+        if p.preset_hash != first.preset_hash {
+            anyhow::bail!(
+                "{} and {} ran on different versions of the preset (edited between the shards?): refusing to merge",
+                path.display(),
+                first_path.display()
+            );
+        }
         if p.total_points != first.total_points {
             anyhow::bail!(
                 "{} has {} design points, {} has {}",
@@ -137,6 +158,13 @@ pub fn merge_partials(
         );
     }
     let study = Study::parse(&first.study_source, Path::new(&first.study_file))?;
+    // The merge's own runs (the optimum's check) use the preset on disk.
+    if !first.preset_hash.is_empty() && preset_hash(&study) != first.preset_hash {
+        anyhow::bail!(
+            "the preset {} changed since the shards ran: run them again",
+            study.preset.display()
+        );
+    }
     let n = first.total_points;
     let mut slots: Vec<Option<(PointResult, &Path)>> = (0..n).map(|_| None).collect();
     for (path, p) in parts {

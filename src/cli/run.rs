@@ -26,22 +26,24 @@ pub struct PresetArgs {
     #[arg(long, value_name = "NAME")]
     pub load_case: Option<String>,
     /// Simulated time, s.
-    #[arg(long, value_name = "S")]
+    // (Negative values reach the checks that say what is allowed, instead
+    // of being taken for flags.)
+    #[arg(long, allow_hyphen_values = true, value_name = "S")]
     pub duration: Option<f64>,
     /// Distance to drive, m (instead of --duration).
-    #[arg(long, value_name = "M")]
+    #[arg(long, allow_hyphen_values = true, value_name = "M")]
     pub distance: Option<f64>,
     /// Speed in m/s, or with a unit: 40km/h, 11m/s, 25mph.
-    #[arg(long, value_name = "V")]
+    #[arg(long, allow_hyphen_values = true, value_name = "V")]
     pub speed: Option<String>,
     /// Fixed step, s.
-    #[arg(long, value_name = "S")]
+    #[arg(long, allow_hyphen_values = true, value_name = "S")]
     pub dt: Option<f64>,
     /// rk4, bs3 (Bogacki–Shampine, "ode3") or heun2.
     #[arg(long)]
     pub integrator: Option<String>,
     /// Metric window FROM:TO in seconds (default: the whole run).
-    #[arg(long, value_name = "FROM:TO")]
+    #[arg(long, allow_hyphen_values = true, value_name = "FROM:TO")]
     pub window: Option<String>,
 }
 

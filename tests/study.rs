@@ -1445,8 +1445,9 @@ fn preflight_reports_what_every_run_needs_at_its_line() {
         Ok(())
     };
     runner::preflight(&study, &ok).unwrap();
-    // The preset alone, each factor, the window: a few loads, no runs.
-    assert_eq!(calls.into_inner(), 1 + 3 + 1);
+    // The preset alone, each factor, each factor's two extreme levels, the
+    // window: a few loads, no runs.
+    assert_eq!(calls.into_inner(), 1 + 3 + 3 * 2 + 1);
 
     // The preset rejects the factors `a` and `b` (its value) and the window:
     // `a`'s key is the preset's own, so only the points with the value
@@ -1510,6 +1511,37 @@ fn preflight_reports_what_every_run_needs_at_its_line() {
     let e = runner::preflight(&seeded, &no_seed).unwrap_err();
     assert!(e.to_string().contains("does not take a road seed"), "{e}");
     assert_eq!(e.diagnostics[0].line, 3);
+
+    // A level the preset refuses for its own sake (at its own override) is
+    // reported before any run: `x.a`'s low, here -10 (`x.b`, not in the
+    // preset, is refused as a key already).
+    let study = load(&dir, &THREE_FACTORS.replace("low = 10.0", "low = -10.0"));
+    let no_negatives = |_: &Path, o: &Overrides, _: Option<u64>| -> anyhow::Result<()> {
+        for (k, v) in o {
+            if v.as_float().is_some_and(|x| x < 0.0) {
+                anyhow::bail!("p.toml (override {k}={v}): error: must not be negative");
+            }
+        }
+        Ok(())
+    };
+    let e = runner::preflight(&study, &no_negatives).unwrap_err();
+    assert_eq!(e.diagnostics.len(), 2, "{e}");
+    assert!(
+        e.to_string()
+            .contains("factor `b`: the preset does not accept `x.b = -1`"),
+        "{e}"
+    );
+    let a = e
+        .diagnostics
+        .iter()
+        .find(|d| d.message.contains("factor `a`"))
+        .expect("factor a's level");
+    assert_eq!(a.line, line_of("[[factors]]", 0), "{e}");
+    assert!(
+        a.message
+            .contains("factor `a`: the preset refuses the level `x.a = -10`"),
+        "{e}"
+    );
 }
 
 #[test]

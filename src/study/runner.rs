@@ -234,6 +234,36 @@ pub fn preflight(study: &Study, check: &CheckPreset) -> Result<(), StudyFileErro
             diagnostics.push(problem(at, what, e));
         }
     }
+    // Each factor's extreme levels, the others as the preset has them: a
+    // level the preset refuses for its own sake (a negative mass) would
+    // fail every point that uses it. Only errors located at the factor's
+    // own override count; what fails only in combination is left to the
+    // runs.
+    for (i, f) in study.factors.iter().enumerate() {
+        let levels: Vec<f64> = match (&f.levels, f.low, f.high) {
+            (Some(l), _, _) => l.clone(),
+            (None, Some(lo), Some(hi)) => vec![lo, hi],
+            _ => continue,
+        };
+        let own = format!("(override {}=", f.key.trim());
+        for v in levels {
+            let mut ov = study.fixed.clone();
+            ov.push((f.key.clone(), toml_edit::Value::from(v)));
+            if let Err(e) = check(preset, &ov, seed)
+                && format!("{e:#}").contains(&own)
+                && !diagnostics
+                    .iter()
+                    .any(|d: &Diagnostic| d.message.contains(&format!("factor `{}`", f.name)))
+            {
+                let at = pos.factors.get(i).copied().unwrap_or((1, 1));
+                let what = format!(
+                    "factor `{}`: the preset refuses the level `{} = {v}` (the points at it would all fail)",
+                    f.name, f.key
+                );
+                diagnostics.push(problem(at, what, e));
+            }
+        }
+    }
     let mut windows: Vec<[u64; 2]> = Vec::new();
     for (k, r) in study.responses.iter().enumerate() {
         let ResponseSource::Path {

@@ -1823,10 +1823,14 @@ fn binary_checks_preset_keys_and_paths_before_the_points() {
 #[test]
 fn binary_exits_non_zero_when_every_point_fails_after_writing_outputs() {
     let dir = Dir::new();
-    // The preset has the key, so the check up front passes; it rejects
-    // both values, so every point fails.
+    // Each level is fine alone, so the checks up front pass; with the
+    // fixed window each run is too short for it, so every point fails.
     let f = core_study(&dir, |t| {
-        t.replace("200.0", "-2.0").replace("300.0", "-1.0")
+        t.replace("\"run.duration_s\" = 1.0", "\"run.window_s\" = [0.9, 1.0]")
+            .replace("name = \"m_s\"", "name = \"T\"")
+            .replace("vehicle.bodies.sprung.mass_kg", "run.duration_s")
+            .replace("200.0", "0.5")
+            .replace("300.0", "0.8")
     });
     let f = f.to_str().unwrap();
     let json = dir.path("out.json");
@@ -1841,11 +1845,11 @@ fn binary_exits_non_zero_when_every_point_fails_after_writing_outputs() {
     ]);
     assert_eq!(code, Some(1), "{out}{err}");
     assert!(
-        err.contains("error: all 2 design points failed; first error: point 0 (m_s = -2): "),
+        err.contains("error: all 2 design points failed; first error: point 0 (T = 0.5): "),
         "{err}"
     );
     assert!(
-        err.contains("must be positive (> 0) (in kg); 1 error in preset"),
+        err.contains("the window must lie within it; 1 error in preset"),
         "{err}"
     );
     // The outputs are there, and the tables with every error on one line.
@@ -1855,7 +1859,7 @@ fn binary_exits_non_zero_when_every_point_fails_after_writing_outputs() {
     assert_eq!(
         std::fs::read_to_string(&csv)
             .unwrap()
-            .matches("must be positive")
+            .matches("the window must lie within it")
             .count(),
         2
     );
@@ -1894,7 +1898,7 @@ fn binary_exits_non_zero_when_every_point_fails_after_writing_outputs() {
     ]);
     assert_eq!(code, Some(1), "{err}");
     assert!(
-        err.contains("shard 1/2: its only design point failed; first error: point 1 (m_s = -1)"),
+        err.contains("shard 1/2: its only design point failed; first error: point 1 (T = 0.8)"),
         "{err}"
     );
     assert!(shard::read_partial(&part).is_ok());
@@ -1922,9 +1926,12 @@ fn binary_exits_non_zero_when_every_point_fails_after_writing_outputs() {
     assert!(out.contains("\"failed_points\""), "{out}");
     assert!(err.contains("all 2 design points failed"), "{err}");
 
-    // Some points failing: exit 0, saying how many.
+    // Some points failing: exit 0, saying how many (the 0.5 s run is too
+    // short for the window, the 1 s run is not).
     let f = core_study(&dir, |t| {
-        t.replace("low = 200.0\nhigh = 300.0", "levels = [-1.0, 250.0]")
+        t.replace("\"run.duration_s\" = 1.0", "\"run.window_s\" = [0.9, 1.0]")
+            .replace("vehicle.bodies.sprung.mass_kg", "run.duration_s")
+            .replace("low = 200.0\nhigh = 300.0", "levels = [0.5, 1.0]")
     });
     let f = f.to_str().unwrap();
     let (code, out, err) = roadrig(&["study", f, "--json", "-"]);

@@ -1965,3 +1965,31 @@ fn binary_refuses_a_vehicle_preset_and_zero_jobs() {
         assert!(out.is_empty(), "{out}");
     }
 }
+
+/// One two-level factor: a single effect has no Lenth PSE to be measured
+/// by; its standardised value is absent (`-`, null in JSON), not 0.
+#[test]
+fn an_effect_without_a_pse_is_not_standardised_to_zero() {
+    let names = vec!["A".to_string()];
+    let settings = roadrig::study::file::AnalysisSettings {
+        alpha: 0.05,
+        stepwise: false,
+        max_order: None,
+    };
+    let xs = vec![vec![-1.0], vec![1.0]];
+    let a = anova::analyse(
+        "y",
+        &design::all_terms(1, 1),
+        &names,
+        &xs,
+        &[1.0, 3.0],
+        &settings,
+    )
+    .unwrap();
+    assert_eq!(a.pareto.len(), 1);
+    assert!((a.pareto[0].effect - 2.0).abs() < 1e-12);
+    assert!(a.pareto[0].standardized.is_nan());
+    assert!(a.pareto[0].p.is_none());
+    let json = serde_json::to_value(&a.pareto[0]).unwrap();
+    assert!(json["standardized"].is_null(), "{json}");
+}

@@ -178,7 +178,8 @@ pub struct ParetoRow {
     pub term: String,
     pub name: String,
     pub effect: f64,
-    /// Effect divided by its standard error (or by Lenth's PSE).
+    /// Effect divided by its standard error (or by Lenth's PSE); NaN (null
+    /// in JSON) when there is no PSE to divide by.
     pub standardized: f64,
     pub p: Option<f64>,
 }
@@ -502,7 +503,9 @@ pub fn analyse(
                 let e = c.effect.unwrap_or(0.0);
                 let (st, p) = match &l {
                     Some(l) if l.pse > 0.0 => (e / l.pse, t_two_sided_p(e / l.pse, l.df)),
-                    _ => (0.0, None),
+                    // No PSE (too few effects, or all but one zero): no
+                    // standard to measure by; shown as `-`, null in JSON.
+                    _ => (f64::NAN, None),
                 };
                 ParetoRow {
                     term: c.term.clone(),
@@ -524,12 +527,15 @@ pub fn analyse(
         )
     };
     let mut pareto = pareto_unsorted;
-    pareto.sort_by(|a, b| {
-        b.standardized
-            .abs()
-            .total_cmp(&a.standardized.abs())
-            .then(a.term.cmp(&b.term))
-    });
+    // Largest first; without standardised values, by the effects' size.
+    let size = |r: &ParetoRow| {
+        if r.standardized.is_nan() {
+            r.effect.abs()
+        } else {
+            r.standardized.abs()
+        }
+    };
+    pareto.sort_by(|a, b| size(b).total_cmp(&size(a)).then(a.term.cmp(&b.term)));
 
     let mut removed = Vec::new();
     let mut model: Vec<Term> = terms.to_vec();

@@ -89,7 +89,7 @@ pub enum SolveError {
     #[error(transparent)]
     Statics(#[from] StaticsError),
     #[error(
-        "the solution became unstable at t = {t_s:.4} s ({reason}); state: {state}.\n  likely cause: {likely}\n  the {kept} samples simulated before that are kept"
+        "the solution became unstable at t = {t_s:.4} s ({reason}); state: {state}.\n  likely cause: {likely}\n  {kept} sample(s) were simulated before that"
     )]
     Unstable {
         t_s: f64,

@@ -40,7 +40,9 @@ pub enum StaticsError {
         "no static equilibrium: tyre `{0}` carries no load at rest (the vehicle would lift off)"
     )]
     TyreUnloaded(String),
-    #[error("static equilibrium did not converge after {0} iterations (residual {1:.3e} N)")]
+    #[error(
+        "static equilibrium did not converge after {0} iterations (residual {1:.3e} N): is a spring or tyre far too soft, or far too stiff, for the weight it carries?"
+    )]
     NoConvergence(usize, f64),
 }
 

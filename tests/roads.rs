@@ -803,3 +803,39 @@ fn shipped_road_profiles() {
         );
     }
 }
+
+/// `road iri` on a profile sampled coarser than ASTM E1926's 0.3 m still
+/// rates it, and warns that the figure comes out low; a fine one does not.
+#[test]
+fn iri_warns_of_a_profile_coarser_than_the_standard_asks() {
+    let dir = tempfile::tempdir().unwrap();
+    let rate = |spacing: &str| {
+        let csv = dir.path().join(format!("road-{spacing}.csv"));
+        let bin = env!("CARGO_BIN_EXE_roadrig");
+        let generated = std::process::Command::new(bin)
+            .args([
+                "road",
+                "gen",
+                "--class",
+                "C",
+                "--length",
+                "200",
+                "--spacing",
+                spacing,
+                "--csv",
+            ])
+            .arg(&csv)
+            .output()
+            .unwrap();
+        assert!(generated.status.success());
+        let out = std::process::Command::new(bin)
+            .args(["road", "iri"])
+            .arg(&csv)
+            .output()
+            .unwrap();
+        assert!(out.status.success());
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    assert!(rate("1").contains("ASTM E1926 asks for 0.3 m or finer"));
+    assert!(!rate("0.1").contains("warning"));
+}

@@ -1993,3 +1993,21 @@ fn an_effect_without_a_pse_is_not_standardised_to_zero() {
     let json = serde_json::to_value(&a.pareto[0]).unwrap();
     assert!(json["standardized"].is_null(), "{json}");
 }
+
+/// Standard output takes one stream: `--csv -` is refused (with
+/// `--json -` the two would interleave), before any run.
+#[test]
+fn binary_refuses_csv_on_standard_output() {
+    let study = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/graduation-doe.toml");
+    let (code, out, err) = roadrig(&[
+        "study",
+        study.to_str().unwrap(),
+        "--json",
+        "-",
+        "--csv",
+        "-",
+    ]);
+    assert_eq!(code, Some(1), "{out}{err}");
+    assert!(out.is_empty(), "{out}");
+    assert!(err.contains("--csv needs a file name"), "{err}");
+}

@@ -445,6 +445,12 @@ pub fn log_grid(fmin_hz: f64, fmax_hz: f64, points: usize) -> anyhow::Result<Vec
     if points < 2 {
         bail!("need at least 2 frequency points, got {points}");
     }
+    // Each point is a complex linear solve: beyond this a run takes minutes
+    // and no plot shows the difference.
+    const MAX_POINTS: usize = 100_000;
+    if points > MAX_POINTS {
+        bail!("{points} frequency points: at most {MAX_POINTS}");
+    }
     let (a, b) = (fmin_hz.ln(), fmax_hz.ln());
     Ok((0..points)
         .map(|i| (a + (b - a) * i as f64 / (points - 1) as f64).exp())
@@ -456,6 +462,14 @@ mod tests {
     use super::*;
     use crate::analysis::modes::{LinearOptions, linearise_model};
     use crate::model::test_models::{quarter_car, sdof};
+
+    #[test]
+    fn frequency_grids_are_bounded() {
+        assert_eq!(log_grid(1.0, 10.0, 100_000).unwrap().len(), 100_000);
+        let e = log_grid(1.0, 10.0, 100_000_000).unwrap_err().to_string();
+        assert!(e.contains("at most 100000"), "{e}");
+        assert!(log_grid(1.0, 10.0, 1).is_err());
+    }
 
     #[test]
     fn sdof_tyre_force_is_closed_form() {

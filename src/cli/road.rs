@@ -251,6 +251,14 @@ pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
                 };
                 anyhow::anyhow!("{}: {e}", file.display())
             })?;
+            if m.left.dx_m > iri::MAX_SPACING_M {
+                eprintln!(
+                    "warning: {}: samples every {} m; ASTM E1926 asks for {} m or finer (the roughness between samples is missed, the IRI comes out low)",
+                    file.display(),
+                    m.left.dx_m,
+                    iri::MAX_SPACING_M
+                );
+            }
             let left = iri::iri(&m.left, Some(segment));
             let right = m.right.as_ref().map(|p| iri::iri(p, Some(segment)));
             if json {

@@ -96,6 +96,14 @@ pub enum StudyCommand {
 /// Runs `roadrig study` with `eval` simulating one design point.
 pub fn run(args: StudyArgs, eval: &Evaluate) -> anyhow::Result<()> {
     let progress = std::io::stderr().is_terminal();
+    let output = match &args.command {
+        Some(StudyCommand::Merge { output, .. }) => output,
+        None => &args.output,
+    };
+    // Standard output takes one stream: the JSON.
+    if output.csv.as_ref().is_some_and(|c| c.as_os_str() == "-") {
+        anyhow::bail!("--csv needs a file name (`-` for standard output is for --json only)");
+    }
     match args.command {
         Some(StudyCommand::Merge { parts, output }) => {
             let options = RunOptions {

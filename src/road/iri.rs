@@ -82,6 +82,9 @@ pub fn transition(dx_m: f64) -> (Matrix4<f64>, Vector4<f64>) {
 /// [`LEAD_IN_M`] lead-in (the initial slope is taken over it), the segment
 /// at least the [`BASE_M`] moving-average base and one sample spacing.
 /// `Err` says what is missing, in words for the user.
+/// Coarsest sample spacing ASTM E1926 accepts for an IRI, m.
+pub const MAX_SPACING_M: f64 = 0.3;
+
 pub fn check(length_m: f64, dx_m: f64, segment_m: f64) -> Result<(), String> {
     if !(segment_m.is_finite() && segment_m > 0.0) {
         return Err(format!(

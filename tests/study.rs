@@ -2011,3 +2011,44 @@ fn binary_refuses_csv_on_standard_output() {
     assert!(out.is_empty(), "{out}");
     assert!(err.contains("--csv needs a file name"), "{err}");
 }
+
+/// A response no factor changes (a static load) is said to be constant,
+/// not analysed into effects of round-off.
+#[test]
+fn a_constant_response_is_not_analysed() {
+    let names = vec!["A".to_string(), "B".to_string()];
+    let settings = roadrig::study::file::AnalysisSettings {
+        alpha: 0.05,
+        stepwise: true,
+        max_order: None,
+    };
+    let xs = vec![
+        vec![-1.0, -1.0],
+        vec![1.0, -1.0],
+        vec![-1.0, 1.0],
+        vec![1.0, 1.0],
+    ];
+    let ys = [2452.5, 2452.5 + 1e-12, 2452.5, 2452.5 - 1e-12];
+    let e = anova::analyse(
+        "static",
+        &design::all_terms(2, 2),
+        &names,
+        &xs,
+        &ys,
+        &settings,
+    )
+    .unwrap_err();
+    assert!(e.contains("the response is constant"), "{e}");
+    let moving = [1.0, 2.0, 1.5, 3.0];
+    assert!(
+        anova::analyse(
+            "y",
+            &design::all_terms(2, 2),
+            &names,
+            &xs,
+            &moving,
+            &settings
+        )
+        .is_ok()
+    );
+}

@@ -470,6 +470,17 @@ pub fn analyse(
     ys: &[f64],
     settings: &AnalysisSettings,
 ) -> Result<ResponseAnalysis, String> {
+    // Effects of round-off would get p-values and an R² of 100 %.
+    let (lo, hi) = ys
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &y| {
+            (lo.min(y), hi.max(y))
+        });
+    if ys.len() > 1 && hi - lo <= 1e-12 * lo.abs().max(hi.abs()) {
+        return Err(format!(
+            "the response is constant ({lo:?} at every point): no factor changes it"
+        ));
+    }
     let full = summarize(terms, factor_names, coded, ys)?;
     let effects: Vec<f64> = full.fit.coefficients[1..].iter().map(|b| 2.0 * b).collect();
     let (pareto_unsorted, reference, method, lenth_info) = if full.fit.df_error > 0 {

@@ -104,7 +104,7 @@ fn edit_damping_reruns() {
     assert!(rt.settle(WAIT));
     assert_eq!(
         rt.app.overrides(),
-        vec!["vehicle.dampers.suspension.extension_nspm=22000.0".to_string()]
+        vec!["vehicle.dampers.suspension.extension_nspm=22000".to_string()]
     );
     let after = rt.app.current.as_ref().unwrap().result.summary.tyres[0].rms_dynamic_n;
     assert!(
@@ -250,7 +250,7 @@ fn edits_survive_reload_when_they_still_apply() {
     assert!(rt.settle(WAIT));
     assert_eq!(
         rt.app.overrides(),
-        vec!["vehicle.dampers.cabin.coefficient_nspm=7575.0".to_string()]
+        vec!["vehicle.dampers.cabin.coefficient_nspm=7575".to_string()]
     );
     assert_eq!(mass(&rt, "sprung"), 2800.0);
 }
@@ -266,7 +266,8 @@ fn save_keeps_comments_and_order() {
     press(&mut rt, KeyCode::Char('s'));
     let tuned = std::fs::read_to_string(dir.path().join("truck-tuned.toml")).unwrap();
     let original = std::fs::read_to_string(&path).unwrap();
-    let edited = original.replace("coefficient_nspm = 7500", "coefficient_nspm = 8250.0");
+    // The file writes an integer: so does the save.
+    let edited = original.replace("coefficient_nspm = 7500", "coefficient_nspm = 8250");
     // The copy is named after its file: titles and recordings tell it apart.
     assert_eq!(
         tuned,
@@ -288,14 +289,14 @@ fn save_keeps_comments_and_order() {
     assert!(
         std::fs::read_to_string(dir.path().join("truck-tuned-2.toml"))
             .unwrap()
-            .contains("coefficient_nspm = 9075.0")
+            .contains("coefficient_nspm = 9075")
     );
     // Back to the first save's value, typed, for the in-place save below.
     type_value(&mut rt, "8250");
     assert!(rt.settle(WAIT));
     assert_eq!(
         rt.app.overrides(),
-        vec!["vehicle.dampers.cabin.coefficient_nspm=8250.0".to_string()]
+        vec!["vehicle.dampers.cabin.coefficient_nspm=8250".to_string()]
     );
     // S asks first; n keeps the file.
     press(&mut rt, KeyCode::Char('S'));
@@ -369,11 +370,17 @@ fn newest_request_wins_and_latency() {
         .map(|d| d.law.linearised(0.1))
         .collect::<Vec<_>>();
     let expected = (0..5).fold(7500.0, |v, _| roadrig::tui::params::step(v, 0.01, false));
+    let param = rt
+        .app
+        .params
+        .iter()
+        .find(|p| p.key == "vehicle.dampers.cabin.coefficient_nspm")
+        .unwrap();
     assert_eq!(
         rt.app.overrides(),
         vec![format!(
             "vehicle.dampers.cabin.coefficient_nspm={}",
-            roadrig::tui::params::format_value(expected, false)
+            roadrig::tui::params::edit_value(param, expected)
         )]
     );
     assert!(

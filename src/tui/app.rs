@@ -192,17 +192,14 @@ impl App {
 
     /// The edits as `--set` strings, in parameter order (keys not in the file last).
     pub fn overrides(&self) -> Vec<String> {
-        let is_int = |k: &str| {
-            self.params
-                .iter()
-                .find(|p| p.key == k)
-                .map(|p| p.is_int)
-                .unwrap_or(false)
+        let text = |k: &str, v: f64| match self.params.iter().find(|p| p.key == k) {
+            Some(p) => params::edit_value(p, v),
+            None => params::format_value(v, false),
         };
         let edits = self
             .edits
             .iter()
-            .map(|(k, v)| format!("{k}={}", params::format_value(*v, is_int(k))));
+            .map(|(k, v)| format!("{k}={}", text(k, *v)));
         self.fixed_set.iter().cloned().chain(edits).collect()
     }
 

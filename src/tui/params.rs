@@ -16,6 +16,9 @@ pub struct Param {
     pub file_value: f64,
     /// TOML integer in the file (seed, counts): edits stay integers.
     pub is_int: bool,
+    /// Written as an integer in the file (`mass_kg = 650`): a whole edit is
+    /// saved as one too, so the file's style does not change.
+    pub written_int: bool,
     pub unit: &'static str,
 }
 
@@ -60,6 +63,7 @@ fn walk(item: &Item, path: &str, out: &mut Vec<Param>) {
                     leaf: k.to_string(),
                     file_value: value,
                     is_int,
+                    written_int: v.as_integer().is_some(),
                     unit,
                 });
             }
@@ -132,6 +136,13 @@ pub fn round_sig(v: f64, digits: i32) -> f64 {
     }
     let scale = 10f64.powi(digits - 1 - v.abs().log10().floor() as i32);
     (v * scale).round() / scale
+}
+
+/// An edit of `p` as TOML text: an integer where the parameter is one, or
+/// where the file writes it as one and the value is whole.
+pub fn edit_value(p: &Param, v: f64) -> String {
+    let whole = v.fract() == 0.0 && v.abs() < 1e15;
+    format_value(v, p.is_int || (p.written_int && whole))
 }
 
 /// A value as TOML text for `--set` and for saving.

@@ -65,18 +65,14 @@ pub fn modes_text(
 ) -> String {
     let mut o = String::new();
     // A tabulated damper has no coefficient: its secant slopes stand in.
-    let tables = match (table_speed_mps, lin) {
-        (None, _) => String::new(),
-        (Some(v), Linearisation::Mean) => format!(
-            "; tabulated ones with the mean of their secant slopes at ±{v} m/s (run.linearisation_speed_mps)"
-        ),
-        (Some(v), Linearisation::Compression) => format!(
-            "; tabulated ones with their secant slope at −{v} m/s (run.linearisation_speed_mps)"
-        ),
-        (Some(v), Linearisation::Extension) => format!(
-            "; tabulated ones with their secant slope at +{v} m/s (run.linearisation_speed_mps)"
-        ),
-    };
+    let tables = table_speed_mps.map_or_else(String::new, |v| {
+        let slopes = match lin {
+            Linearisation::Mean => format!("the mean of their secant slopes at ±{v} m/s"),
+            Linearisation::Compression => format!("their secant slope at −{v} m/s"),
+            Linearisation::Extension => format!("their secant slope at +{v} m/s"),
+        };
+        format!("; tabulated ones with {slopes} (run.linearisation_speed_mps)")
+    });
     let _ = writeln!(
         o,
         "{title}: {} modes (dampers linearised with the {lin} coefficient{tables})",
@@ -115,7 +111,7 @@ pub fn modes_text(
         let z0 = a
             .damping_ratio_without_dampers
             // Rounded first, so that a rounding error below zero shows as 0.0.
-            .map(|z| format!("{:.1} %", (1000.0 * z).round() / 10.0 + 0.0))
+            .map(|z| format!("{:.1} %", rounded(100.0 * z, 1)))
             .unwrap_or_else(|| "–".into());
         let _ = writeln!(
             o,

@@ -157,44 +157,33 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     }
     let rrd_target = args.rrd.clone().or_else(|| preset.outputs.rrd.clone());
     // An output never overwrites an input or another output.
-    let inputs: Vec<(&str, &Path)> = std::iter::once(("the preset", preset.path.as_path()))
-        .chain(match &preset.road {
-            crate::road::spec::RoadSpec::File(f) => Some(("the road profile", f.path.as_path())),
-            _ => None,
-        })
-        .collect();
     let outputs: Vec<(&str, &Path)> = [
         (
-            "the --json file",
+            "--json",
             json_target.as_deref().filter(|j| *j != "-").map(Path::new),
         ),
-        ("the --csv file", csv_target.as_deref()),
-        ("the --rrd file", rrd_target.as_deref()),
+        ("--csv", csv_target.as_deref()),
+        ("--rrd", rrd_target.as_deref()),
     ]
     .into_iter()
-    .filter_map(|(what, p)| p.map(|p| (what, p)))
+    .filter_map(|(flag, p)| p.map(|p| (flag, p)))
     .collect();
-    for (i, (this, out)) in outputs.iter().enumerate() {
-        let flag = this.trim_start_matches("the ").trim_end_matches(" file");
-        let clash = inputs
-            .iter()
-            .chain(&outputs[..i])
-            .find(|(_, other)| same_path(out, other));
-        if let Some((what, _)) = clash {
+    let mut taken: Vec<(String, &Path)> = vec![("the preset".into(), preset.path.as_path())];
+    if let crate::road::spec::RoadSpec::File(f) = &preset.road {
+        taken.push(("the road profile".into(), f.path.as_path()));
+    }
+    for &(flag, out) in &outputs {
+        if let Some((what, _)) = taken.iter().find(|(_, other)| same_path(out, other)) {
             bail!(
                 "{flag} {} is also {what}: choose another file",
                 out.display()
             );
         }
+        taken.push((format!("the {flag} file"), out));
     }
-    // Fail on unwritable outputs before simulating.
-    for p in [
-        json_target.as_deref().filter(|j| *j != "-").map(Path::new),
-        csv_target.as_deref(),
-    ]
-    .into_iter()
-    .flatten()
-    {
+    // Fail on unwritable outputs before simulating (a recording's file is
+    // checked when it is opened).
+    for &(_, p) in outputs.iter().filter(|(flag, _)| *flag != "--rrd") {
         check_writable(p)?;
     }
     // Options are checked before a recording is opened: opening truncates
@@ -326,7 +315,6 @@ fn report(
         if let Some(p) = csv {
             println!("time histories: {}", p.display());
         }
-
         if let Some(j) = json {
             println!("result: {j}");
         }
@@ -341,7 +329,6 @@ fn write_csv(out: &crate::solve::RunOutput, p: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Fail early if `p` can't be created.
 /// Whether two paths name one file: as written, or resolved (a file that
 /// does not exist yet by its folder).
 fn same_path(a: &Path, b: &Path) -> bool {
@@ -357,6 +344,7 @@ fn same_path(a: &Path, b: &Path) -> bool {
     a == b || matches!((resolved(a), resolved(b)), (Some(x), Some(y)) if x == y)
 }
 
+/// Fail early if `p` can't be created.
 pub fn check_writable(p: &Path) -> anyhow::Result<()> {
     let existed = p.exists();
     std::fs::OpenOptions::new()

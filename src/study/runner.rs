@@ -210,6 +210,8 @@ pub fn preflight(study: &Study, check: &CheckPreset) -> Result<(), StudyFileErro
         return Err(fail(problem(at, what, e)));
     }
     let mut diagnostics = Vec::new();
+    // Factors already reported: one problem each.
+    let mut refused = std::collections::BTreeSet::new();
     let mut preset_doc = None;
     for (i, f) in study.factors.iter().enumerate() {
         let first = f.levels.as_ref().and_then(|l| l.first().copied());
@@ -232,6 +234,7 @@ pub fn preflight(study: &Study, check: &CheckPreset) -> Result<(), StudyFileErro
                 f.name, f.key
             );
             diagnostics.push(problem(at, what, e));
+            refused.insert(i);
         }
     }
     // Each factor's extreme levels, the others as the preset has them: a
@@ -240,6 +243,9 @@ pub fn preflight(study: &Study, check: &CheckPreset) -> Result<(), StudyFileErro
     // own override count; what fails only in combination is left to the
     // runs.
     for (i, f) in study.factors.iter().enumerate() {
+        if refused.contains(&i) {
+            continue;
+        }
         let levels: Vec<f64> = match (&f.levels, f.low, f.high) {
             (Some(l), _, _) => l.clone(),
             (None, Some(lo), Some(hi)) => vec![lo, hi],
@@ -251,9 +257,6 @@ pub fn preflight(study: &Study, check: &CheckPreset) -> Result<(), StudyFileErro
             ov.push((f.key.clone(), toml_edit::Value::from(v)));
             if let Err(e) = check(preset, &ov, seed)
                 && format!("{e:#}").contains(&own)
-                && !diagnostics
-                    .iter()
-                    .any(|d: &Diagnostic| d.message.contains(&format!("factor `{}`", f.name)))
             {
                 let at = pos.factors.get(i).copied().unwrap_or((1, 1));
                 let what = format!(
@@ -261,6 +264,7 @@ pub fn preflight(study: &Study, check: &CheckPreset) -> Result<(), StudyFileErro
                     f.name, f.key
                 );
                 diagnostics.push(problem(at, what, e));
+                break;
             }
         }
     }

@@ -513,7 +513,7 @@ impl App {
             }
             Command::SaveNew => self.save_new(),
             Command::SaveInPlace => {
-                if self.overrides().is_empty() {
+                if self.edits.is_empty() && self.fixed_set.is_empty() {
                     self.status = "nothing to save: no edits".into();
                 } else {
                     self.mode = Mode::ConfirmOverwrite;
@@ -684,7 +684,7 @@ impl App {
     }
 
     fn save_new(&mut self) {
-        if self.overrides().is_empty() {
+        if self.edits.is_empty() && self.fixed_set.is_empty() {
             self.status = "nothing to save: no edits".into();
             return;
         }

@@ -582,14 +582,14 @@ fn short(v: f64) -> String {
 }
 
 /// Series of one run for the time view, scaled for display.
-fn time_series(fin: &Finished, which: usize) -> Vec<(String, Vec<f64>)> {
+fn time_series(fin: &Finished, which: usize) -> Vec<(String, &[f64])> {
     let out = &fin.result.output;
     let model = &fin.result.sim.model;
     match which {
         0 => out
             .tyres
             .iter()
-            .map(|t| (t.name.clone(), t.force_n.clone()))
+            .map(|t| (t.name.clone(), t.force_n.as_slice()))
             .collect(),
         1 => out
             .dofs
@@ -602,17 +602,17 @@ fn time_series(fin: &Finished, which: usize) -> Vec<(String, Vec<f64>)> {
                         crate::model::BodyRole::Sprung | crate::model::BodyRole::Cabin
                     )
             })
-            .map(|(s, d)| (model.bodies[d.body].name.clone(), s.acceleration.clone()))
+            .map(|(s, d)| (model.bodies[d.body].name.clone(), s.acceleration.as_slice()))
             .collect(),
         2 => out
             .springs
             .iter()
-            .map(|s| (s.name.clone(), s.travel_m.clone()))
+            .map(|s| (s.name.clone(), s.travel_m.as_slice()))
             .collect(),
         _ => out
             .dampers
             .iter()
-            .map(|d| (d.name.clone(), d.energy_j.clone()))
+            .map(|d| (d.name.clone(), d.energy_j.as_slice()))
             .collect(),
     }
 }
@@ -648,36 +648,37 @@ fn draw_time(app: &App, frame: &mut Frame, area: Rect) {
         .max(1e-9);
     for (i, (cell, (title, si_unit, scaled))) in [a, b, c, d].into_iter().zip(specs).enumerate() {
         let buckets = cell.width.saturating_sub(10).max(1) as usize * 2;
-        let current = time_series(cur, i);
+        let sampled = |fin: &Finished, previous: bool| -> Vec<Curve> {
+            time_series(fin, i)
+                .into_iter()
+                .map(|(name, y)| Curve {
+                    name,
+                    points: downsample(&fin.result.output.time_s, y, buckets),
+                    previous,
+                })
+                .collect()
+        };
+        let mut curves = app
+            .previous
+            .as_ref()
+            .map(|prev| sampled(prev, true))
+            .unwrap_or_default();
+        let current = sampled(cur, false);
+        // The buckets keep each one's extremes: the largest value is among them.
         let largest = current
             .iter()
-            .flat_map(|(_, y)| y.iter())
-            .fold(
-                0.0_f64,
-                |m, v| if v.is_finite() { m.max(v.abs()) } else { m },
-            );
+            .flat_map(|c| &c.points)
+            .map(|&(_, y)| y.abs())
+            .filter(|y| y.is_finite())
+            .fold(0.0_f64, f64::max);
+        curves.extend(current);
         let (unit, factor) = if scaled {
             prefixed(si_unit, largest)
         } else {
             (si_unit.to_string(), 1.0)
         };
-        let scale = |y: Vec<f64>| -> Vec<f64> { y.into_iter().map(|v| v * factor).collect() };
-        let mut curves = Vec::new();
-        if let Some(prev) = app.previous.as_ref() {
-            for (name, y) in time_series(prev, i) {
-                curves.push(Curve {
-                    name,
-                    points: downsample(&prev.result.output.time_s, &scale(y), buckets),
-                    previous: true,
-                });
-            }
-        }
-        for (name, y) in current {
-            curves.push(Curve {
-                name,
-                points: downsample(&cur.result.output.time_s, &scale(y), buckets),
-                previous: false,
-            });
+        for p in curves.iter_mut().flat_map(|c| c.points.iter_mut()) {
+            p.1 *= factor;
         }
         let x_labels = vec![
             "0".to_string(),
@@ -1388,18 +1389,6 @@ fn draw_confirm(frame: &mut Frame, area: Rect, title: &str, text: &str) {
 mod tests {
     use super::*;
 
-    /// A narrow chart's last x label is cut from its left by the chart
-    /// (`60.0 s` → `0 s`): it loses its unit first, then goes.
-    #[test]
-    fn narrow_x_labels_lose_the_unit_then_go() {
-        let labels = || vec!["0".to_string(), "30.0".to_string(), "60.0 s".to_string()];
-        let y = ["48.0".to_string()];
-        assert_eq!(fit_x_labels(labels(), &y, 60).len(), 3);
-        assert_eq!(fit_x_labels(labels(), &y, 24), vec!["0", "60.0 s"]);
-        assert_eq!(fit_x_labels(labels(), &y, 16), vec!["0", "60.0"]);
-        assert!(fit_x_labels(labels(), &y, 12).is_empty());
-    }
-
     /// Forces and energies carry the SI prefix their size needs: a truck's
     /// tyre forces in kN, the normalised golden car's in N.
     #[test]
@@ -1452,11 +1441,17 @@ mod tests {
         assert!(narrow.iter().all(|l| width_of(l) <= 24));
     }
 
+    /// Narrower, the middle label goes; narrower still, the last one (cut
+    /// from its left by the chart: `60.0 s` → `0 s`) loses its unit, then
+    /// goes.
     #[test]
     fn x_labels_drop_the_middle_when_narrow() {
         let l = || vec!["0".to_string(), "30.0".to_string(), "60.0 s".to_string()];
         let y = ["48.0".to_string()];
+        assert_eq!(fit_x_labels(l(), &y, 60).len(), 3);
         assert_eq!(fit_x_labels(l(), &y, 40).len(), 3);
         assert_eq!(fit_x_labels(l(), &y, 24), vec!["0", "60.0 s"]);
+        assert_eq!(fit_x_labels(l(), &y, 16), vec!["0", "60.0"]);
+        assert!(fit_x_labels(l(), &y, 12).is_empty());
     }
 }

@@ -518,6 +518,17 @@ fn doubtful_runs_say_why() {
     );
     let fits = roadrig::run::execute(&load(&truck, &["run.distance_m=290"], Some(&road))).unwrap();
     assert!(fits.warnings.is_empty(), "{:?}", fits.warnings);
+
+    // A truck that barely moves does round-off work: its round-off residual
+    // is not a doubtful balance.
+    let still = roadrig::run::execute(&load(&truck, &["run.speed_mps=1e-300"], None)).unwrap();
+    let e = &still.summary.energy;
+    assert!(
+        e.work_j.abs() < 1e-12 && e.residual_j.abs() < 1e-12,
+        "{e:?}"
+    );
+    assert!(e.residual_relative < 1e-9, "{e:?}");
+    assert!(still.warnings.is_empty(), "{:?}", still.warnings);
 }
 
 /// Windows past the run's end, steps too small to count and `--set` keys

@@ -541,6 +541,28 @@ path = "tyres.0.p2p_n"
     };
     assert!((coef("A") - 2.0).abs() < 1e-12);
     assert!((coef("D") - 0.5).abs() < 1e-12);
+    // The report's Pareto says what each estimated effect is confounded
+    // with (BCD is left out past the three-factor interactions: none here).
+    let shown = roadrig::cli::study::render_report(&report);
+    let pareto_row = |term: &str| {
+        shown
+            .lines()
+            .skip_while(|l| !l.starts_with("Pareto"))
+            .find(|l| l.split_whitespace().next() == Some(term))
+            .unwrap_or_else(|| panic!("no Pareto row {term} in\n{shown}"))
+            .to_string()
+    };
+    assert!(shown.contains("aliased with"), "{shown}");
+    assert!(
+        pareto_row("A").trim_end().ends_with("+ BCD"),
+        "{}",
+        pareto_row("A")
+    );
+    assert!(
+        pareto_row("AB").trim_end().ends_with("+ CD"),
+        "{}",
+        pareto_row("AB")
+    );
     // Invalid generators are errors with a position, not panics.
     let bad = text.replace("D = ABC", "D = ABD");
     let e = Study::parse(&bad, Path::new("s.toml"))
@@ -691,6 +713,26 @@ fn nelder_mead_reaches_a_minimum_on_the_bound() {
         m.x
     );
     assert!((m.f - 2.0).abs() < 1e-9);
+    // Each point is evaluated once: trials clamped onto the corner reuse
+    // the value they had.
+    let mut calls: Vec<Vec<f64>> = Vec::new();
+    let mut counted = |x: &[f64]| {
+        calls.push(x.to_vec());
+        Ok((x[0] - 3.0).powi(2) + (x[1] + 1.0).powi(2))
+    };
+    let m = nelder_mead(
+        &mut counted,
+        &[1.0, 1.0],
+        &[(0.0, 2.0), (0.0, 2.0)],
+        NelderMeadOptions::default(),
+    )
+    .unwrap();
+    assert!(m.converged && m.reused > 0, "{} reused", m.reused);
+    assert_eq!(calls.len(), m.evaluations);
+    assert_eq!(m.path.len(), m.evaluations);
+    for (i, a) in calls.iter().enumerate() {
+        assert!(!calls[..i].contains(a), "{a:?} evaluated twice");
+    }
     // A failing objective region is skipped, not fatal.
     let mut partly = |x: &[f64]| {
         if x[0] > 1.5 {

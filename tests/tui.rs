@@ -313,6 +313,44 @@ fn save_keeps_comments_and_order() {
 }
 
 #[test]
+fn saving_over_a_broken_file_names_where_it_breaks() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = temp_copy(dir.path());
+    let mut rt = start(&path, false);
+    select(&mut rt, "vehicle.dampers.cabin.coefficient_nspm");
+    press(&mut rt, KeyCode::Char(']'));
+    assert!(rt.settle(WAIT));
+    // The file breaks in an editor (no reload: the watcher is off).
+    let text = std::fs::read_to_string(&path).unwrap();
+    let (line, _) = text
+        .lines()
+        .enumerate()
+        .find(|(_, l)| l.starts_with("mass_kg"))
+        .unwrap();
+    let broken: Vec<String> = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            if i == line {
+                "mass_kg = = 3".into()
+            } else {
+                l.to_string()
+            }
+        })
+        .collect();
+    std::fs::write(&path, broken.join("\n")).unwrap();
+    press(&mut rt, KeyCode::Char('s'));
+    let expected = format!("{}:{}:11: TOML syntax", path.display(), line + 1);
+    assert!(
+        rt.app.status.starts_with("save failed: ") && rt.app.status.contains(&expected),
+        "{:?} does not name {expected}",
+        rt.app.status
+    );
+    assert!(!dir.path().join("truck-tuned.toml").exists());
+    assert_eq!(rt.app.edits.len(), 1, "the edit is kept");
+}
+
+#[test]
 fn help_overlay_lists_every_binding_and_small_terminal_draws() {
     let mut rt = start(Path::new(PRESET), false);
     press(&mut rt, KeyCode::Char('?'));
@@ -458,6 +496,27 @@ fn full_truck_metrics_at_100x30() {
         );
     }
     insta::assert_snapshot!("full_truck_100x30", screen);
+    // At 60×20 the two tables do not fit side by side with a number each:
+    // the tyres keep their numbers and the dampers get a line of totals.
+    let tyres = fin.result.metrics.damage.tyres.clone();
+    let screen = rt.render(60, 20);
+    for t in &tyres {
+        let row = screen
+            .lines()
+            .find(|l| l.contains(&format!("│{} ", t.name)))
+            .unwrap_or_else(|| panic!("tyre row {}:\n{screen}", t.name));
+        assert!(row.contains(&format!("{:.4}", t.dlc)), "{row}\n{screen}");
+    }
+    insta::assert_snapshot!("full_truck_60x20", screen);
+    rt.handle(key(KeyCode::Char('m')));
+    let screen = rt.render(60, 20);
+    for m in &rt.app.current.as_ref().unwrap().modes {
+        assert!(
+            screen.contains(&format!("{:.3}", m.frequency_hz)),
+            "{} Hz:\n{screen}",
+            m.frequency_hz
+        );
+    }
 }
 
 #[test]

@@ -44,6 +44,12 @@ pub struct BodySummary {
     pub rms_roll_accel_radps2: Option<f64>,
 }
 
+/// The smallest energy flow the balance's relative residual is measured
+/// against: a vehicle that barely moves (a speed of 1e-300 m/s) does work
+/// of round-off size, and its residual of round-off size is not 100 % of
+/// anything a user can measure.
+pub const NEGLIGIBLE_FLOW_J: f64 = 1e-6;
+
 /// The ledger at the end of the run (relative to the start), J.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct EnergySummary {
@@ -52,7 +58,7 @@ pub struct EnergySummary {
     pub dissipated_j: f64,
     pub work_j: f64,
     pub residual_j: f64,
-    /// max |residual| over the run / max(|work|, dissipated).
+    /// max |residual| over the run / max(|work|, dissipated, [`NEGLIGIBLE_FLOW_J`]).
     pub residual_relative: f64,
 }
 
@@ -136,10 +142,8 @@ pub fn summarize(
             // NaN when the ledger is not finite (a NaN residual is not 0).
             residual_relative: if !(l.residual_j.is_finite() && scale.is_finite()) {
                 f64::NAN
-            } else if scale > 0.0 {
-                max_res / scale
             } else {
-                0.0
+                max_res / scale.max(NEGLIGIBLE_FLOW_J)
             },
         },
         window_s: [from, to],

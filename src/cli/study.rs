@@ -552,6 +552,7 @@ pub fn render_report(r: &StudyReport) -> String {
         s.push_str(&table(&header, &rows));
         let _ = writeln!(s);
     }
+    let fraction = r.design.as_ref().and_then(|d| d.fraction.as_ref());
     for a in &r.analyses {
         let _ = writeln!(s, "== Response {} ==", a.response);
         if !a.skipped_points.is_empty() {
@@ -566,25 +567,26 @@ pub fn render_report(r: &StudyReport) -> String {
             .pareto
             .iter()
             .map(|p| {
-                vec![
+                let mut row = vec![
                     p.term.clone(),
                     p.name.clone(),
                     fmt_num(p.effect),
                     fmt_num(p.standardized),
                     fmt_p(p.p),
-                ]
+                ];
+                if let Some(f) = fraction {
+                    row.push(aliased_with(f, &p.term));
+                }
+                row
             })
             .collect();
-        s.push_str(&table(
-            &[
-                "term".into(),
-                "factors".into(),
-                "effect".into(),
-                "standardised".into(),
-                "p".into(),
-            ],
-            &rows,
-        ));
+        let mut header: Vec<String> = ["term", "factors", "effect", "standardised", "p"]
+            .map(String::from)
+            .into();
+        if fraction.is_some() {
+            header.push("aliased with".into());
+        }
+        s.push_str(&table(&header, &rows));
         if let Some(reference) = an.pareto_reference {
             let _ = writeln!(s, "reference line: |standardised effect| = {reference:.3}");
         }
@@ -766,11 +768,15 @@ pub fn render_report(r: &StudyReport) -> String {
             .collect();
         let _ = writeln!(
             s,
-            "optimum: {} -> {} = {} ({} evaluations, {})",
+            "optimum: {} -> {} = {} ({} evaluations{}, {})",
             opt.join(", "),
             o.objective,
             fmt_num(o.value),
             o.evaluations,
+            match o.reused {
+                0 => String::new(),
+                n => format!("; {n} repeated trial point(s) reused"),
+            },
             if o.converged {
                 "converged"
             } else {
@@ -783,6 +789,31 @@ pub fn render_report(r: &StudyReport) -> String {
         let _ = writeln!(s, "note: {n}");
     }
     s
+}
+
+/// The terms a fractional design confounds with `term` (its alias chain
+/// without it), up to three-factor interactions: `+ CD - BE`, `…` for
+/// the higher ones left out.
+fn aliased_with(f: &crate::study::design::FractionInfo, term: &str) -> String {
+    let Some(chain) = f.alias_chains.iter().find(|c| c.term.letters() == term) else {
+        return String::new();
+    };
+    let mut parts: Vec<String> = chain
+        .aliases
+        .iter()
+        .filter(|a| a.term.order() <= 3)
+        .map(|a| {
+            format!(
+                "{} {}",
+                if a.sign < 0 { "-" } else { "+" },
+                a.term.letters()
+            )
+        })
+        .collect();
+    if chain.aliases.iter().any(|a| a.term.order() > 3) {
+        parts.push("…".into());
+    }
+    parts.join(" ")
 }
 
 fn anova_table(m: &crate::study::anova::ModelSummary) -> String {

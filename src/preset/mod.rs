@@ -94,6 +94,20 @@ pub fn load(path: &Path, overrides: &Overrides) -> Result<Preset, PresetError> {
 }
 
 /// Load a preset from text (`path` names it and anchors relative paths).
+/// A preset file's text as a TOML document, or its syntax error as
+/// `file:line:column: TOML syntax: …` (for the TUI's saves, which edit the
+/// file's text without loading it).
+pub fn parse_document(text: &str, path: &Path) -> Result<DocumentMut, String> {
+    text.parse().map_err(|e: toml_edit::TomlError| {
+        let shown = path.display().to_string();
+        let loc = e
+            .span()
+            .map(|s| SourceMap::new(&shown, text).locate(s.start))
+            .unwrap_or(shown);
+        format!("{loc}: TOML syntax: {}", e.message().trim())
+    })
+}
+
 pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset, PresetError> {
     let shown = path.display().to_string();
     let syntax = |e: toml_edit::TomlError, map: &SourceMap| {

@@ -15,9 +15,12 @@
 //! - at most three columns (a fourth field is an error), and a right-track
 //!   column needs a left one (a header naming only `height_right_m` is an
 //!   error, not a left track);
-//! - distance in m, strictly increasing; heights in m or mm
-//!   ([`HeightUnit`], declared in the preset; a header whose height column
-//!   ends in `_mm`/`_m` declares it too, and a contradiction is an error);
+//! - a unit in a column's name, as a suffix or in brackets (`distance_km`,
+//!   `Height [mm]`): the distance in m unless its column names another unit
+//!   of length (km, mm, ft, …: converted), strictly increasing; heights in m
+//!   or mm ([`HeightUnit`], declared in the preset; a header whose height
+//!   column names m or mm declares it too, a contradiction is an error, and
+//!   a height column in another unit (cm, in, …) is an error);
 //! - irregular spacing is resampled linearly at the smallest spacing in the
 //!   file; a regular file (spacings equal within 1e-6 relative) is kept as is;
 //! - distances are kept as in the file (`Profile::x0_m` = first distance).
@@ -209,14 +212,58 @@ const RIGHT_NAMES: &[&str] = &[
     "h_right_mm",
 ];
 
-fn unit_suffix(name: &str) -> Option<HeightUnit> {
-    if name.ends_with("_mm") {
-        Some(HeightUnit::Mm)
-    } else if name.ends_with("_m") {
-        Some(HeightUnit::M)
-    } else {
-        None
+/// Units of length a column's name may end in, with their size in m.
+const LENGTH_UNITS: &[(&str, f64)] = &[
+    ("m", 1.0),
+    ("mm", 1e-3),
+    ("cm", 1e-2),
+    ("km", 1e3),
+    ("um", 1e-6),
+    ("in", 0.0254),
+    ("ft", 0.3048),
+    ("yd", 0.9144),
+    ("mi", 1609.344),
+];
+
+/// A header field as the name lists spell it: lower case, and a unit in
+/// brackets written as a suffix (`Height [mm]` and `height (mm)` →
+/// `height_mm`).
+fn column_name(field: &str) -> String {
+    let name = field.trim_matches('"').trim().to_ascii_lowercase();
+    for (open, close) in [('[', ']'), ('(', ')')] {
+        if let Some(inner) = name.strip_suffix(close)
+            && let Some((base, unit)) = inner.rsplit_once(open)
+        {
+            let base = base.trim().replace(' ', "_");
+            return format!("{base}_{}", unit.trim());
+        }
     }
+    name.replace(' ', "_")
+}
+
+/// The unit of length a column's name ends in (`distance_km` → `km`).
+fn length_unit(name: &str) -> Option<(&'static str, f64)> {
+    let (_, unit) = name.rsplit_once('_')?;
+    LENGTH_UNITS.iter().copied().find(|(u, _)| *u == unit)
+}
+
+/// The height unit a height column's name declares: m or mm, or an error
+/// for another unit of length (heights in cm or inches are not read).
+fn height_unit_of(name: &str) -> Result<Option<HeightUnit>, String> {
+    match length_unit(name) {
+        None => Ok(None),
+        Some((u, _)) => HeightUnit::from_name(u).map(Some).ok_or_else(|| {
+            format!(
+                "column `{name}` gives heights in {u}; roadrig reads heights in m or mm (convert the column, or give it in m or mm)"
+            )
+        }),
+    }
+}
+
+/// The size in m of the distance column's unit: m when its name gives
+/// none, else the unit it names (`distance_km`, `chainage [ft]`).
+fn distance_scale(name: &str) -> f64 {
+    length_unit(name).map_or(1.0, |(_, size)| size)
 }
 
 /// A file has at most this many columns: distance, left height, right height.
@@ -248,6 +295,8 @@ pub fn parse_tracks(
     // number of columns (and what set it: the header or the first data row)
     let mut width: Option<(usize, &str)> = None;
     let mut unit = height_unit;
+    // The distance column's unit (its size in m), from the header.
+    let (mut dist_scale, mut dist_unit) = (1.0, "m");
     let mut xs: Vec<f64> = Vec::new();
     let mut hl: Vec<f64> = Vec::new();
     let mut hr: Vec<f64> = Vec::new();
@@ -268,10 +317,7 @@ pub fn parse_tracks(
             seen_first = true;
             let is_header = fields.iter().all(|(f, _)| f.parse::<f64>().is_err());
             if is_header {
-                let names: Vec<String> = fields
-                    .iter()
-                    .map(|(f, _)| f.trim_matches('"').to_ascii_lowercase())
-                    .collect();
+                let names: Vec<String> = fields.iter().map(|(f, _)| column_name(f)).collect();
                 let find = |list: &[&str]| names.iter().position(|n| list.contains(&n.as_str()));
                 let d = find(DIST_NAMES);
                 let l = find(LEFT_NAMES);
@@ -309,11 +355,20 @@ pub fn parse_tracks(
                         ),
                     ));
                 }
-                // unit declared by the header's height column
+                // units declared by the header's columns
+                if let Some(name) = names.get(d) {
+                    dist_scale = distance_scale(name);
+                    dist_unit = length_unit(name).map_or("m", |(u, _)| u);
+                }
                 for idx in [Some(l), r].into_iter().flatten() {
-                    if let Some(name) = names.get(idx)
-                        && let Some(u) = unit_suffix(name)
-                    {
+                    let declared = names
+                        .get(idx)
+                        .map(|name| height_unit_of(name))
+                        .transpose()
+                        .map_err(|m| err(line_no, fields[idx].1, m))?
+                        .flatten();
+                    if let Some(u) = declared {
+                        let name = &names[idx];
                         match unit {
                             None => unit = Some(u),
                             Some(have) if have != u => {
@@ -397,7 +452,9 @@ pub fn parse_tracks(
             return Err(err(
                 line_no,
                 fields[cd].1,
-                format!("distance {x} m does not increase (previous row: {prev} m)"),
+                format!(
+                    "distance {x} {dist_unit} does not increase (previous row: {prev} {dist_unit})"
+                ),
             ));
         }
         xs.push(x);
@@ -419,6 +476,11 @@ pub fn parse_tracks(
             1,
             "only one data row: a profile needs at least two".into(),
         ));
+    }
+    if dist_scale != 1.0 {
+        for x in &mut xs {
+            *x *= dist_scale;
+        }
     }
     let scale = unit.unwrap_or(HeightUnit::M).to_m();
     let mk = |h: &[f64]| -> Result<Profile, RoadError> {
@@ -545,6 +607,35 @@ mod tests {
         assert_eq!(m.left.heights_m, vec![1.0, 2.0]);
         assert_eq!(m.right.unwrap().heights_m, vec![9.0, 8.0]);
         assert!(parse_tracks("x\theight_mm\n0\t1\n1\t2\n", "t", Some(HeightUnit::M)).is_err());
+    }
+
+    #[test]
+    fn header_units_of_distance_and_height() {
+        // Distances in km, in feet, and units written in brackets.
+        let m = parse_tracks("distance_km,height_m\n0,0\n0.001,1\n0.002,2\n", "t", None).unwrap();
+        assert!((m.left.dx_m - 1.0).abs() < 1e-12, "{}", m.left.dx_m);
+        assert!((m.left.length_m() - 2.0).abs() < 1e-12);
+        let m = parse_tracks("x_ft,z_mm\n0,0\n1,10\n", "t", None).unwrap();
+        assert!((m.left.dx_m - 0.3048).abs() < 1e-15);
+        assert!((m.left.heights_m[1] - 0.010).abs() < 1e-15);
+        let m = parse_tracks("Distance [km]; Height (mm)\n0;0\n0.5;4\n", "t", None).unwrap();
+        assert_eq!(m.left.dx_m, 500.0);
+        assert!((m.left.heights_m[1] - 0.004).abs() < 1e-15);
+        // Heights in a unit roadrig does not read are an error at the column.
+        let (l, c, msg) = pos(parse_tracks("distance_m,height_cm\n0,0\n1,1\n", "t", None));
+        assert_eq!((l, c), (1, 12));
+        assert!(
+            msg.contains("column `height_cm` gives heights in cm"),
+            "{msg}"
+        );
+        // A decreasing distance is quoted in the file's unit.
+        let (l, _, msg) = pos(parse_tracks(
+            "distance_km,height_m\n0,0\n0.2,0\n0.1,0\n",
+            "t",
+            None,
+        ));
+        assert_eq!(l, 4);
+        assert!(msg.contains("distance 0.1 km does not increase"), "{msg}");
     }
 
     #[test]

@@ -5,7 +5,9 @@
 //! (reflection 1, expansion 2, contraction 0.5, shrink 0.5). Stops when the
 //! spread of the simplex values is below `f_tolerance·(1 + |f_best|)` and the
 //! simplex diameter (unit-box scale) below `x_tolerance`, or after
-//! `max_evaluations` function evaluations. Deterministic.
+//! `max_evaluations` function evaluations. Deterministic. A trial point
+//! that was evaluated before (clamping sends several trials to the same
+//! corner of the box) reuses its value: each evaluation is a simulation.
 
 use serde::{Deserialize, Serialize};
 
@@ -49,6 +51,10 @@ pub struct Minimum {
     pub evaluations: usize,
     pub iterations: usize,
     pub converged: bool,
+    /// Trial points that had been evaluated before, answered from those
+    /// evaluations (not counted in `evaluations`, not repeated in `path`).
+    #[serde(default)]
+    pub reused: usize,
     /// Every evaluation in order.
     pub path: Vec<Evaluation>,
 }
@@ -81,10 +87,17 @@ pub fn nelder_mead(
     let clamp = |u: &mut Vec<f64>| u.iter_mut().for_each(|v| *v = v.clamp(0.0, 1.0));
     let mut path = Vec::new();
     let mut evals = 0usize;
+    // The unit-box points evaluated so far and their values.
+    let mut known: Vec<(Vec<f64>, f64)> = Vec::new();
+    let mut reused = 0usize;
     let mut eval = |u: &[f64], path: &mut Vec<Evaluation>, evals: &mut usize| -> f64 {
+        if let Some((_, v)) = known.iter().find(|(k, _)| k.as_slice() == u) {
+            reused += 1;
+            return *v;
+        }
         let x = to_x(u);
         *evals += 1;
-        match f(&x) {
+        let v = match f(&x) {
             Ok(v) if v.is_finite() => {
                 path.push(Evaluation {
                     x,
@@ -109,7 +122,9 @@ pub fn nelder_mead(
                 });
                 f64::INFINITY
             }
-        }
+        };
+        known.push((u.to_vec(), v));
+        v
     };
     let mut u0: Vec<f64> = start
         .iter()
@@ -133,7 +148,10 @@ pub fn nelder_mead(
     let mut iterations = 0;
     let mut converged = false;
     let order = |s: &mut Vec<(Vec<f64>, f64)>| s.sort_by(|a, b| a.1.total_cmp(&b.1));
-    while evals < options.max_evaluations {
+    // Reused points cost no evaluation, so the iterations have a bound of
+    // their own (a simplex that only revisits points cannot run forever).
+    let max_iterations = 10 * options.max_evaluations + 100;
+    while evals < options.max_evaluations && iterations < max_iterations {
         order(&mut simplex);
         let best = simplex[0].1;
         let worst = simplex[n].1;
@@ -207,6 +225,7 @@ pub fn nelder_mead(
             }
         }
     }
+    drop(eval);
     order(&mut simplex);
     let (u, fbest) = simplex[0].clone();
     if !fbest.is_finite() {
@@ -221,6 +240,7 @@ pub fn nelder_mead(
         evaluations: evals,
         iterations,
         converged,
+        reused,
         path,
     })
 }

@@ -121,6 +121,9 @@ pub struct DirectOutcome {
     pub evaluations: usize,
     pub iterations: usize,
     pub converged: bool,
+    /// Trial points met again (on a bound, say), answered without a run.
+    #[serde(default)]
+    pub reused: usize,
     /// Every evaluation: variables and objective.
     pub path: Vec<Evaluation>,
 }
@@ -1053,6 +1056,7 @@ fn direct_optimum(
         evaluations: m.evaluations,
         iterations: m.iterations,
         converged: m.converged,
+        reused: m.reused,
         path,
     })
 }

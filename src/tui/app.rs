@@ -645,9 +645,7 @@ impl App {
     fn edited_text(&self, name: Option<&str>) -> Result<String, String> {
         let text = std::fs::read_to_string(&self.path)
             .map_err(|e| format!("cannot read {}: {e}", self.path.display()))?;
-        let mut doc: DocumentMut = text
-            .parse()
-            .map_err(|e: toml_edit::TomlError| e.message().to_string())?;
+        let mut doc: DocumentMut = preset::parse_document(&text, &self.path)?;
         for s in self.overrides() {
             let (k, v) = s.split_once('=').unwrap_or((&s, ""));
             preset::set_path(&mut doc, k, Item::Value(preset::parse_value(v)))?;
@@ -730,8 +728,12 @@ impl App {
             return;
         };
         let name = fin.preset.name.clone();
+        // In the working directory, as `run --rrd FILE` writes (a recording
+        // needs nothing beside the preset, unlike a tuned copy); the status
+        // names it in full.
+        let dir = std::env::current_dir().unwrap_or_default();
         let path = (1..)
-            .map(|n| PathBuf::from(format!("roadrig-{name}-{n}.rrd")))
+            .map(|n| dir.join(format!("roadrig-{name}-{n}.rrd")))
             .find(|p| !p.exists())
             .unwrap_or_default();
         // Runs shown on screen keep only the charts' series: record a full

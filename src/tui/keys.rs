@@ -212,7 +212,7 @@ pub const BINDINGS: &[Binding] = &[
         command: Command::Record,
         help: Some(Help {
             keys: "R",
-            text: "record the current run to roadrig-NAME-N.rrd",
+            text: "record the current run to ./roadrig-NAME-N.rrd",
         }),
         bar: Some(Bar {
             keys: "R",

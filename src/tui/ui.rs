@@ -39,7 +39,13 @@ pub fn draw(app: &App, frame: &mut Frame) {
     ])
     .areas(area);
     draw_title(app, frame, title);
-    let left_width = if area.width >= 110 { 40 } else { 32 };
+    // Below 80 columns the charts and tables need the room more than the
+    // parameters' long names.
+    let left_width = match area.width {
+        110.. => 40,
+        80.. => 32,
+        w => (w * 2 / 5).max(28),
+    };
     let [left, right] =
         Layout::horizontal([Constraint::Length(left_width), Constraint::Fill(1)]).areas(body);
     let road_height = 7;
@@ -819,10 +825,14 @@ fn draw_modes(app: &App, frame: &mut Frame, area: Rect) {
         return;
     };
     let prev = app.previous.as_ref().map(|p| &p.modes);
-    let header = Row::new(if narrow {
-        ["#", "dominant DOF", "f [Hz]", "ζ [-]", "prev f", "prev ζ"]
+    // The previous run's columns go first when the numbers would not fit
+    // beside a readable name: # 2, name 12, f 6, ζ 5, prev 6 + 6, spaces 5.
+    let inner = area.width.saturating_sub(2);
+    let with_prev = prev.is_some() && (!narrow || inner >= 42);
+    let mut header: Vec<&str> = if narrow {
+        vec!["#", "dominant DOF", "f [Hz]", "ζ [-]", "prev f", "prev ζ"]
     } else {
-        [
+        vec![
             "#",
             "dominant DOF",
             "f [Hz]",
@@ -830,39 +840,19 @@ fn draw_modes(app: &App, frame: &mut Frame, area: Rect) {
             "prev f [Hz]",
             "prev ζ [-]",
         ]
-    })
-    .bold();
-    let rows = cur.modes.iter().enumerate().map(|(i, m)| {
-        let p = prev.and_then(|p| p.get(i));
-        Row::new(vec![
-            Cell::from(format!("{}", i + 1)),
-            Cell::from(m.name.clone()),
-            Cell::from(format!("{:.3}", m.frequency_hz)),
-            Cell::from(format!("{:.3}", m.damping_ratio)),
-            Cell::from(
-                p.map(|p| format!("{:.3}", p.frequency_hz))
-                    .unwrap_or_default(),
-            )
-            .dark_gray(),
-            Cell::from(
-                p.map(|p| format!("{:.3}", p.damping_ratio))
-                    .unwrap_or_default(),
-            )
-            .dark_gray(),
-        ])
-    });
+    };
     // The mode's name takes what the numbers leave (it used to get nothing at 80 columns).
-    let widths = if narrow {
-        [
+    let mut widths = if narrow {
+        vec![
             Constraint::Length(2),
-            Constraint::Min(12),
+            Constraint::Min(8),
             Constraint::Length(6),
             Constraint::Length(5),
             Constraint::Length(6),
             Constraint::Length(6),
         ]
     } else {
-        [
+        vec![
             Constraint::Length(3),
             Constraint::Fill(2),
             Constraint::Length(9),
@@ -871,11 +861,55 @@ fn draw_modes(app: &App, frame: &mut Frame, area: Rect) {
             Constraint::Length(11),
         ]
     };
-    frame.render_widget(Table::new(rows, widths).header(header).block(block), area);
+    if !with_prev {
+        header.truncate(4);
+        widths.truncate(4);
+    }
+    // What the name column gets: the rest, with a `…` where it is cut.
+    let numbers: u16 = if narrow { 2 + 6 + 5 } else { 3 + 9 + 8 }
+        + if with_prev {
+            if narrow { 12 } else { 23 }
+        } else {
+            0
+        };
+    let name_width = inner.saturating_sub(numbers + widths.len() as u16 - 1) as usize;
+    let rows = cur.modes.iter().enumerate().map(|(i, m)| {
+        let mut cells = vec![
+            Cell::from(format!("{}", i + 1)),
+            Cell::from(truncate(&m.name, name_width.max(1))),
+            Cell::from(format!("{:.3}", m.frequency_hz)),
+            Cell::from(format!("{:.3}", m.damping_ratio)),
+        ];
+        if with_prev {
+            let p = prev.and_then(|p| p.get(i));
+            cells.push(
+                Cell::from(
+                    p.map(|p| format!("{:.3}", p.frequency_hz))
+                        .unwrap_or_default(),
+                )
+                .dark_gray(),
+            );
+            cells.push(
+                Cell::from(
+                    p.map(|p| format!("{:.3}", p.damping_ratio))
+                        .unwrap_or_default(),
+                )
+                .dark_gray(),
+            );
+        }
+        Row::new(cells)
+    });
+    frame.render_widget(
+        Table::new(rows, widths)
+            .header(Row::new(header).bold())
+            .block(block),
+        area,
+    );
 }
 
 /// One column of a metrics table: drop_rank 0 is never dropped; when the
 /// tables do not fit, the highest rank goes first.
+#[derive(Clone)]
 struct Col {
     header: &'static str,
     cells: Vec<String>,
@@ -904,6 +938,14 @@ struct MetricsLayout {
     /// Between columns: 2 when there is room, else 1.
     spacing: usize,
     lines: Vec<Line<'static>>,
+}
+
+impl MetricsLayout {
+    /// The tables' rows, their header included.
+    fn table_rows(&self) -> usize {
+        let rows = |cols: &[Col]| cols.first().map_or(0, |c| c.cells.len());
+        rows(&self.tyres).max(rows(&self.dampers)) + 1
+    }
 }
 
 /// Space between the two tables.
@@ -997,6 +1039,7 @@ fn metrics_layout(fin: &Finished, width: usize) -> MetricsLayout {
             drop_rank: 6,
         },
     ];
+    let every_tyre_col = tyre_cols.clone();
     // Drop the least important columns until both tables fit side by side.
     let fits = |t: &[Col], d: &[Col], spacing: usize| {
         table_width(t, spacing) + TABLE_GAP + table_width(d, spacing) <= width
@@ -1022,6 +1065,34 @@ fn metrics_layout(fin: &Finished, width: usize) -> MetricsLayout {
             (None, None) => break,
         }
     }
+    // Side by side, a table of names alone says nothing: then the tyres
+    // take the whole width and the dampers' power is one line below.
+    let mut damper_line = None;
+    if !damper_cols.is_empty()
+        && !s.dampers.is_empty()
+        && (tyre_cols.len() < 2 || damper_cols.len() < 2)
+    {
+        tyre_cols = every_tyre_col;
+        while table_width(&tyre_cols, 1) > width {
+            let Some(worst) = tyre_cols
+                .iter()
+                .enumerate()
+                .filter(|(_, c)| c.drop_rank > 0)
+                .max_by_key(|(_, c)| c.drop_rank)
+                .map(|(i, _)| i)
+            else {
+                break;
+            };
+            tyre_cols.remove(worst);
+        }
+        let total: f64 = s.dampers.iter().map(|d| d.mean_power_w).sum();
+        damper_line = Some(format!(
+            "{} dampers: {} mean power in all",
+            s.dampers.len(),
+            with_prefix(total, "W")
+        ));
+        damper_cols.clear();
+    }
     // Totals and comfort under both tables, packed into as few lines as fit.
     let totals = [
         format!(
@@ -1043,10 +1114,11 @@ fn metrics_layout(fin: &Finished, width: usize) -> MetricsLayout {
         .flat_map(|w| wrap(w, width, "  "))
         .map(|l| Line::from(l).yellow())
         .collect();
+    let totals: Vec<String> = damper_line.into_iter().chain(totals).collect();
     lines.extend(
         pack(&totals, width)
             .into_iter()
-            .map(|l| Line::from(l).dark_gray()),
+            .map(|l| Line::from(truncate(&l, width)).dark_gray()),
     );
     let comfort: Vec<String> = m
         .comfort
@@ -1063,7 +1135,13 @@ fn metrics_layout(fin: &Finished, width: usize) -> MetricsLayout {
             .into_iter()
             .map(|l| Line::from(truncate(&l, width))),
     );
-    let spacing = if fits(&tyre_cols, &damper_cols, 2) {
+    let spacing = if damper_cols.is_empty() {
+        if table_width(&tyre_cols, 2) <= width {
+            2
+        } else {
+            1
+        }
+    } else if fits(&tyre_cols, &damper_cols, 2) {
         2
     } else {
         1
@@ -1098,8 +1176,7 @@ fn metrics_height(app: &App, width: usize) -> u16 {
         return 5;
     };
     let l = metrics_layout(cur, width);
-    let rows = l.tyres[0].cells.len().max(l.dampers[0].cells.len()) + 1;
-    (rows + l.lines.len()) as u16
+    (l.table_rows() + l.lines.len()) as u16
 }
 
 fn col_table(cols: &[Col], spacing: usize) -> Table<'static> {
@@ -1125,7 +1202,7 @@ fn draw_metrics(app: &App, frame: &mut Frame, area: Rect) {
         return;
     };
     let l = metrics_layout(cur, inner.width as usize);
-    let rows = l.tyres[0].cells.len().max(l.dampers[0].cells.len()) as u16 + 1;
+    let rows = l.table_rows() as u16;
     let [tables, below] =
         Layout::vertical([Constraint::Length(rows), Constraint::Fill(1)]).areas(inner);
     let [left, right] = Layout::horizontal([

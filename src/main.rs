@@ -53,6 +53,12 @@ fn main() -> ExitCode {
             // status a process ended by SIGPIPE has, as other tools do.
             ExitCode::from(141)
         }
+        Err(e) if roadrig::solve::interrupt::requested() => {
+            // Ctrl-C stopped a run, whose outputs are written: the status
+            // of a process ended by SIGINT, as shells expect.
+            eprintln!("{}", chain_text(&e));
+            ExitCode::from(130)
+        }
         Err(e) => {
             // A preset's problems carry their own `file:line:column: error:`.
             let diagnostics = e.chain().count() == 1

@@ -8,7 +8,7 @@ use crate::analysis::metrics::{self, Metrics, name_column};
 use crate::analysis::summary::{RunSummary, summarize};
 use crate::preset::Preset;
 use crate::road::Road;
-use crate::solve::{Outputs, RunOutput, Simulation, SolveError};
+use crate::solve::{Outputs, RunOutput, Simulation};
 
 /// A finished run and everything derived from it.
 pub struct RunResult {
@@ -98,35 +98,15 @@ pub fn execute_on(preset: &Preset, road: Road) -> Result<RunResult, Box<PartialR
                 warnings,
             })
         }
-        Err(SolveError::Unstable {
-            t_s,
-            reason,
-            state,
-            likely,
-            kept,
-            partial,
-        }) => {
-            let err = SolveError::Unstable {
-                t_s,
-                reason,
-                state,
-                likely,
-                kept,
-                partial: Box::default(),
-            };
+        Err(mut e) => {
+            let output = e.take_partial();
             Err(Box::new(PartialRun {
-                error: anyhow::Error::new(err),
+                error: anyhow::Error::new(e),
                 road: Some(road),
                 sim: Some(sim),
-                output: Some(*partial),
+                output,
             }))
         }
-        Err(e) => Err(Box::new(PartialRun {
-            error: anyhow::Error::new(e),
-            road: Some(road),
-            sim: Some(sim),
-            output: None,
-        })),
     }
 }
 

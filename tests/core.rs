@@ -909,3 +909,57 @@ fn a_run_whose_numbers_are_not_finite_says_so() {
     let res = roadrig::run::execute(&sound).unwrap_or_else(|e| panic!("{:#}", e.error));
     assert!(!res.all_warnings(&sound).join("\n").contains("not finite"));
 }
+
+/// The memory check before a run counts what the run stores: the bytes of
+/// its series, mode by mode.
+#[test]
+fn stored_bytes_are_the_series_a_run_keeps() {
+    use roadrig::solve::{Outputs, RunOutput, stored_bytes};
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let kept = |o: &RunOutput| {
+        let mut n = o.time_s.len() + o.distance_m.len();
+        for d in &o.dofs {
+            n += d.displacement.len() + d.velocity.len() + d.acceleration.len();
+        }
+        let mut flags = 0;
+        for t in &o.tyres {
+            n += t.force_n.len() + t.deflection_m.len() + t.road_m.len();
+            n += t.road_effective_m.len() + t.damping_power_w.len();
+            n += t.damping_energy_j.len() + t.road_work_j.len();
+            flags += t.in_contact.len();
+        }
+        for d in &o.dampers {
+            n += d.force_n.len() + d.velocity_mps.len() + d.power_w.len() + d.energy_j.len();
+        }
+        for s in &o.springs {
+            n += s.force_n.len() + s.travel_m.len();
+        }
+        let e = &o.energy;
+        n += e.kinetic_j.len() + e.potential_j.len() + e.dissipated_j.len();
+        n += e.work_j.len() + e.residual_j.len();
+        (8 * n + flags) as f64
+    };
+    for name in [
+        "truck-full.toml",
+        "truck-half-cabin.toml",
+        "bus-electric-rear.toml",
+    ] {
+        for outputs in [Outputs::Full, Outputs::Metrics, Outputs::Summary] {
+            let mut pr = load(
+                &root.join("presets").join(name),
+                &["run.duration_s=0.5"],
+                None,
+            );
+            pr.settings.outputs = outputs;
+            pr.settings.output_every = 3;
+            let road = roadrig::run::build_road(&pr).unwrap();
+            let sim = Simulation::new(&pr.model, &road, &pr.settings).unwrap();
+            let out = sim.run().unwrap();
+            assert_eq!(
+                stored_bytes(&pr.model, &pr.settings),
+                kept(&out),
+                "{name}, {outputs:?}"
+            );
+        }
+    }
+}

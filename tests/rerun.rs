@@ -1320,3 +1320,74 @@ fn refused_options_leave_an_existing_recording_whole() {
         );
     }
 }
+
+#[test]
+fn ctrl_c_during_a_run_writes_what_was_simulated() {
+    let dir = tempfile::tempdir().unwrap();
+    let (rrd, csv) = (dir.path().join("truck.rrd"), dir.path().join("truck.csv"));
+    let preset = concat!(env!("CARGO_MANIFEST_DIR"), "/presets/truck-full.toml");
+    // 4e7 steps (many seconds), a sample a second.
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+        .args([
+            "run",
+            preset,
+            "--duration",
+            "40000",
+            "--set",
+            "run.output_every=1000",
+            "-q",
+            "--rrd",
+        ])
+        .arg(&rrd)
+        .arg("--csv")
+        .arg(&csv)
+        .env("HOME", dir.path())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    // SAFETY: signalling the child process started above.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGINT) }, 0);
+    let t0 = Instant::now();
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{stderr}");
+    assert!(t0.elapsed() < Duration::from_secs(30), "stopped at once");
+    let t_stop: f64 = stderr
+        .split("interrupted (Ctrl-C) at t = ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("no stop time in {stderr:?}"));
+    assert!(t_stop > 0.0 && t_stop < 40000.0, "{stderr}");
+    assert!(
+        stderr.contains("the partial run is in the recording"),
+        "{stderr}"
+    );
+    // The CSV ends at the last whole sample before the stop.
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let last_t: f64 = text
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(
+        last_t <= t_stop + 1e-9 && t_stop - last_t <= 1.0 + 1e-9,
+        "{last_t} {t_stop}"
+    );
+    // The recording is whole, and says that it was interrupted.
+    assert!(!dir.path().join("truck.rrd.partial").exists());
+    let d = decode(&rrd);
+    assert!(
+        d.names
+            .iter()
+            .any(|n| n.starts_with("truck-full (interrupted)")),
+        "{:?}",
+        d.names
+    );
+    assert!(d.manifests >= 1, "footer written");
+}

@@ -1,5 +1,6 @@
 //! Command-line front end: one module per subcommand.
 pub mod frf;
+pub mod interrupt;
 pub mod modes;
 pub mod record;
 pub mod road;

@@ -223,25 +223,29 @@ impl Recording {
         road: &Road,
         out: &RunOutput,
         error: &str,
+        interrupted: bool,
     ) -> anyhow::Result<()> {
         #[cfg(feature = "rerun")]
         {
+            let (how, why) = if interrupted {
+                ("interrupted", "was interrupted")
+            } else {
+                ("failed", "failed part-way")
+            };
             let mut info = Self::info(
                 preset,
                 sim,
                 road,
-                serde_json::json!({"failed": true, "error": error}),
-                format!(
-                    "The run failed part-way; this is what was simulated.\n\n```\n{error}\n```"
-                ),
+                serde_json::json!({"failed": !interrupted, "interrupted": interrupted, "error": error}),
+                format!("The run {why}; this is what was simulated.\n\n```\n{error}\n```"),
             );
             // The viewer's list of recordings tells it from a whole run.
-            info.preset = format!("{} (failed)", info.preset);
+            info.preset = format!("{} ({how})", info.preset);
             self.inner
                 .log_run(&sim.model, road, out, &info, &self.options)?;
         }
         #[cfg(not(feature = "rerun"))]
-        let _ = (preset, sim, road, out, error);
+        let _ = (preset, sim, road, out, error, interrupted);
         Ok(())
     }
 

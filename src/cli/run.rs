@@ -194,17 +194,22 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     if !args.energy_bands.is_empty() {
         crate::run::check_cutoffs(&args.energy_bands)?;
     }
+    // Without a CSV or a recording no series are stored: the metrics are
+    // reduced as the solver goes.
+    let records = rrd_target.is_some() || args.stream.connect.is_some() || args.stream.serve;
+    if csv_target.is_none() && !records {
+        preset.settings.outputs = crate::solve::Outputs::Summary;
+    }
+    // Series too long for memory are refused before a recording is opened.
+    crate::solve::check_memory(&preset.model, &preset.settings)?;
     let mut recorder = crate::cli::record::open(rrd_target.as_deref(), &args.stream, &preset)?;
     if let Some(rec) = recorder.as_mut() {
         rec.set_options(args.scene_fps, args.decimate, !args.rrd_f64);
     }
-
-    // Without a CSV or a recording no series are stored: the metrics are
-    // reduced as the solver goes.
-    if csv_target.is_none() && recorder.is_none() {
-        preset.settings.outputs = crate::solve::Outputs::Summary;
-    }
+    // Ctrl-C from here stops the solver, which returns what it simulated.
+    let ctrl_c = super::interrupt::StopOnCtrlC::install();
     let result = execute(&preset);
+    drop(ctrl_c);
     let (res, failure) = match result {
         Ok(r) => (Some(r), None),
         Err(p) => (None, Some(p)),
@@ -218,7 +223,12 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
                 notes.push(format!("the partial time histories are in {}", p.display()));
             }
             if let Some(rec) = recorder.as_mut() {
-                rec.log_partial(&preset, sim, road, out, &format!("{:#}", failure.error))?;
+                let interrupted = matches!(
+                    failure.error.downcast_ref::<crate::solve::SolveError>(),
+                    Some(crate::solve::SolveError::Interrupted { .. })
+                );
+                let error = format!("{:#}", failure.error);
+                rec.log_partial(&preset, sim, road, out, &error, interrupted)?;
                 notes.push(match &rrd_target {
                     Some(p) => format!("the partial run is in the recording {}", p.display()),
                     None => "the partial run is in the recording".into(),

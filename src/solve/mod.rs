@@ -9,6 +9,7 @@
 //! appears or vanishes at the switch.
 
 pub mod integrator;
+pub mod interrupt;
 mod lanes;
 pub mod output;
 
@@ -99,6 +100,37 @@ pub enum SolveError {
         kept: usize,
         partial: Box<RunOutput>,
     },
+    #[error(
+        "interrupted (Ctrl-C) at t = {t_s:.3} s of {duration_s} s; {kept} sample(s) were simulated"
+    )]
+    Interrupted {
+        t_s: f64,
+        duration_s: f64,
+        kept: usize,
+        partial: Box<RunOutput>,
+    },
+    #[error(
+        "storing the run's {samples} samples takes {need_gb:.1} GB, more than the {free_gb:.1} GB of memory free: keep fewer samples (--set run.output_every={every}), shorten the run, or leave out --csv and --rrd (the summary and metrics need no stored series)"
+    )]
+    TooMuchMemory {
+        need_gb: f64,
+        free_gb: f64,
+        samples: usize,
+        every: usize,
+    },
+}
+
+impl SolveError {
+    /// What was simulated before the run stopped, if it stopped part-way
+    /// (the error keeps the rest).
+    pub fn take_partial(&mut self) -> Option<RunOutput> {
+        match self {
+            SolveError::Unstable { partial, .. } | SolveError::Interrupted { partial, .. } => {
+                Some(std::mem::take(partial.as_mut()))
+            }
+            SolveError::Statics(_) | SolveError::TooMuchMemory { .. } => None,
+        }
+    }
 }
 
 /// |q − q_static| beyond this (m or rad) is an explosion, not a vehicle.
@@ -118,8 +150,69 @@ pub struct Simulation {
     stiffest: (f64, String),
 }
 
+/// Bytes a run's stored series take: what [`reserve`] asks for.
+pub fn stored_bytes(model: &Model, settings: &RunSettings) -> f64 {
+    let (n, nt) = (model.n_dofs(), model.tyres.len());
+    let (nd, ns) = (model.dampers.len(), model.springs.len());
+    // f64 values a sample (the contact flags are a byte a tyre).
+    let values = match settings.outputs {
+        Outputs::Summary => 1,
+        Outputs::Metrics => 2 + n + 3 * nt + 2 * nd + ns,
+        Outputs::Full => 2 + 3 * n + 7 * nt + 4 * nd + 2 * ns + 5,
+    };
+    let per_sample = 8 * values
+        + if settings.outputs == Outputs::Summary {
+            0
+        } else {
+            nt
+        };
+    let samples = settings.steps() / settings.every() + 1;
+    samples as f64 * per_sample as f64
+}
+
+/// The memory the system has free for a new allocation, bytes (Linux's
+/// `MemAvailable`; None elsewhere).
+fn available_memory() -> Option<f64> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let kb: f64 = info
+        .lines()
+        .find_map(|l| l.strip_prefix("MemAvailable:"))?
+        .trim()
+        .trim_end_matches("kB")
+        .trim()
+        .parse()
+        .ok()?;
+    Some(kb * 1024.0)
+}
+
+/// A run whose series would not fit in memory is refused before it starts
+/// (it would be ended by the system, with no message, part-way).
+pub fn check_memory(model: &Model, settings: &RunSettings) -> Result<(), SolveError> {
+    match available_memory() {
+        Some(free) => memory_verdict(stored_bytes(model, settings), free, settings),
+        None => Ok(()),
+    }
+}
+
+/// [`check_memory`] for `need` bytes of series and `free` bytes of memory.
+fn memory_verdict(need: f64, free: f64, settings: &RunSettings) -> Result<(), SolveError> {
+    // Room for the road, the outputs' writers and everything else.
+    let budget = 0.7 * free;
+    if need <= budget {
+        return Ok(());
+    }
+    let every = settings.every() as f64 * (need / budget).ceil();
+    Err(SolveError::TooMuchMemory {
+        need_gb: need / 1e9,
+        free_gb: free / 1e9,
+        samples: settings.steps() / settings.every() + 1,
+        every: every as usize,
+    })
+}
+
 impl Simulation {
     pub fn new(model: &Model, road: &Road, settings: &RunSettings) -> Result<Self, SolveError> {
+        check_memory(model, settings)?;
         let mut model = model.clone();
         let raw_tracks: Vec<Track> = model
             .tyres
@@ -951,6 +1044,14 @@ impl<'s> Stepper<'s> {
             if step == steps {
                 break;
             }
+            if step % interrupt::CHECK_EVERY == 0 && step > 0 && interrupt::requested() {
+                return Err(SolveError::Interrupted {
+                    t_s: t,
+                    duration_s: set.duration_s,
+                    kept: out.len(),
+                    partial: Box::new(out),
+                });
+            }
             match regular {
                 Some(Regular::Three(a, b)) => self.regular_step(&y, h, &mut y_new, a, b),
                 Some(Regular::Four(a, b)) => self.regular_step(&y, h, &mut y_new, a, b),
@@ -1368,6 +1469,32 @@ fn reserve(out: &mut RunOutput, cap: usize, outputs: Outputs) {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn series_beyond_the_free_memory_are_refused_with_a_thinning_that_fits() {
+        let set = RunSettings {
+            duration_s: 1000.0,
+            dt_s: 1e-3,
+            output_every: 2,
+            ..RunSettings::default()
+        };
+        assert!(memory_verdict(6.9e9, 10e9, &set).is_ok());
+        let e = memory_verdict(20e9, 10e9, &set).unwrap_err();
+        let SolveError::TooMuchMemory { every, samples, .. } = e else {
+            panic!("{e}");
+        };
+        assert_eq!(samples, 500_001);
+        // 20 GB in a 7 GB budget: one sample in three of those kept now.
+        assert_eq!(every, 6);
+        assert!(20e9 * 2.0 / every as f64 <= 0.7 * 10e9);
+        let text = memory_verdict(20e9, 10e9, &set).unwrap_err().to_string();
+        assert!(
+            text.contains("takes 20.0 GB, more than the 10.0 GB of memory free"),
+            "{text}"
+        );
+        assert!(text.contains("--set run.output_every=6"), "{text}");
+    }
+
     use super::*;
     use crate::road::Profile;
     use std::sync::Arc;

@@ -225,7 +225,6 @@ pub fn nelder_mead(
             }
         }
     }
-    drop(eval);
     order(&mut simplex);
     let (u, fbest) = simplex[0].clone();
     if !fbest.is_finite() {

@@ -1041,12 +1041,7 @@ fn failed_point_does_not_lose_the_others() {
     );
     // Six points still give a model (the reduced one after pooling).
     assert!(r.analyses[0].analysis.is_some() || r.analyses[0].error.is_some());
-    let csv = roadrig::cli::study::points_csv(
-        &["a".into(), "b".into(), "c".into()],
-        &["y".into()],
-        1,
-        &r.points,
-    );
+    let csv = roadrig::cli::study::points_csv(&r.factors, &["y".into()], 1, &r.points);
     assert_eq!(csv.lines().count(), 9);
     assert!(csv.lines().nth(8).unwrap().contains("diverged"));
 }
@@ -2092,5 +2087,124 @@ fn a_constant_response_is_not_analysed() {
             &settings
         )
         .is_ok()
+    );
+}
+
+/// A factor of two named levels: the bus's load case, beside a numeric
+/// damper factor, in a full factorial on the core.
+#[test]
+fn a_categorical_factor_takes_its_named_levels() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = Dir::new();
+    let study_text = format!(
+        r#"
+preset = "{}"
+[fixed]
+"run.distance_m" = 200
+[design]
+kind = "full-factorial"
+[desirability]
+verify = true
+[[factors]]
+name = "load"
+key = "preset.load_case"
+levels = ["unladen", "laden"]
+[[factors]]
+name = "k_t"
+key = "vehicle.tyres.tyre.stiffness_npm"
+low = 2.0e6
+high = 2.6e6
+[[responses]]
+name = "static"
+path = "tyres.0.static_n"
+goal = "minimize"
+"#,
+        root.join("presets/bus-electric-rear.toml").display()
+    );
+    let study = load(&dir, &study_text);
+    assert_eq!(
+        study.factors[0].categories,
+        Some(["\"unladen\"".to_string(), "\"laden\"".to_string()])
+    );
+    let r = runner::run_study(
+        &study,
+        &roadrig::run::evaluate,
+        RunOptions {
+            jobs: Some(2),
+            progress: false,
+        },
+    )
+    .unwrap();
+    assert!(
+        r.failed_points.is_empty(),
+        "{:?}",
+        r.points.iter().find_map(|p| p.error.clone())
+    );
+    assert_eq!(r.points.len(), 4);
+    // The static load is the corner's weight: laden carries more, whatever k_t.
+    let load_of = |p: &runner::PointResult| p.mean[0].unwrap();
+    for p in &r.points {
+        let other = r
+            .points
+            .iter()
+            .find(|q| q.factors[1] == p.factors[1] && q.factors[0] != p.factors[0])
+            .unwrap();
+        if p.factors[0] > 0.0 {
+            assert!(
+                load_of(p) > load_of(other) * 1.2,
+                "{} vs {}",
+                load_of(p),
+                load_of(other)
+            );
+        }
+    }
+    // Laden − unladen sprung mass is 5037 − 3685 kg: the static load's
+    // main effect, in N, to the solver's tolerance.
+    let a = r.analyses[0].analysis.as_ref().unwrap();
+    let effect = a.pareto.iter().find(|p| p.term == "A").unwrap().effect;
+    assert!((effect - (5037.0 - 3685.0) * 9.81).abs() < 2.0, "{effect}");
+    // The optimiser keeps the category at one of its two levels, and the
+    // verification ran there.
+    let d = r.desirability.as_ref().unwrap();
+    assert_eq!(d.optimum[0], -1.0, "{:?}", d.optimum);
+    assert!(d.simulated.is_some(), "{:?}", d.simulation_error);
+    // Reports name the categories.
+    let text = roadrig::cli::study::render_report(&r);
+    assert!(text.contains("load = unladen"), "{text}");
+    let csv = roadrig::cli::study::points_csv(&r.factors, &["static".into()], 1, &r.points);
+    assert_eq!(
+        csv.lines().filter(|l| l.contains(",laden,")).count(),
+        2,
+        "{csv}"
+    );
+
+    // Where a category cannot go: three names, a Latin hypercube, the
+    // direct optimiser.
+    let three = study_text.replace(r#"["unladen", "laden"]"#, r#"["unladen", "laden", "half"]"#);
+    let e = Study::parse(&three, &dir.path("s.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("two different names for a categorical factor"),
+        "{e}"
+    );
+    let lhs = study_text.replace(
+        r#"kind = "full-factorial""#,
+        "kind = \"latin-hypercube\"\npoints = 8",
+    );
+    let e = Study::parse(&lhs, &dir.path("s.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("factor `load` is categorical: a Latin hypercube"),
+        "{e}"
+    );
+    let direct = format!("{study_text}\n[optimize]\nobjective = \"static\"\n");
+    let e = Study::parse(&direct, &dir.path("s.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("factor `load` is categorical: the direct optimiser"),
+        "{e}"
     );
 }

@@ -27,7 +27,7 @@ use anyhow::Context;
 use crate::study::Evaluate;
 use crate::study::design::DesignKind;
 use crate::study::file::Study;
-use crate::study::runner::{self, PointResult, RunOptions, StudyReport};
+use crate::study::runner::{self, FactorInfo, PointResult, RunOptions, StudyReport};
 use crate::study::shard::{self, Shard};
 
 /// Arguments of `roadrig study`.
@@ -138,18 +138,12 @@ pub fn run(args: StudyArgs, eval: &Evaluate) -> anyhow::Result<()> {
                     let text = serde_json::to_string_pretty(&part)?;
                     write_text(json, &text)?;
                     if let Some(csv) = &args.output.csv {
-                        let factor_names: Vec<String> =
-                            study.factors.iter().map(|f| f.name.clone()).collect();
+                        let factors = runner::factor_infos(&study);
                         let response_names: Vec<String> =
                             study.responses.iter().map(|r| r.name.clone()).collect();
                         write_text(
                             csv,
-                            &points_csv(
-                                &factor_names,
-                                &response_names,
-                                study.seeds.len(),
-                                &part.points,
-                            ),
+                            &points_csv(&factors, &response_names, study.seeds.len(), &part.points),
                         )?;
                     }
                     let failed = part.points.iter().filter(|p| p.error.is_some()).count();
@@ -248,12 +242,11 @@ fn write_outputs(report: &StudyReport, output: &OutputArgs) -> anyhow::Result<()
         write_text(json, &serde_json::to_string_pretty(report)?)?;
     }
     if let Some(csv) = &output.csv {
-        let factor_names: Vec<String> = report.factors.iter().map(|f| f.name.clone()).collect();
         let response_names: Vec<String> = report.responses.iter().map(|r| r.name.clone()).collect();
         write_text(
             csv,
             &points_csv(
-                &factor_names,
+                &report.factors,
                 &response_names,
                 report.seeds.len(),
                 &report.points,
@@ -285,13 +278,13 @@ fn csv_field(s: &str) -> String {
 /// CSV with one row per design point: index, label, factors, responses
 /// (means; with several seeds also `<name>_sd`), error.
 pub fn points_csv(
-    factors: &[String],
+    factors: &[FactorInfo],
     responses: &[String],
     seeds: usize,
     points: &[PointResult],
 ) -> String {
     let mut header: Vec<String> = vec!["index".into(), "label".into()];
-    header.extend(factors.iter().cloned());
+    header.extend(factors.iter().map(|f| f.name.clone()));
     for r in responses {
         header.push(r.clone());
         if seeds > 1 {
@@ -310,7 +303,12 @@ pub fn points_csv(
             p.index.to_string(),
             csv_field(p.label.as_deref().unwrap_or("")),
         ];
-        row.extend(p.factors.iter().map(|v| v.to_string()));
+        row.extend(
+            factors
+                .iter()
+                .zip(&p.factors)
+                .map(|(f, v)| csv_field(&f.shown(*v, |v| v.to_string()))),
+        );
         for k in 0..responses.len() {
             row.push(
                 p.mean
@@ -436,8 +434,14 @@ pub fn render_report(r: &StudyReport) -> String {
                 f.letter.to_string(),
                 f.name.clone(),
                 f.key.clone(),
-                fmt_opt(f.low),
-                fmt_opt(f.high),
+                match (&f.categories, f.low) {
+                    (Some(_), Some(lo)) => f.shown(lo, fmt_num),
+                    _ => fmt_opt(f.low),
+                },
+                match (&f.categories, f.high) {
+                    (Some(_), Some(hi)) => f.shown(hi, fmt_num),
+                    _ => fmt_opt(f.high),
+                },
                 fmt_opt(f.base),
             ]
         })
@@ -494,7 +498,12 @@ pub fn render_report(r: &StudyReport) -> String {
                 if has_labels {
                     row.push(p.label.clone().unwrap_or_default());
                 }
-                row.extend(p.factors.iter().map(|v| fmt_num(*v)));
+                row.extend(
+                    r.factors
+                        .iter()
+                        .zip(&p.factors)
+                        .map(|(f, v)| f.shown(*v, fmt_num)),
+                );
                 for k in 0..r.responses.len() {
                     row.push(fmt_opt(p.mean[k]));
                     if multi {
@@ -675,7 +684,7 @@ pub fn render_report(r: &StudyReport) -> String {
             .factors
             .iter()
             .zip(&d.optimum)
-            .map(|(f, v)| format!("{} = {}", f.name, fmt_num(*v)))
+            .map(|(f, v)| format!("{} = {}", f.name, f.shown(*v, fmt_num)))
             .collect();
         let _ = writeln!(s, "optimum: {}", opt.join(", "));
         let mut rows = Vec::new();

@@ -21,6 +21,8 @@
 //! key = "vehicle.springs.suspension.stiffness_npm"
 //! low = 16000.0                      # or levels = [...]
 //! high = 22000.0                     # scale = [0.5, 1, 2] with base = ... (or read from preset)
+//! # levels = ["unladen", "laden"]    # a categorical factor (key = "preset.load_case"):
+//!                                    # two names (or booleans), coded −1 / +1
 //!
 //! [[responses]]
 //! name = "rms_tyre"
@@ -96,7 +98,8 @@ struct RawFactor {
     key: String,
     low: Option<f64>,
     high: Option<f64>,
-    levels: Option<Vec<f64>>,
+    /// Numbers, or two names (strings or booleans: a categorical factor).
+    levels: Option<Vec<toml::Value>>,
     scale: Option<Vec<f64>>,
     base: Option<f64>,
 }
@@ -176,8 +179,14 @@ pub struct Factor {
     pub name: String,
     /// Preset key in dotted form.
     pub key: String,
-    /// Explicit levels (`levels = [...]`), or `low`/`high`.
+    /// Explicit levels (`levels = [...]`), or `low`/`high`. A categorical
+    /// factor's are its two categories coded −1 and +1.
     pub levels: Option<Vec<f64>>,
+    /// A categorical factor's two values as TOML text (`"unladen"`,
+    /// `true`), for the coded levels −1 and +1: a load case, a road class,
+    /// a switch. None for a numeric factor.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub categories: Option<[String; 2]>,
     pub low: Option<f64>,
     pub high: Option<f64>,
     /// One-at-a-time multipliers of the base value.
@@ -187,6 +196,24 @@ pub struct Factor {
 }
 
 impl Factor {
+    /// The preset value of the factor at `value`: the number, or for a
+    /// categorical factor the category of the coded level's sign.
+    pub fn preset_value(&self, value: f64) -> toml_edit::Value {
+        match &self.categories {
+            Some([low, high]) => crate::preset::parse_value(if value < 0.0 { low } else { high }),
+            None => toml_edit::Value::from(value),
+        }
+    }
+
+    /// The factor's value at `value` as reports show it (a category's name
+    /// without quotes).
+    pub fn shown(&self, value: f64) -> Option<String> {
+        self.categories.as_ref().map(|[low, high]| {
+            let c = if value < 0.0 { low } else { high };
+            c.trim_matches('"').to_string()
+        })
+    }
+
     /// Lowest and highest value the factor takes (the box of the optimisers).
     pub fn bounds(&self) -> Option<(f64, f64)> {
         if let (Some(l), Some(h)) = (self.low, self.high) {
@@ -520,7 +547,44 @@ impl Study {
                 }
                 _ => {}
             }
-            if let Some(levels) = &f.levels {
+            // Numbers, or two categories coded −1 / +1.
+            let (levels, categories): (Option<Vec<f64>>, Option<[String; 2]>) = match &f.levels {
+                None => (None, None),
+                Some(values) if values.iter().all(|v| v.is_integer() || v.is_float()) => (
+                    Some(
+                        values
+                            .iter()
+                            .map(|v| {
+                                v.as_float()
+                                    .unwrap_or_else(|| v.as_integer().unwrap_or(0) as f64)
+                            })
+                            .collect(),
+                    ),
+                    None,
+                ),
+                Some(values) => {
+                    let named = values.iter().all(|v| v.is_str() || v.is_bool());
+                    match values.as_slice() {
+                        [a, b] if named && a != b => {
+                            if f.scale.is_some() || f.base.is_some() {
+                                d.at(span.clone(), format!("factor `{}`: a categorical factor has two `levels`, no `scale` or `base`", f.name));
+                            }
+                            (Some(vec![-1.0, 1.0]), Some([a.to_string(), b.to_string()]))
+                        }
+                        _ => {
+                            d.at(
+                                span.clone(),
+                                format!(
+                                    "factor `{}`: `levels` are numbers, or two different names for a categorical factor (`[\"unladen\", \"laden\"]`, `[false, true]`)",
+                                    f.name
+                                ),
+                            );
+                            (None, None)
+                        }
+                    }
+                }
+            };
+            if let Some(levels) = &levels {
                 if f.low.is_some() {
                     d.at(
                         span.clone(),
@@ -586,7 +650,8 @@ impl Study {
             factors.push(Factor {
                 name: f.name.clone(),
                 key: f.key.clone(),
-                levels: f.levels.clone(),
+                levels,
+                categories,
                 low: f.low,
                 high: f.high,
                 scale: f.scale.clone(),
@@ -833,14 +898,18 @@ impl Study {
                         d.at(span.clone(), "a Latin hypercube needs `points = N` with 2 <= N <= 1000000");
                     }
                     for f in &factors {
-                        if f.bounds().is_none() {
+                        if f.categories.is_some() {
+                            d.at(span.clone(), format!("factor `{}` is categorical: a Latin hypercube samples numbers between `low` and `high` (use a full or fractional factorial)", f.name));
+                        } else if f.bounds().is_none() {
                             d.at(span.clone(), format!("factor `{}` needs `low`/`high` in a Latin hypercube", f.name));
                         }
                     }
                 }
                 DesignKind::OneAtATime => {
                     for f in &factors {
-                        if f.base.is_none() {
+                        if f.categories.is_some() {
+                            d.at(span.clone(), format!("factor `{}` is categorical: a one-at-a-time design scales a base value (use a full factorial)", f.name));
+                        } else if f.base.is_none() {
                             d.at(span.clone(), format!("factor `{}` needs a base value (`base = ...`, or `scale` read from the preset) in a one-at-a-time design", f.name));
                         }
                     }
@@ -961,7 +1030,9 @@ impl Study {
                 d.at(span.clone(), "`variables` is empty");
             }
             for &v in &variables {
-                if factors[v].bounds().is_none() {
+                if factors[v].categories.is_some() {
+                    d.at(span.clone(), format!("factor `{}` is categorical: the direct optimiser moves numbers (list the numeric factors in `variables`; the preset's value of this one is used)", factors[v].name));
+                } else if factors[v].bounds().is_none() {
                     d.at(span.clone(), format!("factor `{}` needs bounds (`low`/`high`) to be optimised", factors[v].name));
                 }
             }

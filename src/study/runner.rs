@@ -63,6 +63,44 @@ pub struct FactorInfo {
     pub low: Option<f64>,
     pub high: Option<f64>,
     pub base: Option<f64>,
+    /// A categorical factor's categories at the coded −1 and +1 (`low`
+    /// and `high`), as TOML text.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub categories: Option<[String; 2]>,
+}
+
+impl FactorInfo {
+    /// The factor's value as reports show it: the category of a
+    /// categorical factor, else the number by `number`.
+    pub fn shown(&self, value: f64, number: impl Fn(f64) -> String) -> String {
+        match &self.categories {
+            Some([low, high]) => if value < 0.0 { low } else { high }
+                .trim_matches('"')
+                .to_string(),
+            None => number(value),
+        }
+    }
+}
+
+/// The study's factors as reports list them.
+pub fn factor_infos(study: &Study) -> Vec<FactorInfo> {
+    study
+        .factors
+        .iter()
+        .enumerate()
+        .map(|(i, f)| {
+            let b = f.bounds();
+            FactorInfo {
+                letter: letter(i),
+                name: f.name.clone(),
+                key: f.key.clone(),
+                low: b.map(|b| b.0),
+                high: b.map(|b| b.1),
+                base: f.base,
+                categories: f.categories.clone(),
+            }
+        })
+        .collect()
 }
 
 /// Response as reported.
@@ -222,7 +260,8 @@ pub fn preflight(study: &Study, check: &CheckPreset) -> Result<(), StudyFileErro
             continue;
         };
         let mut ov = study.fixed.clone();
-        ov.push((f.key.clone(), toml_edit::Value::from(v)));
+        ov.push((f.key.clone(), f.preset_value(v)));
+        let v = f.shown(v).unwrap_or_else(|| v.to_string());
         if let Err(e) = check(preset, &ov, seed) {
             let doc = preset_doc.get_or_insert_with(|| super::file::read_preset(preset).ok());
             if doc
@@ -257,7 +296,8 @@ pub fn preflight(study: &Study, check: &CheckPreset) -> Result<(), StudyFileErro
         let own = format!("(override {}=", f.key.trim());
         for v in levels {
             let mut ov = study.fixed.clone();
-            ov.push((f.key.clone(), toml_edit::Value::from(v)));
+            ov.push((f.key.clone(), f.preset_value(v)));
+            let v = f.shown(v).unwrap_or_else(|| v.to_string());
             if let Err(e) = check(preset, &ov, seed)
                 && format!("{e:#}").contains(&own)
             {
@@ -335,7 +375,13 @@ pub fn describe_point(study: &Study, values: &[f64]) -> String {
         .factors
         .iter()
         .zip(values)
-        .map(|(f, v)| format!("{} = {}", f.name, v))
+        .map(|(f, v)| {
+            format!(
+                "{} = {}",
+                f.name,
+                f.shown(*v).unwrap_or_else(|| v.to_string())
+            )
+        })
         .collect::<Vec<_>>()
         .join(", ")
 }
@@ -489,12 +535,15 @@ pub fn factor_overrides(
             .factors
             .iter()
             .zip(values)
-            .map(|(f, v)| (f.key.clone(), toml_edit::Value::from(*v)))
+            .map(|(f, v)| (f.key.clone(), f.preset_value(*v)))
             .collect::<Vec<_>>(),
         Some(idx) => idx
             .iter()
             .zip(values)
-            .map(|(&i, v)| (study.factors[i].key.clone(), toml_edit::Value::from(*v)))
+            .map(|(&i, v)| {
+                let f = &study.factors[i];
+                (f.key.clone(), f.preset_value(*v))
+            })
             .collect::<Vec<_>>(),
     });
     out
@@ -742,22 +791,7 @@ pub fn finish(
         study_file: study.origin.display().to_string(),
         study_hash: study.hash.clone(),
         preset: study.preset.display().to_string(),
-        factors: study
-            .factors
-            .iter()
-            .enumerate()
-            .map(|(i, f)| {
-                let b = f.bounds();
-                FactorInfo {
-                    letter: letter(i),
-                    name: f.name.clone(),
-                    key: f.key.clone(),
-                    low: b.map(|b| b.0),
-                    high: b.map(|b| b.1),
-                    base: f.base,
-                }
-            })
-            .collect(),
+        factors: factor_infos(study),
         responses: study
             .responses
             .iter()
@@ -866,14 +900,25 @@ fn desirability_optimum(
         }
         g
     });
+    // A categorical factor takes its two categories (−1, +1) only.
+    let sizes: Vec<usize> = study
+        .factors
+        .iter()
+        .map(|f| if f.categories.is_some() { 2 } else { g })
+        .collect();
     // The file's check keeps a grid it was given within the cap.
-    let total = (g as f64).powi(k as i32).min(super::file::MAX_GRID_POINTS) as usize;
+    let total = sizes
+        .iter()
+        .map(|&n| n as f64)
+        .product::<f64>()
+        .min(super::file::MAX_GRID_POINTS) as usize;
     let mut best: Vec<(f64, usize)> = Vec::new();
     let grid_point = |mut j: usize| -> Vec<f64> {
-        (0..k)
-            .map(|_| {
-                let v = -1.0 + 2.0 * (j % g) as f64 / (g - 1) as f64;
-                j /= g;
+        sizes
+            .iter()
+            .map(|&n| {
+                let v = -1.0 + 2.0 * (j % n) as f64 / (n - 1) as f64;
+                j /= n;
                 v
             })
             .collect()
@@ -894,23 +939,40 @@ fn desirability_optimum(
         best.truncate(5);
     }
     best.sort_by(order);
-    // Local refinement from the best grid points.
-    let bounds = vec![(-1.0, 1.0); k];
+    // Local refinement from the best grid points, in the numeric factors
+    // (the categorical ones stay at the grid point's categories).
+    let numeric: Vec<usize> = (0..k)
+        .filter(|&i| study.factors[i].categories.is_none())
+        .collect();
+    let bounds = vec![(-1.0, 1.0); numeric.len()];
     let mut optimum = grid_point(best[0].1);
     let mut optimum_d = best[0].0;
     for &(_, j) in &best {
-        let start = grid_point(j);
+        let point = grid_point(j);
+        let start: Vec<f64> = numeric.iter().map(|&i| point[i]).collect();
+        let full = |c: &[f64]| {
+            let mut x = point.clone();
+            for (&i, &v) in numeric.iter().zip(c) {
+                x[i] = v;
+            }
+            x
+        };
         let options = NelderMeadOptions {
             max_evaluations: 400 * k.max(1),
             f_tolerance: 1e-12,
             x_tolerance: 1e-9,
             initial_step: 1.0 / (g - 1) as f64,
         };
-        if let Ok(m) = nelder_mead(&mut |c: &[f64]| Ok(-total_d(c)), &start, &bounds, options)
-            && -m.f > optimum_d + 1e-15
+        // (No numeric factor: nothing to refine; the minimiser refuses.)
+        if let Ok(m) = nelder_mead(
+            &mut |c: &[f64]| Ok(-total_d(&full(c))),
+            &start,
+            &bounds,
+            options,
+        ) && -m.f > optimum_d + 1e-15
         {
             optimum_d = -m.f;
-            optimum = m.x;
+            optimum = full(&m.x);
         }
     }
     if optimum_d <= 0.0 {

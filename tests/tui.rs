@@ -885,7 +885,7 @@ fn shown_runs_keep_the_charts_series_and_recordings_get_all_of_them() {
     assert!(!out.tyres[0].force_n.is_empty() && !out.springs[0].travel_m.is_empty());
     assert!(out.dofs[0].displacement.is_empty() && out.tyres[0].road_m.is_empty());
     assert!(
-        !lean.spectra.road_psd.is_empty(),
+        !lean.spectra.road_psds.is_empty() && !lean.spectra.road_psds[0].values.is_empty(),
         "road PSD from the road itself"
     );
     let full = with_all_series(&lean).unwrap();
@@ -900,9 +900,12 @@ fn shown_runs_keep_the_charts_series_and_recordings_get_all_of_them() {
     );
     // The road PSD is the same whether read from the stored series or the
     // road (positions computed in another order: rounding only).
-    assert_eq!(full.spectra.road_psd.len(), lean.spectra.road_psd.len());
-    for (a, b) in full.spectra.road_psd.iter().zip(&lean.spectra.road_psd) {
-        assert!((a - b).abs() <= 1e-9 * a.abs(), "{a} vs {b}");
+    assert_eq!(full.spectra.road_psds.len(), lean.spectra.road_psds.len());
+    for (a, b) in full.spectra.road_psds.iter().zip(&lean.spectra.road_psds) {
+        assert_eq!(a.values.len(), b.values.len());
+        for (a, b) in a.values.iter().zip(&b.values) {
+            assert!((a - b).abs() <= 1e-9 * a.abs(), "{a} vs {b}");
+        }
     }
 }
 
@@ -1039,4 +1042,43 @@ fn ctrl_c_quits_while_typing_picking_or_asked() {
         rt.handle(ctrl_c());
         assert!(rt.app.quit, "after {first:?}");
     }
+}
+
+#[test]
+fn o_cycles_the_frequency_views_tyre_and_body() {
+    let mut rt = start(Path::new("presets/truck-half-cabin.toml"), false);
+    let sp = rt.app.current.as_ref().unwrap().spectra.clone();
+    let tyres: Vec<String> = sp.tyre_force_gains.iter().map(|n| n.name.clone()).collect();
+    let bodies: Vec<String> = sp.body_accel_gains.iter().map(|n| n.name.clone()).collect();
+    assert!(
+        tyres.len() >= 2 && bodies.len() >= 2,
+        "{tyres:?} {bodies:?}"
+    );
+    // Each tyre's own gain and road: the rear axle's stiffer tyre has another gain.
+    assert_ne!(sp.tyre_force_gains[0].values, sp.tyre_force_gains[1].values);
+    assert_eq!(sp.road_psds.len(), tyres.len());
+    press(&mut rt, KeyCode::Char('f'));
+    for k in 0..sp.choices() + 1 {
+        let screen = rt.render(W, H);
+        let (tyre, body) = (&tyres[k % tyres.len()], &bodies[k % bodies.len()]);
+        assert!(
+            screen.contains(&format!("FRF tyre force, {tyre}")),
+            "{k}:\n{screen}"
+        );
+        assert!(
+            screen.contains(&format!("FRF accel, {body}")),
+            "{k}:\n{screen}"
+        );
+        assert!(
+            screen.contains(&format!("Road PSD under {tyre}")),
+            "{k}:\n{screen}"
+        );
+        press(&mut rt, KeyCode::Char('o'));
+        assert_eq!(rt.app.view, roadrig::tui::app::View::Frequency);
+    }
+    assert!(
+        rt.app.status.starts_with("frequency view: tyre "),
+        "{}",
+        rt.app.status
+    );
 }

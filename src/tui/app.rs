@@ -90,6 +90,9 @@ pub struct App {
     pub edit_fresh: bool,
     pub selected: usize,
     pub view: View,
+    /// Which tyre and body the frequency view shows (`o` counts up; each
+    /// list is cycled on its own).
+    pub frequency_output: usize,
     pub mode: Mode,
     /// The newest successful run (the last good model) and the one before it.
     pub current: Option<Arc<Finished>>,
@@ -136,6 +139,7 @@ impl App {
             edit_fresh: false,
             selected: 0,
             view: View::Time,
+            frequency_output: 0,
             mode: Mode::Normal,
             current: None,
             previous: None,
@@ -491,6 +495,20 @@ impl App {
                 } else {
                     View::Frequency
                 }
+            }
+            Command::NextOutput => {
+                let Some(cur) = self.current.as_ref() else {
+                    self.status = "no run yet".into();
+                    return Action::None;
+                };
+                let sp = &cur.spectra;
+                self.frequency_output = (self.frequency_output + 1) % sp.choices();
+                self.view = View::Frequency;
+                let (tyre, body, _) = sp.choice(self.frequency_output);
+                let name = |n: Option<&super::spectra::Named>| {
+                    n.map_or_else(|| "-".to_string(), |n| n.name.clone())
+                };
+                self.status = format!("frequency view: tyre {}, body {}", name(tyre), name(body));
             }
             Command::Modes => {
                 self.view = if self.view == View::Modes {

@@ -16,6 +16,7 @@ pub enum Command {
     Reset,
     ResetAll,
     ToggleFrequency,
+    NextOutput,
     Modes,
     Presets,
     SaveNew,
@@ -158,6 +159,15 @@ pub const BINDINGS: &[Binding] = &[
             text: "freq",
             drop_rank: 3,
         }),
+    },
+    Binding {
+        keys: &[(KeyCode::Char('o'), NONE)],
+        command: Command::NextOutput,
+        help: Some(Help {
+            keys: "o",
+            text: "frequency view: the next tyre and body",
+        }),
+        bar: None,
     },
     Binding {
         keys: &[(KeyCode::Char('m'), NONE)],

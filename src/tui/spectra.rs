@@ -1,5 +1,5 @@
 //! Frequency-domain views for the TUI: modes and FRF gains of the linearised
-//! model, and the PSD of the road under the first tyre. Computed on the
+//! model, and the PSD of the road under each tyre. Computed on the
 //! worker thread with each run.
 
 use crate::analysis::frf::{FrfInput, FrfModel, FrfOutput, log_grid};
@@ -22,18 +22,49 @@ pub struct Mode {
     pub damping_ratio: f64,
 }
 
-/// Gains on a log frequency grid, plus the road PSD.
+/// One curve of the frequency view: a name and its values on a grid.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Named {
+    pub name: String,
+    pub values: Vec<f64>,
+}
+
+/// Gains on a log frequency grid, plus the road PSDs, for every tyre and
+/// every sprung or cabin body (the view shows one of each: `o` cycles).
 #[derive(Debug, Clone, Default)]
 pub struct Spectra {
     pub freq_hz: Vec<f64>,
-    /// |F_tyre / u|, N/m, of the first tyre, every tyre driven by one road.
-    pub tyre_force_gain: Vec<f64>,
-    /// |a_body / u|, (m/s²)/m, of the first sprung (or cabin) heave DOF.
-    pub body_accel_gain: Vec<f64>,
-    pub body_name: String,
+    /// |F_tyre / u|, N/m, of each tyre, every tyre driven by one road.
+    pub tyre_force_gains: Vec<Named>,
+    /// |a / u|, (m/s²)/m, of each sprung, then each cabin, heave DOF.
+    pub body_accel_gains: Vec<Named>,
     pub road_psd_freq_hz: Vec<f64>,
-    /// Road height PSD under the first tyre, m²/Hz (temporal frequency).
-    pub road_psd: Vec<f64>,
+    /// Road height PSD under each tyre, m²/Hz (temporal frequency), on
+    /// `road_psd_freq_hz`.
+    pub road_psds: Vec<Named>,
+}
+
+impl Spectra {
+    /// The view's `k`-th choice: a tyre's gain and the road under it, and a
+    /// body's gain (each list cycled on its own).
+    pub fn choice(&self, k: usize) -> (Option<&Named>, Option<&Named>, Option<&Named>) {
+        fn pick(v: &[Named], k: usize) -> Option<&Named> {
+            (!v.is_empty()).then(|| &v[k % v.len()])
+        }
+        (
+            pick(&self.tyre_force_gains, k),
+            pick(&self.body_accel_gains, k),
+            pick(&self.road_psds, k),
+        )
+    }
+
+    /// How many choices `o` cycles through before it comes back.
+    pub fn choices(&self) -> usize {
+        self.tyre_force_gains
+            .len()
+            .max(self.body_accel_gains.len())
+            .max(1)
+    }
 }
 
 /// Modes and spectra of a finished run.
@@ -52,20 +83,18 @@ pub fn analyse(res: &RunResult) -> (Vec<Mode>, Spectra) {
         })
         .unwrap_or_default();
     let mut sp = Spectra::default();
-    let body_dof = model
-        .dofs
-        .iter()
-        .position(|d| d.kind == DofKind::Heave && model.bodies[d.body].role == BodyRole::Sprung)
-        .or_else(|| {
-            model.dofs.iter().position(|d| {
-                d.kind == DofKind::Heave && model.bodies[d.body].role == BodyRole::Cabin
-            })
-        });
-    sp.body_name = body_dof
-        .map(|i| model.dofs[i].name.clone())
-        .unwrap_or_default();
+    let heave_of = |role: BodyRole| {
+        model
+            .dofs
+            .iter()
+            .filter(move |d| d.kind == DofKind::Heave && model.bodies[d.body].role == role)
+            .map(|d| d.body)
+    };
+    let bodies: Vec<usize> = heave_of(BodyRole::Sprung)
+        .chain(heave_of(BodyRole::Cabin))
+        .collect();
     // Every tyre driven by one road (rear wheels delayed), as on the road.
-    if let (Some(tyre), Ok(grid)) = (model.tyres.first(), log_grid(0.3, 40.0, 160)) {
+    if let (false, Ok(grid)) = (model.tyres.is_empty(), log_grid(0.3, 40.0, 160)) {
         let frf = FrfModel {
             model,
             lin: &lin,
@@ -76,32 +105,47 @@ pub fn analyse(res: &RunResult) -> (Vec<Mode>, Spectra) {
             FrfOutput::parse(model, name)
                 .and_then(|o| frf.frf(&input, &o, &grid))
                 .map(|h| h.magnitude())
-                .unwrap_or_default()
+                .ok()
+                .filter(|g| g.len() == grid.len())
         };
-        sp.tyre_force_gain = gain(&format!("tyre:{}", tyre.name));
-        sp.body_accel_gain = match body_dof {
-            Some(i) => gain(&format!("accel:{}", model.bodies[model.dofs[i].body].name)),
-            None => vec![0.0; grid.len()],
-        };
-        if sp.tyre_force_gain.len() == grid.len() && sp.body_accel_gain.len() == grid.len() {
+        let tyres: Option<Vec<Named>> = model
+            .tyres
+            .iter()
+            .map(|t| {
+                gain(&format!("tyre:{}", t.name)).map(|values| Named {
+                    name: t.name.clone(),
+                    values,
+                })
+            })
+            .collect();
+        let bodies: Option<Vec<Named>> = bodies
+            .iter()
+            .map(|&b| {
+                let name = &model.bodies[b].name;
+                gain(&format!("accel:{name}")).map(|values| Named {
+                    name: name.clone(),
+                    values,
+                })
+            })
+            .collect();
+        if let (Some(tyres), Some(bodies)) = (tyres, bodies) {
+            sp.tyre_force_gains = tyres;
+            sp.body_accel_gains = bodies;
             sp.freq_hz = grid;
-        } else {
-            sp.tyre_force_gain.clear();
-            sp.body_accel_gain.clear();
         }
     }
-    if let Some(t) = res.output.tyres.first() {
-        let dt = res
-            .output
-            .time_s
-            .get(1)
-            .zip(res.output.time_s.first())
-            .map(|(b, a)| b - a)
-            .unwrap_or(0.0);
-        // The road under the first tyre at each sample: stored with full
+    let dt = res
+        .output
+        .time_s
+        .get(1)
+        .zip(res.output.time_s.first())
+        .map(|(b, a)| b - a)
+        .unwrap_or(0.0);
+    for (i, t) in res.output.tyres.iter().enumerate() {
+        // The road under the tyre at each sample: stored with full
         // outputs, read from the road otherwise.
         let road_m: std::borrow::Cow<[f64]> = if t.road_m.is_empty() {
-            let tyre = &res.sim.model.tyres[0];
+            let tyre = &res.sim.model.tyres[i];
             let track = res.road.track(tyre.side);
             res.output
                 .distance_m
@@ -112,16 +156,27 @@ pub fn analyse(res: &RunResult) -> (Vec<Mode>, Spectra) {
         } else {
             t.road_m.as_slice().into()
         };
-        if dt > 0.0 && road_m.len() >= 256 {
-            let seg = 4096.min(road_m.len());
-            let psd = welch(&road_m, 1.0 / dt, seg, 0.5);
-            for (f, p) in psd.freq.iter().zip(&psd.psd) {
-                if *f >= 0.3 && *f <= 40.0 && *p > 0.0 {
-                    sp.road_psd_freq_hz.push(*f);
-                    sp.road_psd.push(*p);
-                }
-            }
+        if !(dt > 0.0 && road_m.len() >= 256) {
+            break;
         }
+        let seg = 4096.min(road_m.len());
+        let psd = welch(&road_m, 1.0 / dt, seg, 0.5);
+        // The band shown, on the frequencies of the first tyre's (the
+        // same for every tyre: one length, one rate).
+        let shown = |f: f64| (0.3..=40.0).contains(&f);
+        if i == 0 {
+            sp.road_psd_freq_hz = psd.freq.iter().copied().filter(|f| shown(*f)).collect();
+        }
+        sp.road_psds.push(Named {
+            name: t.name.clone(),
+            values: psd
+                .freq
+                .iter()
+                .zip(&psd.psd)
+                .filter(|(f, _)| shown(**f))
+                .map(|(_, p)| *p)
+                .collect(),
+        });
     }
     (modes, sp)
 }

@@ -707,7 +707,7 @@ fn draw_time(app: &App, frame: &mut Frame, area: Rect) {
 }
 
 /// Picks a curve's x and y values out of a run.
-type Pick = dyn Fn(&Finished) -> (Vec<f64>, Vec<f64>);
+type Pick<'a> = dyn Fn(&Finished) -> (Vec<f64>, Vec<f64>) + 'a;
 
 fn draw_frequency(app: &App, frame: &mut Frame, area: Rect) {
     let Some(cur) = app.current.as_ref() else {
@@ -727,82 +727,106 @@ fn draw_frequency(app: &App, frame: &mut Frame, area: Rect) {
         .map(|p| (p.as_ref(), true))
         .chain(std::iter::once((cur.as_ref(), false)))
         .collect();
-    let curve = |runs: &[(&Finished, bool)], name: &str, pick: &Pick, log_y: bool| -> Vec<Curve> {
-        runs.iter()
-            .map(|(f, previous)| {
-                let (x, y) = pick(f);
-                let points = x
-                    .iter()
-                    .zip(&y)
-                    .filter(|(_, v)| !log_y || **v > 0.0)
-                    .map(|(x, v)| (x.log10(), if log_y { v.log10() } else { *v }))
-                    .collect();
-                Curve {
-                    name: name.to_string(),
-                    points,
-                    previous: *previous,
-                }
-            })
-            .collect()
+    let curve =
+        |runs: &[(&Finished, bool)], name: &str, pick: &Pick<'_>, log_y: bool| -> Vec<Curve> {
+            runs.iter()
+                .map(|(f, previous)| {
+                    let (x, y) = pick(f);
+                    let points = x
+                        .iter()
+                        .zip(&y)
+                        .filter(|(_, v)| !log_y || **v > 0.0)
+                        .map(|(x, v)| (x.log10(), if log_y { v.log10() } else { *v }))
+                        .collect();
+                    Curve {
+                        name: name.to_string(),
+                        points,
+                        previous: *previous,
+                    }
+                })
+                .collect()
+        };
+    // The chosen tyre and body, by name in every run (a run of another
+    // preset may not have them).
+    let k = app.frequency_output;
+    let (tyre, body, road) = cur.spectra.choice(k);
+    let name = |n: Option<&super::spectra::Named>| n.map(|n| n.name.clone()).unwrap_or_default();
+    let (tyre_name, body_name) = (name(tyre), name(body));
+    let find = |list: &[super::spectra::Named], name: &str| -> Vec<f64> {
+        list.iter()
+            .find(|n| n.name == name)
+            .map(|n| n.values.clone())
+            .unwrap_or_default()
     };
-    let tyre = curve(
+    let tyre_curves = curve(
         &runs,
-        "tyre",
+        &tyre_name,
         &|f| {
             (
                 f.spectra.freq_hz.clone(),
-                f.spectra.tyre_force_gain.iter().map(|g| g / 1e3).collect(),
+                find(&f.spectra.tyre_force_gains, &tyre_name)
+                    .iter()
+                    .map(|g| g / 1e3)
+                    .collect(),
             )
         },
         false,
     );
+    let tyre_title = format!("FRF tyre force, {tyre_name}");
     draw_plot(
         frame,
         a,
         Plot {
-            title: "FRF tyre force",
+            title: &tyre_title,
             unit: "kN/m",
-            curves: tyre,
+            curves: tyre_curves,
             x_bounds: [f_lo, f_hi],
             x_labels: x_labels.clone(),
             y_log: false,
         },
     );
-    let body_name = cur.spectra.body_name.clone();
-    let body = curve(
+    let body_curves = curve(
         &runs,
         &body_name,
-        &|f| (f.spectra.freq_hz.clone(), f.spectra.body_accel_gain.clone()),
+        &|f| {
+            (
+                f.spectra.freq_hz.clone(),
+                find(&f.spectra.body_accel_gains, &body_name),
+            )
+        },
         false,
     );
+    let body_title = format!("FRF accel, {body_name}");
     draw_plot(
         frame,
         b,
         Plot {
-            title: "FRF body accel",
+            title: &body_title,
             unit: "m/s² per m",
-            curves: body,
+            curves: body_curves,
             x_bounds: [f_lo, f_hi],
             x_labels: x_labels.clone(),
             y_log: false,
         },
     );
+    let road_name = name(road);
     let psd = curve(
         &runs,
         "road",
         &|f| {
             (
                 f.spectra.road_psd_freq_hz.clone(),
-                f.spectra.road_psd.clone(),
+                find(&f.spectra.road_psds, &road_name),
             )
         },
         true,
     );
+    let psd_title = format!("Road PSD under {road_name} (o: next tyre)");
     draw_plot(
         frame,
         bottom,
         Plot {
-            title: "Road PSD under the first tyre",
+            title: &psd_title,
             unit: "m²/Hz, log",
             curves: psd,
             x_bounds: [f_lo, f_hi],

@@ -17,8 +17,27 @@ pub struct RunResult {
     pub output: RunOutput,
     pub summary: RunSummary,
     pub metrics: Metrics,
+    /// The summary and metrics over each of `run.windows_s`, in order.
+    pub windows: Vec<WindowResult>,
     /// What makes these results doubtful (besides the preset's own warnings).
     pub warnings: Vec<String>,
+}
+
+/// The run's numbers over one of its extra metric windows.
+pub struct WindowResult {
+    pub summary: RunSummary,
+    pub metrics: Metrics,
+}
+
+/// Hands each sample to the reducers of every window of the run.
+struct Reducers(Vec<metrics::MetricsReducer>);
+
+impl crate::solve::SampleSink for Reducers {
+    fn push(&mut self, sample: &crate::solve::Sample) {
+        for r in &mut self.0 {
+            r.push(sample);
+        }
+    }
 }
 
 /// A run that failed part-way: the error and what was simulated before it.
@@ -74,20 +93,46 @@ pub fn execute_on(preset: &Preset, road: Road) -> Result<RunResult, Box<PartialR
             }));
         }
     };
+    // The run's window, then its extra ones: one simulation for all.
+    let windows: Vec<Option<(f64, f64)>> = std::iter::once(preset.window_s)
+        .chain(preset.windows_s.iter().copied().map(Some))
+        .collect();
+    let seat = preset.seat.as_ref();
     // Without stored series the metrics are reduced as the solver goes.
-    let mut reducer = (preset.settings.outputs == Outputs::Summary)
-        .then(|| metrics::MetricsReducer::new(&sim, preset.window_s, preset.seat.as_ref()));
-    let run = match reducer.as_mut() {
-        Some(r) => sim.run_reduced(r),
-        None => sim.run(),
+    let mut reducers: Vec<metrics::MetricsReducer> = if preset.settings.outputs == Outputs::Summary
+    {
+        windows
+            .iter()
+            .map(|&w| metrics::MetricsReducer::new(&sim, w, seat))
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let run = match reducers.len() {
+        0 => sim.run(),
+        // One window (the common case) without the fan-out's loop.
+        1 => sim.run_reduced(&mut reducers[0]),
+        _ => {
+            let mut all = Reducers(std::mem::take(&mut reducers));
+            let run = sim.run_reduced(&mut all);
+            reducers = all.0;
+            run
+        }
     };
     match run {
         Ok(output) => {
-            let metrics = match reducer {
-                Some(r) => r.finish(),
-                None => metrics::compute(&sim, &output, preset.window_s, preset.seat.as_ref()),
-            };
-            let summary = summarize(&sim.model, &output, preset.window_s, &metrics);
+            // Reduced as the solver went, or from the stored series.
+            let mut reduced = reducers.into_iter().map(|r| r.finish());
+            let mut results: Vec<(RunSummary, Metrics)> = windows
+                .iter()
+                .map(|&w| {
+                    let metrics = reduced
+                        .next()
+                        .unwrap_or_else(|| metrics::compute(&sim, &output, w, seat));
+                    (summarize(&sim.model, &output, w, &metrics), metrics)
+                })
+                .collect();
+            let (summary, metrics) = results.remove(0);
             let warnings = doubts(preset, &sim, &road, &summary);
             Ok(RunResult {
                 sim,
@@ -95,6 +140,10 @@ pub fn execute_on(preset: &Preset, road: Road) -> Result<RunResult, Box<PartialR
                 output,
                 summary,
                 metrics,
+                windows: results
+                    .into_iter()
+                    .map(|(summary, metrics)| WindowResult { summary, metrics })
+                    .collect(),
                 warnings,
             })
         }
@@ -200,6 +249,13 @@ impl RunResult {
             "bodies": s.bodies,
             "energy": s.energy,
             "metrics": self.metrics,
+            "windows": self.windows.iter().map(|w| json!({
+                "window_s": w.summary.window_s,
+                "tyres": w.summary.tyres,
+                "dampers": w.summary.dampers,
+                "bodies": w.summary.bodies,
+                "metrics": w.metrics,
+            })).collect::<Vec<_>>(),
             "warnings": self.all_warnings(preset),
         })
     }
@@ -289,6 +345,40 @@ impl RunResult {
             e.kinetic_j, e.potential_j, e.dissipated_j, e.work_j, e.residual_j, e.residual_relative
         );
         o.push_str(&self.metrics.to_text());
+        for win in &self.windows {
+            let ws = &win.summary;
+            let (w, header) = name_column(
+                "tyres              RMS dyn kN     DLC    max kN   airborne",
+                16,
+                ws.tyres.iter().map(|t| t.name.as_str()),
+            );
+            let _ = writeln!(
+                o,
+                "\nwindow {:.2} – {:.2} s (run.windows_s)\n{header}",
+                ws.window_s[0], ws.window_s[1]
+            );
+            for t in &ws.tyres {
+                let _ = writeln!(
+                    o,
+                    "  {:<w$} {:>10.3} {:>7.4} {:>9.2} {:>8.2} %",
+                    t.name,
+                    t.rms_dynamic_n / 1e3,
+                    t.dlc,
+                    t.max_n / 1e3,
+                    100.0 * t.contact_loss_fraction
+                );
+            }
+            for b in &ws.bodies {
+                let _ = writeln!(o, "  {}: RMS accel {:.4} m/s²", b.name, b.rms_accel_mps2);
+            }
+            for c in &win.metrics.comfort {
+                let _ = writeln!(
+                    o,
+                    "  {}: a_w {:.4} m/s², {}",
+                    c.name, c.weighted_rms_mps2, c.label
+                );
+            }
+        }
         for w in self.all_warnings(preset) {
             let _ = writeln!(o, "{w}");
         }

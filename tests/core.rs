@@ -963,3 +963,57 @@ fn stored_bytes_are_the_series_a_run_keeps() {
         }
     }
 }
+
+/// Extra windows come from the same simulation and give, window by window,
+/// the numbers of a run with that window as its own, in every output mode.
+#[test]
+fn extra_windows_match_runs_of_their_own() {
+    use roadrig::solve::Outputs;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let truck = root.join("presets/truck-full.toml");
+    let windows = [[0.0, 10.0], [7.5, 20.0]];
+    for outputs in [Outputs::Summary, Outputs::Full] {
+        let mut pr = load(&truck, &["run.windows_s=[[0, 10], [7.5, 20]]"], None);
+        pr.settings.outputs = outputs;
+        let all = roadrig::run::execute(&pr).unwrap().to_json(&pr);
+        assert_eq!(all["windows"].as_array().unwrap().len(), 2);
+        for (i, [a, b]) in windows.iter().enumerate() {
+            let mut own = load(&truck, &[&format!("run.window_s=[{a}, {b}]")], None);
+            own.settings.outputs = outputs;
+            let one = roadrig::run::execute(&own).unwrap().to_json(&own);
+            let w = &all["windows"][i];
+            for key in ["window_s", "tyres", "dampers", "bodies", "metrics"] {
+                assert_eq!(w[key], one[key], "{outputs:?}, window {i}, {key}");
+            }
+        }
+        // The run's own window is the whole run, as without extra windows.
+        let plain = load(&truck, &[], None);
+        let plain = roadrig::run::execute(&plain).unwrap().to_json(&plain);
+        assert_eq!(all["metrics"], plain["metrics"]);
+        assert_eq!(plain["windows"].as_array().unwrap().len(), 0);
+    }
+    // Windows outside the run or not windows at all are preset errors.
+    let e = preset::load(
+        &truck,
+        &Overrides {
+            set: vec!["run.windows_s=[[0, 10], [15, 30]]".into()],
+            ..Default::default()
+        },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("`run.windows_s` = [15, 30]: the run lasts 20 s"),
+        "{e}"
+    );
+    let e = preset::load(
+        &truck,
+        &Overrides {
+            set: vec!["run.windows_s=[[5, 1]]".into()],
+            ..Default::default()
+        },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("[5, 1] is not a window"), "{e}");
+}

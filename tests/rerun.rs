@@ -1221,12 +1221,9 @@ fn study_writes_one_recording_per_simulation() {
         .unwrap();
     assert!(st.success());
     let d = decode(&path);
-    // 8 design points; each response window is its own run (whole run and 9–10 s).
-    assert!(
-        d.recordings.len() >= 16,
-        "{} recordings",
-        d.recordings.len()
-    );
+    // 8 design points, each one run (its response window, 9–10 s, comes
+    // from the same simulation), and the desirability optimum's check.
+    assert_eq!(d.recordings.len(), 9, "{:?}", d.names);
     let one = d
         .names
         .iter()

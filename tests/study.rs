@@ -23,10 +23,22 @@ fn value_of(overrides: &Overrides, key: &str) -> Option<f64> {
         .and_then(|(_, v)| v.as_float())
 }
 
-fn window_of(overrides: &Overrides) -> Option<(f64, f64)> {
-    let (_, v) = overrides.iter().find(|(k, _)| k == "run.window_s")?;
-    let a = v.as_array()?;
-    Some((a.get(0)?.as_float()?, a.get(1)?.as_float()?))
+/// The extra windows a study asks one run for (`run.windows_s`).
+fn windows_of(overrides: &Overrides) -> Vec<(f64, f64)> {
+    let Some((_, v)) = overrides.iter().find(|(k, _)| k == "run.windows_s") else {
+        return Vec::new();
+    };
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|w| {
+            let a = w.as_array().unwrap();
+            (
+                a.get(0).unwrap().as_float().unwrap(),
+                a.get(1).unwrap().as_float().unwrap(),
+            )
+        })
+        .collect()
 }
 
 /// Coded value of `x` in [lo, hi].
@@ -798,13 +810,24 @@ fn noisy_eval(_: &Path, o: &Overrides, seed: Option<u64>) -> anyhow::Result<serd
         ^ b.to_bits().rotate_left(17);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(mix);
     let noise: f64 = rng.random::<f64>() - 0.5;
-    let w = window_of(o).map(|w| w.0).unwrap_or(-1.0);
-    // Let the two windows give different numbers so the grouping is tested.
-    Ok(run_json(
-        10.0 + 4.0 * a - 2.0 * b + a * b + noise + w,
-        2.0 + a + b + 0.1 * noise + 0.01 * w,
-        1.0 + a,
-    ))
+    // Let the windows give different numbers so the grouping is tested.
+    let at = |w: f64| {
+        run_json(
+            10.0 + 4.0 * a - 2.0 * b + a * b + noise + w,
+            2.0 + a + b + 0.1 * noise + 0.01 * w,
+            1.0 + a,
+        )
+    };
+    let mut json = at(-1.0);
+    json["windows"] = windows_of(o)
+        .into_iter()
+        .map(|(from, to)| {
+            let mut w = at(from);
+            w["window_s"] = json!([from, to]);
+            w
+        })
+        .collect();
+    Ok(json)
 }
 
 fn report_json(r: &StudyReport) -> serde_json::Value {
@@ -1357,6 +1380,21 @@ fn graduation_doe_runs_on_the_core() {
     assert!(d.simulated.is_some(), "{:?}", d.simulation_error);
     let text = roadrig::cli::study::render_report(&r);
     assert!(text.contains("Response optimiser"));
+    // The windowed response (rms_tyre over 9–10 s) comes from the point's
+    // one simulation: the number of a run with that window of its own.
+    let p = &r.points[0];
+    let mut ov: Vec<(String, toml_edit::Value)> = study
+        .factors
+        .iter()
+        .zip(&p.factors)
+        .map(|(f, v)| (f.key.clone(), toml_edit::Value::from(*v)))
+        .collect();
+    ov.push((
+        "run.window_s".into(),
+        toml_edit::Value::from_iter([9.0, 10.0]),
+    ));
+    let own = roadrig::run::evaluate(&study.preset, &ov, None).unwrap();
+    assert_eq!(p.mean[2], own["tyres"][0]["rms_dynamic_n"].as_f64());
 }
 
 #[test]

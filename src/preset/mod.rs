@@ -47,6 +47,9 @@ pub struct Preset {
     pub settings: RunSettings,
     /// Metric window `[from, to]`, s (None = whole run).
     pub window_s: Option<(f64, f64)>,
+    /// More metric windows, each reported on its own (`run.windows_s`:
+    /// JSON `windows`) from the same simulation.
+    pub windows_s: Vec<(f64, f64)>,
     /// Speed for linearising tabulated dampers, m/s.
     pub linearisation_speed_mps: f64,
     /// A seat point for the comfort metrics (`run.seat`).
@@ -448,6 +451,9 @@ fn read_preset(
     let mut settings = RunSettings::default();
     let mut window_s = None;
     let mut window_span = None;
+    // The extra windows, each with its span for the checks against the run.
+    let mut windows_s: Vec<(f64, f64)> = Vec::new();
+    let mut windows_span = None;
     let mut linearisation_speed_mps = 0.1;
     let mut distance = None;
     let mut duration = None;
@@ -497,6 +503,18 @@ fn read_preset(
                 );
             }
         }
+        windows_span = r.value_span("windows_s");
+        if let Some(ws) = r.opt_pairs(d, "windows_s", "from, to") {
+            for &(a, b) in &ws {
+                if !(a >= 0.0 && b > a) {
+                    d.error(
+                        windows_span.clone(),
+                        format!("`run.windows_s`: [{a}, {b}] is not a window: expected [from, to] in s with 0 <= from < to"),
+                    );
+                }
+            }
+            windows_s = ws;
+        }
         if let Some(v) = r.opt_f64(d, "linearisation_speed_mps", "m/s", Rule::Positive) {
             linearisation_speed_mps = v;
         }
@@ -521,6 +539,7 @@ fn read_preset(
                 "integrator",
                 "output_every",
                 "window_s",
+                "windows_s",
                 "linearisation_speed_mps",
                 "seat",
             ],
@@ -550,13 +569,22 @@ fn read_preset(
             ),
         );
     }
-    if let Some((from, to)) = window_s {
+    let checked = window_s
+        .map(|w| ("run.window_s", w, window_span.clone()))
+        .into_iter()
+        .chain(
+            windows_s
+                .iter()
+                .filter(|(a, b)| *a >= 0.0 && b > a)
+                .map(|&w| ("run.windows_s", w, windows_span.clone())),
+        );
+    for (key, (from, to), window_span) in checked {
         // The last sample is at the duration (within a step's rounding).
         if to > settings.duration_s + 1e-9 * settings.duration_s.max(1.0) {
             d.error(
                 window_span,
                 format!(
-                    "`run.window_s` = [{from}, {to}]: the run lasts {} s; the window must lie within it",
+                    "`{key}` = [{from}, {to}]: the run lasts {} s; the window must lie within it",
                     settings.duration_s
                 ),
             );
@@ -572,7 +600,7 @@ fn read_preset(
                 d.error(
                     window_span,
                     format!(
-                        "`run.window_s` = [{from}, {to}]: it holds {held} sample(s), one every {interval:?} s; the metrics need at least two"
+                        "`{key}` = [{from}, {to}]: it holds {held} sample(s), one every {interval:?} s; the metrics need at least two"
                     ),
                 );
             }
@@ -626,6 +654,7 @@ fn read_preset(
         road: road?,
         settings,
         window_s,
+        windows_s,
         linearisation_speed_mps,
         seat,
         outputs,

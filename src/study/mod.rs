@@ -31,8 +31,10 @@ use std::path::Path;
 /// `seed` for random roads (None = preset's own), and returns the JSON object that
 /// `roadrig run --json` prints for that run.
 ///
-/// A response with a time window adds the override key [`WINDOW_KEY`] with an
-/// array value `[from_s, to_s]`.
+/// Responses with time windows add the override key [`WINDOWS_KEY`] with
+/// the distinct windows, `[[from_s, to_s], …]`; the JSON's `windows` holds
+/// each window's `tyres`, `dampers`, `bodies`, `metrics` and `window_s`, in
+/// that order.
 pub type Evaluate<'a> = dyn Fn(&Path, &[(String, toml_edit::Value)], Option<u64>) -> anyhow::Result<serde_json::Value>
     + Sync
     + 'a;
@@ -43,8 +45,13 @@ pub type Evaluate<'a> = dyn Fn(&Path, &[(String, toml_edit::Value)], Option<u64>
 pub type CheckPreset<'a> =
     dyn Fn(&Path, &[(String, toml_edit::Value)], Option<u64>) -> anyhow::Result<()> + Sync + 'a;
 
-/// Override key through which a response's time window reaches the core.
+/// Override key of a run's own metric window (the check before a study
+/// tries each response's window with it).
 pub const WINDOW_KEY: &str = "run.window_s";
+
+/// Override key through which the responses' time windows reach the core:
+/// one simulation reports them all.
+pub const WINDOWS_KEY: &str = "run.windows_s";
 
 pub use design::{Design, DesignKind};
 pub use file::{Study, StudyFileError};

@@ -17,7 +17,7 @@ use super::desirability::{Desirability, composite};
 use super::file::{Diagnostic, Goal, GoalKind, Study, StudyFileError};
 use super::optimize::{Evaluation, NelderMeadOptions, nelder_mead};
 use super::response::{ResponseSource, extract};
-use super::{CheckPreset, Evaluate, WINDOW_KEY};
+use super::{CheckPreset, Evaluate, WINDOW_KEY, WINDOWS_KEY};
 
 /// How to run.
 #[derive(Debug, Clone, Copy, Default)]
@@ -612,7 +612,8 @@ fn call(
 }
 
 /// Evaluates every response for one set of overrides and one seed: one
-/// simulation per distinct time window, then the expressions.
+/// simulation, whose JSON holds the whole run and each distinct response
+/// window (`windows`, through [`WINDOWS_KEY`]), then the expressions.
 pub fn evaluate_responses(
     study: &Study,
     eval: &Evaluate,
@@ -622,42 +623,65 @@ pub fn evaluate_responses(
     let n = study.responses.len();
     let mut values: Vec<Option<f64>> = vec![None; n];
     // Distinct windows in order of first appearance.
-    let mut windows: Vec<Option<[f64; 2]>> = Vec::new();
+    let bits = |w: &[f64; 2]| w.map(f64::to_bits);
+    let mut windows: Vec<[f64; 2]> = Vec::new();
     for r in &study.responses {
-        if let ResponseSource::Path { window, .. } = &r.source
-            && !windows
-                .iter()
-                .any(|w| w.map(|a| a.map(f64::to_bits)) == window.map(|a| a.map(f64::to_bits)))
+        if let ResponseSource::Path {
+            window: Some(w), ..
+        } = &r.source
+            && !windows.iter().any(|x| bits(x) == bits(w))
         {
-            windows.push(*window);
+            windows.push(*w);
         }
     }
-    for w in &windows {
-        let mut ov = overrides.to_vec();
-        if let Some([a, b]) = w {
-            ov.push((
-                WINDOW_KEY.to_string(),
-                toml_edit::Value::Array(toml_edit::Array::from_iter([*a, *b])),
-            ));
-        }
-        let json = call(eval, study, &ov, seed).map_err(|e| match w {
-            Some([a, b]) => format!("run with window [{a}, {b}] s: {e}"),
-            None => e,
-        })?;
-        for (k, r) in study.responses.iter().enumerate() {
-            if let ResponseSource::Path {
-                path,
-                aggregate,
-                window,
-            } = &r.source
-                && window.map(|a| a.map(f64::to_bits)) == w.map(|a| a.map(f64::to_bits))
-            {
-                values[k] = Some(extract(path, *aggregate, &json).map_err(|e| RunError {
-                    message: format!("response `{}`: {e}", r.name),
-                    bad_path: e.missing.then_some(k),
-                })?);
+    let mut ov = overrides.to_vec();
+    if !windows.is_empty() {
+        let pairs = windows
+            .iter()
+            .map(|w| toml_edit::Value::Array(toml_edit::Array::from_iter(*w)));
+        ov.push((
+            WINDOWS_KEY.to_string(),
+            toml_edit::Value::Array(toml_edit::Array::from_iter(pairs)),
+        ));
+    }
+    let json = call(eval, study, &ov, seed)?;
+    for (k, r) in study.responses.iter().enumerate() {
+        let ResponseSource::Path {
+            path,
+            aggregate,
+            window,
+        } = &r.source
+        else {
+            continue;
+        };
+        // A window's numbers over the run's own (the members that do not
+        // depend on the window, `static_equilibrium` say, stay).
+        let view = match window {
+            None => std::borrow::Cow::Borrowed(&json),
+            Some(w) => {
+                let i = windows.iter().position(|x| bits(x) == bits(w)).unwrap_or(0);
+                let Some(serde_json::Value::Object(part)) =
+                    json.get("windows").and_then(|ws| ws.get(i))
+                else {
+                    return Err(format!(
+                        "response `{}`: the run's JSON has no `windows.{i}` for the window [{}, {}] s",
+                        r.name, w[0], w[1]
+                    )
+                    .into());
+                };
+                let mut merged = json.clone();
+                if let serde_json::Value::Object(m) = &mut merged {
+                    for (key, v) in part {
+                        m.insert(key.clone(), v.clone());
+                    }
+                }
+                std::borrow::Cow::Owned(merged)
             }
-        }
+        };
+        values[k] = Some(extract(path, *aggregate, &view).map_err(|e| RunError {
+            message: format!("response `{}`: {e}", r.name),
+            bad_path: e.missing.then_some(k),
+        })?);
     }
     for &k in &study.eval_order {
         if let ResponseSource::Expr(e) = &study.responses[k].source {

@@ -2246,3 +2246,64 @@ goal = "minimize"
         "{e}"
     );
 }
+
+/// Ctrl-C stops a study: the runs not begun are not begun, the outputs hold
+/// the points that ran, and the command ends with status 130.
+#[test]
+fn ctrl_c_stops_a_study_and_keeps_what_ran() {
+    let dir = Dir::new();
+    let truck = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-full.toml");
+    // 64 points of 1e6 steps each: far longer than the wait below.
+    let study = dir.write(
+        "long.toml",
+        &format!(
+            r#"
+preset = "{}"
+[fixed]
+"run.distance_m" = 20000
+[design]
+kind = "full-factorial"
+levels = 8
+[[factors]]
+name = "k"
+key = "vehicle.springs.front_left.stiffness_npm"
+low = 250000.0
+high = 350000.0
+[[factors]]
+name = "kt"
+key = "vehicle.tyres.front_left.stiffness_npm"
+low = 0.9e6
+high = 1.1e6
+[[responses]]
+name = "dlc"
+path = "tyres.0.dlc"
+goal = "minimize"
+"#,
+            truck.display()
+        ),
+    );
+    let csv = dir.path("points.csv");
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+        .arg("study")
+        .arg(&study)
+        .args(["-q", "--jobs", "2", "--csv"])
+        .arg(&csv)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    // SAFETY: signalling the child process started above.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGINT) }, 0);
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{stderr}");
+    assert!(stderr.contains("interrupted (Ctrl-C)"), "{stderr}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let rows: Vec<&str> = text.lines().skip(1).collect();
+    assert_eq!(rows.len(), 64);
+    let not_run = rows
+        .iter()
+        .filter(|r| r.contains("not run: the study was interrupted"))
+        .count();
+    assert!(not_run > 32, "{not_run} of 64 not run:\n{text}");
+}

@@ -888,8 +888,11 @@ pub fn run_cli(args: StudyArgs) -> anyhow::Result<()> {
         let study = Study::load(file)?;
         crate::study::preflight(&study, &check_preset)?;
     }
+    // Ctrl-C from here: the runs in progress stop, the others are not
+    // begun, and the outputs hold what ran.
+    let _ctrl_c = super::interrupt::StopOnCtrlC::install();
     let Some(path) = args.rrd.clone() else {
-        return run(args, &crate::run::evaluate);
+        return interrupted_or(run(args, &crate::run::evaluate));
     };
     crate::cli::run::check_writable(&path)?;
     let rec = std::sync::Mutex::new(crate::cli::record::open_file(&path)?);
@@ -913,5 +916,19 @@ pub fn run_cli(args: StudyArgs) -> anyhow::Result<()> {
     if result.is_ok() {
         eprintln!("recording: {}", path.display());
     }
-    result
+    interrupted_or(result)
+}
+
+/// A study stopped by Ctrl-C ends with an error (status 130) once its
+/// outputs are written.
+fn interrupted_or(result: anyhow::Result<()>) -> anyhow::Result<()> {
+    if !crate::solve::interrupt::requested() {
+        return result;
+    }
+    match result {
+        Ok(()) => anyhow::bail!(
+            "interrupted (Ctrl-C): the points that ran are in the outputs, the others are marked `not run`"
+        ),
+        Err(e) => Err(e.context("interrupted (Ctrl-C)")),
+    }
 }

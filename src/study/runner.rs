@@ -18,6 +18,10 @@ use super::file::{Diagnostic, Goal, GoalKind, Study, StudyFileError};
 use super::optimize::{Evaluation, NelderMeadOptions, nelder_mead};
 use super::response::{ResponseSource, extract};
 use super::{CheckPreset, Evaluate, WINDOW_KEY, WINDOWS_KEY};
+use crate::solve::interrupt;
+
+/// What the runs a study did not begin after Ctrl-C say.
+pub const INTERRUPTED: &str = "not run: the study was interrupted (Ctrl-C)";
 
 /// How to run.
 #[derive(Debug, Clone, Copy, Default)]
@@ -429,6 +433,14 @@ pub fn run_points(
                         error: Some("not run".into()),
                     };
                 }
+                // Ctrl-C (`roadrig study`): the runs not begun are not begun.
+                if interrupt::requested() {
+                    return RunRecord {
+                        seed,
+                        values: vec![None; study.responses.len()],
+                        error: Some(INTERRUPTED.into()),
+                    };
+                }
                 let overrides = factor_overrides(study, &design.points[i], None);
                 let r = match evaluate_responses(study, eval, &overrides, seed) {
                     Ok(values) => RunRecord {
@@ -798,18 +810,30 @@ pub fn finish(
         }
     }
     let pool = pool(options)?;
-    let desirability = desirability_optimum(
-        study,
-        design.as_ref(),
-        &points,
-        &analyses,
-        eval,
-        &pool,
-        &mut notes,
-    );
+    // An interrupted study reports the points it ran; its optimisers,
+    // which would run more, do not run.
+    let interrupted = interrupt::requested();
+    if interrupted && (study.optimize.is_some() || design.is_some()) {
+        notes.push(format!("{INTERRUPTED}: the optimisers did not run"));
+    }
+    let desirability = if interrupted {
+        None
+    } else {
+        desirability_optimum(
+            study,
+            design.as_ref(),
+            &points,
+            &analyses,
+            eval,
+            &pool,
+            &mut notes,
+        )
+    };
     let optimize = match &study.optimize {
-        Some(_) => Some(direct_optimum(study, eval, &pool).map_err(anyhow::Error::msg)?),
-        None => None,
+        Some(_) if !interrupted => {
+            Some(direct_optimum(study, eval, &pool).map_err(anyhow::Error::msg)?)
+        }
+        _ => None,
     };
     Ok(StudyReport {
         study_file: study.origin.display().to_string(),

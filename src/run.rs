@@ -371,6 +371,13 @@ impl RunResult {
             for b in &ws.bodies {
                 let _ = writeln!(o, "  {}: RMS accel {:.4} m/s²", b.name, b.rms_accel_mps2);
             }
+            for d in &ws.dampers {
+                let _ = writeln!(
+                    o,
+                    "  damper {}: {:.1} J, mean power {:.2} W",
+                    d.name, d.energy_j, d.mean_power_w
+                );
+            }
             for c in &win.metrics.comfort {
                 let _ = writeln!(
                     o,

@@ -2162,7 +2162,7 @@ goal = "minimize"
     let study = load(&dir, &study_text);
     assert_eq!(
         study.factors[0].categories,
-        Some(["\"unladen\"".to_string(), "\"laden\"".to_string()])
+        Some([toml::Value::from("unladen"), toml::Value::from("laden")])
     );
     let r = runner::run_study(
         &study,
@@ -2216,6 +2216,19 @@ goal = "minimize"
         "{csv}"
     );
 
+    // A misspelt category is found before the first run, at its factor.
+    let typo = study_text.replace(r#"["unladen", "laden"]"#, r#"["unladen", "ladn"]"#);
+    let typo = dir.write("typo.toml", &typo);
+    let e = roadrig::study::preflight(
+        &Study::load(&typo).unwrap(),
+        &roadrig::cli::study::check_preset,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("the preset refuses the level `preset.load_case = ladn`"),
+        "{e}"
+    );
     // Where a category cannot go: three names, a Latin hypercube, the
     // direct optimiser.
     let three = study_text.replace(r#"["unladen", "laden"]"#, r#"["unladen", "laden", "half"]"#);
@@ -2225,6 +2238,24 @@ goal = "minimize"
     assert!(
         e.contains("two different names for a categorical factor"),
         "{e}"
+    );
+    assert!(
+        !e.contains("needs `low`/`high` or `levels`"),
+        "one message: {e}"
+    );
+    let mixed = study_text.replace(r#"["unladen", "laden"]"#, r#"["unladen", true]"#);
+    let e = Study::parse(&mixed, &dir.path("s.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("two different names for a categorical factor"),
+        "{e}"
+    );
+    // The report's JSON has the categories as they are written.
+    let json = serde_json::to_value(&r).unwrap();
+    assert_eq!(
+        json["factors"][0]["categories"],
+        serde_json::json!(["unladen", "laden"])
     );
     let lhs = study_text.replace(
         r#"kind = "full-factorial""#,

@@ -963,7 +963,10 @@ fn typing_replaces_the_value_and_an_unchanged_enter_is_no_edit() {
     press(&mut rt, KeyCode::Enter);
     assert_eq!(
         rt.app.mode,
-        roadrig::tui::app::Mode::Editing("650.123456".into())
+        roadrig::tui::app::Mode::Editing {
+            text: "650.123456".into(),
+            fresh: true
+        }
     );
     press(&mut rt, KeyCode::Enter);
     assert!(rt.app.edits.is_empty(), "{:?}", rt.app.edits);
@@ -1057,16 +1060,17 @@ fn o_cycles_the_frequency_views_tyre_and_body() {
     // Each tyre's own gain and road: the rear axle's stiffer tyre has another gain.
     assert_ne!(sp.tyre_force_gains[0].values, sp.tyre_force_gains[1].values);
     assert_eq!(sp.road_psds.len(), tyres.len());
-    press(&mut rt, KeyCode::Char('f'));
+    // From the time view, the first `o` shows the first tyre and body.
+    press(&mut rt, KeyCode::Char('o'));
     for k in 0..sp.choices() + 1 {
         let screen = rt.render(W, H);
         let (tyre, body) = (&tyres[k % tyres.len()], &bodies[k % bodies.len()]);
         assert!(
-            screen.contains(&format!("FRF tyre force, {tyre}")),
+            screen.contains(&format!("{tyre}: FRF tyre force")),
             "{k}:\n{screen}"
         );
         assert!(
-            screen.contains(&format!("FRF accel, {body}")),
+            screen.contains(&format!("{body}: FRF accel")),
             "{k}:\n{screen}"
         );
         assert!(

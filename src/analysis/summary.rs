@@ -47,8 +47,9 @@ pub struct BodySummary {
 /// The smallest energy flow the balance's relative residual is measured
 /// against: a vehicle that barely moves (a speed of 1e-300 m/s) does work
 /// of round-off size, and its residual of round-off size is not 100 % of
-/// anything a user can measure.
-pub const NEGLIGIBLE_FLOW_J: f64 = 1e-6;
+/// anything a user can measure (a picojoule: a micrometre input on a tyre
+/// still moves a million times more).
+pub const NEGLIGIBLE_FLOW_J: f64 = 1e-12;
 
 /// The ledger at the end of the run (relative to the start), J.
 #[derive(Debug, Clone, Serialize, PartialEq)]

@@ -43,13 +43,42 @@ impl Drop for StopOnCtrlC {
     }
 }
 
+/// When the first Ctrl-C came, ns on the monotonic clock (0: none yet).
+#[cfg(unix)]
+static FIRST_NS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// A second Ctrl-C this soon after the first is the same one delivered
+/// twice (`timeout` signals the child, then its process group), not a user
+/// who wants out at once.
+#[cfg(unix)]
+const SAME_PRESS_NS: u64 = 500_000_000;
+
+#[cfg(unix)]
+fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes the struct given; async-signal-safe.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    (ts.tv_sec as u64) * 1_000_000_000 + ts.tv_nsec as u64
+}
+
 #[cfg(unix)]
 extern "C" fn on_sigint(_: libc::c_int) {
-    interrupt::request();
-    // The next Ctrl-C is the usual one: a run that does not stop can still
-    // be ended.
-    // SAFETY: signal() is async-signal-safe.
-    unsafe {
-        libc::signal(libc::SIGINT, libc::SIG_DFL);
+    use std::sync::atomic::Ordering;
+    let now = monotonic_ns().max(1);
+    let first = FIRST_NS.load(Ordering::Relaxed);
+    if first == 0 {
+        FIRST_NS.store(now, Ordering::Relaxed);
+        interrupt::request();
+    } else if now.saturating_sub(first) > SAME_PRESS_NS {
+        // A second press: the usual Ctrl-C, a run that does not stop can
+        // still be ended.
+        // SAFETY: signal() and raise() are async-signal-safe.
+        unsafe {
+            libc::signal(libc::SIGINT, libc::SIG_DFL);
+            libc::raise(libc::SIGINT);
+        }
     }
 }

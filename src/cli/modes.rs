@@ -9,6 +9,7 @@ use serde_json::json;
 use crate::analysis::modes::{
     AxleFriendliness, LinearOptions, Linearisation, Mode, modes_of, road_friendliness,
 };
+use crate::cli::rounded;
 use crate::cli::run::PresetArgs;
 
 #[derive(Debug, clap::Args)]
@@ -47,12 +48,6 @@ pub fn print_stdout(text: &str) -> anyhow::Result<()> {
         }
         _ => Ok(()),
     }
-}
-
-/// `v` rounded to `decimals`, with a negative zero made positive.
-fn rounded(v: f64, decimals: i32) -> f64 {
-    let scale = 10f64.powi(decimals);
-    (v * scale).round() / scale + 0.0
 }
 
 /// The human table of modes.

@@ -313,12 +313,11 @@ fn report(
                     .to_hz
                     .map(|f| format!("{f:>7.2} Hz"))
                     .unwrap_or_else(|| "    rest  ".into());
-                // Rounded first, so that a rounding error below zero shows as 0.
                 println!(
                     "  {:>7.2} – {to}   {:>10.2} J   {:>6.1} %",
                     band.from_hz,
-                    (100.0 * band.energy_j).round() / 100.0 + 0.0,
-                    (1000.0 * band.share).round() / 10.0 + 0.0
+                    super::rounded(band.energy_j, 2),
+                    super::rounded(100.0 * band.share, 1)
                 );
             }
         }

@@ -855,7 +855,7 @@ fn anova_table(m: &crate::study::anova::ModelSummary) -> String {
 
 /// [`crate::study::CheckPreset`] on the core: loads the preset with the
 /// overrides and the seed as `run::evaluate` does, without running it.
-fn check_preset(
+pub fn check_preset(
     preset: &Path,
     overrides: &[(String, toml_edit::Value)],
     seed: Option<u64>,

@@ -159,6 +159,8 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset
             "--load-case {a} and --set preset.load_case={b} choose different load cases"
         )));
     }
+    // Where a case that is not defined was asked for: `--set` names it.
+    let case_from_set = overrides.load_case.is_none() && set_case.is_some();
     let case = overrides.load_case.clone().or(set_case).or(default_case);
     let case_names: Vec<String> = doc
         .get("load_cases")
@@ -184,14 +186,20 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset
                     applied.push(shown_ov);
                 }
             }
-            None => errors.push(ov_err(format!(
-                "load case `{case}` is not defined; this preset has: {}",
-                if case_names.is_empty() {
-                    "none".to_string()
-                } else {
-                    case_names.join(", ")
+            None => {
+                let mut e = ov_err(format!(
+                    "load case `{case}` is not defined; this preset has: {}",
+                    if case_names.is_empty() {
+                        "none".to_string()
+                    } else {
+                        case_names.join(", ")
+                    }
+                ));
+                if case_from_set {
+                    e.location = format!("{shown} (override preset.load_case={case})");
                 }
-            ))),
+                errors.push(e);
+            }
         }
         if let Some(p) = doc.get_mut("preset").and_then(|p| p.as_table_like_mut()) {
             p.insert("load_case", toml_edit::value(case.as_str()));

@@ -225,20 +225,81 @@ const LENGTH_UNITS: &[(&str, f64)] = &[
     ("mi", 1609.344),
 ];
 
+/// Units of time a column's name may end in: a profile is read by
+/// distance, and a time column would be read as metres.
+const TIME_UNITS: &[&str] = &["s", "ms", "min", "h", "sec", "second", "seconds"];
+
+/// Written-out names of the units of [`LENGTH_UNITS`].
+const UNIT_WORDS: &[(&str, &str)] = &[
+    ("meter", "m"),
+    ("meters", "m"),
+    ("metre", "m"),
+    ("metres", "m"),
+    ("millimeter", "mm"),
+    ("millimeters", "mm"),
+    ("millimetre", "mm"),
+    ("millimetres", "mm"),
+    ("centimeter", "cm"),
+    ("centimeters", "cm"),
+    ("centimetre", "cm"),
+    ("centimetres", "cm"),
+    ("kilometer", "km"),
+    ("kilometers", "km"),
+    ("kilometre", "km"),
+    ("kilometres", "km"),
+    ("µm", "um"),
+    ("μm", "um"),
+    ("micron", "um"),
+    ("microns", "um"),
+    ("inch", "in"),
+    ("inches", "in"),
+    ("foot", "ft"),
+    ("feet", "ft"),
+    ("yard", "yd"),
+    ("yards", "yd"),
+    ("mile", "mi"),
+    ("miles", "mi"),
+];
+
 /// A header field as the name lists spell it: lower case, and a unit in
-/// brackets written as a suffix (`Height [mm]` and `height (mm)` →
-/// `height_mm`).
-fn column_name(field: &str) -> String {
-    let name = field.trim_matches('"').trim().to_ascii_lowercase();
+/// brackets written as a suffix (`Height [mm]`, `height (Millimetre)` →
+/// `height_mm`); a bracketed unit roadrig does not know is an error (it
+/// would be read as metres).
+fn column_name(field: &str) -> Result<String, String> {
+    let name = field.trim_matches('"').trim().to_lowercase();
     for (open, close) in [('[', ']'), ('(', ')')] {
         if let Some(inner) = name.strip_suffix(close)
             && let Some((base, unit)) = inner.rsplit_once(open)
         {
+            let unit = unit.trim();
+            let unit = UNIT_WORDS
+                .iter()
+                .find(|(word, _)| *word == unit)
+                .map_or(unit, |(_, short)| short);
+            let known = LENGTH_UNITS.iter().any(|(u, _)| *u == unit) || TIME_UNITS.contains(&unit);
+            if !known {
+                return Err(format!(
+                    "column `{}`: `{unit}` is not a unit roadrig reads (distances in m, km, cm, mm, ft, …; heights in m or mm)",
+                    field.trim()
+                ));
+            }
             let base = base.trim().replace(' ', "_");
-            return format!("{base}_{}", unit.trim());
+            return Ok(format!("{base}_{unit}"));
         }
     }
-    name.replace(' ', "_")
+    Ok(name.replace(' ', "_"))
+}
+
+/// `name` without a unit suffix (`distance_km` → `distance`).
+fn without_unit(name: &str) -> &str {
+    match name.rsplit_once('_') {
+        Some((base, unit))
+            if LENGTH_UNITS.iter().any(|(u, _)| *u == unit) || TIME_UNITS.contains(&unit) =>
+        {
+            base
+        }
+        _ => name,
+    }
 }
 
 /// The unit of length a column's name ends in (`distance_km` → `km`).
@@ -261,9 +322,17 @@ fn height_unit_of(name: &str) -> Result<Option<HeightUnit>, String> {
 }
 
 /// The size in m of the distance column's unit: m when its name gives
-/// none, else the unit it names (`distance_km`, `chainage [ft]`).
-fn distance_scale(name: &str) -> f64 {
-    length_unit(name).map_or(1.0, |(_, size)| size)
+/// none, else the unit it names (`distance_km`, `chainage [ft]`); a time
+/// (`time_s`) is an error: a profile is read by distance.
+fn distance_scale(name: &str) -> Result<f64, String> {
+    if let Some((_, unit)) = name.rsplit_once('_')
+        && TIME_UNITS.contains(&unit)
+    {
+        return Err(format!(
+            "column `{name}` is a time in {unit}: a profile is read by distance (distance_m, height_m[, height_right_m])"
+        ));
+    }
+    Ok(length_unit(name).map_or(1.0, |(_, size)| size))
 }
 
 /// A file has at most this many columns: distance, left height, right height.
@@ -317,8 +386,34 @@ pub fn parse_tracks(
             seen_first = true;
             let is_header = fields.iter().all(|(f, _)| f.parse::<f64>().is_err());
             if is_header {
-                let names: Vec<String> = fields.iter().map(|(f, _)| column_name(f)).collect();
-                let find = |list: &[&str]| names.iter().position(|n| list.contains(&n.as_str()));
+                // Whitespace-separated, `Height [mm]` is two fields: the
+                // unit joins its name.
+                let mut fields: Vec<(String, usize)> =
+                    fields.iter().map(|(f, c)| (f.to_string(), *c)).collect();
+                if sp == Sep::Whitespace {
+                    let mut joined: Vec<(String, usize)> = Vec::new();
+                    for (f, c) in fields {
+                        match joined.last_mut() {
+                            Some((prev, _)) if f.starts_with('[') || f.starts_with('(') => {
+                                prev.push(' ');
+                                prev.push_str(&f);
+                            }
+                            _ => joined.push((f, c)),
+                        }
+                    }
+                    fields = joined;
+                }
+                let mut names: Vec<String> = Vec::with_capacity(fields.len());
+                for (f, c) in &fields {
+                    names.push(column_name(f).map_err(|m| err(line_no, *c, m))?);
+                }
+                // By name, whatever the unit (`distance_km` is a distance).
+                let find = |list: &[&str]| {
+                    names.iter().position(|n| {
+                        list.contains(&n.as_str())
+                            || list.iter().any(|l| without_unit(l) == without_unit(n))
+                    })
+                };
                 let d = find(DIST_NAMES);
                 let l = find(LEFT_NAMES);
                 let r = find(RIGHT_NAMES);
@@ -357,7 +452,7 @@ pub fn parse_tracks(
                 }
                 // units declared by the header's columns
                 if let Some(name) = names.get(d) {
-                    dist_scale = distance_scale(name);
+                    dist_scale = distance_scale(name).map_err(|m| err(line_no, fields[d].1, m))?;
                     dist_unit = length_unit(name).map_or("m", |(u, _)| u);
                 }
                 for idx in [Some(l), r].into_iter().flatten() {
@@ -628,6 +723,33 @@ mod tests {
             msg.contains("column `height_cm` gives heights in cm"),
             "{msg}"
         );
+        // Columns found by name whatever their unit; units written out and
+        // whitespace-separated headers.
+        let m = parse_tracks("height_mm,distance_km\n5,0\n6,0.001\n", "t", None).unwrap();
+        assert_eq!((m.left.dx_m, m.left.heights_m[1]), (1.0, 0.006));
+        let m = parse_tracks(
+            "Distance (Meter),Height (Millimetre)\n0,0\n2,7\n",
+            "t",
+            None,
+        )
+        .unwrap();
+        assert_eq!((m.left.dx_m, m.left.heights_m[1]), (2.0, 0.007));
+        let m = parse_tracks("Distance [km]  Height [mm]\n0 0\n0.5 4\n", "t", None).unwrap();
+        assert_eq!((m.left.dx_m, m.left.heights_m[1]), (500.0, 0.004));
+        // A unit roadrig does not know, or a time, is an error at its column.
+        let (l, c, msg) = pos(parse_tracks(
+            "distance [m],height [furlong]\n0,0\n1,1\n",
+            "t",
+            None,
+        ));
+        assert_eq!((l, c), (1, 14));
+        assert!(
+            msg.contains("`furlong` is not a unit roadrig reads"),
+            "{msg}"
+        );
+        let (_, c, msg) = pos(parse_tracks("time_s,height_m\n0,0\n1,1\n", "t", None));
+        assert_eq!(c, 1);
+        assert!(msg.contains("column `time_s` is a time in s"), "{msg}");
         // A decreasing distance is quoted in the file's unit.
         let (l, _, msg) = pos(parse_tracks(
             "distance_km,height_m\n0,0\n0.2,0\n0.1,0\n",

@@ -110,10 +110,11 @@ pub enum SolveError {
         partial: Box<RunOutput>,
     },
     #[error(
-        "storing the run's {samples} samples takes {need_gb:.1} GB, more than the {free_gb:.1} GB of memory free: keep fewer samples (--set run.output_every={every}), shorten the run, or leave out --csv and --rrd (the summary and metrics need no stored series)"
+        "storing the run's {samples} samples takes {need_gb:.1} GB, more than the {budget_gb:.1} GB a run's series may take (70 % of the {free_gb:.1} GB of memory free): keep fewer samples (--set run.output_every={every}), shorten the run, or store no series (no --csv, --rrd or stream: the summary and metrics need none)"
     )]
     TooMuchMemory {
         need_gb: f64,
+        budget_gb: f64,
         free_gb: f64,
         samples: usize,
         every: usize,
@@ -170,8 +171,9 @@ pub fn stored_bytes(model: &Model, settings: &RunSettings) -> f64 {
     samples as f64 * per_sample as f64
 }
 
-/// The memory the system has free for a new allocation, bytes (Linux's
-/// `MemAvailable`; None elsewhere).
+/// The memory free for a new allocation, bytes: Linux's `MemAvailable`,
+/// or less where a control group limits the process (a container); None
+/// elsewhere.
 fn available_memory() -> Option<f64> {
     let info = std::fs::read_to_string("/proc/meminfo").ok()?;
     let kb: f64 = info
@@ -182,12 +184,33 @@ fn available_memory() -> Option<f64> {
         .trim()
         .parse()
         .ok()?;
-    Some(kb * 1024.0)
+    let read = |name: &str| -> Option<f64> {
+        std::fs::read_to_string(format!("/sys/fs/cgroup/{name}"))
+            .ok()?
+            .trim()
+            .parse()
+            .ok()
+    };
+    // cgroup v2: `max` (no limit) does not parse.
+    let in_group = read("memory.max").map(|max| max - read("memory.current").unwrap_or(0.0));
+    Some(match in_group {
+        Some(g) => (kb * 1024.0).min(g.max(0.0)),
+        None => kb * 1024.0,
+    })
 }
+
+/// The share of the free memory a run's stored series may take (the rest
+/// is for the road, the writers and everything else).
+const MEMORY_SHARE: f64 = 0.7;
 
 /// A run whose series would not fit in memory is refused before it starts
 /// (it would be ended by the system, with no message, part-way).
 pub fn check_memory(model: &Model, settings: &RunSettings) -> Result<(), SolveError> {
+    // Without stored series a run keeps its sample times only (at most
+    // 400 MB at the step limit): nothing to leave out.
+    if settings.outputs == Outputs::Summary {
+        return Ok(());
+    }
     match available_memory() {
         Some(free) => memory_verdict(stored_bytes(model, settings), free, settings),
         None => Ok(()),
@@ -196,14 +219,14 @@ pub fn check_memory(model: &Model, settings: &RunSettings) -> Result<(), SolveEr
 
 /// [`check_memory`] for `need` bytes of series and `free` bytes of memory.
 fn memory_verdict(need: f64, free: f64, settings: &RunSettings) -> Result<(), SolveError> {
-    // Room for the road, the outputs' writers and everything else.
-    let budget = 0.7 * free;
+    let budget = MEMORY_SHARE * free;
     if need <= budget {
         return Ok(());
     }
     let every = settings.every() as f64 * (need / budget).ceil();
     Err(SolveError::TooMuchMemory {
         need_gb: need / 1e9,
+        budget_gb: budget / 1e9,
         free_gb: free / 1e9,
         samples: settings.steps() / settings.every() + 1,
         every: every as usize,
@@ -1489,7 +1512,9 @@ mod tests {
         assert!(20e9 * 2.0 / every as f64 <= 0.7 * 10e9);
         let text = memory_verdict(20e9, 10e9, &set).unwrap_err().to_string();
         assert!(
-            text.contains("takes 20.0 GB, more than the 10.0 GB of memory free"),
+            text.contains(
+                "takes 20.0 GB, more than the 7.0 GB a run's series may take (70 % of the 10.0 GB of memory free)"
+            ),
             "{text}"
         );
         assert!(text.contains("--set run.output_every=6"), "{text}");

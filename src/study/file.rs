@@ -182,11 +182,11 @@ pub struct Factor {
     /// Explicit levels (`levels = [...]`), or `low`/`high`. A categorical
     /// factor's are its two categories coded −1 and +1.
     pub levels: Option<Vec<f64>>,
-    /// A categorical factor's two values as TOML text (`"unladen"`,
-    /// `true`), for the coded levels −1 and +1: a load case, a road class,
-    /// a switch. None for a numeric factor.
+    /// A categorical factor's two values (`"unladen"`, `true`), for the
+    /// coded levels −1 and +1: a load case, a road class, a switch. None
+    /// for a numeric factor.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub categories: Option<[String; 2]>,
+    pub categories: Option<[toml::Value; 2]>,
     pub low: Option<f64>,
     pub high: Option<f64>,
     /// One-at-a-time multipliers of the base value.
@@ -195,23 +195,34 @@ pub struct Factor {
     pub base: Option<f64>,
 }
 
+/// A category as reports show it: a name without quotes, `true`.
+pub fn category_text(v: &toml::Value) -> String {
+    match v {
+        toml::Value::String(s) => s.clone(),
+        other => other.to_string(),
+    }
+}
+
 impl Factor {
     /// The preset value of the factor at `value`: the number, or for a
     /// categorical factor the category of the coded level's sign.
     pub fn preset_value(&self, value: f64) -> toml_edit::Value {
         match &self.categories {
-            Some([low, high]) => crate::preset::parse_value(if value < 0.0 { low } else { high }),
+            Some([low, high]) => match if value < 0.0 { low } else { high } {
+                toml::Value::String(s) => toml_edit::Value::from(s.as_str()),
+                toml::Value::Boolean(b) => toml_edit::Value::from(*b),
+                other => crate::preset::parse_value(&other.to_string()),
+            },
             None => toml_edit::Value::from(value),
         }
     }
 
-    /// The factor's value at `value` as reports show it (a category's name
-    /// without quotes).
+    /// The factor's value at `value` as reports show it (a category as
+    /// written, without quotes).
     pub fn shown(&self, value: f64) -> Option<String> {
-        self.categories.as_ref().map(|[low, high]| {
-            let c = if value < 0.0 { low } else { high };
-            c.trim_matches('"').to_string()
-        })
+        self.categories
+            .as_ref()
+            .map(|[low, high]| category_text(if value < 0.0 { low } else { high }))
     }
 
     /// Lowest and highest value the factor takes (the box of the optimisers).
@@ -490,6 +501,8 @@ impl Study {
 
         // Factors.
         let mut factors = Vec::new();
+        // Factors whose `levels` are reported already (no second message).
+        let mut bad_levels: BTreeSet<String> = BTreeSet::new();
         let mut preset_doc: Option<Result<toml_edit::DocumentMut, String>> = None;
         for sf in &raw.factors {
             let span = sf.span();
@@ -548,7 +561,8 @@ impl Study {
                 _ => {}
             }
             // Numbers, or two categories coded −1 / +1.
-            let (levels, categories): (Option<Vec<f64>>, Option<[String; 2]>) = match &f.levels {
+            let (levels, categories): (Option<Vec<f64>>, Option<[toml::Value; 2]>) = match &f.levels
+            {
                 None => (None, None),
                 Some(values) if values.iter().all(|v| v.is_integer() || v.is_float()) => (
                     Some(
@@ -563,13 +577,15 @@ impl Study {
                     None,
                 ),
                 Some(values) => {
-                    let named = values.iter().all(|v| v.is_str() || v.is_bool());
+                    // Two names, or two booleans: not one of each.
+                    let named =
+                        values.iter().all(|v| v.is_str()) || values.iter().all(|v| v.is_bool());
                     match values.as_slice() {
                         [a, b] if named && a != b => {
                             if f.scale.is_some() || f.base.is_some() {
                                 d.at(span.clone(), format!("factor `{}`: a categorical factor has two `levels`, no `scale` or `base`", f.name));
                             }
-                            (Some(vec![-1.0, 1.0]), Some([a.to_string(), b.to_string()]))
+                            (Some(vec![-1.0, 1.0]), Some([a.clone(), b.clone()]))
                         }
                         _ => {
                             d.at(
@@ -579,6 +595,7 @@ impl Study {
                                     f.name
                                 ),
                             );
+                            bad_levels.insert(f.name.clone());
                             (None, None)
                         }
                     }
@@ -863,7 +880,7 @@ impl Study {
                     let mut count: f64 = 1.0;
                     for f in &factors {
                         count *= f.levels.as_ref().map(|l| l.len()).unwrap_or(levels) as f64;
-                        if f.levels.is_none() && f.low.is_none() {
+                        if f.levels.is_none() && f.low.is_none() && !bad_levels.contains(&f.name) {
                             d.at(span.clone(), format!("factor `{}` needs `low`/`high` or `levels` in a full factorial", f.name));
                         }
                     }
@@ -1031,7 +1048,7 @@ impl Study {
             }
             for &v in &variables {
                 if factors[v].categories.is_some() {
-                    d.at(span.clone(), format!("factor `{}` is categorical: the direct optimiser moves numbers (list the numeric factors in `variables`; the preset's value of this one is used)", factors[v].name));
+                    d.at(span.clone(), format!("factor `{}` is categorical: the direct optimiser moves numbers (list the numeric factors in `variables`; the factors left out keep the preset's values)", factors[v].name));
                 } else if factors[v].bounds().is_none() {
                     d.at(span.clone(), format!("factor `{}` needs bounds (`low`/`high`) to be optimised", factors[v].name));
                 }

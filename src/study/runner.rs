@@ -68,9 +68,9 @@ pub struct FactorInfo {
     pub high: Option<f64>,
     pub base: Option<f64>,
     /// A categorical factor's categories at the coded −1 and +1 (`low`
-    /// and `high`), as TOML text.
+    /// and `high`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub categories: Option<[String; 2]>,
+    pub categories: Option<[toml::Value; 2]>,
 }
 
 impl FactorInfo {
@@ -78,9 +78,7 @@ impl FactorInfo {
     /// categorical factor, else the number by `number`.
     pub fn shown(&self, value: f64, number: impl Fn(f64) -> String) -> String {
         match &self.categories {
-            Some([low, high]) => if value < 0.0 { low } else { high }
-                .trim_matches('"')
-                .to_string(),
+            Some([low, high]) => super::file::category_text(if value < 0.0 { low } else { high }),
             None => number(value),
         }
     }

@@ -28,8 +28,13 @@ pub enum View {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Mode {
     Normal,
-    /// Typing a value for the selected parameter.
-    Editing(String),
+    /// Typing a value for the selected parameter. `fresh`: the box still
+    /// holds the value it started with, so the first character typed
+    /// replaces it (Backspace edits it instead).
+    Editing {
+        text: String,
+        fresh: bool,
+    },
     /// Choosing another preset.
     Presets {
         items: Vec<PathBuf>,
@@ -85,9 +90,6 @@ pub struct App {
     /// to every run before the edits, as `run --set` applies them, and
     /// saved with them; dropped when another preset is opened.
     pub fixed_set: Vec<String>,
-    /// The edit box still holds the value it started with: the first
-    /// character typed replaces it (Backspace edits it instead).
-    pub edit_fresh: bool,
     pub selected: usize,
     pub view: View,
     /// Which tyre and body the frequency view shows (`o` counts up; each
@@ -136,7 +138,6 @@ impl App {
             params: Vec::new(),
             edits: BTreeMap::new(),
             fixed_set: Vec::new(),
-            edit_fresh: false,
             selected: 0,
             view: View::Time,
             frequency_output: 0,
@@ -392,7 +393,7 @@ impl App {
         }
         match std::mem::replace(&mut self.mode, Mode::Normal) {
             Mode::Help => Action::None, // any key closes the overlay
-            Mode::Editing(buffer) => self.on_edit_key(key, buffer),
+            Mode::Editing { text, fresh } => self.on_edit_key(key, text, fresh),
             Mode::Presets { items, selected } => self.on_presets_key(key, items, selected),
             Mode::ConfirmOverwrite => {
                 match key.code {
@@ -463,8 +464,10 @@ impl App {
             Command::CoarseUp => return self.step_selected(0.1),
             Command::Edit => {
                 if let Some(p) = self.selected_param() {
-                    self.mode = Mode::Editing(params::edit_text(self.value_of(p)));
-                    self.edit_fresh = true;
+                    self.mode = Mode::Editing {
+                        text: params::edit_text(self.value_of(p)),
+                        fresh: true,
+                    };
                 }
             }
             Command::Reset => {
@@ -502,7 +505,10 @@ impl App {
                     return Action::None;
                 };
                 let sp = &cur.spectra;
-                self.frequency_output = (self.frequency_output + 1) % sp.choices();
+                // From another view, `o` shows the current choice first.
+                if self.view == View::Frequency {
+                    self.frequency_output = (self.frequency_output + 1) % sp.choices();
+                }
                 self.view = View::Frequency;
                 let (tyre, body, _) = sp.choice(self.frequency_output);
                 let name = |n: Option<&super::spectra::Named>| {
@@ -574,7 +580,7 @@ impl App {
         Action::Run(self.request(RunReason::Edit))
     }
 
-    fn on_edit_key(&mut self, key: KeyEvent, mut buffer: String) -> Action {
+    fn on_edit_key(&mut self, key: KeyEvent, mut buffer: String, mut fresh: bool) -> Action {
         match key.code {
             KeyCode::Esc => {
                 self.status = "edit cancelled".into();
@@ -588,24 +594,30 @@ impl App {
                     Some(v) => self.set_value(&p, if p.is_int { v.round() } else { v }),
                     None => {
                         self.status = format!("`{buffer}` is not a number");
-                        self.mode = Mode::Editing(buffer);
+                        self.mode = Mode::Editing {
+                            text: buffer,
+                            fresh: false,
+                        };
                         Action::None
                     }
                 };
             }
             KeyCode::Backspace => {
                 buffer.pop();
-                self.edit_fresh = false;
+                fresh = false;
             }
             KeyCode::Char(c) if c.is_ascii_digit() || "+-.eE_".contains(c) => {
-                if std::mem::take(&mut self.edit_fresh) {
+                if std::mem::take(&mut fresh) {
                     buffer.clear();
                 }
                 buffer.push(c);
             }
             _ => {}
         }
-        self.mode = Mode::Editing(buffer);
+        self.mode = Mode::Editing {
+            text: buffer,
+            fresh,
+        };
         Action::None
     }
 

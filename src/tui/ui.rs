@@ -102,7 +102,7 @@ pub fn draw(app: &App, frame: &mut Frame) {
                 file_name(path)
             ),
         ),
-        Mode::Normal | Mode::Editing(_) => {}
+        Mode::Normal | Mode::Editing { .. } => {}
     }
 }
 
@@ -257,7 +257,7 @@ fn draw_params(app: &App, frame: &mut Frame, area: Rect) {
         }
         let edited = app.edits.contains_key(&p.key);
         let value = match (&app.mode, i == app.selected) {
-            (Mode::Editing(buf), true) => format!("{buf}▏"),
+            (Mode::Editing { text, .. }, true) => format!("{text}▏"),
             _ => params::display_value(app.value_of(p)),
         };
         // Narrow panels: units are at most 5 wide, values 8 (display_value).
@@ -772,7 +772,8 @@ fn draw_frequency(app: &App, frame: &mut Frame, area: Rect) {
         },
         false,
     );
-    let tyre_title = format!("FRF tyre force, {tyre_name}");
+    // The name first: narrow charts cut their titles.
+    let tyre_title = format!("{tyre_name}: FRF tyre force");
     draw_plot(
         frame,
         a,
@@ -796,7 +797,7 @@ fn draw_frequency(app: &App, frame: &mut Frame, area: Rect) {
         },
         false,
     );
-    let body_title = format!("FRF accel, {body_name}");
+    let body_title = format!("{body_name}: FRF accel");
     draw_plot(
         frame,
         b,
@@ -1110,11 +1111,7 @@ fn metrics_layout(fin: &Finished, width: usize) -> MetricsLayout {
             tyre_cols.remove(worst);
         }
         let total: f64 = s.dampers.iter().map(|d| d.mean_power_w).sum();
-        damper_line = Some(format!(
-            "{} dampers: {} mean power in all",
-            s.dampers.len(),
-            with_prefix(total, "W")
-        ));
+        damper_line = Some(format!("dampers Σ {} mean", with_prefix(total, "W")));
         damper_cols.clear();
     }
     // Totals and comfort under both tables, packed into as few lines as fit.
@@ -1355,7 +1352,7 @@ fn status_lines(app: &App, width: usize) -> Vec<Line<'static>> {
             false
         }
     };
-    if let Mode::Editing(_) = app.mode {
+    if let Mode::Editing { .. } = app.mode {
         add(
             " │ type a value, Enter applies, Esc cancels".into(),
             Style::new().yellow(),

@@ -200,8 +200,9 @@ fn doubts(preset: &Preset, sim: &Simulation, road: &Road, summary: &RunSummary) 
     }
     if e.residual_relative > DOUBTFUL_RESIDUAL {
         w.push(format!(
-            "warning: the energy balance is off by {:.1e} of the work or dissipation (accurate runs stay below 1e-4): the step dt = {} s is too coarse for this road at this speed; try a smaller one",
-            e.residual_relative, set.dt_s
+            "warning: the energy balance is off by {:.2} % of the work or dissipation (accurate runs stay below 0.01 %): the step dt = {} s is too coarse for this road at this speed; try a smaller one",
+            100.0 * e.residual_relative,
+            set.dt_s
         ));
     }
     let driven_m = set.speed_mps * set.duration_s;

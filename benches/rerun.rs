@@ -141,7 +141,7 @@ fn info() -> RecordingInfo {
 }
 
 fn write(path: &std::path::Path, model: &Model, out: &RunOutput, opts: &RerunOptions) {
-    let mut rec = Recorder::open(&RerunTarget::File(path.to_path_buf()), "bench").unwrap();
+    let rec = Recorder::open(&RerunTarget::File(path.to_path_buf()), "bench").unwrap();
     rec.log_run(model, &road(), out, &info(), opts).unwrap();
     rec.finish().unwrap();
 }

@@ -441,7 +441,7 @@ fn decode(path: &Path) -> Decoded {
 
 fn write(path: &Path, out: &RunOutput, opts: &RerunOptions) -> Duration {
     let t0 = Instant::now();
-    let mut rec = Recorder::open(&RerunTarget::File(path.to_path_buf()), "fallback").unwrap();
+    let rec = Recorder::open(&RerunTarget::File(path.to_path_buf()), "fallback").unwrap();
     rec.log_run(&model(), &road(), out, &info(), opts).unwrap();
     rec.finish().unwrap();
     t0.elapsed()
@@ -762,7 +762,7 @@ fn several_runs_in_one_file_are_separate_recordings() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("two.rrd");
     let out = synthetic(&model(), 1_000, 1e-3, 10.0);
-    let mut rec = Recorder::open(&RerunTarget::File(path.clone()), "x").unwrap();
+    let rec = Recorder::open(&RerunTarget::File(path.clone()), "x").unwrap();
     rec.log_run(&model(), &road(), &out, &info(), &RerunOptions::default())
         .unwrap();
     let mut i2 = info();
@@ -794,7 +794,7 @@ fn a_recording_replaces_the_file_only_when_complete() {
     let first = std::fs::read(&path).unwrap();
     assert!(!partial.exists(), "renamed when complete");
     // Interrupted: opened, logged, never finished.
-    let mut rec = Recorder::open(&RerunTarget::File(path.clone()), "x").unwrap();
+    let rec = Recorder::open(&RerunTarget::File(path.clone()), "x").unwrap();
     rec.log_run(&model(), &road(), &out, &info(), &RerunOptions::default())
         .unwrap();
     assert!(partial.exists(), "written beside the file while it runs");
@@ -875,7 +875,7 @@ fn serve_hosts_web_viewer_and_grpc_proxy() {
         web_port: 0,
         grpc_port: 0,
     };
-    let mut rec = Recorder::open(&rec_target, "served").unwrap();
+    let rec = Recorder::open(&rec_target, "served").unwrap();
     let url = rec.url().expect("viewer url");
     assert!(url.starts_with("http://127.0.0.1:"), "{url}");
     let (web_addr, query) = url.trim_start_matches("http://").split_once('/').unwrap();
@@ -1119,7 +1119,7 @@ fn duplicates_are_not_logged() {
         exponent: 2.0,
         spacing_m: 0.1,
     });
-    let mut rec = Recorder::open(&RerunTarget::File(path.clone()), "x").unwrap();
+    let rec = Recorder::open(&RerunTarget::File(path.clone()), "x").unwrap();
     rec.log_run(&m, &road(), &out, &info(), &RerunOptions::default())
         .unwrap();
     rec.finish().unwrap();
@@ -1148,7 +1148,7 @@ fn connect_streams_to_a_proxy() {
         .nth(2)
         .unwrap()
         .trim_end_matches("%2Fproxy");
-    let mut rec = Recorder::open(
+    let rec = Recorder::open(
         &RerunTarget::Connect(Some(format!("127.0.0.1:{port}"))),
         "client",
     )
@@ -1224,6 +1224,15 @@ fn study_writes_one_recording_per_simulation() {
     // 8 design points, each one run (its response window, 9–10 s, comes
     // from the same simulation), and the desirability optimum's check.
     assert_eq!(d.recordings.len(), 9, "{:?}", d.names);
+    // Logged from two threads at once, every run is whole: all its samples.
+    let car = roadrig::preset::load(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/car-quarter.toml"),
+        &Default::default(),
+    )
+    .unwrap();
+    let samples = car.settings.steps() / car.settings.every() + 1;
+    let rows: usize = d.series_chunks().iter().map(|c| c.num_rows()).sum();
+    assert_eq!(rows, 9 * samples);
     let one = d
         .names
         .iter()

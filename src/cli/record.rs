@@ -140,7 +140,7 @@ impl Recording {
     /// Log a run as its own recording, named by the preset and `label`
     /// (e.g. a study's factor values).
     pub fn log_result_as(
-        &mut self,
+        &self,
         preset: &Preset,
         res: &RunResult,
         label: &str,

@@ -895,23 +895,17 @@ pub fn run_cli(args: StudyArgs) -> anyhow::Result<()> {
         return interrupted_or(run(args, &crate::run::evaluate));
     };
     crate::cli::run::check_writable(&path)?;
-    let rec = std::sync::Mutex::new(crate::cli::record::open_file(&path)?);
+    // Each run is logged from the thread that ran it, as a stream of its
+    // own into the file's one sink (no lock: the threads log side by side).
+    let rec = crate::cli::record::open_file(&path)?;
     let record = |p: &crate::preset::Preset,
                   r: &crate::run::RunResult,
                   set: &[String]|
-     -> anyhow::Result<()> {
-        let mut guard = rec
-            .lock()
-            .map_err(|_| anyhow::anyhow!("the recording failed in another thread"))?;
-        guard.log_result_as(p, r, &set.join(", "))
-    };
+     -> anyhow::Result<()> { rec.log_result_as(p, r, &set.join(", ")) };
     let eval = |p: &Path, ov: &[(String, toml_edit::Value)], seed: Option<u64>| {
         crate::run::evaluate_with(p, ov, seed, &record)
     };
     let result = run(args, &eval);
-    let rec = rec
-        .into_inner()
-        .map_err(|_| anyhow::anyhow!("the recording failed in another thread"))?;
     rec.finish()?;
     if result.is_ok() {
         eprintln!("recording: {}", path.display());

@@ -156,10 +156,13 @@ pub struct Recorder {
     /// `path` (`FILE.rrd.partial`): an interrupted command leaves a file
     /// that says it is partial, and an existing `FILE.rrd` whole.
     partial: Option<PathBuf>,
-    runs: usize,
-    /// Keeps the web viewer's HTTP server alive (Serve).
+    /// Runs logged so far (runs of a study are logged from its threads at
+    /// once: each is a stream of its own into the shared sink).
+    runs: std::sync::atomic::AtomicUsize,
+    /// Keeps the web viewer's HTTP server alive (Serve); in a mutex, so
+    /// that the recorder is shared between threads whatever it holds.
     #[allow(dead_code)]
-    keep_alive: Option<Box<dyn std::any::Any + Send>>,
+    keep_alive: std::sync::Mutex<Option<Box<dyn std::any::Any + Send>>>,
 }
 
 impl std::fmt::Debug for Recorder {
@@ -245,8 +248,8 @@ impl Recorder {
             url: None,
             path: None,
             partial: None,
-            runs: 0,
-            keep_alive: None,
+            runs: std::sync::atomic::AtomicUsize::new(0),
+            keep_alive: std::sync::Mutex::new(None),
         };
         match target {
             RerunTarget::File(path) => {
@@ -367,7 +370,7 @@ impl Recorder {
             .collect();
         self.url = Some(format!("http://127.0.0.1:{web_port}/?url={enc}"));
         self.sink = Sink::Shared(Arc::new(grpc));
-        self.keep_alive = Some(Box::new(web));
+        self.keep_alive = std::sync::Mutex::new(Some(Box::new(web)));
         Ok(())
     }
 
@@ -388,7 +391,7 @@ impl Recorder {
 
     /// Number of runs logged so far.
     pub fn runs(&self) -> usize {
-        self.runs
+        self.runs.load(std::sync::atomic::Ordering::Relaxed)
     }
 
     /// Blocks until the process is stopped (Ctrl-C), keeping the servers up.
@@ -401,7 +404,7 @@ impl Recorder {
     /// Logs one run as a new recording (name: preset, road, speed; application id `roadrig`),
     /// with the default layout. Partial outputs (a failed run) are logged up to their shortest series.
     pub fn log_run(
-        &mut self,
+        &self,
         model: &Model,
         road: &Road,
         out: &RunOutput,
@@ -442,7 +445,7 @@ impl Recorder {
             // reported now and the process can end.
             std::thread::spawn(move || drop(rec));
         }
-        self.runs += 1;
+        self.runs.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         match &self.sink {
             Sink::Connect(url) => res.with_context(|| {
                 format!(

@@ -342,8 +342,13 @@ impl RunResult {
         let e = &s.energy;
         let _ = writeln!(
             o,
-            "\nenergy (whole run) kinetic {:.2} J, potential {:.2} J, dissipated {:.2} J, road work {:.2} J, residual {:.3e} J ({:.1e} of the larger of work and dissipation)",
-            e.kinetic_j, e.potential_j, e.dissipated_j, e.work_j, e.residual_j, e.residual_relative
+            "\nenergy (whole run) kinetic {:.2} J, potential {:.2} J, dissipated {:.2} J, road work {:.2} J, residual {:.3e} J ({:.1e} % of the larger of work and dissipation)",
+            e.kinetic_j,
+            e.potential_j,
+            e.dissipated_j,
+            e.work_j,
+            e.residual_j,
+            100.0 * e.residual_relative
         );
         o.push_str(&self.metrics.to_text());
         for win in &self.windows {

@@ -2243,6 +2243,17 @@ goal = "minimize"
         !e.contains("needs `low`/`high` or `levels`"),
         "one message: {e}"
     );
+    for kind in [
+        "kind = \"fractional-factorial\"\ngenerators = []",
+        "kind = \"latin-hypercube\"\npoints = 8",
+        "kind = \"one-at-a-time\"",
+    ] {
+        let t = three.replace(r#"kind = "full-factorial""#, kind);
+        let e = Study::parse(&t, &dir.path("s.toml"))
+            .unwrap_err()
+            .to_string();
+        assert_eq!(e.matches("factor `load`").count(), 1, "one message: {e}");
+    }
     let mixed = study_text.replace(r#"["unladen", "laden"]"#, r#"["unladen", true]"#);
     let e = Study::parse(&mixed, &dir.path("s.toml"))
         .unwrap_err()

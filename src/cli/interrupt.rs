@@ -1,7 +1,8 @@
 //! Ctrl-C while `roadrig run` simulates: the solver stops at its next check
 //! and the command writes what was simulated (CSV, a recording marked as
-//! interrupted) before it exits. A second Ctrl-C ends the process at once,
-//! as usual; outside the simulation Ctrl-C has its usual effect too.
+//! interrupted) before it exits. A second Ctrl-C, more than half a second
+//! after the first, ends the process at once, as usual; outside the
+//! simulation Ctrl-C has its usual effect too.
 
 use crate::solve::interrupt;
 
@@ -15,8 +16,8 @@ impl StopOnCtrlC {
     pub fn install() -> Self {
         #[cfg(unix)]
         {
-            // SAFETY: `on_sigint` only stores to an atomic and resets the
-            // handler, both async-signal-safe.
+            // SAFETY: `on_sigint` only reads the clock, uses atomics and
+            // resets and raises the signal, all async-signal-safe.
             let handler =
                 on_sigint as extern "C" fn(libc::c_int) as *const () as libc::sighandler_t;
             let previous = unsafe { libc::signal(libc::SIGINT, handler) };

@@ -267,27 +267,51 @@ const UNIT_WORDS: &[(&str, &str)] = &[
 /// would be read as metres).
 fn column_name(field: &str) -> Result<String, String> {
     let name = field.trim_matches('"').trim().to_lowercase();
+    let short = |unit: &str| -> String {
+        UNIT_WORDS
+            .iter()
+            .find(|(word, _)| *word == unit)
+            .map_or(unit, |(_, short)| short)
+            .to_string()
+    };
+    let is_unit = |u: &str| LENGTH_UNITS.iter().any(|(l, _)| *l == u) || TIME_UNITS.contains(&u);
     for (open, close) in [('[', ']'), ('(', ')')] {
         if let Some(inner) = name.strip_suffix(close)
             && let Some((base, unit)) = inner.rsplit_once(open)
         {
-            let unit = unit.trim();
-            let unit = UNIT_WORDS
-                .iter()
-                .find(|(word, _)| *word == unit)
-                .map_or(unit, |(_, short)| short);
-            let known = LENGTH_UNITS.iter().any(|(u, _)| *u == unit) || TIME_UNITS.contains(&unit);
-            if !known {
-                return Err(format!(
-                    "column `{}`: `{unit}` is not a unit roadrig reads (distances in m, km, cm, mm, ft, …; heights in m or mm)",
-                    field.trim()
-                ));
-            }
             let base = base.trim().replace(' ', "_");
-            return Ok(format!("{base}_{unit}"));
+            let unit = short(unit.trim());
+            if is_unit(&unit) {
+                return Ok(format!("{base}_{unit}"));
+            }
+            // Not a unit but a part of the name: `Height (left)`.
+            let joined = format!("{base}_{unit}");
+            if [DIST_NAMES, LEFT_NAMES, RIGHT_NAMES]
+                .iter()
+                .any(|list| list.contains(&joined.as_str()))
+            {
+                return Ok(joined);
+            }
+            return Err(format!(
+                "column `{}`: `{unit}` is not a unit roadrig reads (distances in m, km, cm, mm, ft, …; heights in m or mm)",
+                field.trim()
+            ));
         }
     }
-    Ok(name.replace(' ', "_"))
+    let name = name.replace(' ', "_");
+    // A unit written out as the last part: `height_millimetre`.
+    Ok(match name.rsplit_once('_') {
+        Some((base, last)) if UNIT_WORDS.iter().any(|(w, _)| *w == last) => {
+            format!("{base}_{}", short(last))
+        }
+        _ => name,
+    })
+}
+
+/// The unit of time a column's name ends in, if any.
+fn time_unit(name: &str) -> Option<&str> {
+    let (_, unit) = name.rsplit_once('_')?;
+    TIME_UNITS.contains(&unit).then_some(unit)
 }
 
 /// `name` without a unit suffix (`distance_km` → `distance`).
@@ -325,9 +349,7 @@ fn height_unit_of(name: &str) -> Result<Option<HeightUnit>, String> {
 /// none, else the unit it names (`distance_km`, `chainage [ft]`); a time
 /// (`time_s`) is an error: a profile is read by distance.
 fn distance_scale(name: &str) -> Result<f64, String> {
-    if let Some((_, unit)) = name.rsplit_once('_')
-        && TIME_UNITS.contains(&unit)
-    {
+    if let Some(unit) = time_unit(name) {
         return Err(format!(
             "column `{name}` is a time in {unit}: a profile is read by distance (distance_m, height_m[, height_right_m])"
         ));
@@ -456,6 +478,16 @@ pub fn parse_tracks(
                     dist_unit = length_unit(name).map_or("m", |(u, _)| u);
                 }
                 for idx in [Some(l), r].into_iter().flatten() {
+                    if let Some(unit) = names.get(idx).and_then(|n| time_unit(n)) {
+                        return Err(err(
+                            line_no,
+                            fields[idx].1,
+                            format!(
+                                "column `{}` is a time in {unit}: a profile gives heights by distance (distance_m, height_m[, height_right_m])",
+                                names[idx]
+                            ),
+                        ));
+                    }
                     let declared = names
                         .get(idx)
                         .map(|name| height_unit_of(name))
@@ -750,6 +782,20 @@ mod tests {
         let (_, c, msg) = pos(parse_tracks("time_s,height_m\n0,0\n1,1\n", "t", None));
         assert_eq!(c, 1);
         assert!(msg.contains("column `time_s` is a time in s"), "{msg}");
+        let (_, c, msg) = pos(parse_tracks("distance_m,Time (s)\n0,0\n1,1\n", "t", None));
+        assert_eq!(c, 12);
+        assert!(msg.contains("column `time_s` is a time in s"), "{msg}");
+        // Units written out as a suffix; a side in brackets is a name.
+        let m = parse_tracks("distance_feet,height_millimetres\n0,0\n1,10\n", "t", None).unwrap();
+        assert!((m.left.dx_m - 0.3048).abs() < 1e-15 && (m.left.heights_m[1] - 0.01).abs() < 1e-15);
+        let m = parse_tracks(
+            "Distance,Height (left),Height (right)\n0,1,2\n1,3,4\n",
+            "t",
+            None,
+        )
+        .unwrap();
+        assert_eq!(m.left.heights_m, vec![1.0, 3.0]);
+        assert_eq!(m.right.unwrap().heights_m, vec![2.0, 4.0]);
         // A decreasing distance is quoted in the file's unit.
         let (l, _, msg) = pos(parse_tracks(
             "distance_km,height_m\n0,0\n0.2,0\n0.1,0\n",

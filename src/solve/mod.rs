@@ -184,15 +184,34 @@ fn available_memory() -> Option<f64> {
         .trim()
         .parse()
         .ok()?;
+    // cgroup v2: the process's own group (`0::/path`), whose `memory.max`
+    // is `max` (no limit, which does not parse) or a number; its use
+    // counts the page cache, which the system takes back when it needs it.
+    let group = std::fs::read_to_string("/proc/self/cgroup")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find_map(|l| l.strip_prefix("0::").map(str::to_string))
+        })
+        .unwrap_or_default();
+    let dir = format!("/sys/fs/cgroup{}", group.trim_end_matches('/'));
     let read = |name: &str| -> Option<f64> {
-        std::fs::read_to_string(format!("/sys/fs/cgroup/{name}"))
+        std::fs::read_to_string(format!("{dir}/{name}"))
             .ok()?
             .trim()
             .parse()
             .ok()
     };
-    // cgroup v2: `max` (no limit) does not parse.
-    let in_group = read("memory.max").map(|max| max - read("memory.current").unwrap_or(0.0));
+    let cache = std::fs::read_to_string(format!("{dir}/memory.stat"))
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find_map(|l| l.strip_prefix("inactive_file "))
+                .and_then(|v| v.trim().parse::<f64>().ok())
+        })
+        .unwrap_or(0.0);
+    let in_group = read("memory.max")
+        .map(|max| max - (read("memory.current").unwrap_or(0.0) - cache).max(0.0));
     Some(match in_group {
         Some(g) => (kb * 1024.0).min(g.max(0.0)),
         None => kb * 1024.0,

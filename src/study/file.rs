@@ -901,7 +901,7 @@ impl Study {
                         }
                     }
                     for f in &factors {
-                        if f.bounds().is_none() || f.levels.as_ref().is_some_and(|l| l.len() != 2) {
+                        if !bad_levels.contains(&f.name) && (f.bounds().is_none() || f.levels.as_ref().is_some_and(|l| l.len() != 2)) {
                             d.at(span.clone(), format!("factor `{}` needs `low`/`high` (or two levels) in a fractional factorial", f.name));
                         }
                     }
@@ -917,7 +917,7 @@ impl Study {
                     for f in &factors {
                         if f.categories.is_some() {
                             d.at(span.clone(), format!("factor `{}` is categorical: a Latin hypercube samples numbers between `low` and `high` (use a full or fractional factorial)", f.name));
-                        } else if f.bounds().is_none() {
+                        } else if f.bounds().is_none() && !bad_levels.contains(&f.name) {
                             d.at(span.clone(), format!("factor `{}` needs `low`/`high` in a Latin hypercube", f.name));
                         }
                     }
@@ -926,7 +926,7 @@ impl Study {
                     for f in &factors {
                         if f.categories.is_some() {
                             d.at(span.clone(), format!("factor `{}` is categorical: a one-at-a-time design scales a base value (use a full factorial)", f.name));
-                        } else if f.base.is_none() {
+                        } else if f.base.is_none() && !bad_levels.contains(&f.name) {
                             d.at(span.clone(), format!("factor `{}` needs a base value (`base = ...`, or `scale` read from the preset) in a one-at-a-time design", f.name));
                         }
                     }

@@ -65,6 +65,18 @@ fn ledger_residual(e: &roadrig::solve::output::EnergySeries) -> (f64, f64) {
     )
 }
 
+/// The message of a preset that must not load with `set`.
+fn load_error(p: &Path, set: &[&str]) -> String {
+    let ov = Overrides {
+        set: set.iter().map(|s| s.to_string()).collect(),
+        ..Default::default()
+    };
+    match preset::load(p, &ov) {
+        Ok(_) => panic!("{set:?} must not load"),
+        Err(e) => e.to_string(),
+    }
+}
+
 fn load(p: &Path, set: &[&str], road: Option<&str>) -> preset::Preset {
     let ov = Overrides {
         set: set.iter().map(|s| s.to_string()).collect(),
@@ -537,16 +549,7 @@ fn doubtful_runs_say_why() {
 fn impossible_runs_are_preset_errors() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let p = root.join("presets/truck-quarter-cabin.toml");
-    let err = |set: &[&str]| {
-        let ov = Overrides {
-            set: set.iter().map(|s| s.to_string()).collect(),
-            ..Default::default()
-        };
-        match preset::load(&p, &ov) {
-            Ok(_) => panic!("{set:?} must not load"),
-            Err(e) => e.to_string(),
-        }
-    };
+    let err = |set: &[&str]| load_error(&p, set);
     let e = err(&["run.duration_s=10", "run.window_s=[20, 30]"]);
     assert!(
         e.contains("the run lasts 10 s; the window must lie within it"),
@@ -993,27 +996,11 @@ fn extra_windows_match_runs_of_their_own() {
         assert_eq!(plain["windows"].as_array().unwrap().len(), 0);
     }
     // Windows outside the run or not windows at all are preset errors.
-    let e = preset::load(
-        &truck,
-        &Overrides {
-            set: vec!["run.windows_s=[[0, 10], [15, 30]]".into()],
-            ..Default::default()
-        },
-    )
-    .unwrap_err()
-    .to_string();
+    let e = load_error(&truck, &["run.windows_s=[[0, 10], [15, 30]]"]);
     assert!(
         e.contains("`run.windows_s` = [15, 30]: the run lasts 20 s"),
         "{e}"
     );
-    let e = preset::load(
-        &truck,
-        &Overrides {
-            set: vec!["run.windows_s=[[5, 1]]".into()],
-            ..Default::default()
-        },
-    )
-    .unwrap_err()
-    .to_string();
+    let e = load_error(&truck, &["run.windows_s=[[5, 1]]"]);
     assert!(e.contains("[5, 1] is not a window"), "{e}");
 }

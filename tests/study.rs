@@ -1345,24 +1345,35 @@ fn graduation_preset_is_valid() {
 
 // ------------------------------------------------------------ with the core
 
-#[test]
-fn graduation_doe_runs_on_the_core() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/graduation-doe.toml");
-    let study = Study::load(&path).unwrap_or_else(|e| panic!("{e}"));
-    let r = runner::run_study(
-        &study,
+/// The study run by the core's own evaluation on two threads.
+fn run_study_on_core(study: &Study) -> StudyReport {
+    runner::run_study(
+        study,
         &roadrig::run::evaluate,
         RunOptions {
             jobs: Some(2),
             progress: false,
         },
     )
-    .unwrap();
+    .unwrap()
+}
+
+/// [`run_study_on_core`], every point of which must run.
+fn run_on_core(study: &Study) -> StudyReport {
+    let r = run_study_on_core(study);
     assert!(
         r.failed_points.is_empty(),
         "{:?}",
         r.points.iter().find_map(|p| p.error.clone())
     );
+    r
+}
+
+#[test]
+fn graduation_doe_runs_on_the_core() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/graduation-doe.toml");
+    let study = Study::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    let r = run_on_core(&study);
     for p in &r.points {
         let (p2p, rms, j) = (p.mean[1].unwrap(), p.mean[2].unwrap(), p.mean[3].unwrap());
         assert!(p2p > 0.0 && rms > 0.0);
@@ -1401,15 +1412,7 @@ fn graduation_doe_runs_on_the_core() {
 fn direct_damping_optimisation_on_the_core() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/study/car-damping-nm.toml");
     let study = Study::load(&path).unwrap_or_else(|e| panic!("{e}"));
-    let r = runner::run_study(
-        &study,
-        &roadrig::run::evaluate,
-        RunOptions {
-            jobs: Some(2),
-            progress: false,
-        },
-    )
-    .unwrap();
+    let r = run_study_on_core(&study);
     let o = r.optimize.as_ref().unwrap();
     assert!(o.evaluations <= 40);
     assert!(
@@ -2164,20 +2167,7 @@ goal = "minimize"
         study.factors[0].categories,
         Some([toml::Value::from("unladen"), toml::Value::from("laden")])
     );
-    let r = runner::run_study(
-        &study,
-        &roadrig::run::evaluate,
-        RunOptions {
-            jobs: Some(2),
-            progress: false,
-        },
-    )
-    .unwrap();
-    assert!(
-        r.failed_points.is_empty(),
-        "{:?}",
-        r.points.iter().find_map(|p| p.error.clone())
-    );
+    let r = run_on_core(&study);
     assert_eq!(r.points.len(), 4);
     // The static load is the corner's weight: laden carries more, whatever k_t.
     let load_of = |p: &runner::PointResult| p.mean[0].unwrap();

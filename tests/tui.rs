@@ -67,6 +67,17 @@ fn temp_copy(dir: &Path) -> PathBuf {
     path
 }
 
+/// A copy of the preset in `dir`, opened, with the cabin damper's
+/// coefficient raised by 10 % and the run of that edit done.
+fn copy_with_one_edit(dir: &Path) -> (PathBuf, Runtime) {
+    let path = temp_copy(dir);
+    let mut rt = start(&path, false);
+    select(&mut rt, "vehicle.dampers.cabin.coefficient_nspm");
+    press(&mut rt, KeyCode::Char(']'));
+    assert!(rt.settle(WAIT));
+    (path, rt)
+}
+
 fn mass(rt: &Runtime, body: &str) -> f64 {
     let m = &rt.app.current.as_ref().unwrap().preset.model;
     m.bodies[m.body_index(body).unwrap()].mass_kg
@@ -258,11 +269,7 @@ fn edits_survive_reload_when_they_still_apply() {
 #[test]
 fn save_keeps_comments_and_order() {
     let dir = tempfile::tempdir().unwrap();
-    let path = temp_copy(dir.path());
-    let mut rt = start(&path, false);
-    select(&mut rt, "vehicle.dampers.cabin.coefficient_nspm");
-    press(&mut rt, KeyCode::Char(']'));
-    assert!(rt.settle(WAIT));
+    let (path, mut rt) = copy_with_one_edit(dir.path());
     press(&mut rt, KeyCode::Char('s'));
     let tuned = std::fs::read_to_string(dir.path().join("truck-tuned.toml")).unwrap();
     let original = std::fs::read_to_string(&path).unwrap();
@@ -315,11 +322,7 @@ fn save_keeps_comments_and_order() {
 #[test]
 fn saving_over_a_broken_file_names_where_it_breaks() {
     let dir = tempfile::tempdir().unwrap();
-    let path = temp_copy(dir.path());
-    let mut rt = start(&path, false);
-    select(&mut rt, "vehicle.dampers.cabin.coefficient_nspm");
-    press(&mut rt, KeyCode::Char(']'));
-    assert!(rt.settle(WAIT));
+    let (path, mut rt) = copy_with_one_edit(dir.path());
     // The file breaks in an editor (no reload: the watcher is off).
     let text = std::fs::read_to_string(&path).unwrap();
     let (line, _) = text

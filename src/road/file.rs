@@ -274,7 +274,6 @@ fn column_name(field: &str) -> Result<String, String> {
             .map_or(unit, |(_, short)| short)
             .to_string()
     };
-    let is_unit = |u: &str| LENGTH_UNITS.iter().any(|(l, _)| *l == u) || TIME_UNITS.contains(&u);
     for (open, close) in [('[', ']'), ('(', ')')] {
         if let Some(inner) = name.strip_suffix(close)
             && let Some((base, unit)) = inner.rsplit_once(open)
@@ -317,13 +316,14 @@ fn time_unit(name: &str) -> Option<&str> {
 /// `name` without a unit suffix (`distance_km` → `distance`).
 fn without_unit(name: &str) -> &str {
     match name.rsplit_once('_') {
-        Some((base, unit))
-            if LENGTH_UNITS.iter().any(|(u, _)| *u == unit) || TIME_UNITS.contains(&unit) =>
-        {
-            base
-        }
+        Some((base, unit)) if is_unit(unit) => base,
         _ => name,
     }
+}
+
+/// Whether `u` is a unit of length or of time a column's name may end in.
+fn is_unit(u: &str) -> bool {
+    LENGTH_UNITS.iter().any(|(l, _)| *l == u) || TIME_UNITS.contains(&u)
 }
 
 /// The unit of length a column's name ends in (`distance_km` → `km`).
@@ -431,10 +431,9 @@ pub fn parse_tracks(
                 }
                 // By name, whatever the unit (`distance_km` is a distance).
                 let find = |list: &[&str]| {
-                    names.iter().position(|n| {
-                        list.contains(&n.as_str())
-                            || list.iter().any(|l| without_unit(l) == without_unit(n))
-                    })
+                    names
+                        .iter()
+                        .position(|n| list.iter().any(|l| without_unit(l) == without_unit(n)))
                 };
                 let d = find(DIST_NAMES);
                 let l = find(LEFT_NAMES);

@@ -655,6 +655,27 @@ pub fn evaluate_responses(
         ));
     }
     let json = call(eval, study, &ov, seed)?;
+    // Each window's numbers over the run's own, once per window (the
+    // members that do not depend on the window, `static_equilibrium` say,
+    // stay).
+    let mut views: Vec<serde_json::Value> = Vec::with_capacity(windows.len());
+    for (i, w) in windows.iter().enumerate() {
+        let Some(serde_json::Value::Object(part)) = json.get("windows").and_then(|ws| ws.get(i))
+        else {
+            return Err(format!(
+                "the run's JSON has no `windows.{i}` for the window [{}, {}] s",
+                w[0], w[1]
+            )
+            .into());
+        };
+        let mut merged = json.clone();
+        if let serde_json::Value::Object(m) = &mut merged {
+            for (key, v) in part {
+                m.insert(key.clone(), v.clone());
+            }
+        }
+        views.push(merged);
+    }
     for (k, r) in study.responses.iter().enumerate() {
         let ResponseSource::Path {
             path,
@@ -664,31 +685,11 @@ pub fn evaluate_responses(
         else {
             continue;
         };
-        // A window's numbers over the run's own (the members that do not
-        // depend on the window, `static_equilibrium` say, stay).
         let view = match window {
-            None => std::borrow::Cow::Borrowed(&json),
-            Some(w) => {
-                let i = windows.iter().position(|x| bits(x) == bits(w)).unwrap_or(0);
-                let Some(serde_json::Value::Object(part)) =
-                    json.get("windows").and_then(|ws| ws.get(i))
-                else {
-                    return Err(format!(
-                        "response `{}`: the run's JSON has no `windows.{i}` for the window [{}, {}] s",
-                        r.name, w[0], w[1]
-                    )
-                    .into());
-                };
-                let mut merged = json.clone();
-                if let serde_json::Value::Object(m) = &mut merged {
-                    for (key, v) in part {
-                        m.insert(key.clone(), v.clone());
-                    }
-                }
-                std::borrow::Cow::Owned(merged)
-            }
+            None => &json,
+            Some(w) => &views[windows.iter().position(|x| bits(x) == bits(w)).unwrap_or(0)],
         };
-        values[k] = Some(extract(path, *aggregate, &view).map_err(|e| RunError {
+        values[k] = Some(extract(path, *aggregate, view).map_err(|e| RunError {
             message: format!("response `{}`: {e}", r.name),
             bad_path: e.missing.then_some(k),
         })?);

@@ -47,6 +47,12 @@ fn main() -> ExitCode {
         None => no_command(),
     };
     match result {
+        Ok(()) if roadrig::solve::interrupt::requested() => {
+            // Ctrl-C came after the run had finished: its outputs are
+            // whole, but a script's loop should still stop here.
+            eprintln!("interrupted (Ctrl-C) after the run had finished: its outputs are complete");
+            ExitCode::from(130)
+        }
         Ok(()) => ExitCode::SUCCESS,
         Err(e) if closed_pipe(&e) => {
             // A reader that stopped early (`| head`): end quietly, with the

@@ -605,6 +605,46 @@ fn a_closed_pipe_ends_the_binary_quietly() {
     assert_eq!(out.status.signal(), Some(libc::SIGPIPE), "{:?}", out.status);
 }
 
+/// Ctrl-C after the run has finished, while its outputs are written: they
+/// are finished whole, and the exit status still says "interrupted" (130),
+/// so that a script's loop stops.
+#[cfg(unix)]
+#[test]
+fn ctrl_c_while_the_outputs_are_written_lets_them_finish() {
+    use std::io::Read;
+    let preset = concat!(env!("CARGO_MANIFEST_DIR"), "/presets/golden-car.toml");
+    // 100 metric windows make a JSON of some 370 kB, more than a pipe
+    // holds: the command waits on its standard output until it is read.
+    let windows: Vec<String> = (0..100)
+        .map(|i| format!("[{:.2}, {:.2}]", i as f64 * 0.04, i as f64 * 0.04 + 0.5))
+        .collect();
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+        .args(["run", preset, "--duration", "5", "--json", "-", "--set"])
+        .arg(format!("run.windows_s=[{}]", windows.join(", ")))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdout = child.stdout.take().unwrap();
+    // The first byte of the JSON: the run is over, its output is going out.
+    let mut text = vec![0u8; 1];
+    stdout.read_exact(&mut text).unwrap();
+    // SAFETY: signalling the child process started above.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGINT) }, 0);
+    stdout.read_to_end(&mut text).unwrap();
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{stderr}");
+    assert!(
+        stderr.contains("interrupted (Ctrl-C) after the run had finished"),
+        "{stderr}"
+    );
+    assert!(text.len() > 200_000, "{} bytes", text.len());
+    let json: serde_json::Value = serde_json::from_slice(&text).expect("the JSON is whole");
+    assert_eq!(json["windows"].as_array().map(Vec::len), Some(100));
+    assert_eq!(json["duration_s"], 5.0);
+}
+
 #[test]
 fn invalid_presets_give_their_expected_messages() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/invalid");

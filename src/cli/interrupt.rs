@@ -1,8 +1,9 @@
 //! Ctrl-C while `roadrig run` simulates: the solver stops at its next check
 //! and the command writes what was simulated (CSV, a recording marked as
-//! interrupted) before it exits. A second Ctrl-C, more than half a second
-//! after the first, ends the process at once, as usual; outside the
-//! simulation Ctrl-C has its usual effect too.
+//! interrupted) before it exits. While the outputs of a finished run are
+//! written, they are finished first. Either way the exit status is 130. A
+//! second Ctrl-C, more than half a second after the first, ends the process
+//! at once, as usual; before the run starts Ctrl-C has its usual effect too.
 
 use crate::solve::interrupt;
 

@@ -206,10 +206,10 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     if let Some(rec) = recorder.as_mut() {
         rec.set_options(args.scene_fps, args.decimate, !args.rrd_f64);
     }
-    // Ctrl-C from here stops the solver, which returns what it simulated.
-    let ctrl_c = super::interrupt::StopOnCtrlC::install();
+    // Ctrl-C from here stops the solver, which returns what it simulated;
+    // while the outputs are written it lets them finish (exit status 130).
+    let _ctrl_c = super::interrupt::StopOnCtrlC::install();
     let result = execute(&preset);
-    drop(ctrl_c);
     let (res, failure) = match result {
         Ok(r) => (Some(r), None),
         Err(p) => (None, Some(p)),

@@ -266,7 +266,11 @@ const UNIT_WORDS: &[(&str, &str)] = &[
 /// `height_mm`); a bracketed unit roadrig does not know is an error (it
 /// would be read as metres).
 fn column_name(field: &str) -> Result<String, String> {
-    let name = field.trim_matches('"').trim().to_lowercase();
+    let name = field
+        .trim()
+        .trim_matches(|c| c == '"' || c == '\'')
+        .trim()
+        .to_lowercase();
     let short = |unit: &str| -> String {
         UNIT_WORDS
             .iter()
@@ -274,28 +278,29 @@ fn column_name(field: &str) -> Result<String, String> {
             .map_or(unit, |(_, short)| short)
             .to_string()
     };
-    for (open, close) in [('[', ']'), ('(', ')')] {
-        if let Some(inner) = name.strip_suffix(close)
-            && let Some((base, unit)) = inner.rsplit_once(open)
-        {
-            let base = base.trim().replace(' ', "_");
-            let unit = short(unit.trim());
-            if is_unit(&unit) {
-                return Ok(format!("{base}_{unit}"));
-            }
-            // Not a unit but a part of the name: `Height (left)`.
-            let joined = format!("{base}_{unit}");
-            if [DIST_NAMES, LEFT_NAMES, RIGHT_NAMES]
-                .iter()
-                .any(|list| list.contains(&joined.as_str()))
-            {
-                return Ok(joined);
-            }
-            return Err(format!(
-                "column `{}`: `{unit}` is not a unit roadrig reads (distances in m, km, cm, mm, ft, …; heights in m or mm)",
-                field.trim()
-            ));
+    // `base [unit]`, `base (unit)` or `base/unit` (quantity/unit).
+    let split = [('[', ']'), ('(', ')')]
+        .into_iter()
+        .find_map(|(open, close)| name.strip_suffix(close)?.rsplit_once(open))
+        .or_else(|| name.rsplit_once('/'));
+    if let Some((base, unit)) = split {
+        let base = base.trim().replace(' ', "_");
+        let unit = short(unit.trim());
+        if is_unit(&unit) {
+            return Ok(format!("{base}_{unit}"));
         }
+        // Not a unit but a part of the name: `Height (left)`.
+        let joined = format!("{base}_{unit}");
+        if [DIST_NAMES, LEFT_NAMES, RIGHT_NAMES]
+            .iter()
+            .any(|list| list.contains(&joined.as_str()))
+        {
+            return Ok(joined);
+        }
+        return Err(format!(
+            "column `{}`: `{unit}` is not a unit roadrig reads (distances in m, km, cm, mm, ft, …; heights in m or mm)",
+            field.trim()
+        ));
     }
     let name = name.replace(' ', "_");
     // A unit written out as the last part: `height_millimetre`.
@@ -408,15 +413,19 @@ pub fn parse_tracks(
             seen_first = true;
             let is_header = fields.iter().all(|(f, _)| f.parse::<f64>().is_err());
             if is_header {
-                // Whitespace-separated, `Height [mm]` is two fields: the
-                // unit joins its name.
+                // Whitespace-separated, `Height [mm]` (or `Height [ mm ]`)
+                // is several fields: the unit joins its name.
                 let mut fields: Vec<(String, usize)> =
                     fields.iter().map(|(f, c)| (f.to_string(), *c)).collect();
                 if sp == Sep::Whitespace {
+                    let unclosed =
+                        |f: &str| f.matches(['[', '(']).count() > f.matches([']', ')']).count();
                     let mut joined: Vec<(String, usize)> = Vec::new();
                     for (f, c) in fields {
                         match joined.last_mut() {
-                            Some((prev, _)) if f.starts_with('[') || f.starts_with('(') => {
+                            Some((prev, _))
+                                if f.starts_with('[') || f.starts_with('(') || unclosed(prev) =>
+                            {
                                 prev.push(' ');
                                 prev.push_str(&f);
                             }
@@ -795,6 +804,20 @@ mod tests {
         .unwrap();
         assert_eq!(m.left.heights_m, vec![1.0, 3.0]);
         assert_eq!(m.right.unwrap().heights_m, vec![2.0, 4.0]);
+        // quantity/unit, single quotes, and spaces inside a whitespace
+        // header's brackets.
+        let m = parse_tracks("x/km,Height/mm\n0,0\n0.5,4\n", "t", None).unwrap();
+        assert_eq!((m.left.dx_m, m.left.heights_m[1]), (500.0, 0.004));
+        let m = parse_tracks("'distance_km';'height_mm'\n0;0\n0.5;4\n", "t", None).unwrap();
+        assert_eq!((m.left.dx_m, m.left.heights_m[1]), (500.0, 0.004));
+        let m = parse_tracks("Distance [ km ]  Height ( mm )\n0 0\n0.5 4\n", "t", None).unwrap();
+        assert_eq!((m.left.dx_m, m.left.heights_m[1]), (500.0, 0.004));
+        let (_, c, msg) = pos(parse_tracks("x/m,height/ins\n0,0\n1,1\n", "t", None));
+        assert_eq!(c, 5);
+        assert!(msg.contains("`ins` is not a unit roadrig reads"), "{msg}");
+        let (_, c, msg) = pos(parse_tracks("x/m,height/cm\n0,0\n1,1\n", "t", None));
+        assert_eq!(c, 5);
+        assert!(msg.contains("gives heights in cm"), "{msg}");
         // A decreasing distance is quoted in the file's unit.
         let (l, _, msg) = pos(parse_tracks(
             "distance_km,height_m\n0,0\n0.2,0\n0.1,0\n",

@@ -11,9 +11,11 @@
 pub mod integrator;
 pub mod interrupt;
 mod lanes;
+pub mod memory;
 pub mod output;
 
 pub use integrator::Integrator;
+pub use memory::{check_memory, stored_bytes};
 pub use output::{RunOutput, Sample, SampleSink};
 
 use crate::model::Model;
@@ -110,15 +112,38 @@ pub enum SolveError {
         partial: Box<RunOutput>,
     },
     #[error(
-        "storing the run's {samples} samples takes {need_gb:.1} GB, more than the {budget_gb:.1} GB a run's series may take (70 % of the {free_gb:.1} GB of memory free): keep fewer samples (--set run.output_every={every}), shorten the run, or store no series (no --csv, --rrd or stream: the summary and metrics need none)"
+        "storing the run's {samples} samples takes {need_gb:.1} GB, more than the {budget_gb:.1} GB a run's series may take (70 % of the {free_gb:.1} GB of memory free{held}): {advice}",
+        held = held_note(*.held_gb),
+        advice = memory_advice(*.every)
     )]
     TooMuchMemory {
         need_gb: f64,
         budget_gb: f64,
         free_gb: f64,
+        /// Held by the other runs of this process that go on at once.
+        held_gb: f64,
         samples: usize,
-        every: usize,
+        /// The `run.output_every` that would fit (None: the other runs
+        /// leave no room).
+        every: Option<usize>,
     },
+}
+
+fn held_note(held_gb: f64) -> String {
+    if held_gb > 0.0 {
+        format!(", less {held_gb:.1} GB held by the other runs going on")
+    } else {
+        String::new()
+    }
+}
+
+fn memory_advice(every: Option<usize>) -> String {
+    match every {
+        Some(every) => format!(
+            "keep fewer samples (--set run.output_every={every}), shorten the run, or store no series (no --csv, --rrd or stream: the summary and metrics need none)"
+        ),
+        None => "run fewer at once (study --jobs), keep fewer samples (run.output_every), or store no series (no --rrd)".into(),
+    }
 }
 
 impl SolveError {
@@ -149,112 +174,13 @@ pub struct Simulation {
     raw_tracks: Vec<Track>,
     /// |λ|max of the linearised model, rad/s, and the name of the DOF that dominates it.
     stiffest: (f64, String),
-}
-
-/// Bytes a run's stored series take: what [`reserve`] asks for.
-pub fn stored_bytes(model: &Model, settings: &RunSettings) -> f64 {
-    let (n, nt) = (model.n_dofs(), model.tyres.len());
-    let (nd, ns) = (model.dampers.len(), model.springs.len());
-    // f64 values a sample (the contact flags are a byte a tyre).
-    let values = match settings.outputs {
-        Outputs::Summary => 1,
-        Outputs::Metrics => 2 + n + 3 * nt + 2 * nd + ns,
-        Outputs::Full => 2 + 3 * n + 7 * nt + 4 * nd + 2 * ns + 5,
-    };
-    let per_sample = 8 * values
-        + if settings.outputs == Outputs::Summary {
-            0
-        } else {
-            nt
-        };
-    let samples = settings.steps() / settings.every() + 1;
-    samples as f64 * per_sample as f64
-}
-
-/// The memory free for a new allocation, bytes: Linux's `MemAvailable`,
-/// or less where a control group limits the process (a container); None
-/// elsewhere.
-fn available_memory() -> Option<f64> {
-    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let kb: f64 = info
-        .lines()
-        .find_map(|l| l.strip_prefix("MemAvailable:"))?
-        .trim()
-        .trim_end_matches("kB")
-        .trim()
-        .parse()
-        .ok()?;
-    // cgroup v2: the process's own group (`0::/path`), whose `memory.max`
-    // is `max` (no limit, which does not parse) or a number; its use
-    // counts the page cache, which the system takes back when it needs it.
-    let group = std::fs::read_to_string("/proc/self/cgroup")
-        .ok()
-        .and_then(|t| {
-            t.lines()
-                .find_map(|l| l.strip_prefix("0::").map(str::to_string))
-        })
-        .unwrap_or_default();
-    let dir = format!("/sys/fs/cgroup{}", group.trim_end_matches('/'));
-    let read = |name: &str| -> Option<f64> {
-        std::fs::read_to_string(format!("{dir}/{name}"))
-            .ok()?
-            .trim()
-            .parse()
-            .ok()
-    };
-    let cache = std::fs::read_to_string(format!("{dir}/memory.stat"))
-        .ok()
-        .and_then(|t| {
-            t.lines()
-                .find_map(|l| l.strip_prefix("inactive_file "))
-                .and_then(|v| v.trim().parse::<f64>().ok())
-        })
-        .unwrap_or(0.0);
-    let in_group = read("memory.max")
-        .map(|max| max - (read("memory.current").unwrap_or(0.0) - cache).max(0.0));
-    Some(match in_group {
-        Some(g) => (kb * 1024.0).min(g.max(0.0)),
-        None => kb * 1024.0,
-    })
-}
-
-/// The share of the free memory a run's stored series may take (the rest
-/// is for the road, the writers and everything else).
-const MEMORY_SHARE: f64 = 0.7;
-
-/// A run whose series would not fit in memory is refused before it starts
-/// (it would be ended by the system, with no message, part-way).
-pub fn check_memory(model: &Model, settings: &RunSettings) -> Result<(), SolveError> {
-    // Without stored series a run keeps its sample times only (at most
-    // 400 MB at the step limit): nothing to leave out.
-    if settings.outputs == Outputs::Summary {
-        return Ok(());
-    }
-    match available_memory() {
-        Some(free) => memory_verdict(stored_bytes(model, settings), free, settings),
-        None => Ok(()),
-    }
-}
-
-/// [`check_memory`] for `need` bytes of series and `free` bytes of memory.
-fn memory_verdict(need: f64, free: f64, settings: &RunSettings) -> Result<(), SolveError> {
-    let budget = MEMORY_SHARE * free;
-    if need <= budget {
-        return Ok(());
-    }
-    let every = settings.every() as f64 * (need / budget).ceil();
-    Err(SolveError::TooMuchMemory {
-        need_gb: need / 1e9,
-        budget_gb: budget / 1e9,
-        free_gb: free / 1e9,
-        samples: settings.steps() / settings.every() + 1,
-        every: every as usize,
-    })
+    /// Memory for the run's series, held while the simulation lives.
+    memory: memory::MemoryClaim,
 }
 
 impl Simulation {
     pub fn new(model: &Model, road: &Road, settings: &RunSettings) -> Result<Self, SolveError> {
-        check_memory(model, settings)?;
+        let memory = memory::claim_memory(model, settings)?;
         let mut model = model.clone();
         let raw_tracks: Vec<Track> = model
             .tyres
@@ -327,7 +253,13 @@ impl Simulation {
             tyre_tracks,
             raw_tracks,
             stiffest: (rate, dominant),
+            memory,
         })
+    }
+
+    /// Bytes of memory held for the run's stored series.
+    pub fn claimed_memory_bytes(&self) -> f64 {
+        self.memory.bytes()
     }
 
     /// The stiffest mode, as its dominant DOFs name it.
@@ -1512,36 +1444,23 @@ fn reserve(out: &mut RunOutput, cap: usize, outputs: Outputs) {
 #[cfg(test)]
 mod tests {
 
-    #[test]
-    fn series_beyond_the_free_memory_are_refused_with_a_thinning_that_fits() {
-        let set = RunSettings {
-            duration_s: 1000.0,
-            dt_s: 1e-3,
-            output_every: 2,
-            ..RunSettings::default()
-        };
-        assert!(memory_verdict(6.9e9, 10e9, &set).is_ok());
-        let e = memory_verdict(20e9, 10e9, &set).unwrap_err();
-        let SolveError::TooMuchMemory { every, samples, .. } = e else {
-            panic!("{e}");
-        };
-        assert_eq!(samples, 500_001);
-        // 20 GB in a 7 GB budget: one sample in three of those kept now.
-        assert_eq!(every, 6);
-        assert!(20e9 * 2.0 / every as f64 <= 0.7 * 10e9);
-        let text = memory_verdict(20e9, 10e9, &set).unwrap_err().to_string();
-        assert!(
-            text.contains(
-                "takes 20.0 GB, more than the 7.0 GB a run's series may take (70 % of the 10.0 GB of memory free)"
-            ),
-            "{text}"
-        );
-        assert!(text.contains("--set run.output_every=6"), "{text}");
-    }
-
     use super::*;
     use crate::road::Profile;
     use std::sync::Arc;
+
+    #[test]
+    fn a_simulation_holds_memory_for_the_series_it_stores() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/golden-car.toml");
+        let mut pr = crate::preset::load(&path, &Default::default()).unwrap();
+        let sim = Simulation::new(&pr.model, &Road::flat(), &pr.settings).unwrap();
+        assert_eq!(pr.settings.outputs, Outputs::Full);
+        let need = stored_bytes(&pr.model, &pr.settings);
+        assert!(need > 0.0);
+        assert_eq!(sim.claimed_memory_bytes(), need);
+        pr.settings.outputs = Outputs::Summary;
+        let lean = Simulation::new(&pr.model, &Road::flat(), &pr.settings).unwrap();
+        assert_eq!(lean.claimed_memory_bytes(), 0.0);
+    }
 
     #[test]
     fn a_state_that_is_not_a_vehicle_any_more_is_named() {

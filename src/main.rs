@@ -24,6 +24,9 @@ enum Command {
     /// Run a parameter study (sweeps, DOE, optimisation) from a study file.
     Study(cli::study::StudyArgs),
     /// Damped modes of the linearised vehicle and the road-friendliness check (EU 96/53/EC).
+    #[command(
+        after_help = "The vehicle is linearised at rest on a flat road: no road, speed or time steps (`roadrig run` and `roadrig frf --psd` simulate)."
+    )]
     Modes(cli::modes::ModesArgs),
     /// Frequency response from road to an output; --oat parameter table, --psd predicted vs simulated PSD.
     Frf(cli::frf::FrfArgs),

@@ -126,6 +126,47 @@ fn damped_modes_reconstruct_quadratic_eigenproblem_on_presets() {
     }
 }
 
+/// The stiffest mode, which bounds an explicit integrator's step and is
+/// named in its instability message, is the damped eigenvalue of largest
+/// magnitude and the DOF that carries it: the wheel's hop on a quarter car,
+/// and an overdamped wheel mode when the tyre's damping is huge (|λ| ≈
+/// (c_s + c_t) / m_u, far above the undamped wheel hop's ω).
+#[test]
+fn the_stiffest_mode_is_the_largest_eigenvalue_and_its_dof() {
+    for (c_t, overdamped) in [(100.0, false), (1.0e6, true)] {
+        let model = quarter_car(300.0, 40.0, 20_000.0, 1500.0, 200_000.0, c_t);
+        let (l, modes) = modes_of(&model, &LinearOptions::default()).unwrap();
+        let s = l.lin.stiffest().unwrap();
+        let largest = modes
+            .iter()
+            .map(|m| m.eigenvalue().norm())
+            .fold(0.0, f64::max);
+        assert!(
+            (s.rate - largest).abs() < 1e-9 * largest,
+            "{} {largest}",
+            s.rate
+        );
+        assert_eq!(l.lin.dof_names[s.dof], "unsprung.heave", "c_t = {c_t}");
+        let text = s.describe(&l.lin.dof_names);
+        assert_eq!(text.contains("overdamped"), overdamped, "{text}");
+        if overdamped {
+            let expected = (1500.0 + c_t) / 40.0;
+            assert!(
+                (s.rate / expected - 1.0).abs() < 0.01,
+                "{} {expected}",
+                s.rate
+            );
+            assert!(
+                text.contains(&format!("|λ| = {:.3e} 1/s", s.rate)),
+                "{text}"
+            );
+        } else {
+            assert!(text.starts_with("unsprung.heave at "), "{text}");
+            assert!(text.contains(" Hz, ζ = "), "{text}");
+        }
+    }
+}
+
 #[test]
 fn mode_names_on_shipped_presets() {
     let names = |p: &str| -> Vec<String> {
@@ -368,4 +409,65 @@ fn road_friendliness_per_axle_on_half_car() {
         assert!(a.mode == "body bounce" || a.mode == "pitch", "{a:?}");
         assert!(a.frequency_hz > 0.5 && a.frequency_hz < 3.0, "{a:?}");
     }
+}
+
+/// `modes` offers only the options that change the vehicle (it linearises
+/// at rest: no road, speed or time steps), and `frf` refuses the options
+/// that only a simulation (`--psd`) would use, instead of ignoring them.
+#[test]
+fn modes_and_frf_take_only_the_options_they_use() {
+    let bin = env!("CARGO_BIN_EXE_roadrig");
+    let preset = concat!(env!("CARGO_MANIFEST_DIR"), "/presets/car-quarter.toml");
+    let cmd = |args: &[&str]| {
+        let out = std::process::Command::new(bin).args(args).output().unwrap();
+        let text = String::from_utf8_lossy(&out.stdout).to_string()
+            + &String::from_utf8_lossy(&out.stderr);
+        (out.status.code(), text)
+    };
+    let (code, help) = cmd(&["modes", "--help"]);
+    assert_eq!(code, Some(0));
+    for absent in ["--speed", "--road", "--dt", "--duration", "--window"] {
+        assert!(!help.contains(absent), "{absent} in {help}");
+    }
+    assert!(
+        help.contains("--set") && help.contains("--load-case"),
+        "{help}"
+    );
+    let (code, text) = cmd(&["modes", preset, "--speed", "40km/h"]);
+    assert_eq!(code, Some(2), "{text}");
+    assert!(text.contains("unexpected argument '--speed'"), "{text}");
+
+    let (code, text) = cmd(&[
+        "frf",
+        preset,
+        "--to",
+        "tyre:tyre",
+        "--dt",
+        "0.01",
+        "--integrator",
+        "heun2",
+    ]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(
+        text.contains("--dt, --integrator would have no effect: without --psd"),
+        "{text}"
+    );
+    let (code, text) = cmd(&["frf", preset, "--to", "tyre:tyre", "--road", "iso:class=C"]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(text.contains("--road would have no effect"), "{text}");
+    // The road is the one-at-a-time table's, and the speed the FRF's.
+    let (code, text) = cmd(&[
+        "frf",
+        preset,
+        "--oat",
+        "--road",
+        "iso:class=C",
+        "--speed",
+        "15",
+    ]);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(
+        text.contains("class C") && text.contains("at 15 m/s"),
+        "{text}"
+    );
 }

@@ -233,41 +233,6 @@ pub fn state_matrix(lin: &LinearModel) -> anyhow::Result<DMatrix<f64>> {
     Ok(a)
 }
 
-/// Eigenvector of the complex matrix `a` for the eigenvalue estimate `lam`
-/// by inverse iteration with a complex LU; returns the refined eigenvalue
-/// (Rayleigh quotient) and the unit eigenvector.
-fn inverse_iteration(
-    a: &DMatrix<Complex<f64>>,
-    lam: Complex<f64>,
-    scale: f64,
-) -> (Complex<f64>, DVector<Complex<f64>>) {
-    let n = a.nrows();
-    let mut x = DVector::from_iterator(
-        n,
-        (0..n).map(|i| Complex::new(1.0 + 0.37 * i as f64, 0.11 * i as f64)),
-    );
-    x /= Complex::new(x.norm(), 0.0);
-    let mut mu = lam;
-    for _ in 0..4 {
-        // a tiny shift off the eigenvalue keeps the LU regular
-        let shift = mu + Complex::new(1e-11 * scale, 1e-11 * scale);
-        let mut s = a.clone();
-        for i in 0..n {
-            s[(i, i)] -= shift;
-        }
-        let lu = s.lu();
-        let Some(y) = lu.solve(&x) else { break };
-        let nrm = y.norm();
-        if !(nrm.is_finite() && nrm > 0.0) {
-            break;
-        }
-        x = y / Complex::new(nrm, 0.0);
-        let ax = a * &x;
-        mu = x.dotc(&ax) / x.dotc(&x);
-    }
-    (mu, x)
-}
-
 /// Damped modes of a linearised model, ascending in natural frequency, named
 /// after `model` (which must be the model `lin` was built from).
 pub fn damped_modes(model: &Model, lin: &LinearModel) -> anyhow::Result<Vec<Mode>> {
@@ -290,7 +255,7 @@ pub fn damped_modes(model: &Model, lin: &LinearModel) -> anyhow::Result<Vec<Mode
         } else {
             l
         };
-        let (mut lam, x) = inverse_iteration(&ac, l, scale);
+        let (mut lam, x) = crate::model::linear::inverse_iteration(&ac, l, scale);
         if l.im == 0.0 {
             lam.im = 0.0;
         }

@@ -142,7 +142,31 @@ pub fn csv_header(unit: &str) -> String {
     format!("frequency_hz,magnitude_{u},magnitude_db_re_1_{u},phase_deg\n")
 }
 
+/// The options given that only a simulation (`--psd`) would use, or a road
+/// (`--psd`, `--oat`).
+fn without_effect(args: &FrfArgs) -> Vec<&'static str> {
+    let a = &args.preset;
+    [
+        ("--road", a.road.is_some() && !args.psd && !args.oat),
+        ("--duration", a.duration.is_some() && !args.psd),
+        ("--distance", a.distance.is_some() && !args.psd),
+        ("--dt", a.dt.is_some() && !args.psd),
+        ("--integrator", a.integrator.is_some() && !args.psd),
+        ("--window", a.window.is_some() && !args.psd),
+    ]
+    .into_iter()
+    .filter_map(|(flag, used_for_nothing)| used_for_nothing.then_some(flag))
+    .collect()
+}
+
 pub fn run(args: FrfArgs) -> anyhow::Result<()> {
+    let unused = without_effect(&args);
+    if !unused.is_empty() {
+        bail!(
+            "{} would have no effect: without --psd, `roadrig frf` computes the linear frequency response (the speed sets the axles' delay; --oat also reads the road's roughness); add --psd to simulate and compare",
+            unused.join(", ")
+        );
+    }
     let preset = args.preset.load()?;
     for w in &preset.warnings {
         eprintln!("{w}");

@@ -10,12 +10,12 @@ use crate::analysis::modes::{
     AxleFriendliness, LinearOptions, Linearisation, Mode, modes_of, road_friendliness,
 };
 use crate::cli::rounded;
-use crate::cli::run::PresetArgs;
+use crate::cli::run::VehicleArgs;
 
 #[derive(Debug, clap::Args)]
 pub struct ModesArgs {
     #[command(flatten)]
-    pub preset: PresetArgs,
+    pub preset: VehicleArgs,
     /// Write the modes as JSON to FILE, or `-` for stdout (instead of the table).
     #[arg(long, value_name = "FILE|-")]
     pub json: Option<String>,
@@ -128,25 +128,6 @@ pub fn modes_text(
 }
 
 pub fn run(args: ModesArgs) -> anyhow::Result<()> {
-    let a = &args.preset;
-    let ignored: Vec<&str> = [
-        ("--road", a.road.is_some()),
-        ("--speed", a.speed.is_some()),
-        ("--duration", a.duration.is_some()),
-        ("--distance", a.distance.is_some()),
-        ("--dt", a.dt.is_some()),
-        ("--integrator", a.integrator.is_some()),
-        ("--window", a.window.is_some()),
-    ]
-    .into_iter()
-    .filter_map(|(flag, given)| given.then_some(flag))
-    .collect();
-    if !ignored.is_empty() {
-        anyhow::bail!(
-            "{} would have no effect: `roadrig modes` linearises the vehicle at rest on a flat road (no road, speed or time steps); `roadrig run` and `roadrig frf --psd` simulate",
-            ignored.join(", ")
-        );
-    }
     let preset = args.preset.load()?;
     for w in &preset.warnings {
         eprintln!("{w}");

@@ -8,23 +8,42 @@ use anyhow::{Context, bail};
 use crate::preset::{self, Overrides, Preset};
 use crate::run::{RunResult, execute};
 
-/// Options that change a preset before it is validated; shared by `run`,
-/// `modes`, `frf` and `tui`.
+/// The preset and the changes to its vehicle: shared by `run`, `frf` and
+/// `modes` (which linearises the vehicle at rest and takes no more).
 #[derive(Debug, Clone, Default, clap::Args)]
-pub struct PresetArgs {
+pub struct VehicleArgs {
     /// Preset file (TOML), e.g. presets/truck-quarter-cabin.toml.
     pub preset: PathBuf,
     /// Override any preset value: `--set vehicle.dampers.suspension.coefficient_nspm=3000`
     /// (repeatable; values are TOML, bare words are strings).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+    /// Choose a load case defined in the preset (e.g. `laden`, `unladen`).
+    #[arg(long, value_name = "NAME")]
+    pub load_case: Option<String>,
+}
+
+impl VehicleArgs {
+    pub fn load(&self) -> anyhow::Result<Preset> {
+        let ov = Overrides {
+            set: self.set.clone(),
+            road: None,
+            load_case: self.load_case.clone(),
+        };
+        Ok(preset::load(&self.preset, &ov)?)
+    }
+}
+
+/// Options that change a preset before it is validated: its vehicle, and
+/// the drive (road, speed, time steps); shared by `run` and `frf`.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct PresetArgs {
+    #[command(flatten)]
+    pub vehicle: VehicleArgs,
     /// Replace the road: KIND[:key=value,...], e.g. `iso:class=C,seed=7`,
     /// `sine:amplitude_m=0.01,frequency_hz=1`, `step:height_m=0.05`, `file:path=p.csv`.
     #[arg(long, value_name = "SPEC")]
     pub road: Option<String>,
-    /// Choose a load case defined in the preset (e.g. `laden`, `unladen`).
-    #[arg(long, value_name = "NAME")]
-    pub load_case: Option<String>,
     /// Simulated time, s.
     // (Negative values reach the checks that say what is allowed, instead
     // of being taken for flags.)
@@ -51,7 +70,7 @@ impl PresetArgs {
     /// All command-line changes as `--set` overrides, so that they are
     /// validated and reported like values in the file.
     pub fn overrides(&self) -> anyhow::Result<Overrides> {
-        let mut set = self.set.clone();
+        let mut set = self.vehicle.set.clone();
         if let Some(v) = &self.speed {
             let mps = preset::parse_speed(v)
                 .map_err(anyhow::Error::msg)
@@ -90,13 +109,13 @@ impl PresetArgs {
         Ok(Overrides {
             set,
             road: self.road.clone(),
-            load_case: self.load_case.clone(),
+            load_case: self.vehicle.load_case.clone(),
         })
     }
 
     pub fn load(&self) -> anyhow::Result<Preset> {
         let ov = self.overrides()?;
-        Ok(preset::load(&self.preset, &ov)?)
+        Ok(preset::load(&self.vehicle.preset, &ov)?)
     }
 }
 

@@ -2,7 +2,7 @@
 //! the road heights `u_i` under each tyre as inputs. Modal analysis and
 //! frequency response work on this.
 
-use nalgebra::{DMatrix, DVector, SymmetricEigen};
+use nalgebra::{Complex, DMatrix, DVector, SymmetricEigen};
 
 use super::statics::Equilibrium;
 use super::{Attach, Model};
@@ -111,12 +111,14 @@ impl LinearModel {
         (omegas, shapes)
     }
 
-    /// The largest eigenvalue magnitude |λ| (rad/s) of the first-order
-    /// system, which bounds the stable step of an explicit integrator.
-    pub fn stiffest_rate(&self) -> f64 {
+    /// The eigenvalue of largest magnitude of the first-order system,
+    /// which bounds the stable step of an explicit integrator, and the DOF
+    /// that dominates its eigenvector (the largest kinetic-energy share
+    /// m_i |φ_i|²). None for a model without DOFs.
+    pub fn stiffest(&self) -> Option<Stiffest> {
         let n = self.m.nrows();
         if n == 0 {
-            return 0.0;
+            return None;
         }
         let minv = DMatrix::from_diagonal(&DVector::from_iterator(
             n,
@@ -127,9 +129,87 @@ impl LinearModel {
             .copy_from(&DMatrix::identity(n, n));
         a.view_mut((n, 0), (n, n)).copy_from(&(-&minv * &self.k));
         a.view_mut((n, n), (n, n)).copy_from(&(-&minv * &self.c));
-        a.complex_eigenvalues()
-            .iter()
-            .map(|z| z.norm())
-            .fold(0.0, f64::max)
+        let eig = a.complex_eigenvalues();
+        let lam = eig.iter().copied().fold(Complex::new(0.0, 0.0), |b, z| {
+            if z.norm() > b.norm() { z } else { b }
+        });
+        let rate = lam.norm();
+        let ac: DMatrix<Complex<f64>> = a.map(|v| Complex::new(v, 0.0));
+        let (_, x) = inverse_iteration(&ac, lam, rate.max(1e-300));
+        let dof = (0..n)
+            .max_by(|&i, &j| {
+                let share = |k: usize| self.m[(k, k)] * x[k].norm_sqr();
+                share(i).total_cmp(&share(j))
+            })
+            .unwrap_or(0);
+        Some(Stiffest {
+            rate,
+            eigenvalue: if lam.im < 0.0 { lam.conj() } else { lam },
+            dof,
+        })
     }
+}
+
+/// The stiffest mode of a linearised model: [`LinearModel::stiffest`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stiffest {
+    /// |λ|, rad/s.
+    pub rate: f64,
+    /// λ (Im λ ≥ 0): Re λ in 1/s, Im λ in rad/s.
+    pub eigenvalue: Complex<f64>,
+    /// The DOF that dominates the mode.
+    pub dof: usize,
+}
+
+impl Stiffest {
+    /// `wheel.heave at 10.2 Hz` or, for a real eigenvalue,
+    /// `wheel.heave, overdamped, |λ| = 2.00e4 1/s`.
+    pub fn describe(&self, dof_names: &[String]) -> String {
+        let name = dof_names.get(self.dof).map_or("?", String::as_str);
+        // Real to the accuracy of the eigen-solver: an overdamped mode.
+        if self.eigenvalue.im <= 1e-9 * self.rate {
+            format!("{name}, overdamped, |λ| = {:.3e} 1/s", self.rate)
+        } else {
+            format!(
+                "{name} at {:.1} Hz, ζ = {:.2}",
+                self.rate / std::f64::consts::TAU,
+                -self.eigenvalue.re / self.rate
+            )
+        }
+    }
+}
+
+/// Eigenvector of the complex matrix `a` for the eigenvalue estimate `lam`
+/// by inverse iteration with a complex LU; returns the refined eigenvalue
+/// (Rayleigh quotient) and the unit eigenvector.
+pub fn inverse_iteration(
+    a: &DMatrix<Complex<f64>>,
+    lam: Complex<f64>,
+    scale: f64,
+) -> (Complex<f64>, DVector<Complex<f64>>) {
+    let n = a.nrows();
+    let mut x = DVector::from_iterator(
+        n,
+        (0..n).map(|i| Complex::new(1.0 + 0.37 * i as f64, 0.11 * i as f64)),
+    );
+    x /= Complex::new(x.norm(), 0.0);
+    let mut mu = lam;
+    for _ in 0..4 {
+        // a tiny shift off the eigenvalue keeps the LU regular
+        let shift = mu + Complex::new(1e-11 * scale, 1e-11 * scale);
+        let mut s = a.clone();
+        for i in 0..n {
+            s[(i, i)] -= shift;
+        }
+        let lu = s.lu();
+        let Some(y) = lu.solve(&x) else { break };
+        let nrm = y.norm();
+        if !(nrm.is_finite() && nrm > 0.0) {
+            break;
+        }
+        x = y / Complex::new(nrm, 0.0);
+        let ax = a * &x;
+        mu = x.dotc(&ax) / x.dotc(&x);
+    }
+    (mu, x)
 }

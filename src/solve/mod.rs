@@ -231,21 +231,9 @@ impl Simulation {
         let level = statics::equilibrium(&mut model, &level)?;
         let equilibrium = statics::at_rest_on(&model, &level, &inputs0)?;
         let lin = linearise(&model, &equilibrium, 0.1);
-        let rate = lin.stiffest_rate();
-        let (omegas, shapes) = lin.undamped_modes();
-        let dominant = if omegas.is_empty() {
-            String::new()
-        } else {
-            let col = shapes.column(omegas.len() - 1);
-            let (i, _) = col.iter().enumerate().fold((0, 0.0), |acc, (i, v)| {
-                if v.abs() > acc.1 { (i, v.abs()) } else { acc }
-            });
-            format!(
-                "{} at {:.1} Hz",
-                model.dofs[i].name,
-                omegas[omegas.len() - 1] / std::f64::consts::TAU
-            )
-        };
+        let stiffest = lin.stiffest();
+        let rate = stiffest.map_or(0.0, |m| m.rate);
+        let dominant = stiffest.map_or(String::new(), |m| m.describe(&lin.dof_names));
         Ok(Simulation {
             model,
             equilibrium,

@@ -242,6 +242,14 @@ mod tests {
             assert!((s - (0.6 * x - 0.2)).abs() < 1e-10);
         }
         assert_eq!(p.eval(-1.0), (f(0.0), 0.0));
+        // Next to a step of the samples it undershoots by 2/27 of the step
+        // at a third of the spacing before it (what the README says).
+        let step = Profile::new(0.0, 1.0, vec![0.0, 0.0, 0.0, 1.0, 1.0, 1.0]);
+        let low = (0..=1000)
+            .map(|i| step.eval(1.0 + i as f64 / 1000.0).0)
+            .fold(f64::INFINITY, f64::min);
+        assert!((low + 2.0 / 27.0).abs() < 1e-6, "{low}");
+        assert!((step.eval(1.0 + 2.0 / 3.0).0 + 2.0 / 27.0).abs() < 1e-12);
     }
 
     #[test]

@@ -233,8 +233,8 @@ impl RunResult {
             "preset_file": preset.path.display().to_string(),
             "load_case": preset.load_case,
             "road": self.road.label,
-            "duration_s": preset.settings.duration_s,
-            "distance_m": preset.settings.duration_s * preset.settings.speed_mps,
+            "duration_s": preset.settings.simulated_s(),
+            "distance_m": preset.settings.simulated_s() * preset.settings.speed_mps,
             "speed_mps": preset.settings.speed_mps,
             "dt_s": preset.settings.dt_s,
             "integrator": preset.settings.integrator.name(),
@@ -279,11 +279,12 @@ impl RunResult {
         let _ = writeln!(o, "  road          {}", self.road.label);
         let _ = writeln!(
             o,
-            "  drive         {:.2} m/s ({:.1} km/h) for {:.2} s = {:.1} m; {} at dt = {} s ({} samples)",
+            "  drive         {:.2} m/s ({:.1} km/h) for {} s = {} m; {} at dt = {} s ({} samples)",
             set.speed_mps,
             set.speed_mps * 3.6,
-            set.duration_s,
-            set.speed_mps * set.duration_s,
+            // As many decimals as the time has (1 ms steps: 0.999 s).
+            crate::cli::rounded(set.simulated_s(), 6),
+            crate::cli::rounded(set.speed_mps * set.simulated_s(), 3),
             set.integrator.name(),
             set.dt_s,
             self.output.len()
@@ -342,7 +343,7 @@ impl RunResult {
         let e = &s.energy;
         let _ = writeln!(
             o,
-            "\nenergy (whole run) kinetic {:.2} J, potential {:.2} J, dissipated {:.2} J, road work {:.2} J, residual {:.3e} J ({:.1e} % of the larger of work and dissipation)",
+            "\nenergy (whole run) kinetic {:.2} J, potential {:.2} J, dissipated {:.2} J, road work {:.2} J, residual {:.3e} J at the end (over the run at most {:.1e} % of the largest work or dissipation)",
             e.kinetic_j,
             e.potential_j,
             e.dissipated_j,

@@ -322,6 +322,14 @@ fn energy_balance_holds_on_every_preset_over_a_bump_and_a_rough_road() {
                 "{} on {road}: residual {worst:e} J of {scale:e} J",
                 p.display()
             );
+            // The summary's share is this one: the largest residual over
+            // the largest work or dissipation (the text says so).
+            let share = res.summary.energy.residual_relative;
+            assert!(
+                (share - worst / scale).abs() <= 1e-12 * share.max(1e-300),
+                "{share:e} vs {:e}",
+                worst / scale
+            );
             // The ledger's dissipation is the sum of the dampers and tyres.
             let n = e.dissipated_j.len() - 1;
             let parts: f64 = res
@@ -339,6 +347,31 @@ fn energy_balance_holds_on_every_preset_over_a_bump_and_a_rough_road() {
             assert!((parts - e.dissipated_j[n]).abs() <= 1e-12 * scale.max(1.0));
         }
     }
+}
+
+/// A duration that is not a whole number of steps: the run says so, and
+/// reports the time it simulated (its last sample's), not the one asked.
+#[test]
+fn a_duration_between_steps_is_reported_as_simulated() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/car-quarter.toml");
+    let pr = load(&p, &["run.dt_s=0.003", "run.duration_s=1"], None);
+    let said: Vec<String> = pr.warnings.iter().map(|w| w.message.clone()).collect();
+    assert!(
+        said.iter().any(|w| w.contains(
+            "run.duration_s = 1.0 s is not a whole number of steps of 0.003 s: the run takes 333 steps, to t = 0.999 s"
+        )),
+        "{said:?}"
+    );
+    let res = roadrig::run::execute(&pr).unwrap();
+    let json = res.to_json(&pr);
+    let last = *res.output.time_s.last().unwrap();
+    assert!((last - 0.999).abs() < 1e-12, "{last}");
+    assert_eq!(json["duration_s"].as_f64(), Some(last));
+    assert!(res.to_text(&pr).contains("for 0.999 s = 19.98 m"));
+    // A whole number of steps (the usual case) keeps the duration as given.
+    let pr = load(&p, &["run.dt_s=0.001", "run.duration_s=3"], None);
+    assert!(pr.warnings.iter().all(|w| !w.message.contains("whole number")));
+    assert_eq!(pr.settings.simulated_s(), 3.0);
 }
 
 #[test]

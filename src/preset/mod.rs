@@ -576,6 +576,17 @@ fn read_preset(
                 settings.duration_s / settings.dt_s
             ),
         );
+    } else if settings.simulated_s() != settings.duration_s {
+        d.warning(
+            None,
+            format!(
+                "run.duration_s = {:?} s is not a whole number of steps of {:?} s: the run takes {} steps, to t = {} s",
+                settings.duration_s,
+                settings.dt_s,
+                settings.steps(),
+                settings.simulated_s()
+            ),
+        );
     }
     let checked = window_s
         .map(|w| ("run.window_s", w, window_span.clone()))

@@ -68,6 +68,17 @@ impl RunSettings {
         (self.duration_s / self.dt_s).round() as usize
     }
 
+    /// The time the run simulates, s: its steps × dt, which is the duration
+    /// unless that is not a whole number of steps (to 1e-9 of it).
+    pub fn simulated_s(&self) -> f64 {
+        let t = self.steps() as f64 * self.dt_s;
+        if (t - self.duration_s).abs() <= 1e-9 * self.duration_s {
+            self.duration_s
+        } else {
+            t
+        }
+    }
+
     /// Every how many steps a sample is recorded (at least 1).
     pub fn every(&self) -> usize {
         self.output_every.max(1)

@@ -2199,6 +2199,13 @@ goal = "minimize"
     // Reports name the categories.
     let text = roadrig::cli::study::render_report(&r);
     assert!(text.contains("load = unladen"), "{text}");
+    // The tyre's stiffness does not change the static load: it drops out
+    // of the model, and the report says its optimum value is a tie-break.
+    assert_eq!(d.free_factors, vec!["k_t".to_string()]);
+    assert!(
+        text.contains("(k_t is in none of the reduced models: any value predicts the same"),
+        "{text}"
+    );
     let csv = roadrig::cli::study::points_csv(&r.factors, &["static".into()], 1, &r.points);
     assert_eq!(
         csv.lines().filter(|l| l.contains(",laden,")).count(),

@@ -687,6 +687,16 @@ pub fn render_report(r: &StudyReport) -> String {
             .map(|(f, v)| format!("{} = {}", f.name, f.shown(*v, fmt_num)))
             .collect();
         let _ = writeln!(s, "optimum: {}", opt.join(", "));
+        if !d.free_factors.is_empty() {
+            let (names, verb) = match d.free_factors.len() {
+                1 => (d.free_factors[0].clone(), "is"),
+                _ => (d.free_factors.join(", "), "are"),
+            };
+            let _ = writeln!(
+                s,
+                "  ({names} {verb} in none of the reduced models: any value predicts the same, the one shown is a tie-break)"
+            );
+        }
         let mut rows = Vec::new();
         for (i, name) in d.responses.iter().enumerate() {
             let f = &d.functions[i];

@@ -143,6 +143,10 @@ pub struct DesirabilityOutcome {
     pub simulated_composite: Option<f64>,
     pub simulation_error: Option<String>,
     pub grid_points: usize,
+    /// Factors in none of the responses' reduced models: their value does
+    /// not change the prediction, and the optimum's is one of many.
+    #[serde(default)]
+    pub free_factors: Vec<String>,
 }
 
 /// The direct optimiser's result.
@@ -1065,6 +1069,14 @@ fn desirability_optimum(
         }
     }
     let _ = design;
+    let free_factors = (0..k)
+        .filter(|&i| {
+            !models
+                .iter()
+                .any(|(_, m)| m.terms.iter().any(|t| t.factors().any(|f| f == i)))
+        })
+        .map(|i| study.factors[i].name.clone())
+        .collect();
     Some(DesirabilityOutcome {
         responses: names,
         functions,
@@ -1078,6 +1090,7 @@ fn desirability_optimum(
         simulated_composite,
         simulation_error,
         grid_points: total,
+        free_factors,
     })
 }
 

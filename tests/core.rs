@@ -370,7 +370,11 @@ fn a_duration_between_steps_is_reported_as_simulated() {
     assert!(res.to_text(&pr).contains("for 0.999 s = 19.98 m"));
     // A whole number of steps (the usual case) keeps the duration as given.
     let pr = load(&p, &["run.dt_s=0.001", "run.duration_s=3"], None);
-    assert!(pr.warnings.iter().all(|w| !w.message.contains("whole number")));
+    assert!(
+        pr.warnings
+            .iter()
+            .all(|w| !w.message.contains("whole number"))
+    );
     assert_eq!(pr.settings.simulated_s(), 3.0);
 }
 

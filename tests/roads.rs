@@ -628,7 +628,15 @@ fn cli_gen_psd_iri() {
             .to_string()
             .contains("bad_text.csv:3:5")
     );
-    assert!(cli(&["psd", data("good_two_track.csv").to_str().unwrap()]).is_err()); // too short
+    // Too short, and said with the file's name.
+    let short = data("good_two_track.csv");
+    let e = cli(&["psd", short.to_str().unwrap()])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains(&format!("{}: profile has", short.display())) && e.contains("at least 64"),
+        "{e}"
+    );
     assert!(cli(&["iri", csv_s, "--segment", "0"]).is_err());
 }
 
@@ -677,6 +685,7 @@ fn cli_refuses_what_the_methods_cannot_do() {
     }
     let e = err(&["psd", csv_s, "--segment", "10000"]);
     assert!(e.contains("longer than the profile (3000.0 m"), "{e}");
+    assert!(e.starts_with(&format!("{csv_s}: ")), "{e}");
     let a = roadrig::cli::road::psd_analysis(&file::read_tracks(&csv, None).unwrap().left, None)
         .unwrap();
     assert!((a.segment_m - 409.6).abs() < 1e-9, "{}", a.segment_m);

@@ -215,7 +215,8 @@ pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
             height_unit,
         } => {
             let m = read(&file, height_unit)?;
-            let a = psd_analysis(&m.left, segment)?;
+            let a = psd_analysis(&m.left, segment)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
             if let Some(out) = &csv {
                 let mut f = std::io::BufWriter::new(
                     std::fs::File::create(out)

@@ -339,12 +339,12 @@ fn length_unit(name: &str) -> Option<(&'static str, f64)> {
 
 /// The height unit a height column's name declares: m or mm, or an error
 /// for another unit of length (heights in cm or inches are not read).
-fn height_unit_of(name: &str) -> Result<Option<HeightUnit>, String> {
+fn height_unit_of(name: &str, shown: &str) -> Result<Option<HeightUnit>, String> {
     match length_unit(name) {
         None => Ok(None),
         Some((u, _)) => HeightUnit::from_name(u).map(Some).ok_or_else(|| {
             format!(
-                "column `{name}` gives heights in {u}; roadrig reads heights in m or mm (convert the column, or give it in m or mm)"
+                "column `{shown}` gives heights in {u}; roadrig reads heights in m or mm (convert the column, or give it in m or mm)"
             )
         }),
     }
@@ -353,10 +353,10 @@ fn height_unit_of(name: &str) -> Result<Option<HeightUnit>, String> {
 /// The size in m of the distance column's unit: m when its name gives
 /// none, else the unit it names (`distance_km`, `chainage [ft]`); a time
 /// (`time_s`) is an error: a profile is read by distance.
-fn distance_scale(name: &str) -> Result<f64, String> {
+fn distance_scale(name: &str, shown: &str) -> Result<f64, String> {
     if let Some(unit) = time_unit(name) {
         return Err(format!(
-            "column `{name}` is a time in {unit}: a profile is read by distance (distance_m, height_m[, height_right_m])"
+            "column `{shown}` is a time in {unit}: a profile is read by distance (distance_m, height_m[, height_right_m])"
         ));
     }
     Ok(length_unit(name).map_or(1.0, |(_, size)| size))
@@ -476,13 +476,14 @@ pub fn parse_tracks(
                         fields[ri].1,
                         format!(
                             "column `{}` names a right-track height but would be read as {what}",
-                            names[ri]
+                            fields[ri].0.trim()
                         ),
                     ));
                 }
                 // units declared by the header's columns
                 if let Some(name) = names.get(d) {
-                    dist_scale = distance_scale(name).map_err(|m| err(line_no, fields[d].1, m))?;
+                    dist_scale = distance_scale(name, fields[d].0.trim())
+                        .map_err(|m| err(line_no, fields[d].1, m))?;
                     dist_unit = length_unit(name).map_or("m", |(u, _)| u);
                 }
                 for idx in [Some(l), r].into_iter().flatten() {
@@ -492,18 +493,18 @@ pub fn parse_tracks(
                             fields[idx].1,
                             format!(
                                 "column `{}` is a time in {unit}: a profile gives heights by distance (distance_m, height_m[, height_right_m])",
-                                names[idx]
+                                fields[idx].0.trim()
                             ),
                         ));
                     }
                     let declared = names
                         .get(idx)
-                        .map(|name| height_unit_of(name))
+                        .map(|name| height_unit_of(name, fields[idx].0.trim()))
                         .transpose()
                         .map_err(|m| err(line_no, fields[idx].1, m))?
                         .flatten();
                     if let Some(u) = declared {
-                        let name = &names[idx];
+                        let name = fields[idx].0.trim();
                         match unit {
                             None => unit = Some(u),
                             Some(have) if have != u => {
@@ -790,9 +791,19 @@ mod tests {
         let (_, c, msg) = pos(parse_tracks("time_s,height_m\n0,0\n1,1\n", "t", None));
         assert_eq!(c, 1);
         assert!(msg.contains("column `time_s` is a time in s"), "{msg}");
+        // Messages quote the column as the file writes it.
         let (_, c, msg) = pos(parse_tracks("distance_m,Time (s)\n0,0\n1,1\n", "t", None));
         assert_eq!(c, 12);
-        assert!(msg.contains("column `time_s` is a time in s"), "{msg}");
+        assert!(msg.contains("column `Time (s)` is a time in s"), "{msg}");
+        let (_, _, msg) = pos(parse_tracks(
+            "Distance [m],Height (cm)\n0,0\n1,1\n",
+            "t",
+            None,
+        ));
+        assert!(
+            msg.contains("column `Height (cm)` gives heights in cm"),
+            "{msg}"
+        );
         // Units written out as a suffix; a side in brackets is a name.
         let m = parse_tracks("distance_feet,height_millimetres\n0,0\n1,10\n", "t", None).unwrap();
         assert!((m.left.dx_m - 0.3048).abs() < 1e-15 && (m.left.heights_m[1] - 0.01).abs() < 1e-15);

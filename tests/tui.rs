@@ -410,13 +410,13 @@ fn newest_request_wins_and_latency() {
         .iter()
         .map(|d| d.law.linearised(0.1))
         .collect::<Vec<_>>();
-    let expected = (0..5).fold(7500.0, |v, _| roadrig::tui::params::step(v, 0.01, false));
     let param = rt
         .app
         .params
         .iter()
         .find(|p| p.key == "vehicle.dampers.cabin.coefficient_nspm")
         .unwrap();
+    let expected = (0..5).fold(7500.0, |v, _| param.step(v, 0.01));
     assert_eq!(
         rt.app.overrides(),
         vec![format!(
@@ -534,12 +534,13 @@ fn status_messages_are_whole_at_80_columns_and_the_newest_wins() {
         press(&mut rt, KeyCode::Backspace);
     }
     press(&mut rt, KeyCode::Enter);
-    assert_eq!(rt.app.status, "`` is not a number");
-    assert!(bottom(&rt.render(80, 24), 3).contains("`` is not a number"));
+    let told = "no value typed: extension_nspm stays 20000 N s/m";
+    assert_eq!(rt.app.status, told);
+    assert!(bottom(&rt.render(80, 24), 3).contains(told));
     press(&mut rt, KeyCode::Esc);
     press(&mut rt, KeyCode::Char(']'));
     assert!(rt.settle(WAIT));
-    assert_eq!(rt.app.status, "extension_nspm = 22000");
+    assert_eq!(rt.app.status, "extension_nspm = 22000 N s/m");
     press(&mut rt, KeyCode::Char('s'));
     let screen = rt.render(80, 24);
     assert!(
@@ -552,7 +553,10 @@ fn status_messages_are_whole_at_80_columns_and_the_newest_wins() {
     assert_eq!(rt.app.status, "reloaded");
     press(&mut rt, KeyCode::Char('r'));
     assert!(rt.settle(WAIT));
-    assert_eq!(rt.app.status, "extension_nspm reset to the file's 20000");
+    assert_eq!(
+        rt.app.status,
+        "extension_nspm reset to the file's 20000 N s/m"
+    );
     // The longest messages still fit at 80 columns, beside the state.
     rt.app.status = "the preset does not validate: the last good model is kept".into();
     let screen = rt.render(80, 24);
@@ -793,7 +797,8 @@ fn streaming_is_off_the_ui_thread_newest_wins_and_closes_on_quit() {
     }
     let (sink, runs) = rt.finish_stream().expect("the sink comes back");
     let logged: Vec<f64> = logged_rx.try_iter().collect();
-    let newest = (0..3).fold(7500.0, |v, _| roadrig::tui::params::step(v, 0.01, false));
+    let param = rt.app.selected_param().unwrap().clone();
+    let newest = (0..3).fold(7500.0, |v, _| param.step(v, 0.01));
     // The first run (taken before the edits) and the newest; results that
     // came in while the logger was busy or within its quiet time are skipped.
     assert_eq!(runs, logged.len());
@@ -1087,5 +1092,219 @@ fn o_cycles_the_frequency_views_tyre_and_body() {
         rt.app.status.starts_with("frequency view: tyre "),
         "{}",
         rt.app.status
+    );
+}
+
+/// A copy of the full truck in `dir` with its rear left damper renamed
+/// (an 18-character name) when `renamed`.
+fn full_truck_copy(dir: &Path, renamed: bool) -> PathBuf {
+    let path = dir.join("tf.toml");
+    let text = std::fs::read_to_string("presets/truck-full.toml").unwrap();
+    let text = if renamed {
+        rename_rear_left_damper(&text)
+    } else {
+        text
+    };
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn rename_rear_left_damper(text: &str) -> String {
+    text.replace(
+        "[vehicle.dampers.rear_left]",
+        "[vehicle.dampers.rear_left_renamed]",
+    )
+}
+
+/// A reload drops the edits whose key the file no longer has (naming them)
+/// and keeps the others; the list follows the file. A broken file keeps
+/// the last good model, the list and the edits.
+#[test]
+fn reload_drops_edits_of_keys_the_file_no_longer_has() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = full_truck_copy(dir.path(), false);
+    let mut rt = start(&path, false);
+    select(&mut rt, "vehicle.bodies.body.mass_kg");
+    press(&mut rt, KeyCode::Right);
+    select(&mut rt, "vehicle.dampers.rear_left.extension_nspm");
+    press(&mut rt, KeyCode::Right);
+    assert!(rt.settle(WAIT));
+    assert_eq!(rt.app.edits.len(), 2);
+
+    let text = std::fs::read_to_string(&path).unwrap();
+    std::fs::write(&path, rename_rear_left_damper(&text)).unwrap();
+    rt.handle(Event::FileChanged(path.clone()));
+    assert!(rt.settle(WAIT));
+    assert!(rt.app.problems.is_empty(), "{:?}", rt.app.problems);
+    let fin = rt.app.current.as_ref().unwrap();
+    assert!(
+        fin.preset
+            .model
+            .dampers
+            .iter()
+            .any(|d| d.name == "rear_left_renamed")
+    );
+    assert_eq!(
+        rt.app.overrides(),
+        vec!["vehicle.bodies.body.mass_kg=19090".to_string()],
+        "the mass edit still applies"
+    );
+    assert_eq!(mass(&rt, "body"), 19090.0);
+    assert!(
+        rt.app
+            .status
+            .contains("vehicle.dampers.rear_left.extension_nspm is dropped"),
+        "{}",
+        rt.app.status
+    );
+    let keys: Vec<&str> = rt.app.params.iter().map(|p| p.key.as_str()).collect();
+    assert!(keys.contains(&"vehicle.dampers.rear_left_renamed.extension_nspm"));
+    assert!(!keys.contains(&"vehicle.dampers.rear_left.extension_nspm"));
+    // The selection stays where it was: on the renamed damper.
+    assert_eq!(
+        rt.app.selected_param().unwrap().key,
+        "vehicle.dampers.rear_left_renamed.extension_nspm"
+    );
+    press(&mut rt, KeyCode::Right);
+    assert!(rt.settle(WAIT));
+    assert!(rt.app.problems.is_empty(), "{:?}", rt.app.problems);
+
+    // Broken TOML: the model, the list and the edits stay.
+    let before = rt.app.params.clone();
+    std::fs::write(&path, "[vehicle\nbroken").unwrap();
+    rt.handle(Event::FileChanged(path.clone()));
+    assert!(rt.settle(WAIT));
+    assert!(!rt.app.problems.is_empty());
+    assert_eq!(rt.app.params, before);
+    assert_eq!(rt.app.edits.len(), 2);
+    assert_eq!(mass(&rt, "body"), 19090.0, "the last good model stays");
+}
+
+/// At 100×30 the full truck's metrics lack rows: the seat comfort the
+/// preset asks for stays (before the generic lines) and the cut is told.
+#[test]
+fn the_seat_line_is_kept_when_metrics_lack_rows() {
+    let mut rt = start(Path::new("presets/truck-full.toml"), false);
+    let screen = rt.render(100, 30);
+    assert!(
+        screen.contains("seat a_w 0.330 m/s², a little uncomfortable"),
+        "{screen}"
+    );
+    assert!(screen.contains("… 1 more (enlarge)"), "{screen}");
+    // With room for every line, the seat's position is named and nothing is cut.
+    let screen = rt.render(140, 50);
+    assert!(screen.contains("seat (body at x = 2.37 m, y = 0.6 m) a_w 0.330 m/s²"));
+    assert!(!screen.contains("more (enlarge)"), "{screen}");
+}
+
+/// A long damper name is cut before the c_r column goes.
+#[test]
+fn long_damper_names_are_cut_before_a_column_goes() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = full_truck_copy(dir.path(), true);
+    let mut rt = start(&path, false);
+    let screen = rt.render(100, 30);
+    let header = screen
+        .lines()
+        .find(|l| l.contains("mean power"))
+        .unwrap_or_else(|| panic!("{screen}"));
+    assert!(header.contains("c_r"), "{screen}");
+    assert!(screen.contains("rear_left_…"), "{screen}");
+}
+
+/// A typed value that is not a number is said to be one, with the value kept.
+#[test]
+fn a_typed_value_that_is_not_a_number_is_told() {
+    let mut rt = start(Path::new(PRESET), false);
+    select(&mut rt, "vehicle.bodies.cabin.mass_kg");
+    type_value(&mut rt, "abc");
+    assert_eq!(rt.app.status, "`abc` is not a number: mass_kg stays 650 kg");
+    assert!(rt.app.edits.is_empty());
+    assert!(!rt.app.is_running());
+    // The box keeps the text to correct it.
+    assert!(matches!(
+        &rt.app.mode,
+        roadrig::tui::app::Mode::Editing { text, .. } if text == "abc"
+    ));
+}
+
+/// From 0 the arrows step by a share of the file's typical value in the
+/// same unit: 1 % of the suspension damper's 2000 N s/m.
+#[test]
+fn stepping_from_zero_takes_a_useful_step() {
+    let mut rt = start(Path::new("presets/car-quarter.toml"), false);
+    select(&mut rt, "vehicle.tyres.tyre.damping_nspm");
+    press(&mut rt, KeyCode::Right);
+    assert_eq!(rt.app.edits["vehicle.tyres.tyre.damping_nspm"], 20.0);
+    assert_eq!(rt.app.status, "damping_nspm = 20 N s/m");
+    press(&mut rt, KeyCode::Char(']'));
+    assert_eq!(rt.app.edits["vehicle.tyres.tyre.damping_nspm"], 22.0);
+    assert!(rt.settle(WAIT));
+    assert!(rt.app.problems.is_empty(), "{:?}", rt.app.problems);
+}
+
+/// The modes title says how the dampers were linearised: their mean
+/// coefficients, a tabulated one at the preset's speed.
+#[test]
+fn the_modes_title_says_how_dampers_are_linearised() {
+    let mut rt = start(Path::new(PRESET), false);
+    press(&mut rt, KeyCode::Char('m'));
+    let screen = rt.render(W, H);
+    assert!(
+        screen.contains("Modes (linearised at equilibrium, mean damper coefficients)"),
+        "{screen}"
+    );
+    assert!(!screen.contains("0.1 m/s"), "{screen}");
+
+    let dir = tempfile::tempdir().unwrap();
+    let path = temp_copy(dir.path());
+    let text = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace(
+            "coefficient_nspm = 7500",
+            "table = [[-1.0, -5000.0], [0.0, 0.0], [1.0, 10000.0]]",
+        )
+        .replace("[run]\n", "[run]\nlinearisation_speed_mps = 0.3\n");
+    std::fs::write(&path, text).unwrap();
+    let mut rt = start(&path, false);
+    assert_eq!(
+        rt.app
+            .current
+            .as_ref()
+            .unwrap()
+            .preset
+            .linearisation_speed_mps,
+        0.3
+    );
+    press(&mut rt, KeyCode::Char('m'));
+    let screen = rt.render(W, H);
+    assert!(screen.contains("tables at ±0.3 m/s"), "{screen}");
+}
+
+/// Legends: in the bottom border where the names fit (they cover no
+/// curve), none on small charts; titles keep their unit; mode names keep
+/// their phase.
+#[test]
+fn legends_cover_no_curves_and_small_charts_keep_units() {
+    let mut rt = start(Path::new("presets/truck-full.toml"), false);
+    let screen = rt.render(140, 45);
+    assert!(
+        screen.contains("└ front_left front_right rear_left rear_right ─"),
+        "{screen}"
+    );
+    let screen = rt.render(100, 30);
+    assert!(screen.contains("└ body ─"), "{screen}");
+    // The tyres' legend does not fit in the border and a box would hide
+    // much of the chart: none.
+    assert!(!screen.contains("front_right│"), "{screen}");
+    let screen = rt.render(60, 20);
+    for title in ["Tyre F [kN]", "Accel [m/s²]", "Travel [mm]", "Energy [kJ]"] {
+        assert!(screen.contains(title), "{title}:\n{screen}");
+    }
+    press(&mut rt, KeyCode::Char('m'));
+    let screen = rt.render(60, 20);
+    assert!(
+        screen.contains("(in)") && screen.contains("(anti)"),
+        "{screen}"
     );
 }

@@ -115,6 +115,9 @@ pub struct App {
     /// Set when a key's result is in and not drawn yet: when its request was made.
     pub awaiting_draw: Option<Instant>,
     pub pending_switch: Option<PendingSwitch>,
+    /// Edits dropped since the last reload's outcome because the file no
+    /// longer has their key: named in the status line with that outcome.
+    dropped_edits: Vec<String>,
     next_id: u64,
     /// Id of the newest request sent, and of the newest outcome seen.
     submitted_id: u64,
@@ -153,6 +156,7 @@ impl App {
             frame_latency: None,
             awaiting_draw: None,
             pending_switch: None,
+            dropped_edits: Vec::new(),
             next_id: 0,
             submitted_id: 0,
             finished_id: 0,
@@ -231,7 +235,11 @@ impl App {
         }
     }
 
-    /// Re-read the parameter list from the file, keeping the selection on the same key.
+    /// Re-read the parameter list from the file (unless it is not TOML:
+    /// then the list stays), keeping the selection on the same key, and
+    /// drop the edits whose key is no longer a number in it: an edit of a
+    /// renamed damper would make every run fail. Those are added to
+    /// `dropped_edits` for the status line.
     fn reload_params(&mut self) {
         let key = self.selected_param().map(|p| p.key.clone());
         if let Ok(text) = std::fs::read_to_string(&self.path)
@@ -239,10 +247,42 @@ impl App {
         {
             self.params = list;
         }
+        // A key that went (a renamed table) leaves the selection where it
+        // was: on its new name, most often.
         self.selected = key
             .and_then(|k| self.params.iter().position(|p| p.key == k))
-            .unwrap_or(0)
+            .unwrap_or(self.selected)
             .min(self.params.len().saturating_sub(1));
+        if self.params.is_empty() {
+            return; // the file never parsed: no list to check the edits against
+        }
+        let gone: Vec<String> = self
+            .edits
+            .keys()
+            .filter(|k| !self.params.iter().any(|p| &p.key == *k))
+            .cloned()
+            .collect();
+        for k in gone {
+            self.edits.remove(&k);
+            self.dropped_edits.push(k);
+        }
+    }
+
+    /// Add the edits a file change dropped, by key, to the status line (once).
+    fn tell_dropped_edits(&mut self) {
+        let dropped = std::mem::take(&mut self.dropped_edits);
+        let note = match dropped.len() {
+            0 => return,
+            1 => format!(
+                "the edit of {} is dropped: the file no longer has it",
+                dropped[0]
+            ),
+            n => format!(
+                "{n} edits are dropped, the file no longer has them: {}",
+                dropped.join(", ")
+            ),
+        };
+        self.status = format!("{}; {note}", self.status);
     }
 
     pub fn update(&mut self, event: Event) -> Action {
@@ -259,6 +299,9 @@ impl App {
                     p.reload_after = true;
                     return Action::None;
                 }
+                // The list follows the file at once, so the reload runs
+                // without the edits it no longer has.
+                self.reload_params();
                 self.status = "file changed: reloading".into();
                 Action::Run(self.request(RunReason::Reload))
             }
@@ -302,25 +345,13 @@ impl App {
                     self.params.clear();
                     self.status = format!("switched to {}", file_name(&self.path));
                 }
-                if matches!(
-                    request.reason,
-                    RunReason::Reload | RunReason::Switch | RunReason::Start
-                ) {
-                    // The file validated: its parameters become the new reference.
-                    self.reload_params();
-                    // Keep edits only where the key is still a number in the file.
-                    let before = self.edits.len();
-                    let keys: Vec<String> = self.params.iter().map(|p| p.key.clone()).collect();
-                    self.edits.retain(|k, _| keys.contains(k));
-                    if self.edits.len() < before {
-                        self.status = format!(
-                            "{} edit(s) dropped: no longer in the file",
-                            before - self.edits.len()
-                        );
-                    } else if request.reason == RunReason::Reload {
-                        self.status = "reloaded".into();
-                    }
+                // The run read the file: its parameters are the reference
+                // (also after an edit, in case a change was not seen).
+                self.reload_params();
+                if request.reason == RunReason::Reload {
+                    self.status = "reloaded".into();
                 }
+                self.tell_dropped_edits();
                 if request.reason.from_key() {
                     self.latency = Some(request.submitted.elapsed());
                     self.awaiting_draw = Some(request.submitted);
@@ -348,14 +379,12 @@ impl App {
                 }
                 self.problem_kind = Some(Problem::Invalid);
                 self.status = match (request.reason, self.current.is_some()) {
-                    (_, false) => {
-                        "the preset does not validate: no model yet, fix the errors".into()
-                    }
-                    (RunReason::Reload, true) => {
-                        "the file has errors: the last good model is kept".into()
-                    }
-                    _ => "the preset does not validate: the last good model is kept".into(),
-                };
+                    (_, false) => "the preset does not validate: no model yet, fix the errors",
+                    (RunReason::Reload, true) => "the file has errors: the last good model is kept",
+                    _ => "the preset does not validate: the last good model is kept",
+                }
+                .into();
+                self.tell_dropped_edits();
                 Action::None
             }
             Outcome::Failed(msg) => {
@@ -369,6 +398,7 @@ impl App {
                 } else {
                     "the run failed: no result yet".into()
                 };
+                self.tell_dropped_edits();
                 Action::None
             }
         }
@@ -380,6 +410,7 @@ impl App {
         self.problem_kind = Some(Problem::OpenFailed(name.clone()));
         self.status = format!("cannot open {name}: {} stays open", file_name(&self.path));
         if sw.reload_after {
+            self.reload_params();
             return Action::Run(self.request(RunReason::Reload));
         }
         Action::None
@@ -473,11 +504,8 @@ impl App {
             Command::Reset => {
                 if let Some(p) = self.selected_param().cloned() {
                     if self.edits.remove(&p.key).is_some() {
-                        self.status = format!(
-                            "{} reset to the file's {}",
-                            p.leaf,
-                            params::display_value(p.file_value)
-                        );
+                        self.status =
+                            format!("{} reset to the file's {}", p.leaf, p.show(p.file_value));
                         return Action::Run(self.request(RunReason::Edit));
                     }
                     self.status = format!("{} is not edited", p.leaf);
@@ -557,25 +585,21 @@ impl App {
         let Some(p) = self.selected_param().cloned() else {
             return Action::None;
         };
-        let next = params::step(self.value_of(&p), fraction, p.is_int);
+        let next = p.step(self.value_of(&p), fraction);
         self.set_value(&p, next)
     }
 
     fn set_value(&mut self, p: &Param, value: f64) -> Action {
         if value == self.value_of(p) {
-            self.status = format!("{} = {} (unchanged)", p.leaf, params::display_value(value));
+            self.status = format!("{} = {} (unchanged)", p.leaf, p.show(value));
             return Action::None;
         }
         if value == p.file_value {
             self.edits.remove(&p.key);
-            self.status = format!(
-                "{} = {} (the file's value)",
-                p.leaf,
-                params::display_value(value)
-            );
+            self.status = format!("{} = {} (the file's value)", p.leaf, p.show(value));
         } else {
             self.edits.insert(p.key.clone(), value);
-            self.status = format!("{} = {}", p.leaf, params::display_value(value));
+            self.status = format!("{} = {}", p.leaf, p.show(value));
         }
         Action::Run(self.request(RunReason::Edit))
     }
@@ -593,7 +617,12 @@ impl App {
                 return match params::parse_typed(&buffer) {
                     Some(v) => self.set_value(&p, if p.is_int { v.round() } else { v }),
                     None => {
-                        self.status = format!("`{buffer}` is not a number");
+                        // The box stays open with the text, to correct it or Esc.
+                        let stays = format!("{} stays {}", p.leaf, p.show(self.value_of(&p)));
+                        self.status = match buffer.trim() {
+                            "" => format!("no value typed: {stays}"),
+                            typed => format!("`{typed}` is not a number: {stays}"),
+                        };
                         self.mode = Mode::Editing {
                             text: buffer,
                             fresh: false,
@@ -606,7 +635,9 @@ impl App {
                 buffer.pop();
                 fresh = false;
             }
-            KeyCode::Char(c) if c.is_ascii_digit() || "+-.eE_".contains(c) => {
+            // Any character goes in, so what was typed is seen (and a
+            // mistyped letter is told as not a number, not ignored).
+            KeyCode::Char(c) if !c.is_control() => {
                 if std::mem::take(&mut fresh) {
                     buffer.clear();
                 }

@@ -9,7 +9,8 @@
 //! same `Runtime` headless (see [`Runtime::wait_until`]).
 //!
 //! Hot reload keeps the user's edits where the key is still a number in the
-//! reloaded file and drops the rest (the status line says how many).
+//! reloaded file and drops the rest before the reload runs (the status line
+//! names them); the parameter list follows the file whenever it is TOML.
 
 pub mod app;
 pub mod event;

@@ -20,6 +20,40 @@ pub struct Param {
     /// saved as one too, so the file's style does not change.
     pub written_int: bool,
     pub unit: &'static str,
+    /// The typical size of the file's values in this unit (the median of
+    /// their magnitudes, zeros left out): what a step from 0 is a share of.
+    pub typical_size: Option<f64>,
+}
+
+impl Param {
+    /// `value` stepped by `fraction` (0.01 fine, 0.1 coarse) of itself,
+    /// rounded to 4 significant digits so repeated steps give readable
+    /// numbers. From 0, a share of itself would stay 0 (or crawl 0 → 0.01
+    /// → 0.011): the step is that share of the file's typical value in the
+    /// same unit instead (a tyre's damping of 0 N s/m steps by 1 % of the
+    /// dampers' coefficients), or of 1 when the file has none.
+    pub fn step(&self, value: f64, fraction: f64) -> f64 {
+        if self.is_int {
+            let delta = (value.abs() * fraction.abs()).round().max(1.0);
+            return value + delta * fraction.signum();
+        }
+        let base = if value == 0.0 {
+            self.typical_size.unwrap_or(1.0)
+        } else {
+            value.abs()
+        };
+        round_sig(value + base * fraction, 4)
+    }
+
+    /// The value with the parameter's unit, as the TUI shows numbers: `19090 kg`.
+    pub fn show(&self, value: f64) -> String {
+        let v = display_value(value);
+        if self.unit.is_empty() {
+            v
+        } else {
+            format!("{v} {}", self.unit)
+        }
+    }
 }
 
 /// Tables whose numbers are worth tuning live; `preset` and `load_cases` are not.
@@ -36,7 +70,22 @@ pub fn collect(text: &str) -> Result<Vec<Param>, String> {
             walk(item, root, &mut out);
         }
     }
+    let typical: Vec<Option<f64>> = out.iter().map(|p| typical_size(&out, p.unit)).collect();
+    for (p, t) in out.iter_mut().zip(typical) {
+        p.typical_size = t;
+    }
     Ok(out)
+}
+
+/// The median magnitude of the non-zero values in `unit`, if any.
+fn typical_size(params: &[Param], unit: &str) -> Option<f64> {
+    let mut sizes: Vec<f64> = params
+        .iter()
+        .filter(|p| p.unit == unit && p.file_value != 0.0)
+        .map(|p| p.file_value.abs())
+        .collect();
+    sizes.sort_by(f64::total_cmp);
+    sizes.get(sizes.len() / 2).copied()
 }
 
 fn walk(item: &Item, path: &str, out: &mut Vec<Param>) {
@@ -65,6 +114,7 @@ fn walk(item: &Item, path: &str, out: &mut Vec<Param>) {
                     is_int,
                     written_int: v.as_integer().is_some(),
                     unit,
+                    typical_size: None, // set once every value is known
                 });
             }
         }
@@ -113,21 +163,6 @@ pub fn strip_unit_suffix(key: &str) -> &str {
         .find_map(|(s, _)| key.strip_suffix(s))
         .filter(|k| !k.is_empty())
         .unwrap_or(key)
-}
-
-/// Step a value by `fraction` of itself (1 % fine, 10 % coarse), rounded to
-/// 4 significant digits so repeated steps give readable numbers.
-pub fn step(value: f64, fraction: f64, is_int: bool) -> f64 {
-    if is_int {
-        let delta = (value.abs() * fraction.abs()).round().max(1.0);
-        return value + delta * fraction.signum();
-    }
-    let next = if value == 0.0 {
-        fraction
-    } else {
-        value + value.abs() * fraction
-    };
-    round_sig(next, 4)
 }
 
 pub fn round_sig(v: f64, digits: i32) -> f64 {
@@ -188,5 +223,31 @@ pub fn display_value(v: f64) -> String {
     } else {
         let s = format!("{:.6}", round_sig(v, 5));
         s.trim_end_matches('0').trim_end_matches('.').to_string()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// From 0, a step is a share of the file's typical value in the unit
+    /// (the median of its non-zero ones), or of 1 if it has none.
+    #[test]
+    fn steps_from_zero_use_the_typical_value_of_the_unit() {
+        let text = "[vehicle.dampers.a]\ncoefficient_nspm = 2000\n\
+                    [vehicle.dampers.b]\ncoefficient_nspm = 3000\n\
+                    [vehicle.dampers.c]\ncoefficient_nspm = 100000\n\
+                    [vehicle.tyres.t]\ndamping_nspm = 0\nshift_s = 0.0\n";
+        let list = collect(text).unwrap();
+        let p = |key: &str| list.iter().find(|p| p.leaf == key).unwrap().clone();
+        let damping = p("damping_nspm");
+        assert_eq!(damping.typical_size, Some(3000.0));
+        assert_eq!(damping.step(0.0, 0.01), 30.0);
+        assert_eq!(damping.step(0.0, -0.1), -300.0);
+        // Away from 0 a step is a share of the value itself.
+        assert_eq!(damping.step(30.0, 0.01), 30.3);
+        let shift = p("shift_s");
+        assert_eq!(shift.typical_size, None);
+        assert_eq!(shift.step(0.0, 0.01), 0.01);
     }
 }

@@ -9,10 +9,6 @@ use crate::model::linear::linearise;
 use crate::model::{BodyRole, DofKind};
 use crate::run::RunResult;
 
-/// Damper speed for linearising tabulated dampers, m/s (asymmetric dampers
-/// use the mean of their coefficients).
-const LINEARISE_SPEED_MPS: f64 = 0.1;
-
 /// One row of the modes table.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Mode {
@@ -67,10 +63,13 @@ impl Spectra {
     }
 }
 
-/// Modes and spectra of a finished run.
-pub fn analyse(res: &RunResult) -> (Vec<Mode>, Spectra) {
+/// Modes and spectra of a finished run, linearised as `roadrig modes` does:
+/// each damper with its mean coefficient (of compression and extension),
+/// a tabulated one with the mean of its secant slopes at ±`table_speed_mps`
+/// (the preset's `run.linearisation_speed_mps`).
+pub fn analyse(res: &RunResult, table_speed_mps: f64) -> (Vec<Mode>, Spectra) {
     let model = &res.sim.model;
-    let lin = linearise(model, &res.sim.equilibrium, LINEARISE_SPEED_MPS);
+    let lin = linearise(model, &res.sim.equilibrium, table_speed_mps);
     let modes = damped_modes(model, &lin)
         .map(|ms| {
             ms.into_iter()

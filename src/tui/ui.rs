@@ -411,6 +411,8 @@ struct Curve {
 
 struct Plot<'a> {
     title: &'a str,
+    /// For narrow charts: the unit is kept, the title shortened.
+    short_title: &'a str,
     unit: &'a str,
     curves: Vec<Curve>,
     x_bounds: [f64; 2],
@@ -463,7 +465,6 @@ fn draw_plot(frame: &mut Frame, area: Rect, plot: Plot) {
     };
     let mut datasets = Vec::new();
     // Previous run first so the current curves draw over it.
-    let mut color = 0;
     for c in plot.curves.iter().filter(|c| c.previous) {
         datasets.push(
             Dataset::default()
@@ -473,25 +474,36 @@ fn draw_plot(frame: &mut Frame, area: Rect, plot: Plot) {
                 .data(&c.points),
         );
     }
-    for c in plot.curves.iter().filter(|c| !c.previous) {
-        datasets.push(
-            Dataset::default()
-                .name(c.name.clone())
-                .marker(Marker::Braille)
-                .graph_type(GraphType::Line)
-                .style(Style::new().fg(PALETTE[color % PALETTE.len()]))
-                .data(&c.points),
-        );
-        color += 1;
+    let current: Vec<&Curve> = plot.curves.iter().filter(|c| !c.previous).collect();
+    let color = |i: usize| Style::new().fg(PALETTE[i % PALETTE.len()]);
+    let legend = Legend::for_chart(&current, area, &y_labels);
+    for (i, c) in current.iter().enumerate() {
+        let mut dataset = Dataset::default()
+            .marker(Marker::Braille)
+            .graph_type(GraphType::Line)
+            .style(color(i))
+            .data(&c.points);
+        if legend == Legend::InGraph {
+            // Ratatui draws its legend box over the curves without clearing
+            // it: names padded to the widest fill the box, so no curve shows
+            // through beside a short one (`│cabin⣴│`).
+            dataset = dataset.name(padded(&c.name, legend_name_width(&current)));
+        }
+        datasets.push(dataset);
     }
-    let title = if plot.unit.is_empty() {
-        format!(" {} ", plot.title)
-    } else {
-        format!(" {} [{}] ", plot.title, plot.unit)
-    };
+    let mut block = Block::bordered().title(chart_title(&plot, area.width));
+    if legend == Legend::InBorder {
+        let mut spans = Vec::new();
+        for (i, c) in current.iter().enumerate() {
+            spans.push(Span::raw(" "));
+            spans.push(Span::styled(c.name.clone(), color(i)));
+        }
+        spans.push(Span::raw(" "));
+        block = block.title_bottom(Line::from(spans));
+    }
     let x_labels = fit_x_labels(plot.x_labels, &y_labels, area.width);
     let chart = Chart::new(datasets)
-        .block(Block::bordered().title(title))
+        .block(block)
         .x_axis(
             Axis::default()
                 .bounds(plot.x_bounds)
@@ -504,11 +516,71 @@ fn draw_plot(frame: &mut Frame, area: Rect, plot: Plot) {
                 .labels(y_labels)
                 .style(Style::new().dark_gray()),
         )
-        .legend_position(Some(LegendPosition::TopRight))
-        // Ratatui hides a legend taller than a quarter of the chart: the
-        // full truck's four tyres need more.
-        .hidden_legend_constraints((Constraint::Ratio(1, 2), Constraint::Ratio(3, 4)));
+        .legend_position((legend == Legend::InGraph).then_some(LegendPosition::TopRight))
+        // Whether it is shown is decided in `Legend::for_chart`.
+        .hidden_legend_constraints((Constraint::Ratio(1, 1), Constraint::Ratio(1, 1)));
     frame.render_widget(chart, area);
+}
+
+/// Where a chart names its curves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Legend {
+    /// In the bottom border, one colored name after the other: covers no data.
+    InBorder,
+    /// Ratatui's box in the top right corner of the graph.
+    InGraph,
+    /// Neither fits: a box would hide too much of a small chart.
+    Hidden,
+}
+
+impl Legend {
+    fn for_chart(curves: &[&Curve], area: Rect, y_labels: &[String]) -> Legend {
+        if curves.is_empty() {
+            return Legend::Hidden;
+        }
+        // ` a b c `, and the border keeps its corners and a dash on each side.
+        let in_border: usize = curves.iter().map(|c| width_of(&c.name) + 1).sum::<usize>() + 1;
+        if in_border + 4 <= area.width as usize {
+            return Legend::InBorder;
+        }
+        // The graph: inside the border, right of the y labels and axis,
+        // above the x axis and its labels.
+        let y_w = y_labels.iter().map(|l| width_of(l)).max().unwrap_or(0);
+        let graph_w = (area.width as usize).saturating_sub(2 + y_w + 1);
+        let graph_h = (area.height as usize).saturating_sub(2 + 2);
+        let (box_w, box_h) = (legend_name_width(curves) + 2, curves.len() + 2);
+        // A box is worth it while it hides at most a sixth of the graph.
+        if box_w <= graph_w && box_h <= graph_h && 6 * box_w * box_h <= graph_w * graph_h {
+            Legend::InGraph
+        } else {
+            Legend::Hidden
+        }
+    }
+}
+
+fn legend_name_width(curves: &[&Curve]) -> usize {
+    curves.iter().map(|c| width_of(&c.name)).max().unwrap_or(0)
+}
+
+/// `s` padded with spaces to `width` columns.
+fn padded(s: &str, width: usize) -> String {
+    format!("{s}{}", " ".repeat(width.saturating_sub(width_of(s))))
+}
+
+/// ` Title [unit] `, or the short title where the long one would be cut
+/// (`Tyre force [k`): the unit always shows.
+fn chart_title(plot: &Plot, width: u16) -> String {
+    let with_unit = |t: &str| match (t.is_empty(), plot.unit.is_empty()) {
+        (_, true) => format!(" {t} "),
+        (true, false) => format!(" [{}] ", plot.unit),
+        (false, false) => format!(" {t} [{}] ", plot.unit),
+    };
+    let room = (width as usize).saturating_sub(2);
+    [plot.title, plot.short_title, ""]
+        .into_iter()
+        .map(with_unit)
+        .find(|t| width_of(t) <= room)
+        .unwrap_or_else(|| with_unit(""))
 }
 
 /// The chart gives each x label `graph width / number of labels` columns
@@ -639,10 +711,10 @@ fn draw_time(app: &App, frame: &mut Frame, area: Rect) {
     // SI units, scaled per chart to what the current run's values need
     // (a truck's tyre forces in kN, the normalised golden car's in N).
     let specs = [
-        ("Tyre force", "N", true),
-        ("Body acceleration", "m/s²", false),
-        ("Suspension travel", "m", true),
-        ("Damper energy", "J", true),
+        (("Tyre force", "Tyre F"), "N", true),
+        (("Body acceleration", "Accel"), "m/s²", false),
+        (("Suspension travel", "Travel"), "m", true),
+        (("Damper energy", "Energy"), "J", true),
     ];
     let t_end = cur
         .result
@@ -652,7 +724,9 @@ fn draw_time(app: &App, frame: &mut Frame, area: Rect) {
         .copied()
         .unwrap_or(1.0)
         .max(1e-9);
-    for (i, (cell, (title, si_unit, scaled))) in [a, b, c, d].into_iter().zip(specs).enumerate() {
+    for (i, (cell, ((title, short_title), si_unit, scaled))) in
+        [a, b, c, d].into_iter().zip(specs).enumerate()
+    {
         let buckets = cell.width.saturating_sub(10).max(1) as usize * 2;
         let sampled = |fin: &Finished, previous: bool| -> Vec<Curve> {
             time_series(fin, i)
@@ -696,6 +770,7 @@ fn draw_time(app: &App, frame: &mut Frame, area: Rect) {
             cell,
             Plot {
                 title,
+                short_title,
                 unit: &unit,
                 curves,
                 x_bounds: [0.0, t_end],
@@ -779,6 +854,7 @@ fn draw_frequency(app: &App, frame: &mut Frame, area: Rect) {
         a,
         Plot {
             title: &tyre_title,
+            short_title: &tyre_name,
             unit: "kN/m",
             curves: tyre_curves,
             x_bounds: [f_lo, f_hi],
@@ -803,6 +879,7 @@ fn draw_frequency(app: &App, frame: &mut Frame, area: Rect) {
         b,
         Plot {
             title: &body_title,
+            short_title: &body_name,
             unit: "m/s² per m",
             curves: body_curves,
             x_bounds: [f_lo, f_hi],
@@ -828,6 +905,7 @@ fn draw_frequency(app: &App, frame: &mut Frame, area: Rect) {
         bottom,
         Plot {
             title: &psd_title,
+            short_title: "Road PSD",
             unit: "m²/Hz, log",
             curves: psd,
             x_bounds: [f_lo, f_hi],
@@ -837,18 +915,69 @@ fn draw_frequency(app: &App, frame: &mut Frame, area: Rect) {
     );
 }
 
+/// How the modes were linearised (see `spectra::analyse`), as long as
+/// fits in `width`: tabulated dampers, if any, at the preset's speed.
+fn modes_title(fin: &Finished, width: u16) -> String {
+    let tables = fin
+        .preset
+        .model
+        .dampers
+        .iter()
+        .any(|d| matches!(d.law, crate::model::DamperLaw::Table { .. }));
+    let speed = params::display_value(fin.preset.linearisation_speed_mps);
+    let variants = if tables {
+        [
+            format!(
+                " Modes (linearised at equilibrium, mean damper coefficients, tables at ±{speed} m/s) "
+            ),
+            format!(" Modes (mean damper coefficients, tables at ±{speed} m/s) "),
+            format!(" Modes (dampers: mean, tables ±{speed} m/s) "),
+        ]
+    } else {
+        [
+            " Modes (linearised at equilibrium, mean damper coefficients) ".to_string(),
+            " Modes (mean damper coefficients) ".to_string(),
+            " Modes (mean damping) ".to_string(),
+        ]
+    };
+    let room = (width as usize).saturating_sub(2);
+    let fits = variants.iter().find(|t| width_of(t) <= room).cloned();
+    fits.unwrap_or_else(|| variants[2].clone())
+}
+
+/// A mode's name in `width` columns. Cut at the end, the full truck's
+/// `front wheel hop (in phase)` and `(anti-phase)` would read the same:
+/// the phase is kept (shortened) and the head cut instead.
+fn mode_name(name: &str, width: usize) -> String {
+    if width_of(name) <= width {
+        return name.to_string();
+    }
+    let Some((head, phase)) = name.strip_suffix(')').and_then(|n| n.rsplit_once(" (")) else {
+        return truncate(name, width);
+    };
+    let phase = match phase {
+        "in phase" => "in",
+        "anti-phase" => "anti",
+        other => other,
+    };
+    let tail = format!(" ({phase})");
+    let short = format!("{head}{tail}");
+    if width_of(&short) <= width {
+        return short;
+    }
+    match width.checked_sub(width_of(&tail)) {
+        Some(room) if room >= 4 => format!("{}{tail}", truncate(head, room)),
+        _ => truncate(&short, width),
+    }
+}
+
 fn draw_modes(app: &App, frame: &mut Frame, area: Rect) {
     let narrow = area.width < 72;
-    let title = if narrow {
-        " Modes (linearised, dampers at 0.1 m/s) "
-    } else {
-        " Modes (linearised at equilibrium, dampers at 0.1 m/s) "
-    };
-    let block = Block::bordered().title(title);
     let Some(cur) = app.current.as_ref() else {
-        frame.render_widget(block, area);
+        frame.render_widget(Block::bordered().title(" Modes "), area);
         return;
     };
+    let block = Block::bordered().title(modes_title(cur, area.width));
     let prev = app.previous.as_ref().map(|p| &p.modes);
     // The previous run's columns go first when the numbers would not fit
     // beside a readable name: # 2, name 12, f 6, ζ 5, prev 6 + 6, spaces 5.
@@ -901,7 +1030,7 @@ fn draw_modes(app: &App, frame: &mut Frame, area: Rect) {
     let rows = cur.modes.iter().enumerate().map(|(i, m)| {
         let mut cells = vec![
             Cell::from(format!("{}", i + 1)),
-            Cell::from(truncate(&m.name, name_width.max(1))),
+            Cell::from(mode_name(&m.name, name_width.max(1))),
             Cell::from(format!("{:.3}", m.frequency_hz)),
             Cell::from(format!("{:.3}", m.damping_ratio)),
         ];
@@ -962,7 +1091,62 @@ struct MetricsLayout {
     dampers: Vec<Col>,
     /// Between columns: 2 when there is room, else 1.
     spacing: usize,
-    lines: Vec<Line<'static>>,
+    lines: Vec<Note>,
+}
+
+/// A line below the metrics tables, and how much it matters when the
+/// panel lacks rows: the higher `keep`, the later it goes.
+struct Note {
+    line: Line<'static>,
+    keep: u8,
+}
+
+/// What makes the run doubtful (a step above the stability limit, …).
+const KEEP_WARNING: u8 = 3;
+/// The comfort at the seat the preset's `[run.seat]` asks for.
+const KEEP_SEAT: u8 = 2;
+/// The dampers' total power, when their table did not fit; the bodies' comfort.
+const KEEP_SUMMARY: u8 = 1;
+/// Totals of the tables above (rolling resistance, energy).
+const KEEP_TOTALS: u8 = 0;
+
+/// The notes that fit in `rows`, most important first, shown in their
+/// order; and how many did not fit.
+fn fit_notes(notes: &[Note], rows: usize) -> (Vec<Line<'static>>, usize) {
+    let mut order: Vec<usize> = (0..notes.len()).collect();
+    // Stable: of equal importance, the earlier line stays.
+    order.sort_by_key(|&i| std::cmp::Reverse(notes[i].keep));
+    let mut kept: Vec<usize> = order.into_iter().take(rows).collect();
+    kept.sort();
+    let lines = kept.iter().map(|&i| notes[i].line.clone()).collect();
+    (lines, notes.len() - kept.len())
+}
+
+/// Names are cut (with `…`) before a column of numbers is dropped, but not
+/// below this: `front_righ…` still tells the tyres apart.
+const NAME_MIN: usize = 11;
+
+/// Cut the longer table's names (its first column) by up to `over`
+/// columns, not below [`NAME_MIN`]; false if neither can be cut.
+fn shorten_names(tyres: &mut [Col], dampers: &mut [Col], over: usize) -> bool {
+    let name_width = |cols: &[Col]| cols.first().map_or(0, Col::width);
+    let longer = if name_width(tyres) >= name_width(dampers) {
+        tyres
+    } else {
+        dampers
+    };
+    let Some(names) = longer.first_mut() else {
+        return false;
+    };
+    let width = names.width();
+    if width <= NAME_MIN {
+        return false;
+    }
+    let to = width.saturating_sub(over).max(NAME_MIN);
+    for cell in &mut names.cells {
+        *cell = truncate(cell, to);
+    }
+    true
 }
 
 impl MetricsLayout {
@@ -1070,6 +1254,10 @@ fn metrics_layout(fin: &Finished, width: usize) -> MetricsLayout {
         table_width(t, spacing) + TABLE_GAP + table_width(d, spacing) <= width
     };
     while !fits(&tyre_cols, &damper_cols, 1) {
+        let over = table_width(&tyre_cols, 1) + TABLE_GAP + table_width(&damper_cols, 1) - width;
+        if shorten_names(&mut tyre_cols, &mut damper_cols, over) {
+            continue;
+        }
         let worst = |cols: &[Col]| {
             cols.iter()
                 .enumerate()
@@ -1128,34 +1316,53 @@ fn metrics_layout(fin: &Finished, width: usize) -> MetricsLayout {
     ];
     // What makes the run doubtful first (a step above the stability
     // limit, an energy balance that does not close, a road too short).
-    let mut lines: Vec<Line<'static>> = fin
+    let mut lines: Vec<Note> = fin
         .result
         .all_warnings(&fin.preset)
         .iter()
         .flat_map(|w| wrap(w, width, "  "))
-        .map(|l| Line::from(l).yellow())
+        .map(|l| Note {
+            line: Line::from(l).yellow(),
+            keep: KEEP_WARNING,
+        })
         .collect();
-    let totals: Vec<String> = damper_line.into_iter().chain(totals).collect();
-    lines.extend(
-        pack(&totals, width)
-            .into_iter()
-            .map(|l| Line::from(truncate(&l, width)).dark_gray()),
-    );
-    let comfort: Vec<String> = m
+    let totals: Vec<(String, u8)> = damper_line
+        .map(|l| (l, KEEP_SUMMARY))
+        .into_iter()
+        .chain(totals.map(|t| (t, KEEP_TOTALS)))
+        .collect();
+    lines.extend(pack(&totals, width).into_iter().map(|(l, keep)| Note {
+        line: Line::from(truncate(&l, width)).dark_gray(),
+        keep,
+    }));
+    // The seat, when the preset asks for one, comes last (after the bodies).
+    let seat = fin.preset.seat.is_some().then(|| m.comfort.len() - 1);
+    let comfort: Vec<(String, u8)> = m
         .comfort
         .iter()
-        .map(|c| {
-            format!(
-                "{} a_w {:.3} m/s², {}",
-                c.name, c.weighted_rms_mps2, c.label
+        .enumerate()
+        .map(|(i, c)| {
+            let text =
+                |name: &str| format!("{name} a_w {:.3} m/s², {}", c.weighted_rms_mps2, c.label);
+            let mut line = text(&c.name);
+            if width_of(&line) > width {
+                // `seat (body at x = 2.37 m, y = 0.6 m)` → `seat`: the label stays whole.
+                line = text(c.name.split(" (").next().unwrap_or(&c.name));
+            }
+            (
+                line,
+                if Some(i) == seat {
+                    KEEP_SEAT
+                } else {
+                    KEEP_SUMMARY
+                },
             )
         })
         .collect();
-    lines.extend(
-        pack(&comfort, width)
-            .into_iter()
-            .map(|l| Line::from(truncate(&l, width))),
-    );
+    lines.extend(pack(&comfort, width).into_iter().map(|(l, keep)| Note {
+        line: Line::from(truncate(&l, width)),
+        keep,
+    }));
     let spacing = if damper_cols.is_empty() {
         if table_width(&tyre_cols, 2) <= width {
             2
@@ -1176,16 +1383,18 @@ fn metrics_layout(fin: &Finished, width: usize) -> MetricsLayout {
 }
 
 /// Join items with ` · ` into lines of at most `width` columns (an item
-/// longer than a line gets a line of its own).
-fn pack(items: &[String], width: usize) -> Vec<String> {
-    let mut lines: Vec<String> = Vec::new();
-    for item in items {
+/// longer than a line gets a line of its own); a line keeps the highest
+/// `keep` of its items.
+fn pack(items: &[(String, u8)], width: usize) -> Vec<(String, u8)> {
+    let mut lines: Vec<(String, u8)> = Vec::new();
+    for (item, keep) in items {
         match lines.last_mut() {
-            Some(l) if width_of(l) + 3 + width_of(item) <= width => {
+            Some((l, k)) if width_of(l) + 3 + width_of(item) <= width => {
                 l.push_str(" · ");
                 l.push_str(item);
+                *k = (*k).max(*keep);
             }
-            _ => lines.push(item.clone()),
+            _ => lines.push((item.clone(), *keep)),
         }
     }
     lines
@@ -1216,16 +1425,22 @@ fn col_table(cols: &[Col], spacing: usize) -> Table<'static> {
 }
 
 fn draw_metrics(app: &App, frame: &mut Frame, area: Rect) {
-    let block = Block::bordered().title(" Metrics ");
+    let mut block = Block::bordered().title(" Metrics ");
     let inner = block.inner(area);
-    frame.render_widget(block, area);
     let Some(cur) = app.current.as_ref() else {
+        frame.render_widget(block, area);
         return;
     };
     let l = metrics_layout(cur, inner.width as usize);
     let rows = l.table_rows() as u16;
     let [tables, below] =
         Layout::vertical([Constraint::Length(rows), Constraint::Fill(1)]).areas(inner);
+    let (lines, cut) = fit_notes(&l.lines, below.height as usize);
+    if cut > 0 {
+        // In the border: it takes no row from the lines.
+        block = block.title_bottom(Line::from(format!(" … {cut} more (enlarge) ")).dark_gray());
+    }
+    frame.render_widget(block, area);
     let [left, right] = Layout::horizontal([
         Constraint::Length((table_width(&l.tyres, l.spacing) + TABLE_GAP) as u16),
         Constraint::Fill(1),
@@ -1233,7 +1448,7 @@ fn draw_metrics(app: &App, frame: &mut Frame, area: Rect) {
     .areas(tables);
     frame.render_widget(col_table(&l.tyres, l.spacing), left);
     frame.render_widget(col_table(&l.dampers, l.spacing), right);
-    frame.render_widget(Paragraph::new(l.lines), below);
+    frame.render_widget(Paragraph::new(lines), below);
 }
 
 /// The error panel's lines: each message wrapped to the width, as many
@@ -1551,5 +1766,81 @@ mod tests {
         assert_eq!(fit_x_labels(l(), &y, 24), vec!["0", "60.0 s"]);
         assert_eq!(fit_x_labels(l(), &y, 16), vec!["0", "60.0"]);
         assert!(fit_x_labels(l(), &y, 12).is_empty());
+    }
+
+    /// Ratatui's legend box does not clear what the curves drew inside it:
+    /// a short name is padded so that no curve shows beside it.
+    #[test]
+    fn no_curve_shows_inside_the_legend_box() {
+        let names = ["a", "abcdef", "b", "c", "d", "e"];
+        let curves = names
+            .iter()
+            .map(|n| Curve {
+                name: n.to_string(),
+                points: (0..=100)
+                    .map(|i| (i as f64 / 100.0, i as f64 / 100.0))
+                    .collect(),
+                previous: false,
+            })
+            .collect();
+        let plot = Plot {
+            title: "T",
+            short_title: "T",
+            unit: "m",
+            curves,
+            x_bounds: [0.0, 1.0],
+            x_labels: vec!["0".into(), "1 s".into()],
+            y_log: false,
+        };
+        let area = Rect::new(0, 0, 20, 40);
+        let current: Vec<&Curve> = plot.curves.iter().collect();
+        assert_eq!(
+            Legend::for_chart(&current, area, &["0".into(), "1.1".into()]),
+            Legend::InGraph
+        );
+        let mut terminal =
+            ratatui::Terminal::new(ratatui::backend::TestBackend::new(20, 40)).unwrap();
+        terminal.draw(|f| draw_plot(f, area, plot)).unwrap();
+        let screen = super::super::buffer_text(terminal.backend().buffer());
+        assert!(screen.contains("│a     │"), "{screen}");
+        assert!(screen.contains("│abcdef│"), "{screen}");
+    }
+
+    #[test]
+    fn mode_names_keep_their_phase() {
+        assert_eq!(mode_name("pitch", 14), "pitch");
+        assert_eq!(
+            mode_name("front wheel hop (in phase)", 20),
+            "front wheel hop (in)"
+        );
+        assert_eq!(
+            mode_name("front wheel hop (anti-phase)", 14),
+            "front … (anti)"
+        );
+        assert_eq!(
+            mode_name("front wheel hop (in phase)", 14),
+            "front wh… (in)"
+        );
+        assert_eq!(mode_name("cabin bounce", 8), "cabin b…");
+    }
+
+    #[test]
+    fn notes_keep_the_most_important_in_their_order() {
+        let note = |t: &str, keep| Note {
+            line: Line::from(t.to_string()),
+            keep,
+        };
+        let notes = [
+            note("totals", KEEP_TOTALS),
+            note("body", KEEP_SUMMARY),
+            note("seat", KEEP_SEAT),
+        ];
+        let (lines, cut) = fit_notes(&notes, 2);
+        let text: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
+        assert_eq!(
+            (text, cut),
+            (vec!["body".to_string(), "seat".to_string()], 1)
+        );
+        assert_eq!(fit_notes(&notes, 5).1, 0);
     }
 }

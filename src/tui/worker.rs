@@ -104,7 +104,7 @@ pub fn perform(req: &RunRequest) -> Outcome {
     match run::execute(&preset) {
         Ok(result) => {
             let run_time = start.elapsed();
-            let (modes, spectra) = spectra::analyse(&result);
+            let (modes, spectra) = spectra::analyse(&result, preset.linearisation_speed_mps);
             Outcome::Done(Arc::new(Finished {
                 preset,
                 set: req.set.clone(),

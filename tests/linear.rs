@@ -317,7 +317,7 @@ fn predicted_psd_matches_simulated_on_iso_road() {
     let r = IsoRoughness::class(IsoClass::B);
     for name in ["tyre:tyre", "accel:sprung", "travel:suspension"] {
         let o = FrfOutput::parse(&sim.model, name).unwrap();
-        let c = compare_psd(&sim, &out, &o, &r, 0.05, 5.0, 8192).unwrap();
+        let c = compare_psd(&sim, &out, &o, (&r, 0.05), 5.0, 8192, 0.1).unwrap();
         // octave bands inside the road band (0.22–56.6 Hz at 20 m/s), well below
         // the 250 Hz output Nyquist frequency
         let bands: Vec<_> = c
@@ -470,4 +470,39 @@ fn modes_and_frf_take_only_the_options_they_use() {
         text.contains("class C") && text.contains("at 15 m/s"),
         "{text}"
     );
+}
+
+/// A tabulated damper is linearised with its secant slope at the preset's
+/// `run.linearisation_speed_mps` everywhere a linear model is made: the
+/// predicted PSD of `frf --psd` and the one-at-a-time table's base value,
+/// as `modes` does.
+#[test]
+fn tabulated_dampers_are_linearised_at_the_presets_speed() {
+    use roadrig::analysis::oat::Parameter;
+    let p = preset::load(
+        Path::new("presets/bus-electric-rear.toml"),
+        &Overrides {
+            set: vec!["run.duration_s=20".into(), "run.output_every=2".into()],
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let law = &p.model.dampers[0].law;
+    assert_eq!(law.kind(), "table");
+    let (slow, fast) = (law.linearised(0.1), law.linearised(0.5));
+    assert!((slow - fast).abs() > 0.01 * slow, "{slow} {fast}");
+    let d = Parameter::all(&p.model)
+        .into_iter()
+        .find(|x| matches!(x, Parameter::DamperCoefficient(0)))
+        .unwrap();
+    assert_eq!(d.describe(&p.model, 0.5).2, fast);
+    assert_eq!(d.describe(&p.model, 0.1).2, slow);
+
+    let res = roadrig::run::execute(&p).map_err(|e| e.error).unwrap();
+    let (r, dx) = roadrig::analysis::psd_predict::iso_roughness(&p.road).unwrap();
+    let o = FrfOutput::parse(&res.sim.model, "accel:sprung").unwrap();
+    let at = |v: f64| compare_psd(&res.sim, &res.output, &o, (&r, dx), 2.0, 2048, v).unwrap();
+    let (a, b) = (at(0.1), at(0.5));
+    assert_eq!(a.simulated, b.simulated);
+    assert_ne!(a.predicted, b.predicted);
 }

@@ -66,8 +66,10 @@ impl Parameter {
         v
     }
 
-    /// Name like `mass sprung`, `stiffness spring suspension`, unit, and the base value.
-    pub fn describe(&self, m: &Model) -> (String, &'static str, f64) {
+    /// Name like `mass sprung`, `stiffness spring suspension`, unit, and the
+    /// base value (a damper's as it is linearised: tabulated ones at
+    /// ±`table_speed_mps`).
+    pub fn describe(&self, m: &Model, table_speed_mps: f64) -> (String, &'static str, f64) {
         match *self {
             Parameter::Mass(i) => (
                 format!("mass {}", m.bodies[i].name),
@@ -95,7 +97,7 @@ impl Parameter {
             Parameter::DamperCoefficient(i) => (
                 format!("damping damper {}", m.dampers[i].name),
                 "N s/m",
-                m.dampers[i].law.linearised(0.1),
+                m.dampers[i].law.linearised(table_speed_mps),
             ),
             Parameter::TyreStiffness(i) => (
                 format!("stiffness tyre {}", m.tyres[i].name),
@@ -297,7 +299,7 @@ pub fn oat_table(model: &Model, s: &OatSettings) -> anyhow::Result<OatTable> {
     let base = evaluate(model, s, &output_name, &grids)?;
     let mut rows = Vec::new();
     for p in Parameter::all(model) {
-        let (name, unit, value) = p.describe(model);
+        let (name, unit, value) = p.describe(model, s.options.damper_speed_mps);
         if value == 0.0 {
             continue;
         }

@@ -126,17 +126,19 @@ pub struct PsdComparison {
 /// Welch PSD of `output` in a finished run (after `skip_s` seconds of
 /// transient) next to the linear prediction for the ISO road `r`
 /// (`spacing_m` = the road's sample spacing), linearised at the run's
-/// equilibrium with the mean damper coefficients. Octave bands with edges
-/// 2^k Hz entirely inside the road band and below a quarter of the output
-/// sampling rate are compared.
+/// equilibrium with the mean damper coefficients (tabulated dampers: the
+/// mean secant slope at ±`table_speed_mps`, the preset's
+/// `run.linearisation_speed_mps`). Octave bands with edges 2^k Hz entirely
+/// inside the road band and below a quarter of the output sampling rate are
+/// compared.
 pub fn compare_psd(
     sim: &Simulation,
     run: &RunOutput,
     output: &FrfOutput,
-    r: &IsoRoughness,
-    spacing_m: f64,
+    (r, spacing_m): (&IsoRoughness, f64),
     skip_s: f64,
     segment_len: usize,
+    table_speed_mps: f64,
 ) -> anyhow::Result<PsdComparison> {
     if run.len() < 4 {
         bail!("the run has too few samples for a PSD");
@@ -153,7 +155,7 @@ pub fn compare_psd(
         );
     }
     let w = welch(y, fs, segment_len, 0.5);
-    let lin = linearise(&sim.model, &sim.equilibrium, 0.1);
+    let lin = linearise(&sim.model, &sim.equilibrium, table_speed_mps);
     let frf = FrfModel {
         model: &sim.model,
         lin: &lin,

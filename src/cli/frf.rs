@@ -217,7 +217,15 @@ pub fn run(args: FrfArgs) -> anyhow::Result<()> {
             .next_power_of_two()
             .min(res.output.len() / 4)
             .max(16);
-        let c = compare_psd(&res.sim, &res.output, &out, &r, dx, skip, seg)?;
+        let c = compare_psd(
+            &res.sim,
+            &res.output,
+            &out,
+            (&r, dx),
+            skip,
+            seg,
+            preset.linearisation_speed_mps,
+        )?;
         return match &args.json {
             Some(target) => write_target(
                 target,

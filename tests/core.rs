@@ -378,6 +378,32 @@ fn a_duration_between_steps_is_reported_as_simulated() {
     assert_eq!(pr.settings.simulated_s(), 3.0);
 }
 
+/// A right track on a vehicle without right tyres does nothing: said.
+#[test]
+fn a_right_track_a_vehicle_never_rolls_on_is_said() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let said = |preset: &str, road: Option<&str>| -> bool {
+        load(&root.join(preset), &[], road)
+            .warnings
+            .iter()
+            .any(|w| {
+                w.message
+                    .contains("no tyre of this vehicle is on the right track")
+            })
+    };
+    assert!(said(
+        "presets/car-quarter.toml",
+        Some("iso:class=C,right=coherent")
+    ));
+    assert!(!said("presets/car-quarter.toml", Some("iso:class=C")));
+    // The full truck's right wheels roll on its shifted right track.
+    assert!(!said("presets/truck-full.toml", None));
+    assert!(!said(
+        "presets/truck-full.toml",
+        Some("iso:class=C,right=coherent")
+    ));
+}
+
 #[test]
 fn wheel_hop_on_a_large_step_and_the_tyre_never_pulls() {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-quarter-2dof.toml");

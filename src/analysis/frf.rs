@@ -19,7 +19,7 @@
 //! - `accel:BODY` — heave acceleration of BODY, (m/s²)/m; `accel:BODY.pitch`,
 //!   `accel:BODY.roll` — (rad/s²)/m; `accel:BODY.heave` as `accel:BODY`;
 //! - `seat:BODY@X,Y` — vertical acceleration of the point (X, Y) m (vehicle
-//!   frame) on the rigid BODY, (m/s²)/m;
+//!   frame; `seat:BODY@X` is on the centre line, Y = 0) on the rigid BODY, (m/s²)/m;
 //! - `travel:SPRING` — change of extension of SPRING (suspension travel,
 //!   positive = extension), m/m;
 //! - `pavement:BODY` — displacement of a pavement body, m/m;

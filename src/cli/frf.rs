@@ -26,7 +26,7 @@ use crate::cli::run::PresetArgs;
 pub struct FrfArgs {
     #[command(flatten)]
     pub preset: PresetArgs,
-    /// Output: tyre:NAME, accel:BODY, accel:BODY.pitch, seat:BODY@X,Y,
+    /// Output: tyre:NAME, accel:BODY, accel:BODY.pitch, seat:BODY@X[,Y] (Y = 0 if left out),
     /// travel:SPRING, pavement:BODY, disp:DOF (required unless --oat, which
     /// defaults to the first tyre's force).
     #[arg(long, value_name = "OUTPUT")]

@@ -220,7 +220,15 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         preset.settings.outputs = crate::solve::Outputs::Summary;
     }
     // Series too long for memory are refused before a recording is opened.
-    crate::solve::check_memory(&preset.model, &preset.settings)?;
+    crate::solve::check_memory(&preset.model, &preset.settings).map_err(|e| {
+        if args.decimate > 1 {
+            anyhow::anyhow!(
+                "{e}\n  (--decimate thins what the recording is sent, not the series the run keeps: run.output_every thins both)"
+            )
+        } else {
+            e.into()
+        }
+    })?;
     let mut recorder = crate::cli::record::open(rrd_target.as_deref(), &args.stream, &preset)?;
     if let Some(rec) = recorder.as_mut() {
         rec.set_options(args.scene_fps, args.decimate, !args.rrd_f64);

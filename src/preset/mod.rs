@@ -661,6 +661,23 @@ fn read_preset(
         },
         None => None,
     };
+    // A right track the vehicle never rolls on (a quarter car) is a
+    // setting that does nothing: said, not refused.
+    if let Some(RoadSpec::TwoTrack { right, .. }) = &road
+        && !right.describe().is_empty()
+        && !model
+            .tyres
+            .iter()
+            .any(|t| t.side == crate::road::Side::Right)
+    {
+        d.warning(
+            None,
+            format!(
+                "road: {}: no tyre of this vehicle is on the right track, so it has no effect",
+                right.describe()
+            ),
+        );
+    }
     Some(Preset {
         path: path.to_path_buf(),
         name,

@@ -214,7 +214,7 @@ mod tests {
         assert_eq!(samples, 500_001);
         // 20 GB in a 7 GB budget: one sample in three of those kept now.
         assert_eq!(every, Some(6));
-        assert!(20e9 * 2.0 / 6.0 <= 0.7 * 10e9);
+        assert!(20e9 * 2.0 / every.unwrap() as f64 <= 0.7 * 10e9);
         let text = memory_verdict(20e9, 10e9, 0.0, &set)
             .unwrap_err()
             .to_string();

@@ -483,7 +483,7 @@ fn draw_plot(frame: &mut Frame, area: Rect, plot: Plot) {
             .graph_type(GraphType::Line)
             .style(color(i))
             .data(&c.points);
-        if legend == Legend::InGraph {
+        if matches!(legend, Legend::InGraph) {
             // Ratatui draws its legend box over the curves without clearing
             // it: names padded to the widest fill the box, so no curve shows
             // through beside a short one (`│cabin⣴│`).
@@ -492,11 +492,11 @@ fn draw_plot(frame: &mut Frame, area: Rect, plot: Plot) {
         datasets.push(dataset);
     }
     let mut block = Block::bordered().title(chart_title(&plot, area.width));
-    if legend == Legend::InBorder {
+    if let Legend::InBorder(names) = &legend {
         let mut spans = Vec::new();
-        for (i, c) in current.iter().enumerate() {
+        for (i, name) in names.iter().enumerate() {
             spans.push(Span::raw(" "));
-            spans.push(Span::styled(c.name.clone(), color(i)));
+            spans.push(Span::styled(name.clone(), color(i)));
         }
         spans.push(Span::raw(" "));
         block = block.title_bottom(Line::from(spans));
@@ -516,17 +516,19 @@ fn draw_plot(frame: &mut Frame, area: Rect, plot: Plot) {
                 .labels(y_labels)
                 .style(Style::new().dark_gray()),
         )
-        .legend_position((legend == Legend::InGraph).then_some(LegendPosition::TopRight))
+        .legend_position(matches!(legend, Legend::InGraph).then_some(LegendPosition::TopRight))
         // Whether it is shown is decided in `Legend::for_chart`.
         .hidden_legend_constraints((Constraint::Ratio(1, 1), Constraint::Ratio(1, 1)));
     frame.render_widget(chart, area);
 }
 
 /// Where a chart names its curves.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 enum Legend {
-    /// In the bottom border, one colored name after the other: covers no data.
-    InBorder,
+    /// In the bottom border, one colored name after the other (the names,
+    /// or where they do not fit their initials: `fl fr rl rr`): covers no
+    /// data.
+    InBorder(Vec<String>),
     /// Ratatui's box in the top right corner of the graph.
     InGraph,
     /// Neither fits: a box would hide too much of a small chart.
@@ -539,9 +541,17 @@ impl Legend {
             return Legend::Hidden;
         }
         // ` a b c `, and the border keeps its corners and a dash on each side.
-        let in_border: usize = curves.iter().map(|c| width_of(&c.name) + 1).sum::<usize>() + 1;
-        if in_border + 4 <= area.width as usize {
-            return Legend::InBorder;
+        let fits_border = |names: &[String]| {
+            names.iter().map(|n| width_of(n) + 1).sum::<usize>() + 1 + 4 <= area.width as usize
+        };
+        let names: Vec<String> = curves.iter().map(|c| c.name.clone()).collect();
+        if fits_border(&names) {
+            return Legend::InBorder(names);
+        }
+        let short: Vec<String> = curves.iter().map(|c| initials(&c.name)).collect();
+        let distinct = short.iter().collect::<std::collections::HashSet<_>>().len() == short.len();
+        if distinct && fits_border(&short) {
+            return Legend::InBorder(short);
         }
         // The graph: inside the border, right of the y labels and axis,
         // above the x axis and its labels.
@@ -556,6 +566,19 @@ impl Legend {
             Legend::Hidden
         }
     }
+}
+
+/// The first letters of a name's parts: `front_left` → `fl`,
+/// `rear_right_wheel` → `rrw`; a name of one part stays whole.
+fn initials(name: &str) -> String {
+    let parts: Vec<&str> = name
+        .split(['_', ' ', '-', '.'])
+        .filter(|p| !p.is_empty())
+        .collect();
+    if parts.len() < 2 {
+        return name.to_string();
+    }
+    parts.iter().filter_map(|p| p.chars().next()).collect()
 }
 
 fn legend_name_width(curves: &[&Curve]) -> usize {
@@ -1804,6 +1827,40 @@ mod tests {
         let screen = super::super::buffer_text(terminal.backend().buffer());
         assert!(screen.contains("│a     │"), "{screen}");
         assert!(screen.contains("│abcdef│"), "{screen}");
+    }
+
+    /// Names too long for the border go there as initials, when those
+    /// still tell the curves apart.
+    #[test]
+    fn a_legend_too_long_for_the_border_takes_initials() {
+        let curve = |n: &str| Curve {
+            name: n.to_string(),
+            points: vec![(0.0, 0.0), (1.0, 1.0)],
+            previous: false,
+        };
+        let tyres: Vec<Curve> = ["front_left", "front_right", "rear_left", "rear_right"]
+            .into_iter()
+            .map(curve)
+            .collect();
+        let refs: Vec<&Curve> = tyres.iter().collect();
+        let labels = ["0".to_string(), "80.7".to_string()];
+        assert_eq!(
+            Legend::for_chart(&refs, Rect::new(0, 0, 60, 10), &labels),
+            Legend::InBorder(tyres.iter().map(|c| c.name.clone()).collect())
+        );
+        assert_eq!(
+            Legend::for_chart(&refs, Rect::new(0, 0, 34, 10), &labels),
+            Legend::InBorder(vec!["fl".into(), "fr".into(), "rl".into(), "rr".into()])
+        );
+        // Initials that two curves share say nothing: no border legend.
+        let alike: Vec<Curve> = ["front_left", "far_left"].into_iter().map(curve).collect();
+        let refs: Vec<&Curve> = alike.iter().collect();
+        assert!(!matches!(
+            Legend::for_chart(&refs, Rect::new(0, 0, 20, 10), &labels),
+            Legend::InBorder(_)
+        ));
+        assert_eq!(initials("body"), "body");
+        assert_eq!(initials("rear_right_wheel"), "rrw");
     }
 
     #[test]

@@ -1181,6 +1181,114 @@ tolerance = 1e-6
     assert_eq!(o.responses_at_optimum[0], Some(o.value));
 }
 
+/// With a design and no `start`, the direct optimiser starts from the
+/// design's best point: a search from the centre would settle in the
+/// centre's local minimum, worse than a corner the table shows.
+#[test]
+fn the_direct_optimiser_starts_from_the_designs_best_point() {
+    let dir = Dir::new();
+    let text = r#"
+preset = "base.toml"
+[design]
+kind = "full-factorial"
+levels = 3
+[[factors]]
+name = "c_s"
+key = "vehicle.dampers.suspension.coefficient_nspm"
+low = 1000.0
+high = 3000.0
+[[factors]]
+name = "k_s"
+key = "vehicle.springs.suspension.stiffness_npm"
+low = 16000.0
+high = 22000.0
+[[responses]]
+name = "rms_tyre"
+path = "tyres.0.rms_dynamic_n"
+[optimize]
+objective = "rms_tyre"
+max_evaluations = 60
+"#;
+    let study = load(&dir, text);
+    // Two wells: 10 at the centre, 5 at the corner (1000, 16000).
+    let eval = |_: &Path, o: &Overrides, _: Option<u64>| -> anyhow::Result<serde_json::Value> {
+        let c = value_of(o, "vehicle.dampers.suspension.coefficient_nspm").unwrap();
+        let k = value_of(o, "vehicle.springs.suspension.stiffness_npm").unwrap();
+        let well = |depth: f64, c0: f64, k0: f64| {
+            depth + ((c - c0) / 100.0).powi(2) + ((k - k0) / 300.0).powi(2)
+        };
+        Ok(run_json(
+            1.0,
+            well(10.0, 2000.0, 19000.0).min(well(5.0, 1000.0, 16000.0)),
+            1.0,
+        ))
+    };
+    let r = runner::run_study(&study, &eval, RunOptions::default()).unwrap();
+    let o = r.optimize.as_ref().unwrap();
+    let best = r
+        .points
+        .iter()
+        .min_by(|a, b| a.mean[0].unwrap().total_cmp(&b.mean[0].unwrap()))
+        .unwrap();
+    assert_eq!(best.mean[0], Some(5.0));
+    assert_eq!(o.start_point, Some(best.index));
+    assert_eq!(o.start, best.factors);
+    assert!(o.value <= 5.0, "{:?} -> {}", o.optimum, o.value);
+    let text = roadrig::cli::study::render_report(&r);
+    assert!(
+        text.contains(&format!("from the design's best point #{}", best.index)),
+        "{text}"
+    );
+}
+
+/// A fitted model's optimum can be beaten by a design point's own
+/// simulation (a linear model of a V-shaped response): the report says so.
+#[test]
+fn a_design_point_better_than_the_desirability_optimum_is_named() {
+    let dir = Dir::new();
+    let text = r#"
+preset = "base.toml"
+[design]
+kind = "latin-hypercube"
+points = 10
+seed = 3
+[desirability]
+verify = true
+[[factors]]
+name = "c_s"
+key = "vehicle.dampers.suspension.coefficient_nspm"
+low = 1000.0
+high = 3000.0
+[[responses]]
+name = "rms_tyre"
+path = "tyres.0.rms_dynamic_n"
+goal = "minimize"
+"#;
+    let study = load(&dir, text);
+    let d = runner::study_design(&study).unwrap().unwrap();
+    // The V's bottom at the fifth point: no line through the points finds it.
+    let bottom = d.points[4][0];
+    let eval =
+        move |_: &Path, o: &Overrides, _: Option<u64>| -> anyhow::Result<serde_json::Value> {
+            let c = value_of(o, "vehicle.dampers.suspension.coefficient_nspm").unwrap();
+            Ok(run_json(1.0, 1.0 + (c - bottom).abs(), 1.0))
+        };
+    let r = runner::run_study(&study, &eval, RunOptions::default()).unwrap();
+    let opt = r.desirability.as_ref().unwrap();
+    assert!(opt.simulated_composite.unwrap() < 1.0);
+    let note = r
+        .notes
+        .iter()
+        .find(|n| n.contains("design point #4"))
+        .unwrap_or_else(|| panic!("{:?}", r.notes));
+    assert!(
+        note.contains(
+            "has composite desirability 1.0000 from its simulation, above the optimum's simulated"
+        ),
+        "{note}"
+    );
+}
+
 #[test]
 fn one_at_a_time_reads_base_values_from_the_preset() {
     let dir = Dir::new();

@@ -787,11 +787,15 @@ pub fn render_report(r: &StudyReport) -> String {
             .collect();
         let _ = writeln!(
             s,
-            "optimum: {} -> {} = {} ({} evaluations{}, {})",
+            "optimum: {} -> {} = {} ({} evaluations{}{}, {})",
             opt.join(", "),
             o.objective,
             fmt_num(o.value),
             o.evaluations,
+            match o.start_point {
+                Some(i) => format!(" from the design's best point #{i}"),
+                None => String::new(),
+            },
             match o.reused {
                 0 => String::new(),
                 n => format!("; {n} repeated trial point(s) reused"),

@@ -168,6 +168,10 @@ pub struct DirectOutcome {
     /// Trial points met again (on a bound, say), answered without a run.
     #[serde(default)]
     pub reused: usize,
+    /// The design point the search started from (the design's best, when
+    /// the study gives no `start`), by index in the design.
+    #[serde(default)]
+    pub start_point: Option<usize>,
     /// Every evaluation: variables and objective.
     pub path: Vec<Evaluation>,
 }
@@ -375,19 +379,28 @@ fn pool(options: RunOptions) -> anyhow::Result<rayon::ThreadPool> {
     })
 }
 
-/// `k_s = 16000, c_s = 1000`.
+/// `k_s = 16000, c_s = 1000` (numbers to 6 significant digits: a Latin
+/// hypercube's `21886.566095976334` reads `21886.6`).
 pub fn describe_point(study: &Study, values: &[f64]) -> String {
+    let short = |v: f64| {
+        if v == 0.0 || !v.is_finite() {
+            return v.to_string();
+        }
+        // Powers of ten held exactly: divide by 10^k, not multiply by 10^-k.
+        let e = 5 - v.abs().log10().floor() as i32;
+        let p = 10f64.powi(e.abs());
+        let r = if e >= 0 {
+            (v * p).round() / p
+        } else {
+            (v / p).round() * p
+        };
+        r.to_string()
+    };
     study
         .factors
         .iter()
         .zip(values)
-        .map(|(f, v)| {
-            format!(
-                "{} = {}",
-                f.name,
-                f.shown(*v).unwrap_or_else(|| v.to_string())
-            )
-        })
+        .map(|(f, v)| format!("{} = {}", f.name, f.shown(*v).unwrap_or_else(|| short(*v))))
         .collect::<Vec<_>>()
         .join(", ")
 }
@@ -834,7 +847,7 @@ pub fn finish(
     };
     let optimize = match &study.optimize {
         Some(_) if !interrupted => {
-            Some(direct_optimum(study, eval, &pool).map_err(anyhow::Error::msg)?)
+            Some(direct_optimum(study, &points, eval, &pool).map_err(anyhow::Error::msg)?)
         }
         _ => None,
     };
@@ -1069,6 +1082,34 @@ fn desirability_optimum(
         }
     }
     let _ = design;
+    // The model's optimum can miss what the design itself found: say when a
+    // design point's own (simulated) responses are more desirable.
+    let reached = simulated_composite.unwrap_or(predicted_composite);
+    let best_point = points
+        .iter()
+        .filter_map(|p| {
+            let ds: Option<Vec<f64>> = models
+                .iter()
+                .zip(&functions)
+                .map(|((k, _), f)| p.mean[*k].map(|y| f.value(y)))
+                .collect();
+            Some((p, composite(&ds?, &importances)))
+        })
+        .max_by(|a, b| a.1.total_cmp(&b.1));
+    if let Some((p, d)) = best_point
+        && d > reached + 1e-9
+    {
+        notes.push(format!(
+            "desirability optimiser: design point #{} ({}) has composite desirability {d:.4} from its simulation, above the optimum's {} {reached:.4}: the fitted models miss it there; prefer that point, or fit a model with more terms",
+            p.index,
+            describe_point(study, &p.factors),
+            if simulated_composite.is_some() {
+                "simulated"
+            } else {
+                "predicted"
+            },
+        ));
+    }
     let free_factors = (0..k)
         .filter(|&i| {
             !models
@@ -1094,8 +1135,34 @@ fn desirability_optimum(
     })
 }
 
+/// The design point with the best objective, and its values of the
+/// optimiser's variables, when the design varies just those (its points are
+/// then points of the optimiser's space).
+fn best_design_point(
+    study: &Study,
+    spec: &super::file::DirectSpec,
+    points: &[PointResult],
+    sign: f64,
+) -> Option<(usize, Vec<f64>)> {
+    let all_are_variables = (0..study.factors.len()).all(|i| spec.variables.contains(&i));
+    if !all_are_variables {
+        return None;
+    }
+    points
+        .iter()
+        .filter_map(|p| Some((p, sign * p.mean[spec.objective]?)))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(p, _)| {
+            (
+                p.index,
+                spec.variables.iter().map(|&i| p.factors[i]).collect(),
+            )
+        })
+}
+
 fn direct_optimum(
     study: &Study,
+    points: &[PointResult],
     eval: &Evaluate,
     pool: &rayon::ThreadPool,
 ) -> Result<DirectOutcome, String> {
@@ -1109,14 +1176,24 @@ fn direct_optimum(
                 .ok_or_else(|| format!("factor `{}` has no bounds", study.factors[i].name))
         })
         .collect::<Result<_, _>>()?;
-    let start: Vec<f64> = spec
-        .start
-        .clone()
-        .unwrap_or_else(|| bounds.iter().map(|(lo, hi)| 0.5 * (lo + hi)).collect());
     let sign = if spec.goal == GoalKind::Maximize {
         -1.0
     } else {
         1.0
+    };
+    // The search keeps its best point: started from the design's best, it
+    // cannot end worse than a point the study's own table shows.
+    let from_design = match spec.start {
+        Some(_) => None,
+        None => best_design_point(study, spec, points, sign),
+    };
+    let (start, start_point) = match (&spec.start, from_design) {
+        (Some(s), _) => (s.clone(), None),
+        (None, Some((i, x))) => (x, Some(i)),
+        (None, None) => (
+            bounds.iter().map(|(lo, hi)| 0.5 * (lo + hi)).collect(),
+            None,
+        ),
     };
     let mut seen: Vec<(Vec<f64>, Vec<f64>)> = Vec::new();
     // A response path the runs lack: no further simulations.
@@ -1179,6 +1256,7 @@ fn direct_optimum(
         iterations: m.iterations,
         converged: m.converged,
         reused: m.reused,
+        start_point,
         path,
     })
 }

@@ -1289,6 +1289,68 @@ goal = "minimize"
     );
 }
 
+/// A derived response that fails at a point (a division by zero) fails
+/// alone: the point's other responses are kept and analysed.
+#[test]
+fn a_failing_derived_response_keeps_the_others() {
+    let dir = Dir::new();
+    let text = r#"
+preset = "base.toml"
+[design]
+kind = "full-factorial"
+[analysis]
+stepwise = false
+[[factors]]
+name = "c_s"
+key = "vehicle.dampers.suspension.coefficient_nspm"
+low = 1000.0
+high = 3000.0
+[[responses]]
+name = "a"
+path = "tyres.0.rms_dynamic_n"
+[[responses]]
+name = "b"
+expr = "1 / (a - 1)"
+[[responses]]
+name = "c"
+expr = "2 * b"
+"#;
+    let study = load(&dir, text);
+    // a = 1 at the low level: b divides by zero there.
+    let eval = |_: &Path, o: &Overrides, _: Option<u64>| -> anyhow::Result<serde_json::Value> {
+        let c = value_of(o, "vehicle.dampers.suspension.coefficient_nspm").unwrap();
+        Ok(run_json(1.0, c / 1000.0, 1.0))
+    };
+    let r = runner::run_study(&study, &eval, RunOptions::default()).unwrap();
+    assert!(r.failed_points.is_empty());
+    let low = r.points.iter().find(|p| p.factors[0] == 1000.0).unwrap();
+    let high = r.points.iter().find(|p| p.factors[0] == 3000.0).unwrap();
+    assert_eq!(low.mean, vec![Some(1.0), None, None]);
+    assert_eq!(high.mean, vec![Some(3.0), Some(0.5), Some(1.0)]);
+    assert!(low.error.is_none());
+    assert_eq!(low.response_errors.len(), 2, "{:?}", low.response_errors);
+    assert!(low.response_errors[0].contains("response `b`: division by zero"));
+    assert!(low.response_errors[1].contains("response `c`: it uses `b`, which failed"));
+    // `a` is analysed on both points.
+    let a = r.analyses[0].analysis.as_ref().unwrap();
+    assert!((a.pareto[0].effect - 2.0).abs() < 1e-12, "{:?}", a.pareto);
+    assert!(
+        r.notes
+            .iter()
+            .any(|n| n.contains("its other responses are kept")),
+        "{:?}",
+        r.notes
+    );
+    let csv = roadrig::cli::study::points_csv(
+        &r.factors,
+        &["a".into(), "b".into(), "c".into()],
+        1,
+        &r.points,
+    );
+    assert!(csv.contains(",1,,,"), "{csv}");
+    assert!(csv.contains("division by zero"), "{csv}");
+}
+
 #[test]
 fn one_at_a_time_reads_base_values_from_the_preset() {
     let dir = Dir::new();

@@ -329,7 +329,7 @@ pub fn points_csv(
                 );
             }
         }
-        row.push(csv_field(p.error.as_deref().unwrap_or("")));
+        row.push(csv_field(p.problem().as_deref().unwrap_or("")));
         out.push_str(&row.join(","));
         out.push('\n');
     }
@@ -510,7 +510,7 @@ pub fn render_report(r: &StudyReport) -> String {
                         row.push(fmt_opt(p.std_dev[k]));
                     }
                 }
-                row.push(p.error.as_deref().map(one_line).unwrap_or_default());
+                row.push(p.problem().as_deref().map(one_line).unwrap_or_default());
                 row
             })
             .collect();

@@ -36,9 +36,14 @@ pub struct RunOptions {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunRecord {
     pub seed: Option<u64>,
-    /// One value per response (None if the run failed).
+    /// One value per response (None if the run failed, or the response).
     pub values: Vec<Option<f64>>,
+    /// Why the run failed (no responses at all).
     pub error: Option<String>,
+    /// Why single responses failed in a run that worked (a derived
+    /// response that is not finite, say): the others are kept.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub response_errors: Vec<String>,
 }
 
 /// Result of one design point over all seeds.
@@ -56,6 +61,10 @@ pub struct PointResult {
     pub std_dev: Vec<Option<f64>>,
     /// Why the point failed, with its factor values.
     pub error: Option<String>,
+    /// Why single responses failed at a point that ran (their mean is None;
+    /// the other responses are kept).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub response_errors: Vec<String>,
 }
 
 /// Factor as reported.
@@ -442,25 +451,21 @@ pub fn run_points(
             .map(|(t, &(i, s))| {
                 let seed = study.seeds[s];
                 if stop.load(Ordering::Relaxed) {
-                    return RunRecord {
-                        seed,
-                        values: vec![None; study.responses.len()],
-                        error: Some("not run".into()),
-                    };
+                    return RunRecord::failed(seed, study, "not run".into());
                 }
                 // Ctrl-C (`roadrig study`): the runs not begun are not begun.
                 if interrupt::requested() {
-                    return RunRecord {
-                        seed,
-                        values: vec![None; study.responses.len()],
-                        error: Some(INTERRUPTED.into()),
-                    };
+                    return RunRecord::failed(seed, study, INTERRUPTED.into());
                 }
                 let overrides = factor_overrides(study, &design.points[i], None);
                 let r = match evaluate_responses(study, eval, &overrides, seed) {
                     Ok(values) => RunRecord {
                         seed,
-                        values: values.into_iter().map(Some).collect(),
+                        response_errors: values
+                            .iter()
+                            .filter_map(|v| v.as_ref().err().cloned())
+                            .collect(),
+                        values: values.into_iter().map(Result::ok).collect(),
                         error: None,
                     },
                     Err(e) => {
@@ -472,11 +477,7 @@ pub fn run_points(
                                 *first = Some((t, i, e.clone()));
                             }
                         }
-                        RunRecord {
-                            seed,
-                            values: vec![None; study.responses.len()],
-                            error: Some(e.message),
-                        }
+                        RunRecord::failed(seed, study, e.message)
                     }
                 };
                 bar.inc(1);
@@ -494,6 +495,29 @@ pub fn run_points(
         out.push(point_result(study, design, i, runs));
     }
     Ok(out)
+}
+
+impl PointResult {
+    /// Why the point, or some of its responses, failed: the error column
+    /// of the tables.
+    pub fn problem(&self) -> Option<String> {
+        match (&self.error, self.response_errors.is_empty()) {
+            (Some(e), _) => Some(e.clone()),
+            (None, false) => Some(self.response_errors.join("; ")),
+            (None, true) => None,
+        }
+    }
+}
+
+impl RunRecord {
+    fn failed(seed: Option<u64>, study: &Study, why: String) -> Self {
+        RunRecord {
+            seed,
+            values: vec![None; study.responses.len()],
+            error: Some(why),
+            response_errors: Vec::new(),
+        }
+    }
 }
 
 fn point_result(study: &Study, design: &Design, index: usize, runs: Vec<RunRecord>) -> PointResult {
@@ -521,13 +545,23 @@ fn point_result(study: &Study, design: &Design, index: usize, runs: Vec<RunRecor
         let mut mean = Vec::with_capacity(nr);
         let mut sd = Vec::with_capacity(nr);
         for k in 0..nr {
-            let v: Vec<f64> = runs.iter().filter_map(|r| r.values[k]).collect();
-            let (m, s) = mean_sd(&v);
+            // A response some seed could not give has no mean.
+            let v: Option<Vec<f64>> = runs.iter().map(|r| r.values[k]).collect();
+            let (m, s) = v.map_or((None, None), |v| mean_sd(&v));
             mean.push(m);
             sd.push(s);
         }
         (mean, sd)
     };
+    let response_errors = runs
+        .iter()
+        .flat_map(|r| {
+            r.response_errors.iter().map(move |e| match r.seed {
+                Some(s) => format!("seed {s}: {e}"),
+                None => e.clone(),
+            })
+        })
+        .collect();
     PointResult {
         index,
         label: design.labels.get(index).cloned(),
@@ -536,6 +570,7 @@ fn point_result(study: &Study, design: &Design, index: usize, runs: Vec<RunRecor
         mean,
         std_dev,
         error,
+        response_errors,
     }
 }
 
@@ -641,12 +676,15 @@ fn call(
 /// Evaluates every response for one set of overrides and one seed: one
 /// simulation, whose JSON holds the whole run and each distinct response
 /// window (`windows`, through [`WINDOWS_KEY`]), then the expressions.
+/// The responses of one run: an error if the run gave none (it failed, or
+/// its JSON lacks a path), else each response's value or why it failed
+/// (a derived response that is not finite).
 pub fn evaluate_responses(
     study: &Study,
     eval: &Evaluate,
     overrides: &[(String, toml_edit::Value)],
     seed: Option<u64>,
-) -> Result<Vec<f64>, RunError> {
+) -> Result<Vec<Result<f64, String>>, RunError> {
     let n = study.responses.len();
     let mut values: Vec<Option<f64>> = vec![None; n];
     // Distinct windows in order of first appearance.
@@ -711,30 +749,58 @@ pub fn evaluate_responses(
             bad_path: e.missing.then_some(k),
         })?);
     }
+    let mut failed: Vec<Option<String>> = vec![None; n];
     for &k in &study.eval_order {
         if let ResponseSource::Expr(e) = &study.responses[k].source {
-            let lookup = |name: &str| study.response_index(name).and_then(|j| values[j]);
-            let v = e
-                .eval(&lookup)
-                .map_err(|err| format!("response `{}`: {err}", study.responses[k].name))?;
-            if !v.is_finite() {
-                return Err(format!(
-                    "response `{}` = {e} is not finite ({v})",
-                    study.responses[k].name
-                )
-                .into());
+            let name = &study.responses[k].name;
+            // A response it uses that failed fails it too, saying which.
+            let broken = e
+                .names()
+                .into_iter()
+                .find_map(|used| study.response_index(&used).filter(|&j| failed[j].is_some()));
+            let v = match broken {
+                Some(j) => Err(format!(
+                    "response `{name}`: it uses `{}`, which failed",
+                    study.responses[j].name
+                )),
+                None => {
+                    let lookup = |used: &str| study.response_index(used).and_then(|j| values[j]);
+                    e.eval(&lookup)
+                        .map_err(|err| format!("response `{name}`: {err}"))
+                        .and_then(|v| {
+                            v.is_finite().then_some(v).ok_or_else(|| {
+                                format!("response `{name}` = {e} is not finite ({v})")
+                            })
+                        })
+                }
+            };
+            match v {
+                Ok(v) => values[k] = Some(v),
+                Err(why) => failed[k] = Some(why),
             }
-            values[k] = Some(v);
         }
     }
+    Ok(values
+        .into_iter()
+        .zip(failed)
+        .enumerate()
+        .map(|(k, (v, why))| match (v, why) {
+            (Some(v), _) => Ok(v),
+            (None, Some(why)) => Err(why),
+            (None, None) => Err(format!(
+                "response `{}` was not computed",
+                study.responses[k].name
+            )),
+        })
+        .collect())
+}
+
+/// Every response of a run, or the first that failed as the run's error
+/// (what the optimisers, which need them all, take).
+fn all_responses(values: Vec<Result<f64, String>>) -> Result<Vec<f64>, RunError> {
     values
         .into_iter()
-        .enumerate()
-        .map(|(k, v)| {
-            v.ok_or_else(|| {
-                format!("response `{}` was not computed", study.responses[k].name).into()
-            })
-        })
+        .map(|v| v.map_err(RunError::from))
         .collect()
 }
 
@@ -749,7 +815,7 @@ fn evaluate_mean(
         study
             .seeds
             .par_iter()
-            .map(|&s| evaluate_responses(study, eval, overrides, s))
+            .map(|&s| evaluate_responses(study, eval, overrides, s).and_then(all_responses))
             .collect()
     });
     let mut sums = vec![0.0; study.responses.len()];
@@ -788,6 +854,14 @@ pub fn finish(
             failed_points.len(),
             points.len(),
             failed_points
+        ));
+    }
+    for p in points.iter().filter(|p| !p.response_errors.is_empty()) {
+        notes.push(format!(
+            "point {} ({}): {}; its other responses are kept",
+            p.index,
+            describe_point(study, &p.factors),
+            p.response_errors.join("; ")
         ));
     }
     let mut analyses = Vec::new();

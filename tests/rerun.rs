@@ -1233,16 +1233,23 @@ fn study_writes_one_recording_per_simulation() {
     let samples = car.settings.steps() / car.settings.every() + 1;
     let rows: usize = d.series_chunks().iter().map(|c| c.num_rows()).sum();
     assert_eq!(rows, 9 * samples);
-    let one = d
-        .names
-        .iter()
-        .find(|n| n.contains("vehicle.springs.suspension.stiffness_npm=16000"))
-        .cloned();
+    // Named by what each run is for: the design point's number and its
+    // factors' values, or the optimum's check; all names differ.
     assert!(
-        one.is_some(),
-        "recordings are named by their factor values: {:?}",
+        d.names
+            .iter()
+            .any(|n| n.contains("[#0 k_s = 16000, c_s = 1000, k_t = 150000]")),
+        "{:?}",
         d.names
     );
+    assert_eq!(
+        d.names.iter().filter(|n| n.contains("[optimum check k_s = ")).count(),
+        1,
+        "{:?}",
+        d.names
+    );
+    let distinct: std::collections::HashSet<&String> = d.names.iter().collect();
+    assert_eq!(distinct.len(), 9, "{:?}", d.names);
 }
 
 #[test]

@@ -915,7 +915,16 @@ pub fn run_cli(args: StudyArgs) -> anyhow::Result<()> {
     let record = |p: &crate::preset::Preset,
                   r: &crate::run::RunResult,
                   set: &[String]|
-     -> anyhow::Result<()> { rec.log_result_as(p, r, &set.join(", ")) };
+     -> anyhow::Result<()> {
+        // Named by what the run is for (`#3 k_s = 16000, …`, `optimum check …`).
+        let purpose = crate::study::runner::run_purpose();
+        let label = if purpose.is_empty() {
+            set.join(", ")
+        } else {
+            purpose
+        };
+        rec.log_result_as(p, r, &label)
+    };
     let eval = |p: &Path, ov: &[(String, toml_edit::Value)], seed: Option<u64>| {
         crate::run::evaluate_with(p, ov, seed, &record)
     };

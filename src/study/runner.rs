@@ -388,28 +388,30 @@ fn pool(options: RunOptions) -> anyhow::Result<rayon::ThreadPool> {
     })
 }
 
+/// `v` to 6 significant digits, for words (`21886.6`, not `21886.566095976334`).
+fn short_number(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return v.to_string();
+    }
+    // Powers of ten held exactly: divide by 10^k, not multiply by 10^-k.
+    let e = 5 - v.abs().log10().floor() as i32;
+    let p = 10f64.powi(e.abs());
+    let r = if e >= 0 {
+        (v * p).round() / p
+    } else {
+        (v / p).round() * p
+    };
+    r.to_string()
+}
+
 /// `k_s = 16000, c_s = 1000` (numbers to 6 significant digits: a Latin
 /// hypercube's `21886.566095976334` reads `21886.6`).
 pub fn describe_point(study: &Study, values: &[f64]) -> String {
-    let short = |v: f64| {
-        if v == 0.0 || !v.is_finite() {
-            return v.to_string();
-        }
-        // Powers of ten held exactly: divide by 10^k, not multiply by 10^-k.
-        let e = 5 - v.abs().log10().floor() as i32;
-        let p = 10f64.powi(e.abs());
-        let r = if e >= 0 {
-            (v * p).round() / p
-        } else {
-            (v / p).round() * p
-        };
-        r.to_string()
-    };
     study
         .factors
         .iter()
         .zip(values)
-        .map(|(f, v)| format!("{} = {}", f.name, f.shown(*v).unwrap_or_else(|| short(*v))))
+        .map(|(f, v)| format!("{} = {}", f.name, f.shown(*v).unwrap_or_else(|| short_number(*v))))
         .collect::<Vec<_>>()
         .join(", ")
 }
@@ -458,7 +460,8 @@ pub fn run_points(
                     return RunRecord::failed(seed, study, INTERRUPTED.into());
                 }
                 let overrides = factor_overrides(study, &design.points[i], None);
-                let r = match evaluate_responses(study, eval, &overrides, seed) {
+                let purpose = format!("#{i} {}", describe_point(study, &design.points[i]));
+                let r = match evaluate_responses(study, eval, &overrides, seed, &purpose) {
                     Ok(values) => RunRecord {
                         seed,
                         response_errors: values
@@ -653,13 +656,35 @@ fn bad_path_error(study: &Study, e: &RunError, run: &str) -> StudyFileError {
     }
 }
 
+thread_local! {
+    /// What the simulation this thread runs is for: [`run_purpose`].
+    static PURPOSE: std::cell::RefCell<String> = const { std::cell::RefCell::new(String::new()) };
+}
+
+/// What the study's simulation in progress on this thread is for, in
+/// words: `#3 k_s = 16000, c_s = 1000`, `optimum check k_s = …`,
+/// `optimiser step 5 c_s = …`, with ` (seed 7)` where the study has seeds.
+/// Empty outside a study's run. A study's recording names its runs so.
+pub fn run_purpose() -> String {
+    PURPOSE.with(|p| p.borrow().clone())
+}
+
 fn call(
     eval: &Evaluate,
     study: &Study,
     overrides: &[(String, toml_edit::Value)],
     seed: Option<u64>,
+    purpose: &str,
 ) -> Result<serde_json::Value, String> {
-    match std::panic::catch_unwind(AssertUnwindSafe(|| eval(&study.preset, overrides, seed))) {
+    let with_seed = match seed {
+        Some(s) => format!("{purpose} (seed {s})"),
+        None => purpose.to_string(),
+    };
+    PURPOSE.with(|p| *p.borrow_mut() = with_seed);
+    let result =
+        std::panic::catch_unwind(AssertUnwindSafe(|| eval(&study.preset, overrides, seed)));
+    PURPOSE.with(|p| p.borrow_mut().clear());
+    match result {
         Ok(Ok(v)) => Ok(v),
         Ok(Err(e)) => Err(format!("{e:#}")),
         Err(payload) => {
@@ -684,6 +709,7 @@ pub fn evaluate_responses(
     eval: &Evaluate,
     overrides: &[(String, toml_edit::Value)],
     seed: Option<u64>,
+    purpose: &str,
 ) -> Result<Vec<Result<f64, String>>, RunError> {
     let n = study.responses.len();
     let mut values: Vec<Option<f64>> = vec![None; n];
@@ -709,7 +735,7 @@ pub fn evaluate_responses(
             toml_edit::Value::Array(toml_edit::Array::from_iter(pairs)),
         ));
     }
-    let json = call(eval, study, &ov, seed)?;
+    let json = call(eval, study, &ov, seed, purpose)?;
     // Each window's numbers over the run's own, once per window (the
     // members that do not depend on the window, `static_equilibrium` say,
     // stay).
@@ -810,12 +836,13 @@ fn evaluate_mean(
     eval: &Evaluate,
     overrides: &[(String, toml_edit::Value)],
     pool: &rayon::ThreadPool,
+    purpose: &str,
 ) -> Result<Vec<f64>, RunError> {
     let runs: Vec<Result<Vec<f64>, RunError>> = pool.install(|| {
         study
             .seeds
             .par_iter()
-            .map(|&s| evaluate_responses(study, eval, overrides, s).and_then(all_responses))
+            .map(|&s| evaluate_responses(study, eval, overrides, s, purpose).and_then(all_responses))
             .collect()
     });
     let mut sums = vec![0.0; study.responses.len()];
@@ -1135,7 +1162,8 @@ fn desirability_optimum(
     let (mut simulated, mut simulated_desirability, mut simulated_composite, mut simulation_error) =
         (None, None, None, None);
     if study.desirability.verify {
-        match evaluate_mean(study, eval, &factor_overrides(study, &natural, None), pool) {
+        let purpose = format!("optimum check {}", describe_point(study, &natural));
+        match evaluate_mean(study, eval, &factor_overrides(study, &natural, None), pool, &purpose) {
             Ok(v) => {
                 let sim: Vec<f64> = models.iter().map(|(k, _)| v[*k]).collect();
                 let ds: Vec<f64> = sim
@@ -1279,7 +1307,16 @@ fn direct_optimum(
         }
         count += 1;
         let ov = factor_overrides(study, x, Some(&spec.variables));
-        let v = evaluate_mean(study, eval, &ov, pool).map_err(|e| {
+        let purpose = format!(
+            "optimiser step {count} {}",
+            spec.variables
+                .iter()
+                .zip(x)
+                .map(|(&i, v)| format!("{} = {}", study.factors[i].name, short_number(*v)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        let v = evaluate_mean(study, eval, &ov, pool, &purpose).map_err(|e| {
             if e.bad_path.is_some() {
                 bad_path = Some((count, e.clone()));
             }

@@ -404,6 +404,61 @@ fn a_right_track_a_vehicle_never_rolls_on_is_said() {
     ));
 }
 
+/// `--road` replaces the preset's whole `[road]`: a right track the
+/// preset set is said to go with it, unless the new spec gives its own.
+#[test]
+fn a_road_override_says_when_it_drops_the_presets_right_track() {
+    let truck = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-full.toml");
+    let said = |road: &str| -> Option<String> {
+        load(&truck, &[], Some(road))
+            .warnings
+            .iter()
+            .map(|w| w.message.clone())
+            .find(|m| m.contains("replaces the preset's [road]"))
+    };
+    let w = said("iso:class=F,seed=3").expect("a warning");
+    assert!(w.contains("its `right = { shift_s = 0.1 }`"), "{w}");
+    assert_eq!(said("iso:class=F,seed=3,right={shift_s=0.1}"), None);
+}
+
+/// Recording options are checked one by one, and refused without a
+/// recording (where they would do nothing).
+#[test]
+fn recording_options_say_what_is_wrong() {
+    let preset = concat!(env!("CARGO_MANIFEST_DIR"), "/presets/car-quarter.toml");
+    let dir = tempfile::tempdir().unwrap();
+    let rrd = dir.path().join("q.rrd");
+    let run = |args: &[&str]| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+            .args(["run", preset, "--duration", "1"])
+            .args(args)
+            .env("HOME", dir.path())
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{args:?} is refused");
+        String::from_utf8_lossy(&out.stderr).to_string()
+    };
+    let rrd_s = rrd.to_str().unwrap();
+    let e = run(&["--decimate", "5"]);
+    assert!(
+        e.contains("--decimate only changes a recording: add --rrd FILE"),
+        "{e}"
+    );
+    let e = run(&["--rrd-f64", "--scene-fps", "10"]);
+    assert!(
+        e.contains("--scene-fps, --rrd-f64 only change a recording"),
+        "{e}"
+    );
+    let e = run(&["--rrd", rrd_s, "--scene-fps", "0"]);
+    assert!(
+        e.contains("--scene-fps 0: must be a positive number"),
+        "{e}"
+    );
+    let e = run(&["--rrd", rrd_s, "--decimate", "0"]);
+    assert!(e.contains("--decimate 0: must be at least 1"), "{e}");
+    assert!(!rrd.exists(), "a refused command writes no recording");
+}
+
 #[test]
 fn wheel_hop_on_a_large_step_and_the_tyre_never_pulls() {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-quarter-2dof.toml");

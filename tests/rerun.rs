@@ -1243,7 +1243,10 @@ fn study_writes_one_recording_per_simulation() {
         d.names
     );
     assert_eq!(
-        d.names.iter().filter(|n| n.contains("[optimum check k_s = ")).count(),
+        d.names
+            .iter()
+            .filter(|n| n.contains("[optimum check k_s = "))
+            .count(),
         1,
         "{:?}",
         d.names

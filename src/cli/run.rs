@@ -135,7 +135,7 @@ pub struct RunArgs {
     #[command(flatten)]
     pub stream: crate::cli::record::StreamArgs,
     /// 3D scene frames per simulated second in recordings.
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, default_value_t = DEFAULT_SCENE_FPS)]
     pub scene_fps: f64,
     /// Record every n-th solver sample of the time series.
     #[arg(long, default_value_t = 1)]
@@ -153,6 +153,9 @@ pub struct RunArgs {
     #[arg(long, short)]
     pub quiet: bool,
 }
+
+/// 3D scene frames per simulated second unless `--scene-fps` says otherwise.
+const DEFAULT_SCENE_FPS: f64 = 60.0;
 
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let mut preset = args.preset.load()?;
@@ -207,15 +210,38 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     }
     // Options are checked before a recording is opened: opening truncates
     // the file, and a refused command must leave an existing one whole.
-    if !(args.scene_fps > 0.0 && args.scene_fps.is_finite()) || args.decimate == 0 {
-        anyhow::bail!("--scene-fps must be positive and --decimate at least 1");
+    if !(args.scene_fps > 0.0 && args.scene_fps.is_finite()) {
+        bail!(
+            "--scene-fps {}: must be a positive number of frames per simulated second",
+            args.scene_fps
+        );
+    }
+    if args.decimate == 0 {
+        bail!("--decimate 0: must be at least 1 (every n-th sample is recorded)");
+    }
+    // Recording options without a recording would do nothing.
+    let records = rrd_target.is_some() || args.stream.connect.is_some() || args.stream.serve;
+    let recording_options = [
+        ("--scene-fps", args.scene_fps != DEFAULT_SCENE_FPS),
+        ("--decimate", args.decimate != 1),
+        ("--rrd-f64", args.rrd_f64),
+    ];
+    let idle: Vec<&str> = recording_options
+        .iter()
+        .filter_map(|&(flag, given)| given.then_some(flag))
+        .collect();
+    if !records && !idle.is_empty() {
+        let verb = if idle.len() == 1 { "changes" } else { "change" };
+        bail!(
+            "{} only {verb} a recording: add --rrd FILE (or --connect / --serve)",
+            idle.join(", ")
+        );
     }
     if !args.energy_bands.is_empty() {
         crate::run::check_cutoffs(&args.energy_bands)?;
     }
     // Without a CSV or a recording no series are stored: the metrics are
     // reduced as the solver goes.
-    let records = rrd_target.is_some() || args.stream.connect.is_some() || args.stream.serve;
     if csv_target.is_none() && !records {
         preset.settings.outputs = crate::solve::Outputs::Summary;
     }

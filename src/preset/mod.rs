@@ -131,6 +131,7 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset
     // Apply the load case, the road spec and the --set overrides, in that order.
     let mut applied: Vec<String> = Vec::new();
     let mut errors: Vec<Diagnostic> = Vec::new();
+    let mut override_warnings: Vec<Diagnostic> = Vec::new();
     let ov_err = |msg: String| Diagnostic {
         severity: Severity::Error,
         location: format!("{shown} (overrides)"),
@@ -212,6 +213,28 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset
                 if let Ok(here) = std::env::current_dir() {
                     road::anchor_paths(&mut t, &here);
                 }
+                // The whole table is replaced: a right track the preset set
+                // goes too, which the user may not expect.
+                let right_of = |road: Option<&Item>| {
+                    road.and_then(|r| r.get("right"))
+                        .map(|v| match v.as_value() {
+                            Some(v) => {
+                                let mut v = v.clone();
+                                v.decor_mut().clear(); // not its comment
+                                v.to_string()
+                            }
+                            None => "a table".into(),
+                        })
+                };
+                if let (Some(was), None) = (right_of(doc.get("road")), t.get("right")) {
+                    override_warnings.push(Diagnostic {
+                        severity: Severity::Warning,
+                        location: format!("{shown} (overrides)"),
+                        message: format!(
+                            "--road {spec} replaces the preset's [road], and with it its `right = {was}`: the right track is now the left one; add `right=…` to --road to keep a right track of its own"
+                        ),
+                    });
+                }
                 doc.insert("road", Item::Table(t));
                 applied.push(format!("road={spec}"));
             }
@@ -282,7 +305,10 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset
         return Err(PresetError(d.items));
     }
     let mut p = preset.expect("no errors means a preset");
-    p.warnings = d.warnings().cloned().collect();
+    p.warnings = override_warnings
+        .into_iter()
+        .chain(d.warnings().cloned())
+        .collect();
     Ok(p)
 }
 

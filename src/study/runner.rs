@@ -411,7 +411,13 @@ pub fn describe_point(study: &Study, values: &[f64]) -> String {
         .factors
         .iter()
         .zip(values)
-        .map(|(f, v)| format!("{} = {}", f.name, f.shown(*v).unwrap_or_else(|| short_number(*v))))
+        .map(|(f, v)| {
+            format!(
+                "{} = {}",
+                f.name,
+                f.shown(*v).unwrap_or_else(|| short_number(*v))
+            )
+        })
         .collect::<Vec<_>>()
         .join(", ")
 }
@@ -842,7 +848,9 @@ fn evaluate_mean(
         study
             .seeds
             .par_iter()
-            .map(|&s| evaluate_responses(study, eval, overrides, s, purpose).and_then(all_responses))
+            .map(|&s| {
+                evaluate_responses(study, eval, overrides, s, purpose).and_then(all_responses)
+            })
             .collect()
     });
     let mut sums = vec![0.0; study.responses.len()];
@@ -1163,7 +1171,13 @@ fn desirability_optimum(
         (None, None, None, None);
     if study.desirability.verify {
         let purpose = format!("optimum check {}", describe_point(study, &natural));
-        match evaluate_mean(study, eval, &factor_overrides(study, &natural, None), pool, &purpose) {
+        match evaluate_mean(
+            study,
+            eval,
+            &factor_overrides(study, &natural, None),
+            pool,
+            &purpose,
+        ) {
             Ok(v) => {
                 let sim: Vec<f64> = models.iter().map(|(k, _)| v[*k]).collect();
                 let ds: Vec<f64> = sim

@@ -1322,7 +1322,8 @@ fn study_file_errors_have_positions() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("aggregate"), "{e}");
-    let line = text.lines().position(|l| l == "[[responses]]").unwrap() + 1;
+    // At the response's `path`.
+    let line = text.lines().position(|l| l == "[[responses]]").unwrap() + 3;
     assert!(e.contains(&format!("s.toml:{line}:1")), "{e}");
 }
 
@@ -1643,7 +1644,7 @@ fn a_response_path_the_runs_lack_stops_the_study() {
     let line = text.lines().position(|l| l == "[[responses]]").unwrap() + 1;
     assert!(
         e.starts_with(&format!(
-            "{}:{line}:1: response `y`",
+            "{}:{line}:1: error: response `y`",
             study.origin.display()
         )),
         "{e}"
@@ -1757,7 +1758,7 @@ fn a_vehicle_preset_is_not_a_study_file() {
     let e = Study::load(&path).unwrap_err().to_string();
     assert!(
         e.starts_with(&format!(
-            "{}:7:1: this looks like a vehicle preset",
+            "{}:7:1: error: this looks like a vehicle preset",
             path.display()
         )),
         "{e}"
@@ -1854,25 +1855,25 @@ fn binary_checks_preset_keys_and_paths_before_the_points() {
         (
             "preset = \"",
             "preset = \"nothere.toml\" # ",
-            "study.toml:1:10: the base preset",
+            "study.toml:1:10: error: the base preset",
             &["cannot read preset"],
         ),
         (
             "mass_kg\"",
             "mass_kgg\"",
-            "study.toml:9:1: factor `m_s`: the preset does not accept `vehicle.bodies.sprung.mass_kgg = 200`",
+            "study.toml:9:1: error: factor `m_s`: the preset does not accept `vehicle.bodies.sprung.mass_kgg = 200`",
             &["unknown key `vehicle.bodies.sprung.mass_kgg`"],
         ),
         (
             "tyres.0.p2p_n",
             "tyres.0.p2p",
-            "study.toml:15:1: response `p2p`: `tyres.0.p2p`: no member `p2p`",
+            "study.toml:15:1: error: response `p2p`: `tyres.0.p2p`: no member `p2p`",
             &["point 0"],
         ),
         (
             "[fixed]",
             "seeds = [1, 2]\n[fixed]",
-            "study.toml:3:9: the preset does not take a road seed",
+            "study.toml:3:9: error: the preset does not take a road seed",
             &["unknown key `road.seed`"],
         ),
     ];
@@ -2030,7 +2031,7 @@ fn binary_refuses_a_vehicle_preset_and_zero_jobs() {
     let (code, out, err) = roadrig(&["study", preset.to_str().unwrap()]);
     assert_eq!(code, Some(1), "{out}{err}");
     assert!(
-        err.contains("car-quarter.toml:7:1: this looks like a vehicle preset"),
+        err.contains("car-quarter.toml:7:1: error: this looks like a vehicle preset"),
         "{err}"
     );
     assert!(err.contains("roadrig run FILE"), "{err}");
@@ -2345,4 +2346,209 @@ goal = "minimize"
         .filter(|r| r.contains("not run: the study was interrupted"))
         .count();
     assert!(not_run > 32, "{not_run} of 64 not run:\n{text}");
+}
+
+/// Every problem of a study file is at its own key, not its table's
+/// header, in file order, each as `FILE:LINE:COLUMN: error: ...` with the
+/// file named as the user gave it.
+#[test]
+fn study_file_problems_are_at_their_keys_in_file_order() {
+    let file = Path::new("tests/data/study/many-problems.toml");
+    let e = Study::parse(&std::fs::read_to_string(file).unwrap(), file).unwrap_err();
+    let at: Vec<(usize, usize)> = e.diagnostics.iter().map(|d| (d.line, d.column)).collect();
+    assert_eq!(at, [(6, 1), (10, 1), (16, 1), (18, 1), (19, 1)], "{e}");
+    let text = e.to_string();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 5, "{text}");
+    for (line, (l, c)) in lines.iter().zip(&at) {
+        let prefix = format!("tests/data/study/many-problems.toml:{l}:{c}: error: ");
+        assert!(line.starts_with(&prefix), "{text}");
+    }
+    assert!(
+        lines[0].contains("`levels = 1` must be between 2 and 100"),
+        "{text}"
+    );
+    assert!(lines[1].contains("need low < high"), "{text}");
+    assert!(lines[2].contains("name `a` is used twice"), "{text}");
+    assert!(lines[3].contains("`window = [3.0, 1.0]`"), "{text}");
+    // An aggregate combines what a `*` matches: without one it is refused.
+    assert!(
+        lines[4].contains("`aggregate` combines the values a path with `*` matches")
+            && lines[4].contains("`tyres.0.dlc` has no `*`"),
+        "{text}"
+    );
+
+    // A study loaded by a relative path keeps it for messages; runs and
+    // reports resolve against the absolute one.
+    let good = Path::new("tests/data/study/car-damping-nm.toml");
+    let study = Study::load(good).unwrap();
+    assert_eq!(study.file, good);
+    assert!(study.origin.is_absolute());
+    let e = study.error(vec![roadrig::study::file::Diagnostic {
+        line: 9,
+        column: 1,
+        message: "m".into(),
+    }]);
+    assert_eq!(e.to_string(), format!("{}:9:1: error: m", good.display()));
+}
+
+/// Unknown keys, values of the wrong type and missing keys are all
+/// reported in one pass, not only the first serde meets; a required key
+/// whose value is refused is not reported missing too.
+#[test]
+fn every_shape_problem_is_reported_in_one_pass() {
+    let text = r#"preset = "p.toml"
+foo = 1
+[design]
+kind = "full-factorail"
+[[factors]]
+name = 3
+key = "x.a"
+low = 1.0
+hgh = 2.0
+[[factors]]
+key = "x.b"
+[[responses]]
+name = "a"
+path = "tyres.0.dlc"
+goal = "maximum"
+window = [1.0, "x"]
+"#;
+    let e = Study::parse(text, Path::new("s.toml")).unwrap_err();
+    let msg = e.to_string();
+    let at: Vec<(usize, usize)> = e.diagnostics.iter().map(|d| (d.line, d.column)).collect();
+    assert_eq!(
+        at,
+        [(2, 1), (4, 8), (6, 8), (9, 1), (10, 1), (15, 8), (16, 16)],
+        "{msg}"
+    );
+    for want in [
+        "s.toml:2:1: error: unknown field `foo`",
+        "s.toml:4:8: error: `kind`: unknown variant `full-factorail`",
+        "s.toml:6:8: error: `name`: invalid type: integer `3`",
+        "s.toml:9:1: error: unknown field `hgh`",
+        "s.toml:10:1: error: missing field `name`",
+        "s.toml:15:8: error: `goal`: unknown variant `maximum`",
+        "s.toml:16:16: error: `window`: invalid type: string \"x\"",
+    ] {
+        assert!(msg.contains(want), "{want}:\n{msg}");
+    }
+    assert_eq!(msg.matches("missing field").count(), 1, "{msg}");
+    assert!(!msg.contains("missing field `kind`"), "{msg}");
+}
+
+/// A fractional factorial whose generators alias two main effects
+/// (resolution II) is refused at the generator that does it, saying which
+/// effects and what is allowed; resolution III and more runs.
+#[test]
+fn generators_that_alias_main_effects_are_refused() {
+    let four = |generators: &str| {
+        let mut t = format!(
+            "preset = \"p.toml\"\n[design]\nkind = \"fractional-factorial\"\ngenerators = {generators}\n"
+        );
+        for (i, name) in ["a", "b", "c", "d"].iter().enumerate() {
+            t.push_str(&format!(
+                "[[factors]]\nname = \"{name}\"\nkey = \"x.{name}\"\nlow = {i}.0\nhigh = {i}.5\n"
+            ));
+        }
+        t.push_str("[[responses]]\nname = \"y\"\npath = \"tyres.0.p2p_n\"\n");
+        Study::parse(&t, Path::new("s.toml"))
+    };
+    let e = four(r#"["D = AB", "C = AB"]"#).unwrap_err();
+    assert_eq!(e.diagnostics.len(), 1, "{e}");
+    // At the second generator, which repeats the first's word.
+    assert_eq!(
+        (e.diagnostics[0].line, e.diagnostics[0].column),
+        (4, 25),
+        "{e}"
+    );
+    let msg = e.to_string();
+    for want in [
+        "resolution II",
+        "the main effects C and D would be aliased (I = CD)",
+        "resolution III or more",
+        "a different word of the base factors A, B",
+        "with 2 base factors (4 runs) at most 1 generator can",
+    ] {
+        assert!(msg.contains(want), "{want}:\n{msg}");
+    }
+    let e = four(r#"["D = AB", "C = -AB"]"#).unwrap_err();
+    assert!(e.to_string().contains("(I = -CD)"), "{e}");
+    // Other generator problems are at their own generator too.
+    let e = four(r#"["D = ABC", "E = AB"]"#).unwrap_err();
+    assert_eq!(
+        (e.diagnostics[0].line, e.diagnostics[0].column),
+        (4, 26),
+        "{e}"
+    );
+    assert!(e.to_string().contains("`E` is factor 5"), "{e}");
+    // Resolution III (D = AB) and IV (D = -ABC) are designs.
+    for good in [r#"["D = AB"]"#, r#"["D=-ABC"]"#, r#"["C = AB"]"#] {
+        let s = four(good).unwrap();
+        let d = runner::study_design(&s).unwrap().unwrap();
+        assert!(d.fraction.unwrap().resolution >= 3, "{good}");
+    }
+}
+
+/// A one-at-a-time design runs base × scale: a factor's `levels` or
+/// `low`/`high` there, which it would show but never run, are refused at
+/// the key, saying what to write instead; the factor's values (for the
+/// checks before the first run) are the scaled ones.
+#[test]
+fn one_at_a_time_refuses_levels_and_ranges() {
+    let dir = Dir::new();
+    dir.write(
+        "base.toml",
+        "[vehicle.springs.suspension]\nstiffness_npm = 19000\n",
+    );
+    let oat = |factors: &str| {
+        format!(
+            "preset = \"base.toml\"\n[design]\nkind = \"one-at-a-time\"\n{factors}[[responses]]\nname = \"y\"\npath = \"tyres.0.p2p_n\"\n"
+        )
+    };
+    let springs =
+        "[[factors]]\nname = \"k_s\"\nkey = \"vehicle.springs.suspension.stiffness_npm\"\n";
+    let dampers =
+        "[[factors]]\nname = \"c_s\"\nkey = \"vehicle.dampers.suspension.coefficient_nspm\"\n";
+    let text = oat(&format!(
+        "{springs}scale = [0.5, 1, 2]\nlow = 1.0\nhigh = 2.0\n{dampers}levels = [1000.0, 2000.0, 3000.0]\nbase = 2000.0\n"
+    ));
+    let e = Study::parse(&text, &dir.path("s.toml")).unwrap_err();
+    let at: Vec<usize> = e.diagnostics.iter().map(|d| d.line).collect();
+    let line_of = |key: &str| text.lines().position(|l| l.starts_with(key)).unwrap() + 1;
+    assert_eq!(at, [line_of("low"), line_of("levels")], "{e}");
+    let msg = e.to_string();
+    assert!(
+        msg.contains("factor `k_s`: a one-at-a-time design runs `base`")
+            && msg.contains("`low`/`high` would not be run (it runs 9500, 19000, 38000)"),
+        "{msg}"
+    );
+    assert!(
+        msg.contains("factor `c_s`")
+            && msg.contains("give them as `scale = [0.5, 1, 1.5]` (multipliers of base = 2000)"),
+        "{msg}"
+    );
+    // Without `scale`, the design says so at the factor.
+    let e = Study::parse(
+        &oat(&format!("{dampers}base = 2000.0\n")),
+        &dir.path("s.toml"),
+    )
+    .unwrap_err();
+    assert_eq!(e.diagnostics.len(), 1, "{e}");
+    assert!(
+        e.to_string()
+            .contains("factor `c_s` needs `scale = [...]` in a one-at-a-time design"),
+        "{e}"
+    );
+    // A negative multiplier is among the factor's values.
+    let s = Study::parse(
+        &oat(&format!("{springs}scale = [-1, 1, 2]\n")),
+        &dir.path("s.toml"),
+    )
+    .unwrap();
+    assert_eq!(
+        s.factors[0].values(),
+        Some(vec![-19000.0, 19000.0, 38000.0])
+    );
+    assert_eq!(s.factors[0].bounds(), Some((-19000.0, 38000.0)));
 }

@@ -170,27 +170,75 @@ impl Generator {
     }
 }
 
-/// Checks that generators define a valid fraction of `k` factors.
-pub fn check_generators(generators: &[Generator], k: usize) -> Result<(), String> {
+/// Checks that generators define a fraction of `k` factors in which no two
+/// main effects are aliased (resolution III or more); on a problem, the
+/// index of the generator at fault and what is wrong.
+pub fn check_generators(generators: &[Generator], k: usize) -> Result<(), (usize, String)> {
     let generated: Vec<usize> = generators.iter().map(|g| g.factor).collect();
     for (i, g) in generators.iter().enumerate() {
         if generated[..i].contains(&g.factor) {
-            return Err(format!("factor {} is generated twice", letter(g.factor)));
+            return Err((i, format!("factor {} is generated twice", letter(g.factor))));
         }
         for f in g.word.factors() {
             if generated.contains(&f) {
-                return Err(format!(
-                    "generator `{}` uses the generated factor {}: words may use only base factors",
-                    g.text(),
-                    letter(f)
+                return Err((
+                    i,
+                    format!(
+                        "generator `{}` uses the generated factor {}: words may use only base factors",
+                        g.text(),
+                        letter(f)
+                    ),
                 ));
             }
         }
     }
     if generators.len() >= k {
-        return Err(format!(
-            "{} generators for {k} factors: need fewer generators than factors",
-            generators.len()
+        return Err((
+            generators.len().saturating_sub(1),
+            format!(
+                "{} generators for {k} factors: need fewer generators than factors",
+                generators.len()
+            ),
+        ));
+    }
+    // Words of two or more base factors, each with its own generated
+    // factor: a product of generators is at least as long as the number
+    // of generators in it, so the only words shorter than three are those
+    // of two generators with the same word (I = CD).
+    let base: String = (0..k)
+        .filter(|i| !generated.contains(i))
+        .map(letter)
+        .collect();
+    let b = base.len() as u32;
+    for (i, g) in generators.iter().enumerate() {
+        let Some(h) = generators[..i].iter().find(|h| h.word == g.word) else {
+            continue;
+        };
+        let pair = Term(1 << h.factor | 1 << g.factor);
+        let sign = if h.sign * g.sign < 0 { "-" } else { "" };
+        // Words of at least two of the b base factors: 2^b - 1 - b.
+        let most = (1usize << b) - 1 - b as usize;
+        let fewer = if generators.len() > most {
+            format!(
+                "; with {b} base factors ({} runs) at most {most} generator{} can, so use fewer generators",
+                1usize << b,
+                if most == 1 { "" } else { "s" }
+            )
+        } else {
+            String::new()
+        };
+        let mut letters = pair.factors().map(letter);
+        let (x, y) = (letters.next().unwrap_or('?'), letters.next().unwrap_or('?'));
+        let base_list: Vec<String> = base.chars().map(String::from).collect();
+        return Err((
+            i,
+            format!(
+                "generators `{}` and `{}` give resolution II: the main effects {x} and {y} would be aliased (I = {sign}{}) and could not be told apart. Generators must give resolution III or more: give each generated factor a different word of the base factors {}{fewer}",
+                h.text(),
+                g.text(),
+                pair.letters(),
+                base_list.join(", ")
+            ),
         ));
     }
     Ok(())
@@ -479,7 +527,7 @@ pub fn generate(
             })
         }
         DesignKind::FractionalFactorial => {
-            check_generators(&spec.generators, k)?;
+            check_generators(&spec.generators, k).map_err(|(_, e)| e)?;
             let info = fraction_info(&spec.generators, k);
             let generated: Vec<usize> = spec.generators.iter().map(|g| g.factor).collect();
             let base: Vec<usize> = (0..k).filter(|i| !generated.contains(i)).collect();

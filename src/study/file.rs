@@ -1,6 +1,8 @@
 //! The study file: TOML parsed into raw serde types (unknown keys are errors),
-//! then validated into a [`Study`] in one pass that reports every problem at
-//! `file:line:column`.
+//! then validated into a [`Study`]. Every problem is reported, each at its
+//! key or value, as `file:line:column: error: message` in file order: the
+//! shape problems serde finds (unknown keys, wrong types), or when there are
+//! none, the others.
 //!
 //! ```toml
 //! preset = "car-quarter.toml"        # base preset, relative to this file
@@ -20,7 +22,8 @@
 //! name = "k_s"
 //! key = "vehicle.springs.suspension.stiffness_npm"
 //! low = 16000.0                      # or levels = [...]
-//! high = 22000.0                     # scale = [0.5, 1, 2] with base = ... (or read from preset)
+//! high = 22000.0                     # one-at-a-time: scale = [0.5, 1, 2] times
+//!                                    # base = ... (or the preset's value)
 //! # levels = ["unladen", "laden"]    # a categorical factor (key = "preset.load_case"):
 //!                                    # two names (or booleans), coded −1 / +1
 //!
@@ -51,6 +54,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use toml::Spanned;
+use toml::de::{DeTable, DeValue};
 
 use super::design::{DesignKind, Generator};
 use super::expr::Expr;
@@ -225,23 +229,25 @@ impl Factor {
             .map(|[low, high]| category_text(if value < 0.0 { low } else { high }))
     }
 
+    /// The values the factor is declared to take: its `levels`, `low` and
+    /// `high`, or `base` times each `scale` multiplier.
+    pub fn values(&self) -> Option<Vec<f64>> {
+        if let Some(levels) = &self.levels {
+            return Some(levels.clone());
+        }
+        if let (Some(l), Some(h)) = (self.low, self.high) {
+            return Some(vec![l, h]);
+        }
+        let (scale, base) = (self.scale.as_ref()?, self.base?);
+        Some(scale.iter().map(|s| s * base).collect())
+    }
+
     /// Lowest and highest value the factor takes (the box of the optimisers).
     pub fn bounds(&self) -> Option<(f64, f64)> {
-        if let (Some(l), Some(h)) = (self.low, self.high) {
-            return Some((l, h));
-        }
-        if let Some(levels) = &self.levels {
-            let lo = levels.iter().copied().fold(f64::INFINITY, f64::min);
-            let hi = levels.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            return Some((lo, hi));
-        }
-        if let (Some(scale), Some(base)) = (&self.scale, self.base) {
-            let v: Vec<f64> = scale.iter().map(|s| s * base).collect();
-            let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
-            let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            return Some((lo, hi));
-        }
-        None
+        let v = self.values()?;
+        let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        Some((lo, hi))
     }
 }
 
@@ -311,7 +317,10 @@ pub struct Study {
     pub source: String,
     /// Hex SHA-256 of `source`.
     pub hash: String,
-    /// Where the study was read from (for messages).
+    /// The study file as the user named it, for messages.
+    pub file: PathBuf,
+    /// The study file's absolute path, which names it in reports and
+    /// partial results independently of the working folder.
     pub origin: PathBuf,
     /// Base preset, resolved against the study file's folder.
     pub preset: PathBuf,
@@ -363,15 +372,27 @@ pub struct StudyFileError {
     pub diagnostics: Vec<Diagnostic>,
 }
 
+impl StudyFileError {
+    /// The problems of `file` (named as the user gave it), in file order.
+    pub fn new(file: impl Into<PathBuf>, mut diagnostics: Vec<Diagnostic>) -> Self {
+        diagnostics.sort_by_key(|d| (d.line, d.column));
+        StudyFileError {
+            file: file.into(),
+            diagnostics,
+        }
+    }
+}
+
 impl fmt::Display for StudyFileError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         for (i, d) in self.diagnostics.iter().enumerate() {
             if i > 0 {
                 writeln!(f)?;
             }
+            // As a preset's problems are shown (`preset::diag`).
             write!(
                 f,
-                "{}:{}:{}: {}",
+                "{}:{}:{}: error: {}",
                 self.file.display(),
                 d.line,
                 d.column,
@@ -396,8 +417,10 @@ pub fn line_column(text: &str, offset: usize) -> (usize, usize) {
     (line, col)
 }
 
+/// The problems found so far, each at its place in the parsed document.
 struct Diags<'a> {
     text: &'a str,
+    doc: &'a DeTable<'a>,
     list: Vec<Diagnostic>,
 }
 
@@ -410,6 +433,139 @@ impl Diags<'_> {
             message: message.into(),
         });
     }
+
+    /// At `key` of the table at `table` (the table itself without the key).
+    fn at_key(&mut self, table: &Range<usize>, key: &str, message: impl Into<String>) {
+        let span = table_at(self.doc, table)
+            .and_then(|t| t.get_key_value(key))
+            .map_or(table.clone(), |(k, _)| k.span());
+        self.at(span, message);
+    }
+
+    /// At the first of `keys` that the table at `table` has.
+    fn at_first(&mut self, table: &Range<usize>, keys: &[&str], message: impl Into<String>) {
+        let has = |k: &str| table_at(self.doc, table).is_some_and(|t| t.contains_key(k));
+        let key = keys.iter().copied().find(|k| has(k)).unwrap_or("");
+        self.at_key(table, key, message);
+    }
+
+    /// At element `i` of the array `key` of the table at `table`.
+    fn at_element(
+        &mut self,
+        table: &Range<usize>,
+        key: &str,
+        i: usize,
+        message: impl Into<String>,
+    ) {
+        let element = table_at(self.doc, table)
+            .and_then(|t| t.get(key))
+            .and_then(|v| v.get_ref().as_array()?.get(i).map(Spanned::span));
+        match element {
+            Some(span) => self.at(span, message),
+            None => self.at_key(table, key, message),
+        }
+    }
+}
+
+/// The table whose span is `span` in `table` or below it (`[design]`, a
+/// `[[factors]]` entry).
+fn table_at<'a, 'i>(table: &'a DeTable<'i>, span: &Range<usize>) -> Option<&'a DeTable<'i>> {
+    table.values().find_map(|v| match v.get_ref() {
+        DeValue::Table(t) if v.span() == *span => Some(t),
+        DeValue::Table(t) => table_at(t, span),
+        DeValue::Array(a) => a.iter().find_map(|x| match x.get_ref() {
+            DeValue::Table(t) if x.span() == *span => Some(t),
+            DeValue::Table(t) => table_at(t, span),
+            _ => None,
+        }),
+        _ => None,
+    })
+}
+
+/// Deserialises the study, reporting every unknown key, wrong type and
+/// missing key: serde stops at the first, so each problem's entry is
+/// removed and the rest deserialised again. None after any problem.
+fn deserialize(doc: &Spanned<DeTable>, d: &mut Diags) -> Option<RawStudy> {
+    let mut doc = doc.clone();
+    // (table, key) of the entries removed: a required key removed for its
+    // bad value is not reported missing too.
+    let mut removed: Vec<(Range<usize>, String)> = Vec::new();
+    loop {
+        let e = match RawStudy::deserialize(toml::de::Deserializer::from(doc.clone())) {
+            Ok(raw) => return d.list.is_empty().then_some(raw),
+            Err(e) => e,
+        };
+        let Some(span) = e.span() else {
+            d.at(0..0, e.message().trim());
+            return None;
+        };
+        let message = e.message().trim();
+        let follow_on = removed
+            .iter()
+            .any(|(t, k)| *t == span && message.contains(&format!("`{k}`")));
+        let root = doc.span();
+        let gone = remove_at(doc.get_mut(), root, &span);
+        if !follow_on {
+            // Serde names an unknown key, not the key of a bad value.
+            match &gone {
+                Some((_, key)) if !key.is_empty() && !message.contains(&format!("`{key}`")) => {
+                    d.at(span, format!("`{key}`: {message}"))
+                }
+                _ => d.at(span, message),
+            }
+        }
+        removed.push(gone?);
+    }
+}
+
+/// Removes from `table` (at `span`) the innermost entry, or element of an
+/// array of tables, at `at`; returns the table it was in and its key. A
+/// table's span is its header's, so every level is searched.
+fn remove_at(
+    table: &mut DeTable,
+    span: Range<usize>,
+    at: &Range<usize>,
+) -> Option<(Range<usize>, String)> {
+    let inside = |s: Range<usize>| !at.is_empty() && s.start <= at.start && at.end <= s.end;
+    for (_, value) in table.iter_mut() {
+        let value_span = value.span();
+        match value.get_mut() {
+            DeValue::Table(t) => {
+                if let Some(r) = remove_at(t, value_span, at) {
+                    return Some(r);
+                }
+            }
+            DeValue::Array(a) => {
+                for i in 0..a.len() {
+                    let element = a[i].span();
+                    if let DeValue::Table(t) = a.as_mut()[i].get_mut() {
+                        if let Some(r) = remove_at(t, element.clone(), at) {
+                            return Some(r);
+                        }
+                        if inside(element.clone()) {
+                            // The element's own problem (a missing key): drop it.
+                            let rest = std::mem::replace(a, toml::de::DeArray::new());
+                            *a = rest
+                                .into_iter()
+                                .enumerate()
+                                .filter_map(|(j, x)| (j != i).then_some(x))
+                                .collect();
+                            return Some((element, String::new()));
+                        }
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    let key = table
+        .iter()
+        .find(|(k, v)| inside(k.span()) || inside(v.span()))?
+        .0
+        .get_ref()
+        .to_string();
+    table.remove(key.as_str());
+    Some((span, key))
 }
 
 /// SHA-256 of a text, in hex.
@@ -427,39 +583,35 @@ impl Study {
         // the study (and its base preset) independently of the working folder;
         // diagnostics name the file as given.
         let absolute = path.canonicalize().unwrap_or_else(|_| path.to_path_buf());
-        Study::parse(&text, &absolute).map_err(|mut e| {
+        let mut study = Study::parse(&text, &absolute).map_err(|mut e| {
             e.file = path.to_path_buf();
-            e.into()
-        })
+            e
+        })?;
+        study.file = path.to_path_buf();
+        Ok(study)
     }
 
     /// Validates study text; `origin` names the file (relative paths in the
     /// study resolve against its folder).
     pub fn parse(text: &str, origin: &Path) -> Result<Study, StudyFileError> {
-        let fail = |diagnostics: Vec<Diagnostic>| StudyFileError {
-            file: origin.to_path_buf(),
-            diagnostics,
+        let fail = |diagnostics: Vec<Diagnostic>| StudyFileError::new(origin, diagnostics);
+        let syntax = |e: toml::de::Error| {
+            let (line, column) = e.span().map_or((1, 1), |s| line_column(text, s.start));
+            let message = e.message().trim().to_string();
+            fail(vec![Diagnostic {
+                line,
+                column,
+                message,
+            }])
         };
-        let raw: RawStudy = match toml::from_str(text) {
-            Ok(r) => r,
-            Err(e) => {
-                if let Some(d) = vehicle_preset(text) {
-                    return Err(fail(vec![d]));
-                }
-                let (line, column) = e
-                    .span()
-                    .map(|s| line_column(text, s.start))
-                    .unwrap_or((1, 1));
-                return Err(fail(vec![Diagnostic {
-                    line,
-                    column,
-                    message: e.message().trim().to_string(),
-                }]));
-            }
-        };
+        let doc = DeTable::parse(text).map_err(syntax)?;
         let mut d = Diags {
             text,
+            doc: doc.get_ref(),
             list: Vec::new(),
+        };
+        let Some(raw) = deserialize(&doc, &mut d) else {
+            return Err(fail(vehicle_preset(text).map_or(d.list, |v| vec![v])));
         };
         let dir = origin.parent().unwrap_or(Path::new("."));
         let preset = dir.join(raw.preset.get_ref());
@@ -504,17 +656,22 @@ impl Study {
         // Factors whose `levels` are reported already (no second message).
         let mut bad_levels: BTreeSet<String> = BTreeSet::new();
         let mut preset_doc: Option<Result<toml_edit::DocumentMut, String>> = None;
+        let one_at_a_time = raw
+            .design
+            .as_ref()
+            .is_some_and(|d| d.get_ref().kind == DesignKind::OneAtATime);
         for sf in &raw.factors {
             let span = sf.span();
             let f = sf.get_ref();
             if !valid_name(&f.name) {
-                d.at(
-                    span.clone(),
+                d.at_key(
+                    &span,
+                    "name",
                     format!("factor name `{}` must be letters, digits and `_`", f.name),
                 );
             }
             if factors.iter().any(|g: &Factor| g.name == f.name) {
-                d.at(span.clone(), format!("factor `{}` appears twice", f.name));
+                d.at_key(&span, "name", format!("factor `{}` appears twice", f.name));
             }
             // Two factors on one key: the later one's value wins, and the
             // analysis would blame the other for what it did.
@@ -522,8 +679,9 @@ impl Study {
                 .iter()
                 .find(|g: &&Factor| g.key.trim() == f.key.trim())
             {
-                d.at(
-                    span.clone(),
+                d.at_key(
+                    &span,
+                    "key",
                     format!(
                         "factor `{}`: key `{}` is already factor `{}`'s",
                         f.name,
@@ -533,8 +691,9 @@ impl Study {
                 );
             }
             if f.key.trim().is_empty() || f.key.split('.').any(|p| p.is_empty()) {
-                d.at(
-                    span.clone(),
+                d.at_key(
+                    &span,
+                    "key",
                     format!(
                         "factor `{}`: `key = \"{}\"` is not a dotted preset key",
                         f.name, f.key
@@ -544,8 +703,9 @@ impl Study {
             let all_finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
             match (f.low, f.high) {
                 (Some(l), Some(h)) if !(l.is_finite() && h.is_finite() && l < h) => {
-                    d.at(
-                        span.clone(),
+                    d.at_key(
+                        &span,
+                        "low",
                         format!(
                             "factor `{}`: need low < high (low = {l}, high = {h})",
                             f.name
@@ -553,8 +713,9 @@ impl Study {
                     );
                 }
                 (Some(_), None) | (None, Some(_)) => {
-                    d.at(
-                        span.clone(),
+                    d.at_first(
+                        &span,
+                        &["low", "high"],
                         format!("factor `{}`: give both `low` and `high`", f.name),
                     );
                 }
@@ -583,13 +744,12 @@ impl Study {
                     match values.as_slice() {
                         [a, b] if named && a != b => {
                             if f.scale.is_some() || f.base.is_some() {
-                                d.at(span.clone(), format!("factor `{}`: a categorical factor has two `levels`, no `scale` or `base`", f.name));
+                                d.at_first(&span, &["scale", "base"], format!("factor `{}`: a categorical factor has two `levels`, no `scale` or `base`", f.name));
                             }
                             (Some(vec![-1.0, 1.0]), Some([a.clone(), b.clone()]))
                         }
                         _ => {
-                            d.at(
-                                span.clone(),
+                            d.at_key(&span, "levels",
                                 format!(
                                     "factor `{}`: `levels` are numbers, or two different names for a categorical factor (`[\"unladen\", \"laden\"]`, `[false, true]`)",
                                     f.name
@@ -603,8 +763,9 @@ impl Study {
             };
             if let Some(levels) = &levels {
                 if f.low.is_some() {
-                    d.at(
-                        span.clone(),
+                    d.at_key(
+                        &span,
+                        "low",
                         format!(
                             "factor `{}`: give `levels` or `low`/`high`, not both",
                             f.name
@@ -613,8 +774,9 @@ impl Study {
                 }
                 let unique: BTreeSet<u64> = levels.iter().map(|x| x.to_bits()).collect();
                 if levels.len() < 2 || !all_finite(levels) || unique.len() != levels.len() {
-                    d.at(
-                        span.clone(),
+                    d.at_key(
+                        &span,
+                        "levels",
                         format!(
                             "factor `{}`: `levels` needs at least two distinct finite values",
                             f.name
@@ -625,8 +787,9 @@ impl Study {
             let mut base = f.base;
             if let Some(scale) = &f.scale {
                 if scale.is_empty() || !all_finite(scale) {
-                    d.at(
-                        span.clone(),
+                    d.at_key(
+                        &span,
+                        "scale",
                         format!(
                             "factor `{}`: `scale` needs finite multipliers, e.g. [0.5, 1, 2]",
                             f.name
@@ -638,8 +801,7 @@ impl Study {
                     match doc {
                         Ok(doc) => match read_dotted(doc, &f.key) {
                             Some(v) => base = Some(v),
-                            None => d.at(
-                                span.clone(),
+                            None => d.at_key(&span, "scale",
                                 format!(
                                     "factor `{}`: `{}` is not a number in {}: give `base = ...`",
                                     f.name,
@@ -648,14 +810,14 @@ impl Study {
                                 ),
                             ),
                         },
-                        Err(e) => d.at(
-                            span.clone(),
+                        Err(e) => d.at_key(&span, "scale",
                             format!("factor `{}`: `scale` needs the base value: give `base = ...` ({e})", f.name),
                         ),
                     }
                 }
             }
-            if f.levels.is_none() && f.low.is_none() && f.scale.is_none() {
+            // (A one-at-a-time design says what it needs.)
+            if f.levels.is_none() && f.low.is_none() && f.scale.is_none() && !one_at_a_time {
                 d.at(
                     span.clone(),
                     format!(
@@ -681,14 +843,18 @@ impl Study {
         if let Some(sf) = &raw.fixed {
             for (key, value) in sf.get_ref() {
                 if key.trim().is_empty() || key.split('.').any(|p| p.is_empty()) {
-                    d.at(sf.span(), format!("[fixed]: `{key}` is not a dotted preset key (quote it: \"road.class\" = \"C\")"));
+                    d.at_key(&sf.span(), key, format!("[fixed]: `{key}` is not a dotted preset key (quote it: \"road.class\" = \"C\")"));
                 }
                 if factors.iter().any(|f: &Factor| &f.key == key) {
-                    d.at(sf.span(), format!("[fixed]: `{key}` is also a factor"));
+                    d.at_key(
+                        &sf.span(),
+                        key,
+                        format!("[fixed]: `{key}` is also a factor"),
+                    );
                 }
                 match value.to_string().parse::<toml_edit::Value>() {
                     Ok(v) => fixed.push((key.clone(), v)),
-                    Err(e) => d.at(sf.span(), format!("[fixed]: `{key}`: {e}")),
+                    Err(e) => d.at_key(&sf.span(), key, format!("[fixed]: `{key}`: {e}")),
                 }
             }
         }
@@ -706,27 +872,30 @@ impl Study {
             let span = sr.span();
             let r = sr.get_ref();
             if !valid_name(&r.name) {
-                d.at(span.clone(), format!("response name `{}` must be letters, digits and `_` (it is used in expressions)", r.name));
+                d.at_key(&span, "name", format!("response name `{}` must be letters, digits and `_` (it is used in expressions)", r.name));
             }
             if responses.iter().any(|g| g.name == r.name)
                 || factors.iter().any(|f| f.name == r.name)
             {
-                d.at(span.clone(), format!("name `{}` is used twice", r.name));
+                d.at_key(&span, "name", format!("name `{}` is used twice", r.name));
             }
             let source = match (&r.path, &r.expr) {
                 (Some(p), None) => {
                     let path = match ResponsePath::parse(p) {
                         Ok(p) => p,
                         Err(e) => {
-                            d.at(span.clone(), format!("response `{}`: {e}", r.name));
+                            d.at_key(&span, "path", format!("response `{}`: {e}", r.name));
                             ResponsePath {
                                 text: p.clone(),
                                 segments: vec![],
                             }
                         }
                     };
+                    if !path.has_wildcard() && r.aggregate.is_some() {
+                        d.at_key(&span, "aggregate", format!("response `{}`: `aggregate` combines the values a path with `*` matches (`tyres.*.dlc`): `{}` has no `*`", r.name, path.text));
+                    }
                     if path.has_wildcard() && r.aggregate.is_none() {
-                        d.at(span.clone(), format!("response `{}`: `*` in the path needs `aggregate = \"max\"|\"min\"|\"mean\"|\"sum\"`", r.name));
+                        d.at_key(&span, "path", format!("response `{}`: `*` in the path needs `aggregate = \"max\"|\"min\"|\"mean\"|\"sum\"`", r.name));
                     }
                     let window = match &r.window {
                         None => None,
@@ -740,7 +909,7 @@ impl Study {
                             Some([w[0], w[1]])
                         }
                         Some(w) => {
-                            d.at(span.clone(), format!("response `{}`: `window = {w:?}` must be [from_s, to_s] with 0 <= from_s < to_s", r.name));
+                            d.at_key(&span, "window", format!("response `{}`: `window = {w:?}` must be [from_s, to_s] with 0 <= from_s < to_s", r.name));
                             None
                         }
                     };
@@ -752,19 +921,20 @@ impl Study {
                 }
                 (None, Some(e)) => {
                     if r.window.is_some() || r.aggregate.is_some() {
-                        d.at(span.clone(), format!("response `{}`: `window` and `aggregate` belong to the responses the expression uses", r.name));
+                        d.at_first(&span, &["window", "aggregate"], format!("response `{}`: `window` and `aggregate` belong to the responses the expression uses", r.name));
                     }
                     match Expr::parse(e) {
                         Ok(x) => ResponseSource::Expr(x),
                         Err(err) => {
-                            d.at(span.clone(), format!("response `{}`: {err}", r.name));
+                            d.at_key(&span, "expr", format!("response `{}`: {err}", r.name));
                             ResponseSource::Expr(Expr::Number(f64::NAN))
                         }
                     }
                 }
                 _ => {
-                    d.at(
-                        span.clone(),
+                    d.at_key(
+                        &span,
+                        "expr",
                         format!(
                             "response `{}`: give exactly one of `path` and `expr`",
                             r.name
@@ -781,8 +951,9 @@ impl Study {
                         || r.weight.is_some()
                         || r.importance.is_some()
                     {
-                        d.at(
-                            span.clone(),
+                        d.at_first(
+                            &span,
+                            &["lower", "target", "upper", "weight", "importance"],
                             format!("response `{}`: bounds and weights need a `goal`", r.name),
                         );
                     }
@@ -793,8 +964,9 @@ impl Study {
                     let importance = r.importance.unwrap_or(1.0);
                     let positive = |x: f64| x.is_finite() && x > 0.0;
                     if !positive(weight) || !positive(importance) {
-                        d.at(
-                            span.clone(),
+                        d.at_first(
+                            &span,
+                            &["weight", "importance"],
                             format!(
                                 "response `{}`: `weight` and `importance` must be positive",
                                 r.name
@@ -802,8 +974,9 @@ impl Study {
                         );
                     }
                     if kind == GoalKind::Target && r.target.is_none() {
-                        d.at(
-                            span.clone(),
+                        d.at_key(
+                            &span,
+                            "goal",
                             format!(
                                 "response `{}`: `goal = \"target\"` needs `target = ...`",
                                 r.name
@@ -818,8 +991,9 @@ impl Study {
                         || !ordered(r.target, r.upper)
                         || !ordered(r.lower, r.upper)
                     {
-                        d.at(
-                            span.clone(),
+                        d.at_first(
+                            &span,
+                            &["lower", "target", "upper"],
                             format!("response `{}`: need lower < target < upper", r.name),
                         );
                     }
@@ -845,8 +1019,9 @@ impl Study {
             if let ResponseSource::Expr(e) = &r.source {
                 for n in e.names() {
                     if !responses.iter().any(|g| g.name == n) {
-                        d.at(
-                            spans[i].clone(),
+                        d.at_key(
+                            &spans[i],
+                            "expr",
                             format!(
                                 "response `{}`: expression uses `{n}`, which is not a response",
                                 r.name
@@ -870,73 +1045,86 @@ impl Study {
             let rd = sd.get_ref();
             let levels = rd.levels.unwrap_or(2);
             let mut generators = Vec::new();
-            let fname = |x: &str| x.to_string();
-            let _ = fname;
+            // A factor's problem with the design is reported at the factor.
+            let at = |i: usize| raw.factors[i].span();
             match rd.kind {
                 DesignKind::FullFactorial => {
                     if !(2..=100).contains(&levels) {
-                        d.at(span.clone(), format!("`levels = {levels}` must be between 2 and 100"));
+                        d.at_key(&span, "levels", format!("`levels = {levels}` must be between 2 and 100"));
                     }
                     let mut count: f64 = 1.0;
-                    for f in &factors {
+                    for (i, f) in factors.iter().enumerate() {
                         count *= f.levels.as_ref().map(|l| l.len()).unwrap_or(levels) as f64;
                         if f.levels.is_none() && f.low.is_none() && !bad_levels.contains(&f.name) {
-                            d.at(span.clone(), format!("factor `{}` needs `low`/`high` or `levels` in a full factorial", f.name));
+                            d.at(at(i), format!("factor `{}` needs `low`/`high` or `levels` in a full factorial", f.name));
                         }
                     }
                     if count > 1e6 {
-                        d.at(span.clone(), format!("the full factorial has {count} points (at most 1000000)"));
+                        d.at_key(&span, "kind", format!("the full factorial has {count} points (at most 1000000)"));
                     }
                 }
                 DesignKind::FractionalFactorial => {
+                    // Where each parsed generator is in `generators`.
+                    let mut places = Vec::new();
                     match &rd.generators {
-                        None => d.at(span.clone(), "a fractional factorial needs `generators = [\"D = ABC\", ...]`"),
+                        None => d.at_key(&span, "kind", "a fractional factorial needs `generators = [\"D = ABC\", ...]`"),
                         Some(g) => {
-                            for text in g {
+                            for (j, text) in g.iter().enumerate() {
                                 match Generator::parse(text, factors.len()) {
-                                    Ok(g) => generators.push(g),
-                                    Err(e) => d.at(span.clone(), e),
+                                    Ok(g) => {
+                                        generators.push(g);
+                                        places.push(j);
+                                    }
+                                    Err(e) => d.at_element(&span, "generators", j, e),
                                 }
                             }
                         }
                     }
-                    for f in &factors {
+                    for (i, f) in factors.iter().enumerate() {
                         if !bad_levels.contains(&f.name) && (f.bounds().is_none() || f.levels.as_ref().is_some_and(|l| l.len() != 2)) {
-                            d.at(span.clone(), format!("factor `{}` needs `low`/`high` (or two levels) in a fractional factorial", f.name));
+                            d.at(at(i), format!("factor `{}` needs `low`/`high` (or two levels) in a fractional factorial", f.name));
                         }
                     }
-                    if let Err(e) = super::design::check_generators(&generators, factors.len()) {
-                        d.at(span.clone(), e);
+                    if let Err((j, e)) = super::design::check_generators(&generators, factors.len()) {
+                        d.at_element(&span, "generators", places.get(j).copied().unwrap_or(0), e);
                     }
                 }
                 DesignKind::LatinHypercube => {
                     let n = rd.points.unwrap_or(0);
                     if !(2..=1_000_000).contains(&n) {
-                        d.at(span.clone(), "a Latin hypercube needs `points = N` with 2 <= N <= 1000000");
+                        d.at_first(&span, &["points", "kind"], "a Latin hypercube needs `points = N` with 2 <= N <= 1000000");
                     }
-                    for f in &factors {
+                    for (i, f) in factors.iter().enumerate() {
                         if f.categories.is_some() {
-                            d.at(span.clone(), format!("factor `{}` is categorical: a Latin hypercube samples numbers between `low` and `high` (use a full or fractional factorial)", f.name));
+                            d.at_key(&at(i), "levels", format!("factor `{}` is categorical: a Latin hypercube samples numbers between `low` and `high` (use a full or fractional factorial)", f.name));
                         } else if f.bounds().is_none() && !bad_levels.contains(&f.name) {
-                            d.at(span.clone(), format!("factor `{}` needs `low`/`high` in a Latin hypercube", f.name));
+                            d.at(at(i), format!("factor `{}` needs `low`/`high` in a Latin hypercube", f.name));
                         }
                     }
                 }
                 DesignKind::OneAtATime => {
-                    for f in &factors {
+                    for (i, f) in factors.iter().enumerate() {
                         if f.categories.is_some() {
-                            d.at(span.clone(), format!("factor `{}` is categorical: a one-at-a-time design scales a base value (use a full factorial)", f.name));
-                        } else if f.base.is_none() && !bad_levels.contains(&f.name) {
-                            d.at(span.clone(), format!("factor `{}` needs a base value (`base = ...`, or `scale` read from the preset) in a one-at-a-time design", f.name));
+                            d.at_key(&at(i), "levels", format!("factor `{}` is categorical: a one-at-a-time design scales a base value (use a full factorial)", f.name));
+                        } else if bad_levels.contains(&f.name) {
+                        } else if let Some(problem) = one_at_a_time_range(f) {
+                            // The runs are base × scale: a range or levels
+                            // would only be shown, never run.
+                            d.at_first(&at(i), &["levels", "low", "high"], problem);
+                        } else if f.scale.is_none() {
+                            d.at(at(i), format!("factor `{}` needs `scale = [...]` in a one-at-a-time design: multipliers of `base` (given, or the preset's value), e.g. [0.5, 1, 2]", f.name));
                         }
                     }
                 }
             }
+            if rd.kind != DesignKind::FullFactorial && rd.levels.is_some() {
+                d.at_key(&span, "levels", "`levels` belongs to `kind = \"full-factorial\"` (a factor's own levels go in its `[[factors]]` table)");
+            }
             if rd.kind != DesignKind::FractionalFactorial && rd.generators.is_some() {
-                d.at(span.clone(), "`generators` belongs to `kind = \"fractional-factorial\"`");
+                d.at_key(&span, "generators", "`generators` belongs to `kind = \"fractional-factorial\"`");
             }
             if rd.kind != DesignKind::LatinHypercube && (rd.points.is_some() || rd.seed.is_some()) {
-                d.at(span.clone(), "`points` and `seed` belong to `kind = \"latin-hypercube\"`");
+                d.at_first(&span, &["points", "seed"], "`points` and `seed` belong to `kind = \"latin-hypercube\"`");
             }
             DesignSpec {
                 kind: rd.kind,
@@ -966,13 +1154,14 @@ impl Study {
                 let a = sa.get_ref();
                 let alpha = a.alpha.unwrap_or(0.05);
                 if !(alpha > 0.0 && alpha < 1.0) {
-                    d.at(
-                        sa.span(),
+                    d.at_key(
+                        &sa.span(),
+                        "alpha",
                         format!("`alpha = {alpha}` must be between 0 and 1"),
                     );
                 }
                 if a.max_order == Some(0) {
-                    d.at(sa.span(), "`max_order` must be at least 1");
+                    d.at_key(&sa.span(), "max_order", "`max_order` must be at least 1");
                 }
                 AnalysisSettings {
                     alpha,
@@ -991,7 +1180,11 @@ impl Study {
                 if let Some(g) = r.grid
                     && !(2..=1001).contains(&g)
                 {
-                    d.at(s.span(), format!("`grid = {g}` must be between 2 and 1001"));
+                    d.at_key(
+                        &s.span(),
+                        "grid",
+                        format!("`grid = {g}` must be between 2 and 1001"),
+                    );
                 }
                 // The grid has grid^k points for k factors.
                 let k = factors.len() as i32;
@@ -1002,8 +1195,7 @@ impl Study {
                         .rev()
                         .find(|&n| (n as f64).powi(k) <= MAX_GRID_POINTS)
                         .unwrap_or(2);
-                    d.at(
-                        s.span(),
+                    d.at_key(&s.span(), "grid",
                         format!(
                             "`grid = {g}` with {k} factors is {:.2e} points; at most {MAX_GRID_POINTS:.0e} (grid = {most} or less)",
                             (g as f64).powi(k)
@@ -1022,13 +1214,13 @@ impl Study {
             let objective = match responses.iter().position(|r| r.name == o.objective) {
                 Some(i) => i,
                 None => {
-                    d.at(span.clone(), format!("`objective = \"{}\"` is not a response", o.objective));
+                    d.at_key(&span, "objective", format!("`objective = \"{}\"` is not a response", o.objective));
                     0
                 }
             };
             let goal = o.goal.unwrap_or(GoalKind::Minimize);
             if goal == GoalKind::Target {
-                d.at(span.clone(), "the direct optimiser minimises or maximises: use `goal = \"minimize\"` or `\"maximize\"`");
+                d.at_key(&span, "goal", "the direct optimiser minimises or maximises: use `goal = \"minimize\"` or `\"maximize\"`");
             }
             let variables: Vec<usize> = match &o.variables {
                 None => (0..factors.len()).collect(),
@@ -1037,14 +1229,14 @@ impl Study {
                     .filter_map(|n| {
                         let i = factors.iter().position(|f| &f.name == n);
                         if i.is_none() {
-                            d.at(span.clone(), format!("`variables`: `{n}` is not a factor"));
+                            d.at_key(&span, "variables", format!("`variables`: `{n}` is not a factor"));
                         }
                         i
                     })
                     .collect(),
             };
             if variables.is_empty() {
-                d.at(span.clone(), "`variables` is empty");
+                d.at_key(&span, "variables", "`variables` is empty");
             }
             for &v in &variables {
                 if factors[v].categories.is_some() {
@@ -1055,15 +1247,15 @@ impl Study {
             }
             if let Some(s) = &o.start
                 && s.len() != variables.len() {
-                    d.at(span.clone(), format!("`start` has {} values for {} variables", s.len(), variables.len()));
+                    d.at_key(&span, "start", format!("`start` has {} values for {} variables", s.len(), variables.len()));
                 }
             let max_evaluations = o.max_evaluations.unwrap_or(100);
             if max_evaluations == 0 || max_evaluations > 1_000_000 {
-                d.at(span.clone(), "`max_evaluations` must be between 1 and 1000000");
+                d.at_key(&span, "max_evaluations", "`max_evaluations` must be between 1 and 1000000");
             }
             let tolerance = o.tolerance.unwrap_or(1e-4);
             if !(tolerance.is_finite() && tolerance > 0.0) {
-                d.at(span.clone(), "`tolerance` must be positive");
+                d.at_key(&span, "tolerance", "`tolerance` must be positive");
             }
             DirectSpec { objective, goal, variables, start: o.start.clone(), max_evaluations, tolerance }
         });
@@ -1086,6 +1278,7 @@ impl Study {
         Ok(Study {
             source: text.to_string(),
             hash: hash_text(text),
+            file: origin.to_path_buf(),
             origin: origin.to_path_buf(),
             preset,
             factors,
@@ -1099,6 +1292,12 @@ impl Study {
             optimize,
             positions,
         })
+    }
+
+    /// Problems found after parsing (by the preflight, by a run), at their
+    /// places in the study file, which is named as the user gave it.
+    pub fn error(&self, diagnostics: Vec<Diagnostic>) -> StudyFileError {
+        StudyFileError::new(&self.file, diagnostics)
     }
 
     /// Index of a response by name.
@@ -1132,6 +1331,41 @@ fn vehicle_preset(text: &str) -> Option<Diagnostic> {
                   (an example: presets/graduation-doe.toml)"
             .into(),
     })
+}
+
+/// Why a factor's `levels` or `low`/`high` have no place in a one-at-a-time
+/// design (which runs its base value times each `scale` multiplier), with
+/// what to write instead; None without them.
+fn one_at_a_time_range(f: &Factor) -> Option<String> {
+    let round = |x: f64| format!("{}", (x * 1e6).round() / 1e6);
+    let list = |v: Vec<String>| v.join(", ");
+    let intro = format!(
+        "factor `{}`: a one-at-a-time design runs `base` (given, or the preset's value) times each `scale` multiplier, so",
+        f.name
+    );
+    if let Some(levels) = &f.levels {
+        let instead = match f.base.filter(|b| b.is_finite() && *b != 0.0) {
+            Some(b) => format!(
+                "give them as `scale = [{}]` (multipliers of base = {b})",
+                list(levels.iter().map(|v| round(v / b)).collect())
+            ),
+            None => "give them as `scale` multipliers of `base`".into(),
+        };
+        return Some(format!("{intro} `levels` would not be run: {instead}"));
+    }
+    if f.low.is_none() && f.high.is_none() {
+        return None;
+    }
+    let runs = match (&f.scale, f.base) {
+        (Some(scale), Some(b)) => format!(
+            " (it runs {})",
+            list(scale.iter().map(|s| round(s * b)).collect())
+        ),
+        _ => String::new(),
+    };
+    Some(format!(
+        "{intro} `low`/`high` would not be run{runs}: leave them out, and choose `scale` to cover the range"
+    ))
 }
 
 fn valid_name(name: &str) -> bool {
@@ -1245,7 +1479,7 @@ goal = "minimize"
         let e = Study::parse(&bad, Path::new("study.toml")).unwrap_err();
         let msg = e.to_string();
         assert!(
-            msg.starts_with("study.toml:11:1: unknown field `lowe`"),
+            msg.starts_with("study.toml:11:1: error: unknown field `lowe`"),
             "{msg}"
         );
     }

@@ -69,10 +69,13 @@ fn main() -> ExitCode {
             ExitCode::from(130)
         }
         Err(e) => {
-            // A preset's problems carry their own `file:line:column: error:`.
+            // A preset's and a study file's problems carry their own
+            // `file:line:column: error:`.
             let diagnostics = e.chain().count() == 1
-                && e.downcast_ref::<roadrig::preset::diag::PresetError>()
-                    .is_some();
+                && (e
+                    .downcast_ref::<roadrig::preset::diag::PresetError>()
+                    .is_some()
+                    || e.downcast_ref::<roadrig::study::StudyFileError>().is_some());
             if diagnostics {
                 eprintln!("{e}");
             } else {

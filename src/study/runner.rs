@@ -244,10 +244,7 @@ pub fn preflight(study: &Study, check: &CheckPreset) -> Result<(), StudyFileErro
         column,
         message: format!("{what}:\n{}", indent(&format!("{e:#}"))),
     };
-    let fail = |d: Diagnostic| StudyFileError {
-        file: study.origin.clone(),
-        diagnostics: vec![d],
-    };
+    let fail = |d: Diagnostic| study.error(vec![d]);
     // What every run needs: nothing else can be checked without it.
     if let Err(e) = check(preset, &[], None) {
         let what = format!("the base preset {} does not load", preset.display());
@@ -307,10 +304,9 @@ pub fn preflight(study: &Study, check: &CheckPreset) -> Result<(), StudyFileErro
         if refused.contains(&i) {
             continue;
         }
-        let levels: Vec<f64> = match (&f.levels, f.low, f.high) {
-            (Some(l), _, _) => l.clone(),
-            (None, Some(lo), Some(hi)) => vec![lo, hi],
-            _ => continue,
+        // Levels, low/high, or a one-at-a-time design's base × scale.
+        let Some(levels) = f.values() else {
+            continue;
         };
         let own = format!("(override {}=", f.key.trim());
         for v in levels {
@@ -360,10 +356,7 @@ pub fn preflight(study: &Study, check: &CheckPreset) -> Result<(), StudyFileErro
     if diagnostics.is_empty() {
         Ok(())
     } else {
-        Err(StudyFileError {
-            file: study.origin.clone(),
-            diagnostics,
-        })
+        Err(study.error(diagnostics))
     }
 }
 
@@ -649,17 +642,14 @@ impl std::fmt::Display for RunError {
 fn bad_path_error(study: &Study, e: &RunError, run: &str) -> StudyFileError {
     let k = e.bad_path.unwrap_or(0);
     let (line, column) = study.positions.responses.get(k).copied().unwrap_or((1, 1));
-    StudyFileError {
-        file: study.origin.clone(),
-        diagnostics: vec![Diagnostic {
-            line,
-            column,
-            message: format!(
-                "{} (in the result of {run}: every run would fail the same way, so the study stopped)",
-                e.message
-            ),
-        }],
-    }
+    study.error(vec![Diagnostic {
+        line,
+        column,
+        message: format!(
+            "{} (in the result of {run}: every run would fail the same way, so the study stopped)",
+            e.message
+        ),
+    }])
 }
 
 thread_local! {

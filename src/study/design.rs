@@ -130,8 +130,9 @@ impl Generator {
             let i = letter_index(c).ok_or_else(|| bad(&format!("`{c}` is not a factor letter")))?;
             if i >= k {
                 return Err(bad(&format!(
-                    "`{c}` is factor {} but the study has {k} factors",
-                    i + 1
+                    "`{c}` is factor {} but the study has {}",
+                    i + 1,
+                    factor_count(k)
                 )));
             }
             if word >> i & 1 == 1 {
@@ -141,9 +142,10 @@ impl Generator {
         }
         if factor >= k {
             return Err(bad(&format!(
-                "`{}` is factor {} but the study has {k} factors",
+                "`{}` is factor {} but the study has {}",
                 letter(factor),
-                factor + 1
+                factor + 1,
+                factor_count(k)
             )));
         }
         if word.count_ones() < 2 {
@@ -634,6 +636,15 @@ pub fn latin_hypercube(factors: &[Factor], n: usize, seed: u64) -> Result<Vec<Ve
     Ok((0..n)
         .map(|i| columns.iter().map(|c| c[i]).collect())
         .collect())
+}
+
+/// `1 factor`, `3 factors`.
+fn factor_count(k: usize) -> String {
+    if k == 1 {
+        "1 factor".into()
+    } else {
+        format!("{k} factors")
+    }
 }
 
 #[cfg(test)]

@@ -1179,6 +1179,16 @@ tolerance = 1e-6
     assert!((o.value - 300.0).abs() < 1e-3);
     assert!(o.evaluations <= 80 && o.path.len() == o.evaluations);
     assert_eq!(o.responses_at_optimum[0], Some(o.value));
+    // Without a design, `--csv` writes the evaluations: one row each.
+    let csv = roadrig::cli::study::optimiser_csv(o);
+    let mut lines = csv.lines();
+    assert_eq!(lines.next(), Some("eval,c_s,rms_tyre,error"));
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), o.path.len());
+    for (row, e) in rows.iter().zip(&o.path) {
+        assert_eq!(row[1].parse::<f64>().unwrap(), e.x[0]);
+        assert_eq!(row[2].parse::<f64>().unwrap(), e.f.unwrap());
+    }
 }
 
 /// With a design and no `start`, the direct optimiser starts from the

@@ -57,7 +57,8 @@ pub struct OutputArgs {
     /// Write the full result as JSON to FILE (`-` = stdout, then no tables).
     #[arg(long, value_name = "FILE|-")]
     pub json: Option<PathBuf>,
-    /// Write one CSV row per design point (factors, then responses).
+    /// Write one CSV row per design point (factors, then responses); a
+    /// study with only `[optimize]`, one row per optimiser evaluation.
     #[arg(long, value_name = "FILE")]
     pub csv: Option<PathBuf>,
     /// Worker threads, at least 1 (default: one per core). Results do not
@@ -243,15 +244,17 @@ fn write_outputs(report: &StudyReport, output: &OutputArgs) -> anyhow::Result<()
     }
     if let Some(csv) = &output.csv {
         let response_names: Vec<String> = report.responses.iter().map(|r| r.name.clone()).collect();
-        write_text(
-            csv,
-            &points_csv(
+        let text = match (&report.design, &report.optimize) {
+            // No design points: the optimiser's evaluations are the rows.
+            (None, Some(o)) => optimiser_csv(o),
+            _ => points_csv(
                 &report.factors,
                 &response_names,
                 report.seeds.len(),
                 &report.points,
             ),
-        )?;
+        };
+        write_text(csv, &text)?;
     }
     for p in report.points.iter().filter(|p| p.error.is_some()) {
         eprintln!("failed: {}", one_line(p.error.as_deref().unwrap_or("")));
@@ -265,6 +268,30 @@ fn write_outputs(report: &StudyReport, output: &OutputArgs) -> anyhow::Result<()
         );
     }
     Ok(())
+}
+
+/// One row per evaluation of the direct optimiser: its number, the
+/// variables, the objective (empty where the run failed) and the error.
+pub fn optimiser_csv(o: &crate::study::runner::DirectOutcome) -> String {
+    let mut out = std::iter::once("eval".to_string())
+        .chain(o.variables.iter().cloned())
+        .chain([o.objective.clone(), "error".into()])
+        .map(|h| csv_field(&h))
+        .collect::<Vec<_>>()
+        .join(",");
+    out.push('\n');
+    for (i, e) in o.path.iter().enumerate() {
+        let row: Vec<String> = std::iter::once((i + 1).to_string())
+            .chain(e.x.iter().map(|v| v.to_string()))
+            .chain([
+                e.f.map(|f| f.to_string()).unwrap_or_default(),
+                csv_field(e.error.as_deref().unwrap_or("")),
+            ])
+            .collect();
+        out.push_str(&row.join(","));
+        out.push('\n');
+    }
+    out
 }
 
 fn csv_field(s: &str) -> String {

@@ -1722,7 +1722,8 @@ fn preflight_reports_what_every_run_needs_at_its_line() {
     let e = runner::preflight(&study, &picky).unwrap_err();
     let msg = e.to_string();
     assert_eq!(e.diagnostics.len(), 2, "{msg}");
-    assert_eq!(e.diagnostics[0].line, line_of("[[factors]]", 1), "{msg}");
+    // At the factor's key.
+    assert_eq!(e.diagnostics[0].line, line_of("key = \"x.b\"", 0), "{msg}");
     assert!(
         msg.contains("factor `b`: the preset does not accept `x.b = -1`"),
         "{msg}"
@@ -1795,7 +1796,8 @@ fn preflight_reports_what_every_run_needs_at_its_line() {
         .iter()
         .find(|d| d.message.contains("factor `a`"))
         .expect("factor a's level");
-    assert_eq!(a.line, line_of("[[factors]]", 0), "{e}");
+    // At the factor's values (its `low`, three lines into its table).
+    assert_eq!(a.line, line_of("[[factors]]", 0) + 3, "{e}");
     assert!(
         a.message
             .contains("factor `a`: the preset refuses the level `x.a = -10`"),
@@ -2041,7 +2043,7 @@ fn binary_checks_preset_keys_and_paths_before_the_points() {
         (
             "mass_kg\"",
             "mass_kgg\"",
-            "study.toml:9:1: error: factor `m_s`: the preset does not accept `vehicle.bodies.sprung.mass_kgg = 200`",
+            "study.toml:11:1: error: factor `m_s`: the preset does not accept `vehicle.bodies.sprung.mass_kgg = 200`",
             &["unknown key `vehicle.bodies.sprung.mass_kgg`"],
         ),
         (

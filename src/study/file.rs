@@ -353,6 +353,10 @@ pub struct Positions {
     pub fixed: Option<(usize, usize)>,
     /// Each `[[factors]]` table.
     pub factors: Vec<(usize, usize)>,
+    /// Each factor's `key`, and the first of its values (`levels`, `low`,
+    /// `high`, `base`, `scale`): where the preflight's problems point.
+    pub factor_keys: Vec<(usize, usize)>,
+    pub factor_values: Vec<(usize, usize)>,
     /// Each `[[responses]]` table.
     pub responses: Vec<(usize, usize)>,
 }
@@ -1264,6 +1268,12 @@ impl Study {
             return Err(fail(d.list));
         }
         let at = |span: Range<usize>| line_column(text, span.start);
+        // The first of `keys` in the table at `table`, else the table.
+        let key_in = |table: &Range<usize>, keys: &[&str]| {
+            table_at(d.doc, table)
+                .and_then(|t| keys.iter().find_map(|k| t.get_key_value(*k)))
+                .map_or_else(|| at(table.clone()), |(k, _)| at(k.span()))
+        };
         let positions = Positions {
             preset: at(raw.preset.span()),
             seeds: raw
@@ -1273,6 +1283,16 @@ impl Study {
                 .or_else(|| raw.repeats.as_ref().map(|r| at(r.span()))),
             fixed: raw.fixed.as_ref().map(|f| at(f.span())),
             factors: raw.factors.iter().map(|f| at(f.span())).collect(),
+            factor_keys: raw
+                .factors
+                .iter()
+                .map(|f| key_in(&f.span(), &["key"]))
+                .collect(),
+            factor_values: raw
+                .factors
+                .iter()
+                .map(|f| key_in(&f.span(), &["levels", "low", "high", "base", "scale"]))
+                .collect(),
             responses: raw.responses.iter().map(|r| at(r.span())).collect(),
         };
         Ok(Study {

@@ -286,7 +286,7 @@ pub fn preflight(study: &Study, check: &CheckPreset) -> Result<(), StudyFileErro
             {
                 continue;
             }
-            let at = pos.factors.get(i).copied().unwrap_or((1, 1));
+            let at = pos.factor_keys.get(i).copied().unwrap_or((1, 1));
             let what = format!(
                 "factor `{}`: the preset does not accept `{} = {v}`",
                 f.name, f.key
@@ -316,7 +316,7 @@ pub fn preflight(study: &Study, check: &CheckPreset) -> Result<(), StudyFileErro
             if let Err(e) = check(preset, &ov, seed)
                 && format!("{e:#}").contains(&own)
             {
-                let at = pos.factors.get(i).copied().unwrap_or((1, 1));
+                let at = pos.factor_values.get(i).copied().unwrap_or((1, 1));
                 let what = format!(
                     "factor `{}`: the preset refuses the level `{} = {v}` (the points at it would all fail)",
                     f.name, f.key

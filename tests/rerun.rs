@@ -1255,6 +1255,47 @@ fn study_writes_one_recording_per_simulation() {
     assert_eq!(distinct.len(), 9, "{:?}", d.names);
 }
 
+/// A study's recording takes `run`'s recording options: every 10th
+/// sample (and the last) of each run with `--decimate 10`.
+#[test]
+fn a_study_recording_can_be_decimated() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("doe.rrd");
+    let study = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/graduation-doe.toml");
+    let roadrig = |extra: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+            .args(["study", study.to_str().unwrap(), "-q"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let out = roadrig(&["--rrd", path.to_str().unwrap(), "--decimate", "10"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let car = roadrig::preset::load(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/car-quarter.toml"),
+        &Default::default(),
+    )
+    .unwrap();
+    let samples = car.settings.steps() / car.settings.every() + 1;
+    let kept = (samples - 1) / 10 + 1 + usize::from((samples - 1) % 10 != 0);
+    let d = decode(&path);
+    let rows: usize = d.series_chunks().iter().map(|c| c.num_rows()).sum();
+    assert_eq!(rows, 9 * kept);
+    // Without a recording the option would do nothing: refused.
+    let out = roadrig(&["--decimate", "10"]);
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr)
+            .contains("--decimate only changes a recording: add --rrd FILE"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 #[test]
 fn default_f32_recording_holds_the_f64_values_rounded_and_is_smaller() {
     let dir = tempfile::tempdir().unwrap();

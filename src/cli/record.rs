@@ -265,3 +265,60 @@ impl Recording {
         Ok(())
     }
 }
+
+/// 3D scene frames per simulated second unless `--scene-fps` says otherwise.
+const DEFAULT_SCENE_FPS: f64 = 60.0;
+
+/// How a recording is written: shared by `run` and `study`.
+#[derive(Debug, Clone, PartialEq, clap::Args)]
+pub struct RecordingArgs {
+    /// 3D scene frames per simulated second in recordings.
+    #[arg(long, default_value_t = DEFAULT_SCENE_FPS)]
+    pub scene_fps: f64,
+    /// Record every n-th solver sample of the time series.
+    #[arg(long, default_value_t = 1)]
+    pub decimate: usize,
+    /// Record the time series as 64-bit floats, the solver's own values
+    /// (by default they are stored as 32-bit floats: 7 significant digits,
+    /// a 40 % smaller file; the CSV and JSON always keep 64 bits).
+    #[arg(long)]
+    pub rrd_f64: bool,
+}
+
+impl RecordingArgs {
+    /// The options' values, each on its own; and none given without a
+    /// recording (`records`), where they would do nothing (`how` says how
+    /// to ask for one). Checked before a recording is opened: opening
+    /// truncates the file, and a refused command must leave an existing
+    /// one whole.
+    pub fn check(&self, records: bool, how: &str) -> anyhow::Result<()> {
+        if !(self.scene_fps > 0.0 && self.scene_fps.is_finite()) {
+            anyhow::bail!(
+                "--scene-fps {}: must be a positive number of frames per simulated second",
+                self.scene_fps
+            );
+        }
+        if self.decimate == 0 {
+            anyhow::bail!("--decimate 0: must be at least 1 (every n-th sample is recorded)");
+        }
+        let given = [
+            ("--scene-fps", self.scene_fps != DEFAULT_SCENE_FPS),
+            ("--decimate", self.decimate != 1),
+            ("--rrd-f64", self.rrd_f64),
+        ];
+        let idle: Vec<&str> = given
+            .iter()
+            .filter_map(|&(flag, given)| given.then_some(flag))
+            .collect();
+        if !records && !idle.is_empty() {
+            let verb = if idle.len() == 1 { "changes" } else { "change" };
+            anyhow::bail!("{} only {verb} a recording: add {how}", idle.join(", "));
+        }
+        Ok(())
+    }
+
+    /// Set the recorder to write as these options say.
+    pub fn apply(&self, rec: &mut Recording) {
+        rec.set_options(self.scene_fps, self.decimate, !self.rrd_f64);
+    }
+}

@@ -134,17 +134,8 @@ pub struct RunArgs {
     pub rrd: Option<PathBuf>,
     #[command(flatten)]
     pub stream: crate::cli::record::StreamArgs,
-    /// 3D scene frames per simulated second in recordings.
-    #[arg(long, default_value_t = DEFAULT_SCENE_FPS)]
-    pub scene_fps: f64,
-    /// Record every n-th solver sample of the time series.
-    #[arg(long, default_value_t = 1)]
-    pub decimate: usize,
-    /// Record the time series as 64-bit floats, the solver's own values
-    /// (by default they are stored as 32-bit floats: 7 significant digits,
-    /// a 40 % smaller file; the CSV and JSON always keep 64 bits).
-    #[arg(long)]
-    pub rrd_f64: bool,
+    #[command(flatten)]
+    pub recording: crate::cli::record::RecordingArgs,
     /// Share of the dissipated energy per road-frequency band by the low-pass
     /// sweep of [B]: cut-offs in Hz, e.g. `0.5,1,2,4,8,16` (one extra run each).
     #[arg(long, value_name = "HZ,HZ,...", value_delimiter = ',')]
@@ -153,9 +144,6 @@ pub struct RunArgs {
     #[arg(long, short)]
     pub quiet: bool,
 }
-
-/// 3D scene frames per simulated second unless `--scene-fps` says otherwise.
-const DEFAULT_SCENE_FPS: f64 = 60.0;
 
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let mut preset = args.preset.load()?;
@@ -210,33 +198,9 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     }
     // Options are checked before a recording is opened: opening truncates
     // the file, and a refused command must leave an existing one whole.
-    if !(args.scene_fps > 0.0 && args.scene_fps.is_finite()) {
-        bail!(
-            "--scene-fps {}: must be a positive number of frames per simulated second",
-            args.scene_fps
-        );
-    }
-    if args.decimate == 0 {
-        bail!("--decimate 0: must be at least 1 (every n-th sample is recorded)");
-    }
-    // Recording options without a recording would do nothing.
     let records = rrd_target.is_some() || args.stream.connect.is_some() || args.stream.serve;
-    let recording_options = [
-        ("--scene-fps", args.scene_fps != DEFAULT_SCENE_FPS),
-        ("--decimate", args.decimate != 1),
-        ("--rrd-f64", args.rrd_f64),
-    ];
-    let idle: Vec<&str> = recording_options
-        .iter()
-        .filter_map(|&(flag, given)| given.then_some(flag))
-        .collect();
-    if !records && !idle.is_empty() {
-        let verb = if idle.len() == 1 { "changes" } else { "change" };
-        bail!(
-            "{} only {verb} a recording: add --rrd FILE (or --connect / --serve)",
-            idle.join(", ")
-        );
-    }
+    args.recording
+        .check(records, "--rrd FILE (or --connect / --serve)")?;
     if !args.energy_bands.is_empty() {
         crate::run::check_cutoffs(&args.energy_bands)?;
     }
@@ -247,7 +211,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     }
     // Series too long for memory are refused before a recording is opened.
     crate::solve::check_memory(&preset.model, &preset.settings).map_err(|e| {
-        if args.decimate > 1 {
+        if args.recording.decimate > 1 {
             anyhow::anyhow!(
                 "{e}\n  (--decimate thins what the recording is sent, not the series the run keeps: run.output_every thins both)"
             )
@@ -257,7 +221,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     })?;
     let mut recorder = crate::cli::record::open(rrd_target.as_deref(), &args.stream, &preset)?;
     if let Some(rec) = recorder.as_mut() {
-        rec.set_options(args.scene_fps, args.decimate, !args.rrd_f64);
+        args.recording.apply(rec);
     }
     // Ctrl-C from here stops the solver, which returns what it simulated;
     // while the outputs are written it lets them finish (exit status 130).

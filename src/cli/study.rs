@@ -48,6 +48,8 @@ pub struct StudyArgs {
     #[arg(long, value_name = "FILE")]
     pub rrd: Option<PathBuf>,
     #[command(flatten)]
+    pub recording: crate::cli::record::RecordingArgs,
+    #[command(flatten)]
     pub output: OutputArgs,
 }
 
@@ -931,6 +933,7 @@ pub fn run_cli(args: StudyArgs) -> anyhow::Result<()> {
     }
     // Ctrl-C from here: the runs in progress stop, the others are not
     // begun, and the outputs hold what ran.
+    args.recording.check(args.rrd.is_some(), "--rrd FILE")?;
     let _ctrl_c = super::interrupt::StopOnCtrlC::install();
     let Some(path) = args.rrd.clone() else {
         return interrupted_or(run(args, &crate::run::evaluate));
@@ -938,7 +941,8 @@ pub fn run_cli(args: StudyArgs) -> anyhow::Result<()> {
     crate::cli::run::check_writable(&path)?;
     // Each run is logged from the thread that ran it, as a stream of its
     // own into the file's one sink (no lock: the threads log side by side).
-    let rec = crate::cli::record::open_file(&path)?;
+    let mut rec = crate::cli::record::open_file(&path)?;
+    args.recording.apply(&mut rec);
     let record = |p: &crate::preset::Preset,
                   r: &crate::run::RunResult,
                   set: &[String]|

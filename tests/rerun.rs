@@ -1281,7 +1281,7 @@ fn a_study_recording_can_be_decimated() {
     )
     .unwrap();
     let samples = car.settings.steps() / car.settings.every() + 1;
-    let kept = (samples - 1) / 10 + 1 + usize::from((samples - 1) % 10 != 0);
+    let kept = (samples - 1) / 10 + 1 + usize::from(!(samples - 1).is_multiple_of(10));
     let d = decode(&path);
     let rows: usize = d.series_chunks().iter().map(|c| c.num_rows()).sum();
     assert_eq!(rows, 9 * kept);

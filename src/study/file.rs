@@ -438,19 +438,22 @@ impl Diags<'_> {
         });
     }
 
+    /// The span of the first of `keys` that the table at `table` has (the
+    /// table's own without any).
+    fn key_span(&self, table: &Range<usize>, keys: &[&str]) -> Range<usize> {
+        table_at(self.doc, table)
+            .and_then(|t| keys.iter().find_map(|k| t.get_key_value(*k)))
+            .map_or(table.clone(), |(k, _)| k.span())
+    }
+
     /// At `key` of the table at `table` (the table itself without the key).
     fn at_key(&mut self, table: &Range<usize>, key: &str, message: impl Into<String>) {
-        let span = table_at(self.doc, table)
-            .and_then(|t| t.get_key_value(key))
-            .map_or(table.clone(), |(k, _)| k.span());
-        self.at(span, message);
+        self.at(self.key_span(table, &[key]), message);
     }
 
     /// At the first of `keys` that the table at `table` has.
     fn at_first(&mut self, table: &Range<usize>, keys: &[&str], message: impl Into<String>) {
-        let has = |k: &str| table_at(self.doc, table).is_some_and(|t| t.contains_key(k));
-        let key = keys.iter().copied().find(|k| has(k)).unwrap_or("");
-        self.at_key(table, key, message);
+        self.at(self.key_span(table, keys), message);
     }
 
     /// At element `i` of the array `key` of the table at `table`.
@@ -1268,12 +1271,7 @@ impl Study {
             return Err(fail(d.list));
         }
         let at = |span: Range<usize>| line_column(text, span.start);
-        // The first of `keys` in the table at `table`, else the table.
-        let key_in = |table: &Range<usize>, keys: &[&str]| {
-            table_at(d.doc, table)
-                .and_then(|t| keys.iter().find_map(|k| t.get_key_value(*k)))
-                .map_or_else(|| at(table.clone()), |(k, _)| at(k.span()))
-        };
+        let key_in = |table: &Range<usize>, keys: &[&str]| at(d.key_span(table, keys));
         let positions = Positions {
             preset: at(raw.preset.span()),
             seeds: raw

@@ -217,22 +217,6 @@ pub fn undamped_modes(lin: &LinearModel) -> Vec<UndampedMode> {
         .collect()
 }
 
-/// The first-order system matrix `A = [[0, I], [−M⁻¹K, −M⁻¹C]]`.
-pub fn state_matrix(lin: &LinearModel) -> anyhow::Result<DMatrix<f64>> {
-    let n = lin.m.nrows();
-    let minv = lin
-        .m
-        .clone()
-        .try_inverse()
-        .context("the mass matrix is singular (a DOF without mass or inertia)")?;
-    let mut a = DMatrix::zeros(2 * n, 2 * n);
-    a.view_mut((0, n), (n, n))
-        .copy_from(&DMatrix::identity(n, n));
-    a.view_mut((n, 0), (n, n)).copy_from(&(-&minv * &lin.k));
-    a.view_mut((n, n), (n, n)).copy_from(&(-&minv * &lin.c));
-    Ok(a)
-}
-
 /// Damped modes of a linearised model, ascending in natural frequency, named
 /// after `model` (which must be the model `lin` was built from).
 pub fn damped_modes(model: &Model, lin: &LinearModel) -> anyhow::Result<Vec<Mode>> {
@@ -240,7 +224,9 @@ pub fn damped_modes(model: &Model, lin: &LinearModel) -> anyhow::Result<Vec<Mode
     if n == 0 {
         return Ok(Vec::new());
     }
-    let a = state_matrix(lin)?;
+    let a = lin
+        .state_matrix()
+        .context("the mass matrix is singular (a DOF without mass or inertia)")?;
     let eig = a.complex_eigenvalues();
     let scale = eig.iter().map(|z| z.norm()).fold(0.0, f64::max).max(1e-300);
     let tol = 1e-9 * scale;

@@ -111,6 +111,27 @@ impl LinearModel {
         (omegas, shapes)
     }
 
+    /// The first-order system matrix `A = [[0, I], [−M⁻¹K, −M⁻¹C]]` (M is
+    /// diagonal: masses and principal inertias); None when a DOF has no
+    /// mass or inertia.
+    pub fn state_matrix(&self) -> Option<DMatrix<f64>> {
+        let n = self.m.nrows();
+        let diagonal: Vec<f64> = (0..n).map(|i| self.m[(i, i)]).collect();
+        if diagonal.iter().any(|&m| !(m.is_finite() && m > 0.0)) {
+            return None;
+        }
+        let minv = DMatrix::from_diagonal(&DVector::from_iterator(
+            n,
+            diagonal.iter().map(|m| 1.0 / m),
+        ));
+        let mut a = DMatrix::zeros(2 * n, 2 * n);
+        a.view_mut((0, n), (n, n))
+            .copy_from(&DMatrix::identity(n, n));
+        a.view_mut((n, 0), (n, n)).copy_from(&(-&minv * &self.k));
+        a.view_mut((n, n), (n, n)).copy_from(&(-&minv * &self.c));
+        Some(a)
+    }
+
     /// The eigenvalue of largest magnitude of the first-order system,
     /// which bounds the stable step of an explicit integrator, and the DOF
     /// that dominates its eigenvector (the largest kinetic-energy share
@@ -120,15 +141,7 @@ impl LinearModel {
         if n == 0 {
             return None;
         }
-        let minv = DMatrix::from_diagonal(&DVector::from_iterator(
-            n,
-            (0..n).map(|i| 1.0 / self.m[(i, i)]),
-        ));
-        let mut a = DMatrix::zeros(2 * n, 2 * n);
-        a.view_mut((0, n), (n, n))
-            .copy_from(&DMatrix::identity(n, n));
-        a.view_mut((n, 0), (n, n)).copy_from(&(-&minv * &self.k));
-        a.view_mut((n, n), (n, n)).copy_from(&(-&minv * &self.c));
+        let a = self.state_matrix()?;
         let eig = a.complex_eigenvalues();
         let lam = eig.iter().copied().fold(Complex::new(0.0, 0.0), |b, z| {
             if z.norm() > b.norm() { z } else { b }

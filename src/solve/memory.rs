@@ -56,7 +56,8 @@ pub fn stored_bytes(model: &Model, settings: &RunSettings) -> f64 {
 /// A run whose series would not fit in memory is refused before it starts.
 /// Nothing is claimed: the run's simulation claims when it is made.
 pub fn check_memory(model: &Model, settings: &RunSettings) -> Result<(), SolveError> {
-    claim_memory(model, settings).map(|claim| claim.release_unused())
+    // The claim is given back as it drops.
+    claim_memory(model, settings).map(drop)
 }
 
 /// [`check_memory`], keeping the claim for as long as the run lives.
@@ -73,9 +74,6 @@ pub fn claim_memory(model: &Model, settings: &RunSettings) -> Result<MemoryClaim
 }
 
 impl MemoryClaim {
-    /// Gives the claim back at once.
-    fn release_unused(self) {}
-
     /// Bytes claimed.
     pub fn bytes(&self) -> f64 {
         self.0

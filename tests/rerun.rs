@@ -1204,6 +1204,16 @@ fn rerun_switched_off_in_the_environment_is_an_error() {
     assert!(!path.exists(), "a file was written");
 }
 
+/// Samples of one run of the car quarter preset (the graduation DOE's).
+fn car_quarter_samples() -> usize {
+    let car = roadrig::preset::load(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/car-quarter.toml"),
+        &Default::default(),
+    )
+    .unwrap();
+    car.settings.steps() / car.settings.every() + 1
+}
+
 #[test]
 fn study_writes_one_recording_per_simulation() {
     let dir = tempfile::tempdir().unwrap();
@@ -1225,12 +1235,7 @@ fn study_writes_one_recording_per_simulation() {
     // from the same simulation), and the desirability optimum's check.
     assert_eq!(d.recordings.len(), 9, "{:?}", d.names);
     // Logged from two threads at once, every run is whole: all its samples.
-    let car = roadrig::preset::load(
-        &Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/car-quarter.toml"),
-        &Default::default(),
-    )
-    .unwrap();
-    let samples = car.settings.steps() / car.settings.every() + 1;
+    let samples = car_quarter_samples();
     let rows: usize = d.series_chunks().iter().map(|c| c.num_rows()).sum();
     assert_eq!(rows, 9 * samples);
     // Named by what each run is for: the design point's number and its
@@ -1275,12 +1280,7 @@ fn a_study_recording_can_be_decimated() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let car = roadrig::preset::load(
-        &Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/car-quarter.toml"),
-        &Default::default(),
-    )
-    .unwrap();
-    let samples = car.settings.steps() / car.settings.every() + 1;
+    let samples = car_quarter_samples();
     let kept = (samples - 1) / 10 + 1 + usize::from(!(samples - 1).is_multiple_of(10));
     let d = decode(&path);
     let rows: usize = d.series_chunks().iter().map(|c| c.num_rows()).sum();

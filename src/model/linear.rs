@@ -120,10 +120,8 @@ impl LinearModel {
         if diagonal.iter().any(|&m| !(m.is_finite() && m > 0.0)) {
             return None;
         }
-        let minv = DMatrix::from_diagonal(&DVector::from_iterator(
-            n,
-            diagonal.iter().map(|m| 1.0 / m),
-        ));
+        let minv =
+            DMatrix::from_diagonal(&DVector::from_iterator(n, diagonal.iter().map(|m| 1.0 / m)));
         let mut a = DMatrix::zeros(2 * n, 2 * n);
         a.view_mut((0, n), (n, n))
             .copy_from(&DMatrix::identity(n, n));

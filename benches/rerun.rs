@@ -49,7 +49,7 @@ fn synthetic(model: &Model) -> RunOutput {
         (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
     };
     let w = |k: f64, i: usize| (k * i as f64 * DT).sin() + 0.3 * (k * 2.6457 * i as f64 * DT).sin();
-    out.time_s = (0..N).map(|i| i as f64 * DT).collect();
+    out.set_time_s((0..N).map(|i| i as f64 * DT).collect());
     out.distance_m = out.time_s.iter().map(|t| t * SPEED).collect();
     out.static_q = vec![-0.08, -0.02];
     for (j, d) in out.dofs.iter_mut().enumerate() {

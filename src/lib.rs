@@ -24,7 +24,7 @@ pub mod tui;
 ///   kernel after each run and fault it in again for the next (about
 ///   400 000 page faults, a tenth of the CPU time of a 128-point study);
 ///   keep it instead.
-/// - A long run's road, step grid and load histories are tens of MB that
+/// - A long run's road and step grid are tens of MB that
 ///   one process faults in once: the heap grows by a large reserve at once,
 ///   all of it advised to use transparent huge pages, so those are faulted
 ///   in 2 MiB at a time, not 4 KiB (the full truck's 10 km: about 10 000

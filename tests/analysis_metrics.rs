@@ -234,8 +234,7 @@ mod damage {
         assert!((b.max / expected - 1.0).abs() < 1e-9);
     }
 
-    /// Three axles with irregular loads on a grid of many parallel
-    /// stretches: every point is, bit for bit, the sum of the axles'
+    /// Three axles with irregular loads over a long grid: every point is, bit for bit, the sum of the axles'
     /// fourth powers read by plain linear interpolation in axle order, and
     /// the summary without the series has the same numbers.
     #[test]

@@ -364,7 +364,7 @@ fn a_duration_between_steps_is_reported_as_simulated() {
     );
     let res = roadrig::run::execute(&pr).unwrap();
     let json = res.to_json(&pr);
-    let last = *res.output.time_s.last().unwrap();
+    let last = res.output.end_s();
     assert!((last - 0.999).abs() < 1e-12, "{last}");
     assert_eq!(json["duration_s"].as_f64(), Some(last));
     assert!(res.to_text(&pr).contains("for 0.999 s = 19.98 m"));
@@ -966,7 +966,11 @@ fn metrics_outputs_give_the_same_results_as_full_outputs() {
         assert!(b.output.dofs[0].displacement.is_empty());
         assert!(c.output.dofs[0].acceleration.is_empty() && c.output.tyres[0].force_n.is_empty());
         assert_eq!(a.output.len(), b.output.len());
-        assert_eq!(a.output.time_s, c.output.time_s);
+        assert_eq!(a.output.len(), c.output.len());
+        assert_eq!(a.output.end_s(), c.output.end_s());
+        assert_eq!(a.output.end_s(), *a.output.time_s.last().unwrap());
+        // Without stored series not even the times are kept.
+        assert!(c.output.time_s.is_empty());
         // The ledger's totals are kept in every mode, its series only in full.
         assert!(b.output.energy.residual_j.is_empty());
         assert_eq!(a.output.ledger, b.output.ledger);

@@ -30,7 +30,7 @@ use roadrig::solve::output::RunOutput;
 fn synthetic(model: &Model, n: usize, dt: f64, speed: f64) -> RunOutput {
     let mut out = RunOutput::with_names(model);
     let w = |k: f64, i: usize| (k * i as f64 * dt).sin();
-    out.time_s = (0..n).map(|i| i as f64 * dt).collect();
+    out.set_time_s((0..n).map(|i| i as f64 * dt).collect());
     out.distance_m = out.time_s.iter().map(|t| t * speed).collect();
     out.static_q = vec![-0.05, -0.01];
     for (j, d) in out.dofs.iter_mut().enumerate() {

@@ -24,6 +24,7 @@
 //! zero for every ratio to it (DLC, damage ratio, normalised levels).
 
 use super::stats;
+use std::collections::VecDeque;
 
 /// Load of one standard axle for the fourth-power law, 80 kN.
 pub const STANDARD_AXLE_LOAD_N: f64 = 80_000.0;
@@ -605,8 +606,7 @@ pub fn aggregate_force_n(
 }
 
 /// [`aggregate_force`] without its series (`positions_m` and
-/// `weighted_sum` are left empty): the same numbers for the metrics of a
-/// long run, without keeping a copy of the grid.
+/// `weighted_sum` are left empty).
 pub fn aggregate_force_summary(
     axles: &[(f64, &[f64])],
     distance_m: &[f64],
@@ -615,9 +615,10 @@ pub fn aggregate_force_summary(
     aggregate(axles, distance_m, dx_m, 4.0, None, Series::Drop)
 }
 
-/// Whether an aggregate force keeps its grid's series.
-#[derive(Clone, Copy, PartialEq)]
-enum Series {
+/// Whether an aggregate force keeps its grid's series (`positions_m`,
+/// `weighted_sum`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Series {
     Keep,
     Drop,
 }
@@ -630,169 +631,235 @@ fn aggregate(
     static_n: Option<&[f64]>,
     series: Series,
 ) -> AggregateForce {
-    let Some(grid) = AggregateGrid::new(axles, distance_m, dx_m) else {
-        return AggregateForce {
-            exponent,
-            ..AggregateForce::default()
-        };
-    };
-    let pow = power(exponent);
-    let mut weighted_sum = grid.weighted_sum(axles, pow);
-    let static_value = grid.static_value(axles, static_n, pow);
-    let max = stats::max(&weighted_sum);
-    let mean = stats::mean(&weighted_sum);
-    let (positions_m, weighted_sum, percentile_95) = match series {
-        Series::Keep => {
-            let p95 = stats::percentile(&weighted_sum, 95.0);
-            let positions = (0..grid.points).map(|k| grid.position(k)).collect();
-            (positions, weighted_sum, p95)
+    let n = axles
+        .iter()
+        .map(|(_, f)| f.len())
+        .min()
+        .unwrap_or(0)
+        .min(distance_m.len());
+    let lags: Vec<f64> = axles.iter().map(|a| a.0).collect();
+    let mut stream = AggregateStream::new(&lags, dx_m, exponent, n);
+    let mut loads = vec![0.0; axles.len()];
+    for (i, &d) in distance_m[..n].iter().enumerate() {
+        for (p, (_, f)) in loads.iter_mut().zip(axles) {
+            *p = f[i];
         }
-        Series::Drop => {
-            let p95 = stats::percentile_in_place(&mut weighted_sum, 95.0);
-            (Vec::new(), Vec::new(), p95)
-        }
-    };
-    AggregateForce {
-        max_ratio: ratio(max, static_value),
-        mean_ratio: ratio(mean, static_value),
-        percentile_95_ratio: ratio(percentile_95, static_value),
-        positions_m,
-        weighted_sum,
-        exponent,
-        static_value,
-        max,
-        mean,
-        percentile_95,
+        stream.push(d, &loads);
     }
+    stream.finish(static_n, series)
 }
 
-/// `|p|^exponent` (the fourth power by two squarings).
-fn power(exponent: f64) -> impl Fn(f64) -> f64 + Sync + Copy {
-    move |p: f64| {
-        if exponent == 4.0 {
+/// Cebon's aggregate force formed as a run goes, sample by sample: each
+/// point of the common road grid is summed as soon as the last axle has
+/// passed it, so a long run keeps only the axles' loads over the axle
+/// spread (a few hundred samples), not their whole histories.
+/// [`aggregate_force_n`] feeds one of these with stored histories.
+///
+/// Axle `j` is at road position `d − lag_j` when the first axle is at `d`;
+/// its load at a grid point `x` is interpolated linearly in distance
+/// between the samples around `x + lag_j`. The grid covers the stretch
+/// every axle has crossed, `start + k dx` from `start = d₀ − min lag` to
+/// `d_last − max lag`.
+#[derive(Debug, Clone)]
+pub struct AggregateStream {
+    lags_m: Vec<f64>,
+    lag_min: f64,
+    lag_max: f64,
+    dx_m: f64,
+    exponent: f64,
+    /// The first sample's position and loads (the grid's start, and each
+    /// axle's load before its first sample).
+    first: Option<(f64, Vec<f64>)>,
+    /// The samples still needed, from sample `base` on: positions, and
+    /// each axle's loads.
+    distance_m: VecDeque<f64>,
+    loads_n: Vec<VecDeque<f64>>,
+    base: usize,
+    /// Per axle, the first sample past its last query point (absolute).
+    cursor: Vec<usize>,
+    /// Per axle, Σ load over all samples (its mean is the static load).
+    sum_n: Vec<f64>,
+    samples: usize,
+    last_m: f64,
+    /// `Σ_j pow(P_j)` at the grid points summed so far.
+    weighted_sum: Vec<f64>,
+}
+
+impl AggregateStream {
+    /// Axles `lags_m` behind the first (the first's lag is 0), a grid
+    /// spacing `dx_m` and the exponent (4 for Cebon's criterion);
+    /// `samples` the run's expected sample count (room for the grid).
+    pub fn new(lags_m: &[f64], dx_m: f64, exponent: f64, samples: usize) -> Self {
+        AggregateStream {
+            lags_m: lags_m.to_vec(),
+            lag_min: lags_m.iter().copied().fold(f64::INFINITY, f64::min),
+            lag_max: lags_m.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            dx_m,
+            exponent,
+            first: None,
+            distance_m: VecDeque::new(),
+            loads_n: vec![VecDeque::new(); lags_m.len()],
+            base: 0,
+            cursor: vec![0; lags_m.len()],
+            // Σ as `Iterator::sum` forms it (from −0).
+            sum_n: vec![-0.0; lags_m.len()],
+            samples: 0,
+            last_m: f64::NAN,
+            weighted_sum: Vec::with_capacity(samples),
+        }
+    }
+
+    /// Whether a grid can be laid: axles, and a positive, finite spacing.
+    fn has_grid(&self) -> bool {
+        !self.lags_m.is_empty() && positive(self.dx_m) && self.dx_m.is_finite()
+    }
+
+    /// One sample: the first axle at `distance_m` (never less than the
+    /// last sample's), the axles' loads `loads_n` (in the order of the lags).
+    pub fn push(&mut self, distance_m: f64, loads_n: &[f64]) {
+        debug_assert_eq!(loads_n.len(), self.lags_m.len());
+        if self.first.is_none() {
+            self.first = Some((distance_m, loads_n.to_vec()));
+        }
+        self.distance_m.push_back(distance_m);
+        for ((q, s), &p) in self.loads_n.iter_mut().zip(&mut self.sum_n).zip(loads_n) {
+            q.push_back(p);
+            *s += p;
+        }
+        self.samples += 1;
+        self.last_m = distance_m;
+        if !self.has_grid() {
+            return;
+        }
+        let start = self.start();
+        // The grid points every axle has passed: each axle's query point
+        // has a sample beyond it.
+        loop {
+            let x = start + self.weighted_sum.len() as f64 * self.dx_m;
+            if !(distance_m > x + self.lag_max) {
+                break;
+            }
+            let w = self.weigh(x, f64::INFINITY);
+            self.weighted_sum.push(w);
+        }
+        // Keep each axle's sample before its cursor.
+        let keep = self.cursor.iter().min().map_or(0, |&c| c.saturating_sub(1));
+        while self.base < keep {
+            self.distance_m.pop_front();
+            for q in &mut self.loads_n {
+                q.pop_front();
+            }
+            self.base += 1;
+        }
+    }
+
+    fn start(&self) -> f64 {
+        self.first.as_ref().map_or(f64::NAN, |f| f.0) - self.lag_min
+    }
+
+    /// `Σ_j pow(P_j(x + lag_j))`, the axles' terms in their order; a query
+    /// at or past `last_m` takes the last sample's load.
+    fn weigh(&mut self, x: f64, last_m: f64) -> f64 {
+        let mut w = 0.0;
+        for j in 0..self.lags_m.len() {
+            let p = self.load_at(j, x + self.lags_m[j], last_m);
+            w += self.pow(p);
+        }
+        w
+    }
+
+    /// Axle `j`'s load at the position `xq`, by linear interpolation.
+    fn load_at(&mut self, j: usize, xq: f64, last_m: f64) -> f64 {
+        let (d0, f0) = self.first.as_ref().expect("a sample was pushed");
+        if xq <= *d0 {
+            return f0[j];
+        }
+        let (d, f) = (&self.distance_m, &self.loads_n[j]);
+        if xq >= last_m {
+            return f[f.len() - 1];
+        }
+        // The cursor walks forward to the first sample beyond `xq` (the
+        // grid's query points ascend).
+        let mut i = self.cursor[j] - self.base;
+        while d[i] <= xq {
+            i += 1;
+        }
+        self.cursor[j] = i + self.base;
+        let (x0, x1, y0, y1) = (d[i - 1], d[i], f[i - 1], f[i]);
+        if x1 == x0 {
+            y1
+        } else {
+            y0 + (y1 - y0) * (xq - x0) / (x1 - x0)
+        }
+    }
+
+    fn pow(&self, p: f64) -> f64 {
+        if self.exponent == 4.0 {
             fourth(p)
         } else {
-            p.abs().powf(exponent)
+            p.abs().powf(self.exponent)
         }
     }
-}
 
-/// The common road grid of an aggregate force: `points` positions
-/// `start + k dx` over the stretch every axle has crossed.
-struct AggregateGrid<'a> {
-    /// The first axle's positions, cut to the common length of the histories.
-    distance_m: &'a [f64],
-    start: f64,
-    dx: f64,
-    points: usize,
-}
-
-/// Grid points per parallel task of [`AggregateGrid::weighted_sum`].
-const AGGREGATE_CHUNK: usize = 1 << 15;
-
-impl<'a> AggregateGrid<'a> {
-    /// `None` without axles, samples or overlap, or for a spacing that is
-    /// not positive.
-    fn new(axles: &[(f64, &[f64])], distance_m: &'a [f64], dx_m: f64) -> Option<Self> {
-        let n = axles
-            .iter()
-            .map(|(_, f)| f.len())
-            .min()
-            .unwrap_or(0)
-            .min(distance_m.len());
-        if n == 0 || !positive(dx_m) || !dx_m.is_finite() {
-            return None;
+    /// The aggregate force of the samples pushed: the grid's last points
+    /// (which the last axle reaches only at the end), then the figures.
+    /// `static_n`: the axles' static loads for the normalisation, in the
+    /// order of the lags; `None` (or another length) takes each axle's
+    /// mean load.
+    pub fn finish(mut self, static_n: Option<&[f64]>, series: Series) -> AggregateForce {
+        let empty = AggregateForce {
+            exponent: self.exponent,
+            ..AggregateForce::default()
+        };
+        if self.samples == 0 || !self.has_grid() {
+            return empty;
         }
-        let d = &distance_m[..n];
-        let lag_min = axles.iter().map(|a| a.0).fold(f64::INFINITY, f64::min);
-        let lag_max = axles.iter().map(|a| a.0).fold(f64::NEG_INFINITY, f64::max);
-        let start = d[0] - lag_min;
-        let end = d[n - 1] - lag_max;
+        let start = self.start();
+        let end = self.last_m - self.lag_max;
         // Also rejects NaN positions.
         if end.partial_cmp(&start).is_none_or(|o| o.is_lt()) {
-            return None;
+            return empty;
         }
         // Tolerate rounding at the far end of the grid.
-        let points = ((end - start) / dx_m + 1e-9).floor() as usize + 1;
-        Some(AggregateGrid {
-            distance_m: d,
-            start,
-            dx: dx_m,
-            points,
-        })
-    }
-
-    fn position(&self, k: usize) -> f64 {
-        self.start + k as f64 * self.dx
-    }
-
-    /// `Σ_axles pow(P_j(x + lag_j))` at each grid point, the axles' terms
-    /// added in their order; in parallel over stretches of the grid (each
-    /// point's sum is the same whichever task makes it).
-    fn weighted_sum(
-        &self,
-        axles: &[(f64, &[f64])],
-        pow: impl Fn(f64) -> f64 + Sync + Copy,
-    ) -> Vec<f64> {
-        use rayon::prelude::*;
-        let mut weighted_sum = vec![0.0; self.points];
-        weighted_sum
-            .par_chunks_mut(AGGREGATE_CHUNK)
-            .enumerate()
-            .for_each(|(c, w)| self.add_terms(axles, c * AGGREGATE_CHUNK, w, pow));
-        weighted_sum
-    }
-
-    /// The axles' terms of the grid points from `first` on, into `w`.
-    fn add_terms(
-        &self,
-        axles: &[(f64, &[f64])],
-        first: usize,
-        w: &mut [f64],
-        pow: impl Fn(f64) -> f64,
-    ) {
-        let d = self.distance_m;
-        let n = d.len();
-        for (lag, f) in axles {
-            let f = &f[..n];
-            // The grid and every axle's position along it ascend: walk each
-            // axle's samples with a cursor instead of searching (same values
-            // as `stats::interp_linear`); the cursor is the first sample
-            // with d[i] > xq.
-            let mut i = d.partition_point(|&x| x <= self.position(first) + lag);
-            for (k, w) in w.iter_mut().enumerate() {
-                let xq = self.position(first + k) + lag;
-                let p = if xq <= d[0] {
-                    f[0]
-                } else if xq >= d[n - 1] {
-                    f[n - 1]
-                } else {
-                    while d[i] <= xq {
-                        i += 1;
-                    }
-                    let (x0, x1, y0, y1) = (d[i - 1], d[i], f[i - 1], f[i]);
-                    if x1 == x0 {
-                        y1
-                    } else {
-                        y0 + (y1 - y0) * (xq - x0) / (x1 - x0)
-                    }
-                };
-                *w += pow(p);
-            }
+        let points = ((end - start) / self.dx_m + 1e-9).floor() as usize + 1;
+        self.weighted_sum.truncate(points);
+        for k in self.weighted_sum.len()..points {
+            let w = self.weigh(start + k as f64 * self.dx_m, self.last_m);
+            self.weighted_sum.push(w);
         }
-    }
-
-    /// `Σ_axles pow(static load)`: the given loads, or each history's mean.
-    fn static_value(
-        &self,
-        axles: &[(f64, &[f64])],
-        static_n: Option<&[f64]>,
-        pow: impl Fn(f64) -> f64,
-    ) -> f64 {
-        let n = self.distance_m.len();
-        match static_n {
-            Some(s) if s.len() == axles.len() => s.iter().map(|&p| pow(p)).sum(),
-            _ => axles.iter().map(|(_, f)| pow(stats::mean(&f[..n]))).sum(),
+        let static_value = match static_n {
+            Some(s) if s.len() == self.lags_m.len() => s.iter().map(|&p| self.pow(p)).sum(),
+            _ => self
+                .sum_n
+                .iter()
+                .map(|&s| self.pow(s / self.samples as f64))
+                .sum(),
+        };
+        let mut weighted_sum = self.weighted_sum;
+        let max = stats::max(&weighted_sum);
+        let mean = stats::mean(&weighted_sum);
+        let (positions_m, weighted_sum, percentile_95) = match series {
+            Series::Keep => {
+                let p95 = stats::percentile(&weighted_sum, 95.0);
+                let positions = (0..points).map(|k| start + k as f64 * self.dx_m).collect();
+                (positions, weighted_sum, p95)
+            }
+            Series::Drop => {
+                let p95 = stats::percentile_in_place(&mut weighted_sum, 95.0);
+                (Vec::new(), Vec::new(), p95)
+            }
+        };
+        AggregateForce {
+            max_ratio: ratio(max, static_value),
+            mean_ratio: ratio(mean, static_value),
+            percentile_95_ratio: ratio(percentile_95, static_value),
+            positions_m,
+            weighted_sum,
+            exponent: self.exponent,
+            static_value,
+            max,
+            mean,
+            percentile_95,
         }
     }
 }
@@ -815,6 +882,29 @@ fn positive(x: f64) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A long run's stream keeps the samples over the axle spread only
+    /// (the pointwise values are checked in `tests/analysis_metrics.rs`).
+    #[test]
+    fn aggregate_stream_keeps_only_the_axle_spread() {
+        let (dx, lags) = (0.02, [0.0, 5.1, 3.7]);
+        let mut stream = AggregateStream::new(&lags, dx, 4.0, 0);
+        let n = 100_000;
+        let load =
+            |j: usize, i: usize| 40_000.0 + 5_000.0 * ((j + 1) as f64 * 1e-3 * i as f64).sin();
+        let mut most = 0;
+        for i in 0..n {
+            stream.push(i as f64 * dx, &[load(0, i), load(1, i), load(2, i)]);
+            most = most.max(stream.distance_m.len());
+        }
+        // 5.1 m of 0.02 m samples, and the samples around the cursors.
+        assert!(most <= (5.1 / dx) as usize + 4, "{most}");
+        let last_m = (n - 1) as f64 * dx;
+        let stored = stream.finish(None, Series::Keep);
+        // The grid ends where the last axle's samples end.
+        assert!((stored.positions_m.last().unwrap() - (last_m - 5.1)).abs() < dx);
+        assert_eq!(stored.positions_m.len(), stored.weighted_sum.len());
+    }
 
     #[test]
     fn constant_load_has_no_dynamics() {

@@ -10,11 +10,13 @@ use serde::Serialize;
 use super::comfort::{
     ComfortAccumulator, ComfortPair, ComfortStats, Weighting, comfort_stats_after,
 };
-use super::damage::{
-    self, PeakCounter, TyreForceAccumulator, TyreForceStats, aggregate_force_summary,
-};
+use super::damage::{self, AggregateStream, PeakCounter, TyreForceAccumulator, TyreForceStats};
 use crate::model::BodyRole;
 use crate::solve::{RunOutput, Sample, SampleSink, Simulation};
+
+/// The aggregate force's grid spacing: one sample's travel, but no finer
+/// than this, m.
+const AGGREGATE_MIN_SPACING_M: f64 = 0.01;
 
 /// Levels (× static load) at which Sun's peak exceedance is reported.
 pub const EXCEEDANCE_LEVELS: [f64; 3] = [1.2, 1.5, 2.0];
@@ -163,9 +165,9 @@ pub struct MetricsReducer {
     /// has AVX); their own accumulators take the sums at the finish.
     tyre_lanes: Option<damage::TyreForceLanes>,
     axles: Vec<AxleReduction>,
-    /// Distance at each sample in the window, m (vehicles with several
-    /// axles: the aggregate force is taken along the road).
-    distances_m: Option<Vec<f64>>,
+    /// Cebon's aggregate force along the road (vehicles with several
+    /// axles), with the axles' loads of one sample (scratch).
+    aggregate: Option<(AggregateStream, Vec<f64>)>,
     /// Dampers (the first `n_dampers`), then the tyres' damping.
     energies: Vec<EnergyReduction>,
     n_dampers: usize,
@@ -202,8 +204,6 @@ struct AxleReduction {
     samples: usize,
     sum_esal: f64,
     sum_dyn_sq: f64,
-    /// The axle load at each sample in the window (several axles only).
-    history_n: Option<Vec<f64>>,
 }
 
 struct EnergyReduction {
@@ -369,26 +369,28 @@ impl MetricsReducer {
                     samples: 0,
                     sum_esal: 0.0,
                     sum_dyn_sq: 0.0,
-                    history_n: None,
                 }),
             }
         }
-        let several = axles.len() > 1;
-        // The histories hold the window's samples, reserved at once (a long
-        // run's are megabytes, and growing them would copy and fault pages
-        // in again and again), as far as the run goes: a user's window may
-        // reach far beyond it.
+        // The aggregate force's grid has about one point per sample of the
+        // window (as far as the run goes: a user's window may reach far
+        // beyond it), reserved at once: a long run's are megabytes, and
+        // growing them would copy and fault pages in again and again.
         let (from, to) = (from_s.max(0.0), to_s.min(sim.last_sample_s()));
         let samples = if to >= from {
             (((to - from) / dt_s).floor() as usize).saturating_add(2)
         } else {
             0
         };
-        if several {
-            for a in &mut axles {
-                a.history_n = Some(Vec::with_capacity(samples));
-            }
-        }
+        let aggregate = (axles.len() > 1).then(|| {
+            let lags: Vec<f64> = axles.iter().map(|a| a.lag_m).collect();
+            let dx = (sim.settings.speed_mps * dt_s).max(AGGREGATE_MIN_SPACING_M);
+            let points = (samples as f64 * (sim.settings.speed_mps * dt_s) / dx) as usize + 2;
+            (
+                AggregateStream::new(&lags, dx, 4.0, points),
+                vec![0.0; lags.len()],
+            )
+        });
         let energy = |name: String, kind: &str| EnergyReduction {
             name,
             kind: kind.to_string(),
@@ -463,7 +465,7 @@ impl MetricsReducer {
             },
             tyres,
             axles,
-            distances_m: several.then(|| Vec::with_capacity(samples)),
+            aggregate,
             energies,
             n_dampers: model.dampers.len(),
             comfort_weighting: ComfortWeighting::new(comfort.len(), fs),
@@ -556,14 +558,8 @@ impl MetricsReducer {
                 }
             })
             .collect();
-        let aggregate_force = self.distances_m.as_ref().map(|dist| {
-            let dx = (self.speed_mps * self.dt_s).max(0.01);
-            let axles_in: Vec<(f64, &[f64])> = self
-                .axles
-                .iter()
-                .map(|a| (a.lag_m, a.history_n.as_deref().unwrap_or(&[])))
-                .collect();
-            let a = aggregate_force_summary(&axles_in, dist, dx);
+        let aggregate_force = self.aggregate.take().map(|(stream, _)| {
+            let a = stream.finish(None, damage::Series::Drop);
             Aggregate {
                 p95_ratio: a.percentile_95_ratio,
                 max_ratio: a.max_ratio,
@@ -736,24 +732,23 @@ impl SampleSink for MetricsReducer {
                 }
             }
         }
-        for a in &mut self.axles {
-            if let [i] = a.tyres[..] {
+        for (k, a) in self.axles.iter_mut().enumerate() {
+            let p = if let [i] = a.tyres[..] {
                 // A one-tyre axle's sums are its tyre's.
-                if let Some(h) = &mut a.history_n {
-                    h.push(s.tyre_force_n[i]);
-                }
-                continue;
-            }
-            let p: f64 = a.tyres.iter().map(|&i| s.tyre_force_n[i]).sum();
-            a.samples += 1;
-            a.sum_esal += damage::fourth(p / damage::STANDARD_AXLE_LOAD_N);
-            a.sum_dyn_sq += (p - a.static_n) * (p - a.static_n);
-            if let Some(h) = &mut a.history_n {
-                h.push(p);
+                s.tyre_force_n[i]
+            } else {
+                let p: f64 = a.tyres.iter().map(|&i| s.tyre_force_n[i]).sum();
+                a.samples += 1;
+                a.sum_esal += damage::fourth(p / damage::STANDARD_AXLE_LOAD_N);
+                a.sum_dyn_sq += (p - a.static_n) * (p - a.static_n);
+                p
+            };
+            if let Some((_, loads)) = &mut self.aggregate {
+                loads[k] = p;
             }
         }
-        if let Some(d) = &mut self.distances_m {
-            d.push(s.distance_m);
+        if let Some((stream, loads)) = &mut self.aggregate {
+            stream.push(s.distance_m, loads);
         }
         // The dampers' reductions, then the tyres' (two plain loops: a
         // chained iterator costs a test per item).
@@ -795,7 +790,7 @@ pub fn compute(
     seat: Option<&Seat>,
 ) -> Metrics {
     let mut reducer = MetricsReducer::new(sim, window_s, seat);
-    let t_end = out.time_s.last().copied().unwrap_or(0.0);
+    let t_end = out.end_s();
     let (from, to) = window_s.unwrap_or((0.0, t_end));
     let mut acceleration = vec![0.0; out.dofs.len()];
     let nt = out.tyres.len();

@@ -80,7 +80,7 @@ pub fn summarize(
     window_s: Option<(f64, f64)>,
     metrics: &Metrics,
 ) -> RunSummary {
-    let t_end = out.time_s.last().copied().unwrap_or(0.0);
+    let t_end = out.end_s();
     let (from, to) = window_s.unwrap_or((0.0, t_end));
     let tyres = out
         .tyres

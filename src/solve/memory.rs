@@ -39,7 +39,7 @@ pub fn stored_bytes(model: &Model, settings: &RunSettings) -> f64 {
     let (nd, ns) = (model.dampers.len(), model.springs.len());
     // f64 values a sample (the contact flags are a byte a tyre).
     let values = match settings.outputs {
-        Outputs::Summary => 1,
+        Outputs::Summary => 0,
         Outputs::Metrics => 2 + n + 3 * nt + 2 * nd + ns,
         Outputs::Full => 2 + 3 * n + 7 * nt + 4 * nd + 2 * ns + 5,
     };
@@ -62,8 +62,8 @@ pub fn check_memory(model: &Model, settings: &RunSettings) -> Result<(), SolveEr
 
 /// [`check_memory`], keeping the claim for as long as the run lives.
 pub fn claim_memory(model: &Model, settings: &RunSettings) -> Result<MemoryClaim, SolveError> {
-    // Without stored series a run keeps its sample times only (at most
-    // 400 MB at the step limit): nothing to leave out.
+    // Without stored series a run keeps nothing per sample: nothing to
+    // leave out.
     if settings.outputs == Outputs::Summary {
         return Ok(MemoryClaim(0.0));
     }

@@ -272,7 +272,7 @@ impl Simulation {
     }
 
     /// Run to the end. On instability the error carries what was simulated.
-    /// With [`Outputs::Summary`] only the sample times are kept (use
+    /// With [`Outputs::Summary`] only the samples are counted (use
     /// [`Self::run_reduced`]).
     pub fn run(&self) -> Result<RunOutput, SolveError> {
         Stepper::new(self).run(None::<&mut dyn SampleSink>)
@@ -1309,7 +1309,7 @@ impl<'s> Stepper<'s> {
         let n = lay.n;
         let full = sim.settings.outputs == Outputs::Full;
         let dy = &self.k[..self.len];
-        out.time_s.push(t);
+        out.push_time(t, sim.settings.outputs != Outputs::Summary);
         // The ledger (every mode): the tyres' dissipation and road work,
         // then the dampers' dissipation.
         let (mut dissipated, mut work) = (0.0, 0.0);
@@ -1387,7 +1387,6 @@ fn disagrees(on: bool, g: f64) -> bool {
 }
 
 fn reserve(out: &mut RunOutput, cap: usize, outputs: Outputs) {
-    out.time_s.reserve(cap);
     if outputs == Outputs::Summary {
         return;
     }

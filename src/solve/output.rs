@@ -125,7 +125,12 @@ impl LedgerTotals {
 /// A finished (or partly finished) run.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct RunOutput {
+    /// Each sample's time, s: empty for a run that stores no series
+    /// ([`super::Outputs::Summary`]), which counts its samples only.
     pub time_s: Vec<f64>,
+    /// Samples made, and the last one's time, s (every mode).
+    samples: usize,
+    end_s: f64,
     /// Distance travelled by the leading axle, m.
     pub distance_m: Vec<f64>,
     pub dofs: Vec<DofSeries>,
@@ -181,12 +186,35 @@ impl RunOutput {
         }
     }
 
+    /// Samples made (a run that stores no series has no `time_s`).
     pub fn len(&self) -> usize {
-        self.time_s.len()
+        self.samples
     }
 
     pub fn is_empty(&self) -> bool {
-        self.time_s.is_empty()
+        self.samples == 0
+    }
+
+    /// The last sample's time, s (0 before the first).
+    pub fn end_s(&self) -> f64 {
+        self.end_s
+    }
+
+    /// One more sample at `t_s`, its time stored or only counted.
+    #[inline]
+    pub fn push_time(&mut self, t_s: f64, store: bool) {
+        self.samples += 1;
+        self.end_s = t_s;
+        if store {
+            self.time_s.push(t_s);
+        }
+    }
+
+    /// Sample times of an output built by hand (synthetic series).
+    pub fn set_time_s(&mut self, time_s: Vec<f64>) {
+        self.samples = time_s.len();
+        self.end_s = time_s.last().copied().unwrap_or(0.0);
+        self.time_s = time_s;
     }
 
     /// Indices of samples with `from <= t <= to`.

@@ -23,38 +23,24 @@ pub mod tui;
 ///   of outputs again and again. glibc would hand that memory back to the
 ///   kernel after each run and fault it in again for the next (about
 ///   400 000 page faults, a tenth of the CPU time of a 128-point study);
-///   keep it instead.
-/// - A long run's road and step grid are tens of MB that
-///   one process faults in once: the heap grows by a large reserve at once,
-///   all of it advised to use transparent huge pages, so those are faulted
-///   in 2 MiB at a time, not 4 KiB (the full truck's 10 km: about 10 000
-///   faults fewer). Untouched, the reserve costs nothing; where the
-///   kernel's `transparent_hugepage` setting is `never` the advice is ignored.
+///   keep it instead, and grow the heap by a large reserve at a time
+///   (untouched, the reserve costs nothing).
+/// - The heap keeps small pages. Transparent huge pages fault a long run's
+///   memory in 2 MiB at a time, which pays only when the kernel has such
+///   pages at hand: on a virtual machine, a run started seconds after the
+///   last one waited for fresh huge pages, and the full truck's 10 km took
+///   about 25 ms longer as a process than with small pages (BENCHMARKS.md).
 pub fn tune_memory() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     // SAFETY: mallopt only sets allocator parameters, meant to be set at
-    // start, before other threads allocate. The block taken and freed is
-    // the allocator's own; MADV_HUGEPAGE changes how the heap's pages are
-    // backed, never what they hold (a failure only leaves small pages).
+    // start, before other threads allocate.
     unsafe {
         libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
         libc::mallopt(libc::M_TRIM_THRESHOLD, 1 << 30);
         libc::mallopt(libc::M_TOP_PAD, HEAP_RESERVE_BYTES as i32);
-        // A block larger than what the heap has left grows it by the pad
-        // at once; all of the heap from there may use transparent huge pages.
-        let first = libc::malloc(HUGE_PAGE_BYTES);
-        let end = libc::sbrk(0) as usize;
-        let start = (first as usize).next_multiple_of(HUGE_PAGE_BYTES);
-        if !first.is_null() && end > start {
-            libc::madvise(start as *mut libc::c_void, end - start, libc::MADV_HUGEPAGE);
-        }
-        libc::free(first);
     }
 }
 
-/// How much the heap grows at a time (bytes); its first growth is advised
-/// to use transparent huge pages.
+/// How much the heap grows at a time (bytes).
 #[cfg(all(target_os = "linux", target_env = "gnu"))]
 const HEAP_RESERVE_BYTES: usize = 128 << 20;
-#[cfg(all(target_os = "linux", target_env = "gnu"))]
-const HUGE_PAGE_BYTES: usize = 2 << 20;

@@ -24,7 +24,6 @@
 //! zero for every ratio to it (DLC, damage ratio, normalised levels).
 
 use super::stats;
-use std::collections::VecDeque;
 
 /// Load of one standard axle for the fourth-power law, 80 kN.
 pub const STANDARD_AXLE_LOAD_N: f64 = 80_000.0;
@@ -649,10 +648,10 @@ fn aggregate(
     stream.finish(static_n, series)
 }
 
-/// Cebon's aggregate force formed as a run goes, sample by sample: each
-/// point of the common road grid is summed as soon as the last axle has
-/// passed it, so a long run keeps only the axles' loads over the axle
-/// spread (a few hundred samples), not their whole histories.
+/// Cebon's aggregate force formed as a run goes: the points of the common
+/// road grid that the last axle has passed are summed every
+/// [`AGGREGATE_BLOCK`] samples, so a long run keeps the axles' loads over
+/// the axle spread and one block, not their whole histories.
 /// [`aggregate_force_n`] feeds one of these with stored histories.
 ///
 /// Axle `j` is at road position `d − lag_j` when the first axle is at `d`;
@@ -667,13 +666,16 @@ pub struct AggregateStream {
     lag_max: f64,
     dx_m: f64,
     exponent: f64,
-    /// The first sample's position and loads (the grid's start, and each
-    /// axle's load before its first sample).
-    first: Option<(f64, Vec<f64>)>,
+    /// The first sample's position and loads (the grid starts at its
+    /// position less the smallest lag; an axle's load before its first
+    /// sample is this one's).
+    first_m: f64,
+    first_n: Vec<f64>,
     /// The samples still needed, from sample `base` on: positions, and
-    /// each axle's loads.
-    distance_m: VecDeque<f64>,
-    loads_n: Vec<VecDeque<f64>>,
+    /// each axle's loads (since the last summing, and the axle spread
+    /// before).
+    distance_m: Vec<f64>,
+    loads_n: Vec<Vec<f64>>,
     base: usize,
     /// Per axle, the first sample past its last query point (absolute).
     cursor: Vec<usize>,
@@ -685,27 +687,32 @@ pub struct AggregateStream {
     weighted_sum: Vec<f64>,
 }
 
+/// Samples an [`AggregateStream`] takes between summing its grid points
+/// the points in between are summed axle by axle in one loop each.
+const AGGREGATE_BLOCK: usize = 4096;
+
 impl AggregateStream {
     /// Axles `lags_m` behind the first (the first's lag is 0), a grid
     /// spacing `dx_m` and the exponent (4 for Cebon's criterion);
-    /// `samples` the run's expected sample count (room for the grid).
-    pub fn new(lags_m: &[f64], dx_m: f64, exponent: f64, samples: usize) -> Self {
+    /// `points` the grid points expected (room reserved for them).
+    pub fn new(lags_m: &[f64], dx_m: f64, exponent: f64, points: usize) -> Self {
         AggregateStream {
             lags_m: lags_m.to_vec(),
             lag_min: lags_m.iter().copied().fold(f64::INFINITY, f64::min),
             lag_max: lags_m.iter().copied().fold(f64::NEG_INFINITY, f64::max),
             dx_m,
             exponent,
-            first: None,
-            distance_m: VecDeque::new(),
-            loads_n: vec![VecDeque::new(); lags_m.len()],
+            first_m: f64::NAN,
+            first_n: Vec::new(),
+            distance_m: Vec::new(),
+            loads_n: vec![Vec::new(); lags_m.len()],
             base: 0,
             cursor: vec![0; lags_m.len()],
             // Σ as `Iterator::sum` forms it (from −0).
             sum_n: vec![-0.0; lags_m.len()],
             samples: 0,
             last_m: f64::NAN,
-            weighted_sum: Vec::with_capacity(samples),
+            weighted_sum: Vec::with_capacity(points),
         }
     }
 
@@ -716,88 +723,90 @@ impl AggregateStream {
 
     /// One sample: the first axle at `distance_m` (never less than the
     /// last sample's), the axles' loads `loads_n` (in the order of the lags).
+    #[inline]
     pub fn push(&mut self, distance_m: f64, loads_n: &[f64]) {
         debug_assert_eq!(loads_n.len(), self.lags_m.len());
-        if self.first.is_none() {
-            self.first = Some((distance_m, loads_n.to_vec()));
+        if self.samples == 0 {
+            self.first_m = distance_m;
+            self.first_n = loads_n.to_vec();
         }
-        self.distance_m.push_back(distance_m);
+        self.distance_m.push(distance_m);
         for ((q, s), &p) in self.loads_n.iter_mut().zip(&mut self.sum_n).zip(loads_n) {
-            q.push_back(p);
+            q.push(p);
             *s += p;
         }
         self.samples += 1;
         self.last_m = distance_m;
+        if self.samples % AGGREGATE_BLOCK == 0 {
+            self.sum_passed();
+        }
+    }
+
+    /// Sums the grid points every axle has passed (each axle's query point
+    /// has a sample beyond it), then lets go of the samples no axle reads
+    /// again.
+    #[cold]
+    fn sum_passed(&mut self) {
         if !self.has_grid() {
             return;
         }
-        let start = self.start();
-        // The grid points every axle has passed: each axle's query point
-        // has a sample beyond it.
-        loop {
-            let x = start + self.weighted_sum.len() as f64 * self.dx_m;
-            if !(distance_m > x + self.lag_max) {
-                break;
-            }
-            let w = self.weigh(x, f64::INFINITY);
-            self.weighted_sum.push(w);
+        let start = self.first_m - self.lag_min;
+        let mut end = self.weighted_sum.len();
+        while self.last_m > (start + end as f64 * self.dx_m) + self.lag_max {
+            end += 1;
         }
-        // Keep each axle's sample before its cursor.
+        self.sum_points(end, f64::INFINITY);
+        // Each axle reads from the sample before its cursor on.
         let keep = self.cursor.iter().min().map_or(0, |&c| c.saturating_sub(1));
-        while self.base < keep {
-            self.distance_m.pop_front();
+        if keep > self.base {
+            let drop = keep - self.base;
+            self.distance_m.drain(..drop);
             for q in &mut self.loads_n {
-                q.pop_front();
+                q.drain(..drop);
             }
-            self.base += 1;
+            self.base = keep;
         }
     }
 
-    fn start(&self) -> f64 {
-        self.first.as_ref().map_or(f64::NAN, |f| f.0) - self.lag_min
-    }
-
-    /// `Σ_j pow(P_j(x + lag_j))`, the axles' terms in their order; a query
-    /// at or past `last_m` takes the last sample's load.
-    fn weigh(&mut self, x: f64, last_m: f64) -> f64 {
-        let mut w = 0.0;
-        for j in 0..self.lags_m.len() {
-            let p = self.load_at(j, x + self.lags_m[j], last_m);
-            w += self.pow(p);
+    /// Sums the grid points up to `end`: `Σ_j pow(P_j(x + lag_j))`, the
+    /// axles' terms added in their order, each axle's load interpolated
+    /// linearly in distance (a query before the first sample takes its
+    /// load, one at or past `last_m` the last sample's).
+    fn sum_points(&mut self, end: usize, last_m: f64) {
+        let from = self.weighted_sum.len();
+        if end <= from {
+            return;
         }
-        w
-    }
-
-    /// Axle `j`'s load at the position `xq`, by linear interpolation.
-    fn load_at(&mut self, j: usize, xq: f64, last_m: f64) -> f64 {
-        let (d0, f0) = self.first.as_ref().expect("a sample was pushed");
-        if xq <= *d0 {
-            return f0[j];
-        }
-        let (d, f) = (&self.distance_m, &self.loads_n[j]);
-        if xq >= last_m {
-            return f[f.len() - 1];
-        }
-        // The cursor walks forward to the first sample beyond `xq` (the
-        // grid's query points ascend).
-        let mut i = self.cursor[j] - self.base;
-        while d[i] <= xq {
-            i += 1;
-        }
-        self.cursor[j] = i + self.base;
-        let (x0, x1, y0, y1) = (d[i - 1], d[i], f[i - 1], f[i]);
-        if x1 == x0 {
-            y1
-        } else {
-            y0 + (y1 - y0) * (xq - x0) / (x1 - x0)
-        }
-    }
-
-    fn pow(&self, p: f64) -> f64 {
-        if self.exponent == 4.0 {
-            fourth(p)
-        } else {
-            p.abs().powf(self.exponent)
+        self.weighted_sum.resize(end, 0.0);
+        let start = self.first_m - self.lag_min;
+        let (dx, exponent) = (self.dx_m, self.exponent);
+        let d = &self.distance_m[..];
+        let w = &mut self.weighted_sum[from..end];
+        for (j, f) in self.loads_n.iter().enumerate() {
+            let (lag, first_n, last_n) = (self.lags_m[j], self.first_n[j], f[f.len() - 1]);
+            // The grid's query points ascend: the cursor walks forward to
+            // the first sample beyond each.
+            let mut i = self.cursor[j] - self.base;
+            for (k, w) in (from..end).zip(w.iter_mut()) {
+                let xq = (start + k as f64 * dx) + lag;
+                let p = if xq <= self.first_m {
+                    first_n
+                } else if xq >= last_m {
+                    last_n
+                } else {
+                    while d[i] <= xq {
+                        i += 1;
+                    }
+                    let (x0, x1, y0, y1) = (d[i - 1], d[i], f[i - 1], f[i]);
+                    if x1 == x0 {
+                        y1
+                    } else {
+                        y0 + (y1 - y0) * (xq - x0) / (x1 - x0)
+                    }
+                };
+                *w += power_of(p, exponent);
+            }
+            self.cursor[j] = i + self.base;
         }
     }
 
@@ -814,7 +823,7 @@ impl AggregateStream {
         if self.samples == 0 || !self.has_grid() {
             return empty;
         }
-        let start = self.start();
+        let start = self.first_m - self.lag_min;
         let end = self.last_m - self.lag_max;
         // Also rejects NaN positions.
         if end.partial_cmp(&start).is_none_or(|o| o.is_lt()) {
@@ -822,17 +831,17 @@ impl AggregateStream {
         }
         // Tolerate rounding at the far end of the grid.
         let points = ((end - start) / self.dx_m + 1e-9).floor() as usize + 1;
+        self.sum_passed();
         self.weighted_sum.truncate(points);
-        for k in self.weighted_sum.len()..points {
-            let w = self.weigh(start + k as f64 * self.dx_m, self.last_m);
-            self.weighted_sum.push(w);
-        }
+        self.sum_points(points, self.last_m);
         let static_value = match static_n {
-            Some(s) if s.len() == self.lags_m.len() => s.iter().map(|&p| self.pow(p)).sum(),
+            Some(s) if s.len() == self.lags_m.len() => {
+                s.iter().map(|&p| power_of(p, self.exponent)).sum()
+            }
             _ => self
                 .sum_n
                 .iter()
-                .map(|&s| self.pow(s / self.samples as f64))
+                .map(|&s| power_of(s / self.samples as f64, self.exponent))
                 .sum(),
         };
         let mut weighted_sum = self.weighted_sum;
@@ -861,6 +870,16 @@ impl AggregateStream {
             mean,
             percentile_95,
         }
+    }
+}
+
+/// `|p|^exponent` (the fourth power by two squarings).
+#[inline]
+fn power_of(p: f64, exponent: f64) -> f64 {
+    if exponent == 4.0 {
+        fourth(p)
+    } else {
+        p.abs().powf(exponent)
     }
 }
 
@@ -897,8 +916,8 @@ mod tests {
             stream.push(i as f64 * dx, &[load(0, i), load(1, i), load(2, i)]);
             most = most.max(stream.distance_m.len());
         }
-        // 5.1 m of 0.02 m samples, and the samples around the cursors.
-        assert!(most <= (5.1 / dx) as usize + 4, "{most}");
+        // 5.1 m of 0.02 m samples, and a block's.
+        assert!(most <= (5.1 / dx) as usize + AGGREGATE_BLOCK + 4, "{most}");
         let last_m = (n - 1) as f64 * dx;
         let stored = stream.finish(None, Series::Keep);
         // The grid ends where the last axle's samples end.

@@ -649,8 +649,8 @@ fn aggregate(
 }
 
 /// Cebon's aggregate force formed as a run goes: the points of the common
-/// road grid that the last axle has passed are summed every
-/// [`AGGREGATE_BLOCK`] samples, so a long run keeps the axles' loads over
+/// road grid that the last axle has passed are summed every 4 096
+/// samples, so a long run keeps the axles' loads over
 /// the axle spread and one block, not their whole histories.
 /// [`aggregate_force_n`] feeds one of these with stored histories.
 ///
@@ -688,7 +688,7 @@ pub struct AggregateStream {
 }
 
 /// Samples an [`AggregateStream`] takes between summing its grid points
-/// the points in between are summed axle by axle in one loop each.
+/// (axle by axle, in one loop each).
 const AGGREGATE_BLOCK: usize = 4096;
 
 impl AggregateStream {

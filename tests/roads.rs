@@ -671,6 +671,15 @@ fn cli_refuses_what_the_methods_cannot_do() {
         "{e}"
     );
     cli(&["iri", csv_s, "--segment", "0.25"]).unwrap();
+    // IRI: a segment longer than the profile, as psd says it
+    let e = err(&["iri", csv_s, "--segment", "10000"]);
+    assert!(
+        e.starts_with(&format!(
+            "{csv_s}: --segment 10000 m is longer than the profile (3000 m at 0.05 m)"
+        )) && e.contains("give at most 3000 m"),
+        "{e}"
+    );
+    cli(&["iri", csv_s, "--segment", "3000"]).unwrap();
     // PSD: a segment too short names the segment and the lowest band's need
     for s in ["0.1", "1"] {
         let e = err(&["psd", csv_s, "--segment", s]);
@@ -690,6 +699,9 @@ fn cli_refuses_what_the_methods_cannot_do() {
         .unwrap();
     assert!((a.segment_m - 409.6).abs() < 1e-9, "{}", a.segment_m);
     cli(&["psd", csv_s, "--segment", "3000"]).unwrap();
+    // the default 100 m IRI segment on a shorter profile is the whole profile
+    make("50", "0.05");
+    cli(&["iri", csv_s]).unwrap();
 }
 
 #[test]

@@ -111,10 +111,11 @@ pub enum RoadCommand {
         /// Profile file (distance, height[, right height]).
         file: PathBuf,
         /// Reporting segment length, m (at least 0.25 m, the moving-average
-        /// base, and the sample spacing). The profile must be at least the
-        /// 11 m lead-in long.
-        #[arg(long, default_value_t = iri::DEFAULT_SEGMENT_M, value_name = "M")]
-        segment: f64,
+        /// base, and the sample spacing; at most the profile's length).
+        /// Default: 100 m, or the whole profile when it is shorter. The
+        /// profile must be at least the 11 m lead-in long.
+        #[arg(long, value_name = "M")]
+        segment: Option<f64>,
         /// Print JSON instead of a table.
         #[arg(long)]
         json: bool,
@@ -241,10 +242,13 @@ pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
             json,
             height_unit,
         } => {
-            if !(segment.is_finite() && segment > 0.0) {
-                bail!("--segment {segment}: must be a positive length in m");
+            if let Some(s) = segment
+                && !(s.is_finite() && s > 0.0)
+            {
+                bail!("--segment {s}: must be a positive length in m");
             }
             let m = read(&file, height_unit)?;
+            let segment = segment.unwrap_or_else(|| iri::DEFAULT_SEGMENT_M.min(m.left.length_m()));
             iri::check(m.left.length_m(), m.left.dx_m, segment).map_err(|e| {
                 let e = match e.strip_prefix("segment ") {
                     Some(rest) => format!("--segment {rest}"),

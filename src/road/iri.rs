@@ -77,14 +77,15 @@ pub fn transition(dx_m: f64) -> (Matrix4<f64>, Vector4<f64>) {
     (st, pr)
 }
 
-/// What the method needs of a profile `length_m` long sampled at `dx_m`
-/// and of the reporting segment `segment_m`: the profile at least the
-/// [`LEAD_IN_M`] lead-in (the initial slope is taken over it), the segment
-/// at least the [`BASE_M`] moving-average base and one sample spacing.
-/// `Err` says what is missing, in words for the user.
 /// Coarsest sample spacing ASTM E1926 accepts for an IRI, m.
 pub const MAX_SPACING_M: f64 = 0.3;
 
+/// What the method needs of a profile `length_m` long sampled at `dx_m`
+/// and of the reporting segment `segment_m`: the profile at least the
+/// [`LEAD_IN_M`] lead-in (the initial slope is taken over it), the segment
+/// at least the [`BASE_M`] moving-average base and one sample spacing, and
+/// at most the profile's length (to the nearest sample).
+/// `Err` says what is missing, in words for the user.
 pub fn check(length_m: f64, dx_m: f64, segment_m: f64) -> Result<(), String> {
     if !(segment_m.is_finite() && segment_m > 0.0) {
         return Err(format!(
@@ -103,6 +104,12 @@ pub fn check(length_m: f64, dx_m: f64, segment_m: f64) -> Result<(), String> {
         return Err(format!(
             "segment {segment_m} m is shorter than the IRI can report: at least {min_seg} m (the {} mm moving-average base of ASTM E1926 and the profile's {dx_m} m spacing)",
             BASE_M * 1e3
+        ));
+    }
+    if segment_m > length_m + 0.5 * dx_m {
+        let len = round_um(length_m);
+        return Err(format!(
+            "segment {segment_m} m is longer than the profile ({len} m at {dx_m} m); give at most {len} m"
         ));
     }
     Ok(())
@@ -187,13 +194,21 @@ mod tests {
     fn check_refuses_short_profiles_and_segments() {
         let e = check(3.0, 0.05, 100.0).unwrap_err();
         assert!(e.contains("3 m long") && e.contains("11 m lead-in"), "{e}");
-        assert!(check(11.0, 0.05, 100.0).is_ok());
-        assert!(check(10.96, 0.1, 100.0).is_ok()); // 11 m to the nearest sample
+        assert!(check(11.0, 0.05, 11.0).is_ok());
+        assert!(check(10.96, 0.1, 10.96).is_ok()); // 11 m to the nearest sample
         let e = check(300.0, 0.05, 0.1).unwrap_err();
         assert!(e.contains("at least 0.25 m"), "{e}");
         let e = check(300.0, 0.5, 0.3).unwrap_err();
         assert!(e.contains("at least 0.5 m"), "{e}");
         assert!(check(300.0, 0.05, 0.25).is_ok());
         assert!(check(300.0, 0.05, 0.0).is_err());
+        let e = check(50.0, 0.05, 100.0).unwrap_err();
+        assert!(
+            e.contains("segment 100 m is longer than the profile (50 m at 0.05 m)")
+                && e.contains("give at most 50 m"),
+            "{e}"
+        );
+        assert!(check(50.0, 0.05, 50.0).is_ok());
+        assert!(check(50.0, 0.1, 50.04).is_ok()); // the length to the nearest sample
     }
 }

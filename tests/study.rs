@@ -2442,12 +2442,26 @@ goal = "minimize"
         e.contains("two different names for a categorical factor"),
         "{e}"
     );
-    // The report's JSON has the categories as they are written.
+    // The report's JSON has the categories as they are written, and each
+    // point's level by its category, the numeric factor as a number.
     let json = serde_json::to_value(&r).unwrap();
     assert_eq!(
         json["factors"][0]["categories"],
         serde_json::json!(["unladen", "laden"])
     );
+    for (p, shown) in r.points.iter().zip(json["points"].as_array().unwrap()) {
+        let category = if p.factors[0] < 0.0 {
+            "unladen"
+        } else {
+            "laden"
+        };
+        assert_eq!(
+            shown["factors"],
+            serde_json::json!([category, p.factors[1]]),
+            "point {}",
+            p.index
+        );
+    }
     let lhs = study_text.replace(
         r#"kind = "full-factorial""#,
         "kind = \"latin-hypercube\"\npoints = 8",

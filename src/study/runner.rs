@@ -185,8 +185,11 @@ pub struct DirectOutcome {
     pub path: Vec<Evaluation>,
 }
 
-/// Everything a study produced.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// Everything a study produced. In its JSON a point's `factors` give a
+/// categorical factor's level as its category (`"laden"`, `true`), the
+/// numeric factors as numbers. (Not read back: its infinite and NaN
+/// values are written as `null`.)
+#[derive(Debug, Clone, PartialEq)]
 pub struct StudyReport {
     pub study_file: String,
     pub study_hash: String,
@@ -202,6 +205,101 @@ pub struct StudyReport {
     pub desirability: Option<DesirabilityOutcome>,
     pub optimize: Option<DirectOutcome>,
     pub notes: Vec<String>,
+}
+
+// By hand for the points' categories; the destructurings without `..`
+// make a new field a compile error here until it is written.
+impl Serialize for StudyReport {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let StudyReport {
+            study_file,
+            study_hash,
+            preset,
+            factors,
+            responses,
+            seeds,
+            design,
+            points,
+            failed_points,
+            analyses,
+            desirability,
+            optimize,
+            notes,
+        } = self;
+        let points: Vec<PointShown> = points
+            .iter()
+            .map(|point| PointShown { point, factors })
+            .collect();
+        let mut st = s.serialize_struct("StudyReport", 13)?;
+        st.serialize_field("study_file", study_file)?;
+        st.serialize_field("study_hash", study_hash)?;
+        st.serialize_field("preset", preset)?;
+        st.serialize_field("factors", factors)?;
+        st.serialize_field("responses", responses)?;
+        st.serialize_field("seeds", seeds)?;
+        st.serialize_field("design", design)?;
+        st.serialize_field("points", &points)?;
+        st.serialize_field("failed_points", failed_points)?;
+        st.serialize_field("analyses", analyses)?;
+        st.serialize_field("desirability", desirability)?;
+        st.serialize_field("optimize", optimize)?;
+        st.serialize_field("notes", notes)?;
+        st.end()
+    }
+}
+
+/// A point as the report's JSON gives it: [`PointResult`]'s fields, with
+/// the categorical factors' levels as their categories.
+struct PointShown<'a> {
+    point: &'a PointResult,
+    factors: &'a [FactorInfo],
+}
+
+impl Serialize for PointShown<'_> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        #[derive(Serialize)]
+        #[serde(untagged)]
+        enum Level<'a> {
+            Number(f64),
+            Category(&'a toml::Value),
+        }
+        let PointResult {
+            index,
+            label,
+            factors,
+            runs,
+            mean,
+            std_dev,
+            error,
+            response_errors,
+        } = self.point;
+        let levels: Vec<Level> = factors
+            .iter()
+            .enumerate()
+            .map(
+                |(j, &v)| match self.factors.get(j).and_then(|f| f.categories.as_ref()) {
+                    Some([low, high]) => Level::Category(if v < 0.0 { low } else { high }),
+                    None => Level::Number(v),
+                },
+            )
+            .collect();
+        let mut st = s.serialize_struct("PointResult", 8)?;
+        st.serialize_field("index", index)?;
+        st.serialize_field("label", label)?;
+        st.serialize_field("factors", &levels)?;
+        st.serialize_field("runs", runs)?;
+        st.serialize_field("mean", mean)?;
+        st.serialize_field("std_dev", std_dev)?;
+        st.serialize_field("error", error)?;
+        if response_errors.is_empty() {
+            st.skip_field("response_errors")?;
+        } else {
+            st.serialize_field("response_errors", response_errors)?;
+        }
+        st.end()
+    }
 }
 
 /// The design of a study (None without `[design]`).

@@ -421,6 +421,33 @@ fn a_road_override_says_when_it_drops_the_presets_right_track() {
     assert_eq!(said("iso:class=F,seed=3,right={shift_s=0.1}"), None);
 }
 
+/// A problem with a command-line override is placed at the `--set` that
+/// made it (a study names its own entries instead: tests/study.rs).
+#[test]
+fn a_set_override_problem_is_placed_at_the_set() {
+    let quarter = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/car-quarter.toml");
+    let refused = |set: &str| {
+        let ov = Overrides {
+            set: vec![set.to_string()],
+            ..Default::default()
+        };
+        preset::load(&quarter, &ov).unwrap_err().to_string()
+    };
+    let e = refused("vehicle.bodies.sprung.mass_kg=-250");
+    assert!(
+        e.starts_with(&format!(
+            "{} (override vehicle.bodies.sprung.mass_kg=-250): error: `vehicle.bodies.sprung.mass_kg` = -250: must be positive",
+            quarter.display()
+        )),
+        "{e}"
+    );
+    let e = refused("vehicle.bodies.sprng.mass_kg=250");
+    assert!(
+        e.contains("(overrides): error: --set vehicle.bodies.sprng.mass_kg=250: the preset has no body `sprng`"),
+        "{e}"
+    );
+}
+
 /// Recording options are checked one by one, and refused without a
 /// recording (where they would do nothing).
 #[test]

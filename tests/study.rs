@@ -1589,6 +1589,82 @@ fn graduation_doe_runs_on_the_core() {
     assert_eq!(p.mean[2], own["tyres"][0]["rms_dynamic_n"].as_f64());
 }
 
+/// A preset's problem with a value the study set is reported at the
+/// study file's entry that set it (the factor's `key`, `[fixed]`), in the
+/// study's `file:line:column: error:` style, not as a `--set` override.
+#[test]
+fn a_preset_problem_with_a_factor_is_reported_at_the_factor() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = Dir::new();
+    let text = format!(
+        r#"
+preset = "{}"
+[fixed]
+"run.duration_s" = 0.5
+[design]
+kind = "full-factorial"
+[[factors]]
+name = "m_s"
+key = "vehicle.bodies.sprung.mass_kg"
+low = -250.0
+high = 250.0
+[[responses]]
+name = "static"
+path = "tyres.0.static_n"
+"#,
+        root.join("presets/car-quarter.toml").display()
+    );
+    let study = load(&dir, &text);
+    let key_line = text.lines().position(|l| l.starts_with("key = ")).unwrap() + 1;
+    let at_factor = format!(
+        "{}:{key_line}:1: error: factor `m_s` (level -250): `vehicle.bodies.sprung.mass_kg` = -250: must be positive (> 0) (in kg)",
+        study.file.display()
+    );
+    // A run of the refused level fails alone, its error at the factor.
+    let r = run_study_on_core(&study);
+    assert_eq!(r.failed_points, vec![0]);
+    let e = r.points[0].error.as_deref().unwrap();
+    assert!(
+        e.starts_with(&format!("point 0 (m_s = -250): {at_factor}")),
+        "{e}"
+    );
+    assert!(!e.contains("(override") && !e.contains("--set"), "{e}");
+    // The check before the first run says it there too.
+    let e = runner::preflight(&study, &roadrig::cli::study::check_preset)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains(&format!("\n    {at_factor}")), "{e}");
+    assert!(!e.contains("(override") && !e.contains("--set"), "{e}");
+
+    // A key the preset cannot set, named with the factor and its level.
+    let misspelt = load(&dir, &text.replace("sprung.mass_kg", "sprng.mass_kg"));
+    let e = runner::preflight(&misspelt, &roadrig::cli::study::check_preset)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains(&format!(
+            "{}:{key_line}:1: error: factor `m_s` (level -250): `vehicle.bodies.sprng.mass_kg`: the preset has no body `sprng` (did you mean `sprung`?)",
+            misspelt.file.display()
+        )),
+        "{e}"
+    );
+    assert!(!e.contains("--set"), "{e}");
+
+    // A `[fixed]` value, at the `[fixed]` table.
+    let fixed = load(&dir, &text.replace("= 0.5", "= -1.0"));
+    let e = runner::preflight(&fixed, &roadrig::cli::study::check_preset)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains(&format!(
+            "\n    {}:3:1: error: `[fixed]`: `run.duration_s` = -1",
+            fixed.file.display()
+        )),
+        "{e}"
+    );
+    assert!(!e.contains("(override"), "{e}");
+}
+
 #[test]
 fn direct_damping_optimisation_on_the_core() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/study/car-damping-nm.toml");

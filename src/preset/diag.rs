@@ -13,7 +13,9 @@ pub enum Severity {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Diagnostic {
     pub severity: Severity,
-    /// Where: `file:line:column`, or `--set key=value` for a command-line override.
+    /// Where: `file:line:column`, or `file (override key=value)` for a line
+    /// an override made (a study puts those at its own entries:
+    /// `study::runner::at_study_entries`).
     pub location: String,
     pub message: String,
 }
@@ -132,7 +134,8 @@ impl SourceMap {
         &self.text
     }
 
-    /// `file:line:column` (1-based) of a byte offset, or `--set key=value`.
+    /// `file:line:column` (1-based) of a byte offset, or `file (override
+    /// key=value)` on a line an override made.
     pub fn locate(&self, offset: usize) -> String {
         let line = match self.line_starts.binary_search(&offset) {
             Ok(i) => i,

@@ -340,7 +340,10 @@ pub fn preflight(study: &Study, check: &CheckPreset) -> Result<(), StudyFileErro
     let problem = |(line, column): (usize, usize), what: String, e: anyhow::Error| Diagnostic {
         line,
         column,
-        message: format!("{what}:\n{}", indent(&format!("{e:#}"))),
+        message: format!(
+            "{what}:\n{}",
+            indent(&at_study_entries(study, &format!("{e:#}")))
+        ),
     };
     let fail = |d: Diagnostic| study.error(vec![d]);
     // What every run needs: nothing else can be checked without it.
@@ -455,6 +458,93 @@ pub fn preflight(study: &Study, check: &CheckPreset) -> Result<(), StudyFileErro
         Ok(())
     } else {
         Err(study.error(diagnostics))
+    }
+}
+
+/// A preset's message with each problem at one of the study's own
+/// overrides (a factor, `[fixed]`, the seed) put at the study file's entry
+/// that set it, `file:line:column: error:` as the study's other problems:
+/// `doe.toml:24:1: error: factor `k_s` (level -16000): …`. The preset
+/// writes such a problem at the override (`p.toml (override k=v): error:
+/// …`, or `p.toml (overrides): error: --set k=v: …` when the key cannot be
+/// set), as for the command line's `--set`, which a study's user never typed.
+pub fn at_study_entries(study: &Study, message: &str) -> String {
+    let pos = &study.positions;
+    let file = study.file.display();
+    let place = |at: Option<(usize, usize)>| match at {
+        Some((line, column)) => format!("{file}:{line}:{column}"),
+        None => file.to_string(),
+    };
+    enum Sets<'a> {
+        Factor(&'a str),
+        Fixed,
+        Seed,
+    }
+    let what = |sets: &Sets, value: &str| match sets {
+        Sets::Factor(name) => format!("factor `{name}` (level {})", level_text(value)),
+        Sets::Fixed => "`[fixed]`".to_string(),
+        Sets::Seed => format!("seed {value}"),
+    };
+    // (key, where the study file sets it, what sets it)
+    let mut entries: Vec<(&str, String, Sets)> = Vec::new();
+    for (i, f) in study.factors.iter().enumerate() {
+        let at = place(pos.factor_keys.get(i).copied());
+        entries.push((f.key.trim(), at, Sets::Factor(&f.name)));
+    }
+    for (k, _) in &study.fixed {
+        entries.push((k.trim(), place(pos.fixed), Sets::Fixed));
+    }
+    entries.push(("road.seed", place(pos.seeds), Sets::Seed));
+    let on_line = |line: &str| -> Option<String> {
+        let body = line.trim_start();
+        let indent = &line[..line.len() - body.len()];
+        for (key, at, sets) in &entries {
+            // A value the preset refuses: `<preset> (override <key>=<value>): <severity>: …`
+            let set_at = format!(" (override {key}=");
+            if let Some(i) = body.find(&set_at) {
+                let rest = &body[i + set_at.len()..];
+                if let Some((value, after)) = rest.split_once("): ") {
+                    for severity in ["error: ", "warning: "] {
+                        if let Some(msg) = after.strip_prefix(severity) {
+                            return Some(format!(
+                                "{indent}{at}: {severity}{}: {msg}",
+                                what(sets, value)
+                            ));
+                        }
+                    }
+                }
+            }
+            // A key it cannot set: `<preset> (overrides): error: --set <key>=<value>: …`
+            let set = format!(" (overrides): error: --set {key}=");
+            if let Some(i) = body.find(&set)
+                && let Some((value, msg)) = body[i + set.len()..].split_once(": ")
+            {
+                return Some(format!(
+                    "{indent}{at}: error: {}: `{key}`: {msg}",
+                    what(sets, value)
+                ));
+            }
+        }
+        None
+    };
+    message
+        .lines()
+        .map(|l| on_line(l).unwrap_or_else(|| l.to_string()))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// An override's value as a level: a number to 6 significant digits, a
+/// category without its quotes.
+fn level_text(value: &str) -> String {
+    let v = value.trim();
+    match v.parse::<f64>() {
+        Ok(x) => short_number(x),
+        Err(_) => v
+            .strip_prefix('"')
+            .and_then(|s| s.strip_suffix('"'))
+            .unwrap_or(v)
+            .to_string(),
     }
 }
 
@@ -780,7 +870,7 @@ fn call(
     PURPOSE.with(|p| p.borrow_mut().clear());
     match result {
         Ok(Ok(v)) => Ok(v),
-        Ok(Err(e)) => Err(format!("{e:#}")),
+        Ok(Err(e)) => Err(at_study_entries(study, &format!("{e:#}"))),
         Err(payload) => {
             let msg = payload
                 .downcast_ref::<&str>()

@@ -632,6 +632,60 @@ fn too_large_a_step_is_reported_with_time_state_and_cause() {
     );
 }
 
+/// `run` of an unstable run: the CSV holds the part simulated before it,
+/// and the error says so; the JSON (a whole run's summary) is not written.
+#[test]
+fn an_unstable_run_writes_its_partial_series_and_says_so() {
+    let preset = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/presets/truck-quarter-cabin.toml"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let (csv, json) = (dir.path().join("h.csv"), dir.path().join("r.json"));
+    std::fs::write(&csv, "earlier").unwrap();
+    std::fs::write(&json, "earlier").unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+        .args([
+            "run",
+            preset,
+            "--set",
+            "run.dt_s=0.08",
+            "--duration",
+            "20",
+            "-q",
+        ])
+        .arg("--csv")
+        .arg(&csv)
+        .arg("--json")
+        .arg(&json)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("unstable at t = 0.6400 s"), "{stderr}");
+    assert!(
+        stderr.contains("8 sample(s) were simulated before that"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains(&format!(
+            "the partial time histories are in {}",
+            csv.display()
+        )),
+        "{stderr}"
+    );
+    // The 8 samples, every 80 ms up to the last before the instability.
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let times: Vec<&str> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
+    assert_eq!(times.len(), 8, "{text}");
+    assert_eq!(times.last(), Some(&"0.56"));
+    assert_eq!(std::fs::read_to_string(&json).unwrap(), "earlier");
+}
+
 /// A run that ends but whose numbers are not the vehicle's says so in its
 /// warnings (the summary's end and the JSON's `warnings`): a step above
 /// the integrator's stability limit, an energy balance that does not

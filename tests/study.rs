@@ -2157,8 +2157,15 @@ fn binary_checks_preset_keys_and_paths_before_the_points() {
     }
 }
 
+/// A study whose every point failed writes none of its outputs: the files
+/// of an earlier study stay as they were, and the error names each failure.
 #[test]
-fn binary_exits_non_zero_when_every_point_fails_after_writing_outputs() {
+fn binary_keeps_the_outputs_when_every_point_fails() {
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        study: StudyArgs,
+    }
     let dir = Dir::new();
     // Each level is fine alone, so the checks up front pass; with the
     // fixed window each run is too short for it, so every point fails.
@@ -2172,6 +2179,10 @@ fn binary_exits_non_zero_when_every_point_fails_after_writing_outputs() {
     let f = f.to_str().unwrap();
     let json = dir.path("out.json");
     let csv = dir.path("out.csv");
+    let rrd = dir.path("out.rrd");
+    for (p, earlier) in [(&json, "{}"), (&csv, "index\n"), (&rrd, "earlier")] {
+        std::fs::write(p, earlier).unwrap();
+    }
     let (code, out, err) = roadrig(&[
         "study",
         f,
@@ -2179,49 +2190,80 @@ fn binary_exits_non_zero_when_every_point_fails_after_writing_outputs() {
         json.to_str().unwrap(),
         "--csv",
         csv.to_str().unwrap(),
+        "--rrd",
+        rrd.to_str().unwrap(),
     ]);
     assert_eq!(code, Some(1), "{out}{err}");
     assert!(
-        err.contains("error: all 2 design points failed; first error: point 0 (T = 0.5): "),
+        err.starts_with(&format!(
+            "error: all 2 design points failed, so no output was written ({}, {}, {} left as before):\n",
+            json.display(),
+            csv.display(),
+            rrd.display()
+        )),
         "{err}"
     );
-    assert!(
-        err.contains("the window must lie within it; 1 error in preset"),
-        "{err}"
-    );
-    // The outputs are there, and the tables with every error on one line.
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    assert_eq!(report["failed_points"], json!([0, 1]));
-    assert_eq!(
-        std::fs::read_to_string(&csv)
-            .unwrap()
-            .matches("the window must lie within it")
-            .count(),
-        2
-    );
-    assert!(out.contains("no analysis: 0 observations"), "{out}");
-    assert!(
-        !out.lines()
-            .any(|l| l.ends_with("error in preset") && !l.contains("point")),
-        "{out}"
-    );
-    assert_eq!(
-        err.lines()
-            .filter(|l| l.starts_with("failed: point"))
-            .count(),
-        2,
-        "{err}"
-    );
+    // Each failure on a line of its own, the preset's lines joined.
+    for (i, t) in [(0, "0.5"), (1, "0.8")] {
+        assert!(err.contains(&format!("\n  point {i} (T = {t}): ")), "{err}");
+        assert!(
+            err.contains(&format!(
+                "the run lasts {t} s; the window must lie within it; 1 error in preset"
+            )),
+            "{err}"
+        );
+    }
     assert!(!err.lines().any(|l| l == "1 error in preset"), "{err}");
-    // With the JSON on stdout.
+    assert!(out.is_empty(), "no tables: {out}");
+    // The earlier files, whole; no recording left half-written.
+    for (p, earlier) in [(&json, "{}"), (&csv, "index\n"), (&rrd, "earlier")] {
+        assert_eq!(
+            std::fs::read_to_string(p).unwrap(),
+            earlier,
+            "{}",
+            p.display()
+        );
+    }
+    assert!(!dir.path("out.rrd.partial").exists());
+    // With the JSON on stdout: none.
     let (code, out, err) = roadrig(&["study", f, "--json", "-"]);
     assert_eq!(code, Some(1), "{err}");
+    assert!(out.is_empty(), "{out}");
     assert!(
-        serde_json::from_str::<serde_json::Value>(&out).is_ok(),
-        "{out}"
+        err.contains("all 2 design points failed, so no output was written:"),
+        "{err}"
     );
-    assert!(err.contains("all 2 design points failed"), "{err}");
+    // A failure that several points share is said once, with their indices.
+    let study = dir.write("three.toml", THREE_FACTORS);
+    let out_csv = dir.path("three.csv");
+    std::fs::write(&out_csv, "earlier").unwrap();
+    let failing = |_: &Path, o: &Overrides, _: Option<u64>| -> anyhow::Result<serde_json::Value> {
+        match value_of(o, "x.a") == Some(20.0)
+            && value_of(o, "x.c") == Some(300.0)
+            && value_of(o, "x.b") == Some(3.0)
+        {
+            true => anyhow::bail!("other"),
+            false => anyhow::bail!("boom\n1 error in preset"),
+        }
+    };
+    let args = Cli::try_parse_from([
+        "study",
+        study.to_str().unwrap(),
+        "--csv",
+        out_csv.to_str().unwrap(),
+        "-q",
+    ])
+    .unwrap()
+    .study;
+    let e = cli_run(args, &failing).unwrap_err().to_string();
+    assert_eq!(
+        e,
+        format!(
+            "all 8 design points failed, so no output was written ({} left as before):\n  points 0–6: boom; 1 error in preset\n  point 7 (a = 20, b = 3, c = 300): other",
+            out_csv.display()
+        )
+    );
+    assert_eq!(std::fs::read_to_string(&out_csv).unwrap(), "earlier");
     // A shard writes its partial result, then fails.
     let part = dir.path("part.json");
     let (code, _, err) = roadrig(&[
@@ -2239,7 +2281,8 @@ fn binary_exits_non_zero_when_every_point_fails_after_writing_outputs() {
         "{err}"
     );
     assert!(shard::read_partial(&part).is_ok());
-    // Merging parts in which every point failed fails too.
+    // Merging parts in which every point failed fails too, and keeps the
+    // earlier result.
     let part0 = dir.path("part0.json");
     let (code, _, _) = roadrig(&[
         "study",
@@ -2251,17 +2294,23 @@ fn binary_exits_non_zero_when_every_point_fails_after_writing_outputs() {
         "-q",
     ]);
     assert_eq!(code, Some(1));
+    let merged = dir.path("merged.json");
+    std::fs::write(&merged, "{}").unwrap();
     let (code, out, err) = roadrig(&[
         "study",
         "merge",
         part0.to_str().unwrap(),
         part.to_str().unwrap(),
         "--json",
-        "-",
+        merged.to_str().unwrap(),
     ]);
     assert_eq!(code, Some(1), "{err}");
-    assert!(out.contains("\"failed_points\""), "{out}");
-    assert!(err.contains("all 2 design points failed"), "{err}");
+    assert!(out.is_empty(), "{out}");
+    assert!(
+        err.contains("all 2 design points failed, so no output was written"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read_to_string(&merged).unwrap(), "{}");
 
     // Some points failing: exit 0, saying how many (the 0.5 s run is too
     // short for the window, the 1 s run is not).

@@ -264,6 +264,14 @@ impl Recording {
         let _ = self.serve;
         Ok(())
     }
+
+    /// Closes a file's recording without putting it in place: its
+    /// `FILE.partial` goes, and a `FILE` from before stays as it was.
+    pub fn discard(self) -> anyhow::Result<()> {
+        #[cfg(feature = "rerun")]
+        self.inner.discard()?;
+        Ok(())
+    }
 }
 
 /// 3D scene frames per simulated second unless `--scene-fps` says otherwise.

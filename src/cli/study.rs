@@ -15,8 +15,11 @@
 //! Results never depend on `--jobs`.
 //!
 //! The binary checks what every run needs once, before the first
-//! ([`crate::study::preflight`]), and a run, shard or merge in which every
-//! design point failed ends with an error after writing its outputs.
+//! ([`crate::study::preflight`]). A run or merge in which every design
+//! point failed writes none of its outputs (files from before stay as they
+//! were) and ends with an error naming each failure; a shard in which every
+//! point failed writes its partial result (the merge needs its failures)
+//! and ends with an error.
 
 use std::fmt::Write as _;
 use std::io::{IsTerminal, Write};
@@ -118,8 +121,8 @@ pub fn run(args: StudyArgs, eval: &Evaluate) -> anyhow::Result<()> {
                 read.push((p.clone(), shard::read_partial(p)?));
             }
             let report = merge(&read, eval, options)?;
-            write_outputs(&report, &output)?;
-            some_point_succeeded(&report.points, None)
+            keep_outputs_if_every_point_failed(&report.points, &output, None)?;
+            write_outputs(&report, &output)
         }
         None => {
             let file = args.file.context("no study file given")?;
@@ -166,12 +169,16 @@ pub fn run(args: StudyArgs, eval: &Evaluate) -> anyhow::Result<()> {
                     for p in part.points.iter().filter(|p| p.error.is_some()) {
                         eprintln!("failed: {}", one_line(p.error.as_deref().unwrap_or("")));
                     }
-                    some_point_succeeded(&part.points, Some(s))
+                    some_point_of_the_shard_succeeded(&part.points, s)
                 }
                 None => {
                     let report = runner::run_study(&study, eval, options)?;
-                    write_outputs(&report, &args.output)?;
-                    some_point_succeeded(&report.points, None)
+                    keep_outputs_if_every_point_failed(
+                        &report.points,
+                        &args.output,
+                        args.rrd.as_deref(),
+                    )?;
+                    write_outputs(&report, &args.output)
                 }
             }
         }
@@ -200,28 +207,111 @@ fn write_text(path: &Path, text: &str) -> anyhow::Result<()> {
     }
 }
 
-/// An error when design points were run and every one failed (called after
-/// the outputs are written, so nothing is lost); `shard` for a shard's points.
-fn some_point_succeeded(points: &[PointResult], shard: Option<Shard>) -> anyhow::Result<()> {
+/// An error when a shard's design points were run and every one failed
+/// (called after its partial result is written, which the merge needs).
+fn some_point_of_the_shard_succeeded(points: &[PointResult], s: Shard) -> anyhow::Result<()> {
     let Some(first) = points.iter().find_map(|p| p.error.as_deref()) else {
         return Ok(());
     };
     if points.iter().any(|p| p.error.is_none()) {
         return Ok(());
     }
-    let all = match (points.len(), shard) {
-        (1, None) => "the only design point failed".to_string(),
-        (n, None) => format!("all {n} design points failed"),
-        (1, Some(s)) => format!(
+    let all = match points.len() {
+        1 => format!(
             "shard {}/{}: its only design point failed",
             s.index, s.count
         ),
-        (n, Some(s)) => format!(
+        n => format!(
             "shard {}/{}: all {n} of its design points failed",
             s.index, s.count
         ),
     };
     anyhow::bail!("{all}; first error: {}", one_line(first))
+}
+
+/// A study or merge whose every design point failed: nothing was written.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct EveryPointFailed(String);
+
+/// [`EveryPointFailed`] when design points were run and every one failed,
+/// before any output is written: a report of failures only would replace
+/// the files of an earlier study. Each failure on a line of its own.
+fn keep_outputs_if_every_point_failed(
+    points: &[PointResult],
+    output: &OutputArgs,
+    rrd: Option<&Path>,
+) -> Result<(), EveryPointFailed> {
+    if points.is_empty() || points.iter().any(|p| p.error.is_none()) {
+        return Ok(());
+    }
+    let all = match points.len() {
+        1 => "the only design point failed".to_string(),
+        n => format!("all {n} design points failed"),
+    };
+    let files: Vec<String> = [output.json.as_deref(), output.csv.as_deref(), rrd]
+        .into_iter()
+        .flatten()
+        .filter(|p| p.as_os_str() != "-")
+        .map(|p| p.display().to_string())
+        .collect();
+    let mut msg = match files.len() {
+        0 => format!("{all}, so no output was written:"),
+        _ => format!(
+            "{all}, so no output was written ({} left as before):",
+            files.join(", ")
+        ),
+    };
+    for line in failures_in_brief(points) {
+        msg.push_str("\n  ");
+        msg.push_str(&line);
+    }
+    Err(EveryPointFailed(msg))
+}
+
+/// The points' failures, one a line: a failure several points share once,
+/// with their indices (`points 2–63: not run: …`), else the point's error
+/// (`point 0 (k_s = 16000): …`).
+fn failures_in_brief(points: &[PointResult]) -> Vec<String> {
+    // (the failure without its point, the points, the first point's error)
+    let mut groups: Vec<(&str, Vec<usize>, &str)> = Vec::new();
+    for p in points {
+        let Some(e) = p.error.as_deref() else {
+            continue;
+        };
+        // `point 3 (k_s = 16000): why`
+        let why = e.split_once("): ").map_or(e, |(_, why)| why);
+        match groups.iter_mut().find(|g| g.0 == why) {
+            Some(g) => g.1.push(p.index),
+            None => groups.push((why, vec![p.index], e)),
+        }
+    }
+    groups
+        .into_iter()
+        .map(|(why, indices, first)| match indices.len() {
+            1 => one_line(first),
+            _ => format!("points {}: {}", index_ranges(&indices), one_line(why)),
+        })
+        .collect()
+}
+
+/// `0–3, 5, 7–9` of increasing indices.
+fn index_ranges(indices: &[usize]) -> String {
+    let mut out: Vec<String> = Vec::new();
+    let mut i = 0;
+    while i < indices.len() {
+        let mut j = i;
+        while j + 1 < indices.len() && indices[j + 1] == indices[j] + 1 {
+            j += 1;
+        }
+        out.push(match j - i {
+            0 => indices[i].to_string(),
+            1 => format!("{}, {}", indices[i], indices[j]),
+            _ => format!("{}–{}", indices[i], indices[j]),
+        });
+        i = j + 1;
+    }
+    out.join(", ")
 }
 
 /// A message on one line: its lines joined with "; " (a preset's problems
@@ -960,6 +1050,11 @@ pub fn run_cli(args: StudyArgs) -> anyhow::Result<()> {
         crate::run::evaluate_with(p, ov, seed, &record)
     };
     let result = run(args, &eval);
+    if result.as_ref().is_err_and(|e| e.is::<EveryPointFailed>()) {
+        // It holds no run: an earlier recording stays.
+        rec.discard()?;
+        return interrupted_or(result);
+    }
     rec.finish()?;
     if result.is_ok() {
         eprintln!("recording: {}", path.display());

@@ -483,6 +483,24 @@ impl Recorder {
         }
         Ok(())
     }
+
+    /// Closes without keeping what was logged: a file's `FILE.rrd.partial`
+    /// is removed, and a `FILE.rrd` from before stays as it was.
+    pub fn discard(self) -> Result<()> {
+        let Recorder {
+            sink,
+            keep_alive,
+            partial,
+            ..
+        } = self;
+        drop(sink);
+        drop(keep_alive);
+        if let Some(partial) = partial {
+            std::fs::remove_file(&partial)
+                .with_context(|| format!("cannot remove {}", partial.display()))?;
+        }
+        Ok(())
+    }
 }
 
 /// `FILE.rrd` → `FILE.rrd.partial`, in the same folder (so that the rename

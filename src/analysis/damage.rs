@@ -737,7 +737,7 @@ impl AggregateStream {
         }
         self.samples += 1;
         self.last_m = distance_m;
-        if self.samples % AGGREGATE_BLOCK == 0 {
+        if self.samples.is_multiple_of(AGGREGATE_BLOCK) {
             self.sum_passed();
         }
     }

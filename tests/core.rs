@@ -684,6 +684,13 @@ fn an_unstable_run_writes_its_partial_series_and_says_so() {
     assert_eq!(times.len(), 8, "{text}");
     assert_eq!(times.last(), Some(&"0.56"));
     assert_eq!(std::fs::read_to_string(&json).unwrap(), "earlier");
+    assert!(
+        stderr.contains(&format!(
+            "no JSON was written ({} is as it was)",
+            json.display()
+        )),
+        "{stderr}"
+    );
 }
 
 /// A run that ends but whose numbers are not the vehicle's says so in its

@@ -255,6 +255,10 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         if let Some(rec) = recorder.take() {
             rec.finish()?;
         }
+        // The JSON holds a finished run's figures only.
+        if let Some(j) = json_target.as_deref().filter(|j| *j != "-") {
+            notes.push(format!("no JSON was written ({j} is as it was)"));
+        }
         if summary_shown {
             for w in &preset.warnings {
                 eprintln!("{w}");

@@ -691,6 +691,20 @@ fn an_unstable_run_writes_its_partial_series_and_says_so() {
         )),
         "{stderr}"
     );
+    // A JSON that was not there before is not said to be as it was.
+    let new = dir.path().join("new.json");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+        .args(["run", preset, "--set", "run.dt_s=0.08", "-q", "--json"])
+        .arg(&new)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains(&format!("no JSON was written to {}", new.display())),
+        "{stderr}"
+    );
+    assert!(!new.exists());
 }
 
 /// A run that ends but whose numbers are not the vehicle's says so in its

@@ -752,7 +752,10 @@ impl AggregateStream {
         }
         let start = self.first_m - self.lag_min;
         let mut end = self.weighted_sum.len();
-        while self.last_m > (start + end as f64 * self.dx_m) + self.lag_max {
+        // (A last position that is not finite lays no grid.)
+        while self.last_m.is_finite()
+            && self.last_m > (start + end as f64 * self.dx_m) + self.lag_max
+        {
             end += 1;
         }
         self.sum_points(end, f64::INFINITY);

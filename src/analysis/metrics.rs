@@ -782,13 +782,19 @@ impl SampleSink for MetricsReducer {
 
 /// The metrics of a stored run over `window_s` (the whole run when `None`),
 /// with comfort also at `seat`: its samples through a [`MetricsReducer`]
-/// (those before the window through its comfort weighting alone).
+/// (those before the window through its comfort weighting alone). A run
+/// that stored no series ([`Outputs::Summary`](crate::solve::Outputs::Summary))
+/// has none to give: reduce it as it runs instead.
 pub fn compute(
     sim: &Simulation,
     out: &RunOutput,
     window_s: Option<(f64, f64)>,
     seat: Option<&Seat>,
 ) -> Metrics {
+    debug_assert!(
+        out.time_s.len() == out.len(),
+        "metrics::compute needs the stored series of a run"
+    );
     let mut reducer = MetricsReducer::new(sim, window_s, seat);
     let t_end = out.end_s();
     let (from, to) = window_s.unwrap_or((0.0, t_end));

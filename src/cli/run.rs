@@ -257,7 +257,11 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         }
         // The JSON holds a finished run's figures only.
         if let Some(j) = json_target.as_deref().filter(|j| *j != "-") {
-            notes.push(format!("no JSON was written ({j} is as it was)"));
+            notes.push(if Path::new(j).exists() {
+                format!("no JSON was written ({j} is as it was)")
+            } else {
+                format!("no JSON was written to {j}")
+            });
         }
         if summary_shown {
             for w in &preset.warnings {

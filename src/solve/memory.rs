@@ -62,8 +62,9 @@ pub fn check_memory(model: &Model, settings: &RunSettings) -> Result<(), SolveEr
 
 /// [`check_memory`], keeping the claim for as long as the run lives.
 pub fn claim_memory(model: &Model, settings: &RunSettings) -> Result<MemoryClaim, SolveError> {
-    // Without stored series a run keeps nothing per sample: nothing to
-    // leave out.
+    // Without stored series there is nothing to leave out (the metrics'
+    // aggregate-force grid, 8 B a sample for vehicles of several axles, is
+    // the reducers' and small beside any series).
     if settings.outputs == Outputs::Summary {
         return Ok(MemoryClaim(0.0));
     }

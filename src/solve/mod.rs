@@ -54,7 +54,7 @@ pub enum Outputs {
     /// the ledger's series stay empty. The TUI uses it (unless it streams
     /// to Rerun): less memory traffic, the same numbers.
     Metrics,
-    /// No series but the sample times: each sample goes to a
+    /// No series (the samples are only counted): each sample goes to a
     /// [`SampleSink`] (the metrics' reductions, [`Simulation::run_reduced`])
     /// as the solver makes it. Batch runs (`run` without `--csv` or a
     /// recording, studies, sweeps) use it: the least memory, the same

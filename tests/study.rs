@@ -2608,6 +2608,84 @@ goal = "minimize"
     );
 }
 
+/// The desirability optimum and the design's points give a categorical
+/// factor's category in the report's JSON, as each point's `factors` and
+/// the text do (a string and a boolean category, beside a number); the
+/// coded forms stay −1/+1.
+#[test]
+fn the_optimum_in_json_gives_a_categorical_factors_category() {
+    let dir = Dir::new();
+    let study = load(
+        &dir,
+        r#"
+preset = "base.toml"
+[design]
+kind = "full-factorial"
+[analysis]
+stepwise = false
+[[factors]]
+name = "a"
+key = "x.a"
+low = 10.0
+high = 20.0
+[[factors]]
+name = "road"
+key = "x.road"
+levels = ["smooth", "rough"]
+[[factors]]
+name = "stops"
+key = "x.stops"
+levels = [false, true]
+[[responses]]
+name = "y"
+path = "tyres.0.p2p_n"
+goal = "minimize"
+"#,
+    );
+    // y = 5 + 2A + 3R − S in coded units: least at a = 10, smooth, stops.
+    let eval = |_: &Path, o: &Overrides, _: Option<u64>| -> anyhow::Result<serde_json::Value> {
+        let a = coded(value_of(o, "x.a").unwrap(), 10.0, 20.0);
+        let value = |key: &str| &o.iter().find(|(k, _)| k == key).unwrap().1;
+        let r = match value("x.road").as_str() {
+            Some("smooth") => -1.0,
+            Some("rough") => 1.0,
+            other => panic!("road {other:?}"),
+        };
+        let stops = if value("x.stops").as_bool().unwrap() {
+            1.0
+        } else {
+            -1.0
+        };
+        Ok(run_json(5.0 + 2.0 * a + 3.0 * r - stops, 1.0, 1.0))
+    };
+    let r = runner::run_study(&study, &eval, RunOptions::default()).unwrap();
+    let d = r.desirability.as_ref().unwrap();
+    assert_eq!(d.optimum_coded, vec![-1.0, -1.0, 1.0]);
+    let json = serde_json::to_value(&r).unwrap();
+    assert_eq!(
+        json["desirability"]["optimum"],
+        json!([10.0, "smooth", true])
+    );
+    assert_eq!(
+        json["desirability"]["optimum_coded"],
+        json!([-1.0, -1.0, 1.0])
+    );
+    // The text says the same.
+    let text = roadrig::cli::study::render_report(&r);
+    assert!(
+        text.contains("optimum: a = 10.000, road = smooth, stops = true"),
+        "{text}"
+    );
+    // The design's points as each point's `factors`; its coded points stay
+    // numbers.
+    let design = &json["design"];
+    assert_eq!(design["points"][0], json!([10.0, "smooth", false]));
+    assert_eq!(design["coded"][0], json!([-1.0, -1.0, -1.0]));
+    for (i, p) in json["points"].as_array().unwrap().iter().enumerate() {
+        assert_eq!(p["factors"], design["points"][i], "point {i}");
+    }
+}
+
 /// Ctrl-C stops a study: the runs not begun are not begun, the outputs hold
 /// the points that ran, and the command ends with status 130.
 #[test]

@@ -83,14 +83,44 @@ pub struct FactorInfo {
 }
 
 impl FactorInfo {
+    /// A categorical factor's category at the coded level `value` (None
+    /// for a numeric factor).
+    pub fn category(&self, value: f64) -> Option<&toml::Value> {
+        self.categories
+            .as_ref()
+            .map(|[low, high]| if value < 0.0 { low } else { high })
+    }
+
     /// The factor's value as reports show it: the category of a
     /// categorical factor, else the number by `number`.
     pub fn shown(&self, value: f64, number: impl Fn(f64) -> String) -> String {
-        match &self.categories {
-            Some([low, high]) => super::file::category_text(if value < 0.0 { low } else { high }),
+        match self.category(value) {
+            Some(c) => super::file::category_text(c),
             None => number(value),
         }
     }
+}
+
+/// A factor's value as the report's JSON gives it.
+#[derive(Serialize)]
+#[serde(untagged)]
+enum Level<'a> {
+    Number(f64),
+    Category(&'a toml::Value),
+}
+
+/// A point of the design space (a value per factor, in natural units) as
+/// the report's JSON gives it: a categorical factor's category as the
+/// study file writes it (`"laden"`, `true`), a numeric factor's number.
+fn levels<'a>(factors: &'a [FactorInfo], values: &[f64]) -> Vec<Level<'a>> {
+    values
+        .iter()
+        .enumerate()
+        .map(|(j, &v)| match factors.get(j).and_then(|f| f.category(v)) {
+            Some(c) => Level::Category(c),
+            None => Level::Number(v),
+        })
+        .collect()
 }
 
 /// The study's factors as reports list them.
@@ -185,10 +215,12 @@ pub struct DirectOutcome {
     pub path: Vec<Evaluation>,
 }
 
-/// Everything a study produced. In its JSON a point's `factors` give a
-/// categorical factor's level as its category (`"laden"`, `true`), the
-/// numeric factors as numbers. (Not read back: its infinite and NaN
-/// values are written as `null`.)
+/// Everything a study produced. In its JSON the points of the design space
+/// in natural units (each point's `factors`, `design.points`,
+/// `desirability.optimum`) give a categorical factor's level as its
+/// category (`"laden"`, `true`), the numeric factors as numbers; the coded
+/// ones stay −1/+1. (Not read back: its infinite and NaN values are
+/// written as `null`.)
 #[derive(Debug, Clone, PartialEq)]
 pub struct StudyReport {
     pub study_file: String,
@@ -207,7 +239,7 @@ pub struct StudyReport {
     pub notes: Vec<String>,
 }
 
-// By hand for the points' categories; the destructurings without `..`
+// By hand for the categories; the destructurings without `..`
 // make a new field a compile error here until it is written.
 impl Serialize for StudyReport {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
@@ -238,11 +270,19 @@ impl Serialize for StudyReport {
         st.serialize_field("factors", factors)?;
         st.serialize_field("responses", responses)?;
         st.serialize_field("seeds", seeds)?;
-        st.serialize_field("design", design)?;
+        let design = design
+            .as_ref()
+            .map(|design| DesignShown { design, factors });
+        st.serialize_field("design", &design)?;
         st.serialize_field("points", &points)?;
         st.serialize_field("failed_points", failed_points)?;
         st.serialize_field("analyses", analyses)?;
-        st.serialize_field("desirability", desirability)?;
+        let desirability = desirability
+            .as_ref()
+            .map(|outcome| DesirabilityShown { outcome, factors });
+        st.serialize_field("desirability", &desirability)?;
+        // The direct optimiser's variables are numeric (the study file
+        // refuses a categorical one): its points are numbers as they are.
         st.serialize_field("optimize", optimize)?;
         st.serialize_field("notes", notes)?;
         st.end()
@@ -259,12 +299,6 @@ struct PointShown<'a> {
 impl Serialize for PointShown<'_> {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         use serde::ser::SerializeStruct;
-        #[derive(Serialize)]
-        #[serde(untagged)]
-        enum Level<'a> {
-            Number(f64),
-            Category(&'a toml::Value),
-        }
         let PointResult {
             index,
             label,
@@ -275,20 +309,10 @@ impl Serialize for PointShown<'_> {
             error,
             response_errors,
         } = self.point;
-        let levels: Vec<Level> = factors
-            .iter()
-            .enumerate()
-            .map(
-                |(j, &v)| match self.factors.get(j).and_then(|f| f.categories.as_ref()) {
-                    Some([low, high]) => Level::Category(if v < 0.0 { low } else { high }),
-                    None => Level::Number(v),
-                },
-            )
-            .collect();
         let mut st = s.serialize_struct("PointResult", 8)?;
         st.serialize_field("index", index)?;
         st.serialize_field("label", label)?;
-        st.serialize_field("factors", &levels)?;
+        st.serialize_field("factors", &levels(self.factors, factors))?;
         st.serialize_field("runs", runs)?;
         st.serialize_field("mean", mean)?;
         st.serialize_field("std_dev", std_dev)?;
@@ -298,6 +322,82 @@ impl Serialize for PointShown<'_> {
         } else {
             st.serialize_field("response_errors", response_errors)?;
         }
+        st.end()
+    }
+}
+
+/// A design as the report's JSON gives it: [`Design`]'s fields, with its
+/// `points` by [`levels`] (`coded` stays in coded units).
+struct DesignShown<'a> {
+    design: &'a Design,
+    factors: &'a [FactorInfo],
+}
+
+impl Serialize for DesignShown<'_> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let Design {
+            kind,
+            points,
+            coded,
+            labels,
+            fraction,
+            model_terms,
+            notes,
+        } = self.design;
+        let points: Vec<Vec<Level>> = points.iter().map(|p| levels(self.factors, p)).collect();
+        let mut st = s.serialize_struct("Design", 7)?;
+        st.serialize_field("kind", kind)?;
+        st.serialize_field("points", &points)?;
+        st.serialize_field("coded", coded)?;
+        st.serialize_field("labels", labels)?;
+        st.serialize_field("fraction", fraction)?;
+        st.serialize_field("model_terms", model_terms)?;
+        st.serialize_field("notes", notes)?;
+        st.end()
+    }
+}
+
+/// The desirability optimiser's result as the report's JSON gives it:
+/// [`DesirabilityOutcome`]'s fields, with its `optimum` by [`levels`]
+/// (`optimum_coded` stays in coded units).
+struct DesirabilityShown<'a> {
+    outcome: &'a DesirabilityOutcome,
+    factors: &'a [FactorInfo],
+}
+
+impl Serialize for DesirabilityShown<'_> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let DesirabilityOutcome {
+            responses,
+            functions,
+            optimum_coded,
+            optimum,
+            predicted,
+            predicted_desirability,
+            predicted_composite,
+            simulated,
+            simulated_desirability,
+            simulated_composite,
+            simulation_error,
+            grid_points,
+            free_factors,
+        } = self.outcome;
+        let mut st = s.serialize_struct("DesirabilityOutcome", 13)?;
+        st.serialize_field("responses", responses)?;
+        st.serialize_field("functions", functions)?;
+        st.serialize_field("optimum_coded", optimum_coded)?;
+        st.serialize_field("optimum", &levels(self.factors, optimum))?;
+        st.serialize_field("predicted", predicted)?;
+        st.serialize_field("predicted_desirability", predicted_desirability)?;
+        st.serialize_field("predicted_composite", predicted_composite)?;
+        st.serialize_field("simulated", simulated)?;
+        st.serialize_field("simulated_desirability", simulated_desirability)?;
+        st.serialize_field("simulated_composite", simulated_composite)?;
+        st.serialize_field("simulation_error", simulation_error)?;
+        st.serialize_field("grid_points", grid_points)?;
+        st.serialize_field("free_factors", free_factors)?;
         st.end()
     }
 }

@@ -1665,6 +1665,68 @@ path = "tyres.0.static_n"
     assert!(!e.contains("(override"), "{e}");
 }
 
+/// A response's window that a point's run refuses (the point's run is
+/// shorter than the window: the check before the first run, at the
+/// preset's own duration, cannot see it) is reported at the response's
+/// entry in the study file, as that check reports a window the preset
+/// refuses, not as a `run.windows_s` override.
+#[test]
+fn a_window_a_run_refuses_is_reported_at_the_response() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = Dir::new();
+    let text = format!(
+        r#"
+preset = "{}"
+[design]
+kind = "full-factorial"
+[[factors]]
+name = "T"
+key = "run.duration_s"
+low = 1.0
+high = 2.0
+[[responses]]
+name = "early"
+path = "tyres.0.rms_dynamic_n"
+window = [0.2, 0.8]
+[[responses]]
+name = "late"
+path = "tyres.0.rms_dynamic_n"
+window = [1.5, 2.0]
+"#,
+        root.join("presets/car-quarter.toml").display()
+    );
+    let study = load(&dir, &text);
+    let late_line = text.lines().position(|l| l.contains("\"late\"")).unwrap();
+    let at_late = format!(
+        "{}:{late_line}:1: error: response `late`",
+        study.file.display()
+    );
+    runner::preflight(&study, &roadrig::cli::study::check_preset).unwrap();
+    // The 1 s run fails, at `late`'s entry; the 2 s run holds both windows.
+    let r = run_study_on_core(&study);
+    assert_eq!(r.failed_points, vec![0]);
+    let e = r.points[0].error.as_deref().unwrap();
+    assert!(
+        e.starts_with(&format!(
+            "point 0 (T = 1): {at_late} (window [1.5, 2] s): the run lasts 1 s; the window must lie within it"
+        )),
+        "{e}"
+    );
+    assert!(!e.contains("(override") && !e.contains("windows_s"), "{e}");
+    // A window the preset's own run cannot hold, before the first run.
+    let beyond = load(&dir, &text.replace("[1.5, 2.0]", "[11.0, 12.0]"));
+    let e = runner::preflight(&beyond, &roadrig::cli::study::check_preset)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains(&format!(
+            "\n    {at_late} (window [11, 12] s): the run lasts 10 s; the window must lie within it"
+        )),
+        "{e}"
+    );
+    assert!(!e.contains("(override"), "{e}");
+}
+
 #[test]
 fn direct_damping_optimisation_on_the_core() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/study/car-damping-nm.toml");

@@ -562,9 +562,11 @@ pub fn preflight(study: &Study, check: &CheckPreset) -> Result<(), StudyFileErro
 }
 
 /// A preset's message with each problem at one of the study's own
-/// overrides (a factor, `[fixed]`, the seed) put at the study file's entry
-/// that set it, `file:line:column: error:` as the study's other problems:
-/// `doe.toml:24:1: error: factor `k_s` (level -16000): …`. The preset
+/// overrides (a factor, `[fixed]`, the seed, a response's window) put at
+/// the study file's entry that set it, `file:line:column: error:` as the
+/// study's other problems: `doe.toml:24:1: error: factor `k_s` (level
+/// -16000): …`, `doe.toml:30:1: error: response `late` (window [8, 10] s):
+/// the run lasts 5 s; …`. The preset
 /// writes such a problem at the override (`p.toml (override k=v): error:
 /// …`, or `p.toml (overrides): error: --set k=v: …` when the key cannot be
 /// set), as for the command line's `--set`, which a study's user never typed.
@@ -595,9 +597,49 @@ pub fn at_study_entries(study: &Study, message: &str) -> String {
         entries.push((k.trim(), place(pos.fixed), Sets::Fixed));
     }
     entries.push(("road.seed", place(pos.seeds), Sets::Seed));
+    // The responses' windows reach a run through one override of them all
+    // (`run.windows_s`), the preflight's checks through `run.window_s`; the
+    // preset's message names the window it refuses.
+    let windowed: Vec<(&str, [f64; 2], String)> = study
+        .responses
+        .iter()
+        .enumerate()
+        .filter_map(|(k, r)| match &r.source {
+            ResponseSource::Path {
+                window: Some(w), ..
+            } => Some((r.name.as_str(), *w, place(pos.responses.get(k).copied()))),
+            _ => None,
+        })
+        .collect();
+    let on_window = |body: &str, indent: &str| -> Option<String> {
+        let (key, rest) = [WINDOWS_KEY, WINDOW_KEY].iter().find_map(|key| {
+            let set_at = format!(" (override {key}=");
+            let i = body.find(&set_at)?;
+            Some((*key, &body[i + set_at.len()..]))
+        })?;
+        let (_, after) = rest.split_once("): ")?;
+        let (severity, msg) = ["error: ", "warning: "]
+            .iter()
+            .find_map(|sev| Some((*sev, after.strip_prefix(sev)?)))?;
+        // The first response of the window the message names (the preflight
+        // checks each window once, at that response).
+        let (name, [a, b], at) = windowed
+            .iter()
+            .find(|(_, [a, b], _)| msg.contains(&format!("[{a}, {b}]")))?;
+        // The key is the study's, not the user's: the window says it.
+        let msg = msg
+            .strip_prefix(&format!("`{key}` = [{a}, {b}]: "))
+            .unwrap_or(msg);
+        Some(format!(
+            "{indent}{at}: {severity}response `{name}` (window [{a}, {b}] s): {msg}"
+        ))
+    };
     let on_line = |line: &str| -> Option<String> {
         let body = line.trim_start();
         let indent = &line[..line.len() - body.len()];
+        if let Some(l) = on_window(body, indent) {
+            return Some(l);
+        }
         for (key, at, sets) in &entries {
             // A value the preset refuses: `<preset> (override <key>=<value>): <severity>: …`
             let set_at = format!(" (override {key}=");

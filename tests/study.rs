@@ -1665,6 +1665,68 @@ path = "tyres.0.static_n"
     assert!(!e.contains("(override"), "{e}");
 }
 
+/// A response's window that a point's run refuses (the point's run is
+/// shorter than the window: the check before the first run, at the
+/// preset's own duration, cannot see it) is reported at the response's
+/// entry in the study file, as that check reports a window the preset
+/// refuses, not as a `run.windows_s` override.
+#[test]
+fn a_window_a_run_refuses_is_reported_at_the_response() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = Dir::new();
+    let text = format!(
+        r#"
+preset = "{}"
+[design]
+kind = "full-factorial"
+[[factors]]
+name = "T"
+key = "run.duration_s"
+low = 1.0
+high = 2.0
+[[responses]]
+name = "early"
+path = "tyres.0.rms_dynamic_n"
+window = [0.2, 0.8]
+[[responses]]
+name = "late"
+path = "tyres.0.rms_dynamic_n"
+window = [1.5, 2.0]
+"#,
+        root.join("presets/car-quarter.toml").display()
+    );
+    let study = load(&dir, &text);
+    let late_line = text.lines().position(|l| l.contains("\"late\"")).unwrap();
+    let at_late = format!(
+        "{}:{late_line}:1: error: response `late`",
+        study.file.display()
+    );
+    runner::preflight(&study, &roadrig::cli::study::check_preset).unwrap();
+    // The 1 s run fails, at `late`'s entry; the 2 s run holds both windows.
+    let r = run_study_on_core(&study);
+    assert_eq!(r.failed_points, vec![0]);
+    let e = r.points[0].error.as_deref().unwrap();
+    assert!(
+        e.starts_with(&format!(
+            "point 0 (T = 1): {at_late} (window [1.5, 2] s): the run lasts 1 s; the window must lie within it"
+        )),
+        "{e}"
+    );
+    assert!(!e.contains("(override") && !e.contains("windows_s"), "{e}");
+    // A window the preset's own run cannot hold, before the first run.
+    let beyond = load(&dir, &text.replace("[1.5, 2.0]", "[11.0, 12.0]"));
+    let e = runner::preflight(&beyond, &roadrig::cli::study::check_preset)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains(&format!(
+            "\n    {at_late} (window [11, 12] s): the run lasts 10 s; the window must lie within it"
+        )),
+        "{e}"
+    );
+    assert!(!e.contains("(override"), "{e}");
+}
+
 #[test]
 fn direct_damping_optimisation_on_the_core() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/study/car-damping-nm.toml");
@@ -2606,6 +2668,84 @@ goal = "minimize"
         e.contains("factor `load` is categorical: the direct optimiser"),
         "{e}"
     );
+}
+
+/// The desirability optimum and the design's points give a categorical
+/// factor's category in the report's JSON, as each point's `factors` and
+/// the text do (a string and a boolean category, beside a number); the
+/// coded forms stay −1/+1.
+#[test]
+fn the_optimum_in_json_gives_a_categorical_factors_category() {
+    let dir = Dir::new();
+    let study = load(
+        &dir,
+        r#"
+preset = "base.toml"
+[design]
+kind = "full-factorial"
+[analysis]
+stepwise = false
+[[factors]]
+name = "a"
+key = "x.a"
+low = 10.0
+high = 20.0
+[[factors]]
+name = "road"
+key = "x.road"
+levels = ["smooth", "rough"]
+[[factors]]
+name = "stops"
+key = "x.stops"
+levels = [false, true]
+[[responses]]
+name = "y"
+path = "tyres.0.p2p_n"
+goal = "minimize"
+"#,
+    );
+    // y = 5 + 2A + 3R − S in coded units: least at a = 10, smooth, stops.
+    let eval = |_: &Path, o: &Overrides, _: Option<u64>| -> anyhow::Result<serde_json::Value> {
+        let a = coded(value_of(o, "x.a").unwrap(), 10.0, 20.0);
+        let value = |key: &str| &o.iter().find(|(k, _)| k == key).unwrap().1;
+        let r = match value("x.road").as_str() {
+            Some("smooth") => -1.0,
+            Some("rough") => 1.0,
+            other => panic!("road {other:?}"),
+        };
+        let stops = if value("x.stops").as_bool().unwrap() {
+            1.0
+        } else {
+            -1.0
+        };
+        Ok(run_json(5.0 + 2.0 * a + 3.0 * r - stops, 1.0, 1.0))
+    };
+    let r = runner::run_study(&study, &eval, RunOptions::default()).unwrap();
+    let d = r.desirability.as_ref().unwrap();
+    assert_eq!(d.optimum_coded, vec![-1.0, -1.0, 1.0]);
+    let json = serde_json::to_value(&r).unwrap();
+    assert_eq!(
+        json["desirability"]["optimum"],
+        json!([10.0, "smooth", true])
+    );
+    assert_eq!(
+        json["desirability"]["optimum_coded"],
+        json!([-1.0, -1.0, 1.0])
+    );
+    // The text says the same.
+    let text = roadrig::cli::study::render_report(&r);
+    assert!(
+        text.contains("optimum: a = 10.000, road = smooth, stops = true"),
+        "{text}"
+    );
+    // The design's points as each point's `factors`; its coded points stay
+    // numbers.
+    let design = &json["design"];
+    assert_eq!(design["points"][0], json!([10.0, "smooth", false]));
+    assert_eq!(design["coded"][0], json!([-1.0, -1.0, -1.0]));
+    for (i, p) in json["points"].as_array().unwrap().iter().enumerate() {
+        assert_eq!(p["factors"], design["points"][i], "point {i}");
+    }
 }
 
 /// Ctrl-C stops a study: the runs not begun are not begun, the outputs hold

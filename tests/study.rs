@@ -1636,6 +1636,27 @@ path = "tyres.0.static_n"
     assert!(e.contains(&format!("\n    {at_factor}")), "{e}");
     assert!(!e.contains("(override") && !e.contains("--set"), "{e}");
 
+    // A key written with spaces around it, as the preset reads it.
+    let spaced = load(
+        &dir,
+        &text.replace(
+            "\"vehicle.bodies.sprung.mass_kg\"",
+            "\" vehicle.bodies.sprung.mass_kg \"",
+        ),
+    );
+    let r = run_study_on_core(&spaced);
+    let e = r.points[0].error.as_deref().unwrap();
+    assert!(
+        e.starts_with(&format!(
+            "point 0 (m_s = -250): {}",
+            at_factor.replace(
+                &study.file.display().to_string(),
+                &spaced.file.display().to_string()
+            )
+        )),
+        "{e}"
+    );
+
     // A key the preset cannot set, named with the factor and its level.
     let misspelt = load(&dir, &text.replace("sprung.mass_kg", "sprng.mass_kg"));
     let e = runner::preflight(&misspelt, &roadrig::cli::study::check_preset)
@@ -2807,6 +2828,66 @@ goal = "minimize"
         .filter(|r| r.contains("not run: the study was interrupted"))
         .count();
     assert!(not_run > 32, "{not_run} of 64 not run:\n{text}");
+}
+
+/// Ctrl-C before any design point has finished writes no output: earlier
+/// files stay as they were, and the message says what happened (not that
+/// the points failed).
+#[test]
+fn ctrl_c_before_any_point_finished_keeps_the_earlier_outputs() {
+    let dir = Dir::new();
+    let truck = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-full.toml");
+    // Points of 5e6 steps, one at a time: the first takes seconds.
+    let study = dir.write(
+        "long.toml",
+        &format!(
+            r#"
+preset = "{}"
+[fixed]
+"run.distance_m" = 10000
+"run.dt_s" = 0.0001
+[design]
+kind = "full-factorial"
+[[factors]]
+name = "k"
+key = "vehicle.springs.front_left.stiffness_npm"
+low = 250000.0
+high = 350000.0
+[[responses]]
+name = "dlc"
+path = "tyres.0.dlc"
+"#,
+            truck.display()
+        ),
+    );
+    let (csv, json) = (dir.path("points.csv"), dir.path("new.json"));
+    std::fs::write(&csv, "earlier").unwrap();
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+        .arg("study")
+        .arg(&study)
+        .args(["-q", "--jobs", "1", "--csv"])
+        .arg(&csv)
+        .arg("--json")
+        .arg(&json)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    // SAFETY: signalling the child process started above.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGINT) }, 0);
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{stderr}");
+    assert!(
+        stderr.contains(&format!(
+            "Ctrl-C came before any design point had finished, so no output was written ({} left as before):",
+            csv.display()
+        )),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("failed"), "{stderr}");
+    assert_eq!(std::fs::read_to_string(&csv).unwrap(), "earlier");
+    assert!(!json.exists());
 }
 
 /// Every problem of a study file is at its own key, not its table's

@@ -245,14 +245,19 @@ fn keep_outputs_if_every_point_failed(
     if points.is_empty() || points.iter().any(|p| p.error.is_none()) {
         return Ok(());
     }
-    let all = match points.len() {
-        1 => "the only design point failed".to_string(),
-        n => format!("all {n} design points failed"),
+    let all = if crate::solve::interrupt::requested() {
+        "Ctrl-C came before any design point had finished".to_string()
+    } else {
+        match points.len() {
+            1 => "the only design point failed".to_string(),
+            n => format!("all {n} design points failed"),
+        }
     };
+    // The files from before that stay; those that were not there stay away.
     let files: Vec<String> = [output.json.as_deref(), output.csv.as_deref(), rrd]
         .into_iter()
         .flatten()
-        .filter(|p| p.as_os_str() != "-")
+        .filter(|p| p.as_os_str() != "-" && p.exists())
         .map(|p| p.display().to_string())
         .collect();
     let mut msg = match files.len() {

@@ -835,7 +835,8 @@ impl Study {
             }
             factors.push(Factor {
                 name: f.name.clone(),
-                key: f.key.clone(),
+                // As the preset reads it (and its messages quote it).
+                key: f.key.trim().to_string(),
                 levels,
                 categories,
                 low: f.low,
@@ -860,7 +861,7 @@ impl Study {
                     );
                 }
                 match value.to_string().parse::<toml_edit::Value>() {
-                    Ok(v) => fixed.push((key.clone(), v)),
+                    Ok(v) => fixed.push((key.trim().to_string(), v)),
                     Err(e) => d.at_key(&sf.span(), key, format!("[fixed]: `{key}`: {e}")),
                 }
             }

@@ -2652,7 +2652,7 @@ goal = "minimize"
     );
     // The report's JSON has the categories as they are written, and each
     // point's level by its category, the numeric factor as a number.
-    let json = serde_json::to_value(&r).unwrap();
+    let json = r.to_json();
     assert_eq!(
         json["factors"][0]["categories"],
         serde_json::json!(["unladen", "laden"])
@@ -2744,7 +2744,7 @@ goal = "minimize"
     let r = runner::run_study(&study, &eval, RunOptions::default()).unwrap();
     let d = r.desirability.as_ref().unwrap();
     assert_eq!(d.optimum_coded, vec![-1.0, -1.0, 1.0]);
-    let json = serde_json::to_value(&r).unwrap();
+    let json = r.to_json();
     assert_eq!(
         json["desirability"]["optimum"],
         json!([10.0, "smooth", true])

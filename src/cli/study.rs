@@ -337,7 +337,7 @@ fn write_outputs(report: &StudyReport, output: &OutputArgs) -> anyhow::Result<()
         print!("{}", render_report(report));
     }
     if let Some(json) = &output.json {
-        write_text(json, &serde_json::to_string_pretty(report)?)?;
+        write_text(json, &serde_json::to_string_pretty(&report.to_json())?)?;
     }
     if let Some(csv) = &output.csv {
         let response_names: Vec<String> = report.responses.iter().map(|r| r.name.clone()).collect();

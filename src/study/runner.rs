@@ -101,28 +101,6 @@ impl FactorInfo {
     }
 }
 
-/// A factor's value as the report's JSON gives it.
-#[derive(Serialize)]
-#[serde(untagged)]
-enum Level<'a> {
-    Number(f64),
-    Category(&'a toml::Value),
-}
-
-/// A point of the design space (a value per factor, in natural units) as
-/// the report's JSON gives it: a categorical factor's category as the
-/// study file writes it (`"laden"`, `true`), a numeric factor's number.
-fn levels<'a>(factors: &'a [FactorInfo], values: &[f64]) -> Vec<Level<'a>> {
-    values
-        .iter()
-        .enumerate()
-        .map(|(j, &v)| match factors.get(j).and_then(|f| f.category(v)) {
-            Some(c) => Level::Category(c),
-            None => Level::Number(v),
-        })
-        .collect()
-}
-
 /// The study's factors as reports list them.
 pub fn factor_infos(study: &Study) -> Vec<FactorInfo> {
     study
@@ -215,13 +193,8 @@ pub struct DirectOutcome {
     pub path: Vec<Evaluation>,
 }
 
-/// Everything a study produced. In its JSON the points of the design space
-/// in natural units (each point's `factors`, `design.points`,
-/// `desirability.optimum`) give a categorical factor's level as its
-/// category (`"laden"`, `true`), the numeric factors as numbers; the coded
-/// ones stay −1/+1. (Not read back: its infinite and NaN values are
-/// written as `null`.)
-#[derive(Debug, Clone, PartialEq)]
+/// Everything a study produced; [`StudyReport::to_json`] gives its JSON.
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct StudyReport {
     pub study_file: String,
     pub study_hash: String,
@@ -239,166 +212,40 @@ pub struct StudyReport {
     pub notes: Vec<String>,
 }
 
-// By hand for the categories; the destructurings without `..`
-// make a new field a compile error here until it is written.
-impl Serialize for StudyReport {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        use serde::ser::SerializeStruct;
-        let StudyReport {
-            study_file,
-            study_hash,
-            preset,
-            factors,
-            responses,
-            seeds,
-            design,
-            points,
-            failed_points,
-            analyses,
-            desirability,
-            optimize,
-            notes,
-        } = self;
-        let points: Vec<PointShown> = points
-            .iter()
-            .map(|point| PointShown { point, factors })
-            .collect();
-        let mut st = s.serialize_struct("StudyReport", 13)?;
-        st.serialize_field("study_file", study_file)?;
-        st.serialize_field("study_hash", study_hash)?;
-        st.serialize_field("preset", preset)?;
-        st.serialize_field("factors", factors)?;
-        st.serialize_field("responses", responses)?;
-        st.serialize_field("seeds", seeds)?;
-        let design = design
-            .as_ref()
-            .map(|design| DesignShown { design, factors });
-        st.serialize_field("design", &design)?;
-        st.serialize_field("points", &points)?;
-        st.serialize_field("failed_points", failed_points)?;
-        st.serialize_field("analyses", analyses)?;
-        let desirability = desirability
-            .as_ref()
-            .map(|outcome| DesirabilityShown { outcome, factors });
-        st.serialize_field("desirability", &desirability)?;
-        // The direct optimiser's variables are numeric (the study file
-        // refuses a categorical one): its points are numbers as they are.
-        st.serialize_field("optimize", optimize)?;
-        st.serialize_field("notes", notes)?;
-        st.end()
-    }
-}
-
-/// A point as the report's JSON gives it: [`PointResult`]'s fields, with
-/// the categorical factors' levels as their categories.
-struct PointShown<'a> {
-    point: &'a PointResult,
-    factors: &'a [FactorInfo],
-}
-
-impl Serialize for PointShown<'_> {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        use serde::ser::SerializeStruct;
-        let PointResult {
-            index,
-            label,
-            factors,
-            runs,
-            mean,
-            std_dev,
-            error,
-            response_errors,
-        } = self.point;
-        let mut st = s.serialize_struct("PointResult", 8)?;
-        st.serialize_field("index", index)?;
-        st.serialize_field("label", label)?;
-        st.serialize_field("factors", &levels(self.factors, factors))?;
-        st.serialize_field("runs", runs)?;
-        st.serialize_field("mean", mean)?;
-        st.serialize_field("std_dev", std_dev)?;
-        st.serialize_field("error", error)?;
-        if response_errors.is_empty() {
-            st.skip_field("response_errors")?;
-        } else {
-            st.serialize_field("response_errors", response_errors)?;
+impl StudyReport {
+    /// The report as `study --json` writes it. The points of the design
+    /// space in natural units (each point's `factors`, `design.points`,
+    /// `desirability.optimum`) give a categorical factor's level as its
+    /// category (`"laden"`, `true`), the numeric factors as numbers; the
+    /// coded ones (`design.coded`, `desirability.optimum_coded`) stay −1/+1.
+    /// The direct optimiser's variables are numeric (the study file refuses
+    /// a categorical one). Infinite and NaN values are written as `null`.
+    pub fn to_json(&self) -> serde_json::Value {
+        let mut json = serde_json::to_value(self).expect("a report is plain data");
+        let factors = &self.factors;
+        let name = |point: &mut serde_json::Value| {
+            for (value, f) in point.as_array_mut().into_iter().flatten().zip(factors) {
+                if let Some(c) = value.as_f64().and_then(|v| f.category(v)) {
+                    *value = serde_json::to_value(c).expect("a category is a string or a bool");
+                }
+            }
+        };
+        let points = json.pointer_mut("/points").and_then(|p| p.as_array_mut());
+        for p in points.into_iter().flatten() {
+            if let Some(f) = p.get_mut("factors") {
+                name(f);
+            }
         }
-        st.end()
-    }
-}
-
-/// A design as the report's JSON gives it: [`Design`]'s fields, with its
-/// `points` by [`levels`] (`coded` stays in coded units).
-struct DesignShown<'a> {
-    design: &'a Design,
-    factors: &'a [FactorInfo],
-}
-
-impl Serialize for DesignShown<'_> {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        use serde::ser::SerializeStruct;
-        let Design {
-            kind,
-            points,
-            coded,
-            labels,
-            fraction,
-            model_terms,
-            notes,
-        } = self.design;
-        let points: Vec<Vec<Level>> = points.iter().map(|p| levels(self.factors, p)).collect();
-        let mut st = s.serialize_struct("Design", 7)?;
-        st.serialize_field("kind", kind)?;
-        st.serialize_field("points", &points)?;
-        st.serialize_field("coded", coded)?;
-        st.serialize_field("labels", labels)?;
-        st.serialize_field("fraction", fraction)?;
-        st.serialize_field("model_terms", model_terms)?;
-        st.serialize_field("notes", notes)?;
-        st.end()
-    }
-}
-
-/// The desirability optimiser's result as the report's JSON gives it:
-/// [`DesirabilityOutcome`]'s fields, with its `optimum` by [`levels`]
-/// (`optimum_coded` stays in coded units).
-struct DesirabilityShown<'a> {
-    outcome: &'a DesirabilityOutcome,
-    factors: &'a [FactorInfo],
-}
-
-impl Serialize for DesirabilityShown<'_> {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        use serde::ser::SerializeStruct;
-        let DesirabilityOutcome {
-            responses,
-            functions,
-            optimum_coded,
-            optimum,
-            predicted,
-            predicted_desirability,
-            predicted_composite,
-            simulated,
-            simulated_desirability,
-            simulated_composite,
-            simulation_error,
-            grid_points,
-            free_factors,
-        } = self.outcome;
-        let mut st = s.serialize_struct("DesirabilityOutcome", 13)?;
-        st.serialize_field("responses", responses)?;
-        st.serialize_field("functions", functions)?;
-        st.serialize_field("optimum_coded", optimum_coded)?;
-        st.serialize_field("optimum", &levels(self.factors, optimum))?;
-        st.serialize_field("predicted", predicted)?;
-        st.serialize_field("predicted_desirability", predicted_desirability)?;
-        st.serialize_field("predicted_composite", predicted_composite)?;
-        st.serialize_field("simulated", simulated)?;
-        st.serialize_field("simulated_desirability", simulated_desirability)?;
-        st.serialize_field("simulated_composite", simulated_composite)?;
-        st.serialize_field("simulation_error", simulation_error)?;
-        st.serialize_field("grid_points", grid_points)?;
-        st.serialize_field("free_factors", free_factors)?;
-        st.end()
+        let design = json
+            .pointer_mut("/design/points")
+            .and_then(|p| p.as_array_mut());
+        for p in design.into_iter().flatten() {
+            name(p);
+        }
+        if let Some(optimum) = json.pointer_mut("/desirability/optimum") {
+            name(optimum);
+        }
+        json
     }
 }
 

@@ -1722,8 +1722,21 @@ window = [1.5, 2.0]
         "{}:{late_line}:1: error: response `late`",
         study.file.display()
     );
-    runner::preflight(&study, &roadrig::cli::study::check_preset).unwrap();
-    // The 1 s run fails, at `late`'s entry; the 2 s run holds both windows.
+    // The check before the first run sees that the 1 s runs cannot hold
+    // `late`'s window (and says so at the response).
+    let e = runner::preflight(&study, &roadrig::cli::study::check_preset)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains(&format!(
+            "{}:{late_line}:1: error: response `late`: its window [1.5, 2] s does not fit the run at factor `T` = 1 (the points at that level would all fail):\n    {at_late} (window [1.5, 2] s): the run lasts 1 s; the window must lie within it",
+            study.file.display()
+        )),
+        "{e}"
+    );
+    assert!(!e.contains("early"), "{e}");
+    // Run anyway (as a study's runs would be without the check), the 1 s
+    // run fails at `late`'s entry; the 2 s run holds both windows.
     let r = run_study_on_core(&study);
     assert_eq!(r.failed_points, vec![0]);
     let e = r.points[0].error.as_deref().unwrap();
@@ -1864,8 +1877,8 @@ fn preflight_reports_what_every_run_needs_at_its_line() {
     };
     runner::preflight(&study, &ok).unwrap();
     // The preset alone, each factor, each factor's two extreme levels, the
-    // window: a few loads, no runs.
-    assert_eq!(calls.into_inner(), 1 + 3 + 3 * 2 + 1);
+    // window alone and at each factor's extreme levels: a few loads, no runs.
+    assert_eq!(calls.into_inner(), 1 + 3 + 3 * 2 + 1 + 3 * 2);
 
     // The preset rejects the factors `a` and `b` (its value) and the window:
     // `a`'s key is the preset's own, so only the points with the value

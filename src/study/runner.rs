@@ -392,13 +392,37 @@ pub fn preflight(study: &Study, check: &CheckPreset) -> Result<(), StudyFileErro
             WINDOW_KEY.to_string(),
             toml_edit::Value::Array(toml_edit::Array::from_iter([*a, *b])),
         ));
+        let at = pos.responses.get(k).copied().unwrap_or((1, 1));
         if let Err(e) = check(preset, &ov, seed) {
-            let at = pos.responses.get(k).copied().unwrap_or((1, 1));
             let what = format!(
                 "response `{}`: the preset does not accept `window = [{a}, {b}]`",
                 r.name
             );
             diagnostics.push(problem(at, what, e));
+            continue;
+        }
+        // A factor's extreme level that leaves the window outside the run
+        // (a shorter run, say) fails every point at that level.
+        let own = format!("(override {WINDOW_KEY}=");
+        'factors: for (i, f) in study.factors.iter().enumerate() {
+            if refused.contains(&i) {
+                continue;
+            }
+            for v in f.values().into_iter().flatten() {
+                let mut with_level = ov.clone();
+                with_level.push((f.key.clone(), f.preset_value(v)));
+                if let Err(e) = check(preset, &with_level, seed)
+                    && format!("{e:#}").contains(&own)
+                {
+                    let v = f.shown(v).unwrap_or_else(|| short_number(v));
+                    let what = format!(
+                        "response `{}`: its window [{a}, {b}] s does not fit the run at factor `{}` = {v} (the points at that level would all fail)",
+                        r.name, f.name
+                    );
+                    diagnostics.push(problem(at, what, e));
+                    break 'factors;
+                }
+            }
         }
     }
     if diagnostics.is_empty() {

@@ -2903,6 +2903,48 @@ path = "tyres.0.dlc"
     assert!(!json.exists());
 }
 
+/// `run.windows_s` is the study's own once a response has a `window`: a
+/// `[fixed]` value or a factor on it, which the study's would replace, is
+/// refused at its key.
+#[test]
+fn the_study_owns_the_windows_of_windowed_responses() {
+    let text = r#"
+preset = "p.toml"
+[fixed]
+"run.windows_s" = [[1.0, 2.0]]
+[design]
+kind = "full-factorial"
+[[factors]]
+name = "w"
+key = "run.windows_s"
+levels = [1.0, 2.0]
+[[responses]]
+name = "late"
+path = "tyres.0.rms_dynamic_n"
+window = [1.5, 2.0]
+"#;
+    let file = Path::new("w.toml");
+    let e = Study::parse(text, file).unwrap_err();
+    let at: Vec<(usize, usize)> = e.diagnostics.iter().map(|d| (d.line, d.column)).collect();
+    assert!(at.contains(&(4, 1)) && at.contains(&(9, 1)), "{e}");
+    let text_e = e.to_string();
+    assert!(
+        text_e.contains("w.toml:4:1: error: [fixed]: `run.windows_s` is the study's own while responses have a `window` (response `late`)"),
+        "{text_e}"
+    );
+    assert!(
+        text_e.contains("w.toml:9:1: error: factor `w`: `run.windows_s` is the study's own"),
+        "{text_e}"
+    );
+    // Without a windowed response the key is the user's.
+    let plain = text.replace("window = [1.5, 2.0]\n", "");
+    let e = Study::parse(&plain, file)
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
+    assert!(!e.contains("the study's own"), "{e}");
+}
+
 /// Every problem of a study file is at its own key, not its table's
 /// header, in file order, each as `FILE:LINE:COLUMN: error: ...` with the
 /// file named as the user gave it.

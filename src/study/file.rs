@@ -1022,6 +1022,53 @@ impl Study {
             });
             spans.push(span);
         }
+        // Responses with a `window` are read from `run.windows_s`, which the
+        // study sets for every run: a value of the study file's own would be
+        // replaced.
+        let windowed = responses.iter().find(|r| {
+            matches!(
+                r.source,
+                ResponseSource::Path {
+                    window: Some(_),
+                    ..
+                }
+            )
+        });
+        if let (Some(r), Some(sf)) = (windowed, &raw.fixed) {
+            for key in sf
+                .get_ref()
+                .keys()
+                .filter(|k| k.trim() == super::WINDOWS_KEY)
+            {
+                d.at_key(
+                    &sf.span(),
+                    key,
+                    format!(
+                        "[fixed]: `{}` is the study's own while responses have a `window` (response `{}`): give each response its `window` instead",
+                        super::WINDOWS_KEY,
+                        r.name
+                    ),
+                );
+            }
+        }
+        if let Some(r) = windowed {
+            for sf in &raw.factors {
+                let f = sf.get_ref();
+                if f.key.trim() == super::WINDOWS_KEY {
+                    d.at_key(
+                        &sf.span(),
+                        "key",
+                        format!(
+                            "factor `{}`: `{}` is the study's own while responses have a `window` (response `{}`)",
+                            f.name,
+                            super::WINDOWS_KEY,
+                            r.name
+                        ),
+                    );
+                }
+            }
+        }
+
         // Expression names and evaluation order (no cycles).
         for (i, r) in responses.iter().enumerate() {
             if let ResponseSource::Expr(e) = &r.source {

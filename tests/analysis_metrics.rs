@@ -234,9 +234,10 @@ mod damage {
         assert!((b.max / expected - 1.0).abs() < 1e-9);
     }
 
-    /// Three axles with irregular loads over a long grid: every point is, bit for bit, the sum of the axles'
-    /// fourth powers read by plain linear interpolation in axle order, and
-    /// the summary without the series has the same numbers.
+    /// Three axles with irregular loads over a long grid: every point is,
+    /// bit for bit, the sum of the axles' fourth powers read by plain
+    /// linear interpolation in axle order, and the metrics' stream, fed
+    /// sample by sample without the series, has the same numbers.
     #[test]
     fn aggregate_force_in_stretches_is_the_pointwise_sum() {
         use roadrig::analysis::stats::{interp_linear, percentile};
@@ -262,7 +263,13 @@ mod damage {
             assert_eq!(w, expected, "grid point {k} at {x} m");
         }
         assert_eq!(a.percentile_95, percentile(&a.weighted_sum, 95.0));
-        let summary = aggregate_force_summary(&axles, &d, dx);
+        // As the metrics form it: sample by sample, without the series.
+        let lags: Vec<f64> = axles.iter().map(|a| a.0).collect();
+        let mut stream = AggregateStream::new(&lags, dx, 4.0, n);
+        for (i, &x) in d.iter().enumerate() {
+            stream.push(x, &axles.map(|(_, f)| f[i]));
+        }
+        let summary = stream.finish(None, Series::Drop);
         assert_eq!(
             summary,
             AggregateForce {

@@ -604,16 +604,6 @@ pub fn aggregate_force_n(
     aggregate(axles, distance_m, dx_m, exponent, static_n, Series::Keep)
 }
 
-/// [`aggregate_force`] without its series (`positions_m` and
-/// `weighted_sum` are left empty).
-pub fn aggregate_force_summary(
-    axles: &[(f64, &[f64])],
-    distance_m: &[f64],
-    dx_m: f64,
-) -> AggregateForce {
-    aggregate(axles, distance_m, dx_m, 4.0, None, Series::Drop)
-}
-
 /// Whether an aggregate force keeps its grid's series (`positions_m`,
 /// `weighted_sum`).
 #[derive(Debug, Clone, Copy, PartialEq)]

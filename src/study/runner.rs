@@ -348,30 +348,34 @@ pub fn preflight(study: &Study, check: &CheckPreset) -> Result<(), StudyFileErro
     // fail every point that uses it. Only errors located at the factor's
     // own override count; what fails only in combination is left to the
     // runs.
+    //
+    // The first of factor `f`'s extreme levels (levels, low/high, or a
+    // one-at-a-time design's base × scale) at which the preset, given
+    // `base` and that level, refuses the override `own` names.
+    let refused_level =
+        |f: &super::file::Factor, base: &[(String, toml_edit::Value)], own: &str| {
+            f.values().into_iter().flatten().find_map(|v| {
+                let mut ov = base.to_vec();
+                ov.push((f.key.clone(), f.preset_value(v)));
+                match check(preset, &ov, seed) {
+                    Err(e) if format!("{e:#}").contains(own) => Some((v, e)),
+                    _ => None,
+                }
+            })
+        };
     for (i, f) in study.factors.iter().enumerate() {
         if refused.contains(&i) {
             continue;
         }
-        // Levels, low/high, or a one-at-a-time design's base × scale.
-        let Some(levels) = f.values() else {
-            continue;
-        };
-        let own = format!("(override {}=", f.key.trim());
-        for v in levels {
-            let mut ov = study.fixed.clone();
-            ov.push((f.key.clone(), f.preset_value(v)));
+        let own = format!("(override {}=", f.key);
+        if let Some((v, e)) = refused_level(f, &study.fixed, &own) {
             let v = f.shown(v).unwrap_or_else(|| v.to_string());
-            if let Err(e) = check(preset, &ov, seed)
-                && format!("{e:#}").contains(&own)
-            {
-                let at = pos.factor_values.get(i).copied().unwrap_or((1, 1));
-                let what = format!(
-                    "factor `{}`: the preset refuses the level `{} = {v}` (the points at it would all fail)",
-                    f.name, f.key
-                );
-                diagnostics.push(problem(at, what, e));
-                break;
-            }
+            let at = pos.factor_values.get(i).copied().unwrap_or((1, 1));
+            let what = format!(
+                "factor `{}`: the preset refuses the level `{} = {v}` (the points at it would all fail)",
+                f.name, f.key
+            );
+            diagnostics.push(problem(at, what, e));
         }
     }
     let mut windows: Vec<[u64; 2]> = Vec::new();
@@ -404,25 +408,17 @@ pub fn preflight(study: &Study, check: &CheckPreset) -> Result<(), StudyFileErro
         // A factor's extreme level that leaves the window outside the run
         // (a shorter run, say) fails every point at that level.
         let own = format!("(override {WINDOW_KEY}=");
-        'factors: for (i, f) in study.factors.iter().enumerate() {
-            if refused.contains(&i) {
-                continue;
-            }
-            for v in f.values().into_iter().flatten() {
-                let mut with_level = ov.clone();
-                with_level.push((f.key.clone(), f.preset_value(v)));
-                if let Err(e) = check(preset, &with_level, seed)
-                    && format!("{e:#}").contains(&own)
-                {
-                    let v = f.shown(v).unwrap_or_else(|| short_number(v));
-                    let what = format!(
-                        "response `{}`: its window [{a}, {b}] s does not fit the run at factor `{}` = {v} (the points at that level would all fail)",
-                        r.name, f.name
-                    );
-                    diagnostics.push(problem(at, what, e));
-                    break 'factors;
-                }
-            }
+        let first = study.factors.iter().enumerate().find_map(|(i, f)| {
+            let refused_here = (!refused.contains(&i)).then(|| refused_level(f, &ov, &own));
+            refused_here.flatten().map(|(v, e)| (f, v, e))
+        });
+        if let Some((f, v, e)) = first {
+            let v = f.shown(v).unwrap_or_else(|| short_number(v));
+            let what = format!(
+                "response `{}`: its window [{a}, {b}] s does not fit the run at factor `{}` = {v} (the points at that level would all fail)",
+                r.name, f.name
+            );
+            diagnostics.push(problem(at, what, e));
         }
     }
     if diagnostics.is_empty() {

@@ -98,18 +98,13 @@ pub fn execute_on(preset: &Preset, road: Road) -> Result<RunResult, Box<PartialR
         .chain(preset.windows_s.iter().copied().map(Some))
         .collect();
     let seat = preset.seat.as_ref();
-    // Without stored series the metrics are reduced as the solver goes.
-    let mut reducers: Vec<metrics::MetricsReducer> = if preset.settings.outputs == Outputs::Summary
-    {
-        windows
-            .iter()
-            .map(|&w| metrics::MetricsReducer::new(&sim, w, seat))
-            .collect()
-    } else {
-        Vec::new()
-    };
+    // The metrics are reduced as the solver goes, from every step (the
+    // stored series may keep only every `output_every`-th).
+    let mut reducers: Vec<metrics::MetricsReducer> = windows
+        .iter()
+        .map(|&w| metrics::MetricsReducer::new(&sim, w, seat))
+        .collect();
     let run = match reducers.len() {
-        0 => sim.run(),
         // One window (the common case) without the fan-out's loop.
         1 => sim.run_reduced(&mut reducers[0]),
         _ => {
@@ -121,15 +116,13 @@ pub fn execute_on(preset: &Preset, road: Road) -> Result<RunResult, Box<PartialR
     };
     match run {
         Ok(output) => {
-            // Reduced as the solver went, or from the stored series.
-            let mut reduced = reducers.into_iter().map(|r| r.finish());
             let mut results: Vec<(RunSummary, Metrics)> = windows
                 .iter()
-                .map(|&w| {
-                    let metrics = reduced
-                        .next()
-                        .unwrap_or_else(|| metrics::compute(&sim, &output, w, seat));
-                    (summarize(&sim.model, &output, w, &metrics), metrics)
+                .zip(reducers)
+                .map(|(&w, reducer)| {
+                    let metrics = reducer.finish();
+                    let window = w.unwrap_or((0.0, sim.end_s()));
+                    (summarize(&sim.model, &output, window, &metrics), metrics)
                 })
                 .collect();
             let (summary, metrics) = results.remove(0);

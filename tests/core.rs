@@ -378,6 +378,66 @@ fn a_duration_between_steps_is_reported_as_simulated() {
     assert_eq!(pr.settings.simulated_s(), 3.0);
 }
 
+/// `run.output_every` thins the stored series only: the summary and the
+/// metrics are reduced from every step, so they are the same, bit for bit,
+/// for any thinning (one that does not divide the steps too) and in every
+/// output mode; the stored series hold every n-th step.
+#[test]
+fn output_every_thins_the_series_not_the_metrics() {
+    use roadrig::solve::Outputs;
+    // Wheel hop (the tyre leaves the road: its contact statistics and
+    // peaks see every step) on the half truck, two axles (Cebon's
+    // aggregate force), a window as well as the whole run.
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-half.toml");
+    let figures = |every: usize, outputs: Outputs| {
+        let mut pr = load(
+            &p,
+            &[
+                "run.duration_s=3.0",
+                &format!("run.output_every={every}"),
+                "run.windows_s=[[0.5, 2.5]]",
+            ],
+            Some("step:height_m=0.1,at_m=10"),
+        );
+        pr.settings.outputs = outputs;
+        let r = roadrig::run::execute(&pr).unwrap_or_else(|e| panic!("{:#}", e.error));
+        (
+            serde_json::to_value(&r.summary).unwrap(),
+            serde_json::to_value(&r.metrics).unwrap(),
+            serde_json::to_value(&r.windows[0].summary).unwrap(),
+            r.output.len(),
+            r.output.time_s.clone(),
+        )
+    };
+    let (summary, metrics, window, samples, _) = figures(1, Outputs::Summary);
+    assert_eq!(samples, 3001);
+    assert!(
+        summary["tyres"][0]["contact_loss_fraction"]
+            .as_f64()
+            .unwrap()
+            > 0.0,
+        "the step makes the wheels hop: {}",
+        summary["tyres"][0]
+    );
+    for (every, outputs) in [
+        (7, Outputs::Summary),
+        (7, Outputs::Full),
+        (1, Outputs::Full),
+        (100, Outputs::Metrics),
+    ] {
+        let (s, m, w, n, t) = figures(every, outputs);
+        assert_eq!(s, summary, "summary, every {every}, {outputs:?}");
+        assert_eq!(m, metrics, "metrics, every {every}, {outputs:?}");
+        assert_eq!(w, window, "window, every {every}, {outputs:?}");
+        assert_eq!(n, 3000 / every + 1, "samples kept, every {every}");
+        if outputs != Outputs::Summary {
+            assert_eq!(t.len(), n);
+            let dt = t[1] - t[0];
+            assert!((dt - every as f64 * 1e-3).abs() < 1e-12, "{dt}");
+        }
+    }
+}
+
 /// A right track on a vehicle without right tyres does nothing: said.
 #[test]
 fn a_right_track_a_vehicle_never_rolls_on_is_said() {

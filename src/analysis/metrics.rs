@@ -12,7 +12,7 @@ use super::comfort::{
 };
 use super::damage::{self, AggregateStream, PeakCounter, TyreForceAccumulator, TyreForceStats};
 use crate::model::BodyRole;
-use crate::solve::{RunOutput, Sample, SampleSink, Simulation};
+use crate::solve::{Sample, SampleSink, Simulation};
 
 /// The aggregate force's grid spacing: one sample's travel, but no finer
 /// than this, m.
@@ -146,9 +146,9 @@ pub struct BodyAccel {
     pub rms_roll_radps2: Option<f64>,
 }
 
-/// The metrics of a run sample by sample: fed by the solver as it goes
-/// ([`Outputs::Summary`](crate::solve::Outputs::Summary): nothing stored)
-/// or from stored series ([`compute`]); either way the same numbers.
+/// The metrics of a run sample by sample, fed by the solver at every step
+/// ([`Simulation::run_reduced`]) whatever the run stores: every output mode
+/// and every `run.output_every` give the same numbers.
 pub struct MetricsReducer {
     from_s: f64,
     to_s: f64,
@@ -338,8 +338,8 @@ impl MetricsReducer {
     /// `None`), with comfort also at `seat`.
     pub fn new(sim: &Simulation, window_s: Option<(f64, f64)>, seat: Option<&Seat>) -> Self {
         let model = &sim.model;
-        let (from_s, to_s) = window_s.unwrap_or((0.0, sim.last_sample_s()));
-        let dt_s = sim.sample_interval_s();
+        let (from_s, to_s) = window_s.unwrap_or((0.0, sim.end_s()));
+        let dt_s = sim.settings.dt_s;
         let fs = 1.0 / dt_s;
         let loads = &sim.equilibrium.tyre_loads_n;
         let tyres: Vec<TyreReduction> = model
@@ -376,7 +376,7 @@ impl MetricsReducer {
         // window (as far as the run goes: a user's window may reach far
         // beyond it), reserved at once: a long run's are megabytes, and
         // growing them would copy and fault pages in again and again.
-        let (from, to) = (from_s.max(0.0), to_s.min(sim.last_sample_s()));
+        let (from, to) = (from_s.max(0.0), to_s.min(sim.end_s()));
         let samples = if to >= from {
             (((to - from) / dt_s).floor() as usize).saturating_add(2)
         } else {
@@ -778,64 +778,6 @@ impl SampleSink for MetricsReducer {
             max_abs[i] = if a.abs() > m { a.abs() } else { m };
         }
     }
-}
-
-/// The metrics of a stored run over `window_s` (the whole run when `None`),
-/// with comfort also at `seat`: its samples through a [`MetricsReducer`]
-/// (those before the window through its comfort weighting alone). A run
-/// that stored no series ([`Outputs::Summary`](crate::solve::Outputs::Summary))
-/// has none to give: reduce it as it runs instead.
-pub fn compute(
-    sim: &Simulation,
-    out: &RunOutput,
-    window_s: Option<(f64, f64)>,
-    seat: Option<&Seat>,
-) -> Metrics {
-    debug_assert!(
-        out.time_s.len() == out.len(),
-        "metrics::compute needs the stored series of a run"
-    );
-    let mut reducer = MetricsReducer::new(sim, window_s, seat);
-    let t_end = out.end_s();
-    let (from, to) = window_s.unwrap_or((0.0, t_end));
-    let mut acceleration = vec![0.0; out.dofs.len()];
-    let nt = out.tyres.len();
-    let mut tyre = vec![0.0; 3 * nt];
-    let nd = out.dampers.len();
-    let mut damper = vec![0.0; 2 * nd];
-    let window = out.window(from, to);
-    for k in 0..window.start {
-        for (a, d) in acceleration.iter_mut().zip(&out.dofs) {
-            *a = d.acceleration[k];
-        }
-        reducer.warm(&acceleration);
-    }
-    for k in window {
-        for (a, d) in acceleration.iter_mut().zip(&out.dofs) {
-            *a = d.acceleration[k];
-        }
-        for (i, t) in out.tyres.iter().enumerate() {
-            tyre[i] = t.force_n[k];
-            tyre[nt + i] = t.damping_power_w[k];
-            tyre[2 * nt + i] = t.damping_energy_j[k];
-        }
-        for (i, d) in out.dampers.iter().enumerate() {
-            damper[i] = d.power_w[k];
-            damper[nd + i] = d.energy_j[k];
-        }
-        let t_s = out.time_s[k];
-        reducer.push(&Sample {
-            t_s,
-            distance_m: out.distance_m[k],
-            acceleration: &acceleration,
-            tyre_force_n: &tyre[..nt],
-            tyre_power_w: &tyre[nt..2 * nt],
-            tyre_energy_j: &tyre[2 * nt..],
-            damper_power_w: &damper[..nd],
-            damper_energy_j: &damper[nd..],
-        });
-    }
-    reducer.finish()
 }
 
 /// The name column's width for a text table of `names` (at least `base`

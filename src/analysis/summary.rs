@@ -72,16 +72,15 @@ pub struct RunSummary {
     pub window_s: [f64; 2],
 }
 
-/// The summary over the window the metrics were computed over, from their
-/// tyre statistics and damper energies (computed once, in `metrics`).
+/// The summary over the window `(from, to)` (s) the metrics were computed
+/// over, from their tyre statistics and damper energies (computed once, in
+/// `metrics`).
 pub fn summarize(
     model: &Model,
     out: &RunOutput,
-    window_s: Option<(f64, f64)>,
+    (from, to): (f64, f64),
     metrics: &Metrics,
 ) -> RunSummary {
-    let t_end = out.end_s();
-    let (from, to) = window_s.unwrap_or((0.0, t_end));
     let tyres = out
         .tyres
         .iter()

@@ -17,6 +17,9 @@ impl StopOnCtrlC {
     pub fn install() -> Self {
         #[cfg(unix)]
         {
+            // A press before this guard (under an earlier one) is not the
+            // first press of this one.
+            FIRST_NS.store(0, std::sync::atomic::Ordering::Relaxed);
             // SAFETY: `on_sigint` only reads the clock, uses atomics and
             // resets and raises the signal, all async-signal-safe.
             let handler =

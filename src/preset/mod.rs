@@ -634,10 +634,11 @@ fn read_preset(
                 ),
             );
         } else {
-            // The metrics need samples to work on: a window between two
-            // samples would report zero forces.
-            let interval = settings.dt_s * settings.every() as f64;
-            let last_sample = (settings.steps() / settings.every()) as f64;
+            // The metrics need samples to work on (one a step, whatever
+            // `output_every` stores): a window between two steps would
+            // report zero forces.
+            let interval = settings.dt_s;
+            let last_sample = settings.steps() as f64;
             let first = ((from - 1e-12) / interval).ceil().max(0.0);
             let last = ((to + 1e-12) / interval).floor().min(last_sample);
             let held = (last - first + 1.0).max(0.0);

@@ -180,12 +180,14 @@ impl<'a> TableReader<'a> {
             Some(i) if i >= 0 && rule.check(i as f64).is_none() => Some(i as u64),
             _ => {
                 let found = item.as_value().map_or_else(|| "a table".into(), shown);
+                let expected = match rule {
+                    Rule::Positive => "a whole number > 0".to_string(),
+                    Rule::Range(lo, hi) => format!("a whole number from {lo} to {hi}"),
+                    Rule::Any | Rule::NonNegative => "a whole number >= 0".to_string(),
+                };
                 d.error(
                     span,
-                    format!(
-                        "`{}` = {found}: expected a whole number >= 0",
-                        self.full(key)
-                    ),
+                    format!("`{}` = {found}: expected {expected}", self.full(key)),
                 );
                 None
             }

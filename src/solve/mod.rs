@@ -287,22 +287,11 @@ impl Simulation {
         Stepper::new(self).run(Some(sink))
     }
 
-    /// Time of the last output sample, s.
-    pub fn last_sample_s(&self) -> f64 {
+    /// Time of the run's last step, s (the last sample a sink is handed:
+    /// a sink sees every step, whatever `output_every` stores).
+    pub fn end_s(&self) -> f64 {
         let set = &self.settings;
-        let (steps, every) = (set.steps(), set.every());
-        (steps - steps % every) as f64 * set.dt_s
-    }
-
-    /// Spacing of the output samples, s.
-    pub fn sample_interval_s(&self) -> f64 {
-        let set = &self.settings;
-        let every = set.every();
-        if set.steps() >= every {
-            every as f64 * set.dt_s
-        } else {
-            set.dt_s
-        }
+        set.steps() as f64 * set.dt_s
     }
 }
 
@@ -997,22 +986,23 @@ impl<'s> Stepper<'s> {
         }
         let h = set.dt_s;
         let regular = Regular::of(&self.stage_a, &self.b);
-        // k1 = f(t, y) is evaluated at each step's start, recorded when the
-        // step starts an output sample; the evaluation at a step's end (the
-        // next step's k1) also gives each tyre's switching function.
+        // k1 = f(t, y) is evaluated at each step's start with the element
+        // values kept: every step goes to the ledger and the sink (the
+        // metrics), every `every`-th to the stored series. The evaluation
+        // at a step's end (the next step's k1) also gives each tyre's
+        // switching function.
         self.load_inputs(0, steps);
-        self.evaluate_k1(&y, true);
+        self.evaluate_k1(&y);
         for step in 0..=steps {
             let t = step as f64 * h;
-            if step % every == 0 {
-                if step == 0 {
-                    e0 = (self.eval.probe().kinetic_j, self.eval.probe().potential_j);
-                }
-                let inputs = &self.step_inputs[..nt];
-                self.push_sample(&mut out, t, &y, inputs, e0, &spring_static);
-                if let Some(sink) = sink.as_deref_mut() {
-                    self.send_sample(sink, t, &y);
-                }
+            if step == 0 {
+                e0 = (self.eval.probe().kinetic_j, self.eval.probe().potential_j);
+            }
+            let inputs = &self.step_inputs[..nt];
+            let stored = step % every == 0;
+            self.push_sample(&mut out, t, &y, inputs, e0, &spring_static, stored);
+            if let Some(sink) = sink.as_deref_mut() {
+                self.send_sample(sink, t, &y);
             }
             if step == steps {
                 break;
@@ -1035,8 +1025,7 @@ impl<'s> Stepper<'s> {
             // step took them.
             let switch = if step + 1 < steps {
                 self.load_inputs(step + 1, steps);
-                let record = (step + 1) % every == 0;
-                self.evaluate_k1(&y_new, record);
+                self.evaluate_k1(&y_new);
                 self.first_switch()
             } else {
                 let switch = self.inconsistent(&y_new, &self.step_inputs[end.clone()]);
@@ -1048,13 +1037,13 @@ impl<'s> Stepper<'s> {
                     self.step_with_switches(step, tyre, &mut y, &mut y_new, &mut y_b);
                     if step + 1 < steps {
                         // Again, at the step's end in the new modes.
-                        self.evaluate_k1(&y, (step + 1) % every == 0);
+                        self.evaluate_k1(&y);
                     }
                 }
                 None => std::mem::swap(&mut y, &mut y_new),
             }
             if step + 1 == steps {
-                self.evaluate_k1(&y, steps % every == 0);
+                self.evaluate_k1(&y);
             }
             if let Some(reason) = self.check(&y) {
                 return Err(self.unstable(t + h, reason, &y, out));
@@ -1077,15 +1066,12 @@ impl<'s> Stepper<'s> {
     }
 
     /// k1 = f(t, y) at the start of the step whose inputs are loaded,
-    /// with the element values kept when `record`.
-    fn evaluate_k1(&mut self, y: &[f64], record: bool) {
+    /// with the element values kept (every step is a sample of the ledger
+    /// and the metrics).
+    fn evaluate_k1(&mut self, y: &[f64]) {
         let (nt, len) = (self.lags.len(), self.len);
         let (inputs, k1) = (&self.step_inputs[..nt], &mut self.k[..len]);
-        if record {
-            self.eval.rhs_probed(y, inputs, &self.contact, k1);
-        } else {
-            self.eval.rhs(y, inputs, &self.contact, k1);
-        }
+        self.eval.rhs_probed(y, inputs, &self.contact, k1);
     }
 
     /// The first tyre whose mode disagrees with its force at the last
@@ -1301,6 +1287,7 @@ impl<'s> Stepper<'s> {
         inputs: &[TyreInput],
         e0: (f64, f64),
         spring_static: &[f64],
+        stored: bool,
     ) {
         let probe = self.eval.probe();
         let (ke, pe) = (probe.kinetic_j, probe.potential_j);
@@ -1309,9 +1296,8 @@ impl<'s> Stepper<'s> {
         let n = lay.n;
         let full = sim.settings.outputs == Outputs::Full;
         let dy = &self.k[..self.len];
-        out.push_time(t, sim.settings.outputs != Outputs::Summary);
-        // The ledger (every mode): the tyres' dissipation and road work,
-        // then the dampers' dissipation.
+        // The ledger (every step, in every mode): the tyres' dissipation
+        // and road work, then the dampers' dissipation.
         let (mut dissipated, mut work) = (0.0, 0.0);
         for i in 0..lay.n_tyres {
             dissipated += y[lay.tyre_energy() + i];
@@ -1322,6 +1308,10 @@ impl<'s> Stepper<'s> {
         }
         let (kinetic, potential) = (ke - e0.0, pe - e0.1);
         out.ledger.update(kinetic, potential, dissipated, work);
+        if !stored {
+            return;
+        }
+        out.push_time(t, sim.settings.outputs != Outputs::Summary);
         if sim.settings.outputs == Outputs::Summary {
             return;
         }

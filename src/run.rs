@@ -202,7 +202,7 @@ fn doubts(preset: &Preset, sim: &Simulation, road: &Road, summary: &RunSummary) 
     for (side, track) in [("left", &road.left), ("right", &road.right)] {
         if let Some(end) = track.end_m().filter(|&end| end < driven_m - 1e-9) {
             w.push(format!(
-                "warning: the road's {side} track ends at {end:.1} m, but the run drives its leading wheels to {driven_m:.1} m: past the end the road is flat (shorten the run with --distance, or lengthen the road with `repeat` or `concat`)"
+                "warning: the road's {side} track ends {end:.1} m from the run's start, but the run drives its leading wheels to {driven_m:.1} m: past the end the road is flat (shorten the run with --distance, or lengthen the road with `repeat` or `concat`)"
             ));
             break;
         }
@@ -287,8 +287,10 @@ impl RunResult {
             "  window        {:.2} – {:.2} s",
             s.window_s[0], s.window_s[1]
         );
+        let (unit, per) = metrics::force_unit(s.tyres.iter().map(|t| t.static_n));
         let (w, header) = name_column(
-            "tyres              static kN   RMS dyn kN     DLC    min kN    max kN    p2p kN   airborne",
+            &"tyres              static kN   RMS dyn kN     DLC    min kN    max kN    p2p kN   airborne"
+                .replace("kN", unit),
             16,
             s.tyres.iter().map(|t| t.name.as_str()),
         );
@@ -298,12 +300,12 @@ impl RunResult {
                 o,
                 "  {:<w$} {:>9.2} {:>12.3} {:>7.4} {:>9.2} {:>9.2} {:>9.2} {:>9.2} %",
                 t.name,
-                t.static_n / 1e3,
-                t.rms_dynamic_n / 1e3,
+                t.static_n / per,
+                t.rms_dynamic_n / per,
                 t.dlc,
-                t.min_n / 1e3,
-                t.max_n / 1e3,
-                t.p2p_n / 1e3,
+                t.min_n / per,
+                t.max_n / per,
+                t.p2p_n / per,
                 100.0 * t.contact_loss_fraction
             );
         }
@@ -337,10 +339,11 @@ impl RunResult {
         let _ = writeln!(
             o,
             "\nenergy (whole run) kinetic {:.2} J, potential {:.2} J, dissipated {:.2} J, road work {:.2} J, residual {:.3e} J at the end (over the run at most {:.1e} % of the largest work or dissipation)",
-            e.kinetic_j,
-            e.potential_j,
-            e.dissipated_j,
-            e.work_j,
+            // Rounded first: a small negative energy shows as 0.00, not -0.00.
+            crate::cli::rounded(e.kinetic_j, 2),
+            crate::cli::rounded(e.potential_j, 2),
+            crate::cli::rounded(e.dissipated_j, 2),
+            crate::cli::rounded(e.work_j, 2),
             e.residual_j,
             100.0 * e.residual_relative
         );
@@ -348,7 +351,7 @@ impl RunResult {
         for win in &self.windows {
             let ws = &win.summary;
             let (w, header) = name_column(
-                "tyres              RMS dyn kN     DLC    max kN   airborne",
+                &"tyres              RMS dyn kN     DLC    max kN   airborne".replace("kN", unit),
                 16,
                 ws.tyres.iter().map(|t| t.name.as_str()),
             );
@@ -362,9 +365,9 @@ impl RunResult {
                     o,
                     "  {:<w$} {:>10.3} {:>7.4} {:>9.2} {:>8.2} %",
                     t.name,
-                    t.rms_dynamic_n / 1e3,
+                    t.rms_dynamic_n / per,
                     t.dlc,
-                    t.max_n / 1e3,
+                    t.max_n / per,
                     100.0 * t.contact_loss_fraction
                 );
             }

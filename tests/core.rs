@@ -479,6 +479,14 @@ fn a_road_override_says_when_it_drops_the_presets_right_track() {
     let w = said("iso:class=F,seed=3").expect("a warning");
     assert!(w.contains("its `right = { shift_s = 0.1 }`"), "{w}");
     assert_eq!(said("iso:class=F,seed=3,right={shift_s=0.1}"), None);
+    // A file brings its own right track (its third column) where it has one.
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/roads/iso-c-two-track-300m.csv");
+    let w = said(&format!("file:path={}", file.display())).expect("a warning");
+    assert!(
+        w.contains("the right track is now the file's third column"),
+        "{w}"
+    );
+    assert!(!w.contains("is now the left one"), "{w}");
 }
 
 /// A problem with a command-line override is placed at the `--set` that
@@ -803,8 +811,9 @@ fn doubtful_runs_say_why() {
     let long = roadrig::run::execute(&load(&truck, &["run.distance_m=400"], Some(&road))).unwrap();
     assert_eq!(long.warnings.len(), 1, "{:?}", long.warnings);
     assert!(
-        long.warnings[0]
-            .contains("ends at 300.0 m, but the run drives its leading wheels to 400.0 m"),
+        long.warnings[0].contains(
+            "ends 300.0 m from the run's start, but the run drives its leading wheels to 400.0 m"
+        ),
         "{}",
         long.warnings[0]
     );
@@ -837,6 +846,21 @@ fn impossible_runs_are_preset_errors() {
     );
     let e = err(&["run.duration_s=10", "run.window_s=[5, 10.5]"]);
     assert!(e.contains("the window must lie within it"), "{e}");
+    // Against the time the steps reach, not the duration asked for.
+    let e = err(&[
+        "run.duration_s=20",
+        "run.dt_s=0.009",
+        "run.window_s=[10, 20]",
+    ]);
+    assert!(e.contains("the run lasts 19.998 s"), "{e}");
+    // A study file where a preset is expected says so, once.
+    let e = load_error(&root.join("presets/graduation-doe.toml"), &[]);
+    assert!(
+        e.contains("this is a study file")
+            && e.contains("roadrig study")
+            && e.matches("error:").count() == 1,
+        "{e}"
+    );
     let e = err(&["run.dt_s=1e-9"]);
     assert!(e.contains("steps; at most 50000000 are allowed"), "{e}");
     let e = err(&["vehicle.bodies.cabn.mass_kg=3"]);

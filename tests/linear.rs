@@ -506,3 +506,28 @@ fn tabulated_dampers_are_linearised_at_the_presets_speed() {
     assert_eq!(a.simulated, b.simulated);
     assert_ne!(a.predicted, b.predicted);
 }
+
+/// The one-at-a-time table varies an air spring too: its base rate is the
+/// one it has at rest under its static load (the laden bus rear corner
+/// carries 5 037 kg: 236 000 N/m), not the unresolved zero it has before.
+#[test]
+fn one_at_a_time_varies_an_air_spring_at_its_static_rate() {
+    use roadrig::analysis::oat::{OatSettings, oat_table};
+    let bus = preset_model("bus-electric-rear.toml");
+    let t = oat_table(&bus, &OatSettings::new(11.0, None)).unwrap();
+    let rows: Vec<_> = t
+        .rows
+        .iter()
+        .filter(|r| r.parameter == "stiffness spring air")
+        .collect();
+    assert_eq!(
+        rows.len(),
+        2,
+        "{:?}",
+        t.rows.iter().map(|r| &r.parameter).collect::<Vec<_>>()
+    );
+    for r in rows {
+        assert!((r.base_value - 236_000.0).abs() < 1.0, "{}", r.base_value);
+        assert!(r.gain_change_db.iter().any(|d| d.abs() > 0.1), "{r:?}");
+    }
+}

@@ -783,6 +783,21 @@ impl SampleSink for MetricsReducer {
 /// The name column's width for a text table of `names` (at least `base`
 /// characters, as wide as the longest name), and the table's header line
 /// `header` (written for a column of `base`) widened to match.
+/// The unit the text tables give tyre forces in, as `(label, newtons per
+/// unit)`: kN for vehicles whose static loads reach 1 kN, N below (the
+/// golden car, normalised by its sprung mass, carries 10 N). The label is
+/// two characters wide, as the tables' headers are laid out for "kN".
+pub(crate) fn force_unit(static_loads_n: impl IntoIterator<Item = f64>) -> (&'static str, f64) {
+    let largest = static_loads_n
+        .into_iter()
+        .fold(0.0, |m: f64, f| m.max(f.abs()));
+    if largest >= 1e3 {
+        ("kN", 1e3)
+    } else {
+        (" N", 1.0)
+    }
+}
+
 pub(crate) fn name_column<'a>(
     header: &str,
     base: usize,
@@ -829,12 +844,14 @@ impl Metrics {
                 t.name, t.dlc, t.damage_ratio, t.contact_losses, t.contact_loss_time_s, ex
             );
         }
+        let (unit, per) = force_unit(self.damage.axles.iter().map(|a| a.static_n));
         for a in &self.damage.axles {
             let _ = writeln!(
                 o,
-                "  axle {:<11} static {:.1} kN{}, ESAL {:.4e} per passage, ratio to static {:.4}",
+                "  axle {:<11} static {:.1} {}{}, ESAL {:.4e} per passage, ratio to static {:.4}",
                 a.axle,
-                a.static_n / 1e3,
+                a.static_n / per,
+                unit.trim(),
                 if a.one_side_doubled {
                     " (this side doubled)"
                 } else {

@@ -261,14 +261,14 @@ fn evaluate(
 
 /// How the RMS column is obtained, naming the road it is computed on.
 fn rms_method(s: &OatSettings) -> String {
+    let speed = (s.speed_mps * 1e4).round() / 1e4;
     match (&s.road, &s.road_label) {
         (Some(_), Some(label)) => format!(
-            "linear prediction sqrt(∫|H|² S_u df) on {label}, at {} m/s (no simulation)",
-            s.speed_mps
+            "linear prediction sqrt(∫|H|² S_u df) on {label}, at {speed} m/s (no simulation)"
         ),
         (Some((r, dx)), None) => format!(
-            "linear prediction sqrt(∫|H|² S_u df) on the ISO 8608 road Gd(n0) = {:.4e} m³, w = {}, {}–{} cycles/m, {dx} m spacing, at {} m/s (no simulation)",
-            r.gd_n0_m3, r.waviness, r.n_min_cpm, r.n_max_cpm, s.speed_mps
+            "linear prediction sqrt(∫|H|² S_u df) on the ISO 8608 road Gd(n0) = {:.4e} m³, w = {}, {}–{} cycles/m, {dx} m spacing, at {speed} m/s (no simulation)",
+            r.gd_n0_m3, r.waviness, r.n_min_cpm, r.n_max_cpm
         ),
         (None, label) => format!(
             "not computed: {} is not an ISO 8608 road (the prediction needs one, e.g. --road iso:class=B,seed=1)",
@@ -297,9 +297,12 @@ pub fn oat_table(model: &Model, s: &OatSettings) -> anyhow::Result<OatTable> {
         .map(|&(a, b)| log_grid(a, b, s.points_per_band))
         .collect::<anyhow::Result<Vec<_>>>()?;
     let base = evaluate(model, s, &output_name, &grids)?;
+    // Base values as the model has them at rest: an air spring's rate is
+    // only known there (it follows the static load).
+    let at_rest = linearise_model(model, &s.options)?.model;
     let mut rows = Vec::new();
     for p in Parameter::all(model) {
-        let (name, unit, value) = p.describe(model, s.options.damper_speed_mps);
+        let (name, unit, value) = p.describe(&at_rest, s.options.damper_speed_mps);
         if value == 0.0 {
             continue;
         }

@@ -127,6 +127,18 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset
     };
     let plain = SourceMap::new(&shown, text);
     let mut doc: DocumentMut = text.parse().map_err(|e| syntax(e, &plain))?;
+    // A study file given where a preset is expected: one message, not an
+    // error for each of its tables.
+    let study_tables = ["design", "factors", "responses"];
+    if !doc.contains_key("vehicle") && study_tables.iter().any(|k| doc.contains_key(k)) {
+        return Err(PresetError(vec![Diagnostic {
+            severity: Severity::Error,
+            location: shown.clone(),
+            message: format!(
+                "this is a study file (it has [design], [[factors]] or [[responses]]), not a vehicle preset: run it with `roadrig study {shown}`"
+            ),
+        }]));
+    }
 
     // Apply the load case, the road spec and the --set overrides, in that order.
     let mut applied: Vec<String> = Vec::new();
@@ -227,11 +239,17 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset
                         })
                 };
                 if let (Some(was), None) = (right_of(doc.get("road")), t.get("right")) {
+                    // A file's right track is its third column, when it has one.
+                    let now = if t.get("kind").and_then(|k| k.as_str()) == Some("file") {
+                        "the file's third column, or the left track if it has none"
+                    } else {
+                        "the left one"
+                    };
                     override_warnings.push(Diagnostic {
                         severity: Severity::Warning,
                         location: format!("{shown} (overrides)"),
                         message: format!(
-                            "--road {spec} replaces the preset's [road], and with it its `right = {was}`: the right track is now the left one; add `right=…` to --road to keep a right track of its own"
+                            "--road {spec} replaces the preset's [road], and with it its `right = {was}`: the right track is now {now}; add `right=…` to --road to keep a right track of its own"
                         ),
                     });
                 }
@@ -624,13 +642,14 @@ fn read_preset(
                 .map(|&w| ("run.windows_s", w, windows_span.clone())),
         );
     for (key, (from, to), window_span) in checked {
-        // The last sample is at the duration (within a step's rounding).
-        if to > settings.duration_s + 1e-9 * settings.duration_s.max(1.0) {
+        // The last step is at the simulated time (the duration, unless
+        // that is not a whole number of steps).
+        let lasts = settings.simulated_s();
+        if to > lasts + 1e-9 * lasts.max(1.0) {
             d.error(
                 window_span,
                 format!(
-                    "`{key}` = [{from}, {to}]: the run lasts {} s; the window must lie within it",
-                    settings.duration_s
+                    "`{key}` = [{from}, {to}]: the run lasts {lasts} s; the window must lie within it"
                 ),
             );
         } else {

@@ -13,11 +13,15 @@
 //! | `sine` | `amplitude_m`, exactly one of `wavelength_m` / `frequency_hz`, `phase_rad` (0) |
 //! | `step` | `height_m`, `at_m` (5), `rise_m` (0.05) |
 //! | `iso` | exactly one of `class` (`"A"`…`"H"`) / `gd_n0_m3`; `waviness` (2), `seed` (1), `spacing_m` (0.05), `n_min_cpm` (0.011), `n_max_cpm` (2.83), `length_m` (what the run needs) |
-//! | `ramp` | `height_m`, `ramp_length_m`, `at_m` (0), `spacing_m` (0.01) |
-//! | `bump` | `points = [[distance_m, height_m], …]` (piecewise affine, distances from `at_m`), `at_m` (0), `spacing_m` (0.01) |
-//! | `pothole` | `depth_m`, `pothole_length_m`, `at_m` (0), `edge_m` (0), `spacing_m` (0.01) |
-//! | `cleat` | `height_m`, `cleat_length_m`, `at_m` (0), `edge_m` (0), `spacing_m` (0.01) |
-//! | `file` | `path` (relative to the preset's folder; in `--road SPEC`, to the current directory), `height_unit` (`"m"`/`"mm"`; default from the header, else m), `spacing_m` (the file's) |
+//! | `ramp` | `height_m`, `ramp_length_m`, `at_m` (5), `spacing_m` (0.01) |
+//! | `bump` | `points = [[distance_m, height_m], …]` (piecewise affine, distances from `at_m`), `at_m` (5), `spacing_m` (0.01) |
+//! | `pothole` | `depth_m` (> 0), `pothole_length_m`, `at_m` (5), `edge_m` (0), `spacing_m` (0.01) |
+//! | `cleat` | `height_m` (> 0), `cleat_length_m`, `at_m` (5), `edge_m` (0), `spacing_m` (0.01) |
+//!
+//! Distances (`at_m`) are from the start of the road, or of the segment in a
+//! `concat`. The run starts with the leading wheels at 0 m, at rest on the
+//! road there: an event's default place, 5 m on, lies ahead of them.
+//! | `file` | `path` (relative to the preset's folder; in `--road SPEC`, to the current directory), `height_unit` (`"m"`/`"mm"`; default from the header, else m), `spacing_m` (the file's); a run starts at the file's first distance |
 //! | `concat` | `segments = [{kind = …, length_m = …}, …]` (or `[[road.segments]]` tables), `spacing_m` (smallest of the segments') |
 //!
 //! `right = "same" | "independent" | "coherent" | {shift_s = 0.1}` sets the
@@ -87,6 +91,10 @@ fn kind_keys(kind: &str) -> &'static [&'static str] {
         _ => &[],
     }
 }
+
+/// Where a step, ramp, bump, pothole or cleat is by default, m: ahead of the
+/// leading wheels, which start at 0 m.
+const EVENT_AT_M: f64 = 5.0;
 
 /// Read the `[road]` table. Problems go to `d` with positions; None if any.
 pub fn read_road(
@@ -183,7 +191,7 @@ fn read_table<'a>(
         }
         "step" => {
             let height_m = t.f64(d, "height_m", "m", Rule::Any);
-            let at_m = t.opt_f64(d, "at_m", "m", Rule::Any).unwrap_or(5.0);
+            let at_m = t.opt_f64(d, "at_m", "m", Rule::Any).unwrap_or(EVENT_AT_M);
             let rise_m = t.opt_f64(d, "rise_m", "m", Rule::Positive).unwrap_or(0.05);
             height_m.map(|h| RoadSpec::Step {
                 at_m,
@@ -195,7 +203,7 @@ fn read_table<'a>(
         "ramp" => {
             let height_m = t.f64(d, "height_m", "m", Rule::Any);
             let ramp_length_m = t.f64(d, "ramp_length_m", "m", Rule::Positive);
-            let at_m = t.opt_f64(d, "at_m", "m", Rule::Any).unwrap_or(0.0);
+            let at_m = t.opt_f64(d, "at_m", "m", Rule::Any).unwrap_or(EVENT_AT_M);
             let spacing_m = t.opt_f64(d, "spacing_m", "m", Rule::Positive);
             match (height_m, ramp_length_m) {
                 (Some(h), Some(l)) => Some(RoadSpec::Shape {
@@ -223,7 +231,7 @@ fn read_table<'a>(
                 );
                 None
             };
-            let at_m = t.opt_f64(d, "at_m", "m", Rule::Any).unwrap_or(0.0);
+            let at_m = t.opt_f64(d, "at_m", "m", Rule::Any).unwrap_or(EVENT_AT_M);
             let spacing_m = t.opt_f64(d, "spacing_m", "m", Rule::Positive);
             points.and_then(|points| {
                 let shape = Shape::Bump { at_m, points };
@@ -243,9 +251,10 @@ fn read_table<'a>(
             } else {
                 ("height_m", "cleat_length_m")
             };
-            let h = t.f64(d, hkey, "m", Rule::Any);
+            // The sign is the kind's: a raised pothole is a cleat.
+            let h = t.f64(d, hkey, "m", Rule::Positive);
             let l = t.f64(d, lkey, "m", Rule::Positive);
-            let at_m = t.opt_f64(d, "at_m", "m", Rule::Any).unwrap_or(0.0);
+            let at_m = t.opt_f64(d, "at_m", "m", Rule::Any).unwrap_or(EVENT_AT_M);
             let edge_span = t.value_span("edge_m");
             let edge_m = t
                 .opt_f64(d, "edge_m", "m", Rule::NonNegative)
@@ -812,6 +821,36 @@ mod tests {
         assert!(
             e.iter()
                 .any(|m| m.starts_with("p.toml:3:10") && m.contains("does not increase")),
+            "{e:?}"
+        );
+    }
+
+    /// Events lie ahead of the leading wheels (which start at 0 m, at rest)
+    /// unless placed; a pothole or cleat of the wrong sign is refused at
+    /// its value.
+    #[test]
+    fn events_start_ahead_and_have_their_kinds_sign() {
+        for kind in [
+            "kind = \"pothole\"\ndepth_m = 0.05\npothole_length_m = 0.3",
+            "kind = \"cleat\"\nheight_m = 0.02\ncleat_length_m = 0.1",
+            "kind = \"ramp\"\nheight_m = 0.02\nramp_length_m = 0.5",
+            "kind = \"bump\"\npoints = [[0, 0], [0.1, 0.05], [0.6, 0]]",
+            "kind = \"step\"\nheight_m = 0.02",
+        ] {
+            let (spec, e) = read(&format!("[road]\n{kind}\n"));
+            assert!(e.is_empty(), "{e:?}");
+            let road = spec.unwrap().build(20.0, 20.0).unwrap();
+            for x in [-1.0, 0.0, 4.9] {
+                assert_eq!(road.left.eval(x), (0.0, 0.0), "{kind} at {x} m");
+            }
+            let hit = (50..70).any(|i| road.left.eval(i as f64 * 0.1).0 != 0.0);
+            assert!(hit, "{kind}: nothing from 5 m on");
+        }
+        let (s, e) = read("[road]\nkind = \"pothole\"\ndepth_m = -0.05\npothole_length_m = 0.3\n");
+        assert!(s.is_none());
+        assert!(
+            e.iter()
+                .any(|m| m.starts_with("p.toml:3:11") && m.contains("must be positive")),
             "{e:?}"
         );
     }

@@ -69,13 +69,15 @@ impl RunSettings {
     }
 
     /// The time the run simulates, s: its steps × dt, which is the duration
-    /// unless that is not a whole number of steps (to 1e-9 of it).
+    /// unless that is not a whole number of steps (to 1e-9 of it); then
+    /// rounded to the nanosecond (2222 steps of 9 ms: 19.998 s, not
+    /// 19.997999999999998 s).
     pub fn simulated_s(&self) -> f64 {
         let t = self.steps() as f64 * self.dt_s;
         if (t - self.duration_s).abs() <= 1e-9 * self.duration_s {
             self.duration_s
         } else {
-            t
+            (t * 1e9).round() / 1e9
         }
     }
 

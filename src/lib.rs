@@ -14,6 +14,7 @@ pub mod road;
 pub mod run;
 pub mod solve;
 pub mod study;
+pub mod suggest;
 pub mod tui;
 
 /// How roadrig takes memory from glibc; the binary calls this first thing,

@@ -2004,7 +2004,35 @@ fn a_response_path_the_runs_lack_stops_the_study() {
         "{e}"
     );
     assert!(
-        e.contains("no member `p2p` at `tyres.0`") && e.contains("point 0"),
+        e.contains("no member `p2p` at `tyres.0`")
+            && e.contains("did you mean `p2p_n`?")
+            && e.contains("point 0"),
+        "{e}"
+    );
+    // Every path the run lacks is named at once, each at its response.
+    let two = format!(
+        "{}\n[[responses]]\nname = \"z\"\npath = \"tyre.0.p2p_n\"\n",
+        text
+    );
+    let study = load(&dir, &two);
+    let e = runner::run_study(&study, &poly_eval, options)
+        .unwrap_err()
+        .to_string();
+    let z_line = two
+        .lines()
+        .collect::<Vec<_>>()
+        .iter()
+        .rposition(|l| *l == "[[responses]]")
+        .unwrap()
+        + 1;
+    assert!(
+        e.contains(&format!(":{line}:1: error: response `y`")),
+        "{e}"
+    );
+    assert!(
+        e.contains(&format!(
+            ":{z_line}:1: error: response `z`: `tyre.0.p2p_n`: no member `tyre` at the top level (did you mean `tyres`?"
+        )),
         "{e}"
     );
     // On more threads, at most one run per thread is wasted.

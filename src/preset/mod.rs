@@ -384,7 +384,7 @@ fn names_an_element(doc: &DocumentMut, key: &str) -> Result<(), String> {
         return Ok(());
     }
     let kind = group.trim_end_matches('s').replace("bodie", "body");
-    let hint = reader::closest(name, &names)
+    let hint = crate::suggest::closest(name, &names)
         .map(|c| format!(" (did you mean `{c}`?)"))
         .unwrap_or_default();
     Err(format!(

@@ -398,7 +398,7 @@ impl<'a> TableReader<'a> {
     pub fn finish(&self, d: &mut Diagnostics, allowed: &[&str]) {
         for (k, _) in self.table.iter() {
             if !self.used.iter().any(|u| u == k) {
-                let hint = match closest(k, allowed) {
+                let hint = match crate::suggest::closest(k, allowed) {
                     Some(c) => format!(" (did you mean `{c}`?)"),
                     None => String::new(),
                 };
@@ -429,30 +429,6 @@ fn quote_list(items: &[&str]) -> String {
         .map(|s| format!("`{s}`"))
         .collect::<Vec<_>>()
         .join(", ")
-}
-
-/// The allowed key closest to a misspelt one (Levenshtein distance ≤ 3).
-pub(crate) fn closest<'b>(key: &str, allowed: &[&'b str]) -> Option<&'b str> {
-    allowed
-        .iter()
-        .map(|a| (levenshtein(key, a), *a))
-        .filter(|(dist, _)| *dist <= 3)
-        .min()
-        .map(|(_, a)| a)
-}
-
-fn levenshtein(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut prev: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut cur = vec![i + 1];
-        for (j, cb) in b.iter().enumerate() {
-            let sub = prev[j] + usize::from(ca != *cb);
-            cur.push(sub.min(prev[j + 1] + 1).min(cur[j] + 1));
-        }
-        prev = cur;
-    }
-    prev[b.len()]
 }
 
 /// A value as the file spells it, for messages.

@@ -1072,14 +1072,19 @@ impl Study {
         // Expression names and evaluation order (no cycles).
         for (i, r) in responses.iter().enumerate() {
             if let ResponseSource::Expr(e) = &r.source {
+                let names: Vec<&str> = responses.iter().map(|g| g.name.as_str()).collect();
                 for n in e.names() {
-                    if !responses.iter().any(|g| g.name == n) {
+                    if !names.contains(&n.as_str()) {
+                        let hint = crate::suggest::closest(&n, &names)
+                            .map(|c| format!("did you mean `{c}`? "))
+                            .unwrap_or_default();
                         d.at_key(
                             &spans[i],
                             "expr",
                             format!(
-                                "response `{}`: expression uses `{n}`, which is not a response",
-                                r.name
+                                "response `{}`: expression uses `{n}`, which is not a response ({hint}responses: {})",
+                                r.name,
+                                names.join(", ")
                             ),
                         );
                     }

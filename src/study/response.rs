@@ -114,12 +114,20 @@ impl ResponsePath {
                                     let mut keys: Vec<&str> =
                                         o.keys().map(|s| s.as_str()).collect();
                                     keys.sort_unstable();
-                                    format!(" (members: {})", keys.join(", "))
+                                    let hint = crate::suggest::closest(k, &keys)
+                                        .map(|c| format!("did you mean `{c}`? "))
+                                        .unwrap_or_default();
+                                    format!(" ({hint}members: {})", keys.join(", "))
                                 }
                                 None => String::new(),
                             };
+                            let place = if at.is_empty() {
+                                "at the top level".to_string()
+                            } else {
+                                format!("at `{at}`")
+                            };
                             return Err(PathError::missing(format!(
-                                "`{}`: no member `{k}` at `{at}`{known}",
+                                "`{}`: no member `{k}` {place}{known}",
                                 self.text
                             )));
                         }

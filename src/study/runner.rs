@@ -668,7 +668,7 @@ pub fn run_points(
                         error: None,
                     },
                     Err(e) => {
-                        if e.bad_path.is_some() {
+                        if !e.bad_paths.is_empty() {
                             stop.store(true, Ordering::Relaxed);
                             if let Ok(mut first) = bad_path.lock()
                                 && first.as_ref().is_none_or(|(u, _, _)| t < *u)
@@ -814,16 +814,17 @@ pub fn factor_overrides(
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunError {
     pub message: String,
-    /// Index of a path response the run's JSON has nothing at (no such
-    /// member or element): the same in every run, so the study stops.
-    pub bad_path: Option<usize>,
+    /// The path responses the run's JSON has nothing at (no such member
+    /// or element), each with its message: the same in every run, so the
+    /// study stops, naming them all.
+    pub bad_paths: Vec<(usize, String)>,
 }
 
 impl From<String> for RunError {
     fn from(message: String) -> Self {
         RunError {
             message,
-            bad_path: None,
+            bad_paths: Vec::new(),
         }
     }
 }
@@ -834,19 +835,25 @@ impl std::fmt::Display for RunError {
     }
 }
 
-/// The error of a study stopped by a response path its runs do not have,
-/// at the response's place in the study file; `run` says which run showed it.
+/// The error of a study stopped by response paths its runs do not have,
+/// each at its response's place in the study file; `run` says which run
+/// showed them.
 fn bad_path_error(study: &Study, e: &RunError, run: &str) -> StudyFileError {
-    let k = e.bad_path.unwrap_or(0);
-    let (line, column) = study.positions.responses.get(k).copied().unwrap_or((1, 1));
-    study.error(vec![Diagnostic {
-        line,
-        column,
-        message: format!(
-            "{} (in the result of {run}: every run would fail the same way, so the study stopped)",
-            e.message
-        ),
-    }])
+    let diagnostics = e
+        .bad_paths
+        .iter()
+        .map(|(k, message)| {
+            let (line, column) = study.positions.responses.get(*k).copied().unwrap_or((1, 1));
+            Diagnostic {
+                line,
+                column,
+                message: format!(
+                    "{message} (in the result of {run}: every run would fail the same way, so the study stopped)"
+                ),
+            }
+        })
+        .collect();
+    study.error(diagnostics)
 }
 
 thread_local! {
@@ -950,6 +957,7 @@ pub fn evaluate_responses(
         }
         views.push(merged);
     }
+    let mut missing = Vec::new();
     for (k, r) in study.responses.iter().enumerate() {
         let ResponseSource::Path {
             path,
@@ -963,10 +971,22 @@ pub fn evaluate_responses(
             None => &json,
             Some(w) => &views[windows.iter().position(|x| bits(x) == bits(w)).unwrap_or(0)],
         };
-        values[k] = Some(extract(path, *aggregate, view).map_err(|e| RunError {
-            message: format!("response `{}`: {e}", r.name),
-            bad_path: e.missing.then_some(k),
-        })?);
+        match extract(path, *aggregate, view) {
+            Ok(v) => values[k] = Some(v),
+            // Every path the JSON lacks, not only the first.
+            Err(e) if e.missing => missing.push((k, format!("response `{}`: {e}", r.name))),
+            Err(e) => return Err(format!("response `{}`: {e}", r.name).into()),
+        }
+    }
+    if !missing.is_empty() {
+        return Err(RunError {
+            message: missing
+                .iter()
+                .map(|(_, m)| m.as_str())
+                .collect::<Vec<_>>()
+                .join("\n"),
+            bad_paths: missing,
+        });
     }
     let mut failed: Vec<Option<String>> = vec![None; n];
     for &k in &study.eval_order {
@@ -1045,7 +1065,7 @@ fn evaluate_mean(
         let v = r.map_err(|e| match seed {
             Some(s) => RunError {
                 message: format!("seed {s}: {}", e.message),
-                bad_path: e.bad_path,
+                bad_paths: e.bad_paths,
             },
             None => e,
         })?;
@@ -1518,7 +1538,7 @@ fn direct_optimum(
                 .join(", ")
         );
         let v = evaluate_mean(study, eval, &ov, pool, &purpose).map_err(|e| {
-            if e.bad_path.is_some() {
+            if !e.bad_paths.is_empty() {
                 bad_path = Some((count, e.clone()));
             }
             e.message

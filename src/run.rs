@@ -165,12 +165,18 @@ fn doubts(preset: &Preset, sim: &Simulation, road: &Road, summary: &RunSummary) 
     let set = &preset.settings;
     let mut w = Vec::new();
     let dt_max = sim.max_stable_dt();
-    if set.dt_s > dt_max {
+    if dt_max == 0.0 {
         w.push(format!(
-            "warning: run.dt_s = {} s is above {}'s stability limit {dt_max:.3e} s for the stiffest mode ({}): these results are not the vehicle's; use dt below {dt_max:.3e} s",
+            "warning: {} is unstable at any step for the undamped mode ({}): these results are not the vehicle's; use rk4 or bs3",
+            set.integrator.name(),
+            sim.limiting_mode()
+        ));
+    } else if set.dt_s > dt_max {
+        w.push(format!(
+            "warning: run.dt_s = {} s is above {}'s stability limit {dt_max:.3e} s for the mode that limits the step ({}): these results are not the vehicle's; use dt below {dt_max:.3e} s",
             set.dt_s,
             set.integrator.name(),
-            sim.stiffest_mode()
+            sim.limiting_mode()
         ));
     }
     let e = &summary.energy;

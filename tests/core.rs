@@ -115,6 +115,35 @@ fn undamped_sdof_matches_closed_form_over_ten_periods() {
     );
 }
 
+/// An undamped mode bounds rk4's and bs3's steps at their imaginary-axis
+/// radii (2√2/ω, √3/ω); Heun has no stable step on it (|R(iy)|² =
+/// 1 + y⁴/4), which the simulation reports as a limit of 0.
+#[test]
+fn an_undamped_mode_bounds_the_step_on_the_imaginary_axis() {
+    let (m, k): (f64, f64) = (300.0, 1.2e5);
+    let wn = (k / m).sqrt();
+    for (integrator, radius) in [
+        (Integrator::Rk4, 8.0_f64.sqrt()),
+        (Integrator::BogackiShampine3, 3.0_f64.sqrt()),
+        (Integrator::Heun2, 0.0),
+    ] {
+        let sim = Simulation::new(
+            &sdof(m, k),
+            &sine_road(0.001, 7.0),
+            &settings(10.0, 1.0, 1e-3, integrator),
+        )
+        .unwrap();
+        let dt = sim.max_stable_dt();
+        assert!((dt * wn - radius).abs() < 1e-6, "{integrator}: {dt} s");
+        assert!(
+            sim.limiting_mode()
+                .starts_with("mass.heave at 3.2 Hz, ζ = "),
+            "{integrator}: {}",
+            sim.limiting_mode()
+        );
+    }
+}
+
 fn convergence_order(integrator: Integrator) -> f64 {
     let model = quarter_car(400.0, 50.0, 20000.0, 1500.0, 200000.0, 100.0);
     let road = sine_road(0.01, 15.0);
@@ -679,13 +708,17 @@ fn too_large_a_step_is_reported_with_time_state_and_cause() {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-quarter-cabin.toml");
     let pr = load(&p, &["run.dt_s=0.08", "run.duration_s=20"], None);
     let err = match roadrig::run::execute(&pr) {
-        Ok(_) => panic!("dt = 80 ms must be unstable for the 8.5 Hz wheel-hop mode with RK4"),
+        Ok(_) => panic!("dt = 80 ms must be unstable for the 9.6 Hz wheel-hop mode with RK4"),
         Err(e) => e,
     };
     let msg = format!("{:#}", err.error);
     assert!(msg.contains("unstable at t ="), "{msg}");
     assert!(msg.contains("wheel.heave"), "{msg}");
-    assert!(msg.contains("too large for the stiffest mode"), "{msg}");
+    assert!(
+        msg.contains("too large for the mode that limits the step (wheel.heave at 9.6 Hz"),
+        "{msg}"
+    );
+    assert!(msg.contains("rk4 is stable for dt < 4.722e-2 s"), "{msg}");
     assert!(
         err.output.is_some_and(|o| o.len() > 1),
         "the partial run is kept"
@@ -775,13 +808,15 @@ fn an_unstable_run_writes_its_partial_series_and_says_so() {
 fn doubtful_runs_say_why() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let truck = root.join("presets/truck-full.toml");
-    // 50 ms: above RK4's limit for the 11 Hz wheel hop; the wheels leave
-    // the road, so the state stays bounded and the run ends.
+    // 50 ms: above RK4's limit for the 11 Hz wheel hop (ζ = 0.37: below
+    // 2.828 / |λ|, as the rk4 region is narrower off the imaginary axis);
+    // the wheels leave the road, so the state stays bounded and the run
+    // ends.
     let pr = load(&truck, &["run.dt_s=0.05", "run.distance_m=400"], None);
     let res = roadrig::run::execute(&pr).unwrap_or_else(|e| panic!("{:#}", e.error));
     let all = res.warnings.join("\n");
     assert!(
-        all.contains("above rk4's stability limit 4.080e-2 s"),
+        all.contains("above rk4's stability limit 3.942e-2 s for the mode that limits the step (rear_right_wheel.heave at 11.0 Hz, ζ = 0.37)"),
         "{all}"
     );
     assert!(all.contains("the energy balance is off by"), "{all}");

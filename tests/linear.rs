@@ -3,13 +3,14 @@
 use std::f64::consts::TAU;
 use std::path::Path;
 
-use nalgebra::DVector;
+use nalgebra::{Complex, DMatrix, DVector};
 use roadrig::analysis::frf::{FrfInput, FrfModel, FrfOutput};
 use roadrig::analysis::modes::{
     LinearOptions, damped_modes, linearise_model, modes_of, quadratic_residual, road_friendliness,
     undamped_modes,
 };
 use roadrig::analysis::psd_predict::compare_psd;
+use roadrig::model::linear::LinearModel;
 use roadrig::model::test_models::quarter_car;
 use roadrig::model::{Damper, DamperLaw, DamperRole, Model};
 use roadrig::preset::{self, Overrides};
@@ -164,6 +165,213 @@ fn the_stiffest_mode_is_the_largest_eigenvalue_and_its_dof() {
             assert!(text.starts_with("unsprung.heave at "), "{text}");
             assert!(text.contains(" Hz, ζ = "), "{text}");
         }
+    }
+}
+
+/// |R(z)| of the Taylor polynomial of e^z of degree `p`: the stability
+/// polynomial of an explicit Runge–Kutta method of p stages and order p
+/// (rk4, bs3, heun2), evaluated directly.
+fn amplification(p: u32, z: Complex<f64>) -> f64 {
+    let mut term = Complex::new(1.0, 0.0);
+    let mut sum = term;
+    for k in 1..=p {
+        term = term * z / k as f64;
+        sum += term;
+    }
+    sum.norm()
+}
+
+/// The first h where |R(h λ)| exceeds 1, by a plain scan of 10⁵ points
+/// up to 4/|λ| (for damping ratios where |R| − 1 is not lost to rounding).
+fn first_unstable_step(p: u32, lam: Complex<f64>) -> f64 {
+    let step = 4e-5 / lam.norm();
+    (1..100_000)
+        .map(|k| k as f64 * step)
+        .find(|&h| amplification(p, lam * h) > 1.0)
+        .unwrap()
+}
+
+/// The step limit of each integrator on a damped quarter car is where the
+/// amplification of one of its modes first exceeds 1: every mode has
+/// |R(hλ)| ≤ 1 just below it, the mode it names has |R| > 1 just above,
+/// and it is the least of the modes' first unstable steps found by a plain
+/// scan. It is not the rule of thumb (imaginary-axis radius / |λ|max):
+/// the wheel hop's damping (ζ ≈ 0.24) moves its eigenvalue off the axis.
+#[test]
+fn step_limits_are_where_a_modes_amplification_first_exceeds_one() {
+    let l = linearise_model(&test_car(), &LinearOptions::default()).unwrap();
+    let eig = l.lin.eigenvalues().unwrap();
+    for m in Integrator::ALL {
+        let p = m.order();
+        let limit = m.step_limit(&l.lin).unwrap();
+        let h = limit.dt_s;
+        for &lam in &eig {
+            let below = amplification(p, lam * (h * (1.0 - 1e-6)));
+            assert!(below <= 1.0 + 1e-12, "{m}: |R| = {below} at λ = {lam}");
+        }
+        let lam = limit.mode.eigenvalue;
+        assert!(
+            eig.iter().any(|z| (z - lam).norm() < 1e-9 * lam.norm()),
+            "{m}: {lam} is an eigenvalue"
+        );
+        let above = amplification(p, lam * (h * (1.0 + 1e-6)));
+        assert!(above > 1.0, "{m}: |R| = {above} just above the limit");
+        let scanned = eig
+            .iter()
+            .map(|&z| first_unstable_step(p, z))
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            (scanned / h - 1.0).abs() < 1e-4,
+            "{m}: {h} vs the scan's {scanned}"
+        );
+        assert_eq!(l.lin.dof_names[limit.mode.dof], "unsprung.heave", "{m}");
+        let text = limit.mode.describe(&l.lin.dof_names);
+        assert!(
+            text.starts_with("unsprung.heave at ") && text.contains("ζ = 0.2"),
+            "{m}: {text}"
+        );
+        let rule_of_thumb = match m {
+            Integrator::Rk4 => 2.828,
+            Integrator::BogackiShampine3 => 1.732,
+            Integrator::Heun2 => 0.5,
+        } / l.lin.stiffest().unwrap().rate;
+        assert!(
+            (h / rule_of_thumb - 1.0).abs() > 0.01,
+            "{m}: {h} is the rule of thumb's {rule_of_thumb}"
+        );
+    }
+}
+
+/// How much a small disturbance (a 1 nm step in the road) grows over a
+/// run of the quarter car at step `dt`: its largest deviation from the new
+/// rest (every DOF `height` up) over the last quarter of the run over that
+/// of the first quarter after the step. The tyre must stay on the road (a
+/// linear model).
+fn disturbance_growth(model: &Model, integrator: Integrator, dt: f64, steps: usize) -> f64 {
+    let height = 1e-9;
+    let step = Track::Step {
+        at_m: 1.0,
+        height_m: height,
+        rise_m: 0.2,
+    };
+    let road = Road {
+        left: step.clone(),
+        right: step,
+        label: "step".into(),
+    };
+    let speed = 10.0;
+    let set = RunSettings {
+        speed_mps: speed,
+        duration_s: 0.2 + steps as f64 * dt,
+        dt_s: dt,
+        integrator,
+        output_every: 1,
+        ..Default::default()
+    };
+    let out = Simulation::new(model, &road, &set).unwrap().run().unwrap();
+    assert!(
+        out.tyres[0].in_contact.iter().all(|&c| c),
+        "{integrator} dt = {dt}: the tyre left the road"
+    );
+    let after: Vec<usize> = (0..out.len())
+        .filter(|&i| out.time_s[i] > 1.2 / speed)
+        .collect();
+    let deviation = |i: usize| {
+        out.dofs
+            .iter()
+            .map(|d| (d.displacement[i] - height).abs())
+            .fold(0.0, f64::max)
+    };
+    let quarter = after.len() / 4;
+    let first = after[..quarter]
+        .iter()
+        .map(|&i| deviation(i))
+        .fold(0.0, f64::max);
+    let last = after[after.len() - quarter..]
+        .iter()
+        .map(|&i| deviation(i))
+        .fold(0.0, f64::max);
+    last / first
+}
+
+/// The limit is the simulation's: on the damped quarter car a disturbance
+/// dies out at 0.95 of each integrator's limit and grows at 1.05 of it
+/// (as the amplification of the mode that sets it says).
+#[test]
+fn runs_are_stable_below_the_step_limit_and_grow_above_it() {
+    let model = test_car();
+    let l = linearise_model(&model, &LinearOptions::default()).unwrap();
+    for m in Integrator::ALL {
+        let limit = m.step_limit(&l.lin).unwrap();
+        let h = limit.dt_s;
+        // Enough steps for the mode's amplification just above the limit
+        // to grow a disturbance 10⁴ times (the tyre stays on the road).
+        let rho = amplification(m.order(), limit.mode.eigenvalue * (1.05 * h));
+        let steps = ((1e4_f64.ln() / rho.ln()).ceil() as usize).clamp(40, 4000);
+        let stable = disturbance_growth(&model, m, 0.95 * h, steps);
+        let unstable = disturbance_growth(&model, m, 1.05 * h, steps);
+        assert!(stable < 0.5, "{m}: grew {stable}× at 0.95 × {h} s");
+        assert!(unstable > 100.0, "{m}: grew {unstable}× at 1.05 × {h} s");
+    }
+}
+
+/// The limiting mode is not always the stiffest. A real eigenvalue −a (a
+/// wheel held by a huge tyre damping) gives the closed forms: rk4 2.785/a,
+/// bs3 2.513/a, Heun 2/a. A nearly undamped body (ζ ≈ 1e-4) under a
+/// well-damped wheel bounds Heun's step (|R|² ≈ 1 − 2ζr + r⁴/4 on it, so
+/// r ≈ (8ζ)^{1/3}) but not rk4's or bs3's, which are stable on the
+/// imaginary axis.
+#[test]
+fn the_limiting_mode_follows_the_eigenvalues_direction() {
+    let overdamped = quarter_car(300.0, 40.0, 20_000.0, 1500.0, 200_000.0, 1.0e6);
+    let l = linearise_model(&overdamped, &LinearOptions::default()).unwrap();
+    for (m, x) in [
+        (Integrator::Rk4, 2.785_293_563),
+        (Integrator::BogackiShampine3, 2.512_745_327),
+        (Integrator::Heun2, 2.0),
+    ] {
+        let limit = m.step_limit(&l.lin).unwrap();
+        assert_eq!(limit.mode.eigenvalue.im, 0.0, "{m}");
+        let a = limit.mode.rate;
+        assert!(
+            (limit.dt_s * a / x - 1.0).abs() < 1e-8,
+            "{m}: {} vs {x}",
+            limit.dt_s * a
+        );
+        let text = limit.mode.describe(&l.lin.dof_names);
+        assert!(
+            text.starts_with("unsprung.heave, overdamped"),
+            "{m}: {text}"
+        );
+    }
+
+    // Two uncoupled oscillators: 100 rad/s at ζ = 0.5 and 30 rad/s at ζ = 1e-4.
+    let (stiff, light) = ((100.0, 0.5), (30.0, 1e-4));
+    let lin = LinearModel {
+        dof_names: vec!["stiff.heave".into(), "light.heave".into()],
+        m: DMatrix::identity(2, 2),
+        c: DMatrix::from_diagonal(&DVector::from_vec(vec![
+            2.0 * stiff.1 * stiff.0,
+            2.0 * light.1 * light.0,
+        ])),
+        k: DMatrix::from_diagonal(&DVector::from_vec(vec![
+            stiff.0 * stiff.0,
+            light.0 * light.0,
+        ])),
+        input_k: DMatrix::zeros(2, 0),
+        input_c: DMatrix::zeros(2, 0),
+    };
+    assert_eq!(lin.dof_names[lin.stiffest().unwrap().dof], "stiff.heave");
+    let heun = Integrator::Heun2.step_limit(&lin).unwrap();
+    assert_eq!(lin.dof_names[heun.mode.dof], "light.heave");
+    let r = heun.dt_s * heun.mode.rate;
+    assert!((r / (8.0 * light.1).cbrt() - 1.0).abs() < 0.01, "{r}");
+    assert!((heun.mode.rate / light.0 - 1.0).abs() < 1e-9);
+    let text = heun.mode.describe(&lin.dof_names);
+    assert!(text.contains("light.heave at 4.8 Hz, ζ = 1.0e-4"), "{text}");
+    for m in [Integrator::Rk4, Integrator::BogackiShampine3] {
+        let limit = m.step_limit(&lin).unwrap();
+        assert_eq!(lin.dof_names[limit.mode.dof], "stiff.heave", "{m}");
     }
 }
 

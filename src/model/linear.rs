@@ -130,20 +130,28 @@ impl LinearModel {
         Some(a)
     }
 
-    /// The eigenvalue of largest magnitude of the first-order system,
-    /// which bounds the stable step of an explicit integrator, and the DOF
-    /// that dominates its eigenvector (the largest kinetic-energy share
-    /// m_i |φ_i|²). None for a model without DOFs.
-    pub fn stiffest(&self) -> Option<Stiffest> {
+    /// The eigenvalues of the first-order system ([`Self::state_matrix`]);
+    /// None when a DOF has no mass or inertia.
+    pub fn eigenvalues(&self) -> Option<Vec<Complex<f64>>> {
+        Some(
+            self.state_matrix()?
+                .complex_eigenvalues()
+                .iter()
+                .copied()
+                .collect(),
+        )
+    }
+
+    /// The mode of the first-order system of eigenvalue `lam` (one of
+    /// [`Self::eigenvalues`]) and the DOF that dominates its eigenvector
+    /// (the largest kinetic-energy share m_i |φ_i|²). None for a model
+    /// without DOFs or with a DOF without mass or inertia.
+    pub fn system_mode(&self, lam: Complex<f64>) -> Option<SystemMode> {
         let n = self.m.nrows();
         if n == 0 {
             return None;
         }
         let a = self.state_matrix()?;
-        let eig = a.complex_eigenvalues();
-        let lam = eig.iter().copied().fold(Complex::new(0.0, 0.0), |b, z| {
-            if z.norm() > b.norm() { z } else { b }
-        });
         let rate = lam.norm();
         let ac: DMatrix<Complex<f64>> = a.map(|v| Complex::new(v, 0.0));
         let (_, x) = inverse_iteration(&ac, lam, rate.max(1e-300));
@@ -153,17 +161,32 @@ impl LinearModel {
                 share(i).total_cmp(&share(j))
             })
             .unwrap_or(0);
-        Some(Stiffest {
+        Some(SystemMode {
             rate,
             eigenvalue: if lam.im < 0.0 { lam.conj() } else { lam },
             dof,
         })
     }
+
+    /// The eigenvalue of largest magnitude of the first-order system and
+    /// the DOF that dominates its eigenvector. It is not what bounds an
+    /// explicit integrator's step (a damped mode's direction matters too:
+    /// [`crate::solve::Integrator::step_limit`]). None for a model without
+    /// DOFs.
+    pub fn stiffest(&self) -> Option<SystemMode> {
+        let eig = self.eigenvalues()?;
+        let lam = eig.iter().copied().fold(Complex::new(0.0, 0.0), |b, z| {
+            if z.norm() > b.norm() { z } else { b }
+        });
+        self.system_mode(lam)
+    }
 }
 
-/// The stiffest mode of a linearised model: [`LinearModel::stiffest`].
+/// A mode of the first-order system of a linearised model
+/// ([`LinearModel::system_mode`]): the stiffest one, the one that bounds an
+/// integrator's step.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Stiffest {
+pub struct SystemMode {
     /// |λ|, rad/s.
     pub rate: f64,
     /// λ (Im λ ≥ 0): Re λ in 1/s, Im λ in rad/s.
@@ -172,8 +195,9 @@ pub struct Stiffest {
     pub dof: usize,
 }
 
-impl Stiffest {
-    /// `wheel.heave at 10.2 Hz` or, for a real eigenvalue,
+impl SystemMode {
+    /// `wheel.heave at 10.2 Hz, ζ = 0.25` (`ζ = 4.1e-4` below 0.01, `0.00`
+    /// below 1e-9) or, for a real eigenvalue,
     /// `wheel.heave, overdamped, |λ| = 2.00e4 1/s`.
     pub fn describe(&self, dof_names: &[String]) -> String {
         let name = dof_names.get(self.dof).map_or("?", String::as_str);
@@ -181,10 +205,19 @@ impl Stiffest {
         if self.eigenvalue.im <= 1e-9 * self.rate {
             format!("{name}, overdamped, |λ| = {:.3e} 1/s", self.rate)
         } else {
+            let zeta = -self.eigenvalue.re / self.rate;
+            // A nearly undamped mode keeps its damping's size (it sets
+            // Heun's step); below the eigen-solver's accuracy it is 0.
+            let zeta = if zeta.abs() < 1e-9 {
+                "0.00".to_string()
+            } else if zeta.abs() >= 0.01 {
+                format!("{zeta:.2}")
+            } else {
+                format!("{zeta:.1e}")
+            };
             format!(
-                "{name} at {:.1} Hz, ζ = {:.2}",
-                self.rate / std::f64::consts::TAU,
-                -self.eigenvalue.re / self.rate
+                "{name} at {:.1} Hz, ζ = {zeta}",
+                self.rate / std::f64::consts::TAU
             )
         }
     }

@@ -14,7 +14,7 @@ mod lanes;
 pub mod memory;
 pub mod output;
 
-pub use integrator::Integrator;
+pub use integrator::{Integrator, StepLimit};
 pub use memory::{check_memory, stored_bytes};
 pub use output::{RunOutput, Sample, SampleSink};
 
@@ -183,8 +183,10 @@ pub struct Simulation {
     tyre_tracks: Vec<InputTrack>,
     /// The raw road under each tyre (for output).
     raw_tracks: Vec<Track>,
-    /// |λ|max of the linearised model, rad/s, and the name of the DOF that dominates it.
-    stiffest: (f64, String),
+    /// The integrator's largest stable step on the linearised model, s
+    /// (infinite when no mode bounds it), and the mode that sets it, as
+    /// [`crate::model::linear::SystemMode::describe`] names it.
+    step_limit: (f64, String),
     /// Memory for the run's series, held while the simulation lives.
     memory: memory::MemoryClaim,
 }
@@ -242,16 +244,17 @@ impl Simulation {
         let level = statics::equilibrium(&mut model, &level)?;
         let equilibrium = statics::at_rest_on(&model, &level, &inputs0)?;
         let lin = linearise(&model, &equilibrium, 0.1);
-        let stiffest = lin.stiffest();
-        let rate = stiffest.map_or(0.0, |m| m.rate);
-        let dominant = stiffest.map_or(String::new(), |m| m.describe(&lin.dof_names));
+        let step_limit = settings.integrator.step_limit(&lin).map_or_else(
+            || (f64::INFINITY, String::new()),
+            |l| (l.dt_s, l.mode.describe(&lin.dof_names)),
+        );
         Ok(Simulation {
             model,
             equilibrium,
             settings: settings.clone(),
             tyre_tracks,
             raw_tracks,
-            stiffest: (rate, dominant),
+            step_limit,
             memory,
         })
     }
@@ -261,14 +264,18 @@ impl Simulation {
         self.memory.bytes()
     }
 
-    /// The stiffest mode, as its dominant DOFs name it.
-    pub fn stiffest_mode(&self) -> &str {
-        &self.stiffest.1
+    /// The mode that bounds the integrator's step ([`Self::max_stable_dt`]),
+    /// as its dominant DOF, frequency and damping ratio name it (empty when
+    /// no mode bounds it).
+    pub fn limiting_mode(&self) -> &str {
+        &self.step_limit.1
     }
 
-    /// Largest stable step (s) for the chosen integrator, from the stiffest mode.
+    /// Largest stable step (s) of the chosen integrator on the linearised
+    /// model ([`Integrator::step_limit`]; infinite when no mode bounds it,
+    /// 0 when the integrator is unstable at any step on an undamped mode).
     pub fn max_stable_dt(&self) -> f64 {
-        self.settings.integrator.stability_limit() / self.stiffest.0.max(1e-12)
+        self.step_limit.0
     }
 
     /// Run to the end. On instability the error carries what was simulated.
@@ -1185,13 +1192,21 @@ impl<'s> Stepper<'s> {
             .collect::<Vec<_>>()
             .join(", ");
         let dt_max = sim.max_stable_dt();
-        let likely = if h > dt_max {
+        let likely = if dt_max == 0.0 {
             format!(
-                "step dt = {h} s too large for the stiffest mode ({}); {} is stable for dt < {:.3e} s",
-                sim.stiffest.1,
+                "{} is unstable at any step for the undamped mode ({}); use rk4 or bs3",
+                set.integrator.name(),
+                sim.limiting_mode()
+            )
+        } else if h > dt_max {
+            format!(
+                "step dt = {h} s too large for the mode that limits the step ({}); {} is stable for dt < {:.3e} s",
+                sim.limiting_mode(),
                 set.integrator.name(),
                 dt_max
             )
+        } else if dt_max.is_infinite() {
+            "no mode of the linearised model bounds the step; check the road input (steep or discontinuous) and nonlinear elements (very stiff stops)".to_string()
         } else {
             format!(
                 "dt = {h} s is within the linear stability limit ({dt_max:.3e} s for {}); check the road input (steep or discontinuous) and nonlinear elements (very stiff stops)",

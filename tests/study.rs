@@ -2845,12 +2845,14 @@ goal = "minimize"
             truck.display()
         ),
     );
-    let csv = dir.path("points.csv");
+    let (csv, json) = (dir.path("points.csv"), dir.path("points.json"));
     let child = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
         .arg("study")
         .arg(&study)
         .args(["-q", "--jobs", "2", "--csv"])
         .arg(&csv)
+        .arg("--json")
+        .arg(&json)
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
@@ -2869,6 +2871,20 @@ goal = "minimize"
         .filter(|r| r.contains("not run: the study was interrupted"))
         .count();
     assert!(not_run > 32, "{not_run} of 64 not run:\n{text}");
+    // The points Ctrl-C left without a result did not fail: they are
+    // counted apart, in the JSON and on stderr.
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let unfinished = report["interrupted_points"].as_array().unwrap().len();
+    assert!(unfinished >= not_run, "{unfinished} {not_run}");
+    assert_eq!(report["failed_points"], serde_json::json!([]));
+    assert!(!stderr.contains("failed"), "{stderr}");
+    assert!(
+        stderr.contains(&format!(
+            "{unfinished} of 64 design points did not finish (Ctrl-C)"
+        )),
+        "{stderr}"
+    );
 }
 
 /// Ctrl-C before any design point has finished writes no output: earlier

@@ -353,8 +353,20 @@ fn write_outputs(report: &StudyReport, output: &OutputArgs) -> anyhow::Result<()
         };
         write_text(csv, &text)?;
     }
-    for p in report.points.iter().filter(|p| p.error.is_some()) {
+    // Points Ctrl-C left without a result are counted, not listed.
+    for p in report
+        .points
+        .iter()
+        .filter(|p| p.error.is_some() && !p.interrupted)
+    {
         eprintln!("failed: {}", one_line(p.error.as_deref().unwrap_or("")));
+    }
+    let unfinished = report.interrupted_points.len();
+    if unfinished > 0 {
+        eprintln!(
+            "{unfinished} of {} design points did not finish (Ctrl-C): marked `not run`, left out of the analysis",
+            report.points.len()
+        );
     }
     // The tables' notes say how many failed; without them, say it here.
     let failed = report.failed_points.len();
@@ -1075,7 +1087,7 @@ fn interrupted_or(result: anyhow::Result<()>) -> anyhow::Result<()> {
     }
     match result {
         Ok(()) => anyhow::bail!(
-            "interrupted (Ctrl-C): the points that ran are in the outputs, the others are marked `not run`"
+            "interrupted (Ctrl-C): the outputs hold the design points that finished (any that did not are marked `not run`; the optimisers did not run)"
         ),
         Err(e) => Err(e.context("interrupted (Ctrl-C)")),
     }

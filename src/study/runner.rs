@@ -44,6 +44,10 @@ pub struct RunRecord {
     /// response that is not finite, say): the others are kept.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub response_errors: Vec<String>,
+    /// The run was not begun, or was stopped, because of Ctrl-C: it did
+    /// not fail.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub interrupted: bool,
 }
 
 /// Result of one design point over all seeds.
@@ -65,6 +69,10 @@ pub struct PointResult {
     /// the other responses are kept).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub response_errors: Vec<String>,
+    /// The point has no result because the study was interrupted (Ctrl-C)
+    /// before its runs finished, not because one failed.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub interrupted: bool,
 }
 
 /// Factor as reported.
@@ -206,6 +214,9 @@ pub struct StudyReport {
     pub points: Vec<PointResult>,
     /// Indices of failed points.
     pub failed_points: Vec<usize>,
+    /// Indices of the points without a result because the study was
+    /// interrupted (Ctrl-C) before they finished.
+    pub interrupted_points: Vec<usize>,
     pub analyses: Vec<AnalysisOutcome>,
     pub desirability: Option<DesirabilityOutcome>,
     pub optimize: Option<DirectOutcome>,
@@ -666,6 +677,7 @@ pub fn run_points(
                             .collect(),
                         values: values.into_iter().map(Result::ok).collect(),
                         error: None,
+                        interrupted: false,
                     },
                     Err(e) => {
                         if !e.bad_paths.is_empty() {
@@ -709,12 +721,15 @@ impl PointResult {
 }
 
 impl RunRecord {
+    /// A run that gave no responses; after Ctrl-C (not begun, or stopped
+    /// by it) it counts as interrupted, not failed.
     fn failed(seed: Option<u64>, study: &Study, why: String) -> Self {
         RunRecord {
             seed,
             values: vec![None; study.responses.len()],
             error: Some(why),
             response_errors: Vec::new(),
+            interrupted: interrupt::requested(),
         }
     }
 }
@@ -761,6 +776,11 @@ fn point_result(study: &Study, design: &Design, index: usize, runs: Vec<RunRecor
             })
         })
         .collect();
+    let interrupted = error.is_some()
+        && runs
+            .iter()
+            .filter(|r| r.error.is_some())
+            .all(|r| r.interrupted);
     PointResult {
         index,
         label: design.labels.get(index).cloned(),
@@ -770,6 +790,7 @@ fn point_result(study: &Study, design: &Design, index: usize, runs: Vec<RunRecor
         std_dev,
         error,
         response_errors,
+        interrupted,
     }
 }
 
@@ -1084,11 +1105,14 @@ pub fn finish(
     options: RunOptions,
 ) -> anyhow::Result<StudyReport> {
     let factor_names: Vec<String> = study.factors.iter().map(|f| f.name.clone()).collect();
-    let failed_points: Vec<usize> = points
-        .iter()
-        .filter(|p| p.error.is_some())
-        .map(|p| p.index)
-        .collect();
+    let without_result = |interrupted: bool| -> Vec<usize> {
+        points
+            .iter()
+            .filter(|p| p.error.is_some() && p.interrupted == interrupted)
+            .map(|p| p.index)
+            .collect()
+    };
+    let (failed_points, interrupted_points) = (without_result(false), without_result(true));
     let mut notes = design.as_ref().map(|d| d.notes.clone()).unwrap_or_default();
     if !failed_points.is_empty() {
         notes.push(format!(
@@ -1096,6 +1120,14 @@ pub fn finish(
             failed_points.len(),
             points.len(),
             failed_points
+        ));
+    }
+    if !interrupted_points.is_empty() {
+        notes.push(format!(
+            "{} of {} design points did not finish (Ctrl-C) and are left out of the analysis: {:?}",
+            interrupted_points.len(),
+            points.len(),
+            interrupted_points
         ));
     }
     for p in points.iter().filter(|p| !p.response_errors.is_empty()) {
@@ -1137,7 +1169,11 @@ pub fn finish(
                 response: r.name.clone(),
                 analysis,
                 error,
-                skipped_points: failed_points.clone(),
+                skipped_points: {
+                    let mut all = [failed_points.as_slice(), &interrupted_points].concat();
+                    all.sort_unstable();
+                    all
+                },
             });
         }
     }
@@ -1202,6 +1238,7 @@ pub fn finish(
         design,
         points,
         failed_points,
+        interrupted_points,
         analyses,
         desirability,
         optimize,

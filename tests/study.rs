@@ -1138,6 +1138,59 @@ upper = 10.0
     assert!((d.simulated_composite.unwrap() - d.predicted_composite).abs() < 1e-9);
 }
 
+/// An optimum at a design point (here a corner: y = 10 + 3A + 2B is least
+/// at A = B = -1) is checked with that point's simulated responses: no
+/// run is made again.
+#[test]
+fn an_optimum_at_a_design_point_is_checked_without_a_new_run() {
+    let dir = Dir::new();
+    let text = r#"
+preset = "base.toml"
+[design]
+kind = "full-factorial"
+[analysis]
+stepwise = false
+[[factors]]
+name = "a"
+key = "x.a"
+low = 0.0
+high = 10.0
+[[factors]]
+name = "b"
+key = "x.b"
+low = 0.0
+high = 1.0
+[[responses]]
+name = "y"
+path = "tyres.0.p2p_n"
+goal = "minimize"
+"#;
+    let study = load(&dir, text);
+    let calls = std::sync::atomic::AtomicUsize::new(0);
+    let eval = |_: &Path, o: &Overrides, _: Option<u64>| -> anyhow::Result<serde_json::Value> {
+        calls.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let a = coded(value_of(o, "x.a").unwrap(), 0.0, 10.0);
+        let b = coded(value_of(o, "x.b").unwrap(), 0.0, 1.0);
+        Ok(run_json(10.0 + 3.0 * a + 2.0 * b, 1.0, 1.0))
+    };
+    let r = runner::run_study(&study, &eval, RunOptions::default()).unwrap();
+    let d = r.desirability.as_ref().unwrap();
+    assert_eq!(d.optimum, vec![0.0, 0.0], "{d:?}");
+    assert_eq!(d.simulated.as_deref(), Some(&[5.0][..]));
+    assert_eq!(
+        calls.load(std::sync::atomic::Ordering::Relaxed),
+        4,
+        "4 points, no check run"
+    );
+    assert!(
+        r.notes
+            .iter()
+            .any(|n| n.contains("the optimum is design point 0")),
+        "{:?}",
+        r.notes
+    );
+}
+
 #[test]
 fn direct_optimiser_minimises_the_simulation() {
     let dir = Dir::new();

@@ -1413,15 +1413,33 @@ fn desirability_optimum(
     let predicted_composite = composite(&predicted_desirability, &importances);
     let (mut simulated, mut simulated_desirability, mut simulated_composite, mut simulation_error) =
         (None, None, None, None);
+    // An optimum at a design point (a corner, often) was simulated already.
+    let same = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs());
+    let at_point = points.iter().find(|p| {
+        p.error.is_none()
+            && p.factors.len() == natural.len()
+            && p.factors.iter().zip(&natural).all(|(&a, &b)| same(a, b))
+            && models.iter().all(|(k, _)| p.mean[*k].is_some())
+    });
     if study.desirability.verify {
         let purpose = format!("optimum check {}", describe_point(study, &natural));
-        match evaluate_mean(
-            study,
-            eval,
-            &factor_overrides(study, &natural, None),
-            pool,
-            &purpose,
-        ) {
+        let result = match at_point {
+            Some(p) => {
+                notes.push(format!(
+                    "desirability optimiser: the optimum is design point {}: its simulated responses are the check (no new run)",
+                    p.index
+                ));
+                Ok(p.mean.iter().map(|m| m.unwrap_or(f64::NAN)).collect())
+            }
+            None => evaluate_mean(
+                study,
+                eval,
+                &factor_overrides(study, &natural, None),
+                pool,
+                &purpose,
+            ),
+        };
+        match result {
             Ok(v) => {
                 let sim: Vec<f64> = models.iter().map(|(k, _)| v[*k]).collect();
                 let ds: Vec<f64> = sim

@@ -211,7 +211,7 @@ fn hot_reload_with_the_real_watcher() {
             .iter()
             .find(|p| p.key == "vehicle.bodies.cabin.mass_kg")
             .unwrap()
-            .file_value,
+            .base_value,
         700.0
     );
 
@@ -877,15 +877,13 @@ fn shown_runs_keep_the_charts_series_and_recordings_get_all_of_them() {
     let req = RunRequest {
         id: 1,
         path,
-        set: vec![
-            "run.duration_s=5".into(),
-            "vehicle.dampers.cabin.coefficient_nspm=9000".into(),
-        ],
+        fixed: vec!["run.duration_s=5".into()],
+        edits: vec!["vehicle.dampers.cabin.coefficient_nspm=9000".into()],
         reason: RunReason::Start,
         submitted: Instant::now(),
         outputs: Outputs::Metrics,
     };
-    let Outcome::Done(lean) = perform(&req) else {
+    let Outcome::Done(lean) = perform(req).outcome else {
         panic!("the run failed")
     };
     let out = &lean.result.output;
@@ -1307,4 +1305,392 @@ fn legends_cover_no_curves_and_small_charts_keep_units() {
         screen.contains("(in)") && screen.contains("(anti)"),
         "{screen}"
     );
+}
+
+fn param<'a>(rt: &'a Runtime, key: &str) -> &'a roadrig::tui::params::Param {
+    rt.app
+        .params
+        .iter()
+        .find(|p| p.key == key)
+        .unwrap_or_else(|| panic!("{key} not in the parameter list"))
+}
+
+const SPRUNG_MASS: &str = "vehicle.bodies.sprung.mass_kg";
+
+/// A copy of the electric bus's rear corner (`load_case = "laden"`: its
+/// `[load_cases.laden]` sets the sprung mass to 5037 kg) whose own
+/// `mass_kg` line says 6000 kg, which no run uses.
+fn bus_copy(dir: &Path) -> PathBuf {
+    let path = dir.join("bus.toml");
+    let text = std::fs::read_to_string("presets/bus-electric-rear.toml").unwrap();
+    let marker = "[vehicle.bodies.sprung]\nrole = \"sprung\"\nmass_kg = 5037";
+    assert!(text.contains(marker));
+    let text = text.replace(
+        marker,
+        "[vehicle.bodies.sprung]\nrole = \"sprung\"\nmass_kg = 6000",
+    );
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// The list shows the value the load case makes the model run with, and
+/// says where it comes from; the title panel names the load case; the
+/// key's own line in the file changes nothing; `r` resets to the load
+/// case's value; `S` writes the edit into the load case, where it takes
+/// effect.
+#[test]
+fn load_case_values_are_listed_reset_and_saved_where_they_take_effect() {
+    use roadrig::tui::params::Origin;
+    let dir = tempfile::tempdir().unwrap();
+    let path = bus_copy(dir.path());
+    let mut rt = start(&path, false);
+    assert_eq!(mass(&rt, "sprung"), 5037.0);
+    let p = param(&rt, SPRUNG_MASS);
+    assert_eq!(p.base_value, 5037.0);
+    assert_eq!(p.origin, Origin::LoadCase("laden".into()));
+    assert_eq!(
+        param(&rt, "vehicle.bodies.wheel.mass_kg").origin,
+        Origin::File
+    );
+    select(&mut rt, SPRUNG_MASS);
+    let screen = rt.render(W, H);
+    assert!(
+        screen.contains("load case laden (of unladen, laden)"),
+        "{screen}"
+    );
+    assert!(
+        bottom(&screen, 2).contains("vehicle.bodies.sprung.mass_kg (load case laden)"),
+        "{screen}"
+    );
+    assert!(screen.contains("5037 kg"), "{screen}");
+    assert!(!screen.contains("6000"), "{screen}");
+
+    // The key's own line changes: neither the model nor the list does.
+    let text = std::fs::read_to_string(&path).unwrap();
+    std::fs::write(&path, text.replace("mass_kg = 6000", "mass_kg = 6500")).unwrap();
+    rt.handle(Event::FileChanged(path.clone()));
+    assert!(rt.settle(WAIT));
+    assert_eq!(mass(&rt, "sprung"), 5037.0);
+    assert_eq!(param(&rt, SPRUNG_MASS).base_value, 5037.0);
+
+    // An edit runs; `r` goes back to the load case's value.
+    press(&mut rt, KeyCode::Char(']'));
+    assert!(rt.settle(WAIT));
+    assert_eq!(mass(&rt, "sprung"), 5541.0);
+    press(&mut rt, KeyCode::Char('r'));
+    assert_eq!(rt.app.status, "mass_kg reset to load case laden's 5037 kg");
+    assert!(rt.settle(WAIT));
+    assert_eq!(mass(&rt, "sprung"), 5037.0);
+
+    // `S` says where it writes, and writes there.
+    press(&mut rt, KeyCode::Char(']'));
+    assert!(rt.settle(WAIT));
+    press(&mut rt, KeyCode::Char('S'));
+    let screen = rt.render(W, H);
+    assert!(
+        screen.contains("Write 1 edit(s) into bus.toml? (y/n)"),
+        "{screen}"
+    );
+    assert!(
+        screen.contains("vehicle.bodies.sprung.mass_kg = 5541 (in [load_cases.laden])"),
+        "{screen}"
+    );
+    press(&mut rt, KeyCode::Char('y'));
+    let saved = std::fs::read_to_string(&path).unwrap();
+    assert!(
+        saved.contains("[load_cases.laden]\n\"vehicle.bodies.sprung.mass_kg\" = 5541\n"),
+        "{saved}"
+    );
+    assert!(
+        saved.contains("[load_cases.unladen]\n\"vehicle.bodies.sprung.mass_kg\" = 3685\n"),
+        "{saved}"
+    );
+    assert!(saved.contains("mass_kg = 6500"), "the key's own line stays");
+    assert!(rt.app.edits.is_empty());
+    assert_eq!(param(&rt, SPRUNG_MASS).base_value, 5541.0);
+    rt.handle(Event::FileChanged(path.clone()));
+    assert!(rt.settle(WAIT));
+    assert_eq!(mass(&rt, "sprung"), 5541.0, "{:?}", rt.app.problems);
+    assert_eq!(param(&rt, SPRUNG_MASS).base_value, 5541.0);
+
+    // Another load case chosen at start: its values, and its table written.
+    let set = ["preset.load_case=unladen".to_string()];
+    let mut rt = Runtime::new(&path, &set, false);
+    assert!(rt.settle(WAIT));
+    assert_eq!(mass(&rt, "sprung"), 3685.0);
+    let p = param(&rt, SPRUNG_MASS);
+    assert_eq!(
+        (p.base_value, &p.origin),
+        (3685.0, &Origin::LoadCase("unladen".into()))
+    );
+    select(&mut rt, SPRUNG_MASS);
+    type_value(&mut rt, "3700");
+    assert!(rt.settle(WAIT));
+    press(&mut rt, KeyCode::Char('s'));
+    let tuned = std::fs::read_to_string(dir.path().join("bus-tuned.toml")).unwrap();
+    assert!(
+        tuned.contains("[load_cases.unladen]\n\"vehicle.bodies.sprung.mass_kg\" = 3700\n"),
+        "{tuned}"
+    );
+    assert!(tuned.contains("load_case = \"laden\""), "{tuned}");
+    assert_eq!(
+        rt.app.status,
+        "saved 1 edit(s) to bus-tuned.toml (not written: --set preset.load_case=unladen)"
+    );
+}
+
+/// While the file does not validate, the list is the last good model's:
+/// a bad value does not show, a key the model lacks is not there to tune
+/// or save.
+#[test]
+fn a_broken_file_leaves_the_list_of_the_last_good_model() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = temp_copy(dir.path());
+    let mut rt = start(&path, false);
+    let before = rt.app.params.clone();
+    let text = std::fs::read_to_string(&path).unwrap();
+    let broken = text
+        .replace("mass_kg = 650", "mass_kg = -650\nmass_kgg = 3")
+        .replace("stiffness_npm = 1.0e6", "stiffness_npm = 0");
+    std::fs::write(&path, &broken).unwrap();
+    rt.handle(Event::FileChanged(path.clone()));
+    assert!(rt.settle(WAIT));
+    let problems = rt.app.problems.join("\n");
+    for p in ["truck.toml:18:11", "mass_kgg", "stiffness_npm"] {
+        assert!(problems.contains(p), "{p}: {problems}");
+    }
+    assert_eq!(rt.app.params, before);
+    assert!(rt.app.params.iter().all(|p| p.leaf != "mass_kgg"));
+    let screen = rt.render(W, H);
+    // The parameter panel: the left 40 columns.
+    let panel: String = screen
+        .lines()
+        .map(|l| l.chars().take(40).collect::<String>() + "\n")
+        .collect();
+    assert!(
+        panel.contains("mass_kg                  650 kg"),
+        "{screen}"
+    );
+    assert!(
+        !panel.contains("-650") && !panel.contains("mass_kgg"),
+        "{screen}"
+    );
+    // Every parameter, one after the other: none is the unknown key.
+    for _ in 0..rt.app.params.len() {
+        press(&mut rt, KeyCode::Down);
+        assert_ne!(rt.app.selected_param().unwrap().leaf, "mass_kgg");
+    }
+    // An edit of a key the model has is saved; the file's own lines stay.
+    select(&mut rt, "vehicle.dampers.cabin.coefficient_nspm");
+    press(&mut rt, KeyCode::Char(']'));
+    assert!(rt.settle(WAIT));
+    press(&mut rt, KeyCode::Char('S'));
+    press(&mut rt, KeyCode::Char('y'));
+    let saved = std::fs::read_to_string(&path).unwrap();
+    assert_eq!(
+        saved,
+        broken.replace("coefficient_nspm = 7500", "coefficient_nspm = 8250")
+    );
+}
+
+/// `S` lists every value it writes; start-up overrides that are not
+/// edits are named as not written, and are not.
+#[test]
+fn the_save_prompt_lists_exactly_what_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = temp_copy(dir.path());
+    let set = [
+        "road.class=D".to_string(),
+        "vehicle.bodies.cabin.mass_kg=700".to_string(),
+    ];
+    let mut rt = Runtime::new(&path, &set, false);
+    rt.app.show_timings = false;
+    assert!(rt.settle(WAIT));
+    select(&mut rt, "vehicle.dampers.cabin.coefficient_nspm");
+    press(&mut rt, KeyCode::Char(']'));
+    assert!(rt.settle(WAIT));
+    press(&mut rt, KeyCode::Char('S'));
+    let screen = rt.render(W, H);
+    for line in [
+        "Write 2 edit(s) into truck.toml? (y/n)",
+        "vehicle.bodies.cabin.mass_kg = 700",
+        "vehicle.dampers.cabin.coefficient_nspm = 8250",
+        "Not written (start-up overrides, for the runs only): --set",
+        "road.class=D",
+    ] {
+        assert!(screen.contains(line), "{line}:\n{screen}");
+    }
+    let original = std::fs::read_to_string(&path).unwrap();
+    press(&mut rt, KeyCode::Char('y'));
+    assert_eq!(
+        std::fs::read_to_string(&path).unwrap(),
+        original
+            .replace("mass_kg = 650", "mass_kg = 700")
+            .replace("coefficient_nspm = 7500", "coefficient_nspm = 8250")
+    );
+    assert_eq!(
+        rt.app.status,
+        "saved 2 edit(s) into truck.toml (not written: --set road.class=D)"
+    );
+    // The road class still applies to the runs.
+    assert_eq!(rt.app.overrides(), vec!["road.class=D".to_string()]);
+}
+
+/// `q` and Ctrl-C ask before dropping unsaved edits (a second one
+/// quits); edits saved with `s` are not unsaved: quitting and switching
+/// then ask nothing.
+#[test]
+fn quitting_or_switching_asks_only_about_unsaved_edits() {
+    use ratatui::crossterm::event::{KeyEvent, KeyModifiers};
+    use roadrig::tui::app::Mode;
+    let ctrl_c = || Event::Key(KeyEvent::new(KeyCode::Char('c'), KeyModifiers::CONTROL));
+    let dir = tempfile::tempdir().unwrap();
+    let (_path, mut rt) = copy_with_one_edit(dir.path());
+    press(&mut rt, KeyCode::Char('q'));
+    assert!(!rt.app.quit);
+    assert_eq!(rt.app.mode, Mode::ConfirmQuit);
+    let screen = rt.render(W, H);
+    assert!(
+        screen.contains("Quit and drop the 1 unsaved edit(s)?"),
+        "{screen}"
+    );
+    press(&mut rt, KeyCode::Char('n'));
+    assert!(!rt.app.quit);
+    assert_eq!(rt.app.status, "not quit: 1 edit(s) kept");
+    press(&mut rt, KeyCode::Char('q'));
+    press(&mut rt, KeyCode::Char('q'));
+    assert!(rt.app.quit);
+    // Ctrl-C too, from typing a value.
+    let dir = tempfile::tempdir().unwrap();
+    let (_path, mut rt) = copy_with_one_edit(dir.path());
+    press(&mut rt, KeyCode::Enter);
+    rt.handle(ctrl_c());
+    assert!(!rt.app.quit);
+    assert_eq!(rt.app.mode, Mode::ConfirmQuit);
+    rt.handle(ctrl_c());
+    assert!(rt.app.quit);
+
+    // Saved with `s`: the switch does not ask, nor would quitting.
+    let dir = tempfile::tempdir().unwrap();
+    let car = std::fs::read_to_string("presets/car-quarter.toml").unwrap();
+    presets_dir_with(dir.path(), &[("car.toml", &car)]);
+    let (_path, mut rt) = copy_with_one_edit(dir.path());
+    rt.app.presets_dir = dir.path().to_path_buf();
+    press(&mut rt, KeyCode::Char('s'));
+    assert_eq!(rt.app.unsaved_edits(), 0);
+    // A later edit is unsaved again.
+    press(&mut rt, KeyCode::Char(']'));
+    assert!(rt.settle(WAIT));
+    assert_eq!(rt.app.unsaved_edits(), 1);
+    press(&mut rt, KeyCode::Char('s'));
+    press(&mut rt, KeyCode::Char('p'));
+    // The list also has the copies saved: go to car.toml.
+    let on_car = |m: &Mode| matches!(m, Mode::Presets { items, selected } if items[*selected].ends_with("car.toml"));
+    for _ in 0..10 {
+        if on_car(&rt.app.mode) {
+            break;
+        }
+        press(&mut rt, KeyCode::Down);
+    }
+    assert!(on_car(&rt.app.mode), "{:?}", rt.app.mode);
+    press(&mut rt, KeyCode::Enter);
+    assert_eq!(
+        rt.app.mode,
+        Mode::Normal,
+        "no question: the edits are saved"
+    );
+    assert!(rt.settle(WAIT));
+    assert_eq!(rt.app.path, dir.path().join("car.toml"));
+    press(&mut rt, KeyCode::Char('q'));
+    assert!(rt.app.quit);
+}
+
+/// The viewer's URL is whole on one line, to copy it: in the status line
+/// beside the wider `running…` state at 80 columns, and in the help.
+#[test]
+fn the_viewer_url_is_never_broken() {
+    let url = "http://127.0.0.1:40123/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A40124%2Fproxy";
+    let info = format!("Rerun web viewer (open in a browser): {url}");
+    let mut rt = start(Path::new(PRESET), false);
+    select(&mut rt, "vehicle.dampers.cabin.coefficient_nspm");
+    press(&mut rt, KeyCode::Right);
+    assert!(rt.app.is_running());
+    rt.app.status = info.clone();
+    let screen = rt.render(80, 24);
+    assert!(screen.contains(" running… "), "{screen}");
+    assert!(bottom(&screen, 3).contains(url), "{screen}");
+    assert!(rt.settle(WAIT));
+    rt.app.stream_info = Some(info);
+    press(&mut rt, KeyCode::Char('?'));
+    for (w, h) in [(80, 24), (120, 40)] {
+        let screen = rt.render(w, h);
+        assert!(screen.contains(url), "{w}×{h}:\n{screen}");
+    }
+}
+
+/// `o` shows every body of the model in turn, the wheels too, and every tyre.
+#[test]
+fn o_shows_every_body_and_every_tyre() {
+    let mut rt = start(Path::new("presets/truck-half.toml"), false);
+    let mut bodies = std::collections::BTreeSet::new();
+    let mut tyres = std::collections::BTreeSet::new();
+    let choices = rt.app.current.as_ref().unwrap().spectra.choices();
+    for _ in 0..choices {
+        press(&mut rt, KeyCode::Char('o'));
+        let screen = rt.render(W, H);
+        for (set, title) in [
+            (&mut bodies, ": FRF accel"),
+            (&mut tyres, ": FRF tyre force"),
+        ] {
+            let line = screen.lines().find(|l| l.contains(title)).unwrap();
+            let name = line
+                .split(title)
+                .next()
+                .unwrap()
+                .rsplit(' ')
+                .next()
+                .unwrap();
+            set.insert(name.to_string());
+        }
+    }
+    let names = |v: &[&str]| v.iter().map(|s| s.to_string()).collect();
+    assert_eq!(bodies, names(&["body", "front_wheel", "rear_wheel"]));
+    assert_eq!(tyres, names(&["front", "rear"]));
+}
+
+/// `m` goes back to the view it was opened from.
+#[test]
+fn the_modes_table_goes_back_where_it_came_from() {
+    use roadrig::tui::app::View;
+    let mut rt = start(Path::new(PRESET), false);
+    for (first, back) in [
+        (None, View::Time),
+        (Some(KeyCode::Char('f')), View::Frequency),
+    ] {
+        if let Some(k) = first {
+            press(&mut rt, k);
+        }
+        press(&mut rt, KeyCode::Char('m'));
+        assert_eq!(rt.app.view, View::Modes);
+        press(&mut rt, KeyCode::Char('m'));
+        assert_eq!(rt.app.view, back);
+    }
+}
+
+/// The grey curves are explained: in the help, and in the charts' legend
+/// where it has room.
+#[test]
+fn the_previous_runs_curves_are_explained() {
+    let mut rt = start(Path::new(PRESET), false);
+    press(&mut rt, KeyCode::Char('?'));
+    assert!(rt.render(W, H).contains("Grey curves: the previous run"));
+    press(&mut rt, KeyCode::Esc);
+    assert!(
+        !rt.render(W, H).contains("previous run"),
+        "no previous run yet"
+    );
+    select(&mut rt, "vehicle.dampers.cabin.coefficient_nspm");
+    press(&mut rt, KeyCode::Right);
+    assert!(rt.settle(WAIT));
+    assert!(rt.render(W, H).contains("└ front · previous run ─"));
 }

@@ -15,7 +15,7 @@ use crate::solve::Outputs;
 
 use super::event::Event;
 use super::keys::{Command, command_for};
-use super::params::{self, Param};
+use super::params::{self, Origin, Param};
 use super::worker::{Finished, Outcome, RunOutcome, RunReason, RunRequest};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -44,6 +44,8 @@ pub enum Mode {
     ConfirmOverwrite,
     /// Switch to this preset and drop the unsaved edits? (y/n)
     ConfirmSwitch(PathBuf),
+    /// Quit and drop the unsaved edits? (`q`, `y` or Ctrl-C again quits)
+    ConfirmQuit,
     Help,
 }
 
@@ -79,19 +81,48 @@ pub struct PendingSwitch {
     pub reload_after: bool,
 }
 
+/// One edit as a save writes it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SavedValue {
+    pub key: String,
+    /// The value as TOML text.
+    pub value: String,
+    /// Written into `[load_cases.NAME]`, where the key's value comes from.
+    pub load_case: Option<String>,
+}
+
+impl SavedValue {
+    /// `key = value`, and where when not at the key's own line.
+    pub fn describe(&self) -> String {
+        match &self.load_case {
+            Some(case) => format!("{} = {} (in [load_cases.{case}])", self.key, self.value),
+            None => format!("{} = {}", self.key, self.value),
+        }
+    }
+}
+
 pub struct App {
     pub path: PathBuf,
     pub presets_dir: PathBuf,
+    /// The parameters of the last model the file made (with its load case
+    /// and `fixed_set`, without the edits): the values it simulates. Empty
+    /// until the file first validates; a file that does not validate
+    /// leaves it as it was.
     pub params: Vec<Param>,
     /// The user's edits, key → value; applied as `--set` overrides.
     pub edits: BTreeMap<String, f64>,
+    /// The edits as the last `s` wrote them into a copy: those are not
+    /// lost by quitting or switching.
+    saved_edits: BTreeMap<String, f64>,
     /// The command line's `--set` overrides that are not numbers of the
     /// file's parameters (`road.class=D`, a key the file lacks, …): applied
-    /// to every run before the edits, as `run --set` applies them, and
-    /// saved with them; dropped when another preset is opened.
+    /// to every run before the edits, as `run --set` applies them, but not
+    /// saved (the prompt says so); dropped when another preset is opened.
     pub fixed_set: Vec<String>,
     pub selected: usize,
     pub view: View,
+    /// Where `m` goes back to from the modes table.
+    view_before_modes: View,
     /// Which tyre and body the frequency view shows (`o` counts up; each
     /// list is cycled on its own).
     pub frequency_output: usize,
@@ -140,9 +171,11 @@ impl App {
             presets_dir,
             params: Vec::new(),
             edits: BTreeMap::new(),
+            saved_edits: BTreeMap::new(),
             fixed_set: Vec::new(),
             selected: 0,
             view: View::Time,
+            view_before_modes: View::Time,
             frequency_output: 0,
             mode: Mode::Normal,
             current: None,
@@ -163,20 +196,28 @@ impl App {
             quit: false,
             input_error: None,
         };
-        app.reload_params();
+        // The list comes with the first run; the file's keys tell the
+        // edits among the start-up overrides.
+        let keys: Vec<String> = std::fs::read_to_string(path)
+            .ok()
+            .and_then(|t| params::collect(&t, &[]).ok())
+            .unwrap_or_default()
+            .into_iter()
+            .map(|p| p.key)
+            .collect();
         for s in initial_set {
             // A number for one of the file's parameters is an edit (the
             // arrows and `r` work on it); anything else goes to every run
             // as it is, and the preset's checks report what is wrong with
             // it. (A file that does not parse yet has no parameters.)
             let edit = s.split_once('=').and_then(|(k, v)| {
-                let k = k.trim();
-                let known = app.params.is_empty() || app.params.iter().any(|p| p.key == k);
+                let k = params::normal_key(k);
+                let known = keys.is_empty() || keys.contains(&k);
                 params::parse_typed(v).filter(|_| known).map(|x| (k, x))
             });
             match edit {
                 Some((k, x)) => {
-                    app.edits.insert(k.to_string(), x);
+                    app.edits.insert(k, x);
                 }
                 None => app.fixed_set.push(s.clone()),
             }
@@ -194,36 +235,81 @@ impl App {
         self.params.get(self.selected)
     }
 
-    /// The value in use for a parameter: the edit, else the file's.
+    /// The value in use for a parameter: the edit, else the base value.
     pub fn value_of(&self, p: &Param) -> f64 {
-        self.edits.get(&p.key).copied().unwrap_or(p.file_value)
+        self.edits.get(&p.key).copied().unwrap_or(p.base_value)
     }
 
-    /// The edits as `--set` strings, in parameter order (keys not in the file last).
-    pub fn overrides(&self) -> Vec<String> {
+    /// The edits as `--set` strings (by key).
+    fn edit_overrides(&self) -> Vec<String> {
         let text = |k: &str, v: f64| match self.params.iter().find(|p| p.key == k) {
             Some(p) => params::edit_value(p, v),
             None => params::format_value(v, false),
         };
-        let edits = self
-            .edits
+        self.edits
             .iter()
-            .map(|(k, v)| format!("{k}={}", text(k, *v)));
-        self.fixed_set.iter().cloned().chain(edits).collect()
+            .map(|(k, v)| format!("{k}={}", text(k, *v)))
+            .collect()
+    }
+
+    /// Every `--set` a run gets: the fixed ones, then the edits.
+    pub fn overrides(&self) -> Vec<String> {
+        let mut set = self.fixed_set.clone();
+        set.extend(self.edit_overrides());
+        set
+    }
+
+    /// What a save writes: the edits of the model's parameters, in list
+    /// order, each where its value comes from (the start-up `--set`s that
+    /// are not edits are not written).
+    pub fn writes(&self) -> Vec<SavedValue> {
+        self.params
+            .iter()
+            .filter_map(|p| {
+                let v = *self.edits.get(&p.key)?;
+                Some(SavedValue {
+                    key: p.key.clone(),
+                    value: params::edit_value(p, v),
+                    load_case: match &p.origin {
+                        Origin::LoadCase(case) => Some(case.clone()),
+                        Origin::File | Origin::Set => None,
+                    },
+                })
+            })
+            .collect()
+    }
+
+    /// Edits that neither the file nor a copy saved with `s` holds.
+    pub fn unsaved_edits(&self) -> usize {
+        self.edits
+            .iter()
+            .filter(|(k, v)| self.saved_edits.get(*k) != Some(v))
+            .count()
     }
 
     fn request(&mut self, reason: RunReason) -> RunRequest {
-        let (path, set) = (self.path.clone(), self.overrides());
-        self.request_for(path, set, reason)
+        let (path, fixed, edits) = (
+            self.path.clone(),
+            self.fixed_set.clone(),
+            self.edit_overrides(),
+        );
+        self.request_for(path, fixed, edits, reason)
     }
 
-    fn request_for(&mut self, path: PathBuf, set: Vec<String>, reason: RunReason) -> RunRequest {
+    fn request_for(
+        &mut self,
+        path: PathBuf,
+        fixed: Vec<String>,
+        edits: Vec<String>,
+        reason: RunReason,
+    ) -> RunRequest {
         self.next_id += 1;
         self.submitted_id = self.next_id;
         RunRequest {
             id: self.next_id,
             path,
-            set,
+            fixed,
+            edits,
             reason,
             submitted: Instant::now(),
             // A stream records every run: it needs every series.
@@ -235,27 +321,20 @@ impl App {
         }
     }
 
-    /// Re-read the parameter list from the file (unless it is not TOML:
-    /// then the list stays), keeping the selection on the same key, and
-    /// drop the edits whose key is no longer a number in it: an edit of a
-    /// renamed damper would make every run fail. Those are added to
+    /// Take the parameter list of a model the file made, keeping the
+    /// selection on the same key, and drop the edits whose key it no
+    /// longer has (the worker left them out of the run: an edit of a
+    /// renamed damper would make every run fail). Those are added to
     /// `dropped_edits` for the status line.
-    fn reload_params(&mut self) {
+    fn set_params(&mut self, list: Vec<Param>) {
         let key = self.selected_param().map(|p| p.key.clone());
-        if let Ok(text) = std::fs::read_to_string(&self.path)
-            && let Ok(list) = params::collect(&text)
-        {
-            self.params = list;
-        }
+        self.params = list;
         // A key that went (a renamed table) leaves the selection where it
         // was: on its new name, most often.
         self.selected = key
             .and_then(|k| self.params.iter().position(|p| p.key == k))
             .unwrap_or(self.selected)
             .min(self.params.len().saturating_sub(1));
-        if self.params.is_empty() {
-            return; // the file never parsed: no list to check the edits against
-        }
         let gone: Vec<String> = self
             .edits
             .keys()
@@ -299,9 +378,7 @@ impl App {
                     p.reload_after = true;
                     return Action::None;
                 }
-                // The list follows the file at once, so the reload runs
-                // without the edits it no longer has.
-                self.reload_params();
+                // The list follows the file when the reload's outcome comes.
                 self.status = "file changed: reloading".into();
                 Action::Run(self.request(RunReason::Reload))
             }
@@ -323,7 +400,11 @@ impl App {
     }
 
     fn on_finished(&mut self, out: RunOutcome) -> Action {
-        let RunOutcome { request, outcome } = out;
+        let RunOutcome {
+            request,
+            outcome,
+            params,
+        } = out;
         if request.id < self.finished_id {
             return Action::None; // an older request finished after a newer one: keep the newest
         }
@@ -340,6 +421,7 @@ impl App {
                     // The new preset runs: only now does it replace the old one.
                     self.path = sw.path.clone();
                     self.edits.clear();
+                    self.saved_edits.clear();
                     self.fixed_set.clear();
                     self.selected = 0;
                     self.params.clear();
@@ -347,7 +429,7 @@ impl App {
                 }
                 // The run read the file: its parameters are the reference
                 // (also after an edit, in case a change was not seen).
-                self.reload_params();
+                self.params_from(params);
                 if request.reason == RunReason::Reload {
                     self.status = "reloaded".into();
                 }
@@ -377,6 +459,8 @@ impl App {
                 if let Some(sw) = switch {
                     return self.switch_failed(sw);
                 }
+                // The file may still make a model (the edits broke it).
+                self.params_from(params);
                 self.problem_kind = Some(Problem::Invalid);
                 self.status = match (request.reason, self.current.is_some()) {
                     (_, false) => "the preset does not validate: no model yet, fix the errors",
@@ -392,6 +476,7 @@ impl App {
                 if let Some(sw) = switch {
                     return self.switch_failed(sw);
                 }
+                self.params_from(params);
                 self.problem_kind = Some(Problem::RunFailed);
                 self.status = if self.current.is_some() {
                     "the run failed: the last good result is kept".into()
@@ -404,22 +489,31 @@ impl App {
         }
     }
 
+    /// A run's list of parameters, if the file made a model.
+    fn params_from(&mut self, list: Option<Vec<Param>>) {
+        if let Some(list) = list {
+            self.set_params(list);
+        }
+    }
+
     /// The new preset did not validate or run: the old one stays, whole.
     fn switch_failed(&mut self, sw: PendingSwitch) -> Action {
         let name = file_name(&sw.path);
         self.problem_kind = Some(Problem::OpenFailed(name.clone()));
         self.status = format!("cannot open {name}: {} stays open", file_name(&self.path));
         if sw.reload_after {
-            self.reload_params();
             return Action::Run(self.request(RunReason::Reload));
         }
         Action::None
     }
 
     fn on_key(&mut self, key: KeyEvent) -> Action {
-        // Ctrl-C quits from every mode (typing, the picker, a question).
+        // Ctrl-C quits from every mode (typing, the picker, a question);
+        // with unsaved edits it asks first, and a second one quits.
         if key.code == KeyCode::Char('c') && key.modifiers.contains(KeyModifiers::CONTROL) {
-            self.mode = Mode::Normal;
+            if std::mem::replace(&mut self.mode, Mode::Normal) == Mode::ConfirmQuit {
+                return self.quit();
+            }
             return self.on_command(Command::Quit);
         }
         match std::mem::replace(&mut self.mode, Mode::Normal) {
@@ -441,6 +535,13 @@ impl App {
                         self.edits.len(),
                         file_name(&self.path)
                     );
+                    Action::None
+                }
+            },
+            Mode::ConfirmQuit => match key.code {
+                KeyCode::Char('q' | 'y' | 'Y') => self.quit(),
+                _ => {
+                    self.status = format!("not quit: {} edit(s) kept", self.edits.len());
                     Action::None
                 }
             },
@@ -505,7 +606,7 @@ impl App {
                 if let Some(p) = self.selected_param().cloned() {
                     if self.edits.remove(&p.key).is_some() {
                         self.status =
-                            format!("{} reset to the file's {}", p.leaf, p.show(p.file_value));
+                            format!("{} reset to {} {}", p.leaf, p.whose(), p.show(p.base_value));
                         return Action::Run(self.request(RunReason::Edit));
                     }
                     self.status = format!("{} is not edited", p.leaf);
@@ -545,10 +646,11 @@ impl App {
                 self.status = format!("frequency view: tyre {}, body {}", name(tyre), name(body));
             }
             Command::Modes => {
-                self.view = if self.view == View::Modes {
-                    View::Time
+                if self.view == View::Modes {
+                    self.view = self.view_before_modes;
                 } else {
-                    View::Modes
+                    self.view_before_modes = self.view;
+                    self.view = View::Modes;
                 }
             }
             Command::Presets => {
@@ -563,22 +665,41 @@ impl App {
                     self.mode = Mode::Presets { items, selected };
                 }
             }
-            Command::SaveNew => self.save_new(),
+            Command::SaveNew => {
+                if self.can_save() {
+                    self.save_new();
+                }
+            }
             Command::SaveInPlace => {
-                if self.edits.is_empty() && self.fixed_set.is_empty() {
-                    self.status = "nothing to save: no edits".into();
-                } else {
+                if self.can_save() {
                     self.mode = Mode::ConfirmOverwrite;
                 }
             }
             Command::Record => self.record(),
             Command::Help => self.mode = Mode::Help,
-            Command::Quit => {
-                self.quit = true;
-                return Action::Quit;
-            }
+            Command::Quit if self.unsaved_edits() > 0 => self.mode = Mode::ConfirmQuit,
+            Command::Quit => return self.quit(),
         }
         Action::None
+    }
+
+    fn quit(&mut self) -> Action {
+        self.quit = true;
+        Action::Quit
+    }
+
+    /// Whether a save has anything to write; if not, the status says why.
+    fn can_save(&mut self) -> bool {
+        if !self.writes().is_empty() {
+            return true;
+        }
+        self.status = if self.edits.is_empty() {
+            "nothing to save: no edits".into()
+        } else {
+            // Start-up edits of a file that never made a model.
+            "nothing to save: no model yet to check the edits against".into()
+        };
+        false
     }
 
     fn step_selected(&mut self, fraction: f64) -> Action {
@@ -594,9 +715,9 @@ impl App {
             self.status = format!("{} = {} (unchanged)", p.leaf, p.show(value));
             return Action::None;
         }
-        if value == p.file_value {
+        if value == p.base_value {
             self.edits.remove(&p.key);
-            self.status = format!("{} = {} (the file's value)", p.leaf, p.show(value));
+            self.status = format!("{} = {} ({} value)", p.leaf, p.show(value), p.whose());
         } else {
             self.edits.insert(p.key.clone(), value);
             self.status = format!("{} = {}", p.leaf, p.show(value));
@@ -671,7 +792,7 @@ impl App {
                     self.status = format!("{} is open already", file_name(&path));
                     return Action::None;
                 }
-                if !self.edits.is_empty() {
+                if self.unsaved_edits() > 0 {
                     self.mode = Mode::ConfirmSwitch(path);
                     return Action::None;
                 }
@@ -686,7 +807,7 @@ impl App {
     /// Run the other preset; the app switches to it when that run comes back good.
     fn start_switch(&mut self, path: PathBuf) -> Action {
         self.status = format!("opening {}…", file_name(&path));
-        let req = self.request_for(path.clone(), Vec::new(), RunReason::Switch);
+        let req = self.request_for(path.clone(), Vec::new(), Vec::new(), RunReason::Switch);
         self.pending_switch = Some(PendingSwitch {
             id: req.id,
             path,
@@ -707,9 +828,12 @@ impl App {
         let text = std::fs::read_to_string(&self.path)
             .map_err(|e| format!("cannot read {}: {e}", self.path.display()))?;
         let mut doc: DocumentMut = preset::parse_document(&text, &self.path)?;
-        for s in self.overrides() {
-            let (k, v) = s.split_once('=').unwrap_or((&s, ""));
-            preset::set_path(&mut doc, k, Item::Value(preset::parse_value(v)))?;
+        for w in self.writes() {
+            let value = preset::parse_value(&w.value);
+            match &w.load_case {
+                Some(case) => set_in_load_case(&mut doc, case, &w.key, value)?,
+                None => preset::set_path(&mut doc, &w.key, Item::Value(value))?,
+            }
         }
         if let Some(name) = name
             && let Some(p) = doc.get_mut("preset").and_then(|p| p.as_table_like_mut())
@@ -743,10 +867,6 @@ impl App {
     }
 
     fn save_new(&mut self) {
-        if self.edits.is_empty() && self.fixed_set.is_empty() {
-            self.status = "nothing to save: no edits".into();
-            return;
-        }
         let target = self.tuned_path();
         let stem = target.file_stem().map(|s| s.to_string_lossy().to_string());
         let written = self.edited_text(stem.as_deref()).and_then(|t| {
@@ -759,28 +879,59 @@ impl App {
                 .map_err(|e| format!("{}: {e}", target.display()))
         });
         self.status = match written {
-            Ok(()) => format!(
-                "saved {} edit(s) to {}",
-                self.edits.len(),
-                file_name(&target)
-            ),
+            Ok(()) => {
+                self.saved_edits = self.edits.clone();
+                format!(
+                    "saved {} edit(s) to {}{}",
+                    self.writes().len(),
+                    file_name(&target),
+                    self.not_written_note()
+                )
+            }
             Err(e) => format!("save failed: {e}"),
         };
     }
 
     fn save_in_place(&mut self) {
+        let writes = self.writes();
         let result = self
             .tuned_text()
             .and_then(|t| std::fs::write(&self.path, t).map_err(|e| e.to_string()));
         self.status = match result {
             Ok(()) => {
-                // The file now holds the edits: they are file values from here on.
+                let note = self.not_written_note();
+                // The file now holds the edits: they are base values from
+                // here on (the next run's list says the same), and a
+                // start-up `--set` of a saved key would hide them.
+                for p in &mut self.params {
+                    if let Some(v) = self.edits.get(&p.key) {
+                        p.base_value = *v;
+                        if p.origin == Origin::Set {
+                            p.origin = Origin::File;
+                        }
+                    }
+                }
+                let saved = |s: &String| writes.iter().any(|w| params::override_key(s) == w.key);
+                self.fixed_set.retain(|s| !saved(s));
                 self.edits.clear();
-                self.reload_params();
-                format!("saved into {}", file_name(&self.path))
+                self.saved_edits.clear();
+                format!(
+                    "saved {} edit(s) into {}{note}",
+                    writes.len(),
+                    file_name(&self.path)
+                )
             }
             Err(e) => format!("save failed: {e}"),
         };
+    }
+
+    /// For a save's status: the start-up `--set`s it did not write.
+    fn not_written_note(&self) -> String {
+        if self.fixed_set.is_empty() {
+            String::new()
+        } else {
+            format!(" (not written: --set {})", self.fixed_set.join(" "))
+        }
     }
 
     fn record(&mut self) {
@@ -833,6 +984,36 @@ impl App {
             self.frame_latency = Some(t.elapsed());
         }
     }
+}
+
+/// Set `key` in the document's `[load_cases.CASE]` table (its keys are
+/// whole dotted paths: `"vehicle.bodies.sprung.mass_kg" = 5037`), keeping
+/// the entry's comment.
+fn set_in_load_case(
+    doc: &mut DocumentMut,
+    case: &str,
+    key: &str,
+    mut value: toml_edit::Value,
+) -> Result<(), String> {
+    let table = doc
+        .get_mut("load_cases")
+        .and_then(|t| t.get_mut(case))
+        .and_then(|t| t.as_table_like_mut())
+        .ok_or_else(|| format!("the file no longer has the load case `{case}`"))?;
+    let entry = table
+        .iter()
+        .find(|(k, _)| params::normal_key(k) == key)
+        .map(|(k, _)| k.to_string());
+    match entry.and_then(|k| table.get_mut(&k)) {
+        Some(Item::Value(old)) => {
+            *value.decor_mut() = old.decor().clone();
+            *old = value;
+        }
+        _ => {
+            table.insert(key, Item::Value(value));
+        }
+    }
+    Ok(())
 }
 
 /// `truck-tuned-3` → `truck`.

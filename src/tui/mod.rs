@@ -8,9 +8,12 @@
 //! thread of their own ([`stream`]), never on the UI thread. Tests drive the
 //! same `Runtime` headless (see [`Runtime::wait_until`]).
 //!
-//! Hot reload keeps the user's edits where the key is still a number in the
-//! reloaded file and drops the rest before the reload runs (the status line
-//! names them); the parameter list follows the file whenever it is TOML.
+//! The parameter list is the last model's the file made (its load case and
+//! the start-up overrides applied, the edits not): it shows the values
+//! simulated, and a file that does not validate leaves it as it was. Hot
+//! reload keeps the user's edits where the key is still a number of the
+//! reloaded model and drops the rest (the worker runs without them; the
+//! status line names them).
 
 pub mod app;
 pub mod event;

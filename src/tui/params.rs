@@ -1,7 +1,22 @@
 //! The preset's numeric parameters as a flat list grouped by table (the
-//! parameter tree), read from the file's text so keys and order match it.
+//! parameter tree), read from the TOML a model was made of
+//! (`Preset::effective_toml`: the file with its load case and overrides
+//! applied), so keys and order match the file and values are the ones
+//! simulated.
 
 use toml_edit::{DocumentMut, Item};
+
+/// Where a parameter's value comes from when it is not edited.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Origin {
+    /// The key's own line in the file.
+    File,
+    /// The file's `[load_cases.NAME]` entry for the key, which the chosen
+    /// load case applies over the key's own line.
+    LoadCase(String),
+    /// A start-up `--set` that is not an edit (a key the file does not have).
+    Set,
+}
 
 /// One numeric leaf of the preset file.
 #[derive(Debug, Clone, PartialEq)]
@@ -12,8 +27,10 @@ pub struct Param {
     pub group: String,
     /// The leaf name (`coefficient_nspm`).
     pub leaf: String,
-    /// The value in the file.
-    pub file_value: f64,
+    /// The value the model runs with when the key is not edited: the
+    /// file's, its load case's, or a start-up `--set`'s (see `origin`).
+    pub base_value: f64,
+    pub origin: Origin,
     /// TOML integer in the file (seed, counts): edits stay integers.
     pub is_int: bool,
     /// Written as an integer in the file (`mass_kg = 650`): a whole edit is
@@ -54,13 +71,35 @@ impl Param {
             format!("{v} {}", self.unit)
         }
     }
+
+    /// Where the base value comes from, as the status line names it:
+    /// `file`, `load case laden`, `--set`.
+    pub fn origin_name(&self) -> String {
+        match &self.origin {
+            Origin::File => "file".into(),
+            Origin::LoadCase(case) => format!("load case {case}"),
+            Origin::Set => "--set".into(),
+        }
+    }
+
+    /// Whose the base value is, for messages: `the file's`, `load case laden's`.
+    pub fn whose(&self) -> String {
+        match &self.origin {
+            Origin::File => "the file's".into(),
+            Origin::LoadCase(case) => format!("load case {case}'s"),
+            Origin::Set => "the start-up --set's".into(),
+        }
+    }
 }
 
 /// Tables whose numbers are worth tuning live; `preset` and `load_cases` are not.
 const ROOTS: &[&str] = &["vehicle", "run", "road"];
 
-/// Collect the numeric parameters of a preset text in file order.
-pub fn collect(text: &str) -> Result<Vec<Param>, String> {
+/// Collect the numeric parameters of a preset text in file order. `text`
+/// is best a model's effective TOML: its `[preset] load_case` names the
+/// load case applied, whose keys get [`Origin::LoadCase`]; the keys of
+/// `start_set` (the start-up `--set`s that are not edits) get [`Origin::Set`].
+pub fn collect(text: &str, start_set: &[String]) -> Result<Vec<Param>, String> {
     let doc: DocumentMut = text
         .parse()
         .map_err(|e: toml_edit::TomlError| e.message().to_string())?;
@@ -70,19 +109,47 @@ pub fn collect(text: &str) -> Result<Vec<Param>, String> {
             walk(item, root, &mut out);
         }
     }
+    let case = doc
+        .get("preset")
+        .and_then(|p| p.get("load_case"))
+        .and_then(|c| c.as_str());
+    let case_keys: Vec<String> = case
+        .and_then(|c| doc.get("load_cases")?.get(c)?.as_table_like())
+        .map(|t| t.iter().map(|(k, _)| normal_key(k)).collect())
+        .unwrap_or_default();
+    let set_keys: Vec<String> = start_set.iter().map(|s| override_key(s)).collect();
     let typical: Vec<Option<f64>> = out.iter().map(|p| typical_size(&out, p.unit)).collect();
     for (p, t) in out.iter_mut().zip(typical) {
         p.typical_size = t;
+        // `--set` is applied after the load case: it wins.
+        p.origin = if set_keys.contains(&p.key) {
+            Origin::Set
+        } else if let Some(c) = case.filter(|_| case_keys.contains(&p.key)) {
+            Origin::LoadCase(c.to_string())
+        } else {
+            Origin::File
+        };
     }
     Ok(out)
+}
+
+/// A dotted key as the list writes it: `vehicle . a.b` → `vehicle.a.b`
+/// (the preset trims each part of `--set` and load case keys).
+pub fn normal_key(key: &str) -> String {
+    key.split('.').map(str::trim).collect::<Vec<_>>().join(".")
+}
+
+/// The key of a `key=value` override, as the list writes it.
+pub fn override_key(set: &str) -> String {
+    normal_key(set.split_once('=').map_or(set, |(k, _)| k))
 }
 
 /// The median magnitude of the non-zero values in `unit`, if any.
 fn typical_size(params: &[Param], unit: &str) -> Option<f64> {
     let mut sizes: Vec<f64> = params
         .iter()
-        .filter(|p| p.unit == unit && p.file_value != 0.0)
-        .map(|p| p.file_value.abs())
+        .filter(|p| p.unit == unit && p.base_value != 0.0)
+        .map(|p| p.base_value.abs())
         .collect();
     sizes.sort_by(f64::total_cmp);
     sizes.get(sizes.len() / 2).copied()
@@ -110,7 +177,8 @@ fn walk(item: &Item, path: &str, out: &mut Vec<Param>) {
                     key,
                     group: path.to_string(),
                     leaf: k.to_string(),
-                    file_value: value,
+                    base_value: value,
+                    origin: Origin::File, // set by `collect`
                     is_int,
                     written_int: v.as_integer().is_some(),
                     unit,
@@ -238,7 +306,7 @@ mod tests {
                     [vehicle.dampers.b]\ncoefficient_nspm = 3000\n\
                     [vehicle.dampers.c]\ncoefficient_nspm = 100000\n\
                     [vehicle.tyres.t]\ndamping_nspm = 0\nshift_s = 0.0\n";
-        let list = collect(text).unwrap();
+        let list = collect(text, &[]).unwrap();
         let p = |key: &str| list.iter().find(|p| p.leaf == key).unwrap().clone();
         let damping = p("damping_nspm");
         assert_eq!(damping.typical_size, Some(3000.0));
@@ -249,5 +317,33 @@ mod tests {
         let shift = p("shift_s");
         assert_eq!(shift.typical_size, None);
         assert_eq!(shift.step(0.0, 0.01), 0.01);
+    }
+
+    /// A value is the load case's where the chosen case sets its key
+    /// (whose spelling may have spaces around the dots), a start-up
+    /// `--set`'s where one does (applied after the case), else the file's.
+    #[test]
+    fn origins_follow_the_load_case_and_the_start_up_set() {
+        let text = "[preset]\nload_case = \"laden\"\n\
+                    [load_cases.laden]\n\"vehicle.bodies.a.mass_kg\" = 900\n\
+                    \"vehicle . bodies.b.mass_kg\" = 90\n\
+                    [load_cases.empty]\n\"vehicle.bodies.c.mass_kg\" = 1\n\
+                    [vehicle.bodies.a]\nmass_kg = 900\n\
+                    [vehicle.bodies.b]\nmass_kg = 90\n\
+                    [vehicle.bodies.c]\nmass_kg = 9\n";
+        let list = collect(text, &["vehicle.bodies.b.mass_kg=90".into()]).unwrap();
+        let origins: Vec<(&str, &Origin)> =
+            list.iter().map(|p| (p.key.as_str(), &p.origin)).collect();
+        let laden = Origin::LoadCase("laden".into());
+        assert_eq!(
+            origins,
+            [
+                ("vehicle.bodies.a.mass_kg", &laden),
+                ("vehicle.bodies.b.mass_kg", &Origin::Set),
+                ("vehicle.bodies.c.mass_kg", &Origin::File),
+            ]
+        );
+        assert_eq!(list[0].whose(), "load case laden's");
+        assert_eq!(list[0].origin_name(), "load case laden");
     }
 }

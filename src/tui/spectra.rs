@@ -26,13 +26,14 @@ pub struct Named {
 }
 
 /// Gains on a log frequency grid, plus the road PSDs, for every tyre and
-/// every sprung or cabin body (the view shows one of each: `o` cycles).
+/// every body of the vehicle (the view shows one of each: `o` cycles).
 #[derive(Debug, Clone, Default)]
 pub struct Spectra {
     pub freq_hz: Vec<f64>,
     /// |F_tyre / u|, N/m, of each tyre, every tyre driven by one road.
     pub tyre_force_gains: Vec<Named>,
-    /// |a / u|, (m/s²)/m, of each sprung, then each cabin, heave DOF.
+    /// |a / u|, (m/s²)/m, of each sprung, then each cabin, then each
+    /// unsprung (wheel) heave DOF.
     pub body_accel_gains: Vec<Named>,
     pub road_psd_freq_hz: Vec<f64>,
     /// Road height PSD under each tyre, m²/Hz (temporal frequency), on
@@ -89,8 +90,11 @@ pub fn analyse(res: &RunResult, table_speed_mps: f64) -> (Vec<Mode>, Spectra) {
             .filter(move |d| d.kind == DofKind::Heave && model.bodies[d.body].role == role)
             .map(|d| d.body)
     };
+    // Pavement masses are the road's, not the vehicle's (`FrfOutput::names`
+    // offers no acceleration of theirs either).
     let bodies: Vec<usize> = heave_of(BodyRole::Sprung)
         .chain(heave_of(BodyRole::Cabin))
+        .chain(heave_of(BodyRole::Unsprung))
         .collect();
     // Every tyre driven by one road (rear wheels delayed), as on the road.
     if let (false, Ok(grid)) = (model.tyres.is_empty(), log_grid(0.3, 40.0, 160)) {

@@ -27,6 +27,8 @@ const PALETTE: [Color; 6] = [
 ];
 /// The previous run's curves: faint, for comparison.
 const PREVIOUS: Style = Style::new().fg(Color::DarkGray).add_modifier(Modifier::DIM);
+/// What the legend calls them.
+const PREVIOUS_LABEL: &str = "· previous run";
 
 pub fn draw(app: &App, frame: &mut Frame) {
     let area = frame.area();
@@ -48,11 +50,15 @@ pub fn draw(app: &App, frame: &mut Frame) {
     };
     let [left, right] =
         Layout::horizontal([Constraint::Length(left_width), Constraint::Fill(1)]).areas(body);
-    let road_height = 7;
-    let [params_area, road_area] =
-        Layout::vertical([Constraint::Fill(1), Constraint::Length(road_height)]).areas(left);
+    let road = road_lines(app);
+    let [params_area, road_area] = Layout::vertical([
+        Constraint::Fill(1),
+        // Five lines without a load case, also before the first run.
+        Constraint::Length(road.len().max(5) as u16 + 2),
+    ])
+    .areas(left);
     draw_params(app, frame, params_area);
-    draw_road(app, frame, road_area);
+    draw_road(frame, road_area, road);
     let inner_width = right.width.saturating_sub(2) as usize;
     let (bottom_lines, bottom_height) = if app.problems.is_empty() {
         // As high as the tables need (all tyres and dampers), within a share of the body.
@@ -61,7 +67,12 @@ pub fn draw(app: &App, frame: &mut Frame) {
         (Vec::new(), needed.clamp(7, cap))
     } else {
         let cap = (body.height / 2).max(4);
-        let lines = problem_lines(&app.problems, inner_width, cap.saturating_sub(2) as usize);
+        let lines = problem_lines(
+            &app.problems,
+            inner_width,
+            cap.saturating_sub(2) as usize,
+            "  ",
+        );
         let h = (lines.len() as u16 + 2).clamp(4, cap);
         (lines, h)
     };
@@ -82,28 +93,46 @@ pub fn draw(app: &App, frame: &mut Frame) {
     match &app.mode {
         Mode::Help => draw_help_overlay(app, frame, area),
         Mode::Presets { items, selected } => draw_presets(frame, area, items, *selected),
-        Mode::ConfirmOverwrite => draw_confirm(
-            frame,
-            area,
-            " Save ",
-            &format!(
-                "Write {} edit(s) into {}? (y/n)",
-                app.edits.len(),
-                file_name(&app.path)
-            ),
-        ),
+        Mode::ConfirmOverwrite => draw_confirm(frame, area, " Save ", &save_prompt(app)),
         Mode::ConfirmSwitch(path) => draw_confirm(
             frame,
             area,
             " Switch preset ",
-            &format!(
+            &[format!(
                 "Drop the {} unsaved edit(s) and open {}? (y/n; to keep them, answer n and save with s)",
-                app.edits.len(),
+                app.unsaved_edits(),
                 file_name(path)
-            ),
+            )],
+        ),
+        Mode::ConfirmQuit => draw_confirm(
+            frame,
+            area,
+            " Quit ",
+            &[format!(
+                "Quit and drop the {} unsaved edit(s)? (q or y quits; to keep them, answer n and save with s or S)",
+                app.unsaved_edits()
+            )],
         ),
         Mode::Normal | Mode::Editing { .. } => {}
     }
+}
+
+/// `S`'s question: every value it writes, and where, and what it does not write.
+fn save_prompt(app: &App) -> Vec<String> {
+    let writes = app.writes();
+    let mut lines = vec![format!(
+        "Write {} edit(s) into {}? (y/n)",
+        writes.len(),
+        file_name(&app.path)
+    )];
+    lines.extend(writes.iter().map(|w| format!("  {}", w.describe())));
+    if !app.fixed_set.is_empty() {
+        lines.push(format!(
+            "Not written (start-up overrides, for the runs only): --set {}",
+            app.fixed_set.join(" ")
+        ));
+    }
+    lines
 }
 
 fn width_of(s: &str) -> usize {
@@ -182,6 +211,17 @@ pub fn wrap(text: &str, width: usize, indent: &str) -> Vec<String> {
         lines.push(line);
     }
     lines
+}
+
+/// The longest run of whole words of `text` that fits in `width`
+/// columns, and the rest.
+fn head_words(text: &str, width: usize) -> (&str, &str) {
+    let ends = text.match_indices(' ').map(|(i, _)| i).chain([text.len()]);
+    let end = ends
+        .take_while(|&i| width_of(&text[..i]) <= width)
+        .last()
+        .unwrap_or(0);
+    (&text[..end], text[end..].trim_start_matches(' '))
 }
 
 fn draw_title(app: &App, frame: &mut Frame, area: Rect) {
@@ -324,43 +364,54 @@ fn road_kind(spec: &RoadSpec) -> String {
     }
 }
 
-fn draw_road(app: &App, frame: &mut Frame, area: Rect) {
-    let block = Block::bordered().title(" Road & run ");
-    let lines: Vec<Line> = match app.current.as_ref() {
-        Some(fin) => {
-            let s = &fin.preset.settings;
-            let envelope = fin.preset.model.tyres.iter().any(|t| t.envelope.is_some());
-            vec![
-                Line::from(format!("kind   {}", road_kind(&fin.preset.road))),
-                Line::from(format!(
-                    "speed  {} m/s ({:.0} km/h)",
-                    params::display_value(s.speed_mps),
-                    s.speed_mps * 3.6
-                )),
-                Line::from(format!(
-                    "length {:.0} m in {} s",
-                    s.speed_mps * s.duration_s,
-                    params::display_value(s.duration_s)
-                )),
-                Line::from(format!(
-                    "step   dt {} ms, {}",
-                    params::display_value(s.dt_s * 1e3),
-                    s.integrator.name()
-                )),
-                Line::from(format!(
-                    "tyre enveloping {}",
-                    if envelope { "on" } else { "off" }
-                )),
-            ]
-        }
-        None if app.problems.is_empty() => vec![Line::from("running…")],
-        None => vec![Line::from("no model yet")],
+/// The Road & run panel's lines.
+fn road_lines(app: &App) -> Vec<String> {
+    let Some(fin) = app.current.as_ref() else {
+        let text = if app.problems.is_empty() {
+            "running…"
+        } else {
+            "no model yet"
+        };
+        return vec![text.into()];
     };
+    let s = &fin.preset.settings;
+    let envelope = fin.preset.model.tyres.iter().any(|t| t.envelope.is_some());
+    let mut lines = vec![
+        format!("kind   {}", road_kind(&fin.preset.road)),
+        format!(
+            "speed  {} m/s ({:.0} km/h)",
+            params::display_value(s.speed_mps),
+            s.speed_mps * 3.6
+        ),
+        format!(
+            "length {:.0} m in {} s",
+            s.speed_mps * s.duration_s,
+            params::display_value(s.duration_s)
+        ),
+        format!(
+            "step   dt {} ms, {}",
+            params::display_value(s.dt_s * 1e3),
+            s.integrator.name()
+        ),
+        format!("tyre enveloping {}", if envelope { "on" } else { "off" }),
+    ];
+    // Its values replace the file's own lines for its keys: say which one runs.
+    if let Some(case) = &fin.preset.load_case {
+        lines.push(format!(
+            "load case {case} (of {})",
+            fin.preset.load_cases.join(", ")
+        ));
+    }
+    lines
+}
+
+fn draw_road(frame: &mut Frame, area: Rect, lines: Vec<String>) {
     let width = area.width.saturating_sub(2) as usize;
     let lines: Vec<Line> = lines
-        .into_iter()
-        .map(|l| Line::from(truncate(&l.to_string(), width)))
+        .iter()
+        .map(|l| Line::from(truncate(l, width)))
         .collect();
+    let block = Block::bordered().title(" Road & run ");
     frame.render_widget(Paragraph::new(lines).block(block), area);
 }
 
@@ -497,6 +548,16 @@ fn draw_plot(frame: &mut Frame, area: Rect, plot: Plot) {
         for (i, name) in names.iter().enumerate() {
             spans.push(Span::raw(" "));
             spans.push(Span::styled(name.clone(), color(i)));
+        }
+        // The grey curves, where there is room after the names (and the
+        // border's corners and a dash on each side).
+        let previous = Span::styled(PREVIOUS_LABEL, PREVIOUS);
+        let used: usize = spans.iter().map(Span::width).sum::<usize>() + 1 + 4;
+        if plot.curves.iter().any(|c| c.previous)
+            && used + 1 + previous.width() <= area.width as usize
+        {
+            spans.push(Span::raw(" "));
+            spans.push(previous);
         }
         spans.push(Span::raw(" "));
         block = block.title_bottom(Line::from(spans));
@@ -1474,10 +1535,11 @@ fn draw_metrics(app: &App, frame: &mut Frame, area: Rect) {
     frame.render_widget(Paragraph::new(lines), below);
 }
 
-/// The error panel's lines: each message wrapped to the width, as many
-/// whole messages as fit in `max_lines`, then `+N more`.
-fn problem_lines(problems: &[String], width: usize, max_lines: usize) -> Vec<String> {
-    let wrapped: Vec<Vec<String>> = problems.iter().map(|p| wrap(p, width, "  ")).collect();
+/// The error panel's (or a question's) lines: each message wrapped to the
+/// width (its further lines start with `indent`), as many whole messages
+/// as fit in `max_lines`, then `+N more`.
+fn problem_lines(problems: &[String], width: usize, max_lines: usize, indent: &str) -> Vec<String> {
+    let wrapped: Vec<Vec<String>> = problems.iter().map(|p| wrap(p, width, indent)).collect();
     let total: usize = wrapped.iter().map(Vec::len).sum();
     if total <= max_lines {
         return wrapped.into_iter().flatten().collect();
@@ -1552,15 +1614,15 @@ fn status_lines(app: &App, width: usize) -> Vec<Line<'static>> {
     let mut more: Vec<Line<'static>> = Vec::new();
     if !app.status.is_empty() {
         let room = width.saturating_sub(used + 1);
-        let wrapped = wrap(&app.status, room.max(10), "");
-        let mut it = wrapped.into_iter();
-        let head = it.next().unwrap_or_default();
-        used += 1 + width_of(&head);
+        // Whole words only beside the state: the rest wraps at the
+        // terminal's width, so a word (a URL) is broken only where it is
+        // longer than a line, and never gets a space inside.
+        let (head, rest) = head_words(&app.status, room.max(10));
+        used += 1 + width_of(head);
         first.push(Span::from(format!(" {head}")).cyan());
         // Further lines start at column 1, as wide as the terminal.
-        let rest: Vec<String> = it.collect();
         if !rest.is_empty() {
-            let rest = wrap(&rest.join(" "), width.saturating_sub(1).max(10), "");
+            let rest = wrap(rest, width.saturating_sub(1).max(10), "");
             let n = rest.len();
             for (i, l) in rest.into_iter().enumerate() {
                 // At most three lines in all; the last one says if it is cut.
@@ -1600,7 +1662,10 @@ fn status_lines(app: &App, width: usize) -> Vec<Line<'static>> {
     if let Some(p) = app.selected_param() {
         let mut s = p.key.clone();
         if app.edits.contains_key(&p.key) {
-            s.push_str(&format!(" (file {})", params::display_value(p.file_value)));
+            let base = params::display_value(p.base_value);
+            s.push_str(&format!(" ({} {base})", p.origin_name()));
+        } else if p.origin != params::Origin::File {
+            s.push_str(&format!(" ({})", p.origin_name()));
         }
         let room = width.saturating_sub(used + 3);
         if room >= 12 {
@@ -1656,14 +1721,22 @@ fn draw_help_overlay(app: &App, frame: &mut Frame, area: Rect) {
     let rows: Vec<Row> = help_rows()
         .map(|h| Row::new(vec![Cell::from(h.keys).bold(), Cell::from(h.text)]))
         .collect();
-    let width = 64.min(area.width);
+    // Wide enough for the stream's URL on a line of its own (to copy it whole).
+    let longest_word = app
+        .stream_info
+        .iter()
+        .flat_map(|info| info.split(' '))
+        .map(width_of)
+        .max()
+        .unwrap_or(0);
+    let width = (longest_word as u16 + 2).max(64).min(area.width);
     let text_w = width.saturating_sub(2) as usize;
-    let mut notes: Vec<Line> = wrap(
+    let mut notes: Vec<Line> = [
         "Edits are --set overrides on the file; the file is watched and re-run on save.",
-        text_w,
-        "",
-    )
+        "Grey curves: the previous run, for comparison.",
+    ]
     .into_iter()
+    .flat_map(|note| wrap(note, text_w, ""))
     .map(|l| Line::from(l).dark_gray())
     .collect();
     if let Some(info) = &app.stream_info {
@@ -1709,9 +1782,16 @@ fn draw_presets(frame: &mut Frame, area: Rect, items: &[std::path::PathBuf], sel
     );
 }
 
-fn draw_confirm(frame: &mut Frame, area: Rect, title: &str, text: &str) {
-    let width = 56.min(area.width);
-    let lines = wrap(text, width.saturating_sub(2) as usize, "");
+/// A question in a box: its paragraphs wrapped (and counted where the
+/// screen is too low for all of them).
+fn draw_confirm(frame: &mut Frame, area: Rect, title: &str, paragraphs: &[String]) {
+    let width = 64.min(area.width);
+    let lines = problem_lines(
+        paragraphs,
+        width.saturating_sub(2) as usize,
+        area.height.saturating_sub(2) as usize,
+        "",
+    );
     let popup = centered(area, width, lines.len() as u16 + 2);
     frame.render_widget(Clear, popup);
     frame.render_widget(
@@ -1755,6 +1835,13 @@ mod tests {
     }
 
     #[test]
+    fn head_words_are_whole() {
+        assert_eq!(head_words("ab cd ef", 5), ("ab cd", "ef"));
+        assert_eq!(head_words("ab cd", 5), ("ab cd", ""));
+        assert_eq!(head_words("abcdef gh", 5), ("", "abcdef gh"));
+    }
+
+    #[test]
     fn truncation() {
         assert_eq!(truncate("abcdef", 4), "abc…");
         assert_eq!(truncate("abc", 4), "abc");
@@ -1767,11 +1854,11 @@ mod tests {
         let p: Vec<String> = (1..=5)
             .map(|i| format!("f.toml:{i}:1: error: problem number {i} is here"))
             .collect();
-        assert_eq!(problem_lines(&p, 80, 10).len(), 5);
-        let few = problem_lines(&p, 80, 3);
+        assert_eq!(problem_lines(&p, 80, 10, "  ").len(), 5);
+        let few = problem_lines(&p, 80, 3, "  ");
         assert_eq!(few, vec![p[0].clone(), p[1].clone(), "+3 more".to_string()]);
         // Wrapped messages count by their lines.
-        let narrow = problem_lines(&p, 24, 5);
+        let narrow = problem_lines(&p, 24, 5, "  ");
         assert_eq!(narrow.len(), 4, "{narrow:?}");
         assert_eq!(narrow.last().unwrap(), "+4 more");
         assert!(narrow.iter().all(|l| width_of(l) <= 24));

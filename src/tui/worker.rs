@@ -14,6 +14,7 @@ use crate::run::{self, RunResult};
 use crate::solve::Outputs;
 
 use super::event::Event;
+use super::params::{self, Param};
 use super::spectra::{self, Mode, Spectra};
 
 #[derive(Debug, Clone)]
@@ -21,8 +22,11 @@ pub struct RunRequest {
     /// Increases with every request; results of older requests are ignored.
     pub id: u64,
     pub path: PathBuf,
-    /// The user's edits as `key=value` (`--set`) on top of the file.
-    pub set: Vec<String>,
+    /// Overrides (`--set`) that belong to the model the edits start from:
+    /// the start-up ones that are not edits (`road.class=D`).
+    pub fixed: Vec<String>,
+    /// The user's edits as `key=value`, applied after `fixed`.
+    pub edits: Vec<String>,
     /// Why this run was asked for (edit, reload, preset switch).
     pub reason: RunReason,
     pub submitted: Instant,
@@ -49,7 +53,7 @@ impl RunReason {
 /// A finished simulation and everything the screens draw from it.
 pub struct Finished {
     pub preset: Preset,
-    /// The edits (`--set`) it ran with.
+    /// The overrides (`--set`) it ran with: the fixed ones and the edits.
     pub set: Vec<String>,
     pub result: RunResult,
     pub modes: Vec<Mode>,
@@ -80,34 +84,83 @@ pub enum Outcome {
 pub struct RunOutcome {
     pub request: RunRequest,
     pub outcome: Outcome,
+    /// The parameters of the model without the edits (the file with its
+    /// load case and the fixed overrides), when that validates, whatever
+    /// the edits did: the list the TUI shows and edits.
+    pub params: Option<Vec<Param>>,
 }
 
 /// Load, validate and run one request (also used synchronously).
-pub fn perform(req: &RunRequest) -> Outcome {
-    let overrides = Overrides {
-        set: req.set.clone(),
-        ..Overrides::default()
+pub fn perform(request: RunRequest) -> RunOutcome {
+    let (outcome, params) = match std::fs::read_to_string(&request.path) {
+        Ok(text) => load_and_run(&request, &text),
+        Err(e) => (
+            Outcome::Invalid(vec![format!(
+                "{}: error: cannot read preset: {e}",
+                request.path.display()
+            )]),
+            None,
+        ),
     };
-    let mut preset = match preset::load(&req.path, &overrides) {
+    RunOutcome {
+        request,
+        outcome,
+        params,
+    }
+}
+
+/// [`perform`] on the file's text (read once: the list and the model
+/// come from the same version of the file).
+fn load_and_run(req: &RunRequest, text: &str) -> (Outcome, Option<Vec<Param>>) {
+    let load = |set: Vec<String>| {
+        let overrides = Overrides {
+            set,
+            ..Overrides::default()
+        };
+        preset::load_str(text, &req.path, &overrides)
+    };
+    let base = load(req.fixed.clone()).ok();
+    let params = base
+        .as_ref()
+        .and_then(|p| params::collect(&p.effective_toml, &req.fixed).ok());
+    // An edit of a key the model no longer has (a damper renamed in the
+    // file) would fail every run: it is left out (the app drops it too).
+    let edits: Vec<String> = req
+        .edits
+        .iter()
+        .filter(|e| {
+            let key = params::override_key(e);
+            params
+                .as_ref()
+                .is_none_or(|list| list.iter().any(|p| p.key == key))
+        })
+        .cloned()
+        .collect();
+    let set: Vec<String> = req.fixed.iter().chain(&edits).cloned().collect();
+    let loaded = match base {
+        Some(p) if edits.is_empty() => Ok(p),
+        _ => load(set.clone()),
+    };
+    let mut preset = match loaded {
         Ok(p) => p,
         Err(e) => {
-            return Outcome::Invalid(
+            let lines =
                 e.0.iter()
                     .filter(|d| d.severity == preset::diag::Severity::Error)
                     .map(|d| d.to_string())
-                    .collect(),
-            );
+                    .collect();
+            return (Outcome::Invalid(lines), params);
         }
     };
     preset.settings.outputs = req.outputs;
     let start = Instant::now();
-    match run::execute(&preset) {
+    let outcome = match run::execute(&preset) {
         Ok(result) => {
             let run_time = start.elapsed();
             let (modes, spectra) = spectra::analyse(&result, preset.linearisation_speed_mps);
             Outcome::Done(Arc::new(Finished {
                 preset,
-                set: req.set.clone(),
+                set,
                 result,
                 modes,
                 spectra,
@@ -115,7 +168,8 @@ pub fn perform(req: &RunRequest) -> Outcome {
             }))
         }
         Err(partial) => Outcome::Failed(format!("{:#}", partial.error)),
-    }
+    };
+    (outcome, params)
 }
 
 /// `fin` with every series stored (for a recording): itself if it has
@@ -124,14 +178,17 @@ pub fn with_all_series(fin: &Arc<Finished>) -> Result<Arc<Finished>, String> {
     if fin.preset.settings.outputs == Outputs::Full {
         return Ok(fin.clone());
     }
-    match perform(&RunRequest {
+    match perform(RunRequest {
         id: 0,
         path: fin.preset.path.clone(),
-        set: fin.set.clone(),
+        fixed: fin.set.clone(),
+        edits: Vec::new(),
         reason: RunReason::Edit,
         submitted: Instant::now(),
         outputs: Outputs::Full,
-    }) {
+    })
+    .outcome
+    {
         Outcome::Done(f) => Ok(f),
         Outcome::Invalid(e) => Err(e.join("; ")),
         Outcome::Failed(e) => Err(e),
@@ -178,12 +235,8 @@ fn worker_loop(rx: Receiver<RunRequest>, events: Sender<Event>) {
         while let Ok(newer) = rx.try_recv() {
             req = newer;
         }
-        let outcome = perform(&req);
         if events
-            .send(Event::RunFinished(Box::new(RunOutcome {
-                request: req,
-                outcome,
-            })))
+            .send(Event::RunFinished(Box::new(perform(req))))
             .is_err()
         {
             return;

@@ -1232,14 +1232,16 @@ fn study_writes_one_recording_per_simulation() {
     assert!(st.success());
     let d = decode(&path);
     // 8 design points, each one run (its response window, 9–10 s, comes
-    // from the same simulation), and the desirability optimum's check.
-    assert_eq!(d.recordings.len(), 9, "{:?}", d.names);
+    // from the same simulation); the desirability optimum is one of them
+    // (a corner), so its check is that point's run, not a ninth.
+    assert_eq!(d.recordings.len(), 8, "{:?}", d.names);
     // Logged from two threads at once, every run is whole: all its samples.
     let samples = car_quarter_samples();
     let rows: usize = d.series_chunks().iter().map(|c| c.num_rows()).sum();
-    assert_eq!(rows, 9 * samples);
+    assert_eq!(rows, 8 * samples);
     // Named by what each run is for: the design point's number and its
-    // factors' values, or the optimum's check; all names differ.
+    // factors' values; all names differ, and no run is the optimum's
+    // check (it is design point 2's).
     assert!(
         d.names
             .iter()
@@ -1252,12 +1254,12 @@ fn study_writes_one_recording_per_simulation() {
             .iter()
             .filter(|n| n.contains("[optimum check k_s = "))
             .count(),
-        1,
+        0,
         "{:?}",
         d.names
     );
     let distinct: std::collections::HashSet<&String> = d.names.iter().collect();
-    assert_eq!(distinct.len(), 9, "{:?}", d.names);
+    assert_eq!(distinct.len(), 8, "{:?}", d.names);
 }
 
 /// A study's recording takes `run`'s recording options: every 10th
@@ -1284,7 +1286,7 @@ fn a_study_recording_can_be_decimated() {
     let kept = (samples - 1) / 10 + 1 + usize::from(!(samples - 1).is_multiple_of(10));
     let d = decode(&path);
     let rows: usize = d.series_chunks().iter().map(|c| c.num_rows()).sum();
-    assert_eq!(rows, 9 * kept);
+    assert_eq!(rows, 8 * kept);
     // Without a recording the option would do nothing: refused.
     let out = roadrig(&["--decimate", "10"]);
     assert!(!out.status.success());

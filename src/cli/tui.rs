@@ -53,7 +53,16 @@ pub fn run(args: TuiArgs) -> anyhow::Result<()> {
         anyhow::bail!("{}", crate::tui::not_a_terminal_message());
     }
     if !args.preset.is_file() {
-        anyhow::bail!("cannot open preset {}: no such file", args.preset.display());
+        // The default is relative to the repository's folder.
+        let default = if args.preset == std::path::Path::new(DEFAULT_PRESET) {
+            " (the preset the TUI opens when none is given: run roadrig from the repository's folder, or give one: `roadrig tui PRESET`)"
+        } else {
+            ""
+        };
+        anyhow::bail!(
+            "cannot open preset {}: no such file{default}",
+            args.preset.display()
+        );
     }
     // Open the stream before the terminal switches screens: an unreachable
     // viewer or a busy port is a plain error here.

@@ -1724,14 +1724,15 @@ path = "tyres.0.static_n"
     );
     assert!(!e.contains("--set"), "{e}");
 
-    // A `[fixed]` value, at the `[fixed]` table.
+    // A `[fixed]` value: the check at the `[fixed]` table, the preset's
+    // refusal at the value's key.
     let fixed = load(&dir, &text.replace("= 0.5", "= -1.0"));
     let e = runner::preflight(&fixed, &roadrig::cli::study::check_preset)
         .unwrap_err()
         .to_string();
     assert!(
         e.contains(&format!(
-            "\n    {}:3:1: error: `[fixed]`: `run.duration_s` = -1",
+            "{0}:3:1: error: the preset does not accept the `[fixed]` overrides:\n    {0}:4:1: error: `[fixed]`: `run.duration_s` = -1",
             fixed.file.display()
         )),
         "{e}"

@@ -349,8 +349,10 @@ pub struct Positions {
     pub preset: (usize, usize),
     /// `seeds` or `repeats` (None = the preset's own road).
     pub seeds: Option<(usize, usize)>,
-    /// The `[fixed]` table.
+    /// The `[fixed]` table, and each of its keys (in the order of
+    /// [`Study::fixed`]).
     pub fixed: Option<(usize, usize)>,
+    pub fixed_keys: Vec<(usize, usize)>,
     /// Each `[[factors]]` table.
     pub factors: Vec<(usize, usize)>,
     /// Each factor's `key`, and the first of its values (`levels`, `low`,
@@ -1333,6 +1335,11 @@ impl Study {
                 .map(|s| at(s.span()))
                 .or_else(|| raw.repeats.as_ref().map(|r| at(r.span()))),
             fixed: raw.fixed.as_ref().map(|f| at(f.span())),
+            fixed_keys: raw
+                .fixed
+                .iter()
+                .flat_map(|f| f.get_ref().keys().map(|k| key_in(&f.span(), &[k.as_str()])))
+                .collect(),
             factors: raw.factors.iter().map(|f| at(f.span())).collect(),
             factor_keys: raw
                 .factors

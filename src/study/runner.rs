@@ -471,8 +471,9 @@ pub fn at_study_entries(study: &Study, message: &str) -> String {
         let at = place(pos.factor_keys.get(i).copied());
         entries.push((f.key.trim(), at, Sets::Factor(&f.name)));
     }
-    for (k, _) in &study.fixed {
-        entries.push((k.trim(), place(pos.fixed), Sets::Fixed));
+    for (i, (k, _)) in study.fixed.iter().enumerate() {
+        let at = pos.fixed_keys.get(i).copied().or(pos.fixed);
+        entries.push((k.trim(), place(at), Sets::Fixed));
     }
     entries.push(("road.seed", place(pos.seeds), Sets::Seed));
     // The responses' windows reach a run through one override of them all

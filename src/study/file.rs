@@ -583,6 +583,17 @@ pub fn hash_text(text: &str) -> String {
     digest.iter().map(|b| format!("{b:02x}")).collect()
 }
 
+/// The hash of a study file's content: of its TOML as parsed, so comments,
+/// blank lines and layout do not change it (a comment
+/// added between two shards' runs leaves them one study); of the text
+/// itself when it does not parse.
+pub fn study_hash(text: &str) -> String {
+    match text.parse::<toml::Table>() {
+        Ok(table) => hash_text(&table.to_string()),
+        Err(_) => hash_text(text),
+    }
+}
+
 impl Study {
     /// Reads and validates a study file.
     pub fn load(path: &Path) -> anyhow::Result<Study> {
@@ -1355,7 +1366,7 @@ impl Study {
         };
         Ok(Study {
             source: text.to_string(),
-            hash: hash_text(text),
+            hash: study_hash(text),
             file: origin.to_path_buf(),
             origin: origin.to_path_buf(),
             preset,
@@ -1549,6 +1560,10 @@ goal = "minimize"
         assert_eq!(s.seeds, vec![Some(1), Some(2)]);
         assert_eq!(s.eval_order, vec![0, 1]);
         assert_eq!(s.hash.len(), 64);
+        // A comment, blank lines or another layout leave the hash; a value does not.
+        let commented = format!("# a note\n\n{}", GOOD.replace(" = ", "   =   "));
+        assert_eq!(study_hash(&commented), s.hash);
+        assert_ne!(study_hash(&GOOD.replace("1.0", "1.5")), s.hash);
     }
 
     #[test]

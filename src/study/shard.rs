@@ -151,7 +151,7 @@ pub fn merge_partials(
             );
         }
     }
-    if super::file::hash_text(&first.study_source) != first.study_hash {
+    if super::file::study_hash(&first.study_source) != first.study_hash {
         anyhow::bail!(
             "{}: the embedded study does not match its hash (file edited?)",
             first_path.display()

@@ -2719,7 +2719,8 @@ goal = "minimize"
         .unwrap_err()
         .to_string();
     assert!(
-        e.contains("two different names for a categorical factor"),
+        e.contains("a categorical factor takes two levels, these are 3")
+            && e.contains("two different names for a categorical factor"),
         "{e}"
     );
     assert!(
@@ -2742,7 +2743,8 @@ goal = "minimize"
         .unwrap_err()
         .to_string();
     assert!(
-        e.contains("two different names for a categorical factor"),
+        e.contains("they are not all numbers, all names or all booleans")
+            && e.contains("two different names for a categorical factor"),
         "{e}"
     );
     // The report's JSON has the categories as they are written, and each

@@ -249,7 +249,9 @@ impl FrfOutput {
         match self.unit.as_str() {
             "N" => "N/m".into(),
             "m" => "m/m".into(),
-            u => format!("({u})/m"),
+            // Parentheses only where the unit is a quotient itself.
+            u if u.contains('/') => format!("({u})/m"),
+            u => format!("{u}/m"),
         }
     }
 

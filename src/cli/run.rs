@@ -285,9 +285,13 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     if let Some(mut rec) = recorder.take() {
         rec.log_result(&preset, &res)?;
         rec.finish()?;
-        // Said once the file is complete.
-        if let (true, Some(p)) = (summary_shown, &rrd_target) {
-            println!("recording: {}", p.display());
+        // Said once the file is complete: on stderr when stdout is the JSON.
+        if let Some(p) = &rrd_target {
+            if summary_shown {
+                println!("recording: {}", p.display());
+            } else if !args.quiet {
+                eprintln!("recording: {}", p.display());
+            }
         }
     }
     Ok(())
@@ -334,13 +338,13 @@ fn report(
         if let Some(b) = &bands {
             println!("\ndissipated energy by road frequency (low-pass sweep)");
             for band in b {
-                let to = band
-                    .to_hz
-                    .map(|f| format!("{f:>7.2} Hz"))
-                    .unwrap_or_else(|| "    rest  ".into());
+                let from = band.from_hz;
+                let span = match band.to_hz {
+                    Some(to) => format!("{from:>7.2} – {to:>7.2} Hz"),
+                    None => format!("{from:>7.2} Hz and above"),
+                };
                 println!(
-                    "  {:>7.2} – {to}   {:>10.2} J   {:>6.1} %",
-                    band.from_hz,
+                    "  {span:<21}   {:>10.2} J   {:>6.1} %",
                     super::rounded(band.energy_j, 2),
                     super::rounded(100.0 * band.share, 1)
                 );

@@ -769,9 +769,20 @@ impl Study {
                             (Some(vec![-1.0, 1.0]), Some([a.clone(), b.clone()]))
                         }
                         _ => {
+                            // Say what is wrong with these levels in particular.
+                            let why = if named && values.len() != 2 {
+                                format!(
+                                    "a categorical factor takes two levels, these are {}",
+                                    values.len()
+                                )
+                            } else if named {
+                                "its two levels are the same".to_string()
+                            } else {
+                                "they are not all numbers, all names or all booleans".to_string()
+                            };
                             d.at_key(&span, "levels",
                                 format!(
-                                    "factor `{}`: `levels` are numbers, or two different names for a categorical factor (`[\"unladen\", \"laden\"]`, `[false, true]`)",
+                                    "factor `{}`: {why}; `levels` are numbers, or two different names for a categorical factor (`[\"unladen\", \"laden\"]`, `[false, true]`)",
                                     f.name
                                 ),
                             );

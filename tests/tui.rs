@@ -1216,7 +1216,10 @@ fn a_typed_value_that_is_not_a_number_is_told() {
     let mut rt = start(Path::new(PRESET), false);
     select(&mut rt, "vehicle.bodies.cabin.mass_kg");
     type_value(&mut rt, "abc");
-    assert_eq!(rt.app.status, "`abc` is not a number: mass_kg stays 650 kg");
+    assert_eq!(
+        rt.app.status,
+        "`abc` is not a number (or one in kg): mass_kg stays 650 kg"
+    );
     assert!(rt.app.edits.is_empty());
     assert!(!rt.app.is_running());
     // The box keeps the text to correct it.

@@ -735,14 +735,16 @@ impl App {
                 let Some(p) = self.selected_param().cloned() else {
                     return Action::None;
                 };
-                return match params::parse_typed(&buffer) {
+                return match params::parse_typed_in(&buffer, p.unit) {
                     Some(v) => self.set_value(&p, if p.is_int { v.round() } else { v }),
                     None => {
                         // The box stays open with the text, to correct it or Esc.
                         let stays = format!("{} stays {}", p.leaf, p.show(self.value_of(&p)));
                         self.status = match buffer.trim() {
                             "" => format!("no value typed: {stays}"),
-                            typed => format!("`{typed}` is not a number: {stays}"),
+                            typed => {
+                                format!("`{typed}` is not a number (or one in {}): {stays}", p.unit)
+                            }
                         };
                         self.mode = Mode::Editing {
                             text: buffer,

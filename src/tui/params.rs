@@ -281,6 +281,41 @@ pub fn parse_typed(text: &str) -> Option<f64> {
     t.parse::<f64>().ok().filter(|v| v.is_finite())
 }
 
+/// A value typed for a parameter in `unit`: a number, or a number with that
+/// unit (`20 m/s`), a multiple of it (`300 kN/m`, `9 t`, `50 mm`) or, for
+/// a speed, `72km/h` or `45mph` — converted to `unit`.
+pub fn parse_typed_in(text: &str, unit: &str) -> Option<f64> {
+    if let Some(v) = parse_typed(text) {
+        return Some(v);
+    }
+    if unit == "m/s" {
+        return crate::preset::parse_speed(&text.replace('_', "")).ok();
+    }
+    // Spaces aside (`300 kN/m`, `300kN/m`): the number, then a unit.
+    let typed: String = text.chars().filter(|c| !c.is_whitespace()).collect();
+    let unit: String = unit.chars().filter(|c| !c.is_whitespace()).collect();
+    if unit.is_empty() {
+        return None;
+    }
+    let mut units = vec![
+        (unit.clone(), 1.0),
+        (format!("k{unit}"), 1e3),
+        (format!("M{unit}"), 1e6),
+    ];
+    match unit.as_str() {
+        "kg" => units.push(("t".into(), 1e3)),
+        "m" => units.extend([("mm".into(), 1e-3), ("cm".into(), 1e-2)]),
+        "s" => units.push(("ms".into(), 1e-3)),
+        _ => {}
+    }
+    units.iter().find_map(|(u, factor)| {
+        let number = typed.strip_suffix(u.as_str())?;
+        parse_typed(number)
+            .map(|v| v * factor)
+            .filter(|v| v.is_finite())
+    })
+}
+
 /// A value for display: compact, at most ~8 characters.
 pub fn display_value(v: f64) -> String {
     let a = v.abs();
@@ -297,6 +332,25 @@ pub fn display_value(v: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn typed_values_take_their_unit_and_its_multiples() {
+        assert_eq!(parse_typed_in("650", "kg"), Some(650.0));
+        assert_eq!(parse_typed_in("650 kg", "kg"), Some(650.0));
+        assert_eq!(parse_typed_in("9 t", "kg"), Some(9000.0));
+        assert_eq!(parse_typed_in("300kN/m", "N/m"), Some(300_000.0));
+        assert_eq!(parse_typed_in("1.5 MN/m", "N/m"), Some(1.5e6));
+        assert_eq!(parse_typed_in("2 kN s/m", "N s/m"), Some(2000.0));
+        assert_eq!(parse_typed_in("50 mm", "m"), Some(0.05));
+        assert_eq!(parse_typed_in("0.5 ms", "s"), Some(5e-4));
+        assert!((parse_typed_in("72km/h", "m/s").unwrap() - 20.0).abs() < 1e-12);
+        assert_eq!(parse_typed_in("1e3 kg", "kg"), Some(1000.0));
+        // Another unit, or none that fits, is not taken.
+        assert_eq!(parse_typed_in("9 t", "N/m"), None);
+        assert_eq!(parse_typed_in("5 kg", "m"), None);
+        assert_eq!(parse_typed_in("abc", "kg"), None);
+        assert_eq!(parse_typed_in("3 x", ""), None);
+    }
 
     /// From 0, a step is a share of the file's typical value in the unit
     /// (the median of its non-zero ones), or of 1 if it has none.

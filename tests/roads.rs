@@ -825,6 +825,51 @@ fn shipped_road_profiles() {
     }
 }
 
+/// `road psd --track right` analyses a two-track file's third column (the
+/// left track is the default, and a note says the right one is there); a
+/// file of one track refuses it.
+#[test]
+fn road_psd_analyses_either_track() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let psd = |file: &str, extra: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+            .current_dir(root)
+            .args(["road", "psd", file])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let two = "assets/roads/iso-c-two-track-300m.csv";
+    let json = |out: &std::process::Output| -> serde_json::Value {
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let left = json(&psd(two, &["--json"]));
+    let right = json(&psd(two, &["--json", "--track", "right"]));
+    assert_eq!(left["track"], "left");
+    assert_eq!(right["track"], "right");
+    let tracks = file::read_tracks(&root.join(two), None).unwrap();
+    let expected = roadrig::cli::road::psd_analysis(&tracks.right.unwrap(), None).unwrap();
+    assert_eq!(right["gd_n0_m3"].as_f64(), Some(expected.gd_n0_m3));
+    assert_ne!(left["gd_n0_m3"], right["gd_n0_m3"]);
+    let table = psd(two, &[]);
+    assert!(String::from_utf8_lossy(&table.stderr).contains("--track right analyses it"));
+    let one = psd(
+        "assets/roads/round-top-hump-75mm.tsv",
+        &["--track", "right"],
+    );
+    assert!(!one.status.success());
+    assert!(
+        String::from_utf8_lossy(&one.stderr).contains("the file has one track"),
+        "{}",
+        String::from_utf8_lossy(&one.stderr)
+    );
+}
+
 /// `road iri` on a profile sampled coarser than ASTM E1926's 0.3 m still
 /// rates it, and warns that the figure comes out low; a fine one does not.
 #[test]

@@ -31,6 +31,15 @@ pub enum TwoTrackArg {
     Coherent,
 }
 
+/// Which track of a profile file `road psd` analyses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum TrackArg {
+    /// The second column.
+    Left,
+    /// The third column (a two-track file's).
+    Right,
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum HeightUnitArg {
     M,
@@ -99,9 +108,13 @@ pub enum RoadCommand {
         /// Welch segment length, m, at most the profile's length (default: the
         /// largest power-of-two number of samples not above a quarter of the
         /// profile, so 1/8 to 1/4 of it: 51.2 m of 300 m at 0.1 m, 409.6 m of
-        /// 3000 m at 0.05 m).
+        /// 3000 m at 0.05 m; at least 64 samples).
         #[arg(long, value_name = "M")]
         segment: Option<f64>,
+        /// The track to analyse: left (the second column) or right (a
+        /// two-track file's third).
+        #[arg(long, value_enum, default_value_t = TrackArg::Left)]
+        track: TrackArg,
         /// Height unit of the file (default: from the header, else m).
         #[arg(long = "height-unit", value_enum)]
         height_unit: Option<HeightUnitArg>,
@@ -213,11 +226,24 @@ pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
             csv,
             json,
             segment,
+            track,
             height_unit,
         } => {
             let m = read(&file, height_unit)?;
-            let a = psd_analysis(&m.left, segment)
+            let (profile, side) = match (track, &m.right) {
+                (TrackArg::Left, _) => (&m.left, "left"),
+                (TrackArg::Right, Some(r)) => (r, "right"),
+                (TrackArg::Right, None) => bail!(
+                    "{}: --track right needs a right track (a third column); the file has one track",
+                    file.display()
+                ),
+            };
+            let mut a = psd_analysis(profile, segment)
                 .map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
+            a.track = side;
+            if !json && track == TrackArg::Left && m.right.is_some() {
+                eprintln!("note: the file has a right track too: --track right analyses it");
+            }
             if let Some(out) = &csv {
                 let mut f = std::io::BufWriter::new(
                     std::fs::File::create(out)
@@ -348,6 +374,8 @@ pub struct Band {
 /// Welch PSD of a profile and its comparison with the ISO 8608 classes.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PsdAnalysis {
+    /// The track analysed, `left` or `right`.
+    pub track: &'static str,
     pub psd: Psd,
     pub spacing_m: f64,
     pub segment_m: f64,
@@ -500,6 +528,7 @@ pub fn psd_analysis(p: &Profile, segment_m: Option<f64>) -> anyhow::Result<PsdAn
         (usable.iter().map(|g| g.ln()).sum::<f64>() / usable.len() as f64).exp()
     };
     Ok(PsdAnalysis {
+        track: "left",
         psd,
         spacing_m: dx,
         segment_m: seg as f64 * dx,
@@ -519,8 +548,9 @@ impl PsdAnalysis {
 
     pub fn table(&self, file: &Path) -> String {
         let mut s = format!(
-            "PSD of {} (left track)\n{}\n\n",
+            "PSD of {} ({} track)\n{}\n\n",
             file.display(),
+            self.track,
             self.conventions()
         );
         s.push_str(&format!(
@@ -579,6 +609,7 @@ impl PsdAnalysis {
             .collect();
         serde_json::json!({
             "file": file.display().to_string(),
+            "track": self.track,
             "conventions": self.conventions(),
             "spacing_m": self.spacing_m,
             "segment_m": self.segment_m,

@@ -2304,7 +2304,8 @@ fn binary_checks_preset_keys_and_paths_before_the_points() {
             "tyres.0.p2p_n",
             "tyres.0.p2p",
             "study.toml:15:1: error: response `p2p`: `tyres.0.p2p`: no member `p2p`",
-            &["point 0"],
+            // Found by a short check run, before any design point.
+            &["a 0.05 s check run of the base preset, before any design point"],
         ),
         (
             "[fixed]",

@@ -1037,6 +1037,8 @@ pub fn run_cli(args: StudyArgs) -> anyhow::Result<()> {
     {
         let study = Study::load(file)?;
         crate::study::preflight(&study, &check_preset)?;
+        // A short run (never recorded) for the response paths.
+        crate::study::check_paths(&study, &crate::run::evaluate)?;
     }
     // Ctrl-C from here: the runs in progress stop, the others are not
     // begun, and the outputs hold what ran.

@@ -55,5 +55,5 @@ pub const WINDOWS_KEY: &str = "run.windows_s";
 
 pub use design::{Design, DesignKind};
 pub use file::{Study, StudyFileError};
-pub use runner::{RunOptions, StudyReport, preflight, run_study};
+pub use runner::{RunOptions, StudyReport, check_paths, preflight, run_study};
 pub use shard::{PartialResult, Shard, merge_partials};

@@ -439,6 +439,64 @@ pub fn preflight(study: &Study, check: &CheckPreset) -> Result<(), StudyFileErro
     }
 }
 
+/// How long the check of the response paths simulates, s: long enough
+/// for a run's JSON (every member is there after a few steps), short
+/// enough to cost nothing beside the study.
+const PATH_CHECK_S: f64 = 0.05;
+
+/// Checks once, before any design point runs, that the run's JSON has
+/// every response's path: the base preset with the `[fixed]` overrides
+/// and the first seed, simulated for [`PATH_CHECK_S`] through `eval`, and
+/// each path looked up in it (a windowed response's too: a window's part
+/// of the JSON has the same members). Every path it lacks is reported at
+/// its response, with the member it likely meant. A check run that fails
+/// (a step longer than the check, say) leaves the paths to the first
+/// point, which checks them as well.
+pub fn check_paths(study: &Study, eval: &Evaluate) -> Result<(), StudyFileError> {
+    if !study
+        .responses
+        .iter()
+        .any(|r| matches!(r.source, ResponseSource::Path { .. }))
+    {
+        return Ok(());
+    }
+    let mut overrides = study.fixed.clone();
+    overrides.push((
+        "run.duration_s".to_string(),
+        toml_edit::Value::from(PATH_CHECK_S),
+    ));
+    let seed = study.seeds.first().copied().flatten();
+    let Ok(json) = eval(&study.preset, &overrides, seed) else {
+        return Ok(());
+    };
+    let bad_paths: Vec<(usize, String)> = study
+        .responses
+        .iter()
+        .enumerate()
+        .filter_map(|(k, r)| match &r.source {
+            ResponseSource::Path {
+                path, aggregate, ..
+            } => match extract(path, *aggregate, &json) {
+                Err(e) if e.missing => Some((k, format!("response `{}`: {e}", r.name))),
+                _ => None,
+            },
+            _ => None,
+        })
+        .collect();
+    if bad_paths.is_empty() {
+        return Ok(());
+    }
+    let e = RunError {
+        message: String::new(),
+        bad_paths,
+    };
+    Err(bad_path_error(
+        study,
+        &e,
+        &format!("a {PATH_CHECK_S} s check run of the base preset, before any design point"),
+    ))
+}
+
 /// A preset's message with each problem at one of the study's own
 /// overrides (a factor, `[fixed]`, the seed, a response's window) put at
 /// the study file's entry that set it, `file:line:column: error:` as the

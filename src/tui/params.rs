@@ -43,23 +43,32 @@ pub struct Param {
 }
 
 impl Param {
-    /// `value` stepped by `fraction` (0.01 fine, 0.1 coarse) of itself,
-    /// rounded to 4 significant digits so repeated steps give readable
-    /// numbers. From 0, a share of itself would stay 0 (or crawl 0 → 0.01
-    /// → 0.011): the step is that share of the file's typical value in the
-    /// same unit instead (a tyre's damping of 0 N s/m steps by 1 % of the
-    /// dampers' coefficients), or of 1 when the file has none.
+    /// `value` stepped by `fraction` (0.01 fine, 0.1 coarse) of itself:
+    /// away from 0 multiplied by `1 + |fraction|`, towards it divided by
+    /// it, so that a step up and a step down come back (2750 → 3025 →
+    /// 2750); rounded to 4 significant digits so repeated steps give
+    /// readable numbers. From 0, a share of itself would stay 0 (or crawl
+    /// 0 → 0.01 → 0.011): the step is that share of the file's typical
+    /// value in the same unit instead (a tyre's damping of 0 N s/m steps by
+    /// 1 % of the dampers' coefficients), or of 1 when the file has none.
     pub fn step(&self, value: f64, fraction: f64) -> f64 {
         if self.is_int {
             let delta = (value.abs() * fraction.abs()).round().max(1.0);
             return value + delta * fraction.signum();
         }
-        let base = if value == 0.0 {
-            self.typical_size.unwrap_or(1.0)
-        } else {
-            value.abs()
-        };
-        round_sig(value + base * fraction, 4)
+        if value == 0.0 {
+            return round_sig(self.typical_size.unwrap_or(1.0) * fraction, 4);
+        }
+        let factor = 1.0 + fraction.abs();
+        let away_from_zero = (value > 0.0) == (fraction > 0.0);
+        round_sig(
+            if away_from_zero {
+                value * factor
+            } else {
+                value / factor
+            },
+            4,
+        )
     }
 
     /// The value with the parameter's unit, as the TUI shows numbers: `19090 kg`.
@@ -366,8 +375,14 @@ mod tests {
         assert_eq!(damping.typical_size, Some(3000.0));
         assert_eq!(damping.step(0.0, 0.01), 30.0);
         assert_eq!(damping.step(0.0, -0.1), -300.0);
-        // Away from 0 a step is a share of the value itself.
+        // Away from 0 a step is a share of the value itself, and a step
+        // down undoes a step up.
         assert_eq!(damping.step(30.0, 0.01), 30.3);
+        assert_eq!(damping.step(30.3, -0.01), 30.0);
+        assert_eq!(damping.step(2750.0, 0.1), 3025.0);
+        assert_eq!(damping.step(3025.0, -0.1), 2750.0);
+        assert_eq!(damping.step(-2750.0, -0.1), -3025.0);
+        assert_eq!(damping.step(-3025.0, 0.1), -2750.0);
         let shift = p("shift_s");
         assert_eq!(shift.typical_size, None);
         assert_eq!(shift.step(0.0, 0.01), 0.01);

@@ -121,7 +121,8 @@ pub fn execute_on(preset: &Preset, road: Road) -> Result<RunResult, Box<PartialR
                 .zip(reducers)
                 .map(|(&w, reducer)| {
                     let metrics = reducer.finish();
-                    let window = w.unwrap_or((0.0, sim.end_s()));
+                    // The whole run as `duration_s` reports it.
+                    let window = w.unwrap_or((0.0, sim.settings.simulated_s()));
                     (summarize(&sim.model, &output, window, &metrics), metrics)
                 })
                 .collect();
@@ -233,10 +234,12 @@ impl RunResult {
             "load_case": preset.load_case,
             "road": self.road.label,
             "duration_s": preset.settings.simulated_s(),
-            "distance_m": preset.settings.simulated_s() * preset.settings.speed_mps,
+            // To the nanometre, as the time is to the nanosecond.
+            "distance_m": (preset.settings.simulated_s() * preset.settings.speed_mps * 1e9).round() / 1e9,
             "speed_mps": preset.settings.speed_mps,
             "dt_s": preset.settings.dt_s,
             "integrator": preset.settings.integrator.name(),
+            // Stored samples (every `output_every`-th step, and the first).
             "samples": self.output.len(),
             "window_s": s.window_s,
             "static_equilibrium": {
@@ -278,7 +281,7 @@ impl RunResult {
         let _ = writeln!(o, "  road          {}", self.road.label);
         let _ = writeln!(
             o,
-            "  drive         {:.2} m/s ({:.1} km/h) for {} s = {} m; {} at dt = {} s ({} samples)",
+            "  drive         {:.2} m/s ({:.1} km/h) for {} s = {} m; {} at dt = {} s ({} steps{})",
             set.speed_mps,
             set.speed_mps * 3.6,
             // As many decimals as the time has (1 ms steps: 0.999 s).
@@ -286,7 +289,13 @@ impl RunResult {
             crate::cli::rounded(set.speed_mps * set.simulated_s(), 3),
             set.integrator.name(),
             set.dt_s,
-            self.output.len()
+            set.steps(),
+            // The metrics see every step; the series keep every n-th.
+            if set.every() > 1 {
+                format!(", one in {} stored", set.every())
+            } else {
+                String::new()
+            }
         );
         let _ = writeln!(
             o,

@@ -396,7 +396,18 @@ fn a_duration_between_steps_is_reported_as_simulated() {
     let last = res.output.end_s();
     assert!((last - 0.999).abs() < 1e-12, "{last}");
     assert_eq!(json["duration_s"].as_f64(), Some(last));
+    // The default window and the distance say the same time, rounded.
+    assert_eq!(json["window_s"][1].as_f64(), Some(0.999));
+    assert_eq!(
+        json["distance_m"].as_f64(),
+        Some(0.999 * pr.settings.speed_mps)
+    );
     assert!(res.to_text(&pr).contains("for 0.999 s = 19.98 m"));
+    assert!(
+        res.to_text(&pr).contains("(333 steps)"),
+        "{}",
+        res.to_text(&pr)
+    );
     // A whole number of steps (the usual case) keeps the duration as given.
     let pr = load(&p, &["run.dt_s=0.001", "run.duration_s=3"], None);
     assert!(

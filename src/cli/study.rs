@@ -152,9 +152,19 @@ pub fn run(args: StudyArgs, eval: &Evaluate) -> anyhow::Result<()> {
                             &points_csv(&factors, &response_names, study.seeds.len(), &part.points),
                         )?;
                     }
-                    let failed = part.points.iter().filter(|p| p.error.is_some()).count();
+                    let failed = part
+                        .points
+                        .iter()
+                        .filter(|p| p.error.is_some() && !p.interrupted)
+                        .count();
+                    let unfinished = part.points.iter().filter(|p| p.interrupted).count();
+                    let stopped = if unfinished > 0 {
+                        format!(", {unfinished} did not finish (Ctrl-C)")
+                    } else {
+                        String::new()
+                    };
                     let msg = format!(
-                        "shard {}/{}: {} of {} design points run, {failed} failed; partial result in {}",
+                        "shard {}/{}: {} of {} design points run, {failed} failed{stopped}; partial result in {}",
                         s.index,
                         s.count,
                         part.points.len(),
@@ -166,7 +176,11 @@ pub fn run(args: StudyArgs, eval: &Evaluate) -> anyhow::Result<()> {
                     } else if !args.output.quiet {
                         println!("{msg}");
                     }
-                    for p in part.points.iter().filter(|p| p.error.is_some()) {
+                    for p in part
+                        .points
+                        .iter()
+                        .filter(|p| p.error.is_some() && !p.interrupted)
+                    {
                         eprintln!("failed: {}", one_line(p.error.as_deref().unwrap_or("")));
                     }
                     some_point_of_the_shard_succeeded(&part.points, s)
@@ -217,6 +231,10 @@ fn some_point_of_the_shard_succeeded(points: &[PointResult], s: Shard) -> anyhow
         return Ok(());
     }
     let all = match points.len() {
+        _ if points.iter().all(|p| p.interrupted) => format!(
+            "shard {}/{}: Ctrl-C came before any of its design points had finished",
+            s.index, s.count
+        ),
         1 => format!(
             "shard {}/{}: its only design point failed",
             s.index, s.count

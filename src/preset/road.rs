@@ -17,12 +17,13 @@
 //! | `bump` | `points = [[distance_m, height_m], …]` (piecewise affine, distances from `at_m`), `at_m` (5), `spacing_m` (0.01) |
 //! | `pothole` | `depth_m` (> 0), `pothole_length_m`, `at_m` (5), `edge_m` (0), `spacing_m` (0.01) |
 //! | `cleat` | `height_m` (> 0), `cleat_length_m`, `at_m` (5), `edge_m` (0), `spacing_m` (0.01) |
+//! | `file` | `path` (relative to the preset's folder; in `--road SPEC`, to the current directory), `height_unit` (`"m"`/`"mm"`; default from the header, else m), `spacing_m` (the file's); a run starts at the file's first distance |
+//! | `concat` | `segments = [{kind = …, length_m = …}, …]` (or `[[road.segments]]` tables), `spacing_m` (smallest of the segments') |
 //!
 //! Distances (`at_m`) are from the start of the road, or of the segment in a
 //! `concat`. The run starts with the leading wheels at 0 m, at rest on the
-//! road there: an event's default place, 5 m on, lies ahead of them.
-//! | `file` | `path` (relative to the preset's folder; in `--road SPEC`, to the current directory), `height_unit` (`"m"`/`"mm"`; default from the header, else m), `spacing_m` (the file's); a run starts at the file's first distance |
-//! | `concat` | `segments = [{kind = …, length_m = …}, …]` (or `[[road.segments]]` tables), `spacing_m` (smallest of the segments') |
+//! road there: an event's default place on a whole road, 5 m on, lies ahead
+//! of them; in a segment it is the segment's start (0).
 //!
 //! `right = "same" | "independent" | "coherent" | {shift_s = 0.1}` sets the
 //! right track (default: same as the left, or a file's third column);
@@ -92,8 +93,9 @@ fn kind_keys(kind: &str) -> &'static [&'static str] {
     }
 }
 
-/// Where a step, ramp, bump, pothole or cleat is by default, m: ahead of the
-/// leading wheels, which start at 0 m.
+/// Where a step, ramp, bump, pothole or cleat of a whole road is by
+/// default, m: ahead of the leading wheels, which start at 0 m (in a concat
+/// segment, at the segment's start).
 const EVENT_AT_M: f64 = 5.0;
 
 /// Read the `[road]` table. Problems go to `d` with positions; None if any.
@@ -166,6 +168,9 @@ fn read_table<'a>(
         );
     }
 
+    // Where an event is unless placed: ahead of the wheels at the top
+    // level, at the start of a concat segment (whose length is its own).
+    let event_at_m = if top { EVENT_AT_M } else { 0.0 };
     let spec: Option<RoadSpec> = match kind.as_str() {
         "flat" => Some(RoadSpec::Flat),
         "sine" => {
@@ -191,7 +196,7 @@ fn read_table<'a>(
         }
         "step" => {
             let height_m = t.f64(d, "height_m", "m", Rule::Any);
-            let at_m = t.opt_f64(d, "at_m", "m", Rule::Any).unwrap_or(EVENT_AT_M);
+            let at_m = t.opt_f64(d, "at_m", "m", Rule::Any).unwrap_or(event_at_m);
             let rise_m = t.opt_f64(d, "rise_m", "m", Rule::Positive).unwrap_or(0.05);
             height_m.map(|h| RoadSpec::Step {
                 at_m,
@@ -203,7 +208,7 @@ fn read_table<'a>(
         "ramp" => {
             let height_m = t.f64(d, "height_m", "m", Rule::Any);
             let ramp_length_m = t.f64(d, "ramp_length_m", "m", Rule::Positive);
-            let at_m = t.opt_f64(d, "at_m", "m", Rule::Any).unwrap_or(EVENT_AT_M);
+            let at_m = t.opt_f64(d, "at_m", "m", Rule::Any).unwrap_or(event_at_m);
             let spacing_m = t.opt_f64(d, "spacing_m", "m", Rule::Positive);
             match (height_m, ramp_length_m) {
                 (Some(h), Some(l)) => Some(RoadSpec::Shape {
@@ -231,7 +236,7 @@ fn read_table<'a>(
                 );
                 None
             };
-            let at_m = t.opt_f64(d, "at_m", "m", Rule::Any).unwrap_or(EVENT_AT_M);
+            let at_m = t.opt_f64(d, "at_m", "m", Rule::Any).unwrap_or(event_at_m);
             let spacing_m = t.opt_f64(d, "spacing_m", "m", Rule::Positive);
             points.and_then(|points| {
                 let shape = Shape::Bump { at_m, points };
@@ -254,7 +259,7 @@ fn read_table<'a>(
             // The sign is the kind's: a raised pothole is a cleat.
             let h = t.f64(d, hkey, "m", Rule::Positive);
             let l = t.f64(d, lkey, "m", Rule::Positive);
-            let at_m = t.opt_f64(d, "at_m", "m", Rule::Any).unwrap_or(EVENT_AT_M);
+            let at_m = t.opt_f64(d, "at_m", "m", Rule::Any).unwrap_or(event_at_m);
             let edge_span = t.value_span("edge_m");
             let edge_m = t
                 .opt_f64(d, "edge_m", "m", Rule::NonNegative)
@@ -846,6 +851,18 @@ mod tests {
             let hit = (50..70).any(|i| road.left.eval(i as f64 * 0.1).0 != 0.0);
             assert!(hit, "{kind}: nothing from 5 m on");
         }
+        // In a concat segment an event starts at the segment's start: a
+        // short segment keeps it.
+        let (spec, e) = read(
+            "[road]\nkind = \"concat\"\nsegments = [{kind = \"flat\", length_m = 10}, {kind = \"pothole\", depth_m = 0.03, pothole_length_m = 0.3, length_m = 2}]\n",
+        );
+        assert!(e.is_empty(), "{e:?}");
+        let road = spec.unwrap().build(20.0, 12.0).unwrap();
+        assert!(
+            (road.left.eval(10.15).0 + 0.03).abs() < 1e-9,
+            "{:?}",
+            road.left.eval(10.15)
+        );
         let (s, e) = read("[road]\nkind = \"pothole\"\ndepth_m = -0.05\npothole_length_m = 0.3\n");
         assert!(s.is_none());
         assert!(

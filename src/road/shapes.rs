@@ -228,9 +228,11 @@ impl Shape {
 }
 
 /// 1 on `[edge, len - edge]`, 0 outside `[0, len]`, linear in between. With
-/// `edge == 0` the plateau is the closed interval `[0, len]`.
+/// `edge == 0` the plateau is `(0, len]`: at its start the road is still
+/// the road's (so a pothole at a concat segment's start is not taken for
+/// the segment's level, which the join makes continuous).
 fn plateau(u: f64, len: f64, edge: f64) -> f64 {
-    if u < 0.0 || u > len {
+    if u <= 0.0 || u > len {
         0.0
     } else if edge <= 0.0 {
         1.0

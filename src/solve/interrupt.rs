@@ -20,3 +20,14 @@ pub fn request() {
 pub fn requested() -> bool {
     REQUESTED.load(Ordering::Relaxed)
 }
+
+/// Whether `e` is (or was caused by) a run this request stopped, as a
+/// study tells an interrupted run from one that failed.
+pub fn stopped(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        matches!(
+            c.downcast_ref::<super::SolveError>(),
+            Some(super::SolveError::Interrupted { .. })
+        )
+    })
+}

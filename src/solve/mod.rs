@@ -46,7 +46,7 @@ pub enum Outputs {
     /// Every series (CSV, recordings, the TUI's charts, frequency checks).
     #[default]
     Full,
-    /// Only what the summary, the metrics and the TUI's charts read: time,
+    /// Only what the TUI's charts and spectra read: time,
     /// distance, the accelerations, tyre forces, contact and damping, damper
     /// power and energy, suspension travel (and the ledger's totals, kept
     /// in every mode). Displacements, velocities, tyre deflections, road
@@ -54,11 +54,11 @@ pub enum Outputs {
     /// the ledger's series stay empty. The TUI uses it (unless it streams
     /// to Rerun): less memory traffic, the same numbers.
     Metrics,
-    /// No series (the samples are only counted): each sample goes to a
-    /// [`SampleSink`] (the metrics' reductions, [`Simulation::run_reduced`])
-    /// as the solver makes it. Batch runs (`run` without `--csv` or a
-    /// recording, studies, sweeps) use it: the least memory, the same
-    /// numbers.
+    /// No series (the samples are only counted). As in every mode, each
+    /// step's sample goes to a [`SampleSink`] (the metrics' reductions,
+    /// [`Simulation::run_reduced`]) as the solver makes it. Batch runs
+    /// (`run` without `--csv` or a recording, studies, sweeps) use it: the
+    /// least memory, the same numbers.
     Summary,
 }
 

@@ -465,6 +465,13 @@ pub fn check_paths(study: &Study, eval: &Evaluate) -> Result<(), StudyFileError>
         "run.duration_s".to_string(),
         toml_edit::Value::from(PATH_CHECK_S),
     ));
+    // The preset's own metric windows would lie past the check's end.
+    let check_window = toml_edit::Value::Array(toml_edit::Array::from_iter([0.0, PATH_CHECK_S]));
+    overrides.push(("run.window_s".to_string(), check_window));
+    overrides.push((
+        WINDOWS_KEY.to_string(),
+        toml_edit::Value::Array(toml_edit::Array::new()),
+    ));
     let seed = study.seeds.first().copied().flatten();
     let Ok(json) = eval(&study.preset, &overrides, seed) else {
         return Ok(());
@@ -489,6 +496,7 @@ pub fn check_paths(study: &Study, eval: &Evaluate) -> Result<(), StudyFileError>
     let e = RunError {
         message: String::new(),
         bad_paths,
+        interrupted: false,
     };
     Err(bad_path_error(
         study,
@@ -719,11 +727,11 @@ pub fn run_points(
             .map(|(t, &(i, s))| {
                 let seed = study.seeds[s];
                 if stop.load(Ordering::Relaxed) {
-                    return RunRecord::failed(seed, study, "not run".into());
+                    return RunRecord::failed(seed, study, "not run".into(), false);
                 }
                 // Ctrl-C (`roadrig study`): the runs not begun are not begun.
                 if interrupt::requested() {
-                    return RunRecord::failed(seed, study, INTERRUPTED.into());
+                    return RunRecord::failed(seed, study, INTERRUPTED.into(), true);
                 }
                 let overrides = factor_overrides(study, &design.points[i], None);
                 let purpose = format!("#{i} {}", describe_point(study, &design.points[i]));
@@ -747,7 +755,7 @@ pub fn run_points(
                                 *first = Some((t, i, e.clone()));
                             }
                         }
-                        RunRecord::failed(seed, study, e.message)
+                        RunRecord::failed(seed, study, e.message, e.interrupted)
                     }
                 };
                 bar.inc(1);
@@ -780,15 +788,15 @@ impl PointResult {
 }
 
 impl RunRecord {
-    /// A run that gave no responses; after Ctrl-C (not begun, or stopped
-    /// by it) it counts as interrupted, not failed.
-    fn failed(seed: Option<u64>, study: &Study, why: String) -> Self {
+    /// A run that gave no responses: `interrupted` when Ctrl-C kept it
+    /// from beginning or stopped it (it did not fail).
+    fn failed(seed: Option<u64>, study: &Study, why: String, interrupted: bool) -> Self {
         RunRecord {
             seed,
             values: vec![None; study.responses.len()],
             error: Some(why),
             response_errors: Vec::new(),
-            interrupted: interrupt::requested(),
+            interrupted,
         }
     }
 }
@@ -898,6 +906,8 @@ pub struct RunError {
     /// or element), each with its message: the same in every run, so the
     /// study stops, naming them all.
     pub bad_paths: Vec<(usize, String)>,
+    /// The run was stopped by Ctrl-C (it did not fail).
+    pub interrupted: bool,
 }
 
 impl From<String> for RunError {
@@ -905,6 +915,7 @@ impl From<String> for RunError {
         RunError {
             message,
             bad_paths: Vec::new(),
+            interrupted: false,
         }
     }
 }
@@ -955,7 +966,7 @@ fn call(
     overrides: &[(String, toml_edit::Value)],
     seed: Option<u64>,
     purpose: &str,
-) -> Result<serde_json::Value, String> {
+) -> Result<serde_json::Value, RunError> {
     let with_seed = match seed {
         Some(s) => format!("{purpose} (seed {s})"),
         None => purpose.to_string(),
@@ -966,14 +977,18 @@ fn call(
     PURPOSE.with(|p| p.borrow_mut().clear());
     match result {
         Ok(Ok(v)) => Ok(v),
-        Ok(Err(e)) => Err(at_study_entries(study, &format!("{e:#}"))),
+        Ok(Err(e)) => Err(RunError {
+            message: at_study_entries(study, &format!("{e:#}")),
+            bad_paths: Vec::new(),
+            interrupted: interrupt::stopped(&e),
+        }),
         Err(payload) => {
             let msg = payload
                 .downcast_ref::<&str>()
                 .map(|s| s.to_string())
                 .or_else(|| payload.downcast_ref::<String>().cloned())
                 .unwrap_or_else(|| "unknown panic".into());
-            Err(format!("the simulation panicked: {msg}"))
+            Err(format!("the simulation panicked: {msg}").into())
         }
     }
 }
@@ -1066,6 +1081,7 @@ pub fn evaluate_responses(
                 .collect::<Vec<_>>()
                 .join("\n"),
             bad_paths: missing,
+            interrupted: false,
         });
     }
     let mut failed: Vec<Option<String>> = vec![None; n];
@@ -1146,6 +1162,7 @@ fn evaluate_mean(
             Some(s) => RunError {
                 message: format!("seed {s}: {}", e.message),
                 bad_paths: e.bad_paths,
+                interrupted: e.interrupted,
             },
             None => e,
         })?;

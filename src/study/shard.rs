@@ -151,7 +151,12 @@ pub fn merge_partials(
             );
         }
     }
-    if super::file::study_hash(&first.study_source) != first.study_hash {
+    // (Parts written before the hash was of the parsed content have the
+    // text's own.)
+    let source = &first.study_source;
+    if super::file::study_hash(source) != first.study_hash
+        && super::file::hash_text(source) != first.study_hash
+    {
         anyhow::bail!(
             "{}: the embedded study does not match its hash (file edited?)",
             first_path.display()

@@ -42,8 +42,11 @@ pub fn draw(app: &App, frame: &mut Frame) {
     .areas(area);
     draw_title(app, frame, title);
     // Below 80 columns the charts and tables need the room more than the
-    // parameters' long names.
+    // parameters' long names; wide terminals give the Road & run panel's
+    // road labels room.
     let left_width = match area.width {
+        220.. => 60,
+        180.. => 50,
         110.. => 40,
         80.. => 32,
         w => (w * 2 / 5).max(28),

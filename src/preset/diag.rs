@@ -84,13 +84,28 @@ impl SourceMap {
         };
         let mut j = 0;
         let mut taken: Vec<usize> = Vec::new();
+        // Inside the `[road]` table `--road` wrote (its lines are the
+        // override's, whatever their keys).
+        let mut in_road = false;
         for line in edited.lines() {
+            if line.trim_start().starts_with('[') {
+                in_road = road.is_some() && is_road_header(line);
+            }
             if j < orig_lines.len() && orig_lines[j] == line {
                 j += 1;
                 line_origin.push(match road {
                     Some(ov) if is_road_header(line) => LineOrigin::Override(ov.clone()),
                     _ => LineOrigin::File(j),
                 });
+                continue;
+            }
+            if let (true, Some(ov)) = (in_road, road) {
+                if j < orig_lines.len()
+                    && edited.lines().filter(|l| *l == orig_lines[j]).count() == 0
+                {
+                    j += 1;
+                }
+                line_origin.push(LineOrigin::Override(ov.clone()));
                 continue;
             }
             // A changed or inserted line: name the override whose key it sets.
@@ -283,5 +298,19 @@ mod tests {
         assert_eq!(m.locate(at("[outputs]")), "p.toml:5:1");
         assert_eq!(m.locate(at("csv")), "p.toml:6:1");
         assert_eq!(m.locate(at("x = 1")), "p.toml:2:1");
+        // With other overrides too, the road table's lines are the road's
+        // alone (its keys are none of theirs), the others' lines theirs.
+        let orig = "[run]\nx = 1\n[road]\nkind = \"sine\"\n";
+        let edited = "[run]\nx = 2\n[road]\nkind = \"iso\"\nclass = \"Z\"\n".to_string();
+        let m = SourceMap::with_overrides(
+            "p.toml",
+            orig,
+            edited.clone(),
+            &["road=iso:class=Z".into(), "run.x=2".into()],
+        );
+        let at = |s: &str| edited.find(s).unwrap();
+        assert_eq!(m.locate(at("class")), "p.toml (override road=iso:class=Z)");
+        assert_eq!(m.locate(at("kind")), "p.toml (override road=iso:class=Z)");
+        assert_eq!(m.locate(at("x = 2")), "p.toml (override run.x=2)");
     }
 }

@@ -61,6 +61,11 @@ impl Param {
         }
         let factor = 1.0 + fraction.abs();
         let away_from_zero = (value > 0.0) == (fraction > 0.0);
+        // A step from 0 is undone too: back from where it went, to 0.
+        let from_zero = round_sig(self.typical_size.unwrap_or(1.0) * fraction.abs(), 4);
+        if !away_from_zero && (value.abs() - from_zero).abs() <= 1e-9 * from_zero {
+            return 0.0;
+        }
         round_sig(
             if away_from_zero {
                 value * factor
@@ -375,6 +380,11 @@ mod tests {
         assert_eq!(damping.typical_size, Some(3000.0));
         assert_eq!(damping.step(0.0, 0.01), 30.0);
         assert_eq!(damping.step(0.0, -0.1), -300.0);
+        // … and a step back returns to 0.
+        assert_eq!(damping.step(30.0, -0.01), 0.0);
+        assert_eq!(damping.step(-300.0, 0.1), 0.0);
+        // A small value of its own steps as any other.
+        assert_eq!(damping.step(25.0, -0.01), 24.75);
         // Away from 0 a step is a share of the value itself, and a step
         // down undoes a step up.
         assert_eq!(damping.step(30.0, 0.01), 30.3);

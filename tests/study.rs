@@ -3250,3 +3250,29 @@ fn one_at_a_time_refuses_levels_and_ranges() {
     );
     assert_eq!(s.factors[0].bounds(), Some((-19000.0, 38000.0)));
 }
+
+/// A one-at-a-time factor's level the preset refuses is `base × scale`:
+/// reported at `scale`, whose entries make it.
+#[test]
+fn a_refused_one_at_a_time_level_is_placed_at_its_scale() {
+    let dir = Dir::new();
+    let f = core_study(&dir, |t| {
+        t.replace("kind = \"full-factorial\"", "kind = \"one-at-a-time\"")
+            .replace(
+                "low = 200.0\nhigh = 300.0",
+                "scale = [-1.0, 1.2]\nbase = 250.0",
+            )
+    });
+    let text = std::fs::read_to_string(&f).unwrap();
+    let line = text.lines().position(|l| l.starts_with("scale")).unwrap() + 1;
+    let study = Study::load(&f).unwrap();
+    let e = roadrig::study::preflight(&study, &roadrig::cli::study::check_preset)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains(&format!(
+            "study.toml:{line}:1: error: factor `m_s`: the preset refuses the level"
+        )),
+        "{e}"
+    );
+}

@@ -356,7 +356,7 @@ pub struct Positions {
     /// Each `[[factors]]` table.
     pub factors: Vec<(usize, usize)>,
     /// Each factor's `key`, and the first of its values (`levels`, `low`,
-    /// `high`, `base`, `scale`): where the preflight's problems point.
+    /// `high`, `scale`, `base`): where the preflight's problems point.
     pub factor_keys: Vec<(usize, usize)>,
     pub factor_values: Vec<(usize, usize)>,
     /// Each `[[responses]]` table.
@@ -1371,7 +1371,9 @@ impl Study {
             factor_values: raw
                 .factors
                 .iter()
-                .map(|f| key_in(&f.span(), &["levels", "low", "high", "base", "scale"]))
+                // A one-at-a-time factor's levels are `base × scale`: the
+                // scale's entries are what makes a level, so they come first.
+                .map(|f| key_in(&f.span(), &["levels", "low", "high", "scale", "base"]))
                 .collect(),
             responses: raw.responses.iter().map(|r| at(r.span())).collect(),
         };

@@ -1069,10 +1069,10 @@ fn failed_point_does_not_lose_the_others() {
     assert!(csv.lines().nth(8).unwrap().contains("diverged"));
 }
 
-#[test]
-fn desirability_optimiser_finds_and_verifies_the_optimum() {
-    let dir = Dir::new();
-    let text = r#"
+/// A two-level design of two factors, a on [0, 10] and b on [0, 1],
+/// without stepwise removal: the desirability tests' study, before its
+/// responses.
+const TWO_FACTORS_A_B: &str = r#"
 preset = "base.toml"
 [design]
 kind = "full-factorial"
@@ -1088,7 +1088,13 @@ name = "b"
 key = "x.b"
 low = 0.0
 high = 1.0
-[[responses]]
+"#;
+
+#[test]
+fn desirability_optimiser_finds_and_verifies_the_optimum() {
+    let dir = Dir::new();
+    let text = &format!(
+        r#"{TWO_FACTORS_A_B}[[responses]]
 name = "y1"
 path = "tyres.0.p2p_n"
 goal = "minimize"
@@ -1099,7 +1105,8 @@ goal = "target"
 lower = 0.0
 target = 5.0
 upper = 10.0
-"#;
+"#
+    );
     let study = load(&dir, text);
     // y1 = 10 + 3A + 2B (minimum at A = B = -1), y2 = 5 + 4B (target 5 at B = 0).
     let eval = |_: &Path, o: &Overrides, _: Option<u64>| -> anyhow::Result<serde_json::Value> {
@@ -1144,27 +1151,9 @@ upper = 10.0
 #[test]
 fn an_optimum_at_a_design_point_is_checked_without_a_new_run() {
     let dir = Dir::new();
-    let text = r#"
-preset = "base.toml"
-[design]
-kind = "full-factorial"
-[analysis]
-stepwise = false
-[[factors]]
-name = "a"
-key = "x.a"
-low = 0.0
-high = 10.0
-[[factors]]
-name = "b"
-key = "x.b"
-low = 0.0
-high = 1.0
-[[responses]]
-name = "y"
-path = "tyres.0.p2p_n"
-goal = "minimize"
-"#;
+    let text = &format!(
+        "{TWO_FACTORS_A_B}[[responses]]\nname = \"y\"\npath = \"tyres.0.p2p_n\"\ngoal = \"minimize\"\n"
+    );
     let study = load(&dir, text);
     let calls = std::sync::atomic::AtomicUsize::new(0);
     let eval = |_: &Path, o: &Overrides, _: Option<u64>| -> anyhow::Result<serde_json::Value> {

@@ -152,11 +152,7 @@ pub fn run(args: StudyArgs, eval: &Evaluate) -> anyhow::Result<()> {
                             &points_csv(&factors, &response_names, study.seeds.len(), &part.points),
                         )?;
                     }
-                    let failed = part
-                        .points
-                        .iter()
-                        .filter(|p| p.error.is_some() && !p.interrupted)
-                        .count();
+                    let failed = part.points.iter().filter(|p| p.failed()).count();
                     let unfinished = part.points.iter().filter(|p| p.interrupted).count();
                     let stopped = if unfinished > 0 {
                         format!(", {unfinished} did not finish (Ctrl-C)")
@@ -176,13 +172,7 @@ pub fn run(args: StudyArgs, eval: &Evaluate) -> anyhow::Result<()> {
                     } else if !args.output.quiet {
                         println!("{msg}");
                     }
-                    for p in part
-                        .points
-                        .iter()
-                        .filter(|p| p.error.is_some() && !p.interrupted)
-                    {
-                        eprintln!("failed: {}", one_line(p.error.as_deref().unwrap_or("")));
-                    }
+                    say_failures(&part.points);
                     some_point_of_the_shard_succeeded(&part.points, s)
                 }
                 None => {
@@ -245,6 +235,14 @@ fn some_point_of_the_shard_succeeded(points: &[PointResult], s: Shard) -> anyhow
         ),
     };
     anyhow::bail!("{all}; first error: {}", one_line(first))
+}
+
+/// Each failed point's error on stderr, a line each (those Ctrl-C left
+/// without a result are counted by the callers, not listed).
+fn say_failures(points: &[PointResult]) {
+    for p in points.iter().filter(|p| p.failed()) {
+        eprintln!("failed: {}", one_line(p.error.as_deref().unwrap_or("")));
+    }
 }
 
 /// A study or merge whose every design point failed: nothing was written.
@@ -371,14 +369,7 @@ fn write_outputs(report: &StudyReport, output: &OutputArgs) -> anyhow::Result<()
         };
         write_text(csv, &text)?;
     }
-    // Points Ctrl-C left without a result are counted, not listed.
-    for p in report
-        .points
-        .iter()
-        .filter(|p| p.error.is_some() && !p.interrupted)
-    {
-        eprintln!("failed: {}", one_line(p.error.as_deref().unwrap_or("")));
-    }
+    say_failures(&report.points);
     let unfinished = report.interrupted_points.len();
     if unfinished > 0 {
         eprintln!(

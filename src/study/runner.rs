@@ -776,6 +776,12 @@ pub fn run_points(
 }
 
 impl PointResult {
+    /// The point has no result because a run failed (not because Ctrl-C
+    /// stopped the study before it finished).
+    pub fn failed(&self) -> bool {
+        self.error.is_some() && !self.interrupted
+    }
+
     /// Why the point, or some of its responses, failed: the error column
     /// of the tables.
     pub fn problem(&self) -> Option<String> {
@@ -1181,14 +1187,11 @@ pub fn finish(
     options: RunOptions,
 ) -> anyhow::Result<StudyReport> {
     let factor_names: Vec<String> = study.factors.iter().map(|f| f.name.clone()).collect();
-    let without_result = |interrupted: bool| -> Vec<usize> {
-        points
-            .iter()
-            .filter(|p| p.error.is_some() && p.interrupted == interrupted)
-            .map(|p| p.index)
-            .collect()
+    let indices = |keep: fn(&PointResult) -> bool| -> Vec<usize> {
+        points.iter().filter(|p| keep(p)).map(|p| p.index).collect()
     };
-    let (failed_points, interrupted_points) = (without_result(false), without_result(true));
+    let failed_points = indices(PointResult::failed);
+    let interrupted_points = indices(|p| p.interrupted);
     let mut notes = design.as_ref().map(|d| d.notes.clone()).unwrap_or_default();
     if !failed_points.is_empty() {
         notes.push(format!(

@@ -1398,3 +1398,112 @@ fn extra_windows_match_runs_of_their_own() {
     let e = load_error(&truck, &["run.windows_s=[[5, 1]]"]);
     assert!(e.contains("[5, 1] is not a window"), "{e}");
 }
+
+/// Cebon's aggregate force is taken along each wheel path from the loads
+/// its wheels put on it: for the full truck on two independent tracks, the
+/// reducer's left and right figures are those of `aggregate_force_n` on the
+/// stored left and right tyre forces, and differ from the aggregate of the
+/// axles' totals (which averages the two paths' peaks away).
+#[test]
+fn aggregate_force_is_per_wheel_path() {
+    use roadrig::analysis::damage::aggregate_force_n;
+    use roadrig::solve::Outputs;
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-full.toml");
+    let mut pr = load(
+        &p,
+        &["run.distance_m=600"],
+        Some("iso:class=C,seed=5,right=independent"),
+    );
+    pr.settings.outputs = Outputs::Full;
+    let r = roadrig::run::execute(&pr).unwrap_or_else(|e| panic!("{:#}", e.error));
+    let paths = &r.metrics.damage.aggregate_force;
+    let names: Vec<&str> = paths.iter().map(|a| a.wheel_path.as_str()).collect();
+    assert_eq!(names, ["left", "right"]);
+    let out = &r.output;
+    let dx = pr.settings.speed_mps * pr.settings.dt_s;
+    let tyre = |name: &str| out.tyres.iter().find(|t| t.name == name).unwrap();
+    let lag = |name: &str| {
+        let i = pr.model.tyres.iter().position(|t| t.name == name).unwrap();
+        pr.model.tyres[i].lag_m
+    };
+    for (path, [front, rear]) in paths
+        .iter()
+        .zip([["front_left", "rear_left"], ["front_right", "rear_right"]])
+    {
+        let (f, b) = (tyre(front), tyre(rear));
+        let a = aggregate_force_n(
+            &[(lag(front), &f.force_n), (lag(rear), &b.force_n)],
+            &out.distance_m,
+            dx,
+            4.0,
+            Some(&[f.static_n, b.static_n]),
+        );
+        for (got, want) in [
+            (path.p95_ratio, a.percentile_95_ratio),
+            (path.max_ratio, a.max_ratio),
+            (path.mean_ratio, a.mean_ratio),
+        ] {
+            assert!(
+                (got - want).abs() <= 1e-12 * want,
+                "{}: {got} vs {want}",
+                path.wheel_path
+            );
+        }
+        assert!(path.p95_ratio > 1.05, "{path:?}");
+    }
+    // The axles' totals: left and right peaks do not coincide, so their
+    // sum's aggregate is lower than either path's.
+    let axle = |a: &str, b: &str| -> Vec<f64> {
+        tyre(a)
+            .force_n
+            .iter()
+            .zip(&tyre(b).force_n)
+            .map(|(x, y)| x + y)
+            .collect()
+    };
+    let (front, rear) = (
+        axle("front_left", "front_right"),
+        axle("rear_left", "rear_right"),
+    );
+    let by_axle = aggregate_force_n(
+        &[(lag("front_left"), &front), (lag("rear_left"), &rear)],
+        &out.distance_m,
+        dx,
+        4.0,
+        None,
+    );
+    let lowest = paths
+        .iter()
+        .map(|a| a.max_ratio)
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        by_axle.max_ratio < lowest - 0.05,
+        "{} vs {lowest}",
+        by_axle.max_ratio
+    );
+}
+
+/// A vehicle whose centre of gravity lies outside its axles has no static
+/// equilibrium, and the message says so (not that a spring is too soft):
+/// the half truck with its cabin above x = 2.54 m, the front axle moved
+/// back to x = 0.1 m (the centre of gravity is at about 0.11 m).
+#[test]
+fn statics_name_a_centre_of_gravity_outside_the_axles() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-half-cabin.toml");
+    let pr = load(&p, &["vehicle.bodies.front_wheel.x_m=0.1"], None);
+    let e = match roadrig::run::execute(&pr) {
+        Ok(_) => panic!("the vehicle tips over: no equilibrium"),
+        Err(e) => format!("{:#}", e.error),
+    };
+    assert!(e.contains("tyre `rear` ("), "{e}");
+    assert!(
+        e.contains(
+            "centre of gravity (x = 0.114 m, 10250 kg) lies outside its axles (x -1.16 to 0.1 m)"
+        ),
+        "{e}"
+    );
+    assert!(!e.contains("too soft"), "{e}");
+    // Within the axles it stands.
+    let pr = load(&p, &["vehicle.bodies.front_wheel.x_m=0.3"], None);
+    assert!(roadrig::run::execute(&pr).is_ok());
+}

@@ -535,7 +535,7 @@ fn time_shifted_right_track() {
         assert_eq!(road.right.eval(x), road.left.eval(x + 2.0));
     }
     assert!(
-        road.label.ends_with("right track shifted 0.1 s"),
+        road.label.ends_with("right track 0.1 s ahead of the left"),
         "{}",
         road.label
     );

@@ -12,6 +12,7 @@ use super::comfort::{
 };
 use super::damage::{self, AggregateStream, PeakCounter, TyreForceAccumulator, TyreForceStats};
 use crate::model::BodyRole;
+use crate::road::Side;
 use crate::solve::{Sample, SampleSink, Simulation};
 
 /// The aggregate force's grid spacing: one sample's travel, but no finer
@@ -62,9 +63,15 @@ pub struct AxleDamage {
     pub one_side_doubled: bool,
 }
 
+/// Cebon's aggregate force along one wheel path: at each point of the
+/// path, A = Σ P⁴ over the axles' wheel loads there (the tyres of one
+/// axle on that side together), as ratios to its static value.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct Aggregate {
-    /// 95th percentile of Σ P⁴ along the road, over its static value.
+    /// `left` or `right`.
+    pub wheel_path: String,
+    /// 95th percentile of A along the path over its static value (a ratio of
+    /// fourth powers: its fourth root is the equivalent force ratio).
     pub p95_ratio: f64,
     pub max_ratio: f64,
     pub mean_ratio: f64,
@@ -74,8 +81,9 @@ pub struct Aggregate {
 pub struct DamageMetrics {
     pub tyres: Vec<TyreDamage>,
     pub axles: Vec<AxleDamage>,
-    /// Cebon's aggregate fourth-power force (vehicles with several axles).
-    pub aggregate_force: Option<Aggregate>,
+    /// Cebon's aggregate fourth-power force, per wheel path that several
+    /// axles load (empty for a single axle).
+    pub aggregate_force: Vec<Aggregate>,
 }
 
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -165,9 +173,9 @@ pub struct MetricsReducer {
     /// has AVX); their own accumulators take the sums at the finish.
     tyre_lanes: Option<damage::TyreForceLanes>,
     axles: Vec<AxleReduction>,
-    /// Cebon's aggregate force along the road (vehicles with several
-    /// axles), with the axles' loads of one sample (scratch).
-    aggregate: Option<(AggregateStream, Vec<f64>)>,
+    /// Cebon's aggregate force along each wheel path that several axles
+    /// load.
+    aggregate: Vec<WheelPathReduction>,
     /// Dampers (the first `n_dampers`), then the tyres' damping.
     energies: Vec<EnergyReduction>,
     n_dampers: usize,
@@ -192,6 +200,18 @@ struct TyreReduction {
     static_n: f64,
     force: TyreForceAccumulator,
     peaks: PeakCounter,
+}
+
+/// One wheel path's aggregate force: the axles' wheel loads on it, each
+/// the sum of that axle's tyres on this side.
+struct WheelPathReduction {
+    side: &'static str,
+    /// Per axle, its tyres on this side.
+    stations: Vec<Vec<usize>>,
+    static_n: Vec<f64>,
+    stream: AggregateStream,
+    /// The stations' loads of one sample (scratch).
+    loads: Vec<f64>,
 }
 
 struct AxleReduction {
@@ -382,15 +402,37 @@ impl MetricsReducer {
         } else {
             0
         };
-        let aggregate = (axles.len() > 1).then(|| {
-            let lags: Vec<f64> = axles.iter().map(|a| a.lag_m).collect();
-            let dx = (sim.settings.speed_mps * dt_s).max(AGGREGATE_MIN_SPACING_M);
-            let points = (samples as f64 * (sim.settings.speed_mps * dt_s) / dx) as usize + 2;
-            (
-                AggregateStream::new(&lags, dx, 4.0, points),
-                vec![0.0; lags.len()],
-            )
-        });
+        // Pavement damage is local: each wheel path gets its own aggregate,
+        // from the loads its wheels put on it (not the axles' totals).
+        let aggregate = [(Side::Left, "left"), (Side::Right, "right")]
+            .into_iter()
+            .filter_map(|(side, name)| {
+                let on_path: Vec<(&AxleReduction, Vec<usize>)> = axles
+                    .iter()
+                    .map(|a| {
+                        let tyres = a.tyres.iter().copied();
+                        (a, tyres.filter(|&i| model.tyres[i].side == side).collect())
+                    })
+                    .filter(|(_, t): &(_, Vec<usize>)| !t.is_empty())
+                    .collect();
+                if on_path.len() < 2 {
+                    return None;
+                }
+                let lags: Vec<f64> = on_path.iter().map(|(a, _)| a.lag_m).collect();
+                let dx = (sim.settings.speed_mps * dt_s).max(AGGREGATE_MIN_SPACING_M);
+                let points = (samples as f64 * (sim.settings.speed_mps * dt_s) / dx) as usize + 2;
+                Some(WheelPathReduction {
+                    side: name,
+                    static_n: on_path
+                        .iter()
+                        .map(|(_, t)| t.iter().map(|&i| loads[i]).sum())
+                        .collect(),
+                    stations: on_path.into_iter().map(|(_, t)| t).collect(),
+                    stream: AggregateStream::new(&lags, dx, 4.0, points),
+                    loads: vec![0.0; lags.len()],
+                })
+            })
+            .collect();
         let energy = |name: String, kind: &str| EnergyReduction {
             name,
             kind: kind.to_string(),
@@ -453,10 +495,7 @@ impl MetricsReducer {
             weight_n: model.vehicle_mass_kg() * model.gravity_mps2,
             first_s: None,
             last_s: 0.0,
-            one_side: model
-                .tyres
-                .iter()
-                .all(|t| t.side == crate::road::Side::Left),
+            one_side: model.tyres.iter().all(|t| t.side == Side::Left),
             tyre_lanes: match &tyres[..] {
                 [a, b, c, d, ..] => damage::TyreForceLanes::of(
                     [a, b, c, d].map(|t: &TyreReduction| t.force.clone()),
@@ -558,14 +597,20 @@ impl MetricsReducer {
                 }
             })
             .collect();
-        let aggregate_force = self.aggregate.take().map(|(stream, _)| {
-            let a = stream.finish(None, damage::Series::Drop);
-            Aggregate {
-                p95_ratio: a.percentile_95_ratio,
-                max_ratio: a.max_ratio,
-                mean_ratio: a.mean_ratio,
-            }
-        });
+        let aggregate_force = std::mem::take(&mut self.aggregate)
+            .into_iter()
+            .map(|path| {
+                let a = path
+                    .stream
+                    .finish(Some(&path.static_n), damage::Series::Drop);
+                Aggregate {
+                    wheel_path: path.side.to_string(),
+                    p95_ratio: a.percentile_95_ratio,
+                    max_ratio: a.max_ratio,
+                    mean_ratio: a.mean_ratio,
+                }
+            })
+            .collect();
 
         let distance = span * self.speed_mps;
         let items: Vec<EnergyItem> = self
@@ -732,23 +777,23 @@ impl SampleSink for MetricsReducer {
                 }
             }
         }
-        for (k, a) in self.axles.iter_mut().enumerate() {
-            let p = if let [i] = a.tyres[..] {
-                // A one-tyre axle's sums are its tyre's.
-                s.tyre_force_n[i]
-            } else {
+        for a in self.axles.iter_mut() {
+            // A one-tyre axle's sums are its tyre's.
+            if a.tyres.len() > 1 {
                 let p: f64 = a.tyres.iter().map(|&i| s.tyre_force_n[i]).sum();
                 a.samples += 1;
                 a.sum_esal += damage::fourth(p / damage::STANDARD_AXLE_LOAD_N);
                 a.sum_dyn_sq += (p - a.static_n) * (p - a.static_n);
-                p
-            };
-            if let Some((_, loads)) = &mut self.aggregate {
-                loads[k] = p;
             }
         }
-        if let Some((stream, loads)) = &mut self.aggregate {
-            stream.push(s.distance_m, loads);
+        for path in &mut self.aggregate {
+            for (p, tyres) in path.loads.iter_mut().zip(&path.stations) {
+                *p = match tyres[..] {
+                    [i] => s.tyre_force_n[i],
+                    _ => tyres.iter().map(|&i| s.tyre_force_n[i]).sum(),
+                };
+            }
+            path.stream.push(s.distance_m, &path.loads);
         }
         // The dampers' reductions, then the tyres' (two plain loops: a
         // chained iterator costs a test per item).
@@ -861,11 +906,21 @@ impl Metrics {
                 a.damage_ratio
             );
         }
-        if let Some(a) = &self.damage.aggregate_force {
+        if !self.damage.aggregate_force.is_empty() {
             let _ = writeln!(
                 o,
-                "  aggregate force (Cebon, Σ P⁴): 95th percentile {:.4} × static, max {:.4} ×",
-                a.p95_ratio, a.max_ratio
+                "  aggregate force (Cebon): A = Σ P⁴ over the axles along a wheel path, A / A_static (its fourth root: the equivalent force ratio)"
+            );
+        }
+        for a in &self.damage.aggregate_force {
+            let _ = writeln!(
+                o,
+                "    {:<6} wheel path   95th percentile {:.4} ({:.4}), max {:.4} ({:.4})",
+                a.wheel_path,
+                a.p95_ratio,
+                a.p95_ratio.powf(0.25),
+                a.max_ratio,
+                a.max_ratio.powf(0.25)
             );
         }
         let (w, header) = name_column(

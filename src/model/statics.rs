@@ -10,7 +10,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::eval::TyreInput;
-use super::{Model, SpringLaw};
+use super::{BodyRole, Model, SpringLaw};
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct Equilibrium {
@@ -44,6 +44,8 @@ pub enum StaticsError {
         "static equilibrium did not converge after {0} iterations (residual {1:.3e} N): is a spring or tyre far too soft, or far too stiff, for the weight it carries?"
     )]
     NoConvergence(usize, f64),
+    #[error("no static equilibrium: {0}")]
+    TyrePulls(String),
 }
 
 /// Static forces and tangent stiffness at `q` (tyres in `contact` only).
@@ -145,7 +147,79 @@ fn newton(
         }
     }
     let (f, _) = forces(model, q.as_slice(), inputs, &contact);
-    Err(StaticsError::NoConvergence(100, f.amax()))
+    Err(tyres_that_pull(model, q0, inputs).map_or(
+        StaticsError::NoConvergence(100, f.amax()),
+        StaticsError::TyrePulls,
+    ))
+}
+
+/// Why Newton's iteration found no equilibrium when it is a matter of
+/// geometry: the tyres that would have to pull the vehicle down to hold it
+/// (the linear solution from `q0` with every tyre on the road), and where
+/// the vehicle's centre of gravity lies against its tyres' footprint.
+fn tyres_that_pull(model: &Model, q0: &[f64], inputs: &[TyreInput]) -> Option<String> {
+    let contact = vec![true; model.tyres.len()];
+    let (f, k) = forces(model, q0, inputs, &contact);
+    let q = DVector::from_column_slice(q0) + k.lu().solve(&f)?;
+    let pulling: Vec<String> = model
+        .tyres
+        .iter()
+        .enumerate()
+        .filter_map(|(i, t)| {
+            let zs = t.pavement.as_ref().map_or(0.0, |p| p.value(q.as_slice()));
+            let load = t.stiffness_npm * (zs + inputs[i].height_m - t.wheel.value(q.as_slice()));
+            (load < 0.0).then(|| format!("`{}` ({:.3} kN)", t.name, load / 1e3))
+        })
+        .collect();
+    if pulling.is_empty() {
+        return None;
+    }
+    let bodies = model.bodies.iter().filter(|b| b.role != BodyRole::Pavement);
+    let mass: f64 = bodies.clone().map(|b| b.mass_kg).sum();
+    let cg = |axis: usize| {
+        bodies
+            .clone()
+            .map(|b| b.mass_kg * b.position_m[axis])
+            .sum::<f64>()
+            / mass
+    };
+    let span = |of: fn(&super::Attach) -> f64| {
+        let v = model.tyres.iter().map(|t| of(&t.wheel));
+        (
+            v.clone().fold(f64::INFINITY, f64::min),
+            v.fold(f64::NEG_INFINITY, f64::max),
+        )
+    };
+    let ((x_lo, x_hi), (y_lo, y_hi)) = (span(|a| a.x_m), span(|a| a.y_m));
+    let (x, y) = (cg(0), cg(1));
+    // Rounded for the message (a centre of gravity at 1e-17 m is at 0).
+    let r = |v: f64| (v * 1e3).round() / 1e3 + 0.0;
+    let outside = x < x_lo || x > x_hi || ((y_hi - y_lo) > 0.0 && (y < y_lo || y > y_hi));
+    let why = if outside && y_hi > y_lo {
+        format!(
+            "the vehicle's centre of gravity (x = {} m, y = {} m, {mass:.0} kg) lies outside its tyres' footprint (x {} to {} m, y {} to {} m)",
+            r(x),
+            r(y),
+            r(x_lo),
+            r(x_hi),
+            r(y_lo),
+            r(y_hi)
+        )
+    } else if outside {
+        format!(
+            "the vehicle's centre of gravity (x = {} m, {mass:.0} kg) lies outside its axles (x {} to {} m)",
+            r(x),
+            r(x_lo),
+            r(x_hi)
+        )
+    } else {
+        "its bodies' positions, springs and tyres do not let every tyre carry load".to_string()
+    };
+    Some(format!(
+        "tyre{} {} would have to pull the vehicle down to hold it level: {why}; check the bodies' and wheels' x_m and y_m",
+        if pulling.len() > 1 { "s" } else { "" },
+        pulling.join(", ")
+    ))
 }
 
 /// Find the static equilibrium of `model` on the road heights `inputs`,

@@ -761,11 +761,23 @@ pub fn parse_speed(s: &str) -> Result<f64, String> {
     } else {
         (t.as_str(), 1.0)
     };
+    const UNITS: &str = "m/s, or with a unit: 40km/h, 11m/s, 25mph";
     match num.parse::<f64>() {
         Ok(v) if v.is_finite() && v > 0.0 => Ok(v * factor),
-        _ => Err(format!(
-            "`{s}` is not a positive speed (m/s, or with a unit: 40km/h, 11m/s, 25mph)"
+        Ok(v) => Err(format!(
+            "`{s}`: a speed must be positive and finite, not {v} ({UNITS})"
         )),
+        Err(_) => {
+            // A number followed by letters: the unit is the problem.
+            let digits = num.trim_end_matches(|c: char| c.is_alphabetic() || c == '/');
+            match digits.parse::<f64>() {
+                Ok(_) if digits.len() < num.len() => Err(format!(
+                    "`{s}`: unknown speed unit `{}` (m/s, km/h, mph; a bare number is m/s)",
+                    &num[digits.len()..]
+                )),
+                _ => Err(format!("`{s}` is not a speed ({UNITS})")),
+            }
+        }
     }
 }
 
@@ -780,6 +792,10 @@ mod tests {
         assert_eq!(parse_speed("20 m/s").unwrap(), 20.0);
         assert!(parse_speed("-3").is_err());
         assert!(parse_speed("fast").is_err());
+        let unit = parse_speed("22kn").unwrap_err();
+        assert!(unit.contains("unknown speed unit `kn`"), "{unit}");
+        let negative = parse_speed("-3 km/h").unwrap_err();
+        assert!(negative.contains("must be positive"), "{negative}");
     }
 
     #[test]

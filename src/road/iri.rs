@@ -102,8 +102,10 @@ pub fn check(length_m: f64, dx_m: f64, segment_m: f64) -> Result<(), String> {
     let min_seg = BASE_M.max(dx_m);
     if segment_m < min_seg {
         return Err(format!(
-            "segment {segment_m} m is shorter than the IRI can report: at least {min_seg} m (the {} mm moving-average base of ASTM E1926 and the profile's {dx_m} m spacing)",
-            BASE_M * 1e3
+            "segment {segment_m} m is shorter than the IRI can report: at least {} m (the {} mm moving-average base of ASTM E1926 and the profile's {} m spacing)",
+            round_um(min_seg),
+            BASE_M * 1e3,
+            round_um(dx_m)
         ));
     }
     if segment_m > length_m + 0.5 * dx_m {

@@ -67,7 +67,14 @@ impl RightTrack {
             RightTrack::Coherent { track_width_m } => {
                 format!("right track coherent (track width {track_width_m} m)")
             }
-            RightTrack::Shift { shift_s } => format!("right track shifted {shift_s} s"),
+            // The right track reads the left `shift_s · v` ahead: its wheels
+            // meet each feature `shift_s` before the left ones.
+            RightTrack::Shift { shift_s } if *shift_s >= 0.0 => {
+                format!("right track {shift_s} s ahead of the left")
+            }
+            RightTrack::Shift { shift_s } => {
+                format!("right track {} s behind the left", -shift_s)
+            }
         }
     }
 }

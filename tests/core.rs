@@ -1507,3 +1507,35 @@ fn statics_name_a_centre_of_gravity_outside_the_axles() {
     let pr = load(&p, &["vehicle.bodies.front_wheel.x_m=0.3"], None);
     assert!(roadrig::run::execute(&pr).is_ok());
 }
+
+/// `--set road.kind=…` changes a road's kind: the keys the new kind does
+/// not have are dropped with a warning naming them, the ones both kinds
+/// have (and later `--set`s) stay; `--set road={…}` points to `--road`.
+#[test]
+fn set_road_kind_drops_the_old_kinds_keys() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/car-quarter.toml");
+    let pr = load(&p, &["road.kind=iso", "road.class=C", "road.seed=4"], None);
+    match &pr.road {
+        roadrig::road::spec::RoadSpec::Iso(iso) => assert_eq!(iso.seed, 4),
+        other => panic!("an ISO road, not {other:?}"),
+    }
+    let w: Vec<String> = pr.warnings.iter().map(|d| d.to_string()).collect();
+    assert!(
+        w.iter().any(|m| m.contains(
+            "--set road.kind=iso: the sine road's `road.amplitude_m`, `road.frequency_hz` do not apply to the kind `iso` and are dropped"
+        )),
+        "{w:?}"
+    );
+    // The same kind again drops nothing.
+    let pr = load(&p, &["road.kind=sine"], None);
+    assert!(
+        pr.warnings
+            .iter()
+            .all(|d| !d.to_string().contains("dropped"))
+    );
+    let e = load_error(&p, &["road={kind=\"iso\"}"]);
+    assert!(
+        e.contains("replace the whole table with --road iso:class=C"),
+        "{e}"
+    );
+}

@@ -287,6 +287,15 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset
             continue;
         }
         let value = parse_value(v.trim());
+        if k.trim() == "road.kind" {
+            if let Some(w) = change_road_kind(&mut doc, &value, s) {
+                override_warnings.push(Diagnostic {
+                    severity: Severity::Warning,
+                    location: format!("{shown} (overrides)"),
+                    message: w,
+                });
+            }
+        }
         if let Err(e) = set_path(&mut doc, k.trim(), Item::Value(value)) {
             errors.push(ov_err(format!("--set {s}: {e}")));
         }
@@ -342,6 +351,37 @@ pub fn parse_value(v: &str) -> Value {
             .unwrap_or_else(|| Value::from(v)),
         Err(_) => Value::from(v).decorated(" ", ""),
     }
+}
+
+/// `--set road.kind=NEW` on a `[road]` of another kind: the keys the new
+/// kind does not have (a sine's `amplitude_m` on an ISO road) are dropped,
+/// and the warning returned names them. Keys both kinds have stay.
+fn change_road_kind(doc: &mut DocumentMut, value: &Value, set: &str) -> Option<String> {
+    let new = value.as_str()?;
+    let keys = road::top_keys(new)?;
+    let road = doc.get_mut("road")?.as_table_like_mut()?;
+    let old = road.get("kind").and_then(|k| k.as_str())?.to_string();
+    if old == new {
+        return None;
+    }
+    let dropped: Vec<String> = road
+        .iter()
+        .map(|(k, _)| k.to_string())
+        .filter(|k| !keys.contains(&k.as_str()))
+        .collect();
+    for k in &dropped {
+        road.remove(k);
+    }
+    (!dropped.is_empty()).then(|| {
+        format!(
+            "--set {set}: the {old} road's {} do not apply to the kind `{new}` and are dropped",
+            dropped
+                .iter()
+                .map(|k| format!("`road.{k}`"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    })
 }
 
 /// Remove `a.b.c` from the document if present (command-line flags that
@@ -411,7 +451,12 @@ pub fn set_path(doc: &mut DocumentMut, key: &str, item: Item) -> Result<(), Stri
         if i + 1 == parts.len() {
             match table.get_mut(part) {
                 Some(existing) if existing.is_table_like() => {
-                    return Err(format!("`{key}` is a table, not a value"));
+                    let hint = if key == "road" {
+                        ": set its keys (`road.kind=iso`, `road.class=C`), or replace the whole table with --road iso:class=C"
+                    } else {
+                        ""
+                    };
+                    return Err(format!("`{key}` is a table, not a value{hint}"));
                 }
                 Some(existing) => {
                     // Keep the file's decoration (comments) around the value.

@@ -69,6 +69,16 @@ const KINDS: &[&str] = &[
     "flat", "sine", "step", "iso", "ramp", "bump", "pothole", "cleat", "file", "concat",
 ];
 
+/// The keys a top-level `[road]` table of `kind` may have (None for an
+/// unknown kind).
+pub(crate) fn top_keys(kind: &str) -> Option<Vec<&'static str>> {
+    KINDS.contains(&kind).then(|| {
+        let mut keys = vec!["kind", "length_m", "repeat", "right", "track_width_m"];
+        keys.extend(kind_keys(kind));
+        keys
+    })
+}
+
 fn kind_keys(kind: &str) -> &'static [&'static str] {
     match kind {
         "flat" => &[],

@@ -9,7 +9,7 @@ use roadrig::analysis::modes::{
     LinearOptions, damped_modes, linearise_model, modes_of, quadratic_residual, road_friendliness,
     undamped_modes,
 };
-use roadrig::analysis::psd_predict::compare_psd;
+use roadrig::analysis::psd_predict::{IsoRoad, compare_psd, iso_road};
 use roadrig::model::linear::LinearModel;
 use roadrig::model::test_models::quarter_car;
 use roadrig::model::{Damper, DamperLaw, DamperRole, Model};
@@ -525,7 +525,7 @@ fn predicted_psd_matches_simulated_on_iso_road() {
     let r = IsoRoughness::class(IsoClass::B);
     for name in ["tyre:tyre", "accel:sprung", "travel:suspension"] {
         let o = FrfOutput::parse(&sim.model, name).unwrap();
-        let c = compare_psd(&sim, &out, &o, (&r, 0.05), 5.0, 8192, 0.1).unwrap();
+        let c = compare_psd(&sim, &out, &o, &IsoRoad::one_track(r, 0.05), 5.0, 8192, 0.1).unwrap();
         // octave bands inside the road band (0.22–56.6 Hz at 20 m/s), well below
         // the 250 Hz output Nyquist frequency
         let bands: Vec<_> = c
@@ -546,6 +546,177 @@ fn predicted_psd_matches_simulated_on_iso_road() {
     }
 }
 
+/// The truck-full preset with its dampers made linear at the mean of their
+/// compression and extension coefficients (what the linearisation uses), so
+/// that the simulation is the linear model (the preset's 1:10 asymmetric
+/// dampers alone move some bands by ~2 dB, one track or two), on `road`.
+fn linear_full_truck(road: &str, duration_s: u32) -> preset::Preset {
+    let mut set = vec![
+        format!("run.duration_s={duration_s}"),
+        "run.output_every=2".to_string(),
+    ];
+    for (d, c) in [
+        ("front_left", 11_000),
+        ("front_right", 11_000),
+        ("rear_left", 22_000),
+        ("rear_right", 22_000),
+    ] {
+        set.push(format!("vehicle.dampers.{d}.compression_nspm={c}"));
+        set.push(format!("vehicle.dampers.{d}.extension_nspm={c}"));
+    }
+    preset::load(
+        Path::new("presets/truck-full.toml"),
+        &Overrides {
+            set,
+            road: Some(road.to_string()),
+            ..Default::default()
+        },
+    )
+    .unwrap()
+}
+
+/// A full car's predicted PSD combines the left- and right-side responses as
+/// the road's right track relates the tracks (shifted, independent, coherent):
+/// body roll and heave agree with the simulation per octave band as the one
+/// track case does (before, the prediction drove every tyre with the left
+/// track: roll ~1e-40 rad² against ~1e-6, +310 dB). The single tyre force,
+/// which is not left–right symmetric, fixes the sign of the shift: the right
+/// track read τ ahead is `H_R e^{+iωτ}` (the other sign is off by −7 dB in
+/// 0.5–1 Hz with τ = 0.3 s).
+#[test]
+fn full_car_psd_prediction_follows_the_right_track() {
+    use roadrig::analysis::psd_predict::predicted_rms;
+    use roadrig::road::tracks::RightTrack;
+    let cases: [(&str, &[&str], Option<RightTrack>); 4] = [
+        (
+            "iso:class=B,seed=1,right={shift_s=0.1}",
+            &["disp:body.roll", "disp:body"],
+            Some(RightTrack::Shift { shift_s: 0.1 }),
+        ),
+        (
+            "iso:class=B,seed=1,right={shift_s=0.3}",
+            &["tyre:front_left"],
+            None,
+        ),
+        (
+            "iso:class=B,seed=2,right=independent",
+            &["disp:body.roll", "disp:body"],
+            Some(RightTrack::Independent),
+        ),
+        (
+            "iso:class=B,seed=3,right=coherent",
+            &["disp:body.roll", "disp:body"],
+            Some(RightTrack::Coherent {
+                track_width_m: roadrig::road::tracks::DEFAULT_TRACK_WIDTH_M,
+            }),
+        ),
+    ];
+    for (spec, outputs, right) in cases {
+        let p = linear_full_truck(spec, 300);
+        let road = iso_road(&p.road).unwrap();
+        if let Some(right) = right {
+            assert_eq!(road.right, right, "{spec}");
+        }
+        let res = roadrig::run::execute(&p).map_err(|e| e.error).unwrap();
+        assert!(
+            res.output
+                .tyres
+                .iter()
+                .all(|t| t.in_contact.iter().all(|&c| c)),
+            "{spec}: class B should keep the tyres on the road"
+        );
+        for name in outputs {
+            let o = FrfOutput::parse(&res.sim.model, name).unwrap();
+            let c = compare_psd(&res.sim, &res.output, &o, &road, 5.0, 8192, 0.1).unwrap();
+            assert!(c.prediction.contains("H_L"), "{spec}: {}", c.prediction);
+            let bands: Vec<_> = c
+                .bands
+                .iter()
+                .filter(|b| b.lo_hz >= 0.5 && b.hi_hz <= 32.0)
+                .collect();
+            assert_eq!(bands.len(), 6, "{spec} {name}: {:?}", c.bands);
+            for b in bands {
+                assert!(
+                    b.difference_db.abs() < 1.5,
+                    "{spec} {name} {}–{} Hz: simulated {:.4e} vs predicted {:.4e} ({:+.2} dB)",
+                    b.lo_hz,
+                    b.hi_hz,
+                    b.simulated,
+                    b.predicted,
+                    b.difference_db
+                );
+            }
+            // the predicted RMS is the same prediction's: the simulated
+            // variance over the road band
+            let lin = roadrig::model::linear::linearise(&res.sim.model, &res.sim.equilibrium, 0.1);
+            let frf = FrfModel {
+                model: &res.sim.model,
+                lin: &lin,
+                speed_mps: res.sim.settings.speed_mps,
+            };
+            let rms = predicted_rms(&frf, &o, &road, 2000).unwrap();
+            let df = c.freq_hz[1] - c.freq_hz[0];
+            let (lo, hi) = (
+                road.roughness.n_min_cpm * frf.speed_mps,
+                road.roughness.n_max_cpm.min(0.5 / road.spacing_m) * frf.speed_mps,
+            );
+            let sim_var: f64 = c
+                .freq_hz
+                .iter()
+                .zip(&c.simulated)
+                .filter(|(f, _)| **f >= lo && **f <= hi)
+                .map(|(_, s)| s * df)
+                .sum();
+            let ratio = sim_var.sqrt() / rms;
+            assert!(
+                (ratio - 1.0).abs() < 0.1,
+                "{spec} {name}: simulated RMS {:.4e}, predicted {rms:.4e}",
+                sim_var.sqrt()
+            );
+        }
+    }
+}
+
+/// `frf --psd` on the truck-full preset as it is (right track shifted 0.1 s,
+/// asymmetric dampers): the road's right track reaches the prediction. Before,
+/// every roll band was off by +308…+327 dB.
+#[test]
+fn frf_psd_of_full_truck_roll_uses_the_shifted_right_track() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+        .args([
+            "frf",
+            concat!(env!("CARGO_MANIFEST_DIR"), "/presets/truck-full.toml"),
+            "--to",
+            "disp:body.roll",
+            "--psd",
+            "--duration",
+            "120",
+            "--json",
+            "-",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let psd = &v["psd"];
+    let prediction = psd["prediction"].as_str().unwrap();
+    assert!(
+        prediction.contains("e^(+iωτ)") && prediction.contains("τ = 0.1 s"),
+        "{prediction}"
+    );
+    let bands = psd["bands"].as_array().unwrap();
+    assert!(bands.len() >= 6, "{bands:?}");
+    for b in bands {
+        let d = b["difference_db"].as_f64().unwrap();
+        // the nonlinear dampers: up to ~2 dB (16–32 Hz)
+        assert!(d.abs() < 3.0, "{b}");
+    }
+}
+
 fn corner(ks: f64, cs: f64) -> Model {
     quarter_car(4000.0, 400.0, ks, cs, 2.0e6, 0.0)
 }
@@ -562,7 +733,7 @@ fn road_friendliness_hand_cases() {
     let rf = road_friendliness(&corner(2.5e5, 25_000.0), &opts).unwrap();
     assert_eq!(rf.len(), 1);
     assert!(rf[0].pass, "{:?}", rf[0]);
-    assert!(rf[0].frequency_hz < 2.0 && rf[0].damping_ratio >= 0.2);
+    assert!(rf[0].damped_frequency_hz < 2.0 && rf[0].damping_ratio >= 0.2);
     assert_eq!(
         rf[0].damping_ratio_without_dampers.map(|z| z.abs() < 1e-9),
         Some(true)
@@ -571,7 +742,7 @@ fn road_friendliness_hand_cases() {
     // stiff: fails on frequency only
     let rf = road_friendliness(&stiff_corner(1.5e6, 54_000.0), &opts).unwrap();
     assert!(!rf[0].pass);
-    assert!(rf[0].frequency_hz > 2.0, "{:?}", rf[0]);
+    assert!(rf[0].damped_frequency_hz > 2.0, "{:?}", rf[0]);
     assert_eq!(rf[0].reasons.len(), 1, "{:?}", rf[0].reasons);
     assert!(rf[0].reasons[0].contains("frequency"));
 
@@ -615,8 +786,63 @@ fn road_friendliness_per_axle_on_half_car() {
     assert_eq!(axles, ["front", "rear"]);
     for a in &rf {
         assert!(a.mode == "body bounce" || a.mode == "pitch", "{a:?}");
-        assert!(a.frequency_hz > 0.5 && a.frequency_hz < 3.0, "{a:?}");
+        assert!(
+            a.damped_frequency_hz > 0.5 && a.damped_frequency_hz < 3.0,
+            "{a:?}"
+        );
     }
+}
+
+/// `modes --json` names which frequency is which: a mode's `frequency_hz`
+/// is the undamped natural one (the table's f_n), and a road-friendliness
+/// entry gives the damped bounce frequency the directive limits as
+/// `damped_frequency_hz` (the table's f_d), next to `natural_frequency_hz`.
+#[test]
+fn modes_json_names_the_natural_and_damped_frequencies() {
+    let bin = env!("CARGO_BIN_EXE_roadrig");
+    let preset = concat!(env!("CARGO_MANIFEST_DIR"), "/presets/truck-half.toml");
+    let out = std::process::Command::new(bin)
+        .args(["modes", preset, "--json", "-"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let modes = v["modes"].as_array().unwrap();
+    let rf = v["road_friendliness"].as_array().unwrap();
+    assert_eq!(rf.len(), 2);
+    for a in rf {
+        assert!(a.get("frequency_hz").is_none(), "{a}");
+        let m = modes
+            .iter()
+            .find(|m| m["name"] == a["mode"])
+            .unwrap_or_else(|| panic!("{a}"));
+        let (fd, fn_) = (
+            m["damped_frequency_hz"].as_f64().unwrap(),
+            m["frequency_hz"].as_f64().unwrap(),
+        );
+        assert!(fd < fn_, "{m}");
+        assert_eq!(a["damped_frequency_hz"].as_f64(), Some(fd), "{a}");
+        assert_eq!(a["natural_frequency_hz"].as_f64(), Some(fn_), "{a}");
+    }
+    let text = std::process::Command::new(bin)
+        .args(["modes", preset])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&text.stdout);
+    assert!(
+        text.contains("f_n (Hz)") && text.contains("f_d (Hz)"),
+        "{text}"
+    );
+    let fd = rf[0]["damped_frequency_hz"].as_f64().unwrap();
+    let fn_ = rf[0]["natural_frequency_hz"].as_f64().unwrap();
+    assert!(
+        text.contains(&format!("f_d {fd:.2} Hz (f_n {fn_:.2} Hz)")),
+        "{text}"
+    );
 }
 
 /// `modes` offers only the options that change the vehicle (it linearises
@@ -707,9 +933,9 @@ fn tabulated_dampers_are_linearised_at_the_presets_speed() {
     assert_eq!(d.describe(&p.model, 0.1).2, slow);
 
     let res = roadrig::run::execute(&p).map_err(|e| e.error).unwrap();
-    let (r, dx) = roadrig::analysis::psd_predict::iso_roughness(&p.road).unwrap();
+    let road = iso_road(&p.road).unwrap();
     let o = FrfOutput::parse(&res.sim.model, "accel:sprung").unwrap();
-    let at = |v: f64| compare_psd(&res.sim, &res.output, &o, (&r, dx), 2.0, 2048, v).unwrap();
+    let at = |v: f64| compare_psd(&res.sim, &res.output, &o, &road, 2.0, 2048, v).unwrap();
     let (a, b) = (at(0.1), at(0.5));
     assert_eq!(a.simulated, b.simulated);
     assert_ne!(a.predicted, b.predicted);

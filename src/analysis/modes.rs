@@ -7,7 +7,11 @@
 //!   `A = [[0, I], [−M⁻¹K, −M⁻¹C]]`; one [`Mode`] per complex-conjugate pair
 //!   (the member with `Im λ > 0`) and one per real (overdamped) eigenvalue.
 //!   Natural (undamped) frequency `|λ| / 2π` Hz, damped frequency
-//!   `Im λ / 2π` Hz, damping ratio `ζ = −Re λ / |λ|`.
+//!   `Im λ / 2π` Hz, damping ratio `ζ = −Re λ / |λ|`. In `modes --json`, a
+//!   mode's `frequency_hz` is the natural frequency (`f_n` in the table) and
+//!   `damped_frequency_hz` the damped one (`f_d`); a road-friendliness entry
+//!   ([`AxleFriendliness`]) has `damped_frequency_hz` (the bounce frequency
+//!   the directive limits) and `natural_frequency_hz`.
 //! - Mode shapes are the displacement part `φ` of the eigenvector, scaled so
 //!   that the largest entry has magnitude 1 and phase 0°; the other phases
 //!   are relative to it (deg).
@@ -505,8 +509,11 @@ pub struct AxleFriendliness {
     pub axle: String,
     /// The sprung-body mode assigned to this axle.
     pub mode: String,
-    /// Damped bounce frequency (what the Annex III drop test measures), Hz.
-    pub frequency_hz: f64,
+    /// Damped bounce frequency Im λ / 2π (what the Annex III drop test
+    /// measures; the one checked against 2.0 Hz), Hz. (A [`Mode`]'s
+    /// `frequency_hz` is the undamped natural one: `natural_frequency_hz`
+    /// here.)
+    pub damped_frequency_hz: f64,
     /// Undamped natural frequency of the same mode, Hz.
     pub natural_frequency_hz: f64,
     /// Damping ratio with the dampers in place.
@@ -641,7 +648,7 @@ pub fn road_friendliness(
             out.push(AxleFriendliness {
                 axle,
                 mode: String::new(),
-                frequency_hz: f64::NAN,
+                damped_frequency_hz: f64::NAN,
                 natural_frequency_hz: f64::NAN,
                 damping_ratio: f64::NAN,
                 damping_ratio_without_dampers: None,
@@ -687,7 +694,7 @@ pub fn road_friendliness(
         out.push(AxleFriendliness {
             axle,
             mode: m.name.clone(),
-            frequency_hz: m.damped_frequency_hz,
+            damped_frequency_hz: m.damped_frequency_hz,
             natural_frequency_hz: m.frequency_hz,
             damping_ratio: m.damping_ratio,
             damping_ratio_without_dampers: zeta0,
@@ -755,7 +762,7 @@ mod tests {
         let rf = road_friendliness(&m, &LinearOptions::default()).unwrap();
         assert_eq!(rf.len(), 1);
         assert_eq!(rf[0].mode, "body bounce");
-        assert!(rf[0].frequency_hz > 2.0, "{:?}", rf[0]);
+        assert!(rf[0].damped_frequency_hz > 2.0, "{:?}", rf[0]);
         assert!(!rf[0].pass);
         // No damping at all: one reason, the damping ratio's.
         let bare = quarter_car(400.0, 50.0, 20_000.0, 0.0, 200_000.0, 0.0);

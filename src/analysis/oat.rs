@@ -10,8 +10,10 @@
 //!   range, 15–50 Hz);
 //! - the change (%) of the output's RMS on the preset's road when it is an
 //!   ISO 8608 road (the table's `rms_method` names it), from
-//!   the **linear prediction** `sqrt(∫ |H|² S_u df)` (deterministic, no
-//!   simulation; see [`super::psd_predict`]). Absent when the road is not ISO.
+//!   the **linear prediction** `sqrt(∫ S_y df)` (deterministic, no
+//!   simulation; `S_y = |H|² S_u` on one track, or as
+//!   [`super::psd_predict`] combines a full car's left and right tracks).
+//!   Absent when the road is not ISO.
 //!
 //! Each variant is re-linearised at its own static equilibrium; dampers use
 //! the chosen [`Linearisation`](super::modes::Linearisation). A damper law is
@@ -21,9 +23,10 @@ use serde::Serialize;
 
 use super::frf::{FrfInput, FrfModel, FrfOutput, log_grid};
 use super::modes::{LinearOptions, linearise_model};
-use super::psd_predict::predicted_rms;
+use super::psd_predict::{IsoRoad, predicted_rms};
 use crate::model::{DamperLaw, Model, SpringLaw};
 use crate::road::iso8608::IsoRoughness;
+use crate::road::tracks::RightTrack;
 
 /// Default bands, Hz.
 pub const DEFAULT_BANDS_HZ: [(f64, f64); 4] = [(0.5, 2.0), (2.0, 6.0), (6.0, 15.0), (15.0, 50.0)];
@@ -207,6 +210,9 @@ pub struct OatSettings {
     pub points_per_band: usize,
     /// The road for the RMS: roughness and sample spacing, m.
     pub road: Option<(IsoRoughness, f64)>,
+    /// The road's right track, for the RMS of a full car (default: the same
+    /// as the left).
+    pub right: RightTrack,
     /// What the road is, for the table's text (e.g. `the preset's road,
     /// sine 20 mm, 1 Hz`); None = described from `road`.
     pub road_label: Option<String>,
@@ -222,6 +228,7 @@ impl OatSettings {
             factors: DEFAULT_FACTORS.to_vec(),
             points_per_band: 60,
             road,
+            right: RightTrack::Default,
             road_label: None,
         }
     }
@@ -253,22 +260,46 @@ fn evaluate(
         band_db.push(db.iter().sum::<f64>() / db.len() as f64);
     }
     let rms = match &s.road {
-        Some((r, dx)) => Some(predicted_rms(&frf, &out, r, *dx, 2000)?),
+        Some((r, dx)) => {
+            let road = IsoRoad {
+                roughness: *r,
+                spacing_m: *dx,
+                right: s.right.clone(),
+            };
+            Some(predicted_rms(&frf, &out, &road, 2000)?)
+        }
         None => None,
     };
     Ok(Eval { band_db, rms })
 }
 
 /// How the RMS column is obtained, naming the road it is computed on.
-fn rms_method(s: &OatSettings) -> String {
+fn rms_method(s: &OatSettings, model: &Model) -> String {
     let speed = (s.speed_mps * 1e4).round() / 1e4;
+    let formula = |r: &IsoRoughness, dx: f64| {
+        IsoRoad {
+            roughness: *r,
+            spacing_m: dx,
+            right: s.right.clone(),
+        }
+        .prediction(model)
+    };
     match (&s.road, &s.road_label) {
-        (Some(_), Some(label)) => format!(
-            "linear prediction sqrt(∫|H|² S_u df) on {label}, at {speed} m/s (no simulation)"
+        (Some((r, dx)), Some(label)) => format!(
+            "linear prediction sqrt(∫ S_y df), S_y = {}, on {label}, at {speed} m/s (no simulation)",
+            formula(r, *dx)
         ),
         (Some((r, dx)), None) => format!(
-            "linear prediction sqrt(∫|H|² S_u df) on the ISO 8608 road Gd(n0) = {:.4e} m³, w = {}, {}–{} cycles/m, {dx} m spacing, at {speed} m/s (no simulation)",
-            r.gd_n0_m3, r.waviness, r.n_min_cpm, r.n_max_cpm
+            "linear prediction sqrt(∫ S_y df), S_y = {}, on the ISO 8608 road Gd(n0) = {:.4e} m³, w = {}, {}–{} cycles/m, {dx} m spacing{}, at {speed} m/s (no simulation)",
+            formula(r, *dx),
+            r.gd_n0_m3,
+            r.waviness,
+            r.n_min_cpm,
+            r.n_max_cpm,
+            match s.right.describe() {
+                d if d.is_empty() => d,
+                d => format!(", {d}"),
+            }
         ),
         (None, label) => format!(
             "not computed: {} is not an ISO 8608 road (the prediction needs one, e.g. --road iso:class=B,seed=1)",
@@ -334,7 +365,7 @@ pub fn oat_table(model: &Model, s: &OatSettings) -> anyhow::Result<OatTable> {
         base_gain_db: base.band_db,
         base_rms: base.rms,
         rms_unit: out.unit.clone(),
-        rms_method: rms_method(s),
+        rms_method: rms_method(s, model),
         rows,
     })
 }

@@ -4,28 +4,152 @@
 //! Conventions: one-sided PSDs. The temporal road PSD at speed v is
 //! `S_u(f) = G_d(n = f / v) / v` (m²/Hz) inside the road's synthesis band
 //! `n_min ≤ n ≤ n_max` (n_max clipped to the Nyquist frequency of the road's
-//! sample spacing) and 0 outside. The response PSD is
-//! `S_y(f) = |H(f)|² S_u(f)` in output unit²/Hz, with H for one road track
-//! driving all tyres with the wheelbase delay ([`FrfInput::all`]): exact for
-//! a quarter or half car, and for a full car on identical left and right
-//! tracks.
+//! sample spacing) and 0 outside; both tracks have it.
+//!
+//! `H_L` is the response to the left track driving the left-side tyres
+//! ([`Tyre::side`](crate::model::Tyre)), `H_R` to the right track driving the
+//! right-side ones, both with the wheelbase delay `e^{−iω lag/v}`. The
+//! response PSD (output unit²/Hz) follows from how the right track is made
+//! ([`RightTrack`], defined in [`crate::road::tracks`]):
+//!
+//! - default / same (identical tracks): `S_y = |H_L + H_R|² S_u`, i.e.
+//!   `|H|² S_u` with H for one track under every tyre ([`FrfInput::all`]);
+//! - shift by τ (the right track is the left one read `τ v` ahead, so
+//!   `u_R(t) = u_L(t + τ)`): `S_y = |H_L + H_R e^{+iωτ}|² S_u`;
+//! - independent (uncorrelated tracks): `S_y = (|H_L|² + |H_R|²) S_u`;
+//! - coherent (right spectrum `R = γ L + sqrt(1 − γ²) N`, so the cross
+//!   spectrum is `S_LR = γ S_u`, with γ of [`Coherence::for_roughness`] at
+//!   the spatial frequency `n = f / v`):
+//!   `S_y = (|H_L|² + |H_R|² + 2 γ Re(H_L conj(H_R))) S_u`.
+//!
+//! A one-sided model (quarter or half car: no right-side tyre) has `H_R = 0`
+//! and `S_y = |H_L|² S_u` on any road. The prediction is exact for the
+//! linear model in expectation; a simulation differs by its nonlinearity
+//! (asymmetric dampers, tyre lift-off) and the scatter of the Welch estimate.
+
+use std::f64::consts::TAU;
 
 use anyhow::bail;
+use nalgebra::Complex;
 use serde::Serialize;
 
 use super::frf::{FrfInput, FrfModel, FrfOutput};
 use super::welch::welch;
+use crate::model::Model;
 use crate::model::linear::linearise;
+use crate::road::Side;
 use crate::road::iso8608::IsoRoughness;
 use crate::road::spec::RoadSpec;
+use crate::road::tracks::{Coherence, RightTrack};
 use crate::solve::{RunOutput, Simulation};
 
-/// The ISO 8608 roughness of a road spec, if it is (a two-track variant of) an ISO road.
-pub fn iso_roughness(spec: &RoadSpec) -> Option<(IsoRoughness, f64)> {
+/// An ISO 8608 road as the prediction needs it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IsoRoad {
+    pub roughness: IsoRoughness,
+    /// Sample spacing of the synthesised profile, m.
+    pub spacing_m: f64,
+    /// How the right track relates to the left one.
+    pub right: RightTrack,
+}
+
+impl IsoRoad {
+    /// Identical left and right tracks.
+    pub fn one_track(roughness: IsoRoughness, spacing_m: f64) -> Self {
+        IsoRoad {
+            roughness,
+            spacing_m,
+            right: RightTrack::Default,
+        }
+    }
+
+    /// The formula of the predicted PSD for `model` on this road and what it
+    /// assumes of the input, e.g. `(|H_L|² + |H_R|²) S_u (H_L, H_R: …)`.
+    pub fn prediction(&self, model: &Model) -> String {
+        let both = "H_L, H_R: left- and right-side tyres on their tracks, wheelbase delay";
+        match Tracks::of(self, model) {
+            Tracks::One if has_right_tyres(model) => {
+                "|H|² S_u (H: one track under every tyre, right = left, wheelbase delay)".into()
+            }
+            Tracks::One => "|H|² S_u (H: one track under every tyre, wheelbase delay)".into(),
+            Tracks::Shift(tau) => format!(
+                "|H_L + H_R e^(+iωτ)|² S_u (right track = left read τ = {tau} s ahead; {both})"
+            ),
+            Tracks::Independent => {
+                format!("(|H_L|² + |H_R|²) S_u (independent right track; {both})")
+            }
+            Tracks::Coherent(c) => format!(
+                "(|H_L|² + |H_R|² + 2γ Re(H_L H_R*)) S_u (coherent right track, γ(f/v) for track width {} m; {both})",
+                c.track_width_m
+            ),
+        }
+    }
+}
+
+/// The ISO 8608 road of a road spec (with its right track), if it is (a
+/// two-track variant of) an ISO road.
+pub fn iso_road(spec: &RoadSpec) -> Option<IsoRoad> {
     match spec {
-        RoadSpec::Iso(iso) => Some((iso.roughness, iso.spacing_m)),
-        RoadSpec::TwoTrack { spec, .. } => iso_roughness(spec),
+        RoadSpec::Iso(iso) => Some(IsoRoad::one_track(iso.roughness, iso.spacing_m)),
+        RoadSpec::TwoTrack { spec, right } => iso_road(spec).map(|r| IsoRoad {
+            right: right.clone(),
+            ..r
+        }),
         _ => None,
+    }
+}
+
+/// The ISO 8608 roughness and sample spacing of a road spec, if it is (a
+/// two-track variant of) an ISO road; [`iso_road`] also gives the right track.
+pub fn iso_roughness(spec: &RoadSpec) -> Option<(IsoRoughness, f64)> {
+    iso_road(spec).map(|r| (r.roughness, r.spacing_m))
+}
+
+fn has_right_tyres(model: &Model) -> bool {
+    model.tyres.iter().any(|t| t.side == Side::Right)
+}
+
+/// How the two tracks combine in the prediction.
+#[derive(Debug, Clone, Copy)]
+enum Tracks {
+    /// Identical tracks, or no right-side tyre: `|H|² S_u`.
+    One,
+    /// Right = left `τ` s ahead.
+    Shift(f64),
+    Independent,
+    Coherent(Coherence),
+}
+
+impl Tracks {
+    fn of(road: &IsoRoad, model: &Model) -> Self {
+        if !has_right_tyres(model) {
+            return Tracks::One;
+        }
+        match road.right {
+            RightTrack::Default | RightTrack::Same => Tracks::One,
+            RightTrack::Shift { shift_s } => Tracks::Shift(shift_s),
+            RightTrack::Independent => Tracks::Independent,
+            RightTrack::Coherent { track_width_m } => {
+                Tracks::Coherent(Coherence::for_roughness(&road.roughness, track_width_m))
+            }
+        }
+    }
+}
+
+/// The tyres of one side, driven with the wheelbase delay.
+fn side_input(model: &Model, side: Side) -> FrfInput {
+    FrfInput {
+        tyres: (0..model.tyres.len())
+            .filter(|&i| model.tyres[i].side == side)
+            .collect(),
+        delayed: true,
+        label: format!(
+            "road under the {} tyres (wheelbase delay)",
+            match side {
+                Side::Left => "left",
+                Side::Right => "right",
+            }
+        ),
     }
 }
 
@@ -47,44 +171,63 @@ pub fn road_band_hz(r: &IsoRoughness, spacing_m: f64, speed_mps: f64) -> (f64, f
     )
 }
 
-/// `S_y(f) = |H(f)|² S_u(f)` at `freq_hz`, output unit²/Hz.
+/// The predicted response PSD `S_y(f)` at `freq_hz` on both tracks of
+/// `road` (module docs), output unit²/Hz.
 pub fn predicted_psd(
     frf: &FrfModel,
     output: &FrfOutput,
-    r: &IsoRoughness,
-    spacing_m: f64,
+    road: &IsoRoad,
     freq_hz: &[f64],
 ) -> anyhow::Result<Vec<f64>> {
-    let input = FrfInput::all(frf.model);
+    let tracks = Tracks::of(road, frf.model);
+    let all = FrfInput::all(frf.model);
+    let (left, right) = (
+        side_input(frf.model, Side::Left),
+        side_input(frf.model, Side::Right),
+    );
     freq_hz
         .iter()
         .map(|&f| {
-            let su = road_psd_temporal(r, spacing_m, frf.speed_mps, f);
+            let su = road_psd_temporal(&road.roughness, road.spacing_m, frf.speed_mps, f);
             if su == 0.0 {
                 return Ok(0.0);
             }
-            Ok(frf.response(&input, output, f)?.norm_sqr() * su)
+            if let Tracks::One = tracks {
+                return Ok(frf.response(&all, output, f)?.norm_sqr() * su);
+            }
+            let hl = frf.response(&left, output, f)?;
+            let hr = frf.response(&right, output, f)?;
+            let gain = match tracks {
+                Tracks::One => unreachable!(),
+                Tracks::Shift(tau) => {
+                    (hl + hr * Complex::from_polar(1.0, TAU * f * tau)).norm_sqr()
+                }
+                Tracks::Independent => hl.norm_sqr() + hr.norm_sqr(),
+                Tracks::Coherent(c) => {
+                    let g = c.gamma(f / frf.speed_mps);
+                    hl.norm_sqr() + hr.norm_sqr() + 2.0 * g * (hl * hr.conj()).re
+                }
+            };
+            Ok(gain * su)
         })
         .collect()
 }
 
-/// Predicted RMS of `output`, `sqrt(∫ |H|² S_u df)` over the road band
-/// (trapezoid on a log grid of `points` frequencies).
+/// Predicted RMS of `output`, `sqrt(∫ S_y df)` over the road band, `S_y`
+/// as [`predicted_psd`] (trapezoid on a log grid of `points` frequencies).
 pub fn predicted_rms(
     frf: &FrfModel,
     output: &FrfOutput,
-    r: &IsoRoughness,
-    spacing_m: f64,
+    road: &IsoRoad,
     points: usize,
 ) -> anyhow::Result<f64> {
-    let (lo, hi) = road_band_hz(r, spacing_m, frf.speed_mps);
+    let (lo, hi) = road_band_hz(&road.roughness, road.spacing_m, frf.speed_mps);
     let g = super::frf::log_grid(lo, hi, points.max(16))?;
     // interior points only, so that S_u is inside the band everywhere
     let s = predicted_psd(
         frf,
         output,
-        r,
-        spacing_m,
+        road,
         &g.iter()
             .map(|f| f.clamp(lo * (1.0 + 1e-12), hi * (1.0 - 1e-12)))
             .collect::<Vec<_>>(),
@@ -119,13 +262,16 @@ pub struct PsdComparison {
     pub freq_hz: Vec<f64>,
     pub simulated: Vec<f64>,
     pub predicted: Vec<f64>,
+    /// The formula of the prediction and the road input it assumes
+    /// ([`IsoRoad::prediction`]).
+    pub prediction: String,
     /// Octave bands (…, 0.5–1, 1–2, … Hz) inside the road band.
     pub bands: Vec<BandComparison>,
 }
 
 /// Welch PSD of `output` in a finished run (after `skip_s` seconds of
-/// transient) next to the linear prediction for the ISO road `r`
-/// (`spacing_m` = the road's sample spacing), linearised at the run's
+/// transient) next to the linear prediction for the ISO road `road` (both
+/// tracks, module docs), linearised at the run's
 /// equilibrium with the mean damper coefficients (tabulated dampers: the
 /// mean secant slope at ±`table_speed_mps`, the preset's
 /// `run.linearisation_speed_mps`). Octave bands with edges 2^k Hz entirely
@@ -135,7 +281,7 @@ pub fn compare_psd(
     sim: &Simulation,
     run: &RunOutput,
     output: &FrfOutput,
-    (r, spacing_m): (&IsoRoughness, f64),
+    road: &IsoRoad,
     skip_s: f64,
     segment_len: usize,
     table_speed_mps: f64,
@@ -161,8 +307,8 @@ pub fn compare_psd(
         lin: &lin,
         speed_mps: sim.settings.speed_mps,
     };
-    let pred = predicted_psd(&frf, output, r, spacing_m, &w.freq)?;
-    let (lo, hi) = road_band_hz(r, spacing_m, sim.settings.speed_mps);
+    let pred = predicted_psd(&frf, output, road, &w.freq)?;
+    let (lo, hi) = road_band_hz(&road.roughness, road.spacing_m, sim.settings.speed_mps);
     let hi = hi.min(fs / 4.0);
     let df = if w.freq.len() > 1 {
         w.freq[1] - w.freq[0]
@@ -176,10 +322,10 @@ pub fn compare_psd(
             continue;
         }
         let (mut s, mut p) = (0.0, 0.0);
-        for i in 0..w.freq.len() {
-            if w.freq[i] >= a && w.freq[i] < b {
-                s += w.psd[i] * df;
-                p += pred[i] * df;
+        for ((&f, &sim_psd), &pred_psd) in w.freq.iter().zip(&w.psd).zip(&pred) {
+            if f >= a && f < b {
+                s += sim_psd * df;
+                p += pred_psd * df;
             }
         }
         if p > 0.0 && s > 0.0 {
@@ -202,6 +348,7 @@ pub fn compare_psd(
         freq_hz: w.freq,
         simulated: w.psd,
         predicted: pred,
+        prediction: road.prediction(&sim.model),
         bands,
     })
 }

@@ -18,7 +18,7 @@ use serde_json::json;
 use crate::analysis::frf::{FrfInput, FrfModel, FrfOutput, log_grid};
 use crate::analysis::modes::{LinearOptions, Linearisation, linearise_model};
 use crate::analysis::oat::{OatSettings, OatTable, oat_table};
-use crate::analysis::psd_predict::{compare_psd, iso_roughness};
+use crate::analysis::psd_predict::{compare_psd, iso_road};
 use crate::cli::modes::{print_stdout, write_target};
 use crate::cli::run::PresetArgs;
 
@@ -56,7 +56,9 @@ pub struct FrfArgs {
     #[arg(long)]
     pub oat: bool,
     /// Simulate the preset and compare the Welch PSD of OUTPUT with the
-    /// linear prediction |H|² S_u per octave band (ISO 8608 roads only).
+    /// linear prediction per octave band (ISO 8608 roads only): |H|² S_u on
+    /// one track, combining a full car's left and right tracks as the road's
+    /// right track (same, shift, independent, coherent) relates them.
     #[arg(long)]
     pub psd: bool,
     /// Damper coefficient for the damping matrix: mean, compression or extension.
@@ -178,8 +180,12 @@ pub fn run(args: FrfArgs) -> anyhow::Result<()> {
     let speed = preset.settings.speed_mps;
 
     if args.oat {
-        let mut s = OatSettings::new(speed, iso_roughness(&preset.road));
+        let road = iso_road(&preset.road);
+        let mut s = OatSettings::new(speed, road.as_ref().map(|r| (r.roughness, r.spacing_m)));
         s.options = opts;
+        if let Some(road) = road {
+            s.right = road.right;
+        }
         s.output = args.to.clone();
         s.road_label = Some(format!("the preset's road, {}", preset.road.label()));
         let t = oat_table(&preset.model, &s)?;
@@ -201,7 +207,7 @@ pub fn run(args: FrfArgs) -> anyhow::Result<()> {
     };
 
     if args.psd {
-        let Some((r, dx)) = iso_roughness(&preset.road) else {
+        let Some(road) = iso_road(&preset.road) else {
             bail!("--psd needs an ISO 8608 road (e.g. --road iso:class=B,seed=1)");
         };
         let res = crate::run::execute(&preset).map_err(|p| p.error)?;
@@ -221,7 +227,7 @@ pub fn run(args: FrfArgs) -> anyhow::Result<()> {
             &res.sim,
             &res.output,
             &out,
-            (&r, dx),
+            &road,
             skip,
             seg,
             preset.linearisation_speed_mps,
@@ -235,11 +241,12 @@ pub fn run(args: FrfArgs) -> anyhow::Result<()> {
                 let mut o = String::new();
                 let _ = writeln!(
                     o,
-                    "{}: PSD of {} ({}) on {}, simulated (Welch) vs linear prediction |H|² S_u; band powers in {}",
+                    "{}: PSD of {} ({}) on {}, simulated (Welch) vs linear prediction S_y = {}; band powers in {}",
                     preset.name,
                     c.output,
                     c.unit,
                     res.road.label,
+                    c.prediction,
                     c.unit.trim_end_matches("/Hz")
                 );
                 let _ = writeln!(

@@ -113,7 +113,7 @@ pub fn modes_text(
             "  axle {:<10} {:<14} f_d {:.2} Hz (f_n {:.2} Hz), ζ {:.1} %, without dampers {}: {}",
             a.axle,
             a.mode,
-            a.frequency_hz,
+            a.damped_frequency_hz,
             a.natural_frequency_hz,
             100.0 * a.damping_ratio,
             z0,

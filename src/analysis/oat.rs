@@ -21,9 +21,9 @@
 
 use serde::Serialize;
 
-use super::frf::{FrfInput, FrfModel, FrfOutput, log_grid};
+use super::frf::{FrfModel, FrfOutput, log_grid};
 use super::modes::{LinearOptions, linearise_model};
-use super::psd_predict::{IsoRoad, predicted_rms};
+use super::psd_predict::{IsoRoad, TrackGain, predicted_rms};
 use crate::model::{DamperLaw, Model, SpringLaw};
 use crate::road::iso8608::IsoRoughness;
 use crate::road::tracks::RightTrack;
@@ -252,12 +252,16 @@ fn evaluate(
         speed_mps: s.speed_mps,
     };
     let out = FrfOutput::parse(&l.model, output_name)?;
-    let input = FrfInput::all(&l.model);
+    // The gain on both tracks as the road makes them (a full car's roll
+    // on one track under every tyre would be zero).
+    let gain = TrackGain::new(&l.model, &s.right, s.road.as_ref().map(|(r, _)| r));
     let mut band_db = Vec::new();
     for g in grids {
-        let r = frf.frf(&input, &out, g)?;
-        let db = r.magnitude_db();
-        band_db.push(db.iter().sum::<f64>() / db.len() as f64);
+        let mut db = 0.0;
+        for &f in g {
+            db += 10.0 * gain.gain_sq(&frf, &out, f)?.log10();
+        }
+        band_db.push(db / g.len() as f64);
     }
     let rms = match &s.road {
         Some((r, dx)) => {

@@ -67,7 +67,7 @@ impl IsoRoad {
     /// assumes of the input, e.g. `(|H_L|² + |H_R|²) S_u (H_L, H_R: …)`.
     pub fn prediction(&self, model: &Model) -> String {
         let both = "H_L, H_R: left- and right-side tyres on their tracks, wheelbase delay";
-        match Tracks::of(self, model) {
+        match Tracks::of(&self.right, Some(&self.roughness), model) {
             Tracks::One if has_right_tyres(model) => {
                 "|H|² S_u (H: one track under every tyre, right = left, wheelbase delay)".into()
             }
@@ -121,16 +121,20 @@ enum Tracks {
 }
 
 impl Tracks {
-    fn of(road: &IsoRoad, model: &Model) -> Self {
+    /// The coherent track's coherence follows the road's roughness; without
+    /// one it is taken as independent.
+    fn of(right: &RightTrack, roughness: Option<&IsoRoughness>, model: &Model) -> Self {
         if !has_right_tyres(model) {
             return Tracks::One;
         }
-        match road.right {
-            RightTrack::Default | RightTrack::Same => Tracks::One,
-            RightTrack::Shift { shift_s } => Tracks::Shift(shift_s),
-            RightTrack::Independent => Tracks::Independent,
-            RightTrack::Coherent { track_width_m } => {
-                Tracks::Coherent(Coherence::for_roughness(&road.roughness, track_width_m))
+        match (right, roughness) {
+            (RightTrack::Default | RightTrack::Same, _) => Tracks::One,
+            (RightTrack::Shift { shift_s }, _) => Tracks::Shift(*shift_s),
+            (RightTrack::Independent, _) | (RightTrack::Coherent { .. }, None) => {
+                Tracks::Independent
+            }
+            (RightTrack::Coherent { track_width_m }, Some(r)) => {
+                Tracks::Coherent(Coherence::for_roughness(r, *track_width_m))
             }
         }
     }
@@ -171,6 +175,47 @@ pub fn road_band_hz(r: &IsoRoughness, spacing_m: f64, speed_mps: f64) -> (f64, f
     )
 }
 
+/// The response power per unit road PSD, `|H_eff(f)|² = S_y / S_u`, of a
+/// model on two tracks made as `right` says (module docs): `|H|²` for one
+/// track under every tyre, `|H_L + H_R e^{iωτ}|²` for a shifted right track,
+/// and so on. The coherent track needs the road's roughness (its class sets
+/// the coherence); without one it is taken as independent.
+pub struct TrackGain {
+    tracks: Tracks,
+    all: FrfInput,
+    left: FrfInput,
+    right: FrfInput,
+}
+
+impl TrackGain {
+    pub fn new(model: &Model, right: &RightTrack, roughness: Option<&IsoRoughness>) -> Self {
+        TrackGain {
+            tracks: Tracks::of(right, roughness, model),
+            all: FrfInput::all(model),
+            left: side_input(model, Side::Left),
+            right: side_input(model, Side::Right),
+        }
+    }
+
+    /// `|H_eff|²` of `output` at `f_hz`, output unit² per m².
+    pub fn gain_sq(&self, frf: &FrfModel, output: &FrfOutput, f_hz: f64) -> anyhow::Result<f64> {
+        if let Tracks::One = self.tracks {
+            return Ok(frf.response(&self.all, output, f_hz)?.norm_sqr());
+        }
+        let hl = frf.response(&self.left, output, f_hz)?;
+        let hr = frf.response(&self.right, output, f_hz)?;
+        Ok(match self.tracks {
+            Tracks::One => unreachable!(),
+            Tracks::Shift(tau) => (hl + hr * Complex::from_polar(1.0, TAU * f_hz * tau)).norm_sqr(),
+            Tracks::Independent => hl.norm_sqr() + hr.norm_sqr(),
+            Tracks::Coherent(c) => {
+                let g = c.gamma(f_hz / frf.speed_mps);
+                hl.norm_sqr() + hr.norm_sqr() + 2.0 * g * (hl * hr.conj()).re
+            }
+        })
+    }
+}
+
 /// The predicted response PSD `S_y(f)` at `freq_hz` on both tracks of
 /// `road` (module docs), output unit²/Hz.
 pub fn predicted_psd(
@@ -179,12 +224,7 @@ pub fn predicted_psd(
     road: &IsoRoad,
     freq_hz: &[f64],
 ) -> anyhow::Result<Vec<f64>> {
-    let tracks = Tracks::of(road, frf.model);
-    let all = FrfInput::all(frf.model);
-    let (left, right) = (
-        side_input(frf.model, Side::Left),
-        side_input(frf.model, Side::Right),
-    );
+    let gain = TrackGain::new(frf.model, &road.right, Some(&road.roughness));
     freq_hz
         .iter()
         .map(|&f| {
@@ -192,23 +232,7 @@ pub fn predicted_psd(
             if su == 0.0 {
                 return Ok(0.0);
             }
-            if let Tracks::One = tracks {
-                return Ok(frf.response(&all, output, f)?.norm_sqr() * su);
-            }
-            let hl = frf.response(&left, output, f)?;
-            let hr = frf.response(&right, output, f)?;
-            let gain = match tracks {
-                Tracks::One => unreachable!(),
-                Tracks::Shift(tau) => {
-                    (hl + hr * Complex::from_polar(1.0, TAU * f * tau)).norm_sqr()
-                }
-                Tracks::Independent => hl.norm_sqr() + hr.norm_sqr(),
-                Tracks::Coherent(c) => {
-                    let g = c.gamma(f / frf.speed_mps);
-                    hl.norm_sqr() + hr.norm_sqr() + 2.0 * g * (hl * hr.conj()).re
-                }
-            };
-            Ok(gain * su)
+            Ok(gain.gain_sq(frf, output, f)? * su)
         })
         .collect()
 }

@@ -1222,9 +1222,9 @@ tolerance = 1e-6
     assert!(o.evaluations <= 80 && o.path.len() == o.evaluations);
     assert_eq!(o.responses_at_optimum[0], Some(o.value));
     // Without a design, `--csv` writes the evaluations: one row each.
-    let csv = roadrig::cli::study::optimiser_csv(o);
+    let csv = roadrig::cli::study::optimiser_csv(o, &["rms_tyre".into()]);
     let mut lines = csv.lines();
-    assert_eq!(lines.next(), Some("eval,c_s,rms_tyre,error"));
+    assert_eq!(lines.next(), Some("eval,c_s,rms_tyre,error,warnings"));
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), o.path.len());
     for (row, e) in rows.iter().zip(&o.path) {
@@ -1484,7 +1484,7 @@ fn cli_runs_writes_outputs_shards_and_merges() {
     let csv_text = std::fs::read_to_string(&csv).unwrap();
     assert_eq!(
         csv_text.lines().next().unwrap(),
-        "index,label,a,b,p2p,p2p_sd,rms,rms_sd,acc,acc_sd,J,J_sd,error"
+        "index,label,a,b,p2p,p2p_sd,rms,rms_sd,acc,acc_sd,J,J_sd,error,warnings"
     );
     assert_eq!(csv_text.lines().count(), 25);
 
@@ -3263,5 +3263,472 @@ fn a_refused_one_at_a_time_level_is_placed_at_its_scale() {
             "study.toml:{line}:1: error: factor `m_s`: the preset refuses the level"
         )),
         "{e}"
+    );
+}
+
+// ------------------------------------------------------- review of 2026-05
+
+/// [`run_json`] with the run's `warnings`.
+fn warned_json(p2p: f64, warnings: &[&str]) -> serde_json::Value {
+    let mut json = run_json(p2p, 1.0, 1.0);
+    json["warnings"] = json!(warnings);
+    json
+}
+
+/// THREE_FACTORS through an evaluator that warns at `a = 20` (a coarse
+/// step, say): those points run, and are doubtful.
+fn warning_eval(_: &Path, o: &Overrides, _: Option<u64>) -> anyhow::Result<serde_json::Value> {
+    let a = value_of(o, "x.a").unwrap();
+    let y = poly_eval(Path::new("base.toml"), o, None)?["tyres"][0]["p2p_n"]
+        .as_f64()
+        .unwrap();
+    Ok(match a == 20.0 {
+        true => warned_json(
+            y,
+            &["warning: run.dt_s = 0.06 s is above rk4's stability limit"],
+        ),
+        false => warned_json(y, &[]),
+    })
+}
+
+/// A point whose run warns keeps its results and its place in the
+/// analysis, and every report says so: its JSON record, a column of the
+/// table and of the CSV, the notes, each analysis; shards carry the
+/// warnings, and parts written before them still merge.
+#[test]
+fn points_whose_runs_warn_are_reported_as_doubtful() {
+    let dir = Dir::new();
+    dir.write("base.toml", "# the base preset\n");
+    let study = load(&dir, THREE_FACTORS);
+    let r = runner::run_study(&study, &warning_eval, RunOptions::default()).unwrap();
+    let warned: Vec<usize> = r
+        .points
+        .iter()
+        .filter(|p| p.factors[0] == 20.0)
+        .map(|p| p.index)
+        .collect();
+    assert_eq!(warned.len(), 4);
+    assert_eq!(r.doubtful_points, warned);
+    assert!(r.failed_points.is_empty());
+    for p in &r.points {
+        assert!(p.error.is_none() && p.mean[0].is_some());
+        match warned.contains(&p.index) {
+            true => assert_eq!(
+                p.warnings,
+                ["warning: run.dt_s = 0.06 s is above rk4's stability limit"]
+            ),
+            false => assert!(p.warnings.is_empty()),
+        }
+    }
+    // Analysed with the others, and said to be.
+    assert_eq!(r.analyses[0].doubtful_points, warned);
+    assert!(r.analyses[0].skipped_points.is_empty());
+    assert!(r.analyses[0].analysis.is_some());
+    let note = format!(
+        "4 of 8 design points ran with warnings (see each point's `warnings`): their results are doubtful, and the analysis includes them: {warned:?}"
+    );
+    assert!(r.notes.contains(&note), "{:?}", r.notes);
+    // The JSON record of every point has `warnings`.
+    let json = r.to_json();
+    for p in json["points"].as_array().unwrap() {
+        assert!(p["warnings"].is_array(), "{p}");
+    }
+    assert_eq!(json["doubtful_points"], json!(warned));
+    // The table counts them, the CSV gives them.
+    let text = roadrig::cli::study::render_report(&r);
+    let header = text
+        .lines()
+        .find(|l| l.starts_with("#  "))
+        .expect("points table");
+    assert!(header.ends_with("error  warnings"), "{text}");
+    assert!(text.contains("(points with warnings included:"), "{text}");
+    let csv = roadrig::cli::study::points_csv(&r.factors, &["y".into()], 1, &r.points);
+    let mut lines = csv.lines();
+    assert_eq!(lines.next(), Some("index,label,a,b,c,y,error,warnings"));
+    for (line, p) in lines.zip(&r.points) {
+        let last = line.rsplit(',').next().unwrap();
+        match warned.contains(&p.index) {
+            true => assert_eq!(
+                last,
+                "warning: run.dt_s = 0.06 s is above rk4's stability limit"
+            ),
+            false => assert_eq!(last, ""),
+        }
+    }
+
+    // A shard carries them to the merge.
+    let part = shard::run_shard(
+        &study,
+        &warning_eval,
+        Shard { index: 0, count: 1 },
+        RunOptions::default(),
+    )
+    .unwrap();
+    let path = dir.write("part.json", &serde_json::to_string(&part).unwrap());
+    let read = shard::read_partial(&path).unwrap();
+    assert_eq!(read.points, part.points);
+    let merged =
+        roadrig::cli::study::merge(&[(path, read)], &warning_eval, RunOptions::default()).unwrap();
+    assert_json_eq(&report_json(&merged), &report_json(&r));
+    // A part written before there were warnings merges, with none.
+    let mut old: serde_json::Value = serde_json::to_value(&part).unwrap();
+    for p in old["points"].as_array_mut().unwrap() {
+        p.as_object_mut().unwrap().remove("warnings");
+        for run in p["runs"].as_array_mut().unwrap() {
+            run.as_object_mut().unwrap().remove("warnings");
+        }
+    }
+    assert!(!old.to_string().contains("warnings"));
+    let path = dir.write("old.json", &old.to_string());
+    let read = shard::read_partial(&path).unwrap();
+    let merged =
+        roadrig::cli::study::merge(&[(path, read)], &warning_eval, RunOptions::default()).unwrap();
+    assert!(merged.doubtful_points.is_empty());
+    assert!(merged.points.iter().all(|p| p.warnings.is_empty()));
+}
+
+/// A warning only some seeds give names them; one every seed gives is
+/// said once.
+#[test]
+fn a_points_warnings_name_the_seeds_that_gave_them() {
+    let dir = Dir::new();
+    dir.write("base.toml", "# the base preset\n");
+    let study = load(
+        &dir,
+        &THREE_FACTORS.replace("[design]", "seeds = [1, 2]\n[design]"),
+    );
+    let eval = |p: &Path, o: &Overrides, seed: Option<u64>| {
+        let mut json = warning_eval(p, o, None)?;
+        if seed == Some(2) {
+            json["warnings"] = json!(["warning: every seed", "warning: seed 2 only"]);
+        } else {
+            json["warnings"] = json!(["warning: every seed"]);
+        }
+        Ok(json)
+    };
+    let r = runner::run_study(&study, &eval, RunOptions::default()).unwrap();
+    assert_eq!(
+        r.points[0].warnings,
+        ["warning: every seed", "seed 2: warning: seed 2 only"]
+    );
+    assert_eq!(r.points[0].runs[1].warnings.len(), 2);
+}
+
+/// The review's study on the core: a step above rk4's stability limit runs,
+/// and its points are doubtful in every output of the binary.
+#[test]
+fn a_step_above_the_stability_limit_makes_points_doubtful_on_the_core() {
+    let dir = Dir::new();
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/study/car-coarse-step.toml");
+    let json = dir.path("out.json");
+    let csv = dir.path("out.csv");
+    let (code, out, err) = roadrig(&[
+        "study",
+        file.to_str().unwrap(),
+        "--json",
+        json.to_str().unwrap(),
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        err.contains("warning: 2 of 4 design points ran with warnings, so their results are doubtful (they are kept, and analysed): points 1, 3"),
+        "{err}"
+    );
+    assert!(err.contains("stability limit"), "{err}");
+    assert!(
+        out.contains("note: 2 of 4 design points ran with warnings"),
+        "{out}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(report["doubtful_points"], json!([1, 3]));
+    for (i, p) in report["points"].as_array().unwrap().iter().enumerate() {
+        let w = p["warnings"].as_array().unwrap();
+        assert_eq!(w.is_empty(), i % 2 == 0, "{p}");
+        if i % 2 == 1 {
+            assert!(
+                w.iter()
+                    .any(|w| w.as_str().unwrap().contains("stability limit"))
+            );
+            assert!(
+                w.iter()
+                    .any(|w| w.as_str().unwrap().contains("energy balance"))
+            );
+            assert!(p["error"].is_null());
+        }
+    }
+    assert!(
+        report["notes"]
+            .to_string()
+            .contains("the analysis includes them")
+    );
+    let csv = std::fs::read_to_string(&csv).unwrap();
+    assert_eq!(
+        csv.lines().next(),
+        Some("index,label,dt,c_s,dlc,error,warnings")
+    );
+    assert!(
+        csv.lines().nth(2).unwrap().contains("stability limit"),
+        "{csv}"
+    );
+    assert!(csv.lines().nth(1).unwrap().ends_with(",,"), "{csv}");
+}
+
+/// `--csv` and `--json` that cannot be written fail before any run, as
+/// `roadrig run` does: the message names the path and the OS error.
+#[test]
+fn output_paths_are_checked_before_the_first_run() {
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        study: StudyArgs,
+    }
+    let dir = Dir::new();
+    dir.write("base.toml", "# the base preset\n");
+    let f = dir.write("study.toml", THREE_FACTORS);
+    let f = f.to_str().unwrap();
+    let runs = std::sync::atomic::AtomicUsize::new(0);
+    let eval = |p: &Path, o: &Overrides, s: Option<u64>| {
+        runs.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        poly_eval(p, o, s)
+    };
+    let missing = dir.path("no-such-folder");
+    let bad = |name: &str| missing.join(name).to_str().unwrap().to_string();
+    let cases: [Vec<String>; 4] = [
+        vec!["-q".into(), "--csv".into(), bad("a.csv")],
+        vec!["--json".into(), bad("a.json")],
+        vec![
+            "--shard".into(),
+            "0/1".into(),
+            "--json".into(),
+            bad("p.json"),
+        ],
+        vec![
+            "--shard".into(),
+            "0/1".into(),
+            "--json".into(),
+            dir.path("p.json").to_str().unwrap().into(),
+            "--csv".into(),
+            bad("p.csv"),
+        ],
+    ];
+    for case in cases {
+        let mut argv = vec!["study".to_string(), f.to_string()];
+        argv.extend(case.iter().cloned());
+        let args = Cli::try_parse_from(&argv).unwrap().study;
+        let e = format!("{:#}", cli_run(args, &eval).unwrap_err());
+        let path = case.last().unwrap();
+        assert!(e.starts_with(&format!("cannot write {path}: ")), "{e}");
+        assert!(e.contains("os error"), "{e}");
+        assert_eq!(
+            runs.load(std::sync::atomic::Ordering::Relaxed),
+            0,
+            "{case:?}"
+        );
+    }
+    assert!(!dir.path("p.json").exists());
+    // A merge's too, before it reads its parts.
+    let argv = ["study", "merge", "nowhere.json", "--json", &bad("m.json")];
+    let args = Cli::try_parse_from(argv).unwrap().study;
+    let e = format!("{:#}", cli_run(args, &eval).unwrap_err());
+    assert!(
+        e.starts_with(&format!("cannot write {}: ", bad("m.json"))),
+        "{e}"
+    );
+}
+
+/// The direct optimiser reports every response of every evaluation, not
+/// only its objective: the JSON's path, the table, the CSV.
+#[test]
+fn the_direct_optimiser_reports_every_response() {
+    let dir = Dir::new();
+    dir.write("base.toml", "# the base preset\n");
+    let study = load(
+        &dir,
+        r#"
+preset = "base.toml"
+[[factors]]
+name = "c_s"
+key = "x.c"
+low = 1000.0
+high = 3000.0
+[[responses]]
+name = "acc"
+path = "bodies.0.rms_accel_mps2"
+[[responses]]
+name = "rms_tyre"
+path = "tyres.0.rms_dynamic_n"
+[optimize]
+objective = "rms_tyre"
+max_evaluations = 30
+"#,
+    );
+    let eval = |_: &Path, o: &Overrides, _: Option<u64>| -> anyhow::Result<serde_json::Value> {
+        let c = value_of(o, "x.c").unwrap();
+        let mut json = run_json(1.0, 300.0 + ((c - 1730.0) / 100.0).powi(2), c / 1000.0);
+        if c > 2900.0 {
+            json["warnings"] = json!(["warning: hard"]);
+        }
+        Ok(json)
+    };
+    let r = runner::run_study(&study, &eval, RunOptions::default()).unwrap();
+    let o = r.optimize.as_ref().unwrap();
+    assert!(o.path.len() > 3);
+    for e in &o.path {
+        assert_eq!(e.responses.len(), 2);
+        assert_eq!(e.responses[0], Some(e.x[0] / 1000.0));
+        assert_eq!(e.responses[1], e.f);
+        assert_eq!(e.warnings.is_empty(), e.x[0] <= 2900.0);
+    }
+    let json = r.to_json();
+    assert!(json["optimize"]["path"][0]["responses"].is_array());
+    let csv = roadrig::cli::study::optimiser_csv(o, &["acc".into(), "rms_tyre".into()]);
+    let mut lines = csv.lines();
+    assert_eq!(lines.next(), Some("eval,c_s,acc,rms_tyre,error,warnings"));
+    for (line, e) in lines.zip(&o.path) {
+        let row: Vec<&str> = line.split(',').collect();
+        assert_eq!(row[2].parse::<f64>().unwrap(), e.responses[0].unwrap());
+        assert_eq!(row[3].parse::<f64>().unwrap(), e.f.unwrap());
+    }
+    let text = roadrig::cli::study::render_report(&r);
+    let header = text
+        .lines()
+        .find(|l| l.starts_with("eval"))
+        .expect("the optimiser's table");
+    assert!(
+        header.contains("acc") && header.contains("rms_tyre"),
+        "{text}"
+    );
+    assert!(text.contains("responses at the optimum: acc = "), "{text}");
+    if o.path.iter().any(|e| !e.warnings.is_empty()) {
+        assert!(header.ends_with("warnings"), "{text}");
+        assert!(
+            r.notes.iter().any(|n| n.starts_with("direct optimiser: ")),
+            "{:?}",
+            r.notes
+        );
+    }
+}
+
+/// A factor's problem is reported once, at the most precise place: not
+/// again at its table, nor at the table it is in.
+#[test]
+fn a_factors_problem_is_reported_once() {
+    let head = |kind: &str| {
+        format!(
+            "preset = \"p.toml\"\n[design]\nkind = \"{kind}\"\n[[responses]]\nname = \"y\"\npath = \"tyres.0.dlc\"\n"
+        )
+    };
+    let factor = "name = \"c\"\nkey = \"a.b\"\n";
+    let cases: Vec<(String, (usize, usize), &str)> = vec![
+        // A table where the array of tables belongs.
+        (
+            format!(
+                "{}[factors.x]\n{factor}levels = [1, \"a\"]\n",
+                head("full-factorial")
+            ),
+            (7, 2),
+            "`factors`: invalid type: map, expected a sequence",
+        ),
+        (
+            format!(
+                "{}[factors.x]\n{factor}[factors.y]\n{factor}",
+                head("full-factorial")
+            ),
+            (7, 2),
+            "`factors`: invalid type: map, expected a sequence",
+        ),
+        // A table where a list of levels belongs.
+        (
+            format!(
+                "{}[[factors]]\n{factor}[factors.levels.x]\ny = 1\n",
+                head("full-factorial")
+            ),
+            (10, 10),
+            "`levels`: invalid type: map, expected a sequence",
+        ),
+        // A bound alone: at it, not again at the factor's table.
+        (
+            format!(
+                "{}[[factors]]\n{factor}low = 1.0\n",
+                head("latin-hypercube").replace("kind", "points = 4\nkind")
+            ),
+            (11, 1),
+            "factor `c`: give both `low` and `high`",
+        ),
+        (
+            format!(
+                "{}[[factors]]\n{factor}high = 1.0\n",
+                head("fractional-factorial").replace("kind", "generators = []\nkind")
+            ),
+            (11, 1),
+            "factor `c`: give both `low` and `high`",
+        ),
+        (
+            format!(
+                "{}[[factors]]\n{factor}high = 1.0\n",
+                head("full-factorial")
+            ),
+            (10, 1),
+            "factor `c`: give both `low` and `high`",
+        ),
+        (
+            format!(
+                "{}[[factors]]\n{factor}levels = [1, 2]\nhigh = 3.0\n",
+                head("full-factorial")
+            ),
+            (11, 1),
+            "factor `c`: give `levels` or `low`/`high`, not both",
+        ),
+        // A one-at-a-time design refuses levels, whatever they are.
+        (
+            format!(
+                "{}[[factors]]\n{factor}levels = [1, 1]\n",
+                head("one-at-a-time")
+            ),
+            (10, 1),
+            "`levels` would not be run",
+        ),
+    ];
+    for (text, at, message) in cases {
+        let e = Study::parse(&text, Path::new("s.toml")).unwrap_err();
+        let found: Vec<String> = e.diagnostics.iter().map(|d| d.message.clone()).collect();
+        assert_eq!(e.diagnostics.len(), 1, "{text}\n{e}");
+        let d = &e.diagnostics[0];
+        assert_eq!((d.line, d.column), at, "{text}\n{e}");
+        assert!(d.message.contains(message), "{text}\n{found:?}");
+    }
+}
+
+/// Parts of two shardings of one study do not merge, and the message says
+/// so, with both counts and files (not only a point they share).
+#[test]
+fn parts_of_different_shardings_do_not_merge() {
+    let dir = Dir::new();
+    dir.write("base.toml", "# the base preset\n");
+    let study = load(&dir, NOISY_LHS);
+    let part = |index: usize, count: usize| {
+        let p = shard::run_shard(
+            &study,
+            &noisy_eval,
+            Shard { index, count },
+            RunOptions::default(),
+        )
+        .unwrap();
+        (PathBuf::from(format!("part{index}of{count}.json")), p)
+    };
+    let parts = vec![part(0, 3), part(1, 3), part(1, 2)];
+    let e = shard::merge_partials(&parts).unwrap_err().to_string();
+    assert_eq!(
+        e,
+        "the parts come from different shardings: part1of2.json is shard 1/2 of a 2-shard run, part0of3.json is shard 0/3 of a 3-shard run; merge the parts of one sharding (every `--shard I/N` with the same N)"
+    );
+    // One part given twice says that.
+    let twice = vec![part(0, 2), part(0, 2)];
+    let e = shard::merge_partials(&twice).unwrap_err().to_string();
+    assert_eq!(
+        e,
+        "part0of2.json and part0of2.json are both shard 0/2 (one part given twice?)"
     );
 }

@@ -10,12 +10,18 @@
 //! `--shard I/N` runs only the design points whose index `i` (standard order,
 //! 0-based, as listed in the points table) satisfies `i % N == I`, and writes a
 //! partial result (it embeds the study file and its SHA-256) to `--json`.
-//! `merge` refuses parts of different studies, checks every point is present
+//! `merge` refuses parts of different studies or of different shardings
+//! (`--shard I/3` with `--shard J/2`), checks every point is present
 //! exactly once, then analyses: the result equals an unsharded run's.
 //! Results never depend on `--jobs`.
 //!
 //! The binary checks what every run needs once, before the first
-//! ([`crate::study::preflight`]). A run or merge in which every design
+//! ([`crate::study::preflight`]), and that every output file (`--json`,
+//! `--csv`, `--rrd`) can be written. A point whose runs warn (the
+//! `warnings` of `run --json`: a step above the integrator's stability
+//! limit, say) keeps its results and its place in the analysis; its
+//! warnings are in its JSON record, counted in the tables, given in the
+//! CSV's `warnings` column, and listed on stderr. A run or merge in which every design
 //! point failed writes none of its outputs (files from before stay as they
 //! were) and ends with an error naming each failure; a shard in which every
 //! point failed writes its partial result (the merge needs its failures)
@@ -110,6 +116,8 @@ pub fn run(args: StudyArgs, eval: &Evaluate) -> anyhow::Result<()> {
     if output.csv.as_ref().is_some_and(|c| c.as_os_str() == "-") {
         anyhow::bail!("--csv needs a file name (`-` for standard output is for --json only)");
     }
+    // Before the first run, not after the last.
+    check_outputs(output, args.rrd.as_deref())?;
     match args.command {
         Some(StudyCommand::Merge { parts, output }) => {
             let options = RunOptions {
@@ -154,13 +162,19 @@ pub fn run(args: StudyArgs, eval: &Evaluate) -> anyhow::Result<()> {
                     }
                     let failed = part.points.iter().filter(|p| p.failed()).count();
                     let unfinished = part.points.iter().filter(|p| p.interrupted).count();
+                    let doubtful = part.points.iter().filter(|p| p.doubtful()).count();
                     let stopped = if unfinished > 0 {
                         format!(", {unfinished} did not finish (Ctrl-C)")
                     } else {
                         String::new()
                     };
+                    let warned = if doubtful > 0 {
+                        format!(", {doubtful} with warnings")
+                    } else {
+                        String::new()
+                    };
                     let msg = format!(
-                        "shard {}/{}: {} of {} design points run, {failed} failed{stopped}; partial result in {}",
+                        "shard {}/{}: {} of {} design points run, {failed} failed{warned}{stopped}; partial result in {}",
                         s.index,
                         s.count,
                         part.points.len(),
@@ -173,6 +187,15 @@ pub fn run(args: StudyArgs, eval: &Evaluate) -> anyhow::Result<()> {
                         println!("{msg}");
                     }
                     say_failures(&part.points);
+                    say_doubtful(
+                        &part.points,
+                        &format!(
+                            "the {} design points of shard {}/{}",
+                            part.points.len(),
+                            s.index,
+                            s.count
+                        ),
+                    );
                     some_point_of_the_shard_succeeded(&part.points, s)
                 }
                 None => {
@@ -198,6 +221,17 @@ pub fn merge(
     let (study, points) = shard::merge_partials(parts)?;
     let design = runner::study_design(&study).map_err(anyhow::Error::msg)?;
     runner::finish(&study, design, points, eval, options)
+}
+
+/// Fails, as `roadrig run` does, on an output file that cannot be written
+/// (`cannot write PATH: why`), before anything runs: `--json` (unless
+/// `-`), `--csv` and `--rrd`. A file that was not there is not left.
+fn check_outputs(output: &OutputArgs, rrd: Option<&Path>) -> anyhow::Result<()> {
+    let files = [output.json.as_deref(), output.csv.as_deref(), rrd];
+    for p in files.into_iter().flatten().filter(|p| p.as_os_str() != "-") {
+        crate::cli::run::check_writable(p)?;
+    }
+    Ok(())
 }
 
 fn write_text(path: &Path, text: &str) -> anyhow::Result<()> {
@@ -242,6 +276,52 @@ fn some_point_of_the_shard_succeeded(points: &[PointResult], s: Shard) -> anyhow
 fn say_failures(points: &[PointResult]) {
     for p in points.iter().filter(|p| p.failed()) {
         eprintln!("failed: {}", one_line(p.error.as_deref().unwrap_or("")));
+    }
+}
+
+/// Most distinct warnings [`say_doubtful`] lists.
+const WARNINGS_LISTED: usize = 10;
+
+/// The points that ran with warnings on stderr: how many, which, and each
+/// distinct warning once with the points that gave it (`points 1, 3:
+/// warning: …`); `of` names all the points (`4 design points`).
+fn say_doubtful(points: &[PointResult], of: &str) {
+    let doubtful: Vec<&PointResult> = points.iter().filter(|p| p.doubtful()).collect();
+    if doubtful.is_empty() {
+        return;
+    }
+    let indices: Vec<usize> = doubtful.iter().map(|p| p.index).collect();
+    eprintln!(
+        "warning: {} of {of} ran with warnings, so their results are doubtful (they are kept, and analysed): {} {}",
+        doubtful.len(),
+        if doubtful.len() == 1 {
+            "point"
+        } else {
+            "points"
+        },
+        index_ranges(&indices)
+    );
+    let mut groups: Vec<(&str, Vec<usize>)> = Vec::new();
+    for p in &doubtful {
+        for w in &p.warnings {
+            match groups.iter_mut().find(|g| g.0 == w) {
+                Some(g) => g.1.push(p.index),
+                None => groups.push((w, vec![p.index])),
+            }
+        }
+    }
+    for (w, at) in groups.iter().take(WARNINGS_LISTED) {
+        let which = match at.len() {
+            1 => "point",
+            _ => "points",
+        };
+        eprintln!("  {which} {}: {}", index_ranges(at), one_line(w));
+    }
+    if groups.len() > WARNINGS_LISTED {
+        eprintln!(
+            "  … and {} more (each point's `warnings` in --json, the `warnings` column of --csv)",
+            groups.len() - WARNINGS_LISTED
+        );
     }
 }
 
@@ -359,7 +439,7 @@ fn write_outputs(report: &StudyReport, output: &OutputArgs) -> anyhow::Result<()
         let response_names: Vec<String> = report.responses.iter().map(|r| r.name.clone()).collect();
         let text = match (&report.design, &report.optimize) {
             // No design points: the optimiser's evaluations are the rows.
-            (None, Some(o)) => optimiser_csv(o),
+            (None, Some(o)) => optimiser_csv(o, &response_names),
             _ => points_csv(
                 &report.factors,
                 &response_names,
@@ -370,6 +450,10 @@ fn write_outputs(report: &StudyReport, output: &OutputArgs) -> anyhow::Result<()
         write_text(csv, &text)?;
     }
     say_failures(&report.points);
+    say_doubtful(
+        &report.points,
+        &format!("{} design points", report.points.len()),
+    );
     let unfinished = report.interrupted_points.len();
     if unfinished > 0 {
         eprintln!(
@@ -389,11 +473,13 @@ fn write_outputs(report: &StudyReport, output: &OutputArgs) -> anyhow::Result<()
 }
 
 /// One row per evaluation of the direct optimiser: its number, the
-/// variables, the objective (empty where the run failed) and the error.
-pub fn optimiser_csv(o: &crate::study::runner::DirectOutcome) -> String {
+/// variables, every response (`responses`, the study's; the objective is
+/// one; empty where the run failed), the error and the warnings.
+pub fn optimiser_csv(o: &crate::study::runner::DirectOutcome, responses: &[String]) -> String {
     let mut out = std::iter::once("eval".to_string())
         .chain(o.variables.iter().cloned())
-        .chain([o.objective.clone(), "error".into()])
+        .chain(responses.iter().cloned())
+        .chain(["error".into(), "warnings".into()])
         .map(|h| csv_field(&h))
         .collect::<Vec<_>>()
         .join(",");
@@ -401,15 +487,32 @@ pub fn optimiser_csv(o: &crate::study::runner::DirectOutcome) -> String {
     for (i, e) in o.path.iter().enumerate() {
         let row: Vec<String> = std::iter::once((i + 1).to_string())
             .chain(e.x.iter().map(|v| v.to_string()))
+            .chain((0..responses.len()).map(|k| {
+                e.responses
+                    .get(k)
+                    .copied()
+                    .flatten()
+                    .map(|v| v.to_string())
+                    .unwrap_or_default()
+            }))
             .chain([
-                e.f.map(|f| f.to_string()).unwrap_or_default(),
                 csv_field(e.error.as_deref().unwrap_or("")),
+                csv_field(&warnings_text(&e.warnings)),
             ])
             .collect();
         out.push_str(&row.join(","));
         out.push('\n');
     }
     out
+}
+
+/// Warnings in one field: each on one line, joined by ` | `.
+fn warnings_text(warnings: &[String]) -> String {
+    warnings
+        .iter()
+        .map(|w| one_line(w))
+        .collect::<Vec<_>>()
+        .join(" | ")
 }
 
 fn csv_field(s: &str) -> String {
@@ -421,7 +524,8 @@ fn csv_field(s: &str) -> String {
 }
 
 /// CSV with one row per design point: index, label, factors, responses
-/// (means; with several seeds also `<name>_sd`), error.
+/// (means; with several seeds also `<name>_sd`), error, warnings (the
+/// point's, joined by ` | `: a point with any is doubtful).
 pub fn points_csv(
     factors: &[FactorInfo],
     responses: &[String],
@@ -437,6 +541,7 @@ pub fn points_csv(
         }
     }
     header.push("error".into());
+    header.push("warnings".into());
     let mut out = header
         .iter()
         .map(|h| csv_field(h))
@@ -475,6 +580,7 @@ pub fn points_csv(
             }
         }
         row.push(csv_field(p.problem().as_deref().unwrap_or("")));
+        row.push(csv_field(&warnings_text(&p.warnings)));
         out.push_str(&row.join(","));
         out.push('\n');
     }
@@ -635,6 +741,11 @@ pub fn render_report(r: &StudyReport) -> String {
             }
         }
         header.push("error".into());
+        // How many warnings a point's runs gave (its results are doubtful).
+        let warned = r.points.iter().any(|p| !p.warnings.is_empty());
+        if warned {
+            header.push("warnings".into());
+        }
         let rows: Vec<Vec<String>> = r
             .points
             .iter()
@@ -656,6 +767,12 @@ pub fn render_report(r: &StudyReport) -> String {
                     }
                 }
                 row.push(p.problem().as_deref().map(one_line).unwrap_or_default());
+                if warned {
+                    row.push(match p.warnings.len() {
+                        0 => String::new(),
+                        n => n.to_string(),
+                    });
+                }
                 row
             })
             .collect();
@@ -711,6 +828,13 @@ pub fn render_report(r: &StudyReport) -> String {
         let _ = writeln!(s, "== Response {} ==", a.response);
         if !a.skipped_points.is_empty() {
             let _ = writeln!(s, "(failed points left out: {:?})", a.skipped_points);
+        }
+        if !a.doubtful_points.is_empty() {
+            let _ = writeln!(
+                s,
+                "(points with warnings included: {:?})",
+                a.doubtful_points
+            );
         }
         let Some(an) = &a.analysis else {
             let _ = writeln!(s, "no analysis: {}\n", a.error.as_deref().unwrap_or("?"));
@@ -905,9 +1029,19 @@ pub fn render_report(r: &StudyReport) -> String {
             format!("{:?}", o.goal).to_lowercase(),
             o.objective
         );
+        // Every response (the objective is one), then why an evaluation
+        // failed and how many warnings it gave, where any did.
         let mut header = vec!["eval".to_string()];
         header.extend(o.variables.iter().cloned());
-        header.push(o.objective.clone());
+        header.extend(r.responses.iter().map(|x| x.name.clone()));
+        let failed = o.path.iter().any(|e| e.error.is_some());
+        let warned = o.path.iter().any(|e| !e.warnings.is_empty());
+        if failed {
+            header.push("error".into());
+        }
+        if warned {
+            header.push("warnings".into());
+        }
         let rows: Vec<Vec<String>> = o
             .path
             .iter()
@@ -915,11 +1049,18 @@ pub fn render_report(r: &StudyReport) -> String {
             .map(|(i, e)| {
                 let mut row = vec![(i + 1).to_string()];
                 row.extend(e.x.iter().map(|v| fmt_num(*v)));
-                row.push(match (&e.f, &e.error) {
-                    (Some(f), _) => fmt_num(*f),
-                    (None, Some(err)) => format!("failed: {}", one_line(err)),
-                    _ => "-".into(),
-                });
+                for k in 0..r.responses.len() {
+                    row.push(fmt_opt(e.responses.get(k).copied().flatten()));
+                }
+                if failed {
+                    row.push(e.error.as_deref().map(one_line).unwrap_or_default());
+                }
+                if warned {
+                    row.push(match e.warnings.len() {
+                        0 => String::new(),
+                        n => n.to_string(),
+                    });
+                }
                 row
             })
             .collect();
@@ -951,6 +1092,15 @@ pub fn render_report(r: &StudyReport) -> String {
                 "stopped at max_evaluations"
             }
         );
+        if r.responses.len() > 1 {
+            let at: Vec<String> = r
+                .responses
+                .iter()
+                .zip(&o.responses_at_optimum)
+                .map(|(x, v)| format!("{} = {}", x.name, fmt_opt(*v)))
+                .collect();
+            let _ = writeln!(s, "responses at the optimum: {}", at.join(", "));
+        }
         let _ = writeln!(s);
     }
     for n in &r.notes {
@@ -1045,6 +1195,8 @@ pub fn run_cli(args: StudyArgs) -> anyhow::Result<()> {
         && let Some(file) = &args.file
     {
         let study = Study::load(file)?;
+        // (No output goes to a file it cannot write, after the check's run.)
+        check_outputs(&args.output, args.rrd.as_deref())?;
         crate::study::preflight(&study, &check_preset)?;
         // A short run (never recorded) for the response paths.
         crate::study::check_paths(&study, &crate::run::evaluate)?;

@@ -536,6 +536,17 @@ fn remove_at(
     at: &Range<usize>,
 ) -> Option<(Range<usize>, String)> {
     let inside = |s: Range<usize>| !at.is_empty() && s.start <= at.start && at.end <= s.end;
+    // A table that is itself the problem (`[factors.x]` makes `factors` a
+    // table where an array belongs) goes whole: what it holds is not
+    // reported for it, and it is reported once.
+    let whole = table
+        .iter()
+        .find(|(_, v)| matches!(v.get_ref(), DeValue::Table(_)) && v.span() == *at)
+        .map(|(k, _)| k.get_ref().to_string());
+    if let Some(key) = whole {
+        table.remove(key.as_str());
+        return Some((span, key));
+    }
     for (_, value) in table.iter_mut() {
         let value_span = value.span();
         match value.get_mut() {
@@ -673,8 +684,10 @@ impl Study {
 
         // Factors.
         let mut factors = Vec::new();
-        // Factors whose `levels` are reported already (no second message).
-        let mut bad_levels: BTreeSet<String> = BTreeSet::new();
+        // Factors whose values (`levels`, `low`/`high`) are reported
+        // already: the design's checks of them say nothing more (one
+        // message a problem, at its key).
+        let mut bad_values: BTreeSet<String> = BTreeSet::new();
         let mut preset_doc: Option<Result<toml_edit::DocumentMut, String>> = None;
         let one_at_a_time = raw
             .design
@@ -721,8 +734,24 @@ impl Study {
                 );
             }
             let all_finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+            // A one-at-a-time design refuses numeric `levels` and
+            // `low`/`high` whatever they are (below, with what to write
+            // instead): what else is wrong with them is not said too.
             match (f.low, f.high) {
+                _ if one_at_a_time => {}
+                (Some(_), _) | (_, Some(_)) if f.levels.is_some() => {
+                    bad_values.insert(f.name.clone());
+                    d.at_first(
+                        &span,
+                        &["low", "high"],
+                        format!(
+                            "factor `{}`: give `levels` or `low`/`high`, not both",
+                            f.name
+                        ),
+                    );
+                }
                 (Some(l), Some(h)) if !(l.is_finite() && h.is_finite() && l < h) => {
+                    bad_values.insert(f.name.clone());
                     d.at_key(
                         &span,
                         "low",
@@ -733,6 +762,7 @@ impl Study {
                     );
                 }
                 (Some(_), None) | (None, Some(_)) => {
+                    bad_values.insert(f.name.clone());
                     d.at_first(
                         &span,
                         &["low", "high"],
@@ -786,25 +816,16 @@ impl Study {
                                     f.name
                                 ),
                             );
-                            bad_levels.insert(f.name.clone());
+                            bad_values.insert(f.name.clone());
                             (None, None)
                         }
                     }
                 }
             };
-            if let Some(levels) = &levels {
-                if f.low.is_some() {
-                    d.at_key(
-                        &span,
-                        "low",
-                        format!(
-                            "factor `{}`: give `levels` or `low`/`high`, not both",
-                            f.name
-                        ),
-                    );
-                }
+            if let Some(levels) = levels.as_ref().filter(|_| !one_at_a_time) {
                 let unique: BTreeSet<u64> = levels.iter().map(|x| x.to_bits()).collect();
                 if levels.len() < 2 || !all_finite(levels) || unique.len() != levels.len() {
+                    bad_values.insert(f.name.clone());
                     d.at_key(
                         &span,
                         "levels",
@@ -848,7 +869,12 @@ impl Study {
                 }
             }
             // (A one-at-a-time design says what it needs.)
-            if f.levels.is_none() && f.low.is_none() && f.scale.is_none() && !one_at_a_time {
+            if f.levels.is_none()
+                && f.low.is_none()
+                && f.high.is_none()
+                && f.scale.is_none()
+                && !one_at_a_time
+            {
                 d.at(
                     span.clone(),
                     format!(
@@ -1139,7 +1165,7 @@ impl Study {
                     let mut count: f64 = 1.0;
                     for (i, f) in factors.iter().enumerate() {
                         count *= f.levels.as_ref().map(|l| l.len()).unwrap_or(levels) as f64;
-                        if f.levels.is_none() && f.low.is_none() && !bad_levels.contains(&f.name) {
+                        if f.levels.is_none() && f.low.is_none() && !bad_values.contains(&f.name) {
                             d.at(at(i), format!("factor `{}` needs `low`/`high` or `levels` in a full factorial", f.name));
                         }
                     }
@@ -1165,8 +1191,8 @@ impl Study {
                         }
                     }
                     for (i, f) in factors.iter().enumerate() {
-                        if !bad_levels.contains(&f.name) && (f.bounds().is_none() || f.levels.as_ref().is_some_and(|l| l.len() != 2)) {
-                            d.at(at(i), format!("factor `{}` needs `low`/`high` (or two levels) in a fractional factorial", f.name));
+                        if !bad_values.contains(&f.name) && (f.bounds().is_none() || f.levels.as_ref().is_some_and(|l| l.len() != 2)) {
+                            d.at_first(&at(i), &["levels", "low", "high"], format!("factor `{}` needs `low`/`high` (or two levels) in a fractional factorial", f.name));
                         }
                     }
                     if let Err((j, e)) = super::design::check_generators(&generators, factors.len()) {
@@ -1181,8 +1207,8 @@ impl Study {
                     for (i, f) in factors.iter().enumerate() {
                         if f.categories.is_some() {
                             d.at_key(&at(i), "levels", format!("factor `{}` is categorical: a Latin hypercube samples numbers between `low` and `high` (use a full or fractional factorial)", f.name));
-                        } else if f.bounds().is_none() && !bad_levels.contains(&f.name) {
-                            d.at(at(i), format!("factor `{}` needs `low`/`high` in a Latin hypercube", f.name));
+                        } else if f.bounds().is_none() && !bad_values.contains(&f.name) {
+                            d.at_first(&at(i), &["levels", "low", "high"], format!("factor `{}` needs `low`/`high` in a Latin hypercube", f.name));
                         }
                     }
                 }
@@ -1190,7 +1216,7 @@ impl Study {
                     for (i, f) in factors.iter().enumerate() {
                         if f.categories.is_some() {
                             d.at_key(&at(i), "levels", format!("factor `{}` is categorical: a one-at-a-time design scales a base value (use a full factorial)", f.name));
-                        } else if bad_levels.contains(&f.name) {
+                        } else if bad_values.contains(&f.name) {
                         } else if let Some(problem) = one_at_a_time_range(f) {
                             // The runs are base × scale: a range or levels
                             // would only be shown, never run.

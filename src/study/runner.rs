@@ -15,7 +15,7 @@ use super::anova::{self, ResponseAnalysis};
 use super::design::{self, Design, letter};
 use super::desirability::{Desirability, composite};
 use super::file::{Diagnostic, Goal, GoalKind, Study, StudyFileError};
-use super::optimize::{Evaluation, NelderMeadOptions, nelder_mead};
+use super::optimize::{NelderMeadOptions, nelder_mead};
 use super::response::{ResponseSource, extract};
 use super::{CheckPreset, Evaluate, WINDOW_KEY, WINDOWS_KEY};
 use crate::solve::interrupt;
@@ -48,6 +48,12 @@ pub struct RunRecord {
     /// not fail.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub interrupted: bool,
+    /// What makes the run's results doubtful: the `warnings` of its `run
+    /// --json` (a step above the integrator's stability limit, an energy
+    /// balance that does not close, …), each at the study file's entry
+    /// that set the value it is about where there is one.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
 }
 
 /// Result of one design point over all seeds.
@@ -73,6 +79,14 @@ pub struct PointResult {
     /// before its runs finished, not because one failed.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub interrupted: bool,
+    /// Its runs' warnings (see [`RunRecord::warnings`]), each once, with
+    /// the seeds that gave it when not all did (`seed 3: warning: …`).
+    /// A point that ran with warnings is doubtful
+    /// ([`PointResult::doubtful`]): its results are kept and analysed,
+    /// and the reports mark it. (Partial results written before there
+    /// were warnings have none.)
+    #[serde(default)]
+    pub warnings: Vec<String>,
 }
 
 /// Factor as reported.
@@ -148,6 +162,10 @@ pub struct AnalysisOutcome {
     pub error: Option<String>,
     /// Design points left out because they failed.
     pub skipped_points: Vec<usize>,
+    /// Design points in the analysis whose runs have warnings
+    /// ([`PointResult::doubtful`]).
+    #[serde(default)]
+    pub doubtful_points: Vec<usize>,
 }
 
 /// The desirability optimiser's result.
@@ -197,8 +215,26 @@ pub struct DirectOutcome {
     /// the study gives no `start`), by index in the design.
     #[serde(default)]
     pub start_point: Option<usize>,
-    /// Every evaluation: variables and objective.
-    pub path: Vec<Evaluation>,
+    /// Every evaluation: variables, objective, every response, warnings.
+    pub path: Vec<DirectEvaluation>,
+}
+
+/// One evaluation of the direct optimiser: a simulation (the mean over the
+/// seeds) at `x`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DirectEvaluation {
+    /// The optimiser's variables.
+    pub x: Vec<f64>,
+    /// The objective (None when the evaluation failed).
+    pub f: Option<f64>,
+    pub error: Option<String>,
+    /// Every response, in the study's order (the objective among them;
+    /// all None when the evaluation failed).
+    #[serde(default)]
+    pub responses: Vec<Option<f64>>,
+    /// The runs' warnings, as a design point's ([`PointResult::warnings`]).
+    #[serde(default)]
+    pub warnings: Vec<String>,
 }
 
 /// Everything a study produced; [`StudyReport::to_json`] gives its JSON.
@@ -214,6 +250,9 @@ pub struct StudyReport {
     pub points: Vec<PointResult>,
     /// Indices of failed points.
     pub failed_points: Vec<usize>,
+    /// Indices of the points that ran with warnings
+    /// ([`PointResult::doubtful`]): kept in the analysis.
+    pub doubtful_points: Vec<usize>,
     /// Indices of the points without a result because the study was
     /// interrupted (Ctrl-C) before they finished.
     pub interrupted_points: Vec<usize>,
@@ -736,7 +775,7 @@ pub fn run_points(
                 let overrides = factor_overrides(study, &design.points[i], None);
                 let purpose = format!("#{i} {}", describe_point(study, &design.points[i]));
                 let r = match evaluate_responses(study, eval, &overrides, seed, &purpose) {
-                    Ok(values) => RunRecord {
+                    Ok(RunResponses { values, warnings }) => RunRecord {
                         seed,
                         response_errors: values
                             .iter()
@@ -745,6 +784,7 @@ pub fn run_points(
                         values: values.into_iter().map(Result::ok).collect(),
                         error: None,
                         interrupted: false,
+                        warnings,
                     },
                     Err(e) => {
                         if !e.bad_paths.is_empty() {
@@ -782,6 +822,12 @@ impl PointResult {
         self.error.is_some() && !self.interrupted
     }
 
+    /// The point ran, and its runs have warnings: its results are
+    /// doubtful (they are kept, and the analysis includes them).
+    pub fn doubtful(&self) -> bool {
+        self.error.is_none() && !self.warnings.is_empty()
+    }
+
     /// Why the point, or some of its responses, failed: the error column
     /// of the tables.
     pub fn problem(&self) -> Option<String> {
@@ -803,8 +849,38 @@ impl RunRecord {
             error: Some(why),
             response_errors: Vec::new(),
             interrupted,
+            warnings: Vec::new(),
         }
     }
+}
+
+/// The warnings of the runs of one point (each run's seed and warnings),
+/// each once, in order: with the seeds that gave it (`seed 3: …`, `seeds
+/// 3, 4: …`) when some of the runs did not.
+fn merge_warnings(runs: &[(Option<u64>, &[String])]) -> Vec<String> {
+    let mut distinct: Vec<(&str, Vec<Option<u64>>)> = Vec::new();
+    for (seed, warnings) in runs {
+        for w in warnings.iter() {
+            match distinct.iter_mut().find(|(text, _)| text == w) {
+                Some((_, seeds)) if !seeds.contains(seed) => seeds.push(*seed),
+                Some(_) => {}
+                None => distinct.push((w.as_str(), vec![*seed])),
+            }
+        }
+    }
+    distinct
+        .into_iter()
+        .map(|(text, seeds)| {
+            let named: Vec<String> = seeds.iter().flatten().map(u64::to_string).collect();
+            if seeds.len() == runs.len() || named.is_empty() {
+                text.to_string()
+            } else if named.len() == 1 {
+                format!("seed {}: {text}", named[0])
+            } else {
+                format!("seeds {}: {text}", named.join(", "))
+            }
+        })
+        .collect()
 }
 
 fn point_result(study: &Study, design: &Design, index: usize, runs: Vec<RunRecord>) -> PointResult {
@@ -854,6 +930,12 @@ fn point_result(study: &Study, design: &Design, index: usize, runs: Vec<RunRecor
             .iter()
             .filter(|r| r.error.is_some())
             .all(|r| r.interrupted);
+    let warnings = merge_warnings(
+        &runs
+            .iter()
+            .map(|r| (r.seed, r.warnings.as_slice()))
+            .collect::<Vec<_>>(),
+    );
     PointResult {
         index,
         label: design.labels.get(index).cloned(),
@@ -864,6 +946,7 @@ fn point_result(study: &Study, design: &Design, index: usize, runs: Vec<RunRecor
         error,
         response_errors,
         interrupted,
+        warnings,
     }
 }
 
@@ -1004,14 +1087,14 @@ fn call(
 /// window (`windows`, through [`WINDOWS_KEY`]), then the expressions.
 /// The responses of one run: an error if the run gave none (it failed, or
 /// its JSON lacks a path), else each response's value or why it failed
-/// (a derived response that is not finite).
+/// (a derived response that is not finite), and the run's warnings.
 pub fn evaluate_responses(
     study: &Study,
     eval: &Evaluate,
     overrides: &[(String, toml_edit::Value)],
     seed: Option<u64>,
     purpose: &str,
-) -> Result<Vec<Result<f64, String>>, RunError> {
+) -> Result<RunResponses, RunError> {
     let n = study.responses.len();
     let mut values: Vec<Option<f64>> = vec![None; n];
     // Distinct windows in order of first appearance.
@@ -1037,6 +1120,7 @@ pub fn evaluate_responses(
         ));
     }
     let json = call(eval, study, &ov, seed, purpose)?;
+    let warnings = run_warnings(study, &json);
     // Each window's numbers over the run's own, once per window (the
     // members that do not depend on the window, `static_equilibrium` say,
     // stay).
@@ -1121,7 +1205,7 @@ pub fn evaluate_responses(
             }
         }
     }
-    Ok(values
+    let values = values
         .into_iter()
         .zip(failed)
         .enumerate()
@@ -1133,27 +1217,56 @@ pub fn evaluate_responses(
                 study.responses[k].name
             )),
         })
-        .collect())
+        .collect();
+    Ok(RunResponses { values, warnings })
 }
 
-/// Every response of a run, or the first that failed as the run's error
-/// (what the optimisers, which need them all, take).
-fn all_responses(values: Vec<Result<f64, String>>) -> Result<Vec<f64>, RunError> {
-    values
+/// What one run gave a study.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunResponses {
+    /// Each response's value, or why it failed.
+    pub values: Vec<Result<f64, String>>,
+    /// The run's warnings ([`RunRecord::warnings`]).
+    pub warnings: Vec<String>,
+}
+
+/// The `warnings` of a run's JSON, each problem at one of the study's own
+/// overrides put at the study file's entry that set it
+/// ([`at_study_entries`]).
+fn run_warnings(study: &Study, json: &serde_json::Value) -> Vec<String> {
+    json.get("warnings")
+        .and_then(serde_json::Value::as_array)
         .into_iter()
-        .map(|v| v.map_err(RunError::from))
+        .flatten()
+        .filter_map(serde_json::Value::as_str)
+        .map(|w| at_study_entries(study, w))
         .collect()
 }
 
-/// Mean of every response over the study's seeds at one set of overrides.
+/// Every response's value and the warnings, of a run or over the seeds.
+type Values = (Vec<f64>, Vec<String>);
+
+/// Every response of a run, or the first that failed as the run's error
+/// (what the optimisers, which need them all, take), with its warnings.
+fn all_responses(run: RunResponses) -> Result<Values, RunError> {
+    let values = run
+        .values
+        .into_iter()
+        .map(|v| v.map_err(RunError::from))
+        .collect::<Result<_, _>>()?;
+    Ok((values, run.warnings))
+}
+
+/// Mean of every response over the study's seeds at one set of overrides,
+/// and the runs' warnings (as a design point's, [`PointResult::warnings`]).
 fn evaluate_mean(
     study: &Study,
     eval: &Evaluate,
     overrides: &[(String, toml_edit::Value)],
     pool: &rayon::ThreadPool,
     purpose: &str,
-) -> Result<Vec<f64>, RunError> {
-    let runs: Vec<Result<Vec<f64>, RunError>> = pool.install(|| {
+) -> Result<Values, RunError> {
+    let runs: Vec<Result<Values, RunError>> = pool.install(|| {
         study
             .seeds
             .par_iter()
@@ -1163,8 +1276,9 @@ fn evaluate_mean(
             .collect()
     });
     let mut sums = vec![0.0; study.responses.len()];
+    let mut warnings = Vec::with_capacity(runs.len());
     for (r, seed) in runs.into_iter().zip(&study.seeds) {
-        let v = r.map_err(|e| match seed {
+        let (v, w) = r.map_err(|e| match seed {
             Some(s) => RunError {
                 message: format!("seed {s}: {}", e.message),
                 bad_paths: e.bad_paths,
@@ -1173,9 +1287,16 @@ fn evaluate_mean(
             None => e,
         })?;
         sums.iter_mut().zip(v).for_each(|(s, x)| *s += x);
+        warnings.push((*seed, w));
     }
     let n = study.seeds.len() as f64;
-    Ok(sums.into_iter().map(|s| s / n).collect())
+    let warnings = merge_warnings(
+        &warnings
+            .iter()
+            .map(|(s, w)| (*s, w.as_slice()))
+            .collect::<Vec<_>>(),
+    );
+    Ok((sums.into_iter().map(|s| s / n).collect(), warnings))
 }
 
 /// Analysis and optimisers over computed points (shared by a whole run and a merge).
@@ -1192,6 +1313,7 @@ pub fn finish(
     };
     let failed_points = indices(PointResult::failed);
     let interrupted_points = indices(|p| p.interrupted);
+    let doubtful_points = indices(PointResult::doubtful);
     let mut notes = design.as_ref().map(|d| d.notes.clone()).unwrap_or_default();
     if !failed_points.is_empty() {
         notes.push(format!(
@@ -1224,12 +1346,16 @@ pub fn finish(
         for (k, r) in study.responses.iter().enumerate() {
             let mut xs = Vec::new();
             let mut ys = Vec::new();
+            let mut doubtful = Vec::new();
             for p in points.iter().filter(|p| p.error.is_none()) {
                 for run in &p.runs {
                     if let Some(y) = run.values[k] {
                         xs.push(coded[p.index].clone());
                         ys.push(y);
                     }
+                }
+                if p.doubtful() && p.runs.iter().any(|run| run.values[k].is_some()) {
+                    doubtful.push(p.index);
                 }
             }
             let result = anova::analyse(
@@ -1253,8 +1379,24 @@ pub fn finish(
                     all.sort_unstable();
                     all
                 },
+                doubtful_points: doubtful,
             });
         }
+    }
+    // Doubtful points are not left out (a warning is not a failure, and
+    // which points to trust is the user's call): the notes say they are in.
+    if !doubtful_points.is_empty() {
+        let kept = if analyses.iter().any(|a| !a.doubtful_points.is_empty()) {
+            "and the analysis includes them"
+        } else {
+            "and are kept"
+        };
+        notes.push(format!(
+            "{} of {} design points ran with warnings (see each point's `warnings`): their results are doubtful, {kept}: {:?}",
+            doubtful_points.len(),
+            points.len(),
+            doubtful_points
+        ));
     }
     let pool = pool(options)?;
     // An interrupted study reports the points it ran; its optimisers,
@@ -1282,6 +1424,29 @@ pub fn finish(
         }
         _ => None,
     };
+    if let Some(o) = &optimize {
+        let doubtful: Vec<usize> = (0..o.path.len())
+            .filter(|&i| o.path[i].f.is_some() && !o.path[i].warnings.is_empty())
+            .map(|i| i + 1)
+            .collect();
+        if !doubtful.is_empty() {
+            let at_optimum = o
+                .path
+                .iter()
+                .any(|e| e.x == o.optimum && !e.warnings.is_empty());
+            notes.push(format!(
+                "direct optimiser: {} of {} evaluations ran with warnings (see each evaluation's `warnings`): their values are doubtful{}: evaluations {:?}",
+                doubtful.len(),
+                o.path.len(),
+                if at_optimum {
+                    ", the optimum's among them"
+                } else {
+                    ""
+                },
+                doubtful
+            ));
+        }
+    }
     Ok(StudyReport {
         study_file: study.origin.display().to_string(),
         study_hash: study.hash.clone(),
@@ -1317,6 +1482,7 @@ pub fn finish(
         design,
         points,
         failed_points,
+        doubtful_points,
         interrupted_points,
         analyses,
         desirability,
@@ -1508,7 +1674,10 @@ fn desirability_optimum(
                     "desirability optimiser: the optimum is design point {}: its simulated responses are the check (no new run)",
                     p.index
                 ));
-                Ok(p.mean.iter().map(|m| m.unwrap_or(f64::NAN)).collect())
+                Ok((
+                    p.mean.iter().map(|m| m.unwrap_or(f64::NAN)).collect(),
+                    Vec::new(),
+                ))
             }
             None => evaluate_mean(
                 study,
@@ -1519,7 +1688,13 @@ fn desirability_optimum(
             ),
         };
         match result {
-            Ok(v) => {
+            Ok((v, warnings)) => {
+                if !warnings.is_empty() {
+                    notes.push(format!(
+                        "desirability optimiser: the check run at the optimum has warnings, so its simulated values are doubtful: {}",
+                        warnings.join("; ")
+                    ));
+                }
                 let sim: Vec<f64> = models.iter().map(|(k, _)| v[*k]).collect();
                 let ds: Vec<f64> = sim
                     .iter()
@@ -1652,11 +1827,16 @@ fn direct_optimum(
             None,
         ),
     };
-    let mut seen: Vec<(Vec<f64>, Vec<f64>)> = Vec::new();
+    // What each call of the objective gave, in order: one for each entry
+    // of the minimiser's path (a trial point met again makes no call).
+    let n = study.responses.len();
+    type Seen = (Vec<f64>, Vec<Option<f64>>, Vec<String>);
+    let mut seen: Vec<Seen> = Vec::new();
     // A response path the runs lack: no further simulations.
     let mut bad_path: Option<(usize, RunError)> = None;
     let mut count = 0usize;
     let mut objective = |x: &[f64]| -> Result<f64, String> {
+        seen.push((x.to_vec(), vec![None; n], Vec::new()));
         if bad_path.is_some() {
             return Err("not run".into());
         }
@@ -1671,14 +1851,17 @@ fn direct_optimum(
                 .collect::<Vec<_>>()
                 .join(", ")
         );
-        let v = evaluate_mean(study, eval, &ov, pool, &purpose).map_err(|e| {
+        let (v, warnings) = evaluate_mean(study, eval, &ov, pool, &purpose).map_err(|e| {
             if !e.bad_paths.is_empty() {
                 bad_path = Some((count, e.clone()));
             }
             e.message
         })?;
         let f = sign * v[spec.objective];
-        seen.push((x.to_vec(), v));
+        if let Some(last) = seen.last_mut() {
+            last.1 = v.into_iter().map(Some).collect();
+            last.2 = warnings;
+        }
         Ok(f)
     };
     let options = NelderMeadOptions {
@@ -1697,14 +1880,26 @@ fn direct_optimum(
     let m = m?;
     let at = seen
         .iter()
-        .find(|(x, _)| *x == m.x)
-        .map(|(_, v)| v.iter().map(|x| Some(*x)).collect());
-    let mut path = m.path;
-    for e in &mut path {
-        if let Some(f) = e.f.as_mut() {
-            *f *= sign;
-        }
-    }
+        .find(|(x, v, _)| *x == m.x && v.iter().all(Option::is_some))
+        .map(|(_, v, _)| v.clone());
+    let path = m
+        .path
+        .into_iter()
+        .zip(seen.into_iter().map(Some).chain(std::iter::repeat(None)))
+        .map(|(e, seen)| {
+            let (responses, warnings) = match seen {
+                Some((x, v, w)) if x == e.x => (v, w),
+                _ => (vec![None; n], Vec::new()),
+            };
+            DirectEvaluation {
+                x: e.x,
+                f: e.f.map(|f| sign * f),
+                error: e.error,
+                responses,
+                warnings,
+            }
+        })
+        .collect();
     Ok(DirectOutcome {
         objective: study.responses[spec.objective].name.clone(),
         goal: spec.goal,

@@ -141,6 +141,21 @@ pub fn merge_partials(
                 first_path.display()
             );
         }
+        // Parts of two shardings overlap (and leave points out): say so,
+        // not only which point the overlap shows first.
+        if p.shard.count != first.shard.count {
+            anyhow::bail!(
+                "the parts come from different shardings: {} is shard {}/{} of a {}-shard run, {} is shard {}/{} of a {}-shard run; merge the parts of one sharding (every `--shard I/N` with the same N)",
+                path.display(),
+                p.shard.index,
+                p.shard.count,
+                p.shard.count,
+                first_path.display(),
+                first.shard.index,
+                first.shard.count,
+                first.shard.count,
+            );
+        }
         if p.total_points != first.total_points {
             anyhow::bail!(
                 "{} has {} design points, {} has {}",
@@ -148,6 +163,17 @@ pub fn merge_partials(
                 p.total_points,
                 first_path.display(),
                 first.total_points
+            );
+        }
+    }
+    for (j, (path, p)) in parts.iter().enumerate() {
+        if let Some((other, _)) = parts[..j].iter().find(|(_, q)| q.shard == p.shard) {
+            anyhow::bail!(
+                "{} and {} are both shard {}/{} (one part given twice?)",
+                other.display(),
+                path.display(),
+                p.shard.index,
+                p.shard.count
             );
         }
     }

@@ -137,6 +137,7 @@ fn info() -> RecordingInfo {
         metrics_text: "# Metrics".into(),
         metrics: serde_json::json!({"dlc": 0.2}),
         parameters_toml: String::new(),
+        ..Default::default()
     }
 }
 

@@ -4,6 +4,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::io::{Read as _, Write as _};
+use std::os::unix::fs::FileTypeExt as _;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -91,8 +92,17 @@ fn info() -> RecordingInfo {
         dt_s: 1e-3,
         integrator: "rk4".into(),
         metrics_text: "# Metrics\n\nDLC 0.61".into(),
-        metrics: serde_json::json!({"tyres": [{"name": "tyre", "dlc": 0.61, "max_n": 10405.0}], "comfort": {"awv_mps2": 1.25}, "note": "x"}),
+        // Shaped like `run --json`: summaries at the top, `metrics` in a
+        // key of its own, arrays of named objects.
+        metrics: serde_json::json!({
+            "tyres": [{"name": "tyre", "dlc": 0.61, "max_n": 10405.0}],
+            "energy": {"dissipated_j": 12.5},
+            "metrics": {"comfort": {"awv_mps2": 1.25}, "energy": {"dissipated_j": 10.0}},
+            "static_equilibrium": {"tyre_loads_n": [4905.0]},
+            "note": "x",
+        }),
         parameters_toml: "[vehicle]\nms = 500.0\n".into(),
+        ..Default::default()
     }
 }
 
@@ -374,8 +384,8 @@ impl Decoded {
             .filter(|c| !c.is_static())
             .flat_map(|c| {
                 c.timelines()
-                    .get(&"distance".into())
-                    .expect("distance")
+                    .get(&"distance_mm".into())
+                    .expect("the distance timeline, in millimetres by its name")
                     .times_raw()
                     .to_vec()
             })
@@ -480,9 +490,12 @@ fn file_roundtrip_matches_run_output() {
         "/run/info",
         "/run/metrics",
         "/run/parameters",
-        "/metrics/tyres/0/dlc",
-        "/metrics/tyres/0/max_n",
+        "/metrics/tyres/tyre/dlc",
+        "/metrics/tyres/tyre/max_n",
         "/metrics/comfort/awv_mps2",
+        "/metrics/energy/dissipated_j",
+        "/metrics/energy_ledger/dissipated_j",
+        "/metrics/static_equilibrium/tyre_loads_n/0",
         "/scene",
         "/scene/vehicle",
         "/scene/vehicle/bodies/sprung",
@@ -655,8 +668,19 @@ fn file_roundtrip_matches_run_output() {
 
     // Static metric scalars and documents.
     assert_eq!(
-        d.scalars("/metrics/tyres/0/dlc"),
+        d.scalars("/metrics/tyres/tyre/dlc"),
         vec![(i64::MIN, vec![0.61])]
+    );
+    // The JSON's `metrics` object is not one level more (`/metrics/metrics/…`),
+    // and the ledger's totals, which share its key `energy`, are kept.
+    assert!(
+        !have.iter().any(|e| e.starts_with("/metrics/metrics")),
+        "{have:?}"
+    );
+    assert_eq!(d.scalars("/metrics/energy/dissipated_j")[0].1, vec![10.0]);
+    assert_eq!(
+        d.scalars("/metrics/energy_ledger/dissipated_j")[0].1,
+        vec![12.5]
     );
     assert_eq!(d.scalars("/tyres/static_load/tyre")[0].1, vec![4905.0]);
     assert!(!have.contains("/metrics/note"), "only numeric leaves");
@@ -1449,4 +1473,262 @@ fn ctrl_c_during_a_run_writes_what_was_simulated() {
         d.names
     );
     assert!(d.manifests >= 1, "footer written");
+}
+
+/// A symbolic link is followed: the file it names gets the recording (its
+/// partial beside that file), and the link stays a link.
+#[test]
+fn a_link_is_followed_and_stays_a_link() {
+    let dir = tempfile::tempdir().unwrap();
+    let real = dir.path().join("real");
+    std::fs::create_dir(&real).unwrap();
+    let target = real.join("target.rrd");
+    std::fs::write(&target, "earlier").unwrap();
+    let link = dir.path().join("link.rrd");
+    std::os::unix::fs::symlink("real/target.rrd", &link).unwrap();
+    // A link to a link, and one to a file that does not exist yet.
+    let chain = dir.path().join("chain.rrd");
+    std::os::unix::fs::symlink("link.rrd", &chain).unwrap();
+    let dangling = dir.path().join("dangling.rrd");
+    std::os::unix::fs::symlink(real.join("new.rrd"), &dangling).unwrap();
+    let out = synthetic(&model(), 1_000, 1e-3, 10.0);
+    for (path, file) in [
+        (&link, &target),
+        (&chain, &target),
+        (&dangling, &real.join("new.rrd")),
+    ] {
+        let rec = Recorder::open(&RerunTarget::File(path.clone()), "x").unwrap();
+        rec.log_run(&model(), &road(), &out, &info(), &RerunOptions::default())
+            .unwrap();
+        let partial = real.join(format!(
+            "{}.partial",
+            file.file_name().unwrap().to_str().unwrap()
+        ));
+        assert!(partial.exists(), "written beside the file the link names");
+        rec.finish().unwrap();
+        assert!(!partial.exists());
+        assert!(
+            std::fs::symlink_metadata(path)
+                .unwrap()
+                .file_type()
+                .is_symlink(),
+            "{} is still a link",
+            path.display()
+        );
+        assert!(std::fs::symlink_metadata(file).unwrap().is_file());
+        assert_eq!(decode(path).rows(SERIES), 1_000, "{}", path.display());
+    }
+    let names: BTreeSet<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .collect();
+    assert_eq!(
+        names,
+        BTreeSet::from(["chain.rrd", "dangling.rrd", "link.rrd", "real"].map(String::from)),
+        "nothing left beside the links"
+    );
+}
+
+fn mkfifo(path: &Path) {
+    let st = std::process::Command::new("mkfifo")
+        .arg(path)
+        .status()
+        .unwrap();
+    assert!(st.success());
+}
+
+/// A FIFO (or a folder, or a device) is not replaced by the recording: it
+/// is refused at once, before the run, and stays what it was; nothing
+/// waits for a reader.
+#[test]
+fn a_path_that_is_not_a_regular_file_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("pipe.rrd");
+    mkfifo(&fifo);
+    let e = Recorder::open(&RerunTarget::File(fifo.clone()), "x").unwrap_err();
+    assert!(format!("{e:#}").contains("FIFO"), "{e:#}");
+    // A link to it is refused too.
+    let link = dir.path().join("link.rrd");
+    std::os::unix::fs::symlink("pipe.rrd", &link).unwrap();
+    let e = Recorder::open(&RerunTarget::File(link.clone()), "x").unwrap_err();
+    assert!(format!("{e:#}").contains("not a regular file"), "{e:#}");
+    let e = Recorder::open(&RerunTarget::File(dir.path().to_path_buf()), "x").unwrap_err();
+    assert!(format!("{e:#}").contains("a directory"), "{e:#}");
+
+    let preset = concat!(env!("CARGO_MANIFEST_DIR"), "/presets/car-quarter.toml");
+    let study = concat!(env!("CARGO_MANIFEST_DIR"), "/presets/graduation-doe.toml");
+    for args in [
+        vec!["run", preset, "--duration", "1", "-q", "--rrd"],
+        vec!["study", study, "-q", "--rrd"],
+    ] {
+        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+            .args(&args)
+            .arg(&fifo)
+            .env("HOME", dir.path())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let t0 = Instant::now();
+        while child.try_wait().unwrap().is_none() {
+            if t0.elapsed() > Duration::from_secs(120) {
+                child.kill().unwrap();
+                panic!("{args:?}: still running (waiting for the FIFO's reader?)");
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let out = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?}");
+        assert!(
+            stderr.contains("is a FIFO (named pipe), not a regular file"),
+            "{args:?}: {stderr}"
+        );
+        assert!(
+            std::fs::symlink_metadata(&fifo)
+                .unwrap()
+                .file_type()
+                .is_fifo(),
+            "{args:?}: the FIFO is still a FIFO"
+        );
+        assert!(!dir.path().join("pipe.rrd.partial").exists());
+    }
+}
+
+/// `run --rrd -` writes the recording to standard output, and nothing else
+/// goes there; `study --rrd -` and `--json -` with it are refused.
+#[test]
+fn rrd_dash_writes_the_recording_to_stdout() {
+    let dir = tempfile::tempdir().unwrap();
+    let preset = concat!(env!("CARGO_MANIFEST_DIR"), "/presets/car-quarter.toml");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+        .args(["run", preset, "--duration", "1", "--rrd", "-"])
+        .current_dir(dir.path())
+        .env("HOME", dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        out.stdout.starts_with(b"RRF2"),
+        "a recording, nothing before it"
+    );
+    let file = dir.path().join("stdout.rrd");
+    std::fs::write(&file, &out.stdout).unwrap();
+    let d = decode(&file);
+    assert_eq!(d.recordings.len(), 1);
+    assert!(d.manifests >= 1, "footer written");
+    assert_eq!(d.rows(SERIES), 1_001);
+    let names: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(names, ["stdout.rrd"], "no file named `-`");
+    for args in [
+        vec![
+            "run",
+            preset,
+            "--duration",
+            "1",
+            "--rrd",
+            "-",
+            "--json",
+            "-",
+        ],
+        vec![
+            "study",
+            concat!(env!("CARGO_MANIFEST_DIR"), "/presets/graduation-doe.toml"),
+            "--rrd",
+            "-",
+        ],
+    ] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+            .args(&args)
+            .current_dir(dir.path())
+            .env("HOME", dir.path())
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{args:?}");
+        assert!(out.stdout.is_empty(), "{args:?}");
+    }
+}
+
+/// A run's recording is named by its overrides, as a study's are, and
+/// `/run/info` lists them all, as given; a road file of the current
+/// directory is shown by the path given there, never by the machine's
+/// absolute path.
+#[test]
+fn a_run_is_named_by_its_overrides_and_shares_no_absolute_path() {
+    let dir = tempfile::tempdir().unwrap();
+    let rrd = dir.path().join("hump.rrd");
+    let repo = env!("CARGO_MANIFEST_DIR");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+        .args([
+            "run",
+            "presets/car-quarter.toml",
+            "--set",
+            "vehicle.dampers.suspension.coefficient_nspm=3000",
+            "--road",
+            "file:path=assets/roads/round-top-hump-75mm.tsv",
+            "--speed",
+            "40km/h",
+            "--duration",
+            "1",
+            "-q",
+            "--rrd",
+        ])
+        .arg(&rrd)
+        .current_dir(repo)
+        .env("HOME", dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let d = decode(&rrd);
+    assert_eq!(
+        d.names,
+        [
+            "car-quarter [dampers.suspension.coefficient_nspm = 3000, duration_s = 1], profile assets/roads/round-top-hump-75mm.tsv, 40 km/h"
+        ]
+    );
+    let info = d.text("/run/info");
+    for given in [
+        "- `--set vehicle.dampers.suspension.coefficient_nspm=3000`",
+        "- `--road file:path=assets/roads/round-top-hump-75mm.tsv`",
+        "- `--speed 40km/h`",
+        "- `--duration 1`",
+    ] {
+        assert!(info.contains(given), "{given} in {info}");
+    }
+    let parameters = d.text("/run/parameters");
+    assert!(
+        parameters.contains("path = \"assets/roads/round-top-hump-75mm.tsv\""),
+        "{parameters}"
+    );
+    for (what, text) in [
+        ("name", d.names.join("\n")),
+        ("/run/info", info),
+        ("/run/parameters", parameters),
+        ("/run/metrics", d.text("/run/metrics")),
+    ] {
+        assert!(!text.contains(repo), "{what} holds {repo}: {text}");
+    }
+    // The metric values are by their names, without a doubled `metrics`.
+    let have: BTreeSet<&str> = d.chunks.keys().map(|s| s.as_str()).collect();
+    for e in [
+        "/metrics/tyres/tyre/dlc",
+        "/metrics/comfort/sprung/weighted_rms_mps2",
+        "/metrics/damage/tyres/tyre/dlc",
+        "/metrics/energy_ledger/dissipated_j",
+        "/metrics/energy/dissipated_j",
+    ] {
+        assert!(have.contains(e), "{e} in {have:?}");
+    }
+    assert!(!have.iter().any(|e| e.starts_with("/metrics/metrics")));
 }

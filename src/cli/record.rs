@@ -2,12 +2,150 @@
 //! log the run, close the file. Without the `rerun` feature every request
 //! for a recording is a clear error.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use crate::preset::Preset;
 use crate::road::Road;
+use crate::road::spec::RoadSpec;
 use crate::run::RunResult;
 use crate::solve::{RunOutput, Simulation};
+
+/// A change to the preset given with a run: the option and its value as
+/// given (`--set`, `vehicle.dampers.front.coefficient_nspm=3000`). A
+/// recording lists them all in `/run/info` and names the run by them.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Override {
+    pub option: &'static str,
+    pub value: String,
+}
+
+impl Override {
+    /// A `--set KEY=VALUE` (also the TUI's edits).
+    pub fn set(value: impl Into<String>) -> Self {
+        Override {
+            option: "--set",
+            value: value.into(),
+        }
+    }
+
+    /// As given: `--set KEY=VALUE`, `--speed 40km/h`.
+    pub fn shown(&self) -> String {
+        format!("{} {}", self.option, self.value)
+    }
+
+    /// `key = value` for the recording's name, the key without its
+    /// `vehicle.` or `run.` (`dampers.front.coefficient_nspm = 3000`,
+    /// `duration_s = 2`); None for what the name shows anyway (the road and
+    /// the speed).
+    #[cfg_attr(not(feature = "rerun"), allow(dead_code))]
+    fn compact(&self) -> Option<String> {
+        let short = |k: &str| {
+            let k = k.trim();
+            k.strip_prefix("vehicle.")
+                .or_else(|| k.strip_prefix("run."))
+                .unwrap_or(k)
+                .to_string()
+        };
+        let key = match self.option {
+            "--set" => {
+                return Some(match self.value.split_once('=') {
+                    Some((k, v)) => format!("{} = {}", short(k), v.trim()),
+                    None => self.value.trim().to_string(),
+                });
+            }
+            "--road" | "--speed" => return None,
+            "--load-case" => "load_case",
+            "--duration" => "duration_s",
+            "--distance" => "distance_m",
+            "--dt" => "dt_s",
+            "--integrator" => "integrator",
+            "--window" => "window_s",
+            other => other.trim_start_matches('-'),
+        };
+        Some(format!("{key} = {}", self.value.trim()))
+    }
+}
+
+/// The label of a run with these overrides: their compact forms, by `, `.
+#[cfg_attr(not(feature = "rerun"), allow(dead_code))]
+pub fn override_label(overrides: &[Override]) -> String {
+    overrides
+        .iter()
+        .filter_map(Override::compact)
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Every change `run` (or `frf`) makes to its preset, as given, `--set`s
+/// first in their order.
+pub fn overrides_given(args: &crate::cli::run::PresetArgs) -> Vec<Override> {
+    let v = &args.vehicle;
+    let mut out: Vec<Override> = v.set.iter().map(Override::set).collect();
+    let mut add = |option: &'static str, value: Option<String>| {
+        if let Some(value) = value {
+            out.push(Override { option, value });
+        }
+    };
+    add("--load-case", v.load_case.clone());
+    add("--road", args.road.clone());
+    add("--speed", args.speed.clone());
+    add("--duration", args.duration.map(|x| x.to_string()));
+    add("--distance", args.distance.map(|x| x.to_string()));
+    add("--dt", args.dt.map(|x| x.to_string()));
+    add("--integrator", args.integrator.clone());
+    add("--window", args.window.clone());
+    out
+}
+
+/// Absolute paths of a road's files that lie inside the current
+/// directory, and how a recording shows them: relative to it, as they were
+/// given there (`--road file:path=assets/x.tsv` is read from
+/// `/home/…/assets/x.tsv`, and shown as `assets/x.tsv`). Longest first.
+#[cfg_attr(not(feature = "rerun"), allow(dead_code))]
+fn shown_paths(spec: &RoadSpec) -> Vec<(String, String)> {
+    fn files(spec: &RoadSpec, out: &mut Vec<PathBuf>) {
+        match spec {
+            RoadSpec::File(f) => out.push(f.path.clone()),
+            RoadSpec::Concat { segments, .. } => {
+                for s in segments {
+                    files(&s.spec, out);
+                }
+            }
+            RoadSpec::Repeat { spec, .. } | RoadSpec::TwoTrack { spec, .. } => files(spec, out),
+            _ => {}
+        }
+    }
+    let Ok(cwd) = std::env::current_dir() else {
+        return Vec::new();
+    };
+    let mut paths = Vec::new();
+    files(spec, &mut paths);
+    let mut shown: Vec<(String, String)> = paths
+        .iter()
+        .filter(|p| p.is_absolute())
+        .filter_map(|p| {
+            let rel = p.strip_prefix(&cwd).ok()?;
+            (!rel.as_os_str().is_empty())
+                .then(|| (p.display().to_string(), rel.display().to_string()))
+        })
+        .collect();
+    shown.sort_by(|a, b| b.0.len().cmp(&a.0.len()).then_with(|| a.cmp(b)));
+    shown.dedup();
+    shown
+}
+
+/// `text` with the paths of [`shown_paths`] as they are shown: as they
+/// are written (the road's label, the printed metrics) and as TOML strings
+/// (the parameters).
+#[cfg_attr(not(feature = "rerun"), allow(dead_code))]
+fn with_shown_paths(text: &str, shown: &[(String, String)]) -> String {
+    let quoted = |s: &str| toml_edit::Value::from(s).to_string().trim().to_string();
+    let mut t = text.to_string();
+    for (abs, rel) in shown {
+        t = t.replace(&quoted(abs), &quoted(rel)).replace(abs, rel);
+    }
+    t
+}
 
 /// Options for streaming to Rerun, shared by `run` and `tui`.
 #[derive(Debug, Clone, clap::Args)]
@@ -56,9 +194,13 @@ pub struct Recording {
     #[cfg(feature = "rerun")]
     options: crate::record::rerun::RerunOptions,
     serve: bool,
+    /// The changes to the preset of the runs logged: in their names and
+    /// their `/run/info`.
+    overrides: Vec<Override>,
 }
 
 /// Open the requested sink (at most one of file, connect, serve), or None.
+/// The file `-` is standard output.
 pub fn open(
     rrd: Option<&Path>,
     stream: &StreamArgs,
@@ -81,7 +223,11 @@ pub fn open(
     {
         use crate::record::rerun::{Recorder, RerunOptions, RerunTarget};
         let target = if let Some(p) = rrd {
-            RerunTarget::File(p.to_path_buf())
+            if p == Path::new("-") {
+                RerunTarget::Stdout
+            } else {
+                RerunTarget::File(p.to_path_buf())
+            }
         } else if let Some(a) = connect {
             RerunTarget::Connect(if a.is_empty() {
                 None
@@ -100,7 +246,18 @@ pub fn open(
             preset.road_label(),
             preset.settings.speed_mps * 3.6
         );
-        let inner = Recorder::open(&target, &name)?;
+        let inner = Recorder::open(&target, &name).map_err(|e| {
+            // A device or a pipe given for the output: say how to get one.
+            let special = rrd.is_some_and(|p| {
+                p.starts_with("/dev")
+                    || std::fs::metadata(p).is_ok_and(|m| !m.is_file() && !m.is_dir())
+            });
+            if special {
+                anyhow::anyhow!("{e:#} (`--rrd -` writes the recording to standard output)")
+            } else {
+                e
+            }
+        })?;
         if let Some(url) = inner.url() {
             eprintln!("Rerun web viewer: {url}");
         }
@@ -108,6 +265,7 @@ pub fn open(
             inner,
             options: RerunOptions::default(),
             serve,
+            overrides: Vec::new(),
         }))
     }
     #[cfg(not(feature = "rerun"))]
@@ -119,6 +277,11 @@ pub fn open(
 
 /// Open an `.rrd` file for several runs (studies: one recording per design point).
 pub fn open_file(path: &Path) -> anyhow::Result<Recording> {
+    if path == Path::new("-") {
+        anyhow::bail!(
+            "--rrd -: a study's recording needs a file (standard output is for `run --rrd -`)"
+        );
+    }
     #[cfg(feature = "rerun")]
     {
         use crate::record::rerun::{Recorder, RerunOptions, RerunTarget};
@@ -127,6 +290,7 @@ pub fn open_file(path: &Path) -> anyhow::Result<Recording> {
             inner,
             options: RerunOptions::default(),
             serve: false,
+            overrides: Vec::new(),
         })
     }
     #[cfg(not(feature = "rerun"))]
@@ -153,8 +317,9 @@ impl Recording {
                 &res.road,
                 res.to_json(preset),
                 format!("```\n{}\n```", res.to_text(preset)),
+                &self.overrides,
             );
-            info.preset = format!("{} [{label}]", preset.name);
+            info.label = label.to_string();
             self.inner
                 .log_run(&res.sim.model, &res.road, &res.output, &info, &self.options)?;
         }
@@ -178,6 +343,12 @@ impl Recording {
         let _ = (scene_fps, decimate, f32);
     }
 
+    /// The changes to the preset that the runs logged from now on were
+    /// given: `run`'s options, the TUI's edits.
+    pub fn set_overrides(&mut self, overrides: Vec<Override>) {
+        self.overrides = overrides;
+    }
+
     #[cfg(feature = "rerun")]
     fn info(
         preset: &Preset,
@@ -185,29 +356,29 @@ impl Recording {
         road: &Road,
         metrics: serde_json::Value,
         text: String,
+        overrides: &[Override],
     ) -> crate::record::rerun::RecordingInfo {
+        // Files of the current directory by the paths given there, not by
+        // the user's absolute ones (a recording is shared).
+        let shown = shown_paths(&preset.road);
         crate::record::rerun::RecordingInfo {
             preset: preset.name.clone(),
-            road: road.label.clone(),
+            label: override_label(overrides),
+            overrides: overrides.iter().map(Override::shown).collect(),
+            road: with_shown_paths(&road.label, &shown),
             speed_mps: sim.settings.speed_mps,
             dt_s: sim.settings.dt_s,
             integrator: sim.settings.integrator.name().to_string(),
-            metrics_text: text,
+            metrics_text: with_shown_paths(&text, &shown),
             metrics,
-            parameters_toml: preset.effective_toml.clone(),
+            parameters_toml: parameters_with_shown_paths(&preset.effective_toml, &shown),
         }
     }
 
     pub fn log_result(&mut self, preset: &Preset, res: &RunResult) -> anyhow::Result<()> {
         #[cfg(feature = "rerun")]
         {
-            let info = Self::info(
-                preset,
-                &res.sim,
-                &res.road,
-                res.to_json(preset),
-                format!("```\n{}\n```", res.to_text(preset)),
-            );
+            let info = recording_info(preset, res, &self.overrides);
             self.inner
                 .log_run(&res.sim.model, &res.road, &res.output, &info, &self.options)?;
         }
@@ -238,6 +409,7 @@ impl Recording {
                 road,
                 serde_json::json!({"failed": !interrupted, "interrupted": interrupted, "error": error}),
                 format!("The run {why}; this is what was simulated.\n\n```\n{error}\n```"),
+                &self.overrides,
             );
             // The viewer's list of recordings tells it from a whole run.
             info.preset = format!("{} ({how})", info.preset);
@@ -271,6 +443,45 @@ impl Recording {
         #[cfg(feature = "rerun")]
         self.inner.discard()?;
         Ok(())
+    }
+}
+
+/// What a recording of a finished run says about it (`run`, and the TUI's
+/// recordings and streams): its name, `/run/info`, metrics and parameters.
+#[cfg(feature = "rerun")]
+pub fn recording_info(
+    preset: &Preset,
+    res: &RunResult,
+    overrides: &[Override],
+) -> crate::record::rerun::RecordingInfo {
+    Recording::info(
+        preset,
+        &res.sim,
+        &res.road,
+        res.to_json(preset),
+        format!("```\n{}\n```", res.to_text(preset)),
+        overrides,
+    )
+}
+
+/// The parameters' TOML with [`shown_paths`], saying which paths are
+/// relative to the current directory (the others are the preset's, relative
+/// to its folder).
+#[cfg_attr(not(feature = "rerun"), allow(dead_code))]
+fn parameters_with_shown_paths(toml: &str, shown: &[(String, String)]) -> String {
+    let text = with_shown_paths(toml, shown);
+    let changed: Vec<&str> = shown
+        .iter()
+        .filter(|(abs, _)| toml.contains(abs.as_str()))
+        .map(|(_, rel)| rel.as_str())
+        .collect();
+    if changed.is_empty() {
+        text
+    } else {
+        format!(
+            "# relative to the folder roadrig ran in: {}\n{text}",
+            changed.join(", ")
+        )
     }
 }
 
@@ -328,5 +539,94 @@ impl RecordingArgs {
     /// Set the recorder to write as these options say.
     pub fn apply(&self, rec: &mut Recording) {
         rec.set_options(self.scene_fps, self.decimate, !self.rrd_f64);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn overrides_name_a_run_compactly() {
+        let given = [
+            Override::set("vehicle.dampers.front.extension_nspm=30000"),
+            Override::set("run.output_every = 10"),
+            Override::set("road.seed=7"),
+            Override {
+                option: "--road",
+                value: "iso:class=C".into(),
+            },
+            Override {
+                option: "--speed",
+                value: "40km/h".into(),
+            },
+            Override {
+                option: "--duration",
+                value: "2".into(),
+            },
+            Override {
+                option: "--load-case",
+                value: "laden".into(),
+            },
+        ];
+        // The road and the speed are in the name already.
+        assert_eq!(
+            override_label(&given),
+            "dampers.front.extension_nspm = 30000, output_every = 10, road.seed = 7, duration_s = 2, load_case = laden"
+        );
+        assert_eq!(given[3].shown(), "--road iso:class=C");
+        assert_eq!(override_label(&[]), "");
+    }
+
+    #[test]
+    fn paths_inside_the_current_directory_are_shown_relative() {
+        let cwd = std::env::current_dir().unwrap();
+        let abs = cwd.join("assets/roads/x.tsv").display().to_string();
+        let outside = "/elsewhere/y.tsv".to_string();
+        let shown = vec![(abs.clone(), "assets/roads/x.tsv".to_string())];
+        let toml = format!("[road]\nkind = \"file\"\npath = \"{abs}\"\n# {outside}\n");
+        let text = parameters_with_shown_paths(&toml, &shown);
+        assert!(!text.contains(&cwd.display().to_string()), "{text}");
+        assert!(text.contains("path = \"assets/roads/x.tsv\""), "{text}");
+        assert!(text.starts_with("# relative to the folder roadrig ran in: assets/roads/x.tsv\n"));
+        assert!(text.contains(&outside), "other paths as they are");
+        assert_eq!(
+            with_shown_paths(&format!("profile {abs}"), &shown),
+            "profile assets/roads/x.tsv"
+        );
+    }
+
+    #[test]
+    fn road_files_of_the_current_directory_are_found_in_the_spec() {
+        let cwd = std::env::current_dir().unwrap();
+        let file = |p: PathBuf| {
+            RoadSpec::File(crate::road::spec::FileSpec {
+                path: p,
+                height_unit: None,
+                spacing_m: None,
+            })
+        };
+        let spec = RoadSpec::Repeat {
+            spec: Box::new(RoadSpec::Concat {
+                segments: vec![
+                    crate::road::spec::Segment {
+                        spec: file(cwd.join("a.tsv")),
+                        length_m: None,
+                    },
+                    crate::road::spec::Segment {
+                        spec: file(cwd.join("../b.tsv")),
+                        length_m: None,
+                    },
+                    crate::road::spec::Segment {
+                        spec: file(PathBuf::from("/elsewhere/c.tsv")),
+                        length_m: None,
+                    },
+                ],
+                spacing_m: None,
+            }),
+            count: 2,
+        };
+        let shown: Vec<String> = shown_paths(&spec).into_iter().map(|(_, r)| r).collect();
+        assert_eq!(shown, ["../b.tsv", "a.tsv"]);
     }
 }

@@ -129,8 +129,9 @@ pub struct RunArgs {
     /// Write the time histories as CSV.
     #[arg(long, value_name = "FILE")]
     pub csv: Option<PathBuf>,
-    /// Write a Rerun recording (.rrd).
-    #[arg(long, value_name = "FILE")]
+    /// Write a Rerun recording (.rrd) to FILE (a symbolic link is followed),
+    /// or `-` for stdout (e.g. `| rerun -`).
+    #[arg(long, value_name = "FILE|-")]
     pub rrd: Option<PathBuf>,
     #[command(flatten)]
     pub stream: crate::cli::record::StreamArgs,
@@ -158,14 +159,20 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     if csv_target.as_deref() == Some(Path::new("-")) {
         bail!("--csv needs a file name (`-` for standard output is for --json only)");
     }
+    let rrd_target = args.rrd.clone().or_else(|| preset.outputs.rrd.clone());
+    let rrd_stdout = rrd_target.as_deref() == Some(Path::new("-"));
+    let json_stdout = json_target.as_deref() == Some("-");
+    if rrd_stdout && json_stdout {
+        bail!("--json - and --rrd - both write to standard output: give one of them a file");
+    }
     // The summary ends with every warning; without it they go to stderr.
-    let summary_shown = !args.quiet && json_target.as_deref() != Some("-");
+    let stdout_free = !json_stdout && !rrd_stdout;
+    let summary_shown = !args.quiet && stdout_free;
     if !summary_shown && !args.quiet {
         for w in &preset.warnings {
             eprintln!("{w}");
         }
     }
-    let rrd_target = args.rrd.clone().or_else(|| preset.outputs.rrd.clone());
     // An output never overwrites an input or another output.
     let outputs: Vec<(&str, &Path)> = [
         (
@@ -173,7 +180,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             json_target.as_deref().filter(|j| *j != "-").map(Path::new),
         ),
         ("--csv", csv_target.as_deref()),
-        ("--rrd", rrd_target.as_deref()),
+        ("--rrd", rrd_target.as_deref().filter(|_| !rrd_stdout)),
     ]
     .into_iter()
     .filter_map(|(flag, p)| p.map(|p| (flag, p)))
@@ -222,6 +229,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let mut recorder = crate::cli::record::open(rrd_target.as_deref(), &args.stream, &preset)?;
     if let Some(rec) = recorder.as_mut() {
         args.recording.apply(rec);
+        rec.set_overrides(crate::cli::record::overrides_given(&args.preset));
     }
     // Ctrl-C from here stops the solver, which returns what it simulated;
     // while the outputs are written it lets them finish (exit status 130).
@@ -247,6 +255,9 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
                 let error = format!("{:#}", failure.error);
                 rec.log_partial(&preset, sim, road, out, &error, interrupted)?;
                 notes.push(match &rrd_target {
+                    Some(_) if rrd_stdout => {
+                        "the partial run is in the recording on standard output".into()
+                    }
                     Some(p) => format!("the partial run is in the recording {}", p.display()),
                     None => "the partial run is in the recording".into(),
                 });
@@ -281,12 +292,14 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         &res,
         json_target.as_deref(),
         csv_target.as_deref(),
+        stdout_free,
     )?;
     if let Some(mut rec) = recorder.take() {
         rec.log_result(&preset, &res)?;
         rec.finish()?;
-        // Said once the file is complete: on stderr when stdout is the JSON.
-        if let Some(p) = &rrd_target {
+        // Said once the file is complete: on stderr when stdout is the JSON
+        // (or the recording).
+        if let Some(p) = rrd_target.as_ref().filter(|_| !rrd_stdout) {
             if summary_shown {
                 println!("recording: {}", p.display());
             } else if !args.quiet {
@@ -303,6 +316,7 @@ fn report(
     res: &RunResult,
     json: Option<&str>,
     csv: Option<&Path>,
+    stdout_free: bool,
 ) -> anyhow::Result<()> {
     let bands = if args.energy_bands.is_empty() {
         None
@@ -328,12 +342,12 @@ fn report(
     if let Some(p) = csv {
         write_csv(&res.output, p)?;
     }
-    if !args.quiet && json == Some("-") {
+    if !args.quiet && !stdout_free {
         for w in &res.warnings {
             eprintln!("{w}");
         }
     }
-    if !args.quiet && json != Some("-") {
+    if !args.quiet && stdout_free {
         print!("{}", res.to_text(preset));
         if let Some(b) = &bands {
             println!("\ndissipated energy by road frequency (low-pass sweep)");
@@ -382,8 +396,13 @@ fn same_path(a: &Path, b: &Path) -> bool {
     a == b || matches!((resolved(a), resolved(b)), (Some(x), Some(y)) if x == y)
 }
 
-/// Fail early if `p` can't be created.
+/// Fail early if `p` can't be created. Something there that is not a
+/// regular file or a folder (a FIFO, a device) is not opened to find out:
+/// opening a FIFO waits for its reader, a device may act on it.
 pub fn check_writable(p: &Path) -> anyhow::Result<()> {
+    if std::fs::metadata(p).is_ok_and(|m| !m.is_file() && !m.is_dir()) {
+        return Ok(());
+    }
     let existed = p.exists();
     std::fs::OpenOptions::new()
         .append(true)

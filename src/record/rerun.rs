@@ -13,7 +13,7 @@
 //! ("plot any scalar", Rerun ≥ 0.30), with its legend name and colour.
 //! The entity tree is documented in `docs/recording.md`.
 //!
-//! Timelines: `sim_time` (duration, s) and `distance` (sequence, integer
+//! Timelines: `sim_time` (duration, s) and `distance_mm` (sequence, integer
 //! millimetres travelled by the leading axle: Rerun timelines are integers).
 
 use std::borrow::Cow;
@@ -51,8 +51,9 @@ use crate::solve::output::RunOutput;
 pub const APPLICATION_ID: &str = "roadrig";
 /// Simulated-time timeline (duration, seconds).
 pub const TIMELINE_TIME: &str = "sim_time";
-/// Distance timeline (sequence, millimetres travelled by the leading axle).
-pub const TIMELINE_DISTANCE: &str = "distance";
+/// Distance timeline (sequence, millimetres travelled by the leading axle:
+/// the unit is in the name, as the viewer shows only integers).
+pub const TIMELINE_DISTANCE: &str = "distance_mm";
 /// Rows per `send_columns` call (one chunk).
 pub const BLOCK_ROWS: usize = 16_384;
 /// `flush_blocking` after this many blocks, to bound memory.
@@ -64,7 +65,12 @@ const FLUSH_TIMEOUT: Duration = Duration::from_secs(120);
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum RerunTarget {
     /// An `.rrd` file (every run of this recorder goes into the same file).
+    /// A symbolic link is followed (the file it names is replaced, the link
+    /// stays); a path that is there and is not a regular file (a FIFO, a
+    /// device, a folder) is refused.
     File(PathBuf),
+    /// Standard output (`--rrd -`), when it is not a terminal.
+    Stdout,
     /// A running viewer's gRPC proxy, e.g. `rerun+http://127.0.0.1:9876/proxy`
     /// (`None`: Rerun's default, [`re_sdk::DEFAULT_CONNECT_URL`]).
     Connect(Option<String>),
@@ -97,6 +103,13 @@ impl Default for RerunOptions {
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct RecordingInfo {
     pub preset: String,
+    /// What sets this run apart from the preset, compactly, shown in
+    /// brackets after the preset's name (`dampers.front.coefficient_nspm =
+    /// 3000`, a study's `#3 k_s = 22000`); empty for the preset as it is.
+    pub label: String,
+    /// Every change given to the preset, as given (`--set KEY=VALUE`,
+    /// `--road SPEC`, `--speed V`, …): listed in `/run/info`.
+    pub overrides: Vec<String>,
     pub road: String,
     pub speed_mps: f64,
     pub dt_s: f64,
@@ -109,14 +122,23 @@ pub struct RecordingInfo {
 }
 
 impl RecordingInfo {
-    /// `preset, road, speed km/h`.
+    /// `preset [label], road, speed km/h` (no brackets without a label).
     pub fn recording_name(&self) -> String {
         format!(
             "{}, {}, {:.0} km/h",
-            self.preset,
+            self.title(),
             self.road,
             self.speed_mps * 3.6
         )
+    }
+
+    /// `preset [label]`.
+    pub fn title(&self) -> String {
+        if self.label.is_empty() {
+            self.preset.clone()
+        } else {
+            format!("{} [{}]", self.preset, self.label)
+        }
     }
 }
 
@@ -152,9 +174,12 @@ pub struct Recorder {
     name: String,
     url: Option<String>,
     path: Option<PathBuf>,
+    /// The file `path` names: itself, or the final target of a symbolic
+    /// link (which [`Recorder::finish`] replaces, keeping the link).
+    target: Option<PathBuf>,
     /// Where a file is written until [`Recorder::finish`] renames it to
-    /// `path` (`FILE.rrd.partial`): an interrupted command leaves a file
-    /// that says it is partial, and an existing `FILE.rrd` whole.
+    /// `target` (`FILE.rrd.partial`, beside it): an interrupted command
+    /// leaves a file that says it is partial, and an existing `FILE.rrd` whole.
     partial: Option<PathBuf>,
     /// Runs logged so far (runs of a study are logged from its threads at
     /// once: each is a stream of its own into the shared sink).
@@ -247,25 +272,45 @@ impl Recorder {
             name: recording_name.to_string(),
             url: None,
             path: None,
+            target: None,
             partial: None,
             runs: std::sync::atomic::AtomicUsize::new(0),
             keep_alive: std::sync::Mutex::new(None),
         };
         match target {
             RerunTarget::File(path) => {
-                if path.is_dir() {
+                let target = file_target(path)?;
+                let partial = partial_path(&target);
+                // Created (truncated) by the sink, which follows links: only
+                // a regular file of that name (an earlier partial) is replaced.
+                if let Ok(m) = std::fs::symlink_metadata(&partial)
+                    && !m.file_type().is_file()
+                {
                     bail!(
-                        "cannot write the Rerun recording {}: it is a directory",
-                        path.display()
+                        "cannot write the Rerun recording {}: it is written to {} first, and that is {}, not a regular file: move it away",
+                        path.display(),
+                        partial.display(),
+                        file_kind(&m.file_type())
                     );
                 }
-                let partial = partial_path(path);
                 let sink = re_sdk::sink::FileSink::new(partial.clone()).with_context(|| {
                     format!("cannot write the Rerun recording {}", path.display())
                 })?;
                 rec.sink = Sink::Shared(Arc::new(sink));
                 rec.path = Some(path.clone());
+                rec.target = Some(target);
                 rec.partial = Some(partial);
+            }
+            RerunTarget::Stdout => {
+                use std::io::IsTerminal as _;
+                if std::io::stdout().is_terminal() {
+                    bail!(
+                        "a Rerun recording to standard output (`-`) needs it redirected, not a terminal: pipe it (`| rerun -`) or give a file name"
+                    );
+                }
+                let sink = re_sdk::sink::FileSink::stdout()
+                    .context("cannot write the Rerun recording to standard output")?;
+                rec.sink = Sink::Shared(Arc::new(sink));
             }
             RerunTarget::Connect(addr) => {
                 let url = addr
@@ -466,18 +511,18 @@ impl Recorder {
         let Recorder {
             sink,
             keep_alive,
-            path,
+            target,
             partial,
             ..
         } = self;
         drop(sink); // FileSink: joins the writer thread, which writes the footer.
         drop(keep_alive);
-        if let (Some(path), Some(partial)) = (path, partial) {
-            std::fs::rename(&partial, &path).with_context(|| {
+        if let (Some(target), Some(partial)) = (target, partial) {
+            std::fs::rename(&partial, &target).with_context(|| {
                 format!(
                     "the recording is complete in {} but cannot be renamed to {}",
                     partial.display(),
-                    path.display()
+                    target.display()
                 )
             })?;
         }
@@ -500,6 +545,95 @@ impl Recorder {
                 .with_context(|| format!("cannot remove {}", partial.display()))?;
         }
         Ok(())
+    }
+}
+
+/// The file a recording for `path` replaces: `path` itself, or the final
+/// target of a symbolic link (a chain of them; the target need not exist
+/// yet), so that the link stays a link. Refused before anything is written:
+/// a path that is there and is not a regular file (a FIFO, a device such as
+/// `/dev/stdout`, a folder, a socket), which a rename would replace.
+pub fn file_target(path: &Path) -> Result<PathBuf> {
+    // What the path names, links followed (also the kernel's own links,
+    // such as /dev/stdout → /proc/self/fd/1 → a pipe or a terminal).
+    if let Ok(m) = std::fs::metadata(path)
+        && !m.is_file()
+    {
+        bail!(
+            "cannot write the Rerun recording {}: it is {}, not a regular file (a recording is written beside the file and renamed onto it): give a file name",
+            path.display(),
+            file_kind(&m.file_type())
+        );
+    }
+    let mut target = path.to_path_buf();
+    let mut links = 0;
+    while std::fs::symlink_metadata(&target).is_ok_and(|m| m.file_type().is_symlink()) {
+        links += 1;
+        if links > 40 {
+            bail!(
+                "cannot write the Rerun recording {}: too many levels of symbolic links",
+                path.display()
+            );
+        }
+        let to = std::fs::read_link(&target)
+            .with_context(|| format!("cannot read the symbolic link {}", target.display()))?;
+        target = match target.parent() {
+            Some(dir) if to.is_relative() => dir.join(to),
+            _ => to,
+        };
+        // /dev/stdout and the like: a process's open file, not a file to
+        // replace (its writer would go on writing to the old one).
+        if target.starts_with("/proc") {
+            bail!(
+                "cannot write the Rerun recording {}: it is a link to an open file ({}), not a file to replace: give a file name",
+                path.display(),
+                target.display()
+            );
+        }
+    }
+    // A file that is there must be the one the links name (not, say, a
+    // deleted file that /proc still shows).
+    #[cfg(unix)]
+    if let Ok(m) = std::fs::metadata(path) {
+        use std::os::unix::fs::MetadataExt as _;
+        let same =
+            std::fs::metadata(&target).is_ok_and(|t| t.dev() == m.dev() && t.ino() == m.ino());
+        if !same {
+            bail!(
+                "cannot write the Rerun recording {}: cannot tell which file its symbolic link names",
+                path.display()
+            );
+        }
+    }
+    Ok(target)
+}
+
+/// "a FIFO", "a directory", … for messages.
+fn file_kind(t: &std::fs::FileType) -> &'static str {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt as _;
+        if t.is_fifo() {
+            return "a FIFO (named pipe)";
+        }
+        if t.is_char_device() {
+            return "a character device";
+        }
+        if t.is_block_device() {
+            return "a block device";
+        }
+        if t.is_socket() {
+            return "a socket";
+        }
+    }
+    if t.is_dir() {
+        "a directory"
+    } else if t.is_symlink() {
+        "a symbolic link"
+    } else if t.is_file() {
+        "a regular file"
+    } else {
+        "not a file"
     }
 }
 
@@ -1012,7 +1146,7 @@ fn log_documents(
     let mut md = format!(
         "# {}\n\n| | |\n|---|---|\n| preset | {} |\n| model | {} ({} DOF) |\n| road | {} |\n| speed | {:.2} m/s ({:.1} km/h) |\n| time step | {} s |\n| integrator | {} |\n| samples | {} |\n| simulated | {:.3} s, {:.1} m |\n",
         info.recording_name(),
-        info.preset,
+        info.title(),
         model.name,
         model.n_dofs(),
         if info.road.is_empty() {
@@ -1028,6 +1162,12 @@ fn log_documents(
         t_end,
         d_end,
     );
+    if !info.overrides.is_empty() {
+        md.push_str("\n## Overrides\n\n");
+        for o in &info.overrides {
+            md.push_str(&format!("- {}\n", code_span(o)));
+        }
+    }
     md.push_str("\n## Static loads\n\n| tyre | axle | static load (N) |\n|---|---|---|\n");
     for t in &out.tyres {
         md.push_str(&format!(
@@ -1050,7 +1190,7 @@ fn log_documents(
         )),
     )?;
     let mut leaves = Vec::new();
-    numeric_leaves(&info.metrics, &mut vec![], &mut leaves);
+    numeric_leaves(&metric_tree(&info.metrics), &mut vec![], &mut leaves);
     for (parts, v) in leaves {
         let mut p = vec![part("metrics")];
         p.extend(parts.iter().map(|s| part(s)));
@@ -1065,7 +1205,81 @@ fn log_documents(
     Ok(())
 }
 
-/// Numeric leaves of a JSON value with their key paths (array elements by index).
+/// Markdown inline code of `s`, whatever backticks it holds.
+fn code_span(s: &str) -> String {
+    let mut longest = 0;
+    let mut run = 0;
+    for c in s.chars() {
+        run = if c == '`' { run + 1 } else { 0 };
+        longest = longest.max(run);
+    }
+    let fence = "`".repeat(longest + 1);
+    if longest == 0 {
+        format!("{fence}{s}{fence}")
+    } else {
+        format!("{fence} {s} {fence}")
+    }
+}
+
+/// The `run --json` object as the tree under `/metrics`: the keys of a
+/// `metrics` object move up into the object that holds it (the top level
+/// and every window), so that `/metrics/metrics/comfort` is
+/// `/metrics/comfort`. A key both have keeps the outer value under
+/// [`outer_key`] (the top level's `energy`, the energy ledger's totals over
+/// the whole run, is `energy_ledger`, beside the metrics' `energy`).
+pub fn metric_tree(v: &serde_json::Value) -> serde_json::Value {
+    use serde_json::Value;
+    match v {
+        Value::Object(m) => {
+            let inner = m.get("metrics").and_then(Value::as_object);
+            let mut out = serde_json::Map::new();
+            for (k, x) in m {
+                match inner {
+                    Some(_) if k == "metrics" => {}
+                    Some(inner) if inner.contains_key(k) => {
+                        out.insert(outer_key(k), metric_tree(x));
+                    }
+                    _ => {
+                        out.insert(k.clone(), metric_tree(x));
+                    }
+                }
+            }
+            for (k, x) in inner.into_iter().flatten() {
+                out.insert(k.clone(), metric_tree(x));
+            }
+            Value::Object(out)
+        }
+        Value::Array(a) => Value::Array(a.iter().map(metric_tree).collect()),
+        x => x.clone(),
+    }
+}
+
+/// The name of an outer key that a hoisted `metrics` object also has.
+fn outer_key(k: &str) -> String {
+    match k {
+        "energy" => "energy_ledger".into(),
+        _ => format!("{k}_run"),
+    }
+}
+
+/// The names of an array's elements, if it is a list of objects that each
+/// have a `name` string, all different (and usable as a path part).
+fn element_names(a: &[serde_json::Value]) -> Option<Vec<String>> {
+    let names: Vec<String> = a
+        .iter()
+        .map(|x| {
+            x.get("name")
+                .and_then(serde_json::Value::as_str)
+                .filter(|n| !n.is_empty())
+                .map(str::to_string)
+        })
+        .collect::<Option<_>>()?;
+    let distinct: std::collections::HashSet<&String> = names.iter().collect();
+    (!a.is_empty() && distinct.len() == names.len()).then_some(names)
+}
+
+/// Numeric leaves of a JSON value with their key paths (array elements by
+/// their `name` where every element has its own, else by index).
 pub fn numeric_leaves(
     v: &serde_json::Value,
     prefix: &mut Vec<String>,
@@ -1085,8 +1299,12 @@ pub fn numeric_leaves(
             }
         }
         serde_json::Value::Array(a) => {
+            let names = element_names(a);
             for (k, x) in a.iter().enumerate() {
-                prefix.push(k.to_string());
+                prefix.push(match &names {
+                    Some(n) => n[k].clone(),
+                    None => k.to_string(),
+                });
                 numeric_leaves(x, prefix, out);
                 prefix.pop();
             }
@@ -1666,5 +1884,64 @@ mod tests {
         numeric_leaves(&v, &mut vec![], &mut out);
         let paths: Vec<String> = out.iter().map(|(p, _)| p.join("/")).collect();
         assert_eq!(paths, ["a", "b/c/0", "b/c/2/d"]);
+    }
+
+    #[test]
+    fn array_elements_are_named_by_their_name() {
+        let v = serde_json::json!({
+            "tyres": [{"name": "front_left", "dlc": 0.1}, {"name": "rear_left", "dlc": 0.2}],
+            "axles": [{"axle": "front", "dlc": 0.3}],
+            "twice": [{"name": "a", "x": 1}, {"name": "a", "x": 2}],
+            "loads": [10.0, 20.0],
+        });
+        let mut out = vec![];
+        numeric_leaves(&v, &mut vec![], &mut out);
+        let mut paths: Vec<String> = out.iter().map(|(p, _)| p.join("/")).collect();
+        paths.sort();
+        assert_eq!(
+            paths,
+            [
+                "axles/0/dlc",
+                "loads/0",
+                "loads/1",
+                "twice/0/x",
+                "twice/1/x",
+                "tyres/front_left/dlc",
+                "tyres/rear_left/dlc",
+            ]
+        );
+    }
+
+    #[test]
+    fn metrics_object_moves_up_one_level() {
+        let v = serde_json::json!({
+            "tyres": [{"name": "t", "dlc": 0.1}],
+            "energy": {"dissipated_j": 2.0, "work_j": 3.0},
+            "metrics": {"comfort": [{"name": "body", "rms_mps2": 0.5}], "energy": {"dissipated_j": 1.0}},
+            "windows": [{"tyres": [], "metrics": {"comfort": [{"name": "body", "rms_mps2": 0.4}]}}],
+        });
+        let mut out = vec![];
+        numeric_leaves(&metric_tree(&v), &mut vec![], &mut out);
+        let mut got: Vec<(String, f64)> = out.into_iter().map(|(p, x)| (p.join("/"), x)).collect();
+        got.sort_by(|a, b| a.0.cmp(&b.0));
+        let want = [
+            ("comfort/body/rms_mps2", 0.5),
+            ("energy/dissipated_j", 1.0),
+            ("energy_ledger/dissipated_j", 2.0),
+            ("energy_ledger/work_j", 3.0),
+            ("tyres/t/dlc", 0.1),
+            ("windows/0/comfort/body/rms_mps2", 0.4),
+        ];
+        assert_eq!(
+            got,
+            want.map(|(p, x)| (p.to_string(), x)).to_vec(),
+            "no `metrics/metrics`, nothing lost"
+        );
+    }
+
+    #[test]
+    fn code_spans_hold_backticks() {
+        assert_eq!(code_span("--set a=1"), "`--set a=1`");
+        assert_eq!(code_span("a`b"), "`` a`b ``");
     }
 }

@@ -966,6 +966,12 @@ impl App {
         )
         .and_then(|rec| {
             let mut rec = rec.ok_or_else(|| anyhow::anyhow!("no recording opened"))?;
+            rec.set_overrides(
+                full.set
+                    .iter()
+                    .map(crate::cli::record::Override::set)
+                    .collect(),
+            );
             rec.log_result(&full.preset, &full.result)?;
             rec.finish()
         });

@@ -179,16 +179,13 @@ pub struct RerunSink {
 impl RunSink for RerunSink {
     fn log(&mut self, fin: &Finished) -> anyhow::Result<()> {
         let (preset, res) = (&fin.preset, &fin.result);
-        let info = crate::record::rerun::RecordingInfo {
-            preset: preset.name.clone(),
-            road: res.road.label.clone(),
-            speed_mps: res.sim.settings.speed_mps,
-            dt_s: res.sim.settings.dt_s,
-            integrator: res.sim.settings.integrator.name().to_string(),
-            metrics_text: format!("```\n{}\n```", res.to_text(preset)),
-            metrics: res.to_json(preset),
-            parameters_toml: preset.effective_toml.clone(),
-        };
+        // Named, and described, like `run`'s recordings: the edits are `--set`s.
+        let overrides: Vec<_> = fin
+            .set
+            .iter()
+            .map(crate::cli::record::Override::set)
+            .collect();
+        let info = crate::cli::record::recording_info(preset, res, &overrides);
         self.recorder
             .log_run(&res.sim.model, &res.road, &res.output, &info, &self.options)
     }

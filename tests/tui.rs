@@ -14,6 +14,35 @@ const W: u16 = 120;
 const H: u16 = 40;
 const WAIT: Duration = Duration::from_secs(60);
 
+/// A temporary folder in the package's `target/`: the TUI shows paths
+/// relative to the current folder (the package's, in tests), so what it
+/// shows does not depend on where the system keeps temporary files.
+/// Snapshots mask its random name with [`masked`].
+fn tmp() -> tempfile::TempDir {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/tui-tests");
+    std::fs::create_dir_all(&root).unwrap();
+    tempfile::Builder::new()
+        .prefix("t-")
+        .tempdir_in(root)
+        .unwrap()
+}
+
+/// `screen` with the random name of `dir` (`t-` and 6 characters) masked.
+fn masked(screen: &str, dir: &tempfile::TempDir) -> String {
+    let name = dir
+        .path()
+        .file_name()
+        .unwrap()
+        .to_string_lossy()
+        .to_string();
+    screen.replace(&name, "t-XXXXXX")
+}
+
+/// A path as the TUI shows it.
+fn shown(path: &Path) -> String {
+    roadrig::tui::app::shown_path(path)
+}
+
 fn start(path: &Path, watch: bool) -> Runtime {
     let mut rt = Runtime::new(path, &[], watch);
     rt.app.show_timings = false;
@@ -156,7 +185,7 @@ fn typed_value_and_validation_error_from_an_edit() {
 
 #[test]
 fn reload_error_snapshot() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = tmp();
     let path = temp_copy(dir.path());
     let mut rt = start(&path, false);
     let text = std::fs::read_to_string(&path)
@@ -173,7 +202,7 @@ fn reload_error_snapshot() {
         "{:?}",
         rt.app.problems
     );
-    insta::assert_snapshot!("reload_error", rt.render(W, H));
+    insta::assert_snapshot!("reload_error", masked(&rt.render(W, H), &dir));
 }
 
 /// Wait for the watcher to pick up a change and for its run to finish.
@@ -183,7 +212,7 @@ fn wait_reload(rt: &mut Runtime, done: impl Fn(&roadrig::tui::app::App) -> bool)
 
 #[test]
 fn hot_reload_with_the_real_watcher() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = tmp();
     let path = temp_copy(dir.path());
     let mut rt = start(&path, true);
     assert!(
@@ -247,7 +276,7 @@ fn hot_reload_with_the_real_watcher() {
 
 #[test]
 fn edits_survive_reload_when_they_still_apply() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = tmp();
     let path = temp_copy(dir.path());
     let mut rt = start(&path, false);
     select(&mut rt, "vehicle.dampers.cabin.coefficient_nspm");
@@ -268,7 +297,7 @@ fn edits_survive_reload_when_they_still_apply() {
 
 #[test]
 fn save_keeps_comments_and_order() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = tmp();
     let (path, mut rt) = copy_with_one_edit(dir.path());
     press(&mut rt, KeyCode::Char('s'));
     let tuned = std::fs::read_to_string(dir.path().join("truck-tuned.toml")).unwrap();
@@ -281,13 +310,25 @@ fn save_keeps_comments_and_order() {
         edited.replace("name = \"truck-quarter-cabin\"", "name = \"truck-tuned\"")
     );
     assert!(tuned.contains("# [J]: static load"));
-    assert_eq!(rt.app.status, "saved 1 edit(s) to truck-tuned.toml");
+    assert_eq!(
+        rt.app.status,
+        format!(
+            "saved 1 edit(s) to {}",
+            shown(&dir.path().join("truck-tuned.toml"))
+        )
+    );
     // A second save never overwrites the first: the next free name.
     select(&mut rt, "vehicle.dampers.cabin.coefficient_nspm");
     press(&mut rt, KeyCode::Char(']'));
     assert!(rt.settle(WAIT));
     press(&mut rt, KeyCode::Char('s'));
-    assert_eq!(rt.app.status, "saved 1 edit(s) to truck-tuned-2.toml");
+    assert_eq!(
+        rt.app.status,
+        format!(
+            "saved 1 edit(s) to {}",
+            shown(&dir.path().join("truck-tuned-2.toml"))
+        )
+    );
     assert_eq!(
         std::fs::read_to_string(dir.path().join("truck-tuned.toml")).unwrap(),
         tuned,
@@ -321,7 +362,7 @@ fn save_keeps_comments_and_order() {
 
 #[test]
 fn saving_over_a_broken_file_names_where_it_breaks() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = tmp();
     let (path, mut rt) = copy_with_one_edit(dir.path());
     // The file breaks in an editor (no reload: the watcher is off).
     let text = std::fs::read_to_string(&path).unwrap();
@@ -524,7 +565,7 @@ fn full_truck_metrics_at_100x30() {
 
 #[test]
 fn status_messages_are_whole_at_80_columns_and_the_newest_wins() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = tmp();
     let path = temp_copy(dir.path());
     let mut rt = start(&path, false);
     select(&mut rt, "vehicle.dampers.suspension.extension_nspm");
@@ -544,7 +585,10 @@ fn status_messages_are_whole_at_80_columns_and_the_newest_wins() {
     press(&mut rt, KeyCode::Char('s'));
     let screen = rt.render(80, 24);
     assert!(
-        bottom(&screen, 3).contains("saved 1 edit(s) to truck-tuned.toml"),
+        bottom(&screen, 3).contains(&format!(
+            "saved 1 edit(s) to {}",
+            shown(&dir.path().join("truck-tuned.toml"))
+        )),
         "{screen}"
     );
     // A reload's message is replaced by the next edit's.
@@ -575,7 +619,7 @@ fn status_messages_are_whole_at_80_columns_and_the_newest_wins() {
 
 #[test]
 fn all_errors_are_listed_and_wrapped() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = tmp();
     let path = temp_copy(dir.path());
     let mut rt = start(&path, false);
     let text = std::fs::read_to_string(&path)
@@ -595,7 +639,7 @@ fn all_errors_are_listed_and_wrapped() {
     ] {
         assert!(screen.contains(p), "{p}:\n{screen}");
     }
-    insta::assert_snapshot!("reload_errors_120x40", screen);
+    insta::assert_snapshot!("reload_errors_120x40", masked(&screen, &dir));
     let screen = rt.render(80, 24);
     assert!(screen.contains("truck.toml:18:11"), "{screen}");
     assert!(screen.contains("mass_kg` = -4"), "{screen}");
@@ -603,12 +647,12 @@ fn all_errors_are_listed_and_wrapped() {
         screen.contains("+1 more"),
         "what does not fit is counted:\n{screen}"
     );
-    insta::assert_snapshot!("reload_errors_80x24", screen);
+    insta::assert_snapshot!("reload_errors_80x24", masked(&screen, &dir));
 }
 
 #[test]
 fn latency_is_reported_for_key_presses_only() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = tmp();
     let path = temp_copy(dir.path());
     let mut rt = start(&path, false);
     rt.render(W, H);
@@ -631,7 +675,7 @@ fn latency_is_reported_for_key_presses_only() {
 
 #[test]
 fn switching_presets_lists_vehicles_only_asks_about_edits_and_keeps_the_old_one_on_failure() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = tmp();
     let path = temp_copy(dir.path());
     let truck = std::fs::read_to_string(&path).unwrap();
     let car = std::fs::read_to_string("presets/car-quarter.toml").unwrap();
@@ -678,7 +722,11 @@ fn switching_presets_lists_vehicles_only_asks_about_edits_and_keeps_the_old_one_
     );
     assert_eq!(
         rt.app.status,
-        "cannot open broken.toml: truck.toml stays open"
+        format!(
+            "cannot open {}: {} stays open",
+            shown(&dir.path().join("broken.toml")),
+            shown(&path)
+        )
     );
     let screen = rt.render(W, H);
     assert_eq!(
@@ -691,7 +739,7 @@ fn switching_presets_lists_vehicles_only_asks_about_edits_and_keeps_the_old_one_
         "{screen}"
     );
     assert!(screen.contains("broken.toml:18:11"), "{screen}");
-    insta::assert_snapshot!("switch_failed", screen);
+    insta::assert_snapshot!("switch_failed", masked(&screen, &dir));
 
     // With edits, switching asks first; n keeps them.
     select(&mut rt, "vehicle.dampers.cabin.coefficient_nspm");
@@ -707,7 +755,10 @@ fn switching_presets_lists_vehicles_only_asks_about_edits_and_keeps_the_old_one_
     ));
     let screen = rt.render(W, H);
     assert!(
-        screen.contains("Drop the 1 unsaved edit(s) and open car.toml?"),
+        screen.contains(&format!(
+            "Drop the 1 unsaved edit(s) and open {}?",
+            shown(&dir.path().join("car.toml"))
+        )),
         "{screen}"
     );
     press(&mut rt, KeyCode::Char('n'));
@@ -726,15 +777,15 @@ fn switching_presets_lists_vehicles_only_asks_about_edits_and_keeps_the_old_one_
     let fin = rt.app.current.as_ref().unwrap();
     assert_eq!(fin.preset.name, "car-quarter");
     assert!(rt.app.params.iter().all(|p| !p.key.contains("cabin")));
-    assert_eq!(rt.app.status, "switched to car.toml");
-    let screen = rt.render(W, H);
-    assert!(
-        screen
-            .lines()
-            .next()
-            .unwrap()
-            .contains("car-quarter (car.toml)")
+    assert_eq!(
+        rt.app.status,
+        format!("switched to {}", shown(&dir.path().join("car.toml")))
     );
+    let screen = rt.render(W, H);
+    assert!(screen.lines().next().unwrap().contains(&format!(
+        "car-quarter ({})",
+        shown(&dir.path().join("car.toml"))
+    )));
 }
 
 /// A sink that waits for a go-ahead before each run, so the test controls
@@ -956,7 +1007,7 @@ fn doubtful_runs_are_flagged_in_the_metrics_panel() {
 /// value too large for a TOML integer is still a number to the preset.
 #[test]
 fn typing_replaces_the_value_and_an_unchanged_enter_is_no_edit() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = tmp();
     let path = temp_copy(dir.path());
     let text = std::fs::read_to_string(&path).unwrap();
     // A value that the list rounds for display (5 significant digits).
@@ -971,6 +1022,7 @@ fn typing_replaces_the_value_and_an_unchanged_enter_is_no_edit() {
         rt.app.mode,
         roadrig::tui::app::Mode::Editing {
             text: "650.123456".into(),
+            cursor: 10,
             fresh: true
         }
     );
@@ -1119,7 +1171,7 @@ fn rename_rear_left_damper(text: &str) -> String {
 /// the last good model, the list and the edits.
 #[test]
 fn reload_drops_edits_of_keys_the_file_no_longer_has() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = tmp();
     let path = full_truck_copy(dir.path(), false);
     let mut rt = start(&path, false);
     select(&mut rt, "vehicle.bodies.body.mass_kg");
@@ -1198,7 +1250,7 @@ fn the_seat_line_is_kept_when_metrics_lack_rows() {
 /// A long damper name is cut before the c_r column goes.
 #[test]
 fn long_damper_names_are_cut_before_a_column_goes() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = tmp();
     let path = full_truck_copy(dir.path(), true);
     let mut rt = start(&path, false);
     let screen = rt.render(100, 30);
@@ -1257,7 +1309,7 @@ fn the_modes_title_says_how_dampers_are_linearised() {
     );
     assert!(!screen.contains("0.1 m/s"), "{screen}");
 
-    let dir = tempfile::tempdir().unwrap();
+    let dir = tmp();
     let path = temp_copy(dir.path());
     let text = std::fs::read_to_string(&path)
         .unwrap()
@@ -1344,7 +1396,7 @@ fn bus_copy(dir: &Path) -> PathBuf {
 #[test]
 fn load_case_values_are_listed_reset_and_saved_where_they_take_effect() {
     use roadrig::tui::params::Origin;
-    let dir = tempfile::tempdir().unwrap();
+    let dir = tmp();
     let path = bus_copy(dir.path());
     let mut rt = start(&path, false);
     assert_eq!(mass(&rt, "sprung"), 5037.0);
@@ -1391,7 +1443,7 @@ fn load_case_values_are_listed_reset_and_saved_where_they_take_effect() {
     press(&mut rt, KeyCode::Char('S'));
     let screen = rt.render(W, H);
     assert!(
-        screen.contains("Write 1 edit(s) into bus.toml? (y/n)"),
+        screen.contains(&format!("Write 1 edit(s) into {}? (y/n)", shown(&path))),
         "{screen}"
     );
     assert!(
@@ -1438,7 +1490,10 @@ fn load_case_values_are_listed_reset_and_saved_where_they_take_effect() {
     assert!(tuned.contains("load_case = \"laden\""), "{tuned}");
     assert_eq!(
         rt.app.status,
-        "saved 1 edit(s) to bus-tuned.toml (not written: --set preset.load_case=unladen)"
+        format!(
+            "saved 1 edit(s) to {} (not written: --set preset.load_case=unladen)",
+            shown(&dir.path().join("bus-tuned.toml"))
+        )
     );
 }
 
@@ -1447,7 +1502,7 @@ fn load_case_values_are_listed_reset_and_saved_where_they_take_effect() {
 /// or save.
 #[test]
 fn a_broken_file_leaves_the_list_of_the_last_good_model() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = tmp();
     let path = temp_copy(dir.path());
     let mut rt = start(&path, false);
     let before = rt.app.params.clone();
@@ -1500,7 +1555,7 @@ fn a_broken_file_leaves_the_list_of_the_last_good_model() {
 /// edits are named as not written, and are not.
 #[test]
 fn the_save_prompt_lists_exactly_what_is_written() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = tmp();
     let path = temp_copy(dir.path());
     let set = [
         "road.class=D".to_string(),
@@ -1515,7 +1570,7 @@ fn the_save_prompt_lists_exactly_what_is_written() {
     press(&mut rt, KeyCode::Char('S'));
     let screen = rt.render(W, H);
     for line in [
-        "Write 2 edit(s) into truck.toml? (y/n)",
+        &format!("Write 2 edit(s) into {}? (y/n)", shown(&path)),
         "vehicle.bodies.cabin.mass_kg = 700",
         "vehicle.dampers.cabin.coefficient_nspm = 8250",
         "Not written (start-up overrides, for the runs only): --set",
@@ -1533,7 +1588,10 @@ fn the_save_prompt_lists_exactly_what_is_written() {
     );
     assert_eq!(
         rt.app.status,
-        "saved 2 edit(s) into truck.toml (not written: --set road.class=D)"
+        format!(
+            "saved 2 edit(s) into {} (not written: --set road.class=D)",
+            shown(&path)
+        )
     );
     // The road class still applies to the runs.
     assert_eq!(rt.app.overrides(), vec!["road.class=D".to_string()]);
@@ -1547,7 +1605,7 @@ fn quitting_or_switching_asks_only_about_unsaved_edits() {
     use ratatui::crossterm::event::{KeyEvent, KeyModifiers};
     use roadrig::tui::app::Mode;
     let ctrl_c = || Event::Key(KeyEvent::new(KeyCode::Char('c'), KeyModifiers::CONTROL));
-    let dir = tempfile::tempdir().unwrap();
+    let dir = tmp();
     let (_path, mut rt) = copy_with_one_edit(dir.path());
     press(&mut rt, KeyCode::Char('q'));
     assert!(!rt.app.quit);
@@ -1564,7 +1622,7 @@ fn quitting_or_switching_asks_only_about_unsaved_edits() {
     press(&mut rt, KeyCode::Char('q'));
     assert!(rt.app.quit);
     // Ctrl-C too, from typing a value.
-    let dir = tempfile::tempdir().unwrap();
+    let dir = tmp();
     let (_path, mut rt) = copy_with_one_edit(dir.path());
     press(&mut rt, KeyCode::Enter);
     rt.handle(ctrl_c());
@@ -1574,7 +1632,7 @@ fn quitting_or_switching_asks_only_about_unsaved_edits() {
     assert!(rt.app.quit);
 
     // Saved with `s`: the switch does not ask, nor would quitting.
-    let dir = tempfile::tempdir().unwrap();
+    let dir = tmp();
     let car = std::fs::read_to_string("presets/car-quarter.toml").unwrap();
     presets_dir_with(dir.path(), &[("car.toml", &car)]);
     let (_path, mut rt) = copy_with_one_edit(dir.path());
@@ -1624,10 +1682,19 @@ fn the_viewer_url_is_never_broken() {
     assert!(bottom(&screen, 3).contains(url), "{screen}");
     assert!(rt.settle(WAIT));
     rt.app.stream_info = Some(info);
-    press(&mut rt, KeyCode::Char('?'));
-    for (w, h) in [(80, 24), (120, 40)] {
-        let screen = rt.render(w, h);
+    // Right after the keys; where the help is cut, ↓ scrolls to it.
+    for (w, h) in [(120, 40), (80, 24)] {
+        press(&mut rt, KeyCode::Char('?'));
+        let mut screen = rt.render(w, h);
+        for _ in 0..10 {
+            if screen.contains(url) {
+                break;
+            }
+            press(&mut rt, KeyCode::Down);
+            screen = rt.render(w, h);
+        }
         assert!(screen.contains(url), "{w}×{h}:\n{screen}");
+        press(&mut rt, KeyCode::Esc);
     }
 }
 
@@ -1696,4 +1763,343 @@ fn the_previous_runs_curves_are_explained() {
     press(&mut rt, KeyCode::Right);
     assert!(rt.settle(WAIT));
     assert!(rt.render(W, H).contains("└ front · previous run ─"));
+}
+
+/// The help's lines inside its border, top to bottom.
+fn help_box(screen: &str) -> Vec<String> {
+    screen
+        .lines()
+        .skip_while(|l| !l.contains("┌ Keys"))
+        .skip(1)
+        .take_while(|l| !l.contains('└'))
+        .map(|l| {
+            let start = l.find('│').map_or(0, |i| i + '│'.len_utf8());
+            let end = l.rfind('│').unwrap_or(l.len()).max(start);
+            l[start..end].trim_end().to_string()
+        })
+        .collect()
+}
+
+/// On a small terminal the help shows the keys first, in their order,
+/// nothing else before them, and says on its last line that more follows
+/// (↓ scrolls to it: the rest of the keys, then what the metrics mean).
+#[test]
+fn the_help_shows_the_keys_first_and_says_where_it_is_cut() {
+    let mut rt = start(Path::new(PRESET), false);
+    let rows: Vec<&roadrig::tui::keys::Help> = roadrig::tui::keys::help_rows().collect();
+    for (w, h) in [(60, 16), (30, 8)] {
+        press(&mut rt, KeyCode::Char('?'));
+        let screen = rt.render(w, h);
+        let lines = help_box(&screen);
+        assert!(lines.len() >= 2, "{w}×{h}:\n{screen}");
+        let (last, keys) = lines.split_last().unwrap();
+        assert!(last.contains("more"), "{w}×{h}: {last:?}\n{screen}");
+        for (line, row) in keys.iter().zip(&rows) {
+            assert!(line.starts_with(row.keys), "{w}×{h}: {line:?}\n{screen}");
+        }
+        assert!(!screen.contains("Metrics"), "{screen}");
+        // ↓ goes on to the last keys and the metrics' explanations.
+        let mut seen = String::new();
+        for _ in 0..80 {
+            seen.push_str(&help_box(&rt.render(w, h)).join("\n"));
+            press(&mut rt, KeyCode::Down);
+        }
+        assert_eq!(
+            rt.app.mode,
+            roadrig::tui::app::Mode::Help {
+                scroll: rt.app.help_max_scroll.get()
+            },
+            "↓ scrolls, it does not close"
+        );
+        for text in ["q Ctrl-C", "Metrics", "DLC", "airborne"] {
+            assert!(seen.contains(text), "{w}×{h}: {text}\n{seen}");
+        }
+        press(&mut rt, KeyCode::Char('x'));
+        assert_eq!(rt.app.mode, roadrig::tui::app::Mode::Normal);
+    }
+    // Where it all fits, every key and what the metrics mean are there,
+    // and any key closes it.
+    press(&mut rt, KeyCode::Char('?'));
+    let screen = rt.render(120, 50);
+    let lines = help_box(&screen).join("\n");
+    for text in [
+        "q Ctrl-C",
+        "Metrics",
+        "RMS dynamic tyre force / F0",
+        "E[(F/F0)⁴]",
+        "(1 = static)",
+        "the roughness share",
+        "out of contact",
+        "ISO 2631-1 frequency-weighted RMS",
+    ] {
+        assert!(lines.contains(text), "{text}:\n{screen}");
+    }
+    assert!(!lines.contains("more line"), "{screen}");
+    press(&mut rt, KeyCode::Down);
+    assert_eq!(rt.app.mode, roadrig::tui::app::Mode::Normal);
+}
+
+/// A speed key in km/h takes every speed `--speed` takes, as the one in
+/// m/s does; a value typed in another unit is saved as a short number in
+/// the key's unit, and the prompt says so.
+#[test]
+fn speeds_take_every_unit_on_either_key_and_the_save_says_how_written() {
+    let dir = tmp();
+    let bus = bus_copy(dir.path());
+    let mut rt = start(&bus, false);
+    select(&mut rt, "run.speed_kmh");
+    for (typed, kmh) in [("20 m/s", 72.0), ("13.9m/s", 50.04), ("30mph", 48.28032)] {
+        type_value(&mut rt, typed);
+        assert_eq!(rt.app.edits["run.speed_kmh"], kmh, "{}", rt.app.status);
+        assert!(rt.settle(WAIT));
+        let speed = rt.app.current.as_ref().unwrap().preset.settings.speed_mps;
+        assert!((speed - kmh / 3.6).abs() < 1e-9, "{typed}: {speed}");
+    }
+    let truck = temp_copy(dir.path());
+    let mut rt = start(&truck, false);
+    select(&mut rt, "run.speed_mps");
+    type_value(&mut rt, "80 km/h");
+    assert!(rt.settle(WAIT));
+    assert_eq!(rt.app.edits["run.speed_mps"], 22.2222222222);
+    assert_eq!(rt.app.status, "speed_mps = 22.222 m/s (typed 80 km/h)");
+    press(&mut rt, KeyCode::Char('S'));
+    let screen = rt.render(W, H);
+    assert!(
+        screen.contains("run.speed_mps = 22.2222222222 (80 km/h written as 22.2222222222 m/s)"),
+        "{screen}"
+    );
+    press(&mut rt, KeyCode::Char('y'));
+    let text = std::fs::read_to_string(&truck).unwrap();
+    assert!(text.contains("speed_mps = 22.2222222222\n"), "{text}");
+    // A product with a middle dot is the unit with a space.
+    select(&mut rt, "vehicle.dampers.cabin.coefficient_nspm");
+    type_value(&mut rt, "8 kN·s/m");
+    assert_eq!(
+        rt.app.edits["vehicle.dampers.cabin.coefficient_nspm"], 8000.0,
+        "{}",
+        rt.app.status
+    );
+}
+
+/// A file change to a key the user edited keeps the edit, and says so.
+#[test]
+fn a_file_change_under_an_edit_is_told_and_the_edit_kept() {
+    let dir = tmp();
+    let path = temp_copy(dir.path());
+    let mut rt = start(&path, false);
+    select(&mut rt, "run.speed_mps");
+    type_value(&mut rt, "30");
+    assert!(rt.settle(WAIT));
+    let text = std::fs::read_to_string(&path).unwrap();
+    std::fs::write(&path, text.replace("speed_mps = 20", "speed_mps = 25")).unwrap();
+    rt.handle(Event::FileChanged(path.clone()));
+    assert!(rt.settle(WAIT));
+    assert_eq!(
+        rt.app.status,
+        "reloaded; the file changed run.speed_mps to 25 m/s, your edit 30 m/s is kept \
+         (r takes the new value, 0 drops edits)"
+    );
+    assert_eq!(param(&rt, "run.speed_mps").base_value, 25.0);
+    let fin = rt.app.current.as_ref().unwrap();
+    assert_eq!(fin.preset.settings.speed_mps, 30.0);
+    // A change that is not under an edit is just reloaded.
+    let text = std::fs::read_to_string(&path).unwrap();
+    std::fs::write(&path, text.replace("mass_kg = 650", "mass_kg = 660")).unwrap();
+    rt.handle(Event::FileChanged(path.clone()));
+    assert!(rt.settle(WAIT));
+    assert_eq!(rt.app.status, "reloaded");
+    // The file takes the edit's value: it is an edit no more.
+    let text = std::fs::read_to_string(&path).unwrap();
+    std::fs::write(&path, text.replace("speed_mps = 25", "speed_mps = 30")).unwrap();
+    rt.handle(Event::FileChanged(path.clone()));
+    assert!(rt.settle(WAIT));
+    assert!(rt.app.edits.is_empty(), "{:?}", rt.app.edits);
+    assert_eq!(
+        rt.app.status,
+        "reloaded; the file changed run.speed_mps to 30 m/s, your edit's value (no longer an edit)"
+    );
+}
+
+/// The value box: ← → Home End move the cursor, typing inserts at it; a
+/// unit typed hides the parameter's; a refused value stays selected, so
+/// that the next character typed replaces it.
+#[test]
+fn the_value_box_has_a_cursor_and_a_refused_value_is_replaced() {
+    let mut rt = start(Path::new(PRESET), false);
+    select(&mut rt, "vehicle.bodies.cabin.mass_kg");
+    press(&mut rt, KeyCode::Enter);
+    press(&mut rt, KeyCode::Left);
+    press(&mut rt, KeyCode::Left);
+    press(&mut rt, KeyCode::Char('9'));
+    press(&mut rt, KeyCode::Home);
+    press(&mut rt, KeyCode::Char('1'));
+    press(&mut rt, KeyCode::End);
+    press(&mut rt, KeyCode::Char('0'));
+    press(&mut rt, KeyCode::Home);
+    press(&mut rt, KeyCode::Delete);
+    assert!(matches!(
+        &rt.app.mode,
+        roadrig::tui::app::Mode::Editing { text, cursor: 0, fresh: false } if text == "69500"
+    ));
+    press(&mut rt, KeyCode::Esc);
+    // A unit typed: the list's own unit is not shown beside it.
+    press(&mut rt, KeyCode::Enter);
+    for c in "5 t".chars() {
+        press(&mut rt, KeyCode::Char(c));
+    }
+    let screen = rt.render(W, H);
+    let row = screen.lines().find(|l| l.contains("5 t▏")).expect(&screen);
+    assert!(!row.contains("t▏ kg"), "{row}");
+    press(&mut rt, KeyCode::Esc);
+    // Refused: the text stays, selected; typing replaces it.
+    type_value(&mut rt, "20 m/s");
+    assert!(
+        rt.app.status.starts_with("`20 m/s` is not"),
+        "{}",
+        rt.app.status
+    );
+    for c in "700".chars() {
+        press(&mut rt, KeyCode::Char(c));
+    }
+    assert!(matches!(
+        &rt.app.mode,
+        roadrig::tui::app::Mode::Editing { text, .. } if text == "700"
+    ));
+    press(&mut rt, KeyCode::Enter);
+    assert!(rt.settle(WAIT));
+    assert_eq!(mass(&rt, "cabin"), 700.0);
+}
+
+/// `0` asks before it drops every edit; after `s` the title says the edits
+/// are saved, until the next one.
+#[test]
+fn reset_all_asks_and_the_title_says_when_edits_are_saved() {
+    let dir = tmp();
+    let (_, mut rt) = copy_with_one_edit(dir.path());
+    let title = |rt: &mut Runtime| rt.render(W, H).lines().next().unwrap().to_string();
+    assert!(title(&mut rt).ends_with("1 edit(s)"), "{}", title(&mut rt));
+    press(&mut rt, KeyCode::Char('s'));
+    assert!(
+        title(&mut rt).ends_with("1 edit(s), saved"),
+        "{}",
+        title(&mut rt)
+    );
+    select(&mut rt, "vehicle.bodies.cabin.mass_kg");
+    press(&mut rt, KeyCode::Char(']'));
+    assert!(rt.settle(WAIT));
+    assert!(
+        title(&mut rt).ends_with("2 edit(s), 1 unsaved"),
+        "{}",
+        title(&mut rt)
+    );
+    press(&mut rt, KeyCode::Char('0'));
+    assert_eq!(rt.app.mode, roadrig::tui::app::Mode::ConfirmResetAll);
+    assert!(
+        rt.render(W, H)
+            .contains("Reset all 2 edit(s) to the values of"),
+        "{}",
+        rt.render(W, H)
+    );
+    press(&mut rt, KeyCode::Char('n'));
+    assert_eq!(rt.app.edits.len(), 2);
+    assert!(!rt.app.is_running());
+    press(&mut rt, KeyCode::Char('0'));
+    press(&mut rt, KeyCode::Char('0'));
+    assert!(rt.app.edits.is_empty());
+    assert!(rt.settle(WAIT));
+    assert_eq!(rt.app.status, "2 edit(s) reset");
+}
+
+/// Paths are shown as given (relative to the current folder), in the
+/// title and the prompts; the list writes small times in ms as the Road &
+/// run panel does, and the metrics show the static tyre load.
+#[test]
+fn paths_number_formats_and_the_static_load_are_shown() {
+    let mut rt = start(Path::new(PRESET), false);
+    let screen = rt.render(W, H);
+    let first = screen.lines().next().unwrap();
+    assert!(first.contains(&format!("({PRESET})")), "{first}");
+    let dt = screen.lines().find(|l| l.contains("dt_s")).expect(&screen);
+    assert!(dt.contains(" 1 ms"), "{dt}");
+    assert!(screen.contains("dt 1 ms"), "{screen}");
+    assert!(screen.contains("static F0"), "{screen}");
+    let fin = rt.app.current.as_ref().unwrap();
+    let f0 = fin.result.summary.tyres[0].static_n;
+    // The cabin's mass is on the tyre: its static load follows the edit.
+    select(&mut rt, "vehicle.bodies.cabin.mass_kg");
+    press(&mut rt, KeyCode::Char(']'));
+    assert!(rt.settle(WAIT));
+    let f1 = rt.app.current.as_ref().unwrap().result.summary.tyres[0].static_n;
+    assert!((f1 - f0 - 65.0 * 9.81).abs() < 1.0, "{f0} → {f1}");
+    // Shortened from the left where the title lacks room.
+    let narrow = rt.render(100, 30);
+    let first = narrow.lines().next().unwrap();
+    assert!(
+        first.contains("(…/truck-quarter-cabin.toml)") || first.contains(&format!("({PRESET})")),
+        "{first}"
+    );
+}
+
+/// `l` runs the next load case (an edit of a key it sets is kept and told);
+/// an ISO road's class is in the list and ←→ cycle it.
+#[test]
+fn load_cases_and_road_classes_are_knobs() {
+    let dir = tmp();
+    let bus = bus_copy(dir.path());
+    let mut rt = start(&bus, false);
+    assert_eq!(mass(&rt, "sprung"), 5037.0);
+    press(&mut rt, KeyCode::Char('l'));
+    assert!(rt.settle(WAIT));
+    assert_eq!(mass(&rt, "sprung"), 3685.0);
+    assert_eq!(rt.app.status, "load case unladen (of unladen, laden)");
+    assert_eq!(
+        param(&rt, "vehicle.bodies.sprung.mass_kg").origin,
+        roadrig::tui::params::Origin::LoadCase("unladen".into())
+    );
+    select(&mut rt, "vehicle.bodies.sprung.mass_kg");
+    type_value(&mut rt, "4000");
+    assert!(rt.settle(WAIT));
+    press(&mut rt, KeyCode::Char('l'));
+    assert!(rt.settle(WAIT));
+    assert_eq!(mass(&rt, "sprung"), 4000.0);
+    assert_eq!(
+        rt.app.status,
+        "load case laden (of unladen, laden); load case laden sets vehicle.bodies.sprung.mass_kg \
+         to 5037 kg, your edit 4000 kg is kept (r takes the new value, 0 drops edits)"
+    );
+    // The road class: C → D → C, by name in the list.
+    select(&mut rt, "road.class");
+    assert_eq!(param(&rt, "road.class").base_value, 2.0);
+    let screen = rt.render(W, H);
+    let row = screen
+        .lines()
+        .find(|l| l.contains("class  "))
+        .expect(&screen);
+    assert!(row.contains(" C "), "{row}");
+    press(&mut rt, KeyCode::Right);
+    assert!(rt.settle(WAIT));
+    let fin = rt.app.current.as_ref().unwrap();
+    assert!(
+        fin.result.road.label.contains("class D"),
+        "{}",
+        fin.result.road.label
+    );
+    assert!(rt.app.overrides().contains(&"road.class=\"D\"".to_string()));
+    assert_eq!(rt.app.status, "class = D");
+    type_value(&mut rt, "a");
+    assert!(rt.settle(WAIT));
+    assert!(
+        rt.app
+            .current
+            .as_ref()
+            .unwrap()
+            .result
+            .road
+            .label
+            .contains("class A")
+    );
+    press(&mut rt, KeyCode::Char('S'));
+    press(&mut rt, KeyCode::Char('y'));
+    let text = std::fs::read_to_string(&bus).unwrap();
+    assert!(text.contains("class = \"A\"\n"), "{text}");
 }

@@ -1,6 +1,7 @@
 //! The TUI state and its one update function. Rendering (ui.rs) only reads
 //! this; every change goes through [`App::update`].
 
+use std::cell::Cell;
 use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -28,11 +29,14 @@ pub enum View {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Mode {
     Normal,
-    /// Typing a value for the selected parameter. `fresh`: the box still
-    /// holds the value it started with, so the first character typed
-    /// replaces it (Backspace edits it instead).
+    /// Typing a value for the selected parameter, with the cursor before
+    /// the `cursor`-th character. `fresh`: the text is selected (the value
+    /// the box started with, or a value that was refused), so the first
+    /// character typed replaces it; Backspace, Delete and the cursor keys
+    /// (← → Home End) edit it instead.
     Editing {
         text: String,
+        cursor: usize,
         fresh: bool,
     },
     /// Choosing another preset.
@@ -46,7 +50,13 @@ pub enum Mode {
     ConfirmSwitch(PathBuf),
     /// Quit and drop the unsaved edits? (`q`, `y` or Ctrl-C again quits)
     ConfirmQuit,
-    Help,
+    /// `0`: reset every edit? (`0` or `y` again resets)
+    ConfirmResetAll,
+    /// The help overlay, scrolled down by `scroll` lines where it does not
+    /// fit (then ↑↓ scroll it; any other key closes it).
+    Help {
+        scroll: usize,
+    },
 }
 
 /// What the runtime has to do after an update.
@@ -149,6 +159,19 @@ pub struct App {
     /// Edits dropped since the last reload's outcome because the file no
     /// longer has their key: named in the status line with that outcome.
     dropped_edits: Vec<String>,
+    /// Edited keys whose base value changed under the edit since the last
+    /// outcome (the file changed them, or another load case sets them):
+    /// key, new base value, the edit (kept). Named in the status line.
+    changed_under_edits: Vec<(String, f64, f64)>,
+    /// The text typed for an edit whose unit was converted (`80 km/h` for
+    /// `speed_mps`), by key: the save prompt says how it is written.
+    pub typed: BTreeMap<String, String>,
+    /// The load case `l` chose (runs get `--set preset.load_case=NAME`
+    /// after the start-up overrides); None: the file's (or the start-up one).
+    pub load_case: Option<String>,
+    /// How far the help overlay can scroll at the size last drawn (0: it
+    /// fits, and any key closes it). Set by drawing.
+    pub help_max_scroll: Cell<usize>,
     next_id: u64,
     /// Id of the newest request sent, and of the newest outcome seen.
     submitted_id: u64,
@@ -190,6 +213,10 @@ impl App {
             awaiting_draw: None,
             pending_switch: None,
             dropped_edits: Vec::new(),
+            changed_under_edits: Vec::new(),
+            typed: BTreeMap::new(),
+            load_case: None,
+            help_max_scroll: Cell::new(0),
             next_id: 0,
             submitted_id: 0,
             finished_id: 0,
@@ -252,9 +279,10 @@ impl App {
             .collect()
     }
 
-    /// Every `--set` a run gets: the fixed ones, then the edits.
+    /// Every `--set` a run gets: the fixed ones (and the load case `l`
+    /// chose), then the edits.
     pub fn overrides(&self) -> Vec<String> {
-        let mut set = self.fixed_set.clone();
+        let mut set = self.fixed_overrides();
         set.extend(self.edit_overrides());
         set
     }
@@ -279,6 +307,15 @@ impl App {
             .collect()
     }
 
+    /// The start-up overrides that are not edits, and the load case `l` chose.
+    fn fixed_overrides(&self) -> Vec<String> {
+        let mut fixed = self.fixed_set.clone();
+        if let Some(case) = &self.load_case {
+            fixed.push(format!("preset.load_case={case}"));
+        }
+        fixed
+    }
+
     /// Edits that neither the file nor a copy saved with `s` holds.
     pub fn unsaved_edits(&self) -> usize {
         self.edits
@@ -290,7 +327,7 @@ impl App {
     fn request(&mut self, reason: RunReason) -> RunRequest {
         let (path, fixed, edits) = (
             self.path.clone(),
-            self.fixed_set.clone(),
+            self.fixed_overrides(),
             self.edit_overrides(),
         );
         self.request_for(path, fixed, edits, reason)
@@ -328,6 +365,23 @@ impl App {
     /// `dropped_edits` for the status line.
     fn set_params(&mut self, list: Vec<Param>) {
         let key = self.selected_param().map(|p| p.key.clone());
+        // An edited key whose value the file (or the load case) changed:
+        // the edit is kept, and the status line says so. One that now has
+        // the edit's value is an edit no more.
+        for (k, edit) in self.edits.clone() {
+            let old = self.params.iter().find(|p| p.key == k);
+            let new = list.iter().find(|p| p.key == k);
+            if let (Some(old), Some(new)) = (old, new)
+                && old.base_value != new.base_value
+            {
+                if new.base_value == edit {
+                    self.edits.remove(&k);
+                    self.typed.remove(&k);
+                }
+                self.changed_under_edits.retain(|(key, ..)| *key != k);
+                self.changed_under_edits.push((k, new.base_value, edit));
+            }
+        }
         self.params = list;
         // A key that went (a renamed table) leaves the selection where it
         // was: on its new name, most often.
@@ -343,8 +397,52 @@ impl App {
             .collect();
         for k in gone {
             self.edits.remove(&k);
+            self.typed.remove(&k);
             self.dropped_edits.push(k);
         }
+    }
+
+    /// Add the edited keys whose base value changed under them to the
+    /// status line (once): `the file changed run.speed_mps to 25 m/s, your
+    /// edit 30 m/s is kept (0 drops edits)`.
+    fn tell_changed_under_edits(&mut self, reason: RunReason) {
+        let changed = std::mem::take(&mut self.changed_under_edits);
+        if changed.is_empty() {
+            return;
+        }
+        let source = match (reason, &self.load_case) {
+            (RunReason::LoadCase, Some(case)) => format!("load case {case} sets"),
+            _ => "the file changed".to_string(),
+        };
+        let mut kept = 0;
+        let notes: Vec<String> = changed
+            .iter()
+            .map(|(k, base, edit)| {
+                let shown = |v: f64| match self.params.iter().find(|p| &p.key == k) {
+                    Some(p) => p.show(v),
+                    None => params::display_value(v),
+                };
+                if base == edit {
+                    format!(
+                        "{source} {k} to {}, your edit's value (no longer an edit)",
+                        shown(*base)
+                    )
+                } else {
+                    kept += 1;
+                    format!(
+                        "{source} {k} to {}, your edit {} is kept",
+                        shown(*base),
+                        shown(*edit)
+                    )
+                }
+            })
+            .collect();
+        let hint = if kept > 0 {
+            " (r takes the new value, 0 drops edits)"
+        } else {
+            ""
+        };
+        self.status = format!("{}; {}{hint}", self.status, notes.join("; "));
     }
 
     /// Add the edits a file change dropped, by key, to the status line (once).
@@ -367,6 +465,11 @@ impl App {
     pub fn update(&mut self, event: Event) -> Action {
         match event {
             Event::Key(key) if key.kind != KeyEventKind::Release => self.on_key(key),
+            // The help's room changed: start it from its top again.
+            Event::Resize(..) if matches!(self.mode, Mode::Help { .. }) => {
+                self.mode = Mode::Help { scroll: 0 };
+                Action::None
+            }
             Event::Key(_) | Event::Resize(..) | Event::Tick => Action::None,
             Event::RunFinished(outcome) => self.on_finished(*outcome),
             Event::FileChanged(path) => {
@@ -422,17 +525,29 @@ impl App {
                     self.path = sw.path.clone();
                     self.edits.clear();
                     self.saved_edits.clear();
+                    self.typed.clear();
                     self.fixed_set.clear();
+                    self.load_case = None;
                     self.selected = 0;
                     self.params.clear();
-                    self.status = format!("switched to {}", file_name(&self.path));
+                    self.changed_under_edits.clear();
+                    self.status = format!("switched to {}", shown_path(&self.path));
                 }
                 // The run read the file: its parameters are the reference
                 // (also after an edit, in case a change was not seen).
                 self.params_from(params);
-                if request.reason == RunReason::Reload {
-                    self.status = "reloaded".into();
+                match request.reason {
+                    RunReason::Reload => self.status = "reloaded".into(),
+                    RunReason::LoadCase => {
+                        self.status = format!(
+                            "load case {} (of {})",
+                            fin.preset.load_case.as_deref().unwrap_or("-"),
+                            fin.preset.load_cases.join(", ")
+                        )
+                    }
+                    _ => {}
                 }
+                self.tell_changed_under_edits(request.reason);
                 self.tell_dropped_edits();
                 if request.reason.from_key() {
                     self.latency = Some(request.submitted.elapsed());
@@ -468,6 +583,7 @@ impl App {
                     _ => "the preset does not validate: the last good model is kept",
                 }
                 .into();
+                self.tell_changed_under_edits(request.reason);
                 self.tell_dropped_edits();
                 Action::None
             }
@@ -483,6 +599,7 @@ impl App {
                 } else {
                     "the run failed: no result yet".into()
                 };
+                self.tell_changed_under_edits(request.reason);
                 self.tell_dropped_edits();
                 Action::None
             }
@@ -498,9 +615,9 @@ impl App {
 
     /// The new preset did not validate or run: the old one stays, whole.
     fn switch_failed(&mut self, sw: PendingSwitch) -> Action {
-        let name = file_name(&sw.path);
-        self.problem_kind = Some(Problem::OpenFailed(name.clone()));
-        self.status = format!("cannot open {name}: {} stays open", file_name(&self.path));
+        let name = shown_path(&sw.path);
+        self.problem_kind = Some(Problem::OpenFailed(file_name(&sw.path)));
+        self.status = format!("cannot open {name}: {} stays open", shown_path(&self.path));
         if sw.reload_after {
             return Action::Run(self.request(RunReason::Reload));
         }
@@ -517,8 +634,28 @@ impl App {
             return self.on_command(Command::Quit);
         }
         match std::mem::replace(&mut self.mode, Mode::Normal) {
-            Mode::Help => Action::None, // any key closes the overlay
-            Mode::Editing { text, fresh } => self.on_edit_key(key, text, fresh),
+            Mode::Help { scroll } => {
+                // Where it does not fit, ↑↓ (PgUp PgDn, Space) scroll it;
+                // any other key closes it.
+                let max = self.help_max_scroll.get();
+                let scroll = match key.code {
+                    _ if max == 0 => return Action::None,
+                    KeyCode::Down | KeyCode::Char('j') => scroll + 1,
+                    KeyCode::PageDown | KeyCode::Char(' ') => scroll + 10,
+                    KeyCode::Up | KeyCode::Char('k') => scroll.saturating_sub(1),
+                    KeyCode::PageUp => scroll.saturating_sub(10),
+                    _ => return Action::None,
+                };
+                self.mode = Mode::Help {
+                    scroll: scroll.min(max),
+                };
+                Action::None
+            }
+            Mode::Editing {
+                text,
+                cursor,
+                fresh,
+            } => self.on_edit_key(key, text, cursor, fresh),
             Mode::Presets { items, selected } => self.on_presets_key(key, items, selected),
             Mode::ConfirmOverwrite => {
                 match key.code {
@@ -527,13 +664,20 @@ impl App {
                 }
                 Action::None
             }
+            Mode::ConfirmResetAll => match key.code {
+                KeyCode::Char('0' | 'y' | 'Y') => self.reset_all(),
+                _ => {
+                    self.status = format!("not reset: {} edit(s) kept", self.edits.len());
+                    Action::None
+                }
+            },
             Mode::ConfirmSwitch(path) => match key.code {
                 KeyCode::Char('y') | KeyCode::Char('Y') => self.start_switch(path),
                 _ => {
                     self.status = format!(
                         "not switched: {} edit(s) kept on {}",
                         self.edits.len(),
-                        file_name(&self.path)
+                        shown_path(&self.path)
                     );
                     Action::None
                 }
@@ -563,13 +707,14 @@ impl App {
                 | Command::Edit
                 | Command::Reset
                 | Command::ResetAll
+                | Command::LoadCase
                 | Command::Presets
                 | Command::SaveNew
                 | Command::SaveInPlace
         );
         match &self.pending_switch {
             Some(p) if changes => {
-                self.status = format!("opening {}: wait for its first run", file_name(&p.path));
+                self.status = format!("opening {}: wait for its first run", shown_path(&p.path));
                 true
             }
             _ => false,
@@ -596,14 +741,17 @@ impl App {
             Command::CoarseUp => return self.step_selected(0.1),
             Command::Edit => {
                 if let Some(p) = self.selected_param() {
+                    let text = p.edit_text(self.value_of(p));
                     self.mode = Mode::Editing {
-                        text: params::edit_text(self.value_of(p)),
+                        cursor: text.chars().count(),
+                        text,
                         fresh: true,
                     };
                 }
             }
             Command::Reset => {
                 if let Some(p) = self.selected_param().cloned() {
+                    self.typed.remove(&p.key);
                     if self.edits.remove(&p.key).is_some() {
                         self.status =
                             format!("{} reset to {} {}", p.leaf, p.whose(), p.show(p.base_value));
@@ -616,11 +764,11 @@ impl App {
                 if self.edits.is_empty() {
                     self.status = "no edits to reset".into();
                 } else {
-                    self.status = format!("{} edit(s) reset", self.edits.len());
-                    self.edits.clear();
-                    return Action::Run(self.request(RunReason::Edit));
+                    // Every edit at once: ask first, as `q` does.
+                    self.mode = Mode::ConfirmResetAll;
                 }
             }
+            Command::LoadCase => return self.next_load_case(),
             Command::ToggleFrequency => {
                 self.view = if self.view == View::Frequency {
                     View::Time
@@ -660,7 +808,8 @@ impl App {
                     .position(|p| same_file(p, &self.path))
                     .unwrap_or(0);
                 if items.is_empty() {
-                    self.status = format!("no vehicle presets in {}", self.presets_dir.display());
+                    self.status =
+                        format!("no vehicle presets in {}", shown_path(&self.presets_dir));
                 } else {
                     self.mode = Mode::Presets { items, selected };
                 }
@@ -676,7 +825,7 @@ impl App {
                 }
             }
             Command::Record => self.record(),
-            Command::Help => self.mode = Mode::Help,
+            Command::Help => self.mode = Mode::Help { scroll: 0 },
             Command::Quit if self.unsaved_edits() > 0 => self.mode = Mode::ConfirmQuit,
             Command::Quit => return self.quit(),
         }
@@ -686,6 +835,41 @@ impl App {
     fn quit(&mut self) -> Action {
         self.quit = true;
         Action::Quit
+    }
+
+    fn reset_all(&mut self) -> Action {
+        self.status = format!("{} edit(s) reset", self.edits.len());
+        self.edits.clear();
+        self.typed.clear();
+        Action::Run(self.request(RunReason::Edit))
+    }
+
+    /// `l`: run the preset's next load case (the edits stay; where one is
+    /// of a key the case sets, the status line says so).
+    fn next_load_case(&mut self) -> Action {
+        let Some(fin) = self.current.as_ref() else {
+            self.status = "no run yet".into();
+            return Action::None;
+        };
+        let cases = fin.preset.load_cases.clone();
+        if cases.len() < 2 {
+            self.status = match cases.first() {
+                Some(c) => format!("{} has one load case only ({c})", shown_path(&self.path)),
+                None => format!("{} has no load cases", shown_path(&self.path)),
+            };
+            return Action::None;
+        }
+        let now = self
+            .load_case
+            .clone()
+            .or_else(|| fin.preset.load_case.clone());
+        let next = match now.and_then(|c| cases.iter().position(|x| *x == c)) {
+            Some(i) => cases[(i + 1) % cases.len()].clone(),
+            None => cases[0].clone(),
+        };
+        self.status = format!("load case {next}: running…");
+        self.load_case = Some(next);
+        Action::Run(self.request(RunReason::LoadCase))
     }
 
     /// Whether a save has anything to write; if not, the status says why.
@@ -707,10 +891,12 @@ impl App {
             return Action::None;
         };
         let next = p.step(self.value_of(&p), fraction);
-        self.set_value(&p, next)
+        self.set_value(&p, next, None)
     }
 
-    fn set_value(&mut self, p: &Param, value: f64) -> Action {
+    /// Set `p` to `value`; `typed`: the text it was typed as, where its
+    /// unit was converted (`80 km/h` for a key in m/s).
+    fn set_value(&mut self, p: &Param, value: f64, typed: Option<&str>) -> Action {
         if value == self.value_of(p) {
             self.status = format!("{} = {} (unchanged)", p.leaf, p.show(value));
             return Action::None;
@@ -722,10 +908,29 @@ impl App {
             self.edits.insert(p.key.clone(), value);
             self.status = format!("{} = {}", p.leaf, p.show(value));
         }
+        match typed {
+            Some(t) if self.edits.contains_key(&p.key) => {
+                self.status = format!("{} (typed {t})", self.status);
+                self.typed.insert(p.key.clone(), t.to_string());
+            }
+            _ => {
+                self.typed.remove(&p.key);
+            }
+        }
         Action::Run(self.request(RunReason::Edit))
     }
 
-    fn on_edit_key(&mut self, key: KeyEvent, mut buffer: String, mut fresh: bool) -> Action {
+    fn on_edit_key(
+        &mut self,
+        key: KeyEvent,
+        mut buffer: String,
+        mut cursor: usize,
+        mut fresh: bool,
+    ) -> Action {
+        let len = buffer.chars().count();
+        cursor = cursor.min(len);
+        // The byte offset of the `i`-th character.
+        let at = |b: &String, i: usize| b.char_indices().nth(i).map_or(b.len(), |(o, _)| o);
         match key.code {
             KeyCode::Esc => {
                 self.status = "edit cancelled".into();
@@ -735,41 +940,78 @@ impl App {
                 let Some(p) = self.selected_param().cloned() else {
                     return Action::None;
                 };
-                return match params::parse_typed_in(&buffer, p.unit) {
-                    Some(v) => self.set_value(&p, if p.is_int { v.round() } else { v }),
+                return match p.parse(&buffer) {
+                    Some(v) => {
+                        let v = if p.is_int { v.round() } else { v };
+                        // Said where a unit was converted (`80 km/h`).
+                        let typed = buffer.trim();
+                        let converted = p.choices.is_empty() && params::is_converted(typed, p.unit);
+                        self.set_value(&p, v, converted.then_some(typed))
+                    }
                     None => {
-                        // The box stays open with the text, to correct it or Esc.
+                        // The box stays open with the text selected: typing
+                        // replaces it, the cursor keys edit it.
                         let stays = format!("{} stays {}", p.leaf, p.show(self.value_of(&p)));
                         self.status = match buffer.trim() {
                             "" => format!("no value typed: {stays}"),
-                            typed => {
-                                format!("`{typed}` is not a number (or one in {}): {stays}", p.unit)
-                            }
+                            typed => format!("`{typed}` is not {}: {stays}", p.accepted()),
                         };
                         self.mode = Mode::Editing {
+                            cursor: buffer.chars().count(),
                             text: buffer,
-                            fresh: false,
+                            fresh: true,
                         };
                         Action::None
                     }
                 };
             }
             KeyCode::Backspace => {
-                buffer.pop();
                 fresh = false;
+                if cursor > 0 {
+                    let o = at(&buffer, cursor - 1);
+                    buffer.remove(o);
+                    cursor -= 1;
+                }
+            }
+            KeyCode::Delete => {
+                fresh = false;
+                if cursor < len {
+                    let o = at(&buffer, cursor);
+                    buffer.remove(o);
+                }
+            }
+            KeyCode::Left => {
+                fresh = false;
+                cursor = cursor.saturating_sub(1);
+            }
+            KeyCode::Right => {
+                fresh = false;
+                cursor = (cursor + 1).min(len);
+            }
+            KeyCode::Home => {
+                fresh = false;
+                cursor = 0;
+            }
+            KeyCode::End => {
+                fresh = false;
+                cursor = len;
             }
             // Any character goes in, so what was typed is seen (and a
             // mistyped letter is told as not a number, not ignored).
             KeyCode::Char(c) if !c.is_control() => {
                 if std::mem::take(&mut fresh) {
                     buffer.clear();
+                    cursor = 0;
                 }
-                buffer.push(c);
+                let o = at(&buffer, cursor);
+                buffer.insert(o, c);
+                cursor += 1;
             }
             _ => {}
         }
         self.mode = Mode::Editing {
             text: buffer,
+            cursor,
             fresh,
         };
         Action::None
@@ -791,7 +1033,7 @@ impl App {
                     return Action::None;
                 };
                 if same_file(&path, &self.path) {
-                    self.status = format!("{} is open already", file_name(&path));
+                    self.status = format!("{} is open already", shown_path(&path));
                     return Action::None;
                 }
                 if self.unsaved_edits() > 0 {
@@ -808,7 +1050,7 @@ impl App {
 
     /// Run the other preset; the app switches to it when that run comes back good.
     fn start_switch(&mut self, path: PathBuf) -> Action {
-        self.status = format!("opening {}…", file_name(&path));
+        self.status = format!("opening {}…", shown_path(&path));
         let req = self.request_for(path.clone(), Vec::new(), Vec::new(), RunReason::Switch);
         self.pending_switch = Some(PendingSwitch {
             id: req.id,
@@ -886,7 +1128,7 @@ impl App {
                 format!(
                     "saved {} edit(s) to {}{}",
                     self.writes().len(),
-                    file_name(&target),
+                    shown_path(&target),
                     self.not_written_note()
                 )
             }
@@ -917,23 +1159,49 @@ impl App {
                 self.fixed_set.retain(|s| !saved(s));
                 self.edits.clear();
                 self.saved_edits.clear();
+                self.typed.clear();
                 format!(
                     "saved {} edit(s) into {}{note}",
                     writes.len(),
-                    file_name(&self.path)
+                    shown_path(&self.path)
                 )
             }
             Err(e) => format!("save failed: {e}"),
         };
     }
 
-    /// For a save's status: the start-up `--set`s it did not write.
+    /// For a save's status: the start-up `--set`s it did not write, and
+    /// the load case `l` chose (the file's `load_case` stays).
     fn not_written_note(&self) -> String {
-        if self.fixed_set.is_empty() {
+        let mut not = Vec::new();
+        if !self.fixed_set.is_empty() {
+            not.push(format!("--set {}", self.fixed_set.join(" ")));
+        }
+        if let Some(case) = &self.load_case {
+            not.push(format!("the choice of load case {case}"));
+        }
+        if not.is_empty() {
             String::new()
         } else {
-            format!(" (not written: --set {})", self.fixed_set.join(" "))
+            format!(" (not written: {})", not.join(", "))
         }
+    }
+
+    /// The title's count of edits: `2 edit(s)`, `2 edit(s), saved` once a
+    /// save holds them all, `2 edit(s), 1 unsaved` after a later edit.
+    pub fn edit_count(&self) -> Option<String> {
+        let n = self.edits.len();
+        if n == 0 {
+            return None;
+        }
+        let unsaved = self.unsaved_edits();
+        Some(if unsaved == 0 {
+            format!("{n} edit(s), saved")
+        } else if unsaved < n {
+            format!("{n} edit(s), {unsaved} unsaved")
+        } else {
+            format!("{n} edit(s)")
+        })
     }
 
     fn record(&mut self) {
@@ -1038,6 +1306,19 @@ pub fn parent_dir(path: &Path) -> PathBuf {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     }
+}
+
+/// A path as the user gave it, or relative to the current folder where it
+/// is inside it (`presets/bus.toml`): what titles and messages show.
+pub fn shown_path(path: &Path) -> String {
+    if path.is_absolute()
+        && let Ok(here) = std::env::current_dir()
+        && let Ok(rel) = path.strip_prefix(&here)
+        && !rel.as_os_str().is_empty()
+    {
+        return rel.display().to_string();
+    }
+    path.display().to_string()
 }
 
 pub fn file_name(path: &Path) -> String {

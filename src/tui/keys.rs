@@ -15,6 +15,7 @@ pub enum Command {
     Edit,
     Reset,
     ResetAll,
+    LoadCase,
     ToggleFrequency,
     NextOutput,
     Modes,
@@ -79,7 +80,7 @@ pub const BINDINGS: &[Binding] = &[
         command: Command::FineDown,
         help: Some(Help {
             keys: "←→",
-            text: "−/+ 1 %",
+            text: "−/+ 1 % (a road class: the previous / next)",
         }),
         bar: Some(Bar {
             keys: "←→",
@@ -143,7 +144,16 @@ pub const BINDINGS: &[Binding] = &[
         command: Command::ResetAll,
         help: Some(Help {
             keys: "0",
-            text: "reset all edits",
+            text: "reset all edits (y/n)",
+        }),
+        bar: None,
+    },
+    Binding {
+        keys: &[(KeyCode::Char('l'), NONE)],
+        command: Command::LoadCase,
+        help: Some(Help {
+            keys: "l",
+            text: "run the next load case (the file's stays)",
         }),
         bar: None,
     },

@@ -40,6 +40,10 @@ pub struct Param {
     /// The typical size of the file's values in this unit (the median of
     /// their magnitudes, zeros left out): what a step from 0 is a share of.
     pub typical_size: Option<f64>,
+    /// A choice, not a number (an ISO road's `class`, A…H): the value is
+    /// the index of the choice, the arrows cycle through them, and runs and
+    /// saves get the choice as a TOML string.
+    pub choices: &'static [&'static str],
 }
 
 impl Param {
@@ -52,6 +56,11 @@ impl Param {
     /// value in the same unit instead (a tyre's damping of 0 N s/m steps by
     /// 1 % of the dampers' coefficients), or of 1 when the file has none.
     pub fn step(&self, value: f64, fraction: f64) -> f64 {
+        if !self.choices.is_empty() {
+            // The next or the previous choice, round: H → A.
+            let n = self.choices.len() as f64;
+            return (value + fraction.signum()).rem_euclid(n);
+        }
         if self.is_int {
             let delta = (value.abs() * fraction.abs()).round().max(1.0);
             return value + delta * fraction.signum();
@@ -76,14 +85,76 @@ impl Param {
         )
     }
 
-    /// The value with the parameter's unit, as the TUI shows numbers: `19090 kg`.
+    /// The value with the parameter's unit, as the TUI shows numbers:
+    /// `19090 kg`, `0.5 ms`, class `C`.
     pub fn show(&self, value: f64) -> String {
-        let v = display_value(value);
-        if self.unit.is_empty() {
+        let (v, unit) = self.shown_parts(value);
+        if unit.is_empty() {
             v
         } else {
-            format!("{v} {}", self.unit)
+            format!("{v} {unit}")
         }
+    }
+
+    /// The value and its unit as the list shows them: small times and
+    /// lengths in ms and mm (`0.5 ms`, as the Road & run panel writes the
+    /// step), a choice by its name.
+    pub fn shown_parts(&self, value: f64) -> (String, &'static str) {
+        if !self.choices.is_empty() {
+            return (self.choice_name(value).to_string(), "");
+        }
+        let milli = match self.unit {
+            "s" => Some("ms"),
+            "m" => Some("mm"),
+            _ => None,
+        };
+        match milli {
+            Some(u) if value != 0.0 && value.abs() < 0.1 => (display_value(value * 1e3), u),
+            _ => (display_value(value), self.unit),
+        }
+    }
+
+    /// The choice a value stands for (the first one if it is out of range).
+    pub fn choice_name(&self, value: f64) -> &'static str {
+        let i = value.round().max(0.0) as usize;
+        self.choices
+            .get(i)
+            .or(self.choices.first())
+            .copied()
+            .unwrap_or("")
+    }
+
+    /// The value as the edit box starts with it: exact for a number
+    /// ([`edit_text`]), the name for a choice.
+    pub fn edit_text(&self, value: f64) -> String {
+        if self.choices.is_empty() {
+            edit_text(value)
+        } else {
+            self.choice_name(value).to_string()
+        }
+    }
+
+    /// A typed value: see [`parse_typed_in`]; a choice by its name (`d`, `D`).
+    pub fn parse(&self, text: &str) -> Option<f64> {
+        if self.choices.is_empty() {
+            return parse_typed_in(text, self.unit);
+        }
+        let t = text.trim();
+        self.choices
+            .iter()
+            .position(|c| c.eq_ignore_ascii_case(t))
+            .map(|i| i as f64)
+    }
+
+    /// What a value typed for it may be, for the message of a refused one.
+    pub fn accepted(&self) -> String {
+        if !self.choices.is_empty() {
+            return format!("one of {}", self.choices.join(" "));
+        }
+        if speed_factor(self.unit).is_some() {
+            return "a number (or a speed in km/h, m/s or mph)".into();
+        }
+        format!("a number (or one in {})", self.unit)
     }
 
     /// Where the base value comes from, as the status line names it:
@@ -162,7 +233,7 @@ pub fn override_key(set: &str) -> String {
 fn typical_size(params: &[Param], unit: &str) -> Option<f64> {
     let mut sizes: Vec<f64> = params
         .iter()
-        .filter(|p| p.unit == unit && p.base_value != 0.0)
+        .filter(|p| p.unit == unit && p.base_value != 0.0 && p.choices.is_empty())
         .map(|p| p.base_value.abs())
         .collect();
     sizes.sort_by(f64::total_cmp);
@@ -197,6 +268,20 @@ fn walk(item: &Item, path: &str, out: &mut Vec<Param>) {
                     written_int: v.as_integer().is_some(),
                     unit,
                     typical_size: None, // set once every value is known
+                    choices: &[],
+                });
+            } else if let Some(i) = road_class(path, k, v) {
+                out.push(Param {
+                    key,
+                    group: path.to_string(),
+                    leaf: k.to_string(),
+                    base_value: i as f64,
+                    origin: Origin::File,
+                    is_int: true,
+                    written_int: false,
+                    unit: "",
+                    typical_size: None,
+                    choices: ROAD_CLASSES,
                 });
             }
         }
@@ -204,6 +289,19 @@ fn walk(item: &Item, path: &str, out: &mut Vec<Param>) {
             walk(v, &key, out);
         }
     }
+}
+
+/// The ISO 8608 road classes, smoothest first.
+pub const ROAD_CLASSES: &[&str] = &["A", "B", "C", "D", "E", "F", "G", "H"];
+
+/// The index of an ISO road's class (`class = "C"` in `[road]` or one of
+/// its sub-tables), if `k = v` is one.
+fn road_class(path: &str, k: &str, v: &Item) -> Option<usize> {
+    if k != "class" || !(path == "road" || path.starts_with("road.")) {
+        return None;
+    }
+    let c = v.as_str()?.trim();
+    ROAD_CLASSES.iter().position(|x| x.eq_ignore_ascii_case(c))
 }
 
 /// Key suffixes and the units they stand for (the presets' naming convention).
@@ -256,8 +354,12 @@ pub fn round_sig(v: f64, digits: i32) -> f64 {
 }
 
 /// An edit of `p` as TOML text: an integer where the parameter is one, or
-/// where the file writes it as one and the value is whole.
+/// where the file writes it as one and the value is whole; a choice as a
+/// string (`"D"`).
 pub fn edit_value(p: &Param, v: f64) -> String {
+    if !p.choices.is_empty() {
+        return format!("\"{}\"", p.choice_name(v));
+    }
     let whole = v.fract() == 0.0 && v.abs() < 1e15;
     format_value(v, p.is_int || (p.written_int && whole))
 }
@@ -295,46 +397,120 @@ pub fn parse_typed(text: &str) -> Option<f64> {
     t.parse::<f64>().ok().filter(|v| v.is_finite())
 }
 
+/// Speeds the CLI's `--speed` takes (`preset::parse_speed`), and m/s per unit.
+const SPEEDS: &[(&str, f64)] = &[
+    ("km/h", 1.0 / 3.6),
+    ("kmh", 1.0 / 3.6),
+    ("kph", 1.0 / 3.6),
+    ("m/s", 1.0),
+    ("mps", 1.0),
+    ("mph", 0.44704),
+];
+
+/// m/s per `unit`, if `unit` is a speed.
+fn speed_factor(unit: &str) -> Option<f64> {
+    let u: String = unit.chars().filter(|c| !c.is_whitespace()).collect();
+    SPEEDS.iter().find(|(s, _)| *s == u).map(|(_, f)| *f)
+}
+
+/// Spaces and the dots of a product (`N·s/m`, `N⋅s/m`) are left out when
+/// units are compared: `N s/m`, `Ns/m` and `N·s/m` are one unit.
+fn bare_unit(text: &str) -> String {
+    text.chars()
+        .filter(|c| !c.is_whitespace() && !matches!(c, '·' | '⋅'))
+        .collect()
+}
+
 /// A value typed for a parameter in `unit`: a number, or a number with that
 /// unit (`20 m/s`), a multiple of it (`300 kN/m`, `9 t`, `50 mm`) or, for
-/// a speed, `72km/h` or `45mph` — converted to `unit`.
+/// a speed in m/s or km/h, any speed the CLI's `--speed` takes (`72km/h`,
+/// `20 m/s`, `45mph`) — converted to `unit`. A converted value is rounded
+/// to 12 significant digits (`80 km/h` → 22.2222222222 m/s), so that it is
+/// saved as a short number.
 pub fn parse_typed_in(text: &str, unit: &str) -> Option<f64> {
     if let Some(v) = parse_typed(text) {
         return Some(v);
     }
-    if unit == "m/s" {
-        return crate::preset::parse_speed(&text.replace('_', "")).ok();
-    }
-    // Spaces aside (`300 kN/m`, `300kN/m`): the number, then a unit.
-    let typed: String = text.chars().filter(|c| !c.is_whitespace()).collect();
-    let unit: String = unit.chars().filter(|c| !c.is_whitespace()).collect();
+    let typed = bare_unit(text).replace('_', "");
+    let unit = bare_unit(unit);
     if unit.is_empty() {
         return None;
     }
-    let mut units = vec![
-        (unit.clone(), 1.0),
-        (format!("k{unit}"), 1e3),
-        (format!("M{unit}"), 1e6),
-    ];
-    match unit.as_str() {
-        "kg" => units.push(("t".into(), 1e3)),
-        "m" => units.extend([("mm".into(), 1e-3), ("cm".into(), 1e-2)]),
-        "s" => units.push(("ms".into(), 1e-3)),
-        _ => {}
-    }
+    let units: Vec<(String, f64)> = match speed_factor(&unit) {
+        // Any speed, in the key's unit.
+        Some(per_unit) => SPEEDS
+            .iter()
+            .map(|(u, f)| (u.to_string(), f / per_unit))
+            .collect(),
+        None => {
+            let mut units = vec![
+                (unit.clone(), 1.0),
+                (format!("k{unit}"), 1e3),
+                (format!("M{unit}"), 1e6),
+            ];
+            match unit.as_str() {
+                "kg" => units.push(("t".into(), 1e3)),
+                "m" => units.extend([("mm".into(), 1e-3), ("cm".into(), 1e-2)]),
+                "s" => units.push(("ms".into(), 1e-3)),
+                _ => {}
+            }
+            units
+        }
+    };
+    // Speeds are spelt in any case, as `--speed` takes them (`72 KM/H`).
+    let typed = if speed_factor(&unit).is_some() {
+        typed.to_ascii_lowercase()
+    } else {
+        typed
+    };
     units.iter().find_map(|(u, factor)| {
         let number = typed.strip_suffix(u.as_str())?;
-        parse_typed(number)
-            .map(|v| v * factor)
-            .filter(|v| v.is_finite())
+        let v = parse_typed(number)?;
+        let v = if *factor == 1.0 {
+            v
+        } else {
+            round_sig(v * factor, 12)
+        };
+        v.is_finite().then_some(v)
     })
+}
+
+/// Whether a value typed for a parameter in `unit` was in another unit
+/// (`80 km/h` for m/s, `9 t` for kg), not in its own or none (`650 kg`, `650`).
+pub fn is_converted(text: &str, unit: &str) -> bool {
+    if !has_typed_unit(text) {
+        return false;
+    }
+    let typed = bare_unit(text).replace('_', "");
+    let own = bare_unit(unit);
+    let same = !own.is_empty()
+        && typed
+            .strip_suffix(own.as_str())
+            .is_some_and(|n| parse_typed(n).is_some());
+    !same
+}
+
+/// Whether a typed value has a unit of its own (`5 kN s/m`, `72km/h`), so
+/// that the edit box need not show the parameter's.
+pub fn has_typed_unit(text: &str) -> bool {
+    parse_typed(text).is_none()
+        && text
+            .chars()
+            .any(|c| c.is_alphabetic() && !matches!(c, 'e' | 'E'))
 }
 
 /// A value for display: compact, at most ~8 characters.
 pub fn display_value(v: f64) -> String {
     let a = v.abs();
     if a != 0.0 && !(1e-3..1e7).contains(&a) {
-        format!("{v:.3e}")
+        // `5e-4`, `1.25e7`: the mantissa without trailing zeros.
+        let s = format!("{v:.3e}");
+        match s.split_once('e') {
+            Some((m, e)) if m.contains('.') => {
+                format!("{}e{e}", m.trim_end_matches('0').trim_end_matches('.'))
+            }
+            _ => s,
+        }
     } else if v.fract() == 0.0 {
         format!("{v:.0}")
     } else {
@@ -364,6 +540,59 @@ mod tests {
         assert_eq!(parse_typed_in("5 kg", "m"), None);
         assert_eq!(parse_typed_in("abc", "kg"), None);
         assert_eq!(parse_typed_in("3 x", ""), None);
+    }
+
+    /// Either speed key takes every speed `--speed` takes, converted to
+    /// its unit and rounded to 12 significant digits; `N·s/m` is `N s/m`.
+    #[test]
+    fn speeds_take_every_unit_of_the_cli_and_products_a_middle_dot() {
+        assert_eq!(parse_typed_in("20 m/s", "km/h"), Some(72.0));
+        assert_eq!(parse_typed_in("13.9m/s", "km/h"), Some(50.04));
+        assert_eq!(parse_typed_in("30mph", "km/h"), Some(48.28032));
+        assert_eq!(parse_typed_in("40 KM/H", "km/h"), Some(40.0));
+        assert_eq!(parse_typed_in("90km/h", "m/s"), Some(25.0));
+        assert_eq!(parse_typed_in("80 km/h", "m/s"), Some(22.2222222222));
+        assert_eq!(parse_typed_in("45 mph", "m/s"), Some(20.1168));
+        assert_eq!(parse_typed_in("20 kg", "km/h"), None);
+        assert_eq!(parse_typed_in("2 kN·s/m", "N s/m"), Some(2000.0));
+        assert_eq!(parse_typed_in("2 N⋅s/m", "N s/m"), Some(2.0));
+        assert_eq!(parse_typed_in("2Ns/m", "N s/m"), Some(2.0));
+        assert!(has_typed_unit("5 kN s/m"));
+        assert!(has_typed_unit("72km/h"));
+        assert!(!has_typed_unit("1e3"));
+        assert!(!has_typed_unit("650"));
+        assert!(is_converted("80 km/h", "m/s"));
+        assert!(is_converted("9 t", "kg"));
+        assert!(is_converted("5 kN/m", "N/m"));
+        assert!(!is_converted("650 kg", "kg"));
+        assert!(!is_converted("20 m/s", "m/s"));
+        assert!(!is_converted("650", "kg"));
+    }
+
+    #[test]
+    fn small_times_and_lengths_show_in_milli_and_road_classes_cycle() {
+        let list = collect(
+            "[run]\ndt_s = 0.0005\nduration_s = 60.0\n[road]\nkind = \"iso\"\nclass = \"C\"\n\
+             [vehicle.tyres.t]\nradius_m = 0.48\nshift_m = 0.05\n",
+            &[],
+        )
+        .unwrap();
+        let p = |leaf: &str| list.iter().find(|p| p.leaf == leaf).unwrap().clone();
+        assert_eq!(p("dt_s").show(5e-4), "0.5 ms");
+        assert_eq!(p("duration_s").show(60.0), "60 s");
+        assert_eq!(p("radius_m").show(0.48), "0.48 m");
+        assert_eq!(p("shift_m").show(0.05), "50 mm");
+        assert_eq!(display_value(5e-4), "5e-4");
+        let class = p("class");
+        assert_eq!(class.key, "road.class");
+        assert_eq!(class.base_value, 2.0);
+        assert_eq!(class.show(2.0), "C");
+        assert_eq!(class.step(2.0, 0.01), 3.0);
+        assert_eq!(class.step(0.0, -0.1), 7.0);
+        assert_eq!(class.step(7.0, 0.01), 0.0);
+        assert_eq!(class.parse("e"), Some(4.0));
+        assert_eq!(class.parse("Z"), None);
+        assert_eq!(edit_value(&class, 3.0), "\"D\"");
     }
 
     /// From 0, a step is a share of the file's typical value in the unit

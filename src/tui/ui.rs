@@ -12,7 +12,7 @@ use ratatui::widgets::{
 
 use crate::road::spec::RoadSpec;
 
-use super::app::{App, Mode, Problem, View, file_name};
+use super::app::{App, Mode, Problem, View, file_name, shown_path};
 use super::keys::{bar_entries, help_rows};
 use super::params;
 use super::worker::Finished;
@@ -53,7 +53,7 @@ pub fn draw(app: &App, frame: &mut Frame) {
     };
     let [left, right] =
         Layout::horizontal([Constraint::Length(left_width), Constraint::Fill(1)]).areas(body);
-    let road = road_lines(app);
+    let road = road_lines(app, left_width.saturating_sub(2) as usize);
     let [params_area, road_area] = Layout::vertical([
         Constraint::Fill(1),
         // Five lines without a load case, also before the first run.
@@ -94,8 +94,10 @@ pub fn draw(app: &App, frame: &mut Frame) {
     frame.render_widget(Paragraph::new(status_lines), status);
     draw_help_bar(frame, help);
     match &app.mode {
-        Mode::Help => draw_help_overlay(app, frame, area),
-        Mode::Presets { items, selected } => draw_presets(frame, area, items, *selected),
+        Mode::Help { scroll } => draw_help_overlay(app, frame, area, *scroll),
+        Mode::Presets { items, selected } => {
+            draw_presets(frame, area, items, *selected, &app.presets_dir)
+        }
         Mode::ConfirmOverwrite => draw_confirm(frame, area, " Save ", &save_prompt(app)),
         Mode::ConfirmSwitch(path) => draw_confirm(
             frame,
@@ -104,7 +106,17 @@ pub fn draw(app: &App, frame: &mut Frame) {
             &[format!(
                 "Drop the {} unsaved edit(s) and open {}? (y/n; to keep them, answer n and save with s)",
                 app.unsaved_edits(),
-                file_name(path)
+                shown_path(path)
+            )],
+        ),
+        Mode::ConfirmResetAll => draw_confirm(
+            frame,
+            area,
+            " Reset all ",
+            &[format!(
+                "Reset all {} edit(s) to the values of {}? (0 or y resets; n keeps them)",
+                app.edits.len(),
+                shown_path(&app.path)
             )],
         ),
         Mode::ConfirmQuit => draw_confirm(
@@ -126,13 +138,25 @@ fn save_prompt(app: &App) -> Vec<String> {
     let mut lines = vec![format!(
         "Write {} edit(s) into {}? (y/n)",
         writes.len(),
-        file_name(&app.path)
+        shown_path(&app.path)
     )];
-    lines.extend(writes.iter().map(|w| format!("  {}", w.describe())));
+    lines.extend(writes.iter().map(|w| {
+        // A value typed in another unit: say how it is written.
+        let typed = app.typed.get(&w.key).and_then(|t| {
+            let p = app.params.iter().find(|p| p.key == w.key)?;
+            Some(format!(" ({t} written as {} {})", w.value, p.unit))
+        });
+        format!("  {}{}", w.describe(), typed.unwrap_or_default())
+    }));
     if !app.fixed_set.is_empty() {
         lines.push(format!(
             "Not written (start-up overrides, for the runs only): --set {}",
             app.fixed_set.join(" ")
+        ));
+    }
+    if let Some(case) = &app.load_case {
+        lines.push(format!(
+            "The file's load_case stays as it is (load case {case} is chosen for the runs only)"
         ));
     }
     lines
@@ -247,23 +271,26 @@ fn draw_title(app: &App, frame: &mut Frame, area: Rect) {
         tab("Modes", app.view == View::Modes),
     ];
     let mut counted = Vec::new();
-    if !app.edits.is_empty() {
-        counted.push(format!("{} edit(s)", app.edits.len()));
+    if let Some(n) = app.edit_count() {
+        counted.push(n);
     }
     if !app.fixed_set.is_empty() {
         counted.push(format!("--set {}", app.fixed_set.join(" ")));
     }
     let edits =
         (!counted.is_empty()).then(|| Span::from(format!("  {}", counted.join(" · "))).yellow());
-    let file = Span::from(format!("({})  ", file_name(&app.path))).dark_gray();
     let fixed: usize = badge.width()
         + tabs.iter().map(Span::width).sum::<usize>()
         + edits.as_ref().map_or(0, Span::width);
-    // The tabs and the edit count come first; the file name only if it fits, then the name.
+    // The tabs and the edit count come first; the file's path (cut from
+    // its left, down to its file name) only if it fits, then the name.
     let room = (area.width as usize).saturating_sub(fixed);
     let name_span = format!(" {name} ");
+    let path_room = room.saturating_sub(width_of(&name_span) + 4);
+    let file = shorten_path(&shown_path(&app.path), path_room)
+        .map(|p| Span::from(format!("({p})  ")).dark_gray());
     let mut spans = vec![badge];
-    if width_of(&name_span) + file.width() <= room {
+    if let Some(file) = file {
         spans.push(Span::from(name_span).bold());
         spans.push(file);
     } else {
@@ -273,6 +300,24 @@ fn draw_title(app: &App, frame: &mut Frame, area: Rect) {
     spans.extend(tabs);
     spans.extend(edits);
     frame.render_widget(Line::from(spans), area);
+}
+
+/// `path` in `max` columns: whole, or cut from the left at a `/` with a
+/// leading `…/` (`…/presets/bus.toml`), down to its file name; None if
+/// not even that fits.
+fn shorten_path(path: &str, max: usize) -> Option<String> {
+    if width_of(path) <= max {
+        return Some(path.to_string());
+    }
+    let mut rest = path;
+    while let Some((_, tail)) = rest.split_once('/') {
+        rest = tail;
+        let short = format!("…/{rest}");
+        if width_of(&short) <= max {
+            return Some(short);
+        }
+    }
+    None
 }
 
 fn draw_params(app: &App, frame: &mut Frame, area: Rect) {
@@ -299,10 +344,7 @@ fn draw_params(app: &App, frame: &mut Frame, area: Rect) {
             ));
         }
         let edited = app.edits.contains_key(&p.key);
-        let value = match (&app.mode, i == app.selected) {
-            (Mode::Editing { text, .. }, true) => format!("{text}▏"),
-            _ => params::display_value(app.value_of(p)),
-        };
+        let (value, unit) = p.shown_parts(app.value_of(p));
         // Narrow panels: units are at most 5 wide, values 8 (display_value).
         let (value_w, unit_w) = if width < 36 { (8, 5) } else { (9, 6) };
         let leaf_w = width.saturating_sub(3 + value_w + 1 + unit_w);
@@ -311,12 +353,7 @@ fn draw_params(app: &App, frame: &mut Frame, area: Rect) {
             // The unit is shown: drop the key's unit suffix (`coefficient_nspm` → `coefficient`).
             leaf = params::strip_unit_suffix(&leaf).to_string();
         }
-        let leaf = truncate(&leaf, leaf_w);
         let marker = if edited { "*" } else { " " };
-        let text = format!(
-            " {marker}{leaf:<leaf_w$}{value:>value_w$} {:<unit_w$}",
-            p.unit
-        );
         let mut style = Style::new();
         if edited {
             style = style.yellow();
@@ -329,6 +366,30 @@ fn draw_params(app: &App, frame: &mut Frame, area: Rect) {
         } else {
             selected_row
         };
+        if let (
+            Mode::Editing {
+                text,
+                cursor,
+                fresh,
+            },
+            true,
+        ) = (&app.mode, i == app.selected)
+        {
+            rows.push(edit_row(
+                EditBox {
+                    text,
+                    cursor: *cursor,
+                    fresh: *fresh,
+                },
+                &format!(" {marker}{leaf}"),
+                p.unit,
+                (leaf_w + 2, value_w, unit_w),
+                style,
+            ));
+            continue;
+        }
+        let leaf = truncate(&leaf, leaf_w);
+        let text = format!(" {marker}{leaf:<leaf_w$}{value:>value_w$} {unit:<unit_w$}");
         rows.push(Line::from(Span::styled(text, style)));
     }
     let height = inner.height as usize;
@@ -339,6 +400,70 @@ fn draw_params(app: &App, frame: &mut Frame, area: Rect) {
     };
     let visible: Vec<Line> = rows.into_iter().skip(offset).take(height).collect();
     frame.render_widget(Paragraph::new(visible), inner);
+}
+
+/// The edit box's text and cursor, as `Mode::Editing` holds them.
+struct EditBox<'a> {
+    text: &'a str,
+    cursor: usize,
+    fresh: bool,
+}
+
+/// The selected row while a value is typed: the name, the text with the
+/// cursor (`▏`; selected, when typing replaces it), and the parameter's
+/// unit unless the text has one of its own (`5 kN s/m`). The text takes
+/// the unit's room and then the name's where it is long, and is cut from
+/// the left where still longer (the cursor stays in view).
+fn edit_row(
+    edit: EditBox,
+    head: &str,
+    unit: &str,
+    (head_w, value_w, unit_w): (usize, usize, usize),
+    style: Style,
+) -> Line<'static> {
+    let chars: Vec<char> = edit.text.chars().collect();
+    let cursor = edit.cursor.min(chars.len());
+    let before: String = chars[..cursor].iter().collect();
+    let after: String = chars[cursor..].iter().collect();
+    let own_unit = params::has_typed_unit(edit.text);
+    let unit_text = if own_unit {
+        String::new()
+    } else {
+        format!(" {unit:<unit_w$}")
+    };
+    let total = head_w + value_w + 1 + unit_w;
+    let field = |head_w: usize| total.saturating_sub(head_w + width_of(&unit_text));
+    let needed = width_of(edit.text) + 1;
+    // The name gives up columns to the text, down to 6 of its own.
+    let head_w = match needed.checked_sub(field(head_w)) {
+        Some(over) if over > 0 => head_w.saturating_sub(over).max(6.min(head_w)),
+        _ => head_w,
+    };
+    let room = field(head_w);
+    let head = truncate(head, head_w);
+    let head = format!("{head:<head_w$}");
+    // Cut from the left (the end and the cursor matter most).
+    let mut before = before;
+    while width_of(&before) + 1 + width_of(&after) > room && !before.is_empty() {
+        before.remove(0);
+    }
+    let mut after = after;
+    while width_of(&before) + 1 + width_of(&after) > room && !after.is_empty() {
+        after.pop();
+    }
+    let pad = room.saturating_sub(width_of(&before) + 1 + width_of(&after));
+    let text_style = if edit.fresh {
+        Style::new().black().on_yellow()
+    } else {
+        style
+    };
+    Line::from(vec![
+        Span::styled(format!("{head}{}", " ".repeat(pad)), style),
+        Span::styled(before, text_style),
+        Span::styled("▏", style),
+        Span::styled(after, text_style),
+        Span::styled(unit_text, style),
+    ])
 }
 
 fn road_kind(spec: &RoadSpec) -> String {
@@ -367,8 +492,8 @@ fn road_kind(spec: &RoadSpec) -> String {
     }
 }
 
-/// The Road & run panel's lines.
-fn road_lines(app: &App) -> Vec<String> {
+/// The Road & run panel's lines, for `width` columns.
+fn road_lines(app: &App, width: usize) -> Vec<String> {
     let Some(fin) = app.current.as_ref() else {
         let text = if app.problems.is_empty() {
             "running…"
@@ -400,10 +525,16 @@ fn road_lines(app: &App) -> Vec<String> {
     ];
     // Its values replace the file's own lines for its keys: say which one runs.
     if let Some(case) = &fin.preset.load_case {
-        lines.push(format!(
-            "load case {case} (of {})",
-            fin.preset.load_cases.join(", ")
-        ));
+        let of = format!("load case {case} (of {})", fin.preset.load_cases.join(", "));
+        // Where it fits, how to run another one.
+        let with_key = format!("{}; l: next)", of.trim_end_matches(')'));
+        lines.push(
+            if fin.preset.load_cases.len() > 1 && width_of(&with_key) <= width {
+                with_key
+            } else {
+                of
+            },
+        );
     }
     lines
 }
@@ -502,20 +633,21 @@ fn draw_plot(frame: &mut Frame, area: Rect, plot: Plot) {
         },
         hi + pad,
     );
-    let label = |v: f64| {
-        if plot.y_log {
-            format!("{:.0e}", 10f64.powf(v))
-        } else {
-            short(v)
-        }
-    };
     // Ratatui spreads the labels over the graph's rows: with fewer than
     // five, the middle one would land on the bottom row, over the lowest.
     let graph_rows = area.height.saturating_sub(4);
-    let y_labels = if graph_rows >= 5 {
-        vec![label(lo), label(0.5 * (lo + hi)), label(hi)]
+    let values = if graph_rows >= 5 {
+        vec![lo, 0.5 * (lo + hi), hi]
     } else {
-        vec![label(lo), label(hi)]
+        vec![lo, hi]
+    };
+    let y_labels = if plot.y_log {
+        values
+            .iter()
+            .map(|v| format!("{:.0e}", 10f64.powf(*v)))
+            .collect()
+    } else {
+        axis_labels(&values)
     };
     let mut datasets = Vec::new();
     // Previous run first so the current curves draw over it.
@@ -729,6 +861,42 @@ fn with_prefix(v: f64, unit: &str) -> String {
         _ => 2,
     };
     format!("{x:.digits$} {unit}")
+}
+
+/// Labels of one axis in one format, fit for the largest of them: as many
+/// decimals as it needs (`-1.22 / -0.02 / 1.17`, `-0.024 / 0.026`), or all
+/// with an exponent where even that is too small.
+fn axis_labels(values: &[f64]) -> Vec<String> {
+    let largest = values.iter().map(|v| v.abs()).fold(0.0_f64, f64::max);
+    if largest == 0.0 {
+        return values.iter().map(|_| "0".to_string()).collect();
+    }
+    let decimals = match largest {
+        a if a >= 100.0 => Some(0),
+        a if a >= 10.0 => Some(1),
+        a if a >= 0.1 => Some(2),
+        // 0.026 → 3 decimals, down to 1e-4.
+        a if a >= 1e-4 => Some((-a.log10()).ceil() as usize + 1),
+        _ => None,
+    };
+    values
+        .iter()
+        .map(|v| match decimals {
+            Some(d) => {
+                let s = format!("{v:.d$}");
+                // No `-0.00`.
+                if s.trim_start_matches('-')
+                    .chars()
+                    .all(|c| c == '0' || c == '.')
+                {
+                    format!("{:.d$}", 0.0)
+                } else {
+                    s
+                }
+            }
+            None => format!("{v:.1e}"),
+        })
+        .collect()
 }
 
 fn short(v: f64) -> String {
@@ -1247,6 +1415,10 @@ impl MetricsLayout {
 /// Space between the two tables.
 const TABLE_GAP: usize = 3;
 
+/// The damage column's header, and where there is room for it, the long one.
+const DAMAGE: &str = "damage";
+const DAMAGE_LONG: &str = "damage E[(F/F0)⁴]";
+
 fn metrics_layout(fin: &Finished, width: usize) -> MetricsLayout {
     let m = &fin.result.metrics;
     let s = &fin.result.summary;
@@ -1257,6 +1429,13 @@ fn metrics_layout(fin: &Finished, width: usize) -> MetricsLayout {
             .find(|x| x.name == name)
             .map(|x| x.rms_dynamic_n)
             .unwrap_or(fallback)
+    };
+    let static_load = |name: &str| {
+        s.tyres
+            .iter()
+            .find(|x| x.name == name)
+            .map(|x| x.static_n)
+            .unwrap_or(0.0)
     };
     let airborne = |name: &str| {
         s.tyres
@@ -1270,6 +1449,16 @@ fn metrics_layout(fin: &Finished, width: usize) -> MetricsLayout {
             header: "tyre",
             cells: tyres.iter().map(|t| t.name.clone()).collect(),
             drop_rank: 0,
+        },
+        // The static load F0 the ratios are of (it follows mass edits).
+        Col {
+            header: "static F0",
+            cells: tyres
+                .iter()
+                .map(|t| with_prefix(static_load(&t.name), "N"))
+                .collect(),
+            // Before c_r and RMS dyn, it goes to a line below the tables.
+            drop_rank: 7,
         },
         Col {
             header: "DLC",
@@ -1285,7 +1474,7 @@ fn metrics_layout(fin: &Finished, width: usize) -> MetricsLayout {
             drop_rank: 5,
         },
         Col {
-            header: "damage",
+            header: DAMAGE,
             cells: tyres
                 .iter()
                 .map(|t| format!("{:.4}", t.damage_ratio))
@@ -1299,7 +1488,7 @@ fn metrics_layout(fin: &Finished, width: usize) -> MetricsLayout {
                 .iter()
                 .map(|t| format!("{:.1} %", 100.0 * airborne(&t.name)))
                 .collect(),
-            drop_rank: 7,
+            drop_rank: 8,
         },
     ];
     let c_r = |name: &str| {
@@ -1365,6 +1554,15 @@ fn metrics_layout(fin: &Finished, width: usize) -> MetricsLayout {
             (None, None) => break,
         }
     }
+    // Where the columns left room: the damage column says what it is.
+    let widen = |cols: &mut [Col], fits: &dyn Fn(&[Col]) -> bool| {
+        if let Some(i) = cols.iter().position(|c| c.header == DAMAGE) {
+            cols[i].header = DAMAGE_LONG;
+            if !fits(cols) {
+                cols[i].header = DAMAGE;
+            }
+        }
+    };
     // Side by side, a table of names alone says nothing: then the tyres
     // take the whole width and the dampers' power is one line below.
     let mut damper_line = None;
@@ -1385,10 +1583,29 @@ fn metrics_layout(fin: &Finished, width: usize) -> MetricsLayout {
             };
             tyre_cols.remove(worst);
         }
+        widen(&mut tyre_cols, &|t| table_width(t, 1) <= width);
         let total: f64 = s.dampers.iter().map(|d| d.mean_power_w).sum();
         damper_line = Some(format!("dampers Σ {} mean", with_prefix(total, "W")));
         damper_cols.clear();
+    } else {
+        widen(&mut tyre_cols, &|t| fits(t, &damper_cols, 1));
     }
+    // The static loads, where their column went: their range.
+    let static_line = (!tyre_cols.iter().any(|c| c.header == "static F0") && !tyres.is_empty())
+        .then(|| {
+            let loads: Vec<f64> = tyres.iter().map(|t| static_load(&t.name)).collect();
+            let lo = loads.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = loads.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            if with_prefix(lo, "N") == with_prefix(hi, "N") {
+                format!("static F0 {}", with_prefix(lo, "N"))
+            } else {
+                format!(
+                    "static F0 {} – {}",
+                    with_prefix(lo, "N"),
+                    with_prefix(hi, "N")
+                )
+            }
+        });
     // Totals and comfort under both tables, packed into as few lines as fit.
     let totals = [
         format!(
@@ -1416,6 +1633,7 @@ fn metrics_layout(fin: &Finished, width: usize) -> MetricsLayout {
     let totals: Vec<(String, u8)> = damper_line
         .map(|l| (l, KEEP_SUMMARY))
         .into_iter()
+        .chain(static_line.map(|l| (l, KEEP_TOTALS)))
         .chain(totals.map(|t| (t, KEEP_TOTALS)))
         .collect();
     lines.extend(pack(&totals, width).into_iter().map(|(l, keep)| Note {
@@ -1522,7 +1740,18 @@ fn draw_metrics(app: &App, frame: &mut Frame, area: Rect) {
     let rows = l.table_rows() as u16;
     let [tables, below] =
         Layout::vertical([Constraint::Length(rows), Constraint::Fill(1)]).areas(inner);
-    let (lines, cut) = fit_notes(&l.lines, below.height as usize);
+    let (mut lines, cut) = fit_notes(&l.lines, below.height as usize);
+    // A row to spare: what the tyre columns mean (the help has more).
+    if lines.len() < below.height as usize {
+        let legend = [
+            "DLC = RMS dyn / F0 · damage = E[(F/F0)⁴], 1 = static · ? explains",
+            "DLC = RMS dyn / F0 · damage = E[(F/F0)⁴] · ? explains",
+            "? explains the metrics",
+        ];
+        if let Some(l) = legend.iter().find(|l| width_of(l) <= below.width as usize) {
+            lines.push(Line::from(*l).dark_gray());
+        }
+    }
     if cut > 0 {
         // In the border: it takes no row from the lines.
         block = block.title_bottom(Line::from(format!(" … {cut} more (enlarge) ")).dark_gray());
@@ -1657,7 +1886,7 @@ fn status_lines(app: &App, width: usize) -> Vec<Line<'static>> {
     };
     if let Mode::Editing { .. } = app.mode {
         add(
-            " │ type a value, Enter applies, Esc cancels".into(),
+            " │ type a value (←→ Home End move), Enter applies, Esc cancels".into(),
             Style::new().yellow(),
             &mut used,
         );
@@ -1665,7 +1894,7 @@ fn status_lines(app: &App, width: usize) -> Vec<Line<'static>> {
     if let Some(p) = app.selected_param() {
         let mut s = p.key.clone();
         if app.edits.contains_key(&p.key) {
-            let base = params::display_value(p.base_value);
+            let base = p.show(p.base_value);
             s.push_str(&format!(" ({} {base})", p.origin_name()));
         } else if p.origin != params::Origin::File {
             s.push_str(&format!(" ({})", p.origin_name()));
@@ -1720,10 +1949,79 @@ fn centered(area: Rect, width: u16, height: u16) -> Rect {
     }
 }
 
-fn draw_help_overlay(app: &App, frame: &mut Frame, area: Rect) {
-    let rows: Vec<Row> = help_rows()
-        .map(|h| Row::new(vec![Cell::from(h.keys).bold(), Cell::from(h.text)]))
+/// What the metrics panel's names mean: the help's "Metrics" part.
+pub const METRICS_HELP: &[(&str, &str)] = &[
+    (
+        "static F0",
+        "the tyre's static load (it follows the edits of masses)",
+    ),
+    (
+        "DLC",
+        "dynamic load coefficient: RMS dynamic tyre force / F0",
+    ),
+    ("RMS dyn", "RMS of the dynamic tyre force F − F0"),
+    (
+        "damage",
+        "E[(F/F0)⁴]: road damage by the fourth power law, relative to the static load (1 = static)",
+    ),
+    ("airborne", "share of the time the tyre is out of contact"),
+    (
+        "c_r",
+        "dissipated energy / (weight × distance): the roughness share of the rolling resistance coefficient",
+    ),
+    ("a_w", "ISO 2631-1 frequency-weighted RMS acceleration"),
+];
+
+/// The help overlay's lines at `width` columns: every key first (one line
+/// each, cut where too narrow), then what the metrics mean, then notes.
+fn help_lines(app: &App, width: usize) -> Vec<Line<'static>> {
+    const KEY_W: usize = 10;
+    let text_w = width.saturating_sub(KEY_W);
+    let mut lines: Vec<Line> = help_rows()
+        .map(|h| {
+            Line::from(vec![
+                Span::from(padded(h.keys, KEY_W)).bold(),
+                Span::from(truncate(h.text, text_w)),
+            ])
+        })
         .collect();
+    // Where the runs go (the viewer's URL, to copy): right after the keys.
+    if let Some(info) = &app.stream_info {
+        lines.push(Line::from(""));
+        lines.extend(
+            wrap(info, width, "")
+                .into_iter()
+                .map(|l| Line::from(l).cyan()),
+        );
+    }
+    lines.push(Line::from(""));
+    lines.push(Line::from("Metrics").bold());
+    for (term, text) in METRICS_HELP {
+        for (i, l) in wrap(text, text_w.max(10), "").into_iter().enumerate() {
+            let head = if i == 0 { *term } else { "" };
+            lines.push(Line::from(vec![
+                Span::from(padded(head, KEY_W)).bold(),
+                Span::from(l),
+            ]));
+        }
+    }
+    lines.push(Line::from(""));
+    for note in [
+        "Typing a value: ←→ Home End move the cursor, Backspace Del delete; \
+         a value refused stays, selected: typing replaces it.",
+        "Edits are --set overrides on the file; the file is watched and re-run on save.",
+        "Grey curves: the previous run, for comparison.",
+    ] {
+        lines.extend(
+            wrap(note, width, "")
+                .into_iter()
+                .map(|l| Line::from(l).dark_gray()),
+        );
+    }
+    lines
+}
+
+fn draw_help_overlay(app: &App, frame: &mut Frame, area: Rect, scroll: usize) {
     // Wide enough for the stream's URL on a line of its own (to copy it whole).
     let longest_word = app
         .stream_info
@@ -1732,46 +2030,61 @@ fn draw_help_overlay(app: &App, frame: &mut Frame, area: Rect) {
         .map(width_of)
         .max()
         .unwrap_or(0);
-    let width = (longest_word as u16 + 2).max(64).min(area.width);
+    let width = (longest_word as u16 + 2).max(74).min(area.width);
     let text_w = width.saturating_sub(2) as usize;
-    let mut notes: Vec<Line> = [
-        "Edits are --set overrides on the file; the file is watched and re-run on save.",
-        "Grey curves: the previous run, for comparison.",
-    ]
-    .into_iter()
-    .flat_map(|note| wrap(note, text_w, ""))
-    .map(|l| Line::from(l).dark_gray())
-    .collect();
-    if let Some(info) = &app.stream_info {
-        notes.extend(
-            wrap(info, text_w, "")
-                .into_iter()
-                .map(|l| Line::from(l).cyan()),
-        );
-    }
-    let popup = centered(area, width, (rows.len() + notes.len()) as u16 + 3);
+    let lines = help_lines(app, text_w);
+    let popup = centered(area, width, lines.len() as u16 + 2);
+    let rows = popup.height.saturating_sub(2) as usize;
+    // What does not fit is cut at the bottom, and the last row says so.
+    let (shown, max_scroll) = if lines.len() <= rows {
+        (lines, 0)
+    } else {
+        let visible = rows.saturating_sub(1);
+        let max_scroll = lines.len() - visible;
+        let scroll = scroll.min(max_scroll);
+        let below = lines.len() - scroll - visible;
+        let footers = if below > 0 {
+            [
+                format!("↓ {below} more line(s) · ↑↓ scroll · other keys close"),
+                format!("↓ {below} more · ↑↓ scroll"),
+                format!("↓ {below} more"),
+            ]
+        } else {
+            [
+                "↑ scrolls back · other keys close".to_string(),
+                "↑ scrolls back".to_string(),
+                "↑ back".to_string(),
+            ]
+        };
+        let footer = footers
+            .iter()
+            .find(|f| width_of(f) <= text_w)
+            .unwrap_or(&footers[2]);
+        let mut shown: Vec<Line> = lines.into_iter().skip(scroll).take(visible).collect();
+        if rows > 0 {
+            shown.push(Line::from(truncate(footer, text_w)).yellow());
+        }
+        (shown, max_scroll)
+    };
+    app.help_max_scroll.set(max_scroll);
     frame.render_widget(Clear, popup);
-    let block = Block::bordered()
-        .title(" Keys (any key closes) ")
-        .borders(Borders::ALL);
-    let inner = block.inner(popup);
-    frame.render_widget(block, popup);
-    let [table, note] = Layout::vertical([
-        Constraint::Fill(1),
-        Constraint::Length(notes.len() as u16 + 1),
-    ])
-    .areas(inner);
-    frame.render_widget(
-        Table::new(rows, [Constraint::Length(10), Constraint::Fill(1)]),
-        table,
-    );
-    let mut text = vec![Line::from("")];
-    text.extend(notes);
-    frame.render_widget(Paragraph::new(text), note);
+    let title = if max_scroll == 0 {
+        " Keys (any key closes) "
+    } else {
+        " Keys (↑↓ scroll) "
+    };
+    let block = Block::bordered().title(title).borders(Borders::ALL);
+    frame.render_widget(Paragraph::new(shown).block(block), popup);
 }
 
-fn draw_presets(frame: &mut Frame, area: Rect, items: &[std::path::PathBuf], selected: usize) {
-    let popup = centered(area, 44, items.len() as u16 + 2);
+fn draw_presets(
+    frame: &mut Frame,
+    area: Rect,
+    items: &[std::path::PathBuf],
+    selected: usize,
+    dir: &std::path::Path,
+) {
+    let popup = centered(area, 48, items.len() as u16 + 2);
     frame.render_widget(Clear, popup);
     let list: Vec<ListItem> = items.iter().map(|p| ListItem::new(file_name(p))).collect();
     // Stateful, so a list longer than the screen scrolls to the selection.
@@ -1779,7 +2092,10 @@ fn draw_presets(frame: &mut Frame, area: Rect, items: &[std::path::PathBuf], sel
     frame.render_stateful_widget(
         List::new(list)
             .highlight_style(Style::new().add_modifier(Modifier::REVERSED))
-            .block(Block::bordered().title(" Presets (Enter opens, Esc closes) ")),
+            .block(Block::bordered().title(format!(
+                " Presets in {}/ (Enter opens, Esc closes) ",
+                shown_path(dir)
+            ))),
         popup,
         &mut state,
     );
@@ -1788,7 +2104,8 @@ fn draw_presets(frame: &mut Frame, area: Rect, items: &[std::path::PathBuf], sel
 /// A question in a box: its paragraphs wrapped (and counted where the
 /// screen is too low for all of them).
 fn draw_confirm(frame: &mut Frame, area: Rect, title: &str, paragraphs: &[String]) {
-    let width = 64.min(area.width);
+    // Wide enough for a path of a few folders on the line of the question.
+    let width = 76.min(area.width);
     let lines = problem_lines(
         paragraphs,
         width.saturating_sub(2) as usize,
@@ -1819,6 +2136,40 @@ mod tests {
         assert_eq!(with_prefix(0.0, "W"), "0.00 W");
         assert_eq!(prefixed("m", 0.0194), ("mm".to_string(), 1e3));
         assert_eq!(prefixed("N", 80_700.0), ("kN".to_string(), 1e-3));
+    }
+
+    /// One format per axis, fit for its largest label.
+    #[test]
+    fn axis_labels_share_one_format() {
+        assert_eq!(
+            axis_labels(&[-1.22, -0.024, 1.17]),
+            ["-1.22", "-0.02", "1.17"]
+        );
+        assert_eq!(
+            axis_labels(&[-0.024, 0.001, 0.026]),
+            ["-0.024", "0.001", "0.026"]
+        );
+        assert_eq!(axis_labels(&[27.7, 37.85, 48.0]), ["27.7", "37.9", "48.0"]);
+        assert_eq!(axis_labels(&[-0.001, 250.0]), ["0", "250"]);
+        assert_eq!(axis_labels(&[0.0, 0.0]), ["0", "0"]);
+        assert_eq!(axis_labels(&[1e-6, 2e-6]), ["1.0e-6", "2.0e-6"]);
+    }
+
+    #[test]
+    fn paths_are_cut_from_the_left_at_a_folder() {
+        let p = "presets/bus-electric-rear.toml";
+        assert_eq!(shorten_path(p, 40).as_deref(), Some(p));
+        assert_eq!(
+            shorten_path("a/presets/bus.toml", 16).as_deref(),
+            Some("…/presets/bus.toml")
+                .filter(|s| width_of(s) <= 16)
+                .or(Some("…/bus.toml"))
+        );
+        assert_eq!(
+            shorten_path(p, 24).as_deref(),
+            Some("…/bus-electric-rear.toml")
+        );
+        assert_eq!(shorten_path(p, 10), None);
     }
 
     #[test]

@@ -41,12 +41,17 @@ pub enum RunReason {
     Edit,
     Reload,
     Switch,
+    /// `l`: the next load case.
+    LoadCase,
 }
 
 impl RunReason {
     /// Asked for by a key press (the key→screen latency is measured for these only).
     pub fn from_key(self) -> bool {
-        matches!(self, RunReason::Edit | RunReason::Switch)
+        matches!(
+            self,
+            RunReason::Edit | RunReason::Switch | RunReason::LoadCase
+        )
     }
 }
 

@@ -416,6 +416,15 @@ fn a_duration_between_steps_is_reported_as_simulated() {
             .all(|w| !w.message.contains("whole number"))
     );
     assert_eq!(pr.settings.simulated_s(), 3.0);
+    // A distance (3000 m at 35 m/s: 85.714… s) is driven to the last whole
+    // step without a warning: it is not a value the user gave in seconds.
+    let pr = load(&p, &["run.distance_m=3000", "run.speed_mps=35"], None);
+    assert!(
+        pr.warnings.iter().all(|w| !w.message.contains("whole number")),
+        "{:?}",
+        pr.warnings
+    );
+    assert_eq!(pr.settings.steps(), 85_714);
 }
 
 /// `run.output_every` thins the stored series only: the summary and the

@@ -665,7 +665,9 @@ fn read_preset(
                 settings.duration_s / settings.dt_s
             ),
         );
-    } else if settings.simulated_s() != settings.duration_s {
+    } else if duration.is_some() && settings.simulated_s() != settings.duration_s {
+        // (A duration that follows from a distance falls between steps as a
+        // rule: the drive line gives the time and distance the steps reach.)
         d.warning(
             None,
             format!(

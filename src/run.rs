@@ -353,13 +353,13 @@ impl RunResult {
         let e = &s.energy;
         let _ = writeln!(
             o,
-            "\nenergy (whole run) kinetic {:.2} J, potential {:.2} J, dissipated {:.2} J, road work {:.2} J, residual {:.3e} J at the end (over the run at most {:.1e} % of the largest work or dissipation)",
+            "\nenergy (whole run) kinetic {:.2} J, potential {:.2} J, dissipated {:.2} J, road work {:.2} J, residual {} J at the end (over the run at most {:.1e} % of the largest work or dissipation)",
             // Rounded first: a small negative energy shows as 0.00, not -0.00.
             crate::cli::rounded(e.kinetic_j, 2),
             crate::cli::rounded(e.potential_j, 2),
             crate::cli::rounded(e.dissipated_j, 2),
             crate::cli::rounded(e.work_j, 2),
-            e.residual_j,
+            crate::cli::readable(e.residual_j),
             100.0 * e.residual_relative
         );
         o.push_str(&self.metrics.to_text());

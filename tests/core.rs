@@ -420,7 +420,9 @@ fn a_duration_between_steps_is_reported_as_simulated() {
     // step without a warning: it is not a value the user gave in seconds.
     let pr = load(&p, &["run.distance_m=3000", "run.speed_mps=35"], None);
     assert!(
-        pr.warnings.iter().all(|w| !w.message.contains("whole number")),
+        pr.warnings
+            .iter()
+            .all(|w| !w.message.contains("whole number")),
         "{:?}",
         pr.warnings
     );
@@ -1547,4 +1549,32 @@ fn set_road_kind_drops_the_old_kinds_keys() {
         e.contains("replace the whole table with --road iso:class=C"),
         "{e}"
     );
+}
+
+/// The CSV writes each step's time and distance as the decimals they mean
+/// (`0.009`, not `0.009000000000000001`): a script can compare them.
+#[test]
+fn csv_times_and_distances_are_clean_decimals() {
+    use roadrig::solve::Outputs;
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/car-quarter.toml");
+    let mut pr = load(&p, &["run.duration_s=0.5", "run.dt_s=0.001"], None);
+    pr.settings.outputs = Outputs::Full;
+    let r = roadrig::run::execute(&pr).unwrap_or_else(|e| panic!("{:#}", e.error));
+    let mut text = Vec::new();
+    roadrig::record::csv::write(&r.output, &mut text).unwrap();
+    let text = String::from_utf8(text).unwrap();
+    let v = pr.settings.speed_mps;
+    let mut noisy = 0;
+    for (k, line) in text.lines().skip(1).enumerate() {
+        let mut cols = line.split(',');
+        let (t, x) = (cols.next().unwrap(), cols.next().unwrap());
+        assert_eq!(t, ryu::Buffer::new().format(k as f64 / 1000.0), "row {k}");
+        assert_eq!(
+            x.parse::<f64>().unwrap(),
+            (k as f64 * v / 1000.0 * 1e9).round() / 1e9
+        );
+        noisy += usize::from((k as f64 * 0.001).to_string() != t);
+    }
+    // The unrounded times would have been noisy on some rows.
+    assert!(noisy > 10, "{noisy}");
 }

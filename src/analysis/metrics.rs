@@ -893,7 +893,7 @@ impl Metrics {
         for a in &self.damage.axles {
             let _ = writeln!(
                 o,
-                "  axle {:<11} static {:.1} {}{}, ESAL {:.4e} per passage, ratio to static {:.4}",
+                "  axle {:<11} static {:.1} {}{}, ESAL {} per passage (80 kN standard axle), ratio to static {:.4}",
                 a.axle,
                 a.static_n / per,
                 unit.trim(),
@@ -902,7 +902,7 @@ impl Metrics {
                 } else {
                     ""
                 },
-                a.esal,
+                crate::cli::readable(a.esal),
                 a.damage_ratio
             );
         }

@@ -54,6 +54,17 @@ pub fn header(out: &RunOutput) -> Vec<String> {
     h
 }
 
+/// `v` rounded to 12 significant digits: a step's time `k · dt` is written
+/// as `0.009`, not `0.009000000000000001` (so that a script can compare it
+/// with the time it means), and so is its distance.
+fn twelve_digits(v: f64) -> f64 {
+    if v == 0.0 || !v.is_finite() {
+        return v;
+    }
+    let scale = 10f64.powi(11 - v.abs().log10().floor() as i32);
+    (v * scale).round() / scale
+}
+
 pub fn write(out: &RunOutput, w: &mut dyn Write) -> io::Result<()> {
     let mut w = io::BufWriter::with_capacity(1 << 20, w);
     writeln!(w, "{}", header(out).join(","))?;
@@ -67,8 +78,8 @@ pub fn write(out: &RunOutput, w: &mut dyn Write) -> io::Result<()> {
             }
             line.push_str(buf.format(v));
         };
-        push(&mut line, out.time_s[i]);
-        push(&mut line, out.distance_m[i]);
+        push(&mut line, twelve_digits(out.time_s[i]));
+        push(&mut line, twelve_digits(out.distance_m[i]));
         for d in &out.dofs {
             push(&mut line, d.displacement[i]);
             push(&mut line, d.velocity[i]);

@@ -2856,6 +2856,76 @@ goal = "minimize"
     }
 }
 
+/// A pseudo-terminal: its controlling end, and the terminal a child
+/// writes to (80 columns).
+fn pseudo_terminal() -> (std::fs::File, std::fs::File) {
+    use std::os::fd::FromRawFd;
+    let fail = |what: &str| panic!("{what}: {}", std::io::Error::last_os_error());
+    // SAFETY: plain calls on the file descriptors opened here, each owned
+    // by one `File` from then on.
+    unsafe {
+        let master = libc::posix_openpt(libc::O_RDWR | libc::O_NOCTTY);
+        if master < 0 {
+            fail("posix_openpt");
+        }
+        let master_file = std::fs::File::from_raw_fd(master);
+        if libc::grantpt(master) != 0 || libc::unlockpt(master) != 0 {
+            fail("grantpt/unlockpt");
+        }
+        let name = libc::ptsname(master);
+        if name.is_null() {
+            fail("ptsname");
+        }
+        let slave = libc::open(name, libc::O_RDWR | libc::O_NOCTTY);
+        if slave < 0 {
+            fail("open the terminal");
+        }
+        let size = libc::winsize {
+            ws_row: 24,
+            ws_col: 80,
+            ws_xpixel: 0,
+            ws_ypixel: 0,
+        };
+        libc::ioctl(slave, libc::TIOCSWINSZ, &size);
+        (master_file, std::fs::File::from_raw_fd(slave))
+    }
+}
+
+/// What a child writes to a pseudo-terminal, read as it comes.
+struct Captured {
+    text: std::sync::Arc<std::sync::Mutex<Vec<u8>>>,
+    reader: std::thread::JoinHandle<()>,
+}
+
+impl Captured {
+    fn text(&self) -> String {
+        String::from_utf8_lossy(&self.text.lock().unwrap()).into_owned()
+    }
+    /// Everything, once the child has closed the terminal (it has exited).
+    fn all(self) -> String {
+        let Captured { text, reader } = self;
+        reader.join().unwrap();
+        String::from_utf8_lossy(&text.lock().unwrap()).into_owned()
+    }
+}
+
+fn read_in_background(mut terminal: std::fs::File) -> Captured {
+    use std::io::Read;
+    let text = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let sink = text.clone();
+    let reader = std::thread::spawn(move || {
+        let mut buf = [0u8; 4096];
+        // Ends when no one has the terminal open any more (EIO).
+        while let Ok(n) = terminal.read(&mut buf) {
+            if n == 0 {
+                break;
+            }
+            sink.lock().unwrap().extend_from_slice(&buf[..n]);
+        }
+    });
+    Captured { text, reader }
+}
+
 /// Ctrl-C stops a study: the runs not begun are not begun, the outputs hold
 /// the points that ran, and the command ends with status 130.
 #[test]
@@ -2892,22 +2962,54 @@ goal = "minimize"
         ),
     );
     let (csv, json) = (dir.path("points.csv"), dir.path("points.json"));
-    let child = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+    // Standard error on a terminal, so that the study draws its progress
+    // bar (`N/64 runs`): Ctrl-C comes once a point has finished, however
+    // long that takes on a loaded machine, and long before the last.
+    let (terminal, stderr_end) = pseudo_terminal();
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
         .arg("study")
         .arg(&study)
         .args(["-q", "--jobs", "2", "--csv"])
         .arg(&csv)
         .arg("--json")
         .arg(&json)
-        .stderr(std::process::Stdio::piped())
+        .env("NO_COLOR", "1")
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .stderr(stderr_end)
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let stderr = read_in_background(terminal);
+    let finished = |text: &str| {
+        text.split("/64 runs").any(|before| {
+            let digits: String = before
+                .chars()
+                .rev()
+                .take_while(char::is_ascii_digit)
+                .collect();
+            digits
+                .chars()
+                .rev()
+                .collect::<String>()
+                .parse::<u32>()
+                .is_ok_and(|n| n > 0)
+        })
+    };
+    let start = std::time::Instant::now();
+    while !finished(&stderr.text()) {
+        if start.elapsed() > std::time::Duration::from_secs(300)
+            || child.try_wait().unwrap().is_some()
+        {
+            let _ = child.kill();
+            panic!("no design point finished:\n{}", stderr.text());
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
     // SAFETY: signalling the child process started above.
     assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGINT) }, 0);
-    let out = child.wait_with_output().unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(130), "{stderr}");
+    let status = child.wait().unwrap();
+    let stderr = stderr.all();
+    assert_eq!(status.code(), Some(130), "{stderr}");
     assert!(stderr.contains("interrupted (Ctrl-C)"), "{stderr}");
     let text = std::fs::read_to_string(&csv).unwrap();
     let rows: Vec<&str> = text.lines().skip(1).collect();
@@ -3730,5 +3832,523 @@ fn parts_of_different_shardings_do_not_merge() {
     assert_eq!(
         e,
         "part0of2.json and part0of2.json are both shard 0/2 (one part given twice?)"
+    );
+}
+
+// ------------------------------------------- seeds, levels, bases, windows
+
+/// `first_seed` is the first of the `repeats` seeds: without `repeats` it
+/// would do nothing, so it is refused at its key.
+#[test]
+fn first_seed_without_repeats_is_an_error_at_its_key() {
+    let body = "[design]\nkind = \"full-factorial\"\n[[factors]]\nname = \"a\"\nkey = \"x.a\"\nlow = 1.0\nhigh = 2.0\n[[responses]]\nname = \"y\"\npath = \"tyres.0.p2p_n\"\n";
+    let file = Path::new("s.toml");
+    let alone = format!("preset = \"p.toml\"\nfirst_seed = 5\n{body}");
+    let e = Study::parse(&alone, file).unwrap_err().to_string();
+    assert_eq!(
+        e,
+        "s.toml:2:1: error: `first_seed = 5` needs `repeats = N`: it is the first of N seeds (5, 6, …); without `repeats` or `seeds`, each point runs once on the preset's own road"
+    );
+    let with_seeds = format!("preset = \"p.toml\"\nseeds = [1, 2]\nfirst_seed = 5\n{body}");
+    let e = Study::parse(&with_seeds, file).unwrap_err().to_string();
+    assert_eq!(
+        e,
+        "s.toml:3:1: error: `first_seed = 5` goes with `repeats`, not `seeds` (which lists every seed itself): leave it out, or give `repeats = N` instead of `seeds`"
+    );
+    let with_repeats = format!("preset = \"p.toml\"\nrepeats = 3\nfirst_seed = 5\n{body}");
+    let s = Study::parse(&with_repeats, file).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.seeds, vec![Some(5), Some(6), Some(7)]);
+}
+
+/// A whole-number level reaches a key that takes only whole numbers
+/// (`road.seed`) as an integer; every other key gets floats, also one that
+/// the preset writes as an integer (`mass_kg = 2750`) or whose levels the
+/// study file writes as integers.
+#[test]
+fn a_whole_level_reaches_an_integer_key_as_an_integer() {
+    let dir = Dir::new();
+    dir.write(
+        "p.toml",
+        "[vehicle.bodies.sprung]\nmass_kg = 2750\n[vehicle.dampers.d]\ncoefficient_nspm = 2000.0\n[road]\nkind = \"iso\"\nseed = 1\n",
+    );
+    let study = load(
+        &dir,
+        r#"preset = "p.toml"
+[design]
+kind = "full-factorial"
+[[factors]]
+name = "seed"
+key = "road.seed"
+levels = [3, 4]
+[[factors]]
+name = "m"
+key = "vehicle.bodies.sprung.mass_kg"
+levels = [2700.0, 2800.5]
+[[factors]]
+name = "c"
+key = "vehicle.dampers.d.coefficient_nspm"
+levels = [1000, 3000]
+[[factors]]
+name = "every"
+key = "run.output_every"
+low = 1.0
+high = 2.0
+[[responses]]
+name = "y"
+path = "tyres.0.p2p_n"
+"#,
+    );
+    let [seed, m, c, every] = &study.factors[..] else {
+        panic!("four factors")
+    };
+    assert_eq!(seed.preset_value(3.0).as_integer(), Some(3));
+    // Not a whole number: as it is (the preset refuses it at this key).
+    assert_eq!(seed.preset_value(3.5).as_float(), Some(3.5));
+    assert_eq!(every.preset_value(2.0).as_integer(), Some(2));
+    assert_eq!(m.preset_value(2700.0).as_float(), Some(2700.0));
+    assert_eq!(m.preset_value(2800.5).as_float(), Some(2800.5));
+    assert_eq!(c.preset_value(1000.0).as_float(), Some(1000.0));
+    use roadrig::study::file::whole_number_key;
+    assert!(whole_number_key("road.right.seed") && whole_number_key("road.repeat"));
+    assert!(!whole_number_key("vehicle.bodies.sprung.mass_kg") && !whole_number_key("seed"));
+
+    // On the core: these keys take whole numbers only ...
+    let preset = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-quarter-2dof.toml");
+    for key in ["road.seed", "run.output_every"] {
+        assert!(whole_number_key(key));
+        let check = |v: toml_edit::Value| {
+            roadrig::cli::study::check_preset(&preset, &[(key.to_string(), v)], None)
+        };
+        let e = check(toml_edit::Value::from(3.0)).unwrap_err().to_string();
+        assert!(e.contains("expected a whole number"), "{key}: {e}");
+        check(toml_edit::Value::from(3)).unwrap_or_else(|e| panic!("{key}: {e}"));
+    }
+    // ... and the seed factor runs, one road per level.
+    let study = load(
+        &dir,
+        &format!(
+            r#"preset = "{}"
+[fixed]
+"run.duration_s" = 1.0
+[design]
+kind = "full-factorial"
+[[factors]]
+name = "rs"
+key = "road.seed"
+levels = [3, 4]
+[[responses]]
+name = "dlc"
+path = "tyres.0.dlc"
+"#,
+            preset.display()
+        ),
+    );
+    roadrig::study::preflight(&study, &roadrig::cli::study::check_preset)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let r = run_on_core(&study);
+    let dlc: Vec<f64> = r.points.iter().map(|p| p.mean[0].unwrap()).collect();
+    assert_ne!(dlc[0], dlc[1], "two seeds, two roads");
+}
+
+/// `seeds`/`repeats` set `road.seed` in every run, after `[fixed]` and the
+/// factors: a `road.seed` of the study's own would be replaced, so the
+/// combination is refused at the key.
+#[test]
+fn seeds_and_a_road_seed_of_the_studys_own_are_refused() {
+    let file = Path::new("s.toml");
+    let fixed = r#"preset = "p.toml"
+seeds = [1, 2]
+[fixed]
+"road.seed" = 9
+[design]
+kind = "full-factorial"
+[[factors]]
+name = "c"
+key = "x.c"
+low = 1.0
+high = 2.0
+[[responses]]
+name = "y"
+path = "tyres.0.dlc"
+"#;
+    let e = Study::parse(fixed, file).unwrap_err().to_string();
+    assert_eq!(
+        e,
+        "s.toml:4:1: error: [fixed]: `road.seed` is also set by `seeds` (each run's seed from `seeds` would replace this value): vary the road's seed through `seeds`/`repeats` or set it in `[fixed]`, not both"
+    );
+    let factor = r#"preset = "p.toml"
+repeats = 2
+[design]
+kind = "full-factorial"
+[[factors]]
+name = "rs"
+key = "road.seed"
+levels = [3, 4]
+[[responses]]
+name = "y"
+path = "tyres.0.dlc"
+"#;
+    let e = Study::parse(factor, file).unwrap_err().to_string();
+    assert_eq!(
+        e,
+        "s.toml:7:1: error: factor `rs`: `road.seed` is also set by `repeats` (each run's seed from `repeats` would replace the factor's level): vary the road's seed through `seeds`/`repeats` or through a factor, not both"
+    );
+    // Either alone is the study's way of choosing the road's seed.
+    assert!(Study::parse(&factor.replace("repeats = 2\n", ""), file).is_ok());
+    assert!(Study::parse(&fixed.replace("\"road.seed\" = 9\n", ""), file).is_ok());
+    assert!(Study::parse(&fixed.replace("seeds = [1, 2]\n", ""), file).is_ok());
+}
+
+/// A one-at-a-time factor's `base`, when not given, is the preset's value
+/// as the runs have it before the factors: with the load case `[fixed]`
+/// chooses (or the preset's own) and the `[fixed]` overrides.
+#[test]
+fn one_at_a_time_base_is_the_presets_value_after_its_load_case() {
+    let dir = Dir::new();
+    dir.write(
+        "p.toml",
+        r#"[preset]
+load_case = "laden"
+[load_cases.unladen]
+"vehicle.bodies.sprung.mass_kg" = 3685
+[load_cases.laden]
+"vehicle.bodies.sprung.mass_kg" = 5037
+[vehicle.bodies.sprung]
+mass_kg = 5000
+"#,
+    );
+    let study = |fixed: &str| {
+        load(
+            &dir,
+            &format!(
+                r#"preset = "p.toml"
+[fixed]
+"run.distance_m" = 100.0
+{fixed}
+[design]
+kind = "one-at-a-time"
+[[factors]]
+name = "m_s"
+key = "vehicle.bodies.sprung.mass_kg"
+scale = [0.9, 1.1]
+[[responses]]
+name = "static"
+path = "tyres.0.static_n"
+"#
+            ),
+        )
+    };
+    let unladen = study("\"preset.load_case\" = \"unladen\"");
+    assert_eq!(unladen.factors[0].base, Some(3685.0));
+    let d = runner::study_design(&unladen).unwrap().unwrap();
+    assert_eq!(d.points[0], vec![3685.0]);
+    // The preset's own load case.
+    assert_eq!(study("").factors[0].base, Some(5037.0));
+
+    // On the core: the base point is the unladen bus's.
+    let bus = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/bus-electric-rear.toml");
+    let text = format!(
+        r#"preset = "{}"
+[fixed]
+"run.distance_m" = 20.0
+"preset.load_case" = "unladen"
+[design]
+kind = "one-at-a-time"
+[[factors]]
+name = "m_s"
+key = "vehicle.bodies.sprung.mass_kg"
+scale = [1.1]
+[[responses]]
+name = "static"
+path = "tyres.0.static_n"
+"#,
+        bus.display()
+    );
+    let s = load(&dir, &text);
+    let r = run_on_core(&s);
+    let plain = roadrig::run::evaluate(
+        &bus,
+        &[
+            (
+                "preset.load_case".to_string(),
+                toml_edit::Value::from("unladen"),
+            ),
+            ("run.distance_m".to_string(), toml_edit::Value::from(20.0)),
+        ],
+        None,
+    )
+    .unwrap();
+    assert_eq!(
+        r.points[0].mean[0],
+        plain["tyres"][0]["static_n"].as_f64(),
+        "the base point runs the unladen bus"
+    );
+}
+
+/// A `window` recomputes only some members of a run's result: on any other
+/// path it would change nothing, so it is refused at the response's
+/// `window`, with the windowed member to read where there is one.
+#[test]
+fn a_window_on_a_member_it_does_not_change_is_refused() {
+    let text = r#"preset = "p.toml"
+[design]
+kind = "full-factorial"
+[[factors]]
+name = "c"
+key = "x.c"
+low = 1.0
+high = 2.0
+[[responses]]
+name = "e_win"
+path = "energy.dissipated_j"
+window = [3.0, 4.0]
+[[responses]]
+name = "dur"
+path = "/duration_s"
+window = [3.0, 4.0]
+[[responses]]
+name = "d_win"
+path = "dampers.0.energy_j"
+window = [3.0, 4.0]
+[[responses]]
+name = "m_win"
+path = "metrics.energy.dissipated_j"
+window = [3.0, 4.0]
+[[responses]]
+name = "e_all"
+path = "energy.dissipated_j"
+"#;
+    let e = Study::parse(text, Path::new("w.toml"))
+        .unwrap_err()
+        .to_string();
+    let lines: Vec<&str> = e.lines().collect();
+    assert_eq!(
+        lines,
+        [
+            "w.toml:12:1: error: response `e_win`: a `window` recomputes only `tyres`, `dampers`, `bodies`, `metrics` and `window_s` of a run's result; `energy.dissipated_j` (in `energy`) is the whole run's with or without it: for its value over the window, read `metrics.energy.dissipated_j`",
+            "w.toml:16:1: error: response `dur`: a `window` recomputes only `tyres`, `dampers`, `bodies`, `metrics` and `window_s` of a run's result; `/duration_s` is the whole run's with or without it: leave `window` out, or read a member the window recomputes",
+        ]
+    );
+}
+
+/// The members [`roadrig::study::WINDOWED_MEMBERS`] names are those of
+/// each window in the core's result.
+#[test]
+fn the_windowed_members_are_those_of_the_cores_windows() {
+    let preset = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/car-quarter.toml");
+    let windows: toml_edit::Value = "[[0.5, 1.0]]".parse().unwrap();
+    let json = roadrig::run::evaluate(
+        &preset,
+        &[
+            ("run.duration_s".to_string(), toml_edit::Value::from(1.0)),
+            ("run.windows_s".to_string(), windows),
+        ],
+        None,
+    )
+    .unwrap();
+    let mut members: Vec<&str> = json["windows"][0]
+        .as_object()
+        .unwrap()
+        .keys()
+        .map(String::as_str)
+        .collect();
+    members.sort_unstable();
+    let mut expected = roadrig::study::WINDOWED_MEMBERS.to_vec();
+    expected.sort_unstable();
+    assert_eq!(members, expected);
+}
+
+/// The direct optimiser searches only inside its variables' ranges: a
+/// `start` outside them is refused at the key, with the bounds.
+#[test]
+fn an_optimiser_start_outside_the_bounds_is_refused() {
+    let text = r#"preset = "p.toml"
+[[factors]]
+name = "k_s"
+key = "x.k"
+low = 16000.0
+high = 22000.0
+[[factors]]
+name = "c_s"
+key = "x.c"
+low = 1000.0
+high = 3000.0
+[[responses]]
+name = "acc"
+path = "bodies.0.rms_accel_mps2"
+[optimize]
+objective = "acc"
+variables = ["c_s", "k_s"]
+start = [99999.0, 16000.0]
+"#;
+    let e = Study::parse(text, Path::new("o.toml"))
+        .unwrap_err()
+        .to_string();
+    assert_eq!(
+        e,
+        "o.toml:18:1: error: `start`: c_s = 99999 is outside its bounds [1000, 3000] (the optimiser searches only between them): give a start inside them, or widen the factor's range"
+    );
+    let s = Study::parse(&text.replace("99999.0", "3000.0"), Path::new("o.toml"))
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.optimize.unwrap().start, Some(vec![3000.0, 16000.0]));
+}
+
+/// A merge whose preset is not there says so (the path and the OS error),
+/// not that the preset changed.
+#[test]
+fn a_merge_says_when_it_cannot_read_the_preset() {
+    let dir = Dir::new();
+    let base = dir.write("base.toml", "# the base preset\n");
+    let study = load(&dir, THREE_FACTORS);
+    let mut parts = Vec::new();
+    for i in 0..2 {
+        let s = Shard { index: i, count: 2 };
+        let part = shard::run_shard(&study, &poly_eval, s, RunOptions::default()).unwrap();
+        parts.push((dir.path(&format!("part{i}.json")), part));
+    }
+    std::fs::remove_file(&base).unwrap();
+    let e = shard::merge_partials(&parts).unwrap_err().to_string();
+    assert!(
+        e.starts_with(&format!("cannot read the preset {}: ", base.display())),
+        "{e}"
+    );
+    assert!(e.contains("os error"), "{e}");
+    assert!(!e.contains("changed"), "{e}");
+}
+
+/// R² of a model of the constant alone is 0, and no percentage is shown
+/// as a negative zero (`R-sq = -0.00%`).
+#[test]
+fn r_squared_is_never_a_negative_zero() {
+    let dir = Dir::new();
+    let study = load(
+        &dir,
+        "preset = \"p.toml\"\n[design]\nkind = \"full-factorial\"\n[[factors]]\nname = \"c\"\nkey = \"x.c\"\nlow = 1000.0\nhigh = 3000.0\n[[responses]]\nname = \"y\"\npath = \"tyres.0.p2p_n\"\n",
+    );
+    for i in 0..200 {
+        let (lo, hi) = (900.0 + 1.37 * f64::from(i), 700.0 + 0.91 * f64::from(i));
+        let eval = |_: &Path, o: &Overrides, _: Option<u64>| {
+            let y = if value_of(o, "x.c").unwrap() < 2000.0 {
+                lo
+            } else {
+                hi
+            };
+            Ok(run_json(y, 1.0, 1.0))
+        };
+        let r = runner::run_study(&study, &eval, RunOptions::default()).unwrap();
+        let reduced = &r.analyses[0].analysis.as_ref().unwrap().reduced;
+        assert_eq!(reduced.r2, 0.0, "{lo} {hi}");
+        let text = roadrig::cli::study::render_report(&r);
+        assert!(!text.contains("-0.00"), "{lo} {hi}:\n{text}");
+        assert!(text.contains("R-sq = 0.00%   R-sq(adj) = 0.00%"), "{text}");
+    }
+}
+
+/// No output overwrites a file the study reads: the study file, its
+/// preset, a part being merged (or another output), as `roadrig run`
+/// refuses to overwrite its preset.
+#[test]
+fn an_output_that_is_an_input_is_refused() {
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        study: StudyArgs,
+    }
+    let dir = Dir::new();
+    let base = dir.write("base.toml", "# the base preset\n");
+    let file = dir.write("study.toml", THREE_FACTORS);
+    let runs = std::sync::atomic::AtomicUsize::new(0);
+    let eval = |p: &Path, o: &Overrides, s: Option<u64>| {
+        runs.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        poly_eval(p, o, s)
+    };
+    let run = |argv: &[&str]| {
+        let args = Cli::try_parse_from(argv).unwrap().study;
+        format!("{:#}", cli_run(args, &eval).unwrap_err())
+    };
+    let f = file.to_str().unwrap();
+    // As written, or by another name of the same file.
+    let other_name = dir.dir.path().join(".").join("base.toml");
+    let cases = [
+        (
+            vec!["study", f, "--json", f],
+            format!("--json {f} is also the study file: choose another file"),
+        ),
+        (
+            vec!["study", f, "-q", "--csv", other_name.to_str().unwrap()],
+            format!(
+                "--csv {} is also the preset: choose another file",
+                other_name.display()
+            ),
+        ),
+        (
+            vec![
+                "study",
+                f,
+                "--shard",
+                "0/2",
+                "--json",
+                base.to_str().unwrap(),
+            ],
+            format!(
+                "--json {} is also the preset: choose another file",
+                base.display()
+            ),
+        ),
+    ];
+    for (argv, message) in cases {
+        assert_eq!(run(&argv), message);
+    }
+    assert_eq!(runs.load(std::sync::atomic::Ordering::Relaxed), 0);
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), THREE_FACTORS);
+    assert_eq!(
+        std::fs::read_to_string(&base).unwrap(),
+        "# the base preset\n"
+    );
+
+    // A merge: not over a part, nor over the preset.
+    let mut part_paths = Vec::new();
+    for i in 0..2 {
+        let part = dir.path(&format!("p{i}.json"));
+        let shard = format!("{i}/2");
+        let args = Cli::try_parse_from([
+            "study",
+            f,
+            "--shard",
+            shard.as_str(),
+            "--json",
+            part.to_str().unwrap(),
+            "-q",
+        ])
+        .unwrap()
+        .study;
+        cli_run(args, &eval).unwrap();
+        part_paths.push(part.to_str().unwrap().to_string());
+    }
+    let (p0, p1) = (part_paths[0].as_str(), part_paths[1].as_str());
+    let part_text = std::fs::read_to_string(p0).unwrap();
+    assert_eq!(
+        run(&["study", "merge", p0, p1, "--json", p0]),
+        format!("--json {p0} is also a partial result being merged: choose another file")
+    );
+    assert_eq!(
+        run(&[
+            "study",
+            "merge",
+            p0,
+            p1,
+            "-q",
+            "--csv",
+            base.to_str().unwrap()
+        ]),
+        format!(
+            "--csv {} is also the preset: choose another file",
+            base.display()
+        )
+    );
+    assert_eq!(std::fs::read_to_string(p0).unwrap(), part_text);
+    assert_eq!(
+        std::fs::read_to_string(&base).unwrap(),
+        "# the base preset\n"
     );
 }

@@ -383,7 +383,7 @@ fn write_csv(out: &crate::solve::RunOutput, p: &Path) -> anyhow::Result<()> {
 
 /// Whether two paths name one file: as written, or resolved (a file that
 /// does not exist yet by its folder).
-fn same_path(a: &Path, b: &Path) -> bool {
+pub(crate) fn same_path(a: &Path, b: &Path) -> bool {
     let resolved = |p: &Path| {
         std::fs::canonicalize(p).ok().or_else(|| {
             let dir = match p.parent() {

@@ -116,10 +116,14 @@ pub fn run(args: StudyArgs, eval: &Evaluate) -> anyhow::Result<()> {
     if output.csv.as_ref().is_some_and(|c| c.as_os_str() == "-") {
         anyhow::bail!("--csv needs a file name (`-` for standard output is for --json only)");
     }
-    // Before the first run, not after the last.
-    check_outputs(output, args.rrd.as_deref())?;
     match args.command {
         Some(StudyCommand::Merge { parts, output }) => {
+            // Before the merge's runs, not after them.
+            let mut inputs: Vec<(String, PathBuf)> = parts
+                .iter()
+                .map(|p| ("a partial result being merged".to_string(), p.clone()))
+                .collect();
+            check_outputs(&output, None, &inputs)?;
             let options = RunOptions {
                 jobs: output.jobs,
                 progress,
@@ -128,13 +132,19 @@ pub fn run(args: StudyArgs, eval: &Evaluate) -> anyhow::Result<()> {
             for p in &parts {
                 read.push((p.clone(), shard::read_partial(p)?));
             }
-            let report = merge(&read, eval, options)?;
+            let (study, points) = shard::merge_partials(&read)?;
+            inputs.push(("the preset".into(), study.preset.clone()));
+            check_outputs(&output, None, &inputs)?;
+            let design = runner::study_design(&study).map_err(anyhow::Error::msg)?;
+            let report = runner::finish(&study, design, points, eval, options)?;
             keep_outputs_if_every_point_failed(&report.points, &output, None)?;
             write_outputs(&report, &output)
         }
         None => {
             let file = args.file.context("no study file given")?;
             let study = Study::load(&file)?;
+            // Before the first run, not after the last.
+            check_outputs(&args.output, args.rrd.as_deref(), &study_inputs(&study))?;
             let options = RunOptions {
                 jobs: args.output.jobs,
                 progress,
@@ -223,12 +233,51 @@ pub fn merge(
     runner::finish(&study, design, points, eval, options)
 }
 
-/// Fails, as `roadrig run` does, on an output file that cannot be written
-/// (`cannot write PATH: why`), before anything runs: `--json` (unless
-/// `-`), `--csv` and `--rrd`. A file that was not there is not left.
-fn check_outputs(output: &OutputArgs, rrd: Option<&Path>) -> anyhow::Result<()> {
-    let files = [output.json.as_deref(), output.csv.as_deref(), rrd];
-    for p in files.into_iter().flatten().filter(|p| p.as_os_str() != "-") {
+/// The files a study reads, which no output may overwrite: the study
+/// file and its base preset.
+fn study_inputs(study: &Study) -> Vec<(String, PathBuf)> {
+    vec![
+        ("the study file".into(), study.file.clone()),
+        ("the preset".into(), study.preset.clone()),
+    ]
+}
+
+/// Fails, as `roadrig run` does, before anything runs: on an output
+/// (`--json` unless `-`, `--csv`, `--rrd`) that is also one of `inputs`
+/// or another output (`--csv FILE is also the study file: choose another
+/// file`), and on one that cannot be written (`cannot write PATH: why`).
+/// A file that was not there is not left.
+fn check_outputs(
+    output: &OutputArgs,
+    rrd: Option<&Path>,
+    inputs: &[(String, PathBuf)],
+) -> anyhow::Result<()> {
+    let files: Vec<(&str, &Path)> = [
+        ("--json", output.json.as_deref()),
+        ("--csv", output.csv.as_deref()),
+        ("--rrd", rrd),
+    ]
+    .into_iter()
+    .filter_map(|(flag, p)| p.map(|p| (flag, p)))
+    .filter(|(_, p)| p.as_os_str() != "-")
+    .collect();
+    let mut taken: Vec<(String, &Path)> = inputs
+        .iter()
+        .map(|(what, p)| (what.clone(), p.as_path()))
+        .collect();
+    for &(flag, out) in &files {
+        if let Some((what, _)) = taken
+            .iter()
+            .find(|(_, other)| crate::cli::run::same_path(out, other))
+        {
+            anyhow::bail!(
+                "{flag} {} is also {what}: choose another file",
+                out.display()
+            );
+        }
+        taken.push((format!("the {flag} file"), out));
+    }
+    for (_, p) in files {
         crate::cli::run::check_writable(p)?;
     }
     Ok(())
@@ -606,6 +655,25 @@ pub fn fmt_num(x: f64) -> String {
     format!("{x:.digits$}")
 }
 
+/// A percentage to two decimals (`+` before a positive one when `signed`),
+/// never a negative zero: what rounds to zero is `0.00` (`+0.00`).
+fn percent(x: f64, signed: bool) -> String {
+    let text = if signed {
+        format!("{x:+.2}")
+    } else {
+        format!("{x:.2}")
+    };
+    let digits = text.trim_start_matches(['-', '+']);
+    if digits.chars().all(|c| c == '0' || c == '.') {
+        return if signed {
+            format!("+{digits}")
+        } else {
+            digits.to_string()
+        };
+    }
+    text
+}
+
 fn fmt_opt(x: Option<f64>) -> String {
     x.map(fmt_num).unwrap_or_else(|| "-".into())
 }
@@ -812,7 +880,7 @@ pub fn render_report(r: &StudyReport) -> String {
                 let mut row = vec![p.label.clone().unwrap_or_default()];
                 for k in 0..r.responses.len() {
                     row.push(match (p.mean[k], base.mean[k]) {
-                        (Some(v), Some(b)) if b != 0.0 => format!("{:+.2}", 100.0 * (v - b) / b),
+                        (Some(v), Some(b)) if b != 0.0 => percent(100.0 * (v - b) / b, true),
                         _ => "-".into(),
                     });
                 }
@@ -934,12 +1002,12 @@ pub fn render_report(r: &StudyReport) -> String {
         ));
         let _ = writeln!(
             s,
-            "S = {}   R-sq = {:.2}%   R-sq(adj) = {}\n",
+            "S = {}   R-sq = {}%   R-sq(adj) = {}\n",
             fmt_opt(an.reduced.s),
-            100.0 * an.reduced.r2,
+            percent(100.0 * an.reduced.r2, false),
             an.reduced
                 .r2_adj
-                .map(|v| format!("{:.2}%", 100.0 * v))
+                .map(|v| format!("{}%", percent(100.0 * v, false)))
                 .unwrap_or_else(|| "-".into())
         );
     }
@@ -1195,8 +1263,9 @@ pub fn run_cli(args: StudyArgs) -> anyhow::Result<()> {
         && let Some(file) = &args.file
     {
         let study = Study::load(file)?;
-        // (No output goes to a file it cannot write, after the check's run.)
-        check_outputs(&args.output, args.rrd.as_deref())?;
+        // (No output goes to a file it cannot write, after the check's run,
+        // nor over a file the study reads.)
+        check_outputs(&args.output, args.rrd.as_deref(), &study_inputs(&study))?;
         crate::study::preflight(&study, &check_preset)?;
         // A short run (never recorded) for the response paths.
         crate::study::check_paths(&study, &crate::run::evaluate)?;

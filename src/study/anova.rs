@@ -36,19 +36,27 @@ impl Fit {
     pub fn mse(&self) -> Option<f64> {
         (self.df_error > 0).then(|| self.sse / self.df_error as f64)
     }
-    /// R².
+    /// R², in [0, 1]. A model of the constant alone explains nothing: 0
+    /// exactly (its SSE is the total SS, up to rounding, which would make
+    /// it −2e-16).
     pub fn r2(&self) -> f64 {
-        if self.sst > 0.0 {
-            1.0 - self.sse / self.sst
+        if self.terms.is_empty() && self.sst > 0.0 {
+            0.0
+        } else if self.sst > 0.0 {
+            (1.0 - self.sse / self.sst).clamp(0.0, 1.0)
         } else {
             1.0
         }
     }
-    /// Adjusted R².
+    /// Adjusted R² (negative for a model that explains less than its
+    /// terms cost; 0 for the constant alone).
     pub fn r2_adj(&self) -> Option<f64> {
         let mse = self.mse()?;
         if self.n < 2 || self.sst <= 0.0 {
             return None;
+        }
+        if self.terms.is_empty() {
+            return Some(0.0);
         }
         Some(1.0 - mse / (self.sst / (self.n - 1) as f64))
     }

@@ -58,7 +58,8 @@ use toml::de::{DeTable, DeValue};
 
 use super::design::{DesignKind, Generator};
 use super::expr::Expr;
-use super::response::{Aggregate, ResponsePath, ResponseSource};
+use super::response::{Aggregate, PathSegment, ResponsePath, ResponseSource};
+use super::{SEED_KEY, WINDOWED_MEMBERS};
 
 // ---------------------------------------------------------------- raw types
 
@@ -72,7 +73,7 @@ struct RawStudy {
     /// Alternative to `seeds`: this many seeds `first_seed, first_seed + 1, ...`.
     repeats: Option<Spanned<u64>>,
     /// First seed for `repeats` (default 1).
-    first_seed: Option<u64>,
+    first_seed: Option<Spanned<u64>>,
     /// Constant overrides applied to every run, e.g. `"road.class" = "C"`.
     fixed: Option<Spanned<std::collections::BTreeMap<String, toml::Value>>>,
     design: Option<Spanned<RawDesign>>,
@@ -195,8 +196,16 @@ pub struct Factor {
     pub high: Option<f64>,
     /// One-at-a-time multipliers of the base value.
     pub scale: Option<Vec<f64>>,
-    /// Base value (given, or read from the base preset).
+    /// Base value (given, or read from the base preset as the runs have it
+    /// before the factors: with its load case and the `[fixed]` overrides).
     pub base: Option<f64>,
+    /// Whether a whole-number level reaches the preset as a TOML integer
+    /// (`3`, not `3.0`): the key is one the preset takes only whole numbers
+    /// at ([`whole_number_key`]). Every other key gets floating-point
+    /// numbers, however the preset writes its own value there (`mass_kg =
+    /// 2750` is a float key).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub integer: bool,
 }
 
 /// A category as reports show it: a name without quotes, `true`.
@@ -217,6 +226,13 @@ impl Factor {
                 toml::Value::Boolean(b) => toml_edit::Value::from(*b),
                 other => crate::preset::parse_value(&other.to_string()),
             },
+            // (Whole numbers up to 2^53 are exact in both.)
+            None if self.integer
+                && value.fract() == 0.0
+                && value.abs() <= 9.007_199_254_740_992e15 =>
+            {
+                toml_edit::Value::from(value as i64)
+            }
             None => toml_edit::Value::from(value),
         }
     }
@@ -448,6 +464,13 @@ impl Diags<'_> {
             .map_or(table.clone(), |(k, _)| k.span())
     }
 
+    /// The span of the top-level key `key` (`fallback` without it).
+    fn top_key_span(&self, key: &str, fallback: Range<usize>) -> Range<usize> {
+        self.doc
+            .get_key_value(key)
+            .map_or(fallback, |(k, _)| k.span())
+    }
+
     /// At `key` of the table at `table` (the table itself without the key).
     fn at_key(&mut self, table: &Range<usize>, key: &str, message: impl Into<String>) {
         self.at(self.key_span(table, &[key]), message);
@@ -648,6 +671,22 @@ impl Study {
         let preset = dir.join(raw.preset.get_ref());
 
         // Seeds.
+        if let Some(first) = &raw.first_seed
+            && raw.repeats.is_none()
+        {
+            let f = *first.get_ref();
+            let message = if raw.seeds.is_some() {
+                format!(
+                    "`first_seed = {f}` goes with `repeats`, not `seeds` (which lists every seed itself): leave it out, or give `repeats = N` instead of `seeds`"
+                )
+            } else {
+                format!(
+                    "`first_seed = {f}` needs `repeats = N`: it is the first of N seeds ({f}, {}, …); without `repeats` or `seeds`, each point runs once on the preset's own road",
+                    f.wrapping_add(1)
+                )
+            };
+            d.at(d.top_key_span("first_seed", first.span()), message);
+        }
         let seeds: Vec<Option<u64>> = match (&raw.seeds, &raw.repeats) {
             (Some(s), Some(r)) => {
                 d.at(r.span(), "give either `seeds` or `repeats`, not both");
@@ -673,7 +712,7 @@ impl Study {
                         format!("`repeats = {}` must be between 1 and 100000", r.get_ref()),
                     );
                 }
-                let first = raw.first_seed.unwrap_or(1);
+                let first = raw.first_seed.as_ref().map_or(1, |f| *f.get_ref());
                 (0..*r.get_ref())
                     .map(|i| Some(first.wrapping_add(i)))
                     .collect()
@@ -681,6 +720,52 @@ impl Study {
             (None, None) => vec![None],
         };
         let seeds = if seeds.is_empty() { vec![None] } else { seeds };
+
+        // What sets the road's seed run by run, if anything: a `road.seed`
+        // of the study's own would be replaced by it.
+        let seeded_by = if raw.seeds.is_some() {
+            Some("seeds")
+        } else {
+            raw.repeats.as_ref().map(|_| "repeats")
+        };
+
+        // Constant overrides.
+        let mut fixed = Vec::new();
+        if let Some(sf) = &raw.fixed {
+            for (key, value) in sf.get_ref() {
+                if key.trim().is_empty() || key.split('.').any(|p| p.is_empty()) {
+                    d.at_key(&sf.span(), key, format!("[fixed]: `{key}` is not a dotted preset key (quote it: \"road.class\" = \"C\")"));
+                }
+                if raw
+                    .factors
+                    .iter()
+                    .any(|f| f.get_ref().key.trim() == key.trim())
+                {
+                    d.at_key(
+                        &sf.span(),
+                        key,
+                        format!("[fixed]: `{key}` is also a factor"),
+                    );
+                }
+                if key.trim() == SEED_KEY
+                    && let Some(by) = seeded_by
+                    && !raw
+                        .factors
+                        .iter()
+                        .any(|f| f.get_ref().key.trim() == SEED_KEY)
+                {
+                    d.at_key(
+                        &sf.span(),
+                        key,
+                        format!("[fixed]: `{SEED_KEY}` is also set by `{by}` (each run's seed from `{by}` would replace this value): vary the road's seed through `seeds`/`repeats` or set it in `[fixed]`, not both"),
+                    );
+                }
+                match value.to_string().parse::<toml_edit::Value>() {
+                    Ok(v) => fixed.push((key.trim().to_string(), v)),
+                    Err(e) => d.at_key(&sf.span(), key, format!("[fixed]: `{key}`: {e}")),
+                }
+            }
+        }
 
         // Factors.
         let mut factors = Vec::new();
@@ -720,6 +805,18 @@ impl Study {
                         f.name,
                         f.key.trim(),
                         g.name
+                    ),
+                );
+            }
+            if f.key.trim() == SEED_KEY
+                && let Some(by) = seeded_by
+            {
+                d.at_key(
+                    &span,
+                    "key",
+                    format!(
+                        "factor `{}`: `{SEED_KEY}` is also set by `{by}` (each run's seed from `{by}` would replace the factor's level): vary the road's seed through `seeds`/`repeats` or through a factor, not both",
+                        f.name
                     ),
                 );
             }
@@ -849,7 +946,8 @@ impl Study {
                     );
                 }
                 if base.is_none() {
-                    let doc = preset_doc.get_or_insert_with(|| read_preset(&preset));
+                    let doc =
+                        preset_doc.get_or_insert_with(|| preset_before_factors(&preset, &fixed));
                     match doc {
                         Ok(doc) => match read_dotted(doc, &f.key) {
                             Some(v) => base = Some(v),
@@ -883,6 +981,9 @@ impl Study {
                     ),
                 );
             }
+            // A whole-number level reaches a key that takes only whole
+            // numbers as an integer (`road.seed` refuses `3.0`).
+            let integer = categories.is_none() && whole_number_key(&f.key);
             factors.push(Factor {
                 name: f.name.clone(),
                 // As the preset reads it (and its messages quote it).
@@ -893,28 +994,8 @@ impl Study {
                 high: f.high,
                 scale: f.scale.clone(),
                 base,
+                integer,
             });
-        }
-
-        // Constant overrides.
-        let mut fixed = Vec::new();
-        if let Some(sf) = &raw.fixed {
-            for (key, value) in sf.get_ref() {
-                if key.trim().is_empty() || key.split('.').any(|p| p.is_empty()) {
-                    d.at_key(&sf.span(), key, format!("[fixed]: `{key}` is not a dotted preset key (quote it: \"road.class\" = \"C\")"));
-                }
-                if factors.iter().any(|f: &Factor| &f.key == key) {
-                    d.at_key(
-                        &sf.span(),
-                        key,
-                        format!("[fixed]: `{key}` is also a factor"),
-                    );
-                }
-                match value.to_string().parse::<toml_edit::Value>() {
-                    Ok(v) => fixed.push((key.trim().to_string(), v)),
-                    Err(e) => d.at_key(&sf.span(), key, format!("[fixed]: `{key}`: {e}")),
-                }
-            }
         }
 
         // Responses.
@@ -971,6 +1052,11 @@ impl Study {
                             None
                         }
                     };
+                    if window.is_some()
+                        && let Some(why) = window_leaves_unchanged(&path)
+                    {
+                        d.at_key(&span, "window", format!("response `{}`: {why}", r.name));
+                    }
                     ResponseSource::Path {
                         path,
                         aggregate: r.aggregate,
@@ -1359,6 +1445,18 @@ impl Study {
                 && s.len() != variables.len() {
                     d.at_key(&span, "start", format!("`start` has {} values for {} variables", s.len(), variables.len()));
                 }
+            // The search stays inside each variable's range: a start outside
+            // it would be moved to the bound, not started from.
+            if let Some(s) = o.start.as_ref().filter(|s| s.len() == variables.len()) {
+                for (&v, x) in variables.iter().zip(s) {
+                    let f = &factors[v];
+                    if let Some((lo, hi)) = f.bounds()
+                        && !(lo <= *x && *x <= hi)
+                    {
+                        d.at_key(&span, "start", format!("`start`: {} = {x} is outside its bounds [{lo}, {hi}] (the optimiser searches only between them): give a start inside them, or widen the factor's range", f.name));
+                    }
+                }
+            }
             let max_evaluations = o.max_evaluations.unwrap_or(100);
             if max_evaluations == 0 || max_evaluations > 1_000_000 {
                 d.at_key(&span, "max_evaluations", "`max_evaluations` must be between 1 and 1000000");
@@ -1496,6 +1594,45 @@ fn one_at_a_time_range(f: &Factor) -> Option<String> {
     ))
 }
 
+/// Why a `window` would not change what `path` reads (it names a member
+/// of the whole run's JSON that a window does not recompute), with the
+/// windowed member to read instead where there is one; None when the
+/// window applies.
+fn window_leaves_unchanged(path: &ResponsePath) -> Option<String> {
+    let text = path.text.trim();
+    let member = match path.segments.first()? {
+        PathSegment::Key(k) if WINDOWED_MEMBERS.contains(&k.as_str()) => return None,
+        _ if path.segments.len() == 1 => format!("`{text}`"),
+        PathSegment::Key(k) => format!("`{text}` (in `{k}`)"),
+        PathSegment::Index(i) => format!("`{text}` (in `{i}`)"),
+        PathSegment::All => format!("`{text}` (`*`: every member)"),
+    };
+    let names: Vec<String> = WINDOWED_MEMBERS.iter().map(|m| format!("`{m}`")).collect();
+    let (last, rest) = names.split_last()?;
+    let intro = format!(
+        "a `window` recomputes only {} and {last} of a run's result; {member} is the whole run's with or without it",
+        rest.join(", ")
+    );
+    // The whole-run members whose windowed value is under `metrics`.
+    let keys: Option<Vec<&str>> = path
+        .segments
+        .iter()
+        .map(|s| match s {
+            PathSegment::Key(k) => Some(k.as_str()),
+            _ => None,
+        })
+        .collect();
+    let instead = match keys.as_deref() {
+        Some(["energy", "dissipated_j"]) => Some("metrics.energy.dissipated_j"),
+        Some(["distance_m"]) => Some("metrics.energy.distance_m"),
+        _ => None,
+    };
+    Some(match instead {
+        Some(m) => format!("{intro}: for its value over the window, read `{m}`"),
+        None => format!("{intro}: leave `window` out, or read a member the window recomputes"),
+    })
+}
+
 fn valid_name(name: &str) -> bool {
     !name.is_empty()
         && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
@@ -1509,6 +1646,68 @@ pub fn read_preset(path: &Path) -> Result<toml_edit::DocumentMut, String> {
     text.parse::<toml_edit::DocumentMut>()
         .map_err(|e| format!("cannot parse {}: {e}", path.display()))
 }
+
+/// The base preset as every run has it before the factors: the file, then
+/// its load case (the one `[fixed]` chooses with `"preset.load_case"`, else
+/// the preset's own `[preset] load_case`), then the `[fixed]` overrides, in
+/// the order the preset applies them (`preset::load_str`). A value that
+/// cannot be set is left out here: the check before the first run reports
+/// it.
+fn preset_before_factors(
+    path: &Path,
+    fixed: &[(String, toml_edit::Value)],
+) -> Result<toml_edit::DocumentMut, String> {
+    let mut doc = read_preset(path)?;
+    let chosen = fixed
+        .iter()
+        .rev()
+        .find(|(k, _)| k.trim() == LOAD_CASE_KEY)
+        .map(|(_, v)| {
+            v.as_str()
+                .map_or_else(|| v.to_string().trim().to_string(), str::to_string)
+        });
+    let own = || {
+        doc.get("preset")
+            .and_then(|p| p.get("load_case"))
+            .and_then(|v| v.as_str())
+            .map(str::to_string)
+    };
+    if let Some(case) = chosen.or_else(own) {
+        let entries: Vec<(String, toml_edit::Value)> = doc
+            .get("load_cases")
+            .and_then(|t| t.get(&case))
+            .and_then(|t| t.as_table_like())
+            .map(|t| {
+                t.iter()
+                    .filter_map(|(k, v)| v.as_value().map(|v| (k.to_string(), v.clone())))
+                    .collect()
+            })
+            .unwrap_or_default();
+        for (k, v) in entries {
+            let _ = crate::preset::set_path(&mut doc, &k, toml_edit::Item::Value(v));
+        }
+    }
+    for (k, v) in fixed {
+        let _ = crate::preset::set_path(&mut doc, k, toml_edit::Item::Value(v.clone()));
+    }
+    Ok(doc)
+}
+
+/// Whether the preset takes only whole numbers at `key` (its integer
+/// readers, `opt_u64`): a road's `seed` and `repeat` (`road.seed`,
+/// `road.right.seed`, a segment's), and `run.output_every`. A factor's
+/// whole-number levels reach these keys as integers.
+pub fn whole_number_key(key: &str) -> bool {
+    let parts: Vec<&str> = key.split('.').map(str::trim).collect();
+    match parts.as_slice() {
+        ["run", "output_every"] => true,
+        ["road", .., last] => matches!(*last, "seed" | "repeat"),
+        _ => false,
+    }
+}
+
+/// The preset key that chooses a load case.
+const LOAD_CASE_KEY: &str = "preset.load_case";
 
 /// Reads a number at a dotted key (`a.b.c`) of a TOML document.
 pub fn read_dotted(doc: &toml_edit::DocumentMut, key: &str) -> Option<f64> {

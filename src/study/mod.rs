@@ -29,7 +29,10 @@ use std::path::Path;
 /// Runs one design point: the base preset with `overrides` applied (preset keys
 /// in dotted form, e.g. ("vehicle.dampers.suspension.coefficient_nspm", 1500.0)),
 /// `seed` for random roads (None = preset's own), and returns the JSON object that
-/// `roadrig run --json` prints for that run.
+/// `roadrig run --json` prints for that run. A numeric factor's value is a
+/// float, except at the keys that take only whole numbers
+/// ([`file::whole_number_key`]: `road.seed`, …), where a whole number is an
+/// integer.
 ///
 /// Responses with time windows add the override key [`WINDOWS_KEY`] with
 /// the distinct windows, `[[from_s, to_s], …]`; the JSON's `windows` holds
@@ -52,6 +55,16 @@ pub const WINDOW_KEY: &str = "run.window_s";
 /// Override key through which the responses' time windows reach the core:
 /// one simulation reports them all.
 pub const WINDOWS_KEY: &str = "run.windows_s";
+
+/// The members of a run's JSON that a window recomputes: the parts of
+/// each entry of its `windows`, which replace the whole run's for a
+/// response with a `window`. Every other member (`energy`, `duration_s`,
+/// …) is the whole run's.
+pub const WINDOWED_MEMBERS: [&str; 5] = ["tyres", "dampers", "bodies", "metrics", "window_s"];
+
+/// The preset key of the random road's seed, which `seeds` and `repeats`
+/// set for every run (after `[fixed]` and the factors).
+pub const SEED_KEY: &str = "road.seed";
 
 pub use design::{Design, DesignKind};
 pub use file::{Study, StudyFileError};

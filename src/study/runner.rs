@@ -580,7 +580,7 @@ pub fn at_study_entries(study: &Study, message: &str) -> String {
         let at = pos.fixed_keys.get(i).copied().or(pos.fixed);
         entries.push((k.trim(), place(at), Sets::Fixed));
     }
-    entries.push(("road.seed", place(pos.seeds), Sets::Seed));
+    entries.push((super::SEED_KEY, place(pos.seeds), Sets::Seed));
     // The responses' windows reach a run through one override of them all
     // (`run.windows_s`), the preflight's checks through `run.window_s`; the
     // preset's message names the window it refuses.

@@ -1,9 +1,10 @@
 //! Scale-out: shard `I/N` runs only the design points whose index `i`
 //! satisfies `i % N == I` and writes a [`PartialResult`]; [`merge_partials`]
 //! checks the parts belong to the same study (same SHA-256 of the study file,
-//! which each part embeds), covers every point exactly once, and returns the
-//! study and the points in design order, from which `runner::finish` produces
-//! the same report as an unsharded run.
+//! which each part embeds) and ran on the same base preset (which the merge
+//! reads again, from the path the shards used), covers every point exactly
+//! once, and returns the study and the points in design order, from which
+//! `runner::finish` produces the same report as an unsharded run.
 
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
@@ -52,8 +53,13 @@ pub struct PartialResult {
     pub format: String,
     /// SHA-256 of the study file.
     pub study_hash: String,
-    /// The study file as it was read (so a merge can run anywhere).
+    /// The study file's absolute path when the shard ran: relative paths
+    /// in the study (its `preset`) resolve against its folder.
     pub study_file: String,
+    /// The study file's text as it was read: the merge parses this, so it
+    /// needs no study file of its own. It does need the base preset, at
+    /// the path the shards used (it runs the optimisers' checks on it, and
+    /// refuses a preset that changed since the shards ran).
     pub study_source: String,
     /// SHA-256 of the base preset's text when the shard ran: shards of a
     /// preset edited in between do not merge.
@@ -190,11 +196,19 @@ pub fn merge_partials(
     }
     let study = Study::parse(&first.study_source, Path::new(&first.study_file))?;
     // The merge's own runs (the optimum's check) use the preset on disk.
-    if !first.preset_hash.is_empty() && preset_hash(&study) != first.preset_hash {
-        anyhow::bail!(
-            "the preset {} changed since the shards ran: run them again",
-            study.preset.display()
-        );
+    if !first.preset_hash.is_empty() {
+        let text = std::fs::read_to_string(&study.preset).map_err(|e| {
+            anyhow::anyhow!(
+                "cannot read the preset {}: {e}; the merge reads the preset the shards ran on from the path they used: run it where that path holds the preset",
+                study.preset.display()
+            )
+        })?;
+        if super::file::hash_text(&text) != first.preset_hash {
+            anyhow::bail!(
+                "the preset {} changed since the shards ran: run them again",
+                study.preset.display()
+            );
+        }
     }
     let n = first.total_points;
     let mut slots: Vec<Option<(PointResult, &Path)>> = (0..n).map(|_| None).collect();

@@ -1578,3 +1578,56 @@ fn csv_times_and_distances_are_clean_decimals() {
     // The unrounded times would have been noisy on some rows.
     assert!(noisy > 10, "{noisy}");
 }
+
+/// The subgrade's load under a pavement mass, `m_p (z̈_p + g) + F_tyre`,
+/// is the force of the subgrade spring the solver stored, sample by
+/// sample: its RMS about the static load and its extremes.
+#[test]
+fn pavement_load_is_the_subgrade_force() {
+    use roadrig::solve::Outputs;
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-quarter-pavement.toml");
+    let mut pr = load(&p, &["run.duration_s=4"], None);
+    pr.settings.outputs = Outputs::Full;
+    let r = roadrig::run::execute(&pr).unwrap_or_else(|e| panic!("{:#}", e.error));
+    let [pav] = &r.metrics.damage.pavement[..] else {
+        panic!("one pavement mass: {:?}", r.metrics.damage.pavement)
+    };
+    let spring = r
+        .output
+        .springs
+        .iter()
+        .find(|s| s.name == "subgrade")
+        .unwrap();
+    // The spring's tension; the subgrade pushes up, in compression.
+    let f: Vec<f64> = spring.force_n.iter().map(|t| -t).collect();
+    let g = pr.model.gravity_mps2;
+    let weight = pr.model.bodies.iter().map(|b| b.mass_kg).sum::<f64>() * g;
+    assert!(
+        (pav.static_n - weight).abs() < 1e-9 * weight,
+        "{} vs {weight}",
+        pav.static_n
+    );
+    let rms = (f.iter().map(|x| (x - pav.static_n).powi(2)).sum::<f64>() / f.len() as f64).sqrt();
+    assert!(
+        (pav.rms_dynamic_n - rms).abs() < 1e-6 * rms,
+        "{} vs {rms}",
+        pav.rms_dynamic_n
+    );
+    let (lo, hi) = f
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        });
+    assert!(
+        (pav.min_n - lo).abs() < 1e-6 * pav.static_n
+            && (pav.max_n - hi).abs() < 1e-6 * pav.static_n
+    );
+    // Undamped, the pavement mode makes the subgrade's load far more
+    // dynamic than the tyre's.
+    assert!(pav.dlc > 2.0 * pav.tyre_dlc, "{pav:?}");
+    // Vehicles without a pavement mass have none.
+    let truck = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-quarter-cabin.toml");
+    let r = roadrig::run::execute(&load(&truck, &["run.duration_s=1"], None))
+        .unwrap_or_else(|e| panic!("{:#}", e.error));
+    assert!(r.metrics.damage.pavement.is_empty());
+}

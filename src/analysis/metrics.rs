@@ -84,6 +84,27 @@ pub struct DamageMetrics {
     /// Cebon's aggregate fourth-power force, per wheel path that several
     /// axles load (empty for a single axle).
     pub aggregate_force: Vec<Aggregate>,
+    /// The load each pavement mass passes to the subgrade under it.
+    pub pavement: Vec<PavementLoad>,
+}
+
+/// What the subgrade under a pavement mass carries: the force its springs
+/// and dampers to the ground exert, `m_p (z̈_p + g) + Σ F_tyre` (the tyres
+/// standing on it), over the window.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct PavementLoad {
+    /// The pavement body.
+    pub name: String,
+    /// At rest: the pavement's weight and the static loads of its tyres, N.
+    pub static_n: f64,
+    pub rms_dynamic_n: f64,
+    pub min_n: f64,
+    pub max_n: f64,
+    /// `rms_dynamic_n / static_n`.
+    pub dlc: f64,
+    /// The same ratio of the tyres standing on it (their summed force), for
+    /// comparison.
+    pub tyre_dlc: f64,
 }
 
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -176,6 +197,7 @@ pub struct MetricsReducer {
     /// Cebon's aggregate force along each wheel path that several axles
     /// load.
     aggregate: Vec<WheelPathReduction>,
+    pavement: Vec<PavementReduction>,
     /// Dampers (the first `n_dampers`), then the tyres' damping.
     energies: Vec<EnergyReduction>,
     n_dampers: usize,
@@ -212,6 +234,50 @@ struct WheelPathReduction {
     stream: AggregateStream,
     /// The stations' loads of one sample (scratch).
     loads: Vec<f64>,
+}
+
+struct PavementReduction {
+    name: String,
+    heave: usize,
+    weight_n: f64,
+    mass_kg: f64,
+    tyres: Vec<usize>,
+    static_n: f64,
+    tyre_static_n: f64,
+    samples: usize,
+    sum_dyn_sq: f64,
+    tyre_sum_dyn_sq: f64,
+    min_n: f64,
+    max_n: f64,
+}
+
+impl PavementReduction {
+    fn push(&mut self, acc: &[f64], tyre_force_n: &[f64]) {
+        let on_it: f64 = self.tyres.iter().map(|&i| tyre_force_n[i]).sum();
+        let f = self.mass_kg * acc[self.heave] + self.weight_n + on_it;
+        self.samples += 1;
+        self.sum_dyn_sq += (f - self.static_n) * (f - self.static_n);
+        let tyre_dyn = on_it - self.tyre_static_n;
+        self.tyre_sum_dyn_sq += tyre_dyn * tyre_dyn;
+        self.min_n = self.min_n.min(f);
+        self.max_n = self.max_n.max(f);
+    }
+
+    fn finish(&self) -> PavementLoad {
+        let n = self.samples.max(1) as f64;
+        let rms = (self.sum_dyn_sq / n).sqrt();
+        let tyre_rms = (self.tyre_sum_dyn_sq / n).sqrt();
+        let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else { 0.0 };
+        PavementLoad {
+            name: self.name.clone(),
+            static_n: self.static_n,
+            rms_dynamic_n: rms,
+            min_n: if self.samples == 0 { 0.0 } else { self.min_n },
+            max_n: if self.samples == 0 { 0.0 } else { self.max_n },
+            dlc: ratio(rms, self.static_n),
+            tyre_dlc: ratio(tyre_rms, self.tyre_static_n),
+        }
+    }
 }
 
 struct AxleReduction {
@@ -433,6 +499,33 @@ impl MetricsReducer {
                 })
             })
             .collect();
+        let pavement = model
+            .bodies
+            .iter()
+            .enumerate()
+            .filter(|(_, b)| b.role == BodyRole::Pavement)
+            .map(|(k, b)| {
+                let tyres: Vec<usize> = (0..model.tyres.len())
+                    .filter(|&i| model.tyres[i].pavement.as_ref().and_then(|a| a.body) == Some(k))
+                    .collect();
+                let tyre_static_n: f64 = tyres.iter().map(|&i| loads[i]).sum();
+                let weight_n = b.mass_kg * model.gravity_mps2;
+                PavementReduction {
+                    name: b.name.clone(),
+                    heave: b.heave,
+                    weight_n,
+                    mass_kg: b.mass_kg,
+                    static_n: weight_n + tyre_static_n,
+                    tyre_static_n,
+                    tyres,
+                    samples: 0,
+                    sum_dyn_sq: 0.0,
+                    tyre_sum_dyn_sq: 0.0,
+                    min_n: f64::INFINITY,
+                    max_n: f64::NEG_INFINITY,
+                }
+            })
+            .collect();
         let energy = |name: String, kind: &str| EnergyReduction {
             name,
             kind: kind.to_string(),
@@ -505,6 +598,7 @@ impl MetricsReducer {
             tyres,
             axles,
             aggregate,
+            pavement,
             energies,
             n_dampers: model.dampers.len(),
             comfort_weighting: ComfortWeighting::new(comfort.len(), fs),
@@ -702,6 +796,11 @@ impl MetricsReducer {
                 tyres,
                 axles,
                 aggregate_force,
+                pavement: self
+                    .pavement
+                    .iter()
+                    .map(PavementReduction::finish)
+                    .collect(),
             },
             energy,
             comfort,
@@ -807,6 +906,9 @@ impl SampleSink for MetricsReducer {
             r.push(p, e, first);
         }
         let acc = s.acceleration;
+        for p in &mut self.pavement {
+            p.push(acc, s.tyre_force_n);
+        }
         self.set_comfort_values(acc);
         self.comfort_weighting.push(&self.comfort_values);
         let d = &mut self.dofs;
@@ -910,6 +1012,19 @@ impl Metrics {
             let _ = writeln!(
                 o,
                 "  aggregate force (Cebon): A = Σ P⁴ over the axles along a wheel path, A / A_static (its fourth root: the equivalent force ratio)"
+            );
+        }
+        for p in &self.damage.pavement {
+            let _ = writeln!(
+                o,
+                "  subgrade under {}: static {:.1} kN (its weight and the tyres' loads), RMS dynamic {:.3} kN, DLC {:.4} (the tyres' {:.4}), min {:.1} kN, max {:.1} kN",
+                p.name,
+                p.static_n / 1e3,
+                p.rms_dynamic_n / 1e3,
+                p.dlc,
+                p.tyre_dlc,
+                p.min_n / 1e3,
+                p.max_n / 1e3
             );
         }
         for a in &self.damage.aggregate_force {

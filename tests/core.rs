@@ -420,7 +420,9 @@ fn a_duration_between_steps_is_reported_as_simulated() {
     // step without a warning: it is not a value the user gave in seconds.
     let pr = load(&p, &["run.distance_m=3000", "run.speed_mps=35"], None);
     assert!(
-        pr.warnings.iter().all(|w| !w.message.contains("whole number")),
+        pr.warnings
+            .iter()
+            .all(|w| !w.message.contains("whole number")),
         "{:?}",
         pr.warnings
     );
@@ -593,13 +595,17 @@ fn recording_options_say_what_is_wrong() {
         e.contains("--scene-fps, --rrd-f64 only change a recording"),
         "{e}"
     );
+    // (Values out of range are usage errors, as clap reports them.)
     let e = run(&["--rrd", rrd_s, "--scene-fps", "0"]);
     assert!(
-        e.contains("--scene-fps 0: must be a positive number"),
+        e.contains("invalid value '0' for '--scene-fps <SCENE_FPS>': must be a positive number"),
         "{e}"
     );
     let e = run(&["--rrd", rrd_s, "--decimate", "0"]);
-    assert!(e.contains("--decimate 0: must be at least 1"), "{e}");
+    assert!(
+        e.contains("invalid value '0' for '--decimate <DECIMATE>': must be at least 1"),
+        "{e}"
+    );
     assert!(!rrd.exists(), "a refused command writes no recording");
 }
 

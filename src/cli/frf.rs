@@ -10,16 +10,16 @@
 //! displacement, m/m), `disp:DOF` (any DOF displacement).
 
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use anyhow::{Context, bail};
+use anyhow::bail;
 use serde_json::json;
 
 use crate::analysis::frf::{FrfInput, FrfModel, FrfOutput, log_grid};
 use crate::analysis::modes::{LinearOptions, Linearisation, linearise_model};
 use crate::analysis::oat::{OatSettings, OatTable, oat_table};
 use crate::analysis::psd_predict::{compare_psd, iso_road};
-use crate::cli::modes::{print_stdout, write_target};
+use crate::cli::output::{self, print, write_text};
 use crate::cli::run::PresetArgs;
 
 #[derive(Debug, clap::Args)]
@@ -41,15 +41,17 @@ pub struct FrfArgs {
     /// Highest frequency, Hz.
     #[arg(long, default_value_t = 100.0)]
     pub fmax: f64,
-    /// Number of log-spaced frequencies.
-    #[arg(long, default_value_t = 200)]
+    /// Number of log-spaced frequencies, 2 to 100000.
+    #[arg(long, default_value_t = 200, value_parser = parse_points)]
     pub points: usize,
     /// Write JSON to FILE, or `-` for stdout (instead of the table).
     #[arg(long, value_name = "FILE|-")]
-    pub json: Option<String>,
-    /// Write the FRF as CSV (frequency_hz, magnitude_UNIT, magnitude_db_re_1_UNIT,
-    /// phase_deg; UNIT the FRF's unit, e.g. n_per_m for N/m).
-    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+    /// Write the FRF as CSV to FILE, or `-` for stdout (instead of the
+    /// table): frequency_hz, magnitude_UNIT, magnitude_db_re_1_UNIT,
+    /// phase_deg; UNIT the FRF's unit, e.g. n_per_m for N/m. Not with --oat
+    /// or --psd (their results are in --json).
+    #[arg(long, value_name = "FILE|-")]
     pub csv: Option<PathBuf>,
     /// One-at-a-time table: every mass, stiffness and damping × 0.5 and × 2,
     /// change of the gain (dB) per band and of the predicted RMS on the road.
@@ -68,6 +70,16 @@ pub struct FrfArgs {
         default_value = "mean"
     )]
     pub linearisation: Linearisation,
+}
+
+/// `--points N`: 2 to 100 000 frequencies (a usage error otherwise).
+fn parse_points(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(n) if n < 2 => Err(format!("{n} frequency points: give at least 2")),
+        Ok(n) if n > 100_000 => Err(format!("{n} frequency points: at most 100000")),
+        Ok(n) => Ok(n),
+        Err(e) => Err(e.to_string()),
+    }
 }
 
 fn oat_text(t: &OatTable) -> String {
@@ -169,10 +181,22 @@ pub fn run(args: FrfArgs) -> anyhow::Result<()> {
             unused.join(", ")
         );
     }
+    if args.csv.is_some() && (args.oat || args.psd) {
+        bail!(
+            "--csv writes the frequency response, which --{} does not compute: its results are in --json",
+            if args.oat { "oat" } else { "psd" }
+        );
+    }
     let preset = args.preset.load()?;
     for w in &preset.warnings {
         eprintln!("{w}");
     }
+    // An output never overwrites an input or another output.
+    let outputs: Vec<(&str, &Path)> = [("--json", &args.json), ("--csv", &args.csv)]
+        .into_iter()
+        .filter_map(|(flag, p)| p.as_deref().map(|p| (flag, p)))
+        .collect();
+    output::check_outputs(&output::preset_inputs(&preset), &outputs)?;
     let opts = LinearOptions {
         linearisation: args.linearisation,
         damper_speed_mps: preset.linearisation_speed_mps,
@@ -190,11 +214,11 @@ pub fn run(args: FrfArgs) -> anyhow::Result<()> {
         s.road_label = Some(format!("the preset's road, {}", preset.road.label()));
         let t = oat_table(&preset.model, &s)?;
         return match &args.json {
-            Some(target) => write_target(
+            Some(target) => write_text(
                 target,
                 &serde_json::to_string_pretty(&json!({"preset": preset.name, "oat": t}))?,
             ),
-            None => print_stdout(&oat_text(&t)),
+            None => print(&oat_text(&t)),
         };
     }
 
@@ -233,7 +257,7 @@ pub fn run(args: FrfArgs) -> anyhow::Result<()> {
             preset.linearisation_speed_mps,
         )?;
         return match &args.json {
-            Some(target) => write_target(
+            Some(target) => write_text(
                 target,
                 &serde_json::to_string_pretty(&json!({"preset": preset.name, "psd": c}))?,
             ),
@@ -264,7 +288,7 @@ pub fn run(args: FrfArgs) -> anyhow::Result<()> {
                         b.difference_db
                     );
                 }
-                print_stdout(&o)
+                print(&o)
             }
         };
     }
@@ -288,10 +312,13 @@ pub fn run(args: FrfArgs) -> anyhow::Result<()> {
                 pt.frequency_hz, pt.magnitude, pt.magnitude_db, pt.phase_deg
             );
         }
-        std::fs::write(p, s).with_context(|| format!("writing {}", p.display()))?;
+        output::write_to(p, |w| w.write_all(s.as_bytes()))?;
     }
+    // The table goes to stdout unless an output does.
+    let csv_on_stdout = args.csv.as_deref().is_some_and(output::is_stdout);
     match &args.json {
-        Some(target) => write_target(
+        None if csv_on_stdout => Ok(()),
+        Some(target) => write_text(
             target,
             &serde_json::to_string_pretty(&json!({
                 "preset": preset.name,
@@ -322,7 +349,7 @@ pub fn run(args: FrfArgs) -> anyhow::Result<()> {
                     pt.frequency_hz, pt.magnitude, pt.magnitude_db, pt.phase_deg
                 );
             }
-            print_stdout(&o)
+            print(&o)
         }
     }
 }

@@ -2,6 +2,7 @@
 pub mod frf;
 pub mod interrupt;
 pub mod modes;
+pub mod output;
 pub mod record;
 pub mod road;
 pub mod run;

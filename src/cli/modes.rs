@@ -2,13 +2,14 @@
 //! road-friendliness check (EU Directive 96/53/EC Annex II).
 
 use std::fmt::Write as _;
+use std::path::PathBuf;
 
-use anyhow::Context;
 use serde_json::json;
 
 use crate::analysis::modes::{
     AxleFriendliness, LinearOptions, Linearisation, Mode, modes_of, road_friendliness,
 };
+use crate::cli::output;
 use crate::cli::rounded;
 use crate::cli::run::VehicleArgs;
 
@@ -18,7 +19,7 @@ pub struct ModesArgs {
     pub preset: VehicleArgs,
     /// Write the modes as JSON to FILE, or `-` for stdout (instead of the table).
     #[arg(long, value_name = "FILE|-")]
-    pub json: Option<String>,
+    pub json: Option<PathBuf>,
     /// Damper coefficient for the damping matrix: mean (of compression and
     /// extension), compression or extension.
     #[arg(
@@ -27,27 +28,6 @@ pub struct ModesArgs {
         default_value = "mean"
     )]
     pub linearisation: Linearisation,
-}
-
-/// Write `text` to FILE or stdout (`-`).
-pub fn write_target(target: &str, text: &str) -> anyhow::Result<()> {
-    if target == "-" {
-        print_stdout(&format!("{text}\n"))
-    } else {
-        std::fs::write(target, format!("{text}\n")).with_context(|| format!("writing {target}"))
-    }
-}
-
-/// Print to stdout; a closed pipe (`| head`) is not an error.
-pub fn print_stdout(text: &str) -> anyhow::Result<()> {
-    use std::io::Write;
-    let mut out = std::io::stdout().lock();
-    match out.write_all(text.as_bytes()).and_then(|_| out.flush()) {
-        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
-            Err(anyhow::Error::new(e).context("writing to stdout"))
-        }
-        _ => Ok(()),
-    }
 }
 
 /// The human table of modes.
@@ -132,6 +112,9 @@ pub fn run(args: ModesArgs) -> anyhow::Result<()> {
     for w in &preset.warnings {
         eprintln!("{w}");
     }
+    if let Some(j) = &args.json {
+        output::check_outputs(&output::preset_inputs(&preset), &[("--json", j)])?;
+    }
     let opts = LinearOptions {
         linearisation: args.linearisation,
         damper_speed_mps: preset.linearisation_speed_mps,
@@ -148,7 +131,7 @@ pub fn run(args: ModesArgs) -> anyhow::Result<()> {
                 "modes": modes,
                 "road_friendliness": rf,
             });
-            write_target(target, &serde_json::to_string_pretty(&v)?)
+            output::write_text(target, &serde_json::to_string_pretty(&v)?)
         }
         None => {
             let tables = preset
@@ -157,7 +140,7 @@ pub fn run(args: ModesArgs) -> anyhow::Result<()> {
                 .iter()
                 .any(|d| matches!(d.law, crate::model::DamperLaw::Table { .. }));
             let speed = tables.then_some(opts.damper_speed_mps);
-            print_stdout(&modes_text(
+            output::print(&modes_text(
                 &preset.name,
                 &modes,
                 &rf,

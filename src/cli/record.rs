@@ -492,16 +492,34 @@ const DEFAULT_SCENE_FPS: f64 = 60.0;
 #[derive(Debug, Clone, PartialEq, clap::Args)]
 pub struct RecordingArgs {
     /// 3D scene frames per simulated second in recordings.
-    #[arg(long, default_value_t = DEFAULT_SCENE_FPS)]
+    #[arg(long, default_value_t = DEFAULT_SCENE_FPS, value_parser = parse_scene_fps)]
     pub scene_fps: f64,
     /// Record every n-th solver sample of the time series.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = parse_decimate)]
     pub decimate: usize,
     /// Record the time series as 64-bit floats, the solver's own values
     /// (by default they are stored as 32-bit floats: 7 significant digits,
     /// a 40 % smaller file; the CSV and JSON always keep 64 bits).
     #[arg(long)]
     pub rrd_f64: bool,
+}
+
+/// `--scene-fps`: a positive number (a usage error otherwise).
+fn parse_scene_fps(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v > 0.0 && v.is_finite() => Ok(v),
+        Ok(_) => Err("must be a positive number of frames per simulated second".into()),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
+/// `--decimate`: at least 1 (a usage error otherwise).
+fn parse_decimate(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(0) => Err("must be at least 1 (every n-th sample is recorded)".into()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(e.to_string()),
+    }
 }
 
 impl RecordingArgs {

@@ -3,20 +3,20 @@
 //! ```text
 //! roadrig road gen --class C --length 3000 --spacing 0.05 --seed 7 --csv road.csv
 //! roadrig road gen --gd-n0 3e-4 --waviness 2.2 --two-track coherent --csv two.csv
-//! roadrig road psd road.csv [--csv psd.csv] [--json]
-//! roadrig road iri road.csv [--segment 100] [--json]
+//! roadrig road psd road.csv [--csv psd.csv] [--json [FILE|-]]
+//! roadrig road iri road.csv [--segment 100] [--json [FILE|-]]
 //! ```
 //!
 //! Conventions: distance in m, height in m (files: `--height-unit`), spatial
 //! frequency n in cycles/m, displacement PSD one-sided in m³ (m² per cycle/m),
 //! IRI in m/km.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 
 use crate::analysis::welch::{self, Psd};
+use crate::cli::output;
 use crate::road::Profile;
 use crate::road::file::{self, HeightUnit, Measured};
 use crate::road::iri;
@@ -91,25 +91,28 @@ pub enum RoadCommand {
         /// Track width for the coherence model, m.
         #[arg(long = "track-width", default_value_t = tracks::DEFAULT_TRACK_WIDTH_M, value_name = "M")]
         track_width: f64,
-        /// Output CSV file (default: standard output).
-        #[arg(long, value_name = "FILE")]
+        /// Output CSV file, or `-` for standard output (the default).
+        #[arg(long, value_name = "FILE|-")]
         csv: Option<PathBuf>,
     },
     /// Welch PSD of a profile file against the ISO 8608 class lines, in octave bands.
     Psd {
         /// Profile file (distance, height[, right height]).
         file: PathBuf,
-        /// Write the full Welch estimate as CSV (n_cpm,psd_m3).
-        #[arg(long, value_name = "OUT")]
+        /// Write the full Welch estimate as CSV (n_cpm,psd_m3) to FILE, or
+        /// `-` for standard output (instead of the table).
+        #[arg(long, value_name = "FILE|-")]
         csv: Option<PathBuf>,
-        /// Print JSON instead of a table.
-        #[arg(long)]
-        json: bool,
+        /// Write JSON instead of the table: to standard output (`--json` or
+        /// `--json -`) or to FILE (`--json FILE`; give the profile file
+        /// first, or it is taken for FILE).
+        #[arg(long, value_name = "FILE|-", num_args = 0..=1, default_missing_value = "-")]
+        json: Option<PathBuf>,
         /// Welch segment length, m, at most the profile's length (default: the
         /// largest power-of-two number of samples not above a quarter of the
         /// profile, so 1/8 to 1/4 of it: 51.2 m of 300 m at 0.1 m, 409.6 m of
         /// 3000 m at 0.05 m; at least 64 samples).
-        #[arg(long, value_name = "M")]
+        #[arg(long, value_name = "M", value_parser = parse_length)]
         segment: Option<f64>,
         /// The track to analyse: left (the second column) or right (a
         /// two-track file's third).
@@ -127,15 +130,26 @@ pub enum RoadCommand {
         /// base, and the sample spacing; at most the profile's length).
         /// Default: 100 m, or the whole profile when it is shorter. The
         /// profile must be at least the 11 m lead-in long.
-        #[arg(long, value_name = "M")]
+        #[arg(long, value_name = "M", value_parser = parse_length)]
         segment: Option<f64>,
-        /// Print JSON instead of a table.
-        #[arg(long)]
-        json: bool,
+        /// Write JSON instead of the table: to standard output (`--json` or
+        /// `--json -`) or to FILE (`--json FILE`; give the profile file
+        /// first, or it is taken for FILE).
+        #[arg(long, value_name = "FILE|-", num_args = 0..=1, default_missing_value = "-")]
+        json: Option<PathBuf>,
         /// Height unit of the file (default: from the header, else m).
         #[arg(long = "height-unit", value_enum)]
         height_unit: Option<HeightUnitArg>,
     },
+}
+
+/// `--segment M`: a positive length in m (a usage error otherwise).
+fn parse_length(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        Ok(_) => Err("must be a positive length in m".into()),
+        Err(e) => Err(e.to_string()),
+    }
 }
 
 pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
@@ -153,6 +167,9 @@ pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
             track_width,
             csv,
         } => {
+            if let Some(p) = &csv {
+                output::check_outputs(&[], &[("--csv", p)])?;
+            }
             let (gd, class) = match (class, gd_n0) {
                 (Some(c), _) => {
                     let k = IsoClass::from_name(&c)
@@ -193,12 +210,9 @@ pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
                     IsoClass::containing(gd)
                 ),
             };
-            match &csv {
+            match csv.as_deref().filter(|p| !output::is_stdout(p)) {
                 Some(path) => {
-                    let mut f = std::fs::File::create(path)
-                        .with_context(|| format!("cannot create {}", path.display()))?;
-                    file::write_csv(&mut f, &left, right_p.as_ref())
-                        .with_context(|| format!("writing {}", path.display()))?;
+                    output::write_file(path, |w| file::write_csv(w, &left, right_p.as_ref()))?;
                     eprintln!(
                         "{what} (seed {seed}), w = {waviness}: {} samples, 0–{} m at {spacing} m, rms {:.2} mm{} -> {}",
                         left.heights_m.len(),
@@ -213,10 +227,7 @@ pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
                     );
                 }
                 None => {
-                    let stdout = std::io::stdout();
-                    let mut lock = stdout.lock();
-                    file::write_csv(&mut lock, &left, right_p.as_ref())
-                        .context("writing to standard output")?;
+                    output::write_stdout(|w| file::write_csv(w, &left, right_p.as_ref()))?;
                 }
             }
             Ok(())
@@ -229,6 +240,11 @@ pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
             track,
             height_unit,
         } => {
+            let outputs: Vec<(&str, &Path)> = [("--csv", &csv), ("--json", &json)]
+                .into_iter()
+                .filter_map(|(flag, p)| p.as_deref().map(|p| (flag, p)))
+                .collect();
+            output::check_outputs(&[("the profile file".into(), file.as_path())], &outputs)?;
             let m = read(&file, height_unit)?;
             let (profile, side) = match (track, &m.right) {
                 (TrackArg::Left, _) => (&m.left, "left"),
@@ -241,24 +257,24 @@ pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
             let mut a = psd_analysis(profile, segment)
                 .map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
             a.track = side;
-            if !json && track == TrackArg::Left && m.right.is_some() {
+            // The table goes to stdout unless an output does.
+            let table = json.is_none() && !csv.as_deref().is_some_and(output::is_stdout);
+            if table && track == TrackArg::Left && m.right.is_some() {
                 eprintln!("note: the file has a right track too: --track right analyses it");
             }
             if let Some(out) = &csv {
-                let mut f = std::io::BufWriter::new(
-                    std::fs::File::create(out)
-                        .with_context(|| format!("cannot create {}", out.display()))?,
-                );
-                writeln!(f, "n_cpm,psd_m3")?;
-                for (n, p) in a.psd.freq.iter().zip(&a.psd.psd) {
-                    writeln!(f, "{n},{p:e}")?;
-                }
-                f.flush()?;
+                output::write_to(out, |w| {
+                    writeln!(w, "n_cpm,psd_m3")?;
+                    for (n, p) in a.psd.freq.iter().zip(&a.psd.psd) {
+                        writeln!(w, "{n},{p:e}")?;
+                    }
+                    Ok(())
+                })?;
             }
-            if json {
-                println!("{}", serde_json::to_string_pretty(&a.to_json(&file))?);
-            } else {
-                print!("{}", a.table(&file));
+            if let Some(target) = &json {
+                output::write_text(target, &serde_json::to_string_pretty(&a.to_json(&file))?)?;
+            } else if table {
+                output::print(&a.table(&file))?;
             }
             Ok(())
         }
@@ -272,6 +288,12 @@ pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
                 && !(s.is_finite() && s > 0.0)
             {
                 bail!("--segment {s}: must be a positive length in m");
+            }
+            if let Some(j) = &json {
+                output::check_outputs(
+                    &[("the profile file".into(), file.as_path())],
+                    &[("--json", j)],
+                )?;
             }
             let m = read(&file, height_unit)?;
             let segment = segment.unwrap_or_else(|| iri::DEFAULT_SEGMENT_M.min(m.left.length_m()));
@@ -292,12 +314,12 @@ pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
             }
             let left = iri::iri(&m.left, Some(segment));
             let right = m.right.as_ref().map(|p| iri::iri(p, Some(segment)));
-            if json {
+            if let Some(target) = &json {
                 let mut v = serde_json::to_value(&left)?;
                 if let Some(r) = &right {
                     v["right"] = serde_json::to_value(r)?;
                 }
-                println!("{}", serde_json::to_string_pretty(&v)?);
+                output::write_text(target, &serde_json::to_string_pretty(&v)?)?;
             } else {
                 let mut s = format!(
                     "IRI of {} (ASTM E1926 golden car, 80 km/h, 250 mm moving average, 11 m lead-in), m/km\n\n",
@@ -333,7 +355,7 @@ pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
                     }
                     s.push('\n');
                 }
-                print!("{s}");
+                output::print(&s)?;
             }
             Ok(())
         }

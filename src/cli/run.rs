@@ -1,10 +1,11 @@
 //! `roadrig run PRESET`: simulate a preset and report.
 
-use std::io::Write;
+use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 
+use crate::cli::output;
 use crate::preset::{self, Overrides, Preset};
 use crate::run::{RunResult, execute};
 
@@ -123,11 +124,13 @@ impl PresetArgs {
 pub struct RunArgs {
     #[command(flatten)]
     pub preset: PresetArgs,
-    /// Write the machine-readable result as JSON to FILE, or `-` for stdout.
+    /// Write the machine-readable result as JSON to FILE, or `-` for stdout
+    /// (instead of the summary; warnings go to stderr).
     #[arg(long, value_name = "FILE|-")]
-    pub json: Option<String>,
-    /// Write the time histories as CSV.
-    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+    /// Write the time histories as CSV to FILE, or `-` for stdout (instead
+    /// of the summary; warnings go to stderr).
+    #[arg(long, value_name = "FILE|-")]
     pub csv: Option<PathBuf>,
     /// Write a Rerun recording (.rrd) to FILE (a symbolic link is followed),
     /// or `-` for stdout (e.g. `| rerun -`).
@@ -141,67 +144,49 @@ pub struct RunArgs {
     /// sweep of [B]: cut-offs in Hz, e.g. `0.5,1,2,4,8,16` (one extra run each).
     #[arg(long, value_name = "HZ,HZ,...", value_delimiter = ',')]
     pub energy_bands: Vec<f64>,
-    /// Print nothing but errors.
+    /// No summary: print nothing but warnings and errors (on stderr).
     #[arg(long, short)]
     pub quiet: bool,
 }
 
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let mut preset = args.preset.load()?;
-    let json_target = args.json.clone().or_else(|| {
-        preset
-            .outputs
-            .json
-            .as_ref()
-            .map(|p| p.display().to_string())
-    });
+    let json_target = args.json.clone().or_else(|| preset.outputs.json.clone());
     let csv_target = args.csv.clone().or_else(|| preset.outputs.csv.clone());
-    if csv_target.as_deref() == Some(Path::new("-")) {
-        bail!("--csv needs a file name (`-` for standard output is for --json only)");
-    }
     let rrd_target = args.rrd.clone().or_else(|| preset.outputs.rrd.clone());
-    let rrd_stdout = rrd_target.as_deref() == Some(Path::new("-"));
-    let json_stdout = json_target.as_deref() == Some("-");
-    if rrd_stdout && json_stdout {
-        bail!("--json - and --rrd - both write to standard output: give one of them a file");
-    }
-    // The summary ends with every warning; without it they go to stderr.
-    let stdout_free = !json_stdout && !rrd_stdout;
+    let on_stdout = |t: &Option<PathBuf>| t.as_deref().is_some_and(output::is_stdout);
+    let (json_stdout, csv_stdout, rrd_stdout) = (
+        on_stdout(&json_target),
+        on_stdout(&csv_target),
+        on_stdout(&rrd_target),
+    );
+    let outputs: Vec<(&str, &Path)> = [
+        ("--json", json_target.as_deref()),
+        ("--csv", csv_target.as_deref()),
+        ("--rrd", rrd_target.as_deref()),
+    ]
+    .into_iter()
+    .filter_map(|(flag, p)| p.map(|p| (flag, p)))
+    .collect();
+    output::check_one_stdout(&outputs)?;
+    // The summary ends with every warning; without it (-q, or stdout
+    // taken by an output) they go to stderr.
+    let stdout_free = !json_stdout && !csv_stdout && !rrd_stdout;
     let summary_shown = !args.quiet && stdout_free;
-    if !summary_shown && !args.quiet {
+    if !summary_shown {
         for w in &preset.warnings {
             eprintln!("{w}");
         }
     }
     // An output never overwrites an input or another output.
-    let outputs: Vec<(&str, &Path)> = [
-        (
-            "--json",
-            json_target.as_deref().filter(|j| *j != "-").map(Path::new),
-        ),
-        ("--csv", csv_target.as_deref()),
-        ("--rrd", rrd_target.as_deref().filter(|_| !rrd_stdout)),
-    ]
-    .into_iter()
-    .filter_map(|(flag, p)| p.map(|p| (flag, p)))
-    .collect();
-    let mut taken: Vec<(String, &Path)> = vec![("the preset".into(), preset.path.as_path())];
-    if let crate::road::spec::RoadSpec::File(f) = &preset.road {
-        taken.push(("the road profile".into(), f.path.as_path()));
-    }
-    for &(flag, out) in &outputs {
-        if let Some((what, _)) = taken.iter().find(|(_, other)| same_path(out, other)) {
-            bail!(
-                "{flag} {} is also {what}: choose another file",
-                out.display()
-            );
-        }
-        taken.push((format!("the {flag} file"), out));
-    }
+    output::check_no_overwrite(&output::preset_inputs(&preset), &outputs)?;
     // Fail on unwritable outputs before simulating (a recording's file is
     // checked when it is opened).
-    for &(_, p) in outputs.iter().filter(|(flag, _)| *flag != "--rrd") {
-        check_writable(p)?;
+    for &(_, p) in outputs
+        .iter()
+        .filter(|(flag, p)| *flag != "--rrd" && !output::is_stdout(p))
+    {
+        output::check_file(p)?;
     }
     // Options are checked before a recording is opened: opening truncates
     // the file, and a refused command must leave an existing one whole.
@@ -245,7 +230,11 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         if let (Some(out), Some(sim), Some(road)) = (&failure.output, &failure.sim, &failure.road) {
             if let Some(p) = &csv_target {
                 write_csv(out, p)?;
-                notes.push(format!("the partial time histories are in {}", p.display()));
+                notes.push(if output::is_stdout(p) {
+                    "the partial time histories are on standard output".to_string()
+                } else {
+                    format!("the partial time histories are in {}", p.display())
+                });
             }
             if let Some(rec) = recorder.as_mut() {
                 let interrupted = matches!(
@@ -267,8 +256,9 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             rec.finish()?;
         }
         // The JSON holds a finished run's figures only.
-        if let Some(j) = json_target.as_deref().filter(|j| *j != "-") {
-            notes.push(if Path::new(j).exists() {
+        if let Some(j) = json_target.as_deref().filter(|j| !output::is_stdout(j)) {
+            let j = j.display();
+            notes.push(if json_target.as_deref().is_some_and(Path::exists) {
                 format!("no JSON was written ({j} is as it was)")
             } else {
                 format!("no JSON was written to {j}")
@@ -301,7 +291,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         // (or the recording).
         if let Some(p) = rrd_target.as_ref().filter(|_| !rrd_stdout) {
             if summary_shown {
-                println!("recording: {}", p.display());
+                output::print(&format!("recording: {}\n", p.display()))?;
             } else if !args.quiet {
                 eprintln!("recording: {}", p.display());
             }
@@ -314,7 +304,7 @@ fn report(
     args: &RunArgs,
     preset: &Preset,
     res: &RunResult,
-    json: Option<&str>,
+    json: Option<&Path>,
     csv: Option<&Path>,
     stdout_free: bool,
 ) -> anyhow::Result<()> {
@@ -332,32 +322,29 @@ fn report(
         if let Some(b) = &bands {
             value["metrics"]["energy_bands"] = serde_json::to_value(b)?;
         }
-        let text = serde_json::to_string_pretty(&value)?;
-        if target == "-" {
-            println!("{text}");
-        } else {
-            std::fs::write(target, text + "\n").with_context(|| format!("writing {target}"))?;
-        }
+        output::write_text(target, &serde_json::to_string_pretty(&value)?)?;
     }
     if let Some(p) = csv {
         write_csv(&res.output, p)?;
     }
-    if !args.quiet && !stdout_free {
+    // (-q too: it silences the summary, not the warnings.)
+    if args.quiet || !stdout_free {
         for w in &res.warnings {
             eprintln!("{w}");
         }
     }
     if !args.quiet && stdout_free {
-        print!("{}", res.to_text(preset));
+        let mut o = res.to_text(preset);
         if let Some(b) = &bands {
-            println!("\ndissipated energy by road frequency (low-pass sweep)");
+            let _ = writeln!(o, "\ndissipated energy by road frequency (low-pass sweep)");
             for band in b {
                 let from = band.from_hz;
                 let span = match band.to_hz {
                     Some(to) => format!("{from:>7.2} – {to:>7.2} Hz"),
                     None => format!("{from:>7.2} Hz and above"),
                 };
-                println!(
+                let _ = writeln!(
+                    o,
                     "  {span:<21}   {:>10.2} J   {:>6.1} %",
                     super::rounded(band.energy_j, 2),
                     super::rounded(100.0 * band.share, 1)
@@ -365,25 +352,24 @@ fn report(
             }
         }
         if let Some(p) = csv {
-            println!("time histories: {}", p.display());
+            let _ = writeln!(o, "time histories: {}", p.display());
         }
         if let Some(j) = json {
-            println!("result: {j}");
+            let _ = writeln!(o, "result: {}", j.display());
         }
+        output::print(&o)?;
     }
     Ok(())
 }
 
+/// The time histories as CSV to FILE (whole or not at all) or `-`.
 fn write_csv(out: &crate::solve::RunOutput, p: &Path) -> anyhow::Result<()> {
-    let mut f = std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?;
-    crate::record::csv::write(out, &mut f).with_context(|| format!("writing {}", p.display()))?;
-    f.flush()?;
-    Ok(())
+    output::write_to(p, |w| crate::record::csv::write(out, w))
 }
 
 /// Whether two paths name one file: as written, or resolved (a file that
 /// does not exist yet by its folder).
-fn same_path(a: &Path, b: &Path) -> bool {
+pub(crate) fn same_path(a: &Path, b: &Path) -> bool {
     let resolved = |p: &Path| {
         std::fs::canonicalize(p).ok().or_else(|| {
             let dir = match p.parent() {
@@ -396,21 +382,5 @@ fn same_path(a: &Path, b: &Path) -> bool {
     a == b || matches!((resolved(a), resolved(b)), (Some(x), Some(y)) if x == y)
 }
 
-/// Fail early if `p` can't be created. Something there that is not a
-/// regular file or a folder (a FIFO, a device) is not opened to find out:
-/// opening a FIFO waits for its reader, a device may act on it.
-pub fn check_writable(p: &Path) -> anyhow::Result<()> {
-    if std::fs::metadata(p).is_ok_and(|m| !m.is_file() && !m.is_dir()) {
-        return Ok(());
-    }
-    let existed = p.exists();
-    std::fs::OpenOptions::new()
-        .append(true)
-        .create(true)
-        .open(p)
-        .with_context(|| format!("cannot write {}", p.display()))?;
-    if !existed {
-        let _ = std::fs::remove_file(p);
-    }
-    Ok(())
-}
+/// Fail early if `p` can't be created (kept here for `roadrig study`).
+pub use crate::cli::output::check_writable;

@@ -28,7 +28,7 @@
 //! and ends with an error.
 
 use std::fmt::Write as _;
-use std::io::{IsTerminal, Write};
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
@@ -283,14 +283,13 @@ fn check_outputs(
     Ok(())
 }
 
+/// Written whole (as `FILE.partial`, then renamed), or to stdout (`-`)
+/// with a newline after it.
 fn write_text(path: &Path, text: &str) -> anyhow::Result<()> {
     if path.as_os_str() == "-" {
-        let mut out = std::io::stdout().lock();
-        out.write_all(text.as_bytes())?;
-        out.write_all(b"\n")?;
-        Ok(())
+        crate::cli::output::write_text(path, text)
     } else {
-        std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
+        crate::cli::output::write_file(path, |w| w.write_all(text.as_bytes()))
     }
 }
 

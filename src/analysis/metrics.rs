@@ -1027,11 +1027,18 @@ impl Metrics {
                 p.max_n / 1e3
             );
         }
+        // A one-sided model (a half car) has one wheel path: its side is
+        // the model's convention, not a left of the vehicle.
+        let one_side = self.damage.axles.iter().all(|a| a.one_side_doubled);
         for a in &self.damage.aggregate_force {
             let _ = writeln!(
                 o,
                 "    {:<6} wheel path   95th percentile {:.4} ({:.4}), max {:.4} ({:.4})",
-                a.wheel_path,
+                if one_side {
+                    "the"
+                } else {
+                    a.wheel_path.as_str()
+                },
                 a.p95_ratio,
                 a.p95_ratio.powf(0.25),
                 a.max_ratio,

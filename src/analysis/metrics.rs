@@ -1060,8 +1060,12 @@ impl Metrics {
         }
         let _ = writeln!(
             o,
-            "  c_r,damp = {:.3e}, c_r,tyre = {:.3e} over {:.0} m",
-            self.energy.c_r_damp, self.energy.c_r_tyre, self.energy.distance_m
+            "  c_r,damp = {:.3e}, c_r,tyre = {:.3e} over {:.0} m; in all {:.2} kJ, {:.3e} kWh/km",
+            self.energy.c_r_damp,
+            self.energy.c_r_tyre,
+            self.energy.distance_m,
+            self.energy.dissipated_j / 1e3,
+            self.energy.kwh_per_km
         );
         let (w, header) = name_column(
             "comfort (ISO 2631-1 Wk)   a_w m/s²   VDV m/s^1.75   crest   label",

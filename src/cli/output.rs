@@ -184,7 +184,7 @@ fn file_kind(t: &std::fs::FileType) -> &'static str {
 
 /// The partial file of `target` must be absent or a regular file (an
 /// earlier partial, which is replaced).
-fn check_partial(path: &Path, partial: &Path) -> anyhow::Result<()> {
+pub(crate) fn check_partial(path: &Path, partial: &Path) -> anyhow::Result<()> {
     if let Ok(m) = std::fs::symlink_metadata(partial)
         && !m.file_type().is_file()
     {

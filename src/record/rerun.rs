@@ -17,10 +17,11 @@
 //! millimetres travelled by the leading axle: Rerun timelines are integers).
 
 use std::borrow::Cow;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Duration;
 
+use crate::cli::output::{check_partial, file_target, partial_path};
 use anyhow::{Context as _, Result, anyhow, bail};
 use re_sdk::blueprint::{
     Blueprint, ContainerLike, DataframeView, Horizontal, Spatial3DView, Tabs, TextDocumentView,
@@ -279,20 +280,13 @@ impl Recorder {
         };
         match target {
             RerunTarget::File(path) => {
+                // The JSON's and CSV's way: written beside the final target
+                // of the path's links, renamed onto it when complete.
                 let target = file_target(path)?;
                 let partial = partial_path(&target);
                 // Created (truncated) by the sink, which follows links: only
                 // a regular file of that name (an earlier partial) is replaced.
-                if let Ok(m) = std::fs::symlink_metadata(&partial)
-                    && !m.file_type().is_file()
-                {
-                    bail!(
-                        "cannot write the Rerun recording {}: it is written to {} first, and that is {}, not a regular file: move it away",
-                        path.display(),
-                        partial.display(),
-                        file_kind(&m.file_type())
-                    );
-                }
+                check_partial(path, &partial)?;
                 let sink = re_sdk::sink::FileSink::new(partial.clone()).with_context(|| {
                     format!("cannot write the Rerun recording {}", path.display())
                 })?;
@@ -546,103 +540,6 @@ impl Recorder {
         }
         Ok(())
     }
-}
-
-/// The file a recording for `path` replaces: `path` itself, or the final
-/// target of a symbolic link (a chain of them; the target need not exist
-/// yet), so that the link stays a link. Refused before anything is written:
-/// a path that is there and is not a regular file (a FIFO, a device such as
-/// `/dev/stdout`, a folder, a socket), which a rename would replace.
-pub fn file_target(path: &Path) -> Result<PathBuf> {
-    // What the path names, links followed (also the kernel's own links,
-    // such as /dev/stdout → /proc/self/fd/1 → a pipe or a terminal).
-    if let Ok(m) = std::fs::metadata(path)
-        && !m.is_file()
-    {
-        bail!(
-            "cannot write the Rerun recording {}: it is {}, not a regular file (a recording is written beside the file and renamed onto it): give a file name",
-            path.display(),
-            file_kind(&m.file_type())
-        );
-    }
-    let mut target = path.to_path_buf();
-    let mut links = 0;
-    while std::fs::symlink_metadata(&target).is_ok_and(|m| m.file_type().is_symlink()) {
-        links += 1;
-        if links > 40 {
-            bail!(
-                "cannot write the Rerun recording {}: too many levels of symbolic links",
-                path.display()
-            );
-        }
-        let to = std::fs::read_link(&target)
-            .with_context(|| format!("cannot read the symbolic link {}", target.display()))?;
-        target = match target.parent() {
-            Some(dir) if to.is_relative() => dir.join(to),
-            _ => to,
-        };
-        // /dev/stdout and the like: a process's open file, not a file to
-        // replace (its writer would go on writing to the old one).
-        if target.starts_with("/proc") {
-            bail!(
-                "cannot write the Rerun recording {}: it is a link to an open file ({}), not a file to replace: give a file name",
-                path.display(),
-                target.display()
-            );
-        }
-    }
-    // A file that is there must be the one the links name (not, say, a
-    // deleted file that /proc still shows).
-    #[cfg(unix)]
-    if let Ok(m) = std::fs::metadata(path) {
-        use std::os::unix::fs::MetadataExt as _;
-        let same =
-            std::fs::metadata(&target).is_ok_and(|t| t.dev() == m.dev() && t.ino() == m.ino());
-        if !same {
-            bail!(
-                "cannot write the Rerun recording {}: cannot tell which file its symbolic link names",
-                path.display()
-            );
-        }
-    }
-    Ok(target)
-}
-
-/// "a FIFO", "a directory", … for messages.
-fn file_kind(t: &std::fs::FileType) -> &'static str {
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::FileTypeExt as _;
-        if t.is_fifo() {
-            return "a FIFO (named pipe)";
-        }
-        if t.is_char_device() {
-            return "a character device";
-        }
-        if t.is_block_device() {
-            return "a block device";
-        }
-        if t.is_socket() {
-            return "a socket";
-        }
-    }
-    if t.is_dir() {
-        "a directory"
-    } else if t.is_symlink() {
-        "a symbolic link"
-    } else if t.is_file() {
-        "a regular file"
-    } else {
-        "not a file"
-    }
-}
-
-/// `FILE.rrd` → `FILE.rrd.partial`, in the same folder (so that the rename
-/// at the end is one step).
-fn partial_path(path: &Path) -> PathBuf {
-    let mut name = path.file_name().unwrap_or_default().to_os_string();
-    name.push(".partial");
-    path.with_file_name(name)
 }
 
 // ---------------------------------------------------------------------------

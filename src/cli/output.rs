@@ -204,7 +204,9 @@ pub(crate) fn check_partial(path: &Path, partial: &Path) -> anyhow::Result<()> {
 /// and removes nothing it did not create.
 pub fn check_file(path: &Path) -> anyhow::Result<()> {
     let target = file_target(path)?;
-    let cannot = |e: io::Error| anyhow::anyhow!("cannot write {}: {}", path.display(), reason(&e));
+    // (The I/O error stays the cause: `cannot write PATH: why (os error N)`.)
+    let cannot =
+        |e: io::Error| anyhow::Error::new(e).context(format!("cannot write {}", path.display()));
     if std::fs::symlink_metadata(&target).is_ok() {
         // (Opened to append, never truncated: the file stays as it is.)
         std::fs::OpenOptions::new()
@@ -226,38 +228,6 @@ pub fn check_file(path: &Path) -> anyhow::Result<()> {
         Err(e) if e.kind() == io::ErrorKind::AlreadyExists => std::fs::OpenOptions::new()
             .append(true)
             .open(&partial)
-            .map(|_| ())
-            .map_err(cannot),
-        Err(e) => Err(cannot(e)),
-    }
-}
-
-/// Fails early if `p` can't be created (`cannot write PATH: why`), as
-/// `roadrig study` checks its outputs. Something there that is not a
-/// regular file or a folder (a FIFO, a device) is not opened to find out:
-/// opening a FIFO waits for its reader, a device may act on it. A symbolic
-/// link is followed to its final target, and only a file that this check
-/// created is removed (a dangling link stays a link, its target absent).
-pub fn check_writable(p: &Path) -> anyhow::Result<()> {
-    if std::fs::metadata(p).is_ok_and(|m| !m.is_file() && !m.is_dir()) {
-        return Ok(());
-    }
-    let target = resolve_links(p)?;
-    // (The I/O error stays the cause, as the study's messages show it.)
-    let cannot =
-        |e: io::Error| anyhow::Error::new(e).context(format!("cannot write {}", p.display()));
-    match std::fs::OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .open(&target)
-    {
-        Ok(_) => {
-            let _ = std::fs::remove_file(&target);
-            Ok(())
-        }
-        Err(e) if e.kind() == io::ErrorKind::AlreadyExists => std::fs::OpenOptions::new()
-            .append(true)
-            .open(&target)
             .map(|_| ())
             .map_err(cannot),
         Err(e) => Err(cannot(e)),
@@ -560,7 +530,6 @@ mod tests {
         let target = dir.path().join("nowhere.csv");
         std::os::unix::fs::symlink("nowhere.csv", &link).unwrap();
         check_file(&link).unwrap();
-        check_writable(&link).unwrap();
         assert!(std::fs::symlink_metadata(&link).unwrap().is_symlink());
         assert!(!target.exists(), "a check leaves nothing behind");
         write_file(&link, |w| w.write_all(b"x\n")).unwrap();

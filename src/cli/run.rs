@@ -382,5 +382,3 @@ pub(crate) fn same_path(a: &Path, b: &Path) -> bool {
     a == b || matches!((resolved(a), resolved(b)), (Some(x), Some(y)) if x == y)
 }
 
-/// Fail early if `p` can't be created (kept here for `roadrig study`).
-pub use crate::cli::output::check_writable;

@@ -278,7 +278,7 @@ fn check_outputs(
         taken.push((format!("the {flag} file"), out));
     }
     for (_, p) in files {
-        crate::cli::run::check_writable(p)?;
+        crate::cli::output::check_file(p)?;
     }
     Ok(())
 }
@@ -1276,7 +1276,7 @@ pub fn run_cli(args: StudyArgs) -> anyhow::Result<()> {
     let Some(path) = args.rrd.clone() else {
         return interrupted_or(run(args, &crate::run::evaluate));
     };
-    crate::cli::run::check_writable(&path)?;
+    crate::cli::output::check_file(&path)?;
     // Each run is logged from the thread that ran it, as a stream of its
     // own into the file's one sink (no lock: the threads log side by side).
     let mut rec = crate::cli::record::open_file(&path)?;

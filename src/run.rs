@@ -359,7 +359,7 @@ impl RunResult {
             crate::cli::rounded(e.potential_j, 2),
             crate::cli::rounded(e.dissipated_j, 2),
             crate::cli::rounded(e.work_j, 2),
-            crate::cli::readable(e.residual_j),
+            crate::analysis::metrics::readable(e.residual_j),
             100.0 * e.residual_relative
         );
         o.push_str(&self.metrics.to_text());

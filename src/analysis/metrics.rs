@@ -930,6 +930,20 @@ impl SampleSink for MetricsReducer {
 /// The name column's width for a text table of `names` (at least `base`
 /// characters, as wide as the longest name), and the table's header line
 /// `header` (written for a column of `base`) widened to match.
+/// `x` with four significant digits: plain between 1e-3 and 1e5 (`6.524`,
+/// `0.7333`, `18.28`), in exponent form outside (`2.812e-5`), 0 as `0`.
+pub(crate) fn readable(x: f64) -> String {
+    let a = x.abs();
+    if x == 0.0 || !x.is_finite() {
+        return format!("{}", x + 0.0);
+    }
+    if !(1e-3..1e5).contains(&a) {
+        return format!("{x:.3e}");
+    }
+    let decimals = (3 - a.log10().floor() as i32).max(0) as usize;
+    format!("{x:.decimals$}")
+}
+
 /// The unit the text tables give tyre forces in, as `(label, newtons per
 /// unit)`: kN for vehicles whose static loads reach 1 kN, N below (the
 /// golden car, normalised by its sprung mass, carries 10 N). The label is
@@ -1004,7 +1018,7 @@ impl Metrics {
                 } else {
                     ""
                 },
-                crate::cli::readable(a.esal),
+                readable(a.esal),
                 a.damage_ratio
             );
         }

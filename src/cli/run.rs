@@ -381,4 +381,3 @@ pub(crate) fn same_path(a: &Path, b: &Path) -> bool {
     };
     a == b || matches!((resolved(a), resolved(b)), (Some(x), Some(y)) if x == y)
 }
-

@@ -21,7 +21,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Duration;
 
-use crate::cli::output::{check_partial, file_target, partial_path};
+use crate::record::file::{check_partial, file_target, partial_path};
 use anyhow::{Context as _, Result, anyhow, bail};
 use re_sdk::blueprint::{
     Blueprint, ContainerLike, DataframeView, Horizontal, Spatial3DView, Tabs, TextDocumentView,

@@ -2,7 +2,7 @@
 //! log the run, close the file. Without the `rerun` feature every request
 //! for a recording is a clear error.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use crate::preset::Preset;
 use crate::road::Road;
@@ -103,25 +103,11 @@ pub fn overrides_given(args: &crate::cli::run::PresetArgs) -> Vec<Override> {
 /// `/home/…/assets/x.tsv`, and shown as `assets/x.tsv`). Longest first.
 #[cfg_attr(not(feature = "rerun"), allow(dead_code))]
 fn shown_paths(spec: &RoadSpec) -> Vec<(String, String)> {
-    fn files(spec: &RoadSpec, out: &mut Vec<PathBuf>) {
-        match spec {
-            RoadSpec::File(f) => out.push(f.path.clone()),
-            RoadSpec::Concat { segments, .. } => {
-                for s in segments {
-                    files(&s.spec, out);
-                }
-            }
-            RoadSpec::Repeat { spec, .. } | RoadSpec::TwoTrack { spec, .. } => files(spec, out),
-            _ => {}
-        }
-    }
     let Ok(cwd) = std::env::current_dir() else {
         return Vec::new();
     };
-    let mut paths = Vec::new();
-    files(spec, &mut paths);
-    let mut shown: Vec<(String, String)> = paths
-        .iter()
+    let mut shown: Vec<(String, String)> = crate::cli::output::road_files(spec)
+        .into_iter()
         .filter(|p| p.is_absolute())
         .filter_map(|p| {
             let rel = p.strip_prefix(&cwd).ok()?;
@@ -563,6 +549,7 @@ impl RecordingArgs {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::path::PathBuf;
 
     #[test]
     fn overrides_name_a_run_compactly() {

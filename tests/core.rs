@@ -429,6 +429,32 @@ fn a_duration_between_steps_is_reported_as_simulated() {
     assert_eq!(pr.settings.steps(), 85_714);
 }
 
+/// A whole number written as a float (`road.seed = 3.0`, as scripts and
+/// studies write numbers) is that whole number at the keys that take only
+/// whole numbers: the same road and the same run as `3`.
+#[test]
+fn a_whole_float_is_a_whole_number() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-quarter-2dof.toml");
+    let figures = |seed: &str| {
+        let pr = load(
+            &p,
+            &[
+                "run.duration_s=2",
+                &format!("road.seed={seed}"),
+                "run.output_every=2.0",
+            ],
+            None,
+        );
+        assert_eq!(pr.settings.output_every, 2);
+        let r = roadrig::run::execute(&pr).unwrap_or_else(|e| panic!("{:#}", e.error));
+        serde_json::to_value(&r.summary).unwrap()
+    };
+    assert_eq!(figures("3.0"), figures("3"));
+    assert_ne!(figures("3.0"), figures("4"), "the seed reaches the road");
+    let e = load_error(&p, &["road.seed=1e300"]);
+    assert!(e.contains("expected a whole number >= 0"), "{e}");
+}
+
 /// `run.output_every` thins the stored series only: the summary and the
 /// metrics are reduced from every step, so they are the same, bit for bit,
 /// for any thinning (one that does not divide the steps too) and in every

@@ -3860,12 +3860,12 @@ fn first_seed_without_repeats_is_an_error_at_its_key() {
     assert_eq!(s.seeds, vec![Some(5), Some(6), Some(7)]);
 }
 
-/// A whole-number level reaches a key that takes only whole numbers
-/// (`road.seed`) as an integer; every other key gets floats, also one that
-/// the preset writes as an integer (`mass_kg = 2750`) or whose levels the
-/// study file writes as integers.
+/// Every numeric level reaches the preset as a float, also at a key the
+/// preset writes as an integer (`mass_kg = 2750`) or whose levels the study
+/// file writes as integers; the keys that take only whole numbers
+/// (`road.seed`) take a whole float as that number and refuse the rest.
 #[test]
-fn a_whole_level_reaches_an_integer_key_as_an_integer() {
+fn a_whole_level_reaches_an_integer_key_as_a_whole_float() {
     let dir = Dir::new();
     dir.write(
         "p.toml",
@@ -3901,27 +3901,26 @@ path = "tyres.0.p2p_n"
     let [seed, m, c, every] = &study.factors[..] else {
         panic!("four factors")
     };
-    assert_eq!(seed.preset_value(3.0).as_integer(), Some(3));
-    // Not a whole number: as it is (the preset refuses it at this key).
+    assert_eq!(seed.preset_value(3.0).as_float(), Some(3.0));
     assert_eq!(seed.preset_value(3.5).as_float(), Some(3.5));
-    assert_eq!(every.preset_value(2.0).as_integer(), Some(2));
+    assert_eq!(every.preset_value(2.0).as_float(), Some(2.0));
     assert_eq!(m.preset_value(2700.0).as_float(), Some(2700.0));
     assert_eq!(m.preset_value(2800.5).as_float(), Some(2800.5));
     assert_eq!(c.preset_value(1000.0).as_float(), Some(1000.0));
-    use roadrig::study::file::whole_number_key;
-    assert!(whole_number_key("road.right.seed") && whole_number_key("road.repeat"));
-    assert!(!whole_number_key("vehicle.bodies.sprung.mass_kg") && !whole_number_key("seed"));
 
-    // On the core: these keys take whole numbers only ...
+    // On the core: these keys take a whole float and an integer alike, and
+    // refuse a float that is not whole ...
     let preset = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-quarter-2dof.toml");
     for key in ["road.seed", "run.output_every"] {
-        assert!(whole_number_key(key));
         let check = |v: toml_edit::Value| {
             roadrig::cli::study::check_preset(&preset, &[(key.to_string(), v)], None)
         };
-        let e = check(toml_edit::Value::from(3.0)).unwrap_err().to_string();
-        assert!(e.contains("expected a whole number"), "{key}: {e}");
+        check(toml_edit::Value::from(3.0)).unwrap_or_else(|e| panic!("{key}: {e}"));
         check(toml_edit::Value::from(3)).unwrap_or_else(|e| panic!("{key}: {e}"));
+        let e = check(toml_edit::Value::from(3.5)).unwrap_err().to_string();
+        assert!(e.contains("= 3.5: expected a whole number"), "{key}: {e}");
+        let e = check(toml_edit::Value::from(-2.0)).unwrap_err().to_string();
+        assert!(e.contains("expected a whole number"), "{key}: {e}");
     }
     // ... and the seed factor runs, one road per level.
     let study = load(

@@ -176,7 +176,14 @@ impl<'a> TableReader<'a> {
     pub fn opt_u64(&mut self, d: &mut Diagnostics, key: &str, rule: Rule) -> Option<u64> {
         let item = self.take(key)?;
         let span = self.value_span(key);
-        match item.as_integer() {
+        // A whole number written as a float (`3.0`, as a study or a script
+        // may write it) is the same whole number; up to 2^53 it is exact.
+        let whole = item.as_integer().or_else(|| {
+            item.as_float()
+                .filter(|x| x.fract() == 0.0 && x.abs() <= 9.007_199_254_740_992e15)
+                .map(|x| x as i64)
+        });
+        match whole {
             Some(i) if i >= 0 && rule.check(i as f64).is_none() => Some(i as u64),
             _ => {
                 let found = item.as_value().map_or_else(|| "a table".into(), shown);

@@ -199,13 +199,6 @@ pub struct Factor {
     /// Base value (given, or read from the base preset as the runs have it
     /// before the factors: with its load case and the `[fixed]` overrides).
     pub base: Option<f64>,
-    /// Whether a whole-number level reaches the preset as a TOML integer
-    /// (`3`, not `3.0`): the key is one the preset takes only whole numbers
-    /// at ([`whole_number_key`]). Every other key gets floating-point
-    /// numbers, however the preset writes its own value there (`mass_kg =
-    /// 2750` is a float key).
-    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
-    pub integer: bool,
 }
 
 /// A category as reports show it: a name without quotes, `true`.
@@ -226,13 +219,8 @@ impl Factor {
                 toml::Value::Boolean(b) => toml_edit::Value::from(*b),
                 other => crate::preset::parse_value(&other.to_string()),
             },
-            // (Whole numbers up to 2^53 are exact in both.)
-            None if self.integer
-                && value.fract() == 0.0
-                && value.abs() <= 9.007_199_254_740_992e15 =>
-            {
-                toml_edit::Value::from(value as i64)
-            }
+            // (The preset takes a whole float, `3.0`, where it wants a
+            // whole number: `road.seed`.)
             None => toml_edit::Value::from(value),
         }
     }
@@ -981,9 +969,6 @@ impl Study {
                     ),
                 );
             }
-            // A whole-number level reaches a key that takes only whole
-            // numbers as an integer (`road.seed` refuses `3.0`).
-            let integer = categories.is_none() && whole_number_key(&f.key);
             factors.push(Factor {
                 name: f.name.clone(),
                 // As the preset reads it (and its messages quote it).
@@ -994,7 +979,6 @@ impl Study {
                 high: f.high,
                 scale: f.scale.clone(),
                 base,
-                integer,
             });
         }
 
@@ -1691,19 +1675,6 @@ fn preset_before_factors(
         let _ = crate::preset::set_path(&mut doc, k, toml_edit::Item::Value(v.clone()));
     }
     Ok(doc)
-}
-
-/// Whether the preset takes only whole numbers at `key` (its integer
-/// readers, `opt_u64`): a road's `seed` and `repeat` (`road.seed`,
-/// `road.right.seed`, a segment's), and `run.output_every`. A factor's
-/// whole-number levels reach these keys as integers.
-pub fn whole_number_key(key: &str) -> bool {
-    let parts: Vec<&str> = key.split('.').map(str::trim).collect();
-    match parts.as_slice() {
-        ["run", "output_every"] => true,
-        ["road", .., last] => matches!(*last, "seed" | "repeat"),
-        _ => false,
-    }
 }
 
 /// The preset key that chooses a load case.

@@ -30,9 +30,7 @@ use std::path::Path;
 /// in dotted form, e.g. ("vehicle.dampers.suspension.coefficient_nspm", 1500.0)),
 /// `seed` for random roads (None = preset's own), and returns the JSON object that
 /// `roadrig run --json` prints for that run. A numeric factor's value is a
-/// float, except at the keys that take only whole numbers
-/// ([`file::whole_number_key`]: `road.seed`, …), where a whole number is an
-/// integer.
+/// float (the preset takes a whole float at a whole-number key, `road.seed`).
 ///
 /// Responses with time windows add the override key [`WINDOWS_KEY`] with
 /// the distinct windows, `[[from_s, to_s], …]`; the JSON's `windows` holds

@@ -965,3 +965,86 @@ fn one_at_a_time_varies_an_air_spring_at_its_static_rate() {
         assert!(r.gain_change_db.iter().any(|d| d.abs() > 0.1), "{r:?}");
     }
 }
+
+/// The pavement preset's pavement mode is damped at 0.04 % (its half-power
+/// bandwidth is about 0.02 Hz): the predicted band power must be its area,
+/// as a brute-force trapezoid on an even grid 100 times finer than that
+/// bandwidth gives it, however few points the band's own log grid has, and
+/// the simulation must agree with it.
+#[test]
+fn predicted_band_power_catches_a_sharp_resonance() {
+    use roadrig::analysis::psd_predict::{predicted_power, predicted_psd};
+    let p = preset::load(
+        Path::new("presets/truck-quarter-pavement.toml"),
+        &Overrides::default(),
+    )
+    .unwrap();
+    let road = iso_road(&p.road).unwrap();
+    let l = linearise_model(&p.model, &LinearOptions::default()).unwrap();
+    let frf = FrfModel {
+        model: &l.model,
+        lin: &l.lin,
+        speed_mps: p.settings.speed_mps,
+    };
+    let out = FrfOutput::parse(&l.model, "pavement:pavement").unwrap();
+    let pavement = damped_modes(&l.model, &l.lin)
+        .unwrap()
+        .into_iter()
+        .find(|m| m.name == "pavement")
+        .unwrap();
+    assert!(pavement.damping_ratio < 1e-3 && pavement.damping_ratio > 0.0);
+    let (a, b) = (16.0, 32.0);
+    let n = 400_000; // 4e-5 Hz apart, the bandwidth / 500
+    let grid: Vec<f64> = (0..=n).map(|i| a + (b - a) * i as f64 / n as f64).collect();
+    let s = predicted_psd(&frf, &out, &road, &grid).unwrap();
+    let brute: f64 = s
+        .windows(2)
+        .map(|y| 0.5 * (y[0] + y[1]) * (b - a) / n as f64)
+        .sum();
+    for points in [50, 400, 4000] {
+        let p = predicted_power(&frf, &out, &road, a, b, points).unwrap();
+        assert!(
+            (p / brute - 1.0).abs() < 0.01,
+            "{points} points: {p:e} against {brute:e}"
+        );
+    }
+    // A plain log grid of 200 points (0.1 Hz apart at the mode) does not.
+    let g = roadrig::analysis::frf::log_grid(a, b, 200).unwrap();
+    let s = predicted_psd(&frf, &out, &road, &g).unwrap();
+    let plain: f64 = g
+        .windows(2)
+        .zip(s.windows(2))
+        .map(|(f, y)| 0.5 * (y[0] + y[1]) * (f[1] - f[0]))
+        .sum();
+    assert!((plain / brute - 1.0).abs() > 0.05, "{plain:e} {brute:e}");
+
+    // The simulation of 200 s agrees within 1 dB in that band.
+    let bin = Path::new(env!("CARGO_BIN_EXE_roadrig"));
+    let o = std::process::Command::new(bin)
+        .args([
+            "frf",
+            "presets/truck-quarter-pavement.toml",
+            "--to",
+            "pavement:pavement",
+            "--psd",
+            "--duration",
+            "200",
+            "--json",
+            "-",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let band = v["psd"]["bands"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|b| b["lo_hz"].as_f64() == Some(16.0))
+        .unwrap()
+        .clone();
+    assert!(
+        band["difference_db"].as_f64().unwrap().abs() < 1.0,
+        "{band}"
+    );
+}

@@ -238,7 +238,8 @@ pub fn predicted_psd(
 }
 
 /// Predicted RMS of `output`, `sqrt(∫ S_y df)` over the road band, `S_y`
-/// as [`predicted_psd`] (trapezoid on a log grid of `points` frequencies).
+/// as [`predicted_psd`] ([`predicted_power`] with a log grid of `points`
+/// frequencies).
 pub fn predicted_rms(
     frf: &FrfModel,
     output: &FrfOutput,
@@ -246,23 +247,67 @@ pub fn predicted_rms(
     points: usize,
 ) -> anyhow::Result<f64> {
     let (lo, hi) = road_band_hz(&road.roughness, road.spacing_m, frf.speed_mps);
-    let g = super::frf::log_grid(lo, hi, points.max(16))?;
+    Ok(predicted_power(frf, output, road, lo, hi, points)?.sqrt())
+}
+
+/// `∫ S_y df` from `lo_hz` to `hi_hz` (output unit²), `S_y` as
+/// [`predicted_psd`]: the trapezoid rule on a log grid of `points`
+/// frequencies refined around each lightly damped mode. A mode's
+/// resonance peak is about its half-power bandwidth `|Re λ| / π` wide
+/// (0.02 Hz for a mode damped at 0.04 %), far narrower than any even grid
+/// of a few thousand points; points at fractions and multiples of that
+/// bandwidth on either side of the damped frequency catch its area.
+pub fn predicted_power(
+    frf: &FrfModel,
+    output: &FrfOutput,
+    road: &IsoRoad,
+    lo_hz: f64,
+    hi_hz: f64,
+    points: usize,
+) -> anyhow::Result<f64> {
+    let mut g = super::frf::log_grid(lo_hz, hi_hz, points.max(16))?;
+    for mode in super::modes::damped_modes(frf.model, frf.lin)? {
+        let (f_d, half_width) = (
+            mode.damped_frequency_hz,
+            mode.eigenvalue_re.abs() / std::f64::consts::TAU,
+        );
+        if f_d <= 0.0 || half_width <= 0.0 || half_width > 0.05 * f_d {
+            continue; // overdamped, undamped (no finite area) or broad
+        }
+        for k in -48i32..=48 {
+            // offsets 0, ±b/8 … ±b (steps of b/8), then growing by 2^(1/4)
+            // to ±2^5 b
+            let x = if k.abs() <= 8 {
+                k as f64 / 8.0
+            } else {
+                k.signum() as f64 * 2f64.powf((k.abs() - 8) as f64 / 8.0)
+            };
+            let f = f_d + x * half_width;
+            if f > lo_hz && f < hi_hz {
+                g.push(f);
+            }
+        }
+    }
+    g.sort_by(f64::total_cmp);
+    g.dedup();
     // interior points only, so that S_u is inside the band everywhere
     let s = predicted_psd(
         frf,
         output,
         road,
         &g.iter()
-            .map(|f| f.clamp(lo * (1.0 + 1e-12), hi * (1.0 - 1e-12)))
+            .map(|f| f.clamp(lo_hz * (1.0 + 1e-12), hi_hz * (1.0 - 1e-12)))
             .collect::<Vec<_>>(),
     )?;
-    let var: f64 = g
-        .windows(2)
+    Ok(g.windows(2)
         .zip(s.windows(2))
         .map(|(f, y)| 0.5 * (y[0] + y[1]) * (f[1] - f[0]))
-        .sum();
-    Ok(var.sqrt())
+        .sum())
 }
+
+/// Frequencies of the log grid each octave band's prediction is
+/// integrated on (before the points around its modes).
+const BAND_POINTS: usize = 400;
 
 /// One frequency band of a comparison.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -345,13 +390,22 @@ pub fn compare_psd(
         if a < lo || b > hi {
             continue;
         }
-        let (mut s, mut p) = (0.0, 0.0);
-        for ((&f, &sim_psd), &pred_psd) in w.freq.iter().zip(&w.psd).zip(&pred) {
+        let (mut s, mut span) = (0.0, (f64::INFINITY, f64::NEG_INFINITY));
+        for (&f, &sim_psd) in w.freq.iter().zip(&w.psd) {
             if f >= a && f < b {
                 s += sim_psd * df;
-                p += pred_psd * df;
+                span = (span.0.min(f - 0.5 * df), span.1.max(f + 0.5 * df));
             }
         }
+        // The prediction is integrated over the frequencies the band's
+        // Welch bins stand for (each bin df wide about its centre), on its
+        // own grid: a lightly damped mode's peak falls between the bins.
+        let (from, to) = (span.0.max(lo), span.1.min(hi));
+        let p = if from < to {
+            predicted_power(&frf, output, road, from, to, BAND_POINTS)?
+        } else {
+            0.0
+        };
         if p > 0.0 && s > 0.0 {
             bands.push(BandComparison {
                 lo_hz: a,

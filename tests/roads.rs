@@ -905,3 +905,50 @@ fn iri_warns_of_a_profile_coarser_than_the_standard_asks() {
     assert!(rate("1").contains("ASTM E1926 asks for 0.3 m or finer"));
     assert!(!rate("0.1").contains("warning"));
 }
+
+/// An ISO road is the same realisation for every length in one synthesis
+/// block (819.2 m at the default band and spacing, README), cut to that
+/// length, and another from the first metre on past it; the presets' note
+/// on class B's IRI (4.36 m/km for the block of their own runs) holds.
+#[test]
+fn iso_roads_of_one_synthesis_block_are_one_road() {
+    let bin = env!("CARGO_BIN_EXE_roadrig");
+    let road_gen = |length: &str| -> Vec<String> {
+        let o = std::process::Command::new(bin)
+            .args([
+                "road", "gen", "--class", "B", "--seed", "1", "--length", length,
+            ])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8(o.stdout)
+            .unwrap()
+            .lines()
+            .map(str::to_string)
+            .collect()
+    };
+    let (short, block, past) = (road_gen("200"), road_gen("800"), road_gen("820"));
+    assert_eq!(short.len(), 4002, "header and 0–200 m at 0.05 m");
+    assert_eq!(short[..], block[..short.len()], "200 m and 800 m: one road");
+    assert_ne!(short[100], past[100], "820 m: another road from the start");
+
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("b800.csv");
+    std::fs::write(&file, block.join("\n")).unwrap();
+    let o = std::process::Command::new(bin)
+        .args([
+            "road",
+            "iri",
+            file.to_str().unwrap(),
+            "--segment",
+            "800",
+            "--json",
+            "-",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let iri = v["iri_m_per_km"].as_f64().unwrap();
+    assert!((iri - 4.36).abs() < 0.005, "{iri}");
+}

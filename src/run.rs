@@ -205,6 +205,8 @@ fn doubts(preset: &Preset, sim: &Simulation, road: &Road, summary: &RunSummary) 
             set.dt_s
         ));
     }
+    w.extend(air_springs_off_their_tables(sim));
+    w.extend(lightly_damped_modes(sim));
     let driven_m = set.speed_mps * set.duration_s;
     for (side, track) in [("left", &road.left), ("right", &road.right)] {
         if let Some(end) = track.end_m().filter(|&end| end < driven_m - 1e-9) {
@@ -215,6 +217,70 @@ fn doubts(preset: &Preset, sim: &Simulation, road: &Road, summary: &RunSummary) 
         }
     }
     w
+}
+
+/// Damping ratio below which a mode's resonance is warned about.
+const LIGHT_DAMPING: f64 = 0.01;
+
+/// Modes damped below [`LIGHT_DAMPING`] (the pavement mass on an undamped
+/// subgrade, as [J] has it): what such a mode moves rings at its
+/// resonance, so its figures grow with the run's length and hang on the
+/// few road lines near its frequency.
+fn lightly_damped_modes(sim: &Simulation) -> Vec<String> {
+    let lin = crate::model::linear::linearise(&sim.model, &sim.equilibrium, 0.1);
+    let Ok(modes) = crate::analysis::modes::damped_modes(&sim.model, &lin) else {
+        return Vec::new();
+    };
+    modes
+        .iter()
+        .filter(|m| m.damped_frequency_hz > 0.0 && m.damping_ratio < LIGHT_DAMPING)
+        .map(|m| {
+            format!(
+                "warning: mode `{}` ({:.2} Hz) is damped at {:.3} % of critical: the figures of what it moves (`roadrig modes` shows its shape) are its resonance's, and grow with the run's length; give it a damper for a realistic figure",
+                m.name,
+                m.damped_frequency_hz,
+                100.0 * m.damping_ratio
+            )
+        })
+        .collect()
+}
+
+/// Air springs whose static load lies outside their `rate_by_load` table:
+/// the rate is held at the table's end value there, not extrapolated.
+fn air_springs_off_their_tables(sim: &Simulation) -> Vec<String> {
+    let g = sim.model.gravity_mps2;
+    let q = &sim.equilibrium.q;
+    sim.model
+        .springs
+        .iter()
+        .filter_map(|s| {
+            let crate::model::SpringLaw::Air {
+                rate_by_load,
+                stiffness_npm,
+            } = &s.law
+            else {
+                return None;
+            };
+            let load_n = -stiffness_npm * (s.upper.value(q) - s.lower.value(q));
+            let (first, last) = (rate_by_load.first()?, rate_by_load.last()?);
+            let (end, beyond) = if load_n < first.0 * (1.0 - 1e-9) {
+                (first, "below")
+            } else if load_n > last.0 * (1.0 + 1e-9) {
+                (last, "above")
+            } else {
+                return None;
+            };
+            Some(format!(
+                "warning: air spring `{}` carries {:.0} kg ({:.0} N) at rest, {beyond} its `rate_by_load` table ({:.0}–{:.0} kg): its rate is held at the end value, {:.0} N/m, not extrapolated",
+                s.name,
+                load_n / g,
+                load_n,
+                first.0 / g,
+                last.0 / g,
+                end.1
+            ))
+        })
+        .collect()
 }
 
 impl std::fmt::Debug for PartialRun {

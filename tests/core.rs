@@ -666,9 +666,12 @@ fn every_shipped_preset_parses_validates_and_runs() {
         let res =
             roadrig::run::execute(&pr).unwrap_or_else(|e| panic!("{}: {:#}", p.display(), e.error));
         assert!(res.output.len() > 100);
+        // [J] leaves the subgrade undamped (no data), and the run says so.
+        let expected = usize::from(p.ends_with("truck-quarter-pavement.toml"));
         assert!(
-            res.warnings.is_empty(),
-            "{}: nothing about a shipped preset's run is doubtful: {:?}",
+            res.warnings.len() == expected
+                && res.warnings.iter().all(|w| w.contains("mode `pavement`")),
+            "{}: nothing else about a shipped preset's run is doubtful: {:?}",
             p.display(),
             res.warnings
         );
@@ -1660,4 +1663,60 @@ fn pavement_load_is_the_subgrade_force() {
     let r = roadrig::run::execute(&load(&truck, &["run.duration_s=1"], None))
         .unwrap_or_else(|e| panic!("{:#}", e.error));
     assert!(r.metrics.damage.pavement.is_empty());
+}
+
+/// A mode damped below 1 % of critical (the pavement on [J]'s undamped
+/// subgrade) and an air spring loaded outside its `rate_by_load` table are
+/// warned about, in the text and the JSON; a damped subgrade and a load
+/// inside the table are not.
+#[test]
+fn light_damping_and_air_springs_off_their_tables_are_warned_about() {
+    let bin = env!("CARGO_BIN_EXE_roadrig");
+    let warnings = |preset: &str, set: &[&str]| -> Vec<String> {
+        let mut args = vec!["run", preset, "--duration", "1", "--json", "-"];
+        for s in set {
+            args.extend(["--set", s]);
+        }
+        let o = std::process::Command::new(bin)
+            .args(&args)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        v["warnings"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|w| w.as_str().unwrap().to_string())
+            .collect()
+    };
+    let pavement = "presets/truck-quarter-pavement.toml";
+    let w = warnings(pavement, &[]);
+    assert!(
+        w.iter()
+            .any(|w| w.contains("mode `pavement` (27.88 Hz) is damped at 0.039 % of critical")),
+        "{w:?}"
+    );
+    let damped = r#"vehicle.dampers.subgrade={between=["pavement","ground"],coefficient_nspm=1e5}"#;
+    assert!(
+        warnings(pavement, &[damped])
+            .iter()
+            .all(|w| !w.contains("damped at"))
+    );
+
+    let bus = "presets/bus-electric-rear.toml";
+    assert!(warnings(bus, &[]).iter().all(|w| !w.contains("air spring")));
+    let w = warnings(bus, &["vehicle.bodies.sprung.mass_kg=6000"]);
+    assert!(
+        w.iter().any(|w| w.contains(
+            "air spring `air` carries 6000 kg (58860 N) at rest, above its `rate_by_load` table (3685–5037 kg): its rate is held at the end value, 236000 N/m"
+        )),
+        "{w:?}"
+    );
+    let w = warnings(bus, &["vehicle.bodies.sprung.mass_kg=3000"]);
+    assert!(
+        w.iter()
+            .any(|w| w.contains("below its `rate_by_load` table")),
+        "{w:?}"
+    );
 }

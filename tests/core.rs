@@ -1720,3 +1720,38 @@ fn light_damping_and_air_springs_off_their_tables_are_warned_about() {
         "{w:?}"
     );
 }
+
+/// `--set vehicle.springs.NAME={…}` replaces the element as a whole: the
+/// laden bus's air spring (236 000 N/m at its laden load) swapped for a
+/// steel spring of that rate gives the same run; on the unladen bus the two
+/// differ (the air spring softens to 175 000 N/m).
+#[test]
+fn a_whole_element_in_an_override_replaces_the_presets() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/bus-electric-rear.toml");
+    let steel = r#"vehicle.springs.air={between=["sprung","wheel"],stiffness_npm=236000}"#;
+    let dlc = |case: &str, set: &[&str]| {
+        let ov = Overrides {
+            set: set.iter().map(|s| s.to_string()).collect(),
+            road: None,
+            load_case: Some(case.to_string()),
+        };
+        let pr = preset::load(&p, &ov).unwrap_or_else(|e| panic!("{e}"));
+        let mut pr = pr;
+        pr.settings.duration_s = 10.0;
+        roadrig::run::execute(&pr)
+            .unwrap_or_else(|e| panic!("{:#}", e.error))
+            .summary
+            .tyres[0]
+            .dlc
+    };
+    let (air, steel_laden) = (dlc("laden", &[]), dlc("laden", &[steel]));
+    assert!(
+        (air / steel_laden - 1.0).abs() < 1e-9,
+        "{air} {steel_laden}"
+    );
+    let (air, steel_unladen) = (dlc("unladen", &[]), dlc("unladen", &[steel]));
+    assert!(
+        (air / steel_unladen - 1.0).abs() > 1e-3,
+        "{air} {steel_unladen}"
+    );
+}

@@ -398,6 +398,17 @@ fn remove_path(doc: &mut DocumentMut, key: &str) {
     table.remove(parts[parts.len() - 1]);
 }
 
+/// Whether `--set KEY=VALUE` gives a whole element of the vehicle
+/// (`vehicle.dampers.NAME={…}`): it replaces the preset's element of that
+/// name, or adds one.
+fn replaces_an_element(key: &str, value: &toml_edit::Value) -> bool {
+    let parts: Vec<&str> = key.split('.').map(str::trim).collect();
+    matches!(
+        parts[..],
+        ["vehicle", "bodies" | "springs" | "dampers" | "tyres", _]
+    ) && value.is_inline_table()
+}
+
 /// Set `a.b.c` in the document, creating tables as needed.
 /// A `--set` key into `vehicle.bodies`, `.springs`, `.dampers` or `.tyres`
 /// must name an element the preset has: a misspelt name would otherwise
@@ -445,6 +456,11 @@ pub fn set_path(doc: &mut DocumentMut, key: &str, item: Item) -> Result<(), Stri
     let parts: Vec<&str> = key.split('.').map(str::trim).collect();
     if parts.iter().any(|p| p.is_empty()) {
         return Err(format!("`{key}` is not a dotted key path"));
+    }
+    if item.as_value().is_some_and(|v| replaces_an_element(key, v)) {
+        // `vehicle.springs.air={…}`: the element as given, none of the
+        // preset's keys of it kept (its law may change: air to steel).
+        remove_path(doc, key);
     }
     let mut table: &mut dyn toml_edit::TableLike = doc.as_table_mut();
     for (i, part) in parts.iter().enumerate() {
@@ -854,5 +870,29 @@ mod tests {
         assert!(s.contains("dt_s = 0.002 # step"), "{s}");
         assert!(s.contains("integrator = \"bs3\""), "{s}");
         assert!(set_path(&mut doc, "run", Item::Value(parse_value("1"))).is_err());
+    }
+
+    #[test]
+    fn a_whole_element_replaces_the_presets() {
+        let mut doc: DocumentMut =
+            "[vehicle.springs.air]\nbetween = [\"a\", \"b\"]\nrate_by_load = [[1, 2]]\n[run]\ndt_s = 0.001\n"
+                .parse()
+                .unwrap();
+        let steel = r#"{between=["a","b"],stiffness_npm=5}"#;
+        set_path(
+            &mut doc,
+            "vehicle.springs.air",
+            Item::Value(parse_value(steel)),
+        )
+        .unwrap();
+        let air = &doc["vehicle"]["springs"]["air"];
+        assert_eq!(
+            air.get("stiffness_npm").and_then(|v| v.as_integer()),
+            Some(5)
+        );
+        assert!(air.get("rate_by_load").is_none(), "{doc}");
+        // Only elements: a table elsewhere is not replaced by a value.
+        assert!(set_path(&mut doc, "run", Item::Value(parse_value("{dt_s=1}"))).is_err());
+        assert!(set_path(&mut doc, "vehicle.springs", Item::Value(parse_value("{}"))).is_err());
     }
 }

@@ -1755,3 +1755,18 @@ fn a_whole_element_in_an_override_replaces_the_presets() {
         "{air} {steel_unladen}"
     );
 }
+
+/// An ISO road's roughness is its `class` or its `gd_n0_m3`: setting one
+/// replaces the other, so a study can sweep Gd(n0) over a preset that
+/// names a class. Class C's mean is 256e-6 m³.
+#[test]
+fn setting_gd_n0_replaces_the_class() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-half.toml");
+    let figures = |set: &str| {
+        let pr = load(&p, &["run.duration_s=2", set], None);
+        let r = roadrig::run::execute(&pr).unwrap_or_else(|e| panic!("{:#}", e.error));
+        serde_json::to_value(&r.summary.tyres).unwrap()
+    };
+    assert_eq!(figures("road.gd_n0_m3=256e-6"), figures("road.class=C"));
+    assert_ne!(figures("road.gd_n0_m3=64e-6"), figures("road.class=C"));
+}

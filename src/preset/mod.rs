@@ -267,9 +267,11 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset
             continue;
         };
         // Setting one of a pair of alternatives replaces the other.
-        const EXCLUSIVE: [(&str, &str); 2] = [
+        const EXCLUSIVE: [(&str, &str); 3] = [
             ("run.duration_s", "run.distance_m"),
             ("run.speed_mps", "run.speed_kmh"),
+            // An ISO road's roughness: its class or its Gd(n0).
+            ("road.class", "road.gd_n0_m3"),
         ];
         for (a, b) in EXCLUSIVE {
             if k.trim() == a {

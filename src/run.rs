@@ -308,6 +308,14 @@ impl RunResult {
             // Stored samples (every `output_every`-th step, and the first).
             "samples": self.output.len(),
             "window_s": s.window_s,
+            // Where each tyre is on the road: the leading axle is at x =
+            // distance_m (from 0 at the start), a tyre this far behind it.
+            "tyre_positions": self.sim.model.tyres.iter().map(|t| json!({
+                "name": t.name,
+                "axle": t.axle,
+                "side": match t.side { crate::road::Side::Left => "left", crate::road::Side::Right => "right" },
+                "behind_leading_axle_m": t.lag_m,
+            })).collect::<Vec<_>>(),
             "static_equilibrium": {
                 "tyre_loads_n": self.sim.equilibrium.tyre_loads_n,
                 "start_tyre_loads_n": self.sim.equilibrium.start_tyre_loads_n,

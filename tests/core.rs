@@ -1770,3 +1770,38 @@ fn setting_gd_n0_replaces_the_class() {
     assert_eq!(figures("road.gd_n0_m3=256e-6"), figures("road.class=C"));
     assert_ne!(figures("road.gd_n0_m3=64e-6"), figures("road.class=C"));
 }
+
+/// A load case may write its keys quoted (`"vehicle.bodies.sprung.mass_kg"
+/// = 600`), dotted (`vehicle.bodies.sprung.mass_kg = 600`) or as
+/// sub-tables: all three set the same value.
+#[test]
+fn a_load_cases_keys_may_be_quoted_dotted_or_tables() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = r#"[vehicle.bodies.sprung]
+mass_kg = 400
+[vehicle.bodies.wheel]
+mass_kg = 50
+[vehicle.springs.suspension]
+between = ["sprung", "wheel"]
+stiffness_npm = 20000
+[vehicle.tyres.tyre]
+wheel = "wheel"
+stiffness_npm = 200000
+"#;
+    let cases = [
+        "[load_cases.c]\n\"vehicle.bodies.sprung.mass_kg\" = 600\n",
+        "[load_cases.c]\nvehicle.bodies.sprung.mass_kg = 600\n",
+        "[load_cases.c.vehicle.bodies.sprung]\nmass_kg = 600\n",
+    ];
+    for (i, case) in cases.iter().enumerate() {
+        let p = dir.path().join(format!("p{i}.toml"));
+        std::fs::write(&p, format!("{base}{case}")).unwrap();
+        let ov = Overrides {
+            load_case: Some("c".into()),
+            ..Default::default()
+        };
+        let pr = preset::load(&p, &ov).unwrap_or_else(|e| panic!("{case}: {e}"));
+        let sprung = pr.model.bodies.iter().find(|b| b.name == "sprung").unwrap();
+        assert_eq!(sprung.mass_kg, 600.0, "{case}");
+    }
+}

@@ -180,6 +180,18 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset
         .and_then(|t| t.as_table_like())
         .map(|t| t.iter().map(|(k, _)| k.to_string()).collect())
         .unwrap_or_default();
+    // Every case's keys into the vehicle name elements it has, whichever
+    // case runs: a misspelt name would add an element.
+    if let Some(cases) = doc.get("load_cases").and_then(|t| t.as_table_like()) {
+        for (name, t) in cases.iter() {
+            let Some(t) = t.as_table_like() else { continue };
+            for (k, _) in load_case_entries(t) {
+                if let Err(e) = names_an_element(&doc, &k) {
+                    errors.push(ov_err(format!("load case `{name}`: `{k}`: {e}")));
+                }
+            }
+        }
+    }
     if let Some(case) = &case {
         match doc
             .get("load_cases")
@@ -187,11 +199,7 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset
             .and_then(|t| t.as_table_like())
         {
             Some(t) => {
-                let entries: Vec<(String, Value)> = t
-                    .iter()
-                    .filter_map(|(k, v)| v.as_value().map(|v| (k.to_string(), v.clone())))
-                    .collect();
-                for (k, v) in entries {
+                for (k, v) in load_case_entries(t) {
                     let shown_ov = format!("{k}={} (load case `{case}`)", v.to_string().trim());
                     if let Err(e) = set_path(&mut doc, &k, Item::Value(v.decorated("", ""))) {
                         errors.push(ov_err(format!("load case `{case}`: {e}")));
@@ -398,6 +406,29 @@ fn remove_path(doc: &mut DocumentMut, key: &str) {
         }
     }
     table.remove(parts[parts.len() - 1]);
+}
+
+/// A load case's values as dotted keys: quoted keys
+/// (`"vehicle.bodies.sprung.mass_kg" = 3`) as written, and dotted keys or
+/// sub-tables (`vehicle.bodies.sprung.mass_kg = 3`) joined into one.
+fn load_case_entries(case: &dyn toml_edit::TableLike) -> Vec<(String, Value)> {
+    let mut out = Vec::new();
+    fn walk(prefix: &str, t: &dyn toml_edit::TableLike, out: &mut Vec<(String, Value)>) {
+        for (k, item) in t.iter() {
+            let key = if prefix.is_empty() {
+                k.to_string()
+            } else {
+                format!("{prefix}.{k}")
+            };
+            match item {
+                Item::Value(v) => out.push((key, v.clone())),
+                Item::Table(sub) => walk(&key, sub, out),
+                _ => {}
+            }
+        }
+    }
+    walk("", case, &mut out);
+    out
 }
 
 /// Whether `--set KEY=VALUE` gives a whole element of the vehicle

@@ -386,6 +386,7 @@ impl RunResult {
                     100.0 * t.contact_loss_fraction
                 );
             }
+            o.push_str(&win.metrics.damage.axles_text());
             for b in &ws.bodies {
                 let _ = writeln!(o, "  {}: RMS accel {:.4} m/s²", b.name, b.rms_accel_mps2);
             }

@@ -772,3 +772,87 @@ fn axle_loads_of_one_side_models_are_doubled() {
     assert!((front.static_n - pair).abs() < 1e-9 * pair, "{front:?}");
     assert!((front.esal_static - (pair / 80_000.0).powi(4)).abs() < 1e-15);
 }
+
+/// The whole vehicle's ESAL per passage is the sum of its axles' (in the
+/// JSON `metrics.damage.esal_total`, and each window's), and the text
+/// summary says it, with each axle's DLC, in the run's road-damage table
+/// and in every `run.windows_s` table.
+#[test]
+fn vehicle_esal_and_axle_dlc_are_in_the_text_and_the_json() {
+    let bin = env!("CARGO_BIN_EXE_roadrig");
+    let preset = concat!(env!("CARGO_MANIFEST_DIR"), "/presets/truck-full.toml");
+    let args = [
+        "run",
+        preset,
+        "--duration",
+        "3",
+        "--set",
+        "run.windows_s=[[0, 1.5], [1.5, 3]]",
+    ];
+    let run = |extra: &[&str]| {
+        let out = std::process::Command::new(bin)
+            .args(args)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let v: serde_json::Value = serde_json::from_str(&run(&["--json", "-"])).unwrap();
+    let text = run(&[]);
+    let readable = |x: f64| {
+        // the summary's four significant digits (ESAL between 1e-3 and 1e5)
+        let decimals = (3 - x.abs().log10().floor() as i32).max(0) as usize;
+        format!("{x:.decimals$}")
+    };
+    let damages: Vec<&serde_json::Value> = std::iter::once(&v["metrics"]["damage"])
+        .chain(
+            v["windows"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|w| &w["metrics"]["damage"]),
+        )
+        .collect();
+    assert_eq!(damages.len(), 3);
+    // Each table's lines, in order: the run's, then the windows'.
+    let mut rest = text.as_str();
+    for d in damages {
+        let axles = d["axles"].as_array().unwrap();
+        assert_eq!(axles.len(), 2, "{d}");
+        let sum: f64 = axles.iter().map(|a| a["esal"].as_f64().unwrap()).sum();
+        let total = d["esal_total"].as_f64().unwrap();
+        assert_eq!(total, sum, "{d}");
+        assert!(total > 1.0, "{d}");
+        let static_sum: f64 = axles
+            .iter()
+            .map(|a| a["esal_static"].as_f64().unwrap())
+            .sum();
+        assert_eq!(d["esal_static_total"].as_f64(), Some(static_sum), "{d}");
+        for a in axles {
+            let line = format!(
+                "DLC {:.4}, ESAL {} per passage",
+                a["dlc"].as_f64().unwrap(),
+                readable(a["esal"].as_f64().unwrap())
+            );
+            let at = rest
+                .find(&line)
+                .unwrap_or_else(|| panic!("`{line}` not in\n{rest}"));
+            rest = &rest[at..];
+        }
+        let line = format!(
+            "ESAL {} per passage (the axles' sum), ratio to static {:.4}",
+            readable(total),
+            total / static_sum
+        );
+        let at = rest
+            .find(&line)
+            .unwrap_or_else(|| panic!("`{line}` not in\n{rest}"));
+        assert!(rest[..at].trim_end().ends_with("vehicle"), "{rest}");
+        rest = &rest[at..];
+    }
+}

@@ -81,6 +81,11 @@ pub struct Aggregate {
 pub struct DamageMetrics {
     pub tyres: Vec<TyreDamage>,
     pub axles: Vec<AxleDamage>,
+    /// The whole vehicle's ESAL per passage: the sum of the axles' `esal`
+    /// (80 kN standard axles).
+    pub esal_total: f64,
+    /// The sum of the axles' `esal_static`.
+    pub esal_static_total: f64,
     /// Cebon's aggregate fourth-power force, per wheel path that several
     /// axles load (empty for a single axle).
     pub aggregate_force: Vec<Aggregate>,
@@ -648,7 +653,7 @@ impl MetricsReducer {
                 }
             })
             .collect();
-        let axles = self
+        let axles: Vec<AxleDamage> = self
             .axles
             .iter()
             .map(|a| {
@@ -794,6 +799,8 @@ impl MetricsReducer {
         Metrics {
             damage: DamageMetrics {
                 tyres,
+                esal_total: axles.iter().map(|a| a.esal).sum(),
+                esal_static_total: axles.iter().map(|a| a.esal_static).sum(),
                 axles,
                 aggregate_force,
                 pavement: self
@@ -982,6 +989,56 @@ pub(crate) fn name_column<'a>(
     )
 }
 
+impl DamageMetrics {
+    /// The axle lines of the text summaries (the run's and each window's):
+    /// each axle's static load, DLC, ESAL per passage and its ratio to
+    /// static, then the whole vehicle's ESAL (their sum).
+    pub fn axles_text(&self) -> String {
+        use std::fmt::Write;
+        let mut o = String::new();
+        let (unit, per) = force_unit(self.axles.iter().map(|a| a.static_n));
+        let w = self
+            .axles
+            .iter()
+            .map(|a| a.axle.chars().count())
+            .max()
+            .unwrap_or(0)
+            .max(11);
+        for a in &self.axles {
+            let _ = writeln!(
+                o,
+                "  axle {:<w$} static {:.1} {}{}, DLC {:.4}, ESAL {} per passage (80 kN standard axle), ratio to static {:.4}",
+                a.axle,
+                a.static_n / per,
+                unit.trim(),
+                if a.one_side_doubled {
+                    " (this side doubled)"
+                } else {
+                    ""
+                },
+                a.dlc,
+                readable(a.esal),
+                a.damage_ratio
+            );
+        }
+        if !self.axles.is_empty() {
+            let ratio = if self.esal_static_total > 0.0 {
+                self.esal_total / self.esal_static_total
+            } else {
+                0.0
+            };
+            let _ = writeln!(
+                o,
+                "  vehicle {:<w$} ESAL {} per passage (the axles' sum), ratio to static {ratio:.4}",
+                "",
+                readable(self.esal_total),
+                w = w.saturating_sub(3)
+            );
+        }
+        o
+    }
+}
+
 impl Metrics {
     pub fn to_text(&self) -> String {
         use std::fmt::Write;
@@ -1005,23 +1062,7 @@ impl Metrics {
                 t.name, t.dlc, t.damage_ratio, t.contact_losses, t.contact_loss_time_s, ex
             );
         }
-        let (unit, per) = force_unit(self.damage.axles.iter().map(|a| a.static_n));
-        for a in &self.damage.axles {
-            let _ = writeln!(
-                o,
-                "  axle {:<11} static {:.1} {}{}, ESAL {} per passage (80 kN standard axle), ratio to static {:.4}",
-                a.axle,
-                a.static_n / per,
-                unit.trim(),
-                if a.one_side_doubled {
-                    " (this side doubled)"
-                } else {
-                    ""
-                },
-                readable(a.esal),
-                a.damage_ratio
-            );
-        }
+        o.push_str(&self.damage.axles_text());
         if !self.damage.aggregate_force.is_empty() {
             let _ = writeln!(
                 o,

@@ -8,8 +8,10 @@
 //!   (the member with `Im λ > 0`) and one per real (overdamped) eigenvalue.
 //!   Natural (undamped) frequency `|λ| / 2π` Hz, damped frequency
 //!   `Im λ / 2π` Hz, damping ratio `ζ = −Re λ / |λ|`. In `modes --json`, a
-//!   mode's `frequency_hz` is the natural frequency (`f_n` in the table) and
-//!   `damped_frequency_hz` the damped one (`f_d`); a road-friendliness entry
+//!   mode's `frequency_hz` is the natural frequency (`f_n` in the table),
+//!   `damped_frequency_hz` the damped one (`f_d`), and its eigenvalue is
+//!   `eigenvalue_real_per_s` (Re λ, 1/s) and `eigenvalue_imag_rad_per_s`
+//!   (Im λ, rad/s); a road-friendliness entry
 //!   ([`AxleFriendliness`]) has `damped_frequency_hz` (the bounce frequency
 //!   the directive limits) and `natural_frequency_hz`.
 //! - Mode shapes are the displacement part `φ` of the eigenvector, scaled so
@@ -172,9 +174,11 @@ pub struct ShapeEntry {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Mode {
     pub name: String,
-    /// Re λ, 1/s.
+    /// Re λ, 1/s (`modes --json`: `eigenvalue_real_per_s`).
+    #[serde(rename = "eigenvalue_real_per_s")]
     pub eigenvalue_re: f64,
-    /// Im λ, rad/s (≥ 0).
+    /// Im λ, rad/s (≥ 0; `modes --json`: `eigenvalue_imag_rad_per_s`).
+    #[serde(rename = "eigenvalue_imag_rad_per_s")]
     pub eigenvalue_im: f64,
     /// Undamped natural frequency |λ| / 2π, Hz.
     pub frequency_hz: f64,
@@ -507,8 +511,12 @@ pub fn quadratic_residual(lin: &LinearModel, mode: &Mode) -> f64 {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct AxleFriendliness {
     pub axle: String,
-    /// The sprung-body mode assigned to this axle.
+    /// The sprung-body mode assigned to this axle ([`axle_bounce_mode`]).
     pub mode: String,
+    /// The share of that mode's strain energy in this axle's suspension
+    /// springs bouncing together (see [`axle_bounce_mode`]), 0–1; None
+    /// when no mode was found or the axle has no suspension spring.
+    pub bounce_energy_share: Option<f64>,
     /// Damped bounce frequency Im λ / 2π (what the Annex III drop test
     /// measures; the one checked against 2.0 Hz), Hz. (A [`Mode`]'s
     /// `frequency_hz` is the undamped natural one: `natural_frequency_hz`
@@ -533,10 +541,14 @@ pub const RF_MIN_DAMPING_RATIO: f64 = 0.20;
 /// Largest share of that damping left with the dampers removed.
 pub const RF_MAX_UNDAMPED_SHARE: f64 = 0.5;
 
-/// Points on sprung bodies where the suspension of `axle` attaches: the
-/// sprung end of every spring or damper between a sprung body and an
-/// unsprung body that carries a tyre of that axle (the body's CG if none).
-fn axle_points(model: &Model, axle: &str) -> Vec<Attach> {
+/// The suspension of `axle`: every spring between a sprung body and an
+/// unsprung body that carries a tyre of that axle, as (sprung end, wheel
+/// end, weight), the weight its tangent stiffness at the equilibrium (N/m).
+/// Without such springs, the dampers there (weight 1); without those, the
+/// first sprung body's CG against the ground (weight 1). The flag says
+/// whether they are springs.
+fn axle_suspension(l: &Linearised, axle: &str) -> (Vec<(Attach, Option<Attach>, f64)>, bool) {
+    let model = &l.model;
     let wheels: Vec<usize> = model
         .tyres
         .iter()
@@ -548,68 +560,112 @@ fn axle_points(model: &Model, axle: &str) -> Vec<Attach> {
             .is_some_and(|b| model.bodies[b].role == BodyRole::Sprung)
     };
     let is_wheel = |a: &Attach| a.body.is_some_and(|b| wheels.contains(&b));
-    let mut pts = Vec::new();
-    let pairs = model
+    // (sprung end, wheel end) of an element between the two, either way up.
+    let ends = |u: &Attach, w: &Attach| {
+        if is_sprung(u) && is_wheel(w) {
+            Some((*u, *w))
+        } else if is_sprung(w) && is_wheel(u) {
+            Some((*w, *u))
+        } else {
+            None
+        }
+    };
+    let springs: Vec<(Attach, Option<Attach>, f64)> = model
         .springs
         .iter()
-        .map(|s| (s.upper, s.lower))
-        .chain(model.dampers.iter().map(|d| (d.upper, d.lower)));
-    for (u, l) in pairs {
-        if is_sprung(&u) && is_wheel(&l) {
-            pts.push(u);
-        } else if is_sprung(&l) && is_wheel(&u) {
-            pts.push(l);
-        }
+        .filter_map(|s| {
+            let (top, wheel) = ends(&s.upper, &s.lower)?;
+            let extension = s.upper.value(&l.equilibrium.q) - s.lower.value(&l.equilibrium.q);
+            Some((top, Some(wheel), s.law.tangent(extension)))
+        })
+        .collect();
+    if springs.iter().any(|&(_, _, k)| k > 0.0) {
+        return (springs, true);
     }
-    if pts.is_empty()
-        && let Some(b) = model.bodies.iter().position(|b| b.role == BodyRole::Sprung)
-    {
-        let p = model.bodies[b].position_m;
-        pts.push(Attach::on(&model.bodies, b, p[0], p[1]));
+    let dampers: Vec<(Attach, Option<Attach>, f64)> = model
+        .dampers
+        .iter()
+        .filter_map(|d| ends(&d.upper, &d.lower).map(|(top, wheel)| (top, Some(wheel), 1.0)))
+        .collect();
+    if !dampers.is_empty() {
+        return (dampers, false);
     }
-    pts
+    let centre = model
+        .bodies
+        .iter()
+        .position(|b| b.role == BodyRole::Sprung)
+        .map(|b| {
+            let p = model.bodies[b].position_m;
+            (Attach::on(&model.bodies, b, p[0], p[1]), None, 1.0)
+        });
+    (centre.into_iter().collect(), false)
 }
 
 fn attach_value(a: &Attach, phi: &[Complex<f64>]) -> Complex<f64> {
     a.terms().iter().map(|&(i, c)| phi[i] * c).sum()
 }
 
-/// The sprung-body mode that belongs to `axle`: among the modes dominated
-/// by a sprung-body DOF (`body bounce`, `pitch`, `roll`), the one with the
-/// largest bounce participation at that axle's suspension, measured as
-/// `|mean z_point|² / Σ m_i |φ_i|²` over the axle's suspension points (the
-/// mean vertical displacement of the body above the axle per unit of modal
-/// kinetic energy; a roll mode of a symmetric vehicle has none). If no mode
-/// is sprung-dominated, cabin-dominated modes are considered too.
-pub fn axle_bounce_mode<'a>(
-    model: &Model,
+/// How much of a mode is the bounce of `axle`'s suspension: the strain
+/// energy of the axle's springs moving together, `K_axle |d̄|²`, over the
+/// mode's strain energy `Re(φᴴ K φ)`, with `d̄` the stiffness-weighted mean
+/// of the springs' deflections (sprung end minus wheel end) and `K_axle`
+/// their total stiffness. In [0, 1]: 1 when all the mode's strain is in
+/// that suspension; 0 for a roll mode of a symmetric axle (its sides
+/// deflect against each other), whatever its amplitude. (For the fallbacks
+/// of [`axle_suspension`], a score to compare modes by, not a share.)
+fn axle_bounce_share(
     lin: &LinearModel,
+    suspension: &[(Attach, Option<Attach>, f64)],
+    mode: &Mode,
+) -> f64 {
+    let phi = &mode.vector;
+    let total_k: f64 = suspension.iter().map(|&(_, _, k)| k).sum();
+    if suspension.is_empty() || total_k <= 0.0 {
+        return 0.0;
+    }
+    let mean = suspension
+        .iter()
+        .map(|(top, wheel, k)| {
+            let below = wheel.map_or(Complex::new(0.0, 0.0), |w| attach_value(&w, phi));
+            (attach_value(top, phi) - below) * *k
+        })
+        .sum::<Complex<f64>>()
+        / total_k;
+    let v = DVector::from_vec(phi.clone());
+    let strain = (v.adjoint() * lin.k.map(|x| Complex::new(x, 0.0)) * &v)[(0, 0)].re;
+    if strain > 0.0 {
+        total_k * mean.norm_sqr() / strain
+    } else {
+        0.0
+    }
+}
+
+/// The sprung-body mode that belongs to `axle`, and its
+/// [`axle_bounce_share`] (None when the axle has no suspension spring to
+/// measure it by): among the modes dominated by a sprung-body DOF
+/// (`body bounce`, `pitch`, `roll`), the one in which that axle's
+/// suspension bounces most. On a rigid body over two axles the body's two
+/// vertical modes (named `body bounce` and `pitch` after their dominant
+/// DOF) are each mostly one axle's: the softer-sprung end's in the lower
+/// one (truck-half: the rear axle's in `pitch`, the front's in `body
+/// bounce`). If no mode is sprung-dominated, cabin-dominated modes are
+/// considered too.
+pub fn axle_bounce_mode<'a>(
+    l: &Linearised,
     modes: &'a [Mode],
     axle: &str,
-) -> Option<&'a Mode> {
-    let pts = axle_points(model, axle);
+) -> Option<(&'a Mode, Option<f64>)> {
+    let model = &l.model;
+    let (suspension, springs) = axle_suspension(l, axle);
     let role = |m: &Mode| model.bodies[model.dofs[m.dominant_dof].body].role;
-    let score = |m: &Mode| {
-        let e: f64 = (0..m.vector.len())
-            .map(|i| lin.m[(i, i)] * m.vector[i].norm_sqr())
-            .sum();
-        if pts.is_empty() {
-            return 0.0;
-        }
-        let z = pts
-            .iter()
-            .map(|p| attach_value(p, &m.vector))
-            .sum::<Complex<f64>>()
-            / pts.len() as f64;
-        if e > 0.0 { z.norm_sqr() / e } else { 0.0 }
-    };
     // An oscillating mode first: a heavily damped suspension also has
     // real (overdamped) roots dominated by the body, which are no bounce.
     let pick = |roles: &[BodyRole], oscillating: bool| {
         modes
             .iter()
             .filter(|m| roles.contains(&role(m)) && (m.eigenvalue_im > 0.0) == oscillating)
-            .max_by(|a, b| score(a).total_cmp(&score(b)))
+            .map(|m| (m, axle_bounce_share(&l.lin, &suspension, m)))
+            .max_by(|a, b| a.1.total_cmp(&b.1))
     };
     let (sprung, with_cabin) = (
         &[BodyRole::Sprung][..],
@@ -619,6 +675,7 @@ pub fn axle_bounce_mode<'a>(
         .or_else(|| pick(with_cabin, true))
         .or_else(|| pick(sprung, false))
         .or_else(|| pick(with_cabin, false))
+        .map(|(m, share)| (m, springs.then_some(share)))
 }
 
 /// The road-friendliness check of EU Directive 96/53/EC Annex II, per axle
@@ -644,10 +701,11 @@ pub fn road_friendliness(
     }
     let mut out = Vec::new();
     for axle in axles {
-        let Some(m) = axle_bounce_mode(&l.model, &l.lin, &modes, &axle) else {
+        let Some((m, share)) = axle_bounce_mode(&l, &modes, &axle) else {
             out.push(AxleFriendliness {
                 axle,
                 mode: String::new(),
+                bounce_energy_share: None,
                 damped_frequency_hz: f64::NAN,
                 natural_frequency_hz: f64::NAN,
                 damping_ratio: f64::NAN,
@@ -657,8 +715,9 @@ pub fn road_friendliness(
             });
             continue;
         };
-        let mb = axle_bounce_mode(&lb.model, &lb.lin, &modes_b, &axle);
-        let zeta0 = mb.map(|x| x.damping_ratio);
+        let mb = axle_bounce_mode(&lb, &modes_b, &axle);
+        let zeta0 = mb.map(|(x, _)| x.damping_ratio);
+
         let mut reasons = Vec::new();
         if m.eigenvalue_im == 0.0 {
             reasons.push(
@@ -694,6 +753,7 @@ pub fn road_friendliness(
         out.push(AxleFriendliness {
             axle,
             mode: m.name.clone(),
+            bounce_energy_share: share,
             damped_frequency_hz: m.damped_frequency_hz,
             natural_frequency_hz: m.frequency_hz,
             damping_ratio: m.damping_ratio,

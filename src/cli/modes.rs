@@ -80,17 +80,28 @@ pub fn modes_text(
     }
     let _ = writeln!(
         o,
-        "\nRoad-friendly suspension (EU Directive 96/53/EC Annex II: bounce ≤ 2.0 Hz, damping ≥ 20 %, ≤ 50 % of it without dampers):"
+        "\nRoad-friendly suspension (EU Directive 96/53/EC Annex II: bounce ≤ 2.0 Hz, damping ≥ 20 %, ≤ 50 % of it without dampers), per axle, on the body mode in which its suspension bounces most:"
     );
+    let mode_width = rf.iter().map(|a| a.mode.chars().count()).max().unwrap_or(0);
     for a in rf {
         let z0 = a
             .damping_ratio_without_dampers
             // Rounded first, so that a rounding error below zero shows as 0.0.
             .map(|z| format!("{:.1} %", rounded(100.0 * z, 1)))
             .unwrap_or_else(|| "–".into());
+        // The share of the mode's strain energy in this axle's springs.
+        let share = a
+            .bounce_energy_share
+            .map(|s| {
+                format!(
+                    " ({:.0} % of the mode's strain energy in this axle's springs)",
+                    100.0 * s
+                )
+            })
+            .unwrap_or_default();
         let _ = writeln!(
             o,
-            "  axle {:<10} {:<14} f_d {:.2} Hz (f_n {:.2} Hz), ζ {:.1} %, without dampers {}: {}",
+            "  axle {:<10} {:<mode_width$}{share}  f_d {:.2} Hz (f_n {:.2} Hz), ζ {:.1} %, without dampers {}: {}",
             a.axle,
             a.mode,
             a.damped_frequency_hz,

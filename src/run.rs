@@ -233,6 +233,8 @@ impl RunResult {
             "preset_file": preset.path.display().to_string(),
             "load_case": preset.load_case,
             "road": self.road.label,
+            // {track_width_m, source, note}, or null without a coherent right track.
+            "coherent_track_width": preset.track_width,
             "duration_s": preset.settings.simulated_s(),
             // To the nanometre, as the time is to the nanosecond.
             "distance_m": (preset.settings.simulated_s() * preset.settings.speed_mps * 1e9).round() / 1e9,
@@ -279,6 +281,9 @@ impl RunResult {
             let _ = writeln!(o, "  load case     {lc}");
         }
         let _ = writeln!(o, "  road          {}", self.road.label);
+        if let Some(w) = &preset.track_width {
+            let _ = writeln!(o, "  track width   {}", w.describe());
+        }
         let _ = writeln!(
             o,
             "  drive         {:.2} m/s ({:.1} km/h) for {} s = {} m; {} at dt = {} s ({} steps{})",

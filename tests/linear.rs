@@ -606,9 +606,8 @@ fn full_car_psd_prediction_follows_the_right_track() {
         (
             "iso:class=B,seed=3,right=coherent",
             &["disp:body.roll", "disp:body"],
-            Some(RightTrack::Coherent {
-                track_width_m: roadrig::road::tracks::DEFAULT_TRACK_WIDTH_M,
-            }),
+            // the truck's own track: wheels at y = ±1.1 m
+            Some(RightTrack::Coherent { track_width_m: 2.2 }),
         ),
     ];
     for (spec, outputs, right) in cases {

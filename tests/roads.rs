@@ -905,3 +905,143 @@ fn iri_warns_of_a_profile_coarser_than_the_standard_asks() {
     assert!(rate("1").contains("ASTM E1926 asks for 0.3 m or finer"));
     assert!(!rate("0.1").contains("warning"));
 }
+
+/// A coherent right track's coherence model takes the vehicle's own track
+/// width (truck-full: wheels at y = ±1.1 m, 2.2 m apart) unless the road
+/// gives `track_width_m`: the road it builds is the one an explicit width
+/// of the same value builds, and follows the vehicle's track when that
+/// changes. A vehicle without a right side keeps the 2.0 m default. The
+/// run says which width it used and where it came from (text and JSON).
+#[test]
+fn a_coherent_right_track_takes_the_vehicles_track_width() {
+    use roadrig::preset::{self, Overrides};
+    use roadrig::road::tracks::DEFAULT_TRACK_WIDTH_M;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let load = |name: &str, road: &str, set: &[&str]| {
+        preset::load(
+            &root.join("presets").join(name),
+            &Overrides {
+                set: set.iter().map(|s| s.to_string()).collect(),
+                road: Some(road.to_string()),
+                ..Default::default()
+            },
+        )
+        .unwrap_or_else(|e| panic!("{road}: {e}"))
+    };
+    let coherent = "iso:class=C,seed=3,length_m=400,right=coherent";
+    let width_of = |p: &preset::Preset| match &p.road {
+        RoadSpec::TwoTrack {
+            right: RightTrack::Coherent { track_width_m },
+            ..
+        } => *track_width_m,
+        other => panic!("{other:?}"),
+    };
+    let built = |p: &preset::Preset| roadrig::run::build_road(p).unwrap();
+    // 0.9 m either side: a 1.8 m track.
+    let narrow: Vec<String> = ["front_left", "front_right", "rear_left", "rear_right"]
+        .iter()
+        .map(|w| {
+            let y = if w.ends_with("left") { 0.9 } else { -0.9 };
+            format!("vehicle.bodies.{w}_wheel.y_m={y}")
+        })
+        .collect();
+    let narrow: Vec<&str> = narrow.iter().map(String::as_str).collect();
+
+    let own = load("truck-full.toml", coherent, &[]);
+    assert_eq!(width_of(&own), 2.2);
+    let w = own.track_width.as_ref().unwrap();
+    assert_eq!((w.track_width_m, w.source), (2.2, "vehicle"));
+    let explicit = load(
+        "truck-full.toml",
+        &format!("{coherent},track_width_m=2.2"),
+        &[],
+    );
+    assert_eq!(
+        explicit.track_width.as_ref().unwrap().source,
+        "road.track_width_m"
+    );
+    let own_road = built(&own);
+    assert_eq!(own_road.right, built(&explicit).right);
+    assert_ne!(own_road.right, own_road.left);
+
+    let narrowed = load("truck-full.toml", coherent, &narrow);
+    assert_eq!(width_of(&narrowed), 1.8);
+    let explicit_narrow = load(
+        "truck-full.toml",
+        &format!("{coherent},track_width_m=1.8"),
+        &[],
+    );
+    let narrow_road = built(&narrowed);
+    assert_eq!(narrow_road.right, built(&explicit_narrow).right);
+    assert_ne!(narrow_road.right, own_road.right);
+    assert_eq!(narrow_road.left, own_road.left);
+    // Axles of different tracks: their mean, each named.
+    let splayed = load(
+        "truck-full.toml",
+        coherent,
+        &[
+            "vehicle.bodies.rear_left_wheel.y_m=1.2",
+            "vehicle.bodies.rear_right_wheel.y_m=-1.2",
+        ],
+    );
+    let w = splayed.track_width.as_ref().unwrap();
+    assert!((w.track_width_m - 2.3).abs() < 1e-12, "{w:?}");
+    assert!(w.note.contains("(front 2.2 m, rear 2.4 m)"), "{w:?}");
+    // An explicit width wins over the vehicle's.
+    let kept = load(
+        "truck-full.toml",
+        &format!("{coherent},track_width_m=2.2"),
+        &narrow,
+    );
+    assert_eq!(built(&kept).right, own_road.right);
+
+    // No right side: the default, said so.
+    let quarter = load("car-quarter.toml", coherent, &[]);
+    assert_eq!(width_of(&quarter), DEFAULT_TRACK_WIDTH_M);
+    let w = quarter.track_width.as_ref().unwrap();
+    assert_eq!(w.source, "default");
+    assert!(
+        w.note
+            .contains("no tyre of this vehicle is on the right track"),
+        "{w:?}"
+    );
+    // Other right tracks have no width to report.
+    assert!(
+        load("truck-full.toml", "iso:class=C", &[])
+            .track_width
+            .is_none()
+    );
+
+    let bin = env!("CARGO_BIN_EXE_roadrig");
+    let truck = root.join("presets/truck-full.toml");
+    let run = |extra: &[&str]| {
+        let out = std::process::Command::new(bin)
+            .arg("run")
+            .arg(&truck)
+            .args(["--road", coherent, "--duration", "0.2"])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let text = run(&[]);
+    assert!(
+        text.contains(
+            "track width   2.2 m for the coherent right track, the vehicle's: its left and right tyres are 2.2 m apart"
+        ),
+        "{text}"
+    );
+    let v: serde_json::Value = serde_json::from_str(&run(&["--json", "-"])).unwrap();
+    let w = &v["coherent_track_width"];
+    assert_eq!(w["track_width_m"].as_f64(), Some(2.2), "{w}");
+    assert_eq!(w["source"].as_str(), Some("vehicle"), "{w}");
+    assert!(
+        v["road"].as_str().unwrap().contains("track width 2.2 m"),
+        "{v}"
+    );
+}

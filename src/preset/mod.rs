@@ -44,6 +44,9 @@ pub struct Preset {
     pub load_cases: Vec<String>,
     pub model: Model,
     pub road: RoadSpec,
+    /// A coherent right track's width and where it comes from (None for
+    /// other roads).
+    pub track_width: Option<road::TrackWidth>,
     pub settings: RunSettings,
     /// Metric window `[from, to]`, s (None = whole run).
     pub window_s: Option<(f64, f64)>,
@@ -719,9 +722,12 @@ fn read_preset(
         }
     }
 
-    let road = match top.opt_table(d, "road") {
-        Some(mut r) => road::read_road(&mut r, d, base_dir),
-        None => Some(RoadSpec::Flat),
+    let (road, track_width) = match top.opt_table(d, "road") {
+        Some(mut r) => match road::read_road(&mut r, d, base_dir, model.as_ref()) {
+            Some((spec, width)) => (Some(spec), width),
+            None => (None, None),
+        },
+        None => (Some(RoadSpec::Flat), None),
     };
 
     let mut outputs = Outputs::default();
@@ -781,6 +787,7 @@ fn read_preset(
         load_cases,
         model,
         road: road?,
+        track_width,
         settings,
         window_s,
         windows_s,

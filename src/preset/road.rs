@@ -27,7 +27,11 @@
 //!
 //! `right = "same" | "independent" | "coherent" | {shift_s = 0.1}` sets the
 //! right track (default: same as the left, or a file's third column);
-//! `track_width_m` (2.0) is the track width of the coherence model.
+//! `track_width_m` is the track width of the coherence model: by default
+//! the vehicle's (the lateral distance between its left and right tyres,
+//! [`vehicle_track_width_m`]), or 2.0 m ([`DEFAULT_TRACK_WIDTH_M`]) for a
+//! vehicle without tyres on both sides. The preset's [`TrackWidth`] says
+//! which width a coherent right track has and where it comes from.
 //!
 //! # `--road SPEC`
 //!
@@ -56,6 +60,8 @@ use std::path::Path;
 
 use toml_edit::{Item, TableLike, Value};
 
+use crate::model::Model;
+use crate::road::Side;
 use crate::road::file::HeightUnit;
 use crate::road::iso8608::{self, IsoClass, IsoRoughness};
 use crate::road::shapes::Shape;
@@ -64,6 +70,135 @@ use crate::road::tracks::{DEFAULT_TRACK_WIDTH_M, RightTrack};
 
 use super::diag::Diagnostics;
 use super::reader::{Rule, TableReader};
+
+/// The width a coherent right track's coherence model uses, and where it
+/// comes from (`roadrig run`: the summary's `track width` line, JSON
+/// `coherent_track_width`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct TrackWidth {
+    pub track_width_m: f64,
+    /// `road.track_width_m` (the preset's, or `--road`'s), `vehicle` (the
+    /// lateral distance between its left and right tyres) or `default`.
+    pub source: &'static str,
+    /// Where it comes from, in words.
+    pub note: String,
+}
+
+impl TrackWidth {
+    /// `2.2 m for the coherent right track, the vehicle's: …`, for the
+    /// run's summary.
+    pub fn describe(&self) -> String {
+        format!(
+            "{} m for the coherent right track, {}",
+            self.track_width_m, self.note
+        )
+    }
+}
+
+/// The vehicle's track width, m, and how it was found: per axle with tyres
+/// on both sides, the mean lateral position of its left tyres less that of
+/// its right ones (twin tyres: the middle of the pair), and over several
+/// such axles their mean. Err says why there is none (no tyre on a right
+/// track, or tyres whose positions put the right ones not to the right).
+pub fn vehicle_track_width_m(model: &Model) -> Result<(f64, String), String> {
+    let mean_y = |side: Side, axle: Option<&str>| {
+        let ys: Vec<f64> = model
+            .tyres
+            .iter()
+            .filter(|t| t.side == side && axle.is_none_or(|a| t.axle == a))
+            .map(|t| t.wheel.y_m)
+            .collect();
+        (!ys.is_empty()).then(|| ys.iter().sum::<f64>() / ys.len() as f64)
+    };
+    if mean_y(Side::Right, None).is_none() {
+        return Err("no tyre of this vehicle is on the right track".into());
+    }
+    let mut axles: Vec<&str> = Vec::new();
+    for t in &model.tyres {
+        if !axles.contains(&t.axle.as_str()) {
+            axles.push(&t.axle);
+        }
+    }
+    let widths: Vec<(&str, f64)> = axles
+        .into_iter()
+        .filter_map(|a| {
+            Some((
+                a,
+                mean_y(Side::Left, Some(a))? - mean_y(Side::Right, Some(a))?,
+            ))
+        })
+        .collect();
+    let (width, how) = match &widths[..] {
+        // Tyres on both sides, but no axle with both: the sides' means.
+        [] => {
+            let w = mean_y(Side::Left, None).zip(mean_y(Side::Right, None));
+            let w = w.map_or(f64::NAN, |(l, r)| l - r);
+            (w, format!("its left and right tyres are {w} m apart"))
+        }
+        [(_, w), rest @ ..] if rest.iter().all(|(_, o)| (o - w).abs() <= 1e-9 * w.abs()) => {
+            (*w, format!("its left and right tyres are {w} m apart"))
+        }
+        all => {
+            let w = all.iter().map(|(_, w)| w).sum::<f64>() / all.len() as f64;
+            let each: Vec<String> = all.iter().map(|(a, w)| format!("{a} {w} m")).collect();
+            (
+                w,
+                format!("the mean of its axles' tracks ({})", each.join(", ")),
+            )
+        }
+    };
+    if width.is_finite() && width > 0.0 {
+        Ok((width, how))
+    } else {
+        Err(format!(
+            "the lateral positions (y_m) of its left and right tyres give no positive track width ({how})"
+        ))
+    }
+}
+
+/// A coherent right track's width (see the module docs): the preset's
+/// `track_width_m` when given, else the vehicle's, else the default. The
+/// spec's right track is given that width.
+fn coherent_track_width(
+    spec: &mut RoadSpec,
+    given: bool,
+    vehicle: Option<&Model>,
+) -> Option<TrackWidth> {
+    let RoadSpec::TwoTrack {
+        right: RightTrack::Coherent { track_width_m },
+        ..
+    } = spec
+    else {
+        return None;
+    };
+    let width = if given {
+        TrackWidth {
+            track_width_m: *track_width_m,
+            source: "road.track_width_m",
+            note: "as road.track_width_m gives it".into(),
+        }
+    } else {
+        match vehicle.map(vehicle_track_width_m) {
+            Some(Ok((w, how))) => TrackWidth {
+                track_width_m: w,
+                source: "vehicle",
+                note: format!("the vehicle's: {how} (road.track_width_m sets another)"),
+            },
+            Some(Err(why)) => TrackWidth {
+                track_width_m: DEFAULT_TRACK_WIDTH_M,
+                source: "default",
+                note: format!("the default, as {why} (road.track_width_m sets another)"),
+            },
+            None => TrackWidth {
+                track_width_m: DEFAULT_TRACK_WIDTH_M,
+                source: "default",
+                note: "the default (road.track_width_m sets another)".into(),
+            },
+        }
+    };
+    *track_width_m = width.track_width_m;
+    Some(width)
+}
 
 const KINDS: &[&str] = &[
     "flat", "sine", "step", "iso", "ramp", "bump", "pothole", "cleat", "file", "concat",
@@ -108,12 +243,15 @@ fn kind_keys(kind: &str) -> &'static [&'static str] {
 /// segment, at the segment's start).
 const EVENT_AT_M: f64 = 5.0;
 
-/// Read the `[road]` table. Problems go to `d` with positions; None if any.
+/// Read the `[road]` table, for `vehicle` (whose track width a coherent
+/// right track takes when the table gives none: [`TrackWidth`]). Problems
+/// go to `d` with positions; None if any.
 pub fn read_road(
     t: &mut TableReader<'_>,
     d: &mut Diagnostics,
     base_dir: &Path,
-) -> Option<RoadSpec> {
+    vehicle: Option<&Model>,
+) -> Option<(RoadSpec, Option<TrackWidth>)> {
     let before = d.errors().count();
     let raw = t.raw();
     let (spec, allowed) = read_table(t, d, base_dir, Some(raw), true);
@@ -121,7 +259,9 @@ pub fn read_road(
     if d.errors().count() > before {
         None
     } else {
-        spec
+        let mut spec = spec?;
+        let width = coherent_track_width(&mut spec, t.has("track_width_m"), vehicle);
+        Some((spec, width))
     }
 }
 
@@ -770,7 +910,7 @@ mod tests {
         let doc = toml_edit::Document::parse(text.to_string()).unwrap();
         let mut top = TableReader::new(doc.as_table(), "", None);
         let mut r = top.opt_table(&mut d, "road").unwrap();
-        let spec = read_road(&mut r, &mut d, Path::new("."));
+        let spec = read_road(&mut r, &mut d, Path::new("."), None).map(|(s, _)| s);
         (spec, d.items.iter().map(|i| i.to_string()).collect())
     }
 

@@ -39,7 +39,8 @@ use super::Profile;
 use super::iso8608::{self, IsoClass, IsoRoughness};
 use super::spec::RoadError;
 
-/// Default track width for the coherence model when none is given, m
+/// Track width for the coherence model when neither the road nor a
+/// vehicle gives one (`road gen`, a vehicle without tyres on both sides), m
 /// (a typical truck; assumed).
 pub const DEFAULT_TRACK_WIDTH_M: f64 = 2.0;
 

@@ -951,6 +951,7 @@ fn iso_roads_of_one_synthesis_block_are_one_road() {
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let iri = v["iri_m_per_km"].as_f64().unwrap();
     assert!((iri - 4.36).abs() < 0.005, "{iri}");
+}
 
 /// A coherent right track's coherence model takes the vehicle's own track
 /// width (truck-full: wheels at y = ±1.1 m, 2.2 m apart) unless the road

@@ -1805,3 +1805,27 @@ stiffness_npm = 200000
         assert_eq!(sprung.mass_kg, 600.0, "{case}");
     }
 }
+
+/// An air spring's `rate_by_load` is one spring's: `count = 2` such springs
+/// carry twice the load at twice the rate, the same as one spring whose
+/// table has both doubled.
+#[test]
+fn an_air_springs_count_scales_its_tables_loads_and_rates() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/bus-electric-rear.toml");
+    let run = |set: &[&str]| {
+        let mut all = vec!["run.duration_s=5"];
+        all.extend_from_slice(set);
+        let pr = load(&p, &all, None);
+        let r = roadrig::run::execute(&pr).unwrap_or_else(|e| panic!("{:#}", e.error));
+        serde_json::to_value(&r.summary.tyres).unwrap()
+    };
+    let twin = run(&[
+        "vehicle.springs.air.count=2",
+        "vehicle.springs.air.rate_by_load=[[1842.5, 87500], [2518.5, 118000]]",
+    ]);
+    assert_eq!(twin, run(&[]), "two springs of half the table: one spring");
+    let doubled = run(&["vehicle.springs.air.count=2"]);
+    let one_of_double =
+        run(&["vehicle.springs.air.rate_by_load=[[7370, 350000], [10074, 472000]]"]);
+    assert_eq!(doubled, one_of_double);
+}

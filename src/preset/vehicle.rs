@@ -278,8 +278,41 @@ pub fn read_vehicle(v: &mut TableReader<'_>, d: &mut Diagnostics, name: &str) ->
         // A law key given with a bad value has its own error already.
         let bad_value =
             (k.is_none() && t.has("stiffness_npm")) || (air.is_none() && t.has("rate_by_load"));
+        // A stop needs its clearance and its stiffness: one alone would do
+        // nothing.
+        let mut stops_ok = true;
+        for (side, (clearance, stiffness)) in [("bump", bump), ("rebound", rebound)] {
+            if clearance.is_some() != stiffness.is_some() {
+                let (given, missing) = if clearance.is_some() {
+                    ("clearance_m", "stiffness_npm")
+                } else {
+                    ("stiffness_npm", "clearance_m")
+                };
+                d.error(
+                    t.value_span(&format!("{side}_{given}")),
+                    format!(
+                        "[{}]: `{side}_{given}` needs `{side}_{missing}` too: a stop is a clearance (m) and the stiffness (N/m) beyond it",
+                        t.path
+                    ),
+                );
+                stops_ok = false;
+            }
+        }
+        let has_stops = [bump.0, bump.1, rebound.0, rebound.1]
+            .iter()
+            .any(Option::is_some);
+        if has_stops && air.is_some() {
+            d.error(
+                span.clone(),
+                format!(
+                    "[{}]: bump and rebound stops are for a spring with `stiffness_npm`, not an air spring (`rate_by_load`): give the stops a spring of their own between the same bodies",
+                    t.path
+                ),
+            );
+            stops_ok = false;
+        }
         let law = match (k, air) {
-            _ if bad_value => None,
+            _ if bad_value || !stops_ok => None,
             (Some(_), Some(_)) => {
                 d.error(
                     span,
@@ -298,9 +331,14 @@ pub fn read_vehicle(v: &mut TableReader<'_>, d: &mut Diagnostics, name: &str) ->
                     d.error(span, format!("`{}.rate_by_load`: expected [[load_kg, stiffness_npm], ...] with increasing positive loads and positive rates", t.path));
                     None
                 } else {
+                    // The table is one spring's: `count` of them carry
+                    // `count` times the load at `count` times the rate.
                     let g = gravity;
                     Some(SpringLaw::Air {
-                        rate_by_load: points.iter().map(|(m, k)| (m * g, k * count)).collect(),
+                        rate_by_load: points
+                            .iter()
+                            .map(|(m, k)| (m * g * count, k * count))
+                            .collect(),
                         stiffness_npm: 0.0,
                     })
                 }

@@ -206,7 +206,7 @@ fn doubts(preset: &Preset, sim: &Simulation, road: &Road, summary: &RunSummary) 
         ));
     }
     w.extend(air_springs_off_their_tables(sim));
-    w.extend(lightly_damped_modes(sim));
+    w.extend(lightly_damped_modes(sim, preset.linearisation_speed_mps));
     let driven_m = set.speed_mps * set.duration_s;
     for (side, track) in [("left", &road.left), ("right", &road.right)] {
         if let Some(end) = track.end_m().filter(|&end| end < driven_m - 1e-9) {
@@ -226,8 +226,8 @@ const LIGHT_DAMPING: f64 = 0.01;
 /// subgrade, as [J] has it): what such a mode moves rings at its
 /// resonance, so its figures grow with the run's length and hang on the
 /// few road lines near its frequency.
-fn lightly_damped_modes(sim: &Simulation) -> Vec<String> {
-    let lin = crate::model::linear::linearise(&sim.model, &sim.equilibrium, 0.1);
+fn lightly_damped_modes(sim: &Simulation, table_speed_mps: f64) -> Vec<String> {
+    let lin = crate::model::linear::linearise(&sim.model, &sim.equilibrium, table_speed_mps);
     let Ok(modes) = crate::analysis::modes::damped_modes(&sim.model, &lin) else {
         return Vec::new();
     };
@@ -239,7 +239,7 @@ fn lightly_damped_modes(sim: &Simulation) -> Vec<String> {
                 "warning: mode `{}` ({:.2} Hz) is damped at {:.3} % of critical: the figures of what it moves (`roadrig modes` shows its shape) are its resonance's, and grow with the run's length; give it a damper for a realistic figure",
                 m.name,
                 m.damped_frequency_hz,
-                100.0 * m.damping_ratio
+                100.0 * m.damping_ratio.max(0.0) // not −0.000
             )
         })
         .collect()

@@ -21,3 +21,21 @@ mod tests {
         assert_eq!(super::closest("height", &keys), None);
     }
 }
+
+/// `word` after "a" or "an", as it is read aloud: `an iso`, `a sine`.
+pub fn with_article(word: &str) -> String {
+    let vowel = word
+        .chars()
+        .next()
+        .is_some_and(|c| "aeiouAEIOU".contains(c));
+    format!("{} {word}", if vowel { "an" } else { "a" })
+}
+
+#[cfg(test)]
+mod article_tests {
+    #[test]
+    fn articles() {
+        assert_eq!(super::with_article("iso"), "an iso");
+        assert_eq!(super::with_article("sine"), "a sine");
+    }
+}

@@ -1829,3 +1829,26 @@ fn an_air_springs_count_scales_its_tables_loads_and_rates() {
         run(&["vehicle.springs.air.rate_by_load=[[7370, 350000], [10074, 472000]]"]);
     assert_eq!(doubled, one_of_double);
 }
+
+/// `[road.right]` may be written as a table of its own as well as inline.
+#[test]
+fn a_right_track_may_be_a_table_of_its_own() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-full.toml"),
+    )
+    .unwrap();
+    let inline = "right = { shift_s = 0.1 }";
+    assert!(base.contains(inline));
+    let line = base.lines().find(|l| l.starts_with(inline)).unwrap();
+    let table = base.replace(line, "") + "\n[road.right]\nshift_s = 0.1\n";
+    let p = dir.path().join("t.toml");
+    std::fs::write(&p, table).unwrap();
+    let pr = load(&p, &[], None);
+    let full = load(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-full.toml"),
+        &[],
+        None,
+    );
+    assert_eq!(pr.road, full.road);
+}

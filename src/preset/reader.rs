@@ -95,6 +95,11 @@ impl<'a> TableReader<'a> {
     }
 
     /// Span of a key's value (falls back to the key).
+    /// Whether `key` holds a table (`[a.key]`, or an inline `{…}`).
+    pub fn holds_table(&self, key: &str) -> bool {
+        self.table.get(key).is_some_and(|i| i.is_table_like())
+    }
+
     pub fn value_span(&self, key: &str) -> Option<Range<usize>> {
         let item = self.table.get(key)?;
         item.span()

@@ -642,10 +642,7 @@ fn read_right(t: &mut TableReader<'_>, d: &mut Diagnostics) -> Option<RightTrack
     if !t.has("right") {
         return None;
     }
-    let is_table = value_text(t, d, "right")
-        .map(|s| s.trim_start().starts_with('{'))
-        .unwrap_or(false);
-    if is_table {
+    if t.holds_table("right") {
         let mut r = t.opt_table(d, "right")?;
         let shift = r.f64(d, "shift_s", "s", Rule::Any);
         r.finish(d, &["shift_s"]);
@@ -740,8 +737,8 @@ fn read_concat<'a>(
                     d.error(
                         seg_span,
                         format!(
-                            "[{seg_path}]: a {} segment needs `length_m`",
-                            label_kind(&s)
+                            "[{seg_path}]: {} segment needs `length_m`",
+                            crate::suggest::with_article(label_kind(&s))
                         ),
                     );
                     ok = false;

@@ -1658,6 +1658,27 @@ fn pavement_load_is_the_subgrade_force() {
     // Undamped, the pavement mode makes the subgrade's load far more
     // dynamic than the tyre's.
     assert!(pav.dlc > 2.0 * pav.tyre_dlc, "{pav:?}");
+    // Per unit of wheel load: the tyres' static loads, without the
+    // pavement's weight.
+    let pavement_weight = pr
+        .model
+        .bodies
+        .iter()
+        .find(|b| b.name == "pavement")
+        .unwrap()
+        .mass_kg
+        * g;
+    let tyre_static = pav.static_n - pavement_weight;
+    assert!((pav.tyre_static_n - tyre_static).abs() < 1e-9 * tyre_static);
+    assert!(
+        (pav.rms_dynamic_per_tyre_static - rms / tyre_static).abs() < 1e-6 * pav.dlc,
+        "{pav:?}"
+    );
+    let text = r.metrics.to_text();
+    assert!(
+        text.contains("of the tyres' static load (the tyres' DLC"),
+        "{text}"
+    );
     // Vehicles without a pavement mass have none.
     let truck = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/truck-quarter-cabin.toml");
     let r = roadrig::run::execute(&load(&truck, &["run.duration_s=1"], None))

@@ -105,10 +105,15 @@ pub struct PavementLoad {
     pub rms_dynamic_n: f64,
     pub min_n: f64,
     pub max_n: f64,
-    /// `rms_dynamic_n / static_n`.
+    /// `rms_dynamic_n / static_n`: of its own static load, which holds
+    /// the pavement mass's weight as well as the tyres' loads.
     pub dlc: f64,
-    /// The same ratio of the tyres standing on it (their summed force), for
-    /// comparison.
+    /// The static loads of the tyres standing on it, N.
+    pub tyre_static_n: f64,
+    /// `rms_dynamic_n / tyre_static_n`: the dynamic load per unit of the
+    /// wheel load, the figure to set beside the tyres' DLC.
+    pub rms_dynamic_per_tyre_static: f64,
+    /// The tyres' DLC (of their summed force), for comparison.
     pub tyre_dlc: f64,
 }
 
@@ -280,6 +285,8 @@ impl PavementReduction {
             min_n: if self.samples == 0 { 0.0 } else { self.min_n },
             max_n: if self.samples == 0 { 0.0 } else { self.max_n },
             dlc: ratio(rms, self.static_n),
+            tyre_static_n: self.tyre_static_n,
+            rms_dynamic_per_tyre_static: ratio(rms, self.tyre_static_n),
             tyre_dlc: ratio(tyre_rms, self.tyre_static_n),
         }
     }
@@ -1072,12 +1079,15 @@ impl Metrics {
         for p in &self.damage.pavement {
             let _ = writeln!(
                 o,
-                "  subgrade under {}: static {:.1} kN (its weight and the tyres' loads), RMS dynamic {:.3} kN, DLC {:.4} (the tyres' {:.4}), min {:.1} kN, max {:.1} kN",
+                "  subgrade under {}: static {:.1} kN (its own {:.1} kN and the tyres' {:.1} kN), RMS dynamic {:.3} kN: {:.4} of the tyres' static load (the tyres' DLC {:.4}), {:.4} of its own static load; min {:.1} kN, max {:.1} kN",
                 p.name,
                 p.static_n / 1e3,
+                (p.static_n - p.tyre_static_n) / 1e3,
+                p.tyre_static_n / 1e3,
                 p.rms_dynamic_n / 1e3,
-                p.dlc,
+                p.rms_dynamic_per_tyre_static,
                 p.tyre_dlc,
+                p.dlc,
                 p.min_n / 1e3,
                 p.max_n / 1e3
             );

@@ -1098,11 +1098,11 @@ impl Metrics {
         for a in &self.damage.aggregate_force {
             let _ = writeln!(
                 o,
-                "    {:<6} wheel path   95th percentile {:.4} ({:.4}), max {:.4} ({:.4})",
+                "    {:<17}  95th percentile {:.4} ({:.4}), max {:.4} ({:.4})",
                 if one_side {
-                    "the"
+                    "the wheel path".to_string()
                 } else {
-                    a.wheel_path.as_str()
+                    format!("{} wheel path", a.wheel_path)
                 },
                 a.p95_ratio,
                 a.p95_ratio.powf(0.25),

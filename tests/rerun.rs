@@ -1284,6 +1284,36 @@ fn study_writes_one_recording_per_simulation() {
     );
     let distinct: std::collections::HashSet<&String> = d.names.iter().collect();
     assert_eq!(distinct.len(), 8, "{:?}", d.names);
+    // Each run's `/run/info` lists its point's settings as `--set`s, as a
+    // single run's lists its overrides: design point 0 is every factor low.
+    let comp = TextDocument::descriptor_text().component;
+    let infos: Vec<String> = d.chunks["/run/info"]
+        .iter()
+        .flat_map(|c| {
+            c.iter_slices::<String>(comp)
+                .flatten()
+                .map(|s| s.to_string())
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    assert_eq!(infos.len(), 8);
+    let point0 = infos
+        .iter()
+        .find(|i| i.contains("[#0 k_s = 16000, c_s = 1000, k_t = 150000]"))
+        .expect("design point 0's info");
+    for given in [
+        "## Overrides",
+        "- `--set vehicle.springs.suspension.stiffness_npm=16000.0`",
+        "- `--set vehicle.dampers.suspension.coefficient_nspm=1000.0`",
+        "- `--set vehicle.tyres.tyre.stiffness_npm=150000.0`",
+        // The response window's run (9–10 s) is part of the point's run.
+        "- `--set run.windows_s=[[9.0, 10.0]]`",
+    ] {
+        assert!(point0.contains(given), "{given} in {point0}");
+    }
+    for info in &infos {
+        assert_eq!(info.matches("- `--set ").count(), 4, "{info}");
+    }
 }
 
 /// A study's recording takes `run`'s recording options: every 10th

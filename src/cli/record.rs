@@ -288,29 +288,38 @@ pub fn open_file(path: &Path) -> anyhow::Result<Recording> {
 
 impl Recording {
     /// Log a run as its own recording, named by the preset and `label`
-    /// (e.g. a study's factor values).
+    /// (e.g. a study's factor values); its `/run/info` lists `set` (a study
+    /// point's changes to its preset, `KEY=VALUE`) as `--set`s after the
+    /// recording's own overrides.
     pub fn log_result_as(
         &self,
         preset: &Preset,
         res: &RunResult,
         label: &str,
+        set: &[String],
     ) -> anyhow::Result<()> {
         #[cfg(feature = "rerun")]
         {
+            let overrides: Vec<Override> = self
+                .overrides
+                .iter()
+                .cloned()
+                .chain(set.iter().map(Override::set))
+                .collect();
             let mut info = Self::info(
                 preset,
                 &res.sim,
                 &res.road,
                 res.to_json(preset),
                 format!("```\n{}\n```", res.to_text(preset)),
-                &self.overrides,
+                &overrides,
             );
             info.label = label.to_string();
             self.inner
                 .log_run(&res.sim.model, &res.road, &res.output, &info, &self.options)?;
         }
         #[cfg(not(feature = "rerun"))]
-        let _ = (preset, res, label);
+        let _ = (preset, res, label, set);
         Ok(())
     }
 

@@ -1292,7 +1292,7 @@ pub fn run_cli(args: StudyArgs) -> anyhow::Result<()> {
         } else {
             purpose
         };
-        rec.log_result_as(p, r, &label)
+        rec.log_result_as(p, r, &label, set)
     };
     let eval = |p: &Path, ov: &[(String, toml_edit::Value)], seed: Option<u64>| {
         crate::run::evaluate_with(p, ov, seed, &record)

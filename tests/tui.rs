@@ -1497,6 +1497,82 @@ fn load_case_values_are_listed_reset_and_saved_where_they_take_effect() {
     );
 }
 
+/// The run's metrics as `run --json` has them.
+fn metrics_json(rt: &Runtime) -> serde_json::Value {
+    let fin = rt.app.current.as_ref().unwrap();
+    fin.result.to_json(&fin.preset)["metrics"].clone()
+}
+
+/// A copy saved with `s` selects the load case `l` chose: reopened, it is
+/// the model that was on screen (with or without edits); `S` leaves the
+/// file's `load_case` as it is.
+#[test]
+fn a_saved_copy_selects_the_load_case_chosen() {
+    let dir = tmp();
+    let path = bus_copy(dir.path());
+    let mut rt = start(&path, false);
+    assert_eq!(mass(&rt, "sprung"), 5037.0);
+    // `l`: the next of `unladen, laden` after the file's `laden`.
+    press(&mut rt, KeyCode::Char('l'));
+    assert!(rt.settle(WAIT));
+    assert_eq!(mass(&rt, "sprung"), 3685.0);
+    // No edits: the copy still has the load case to hold.
+    press(&mut rt, KeyCode::Char('s'));
+    let copy = dir.path().join("bus-tuned.toml");
+    assert_eq!(
+        rt.app.status,
+        format!("saved load case unladen to {}", shown(&copy))
+    );
+    let tuned = std::fs::read_to_string(&copy).unwrap();
+    assert!(tuned.contains("load_case = \"unladen\""), "{tuned}");
+    assert!(!tuned.contains("load_case = \"laden\""), "{tuned}");
+    let reopened = start(&copy, false);
+    assert_eq!(mass(&reopened, "sprung"), 3685.0);
+    assert_eq!(metrics_json(&reopened), metrics_json(&rt));
+
+    // With an edit of a key the case sets: both in the copy.
+    select(&mut rt, SPRUNG_MASS);
+    type_value(&mut rt, "3700");
+    assert!(rt.settle(WAIT));
+    press(&mut rt, KeyCode::Char('s'));
+    let copy = dir.path().join("bus-tuned-2.toml");
+    assert_eq!(
+        rt.app.status,
+        format!("saved 1 edit(s) and load case unladen to {}", shown(&copy))
+    );
+    let reopened = start(&copy, false);
+    assert_eq!(mass(&reopened, "sprung"), 3700.0);
+    assert_eq!(
+        reopened
+            .app
+            .current
+            .as_ref()
+            .unwrap()
+            .preset
+            .load_case
+            .as_deref(),
+        Some("unladen")
+    );
+    assert_eq!(metrics_json(&reopened), metrics_json(&rt));
+
+    // `S` writes the edit into the case's table, not the choice of case.
+    press(&mut rt, KeyCode::Char('S'));
+    press(&mut rt, KeyCode::Char('y'));
+    assert_eq!(
+        rt.app.status,
+        format!(
+            "saved 1 edit(s) into {} (not written: the choice of load case unladen)",
+            shown(&path)
+        )
+    );
+    let saved = std::fs::read_to_string(&path).unwrap();
+    assert!(saved.contains("load_case = \"laden\""), "{saved}");
+    assert!(
+        saved.contains("[load_cases.unladen]\n\"vehicle.bodies.sprung.mass_kg\" = 3700\n"),
+        "{saved}"
+    );
+}
+
 /// While the file does not validate, the list is the last good model's:
 /// a bad value does not show, a key the model lacks is not there to tune
 /// or save.

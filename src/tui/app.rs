@@ -815,7 +815,9 @@ impl App {
                 }
             }
             Command::SaveNew => {
-                if self.can_save() {
+                // A copy also holds the load case `l` chose: edits or not,
+                // it has something to write.
+                if self.load_case.is_some() || self.can_save() {
                     self.save_new();
                 }
             }
@@ -1065,9 +1067,10 @@ impl App {
         self.edited_text(None)
     }
 
-    /// [`Self::tuned_text`], and with `[preset] name` set to `name` when
-    /// given (a tuned copy is told from its original in titles and
-    /// recordings).
+    /// [`Self::tuned_text`] for a copy: with `[preset] name` set to `name`
+    /// (a tuned copy is told from its original in titles and recordings),
+    /// and with `[preset] load_case` the case `l` chose, so that the copy
+    /// opens as the model on screen.
     fn edited_text(&self, name: Option<&str>) -> Result<String, String> {
         let text = std::fs::read_to_string(&self.path)
             .map_err(|e| format!("cannot read {}: {e}", self.path.display()))?;
@@ -1078,6 +1081,15 @@ impl App {
                 Some(case) => set_in_load_case(&mut doc, case, &w.key, value)?,
                 None => preset::set_path(&mut doc, &w.key, Item::Value(value))?,
             }
+        }
+        if name.is_some()
+            && let Some(case) = &self.load_case
+        {
+            preset::set_path(
+                &mut doc,
+                "preset.load_case",
+                Item::Value(toml_edit::Value::from(case.as_str())),
+            )?;
         }
         if let Some(name) = name
             && let Some(p) = doc.get_mut("preset").and_then(|p| p.as_table_like_mut())
@@ -1125,11 +1137,15 @@ impl App {
         self.status = match written {
             Ok(()) => {
                 self.saved_edits = self.edits.clone();
+                let what = match (self.writes().len(), &self.load_case) {
+                    (n, None) => format!("{n} edit(s)"),
+                    (0, Some(case)) => format!("load case {case}"),
+                    (n, Some(case)) => format!("{n} edit(s) and load case {case}"),
+                };
                 format!(
-                    "saved {} edit(s) to {}{}",
-                    self.writes().len(),
+                    "saved {what} to {}{}",
                     shown_path(&target),
-                    self.not_written_note()
+                    self.not_written_note(false)
                 )
             }
             Err(e) => format!("save failed: {e}"),
@@ -1143,7 +1159,7 @@ impl App {
             .and_then(|t| std::fs::write(&self.path, t).map_err(|e| e.to_string()));
         self.status = match result {
             Ok(()) => {
-                let note = self.not_written_note();
+                let note = self.not_written_note(true);
                 // The file now holds the edits: they are base values from
                 // here on (the next run's list says the same), and a
                 // start-up `--set` of a saved key would hide them.
@@ -1171,13 +1187,14 @@ impl App {
     }
 
     /// For a save's status: the start-up `--set`s it did not write, and
-    /// the load case `l` chose (the file's `load_case` stays).
-    fn not_written_note(&self) -> String {
+    /// for a save `in_place`, the load case `l` chose (the file's
+    /// `load_case` stays; a copy holds the choice).
+    fn not_written_note(&self, in_place: bool) -> String {
         let mut not = Vec::new();
         if !self.fixed_set.is_empty() {
             not.push(format!("--set {}", self.fixed_set.join(" ")));
         }
-        if let Some(case) = &self.load_case {
+        if in_place && let Some(case) = &self.load_case {
             not.push(format!("the choice of load case {case}"));
         }
         if not.is_empty() {

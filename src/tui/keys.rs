@@ -153,7 +153,7 @@ pub const BINDINGS: &[Binding] = &[
         command: Command::LoadCase,
         help: Some(Help {
             keys: "l",
-            text: "run the next load case (the file's stays)",
+            text: "run the next load case (s saves it, S does not)",
         }),
         bar: None,
     },

@@ -1762,3 +1762,138 @@ fn a_run_is_named_by_its_overrides_and_shares_no_absolute_path() {
     }
     assert!(!have.iter().any(|e| e.starts_with("/metrics/metrics")));
 }
+
+/// The truck's full car with element names of spaces and punctuation,
+/// two of which clean to the same part.
+fn oddly_named_truck(dir: &Path) -> std::path::PathBuf {
+    let mut text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/presets/truck-full.toml"
+    ))
+    .unwrap();
+    for (old, new) in [
+        ("front_left", "Front Left"),
+        ("front_right", "front left"),
+        ("rear_left", "rear (L)"),
+        ("rear_right", "rear.right"),
+    ] {
+        for (from, to) in [
+            (format!(".{old}_wheel]"), format!(".\"{new} wheel\"]")),
+            (format!(".{old}]"), format!(".\"{new}\"]")),
+            (format!("\"{old}_wheel\""), format!("\"{new} wheel\"")),
+        ] {
+            assert!(text.contains(&from), "{from}");
+            text = text.replace(&from, &to);
+        }
+    }
+    text = text
+        .replace("axle = \"front\"", "axle = \"Front axle\"")
+        .replace("axle = \"rear\"", "axle = \"rear/drive\"");
+    let path = dir.join("odd.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// The name logged at an entity (`roadrig:name`), if any.
+fn name_at(d: &Decoded, path: &str) -> Option<String> {
+    let comp = ComponentIdentifier::try_new("roadrig:name").unwrap();
+    d.chunks.get(path)?.iter().find_map(|c| {
+        c.iter_slices::<String>(comp)
+            .flatten()
+            .map(|s| s.to_string())
+            .next()
+    })
+}
+
+/// Element names with spaces and punctuation become entity-path parts that
+/// need no escapes (lower-case, `_` between words; names that clean to the
+/// same part get `_2`, in model order); each element's entity keeps its
+/// name as given. The damage of each axle and the aggregate force of each
+/// wheel path are named by the axle and the path.
+#[test]
+fn element_names_become_clean_entity_paths() {
+    let dir = tempfile::tempdir().unwrap();
+    let preset = oddly_named_truck(dir.path());
+    let rrd = dir.path().join("odd.rrd");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+        .arg("run")
+        .arg(&preset)
+        .args(["--duration", "0.5", "-q", "--rrd"])
+        .arg(&rrd)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let d = decode(&rrd);
+    let have: BTreeSet<&str> = d.chunks.keys().map(|s| s.as_str()).collect();
+    let escaped: Vec<&&str> = have.iter().filter(|p| p.contains('\\')).collect();
+    assert!(escaped.is_empty(), "escaped parts: {escaped:?}");
+    for e in [
+        "/tyres/static_load/front_left",
+        "/tyres/static_load/front_left_2",
+        "/tyres/static_load/rear_l",
+        "/tyres/static_load/rear.right",
+        "/scene/vehicle/wheels/front_left_2",
+        "/scene/vehicle/bodies/front_left_wheel",
+        "/scene/vehicle/bodies/front_left_wheel_2",
+        "/scene/vehicle/bodies/rear_l_wheel",
+        "/metrics/tyres/front_left_2/dlc",
+        "/metrics/dampers/rear_l/energy_j",
+        "/metrics/bodies/rear.right_wheel/rms_accel_mps2",
+        "/metrics/damage/tyres/front_left/dlc",
+        "/metrics/damage/axles/front_axle/esal",
+        "/metrics/damage/axles/rear_drive/esal",
+        "/metrics/damage/aggregate_force/left/p95_ratio",
+        "/metrics/damage/aggregate_force/right/p95_ratio",
+        "/metrics/energy/items/front_left_damping_2/energy_j",
+        "/metrics/comfort/seat_body_at_x_2.37_m_y_0.6_m/weighted_rms_mps2",
+    ] {
+        assert!(have.contains(e), "missing {e}; have {have:?}");
+    }
+    assert!(
+        !have
+            .iter()
+            .any(|p| p.starts_with("/metrics/damage/axles/0")),
+        "{have:?}"
+    );
+    for (path, name) in [
+        ("/tyres/static_load/front_left", "Front Left"),
+        ("/tyres/static_load/front_left_2", "front left"),
+        ("/scene/vehicle/wheels/rear_l", "rear (L)"),
+        (
+            "/scene/vehicle/bodies/front_left_wheel_2",
+            "front left wheel",
+        ),
+        ("/metrics/damage/axles/rear_drive", "rear/drive"),
+        (
+            "/metrics/comfort/seat_body_at_x_2.37_m_y_0.6_m",
+            "seat (body at x = 2.37 m, y = 0.6 m)",
+        ),
+    ] {
+        assert_eq!(name_at(&d, path).as_deref(), Some(name), "{path}");
+    }
+    // Where the part is the name, the path says it all.
+    for path in [
+        "/metrics/tyres/rear.right",
+        "/metrics/damage/aggregate_force/left",
+    ] {
+        assert_eq!(name_at(&d, path), None, "{path}");
+    }
+    // The numbers are those of the run's JSON, by name.
+    let json = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+        .arg("run")
+        .arg(&preset)
+        .args(["--duration", "0.5", "--json", "-"])
+        .output()
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&json.stdout).unwrap();
+    let esal = v["metrics"]["damage"]["axles"][1]["esal"].as_f64().unwrap();
+    assert_eq!(v["metrics"]["damage"]["axles"][1]["axle"], "rear/drive");
+    assert_eq!(
+        d.scalars("/metrics/damage/axles/rear_drive/esal")[0].1,
+        vec![esal]
+    );
+}

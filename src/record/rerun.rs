@@ -27,7 +27,9 @@ use re_sdk::blueprint::{
     Blueprint, ContainerLike, DataframeView, Horizontal, Spatial3DView, Tabs, TextDocumentView,
     TimePanel, TimeSeriesView, Vertical,
 };
-use re_sdk::external::arrow::array::{ArrayRef, Float32Array, Float64Array, StructArray};
+use re_sdk::external::arrow::array::{
+    ArrayRef, Float32Array, Float64Array, StringArray, StructArray,
+};
 use re_sdk::external::arrow::datatypes::Field;
 use re_sdk::log::{LogMsg, TimeColumn};
 use re_sdk::sink::{LogSink, SinkFlushError};
@@ -552,6 +554,8 @@ pub const SERIES_ENTITY: &str = "series";
 pub const SERIES_COMPONENT: &str = "roadrig:series";
 const SERIES_ARCHETYPE: &str = "roadrig";
 const SERIES_FIELD: &str = "series";
+/// `roadrig:name`: an element's name at its entity.
+const NAME_FIELD: &str = "name";
 
 /// Series of one quantity and unit, shown together (a panel or part of one).
 struct Group<'a> {
@@ -599,6 +603,82 @@ impl<'a> Group<'a> {
 
 fn part(s: &str) -> EntityPathPart {
     EntityPathPart::new(s)
+}
+
+/// A name as an entity-path part that Rerun shows as it is, without
+/// escapes: lower-case, each run of characters other than letters, digits,
+/// `-` and `.` made one `_`, none at the ends (`Front Left` → `front_left`,
+/// `front-right (FR)` → `front-right_fr`); `_` for a name of none of them.
+fn clean_part(name: &str) -> String {
+    let mut out = String::with_capacity(name.len());
+    let mut gap = false;
+    for c in name.chars() {
+        if c.is_alphanumeric() || c == '-' || c == '.' {
+            if gap && !out.is_empty() {
+                out.push('_');
+            }
+            gap = false;
+            out.extend(c.to_lowercase());
+        } else {
+            gap = true;
+        }
+    }
+    if out.is_empty() {
+        out.push('_');
+    }
+    out
+}
+
+/// The entity-path parts of a list of names (the elements of one kind, an
+/// array's elements), all different: each name's [`clean_part`]. A name
+/// that is its own part keeps it; the others, in order, take the first of
+/// `part`, `part_2`, `part_3`, … that is not taken, so that the same list
+/// always gives the same parts.
+pub fn entity_parts<S: AsRef<str>>(names: &[S]) -> Vec<String> {
+    let clean: Vec<String> = names.iter().map(|n| clean_part(n.as_ref())).collect();
+    let mut taken: std::collections::HashSet<String> = names
+        .iter()
+        .zip(&clean)
+        .filter(|(n, c)| n.as_ref() == c.as_str())
+        .map(|(_, c)| c.clone())
+        .collect();
+    let mut kept = std::collections::HashSet::new();
+    names
+        .iter()
+        .zip(clean)
+        .map(|(n, c)| {
+            // The first name that is its own part has it.
+            if n.as_ref() == c && kept.insert(c.clone()) {
+                return c;
+            }
+            let mut p = c.clone();
+            let mut k = 2;
+            while taken.contains(&p) {
+                p = format!("{c}_{k}");
+                k += 1;
+            }
+            taken.insert(p.clone());
+            p
+        })
+        .collect()
+}
+
+/// An element's name as the preset gives it, at its entity whose path
+/// has it as `part` ([`entity_parts`]) where that is not the name itself:
+/// `roadrig:name`, shown in the viewer's selection panel. (Not where they
+/// are the same: a static row costs about 1 kB.)
+fn log_name(rec: &RecordingStream, path: EntityPath, part: &str, name: &str) -> Result<()> {
+    if part == name {
+        return Ok(());
+    }
+    let field = ComponentIdentifier::try_new(NAME_FIELD)
+        .map_err(|e| anyhow!("component {NAME_FIELD}: {e}"))?;
+    let names: ArrayRef = Arc::new(StringArray::from(vec![name]));
+    rec.log_static(
+        path,
+        &DynamicArchetype::new(SERIES_ARCHETYPE).with_component_from_data(field, names),
+    )?;
+    Ok(())
 }
 
 fn path(parts: &[&str]) -> EntityPath {
@@ -1087,17 +1167,30 @@ fn log_documents(
         )),
     )?;
     let mut leaves = Vec::new();
-    numeric_leaves(&metric_tree(&info.metrics), &mut vec![], &mut leaves);
-    for (parts, v) in leaves {
+    let mut names = Vec::new();
+    numeric_leaves(
+        &metric_tree(&info.metrics),
+        &mut vec![],
+        &mut leaves,
+        &mut names,
+    );
+    let metric_path = |parts: &[String]| {
         let mut p = vec![part("metrics")];
         p.extend(parts.iter().map(|s| part(s)));
-        rec.log_static(EntityPath::new(p), &Scalars::new([v]))?;
+        EntityPath::new(p)
+    };
+    for (parts, v) in leaves {
+        rec.log_static(metric_path(&parts), &Scalars::new([v]))?;
     }
-    for t in &out.tyres {
-        rec.log_static(
-            path(&["tyres", "static_load", &t.name]),
-            &Scalars::new([t.static_n]),
-        )?;
+    for (parts, name) in names {
+        let last = parts.last().map_or("", String::as_str);
+        log_name(rec, metric_path(&parts), last, &name)?;
+    }
+    let tyre_parts = entity_parts(&out.tyres.iter().map(|t| &t.name).collect::<Vec<_>>());
+    for (t, tp) in out.tyres.iter().zip(&tyre_parts) {
+        let p = path(&["tyres", "static_load", tp]);
+        rec.log_static(p.clone(), &Scalars::new([t.static_n]))?;
+        log_name(rec, p, tp, &t.name)?;
     }
     Ok(())
 }
@@ -1159,28 +1252,37 @@ fn outer_key(k: &str) -> String {
     }
 }
 
+/// The keys that name an array's elements, in the order they are looked
+/// for: an element's own `name`, the `axle` of an axle's damage, the
+/// `wheel_path` of an aggregate force.
+const ELEMENT_NAME_KEYS: [&str; 3] = ["name", "axle", "wheel_path"];
+
 /// The names of an array's elements, if it is a list of objects that each
-/// have a `name` string, all different (and usable as a path part).
+/// have a string under the same one of [`ELEMENT_NAME_KEYS`].
 fn element_names(a: &[serde_json::Value]) -> Option<Vec<String>> {
-    let names: Vec<String> = a
-        .iter()
-        .map(|x| {
-            x.get("name")
-                .and_then(serde_json::Value::as_str)
-                .filter(|n| !n.is_empty())
-                .map(str::to_string)
-        })
-        .collect::<Option<_>>()?;
-    let distinct: std::collections::HashSet<&String> = names.iter().collect();
-    (!a.is_empty() && distinct.len() == names.len()).then_some(names)
+    if a.is_empty() {
+        return None;
+    }
+    ELEMENT_NAME_KEYS.iter().find_map(|key| {
+        a.iter()
+            .map(|x| {
+                x.get(key)
+                    .and_then(serde_json::Value::as_str)
+                    .filter(|n| !n.is_empty())
+                    .map(str::to_string)
+            })
+            .collect::<Option<Vec<_>>>()
+    })
 }
 
-/// Numeric leaves of a JSON value with their key paths (array elements by
-/// their `name` where every element has its own, else by index).
+/// Numeric leaves of a JSON value with their key paths, and the named
+/// elements' paths with their names: array elements by their names (see
+/// [`element_names`]) made path parts by [`entity_parts`], else by index.
 pub fn numeric_leaves(
     v: &serde_json::Value,
     prefix: &mut Vec<String>,
     out: &mut Vec<(Vec<String>, f64)>,
+    names: &mut Vec<(Vec<String>, String)>,
 ) {
     match v {
         serde_json::Value::Number(x) => {
@@ -1191,18 +1293,22 @@ pub fn numeric_leaves(
         serde_json::Value::Object(m) => {
             for (k, x) in m {
                 prefix.push(k.clone());
-                numeric_leaves(x, prefix, out);
+                numeric_leaves(x, prefix, out, names);
                 prefix.pop();
             }
         }
         serde_json::Value::Array(a) => {
-            let names = element_names(a);
+            let named = element_names(a);
+            let parts = named.as_deref().map(entity_parts);
             for (k, x) in a.iter().enumerate() {
-                prefix.push(match &names {
-                    Some(n) => n[k].clone(),
+                prefix.push(match &parts {
+                    Some(p) => p[k].clone(),
                     None => k.to_string(),
                 });
-                numeric_leaves(x, prefix, out);
+                if let Some(n) = &named {
+                    names.push((prefix.clone(), n[k].clone()));
+                }
+                numeric_leaves(x, prefix, out, names);
                 prefix.pop();
             }
         }
@@ -1355,8 +1461,10 @@ fn log_scene(
     )?;
 
     // Bodies.
-    for b in &model.bodies {
-        let p = path(&["scene", "vehicle", "bodies", &b.name]);
+    let body_parts = entity_parts(&model.bodies.iter().map(|b| &b.name).collect::<Vec<_>>());
+    for (b, bp) in model.bodies.iter().zip(&body_parts) {
+        let p = path(&["scene", "vehicle", "bodies", bp]);
+        log_name(rec, p.clone(), bp, &b.name)?;
         let [l, w, h] = b.size_m;
         let c = match b.role {
             crate::model::BodyRole::Cabin => [120, 160, 220],
@@ -1449,8 +1557,10 @@ fn log_scene(
         .iter()
         .map(|t| out.tyres.iter().position(|s| s.name == t.name))
         .collect();
-    for t in &model.tyres {
-        let p = path(&["scene", "vehicle", "wheels", &t.name]);
+    let tyre_parts = entity_parts(&model.tyres.iter().map(|t| &t.name).collect::<Vec<_>>());
+    for (t, tp) in model.tyres.iter().zip(&tyre_parts) {
+        let p = path(&["scene", "vehicle", "wheels", tp]);
+        log_name(rec, p.clone(), tp, &t.name)?;
         rec.log_static(
             p.clone(),
             &LineStrips3D::new(wheel_geometry(t.radius_m))
@@ -1778,7 +1888,7 @@ mod tests {
     fn numeric_leaves_walks_objects_and_arrays() {
         let v = serde_json::json!({"a": 1, "b": {"c": [2.5, "x", {"d": 3}]}, "e": true});
         let mut out = vec![];
-        numeric_leaves(&v, &mut vec![], &mut out);
+        numeric_leaves(&v, &mut vec![], &mut out, &mut vec![]);
         let paths: Vec<String> = out.iter().map(|(p, _)| p.join("/")).collect();
         assert_eq!(paths, ["a", "b/c/0", "b/c/2/d"]);
     }
@@ -1786,27 +1896,78 @@ mod tests {
     #[test]
     fn array_elements_are_named_by_their_name() {
         let v = serde_json::json!({
-            "tyres": [{"name": "front_left", "dlc": 0.1}, {"name": "rear_left", "dlc": 0.2}],
-            "axles": [{"axle": "front", "dlc": 0.3}],
+            "tyres": [{"name": "front_left", "axle": "front", "dlc": 0.1}, {"name": "Rear Left", "dlc": 0.2}],
+            "axles": [{"axle": "front", "dlc": 0.3}, {"axle": "rear/drive", "dlc": 0.4}],
+            "paths": [{"wheel_path": "left", "p95_ratio": 1.5}],
             "twice": [{"name": "a", "x": 1}, {"name": "a", "x": 2}],
+            "half": [{"name": "a", "x": 1}, {"x": 2}],
             "loads": [10.0, 20.0],
         });
-        let mut out = vec![];
-        numeric_leaves(&v, &mut vec![], &mut out);
+        let (mut out, mut names) = (vec![], vec![]);
+        numeric_leaves(&v, &mut vec![], &mut out, &mut names);
         let mut paths: Vec<String> = out.iter().map(|(p, _)| p.join("/")).collect();
         paths.sort();
         assert_eq!(
             paths,
             [
-                "axles/0/dlc",
+                "axles/front/dlc",
+                "axles/rear_drive/dlc",
+                "half/0/x",
+                "half/1/x",
                 "loads/0",
                 "loads/1",
-                "twice/0/x",
-                "twice/1/x",
+                "paths/left/p95_ratio",
+                "twice/a/x",
+                "twice/a_2/x",
                 "tyres/front_left/dlc",
                 "tyres/rear_left/dlc",
             ]
         );
+        let names: Vec<(String, &str)> = names
+            .iter()
+            .map(|(p, n)| (p.join("/"), n.as_str()))
+            .collect();
+        assert!(names.contains(&("tyres/rear_left".into(), "Rear Left")));
+        assert!(names.contains(&("axles/rear_drive".into(), "rear/drive")));
+        assert!(names.contains(&("twice/a_2".into(), "a")));
+        assert!(!names.iter().any(|(p, _)| p.starts_with("half")));
+    }
+
+    #[test]
+    fn names_become_clean_unique_parts() {
+        assert_eq!(clean_part("Front Left"), "front_left");
+        assert_eq!(clean_part("front-right (FR)"), "front-right_fr");
+        assert_eq!(clean_part("rear.right"), "rear.right");
+        assert_eq!(
+            clean_part("seat (body at x = 2.37 m, y = 0.6 m)"),
+            "seat_body_at_x_2.37_m_y_0.6_m"
+        );
+        assert_eq!(clean_part("  Vorderachse, groß "), "vorderachse_groß");
+        assert_eq!(clean_part("__a__b__"), "a_b");
+        assert_eq!(clean_part("(*)"), "_");
+        // A name that is its own part keeps it, whatever comes before it;
+        // the others take the next free suffix, in order.
+        assert_eq!(
+            entity_parts(&[
+                "Front Left",
+                "front left",
+                "front_left",
+                "front_left_2",
+                "x"
+            ]),
+            [
+                "front_left_3",
+                "front_left_4",
+                "front_left",
+                "front_left_2",
+                "x"
+            ]
+        );
+        assert_eq!(entity_parts(&["a", "a", "A"]), ["a", "a_2", "a_3"]);
+        // Every part is printed by Rerun as it is: no escapes.
+        for p in entity_parts(&["Front Left", "front-right (FR)", "rear/drive", "(*)"]) {
+            assert_eq!(EntityPathPart::new(p.as_str()).escaped_string(), p);
+        }
     }
 
     #[test]
@@ -1818,7 +1979,7 @@ mod tests {
             "windows": [{"tyres": [], "metrics": {"comfort": [{"name": "body", "rms_mps2": 0.4}]}}],
         });
         let mut out = vec![];
-        numeric_leaves(&metric_tree(&v), &mut vec![], &mut out);
+        numeric_leaves(&metric_tree(&v), &mut vec![], &mut out, &mut vec![]);
         let mut got: Vec<(String, f64)> = out.into_iter().map(|(p, x)| (p.join("/"), x)).collect();
         got.sort_by(|a, b| a.0.cmp(&b.0));
         let want = [

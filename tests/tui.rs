@@ -563,6 +563,43 @@ fn full_truck_metrics_at_100x30() {
     }
 }
 
+/// Every chart names its x axis with its unit on the axis line and labels
+/// round values from the window's start to its end: the time charts in s
+/// (the 20 s run every 5 s), the spectra in Hz on their log axis.
+#[test]
+fn every_chart_names_its_x_axis_and_labels_round_values() {
+    let mut rt = start(Path::new("presets/truck-full.toml"), false);
+    let screen = rt.render(160, 48);
+    assert_eq!(screen.matches("─ time [s] ─").count(), 4, "{screen}");
+    let ticks: Vec<&str> = screen
+        .lines()
+        .filter(|l| l.contains(" 0 ") && l.contains(" 10 "))
+        .collect();
+    assert_eq!(ticks.len(), 2, "{screen}");
+    for row in &ticks {
+        // Right of the parameter list.
+        let (_, charts) = row.split_once("││").unwrap();
+        let words: Vec<&str> = charts
+            .split(['│', ' '])
+            .filter(|w| w.chars().all(|c| c.is_ascii_digit()) && !w.is_empty())
+            .collect();
+        assert_eq!(
+            words,
+            ["0", "5", "10", "15", "20", "0", "5", "10", "15", "20"],
+            "{row}"
+        );
+    }
+    insta::assert_snapshot!("full_truck_160x48", screen);
+    press(&mut rt, KeyCode::Tab);
+    let screen = rt.render(160, 48);
+    assert_eq!(screen.matches("─ frequency [Hz] ─").count(), 3, "{screen}");
+    assert!(!screen.contains("time [s]"), "{screen}");
+    for f in ["0.3", " 1 ", " 10 ", "40│"] {
+        assert!(screen.contains(f), "{f}:\n{screen}");
+    }
+    insta::assert_snapshot!("full_truck_frequency_160x48", screen);
+}
+
 #[test]
 fn status_messages_are_whole_at_80_columns_and_the_newest_wins() {
     let dir = tmp();

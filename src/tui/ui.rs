@@ -601,9 +601,283 @@ struct Plot<'a> {
     unit: &'a str,
     curves: Vec<Curve>,
     x_bounds: [f64; 2],
-    x_labels: Vec<String>,
+    x_axis: XAxis,
     /// Axis values are log10 of the quantity (labels show 10^v).
     y_log: bool,
+}
+
+/// What the x axis shows: the time in s, or the frequency in Hz on a log
+/// scale (its bounds are then log10 of the frequency).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum XAxis {
+    Time,
+    Frequency,
+}
+
+impl XAxis {
+    /// The axis title, written on the axis line, and the short one for
+    /// narrow charts.
+    fn titles(self) -> [&'static str; 2] {
+        match self {
+            XAxis::Time => ["time [s]", "t [s]"],
+            XAxis::Frequency => ["frequency [Hz]", "f [Hz]"],
+        }
+    }
+
+    fn unit(self) -> &'static str {
+        match self {
+            XAxis::Time => "s",
+            XAxis::Frequency => "Hz",
+        }
+    }
+
+    /// Candidate tick values inside `[lo, hi]` (the axis's own units),
+    /// the densest first; the ends are labelled anyway.
+    fn candidates(self, lo: f64, hi: f64) -> Vec<Vec<f64>> {
+        match self {
+            XAxis::Time => linear_ticks(lo, hi),
+            XAxis::Frequency => {
+                let (lo, hi) = (10f64.powf(lo), 10f64.powf(hi));
+                let mantissas: [&[f64]; 3] = [&[1.0, 2.0, 5.0], &[1.0, 3.0], &[1.0]];
+                mantissas
+                    .iter()
+                    .map(|m| {
+                        (-3..=4)
+                            .flat_map(|e| m.iter().map(move |k| k * 10f64.powi(e)))
+                            .filter(|f| *f > lo * 1.000_001 && *f < hi / 1.000_001)
+                            .map(f64::log10)
+                            .collect()
+                    })
+                    .collect()
+            }
+        }
+    }
+
+    /// A tick's label: the time with the decimals of `step` (s), the
+    /// frequency as short as it is exact (Hz).
+    fn label(self, v: f64, decimals: usize) -> String {
+        match self {
+            XAxis::Time => format!("{v:.decimals$}"),
+            XAxis::Frequency => trimmed(10f64.powf(v), 3),
+        }
+    }
+}
+
+/// Multiples of 1, 2 and 5 × 10^k inside `[lo, hi]`, for every step that
+/// leaves 2 to 10 intervals, and the middle where it has at most two
+/// significant digits (a 60 s run: 0, 30, 60); the most values first.
+fn linear_ticks(lo: f64, hi: f64) -> Vec<Vec<f64>> {
+    let span = hi - lo;
+    if !(span > 0.0 && span.is_finite()) {
+        return Vec::new();
+    }
+    let e0 = (span / 10.0).log10().floor() as i32;
+    let mut out = Vec::new();
+    for e in e0..=e0 + 2 {
+        for m in [1.0, 2.0, 5.0] {
+            let step = m * 10f64.powi(e);
+            let n = span / step;
+            if !(1.0..=10.0).contains(&n) {
+                continue;
+            }
+            let first = (lo / step).ceil() as i64;
+            let ticks = (first..)
+                .map(|k| k as f64 * step)
+                .take_while(|v| *v <= hi + step * 1e-9)
+                .collect();
+            out.push(ticks);
+        }
+    }
+    let mid = 0.5 * (lo + hi);
+    let unit = 10f64.powi(mid.abs().log10().floor() as i32 - 1);
+    if mid != 0.0 && ((mid / unit).round() - mid / unit).abs() < 1e-9 {
+        out.push(vec![lo, mid, hi]);
+    }
+    out.sort_by_key(|t| std::cmp::Reverse(t.len()));
+    out
+}
+
+/// Decimals that show every multiple of `step` exactly (0.5 → 1, 20 → 0).
+fn step_decimals(step: f64) -> usize {
+    if step <= 0.0 || !step.is_finite() {
+        return 0;
+    }
+    let mut d = 0;
+    while d < 6
+        && ((step * 10f64.powi(d as i32)).round() - step * 10f64.powi(d as i32)).abs() > 1e-6
+    {
+        d += 1;
+    }
+    d
+}
+
+/// Columns kept free between two tick labels.
+const TICK_GAP: usize = 3;
+
+/// The x axis's tick labels as (first column, text) within `width`
+/// columns, the first column at `lo` and the last at `hi`: both ends
+/// always (the window shown), and between them the densest set of round
+/// values whose labels keep [`TICK_GAP`] columns apart (and that has at
+/// most one value every 7 columns), each under the column that the
+/// chart draws its value in (that of ratatui's braille canvas).
+fn x_tick_labels(axis: XAxis, lo: f64, hi: f64, width: usize) -> Vec<(usize, String)> {
+    if width < 2 || hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
+        return Vec::new();
+    }
+    let column = |v: f64| -> usize {
+        let dots = ((v - lo) / (hi - lo) * (2 * width - 1) as f64)
+            .round()
+            .max(0.0) as usize;
+        (dots / 2).min(width - 1)
+    };
+    // Where a label centred on `col` starts, kept inside the axis.
+    let start = |col: usize, text: &str| -> usize {
+        let w = width_of(text);
+        col.saturating_sub(w.saturating_sub(1) / 2)
+            .min(width.saturating_sub(w))
+    };
+    let candidates = axis.candidates(lo, hi);
+    for ticks in &candidates {
+        if ticks.len() > width / 7 + 1 {
+            continue;
+        }
+        let decimals = match ticks.as_slice() {
+            [a, b, ..] => step_decimals(b - a),
+            _ => 0,
+        };
+        // An end that is not a tick shows a digit more than the ticks
+        // (a run that stopped at 3.417 s: `3.42`, not `3`).
+        let near = |v: f64| ticks.iter().any(|t| (t - v).abs() <= (hi - lo) * 1e-9);
+        let end_label = |v: f64| {
+            if near(v) || axis == XAxis::Frequency {
+                axis.label(v, decimals)
+            } else {
+                trimmed(v, decimals.max(significant_decimals(v, 3)))
+            }
+        };
+        let first = end_label(lo);
+        let last = end_label(hi);
+        if width_of(&first) + TICK_GAP + width_of(&last) > width {
+            continue;
+        }
+        let first_end = width_of(&first);
+        let last_start = width - width_of(&last);
+        let mut labels = vec![(0, first)];
+        let mut fits = true;
+        let mut prev_end = first_end;
+        for &t in ticks {
+            if (t - lo).abs() <= (hi - lo) * 1e-9 || (t - hi).abs() <= (hi - lo) * 1e-9 {
+                continue;
+            }
+            let text = axis.label(t, decimals);
+            let at = start(column(t), &text);
+            let end = at + width_of(&text);
+            let crowds_first = at < first_end + TICK_GAP;
+            let crowds_last = end + TICK_GAP > last_start;
+            if (crowds_first && near(lo)) || (crowds_last && near(hi)) {
+                // Evenly spaced values up to a round end: all or none.
+                fits = false;
+                break;
+            }
+            if crowds_first || crowds_last {
+                // Crowding an end that is not a round value (a run that
+                // stopped early): the end keeps its label.
+                continue;
+            }
+            if at < prev_end + TICK_GAP {
+                fits = false;
+                break;
+            }
+            labels.push((at, text));
+            prev_end = end;
+        }
+        if fits {
+            labels.push((last_start, last));
+            return labels;
+        }
+    }
+    // No round values fit between the ends: the ends alone, if they fit.
+    let end = |v: f64| match axis {
+        XAxis::Time => trimmed(v, significant_decimals(v, 3)),
+        XAxis::Frequency => axis.label(v, 0),
+    };
+    let (first, last) = (end(lo), end(hi));
+    if width_of(&first) + 1 + width_of(&last) <= width {
+        let at = width - width_of(&last);
+        vec![(0, first), (at, last)]
+    } else {
+        Vec::new()
+    }
+}
+
+/// `v` with at most `decimals` decimals, trailing zeros left out (`20`, `3.42`).
+fn trimmed(v: f64, decimals: usize) -> String {
+    let s = format!("{v:.decimals$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
+
+/// Decimals that give `v` `digits` significant digits (3.417, 3 → 2; 150 → 0).
+fn significant_decimals(v: f64, digits: i32) -> usize {
+    if v == 0.0 || !v.is_finite() {
+        return 0;
+    }
+    (digits - 1 - v.abs().log10().floor() as i32).max(0) as usize
+}
+
+/// Draws the x axis's tick labels and title over the chart that
+/// [`draw_plot`] rendered in `area`: ratatui spreads labels evenly over
+/// the axis whatever their values, so the chart gets empty ones (which
+/// keep its label row and axis line) and the labels go here, each under
+/// its value. The title is written on the axis line, at its right end.
+fn draw_x_axis(frame: &mut Frame, area: Rect, y_labels: &[String], axis: XAxis, bounds: [f64; 2]) {
+    // The chart's layout (ratatui's `Chart::layout`): inside the border,
+    // the y labels (at most a third of the width), the y axis, the graph;
+    // the label row at the bottom, the axis line above it.
+    let inner = Block::bordered().inner(area);
+    if inner.height < 3 || inner.width < 4 {
+        return;
+    }
+    let y_w = y_labels.iter().map(|l| width_of(l)).max().unwrap_or(0) as u16;
+    let left = y_w.min(inner.width / 3);
+    let graph_x = inner.x + left + 1;
+    if graph_x >= inner.right() {
+        return;
+    }
+    let graph_w = inner.right() - graph_x;
+    let (axis_row, label_row) = (inner.bottom() - 2, inner.bottom() - 1);
+    let mut labels = x_tick_labels(axis, bounds[0], bounds[1], graph_w as usize);
+    let [long, short] = axis.titles();
+    let title = [long, short]
+        .into_iter()
+        .find(|t| width_of(t) + 2 + 6 <= graph_w as usize);
+    if title.is_none() {
+        // No room for a title: the unit goes after the last value
+        // (`20 s`), where it does not crowd the one before.
+        let n = labels.len();
+        if n >= 2 {
+            let with_unit = format!("{} {}", labels[n - 1].1, axis.unit());
+            let prev_end = labels[n - 2].0 + width_of(&labels[n - 2].1);
+            if let Some(at) = (graph_w as usize).checked_sub(width_of(&with_unit))
+                && at > prev_end
+            {
+                labels[n - 1] = (at, with_unit);
+            }
+        }
+    }
+    let buf = frame.buffer_mut();
+    for (at, text) in labels {
+        buf.set_string(graph_x + at as u16, label_row, text, Style::new());
+    }
+    if let Some(title) = title {
+        let text = format!(" {title} ");
+        // One dash of the line after it, as a block's title has.
+        let x = inner.right() - 1 - width_of(&text) as u16;
+        buf.set_string(x, axis_row, text, Style::new());
+    }
 }
 
 fn draw_plot(frame: &mut Frame, area: Rect, plot: Plot) {
@@ -697,25 +971,26 @@ fn draw_plot(frame: &mut Frame, area: Rect, plot: Plot) {
         spans.push(Span::raw(" "));
         block = block.title_bottom(Line::from(spans));
     }
-    let x_labels = fit_x_labels(plot.x_labels, &y_labels, area.width);
     let chart = Chart::new(datasets)
         .block(block)
         .x_axis(
             Axis::default()
                 .bounds(plot.x_bounds)
-                .labels(x_labels)
+                // Placeholders: `draw_x_axis` writes the labels.
+                .labels(["", ""])
                 .style(Style::new().dark_gray()),
         )
         .y_axis(
             Axis::default()
                 .bounds([lo, hi])
-                .labels(y_labels)
+                .labels(y_labels.clone())
                 .style(Style::new().dark_gray()),
         )
         .legend_position(matches!(legend, Legend::InGraph).then_some(LegendPosition::TopRight))
         // Whether it is shown is decided in `Legend::for_chart`.
         .hidden_legend_constraints((Constraint::Ratio(1, 1), Constraint::Ratio(1, 1)));
     frame.render_widget(chart, area);
+    draw_x_axis(frame, area, &y_labels, plot.x_axis, plot.x_bounds);
 }
 
 /// Where a chart names its curves.
@@ -802,42 +1077,6 @@ fn chart_title(plot: &Plot, width: u16) -> String {
         .unwrap_or_else(|| with_unit(""))
 }
 
-/// The chart gives each x label `graph width / number of labels` columns
-/// and cuts what does not fit (`30.00.0 s`): keep only the first and the
-/// last label when the middle ones would not fit.
-fn fit_x_labels(mut labels: Vec<String>, y_labels: &[String], width: u16) -> Vec<String> {
-    let first = labels.first().map_or(0, |l| width_of(l));
-    let y_w = y_labels.iter().map(|l| width_of(l)).max().unwrap_or(0);
-    // Borders, the y labels (or the first x label) and the y axis itself.
-    let left = y_w.max(first.saturating_sub(1)).min(width as usize / 3);
-    let graph = (width as usize).saturating_sub(2 + left + 1);
-    if labels.len() <= 2 {
-        // Two labels get half the graph each; the last one is cut from
-        // its left (`60.0 s` → `0 s`): without its unit, or none at all.
-        let fits = |l: &String| graph / 2 >= width_of(l);
-        if let Some(last) = labels.last_mut().filter(|l| !fits(l)) {
-            match last.split_once(' ') {
-                Some((number, _)) if graph / 2 >= width_of(number) => *last = number.to_string(),
-                _ => return Vec::new(),
-            }
-        }
-        return labels;
-    }
-    let widest = labels[1..].iter().map(|l| width_of(l)).max().unwrap_or(0);
-    if graph / labels.len() > widest {
-        labels
-    } else {
-        let n = labels.len();
-        let ends = labels
-            .into_iter()
-            .enumerate()
-            .filter(|(i, _)| *i == 0 || *i == n - 1)
-            .map(|(_, l)| l)
-            .collect();
-        fit_x_labels(ends, y_labels, width)
-    }
-}
-
 /// The unit with the SI prefix (m, none, k, M) that puts `largest` at or
 /// above 1 (below 1000), and the factor that converts values to it.
 fn prefixed(unit: &str, largest: f64) -> (String, f64) {
@@ -897,21 +1136,6 @@ fn axis_labels(values: &[f64]) -> Vec<String> {
             None => format!("{v:.1e}"),
         })
         .collect()
-}
-
-fn short(v: f64) -> String {
-    let a = v.abs();
-    if a == 0.0 {
-        "0".into()
-    } else if a >= 100.0 {
-        format!("{v:.0}")
-    } else if a >= 10.0 {
-        format!("{v:.1}")
-    } else if a >= 0.1 {
-        format!("{v:.2}")
-    } else {
-        format!("{v:.1e}")
-    }
 }
 
 /// Series of one run for the time view, scaled for display.
@@ -1015,11 +1239,6 @@ fn draw_time(app: &App, frame: &mut Frame, area: Rect) {
         for p in curves.iter_mut().flat_map(|c| c.points.iter_mut()) {
             p.1 *= factor;
         }
-        let x_labels = vec![
-            "0".to_string(),
-            short(t_end / 2.0),
-            format!("{} s", short(t_end)),
-        ];
         draw_plot(
             frame,
             cell,
@@ -1029,7 +1248,7 @@ fn draw_time(app: &App, frame: &mut Frame, area: Rect) {
                 unit: &unit,
                 curves,
                 x_bounds: [0.0, t_end],
-                x_labels,
+                x_axis: XAxis::Time,
                 y_log: false,
             },
         );
@@ -1046,11 +1265,6 @@ fn draw_frequency(app: &App, frame: &mut Frame, area: Rect) {
     let [top, bottom] = Layout::vertical([Constraint::Fill(1), Constraint::Fill(1)]).areas(area);
     let [a, b] = Layout::horizontal([Constraint::Fill(1), Constraint::Fill(1)]).areas(top);
     let (f_lo, f_hi) = (0.3f64.log10(), 40f64.log10());
-    let x_labels = vec![
-        "0.3".to_string(),
-        format!("{:.1}", 10f64.powf(0.5 * (f_lo + f_hi))),
-        "40 Hz".to_string(),
-    ];
     let runs: Vec<(&Finished, bool)> = app
         .previous
         .iter()
@@ -1113,7 +1327,7 @@ fn draw_frequency(app: &App, frame: &mut Frame, area: Rect) {
             unit: "kN/m",
             curves: tyre_curves,
             x_bounds: [f_lo, f_hi],
-            x_labels: x_labels.clone(),
+            x_axis: XAxis::Frequency,
             y_log: false,
         },
     );
@@ -1138,7 +1352,7 @@ fn draw_frequency(app: &App, frame: &mut Frame, area: Rect) {
             unit: "m/s² per m",
             curves: body_curves,
             x_bounds: [f_lo, f_hi],
-            x_labels: x_labels.clone(),
+            x_axis: XAxis::Frequency,
             y_log: false,
         },
     );
@@ -1164,7 +1378,7 @@ fn draw_frequency(app: &App, frame: &mut Frame, area: Rect) {
             unit: "m²/Hz, log",
             curves: psd,
             x_bounds: [f_lo, f_hi],
-            x_labels,
+            x_axis: XAxis::Frequency,
             y_log: true,
         },
     );
@@ -2222,14 +2436,58 @@ mod tests {
     /// from its left by the chart: `60.0 s` → `0 s`) loses its unit, then
     /// goes.
     #[test]
-    fn x_labels_drop_the_middle_when_narrow() {
-        let l = || vec!["0".to_string(), "30.0".to_string(), "60.0 s".to_string()];
-        let y = ["48.0".to_string()];
-        assert_eq!(fit_x_labels(l(), &y, 60).len(), 3);
-        assert_eq!(fit_x_labels(l(), &y, 40).len(), 3);
-        assert_eq!(fit_x_labels(l(), &y, 24), vec!["0", "60.0 s"]);
-        assert_eq!(fit_x_labels(l(), &y, 16), vec!["0", "60.0"]);
-        assert!(fit_x_labels(l(), &y, 12).is_empty());
+    fn x_ticks_are_round_values_under_their_columns_with_both_ends() {
+        let text = |l: &[(usize, String)]| l.iter().map(|(_, t)| t.clone()).collect::<Vec<_>>();
+        // A 20 s run, 52 columns: every 5 s, at a quarter of the width each.
+        let l = x_tick_labels(XAxis::Time, 0.0, 20.0, 52);
+        assert_eq!(text(&l), ["0", "5", "10", "15", "20"]);
+        let cols: Vec<usize> = l.iter().map(|(c, _)| *c).collect();
+        assert_eq!(cols, [0, 13, 26, 38, 50]);
+        // Narrower: fewer values, never a cut one.
+        assert_eq!(
+            text(&x_tick_labels(XAxis::Time, 0.0, 20.0, 20)),
+            ["0", "10", "20"]
+        );
+        assert_eq!(text(&x_tick_labels(XAxis::Time, 0.0, 20.0, 7)), ["0", "20"]);
+        assert!(x_tick_labels(XAxis::Time, 0.0, 20.0, 3).is_empty());
+        // Decimals of the step, one format for all.
+        assert_eq!(
+            text(&x_tick_labels(XAxis::Time, 0.0, 2.5, 60)),
+            ["0.0", "0.5", "1.0", "1.5", "2.0", "2.5"]
+        );
+        assert_eq!(
+            text(&x_tick_labels(XAxis::Time, 0.0, 0.05, 60)),
+            ["0.00", "0.01", "0.02", "0.03", "0.04", "0.05"]
+        );
+        // Too narrow for 20 s steps: the middle of a minute.
+        assert_eq!(
+            text(&x_tick_labels(XAxis::Time, 0.0, 60.0, 17)),
+            ["0", "30", "60"]
+        );
+        // A run that stopped early: its end to three digits, a round
+        // value next to it left out.
+        assert_eq!(
+            text(&x_tick_labels(XAxis::Time, 0.0, 3.417, 30)),
+            ["0", "1", "2", "3.42"]
+        );
+        assert_eq!(
+            text(&x_tick_labels(XAxis::Time, 0.0, 60.000000001, 52)),
+            ["0", "10", "20", "30", "40", "50", "60"]
+        );
+        // Frequencies on a log axis: 1-2-5, then 1-3, then decades.
+        let (lo, hi) = (0.3f64.log10(), 40f64.log10());
+        assert_eq!(
+            text(&x_tick_labels(XAxis::Frequency, lo, hi, 52)),
+            ["0.3", "1", "2", "5", "10", "20", "40"]
+        );
+        assert_eq!(
+            text(&x_tick_labels(XAxis::Frequency, lo, hi, 24)),
+            ["0.3", "1", "3", "10", "40"]
+        );
+        assert_eq!(
+            text(&x_tick_labels(XAxis::Frequency, lo, hi, 12)),
+            ["0.3", "40"]
+        );
     }
 
     /// Ratatui's legend box does not clear what the curves drew inside it:
@@ -2253,7 +2511,7 @@ mod tests {
             unit: "m",
             curves,
             x_bounds: [0.0, 1.0],
-            x_labels: vec!["0".into(), "1 s".into()],
+            x_axis: XAxis::Time,
             y_log: false,
         };
         let area = Rect::new(0, 0, 20, 40);

@@ -563,6 +563,43 @@ fn full_truck_metrics_at_100x30() {
     }
 }
 
+/// Every chart names its x axis with its unit on the axis line and labels
+/// round values from the window's start to its end: the time charts in s
+/// (the 20 s run every 5 s), the spectra in Hz on their log axis.
+#[test]
+fn every_chart_names_its_x_axis_and_labels_round_values() {
+    let mut rt = start(Path::new("presets/truck-full.toml"), false);
+    let screen = rt.render(160, 48);
+    assert_eq!(screen.matches("─ time [s] ─").count(), 4, "{screen}");
+    let ticks: Vec<&str> = screen
+        .lines()
+        .filter(|l| l.contains(" 0 ") && l.contains(" 10 "))
+        .collect();
+    assert_eq!(ticks.len(), 2, "{screen}");
+    for row in &ticks {
+        // Right of the parameter list.
+        let (_, charts) = row.split_once("││").unwrap();
+        let words: Vec<&str> = charts
+            .split(['│', ' '])
+            .filter(|w| w.chars().all(|c| c.is_ascii_digit()) && !w.is_empty())
+            .collect();
+        assert_eq!(
+            words,
+            ["0", "5", "10", "15", "20", "0", "5", "10", "15", "20"],
+            "{row}"
+        );
+    }
+    insta::assert_snapshot!("full_truck_160x48", screen);
+    press(&mut rt, KeyCode::Tab);
+    let screen = rt.render(160, 48);
+    assert_eq!(screen.matches("─ frequency [Hz] ─").count(), 3, "{screen}");
+    assert!(!screen.contains("time [s]"), "{screen}");
+    for f in ["0.3", " 1 ", " 10 ", "40│"] {
+        assert!(screen.contains(f), "{f}:\n{screen}");
+    }
+    insta::assert_snapshot!("full_truck_frequency_160x48", screen);
+}
+
 #[test]
 fn status_messages_are_whole_at_80_columns_and_the_newest_wins() {
     let dir = tmp();
@@ -1494,6 +1531,82 @@ fn load_case_values_are_listed_reset_and_saved_where_they_take_effect() {
             "saved 1 edit(s) to {} (not written: --set preset.load_case=unladen)",
             shown(&dir.path().join("bus-tuned.toml"))
         )
+    );
+}
+
+/// The run's metrics as `run --json` has them.
+fn metrics_json(rt: &Runtime) -> serde_json::Value {
+    let fin = rt.app.current.as_ref().unwrap();
+    fin.result.to_json(&fin.preset)["metrics"].clone()
+}
+
+/// A copy saved with `s` selects the load case `l` chose: reopened, it is
+/// the model that was on screen (with or without edits); `S` leaves the
+/// file's `load_case` as it is.
+#[test]
+fn a_saved_copy_selects_the_load_case_chosen() {
+    let dir = tmp();
+    let path = bus_copy(dir.path());
+    let mut rt = start(&path, false);
+    assert_eq!(mass(&rt, "sprung"), 5037.0);
+    // `l`: the next of `unladen, laden` after the file's `laden`.
+    press(&mut rt, KeyCode::Char('l'));
+    assert!(rt.settle(WAIT));
+    assert_eq!(mass(&rt, "sprung"), 3685.0);
+    // No edits: the copy still has the load case to hold.
+    press(&mut rt, KeyCode::Char('s'));
+    let copy = dir.path().join("bus-tuned.toml");
+    assert_eq!(
+        rt.app.status,
+        format!("saved load case unladen to {}", shown(&copy))
+    );
+    let tuned = std::fs::read_to_string(&copy).unwrap();
+    assert!(tuned.contains("load_case = \"unladen\""), "{tuned}");
+    assert!(!tuned.contains("load_case = \"laden\""), "{tuned}");
+    let reopened = start(&copy, false);
+    assert_eq!(mass(&reopened, "sprung"), 3685.0);
+    assert_eq!(metrics_json(&reopened), metrics_json(&rt));
+
+    // With an edit of a key the case sets: both in the copy.
+    select(&mut rt, SPRUNG_MASS);
+    type_value(&mut rt, "3700");
+    assert!(rt.settle(WAIT));
+    press(&mut rt, KeyCode::Char('s'));
+    let copy = dir.path().join("bus-tuned-2.toml");
+    assert_eq!(
+        rt.app.status,
+        format!("saved 1 edit(s) and load case unladen to {}", shown(&copy))
+    );
+    let reopened = start(&copy, false);
+    assert_eq!(mass(&reopened, "sprung"), 3700.0);
+    assert_eq!(
+        reopened
+            .app
+            .current
+            .as_ref()
+            .unwrap()
+            .preset
+            .load_case
+            .as_deref(),
+        Some("unladen")
+    );
+    assert_eq!(metrics_json(&reopened), metrics_json(&rt));
+
+    // `S` writes the edit into the case's table, not the choice of case.
+    press(&mut rt, KeyCode::Char('S'));
+    press(&mut rt, KeyCode::Char('y'));
+    assert_eq!(
+        rt.app.status,
+        format!(
+            "saved 1 edit(s) into {} (not written: the choice of load case unladen)",
+            shown(&path)
+        )
+    );
+    let saved = std::fs::read_to_string(&path).unwrap();
+    assert!(saved.contains("load_case = \"laden\""), "{saved}");
+    assert!(
+        saved.contains("[load_cases.unladen]\n\"vehicle.bodies.sprung.mass_kg\" = 3700\n"),
+        "{saved}"
     );
 }
 

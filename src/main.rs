@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 use roadrig::cli;
+use roadrig::cli::output::eprint_line;
 
 #[derive(Parser)]
 #[command(name = "roadrig", version, about = "A virtual test rig for vehicle–road interaction: tyre forces, wheel hop, road damage, comfort and energy", long_about = None)]
@@ -40,6 +41,9 @@ fn main() -> ExitCode {
     if !cli.talks_to_a_network() {
         end_quietly_on_a_closed_pipe();
     }
+    // Ctrl-C, SIGTERM and SIGHUP remove the output files being written
+    // before they end the process (`run` and `study` stop instead).
+    cli::interrupt::install();
     let result = match cli.command {
         Some(Command::Run(a)) => cli::run::run(a),
         Some(Command::Road(c)) => cli::road::run(c),
@@ -53,8 +57,11 @@ fn main() -> ExitCode {
         Ok(()) if roadrig::solve::interrupt::requested() => {
             // Ctrl-C came after the run had finished: its outputs are
             // whole, but a script's loop should still stop here.
-            eprintln!("interrupted (Ctrl-C) after the run had finished: its outputs are complete");
-            ExitCode::from(130)
+            eprint_line(format_args!(
+                "interrupted ({}) after the run had finished: its outputs are complete",
+                roadrig::solve::interrupt::cause()
+            ));
+            ExitCode::from(cli::interrupt::exit_status())
         }
         Ok(()) => ExitCode::SUCCESS,
         Err(e) if closed_pipe(&e) => {
@@ -62,11 +69,18 @@ fn main() -> ExitCode {
             // status a process ended by SIGPIPE has, as other tools do.
             ExitCode::from(141)
         }
+        Err(e) if cli::is_usage(&e) => {
+            // The command line alone is wrong (an option's value out of its
+            // range, options that conflict): clap's status for usage errors.
+            eprint_line(format_args!("error: {}", chain_text(&e)));
+            ExitCode::from(2)
+        }
         Err(e) if roadrig::solve::interrupt::requested() => {
-            // Ctrl-C stopped a run, whose outputs are written: the status
-            // of a process ended by SIGINT, as shells expect.
-            eprintln!("{}", chain_text(&e));
-            ExitCode::from(130)
+            // Ctrl-C (SIGTERM, SIGHUP) stopped a run, whose outputs are
+            // written: the status of a process that signal ended, as shells
+            // expect.
+            eprint_line(chain_text(&e));
+            ExitCode::from(cli::interrupt::exit_status())
         }
         Err(e) => {
             // A preset's and a study file's problems carry their own
@@ -77,9 +91,9 @@ fn main() -> ExitCode {
                     .is_some()
                     || e.downcast_ref::<roadrig::study::StudyFileError>().is_some());
             if diagnostics {
-                eprintln!("{e}");
+                eprint_line(e);
             } else {
-                eprintln!("error: {}", chain_text(&e));
+                eprint_line(format_args!("error: {}", chain_text(&e)));
             }
             ExitCode::FAILURE
         }
@@ -139,9 +153,9 @@ fn no_command() -> anyhow::Result<()> {
             cli::tui::DEFAULT_PRESET.into(),
         ));
     }
-    eprintln!("roadrig: stdout is not a terminal, so the terminal UI does not start.");
-    eprintln!(
+    eprint_line("roadrig: stdout is not a terminal, so the terminal UI does not start.");
+    eprint_line(format_args!(
         "Headless commands: `roadrig run PRESET [--json -]`, `roadrig road ...`, `roadrig study FILE`; see `roadrig --help`."
-    );
+    ));
     Ok(())
 }

@@ -1,8 +1,10 @@
 //! Where the commands write, and that they never lose data doing it: no
 //! output over an input or another output, files written whole or not at
-//! all (`FILE.partial`, then a rename), symbolic links kept, `-` for
-//! standard output, a failed write to standard output an error (not a
-//! panic), and the exit statuses the README gives.
+//! all (`FILE.partial`, then a rename) and a command's outputs together,
+//! no `.partial` left by Ctrl-C, SIGTERM or SIGHUP, symbolic links kept,
+//! `-` for standard output, a failed write to standard output an error and
+//! one to standard error ignored (never a panic), and the exit statuses
+//! the README gives.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -227,7 +229,11 @@ fn a_dash_is_standard_output() {
     ] {
         let out = d.run(args);
         let stderr = text(&out.stderr);
-        assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
+        assert_eq!(
+            out.status.code(),
+            Some(2),
+            "a usage error: {args:?}: {stderr}"
+        );
         assert!(
             stderr.contains("both write to standard output: give one of them a file"),
             "{args:?}: {stderr}"
@@ -255,6 +261,27 @@ fn road_json_takes_a_file_or_a_dash() {
         assert_eq!(v, w, "{cmd}");
     }
 }
+
+/// A two-point study of the car's suspension stiffness, 1 s runs.
+const STUDY: &str = r#"preset = "car-quarter.toml"
+
+[fixed]
+"run.duration_s" = 1.0
+
+[design]
+kind = "full-factorial"
+levels = 2
+
+[[factors]]
+name = "k_s"
+key = "vehicle.springs.suspension.stiffness_npm"
+low = 16000.0
+high = 22000.0
+
+[[responses]]
+name = "rms_tyre"
+path = "tyres.0.rms_dynamic_n"
+"#;
 
 /// A symbolic link given as an output stays a link, and the output lands
 /// at its target: a dangling one's too; a check never removes what it did
@@ -285,11 +312,11 @@ fn a_link_stays_a_link() {
     assert!(text(&d.read("nowhere.csv")).starts_with("time_s,"));
     let v: serde_json::Value = serde_json::from_slice(&d.read("there.json")).unwrap();
     assert!(v["tyres"].is_array());
-    // A refused run (its outputs checked, then refused) leaves a dangling
-    // link as it was.
+    // A refused run (its outputs checked, then refused: a usage error)
+    // leaves a dangling link as it was.
     std::os::unix::fs::symlink("absent.csv", d.path("dang2.csv")).unwrap();
     let out = d.run(&["run", "car-quarter.toml", "--csv", "dang2.csv", "--rrd-f64"]);
-    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
     assert!(
         std::fs::symlink_metadata(d.path("dang2.csv"))
             .unwrap()
@@ -342,13 +369,33 @@ fn a_folder_is_no_output_file() {
     assert!(d.path("folder").is_dir());
 }
 
+/// No file the command writes may grow past `bytes` (a write past it fails
+/// with "File too large", as on a full disk; the check before the work
+/// passes).
+#[cfg(unix)]
+fn limit_file_size(c: &mut Command, bytes: u64) {
+    use std::os::unix::process::CommandExt as _;
+    // SAFETY: only setrlimit() and signal(), async-signal-safe, between
+    // fork and exec.
+    unsafe {
+        c.pre_exec(move || {
+            let limit = libc::rlimit {
+                rlim_cur: bytes,
+                rlim_max: bytes,
+            };
+            libc::setrlimit(libc::RLIMIT_FSIZE, &limit);
+            libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
+            Ok(())
+        });
+    }
+}
+
 /// A write to standard output that fails is an error, status 1, in every
 /// command: not a panic. (Standard output is a file that may not grow past
 /// 16 bytes, as a full disk would stop it.)
 #[cfg(unix)]
 #[test]
 fn a_failed_write_to_standard_output_is_an_error() {
-    use std::os::unix::process::CommandExt as _;
     let d = Dir::new();
     for args in [
         &["run", "car-quarter.toml", "--duration", "1", "--json", "-"][..],
@@ -363,19 +410,7 @@ fn a_failed_write_to_standard_output_is_an_error() {
     ] {
         let stdout = std::fs::File::create(d.path("stdout")).unwrap();
         let mut c = d.command(args);
-        // SAFETY: only setrlimit() and signal(), async-signal-safe, between
-        // fork and exec.
-        unsafe {
-            c.pre_exec(|| {
-                let limit = libc::rlimit {
-                    rlim_cur: 16,
-                    rlim_max: 16,
-                };
-                libc::setrlimit(libc::RLIMIT_FSIZE, &limit);
-                libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
-                Ok(())
-            });
-        }
+        limit_file_size(&mut c, 16);
         let out = c.stdout(stdout).stdin(Stdio::null()).output().unwrap();
         let stderr = text(&out.stderr);
         assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
@@ -409,12 +444,121 @@ fn quiet_keeps_the_warnings() {
     assert!(text(&out.stdout).contains("above rk4's stability limit"));
 }
 
-/// Exit statuses: 0 success, 1 an error found while working, 2 a usage
-/// error (clap), including an option's value out of range.
+/// Exit statuses: 0 success, 1 an error found while working (the files
+/// judge the value), 2 a usage error: an option's value out of its range,
+/// in every subcommand, and options that conflict or need another.
 #[test]
 fn exit_statuses() {
     let d = Dir::new();
     std::fs::write(d.path("bad.toml"), "[vehicle\n").unwrap();
+    let p = "car-quarter.toml";
+    let usage: &[(&[&str], &str)] = &[
+        (
+            &["road", "gen", "--class", "Z"],
+            "expected an ISO 8608 class A…H",
+        ),
+        (
+            &["road", "gen", "--waviness", "9"],
+            "must be between 0 and 6",
+        ),
+        (
+            &["road", "gen", "--class", "C", "--spacing", "0"],
+            "must be a positive length in m",
+        ),
+        (&["road", "gen", "--gd-n0", "-1"], "must be a positive"),
+        (
+            &["road", "gen", "--class", "C", "--n-min", "5"],
+            "must be greater than n_min = 5 cycles/m",
+        ),
+        (&["road", "gen"], "give --class A…H or --gd-n0 M3"),
+        (
+            &["frf", p, "--fmin", "0"],
+            "'--fmin <FMIN>': must be a positive frequency in Hz",
+        ),
+        (
+            &["frf", p, "--to", "tyre:tyre", "--fmin", "10", "--fmax", "1"],
+            "the highest frequency must be above the lowest",
+        ),
+        (
+            &["frf", p],
+            "give an output with --to; this model offers: tyre:tyre",
+        ),
+        (
+            &["frf", p, "--to", "tyre:tyre", "--dt", "0.01"],
+            "--dt would have no effect",
+        ),
+        (&["run", p, "--speed", "abc"], "`abc` is not a speed"),
+        (
+            &["run", p, "--duration", "-1"],
+            "must be a positive time in s",
+        ),
+        (
+            &["run", p, "--dt", "0"],
+            "must be a positive time step in s",
+        ),
+        (
+            &["run", p, "--integrator", "rk9"],
+            "unknown integrator `rk9`",
+        ),
+        (&["run", p, "--window", "5:2"], "with 0 <= FROM < TO"),
+        (&["run", p, "--window", "x"], "expected FROM:TO in seconds"),
+        (
+            &["run", p, "--energy-bands", "5,2"],
+            "--energy-bands: energy band cut-offs must be positive and ascending",
+        ),
+        (
+            &["run", p, "--duration", "1", "--distance", "5"],
+            "cannot be used with",
+        ),
+        (
+            &["run", p, "--decimate", "3"],
+            "--decimate only changes a recording",
+        ),
+        (&["run", p, "--connect=no:such:port"], "bad Rerun address"),
+        (&["tui", p, "--connect=no:such:port"], "bad Rerun address"),
+        (
+            &["study", "s.toml", "--shard", "1/2"],
+            "--shard 1/2 needs --json FILE for the partial result",
+        ),
+        (
+            &["study", "s.toml", "--json", "-", "--csv", "-"],
+            "--json - and --csv - both write to standard output",
+        ),
+        (
+            &["modes", p, "--linearisation", "sideways"],
+            "invalid value",
+        ),
+    ];
+    std::fs::write(d.path("s.toml"), STUDY).unwrap();
+    for &(args, says) in usage {
+        let out = d.run(args);
+        let stderr = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(says), "{args:?}: {stderr}");
+        assert!(out.stdout.is_empty(), "{args:?}");
+    }
+    // Values only the preset can judge are errors of status 1.
+    let by_the_files: &[(&[&str], &str)] = &[
+        (
+            &["run", p, "--window", "5:200"],
+            "the run lasts 10 s; the window must lie within it",
+        ),
+        (
+            &["run", p, "--load-case", "none"],
+            "load case `none` is not defined",
+        ),
+        (&["frf", p, "--to", "tyre:nope"], "unknown"),
+        (
+            &["road", "psd", "g.csv", "--segment", "5000"],
+            "is longer than the profile",
+        ),
+    ];
+    for &(args, says) in by_the_files {
+        let out = d.run(args);
+        let stderr = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
+        assert!(stderr.contains(says), "{args:?}: {stderr}");
+    }
     for (args, code) in [
         (&["modes", "car-quarter.toml"][..], 0),
         (&["modes", "bad.toml"], 1),
@@ -488,13 +632,17 @@ fn interrupt(child: &std::process::Child) {
     assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGINT) }, 0);
 }
 
+/// Spawns a child with SIGINT's, SIGTERM's and SIGHUP's default actions
+/// (whatever the test runner's are), stderr piped.
 #[cfg(unix)]
 fn spawn_interruptible(mut c: Command) -> std::process::Child {
     use std::os::unix::process::CommandExt as _;
     // SAFETY: only signal(), async-signal-safe, between fork and exec.
     unsafe {
         c.pre_exec(|| {
-            libc::signal(libc::SIGINT, libc::SIG_DFL);
+            for s in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP] {
+                libc::signal(s, libc::SIG_DFL);
+            }
             Ok(())
         });
     }
@@ -588,4 +736,281 @@ fn ctrl_c_while_writing_leaves_the_old_file() {
         assert_eq!(out.status.signal(), Some(libc::SIGINT), "{stderr}");
         assert_eq!(now, "old\n");
     }
+}
+
+/// Sends `signal` to a child.
+#[cfg(unix)]
+fn send(child: &std::process::Child, signal: libc::c_int) {
+    // SAFETY: signalling the child process started by the test.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, signal) }, 0);
+}
+
+/// The `.partial` files in the test's folder.
+fn partials(d: &Dir) -> Vec<String> {
+    std::fs::read_dir(d.0.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".partial"))
+        .collect()
+}
+
+/// SIGTERM while `run` simulates does what Ctrl-C does: the run stops,
+/// its CSV and recording keep what was simulated, no `.partial` is left,
+/// and the status is 128 + 15. SIGHUP where nothing stops (`road gen`)
+/// ends the process as the signal does, with the file being written
+/// removed first: the old file stays, and no `.partial`.
+#[cfg(unix)]
+#[test]
+fn sigterm_and_sighup_leave_no_partial_file() {
+    let d = Dir::new();
+    std::fs::write(d.path("out.csv"), "old\n").unwrap();
+    std::fs::write(d.path("out.json"), "old\n").unwrap();
+    // 2e7 steps (many seconds), 1 sample in 1000 kept: small outputs.
+    let mut child = spawn_interruptible(d.command(&[
+        "run",
+        "car-quarter.toml",
+        "--duration",
+        "20000",
+        "--set",
+        "run.output_every=1000",
+        "--csv",
+        "out.csv",
+        "--json",
+        "out.json",
+        "--rrd",
+        "out.rrd",
+        "-q",
+    ]));
+    // The recording is written as the run goes.
+    assert!(
+        partial_appears(&mut child, &d.path("out.rrd.partial")),
+        "written to out.rrd.partial first"
+    );
+    std::thread::sleep(Duration::from_millis(300));
+    send(&child, libc::SIGTERM);
+    let out = child.wait_with_output().unwrap();
+    let stderr = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(143), "{stderr}");
+    assert!(stderr.contains("interrupted (SIGTERM) at t = "), "{stderr}");
+    assert!(partials(&d).is_empty(), "{:?}: {stderr}", partials(&d));
+    assert!(text(&d.read("out.csv")).starts_with("time_s,"), "{stderr}");
+    assert_eq!(text(&d.read("out.json")), "old\n", "a finished run's only");
+    assert!(d.path("out.rrd").exists(), "{stderr}");
+
+    std::fs::write(d.path("road.csv"), "old\n").unwrap();
+    // 4e6 samples: a second or more of writing.
+    let mut child = spawn_interruptible(d.command(&[
+        "road", "gen", "--class", "C", "--length", "200000", "--csv", "road.csv",
+    ]));
+    assert!(
+        partial_appears(&mut child, &d.path("road.csv.partial")),
+        "written to road.csv.partial first"
+    );
+    send(&child, libc::SIGHUP);
+    let out = child.wait_with_output().unwrap();
+    assert!(partials(&d).is_empty(), "{}", text(&out.stderr));
+    if out.status.success() {
+        eprintln!("road gen had written its file before the SIGHUP");
+    } else {
+        use std::os::unix::process::ExitStatusExt as _;
+        assert_eq!(out.status.signal(), Some(libc::SIGHUP));
+        assert_eq!(text(&d.read("road.csv")), "old\n");
+    }
+}
+
+/// Warnings and errors written to a standard error that fails (a full
+/// disk: `2>/dev/full`) are lost, not a panic: the status is the
+/// command's own.
+#[cfg(target_os = "linux")]
+#[test]
+fn a_failing_standard_error_changes_no_status() {
+    let d = Dir::new();
+    std::fs::write(d.path("bad.toml"), "[vehicle\n").unwrap();
+    let warns = [
+        "run",
+        "truck-quarter-pavement.toml",
+        "--duration",
+        "2",
+        "--dt",
+        "0.02",
+        "-q",
+    ];
+    for (args, code) in [
+        // A doubtful run: its warnings go to stderr.
+        (&warns[..], 0),
+        (
+            &[
+                "road", "gen", "--class", "C", "--length", "50", "--csv", "r.csv",
+            ],
+            0,
+        ),
+        (&["modes", "bad.toml"], 1),
+        (&["run", "car-quarter.toml", "--json", "-", "--csv", "-"], 2),
+        (&["run", "car-quarter.toml", "--nope"], 2),
+    ] {
+        let full = std::fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/full")
+            .unwrap();
+        let out = d
+            .command(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(full)
+            .status()
+            .unwrap();
+        assert_eq!(out.code(), Some(code), "{args:?} (101 is a panic)");
+    }
+}
+
+/// A command's outputs are each written to their partial file first and
+/// all renamed together, so a write that fails (past a file-size limit
+/// that the early check passes) leaves every old output as it was and no
+/// `.partial`: `run --json --csv --rrd` whose CSV fails keeps its old JSON
+/// and recording, `road psd --csv --json` whose JSON fails its old CSV.
+#[cfg(unix)]
+#[test]
+fn outputs_are_replaced_together_or_not_at_all() {
+    let d = Dir::new();
+    let run = [
+        "run",
+        "car-quarter.toml",
+        "--duration",
+        "1",
+        "--json",
+        "o.json",
+        "--csv",
+        "o.csv",
+        "--rrd",
+        "o.rrd",
+        "--decimate",
+        "10",
+        "--scene-fps",
+        "5",
+        "-q",
+    ];
+    let psd = ["road", "psd", "g.csv", "--csv", "p.csv", "--json", "p.json"];
+    // (The run's JSON takes about 4 kB, its CSV 450 kB; the PSD's CSV
+    // 8 kB, its JSON 13 kB.)
+    for (args, outputs, limit, fails) in [
+        (
+            &run[..],
+            &["o.json", "o.csv", "o.rrd"][..],
+            64 << 10,
+            "o.csv",
+        ),
+        (&psd, &["p.csv", "p.json"], 10 << 10, "p.json"),
+    ] {
+        for f in outputs {
+            std::fs::write(d.path(f), "old\n").unwrap();
+        }
+        let mut c = d.command(args);
+        limit_file_size(&mut c, limit);
+        let out = c.stdin(Stdio::null()).output().unwrap();
+        let stderr = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
+        assert!(
+            stderr.contains(&format!("cannot write {fails}: File too large")),
+            "{args:?}: {stderr}"
+        );
+        for f in outputs {
+            assert_eq!(text(&d.read(f)), "old\n", "{f}: {stderr}");
+        }
+        assert!(partials(&d).is_empty(), "{:?}", partials(&d));
+        // Without the limit all are replaced.
+        let out = d.run(args);
+        assert!(out.status.success(), "{}", text(&out.stderr));
+        for f in outputs {
+            assert_ne!(text(&d.read(f)), "old\n", "{f}");
+        }
+        assert!(partials(&d).is_empty(), "{:?}", partials(&d));
+    }
+}
+
+/// A study never writes an output over the road profile its preset reads
+/// (as the preset's `[road]` has it, or as the study's `[fixed]` sets it):
+/// refused before any run, the profile untouched.
+#[test]
+fn a_study_never_overwrites_its_road_profile() {
+    let d = Dir::new();
+    let preset = text(&d.read("car-quarter.toml"));
+    let on_file = preset.replace(
+        "kind = \"sine\"\namplitude_m = 0.02\nfrequency_hz = 1.0",
+        "kind = \"file\"\npath = \"g.csv\"",
+    );
+    assert_ne!(on_file, preset, "the sine road replaced");
+    std::fs::write(d.path("on-file.toml"), on_file).unwrap();
+    std::fs::write(
+        d.path("s.toml"),
+        STUDY.replace("car-quarter.toml", "on-file.toml"),
+    )
+    .unwrap();
+    std::fs::copy(d.path("g.csv"), d.path("h.csv")).unwrap();
+    std::fs::write(
+        d.path("fixed.toml"),
+        STUDY
+            .replace("car-quarter.toml", "on-file.toml")
+            .replace("[fixed]\n", "[fixed]\n\"road.path\" = \"h.csv\"\n"),
+    )
+    .unwrap();
+    let profile = d.read("g.csv");
+    for (args, says) in [
+        (
+            &["study", "s.toml", "--csv", "g.csv"][..],
+            "--csv g.csv is also the road profile: choose another file",
+        ),
+        (
+            &["study", "fixed.toml", "--json", "./h.csv"],
+            "--json ./h.csv is also the road profile: choose another file",
+        ),
+    ] {
+        let out = d.run(args);
+        let stderr = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
+        assert!(stderr.contains(says), "{args:?}: {stderr}");
+    }
+    assert_eq!(d.read("g.csv"), profile);
+    assert_eq!(d.read("h.csv"), profile);
+    // The study runs on that road, its outputs elsewhere.
+    let out = d.run(&["study", "s.toml", "--csv", "points.csv", "-q"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+}
+
+/// `study --csv -` (and `--json -`, `--rrd -`) writes to standard output,
+/// as `run` does: that output alone, without the tables; two outputs on
+/// `-` are a usage error.
+#[test]
+fn a_study_writes_to_standard_output() {
+    let d = Dir::new();
+    std::fs::write(d.path("s.toml"), STUDY).unwrap();
+    let out = d.run(&["study", "s.toml", "--csv", "-", "--json", "r.json"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let csv = text(&out.stdout);
+    assert!(
+        csv.starts_with("index,label,k_s,rms_tyre,error,warnings\n"),
+        "{csv}"
+    );
+    assert_eq!(csv.lines().count(), 3, "the CSV alone: {csv}");
+    assert!(csv.ends_with("\n") && !csv.ends_with("\n\n"), "{csv:?}");
+    let v: serde_json::Value = serde_json::from_slice(&d.read("r.json")).unwrap();
+    assert!(v.is_object());
+    assert!(!d.path("-").exists(), "no file named -");
+    let out = d.run(&["study", "s.toml", "--json", "-"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v.is_object());
+    #[cfg(feature = "rerun")]
+    {
+        let out = d.run(&["study", "s.toml", "--rrd", "-"]);
+        assert!(out.status.success(), "{}", text(&out.stderr));
+        assert!(out.stdout.starts_with(b"RRF2"), "a recording alone");
+    }
+    let out = d.run(&["study", "s.toml", "--csv", "-", "--rrd", "-"]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("--csv - and --rrd - both write to standard output"),
+        "{}",
+        text(&out.stderr)
+    );
+    assert!(out.stdout.is_empty());
 }

@@ -881,13 +881,13 @@ fn modes_and_frf_take_only_the_options_they_use() {
         "--integrator",
         "heun2",
     ]);
-    assert_eq!(code, Some(1), "{text}");
+    assert_eq!(code, Some(2), "a usage error: {text}");
     assert!(
         text.contains("--dt, --integrator would have no effect: without --psd"),
         "{text}"
     );
     let (code, text) = cmd(&["frf", preset, "--to", "tyre:tyre", "--road", "iso:class=C"]);
-    assert_eq!(code, Some(1), "{text}");
+    assert_eq!(code, Some(2), "{text}");
     assert!(text.contains("--road would have no effect"), "{text}");
     // The road is the one-at-a-time table's, and the speed the FRF's.
     let (code, text) = cmd(&[

@@ -806,8 +806,8 @@ fn several_runs_in_one_file_are_separate_recordings() {
 }
 
 /// A recording is written to `FILE.rrd.partial` and renamed when it is
-/// complete: a command that stops before (Ctrl-C, a crash) leaves an
-/// existing `FILE.rrd` as it was and a file that says it is partial.
+/// complete: a recorder dropped before (a command that failed) leaves an
+/// existing `FILE.rrd` as it was, and removes its partial file.
 #[test]
 fn a_recording_replaces_the_file_only_when_complete() {
     let dir = tempfile::tempdir().unwrap();
@@ -823,7 +823,7 @@ fn a_recording_replaces_the_file_only_when_complete() {
         .unwrap();
     assert!(partial.exists(), "written beside the file while it runs");
     drop(rec);
-    assert!(partial.exists(), "an unfinished recording is not renamed");
+    assert!(!partial.exists(), "an unfinished recording is removed");
     assert_eq!(
         std::fs::read(&path).unwrap(),
         first,
@@ -1595,8 +1595,8 @@ fn a_path_that_is_not_a_regular_file_is_refused() {
     }
 }
 
-/// `run --rrd -` writes the recording to standard output, and nothing else
-/// goes there; `study --rrd -` and `--json -` with it are refused.
+/// `run --rrd -` (and `study --rrd -`) writes the recording to standard
+/// output, and nothing else goes there; `--json -` with it is refused.
 #[test]
 fn rrd_dash_writes_the_recording_to_stdout() {
     let dir = tempfile::tempdir().unwrap();
@@ -1627,6 +1627,21 @@ fn rrd_dash_writes_the_recording_to_stdout() {
         .map(|e| e.unwrap().file_name())
         .collect();
     assert_eq!(names, ["stdout.rrd"], "no file named `-`");
+    let study = concat!(env!("CARGO_MANIFEST_DIR"), "/presets/graduation-doe.toml");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+        .args(["study", study, "--rrd", "-"])
+        .current_dir(dir.path())
+        .env("HOME", dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(out.stdout.starts_with(b"RRF2"), "the recording, no tables");
+    std::fs::write(&file, &out.stdout).unwrap();
+    assert!(decode(&file).recordings.len() > 1, "a recording per run");
     for args in [
         vec![
             "run",
@@ -1638,12 +1653,7 @@ fn rrd_dash_writes_the_recording_to_stdout() {
             "--json",
             "-",
         ],
-        vec![
-            "study",
-            concat!(env!("CARGO_MANIFEST_DIR"), "/presets/graduation-doe.toml"),
-            "--rrd",
-            "-",
-        ],
+        vec!["study", study, "--rrd", "-", "--json", "-"],
     ] {
         let out = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
             .args(&args)

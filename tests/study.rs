@@ -2548,10 +2548,10 @@ fn an_effect_without_a_pse_is_not_standardised_to_zero() {
     assert!(json["standardized"].is_null(), "{json}");
 }
 
-/// Standard output takes one stream: `--csv -` is refused (with
-/// `--json -` the two would interleave), before any run.
+/// Standard output takes one stream: `--csv -` beside `--json -` is
+/// refused (the two would interleave), before any run, as a usage error.
 #[test]
-fn binary_refuses_csv_on_standard_output() {
+fn binary_refuses_two_outputs_on_standard_output() {
     let study = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/graduation-doe.toml");
     let (code, out, err) = roadrig(&[
         "study",
@@ -2561,9 +2561,12 @@ fn binary_refuses_csv_on_standard_output() {
         "--csv",
         "-",
     ]);
-    assert_eq!(code, Some(1), "{out}{err}");
+    assert_eq!(code, Some(2), "{out}{err}");
     assert!(out.is_empty(), "{out}");
-    assert!(err.contains("--csv needs a file name"), "{err}");
+    assert!(
+        err.contains("--json - and --csv - both write to standard output"),
+        "{err}"
+    );
 }
 
 /// A response no factor changes (a static load) is said to be constant,

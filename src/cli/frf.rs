@@ -36,10 +36,10 @@ pub struct FrfArgs {
     #[arg(long, value_name = "INPUT")]
     pub from: Option<String>,
     /// Lowest frequency, Hz.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, allow_hyphen_values = true, value_parser = parse_frequency)]
     pub fmin: f64,
-    /// Highest frequency, Hz.
-    #[arg(long, default_value_t = 100.0)]
+    /// Highest frequency, Hz (above --fmin).
+    #[arg(long, default_value_t = 100.0, allow_hyphen_values = true, value_parser = parse_frequency)]
     pub fmax: f64,
     /// Number of log-spaced frequencies, 2 to 100000.
     #[arg(long, default_value_t = 200, value_parser = parse_points)]
@@ -70,6 +70,11 @@ pub struct FrfArgs {
         default_value = "mean"
     )]
     pub linearisation: Linearisation,
+}
+
+/// `--fmin`, `--fmax`: a positive frequency in Hz (a usage error otherwise).
+fn parse_frequency(s: &str) -> Result<f64, String> {
+    super::positive(s, "a positive frequency in Hz")
 }
 
 /// `--points N`: 2 to 100 000 frequencies (a usage error otherwise).
@@ -174,22 +179,29 @@ fn without_effect(args: &FrfArgs) -> Vec<&'static str> {
 }
 
 pub fn run(args: FrfArgs) -> anyhow::Result<()> {
+    // What the command line alone gets wrong: usage errors (status 2).
     let unused = without_effect(&args);
     if !unused.is_empty() {
-        bail!(
+        return Err(super::usage(format!(
             "{} would have no effect: without --psd, `roadrig frf` computes the linear frequency response (the speed sets the axles' delay; --oat also reads the road's roughness); add --psd to simulate and compare",
             unused.join(", ")
-        );
+        )));
     }
     if args.csv.is_some() && (args.oat || args.psd) {
-        bail!(
+        return Err(super::usage(format!(
             "--csv writes the frequency response, which --{} does not compute: its results are in --json",
             if args.oat { "oat" } else { "psd" }
-        );
+        )));
+    }
+    if args.fmax <= args.fmin {
+        return Err(super::usage(format!(
+            "--fmin {} Hz and --fmax {} Hz: the highest frequency must be above the lowest",
+            args.fmin, args.fmax
+        )));
     }
     let preset = args.preset.load()?;
     for w in &preset.warnings {
-        eprintln!("{w}");
+        output::eprint_line(w);
     }
     // An output never overwrites an input or another output.
     let outputs: Vec<(&str, &Path)> = [("--json", &args.json), ("--csv", &args.csv)]
@@ -223,11 +235,12 @@ pub fn run(args: FrfArgs) -> anyhow::Result<()> {
     }
 
     let Some(to) = &args.to else {
+        // A missing option (a usage error), with the outputs to choose from.
         let l = linearise_model(&preset.model, &opts)?;
-        bail!(
+        return Err(super::usage(format!(
             "give an output with --to; this model offers: {}",
             FrfOutput::names(&l.model).join(", ")
-        );
+        )));
     };
 
     if args.psd {
@@ -303,6 +316,8 @@ pub fn run(args: FrfArgs) -> anyhow::Result<()> {
         speed_mps: speed,
     }
     .frf(&input, &out, &grid)?;
+    // The CSV and the JSON are replaced together.
+    let mut batch = output::Batch::new();
     if let Some(p) = &args.csv {
         let mut s = csv_header(&frf.unit);
         for pt in frf.points() {
@@ -312,15 +327,16 @@ pub fn run(args: FrfArgs) -> anyhow::Result<()> {
                 pt.frequency_hz, pt.magnitude, pt.magnitude_db, pt.phase_deg
             );
         }
-        output::write_to(p, |w| w.write_all(s.as_bytes()))?;
+        batch.write(p, move |w| w.write_all(s.as_bytes()))?;
     }
     // The table goes to stdout unless an output does.
     let csv_on_stdout = args.csv.as_deref().is_some_and(output::is_stdout);
     match &args.json {
-        None if csv_on_stdout => Ok(()),
-        Some(target) => write_text(
-            target,
-            &serde_json::to_string_pretty(&json!({
+        None if csv_on_stdout => batch.commit(),
+        Some(target) => {
+            batch.text(
+                target,
+                serde_json::to_string_pretty(&json!({
                 "preset": preset.name,
                 "input": frf.input,
                 "output": frf.output,
@@ -328,9 +344,12 @@ pub fn run(args: FrfArgs) -> anyhow::Result<()> {
                 "speed_mps": speed,
                 "linearisation": args.linearisation.name(),
                 "points": frf.points(),
-            }))?,
-        ),
+                }))?,
+            )?;
+            batch.commit()
+        }
         None => {
+            batch.commit()?;
             let mut o = String::new();
             let _ = writeln!(
                 o,

@@ -110,7 +110,7 @@ pub fn modes_text(
 pub fn run(args: ModesArgs) -> anyhow::Result<()> {
     let preset = args.preset.load()?;
     for w in &preset.warnings {
-        eprintln!("{w}");
+        output::eprint_line(w);
     }
     if let Some(j) = &args.json {
         output::check_outputs(&output::preset_inputs(&preset), &[("--json", j)])?;

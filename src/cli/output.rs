@@ -6,10 +6,13 @@
 //! - [`write_file`]: a file is written whole or not at all: to
 //!   `FILE.partial` beside it, then renamed onto FILE (a symbolic link is
 //!   followed to its final target, which is replaced, so that the link stays
-//!   a link), as the `.rrd` recordings are; a failure, or a Ctrl-C that ends
+//!   a link), as the `.rrd` recordings are; a failure, or a signal that ends
 //!   the process, leaves the old FILE as it was and no `.partial`;
+//! - [`Batch`]: a command's outputs replaced together, or none of them;
 //! - [`write_stdout`]: standard output through one handle, whose failure is
-//!   an error (`cannot write to standard output: …`), not a panic.
+//!   an error (`cannot write to standard output: …`), not a panic;
+//! - [`eprint_line`]: a line on standard error, whose failure is ignored
+//!   (never a panic).
 //!
 //! `-` names standard output wherever a command takes `FILE|-`.
 
@@ -18,7 +21,9 @@ use std::path::Path;
 
 use anyhow::bail;
 
-use crate::record::file::{check_partial, file_target, partial_path, reason, resolve_links};
+use crate::record::file::{
+    InFlight, Staged, check_partial, file_target, partial_path, reason, resolve_links,
+};
 
 /// Whether an output path is `-`, standard output.
 pub(crate) fn is_stdout(p: &Path) -> bool {
@@ -43,6 +48,14 @@ pub fn write_stdout(write: impl FnOnce(&mut dyn Write) -> io::Result<()>) -> any
             bail!("cannot write to standard output: {}", reason(&e))
         }
     }
+}
+
+/// A line on standard error: a warning, a note, an error. A failure to
+/// write it (a full disk, a closed stream: `2>/dev/full`) is ignored, for
+/// there is nowhere left to say it; `eprintln!` would panic instead, and
+/// the command would end with a panic's status, not its own.
+pub fn eprint_line(line: impl std::fmt::Display) {
+    let _ = writeln!(io::stderr().lock(), "{line}");
 }
 
 /// [`write_stdout`] of a text.
@@ -89,6 +102,8 @@ pub fn check_file(path: &Path) -> anyhow::Result<()> {
     }
     let partial = partial_path(&target);
     check_partial(path, &partial)?;
+    // (A signal that ends the process meanwhile removes it.)
+    let _in_flight = InFlight::new(&partial);
     match std::fs::OpenOptions::new()
         .write(true)
         .create_new(true)
@@ -110,15 +125,21 @@ pub fn check_file(path: &Path) -> anyhow::Result<()> {
 /// Writes the file `path` whole or not at all: to `FILE.partial` beside
 /// its final target ([`file_target`]), flushed, then renamed onto it (an
 /// existing file's permissions are kept). On a failure the partial file is
-/// removed and the old file is as it was; so it is when Ctrl-C ends the
-/// process meanwhile (the partial file is removed before it ends).
+/// removed and the old file is as it was; so it is when a signal ends the
+/// process meanwhile (`cli::interrupt` removes the partial file first).
 pub fn write_file(
     path: &Path,
     write: impl FnOnce(&mut dyn Write) -> io::Result<()>,
 ) -> anyhow::Result<()> {
-    let target = file_target(path)?;
-    let partial = partial_path(&target);
-    check_partial(path, &partial)?;
+    commit(stage_file(path, write)?)
+}
+
+/// Writes `path`'s `FILE.partial` ([`write_file`] without the rename).
+fn stage_file(
+    path: &Path,
+    write: impl FnOnce(&mut dyn Write) -> io::Result<()>,
+) -> anyhow::Result<Staged> {
+    let staged = Staged::new(path)?;
     let cannot = |e: io::Error| anyhow::anyhow!("cannot write {}: {}", path.display(), reason(&e));
     let mut open = std::fs::OpenOptions::new();
     open.write(true).create(true).truncate(true);
@@ -128,137 +149,99 @@ pub fn write_file(
         // The partial file is never a link: nothing is written through one.
         open.custom_flags(libc::O_NOFOLLOW);
     }
-    let file = open.open(&partial).map_err(cannot)?;
-    let _cleanup = on_ctrl_c::RemoveOnExit::new(&partial);
+    let file = open.open(staged.partial()).map_err(cannot)?;
     let written = (|| -> io::Result<()> {
-        if let Ok(m) = std::fs::metadata(&target) {
+        if let Ok(m) = std::fs::metadata(staged.target()) {
             file.set_permissions(m.permissions())?;
         }
         let mut w = io::BufWriter::with_capacity(1 << 20, &file);
         write(&mut w)?;
         w.flush()?;
-        drop(w);
-        std::fs::rename(&partial, &target)
+        Ok(())
     })();
-    if let Err(e) = written {
-        drop(file);
-        let _ = std::fs::remove_file(&partial);
-        return Err(cannot(e));
-    }
-    Ok(())
+    // (On a failure, dropping `staged` removes the partial file.)
+    written.map_err(cannot)?;
+    Ok(staged)
 }
 
-/// Removing a partial file when Ctrl-C ends the process while it is
-/// written. The handler before it (none, or the one of
-/// [`super::interrupt::StopOnCtrlC`], which lets a first Ctrl-C finish the
-/// outputs and ends the process at a second) still decides: when it ends
-/// the process, the partial file is removed first (`unlink` is
-/// async-signal-safe).
-mod on_ctrl_c {
-    use std::path::Path;
+/// Renames a staged file onto its target.
+fn commit(staged: Staged) -> anyhow::Result<()> {
+    let path = staged.path().to_path_buf();
+    staged
+        .commit()
+        .map_err(|e| anyhow::anyhow!("cannot write {}: {}", path.display(), reason(&e)))
+}
 
-    pub(super) struct RemoveOnExit {
-        #[cfg(unix)]
-        previous: (libc::sighandler_t, usize, *mut libc::c_char),
-    }
+/// The outputs of one command, replaced together: each file is written to
+/// its `FILE.partial` as it is added ([`Batch::write`]), a recording closed
+/// as its partial file ([`Batch::add`]); [`Batch::commit`] then writes
+/// standard output's (at most one) and renames every file onto its name. A
+/// failure before the renames (a write, a full disk, a recording that
+/// cannot be closed), or a batch dropped uncommitted, removes every
+/// partial file and leaves every old output as it was: never a new JSON
+/// beside an old CSV.
+pub struct Batch<'a> {
+    files: Vec<Staged>,
+    stdout: Option<StdoutWrite<'a>>,
+}
 
-    #[cfg(unix)]
-    mod state {
-        use std::sync::atomic::{AtomicPtr, AtomicUsize};
-        /// The partial file's name, NUL-terminated (null: none).
-        pub static PARTIAL: AtomicPtr<libc::c_char> = AtomicPtr::new(std::ptr::null_mut());
-        /// The SIGINT handler before this one.
-        pub static PREVIOUS: AtomicUsize = AtomicUsize::new(libc::SIG_DFL);
-    }
+/// What a batch writes to standard output, at its commit.
+type StdoutWrite<'a> = Box<dyn FnOnce(&mut dyn Write) -> io::Result<()> + 'a>;
 
-    #[cfg(unix)]
-    extern "C" fn on_sigint(sig: libc::c_int) {
-        use std::sync::atomic::Ordering;
-        let previous = state::PREVIOUS.load(Ordering::SeqCst);
-        let remove = || {
-            let p = state::PARTIAL.load(Ordering::SeqCst);
-            if !p.is_null() {
-                // SAFETY: a NUL-terminated name that is never freed.
-                unsafe { libc::unlink(p) };
-            }
-        };
-        if previous == libc::SIG_DFL {
-            remove();
-            // SAFETY: signal() and raise() are async-signal-safe.
-            unsafe {
-                libc::signal(libc::SIGINT, libc::SIG_DFL);
-                libc::raise(libc::SIGINT);
-            }
-            return;
-        }
-        if previous == libc::SIG_IGN || previous == libc::SIG_ERR {
-            return;
-        }
-        // SAFETY: a handler that signal() returned, of this signature.
-        let handler: extern "C" fn(libc::c_int) = unsafe { std::mem::transmute(previous) };
-        handler(sig);
-        // It ends the process by setting the default action and raising
-        // the signal, which comes once this handler returns.
-        // SAFETY: sigaction() only reads the action here; async-signal-safe.
-        let now = unsafe {
-            let mut now: libc::sigaction = std::mem::zeroed();
-            libc::sigaction(libc::SIGINT, std::ptr::null(), &mut now);
-            now.sa_sigaction
-        };
-        if now == libc::SIG_DFL {
-            remove();
+impl<'a> Batch<'a> {
+    pub fn new() -> Self {
+        Batch {
+            files: Vec::new(),
+            stdout: None,
         }
     }
 
-    impl RemoveOnExit {
-        pub(super) fn new(partial: &Path) -> Self {
-            #[cfg(unix)]
-            {
-                use std::os::unix::ffi::OsStrExt as _;
-                use std::sync::atomic::Ordering;
-                // Never freed (a handler may read it at any time): one short
-                // name per file written.
-                let name = std::ffi::CString::new(partial.as_os_str().as_bytes())
-                    .map(|c| c.into_raw())
-                    .unwrap_or(std::ptr::null_mut());
-                let old_partial = state::PARTIAL.swap(name, Ordering::SeqCst);
-                let handler =
-                    on_sigint as extern "C" fn(libc::c_int) as *const () as libc::sighandler_t;
-                // SAFETY: `on_sigint` only uses atomics and async-signal-safe
-                // calls, and the handler it calls is one of those.
-                let previous = unsafe { libc::signal(libc::SIGINT, handler) };
-                if previous == libc::SIG_IGN {
-                    // Started with Ctrl-C ignored: it stays ignored.
-                    // SAFETY: restoring the previous handler.
-                    unsafe { libc::signal(libc::SIGINT, libc::SIG_IGN) };
-                }
-                let old_previous = state::PREVIOUS.swap(previous, Ordering::SeqCst);
-                RemoveOnExit {
-                    previous: (previous, old_previous, old_partial),
-                }
-            }
-            #[cfg(not(unix))]
-            {
-                let _ = partial;
-                RemoveOnExit {}
-            }
+    /// Adds `target`: a file, written to its partial file now; standard
+    /// output (`-`: [`check_one_stdout`] allows one), written at the commit.
+    pub fn write(
+        &mut self,
+        target: &Path,
+        write: impl FnOnce(&mut dyn Write) -> io::Result<()> + 'a,
+    ) -> anyhow::Result<()> {
+        if is_stdout(target) {
+            self.stdout = Some(Box::new(write));
+        } else {
+            self.files.push(stage_file(target, write)?);
         }
+        Ok(())
     }
 
-    impl Drop for RemoveOnExit {
-        fn drop(&mut self) {
-            #[cfg(unix)]
-            {
-                use std::sync::atomic::Ordering;
-                let (previous, old_previous, old_partial) = self.previous;
-                if previous != libc::SIG_ERR {
-                    // SAFETY: restoring the handler that was there before.
-                    unsafe { libc::signal(libc::SIGINT, previous) };
-                }
-                state::PARTIAL.store(old_partial, Ordering::SeqCst);
-                state::PREVIOUS.store(old_previous, Ordering::SeqCst);
-            }
+    /// Adds `text` and a line end to `target` (`-` or a file).
+    pub fn text(&mut self, target: &Path, text: String) -> anyhow::Result<()> {
+        self.write(target, move |w| {
+            w.write_all(text.as_bytes())?;
+            w.write_all(b"\n")
+        })
+    }
+
+    /// Adds a file written elsewhere (a recording closed as its partial).
+    pub fn add(&mut self, staged: Staged) {
+        self.files.push(staged);
+    }
+
+    /// Writes standard output's part, then renames every file, in the order
+    /// added. (Should a rename fail, the files renamed before it stay new:
+    /// renames in a folder of one's own do not fail as writes do.)
+    pub fn commit(self) -> anyhow::Result<()> {
+        let Batch { files, stdout } = self;
+        if let Some(write) = stdout {
+            write_stdout(write)?;
         }
+        for f in files {
+            commit(f)?;
+        }
+        Ok(())
+    }
+}
+
+impl Default for Batch<'_> {
+    fn default() -> Self {
+        Self::new()
     }
 }
 
@@ -344,14 +327,15 @@ pub(crate) fn check_one_stdout(outputs: &[(&str, &Path)]) -> anyhow::Result<()> 
         } else {
             ("all", "all but one")
         };
-        bail!(
+        // (The command line alone is wrong: a usage error.)
+        return Err(super::usage(format!(
             "{} {all} write to standard output: give {but} of them a file",
             on_stdout
                 .iter()
                 .map(|f| format!("{f} -"))
                 .collect::<Vec<_>>()
                 .join(" and ")
-        );
+        )));
     }
     Ok(())
 }
@@ -393,6 +377,39 @@ mod tests {
         write_file(&p, |w| w.write_all(b"new\n")).unwrap();
         assert_eq!(std::fs::read_to_string(&p).unwrap(), "new\n");
         assert!(!partial_path(&p).exists());
+    }
+
+    #[test]
+    fn a_batch_replaces_its_files_together_or_none() {
+        let dir = tempfile::tempdir().unwrap();
+        let (a, b) = (dir.path().join("a.json"), dir.path().join("b.csv"));
+        std::fs::write(&a, "old a\n").unwrap();
+        std::fs::write(&b, "old b\n").unwrap();
+        let mut batch = Batch::new();
+        batch.text(&a, "new a".into()).unwrap();
+        assert!(partial_path(&a).exists(), "written to its partial file");
+        assert_eq!(std::fs::read_to_string(&a).unwrap(), "old a\n");
+        let e = batch
+            .write(&b, |w| {
+                w.write_all(b"new, half")?;
+                Err(io::Error::other("disk gone"))
+            })
+            .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            format!("cannot write {}: disk gone", b.display())
+        );
+        drop(batch);
+        assert_eq!(std::fs::read_to_string(&a).unwrap(), "old a\n");
+        assert_eq!(std::fs::read_to_string(&b).unwrap(), "old b\n");
+        assert!(!partial_path(&a).exists() && !partial_path(&b).exists());
+        let mut batch = Batch::new();
+        batch.text(&a, "new a".into()).unwrap();
+        batch.write(&b, |w| w.write_all(b"new b\n")).unwrap();
+        batch.commit().unwrap();
+        assert_eq!(std::fs::read_to_string(&a).unwrap(), "new a\n");
+        assert_eq!(std::fs::read_to_string(&b).unwrap(), "new b\n");
+        assert!(!partial_path(&a).exists() && !partial_path(&b).exists());
     }
 
     #[cfg(unix)]

@@ -4,6 +4,7 @@
 
 use std::path::Path;
 
+use crate::cli::output;
 use crate::preset::Preset;
 use crate::road::Road;
 use crate::road::spec::RoadSpec;
@@ -147,7 +148,8 @@ pub struct StreamArgs {
         num_args = 0..=1,
         require_equals = true,
         default_missing_value = "",
-        conflicts_with = "serve"
+        conflicts_with = "serve",
+        value_parser = parse_connect
     )]
     pub connect: Option<String>,
     /// Host Rerun's web viewer and stream to it (the URL to open is printed;
@@ -161,6 +163,16 @@ pub struct StreamArgs {
     /// gRPC port for --serve.
     #[arg(long, default_value_t = 9876)]
     pub grpc_port: u16,
+}
+
+/// `--connect=ADDR`: a Rerun address (a usage error otherwise), kept as
+/// given; empty for the default.
+fn parse_connect(s: &str) -> Result<String, String> {
+    #[cfg(feature = "rerun")]
+    if !s.is_empty() {
+        crate::record::rerun::connect_url(Some(s)).map_err(|e| e.to_string())?;
+    }
+    Ok(s.to_string())
 }
 
 impl Default for StreamArgs {
@@ -245,7 +257,7 @@ pub fn open(
             }
         })?;
         if let Some(url) = inner.url() {
-            eprintln!("Rerun web viewer: {url}");
+            output::eprint_line(format_args!("Rerun web viewer: {url}"));
         }
         Ok(Some(Recording {
             inner,
@@ -261,17 +273,18 @@ pub fn open(
     }
 }
 
-/// Open an `.rrd` file for several runs (studies: one recording per design point).
+/// Open an `.rrd` file for several runs (studies: one recording per design
+/// point); `-` is standard output.
 pub fn open_file(path: &Path) -> anyhow::Result<Recording> {
-    if path == Path::new("-") {
-        anyhow::bail!(
-            "--rrd -: a study's recording needs a file (standard output is for `run --rrd -`)"
-        );
-    }
     #[cfg(feature = "rerun")]
     {
         use crate::record::rerun::{Recorder, RerunOptions, RerunTarget};
-        let inner = Recorder::open(&RerunTarget::File(path.to_path_buf()), "roadrig study")?;
+        let target = if output::is_stdout(path) {
+            RerunTarget::Stdout
+        } else {
+            RerunTarget::File(path.to_path_buf())
+        };
+        let inner = Recorder::open(&target, "roadrig study")?;
         Ok(Recording {
             inner,
             options: RerunOptions::default(),
@@ -413,7 +426,7 @@ impl Recording {
         #[cfg(feature = "rerun")]
         {
             if self.serve {
-                eprintln!("serving the recording; press Ctrl-C to stop");
+                output::eprint_line("serving the recording; press Ctrl-C to stop");
                 self.inner.serve_forever();
             }
             self.inner.finish()?;
@@ -421,6 +434,23 @@ impl Recording {
         #[cfg(not(feature = "rerun"))]
         let _ = self.serve;
         Ok(())
+    }
+
+    /// Whether this recording is served (`--serve`): [`Recording::finish`]
+    /// then serves until the process is stopped.
+    pub fn serves(&self) -> bool {
+        self.serve
+    }
+
+    /// Closes the recording, complete; a file's stays as its partial file,
+    /// for the caller to rename with the command's other outputs
+    /// ([`crate::cli::output::Batch::add`]). Not for a served recording
+    /// ([`Recording::finish`] serves it).
+    pub fn close(self) -> anyhow::Result<Option<crate::record::file::Staged>> {
+        #[cfg(feature = "rerun")]
+        return self.inner.close();
+        #[cfg(not(feature = "rerun"))]
+        Ok(None)
     }
 
     /// Closes a file's recording without putting it in place: its
@@ -535,7 +565,11 @@ impl RecordingArgs {
             .collect();
         if !records && !idle.is_empty() {
             let verb = if idle.len() == 1 { "changes" } else { "change" };
-            anyhow::bail!("{} only {verb} a recording: add {how}", idle.join(", "));
+            // (Options without effect: a usage error.)
+            return Err(super::usage(format!(
+                "{} only {verb} a recording: add {how}",
+                idle.join(", ")
+            )));
         }
         Ok(())
     }

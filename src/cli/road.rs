@@ -13,7 +13,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, bail};
+use anyhow::bail;
 
 use crate::analysis::welch::{self, Psd};
 use crate::cli::output;
@@ -60,36 +60,36 @@ pub enum RoadCommand {
     /// Generate an ISO 8608 random road profile as CSV (distance_m,height_m[,height_right_m]).
     Gen {
         /// ISO 8608 class A…H (class mean Gd(n0)); or give --gd-n0.
-        #[arg(long, conflicts_with = "gd_n0")]
-        class: Option<String>,
+        #[arg(long, conflicts_with = "gd_n0", value_parser = parse_class)]
+        class: Option<IsoClass>,
         /// Gd(n0) in m³ at n0 = 0.1 cycles/m (one-sided displacement PSD).
-        #[arg(long = "gd-n0", value_name = "M3")]
+        #[arg(long = "gd-n0", value_name = "M3", allow_hyphen_values = true, value_parser = parse_gd_n0)]
         gd_n0: Option<f64>,
-        /// Waviness w: Gd(n) = Gd(n0) (n/n0)^-w.
-        #[arg(long, default_value_t = iso8608::DEFAULT_WAVINESS)]
+        /// Waviness w: Gd(n) = Gd(n0) (n/n0)^-w, 0 to 6.
+        #[arg(long, default_value_t = iso8608::DEFAULT_WAVINESS, allow_hyphen_values = true, value_parser = parse_waviness)]
         waviness: f64,
         /// Road length L, m: the profile runs from 0 m to the first sample at
         /// or past L (samples at i·spacing; --length 1 --spacing 0.3 ends at
         /// 1.2 m, --length 1 --spacing 2 at 2 m).
-        #[arg(long, default_value_t = 1000.0, value_name = "M")]
+        #[arg(long, default_value_t = 1000.0, value_name = "M", allow_hyphen_values = true, value_parser = parse_length)]
         length: f64,
         /// Sample spacing, m.
-        #[arg(long, default_value_t = iso8608::DEFAULT_SPACING_M, value_name = "M")]
+        #[arg(long, default_value_t = iso8608::DEFAULT_SPACING_M, value_name = "M", allow_hyphen_values = true, value_parser = parse_length)]
         spacing: f64,
         /// Random seed (same seed = same road on every machine).
         #[arg(long, default_value_t = 1)]
         seed: u64,
         /// Lower band limit, cycles/m.
-        #[arg(long = "n-min", default_value_t = iso8608::DEFAULT_N_MIN_CPM, value_name = "CPM")]
+        #[arg(long = "n-min", default_value_t = iso8608::DEFAULT_N_MIN_CPM, value_name = "CPM", allow_hyphen_values = true, value_parser = parse_spatial_frequency)]
         n_min: f64,
-        /// Upper band limit, cycles/m (clipped below Nyquist).
-        #[arg(long = "n-max", default_value_t = iso8608::DEFAULT_N_MAX_CPM, value_name = "CPM")]
+        /// Upper band limit, cycles/m (above --n-min; clipped below Nyquist).
+        #[arg(long = "n-max", default_value_t = iso8608::DEFAULT_N_MAX_CPM, value_name = "CPM", allow_hyphen_values = true, value_parser = parse_spatial_frequency)]
         n_max: f64,
         /// Also write a right track.
         #[arg(long = "two-track", value_enum)]
         two_track: Option<TwoTrackArg>,
         /// Track width for the coherence model, m.
-        #[arg(long = "track-width", default_value_t = tracks::DEFAULT_TRACK_WIDTH_M, value_name = "M")]
+        #[arg(long = "track-width", default_value_t = tracks::DEFAULT_TRACK_WIDTH_M, value_name = "M", allow_hyphen_values = true, value_parser = parse_length)]
         track_width: f64,
         /// Output CSV file, or `-` for standard output (the default).
         #[arg(long, value_name = "FILE|-")]
@@ -143,13 +143,38 @@ pub enum RoadCommand {
     },
 }
 
-/// `--segment M`: a positive length in m (a usage error otherwise).
+// Values out of their range are usage errors (status 2), found as the
+// command line is read. (Negative values reach these parsers, which say
+// what is allowed, instead of being taken for flags.)
+
+/// `--segment M`, `--length`, `--spacing`, `--track-width`: a positive
+/// length in m.
 fn parse_length(s: &str) -> Result<f64, String> {
+    super::positive(s, "a positive length in m")
+}
+
+/// `--class A…H` (either case).
+fn parse_class(s: &str) -> Result<IsoClass, String> {
+    IsoClass::from_name(s).ok_or_else(|| "expected an ISO 8608 class A…H".to_string())
+}
+
+/// `--gd-n0`: a positive PSD level in m³.
+fn parse_gd_n0(s: &str) -> Result<f64, String> {
+    super::positive(s, "a positive displacement PSD level in m³")
+}
+
+/// `--waviness`: 0 to 6, as ISO 8608 roads are made.
+fn parse_waviness(s: &str) -> Result<f64, String> {
     match s.trim().parse::<f64>() {
-        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
-        Ok(_) => Err("must be a positive length in m".into()),
+        Ok(w) if (0.0..=6.0).contains(&w) => Ok(w),
+        Ok(_) => Err("must be between 0 and 6".into()),
         Err(e) => Err(e.to_string()),
     }
+}
+
+/// `--n-min`, `--n-max`: a positive spatial frequency in cycles/m.
+fn parse_spatial_frequency(s: &str) -> Result<f64, String> {
+    super::positive(s, "a positive spatial frequency in cycles/m")
 }
 
 pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
@@ -167,18 +192,14 @@ pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
             track_width,
             csv,
         } => {
+            let (gd, class) = match (class, gd_n0) {
+                (Some(k), _) => (k.gd_n0_m3(), Some(k)),
+                (None, Some(g)) => (g, None),
+                (None, None) => return Err(super::usage("give --class A…H or --gd-n0 M3")),
+            };
             if let Some(p) = &csv {
                 output::check_outputs(&[], &[("--csv", p)])?;
             }
-            let (gd, class) = match (class, gd_n0) {
-                (Some(c), _) => {
-                    let k = IsoClass::from_name(&c)
-                        .with_context(|| format!("--class {c}: expected an ISO 8608 class A…H"))?;
-                    (k.gd_n0_m3(), Some(k))
-                }
-                (None, Some(g)) => (g, None),
-                (None, None) => bail!("give --class A…H or --gd-n0 M3"),
-            };
             let r = IsoRoughness {
                 gd_n0_m3: gd,
                 waviness,
@@ -192,7 +213,11 @@ pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
                     track_width_m: track_width,
                 },
             };
-            let (left, right_p) = tracks::iso_pair(&r, spacing, length, seed, &right)?;
+            // Every value comes from the command line: what the synthesis
+            // refuses (--n-min above --n-max, a band empty at the spacing,
+            // too many samples) is a usage error.
+            let (left, right_p) = tracks::iso_pair(&r, spacing, length, seed, &right)
+                .map_err(|e| super::usage(e.to_string()))?;
             let mut left = left;
             let n = gen_sample_count(length, spacing).min(left.heights_m.len());
             left.heights_m.truncate(n);
@@ -213,7 +238,7 @@ pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
             match csv.as_deref().filter(|p| !output::is_stdout(p)) {
                 Some(path) => {
                     output::write_file(path, |w| file::write_csv(w, &left, right_p.as_ref()))?;
-                    eprintln!(
+                    output::eprint_line(format_args!(
                         "{what} (seed {seed}), w = {waviness}: {} samples, 0–{} m at {spacing} m, rms {:.2} mm{} -> {}",
                         left.heights_m.len(),
                         file::distance_text(&left, left.heights_m.len() - 1),
@@ -224,7 +249,7 @@ pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
                             ""
                         },
                         path.display()
-                    );
+                    ));
                 }
                 None => {
                     output::write_stdout(|w| file::write_csv(w, &left, right_p.as_ref()))?;
@@ -260,10 +285,14 @@ pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
             // The table goes to stdout unless an output does.
             let table = json.is_none() && !csv.as_deref().is_some_and(output::is_stdout);
             if table && track == TrackArg::Left && m.right.is_some() {
-                eprintln!("note: the file has a right track too: --track right analyses it");
+                output::eprint_line(
+                    "note: the file has a right track too: --track right analyses it",
+                );
             }
+            // The CSV and the JSON are replaced together.
+            let mut batch = output::Batch::new();
             if let Some(out) = &csv {
-                output::write_to(out, |w| {
+                batch.write(out, |w| {
                     writeln!(w, "n_cpm,psd_m3")?;
                     for (n, p) in a.psd.freq.iter().zip(&a.psd.psd) {
                         writeln!(w, "{n},{p:e}")?;
@@ -272,8 +301,10 @@ pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
                 })?;
             }
             if let Some(target) = &json {
-                output::write_text(target, &serde_json::to_string_pretty(&a.to_json(&file))?)?;
-            } else if table {
+                batch.text(target, serde_json::to_string_pretty(&a.to_json(&file))?)?;
+            }
+            batch.commit()?;
+            if table {
                 output::print(&a.table(&file))?;
             }
             Ok(())
@@ -305,12 +336,12 @@ pub fn run(cmd: RoadCommand) -> anyhow::Result<()> {
                 anyhow::anyhow!("{}: {e}", file.display())
             })?;
             if m.left.dx_m > iri::MAX_SPACING_M {
-                eprintln!(
+                output::eprint_line(format_args!(
                     "warning: {}: samples every {} m; ASTM E1926 asks for {} m or finer (the roughness between samples is missed, the IRI comes out low)",
                     file.display(),
                     m.left.dx_m,
                     iri::MAX_SPACING_M
-                );
+                ));
             }
             let left = iri::iri(&m.left, Some(segment));
             let right = m.right.as_ref().map(|p| iri::iri(p, Some(segment)));

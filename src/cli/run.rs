@@ -46,25 +46,73 @@ pub struct PresetArgs {
     #[arg(long, value_name = "SPEC")]
     pub road: Option<String>,
     /// Simulated time, s.
-    // (Negative values reach the checks that say what is allowed, instead
-    // of being taken for flags.)
-    #[arg(long, allow_hyphen_values = true, value_name = "S")]
+    // (Negative values reach the value parser, which says what is allowed,
+    // instead of being taken for flags.)
+    #[arg(long, allow_hyphen_values = true, value_name = "S", value_parser = parse_duration, conflicts_with = "distance")]
     pub duration: Option<f64>,
     /// Distance to drive, m (instead of --duration).
-    #[arg(long, allow_hyphen_values = true, value_name = "M")]
+    #[arg(long, allow_hyphen_values = true, value_name = "M", value_parser = parse_distance)]
     pub distance: Option<f64>,
     /// Speed in m/s, or with a unit: 40km/h, 11m/s, 25mph.
-    #[arg(long, allow_hyphen_values = true, value_name = "V")]
+    #[arg(long, allow_hyphen_values = true, value_name = "V", value_parser = parse_speed)]
     pub speed: Option<String>,
     /// Fixed step, s.
-    #[arg(long, allow_hyphen_values = true, value_name = "S")]
+    #[arg(long, allow_hyphen_values = true, value_name = "S", value_parser = parse_dt)]
     pub dt: Option<f64>,
     /// rk4, bs3 (Bogacki–Shampine, "ode3") or heun2.
-    #[arg(long)]
+    #[arg(long, value_parser = parse_integrator)]
     pub integrator: Option<String>,
     /// Metric window FROM:TO in seconds (default: the whole run).
-    #[arg(long, allow_hyphen_values = true, value_name = "FROM:TO")]
+    #[arg(long, allow_hyphen_values = true, value_name = "FROM:TO", value_parser = check_window)]
     pub window: Option<String>,
+}
+
+// The drive's values are checked as the command line is read (a usage
+// error, status 2); what only the preset can judge (a step not shorter
+// than the run, a window beyond it) is checked with the preset's values.
+
+fn parse_duration(s: &str) -> Result<f64, String> {
+    super::positive(s, "a positive time in s")
+}
+
+fn parse_distance(s: &str) -> Result<f64, String> {
+    super::positive(s, "a positive distance in m")
+}
+
+fn parse_dt(s: &str) -> Result<f64, String> {
+    super::positive(s, "a positive time step in s")
+}
+
+/// `--speed`: checked, and kept as given (a recording shows it so).
+fn parse_speed(s: &str) -> Result<String, String> {
+    preset::parse_speed(s).map(|_| s.to_string())
+}
+
+/// `--integrator`: checked, and kept as given.
+fn parse_integrator(s: &str) -> Result<String, String> {
+    s.parse::<crate::solve::Integrator>().map(|_| s.to_string())
+}
+
+/// `--window FROM:TO`: checked, and kept as given.
+fn check_window(w: &str) -> Result<String, String> {
+    parse_window(w).map(|_| w.to_string())
+}
+
+/// `FROM:TO` in s, with 0 <= FROM < TO.
+fn parse_window(w: &str) -> Result<(f64, f64), String> {
+    let (a, b) = w
+        .split_once(':')
+        .ok_or_else(|| format!("expected FROM:TO in seconds, e.g. 5:20, not `{w}`"))?;
+    let number = |x: &str| {
+        x.trim()
+            .parse::<f64>()
+            .map_err(|_| format!("`{x}` in `{w}` is not a number of seconds"))
+    };
+    let (a, b) = (number(a)?, number(b)?);
+    if !(a >= 0.0 && b > a && b.is_finite()) {
+        return Err(format!("`{w}`: expected FROM:TO in s with 0 <= FROM < TO"));
+    }
+    Ok((a, b))
 }
 
 impl PresetArgs {
@@ -72,6 +120,7 @@ impl PresetArgs {
     /// validated and reported like values in the file.
     pub fn overrides(&self) -> anyhow::Result<Overrides> {
         let mut set = self.vehicle.set.clone();
+        // (The values were checked as the command line was read.)
         if let Some(v) = &self.speed {
             let mps = preset::parse_speed(v)
                 .map_err(anyhow::Error::msg)
@@ -79,7 +128,9 @@ impl PresetArgs {
             set.push(format!("run.speed_mps={mps:?}"));
         }
         if self.duration.is_some() && self.distance.is_some() {
-            bail!("give either --duration or --distance, not both");
+            return Err(super::usage(
+                "give either --duration or --distance, not both",
+            ));
         }
         if let Some(t) = self.duration {
             set.push(format!("run.duration_s={t:?}"));
@@ -94,17 +145,7 @@ impl PresetArgs {
             set.push(format!("run.integrator=\"{i}\""));
         }
         if let Some(w) = &self.window {
-            let (a, b) = w
-                .split_once(':')
-                .with_context(|| format!("--window {w}: expected FROM:TO in seconds, e.g. 5:20"))?;
-            let a: f64 = a
-                .trim()
-                .parse()
-                .with_context(|| format!("--window {w}: `{a}` is not a number"))?;
-            let b: f64 = b
-                .trim()
-                .parse()
-                .with_context(|| format!("--window {w}: `{b}` is not a number"))?;
+            let (a, b) = parse_window(w).map_err(|e| super::usage(format!("--window {w}: {e}")))?;
             set.push(format!("run.window_s=[{a:?}, {b:?}]"));
         }
         Ok(Overrides {
@@ -150,6 +191,10 @@ pub struct RunArgs {
 }
 
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
+    if !args.energy_bands.is_empty() {
+        crate::run::check_cutoffs(&args.energy_bands)
+            .map_err(|e| super::usage(format!("--energy-bands: {e}")))?;
+    }
     let mut preset = args.preset.load()?;
     let json_target = args.json.clone().or_else(|| preset.outputs.json.clone());
     let csv_target = args.csv.clone().or_else(|| preset.outputs.csv.clone());
@@ -175,7 +220,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let summary_shown = !args.quiet && stdout_free;
     if !summary_shown {
         for w in &preset.warnings {
-            eprintln!("{w}");
+            output::eprint_line(w);
         }
     }
     // An output never overwrites an input or another output.
@@ -193,9 +238,6 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let records = rrd_target.is_some() || args.stream.connect.is_some() || args.stream.serve;
     args.recording
         .check(records, "--rrd FILE (or --connect / --serve)")?;
-    if !args.energy_bands.is_empty() {
-        crate::run::check_cutoffs(&args.energy_bands)?;
-    }
     // Without a CSV or a recording no series are stored: the metrics are
     // reduced as the solver goes.
     if csv_target.is_none() && !records {
@@ -216,20 +258,23 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         args.recording.apply(rec);
         rec.set_overrides(crate::cli::record::overrides_given(&args.preset));
     }
-    // Ctrl-C from here stops the solver, which returns what it simulated;
-    // while the outputs are written it lets them finish (exit status 130).
-    let _ctrl_c = super::interrupt::StopOnCtrlC::install();
+    // Ctrl-C (SIGTERM, SIGHUP) from here stops the solver, which returns
+    // what it simulated; while the outputs are written it lets them finish
+    // (exit status 128 + the signal's number).
+    let stop = super::interrupt::StopOnSignal::install();
     let result = execute(&preset);
     let (res, failure) = match result {
         Ok(r) => (Some(r), None),
         Err(p) => (None, Some(p)),
     };
     if let Some(failure) = failure {
-        // Keep what was simulated: CSV and recording of the partial run.
+        // Keep what was simulated: CSV and recording of the partial run,
+        // replaced together.
+        let mut batch = output::Batch::new();
         let mut notes = Vec::new();
         if let (Some(out), Some(sim), Some(road)) = (&failure.output, &failure.sim, &failure.road) {
             if let Some(p) = &csv_target {
-                write_csv(out, p)?;
+                batch.write(p, |w| crate::record::csv::write(out, w))?;
                 notes.push(if output::is_stdout(p) {
                     "the partial time histories are on standard output".to_string()
                 } else {
@@ -252,9 +297,9 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
                 });
             }
         }
-        if let Some(rec) = recorder.take() {
-            rec.finish()?;
-        }
+        close_into(&mut recorder, &mut batch)?;
+        batch.commit()?;
+        serve(recorder, stop)?;
         // The JSON holds a finished run's figures only.
         if let Some(j) = json_target.as_deref().filter(|j| !output::is_stdout(j)) {
             let j = j.display();
@@ -266,7 +311,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         }
         if summary_shown {
             for w in &preset.warnings {
-                eprintln!("{w}");
+                output::eprint_line(w);
             }
         }
         let mut msg = format!("{:#}", failure.error);
@@ -276,6 +321,16 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         bail!(msg);
     }
     let res = res.expect("either a result or a failure");
+    let recorded = recorder.as_ref().is_some_and(|r| !r.serves());
+    // The JSON, the CSV and the recording are replaced together, before
+    // the summary.
+    let commit = |mut batch: output::Batch<'_>| -> anyhow::Result<()> {
+        if let Some(rec) = recorder.as_mut() {
+            rec.log_result(&preset, &res)?;
+        }
+        close_into(&mut recorder, &mut batch)?;
+        batch.commit()
+    };
     report(
         &args,
         &preset,
@@ -283,19 +338,43 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         json_target.as_deref(),
         csv_target.as_deref(),
         stdout_free,
+        commit,
     )?;
-    if let Some(mut rec) = recorder.take() {
-        rec.log_result(&preset, &res)?;
-        rec.finish()?;
-        // Said once the file is complete: on stderr when stdout is the JSON
-        // (or the recording).
-        if let Some(p) = rrd_target.as_ref().filter(|_| !rrd_stdout) {
-            if summary_shown {
-                output::print(&format!("recording: {}\n", p.display()))?;
-            } else if !args.quiet {
-                eprintln!("recording: {}", p.display());
-            }
+    // Said once the file is complete: on stderr when stdout is the JSON
+    // (or the recording).
+    if let Some(p) = rrd_target.as_ref().filter(|_| recorded && !rrd_stdout) {
+        if summary_shown {
+            output::print(&format!("recording: {}\n", p.display()))?;
+        } else if !args.quiet {
+            output::eprint_line(format_args!("recording: {}", p.display()));
         }
+    }
+    serve(recorder, stop)
+}
+
+/// Closes a recording that is not served into the command's outputs
+/// (its file is renamed with them).
+fn close_into(
+    recorder: &mut Option<crate::cli::record::Recording>,
+    batch: &mut output::Batch<'_>,
+) -> anyhow::Result<()> {
+    if let Some(rec) = recorder.take_if(|r| !r.serves())
+        && let Some(staged) = rec.close()?
+    {
+        batch.add(staged);
+    }
+    Ok(())
+}
+
+/// Serves a `--serve` recording until the process is stopped: the first
+/// Ctrl-C ends it (the guard goes), as the message says.
+fn serve(
+    recorder: Option<crate::cli::record::Recording>,
+    stop: super::interrupt::StopOnSignal,
+) -> anyhow::Result<()> {
+    if let Some(rec) = recorder {
+        drop(stop);
+        rec.finish()?;
     }
     Ok(())
 }
@@ -307,6 +386,7 @@ fn report(
     json: Option<&Path>,
     csv: Option<&Path>,
     stdout_free: bool,
+    commit: impl FnOnce(output::Batch<'_>) -> anyhow::Result<()>,
 ) -> anyhow::Result<()> {
     let bands = if args.energy_bands.is_empty() {
         None
@@ -317,20 +397,23 @@ fn report(
             &args.energy_bands,
         )?)
     };
+    // Every output to its partial file, then all renamed (`commit`).
+    let mut batch = output::Batch::new();
     if let Some(target) = json {
         let mut value = res.to_json(preset);
         if let Some(b) = &bands {
             value["metrics"]["energy_bands"] = serde_json::to_value(b)?;
         }
-        output::write_text(target, &serde_json::to_string_pretty(&value)?)?;
+        batch.text(target, serde_json::to_string_pretty(&value)?)?;
     }
     if let Some(p) = csv {
-        write_csv(&res.output, p)?;
+        batch.write(p, |w| crate::record::csv::write(&res.output, w))?;
     }
+    commit(batch)?;
     // (-q too: it silences the summary, not the warnings.)
     if args.quiet || !stdout_free {
         for w in &res.warnings {
-            eprintln!("{w}");
+            output::eprint_line(w);
         }
     }
     if !args.quiet && stdout_free {
@@ -360,11 +443,6 @@ fn report(
         output::print(&o)?;
     }
     Ok(())
-}
-
-/// The time histories as CSV to FILE (whole or not at all) or `-`.
-fn write_csv(out: &crate::solve::RunOutput, p: &Path) -> anyhow::Result<()> {
-    output::write_to(p, |w| crate::record::csv::write(out, w))
 }
 
 /// Whether two paths name one file: as written, or resolved (a file that

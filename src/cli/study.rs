@@ -30,9 +30,11 @@
 use std::fmt::Write as _;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
+use std::sync::RwLock;
 
 use anyhow::Context;
 
+use crate::cli::output;
 use crate::study::Evaluate;
 use crate::study::design::DesignKind;
 use crate::study::file::Study;
@@ -107,15 +109,17 @@ pub enum StudyCommand {
 
 /// Runs `roadrig study` with `eval` simulating one design point.
 pub fn run(args: StudyArgs, eval: &Evaluate) -> anyhow::Result<()> {
+    run_recorded(args, eval, &RwLock::new(None))
+}
+
+/// A study's recording (`--rrd`), which its runs log into side by side
+/// (read locks) until its outputs are committed and it is taken out.
+type RecordingSlot = RwLock<Option<crate::cli::record::Recording>>;
+
+/// [`run`], with the recording that `eval` logs into, which is closed and
+/// renamed with the other outputs ([`commit`]).
+fn run_recorded(args: StudyArgs, eval: &Evaluate, recording: &RecordingSlot) -> anyhow::Result<()> {
     let progress = std::io::stderr().is_terminal();
-    let output = match &args.command {
-        Some(StudyCommand::Merge { output, .. }) => output,
-        None => &args.output,
-    };
-    // Standard output takes one stream: the JSON.
-    if output.csv.as_ref().is_some_and(|c| c.as_os_str() == "-") {
-        anyhow::bail!("--csv needs a file name (`-` for standard output is for --json only)");
-    }
     match args.command {
         Some(StudyCommand::Merge { parts, output }) => {
             // Before the merge's runs, not after them.
@@ -133,12 +137,13 @@ pub fn run(args: StudyArgs, eval: &Evaluate) -> anyhow::Result<()> {
                 read.push((p.clone(), shard::read_partial(p)?));
             }
             let (study, points) = shard::merge_partials(&read)?;
-            inputs.push(("the preset".into(), study.preset.clone()));
+            // (The optimisers run the preset: its road files are inputs too.)
+            inputs.extend(study_inputs(&study).into_iter().skip(1));
             check_outputs(&output, None, &inputs)?;
             let design = runner::study_design(&study).map_err(anyhow::Error::msg)?;
             let report = runner::finish(&study, design, points, eval, options)?;
             keep_outputs_if_every_point_failed(&report.points, &output, None)?;
-            write_outputs(&report, &output)
+            write_outputs(&report, &output, None, recording)
         }
         None => {
             let file = args.file.context("no study file given")?;
@@ -152,29 +157,33 @@ pub fn run(args: StudyArgs, eval: &Evaluate) -> anyhow::Result<()> {
             match args.shard {
                 Some(s) => {
                     let Some(json) = &args.output.json else {
-                        anyhow::bail!(
+                        return Err(super::usage(format!(
                             "--shard {}/{} needs --json FILE for the partial result",
-                            s.index,
-                            s.count
-                        );
+                            s.index, s.count
+                        )));
                     };
                     let part = shard::run_shard(&study, eval, s, options)?;
-                    let text = serde_json::to_string_pretty(&part)?;
-                    write_text(json, &text)?;
+                    let mut batch = output::Batch::new();
+                    add_text(&mut batch, json, serde_json::to_string_pretty(&part)?)?;
                     if let Some(csv) = &args.output.csv {
                         let factors = runner::factor_infos(&study);
                         let response_names: Vec<String> =
                             study.responses.iter().map(|r| r.name.clone()).collect();
-                        write_text(
+                        add_text(
+                            &mut batch,
                             csv,
-                            &points_csv(&factors, &response_names, study.seeds.len(), &part.points),
+                            points_csv(&factors, &response_names, study.seeds.len(), &part.points),
                         )?;
                     }
+                    commit(batch, recording)?;
                     let failed = part.points.iter().filter(|p| p.failed()).count();
                     let unfinished = part.points.iter().filter(|p| p.interrupted).count();
                     let doubtful = part.points.iter().filter(|p| p.doubtful()).count();
                     let stopped = if unfinished > 0 {
-                        format!(", {unfinished} did not finish (Ctrl-C)")
+                        format!(
+                            ", {unfinished} did not finish ({})",
+                            crate::solve::interrupt::cause()
+                        )
                     } else {
                         String::new()
                     };
@@ -191,10 +200,10 @@ pub fn run(args: StudyArgs, eval: &Evaluate) -> anyhow::Result<()> {
                         part.total_points,
                         json.display()
                     );
-                    if json.as_os_str() == "-" {
-                        eprintln!("{msg}");
+                    if on_stdout(&args.output, args.rrd.as_deref()) {
+                        output::eprint_line(msg);
                     } else if !args.output.quiet {
-                        println!("{msg}");
+                        output::print(&format!("{msg}\n"))?;
                     }
                     say_failures(&part.points);
                     say_doubtful(
@@ -215,7 +224,7 @@ pub fn run(args: StudyArgs, eval: &Evaluate) -> anyhow::Result<()> {
                         &args.output,
                         args.rrd.as_deref(),
                     )?;
-                    write_outputs(&report, &args.output)
+                    write_outputs(&report, &args.output, args.rrd.as_deref(), recording)
                 }
             }
         }
@@ -234,63 +243,107 @@ pub fn merge(
 }
 
 /// The files a study reads, which no output may overwrite: the study
-/// file and its base preset.
+/// file, its base preset and the road profiles its runs read (the
+/// preset's with the `[fixed]` overrides, and with each value of a factor
+/// that can change the road: a `road.` key or a load case).
 fn study_inputs(study: &Study) -> Vec<(String, PathBuf)> {
-    vec![
-        ("the study file".into(), study.file.clone()),
-        ("the preset".into(), study.preset.clone()),
-    ]
+    let mut inputs = vec![
+        ("the study file".to_string(), study.file.clone()),
+        ("the preset".to_string(), study.preset.clone()),
+    ];
+    let mut variants = vec![study.fixed.clone()];
+    for f in study
+        .factors
+        .iter()
+        .filter(|f| f.key.starts_with("road.") || f.key.starts_with("preset."))
+    {
+        for v in f.values().unwrap_or_default() {
+            let mut set = study.fixed.clone();
+            set.push((f.key.clone(), f.preset_value(v)));
+            variants.push(set);
+        }
+    }
+    for set in variants {
+        let overrides = crate::preset::Overrides {
+            set: crate::run::point_settings(&set, None),
+            ..Default::default()
+        };
+        // (A preset that does not load is reported by the preflight.)
+        let Ok(preset) = crate::preset::load(&study.preset, &overrides) else {
+            continue;
+        };
+        for f in output::road_files(&preset.road) {
+            if !inputs.iter().any(|(_, p)| p == f) {
+                inputs.push(("the road profile".to_string(), f.to_path_buf()));
+            }
+        }
+    }
+    inputs
 }
 
-/// Fails, as `roadrig run` does, before anything runs: on an output
-/// (`--json` unless `-`, `--csv`, `--rrd`) that is also one of `inputs`
-/// or another output (`--csv FILE is also the study file: choose another
-/// file`), and on one that cannot be written (`cannot write PATH: why`).
-/// A file that was not there is not left.
+/// Fails, as `roadrig run` does, before anything runs: on more than one
+/// output on standard output (`-`), on an output file (`--json`,
+/// `--csv`, `--rrd`) that is also one of `inputs` or another output
+/// (`--csv FILE is also the study file: choose another file`), and on one
+/// that cannot be written (`cannot write PATH: why`). A file that was not
+/// there is not left.
 fn check_outputs(
     output: &OutputArgs,
     rrd: Option<&Path>,
     inputs: &[(String, PathBuf)],
 ) -> anyhow::Result<()> {
-    let files: Vec<(&str, &Path)> = [
+    let inputs: Vec<(String, &Path)> = inputs
+        .iter()
+        .map(|(what, p)| (what.clone(), p.as_path()))
+        .collect();
+    output::check_outputs(&inputs, &study_outputs(output, rrd))
+}
+
+/// The outputs asked for, by option.
+fn study_outputs<'a>(
+    output: &'a OutputArgs,
+    rrd: Option<&'a Path>,
+) -> Vec<(&'static str, &'a Path)> {
+    [
         ("--json", output.json.as_deref()),
         ("--csv", output.csv.as_deref()),
         ("--rrd", rrd),
     ]
     .into_iter()
     .filter_map(|(flag, p)| p.map(|p| (flag, p)))
-    .filter(|(_, p)| p.as_os_str() != "-")
-    .collect();
-    let mut taken: Vec<(String, &Path)> = inputs
-        .iter()
-        .map(|(what, p)| (what.clone(), p.as_path()))
-        .collect();
-    for &(flag, out) in &files {
-        if let Some((what, _)) = taken
-            .iter()
-            .find(|(_, other)| crate::cli::run::same_path(out, other))
-        {
-            anyhow::bail!(
-                "{flag} {} is also {what}: choose another file",
-                out.display()
-            );
-        }
-        taken.push((format!("the {flag} file"), out));
-    }
-    for (_, p) in files {
-        crate::cli::output::check_file(p)?;
-    }
-    Ok(())
+    .collect()
 }
 
-/// Written whole (as `FILE.partial`, then renamed), or to stdout (`-`)
-/// with a newline after it.
-fn write_text(path: &Path, text: &str) -> anyhow::Result<()> {
-    if path.as_os_str() == "-" {
-        crate::cli::output::write_text(path, text)
-    } else {
-        crate::cli::output::write_file(path, |w| w.write_all(text.as_bytes()))
+/// Whether an output goes to standard output, which then carries no
+/// tables (as in `roadrig run`).
+fn on_stdout(output: &OutputArgs, rrd: Option<&Path>) -> bool {
+    study_outputs(output, rrd)
+        .iter()
+        .any(|(_, p)| output::is_stdout(p))
+}
+
+/// Adds an output's text to the batch: a file as it is, standard output
+/// (`-`) with a line end after it.
+fn add_text(batch: &mut output::Batch<'_>, path: &Path, mut text: String) -> anyhow::Result<()> {
+    if output::is_stdout(path) && !text.ends_with('\n') {
+        text.push('\n');
     }
+    batch.write(path, move |w| w.write_all(text.as_bytes()))
+}
+
+/// Replaces a study's outputs together: the recording, if there is one,
+/// is closed into the batch, then every file renamed.
+fn commit(mut batch: output::Batch<'_>, recording: &RecordingSlot) -> anyhow::Result<()> {
+    let rec = recording
+        .write()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+        .take();
+    if let Some(rec) = rec
+        && let Some(staged) = rec.close()?
+    {
+        batch.add(staged);
+    }
+    batch.commit()
 }
 
 /// An error when a shard's design points were run and every one failed
@@ -304,8 +357,10 @@ fn some_point_of_the_shard_succeeded(points: &[PointResult], s: Shard) -> anyhow
     }
     let all = match points.len() {
         _ if points.iter().all(|p| p.interrupted) => format!(
-            "shard {}/{}: Ctrl-C came before any of its design points had finished",
-            s.index, s.count
+            "shard {}/{}: {} came before any of its design points had finished",
+            s.index,
+            s.count,
+            crate::solve::interrupt::cause()
         ),
         1 => format!(
             "shard {}/{}: its only design point failed",
@@ -323,7 +378,10 @@ fn some_point_of_the_shard_succeeded(points: &[PointResult], s: Shard) -> anyhow
 /// without a result are counted by the callers, not listed).
 fn say_failures(points: &[PointResult]) {
     for p in points.iter().filter(|p| p.failed()) {
-        eprintln!("failed: {}", one_line(p.error.as_deref().unwrap_or("")));
+        output::eprint_line(format_args!(
+            "failed: {}",
+            one_line(p.error.as_deref().unwrap_or(""))
+        ));
     }
 }
 
@@ -339,7 +397,7 @@ fn say_doubtful(points: &[PointResult], of: &str) {
         return;
     }
     let indices: Vec<usize> = doubtful.iter().map(|p| p.index).collect();
-    eprintln!(
+    output::eprint_line(format_args!(
         "warning: {} of {of} ran with warnings, so their results are doubtful (they are kept, and analysed): {} {}",
         doubtful.len(),
         if doubtful.len() == 1 {
@@ -348,7 +406,7 @@ fn say_doubtful(points: &[PointResult], of: &str) {
             "points"
         },
         index_ranges(&indices)
-    );
+    ));
     let mut groups: Vec<(&str, Vec<usize>)> = Vec::new();
     for p in &doubtful {
         for w in &p.warnings {
@@ -363,13 +421,17 @@ fn say_doubtful(points: &[PointResult], of: &str) {
             1 => "point",
             _ => "points",
         };
-        eprintln!("  {which} {}: {}", index_ranges(at), one_line(w));
+        output::eprint_line(format_args!(
+            "  {which} {}: {}",
+            index_ranges(at),
+            one_line(w)
+        ));
     }
     if groups.len() > WARNINGS_LISTED {
-        eprintln!(
+        output::eprint_line(format_args!(
             "  … and {} more (each point's `warnings` in --json, the `warnings` column of --csv)",
             groups.len() - WARNINGS_LISTED
-        );
+        ));
     }
 }
 
@@ -390,7 +452,10 @@ fn keep_outputs_if_every_point_failed(
         return Ok(());
     }
     let all = if crate::solve::interrupt::requested() {
-        "Ctrl-C came before any design point had finished".to_string()
+        format!(
+            "{} came before any design point had finished",
+            crate::solve::interrupt::cause()
+        )
     } else {
         match points.len() {
             1 => "the only design point failed".to_string(),
@@ -474,14 +539,23 @@ pub fn one_line(message: &str) -> String {
         .join("; ")
 }
 
-fn write_outputs(report: &StudyReport, output: &OutputArgs) -> anyhow::Result<()> {
-    let json_to_stdout = output.json.as_ref().is_some_and(|p| p.as_os_str() == "-");
-    let tables = !output.quiet && !json_to_stdout;
-    if tables {
-        print!("{}", render_report(report));
-    }
+/// Writes a study's outputs, replaced together with its recording, then
+/// the tables (unless `-q` or an output takes standard output) and the
+/// notes on stderr.
+fn write_outputs(
+    report: &StudyReport,
+    output: &OutputArgs,
+    rrd: Option<&Path>,
+    recording: &RecordingSlot,
+) -> anyhow::Result<()> {
+    let tables = !output.quiet && !on_stdout(output, rrd);
+    let mut batch = output::Batch::new();
     if let Some(json) = &output.json {
-        write_text(json, &serde_json::to_string_pretty(&report.to_json())?)?;
+        add_text(
+            &mut batch,
+            json,
+            serde_json::to_string_pretty(&report.to_json())?,
+        )?;
     }
     if let Some(csv) = &output.csv {
         let response_names: Vec<String> = report.responses.iter().map(|r| r.name.clone()).collect();
@@ -495,7 +569,11 @@ fn write_outputs(report: &StudyReport, output: &OutputArgs) -> anyhow::Result<()
                 &report.points,
             ),
         };
-        write_text(csv, &text)?;
+        add_text(&mut batch, csv, text)?;
+    }
+    commit(batch, recording)?;
+    if tables {
+        output::print(&render_report(report))?;
     }
     say_failures(&report.points);
     say_doubtful(
@@ -504,18 +582,19 @@ fn write_outputs(report: &StudyReport, output: &OutputArgs) -> anyhow::Result<()
     );
     let unfinished = report.interrupted_points.len();
     if unfinished > 0 {
-        eprintln!(
-            "{unfinished} of {} design points did not finish (Ctrl-C): marked `not run`, left out of the analysis",
-            report.points.len()
-        );
+        output::eprint_line(format_args!(
+            "{unfinished} of {} design points did not finish ({}): marked `not run`, left out of the analysis",
+            report.points.len(),
+            crate::solve::interrupt::cause()
+        ));
     }
     // The tables' notes say how many failed; without them, say it here.
     let failed = report.failed_points.len();
     if !tables && failed > 0 && failed < report.points.len() {
-        eprintln!(
+        output::eprint_line(format_args!(
             "{failed} of {} design points failed and are left out of the analysis",
             report.points.len()
-        );
+        ));
     }
     Ok(())
 }
@@ -1256,6 +1335,14 @@ pub fn check_preset(
 /// `roadrig study` as the binary runs it: the real simulation, and with
 /// `--rrd` every design point recorded.
 pub fn run_cli(args: StudyArgs) -> anyhow::Result<()> {
+    // The command line's own errors first (usage errors, status 2).
+    args.recording.check(args.rrd.is_some(), "--rrd FILE")?;
+    if let (None, Some(s), None) = (&args.command, args.shard, &args.output.json) {
+        return Err(super::usage(format!(
+            "--shard {}/{} needs --json FILE for the partial result",
+            s.index, s.count
+        )));
+    }
     // What every run needs is checked once, before any run (and before a
     // recording is created).
     if args.command.is_none()
@@ -1269,18 +1356,21 @@ pub fn run_cli(args: StudyArgs) -> anyhow::Result<()> {
         // A short run (never recorded) for the response paths.
         crate::study::check_paths(&study, &crate::run::evaluate)?;
     }
-    // Ctrl-C from here: the runs in progress stop, the others are not
-    // begun, and the outputs hold what ran.
-    args.recording.check(args.rrd.is_some(), "--rrd FILE")?;
-    let _ctrl_c = super::interrupt::StopOnCtrlC::install();
+    // Ctrl-C (SIGTERM, SIGHUP) from here: the runs in progress stop, the
+    // others are not begun, and the outputs hold what ran.
+    let _stop = super::interrupt::StopOnSignal::install();
     let Some(path) = args.rrd.clone() else {
         return interrupted_or(run(args, &crate::run::evaluate));
     };
-    crate::cli::output::check_file(&path)?;
+    if !output::is_stdout(&path) {
+        output::check_file(&path)?;
+    }
     // Each run is logged from the thread that ran it, as a stream of its
-    // own into the file's one sink (no lock: the threads log side by side).
+    // own into the file's one sink (read locks: the threads log side by
+    // side); the outputs' commit takes it out to close it.
     let mut rec = crate::cli::record::open_file(&path)?;
     args.recording.apply(&mut rec);
+    let slot: RecordingSlot = RwLock::new(Some(rec));
     let record = |p: &crate::preset::Preset,
                   r: &crate::run::RunResult,
                   set: &[String]|
@@ -1292,34 +1382,44 @@ pub fn run_cli(args: StudyArgs) -> anyhow::Result<()> {
         } else {
             purpose
         };
-        rec.log_result_as(p, r, &label)
+        match slot
+            .read()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .as_ref()
+        {
+            Some(rec) => rec.log_result_as(p, r, &label),
+            None => Ok(()),
+        }
     };
     let eval = |p: &Path, ov: &[(String, toml_edit::Value)], seed: Option<u64>| {
         crate::run::evaluate_with(p, ov, seed, &record)
     };
-    let result = run(args, &eval);
-    if result.as_ref().is_err_and(|e| e.is::<EveryPointFailed>()) {
-        // It holds no run: an earlier recording stays.
+    let result = run_recorded(args, &eval, &slot);
+    // Not committed (every point failed, or an error): the recording goes,
+    // and an earlier one stays.
+    let left = slot
+        .into_inner()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    if let Some(rec) = left {
         rec.discard()?;
-        return interrupted_or(result);
-    }
-    rec.finish()?;
-    if result.is_ok() {
-        eprintln!("recording: {}", path.display());
+    } else if result.is_ok() && !output::is_stdout(&path) {
+        output::eprint_line(format_args!("recording: {}", path.display()));
     }
     interrupted_or(result)
 }
 
-/// A study stopped by Ctrl-C ends with an error (status 130) once its
+/// A study stopped by Ctrl-C (SIGTERM, SIGHUP) ends with an error (status
+/// 128 + the signal's number) once its
 /// outputs are written.
 fn interrupted_or(result: anyhow::Result<()>) -> anyhow::Result<()> {
     if !crate::solve::interrupt::requested() {
         return result;
     }
+    let cause = crate::solve::interrupt::cause();
     match result {
         Ok(()) => anyhow::bail!(
-            "interrupted (Ctrl-C): the outputs hold the design points that finished (any that did not are marked `not run`; the optimisers did not run)"
+            "interrupted ({cause}): the outputs hold the design points that finished (any that did not are marked `not run`; the optimisers did not run)"
         ),
-        Err(e) => Err(e.context("interrupted (Ctrl-C)")),
+        Err(e) => Err(e.context(format!("interrupted ({cause})"))),
     }
 }

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 
+use crate::cli::output;
 use crate::cli::record::StreamArgs;
 use crate::tui::stream::Target;
 
@@ -81,7 +82,7 @@ pub fn run(args: TuiArgs) -> anyhow::Result<()> {
         None => None,
     };
     if let Some((sink, runs)) = crate::tui::run_terminal(&args.preset, &args.set, sink)? {
-        eprintln!("{}", sink.farewell(runs));
+        output::eprint_line(sink.farewell(runs));
         sink.finish()?;
     }
     Ok(())

@@ -1,7 +1,9 @@
 //! The file an output path names: `FILE.partial` beside it, written and
 //! renamed onto the final target of its symbolic links (the link stays a
 //! link); what is not a regular file is refused. Shared by the JSON and
-//! CSV writers (`cli::output`) and the recordings (`record::rerun`).
+//! CSV writers (`cli::output`) and the recordings (`record::rerun`); and
+//! the partial files in flight, which a signal that ends the process
+//! removes first ([`InFlight`]).
 
 use std::io;
 use std::path::{Path, PathBuf};
@@ -135,4 +137,145 @@ pub(crate) fn check_partial(path: &Path, partial: &Path) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// Partial files being written, by name (NUL-terminated), for a signal
+/// that ends the process to remove first ([`remove_in_flight`]).
+#[cfg(unix)]
+mod in_flight {
+    use std::sync::atomic::AtomicPtr;
+    /// More than any command writes at once (a run's JSON, CSV and
+    /// recording, a study's three).
+    pub(super) const SLOTS: usize = 32;
+    pub(super) static NAMES: [AtomicPtr<libc::c_char>; SLOTS] =
+        [const { AtomicPtr::new(std::ptr::null_mut()) }; SLOTS];
+}
+
+/// A partial file in flight: while this lives, a signal that ends the
+/// process (`cli::interrupt`) removes it first, so that a `.partial` is
+/// never left behind (SIGKILL aside). Its owner renames or removes it;
+/// this only takes it off the list.
+pub(crate) struct InFlight {
+    #[cfg(unix)]
+    slot: Option<usize>,
+}
+
+impl InFlight {
+    pub(crate) fn new(partial: &Path) -> Self {
+        #[cfg(unix)]
+        {
+            use std::os::unix::ffi::OsStrExt as _;
+            use std::sync::atomic::Ordering;
+            let Ok(name) = std::ffi::CString::new(partial.as_os_str().as_bytes()) else {
+                return InFlight { slot: None };
+            };
+            // Never freed once listed: a handler may still read it after
+            // the file is off the list (one short name per file written).
+            let name = name.into_raw();
+            for (i, s) in in_flight::NAMES.iter().enumerate() {
+                if s.compare_exchange(
+                    std::ptr::null_mut(),
+                    name,
+                    Ordering::SeqCst,
+                    Ordering::SeqCst,
+                )
+                .is_ok()
+                {
+                    return InFlight { slot: Some(i) };
+                }
+            }
+            // SAFETY: the name from `into_raw` above, never listed.
+            drop(unsafe { std::ffi::CString::from_raw(name) });
+            InFlight { slot: None }
+        }
+        #[cfg(not(unix))]
+        {
+            let _ = partial;
+            InFlight {}
+        }
+    }
+}
+
+impl Drop for InFlight {
+    fn drop(&mut self) {
+        #[cfg(unix)]
+        if let Some(i) = self.slot {
+            in_flight::NAMES[i].store(std::ptr::null_mut(), std::sync::atomic::Ordering::SeqCst);
+        }
+    }
+}
+
+/// Removes every partial file in flight ([`InFlight`]). Async-signal-safe
+/// (atomic loads and `unlink`): for a signal handler that ends the process.
+pub fn remove_in_flight() {
+    #[cfg(unix)]
+    for s in &in_flight::NAMES {
+        let p = s.load(std::sync::atomic::Ordering::SeqCst);
+        if !p.is_null() {
+            // SAFETY: a NUL-terminated name that is never freed.
+            unsafe { libc::unlink(p) };
+        }
+    }
+}
+
+/// A file written as `FILE.partial` beside its final target, to be renamed
+/// onto it ([`Staged::commit`]); dropped before that, the partial file is
+/// removed, and an old FILE is as it was. Listed [`InFlight`] while it
+/// lives. Shared by the JSON and CSV files (`cli::output`) and the
+/// recordings.
+pub struct Staged {
+    path: PathBuf,
+    target: PathBuf,
+    partial: PathBuf,
+    committed: bool,
+    _in_flight: InFlight,
+}
+
+impl Staged {
+    /// The file `path` names ([`file_target`]) and its partial file, which
+    /// must be absent or a regular file ([`check_partial`]). Creates nothing.
+    pub fn new(path: &Path) -> anyhow::Result<Staged> {
+        let target = file_target(path)?;
+        let partial = partial_path(&target);
+        check_partial(path, &partial)?;
+        let in_flight = InFlight::new(&partial);
+        Ok(Staged {
+            path: path.to_path_buf(),
+            target,
+            partial,
+            committed: false,
+            _in_flight: in_flight,
+        })
+    }
+
+    /// The path as given, for messages.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Where the file is written until the commit.
+    pub fn partial(&self) -> &Path {
+        &self.partial
+    }
+
+    /// The file the commit replaces (the final target of `path`'s links).
+    pub fn target(&self) -> &Path {
+        &self.target
+    }
+
+    /// Renames the partial file onto the target. On a failure the partial
+    /// file is removed (the old file stays).
+    pub fn commit(mut self) -> io::Result<()> {
+        std::fs::rename(&self.partial, &self.target)?;
+        self.committed = true;
+        Ok(())
+    }
+}
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = std::fs::remove_file(&self.partial);
+        }
+    }
 }

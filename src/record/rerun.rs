@@ -21,7 +21,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Duration;
 
-use crate::record::file::{check_partial, file_target, partial_path};
+use crate::record::file::Staged;
 use anyhow::{Context as _, Result, anyhow, bail};
 use re_sdk::blueprint::{
     Blueprint, ContainerLike, DataframeView, Horizontal, Spatial3DView, Tabs, TextDocumentView,
@@ -169,19 +169,35 @@ enum Sink {
     Connect(String),
 }
 
+/// The address of a viewer to stream to, as a URL: `addr` as given
+/// (`rerun+http://HOST:PORT/proxy`, or `HOST:PORT`), or Rerun's default;
+/// refused when it is no Rerun address (`--connect` checks it so, as the
+/// command line is read).
+pub fn connect_url(addr: Option<&str>) -> Result<String> {
+    let url = addr.map_or_else(|| re_sdk::DEFAULT_CONNECT_URL.to_string(), str::to_string);
+    let url = if url.contains("://") {
+        url
+    } else {
+        format!("rerun+http://{url}/proxy")
+    };
+    let _: re_sdk::external::re_uri::RedapUri = url
+        .parse()
+        .map_err(|e| anyhow!("bad Rerun address {url:?}: {e}"))?;
+    Ok(url)
+}
+
 /// Writes runs to Rerun. See the module docs.
 pub struct Recorder {
     sink: Sink,
     name: String,
     url: Option<String>,
     path: Option<PathBuf>,
-    /// The file `path` names: itself, or the final target of a symbolic
-    /// link (which [`Recorder::finish`] replaces, keeping the link).
-    target: Option<PathBuf>,
-    /// Where a file is written until [`Recorder::finish`] renames it to
-    /// `target` (`FILE.rrd.partial`, beside it): an interrupted command
-    /// leaves a file that says it is partial, and an existing `FILE.rrd` whole.
-    partial: Option<PathBuf>,
+    /// A file's `FILE.rrd.partial` (beside the final target of `path`'s
+    /// links), where it is written until [`Recorder::finish`] renames it:
+    /// an existing `FILE.rrd` stays whole until then, and a signal that ends
+    /// the process, or a recorder dropped unfinished, removes the partial
+    /// file. (Declared after `sink`, so dropped after the sink's writer.)
+    staged: Option<Staged>,
     /// Runs logged so far (runs of a study are logged from its threads at
     /// once: each is a stream of its own into the shared sink).
     runs: std::sync::atomic::AtomicUsize,
@@ -273,8 +289,7 @@ impl Recorder {
             name: recording_name.to_string(),
             url: None,
             path: None,
-            target: None,
-            partial: None,
+            staged: None,
             runs: std::sync::atomic::AtomicUsize::new(0),
             keep_alive: std::sync::Mutex::new(None),
         };
@@ -282,18 +297,16 @@ impl Recorder {
             RerunTarget::File(path) => {
                 // The JSON's and CSV's way: written beside the final target
                 // of the path's links, renamed onto it when complete.
-                let target = file_target(path)?;
-                let partial = partial_path(&target);
                 // Created (truncated) by the sink, which follows links: only
                 // a regular file of that name (an earlier partial) is replaced.
-                check_partial(path, &partial)?;
-                let sink = re_sdk::sink::FileSink::new(partial.clone()).with_context(|| {
-                    format!("cannot write the Rerun recording {}", path.display())
-                })?;
+                let staged = Staged::new(path)?;
+                let sink = re_sdk::sink::FileSink::new(staged.partial().to_path_buf())
+                    .with_context(|| {
+                        format!("cannot write the Rerun recording {}", path.display())
+                    })?;
                 rec.sink = Sink::Shared(Arc::new(sink));
                 rec.path = Some(path.clone());
-                rec.target = Some(target);
-                rec.partial = Some(partial);
+                rec.staged = Some(staged);
             }
             RerunTarget::Stdout => {
                 use std::io::IsTerminal as _;
@@ -307,17 +320,7 @@ impl Recorder {
                 rec.sink = Sink::Shared(Arc::new(sink));
             }
             RerunTarget::Connect(addr) => {
-                let url = addr
-                    .clone()
-                    .unwrap_or_else(|| re_sdk::DEFAULT_CONNECT_URL.to_string());
-                let url = if url.contains("://") {
-                    url
-                } else {
-                    format!("rerun+http://{url}/proxy")
-                };
-                let _: re_sdk::external::re_uri::RedapUri = url
-                    .parse()
-                    .map_err(|e| anyhow!("bad Rerun address {url:?}: {e}"))?;
+                let url = connect_url(addr.as_deref())?;
                 // Fail now (before simulating) if nothing listens there: the gRPC
                 // sink would otherwise keep retrying and a flush would wait forever.
                 let hostport = url
@@ -498,23 +501,14 @@ impl Recorder {
     /// Flushes and closes: when this returns the file is complete (footer written).
     /// For `Serve` this stops the servers; call [`Recorder::serve_forever`] first to keep them.
     pub fn finish(self) -> Result<()> {
-        if let Sink::Shared(s) = &self.sink {
-            s.flush_blocking(FLUSH_TIMEOUT)
-                .map_err(|e| anyhow!("writing the Rerun recording: {e}"))?;
-        }
-        let Recorder {
-            sink,
-            keep_alive,
-            target,
-            partial,
-            ..
-        } = self;
-        drop(sink); // FileSink: joins the writer thread, which writes the footer.
-        drop(keep_alive);
-        if let (Some(target), Some(partial)) = (target, partial) {
-            std::fs::rename(&partial, &target).with_context(|| {
+        if let Some(staged) = self.close()? {
+            let (partial, target) = (
+                staged.partial().to_path_buf(),
+                staged.target().to_path_buf(),
+            );
+            staged.commit().with_context(|| {
                 format!(
-                    "the recording is complete in {} but cannot be renamed to {}",
+                    "cannot rename the recording {} to {}",
                     partial.display(),
                     target.display()
                 )
@@ -523,20 +517,42 @@ impl Recorder {
         Ok(())
     }
 
+    /// [`Recorder::finish`] without the rename: a file's recording is
+    /// complete in its partial file, which the caller renames with the
+    /// command's other outputs (`cli::output::Batch`), or drops to remove.
+    pub fn close(self) -> Result<Option<Staged>> {
+        if let Sink::Shared(s) = &self.sink {
+            s.flush_blocking(FLUSH_TIMEOUT)
+                .map_err(|e| anyhow!("writing the Rerun recording: {e}"))?;
+        }
+        let Recorder {
+            sink,
+            keep_alive,
+            staged,
+            ..
+        } = self;
+        drop(sink); // FileSink: joins the writer thread, which writes the footer.
+        drop(keep_alive);
+        Ok(staged)
+    }
+
     /// Closes without keeping what was logged: a file's `FILE.rrd.partial`
     /// is removed, and a `FILE.rrd` from before stays as it was.
     pub fn discard(self) -> Result<()> {
         let Recorder {
             sink,
             keep_alive,
-            partial,
+            staged,
             ..
         } = self;
         drop(sink);
         drop(keep_alive);
-        if let Some(partial) = partial {
-            std::fs::remove_file(&partial)
-                .with_context(|| format!("cannot remove {}", partial.display()))?;
+        if let Some(staged) = staged {
+            let partial = staged.partial().to_path_buf();
+            drop(staged);
+            if partial.exists() {
+                bail!("cannot remove {}", partial.display());
+            }
         }
         Ok(())
     }

@@ -116,7 +116,8 @@ pub enum SolveError {
         partial: Box<RunOutput>,
     },
     #[error(
-        "interrupted (Ctrl-C) at t = {t_s:.3} s of {duration_s} s; {kept} sample(s) were simulated"
+        "interrupted ({}) at t = {t_s:.3} s of {duration_s} s; {kept} sample(s) were simulated",
+        interrupt::cause()
     )]
     Interrupted {
         t_s: f64,

@@ -238,7 +238,7 @@ pub fn run_terminal(
     ratatui::restore();
     // The last run may still be on its way to Rerun: wait for it.
     if rt.streamer.is_some() {
-        eprintln!("finishing the Rerun stream…");
+        crate::cli::output::eprint_line("finishing the Rerun stream…");
     }
     let stream = rt.finish_stream();
     result?;

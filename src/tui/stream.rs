@@ -192,7 +192,7 @@ impl RunSink for RerunSink {
 
     fn finish(self: Box<Self>) -> anyhow::Result<()> {
         if self.serve {
-            eprintln!("serving the recordings; press Ctrl-C to stop");
+            crate::cli::output::eprint_line("serving the recordings; press Ctrl-C to stop");
             self.recorder.serve_forever();
         }
         self.close()

@@ -786,7 +786,9 @@ fn sigterm_and_sighup_leave_no_partial_file() {
         partial_appears(&mut child, &d.path("out.rrd.partial")),
         "written to out.rrd.partial first"
     );
-    std::thread::sleep(Duration::from_millis(300));
+    // (Well into the run, whose signal guard comes just after the
+    // recording is opened.)
+    std::thread::sleep(Duration::from_millis(1000));
     send(&child, libc::SIGTERM);
     let out = child.wait_with_output().unwrap();
     let stderr = text(&out.stderr);

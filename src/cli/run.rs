@@ -102,15 +102,15 @@ fn check_window(w: &str) -> Result<String, String> {
 fn parse_window(w: &str) -> Result<(f64, f64), String> {
     let (a, b) = w
         .split_once(':')
-        .ok_or_else(|| format!("expected FROM:TO in seconds, e.g. 5:20, not `{w}`"))?;
+        .ok_or_else(|| "expected FROM:TO in seconds, e.g. 5:20".to_string())?;
     let number = |x: &str| {
         x.trim()
             .parse::<f64>()
-            .map_err(|_| format!("`{x}` in `{w}` is not a number of seconds"))
+            .map_err(|_| format!("`{x}` is not a number of seconds"))
     };
     let (a, b) = (number(a)?, number(b)?);
     if !(a >= 0.0 && b > a && b.is_finite()) {
-        return Err(format!("`{w}`: expected FROM:TO in s with 0 <= FROM < TO"));
+        return Err("expected FROM:TO in s with 0 <= FROM < TO".to_string());
     }
     Ok((a, b))
 }

@@ -178,6 +178,13 @@ fn a_dash_is_standard_output() {
         csv.lines().skip(1).all(|l| l.split(',').count() == 2),
         "the CSV alone: {csv}"
     );
+    // The JSON names its columns as the CSV does.
+    let out = d.run(&["road", "psd", "g.csv", "--json", "-"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let n = v["n_cpm"].as_array().unwrap();
+    assert_eq!(n.len(), v["psd_m3"].as_array().unwrap().len());
+    assert_eq!(n.len(), csv.lines().count() - 1);
     let out = d.run(&[
         "frf",
         "car-quarter.toml",

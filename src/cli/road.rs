@@ -669,7 +669,7 @@ impl PsdAnalysis {
             "gd_n0_m3": self.gd_n0_m3,
             "class": self.class.to_string(),
             "bands": bands,
-            "freq_cpm": self.psd.freq,
+            "n_cpm": self.psd.freq,
             "psd_m3": self.psd.psd,
         })
     }

@@ -1907,3 +1907,49 @@ fn element_names_become_clean_entity_paths() {
         vec![esal]
     );
 }
+
+/// `run --energy-bands` puts its sweep in the recording as in the JSON
+/// (`/metrics/energy_bands/…`) and the text (`/run/metrics`).
+#[test]
+fn a_recording_holds_the_energy_band_sweep() {
+    let dir = tempfile::tempdir().unwrap();
+    let (rrd, json) = (dir.path().join("b.rrd"), dir.path().join("b.json"));
+    let preset = concat!(env!("CARGO_MANIFEST_DIR"), "/presets/car-quarter.toml");
+    let st = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+        .args([
+            "run",
+            preset,
+            "--duration",
+            "2",
+            "--energy-bands",
+            "2,8",
+            "-q",
+        ])
+        .arg("--rrd")
+        .arg(&rrd)
+        .arg("--json")
+        .arg(&json)
+        .env("HOME", dir.path())
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let bands = v["metrics"]["energy_bands"].as_array().unwrap();
+    assert_eq!(bands.len(), 3);
+    let d = decode(&rrd);
+    for (i, b) in bands.iter().enumerate() {
+        let got = d.scalars(&format!("/metrics/energy_bands/{i}/energy_j"));
+        assert_eq!(got.len(), 1);
+        let want = b["energy_j"].as_f64().unwrap();
+        assert!(
+            (got[0].1[0] - want).abs() <= 1e-12 * want.abs().max(1.0),
+            "{i}"
+        );
+    }
+    let text = d.text("/run/metrics");
+    assert!(
+        text.contains("dissipated energy by road frequency (low-pass sweep)"),
+        "{text}"
+    );
+}

@@ -384,14 +384,33 @@ impl Recording {
     }
 
     pub fn log_result(&mut self, preset: &Preset, res: &RunResult) -> anyhow::Result<()> {
+        self.log_result_with(preset, res, res.to_json(preset), res.to_text(preset))
+    }
+
+    /// [`Self::log_result`] with the run's JSON and text as the command
+    /// made them (`run --energy-bands` adds its sweep to both).
+    pub fn log_result_with(
+        &mut self,
+        preset: &Preset,
+        res: &RunResult,
+        json: serde_json::Value,
+        text: String,
+    ) -> anyhow::Result<()> {
         #[cfg(feature = "rerun")]
         {
-            let info = recording_info(preset, res, &self.overrides);
+            let info = Recording::info(
+                preset,
+                &res.sim,
+                &res.road,
+                json,
+                format!("```\n{text}\n```"),
+                &self.overrides,
+            );
             self.inner
                 .log_run(&res.sim.model, &res.road, &res.output, &info, &self.options)?;
         }
         #[cfg(not(feature = "rerun"))]
-        let _ = (preset, res);
+        let _ = (preset, res, json, text);
         Ok(())
     }
 

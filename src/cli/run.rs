@@ -324,9 +324,9 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let recorded = recorder.as_ref().is_some_and(|r| !r.serves());
     // The JSON, the CSV and the recording are replaced together, before
     // the summary.
-    let commit = |mut batch: output::Batch<'_>| -> anyhow::Result<()> {
+    let commit = |mut batch: output::Batch<'_>, json: &serde_json::Value, text: &str| {
         if let Some(rec) = recorder.as_mut() {
-            rec.log_result(&preset, &res)?;
+            rec.log_result_with(&preset, &res, json.clone(), text.to_string())?;
         }
         close_into(&mut recorder, &mut batch)?;
         batch.commit()
@@ -386,7 +386,7 @@ fn report(
     json: Option<&Path>,
     csv: Option<&Path>,
     stdout_free: bool,
-    commit: impl FnOnce(output::Batch<'_>) -> anyhow::Result<()>,
+    commit: impl FnOnce(output::Batch<'_>, &serde_json::Value, &str) -> anyhow::Result<()>,
 ) -> anyhow::Result<()> {
     let bands = if args.energy_bands.is_empty() {
         None
@@ -397,19 +397,35 @@ fn report(
             &args.energy_bands,
         )?)
     };
+    // The JSON and the text as every output has them (the recording too).
+    let mut value = res.to_json(preset);
+    let mut o = res.to_text(preset);
+    if let Some(b) = &bands {
+        value["metrics"]["energy_bands"] = serde_json::to_value(b)?;
+        let _ = writeln!(o, "\ndissipated energy by road frequency (low-pass sweep)");
+        for band in b {
+            let from = band.from_hz;
+            let span = match band.to_hz {
+                Some(to) => format!("{from:>7.2} – {to:>7.2} Hz"),
+                None => format!("{from:>7.2} Hz and above"),
+            };
+            let _ = writeln!(
+                o,
+                "  {span:<21}   {:>10.2} J   {:>6.1} %",
+                super::rounded(band.energy_j, 2),
+                super::rounded(100.0 * band.share, 1)
+            );
+        }
+    }
     // Every output to its partial file, then all renamed (`commit`).
     let mut batch = output::Batch::new();
     if let Some(target) = json {
-        let mut value = res.to_json(preset);
-        if let Some(b) = &bands {
-            value["metrics"]["energy_bands"] = serde_json::to_value(b)?;
-        }
         batch.text(target, serde_json::to_string_pretty(&value)?)?;
     }
     if let Some(p) = csv {
         batch.write(p, |w| crate::record::csv::write(&res.output, w))?;
     }
-    commit(batch)?;
+    commit(batch, &value, &o)?;
     // (-q too: it silences the summary, not the warnings.)
     if args.quiet || !stdout_free {
         for w in &res.warnings {
@@ -417,23 +433,6 @@ fn report(
         }
     }
     if !args.quiet && stdout_free {
-        let mut o = res.to_text(preset);
-        if let Some(b) = &bands {
-            let _ = writeln!(o, "\ndissipated energy by road frequency (low-pass sweep)");
-            for band in b {
-                let from = band.from_hz;
-                let span = match band.to_hz {
-                    Some(to) => format!("{from:>7.2} – {to:>7.2} Hz"),
-                    None => format!("{from:>7.2} Hz and above"),
-                };
-                let _ = writeln!(
-                    o,
-                    "  {span:<21}   {:>10.2} J   {:>6.1} %",
-                    super::rounded(band.energy_j, 2),
-                    super::rounded(100.0 * band.share, 1)
-                );
-            }
-        }
         if let Some(p) = csv {
             let _ = writeln!(o, "time histories: {}", p.display());
         }

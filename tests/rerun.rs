@@ -1251,9 +1251,15 @@ fn study_writes_one_recording_per_simulation() {
             "--rrd",
             path.to_str().unwrap(),
         ])
-        .status()
+        .output()
         .unwrap();
-    assert!(st.success());
+    assert!(st.status.success());
+    // `-q` as in `run`: nothing said of the recording either.
+    assert!(
+        !String::from_utf8_lossy(&st.stderr).contains("recording:"),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
     let d = decode(&path);
     // 8 design points, each one run (its response window, 9–10 s, comes
     // from the same simulation); the desirability optimum is one of them

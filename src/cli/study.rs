@@ -1394,6 +1394,7 @@ pub fn run_cli(args: StudyArgs) -> anyhow::Result<()> {
     let eval = |p: &Path, ov: &[(String, toml_edit::Value)], seed: Option<u64>| {
         crate::run::evaluate_with(p, ov, seed, &record)
     };
+    let quiet = args.output.quiet;
     let result = run_recorded(args, &eval, &slot);
     // Not committed (every point failed, or an error): the recording goes,
     // and an earlier one stays.
@@ -1402,7 +1403,7 @@ pub fn run_cli(args: StudyArgs) -> anyhow::Result<()> {
         .unwrap_or_else(std::sync::PoisonError::into_inner);
     if let Some(rec) = left {
         rec.discard()?;
-    } else if result.is_ok() && !output::is_stdout(&path) {
+    } else if result.is_ok() && !output::is_stdout(&path) && !quiet {
         output::eprint_line(format_args!("recording: {}", path.display()));
     }
     interrupted_or(result)

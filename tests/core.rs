@@ -1873,3 +1873,30 @@ fn a_right_track_may_be_a_table_of_its_own() {
     );
     assert_eq!(pr.road, full.road);
 }
+
+/// The effective TOML (a recording's `/run/parameters`) says what set an
+/// overridden value in place of the file's comment, which described the
+/// file's value; other comments stay.
+#[test]
+fn the_effective_toml_names_what_set_a_value() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/car-quarter.toml");
+    let text = std::fs::read_to_string(&p).unwrap();
+    let line = |t: &str, key: &str| {
+        t.lines()
+            .find(|l| l.trim_start().starts_with(key))
+            .unwrap_or_else(|| panic!("{key}"))
+            .to_string()
+    };
+    let before = line(&text, "coefficient_nspm");
+    assert!(before.contains('#'), "{before}");
+    let pr = load(
+        &p,
+        &["vehicle.dampers.suspension.coefficient_nspm=3000"],
+        None,
+    );
+    let after = line(&pr.effective_toml, "coefficient_nspm");
+    assert_eq!(after.trim(), "coefficient_nspm = 3000 # --set");
+    let mass = line(&text, "mass_kg");
+    assert_eq!(line(&pr.effective_toml, "mass_kg"), mass, "untouched");
+    pr.effective_toml.parse::<toml_edit::DocumentMut>().unwrap();
+}

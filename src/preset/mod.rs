@@ -145,6 +145,8 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset
 
     // Apply the load case, the road spec and the --set overrides, in that order.
     let mut applied: Vec<String> = Vec::new();
+    // (key, what set it): the effective TOML says so beside the value.
+    let mut set_by: Vec<(String, String)> = Vec::new();
     let mut errors: Vec<Diagnostic> = Vec::new();
     let mut override_warnings: Vec<Diagnostic> = Vec::new();
     let ov_err = |msg: String| Diagnostic {
@@ -207,6 +209,7 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset
                     if let Err(e) = set_path(&mut doc, &k, Item::Value(v.decorated("", ""))) {
                         errors.push(ov_err(format!("load case `{case}`: {e}")));
                     }
+                    set_by.push((k.clone(), format!("load case `{case}`")));
                     applied.push(shown_ov);
                 }
             }
@@ -312,6 +315,7 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset
         if let Err(e) = set_path(&mut doc, k.trim(), Item::Value(value)) {
             errors.push(ov_err(format!("--set {s}: {e}")));
         }
+        set_by.push((k.trim().to_string(), "--set".to_string()));
         applied.push(s.clone());
     }
     if !errors.is_empty() {
@@ -335,7 +339,7 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset
         &base_dir,
         case,
         case_names,
-        edited.clone(),
+        noted_overrides(&edited, &set_by),
     );
     top.finish(
         &mut d,
@@ -350,6 +354,35 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset
         .chain(d.warnings().cloned())
         .collect();
     Ok(p)
+}
+
+/// The effective TOML with each overridden value's comment replaced by
+/// what set it (`coefficient_nspm = 3000 # --set`): the file's comment
+/// described the file's value. (Values inside inline tables keep theirs:
+/// a comment cannot stand there.)
+fn noted_overrides(text: &str, set_by: &[(String, String)]) -> String {
+    let Ok(mut doc) = text.parse::<DocumentMut>() else {
+        return text.to_string();
+    };
+    for (key, by) in set_by {
+        let parts: Vec<&str> = key.split('.').map(str::trim).collect();
+        let Some((last, path)) = parts.split_last() else {
+            continue;
+        };
+        let mut table: Option<&mut toml_edit::Table> = Some(doc.as_table_mut());
+        for part in path {
+            table = table
+                .and_then(|t| t.get_mut(part))
+                .and_then(Item::as_table_mut);
+        }
+        if let Some(v) = table
+            .and_then(|t| t.get_mut(last))
+            .and_then(Item::as_value_mut)
+        {
+            v.decor_mut().set_suffix(format!(" # {by}"));
+        }
+    }
+    doc.to_string()
 }
 
 /// A `--set` value: TOML when it parses (`1500`, `"rk4"`, `[0, 5]`, `true`), else a string.

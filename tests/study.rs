@@ -4354,3 +4354,55 @@ fn an_output_that_is_an_input_is_refused() {
         "# the base preset\n"
     );
 }
+
+/// A study point's warnings name its preset as the user would write it
+/// (relative to the current folder), not by the absolute path the study
+/// resolves it to.
+#[test]
+fn a_points_warnings_name_the_preset_as_given() {
+    let dir = Dir::new();
+    let preset = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/car-quarter.toml"),
+    )
+    .unwrap();
+    std::fs::create_dir(dir.path("p")).unwrap();
+    dir.write("p/car.toml", &preset);
+    // `road.kind` on the sine road drops its keys, with a preset warning.
+    dir.write(
+        "p/s.toml",
+        r#"preset = "car.toml"
+[fixed]
+"run.duration_s" = 1.0
+"road.kind" = "iso"
+"road.class" = "C"
+[design]
+kind = "full-factorial"
+[[factors]]
+name = "v"
+key = "run.speed_mps"
+levels = [10.0, 20.0]
+[[responses]]
+name = "dlc"
+path = "tyres.0.dlc"
+"#,
+    );
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_roadrig"))
+        .args(["study", "p/s.toml", "--json", "-"])
+        .current_dir(dir.dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let w = v["points"][0]["warnings"][0].as_str().unwrap();
+    assert!(w.starts_with("p/car.toml (overrides): warning:"), "{w}");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let absolute = dir.path("p/car.toml").canonicalize().unwrap();
+    assert!(
+        !stderr.contains(&absolute.display().to_string()),
+        "{stderr}"
+    );
+}

@@ -385,6 +385,19 @@ fn noted_overrides(text: &str, set_by: &[(String, String)]) -> String {
     doc.to_string()
 }
 
+/// A path as the user gave it, or relative to the current folder where it
+/// is inside it (`presets/bus.toml`): what titles and messages show.
+pub fn shown_path(path: &Path) -> String {
+    if path.is_absolute()
+        && let Ok(here) = std::env::current_dir()
+        && let Ok(rel) = path.strip_prefix(&here)
+        && !rel.as_os_str().is_empty()
+    {
+        return rel.display().to_string();
+    }
+    path.display().to_string()
+}
+
 /// A `--set` value: TOML when it parses (`1500`, `"rk4"`, `[0, 5]`, `true`), else a string.
 pub fn parse_value(v: &str) -> Value {
     let doc = format!("x = {v}");

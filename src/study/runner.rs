@@ -1239,8 +1239,21 @@ fn run_warnings(study: &Study, json: &serde_json::Value) -> Vec<String> {
         .into_iter()
         .flatten()
         .filter_map(serde_json::Value::as_str)
-        .map(|w| at_study_entries(study, w))
+        .map(|w| at_study_entries(study, &with_shown_preset(study, w)))
         .collect()
+}
+
+/// `message` with the base preset's absolute path (the study resolves it
+/// so) as the user would write it: relative to the current folder where
+/// the preset is inside it.
+fn with_shown_preset(study: &Study, message: &str) -> String {
+    let absolute = study.preset.display().to_string();
+    let shown = crate::preset::shown_path(&study.preset);
+    if shown == absolute {
+        message.to_string()
+    } else {
+        message.replace(&absolute, &shown)
+    }
 }
 
 /// Every response's value and the warnings, of a run or over the seeds.

@@ -1331,18 +1331,7 @@ pub fn parent_dir(path: &Path) -> PathBuf {
     }
 }
 
-/// A path as the user gave it, or relative to the current folder where it
-/// is inside it (`presets/bus.toml`): what titles and messages show.
-pub fn shown_path(path: &Path) -> String {
-    if path.is_absolute()
-        && let Ok(here) = std::env::current_dir()
-        && let Ok(rel) = path.strip_prefix(&here)
-        && !rel.as_os_str().is_empty()
-    {
-        return rel.display().to_string();
-    }
-    path.display().to_string()
-}
+pub use crate::preset::shown_path;
 
 pub fn file_name(path: &Path) -> String {
     path.file_name()

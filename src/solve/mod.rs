@@ -1009,12 +1009,7 @@ impl<'s> Stepper<'s> {
                 e0 = (self.eval.probe().kinetic_j, self.eval.probe().potential_j);
             }
             let inputs = &self.step_inputs[..nt];
-            let interrupted = step < steps
-                && step % interrupt::CHECK_EVERY == 0
-                && step > 0
-                && interrupt::requested();
-            // (An interrupted run keeps the state it stopped at.)
-            let stored = step % every == 0 || interrupted;
+            let stored = step % every == 0;
             self.push_sample(&mut out, t, &y, inputs, e0, &spring_static, stored);
             if let Some(sink) = sink.as_deref_mut() {
                 self.send_sample(sink, t, &y);
@@ -1022,7 +1017,7 @@ impl<'s> Stepper<'s> {
             if step == steps {
                 break;
             }
-            if interrupted {
+            if step % interrupt::CHECK_EVERY == 0 && step > 0 && interrupt::requested() {
                 return Err(SolveError::Interrupted {
                     t_s: t,
                     duration_s: set.duration_s,

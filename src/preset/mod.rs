@@ -322,6 +322,11 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset
         return Err(PresetError(errors));
     }
     let edited = doc.to_string();
+    let effective = if set_by.is_empty() {
+        edited.clone()
+    } else {
+        noted_overrides(doc, &set_by)
+    };
     let map = if applied.is_empty() {
         plain
     } else {
@@ -339,7 +344,7 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset
         &base_dir,
         case,
         case_names,
-        noted_overrides(&edited, &set_by),
+        effective,
     );
     top.finish(
         &mut d,
@@ -360,10 +365,7 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset
 /// what set it (`coefficient_nspm = 3000 # --set`): the file's comment
 /// described the file's value. (Values inside inline tables keep theirs:
 /// a comment cannot stand there.)
-fn noted_overrides(text: &str, set_by: &[(String, String)]) -> String {
-    let Ok(mut doc) = text.parse::<DocumentMut>() else {
-        return text.to_string();
-    };
+fn noted_overrides(mut doc: DocumentMut, set_by: &[(String, String)]) -> String {
     for (key, by) in set_by {
         let parts: Vec<&str> = key.split('.').map(str::trim).collect();
         let Some((last, path)) = parts.split_last() else {

@@ -338,13 +338,7 @@ pub fn load_str(text: &str, path: &Path, overrides: &Overrides) -> Result<Preset
     let root = im.as_table();
     let mut top = TableReader::new(root, "", None);
     let preset = read_preset(
-        &mut top,
-        &mut d,
-        path,
-        &base_dir,
-        case,
-        case_names,
-        effective,
+        &mut top, &mut d, path, &base_dir, case, case_names, effective,
     );
     top.finish(
         &mut d,

@@ -1,6 +1,8 @@
 //! The core: solver against closed forms, convergence orders, frequency
 //! response, statics, energy balance, wheel hop, and the shipped presets.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use roadrig::model::Model;
@@ -1692,19 +1694,12 @@ fn pavement_load_is_the_subgrade_force() {
 /// inside the table are not.
 #[test]
 fn light_damping_and_air_springs_off_their_tables_are_warned_about() {
-    let bin = env!("CARGO_BIN_EXE_roadrig");
     let warnings = |preset: &str, set: &[&str]| -> Vec<String> {
         let mut args = vec!["run", preset, "--duration", "1", "--json", "-"];
         for s in set {
             args.extend(["--set", s]);
         }
-        let o = std::process::Command::new(bin)
-            .args(&args)
-            .output()
-            .unwrap();
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-        v["warnings"]
+        common::roadrig_json(&args)["warnings"]
             .as_array()
             .unwrap()
             .iter()

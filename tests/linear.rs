@@ -1,5 +1,7 @@
 //! Linear analysis: modes, frequency response, predicted PSD, road friendliness.
 
+mod common;
+
 use std::f64::consts::TAU;
 use std::path::Path;
 
@@ -800,16 +802,7 @@ fn road_friendliness_per_axle_on_half_car() {
 fn modes_json_names_the_natural_and_damped_frequencies() {
     let bin = env!("CARGO_BIN_EXE_roadrig");
     let preset = concat!(env!("CARGO_MANIFEST_DIR"), "/presets/truck-half.toml");
-    let out = std::process::Command::new(bin)
-        .args(["modes", preset, "--json", "-"])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = common::roadrig_json(["modes", preset, "--json", "-"]);
     let modes = v["modes"].as_array().unwrap();
     let rf = v["road_friendliness"].as_array().unwrap();
     assert_eq!(rf.len(), 2);
@@ -1018,23 +1011,17 @@ fn predicted_band_power_catches_a_sharp_resonance() {
     assert!((plain / brute - 1.0).abs() > 0.05, "{plain:e} {brute:e}");
 
     // The simulation of 200 s agrees within 1 dB in that band.
-    let bin = Path::new(env!("CARGO_BIN_EXE_roadrig"));
-    let o = std::process::Command::new(bin)
-        .args([
-            "frf",
-            "presets/truck-quarter-pavement.toml",
-            "--to",
-            "pavement:pavement",
-            "--psd",
-            "--duration",
-            "200",
-            "--json",
-            "-",
-        ])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let v = common::roadrig_json([
+        "frf",
+        "presets/truck-quarter-pavement.toml",
+        "--to",
+        "pavement:pavement",
+        "--psd",
+        "--duration",
+        "200",
+        "--json",
+        "-",
+    ]);
     let band = v["psd"]["bands"]
         .as_array()
         .unwrap()

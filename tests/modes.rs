@@ -1,6 +1,8 @@
 //! `roadrig modes`: the road-friendliness check per axle and the JSON's
 //! names and units.
 
+mod common;
+
 use std::path::Path;
 
 use roadrig::analysis::modes::{AxleFriendliness, LinearOptions, modes_of, road_friendliness};
@@ -104,16 +106,7 @@ fn a_quarter_car_is_checked_on_its_body_bounce() {
 fn modes_json_names_the_eigenvalue_with_its_units() {
     let bin = env!("CARGO_BIN_EXE_roadrig");
     let preset = concat!(env!("CARGO_MANIFEST_DIR"), "/presets/truck-full.toml");
-    let out = std::process::Command::new(bin)
-        .args(["modes", preset, "--json", "-"])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = common::roadrig_json(["modes", preset, "--json", "-"]);
     let modes = v["modes"].as_array().unwrap();
     assert_eq!(modes.len(), 7);
     let text = std::process::Command::new(bin)

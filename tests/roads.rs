@@ -2,6 +2,8 @@
 //! reproducibility, two-track coherence, IRI against the golden car's transfer
 //! function, enveloping, Welch/Parseval and file errors with positions.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use rand::{Rng, SeedableRng};
@@ -935,20 +937,15 @@ fn iso_roads_of_one_synthesis_block_are_one_road() {
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("b800.csv");
     std::fs::write(&file, block.join("\n")).unwrap();
-    let o = std::process::Command::new(bin)
-        .args([
-            "road",
-            "iri",
-            file.to_str().unwrap(),
-            "--segment",
-            "800",
-            "--json",
-            "-",
-        ])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let v = common::roadrig_json([
+        "road",
+        "iri",
+        file.to_str().unwrap(),
+        "--segment",
+        "800",
+        "--json",
+        "-",
+    ]);
     let iri = v["iri_m_per_km"].as_f64().unwrap();
     assert!((iri - 4.36).abs() < 0.005, "{iri}");
 }

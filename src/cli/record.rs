@@ -104,16 +104,12 @@ pub fn overrides_given(args: &crate::cli::run::PresetArgs) -> Vec<Override> {
 /// `/home/…/assets/x.tsv`, and shown as `assets/x.tsv`). Longest first.
 #[cfg_attr(not(feature = "rerun"), allow(dead_code))]
 fn shown_paths(spec: &RoadSpec) -> Vec<(String, String)> {
-    let Ok(cwd) = std::env::current_dir() else {
-        return Vec::new();
-    };
     let mut shown: Vec<(String, String)> = crate::cli::output::road_files(spec)
         .into_iter()
         .filter(|p| p.is_absolute())
         .filter_map(|p| {
-            let rel = p.strip_prefix(&cwd).ok()?;
-            (!rel.as_os_str().is_empty())
-                .then(|| (p.display().to_string(), rel.display().to_string()))
+            let (abs, rel) = (p.display().to_string(), crate::preset::shown_path(&p));
+            (rel != abs).then_some((abs, rel))
         })
         .collect();
     shown.sort_by(|a, b| b.0.len().cmp(&a.0.len()).then_with(|| a.cmp(b)));

@@ -108,7 +108,7 @@ fn shown_paths(spec: &RoadSpec) -> Vec<(String, String)> {
         .into_iter()
         .filter(|p| p.is_absolute())
         .filter_map(|p| {
-            let (abs, rel) = (p.display().to_string(), crate::preset::shown_path(&p));
+            let (abs, rel) = (p.display().to_string(), crate::preset::shown_path(p));
             (rel != abs).then_some((abs, rel))
         })
         .collect();
